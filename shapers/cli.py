@@ -167,13 +167,18 @@ def cmd_check(args: argparse.Namespace) -> int:
             sh = Shaper.from_json(fh.read())
     except OSError as e:
         raise ValueError(f"SHAPER file cannot be read: {e}") from None
-    if not args.band:
-        raise ValueError("--band LOW:HIGH is required (repeat for several bands)")
-    damp = _floats(args.damping, "--damping") if args.damping is not None else [0.0]
-    if len(damp) not in (1, len(args.band)):
-        raise ValueError("--damping must be one value or one per --band")
-    zs = damp * len(args.band) if len(damp) == 1 else damp
-    bands = [Band.parse(b, z) for b, z in zip(args.band, zs)]
+    if args.band:
+        damp = _floats(args.damping, "--damping") if args.damping is not None else [0.0]
+        if len(damp) not in (1, len(args.band)):
+            raise ValueError("--damping must be one value or one per --band")
+        zs = damp * len(args.band) if len(damp) == 1 else damp
+        bands = [Band.parse(b, z) for b, z in zip(args.band, zs)]
+    elif sh.bands:
+        if args.damping is not None:
+            raise ValueError("--damping goes with --band; the bands stored in the file carry their own damping")
+        bands = list(sh.bands)
+    else:
+        raise ValueError(f"{args.shaper} stores no bands: give --band LOW:HIGH (repeat for several bands)")
     worst = [worst_vibration(sh, b, n=args.points) for b in bands]
     ok = args.vtol is None or all(v <= args.vtol for v in worst)
     if args.json:
@@ -198,7 +203,10 @@ def cmd_plot(args: argparse.Namespace) -> int:
                 shapers.append(Shaper.from_json(fh.read()))
         except OSError as e:
             raise ValueError(f"SHAPER file cannot be read: {e}") from None
-    bands = [Band.parse(b) for b in (args.band or [])]
+    if args.band:
+        bands = [Band.parse(b) for b in args.band]
+    else:  # the bands the shapers were designed for, each once
+        bands = list(dict.fromkeys(b for sh in shapers for b in sh.bands))
     plotting.plot_command(args.output, shapers=shapers, figure=args.figure, bands=bands, vtol=args.vtol,
                           fmin_hz=args.fmin, fmax_hz=args.fmax, surface=args.surface)
     print(f"wrote {args.output}")
@@ -216,7 +224,9 @@ def cmd_paper(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="python -m shapers", description="Input-shaper design toolkit (Hz, s; V in %).",
+    p = _Parser(prog="python -m shapers", description="Input-shaper design toolkit. Frequencies in Hz, times in s; "
+                "the vibration V is a fraction in options and JSON (--vtol 0.05, worst_v) and in % "
+                "in text output and worst_v_percent.",
                 epilog=f"exit codes: {EXIT_OK} ok, {EXIT_CHECK_FAILED} check --vtol exceeded, "
                        f"{EXIT_BAD_INPUT} bad input, {EXIT_INFEASIBLE} infeasible spec (prints the best "
                        f"worst-case V), {EXIT_DESIGN_FAILED} other design failure (e.g. ei/ei2/ei3 "
@@ -248,9 +258,10 @@ def build_parser() -> argparse.ArgumentParser:
     d.set_defaults(func=cmd_design)
 
     c = sub.add_parser("check", help="worst V of a shaper JSON over bands")
-    c.add_argument("shaper")
-    c.add_argument("--band", action="append", help="LOW:HIGH (Hz), repeat")
-    c.add_argument("--damping", help="damping ratio (one, or one per band)")
+    c.add_argument("shaper", help="shaper JSON file (python -m shapers design ... -o FILE)")
+    c.add_argument("--band", action="append",
+                   help="LOW:HIGH (Hz), repeat (default: the bands stored in the file)")
+    c.add_argument("--damping", help="damping ratio with --band (one, or one per band)")
     c.add_argument("--vtol", type=float, help="exit 1 when any band exceeds this fraction")
     c.add_argument("--points", type=int, default=20001, help="frequencies per band")
     c.add_argument("--json", action="store_true")
@@ -260,7 +271,8 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("shapers", nargs="*", help="shaper JSON files (default: the figure's own set)")
     pl.add_argument("--figure", choices=("3", "19", "20", "21", "22", "spec"), default=None,
                     help="a figure like the paper's (3, 19, 20, 21, 22) or 'spec' (the 1.17/3.75 Hz designs)")
-    pl.add_argument("--band", action="append", help="shade this band LOW:HIGH (Hz)")
+    pl.add_argument("--band", action="append",
+                    help="shade this band LOW:HIGH (Hz), repeat (default: the shapers' stored bands)")
     pl.add_argument("--vtol", type=float, default=0.05, help="draw this tolerance (fraction)")
     pl.add_argument("--fmin", type=float, help="lowest frequency (Hz)")
     pl.add_argument("--fmax", type=float, help="highest frequency (Hz)")

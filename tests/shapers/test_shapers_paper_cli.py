@@ -141,3 +141,33 @@ def test_cli_convolve_and_human_output(capsys):
     assert "9 impulses, duration 1.12" in out and "worst V over" in out
     code, out, _ = _run(["design", "ei", "--freq", "1.2", "--json"], capsys)
     assert json.loads(out)["amplitudes"] == pytest.approx([0.2625, 0.475, 0.2625])
+
+
+def test_cli_check_and_plot_use_the_bands_stored_in_the_file(tmp_path, capsys, monkeypatch):
+    """A shaper JSON from ``design`` carries its bands: ``check`` and ``plot`` use them without --band."""
+    from shapers import Band, plotting, worst_vibration
+
+    path = tmp_path / "s.json"
+    code, _, _ = _run(["design", "direct", "--band", "0.9:1.1", "--band", "2.8:3.2", "--damping", "0.02",
+                       "--sample-time", "0.01", "-o", str(path)], capsys)
+    assert code == 0
+    sh = Shaper.from_json(path.read_text())
+    code, out, _ = _run(["check", str(path), "--json", "--vtol", "0.05"], capsys)
+    c = json.loads(out)
+    assert code == 0 and c["bands"] == [b.to_dict() for b in sh.bands]
+    # each stored band recomputed here, with its own damping, by the library's V
+    want = [worst_vibration(sh, Band(lo, hi, 0.02), n=20001) for lo, hi in ((0.9, 1.1), (2.8, 3.2))]
+    assert c["worst_v"] == pytest.approx(want, abs=1e-12)
+    code, _, err = _run(["check", str(path), "--damping", "0.1"], capsys)
+    assert code == 2 and "--damping goes with --band" in err
+    bare = tmp_path / "bare.json"
+    bare.write_text(json.dumps({"amplitudes": [0.5, 0.5], "times_s": [0.0, 0.5]}))
+    code, _, err = _run(["check", str(bare)], capsys)
+    assert code == 2 and "stores no bands" in err
+
+    seen = {}
+    monkeypatch.setattr(plotting, "plot_command", lambda out, **kw: seen.update(kw))
+    code, _, _ = _run(["plot", str(path), str(path), "-o", str(tmp_path / "p.png")], capsys)
+    assert code == 0 and seen["bands"] == list(sh.bands)  # each band once, though two files carry it
+    code, _, _ = _run(["plot", str(path), "--band", "1:2", "-o", str(tmp_path / "p.png")], capsys)
+    assert code == 0 and seen["bands"] == [Band(1.0, 2.0)]
