@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Set up everything the project needs on a Debian machine (run as root, or with sudo available):
-# the ARM toolchain, QEMU and cmocka from apt, and a .venv at the repository root with the
-# project installed editable plus its test dependencies. Safe and fast to run again.
+# the ARM toolchain, QEMU and cmocka from apt, a .venv at the repository root with the
+# project installed editable plus its test dependencies, and the native build tree
+# (build-native, configured with `cmake --preset native`), so that after
+# `. .venv/bin/activate` the README's commands work as written. Safe and fast to run again.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
@@ -29,4 +31,8 @@ if [ ! -f "$stamp" ]; then
     rm -f .venv/.installed-*
     touch "$stamp"
 fi
+if [ ! -f build-native/CMakeCache.txt ]; then
+    cmake --preset native -DPython3_EXECUTABLE="$root/.venv/bin/python" >/dev/null
+fi
 echo "setup: ready (.venv, $(arm-none-eabi-gcc --version | head -1), $(qemu-system-arm --version | head -1))"
+echo "setup: now \`. .venv/bin/activate\` (then python, pytest and the crane-* commands are the project's)"
