@@ -24,6 +24,9 @@ target_compile_options(crane_core PRIVATE ${CRANE_WARNINGS})
 
 add_subdirectory(ports/${CRANE_PORT})
 
-if(CRANE_PORT STREQUAL "native")
+# The C unit tests (cmocka) of the native build; an installed Python package builds the native
+# library and executable without them (crane_shaper.build passes -DCRANE_NATIVE_TESTS=OFF).
+option(CRANE_NATIVE_TESTS "Build the cmocka unit tests in the native build" ON)
+if(CRANE_PORT STREQUAL "native" AND CRANE_NATIVE_TESTS)
     add_subdirectory(tests)
 endif()

@@ -14,10 +14,15 @@
     The tick ISR's instructions and estimated cycles per state under Unicorn,
     against the 480,000-cycle budget and a dense FIR (:mod:`hil.timing`).
     Without ELF: the build-lpc1768 tree's (built if missing).
-``python -m hil design``
-    Re-design and store the project's shapers of every scenario's crane.
+``python -m hil design [-o DIR]``
+    Re-design and store the project's shapers of every scenario's crane (default: the
+    user cache; ``-o hil/designs`` refreshes the committed reference designs).
 
-Exit codes: 0 ok, 1 a target missed, 2 bad input (ValueError), 3 infeasible spec.
+The native firmware library is built on first use (cmake); the LPC1768 image of
+``timing`` too (the ARM toolchain).
+
+Exit codes: 0 ok, 1 a target missed, 2 bad input (ValueError), 3 infeasible spec,
+4 a tool is missing or the firmware cannot be built (one line with the fix).
 """
 
 from __future__ import annotations
@@ -31,6 +36,7 @@ from pathlib import Path
 EXIT_TARGET_MISSED = 1
 EXIT_BAD_INPUT = 2
 EXIT_INFEASIBLE = 3
+EXIT_UNAVAILABLE = 4
 
 
 def paper_design():
@@ -208,7 +214,7 @@ def cmd_design(args) -> int:
             continue
         done.add(key)
         d = design_fresh(crane, sc.shaper)
-        p = save_design(d, crane, sc.shaper)
+        p = save_design(d, crane, sc.shaper, Path(args.output) if args.output else None)
         print(f"{crane.name}: {d.quantized.delays_ticks.size} taps, {d.duration_s:.3f} s, bands "
               f"{[tuple(round(x, 3) for x in b) for b in d.bands_hz]} -> {p}")
     return 0
@@ -216,7 +222,10 @@ def cmd_design(args) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argparse parser of ``python -m hil``."""
+    from crane_shaper import add_version_argument
+
     p = argparse.ArgumentParser(prog="python -m hil", description=__doc__.split("\n")[0])
+    add_version_argument(p)
     sub = p.add_subparsers(dest="cmd", required=True)
     r = sub.add_parser("run", help="run one scenario")
     r.add_argument("scenario", help="scenario name (hil/scenarios/*.toml) or TOML path")
@@ -237,17 +246,26 @@ def build_parser() -> argparse.ArgumentParser:
                    help="use an evenly spread 16-tap table instead of the project's shaper")
     t.set_defaults(func=cmd_timing)
     d = sub.add_parser("design", help="re-design and store the project's shapers")
+    d.add_argument("-o", "--output", help="directory to store them in (default: the user cache; "
+                   "hil/designs in a checkout refreshes the committed references)")
     d.set_defaults(func=cmd_design)
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit code."""
+    from crane_shaper.build import BuildError
     from shapers import InfeasibleSpecError
 
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
+    except BuildError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_UNAVAILABLE
+    except OSError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_UNAVAILABLE
     except InfeasibleSpecError as exc:
         print(f"error: infeasible shaper spec: {exc}", file=sys.stderr)
         return EXIT_INFEASIBLE

@@ -54,7 +54,17 @@ def design_bands(crane, spec: ShaperSpec) -> tuple[tuple[float, float], ...]:
     return tuple(bands)
 
 
+#: The committed reference designs (read-only, shipped with the package; tests/hil re-designs
+#: and compares them). ``python -m hil design -o hil/designs`` refreshes them in a checkout.
 DESIGN_DIR = Path(__file__).resolve().parent / "designs"
+
+
+def cache_design_dir() -> Path:
+    """Where designs made at run time are cached: ``<user cache>/designs``
+    (:func:`crane_shaper.paths.cache_dir`), never the package or the source tree."""
+    from crane_shaper import paths
+
+    return paths.cache_dir() / "designs"
 
 
 def design_key(crane, spec: ShaperSpec) -> str:
@@ -86,17 +96,21 @@ def design_fresh(crane, spec: ShaperSpec) -> Design:
     return Design(label="project shaper", shaper=shaper, quantized=q, bands_hz=bands_hz)
 
 
-def _design_path(crane, spec: ShaperSpec) -> Path:
+def _design_name(crane, spec: ShaperSpec) -> str:
     import hashlib
 
     h = hashlib.sha1(design_key(crane, spec).encode()).hexdigest()[:12]
-    return DESIGN_DIR / f"{crane.name}-{h}.json"
+    return f"{crane.name}-{h}.json"
 
 
-def save_design(design: Design, crane, spec: ShaperSpec) -> Path:
-    """Store a design under hil/designs/, keyed by :func:`design_key`."""
-    DESIGN_DIR.mkdir(exist_ok=True)
-    p = _design_path(crane, spec)
+def save_design(design: Design, crane, spec: ShaperSpec, directory: Path | None = None) -> Path:
+    """Store a design as ``directory/<crane>-<hash of design_key>.json``.
+
+    ``directory`` defaults to :func:`cache_design_dir` (created if needed); returns the file.
+    """
+    directory = cache_design_dir() if directory is None else Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    p = directory / _design_name(crane, spec)
     q = design.quantized
     p.write_text(json.dumps({"key": design_key(crane, spec), "bands_hz": design.bands_hz,
                              "shaper": json.loads(design.shaper.to_json()),
@@ -107,14 +121,21 @@ def save_design(design: Design, crane, spec: ShaperSpec) -> Path:
 
 def load_saved_design(crane, spec: ShaperSpec) -> Design | None:
     """The stored design for exactly this crane and spec (float shaper and its stored
-    quantization, whose gains must sum to 32768); None if absent."""
+    quantization, whose gains must sum to 32768): the committed reference in
+    :data:`DESIGN_DIR`, else the cached one in :func:`cache_design_dir`; None if absent."""
     from shapers import QuantizedShaper, Shaper
 
-    p = _design_path(crane, spec)
-    if not p.is_file():
-        return None
-    data = json.loads(p.read_text())
-    if data.get("key") != design_key(crane, spec):
+    name = _design_name(crane, spec)
+    for p in (DESIGN_DIR / name, cache_design_dir() / name):
+        if not p.is_file():
+            continue
+        try:
+            data = json.loads(p.read_text())
+        except (OSError, json.JSONDecodeError):
+            continue            # a damaged cache entry is designed again
+        if data.get("key") == design_key(crane, spec):
+            break
+    else:
         return None
     shaper = Shaper.from_json(json.dumps(data["shaper"]))
     if "gains_q15" not in data:
@@ -132,9 +153,9 @@ def load_saved_design(crane, spec: ShaperSpec) -> Design | None:
 def design_for_crane(crane, spec: ShaperSpec) -> Design:
     """The project's shaper for ``crane`` (a plant.Crane) designed per ``spec``.
 
-    Uses the design stored in hil/designs/ for exactly this crane and spec
-    (``python -m hil design`` writes them; tests/hil re-designs and compares), else
-    designs it now (:func:`design_fresh`) and stores it.
+    Uses the design stored for exactly this crane and spec (a committed reference in
+    hil/designs/, tests/hil re-designs and compares; else the user cache, which
+    ``python -m hil design`` fills), else designs it now (:func:`design_fresh`) and caches it.
     """
     saved = load_saved_design(crane, spec)
     if saved is not None:

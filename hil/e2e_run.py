@@ -44,9 +44,12 @@ from typing import Any, Sequence, TextIO
 
 import numpy as np
 
+from crane_shaper import add_version_argument
+from crane_shaper.build import BuildError
 from host import design_and_flash as daf
 from host import joystick_profiles
 from host.device import Device, DeviceError
+from host.emulated import EmulatorError
 from host.wire import STATES
 
 TICK_RATE_HZ = 200.0
@@ -210,6 +213,7 @@ class E2EResult:
 def build_parser() -> argparse.ArgumentParser:
     """The command line of ``python -m hil.e2e_run``."""
     p = argparse.ArgumentParser(prog="python -m hil.e2e_run", description=__doc__.split("\n\n")[0])
+    add_version_argument(p)
     p.add_argument("--port", default="emulated",
                    help="the board's protocol port: a device path (/dev/ttyACM0) or 'emulated'")
     p.add_argument("--emulator", choices=("qemu", "native"), default="qemu",
@@ -444,7 +448,7 @@ def main(argv: Sequence[str] | None = None, out: TextIO = sys.stdout, err: TextI
     except ValueError as exc:
         print(f"error: {exc}", file=err)
         return EXIT_USAGE
-    except (DeviceError, daf.FlashError, OSError) as exc:
+    except (DeviceError, daf.FlashError, OSError, EmulatorError, BuildError) as exc:
         print(f"error: {exc}", file=err)
         return EXIT_UNAVAILABLE
     if args.json:

@@ -1,7 +1,8 @@
 """ctypes wrapper of the firmware core's native shared library ``libcrane_fw.so``.
 
 The library is the same C code that runs on the LPC1768 and under QEMU, built for the PC by
-``cmake --preset native && cmake --build build-native``. :class:`Firmware` owns one device (a
+``cmake --preset native && cmake --build build-native`` (on first use by :func:`load_library`,
+through :func:`crane_shaper.build.ensure_built`). :class:`Firmware` owns one device (a
 buffer of ``fw_device_size()`` bytes) on a native port whose two flash slots live in a Python
 ``bytearray``, so tests can inspect, corrupt, or power-cut the flash.
 
@@ -21,13 +22,14 @@ from __future__ import annotations
 
 import ctypes
 import os
-import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Sequence
 
 import numpy as np
 
+from crane_shaper import build as fwbuild
+from crane_shaper import paths
 from host import table as tablemod
 from host import wire
 
@@ -35,7 +37,9 @@ __all__ = ["load_library", "build_library", "Firmware", "reference_output", "acc
            "COUNTERS", "NO_SAMPLE", "REPO_ROOT", "LIB_RELATIVE"]
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
-LIB_RELATIVE = Path("build-native/firmware/ports/native/libcrane_fw.so")
+#: The library inside the native build tree (:func:`crane_shaper.paths.build_dir`).
+LIB_IN_TREE = Path("firmware/ports/native/libcrane_fw.so")
+LIB_RELATIVE = Path("build-native") / LIB_IN_TREE
 #: Sentinel of :meth:`Firmware.tick_many` inputs: no joystick sample in that tick.
 NO_SAMPLE = -32768
 #: Counter names in the order of crane_fw.h's FW_COUNTER_* enum.
@@ -45,16 +49,24 @@ COUNTERS = ("overruns", "link_losses", "serial_dropped", "radio_dropped", "radio
 _LIB: ctypes.CDLL | None = None
 
 
-def build_library(root: Path = REPO_ROOT) -> Path:
-    """Configure and build ``build-native`` (cmake preset ``native``); return the library path.
+def build_library() -> Path:
+    """Bring the native build's ``crane_fw`` target up to date; return the library's path.
 
-    Raises RuntimeError with cmake's output when the build fails.
+    Returns
+    -------
+    pathlib.Path
+        ``libcrane_fw.so`` in :func:`crane_shaper.paths.build_dir` ``("native")``.
+
+    Raises
+    ------
+    crane_shaper.build.ToolUnavailable
+        cmake, make or a C compiler is missing (the message is one line with the fix).
+    crane_shaper.build.BuildFailed
+        The build failed (the message holds the end of CMake's output).
+
+    Example: ``build_library().name`` -> ``'libcrane_fw.so'``.
     """
-    for cmd in (["cmake", "--preset", "native"], ["cmake", "--build", "build-native", "-j2", "--target", "crane_fw"]):
-        r = subprocess.run(cmd, cwd=root, capture_output=True, text=True)
-        if r.returncode != 0:
-            raise RuntimeError(f"{' '.join(cmd)} failed:\n{r.stdout}\n{r.stderr}")
-    return root / LIB_RELATIVE
+    return fwbuild.ensure_built("native", ["crane_fw"]) / LIB_IN_TREE
 
 
 def _declare(lib: ctypes.CDLL) -> None:
@@ -81,29 +93,48 @@ def _declare(lib: ctypes.CDLL) -> None:
 
 
 def load_library(path: str | os.PathLike[str] | None = None) -> ctypes.CDLL:
-    """Load ``libcrane_fw.so``: ``path``, else ``$CRANE_FW_LIB``, else the repository's build-native.
+    """Load ``libcrane_fw.so``: ``path``, else ``$CRANE_FW_LIB``, else the native build's,
+    building it first when it is missing (:func:`build_library`).
 
-    Raises FileNotFoundError naming the places searched (run ``cmake --preset native && cmake
-    --build build-native`` or :func:`build_library`).
+    Parameters
+    ----------
+    path : path-like, optional
+        A library file to load instead of the build's (not cached).
+
+    Returns
+    -------
+    ctypes.CDLL
+        The library with its functions' signatures declared.
+
+    Raises
+    ------
+    crane_shaper.build.ToolUnavailable
+        ``path`` or ``$CRANE_FW_LIB`` names no file, or the library cannot be built because a
+        tool is missing (one line naming it and the fix).
+    crane_shaper.build.BuildFailed
+        Building the library failed.
+
+    Example: ``load_library().fw_device_size() > 0`` -> ``True``.
     """
     global _LIB
     if path is None and _LIB is not None:
         return _LIB
-    candidates = [Path(path)] if path is not None else []
-    if path is None and os.environ.get("CRANE_FW_LIB"):
-        candidates.append(Path(os.environ["CRANE_FW_LIB"]))
+    explicit = path if path is not None else os.environ.get("CRANE_FW_LIB") or None
+    if explicit is not None:
+        cand = Path(explicit)
+        if not cand.is_file():
+            where = "" if path is not None else " ($CRANE_FW_LIB)"
+            raise fwbuild.ToolUnavailable(f"libcrane_fw.so not found at {cand}{where}: point it at "
+                                          f"a built library, or unset it to build one")
+    else:
+        cand = paths.build_dir("native") / LIB_IN_TREE
+        if not cand.is_file():
+            cand = build_library()
+    lib = ctypes.CDLL(str(cand))
+    _declare(lib)
     if path is None:
-        candidates.append(REPO_ROOT / LIB_RELATIVE)
-    for cand in candidates:
-        if cand.is_file():
-            lib = ctypes.CDLL(str(cand))
-            _declare(lib)
-            if path is None:
-                _LIB = lib
-            return lib
-    raise FileNotFoundError(
-        "libcrane_fw.so not found (looked at: " + ", ".join(str(c) for c in candidates)
-        + "); build it with `cmake --preset native && cmake --build build-native`")
+        _LIB = lib
+    return lib
 
 
 @dataclass

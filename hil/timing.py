@@ -37,7 +37,6 @@ Example::
 
 from __future__ import annotations
 
-import shutil
 import struct
 import subprocess
 import tempfile
@@ -47,12 +46,13 @@ from pathlib import Path
 import numpy as np
 from unicorn import UC_HOOK_CODE
 
+from crane_shaper import build as fwbuild
+from crane_shaper import paths
 from hil import cm3_cycles
 from hil.emu import CortexM3, MemoryMap
 
 BUDGET_CYCLES = 480_000
 IAP_ENTRY = 0x1FFF1FF0
-REPO_ROOT = Path(__file__).resolve().parents[1]
 DENSE_FIR_C = Path(__file__).resolve().parent / "dense_fir.c"
 ISR_CANDIDATES = ("TIMER0_IRQHandler", "SysTick_Handler")
 STATE_NAMES = {0: "QUALIFY", 1: "SHAPE", 2: "DRAIN"}
@@ -359,9 +359,7 @@ def run_timing_scenario(machine: FirmwareMachine, table: bytes, swap_table: byte
 
 def build_dense_fir(ring_ticks: int, workdir: Path) -> Path:
     """Compile hil/dense_fir.c for the Cortex-M3 (-O2) into an ELF in ``workdir``."""
-    gcc = shutil.which("arm-none-eabi-gcc")
-    if gcc is None:
-        raise RuntimeError("arm-none-eabi-gcc not found: install gcc-arm-none-eabi")
+    gcc = fwbuild.require_tool("arm-none-eabi-gcc", "to compile the dense FIR for the timing comparison")
     ld = workdir / "dense.ld"
     ld.write_text("SECTIONS { . = 0x0; .text : { *(.text*) *(.rodata*) }\n"
                   " . = 0x20000000; .data : { *(.data*) } .bss : { *(.bss*) *(COMMON) } }\n")
@@ -420,9 +418,9 @@ def dense_cost(table: bytes, ring_ticks: int, n_ticks: int = 8) -> dict:
 
 
 def default_elf() -> Path | None:
-    """The LPC1768 ELF of the build tree, if built."""
-    hits = sorted((REPO_ROOT / "build-lpc1768").rglob("*.elf")) if \
-        (REPO_ROOT / "build-lpc1768").is_dir() else []
+    """The LPC1768 ELF of the build tree (:func:`crane_shaper.paths.build_dir`), if built."""
+    tree = paths.build_dir("lpc1768")
+    hits = sorted(tree.rglob("*.elf")) if tree.is_dir() else []
     for h in hits:
         if "lpc1768" in h.name:
             return h
@@ -430,19 +428,15 @@ def default_elf() -> Path | None:
 
 
 def ensure_lpc1768_elf() -> Path:
-    """The LPC1768 ELF of build-lpc1768, brought up to date: configures the tree if it is
-    missing (cmake --preset lpc1768), then cmake --build build-lpc1768 -j2 (a no-op when
-    current). Raises RuntimeError with the build's output when that fails."""
-    cmds = [["cmake", "--build", "build-lpc1768", "-j2"]]
-    if not (REPO_ROOT / "build-lpc1768" / "CMakeCache.txt").is_file():
-        cmds.insert(0, ["cmake", "--preset", "lpc1768"])
-    for cmd in cmds:
-        proc = subprocess.run(cmd, cwd=REPO_ROOT, capture_output=True, text=True)
-        if proc.returncode != 0:
-            raise RuntimeError(f"{' '.join(cmd)} failed:\n{proc.stdout}\n{proc.stderr}")
+    """The LPC1768 ELF of the lpc1768 build tree, brought up to date: configures the tree if it
+    is missing (cmake --preset lpc1768), then cmake --build -j2 (a no-op when current).
+
+    Raises crane_shaper.build.ToolUnavailable (a RuntimeError) when cmake or the ARM toolchain
+    is missing, BuildFailed (also a RuntimeError) with the build's output when it fails."""
+    fwbuild.ensure_built("lpc1768")
     elf = default_elf()
     if elf is None:
-        raise RuntimeError("cmake --build build-lpc1768 produced no *.elf")
+        raise fwbuild.BuildFailed(f"the lpc1768 build produced no *.elf under {paths.build_dir('lpc1768')}")
     return elf
 
 

@@ -8,8 +8,10 @@ run the firmware without hardware:
 * ``native``: engineer C's ``crane_fw_native`` executable, which prints
   ``protocol: /dev/pts/N`` and ``radio: /dev/pts/M``.
 
-When the build tree is missing the firmware is built first with the CMake
-presets of the repository (``cmake --preset P``, ``cmake --build build-P -j2``).
+The firmware is built first when needed, by :func:`crane_shaper.build.ensure_built`
+(the CMake presets of the repository, ``cmake --preset P``, ``cmake --build build-P -j2``;
+from an installed package in the user cache directory); a missing tool (cmake, a compiler,
+QEMU) is an :class:`EmulatorError` whose message ends in the command that installs it.
 
 Example::
 
@@ -21,7 +23,6 @@ from __future__ import annotations
 import os
 import re
 import select
-import shutil
 import signal
 import subprocess
 import threading
@@ -30,7 +31,9 @@ from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
+from crane_shaper import build as fwbuild
+from crane_shaper import paths
+
 
 #: emulator name -> (CMake preset, build directory name)
 EMULATORS: dict[str, tuple[str, str]] = {
@@ -95,22 +98,16 @@ class EmulatedBoard:
         self.close()
 
 
-def _run_build(preset: str, build_dir: Path, target: str | None) -> None:
-    if shutil.which("cmake") is None:
-        raise EmulatorError("cmake is not installed: cannot build the firmware (run scripts/setup.sh)")
-    cmds = [["cmake", "--preset", preset],
-            ["cmake", "--build", str(build_dir), "-j2"] + (["--target", target] if target else [])]
-    for cmd in cmds:
-        proc = subprocess.run(cmd, cwd=REPO_ROOT, capture_output=True, text=True)
-        if proc.returncode != 0:
-            tail = (proc.stdout + proc.stderr).strip().splitlines()[-20:]
-            raise EmulatorError(f"building the {preset} firmware failed ({' '.join(cmd)}):\n"
-                                + "\n".join(tail))
+def _run_build(preset: str, target: str | None) -> None:
+    try:
+        fwbuild.ensure_built(preset, [target] if target else [])
+    except fwbuild.BuildError as exc:
+        raise EmulatorError(str(exc)) from None
 
 
 def find_native_executable(build_dir: Path | None = None) -> Path | None:
     """Path of ``crane_fw_native`` in the native build tree, or None if not built."""
-    build_dir = build_dir or REPO_ROOT / EMULATORS["native"][1]
+    build_dir = build_dir or paths.build_dir(EMULATORS["native"][0])
     if not build_dir.is_dir():
         return None
     hits = sorted(p for p in build_dir.rglob(NATIVE_EXE_NAME)
@@ -120,7 +117,7 @@ def find_native_executable(build_dir: Path | None = None) -> Path | None:
 
 def find_qemu_elf(build_dir: Path | None = None) -> Path | None:
     """The mps2-an385 firmware ELF (``crane_fw_mps2.elf`` in the build tree), or None if not built."""
-    build_dir = build_dir or REPO_ROOT / EMULATORS["qemu"][1]
+    build_dir = build_dir or paths.build_dir(EMULATORS["qemu"][0])
     if not build_dir.is_dir():
         return None
     hits = sorted(p for p in build_dir.rglob(QEMU_ELF_NAME) if p.is_file())
@@ -131,8 +128,7 @@ def ensure_native_executable() -> Path:
     """Return the native board executable, building it (``cmake --preset native``) if missing."""
     exe = find_native_executable()
     if exe is None:
-        preset, bdir = EMULATORS["native"]
-        _run_build(preset, REPO_ROOT / bdir, NATIVE_EXE_NAME)
+        _run_build(EMULATORS["native"][0], NATIVE_EXE_NAME)
         exe = find_native_executable()
     if exe is None:
         raise EmulatorError(f"the native build did not produce {NATIVE_EXE_NAME} under build-native/")
@@ -143,8 +139,7 @@ def ensure_qemu_elf() -> Path:
     """Return the mps2-an385 firmware ELF, building it (``cmake --preset mps2-an385``) if missing."""
     elf = find_qemu_elf()
     if elf is None:
-        preset, bdir = EMULATORS["qemu"]
-        _run_build(preset, REPO_ROOT / bdir, Path(QEMU_ELF_NAME).stem)
+        _run_build(EMULATORS["qemu"][0], Path(QEMU_ELF_NAME).stem)
         elf = find_qemu_elf()
     if elf is None:
         raise EmulatorError(f"the mps2-an385 build did not produce {QEMU_ELF_NAME} under build-mps2-an385/")
@@ -201,7 +196,7 @@ def start_native(exe: Path | None = None, extra_args: list[str] | None = None,
     exe = exe or ensure_native_executable()
     cmd = [str(exe)] + list(extra_args or [])
     proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, cwd=REPO_ROOT)
+                            stderr=subprocess.STDOUT)
     ports = _read_ports(proc, "stdout", _NATIVE_PORT_RE, 1, 2, 2, timeout_s)
     board = EmulatedBoard("native", ports["protocol"], ports.get("radio"), proc, cmd)
     board.start_draining("stdout")
@@ -213,14 +208,16 @@ def start_qemu(elf: Path | None = None, timeout_s: float = 10.0) -> EmulatedBoar
 
     Example: ``board = start_qemu(); board.port  # '/dev/pts/6' (UART0, the protocol)``.
     """
-    if shutil.which("qemu-system-arm") is None:
-        raise EmulatorError("qemu-system-arm is not installed (run scripts/setup.sh)")
+    try:
+        fwbuild.require_tool("qemu-system-arm", "to run the emulated mps2-an385 board")
+    except fwbuild.ToolUnavailable as exc:
+        raise EmulatorError(str(exc)) from None
     elf = elf or ensure_qemu_elf()
     cmd = ["qemu-system-arm", "-M", "mps2-an385", "-display", "none", "-monitor", "none",
            "-kernel", str(elf), "-serial", "pty", "-serial", "pty"]
     # QEMU 7.2 prints "char device redirected to ..." on stdout (older ones on stderr): read both.
     proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, cwd=REPO_ROOT)
+                            stderr=subprocess.STDOUT)
     ports = _read_ports(proc, "stdout", _QEMU_PORT_RE, 2, 1, 2, timeout_s)
     board = EmulatedBoard("qemu", ports["serial0"], ports.get("serial1"), proc, cmd)
     board.start_draining("stdout")

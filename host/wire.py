@@ -15,6 +15,7 @@ Example::
 """
 from __future__ import annotations
 
+import binascii
 import json
 import os
 import struct
@@ -36,7 +37,9 @@ def _find_spec() -> Path:
     env = os.environ.get("CRANE_WIRE_JSON")
     if env:
         return Path(env)
-    return Path(__file__).resolve().parent.parent / "firmware" / "spec" / "wire.json"
+    from crane_shaper.paths import wire_spec_path  # the checkout's, else the wheel's copy
+
+    return wire_spec_path()
 
 
 SPEC_PATH: Path = _find_spec()
@@ -78,15 +81,13 @@ def error_name(code: int) -> str:
 def crc16(data: bytes) -> int:
     """CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF, no reflection, no final xor).
 
+    The standard library's ``binascii.crc_hqx`` is this CRC (the XMODEM one, started at 0xFFFF);
+    tests/firmware/test_fw_wire.py checks it against the catalogue value and the firmware's C.
+
     >>> hex(crc16(b"123456789"))
     '0x29b1'
     """
-    crc = 0xFFFF
-    for b in bytes(data):
-        crc ^= b << 8
-        for _ in range(8):
-            crc = ((crc << 1) ^ 0x1021) & 0xFFFF if crc & 0x8000 else (crc << 1) & 0xFFFF
-    return crc
+    return binascii.crc_hqx(bytes(data), 0xFFFF)
 
 
 def crc32(data: bytes) -> int:
