@@ -40,6 +40,7 @@ from shapers import Band, InfeasibleSpecError, ShaperError, bands_from_modes, wo
 if TYPE_CHECKING:
     from shapers import QuantizedShaper, Shaper
 
+from crane_shaper import add_version_argument
 from host import wire
 from host.device import (Device, DeviceError, DeviceRejected, NoSuchPort, NotAnswering,
                          TABLE_ACTIVE, TABLE_STAGING)
@@ -653,6 +654,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "(or into a firmware image).",
         epilog="Exit codes: " + "; ".join(f"{c.value} {c.name}" for c in ExitCode),
     )
+    add_version_argument(p)
     src = p.add_argument_group(
         "what to cancel (at most one of --modes, --band, --crane; none: the Table 1 crane "
         f"'{DEFAULT_CRANE}' with --insensitivity {DEFAULT_CRANE_INSENSITIVITY:g} "

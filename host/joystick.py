@@ -38,6 +38,7 @@ from typing import Any, Iterable, Iterator
 
 import numpy as np
 
+from crane_shaper import add_version_argument
 from host import joystick_profiles as profiles
 from host import xbee
 from host.wire import encode_joystick
@@ -278,6 +279,7 @@ def main(argv: list[str] | None = None) -> int:
     """Command-line entry (see the module docstring)."""
     ap = argparse.ArgumentParser(prog="python -m host.joystick",
                                  description="Send joystick samples through an XBee module.")
+    add_version_argument(ap)
     ap.add_argument("--port", required=True, help="serial device of the XBee (a pty of host.link_emulator, /dev/ttyUSB0)")
     ap.add_argument("--rate-hz", type=float, default=200.0, help="samples per second (default 200)")
     src = ap.add_mutually_exclusive_group()

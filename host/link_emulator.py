@@ -79,6 +79,7 @@ import tty
 from dataclasses import dataclass, field
 from typing import Any, Callable, Protocol
 
+from crane_shaper import add_version_argument
 from host import xbee
 from host.channel import Channel, GilbertElliott
 
@@ -921,6 +922,7 @@ def build_channel(args: argparse.Namespace) -> Channel:
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry: run the emulator until killed or --duration s."""
     ap = argparse.ArgumentParser(prog="python -m host.link_emulator", description=__doc__.split("\n")[0])
+    add_version_argument(ap)
     ap.add_argument("--a", default="pty",
                     help="module A endpoint: pty | open:PATH | tcp-server:PORT | tcp-client:HOST:PORT")
     ap.add_argument("--b", default="pty", help="module B endpoint (same forms)")

@@ -14,6 +14,8 @@ from typing import Sequence
 
 import numpy as np
 
+from crane_shaper import add_version_argument
+
 __all__ = ["main"]
 
 
@@ -187,6 +189,7 @@ def _cmd_bands(args) -> int:
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m plant", description="Crane dynamics: modes, simulation, identification.")
+    add_version_argument(p)
     sub = p.add_subparsers(dest="cmd", required=True)
 
     def crane_args(sp):

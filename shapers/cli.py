@@ -14,6 +14,8 @@ import json
 import sys
 from typing import Sequence
 
+from crane_shaper import add_version_argument
+
 from . import closed
 from .closed import EI_MAX_DAMPING
 from .core import Band, InfeasibleSpecError, Shaper, ShaperError, bands_from_modes, worst_vibration
@@ -231,6 +233,7 @@ def build_parser() -> argparse.ArgumentParser:
                        f"{EXIT_BAD_INPUT} bad input, {EXIT_INFEASIBLE} infeasible spec (prints the best "
                        f"worst-case V), {EXIT_DESIGN_FAILED} other design failure (e.g. ei/ei2/ei3 "
                        f"beyond their damping range)")
+    add_version_argument(p)
     sub = p.add_subparsers(dest="cmd", required=True, parser_class=_Parser)
 
     d = sub.add_parser("design", help="design a shaper")
