@@ -153,6 +153,233 @@ static void power_cut_at_every_byte(void **st)
     assert_true(old_seen > 0 && new_seen > 0);
 }
 
+
+/* ---- a port whose flash work stops the tick (as the LPC1768's IAP calls do) ----
+ * The core must queue a COMMIT's flash work and run it only while the net is at rest. The
+ * drivers below record the net as the erase and program calls find it. */
+static tdev_t *g_stall_dev;
+static unsigned g_moving_flash_calls, g_flash_calls;
+
+static int net_moving(const fw_device_t *d)
+{
+    return fw_device_state(d) != WIRE_STATE_QUALIFY || fw_device_input(d) != 0 || fw_device_output(d) != 0;
+}
+
+static int (*g_ram_erase)(void *, unsigned);
+static int (*g_ram_program)(void *, unsigned, uint32_t, const uint8_t *, uint32_t);
+
+static int watched_erase(void *ctx, unsigned slot)
+{
+    g_flash_calls++;
+    g_moving_flash_calls += (unsigned)net_moving(&g_stall_dev->dev);
+    return g_ram_erase(ctx, slot);
+}
+
+static int watched_program(void *ctx, unsigned slot, uint32_t off, const uint8_t *d, uint32_t n)
+{
+    g_flash_calls++;
+    g_moving_flash_calls += (unsigned)net_moving(&g_stall_dev->dev);
+    return g_ram_program(ctx, slot, off, d, n);
+}
+
+/* Boot t on its RAM flash (kept as it is) with flash_stalls_tick set. */
+static void tdev_boot_stalling(tdev_t *t)
+{
+    fw_native_port_ram(&t->np, t->flash, SLOT, TICK_US);
+    g_ram_erase = t->np.port.flash_erase;
+    g_ram_program = t->np.port.flash_program;
+    t->np.port.flash_erase = watched_erase;
+    t->np.port.flash_program = watched_program;
+    t->np.port.flash_stalls_tick = 1u;
+    g_stall_dev = t;
+    g_flash_calls = g_moving_flash_calls = 0u;
+    fw_device_init(&t->dev, &t->np.port);
+}
+
+static void tick_with(tdev_t *t, int16_t u)
+{
+    fw_device_joystick(&t->dev, u);
+    fw_device_tick(&t->dev);
+}
+
+/* Stage tab and send its COMMIT (seq); returns the COMMIT reply's length at once, -1 if none. */
+static int stage_and_commit(tdev_t *t, const uint8_t *tab, uint32_t len, uint8_t seq, uint8_t *rep)
+{
+    uint8_t req[260];
+    put16(req, 0);
+    memcpy(req + 2, tab, len);
+    assert_true(transact(t, WIRE_CMD_WRITE_TABLE, (uint8_t)(seq - 1), req, 2 + len, rep) >= 1);
+    assert_int_equal(rep[0], WIRE_ERR_OK);
+    put16(req, len);
+    put32(req + 2, ref_crc32(tab, len - 4));
+    return transact(t, WIRE_CMD_COMMIT, seq, req, 6, rep);
+}
+
+/* One main-loop pass: poll, then the reply to (cmd, seq) among the queued bytes: its payload
+ * length (payload copied to rep), -1 if none came. */
+static int poll_for(tdev_t *t, uint8_t cmd, uint8_t seq, uint8_t *rep)
+{
+    fw_device_poll(&t->dev);
+    uint8_t out[600];
+    uint32_t got = fw_device_tx_take(&t->dev, out, sizeof out);
+    for (uint32_t i = 0; i + 6 <= got; i += out[i + 1] + 4u) {
+        if (out[i + 2] == (uint8_t)(cmd | 0x80) && out[i + 3] == seq) {
+            memcpy(rep, out + i + 4, out[i + 1] - 2u);
+            return (int)(out[i + 1] - 2u);
+        }
+    }
+    return -1;
+}
+
+static void commit_while_moving_waits_for_rest(void **st)
+{
+    (void)st;
+    uint8_t a[200], b[200], rep[64];
+    uint32_t la = table_a(a, 1), lb = table_b(b, 2);
+    memset(&T, 0, sizeof T);
+    memset(T.flash, 0xFF, sizeof T.flash);
+    tdev_boot_stalling(&T);
+    /* At rest: the flash work runs in the same poll, the reply comes at once. */
+    assert_true(stage_and_commit(&T, a, la, 2, rep) >= 1);
+    assert_int_equal(rep[0], WIRE_ERR_OK);
+    assert_int_equal(g_flash_calls, 2); /* one erase, one program */
+    for (int k = 0; k < 25 && fw_device_active_sequence(&T.dev) != 1; k++) {
+        tick_with(&T, 0);
+    }
+    assert_int_equal(fw_device_active_sequence(&T.dev), 1);
+    /* Moving (table A: Q 20, last delay 20): the COMMIT of B is queued, nothing touches flash. */
+    for (int k = 0; k < 30; k++) {
+        tick_with(&T, 8000);
+    }
+    assert_int_equal(fw_device_state(&T.dev), WIRE_STATE_SHAPE);
+    g_flash_calls = 0u;
+    assert_int_equal(stage_and_commit(&T, b, lb, 4, rep), -1);
+    /* A STATUS sent behind it waits too (the host waits for the COMMIT reply first). */
+    uint8_t f[16];
+    feed_serial(&T, f, make_frame(f, WIRE_CMD_STATUS, 5, NULL, 0));
+    int k = 0;
+    for (; k < 100; k++) {
+        tick_with(&T, 8000);
+        assert_int_equal(fw_device_poll(&T.dev), 0);
+        assert_int_equal(fw_device_tx_take(&T.dev, rep, sizeof rep), 0);
+    }
+    assert_int_equal(g_flash_calls, 0);
+    /* Released at tick r: back in QUALIFY with zero output at r + Q + last delay = r + 40. */
+    int rest_at = -1;
+    for (k = 0; k < 60; k++) {
+        tick_with(&T, 0);
+        int moving = net_moving(&T.dev);
+        fw_device_poll(&T.dev);
+        if (g_flash_calls) {
+            assert_false(moving);
+            rest_at = k;
+            break;
+        }
+    }
+    assert_int_equal(rest_at, 40);
+    assert_int_equal(g_moving_flash_calls, 0);
+    /* The COMMIT reply first (slot 1, sequence 2), then the STATUS reply, in order. */
+    uint8_t out[200];
+    uint32_t got = fw_device_tx_take(&T.dev, out, sizeof out);
+    assert_true(got >= 2u * 6u);
+    assert_int_equal(out[2], WIRE_CMD_COMMIT | 0x80);
+    assert_int_equal(out[3], 4);
+    assert_int_equal(out[4], WIRE_ERR_OK);
+    assert_int_equal(out[5], 1);
+    assert_int_equal(out[6] | (out[7] << 8), 2);
+    uint32_t second = out[1] + 4u;
+    assert_int_equal(out[second + 2], WIRE_CMD_STATUS | 0x80);
+    assert_int_equal(out[second + 3], 5);
+    assert_memory_equal(T.flash + SLOT, b, lb);
+    assert_int_equal(fw_device_pending(&T.dev), 1);
+}
+
+static void commit_gives_up_after_the_idle_wait(void **st)
+{
+    (void)st;
+    uint8_t a[200], rep[64];
+    uint32_t la = table_a(a, 1);
+    const uint32_t limit = FW_FLASH_IDLE_WAIT_US / TICK_US; /* 400 ticks */
+    memset(&T, 0, sizeof T);
+    memset(T.flash, 0xFF, sizeof T.flash);
+    tdev_boot_stalling(&T);
+    for (int k = 0; k < 5; k++) {
+        tick_with(&T, -5000);
+    }
+    assert_int_equal(stage_and_commit(&T, a, la, 2, rep), -1);
+    for (uint32_t k = 0; k < limit; k++) {
+        tick_with(&T, -5000);
+        fw_device_poll(&T.dev);
+        assert_int_equal(fw_device_tx_take(&T.dev, rep, sizeof rep), 0);
+    }
+    tick_with(&T, -5000);
+    uint8_t out[64];
+    fw_device_poll(&T.dev);
+    uint32_t got = fw_device_tx_take(&T.dev, out, sizeof out);
+    assert_int_equal(got, 7); /* a status-only reply */
+    assert_int_equal(out[2], WIRE_CMD_COMMIT | 0x80);
+    assert_int_equal(out[3], 2);
+    assert_int_equal(out[4], WIRE_ERR_FLASH_ERROR);
+    assert_int_equal(g_flash_calls, 0);
+    assert_int_equal(fw_device_last_error(&T.dev), WIRE_ERR_FLASH_ERROR);
+    assert_int_equal(fw_device_pending(&T.dev), 0);
+    assert_int_equal(fw_device_active_slot(&T.dev), 0xFF);
+    /* Nothing was queued any more: the same COMMIT again, at rest, goes through. */
+    for (int k = 0; k < 30; k++) {
+        tick_with(&T, 0);
+    }
+    uint8_t req[6];
+    put16(req, la);
+    put32(req + 2, ref_crc32(a, la - 4));
+    assert_true(transact(&T, WIRE_CMD_COMMIT, 9, req, 6, rep) >= 1);
+    assert_int_equal(rep[0], WIRE_ERR_OK);
+    assert_int_equal(g_moving_flash_calls, 0);
+}
+
+/* A COMMIT deferred while moving, then a power cut at every byte of its programming once at
+ * rest: after the reboot the old table or the new one, whole. */
+static void deferred_commit_power_cut_leaves_old_or_new(void **st)
+{
+    (void)st;
+    uint8_t a[200], b[200], rep[64];
+    uint32_t la = table_a(a, 5), lb = table_b(b, 6);
+    unsigned old_seen = 0, new_seen = 0;
+    for (uint32_t cut = 0; cut <= lb + 1; cut++) {
+        memset(&T, 0, sizeof T);
+        memset(T.flash, 0xFF, sizeof T.flash);
+        tdev_boot_stalling(&T);
+        assert_true(stage_and_commit(&T, a, la, 2, rep) >= 1 && rep[0] == WIRE_ERR_OK);
+        for (int k = 0; k < 25; k++) {
+            tick_with(&T, 0);
+        }
+        for (int k = 0; k < 30; k++) {
+            tick_with(&T, 7000);
+        }
+        assert_int_equal(stage_and_commit(&T, b, lb, 4, rep), -1);
+        fw_native_flash_cut_after(&T.np, (int32_t)cut);
+        int r = -1;
+        for (int k = 0; k < 200 && r < 0; k++) {
+            tick_with(&T, k < 20 ? 7000 : 0);
+            r = poll_for(&T, WIRE_CMD_COMMIT, 4, rep);
+        }
+        assert_true(r >= 1);
+        assert_true(rep[0] == WIRE_ERR_OK || rep[0] == WIRE_ERR_FLASH_ERROR);
+        assert_int_equal(rep[0] == WIRE_ERR_OK, cut >= lb);
+        assert_int_equal(g_moving_flash_calls, 0);
+        fw_native_flash_cut_after(&T.np, -1);
+        tdev_boot(&T);
+        uint32_t seq = fw_device_active_sequence(&T.dev);
+        if (cut < lb) {
+            assert_int_equal(seq, 5);
+            old_seen++;
+        } else {
+            assert_int_equal(seq, 6);
+            new_seen++;
+        }
+    }
+    assert_true(old_seen > 0 && new_seen > 0);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -160,6 +387,9 @@ int main(void)
         cmocka_unit_test(boot_picks_newest_valid_slot),
         cmocka_unit_test(commit_goes_to_idle_slot_and_swaps_when_idle),
         cmocka_unit_test(power_cut_at_every_byte),
+        cmocka_unit_test(commit_while_moving_waits_for_rest),
+        cmocka_unit_test(commit_gives_up_after_the_idle_wait),
+        cmocka_unit_test(deferred_commit_power_cut_leaves_old_or_new),
     };
     return cmocka_run_group_tests_name("store", tests, NULL, NULL);
 }

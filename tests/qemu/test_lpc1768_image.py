@@ -8,7 +8,8 @@ the image's own Cortex-M3 code is executed in Unicorn:
 - WRITE_TABLE + COMMIT through the serial protocol with a Python model of the IAP ROM (prepare,
   erase, copy RAM to flash, with their argument rules), checking the exact IAP call sequence,
   the slot contents, the reboot choice, the driver's refusal to reprogram a flash line, and the
-  erase's wait for an idle net with its 2 s limit.
+  core's deferral of a COMMIT's flash work until the net is at rest (the port reports that its
+  IAP calls stop the tick), with its 2 s limit.
 """
 from __future__ import annotations
 
@@ -325,38 +326,78 @@ def test_flash_program_refuses_to_reprogram_a_line(image) -> None:
     assert bytes(cpu.uc.mem_read(0x5000, 4096)) == b"\xff" * 4096
 
 
-def test_erase_waits_for_an_idle_net_and_gives_up(image) -> None:
-    """A COMMIT while the crane moves: the erase waits (2 s of cycle counter), then FLASH_ERROR."""
+IDLE_WAIT_S = 2.0  # documented limit of a COMMIT's wait for rest (docs/ports.md, docs/firmware.md)
+
+
+def _tick(cpu: Cm3, dev: int, u: int) -> None:
+    cpu.call("fw_device_joystick", dev, u)
+    cpu.call("TIMER0_IRQHandler")
+
+
+def _poll(cpu: Cm3, dev: int) -> list:
+    """One main-loop pass: fw_device_poll, then every reply it queued."""
+    return _protocol(cpu, dev, b"")
+
+
+def _stage_and_commit(cpu: Cm3, dev: int, img: bytes, seq: int) -> list:
+    """WRITE_TABLE (answered at once), then COMMIT; returns the replies the COMMIT gave at once."""
+    (name, rep), = _protocol(cpu, dev, wire.encode_request("WRITE_TABLE", seq, offset=0, data=img))
+    assert (name, rep["status"]) == ("WRITE_TABLE", 0)
+    return _protocol(cpu, dev, wire.encode_request("COMMIT", seq + 1, length=len(img), crc32=table.table_crc(img)))
+
+
+def test_commit_while_moving_waits_for_rest_and_gives_up(image) -> None:
+    """A COMMIT while the crane moves: no IAP call while the net moves (an erase would stop the
+    tick with the DAC held), and FLASH_ERROR once it has waited 2 s of ticks."""
     cpu = Cm3(image)
     rom = IapRom(cpu)
-    cycles = [0]
+    cpu.call("crane_timing_setup")
+    dev = image["symbols"]["g_dev"][0]
+    (name, info), = _protocol(cpu, dev, wire.encode_request("INFO", 1))
+    limit_ticks = round(IDLE_WAIT_S * 1e6 / info["tick_us"])  # 400 at 5 ms
+    for _ in range(3):
+        _tick(cpu, dev, 9000)
+    assert cpu.call("fw_device_state", dev) == wire.STATES["SHAPE"]
+    t1 = table.encode_table([0, 5], [16384, 16384], qualify_ticks=0, sequence=4)
+    assert _stage_and_commit(cpu, dev, t1, 30) == [], "the COMMIT must wait, not answer"
+    for k in range(limit_ticks):
+        _tick(cpu, dev, 9000)
+        assert _poll(cpu, dev) == [], f"answered after {k + 1} ticks, before the 2 s limit"
+    _tick(cpu, dev, 9000)
+    (name, rep), = _poll(cpu, dev)
+    assert (name, rep["status"]) == ("COMMIT", wire.ERRORS["FLASH_ERROR"])
+    assert rom.calls == [], "no IAP call may start while the net is busy"
+    assert cpu.call("fw_device_active_slot", dev) == 0xFF
+    # The device still works: the next request is answered at once, and reports the error.
+    (name, rep), = _protocol(cpu, dev, wire.encode_request("STATUS", 40))
+    assert (name, rep["status"], rep["pending"]) == ("STATUS", 0, 0)
+    assert rep["last_error"] == wire.ERRORS["FLASH_ERROR"]
 
-    def advance_clock(uc, access, address, size, value, user_data) -> None:
-        cycles[0] += 10_000_000  # each read of DWT_CYCCNT: ~0.1 s at 96 MHz
-        uc.mem_write(0xE0001004, struct.pack("<I", cycles[0] & 0xFFFFFFFF))
 
-    cpu.uc.hook_add(UC_HOOK_MEM_READ, advance_clock, begin=0xE0001004, end=0xE0001007)
-    # The wait step sleeps (wfi), which would stop Unicorn: make it return at once instead.
-    wait_step = image["symbols"]["lpc1768_service_while_waiting"][0] & ~1  # no Thumb bit
-    waits = [0]
-
-    def skip_sleep(uc, address, size, user_data) -> None:
-        waits[0] += 1
-        uc.reg_write(UC_ARM_REG_PC, uc.reg_read(UC_ARM_REG_LR))
-
-    cpu.uc.hook_add(UC_HOOK_CODE, skip_sleep, begin=wait_step, end=wait_step)
+def test_commit_while_moving_runs_once_the_net_is_at_rest(image) -> None:
+    """A COMMIT while the crane moves is programmed at the first main-loop pass after the net
+    came to rest (state QUALIFY, input and output zero), then answered and swapped in."""
+    cpu = Cm3(image)
+    rom = IapRom(cpu)
     cpu.call("crane_timing_setup")
     dev = image["symbols"]["g_dev"][0]
     for _ in range(3):
-        cpu.call("fw_device_joystick", dev, 9000)
-        cpu.call("TIMER0_IRQHandler")
-    assert cpu.call("fw_device_state", dev) == wire.STATES["SHAPE"]
+        _tick(cpu, dev, -12000)
     t1 = table.encode_table([0, 5], [16384, 16384], qualify_ticks=0, sequence=4)
-    rep = _commit(cpu, dev, t1, 30)
-    assert rep["status"] == wire.ERRORS["FLASH_ERROR"]
-    assert 10 <= waits[0] <= 30, f"{waits[0]} wait steps for a 2 s limit at ~0.1 s per read"
-    assert not any(c[0] == 52 for c in rom.calls), "no erase may start while the net is busy"
-    assert cpu.call("fw_device_active_slot", dev) == 0xFF
+    assert _stage_and_commit(cpu, dev, t1, 50) == []
+    for _ in range(50):
+        _tick(cpu, dev, -12000)
+        assert _poll(cpu, dev) == [] and rom.calls == []
+    _tick(cpu, dev, 0)  # release: the default table (one tap, qualify 0) is at rest at once
+    assert (cpu.call("fw_device_state", dev), cpu.call("fw_device_output", dev)) == (wire.STATES["QUALIFY"], 0)
+    assert rom.calls == []
+    (name, rep), = _poll(cpu, dev)
+    assert (name, rep["status"], rep["slot"], rep["sequence"]) == ("COMMIT", 0, 0, 4)
+    assert [c[0] for c in rom.calls] == [50, 52, 50, 51]
+    assert bytes(cpu.uc.mem_read(0x4000, len(t1))) == t1
+    for _ in range(7):  # swapped in once no accepted sample is younger than Q + last delay = 5
+        _tick(cpu, dev, 0)
+    assert cpu.call("fw_device_active_sequence", dev) == 4
 
 
 class Uart:

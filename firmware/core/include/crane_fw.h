@@ -39,10 +39,12 @@ extern "C" {
 #endif
 
 /* ------------------------------------------------------------------------
- * Board services a port provides. Only the flash functions are called
- * outside the tick; nothing here is called from the tick except dac_write.
- * Any pointer may be NULL where the board lacks the service (then the core
- * keeps the table in RAM only, or skips the DAC).
+ * Board services a port provides: hardware drivers and board facts, no
+ * policy. The flash functions are called from the main loop only
+ * (fw_device_init, fw_device_poll); dac_write (once) and timer_now (at the
+ * start and at the end) are called from the tick. Any pointer may be NULL
+ * where the board lacks the service (then the core keeps the table in RAM
+ * only, skips the DAC, or skips the overrun check).
  * ---------------------------------------------------------------------- */
 typedef struct fw_port {
     void *ctx;
@@ -60,6 +62,12 @@ typedef struct fw_port {
     uint32_t timer_per_tick;
     uint8_t board;          /* a wire.json board id */
     uint32_t tick_us;       /* the board's tick period in microseconds */
+    /* 1 when an erase or program stops the tick (interrupts masked while the
+     * flash is busy, the DAC holding its last value). The core then starts the
+     * flash work of a COMMIT only while the net is at rest (state QUALIFY,
+     * input and output zero), waiting for that up to FW_FLASH_IDLE_WAIT_US
+     * (fw_device_def.h) of ticks before it answers FLASH_ERROR. */
+    uint8_t flash_stalls_tick;
 } fw_port_t;
 
 /* The whole device state. Its full definition lives in fw_device_def.h so a
@@ -104,8 +112,10 @@ void fw_device_set_api_mode(fw_device_t *dev, uint8_t api_mode);
  * here; complete frames are executed by fw_device_poll. */
 void fw_device_serial_byte(fw_device_t *dev, uint8_t byte);
 
-/* Main-loop work: execute received protocol frames, program flash for a
- * COMMIT. Never called from the tick. Returns the number of frames handled. */
+/* Main-loop work: execute received protocol frames, and run the flash work a
+ * COMMIT queued once the port allows it (see fw_port_t.flash_stalls_tick);
+ * while that work waits, later frames wait behind it. Never called from the
+ * tick. Returns the number of frames handled. */
 int fw_device_poll(fw_device_t *dev);
 
 /* Take up to max bytes queued for the protocol UART (replies, telemetry).
@@ -122,7 +132,7 @@ int16_t  fw_device_output(const fw_device_t *dev);       /* shaped output of the
 uint32_t fw_device_ticks(const fw_device_t *dev);
 uint32_t fw_device_counter(const fw_device_t *dev, unsigned which); /* FW_COUNTER_* */
 uint32_t fw_device_active_sequence(const fw_device_t *dev);
-uint8_t  fw_device_active_slot(const fw_device_t *dev);  /* 0, 1 or 0xFF (default) */
+uint8_t  fw_device_active_slot(const fw_device_t *dev);  /* 0, 1 or 0xFF: built-in default, no slot */
 uint8_t  fw_device_pending(const fw_device_t *dev);
 uint8_t  fw_device_last_error(const fw_device_t *dev);
 

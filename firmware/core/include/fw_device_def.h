@@ -12,8 +12,9 @@
  *   - radio RX ISR:    xbee parser, radio mailbox, radio counters.
  *   - protocol RX ISR: rx ring head, rx overflow count.
  *   - main loop (fw_device_poll, fw_device_joystick, fw_device_tx_take):
- *                      frame assembly, staging, pending table, reply queue,
- *                      counter bases (RESET_COUNTERS), queue tails.
+ *                      frame assembly, staging, queued flash work, pending
+ *                      table, reply queue, counter bases (RESET_COUNTERS),
+ *                      queue tails.
  * Single-producer single-consumer rings publish with one aligned 32-bit store.
  */
 #ifndef FW_DEVICE_DEF_H
@@ -47,6 +48,17 @@
 #define FW_XBEE_MAX_DATA 112u
 /* The built-in default link timeout: 100 ms. */
 #define FW_DEFAULT_LINK_TIMEOUT_US 100000u
+/* How long a COMMIT waits for the net to come to rest on a port whose flash work stops the
+ * tick (fw_port_t.flash_stalls_tick), counted in ticks of the device: 2 s, then FLASH_ERROR. */
+#ifndef FW_FLASH_IDLE_WAIT_US
+#define FW_FLASH_IDLE_WAIT_US 2000000u
+#endif
+
+/* Sentinels. */
+#define FW_SLOT_NONE 0xFFu              /* slot_of: a table in no flash slot (the built-in default) */
+#define FW_TICKS_SATURATED 0xFFFFFFFFu  /* quiet, sample_age: longer ago than a uint32_t counts */
+/* tx_src: the queue whose frame fw_device_tx_take is sending. */
+enum { FW_TX_SRC_NONE = 0, FW_TX_SRC_REPLY = 1, FW_TX_SRC_TELEM = 2 };
 
 /* One table in its parsed form, as the tick reads it. */
 typedef struct fw_taps {
@@ -85,7 +97,7 @@ struct fw_device {
     uint16_t image_len[2];
     volatile uint8_t active_idx;
     volatile uint8_t pending;       /* 1: taps[!active_idx] waits for an idle tick */
-    uint8_t slot_of[2];             /* flash slot (0, 1) of each table, 0xFF = built-in */
+    uint8_t slot_of[2];             /* flash slot (0, 1) of each table, FW_SLOT_NONE = built-in */
 
     /* The net and the delay line (tick). */
     int16_t ring[CRANE_RING_TICKS];
@@ -94,7 +106,8 @@ struct fw_device {
     uint8_t run_accepted;           /* the current run reached qualify_ticks */
     uint8_t idle;                   /* nothing accepted in flight: a table may be swapped */
     uint16_t drain_left;            /* ticks until the last tap has passed the last accepted sample */
-    uint32_t quiet;                 /* ticks since the last accepted nonzero sample was written */
+    uint32_t quiet;                 /* ticks since the last accepted nonzero sample was written
+                                       (saturating at FW_TICKS_SATURATED) */
     uint32_t zero_from, zero_to;    /* ticks [from, to) of spurious input still to be zeroed as the
                                        read side reaches them; empty when equal */
     uint8_t state;                  /* wire.json states */
@@ -108,7 +121,7 @@ struct fw_device {
     uint16_t radio_seen;
     uint16_t bench_seen;
     int16_t held;                   /* last valid sample */
-    uint32_t sample_age;            /* ticks since the last valid sample (saturating) */
+    uint32_t sample_age;            /* ticks since the last valid sample (saturating at FW_TICKS_SATURATED) */
     uint8_t link_up;
 
     /* Counters: each written by one context; RESET_COUNTERS moves the base. */
@@ -134,13 +147,18 @@ struct fw_device {
     uint8_t staging[FW_TABLE_MAX_BYTES];
     uint16_t staged_len;
     uint8_t last_error;
+    /* Flash work of an accepted COMMIT, waiting until the port allows it (fw_device_poll). */
+    uint8_t flash_queued;           /* 1: staging waits to be programmed into flash_slot */
+    uint8_t flash_slot;             /* the slot not in force */
+    uint8_t flash_req_seq;          /* SEQ of the COMMIT request, for its reply */
+    uint32_t flash_since;           /* tick count when the work was queued */
 
     /* TX: replies (poll -> tx_take) and telemetry (tick -> tx_take). */
     uint8_t tx_reply[FW_TX_REPLY_BYTES];
     volatile uint32_t txr_head, txr_tail;
     uint8_t tx_telem[FW_TX_TELEM_BYTES];
     volatile uint32_t txt_head, txt_tail;
-    uint8_t tx_src;                 /* 0 none, 1 reply, 2 telemetry: frame being sent */
+    uint8_t tx_src;                 /* FW_TX_SRC_*: the queue of the frame being sent */
     uint16_t tx_left;               /* bytes of that frame still to send */
 
     /* Radio. */

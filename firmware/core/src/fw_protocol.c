@@ -1,6 +1,8 @@
 /*
  * fw_protocol.c - the serial protocol of wire.json "serial": framing, commands,
- * the table staging buffer and COMMIT into the idle flash slot.
+ * the table staging buffer and COMMIT into the idle flash slot (queued, and run
+ * by fw_device_poll only while the net is at rest where the port's flash work
+ * stops the tick).
  *
  * fw_device_serial_byte (RX ISR) only stores the byte in a bounded RX ring
  * (an overflow loses the byte and counts in serial_dropped). fw_device_poll
@@ -165,17 +167,29 @@ static void cmd_commit(fw_device_t *dev, uint8_t seq, const uint8_t *req)
         return;
     }
     unsigned act = dev->active_idx;
-    unsigned other = act ^ 1u;
     uint32_t tseq = fw_ld32(dev->staging + WIRE_TABLE_HDR_OFF_SEQUENCE);
     uint8_t act_slot = dev->slot_of[act];
-    if (act_slot != 0xFFu && tseq <= dev->taps[act].sequence) {
+    if (act_slot != FW_SLOT_NONE && tseq <= dev->taps[act].sequence) {
         reply_status(dev, WIRE_CMD_COMMIT, seq, WIRE_ERR_BAD_SEQUENCE);
         return;
     }
-    unsigned slot = act_slot == 0u ? 1u : 0u;
-    err = program_slot(dev, slot, dev->staging, len);
+    /* Accepted: the flash work is queued; fw_device_poll runs it (flash_service) and replies. */
+    dev->flash_slot = act_slot == 0u ? 1u : 0u;
+    dev->flash_req_seq = seq;
+    dev->flash_since = dev->tick;
+    dev->flash_queued = 1u;
+}
+
+/* The flash work of an accepted COMMIT: program the staged table into the slot not in force,
+ * make it the pending table (the tick swaps it in when idle) and reply. Main loop only. */
+static void commit_run(fw_device_t *dev)
+{
+    const uint32_t len = dev->staged_len;
+    const unsigned slot = dev->flash_slot;
+    const unsigned other = dev->active_idx ^ 1u;
+    int err = program_slot(dev, slot, dev->staging, len);
     if (err != WIRE_ERR_OK) {
-        reply_status(dev, WIRE_CMD_COMMIT, seq, err);
+        reply_status(dev, WIRE_CMD_COMMIT, dev->flash_req_seq, err);
         return;
     }
     memcpy(dev->image[other], dev->staging, len);
@@ -186,8 +200,36 @@ static void cmd_commit(fw_device_t *dev, uint8_t seq, const uint8_t *req)
     uint8_t p[WIRE_COMMIT_REP_SIZE];
     p[WIRE_COMMIT_REP_OFF_STATUS] = WIRE_ERR_OK;
     p[WIRE_COMMIT_REP_OFF_SLOT] = (uint8_t)slot;
-    fw_st32(p + WIRE_COMMIT_REP_OFF_SEQUENCE, tseq);
-    reply(dev, WIRE_CMD_COMMIT, seq, p, sizeof p);
+    fw_st32(p + WIRE_COMMIT_REP_OFF_SEQUENCE, dev->taps[other].sequence);
+    reply(dev, WIRE_CMD_COMMIT, dev->flash_req_seq, p, sizeof p);
+}
+
+/* Nothing in motion: state QUALIFY, input and output zero (the DAC at zero speed). */
+static int net_at_rest(const fw_device_t *dev)
+{
+    return dev->state == WIRE_STATE_QUALIFY && dev->input == 0 && dev->output == 0;
+}
+
+/* The policy "flash work only at rest" for ports whose flash work stops the tick: run the
+ * queued COMMIT now if allowed, answer FLASH_ERROR once it has waited more than
+ * FW_FLASH_IDLE_WAIT_US of ticks. Returns 1 while the work still waits (then no other frame
+ * runs: staging must stay as committed, and the host waits for this reply anyway), else 0. */
+static int flash_service(fw_device_t *dev)
+{
+    if (!dev->flash_queued) {
+        return 0;
+    }
+    if (dev->port.flash_stalls_tick && !net_at_rest(dev)) {
+        if (dev->tick - dev->flash_since <= FW_FLASH_IDLE_WAIT_US / dev->tick_us) {
+            return 1;
+        }
+        dev->flash_queued = 0u;
+        reply_status(dev, WIRE_CMD_COMMIT, dev->flash_req_seq, WIRE_ERR_FLASH_ERROR);
+        return 0;
+    }
+    dev->flash_queued = 0u;
+    commit_run(dev);
+    return 0;
 }
 
 static void cmd_status(fw_device_t *dev, uint8_t seq)
@@ -311,6 +353,9 @@ int fw_device_poll(fw_device_t *dev)
         return 0;
     }
     for (;;) {
+        if (flash_service(dev) != 0) {
+            break; /* a COMMIT waits for the net to come to rest; the frames behind it wait too */
+        }
         if (dev->frame_len > 0u && dev->frame[0] != WIRE_SERIAL_SYNC) {
             discard(dev, 0u); /* noise between frames, not counted */
             continue;

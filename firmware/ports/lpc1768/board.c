@@ -1,5 +1,6 @@
 /*
- * board.c - LPC1768 clock, peripherals, DAC and the IAP flash driver behind fw_port_t.
+ * board.c - LPC1768 clock, peripherals, DAC, cycle counter and the IAP flash driver. Hardware
+ * only: no device, no policy; main.c puts these drivers into the fw_port_t of the core.
  *
  * Flash programming through the IAP ROM (UM10360 ch. 32):
  * - While the ROM erases or programs, the flash cannot be read, and the vector table and every
@@ -7,9 +8,8 @@
  *   erase takes about 100 ms and a 256-byte page about 1 ms: ticks are not serviced meanwhile
  *   (TIMER0 keeps counting; one tick interrupt stays pending, the others are lost; the core's
  *   overrun check sees the late tick through the DWT cycle counter and counts it). The DAC keeps
- *   its last value, so the erase is only started when the net is idle (state QUALIFY, input and
- *   output zero): lpc1768_flash_erase waits up to LPC1768_IDLE_WAIT_MS for that (ticks keep
- *   running while it waits) and fails otherwise, which the core reports as FLASH_ERROR.
+ *   its last value. That is the board fact main.c reports as fw_port_t.flash_stalls_tick; the
+ *   core then runs a COMMIT's flash work only while the net is at rest.
  * - "Copy RAM to flash" writes whole 256-byte pages from word-aligned RAM; the driver merges the
  *   new bytes into a RAM copy of the page and writes the page. Bytes outside the request are
  *   rewritten with their current contents (unchanged cells). Flash bits only go 1 -> 0, and a
@@ -24,15 +24,11 @@
 #include "board.h"
 #include "lpc1768_regs.h"
 
-#define LPC1768_IDLE_WAIT_MS 2000u
 #define IAP_CMD_PREPARE 50u
 #define IAP_CMD_COPY 51u
 #define IAP_CMD_ERASE 52u
 #define IAP_CMD_SUCCESS 0u
 #define FLASH_LINE 16u
-
-extern fw_device_t g_dev; /* main.c */
-void lpc1768_service_while_waiting(void); /* main.c: sleep until the next interrupt */
 
 volatile uint32_t lpc1768_iap_last_status;
 
@@ -72,27 +68,11 @@ static uint32_t slot_sector(unsigned slot)
     return slot == 0u ? LPC1768_SLOT_A_SECTOR : LPC1768_SLOT_B_SECTOR;
 }
 
-/* True when the net has nothing in motion: safe to stop ticking for an erase. */
-static int device_idle(const fw_device_t *dev)
+int lpc1768_flash_erase(void *ctx, unsigned slot)
 {
-    return fw_device_state(dev) == WIRE_STATE_QUALIFY && fw_device_input(dev) == 0 &&
-           fw_device_output(dev) == 0;
-}
-
-static int lpc1768_flash_erase(void *ctx, unsigned slot)
-{
-    const fw_device_t *dev = (const fw_device_t *)ctx;
+    (void)ctx;
     if (slot > 1u) {
         return -1;
-    }
-    /* Wait (bounded by the cycle counter, ticks still running) for the net to be idle. */
-    const uint32_t start = DWT_CYCCNT;
-    const uint32_t limit = LPC1768_CCLK_HZ / 1000u * LPC1768_IDLE_WAIT_MS;
-    while (dev != NULL && !device_idle(dev)) {
-        if ((uint32_t)(DWT_CYCCNT - start) > limit) {
-            return -1;
-        }
-        lpc1768_service_while_waiting();
     }
     const uint32_t sector = slot_sector(slot);
     if (iap_call(IAP_CMD_PREPARE, sector, sector, 0u, 0u) != IAP_CMD_SUCCESS) {
@@ -110,7 +90,7 @@ static int lpc1768_flash_erase(void *ctx, unsigned slot)
     return 0;
 }
 
-static int lpc1768_flash_program(void *ctx, unsigned slot, uint32_t offset, const uint8_t *data,
+int lpc1768_flash_program(void *ctx, unsigned slot, uint32_t offset, const uint8_t *data,
                                  uint32_t len)
 {
     static uint32_t page_words[LPC1768_IAP_PAGE / 4u]; /* IAP source: word-aligned RAM */
@@ -169,13 +149,13 @@ static int lpc1768_flash_program(void *ctx, unsigned slot, uint32_t offset, cons
     return 0;
 }
 
-static const uint8_t *lpc1768_flash_read(void *ctx, unsigned slot)
+const uint8_t *lpc1768_flash_read(void *ctx, unsigned slot)
 {
     (void)ctx;
     return slot > 1u ? NULL : slot_base(slot);
 }
 
-static void lpc1768_dac_write(void *ctx, int16_t command_q15)
+void lpc1768_dac_write(void *ctx, int16_t command_q15)
 {
     (void)ctx;
     DAC_CR = lpc1768_dac_code(command_q15) << 6; /* VALUE bits 15:6, BIAS 0 */
@@ -186,28 +166,10 @@ void lpc1768_dac_zero(void)
     DAC_CR = lpc1768_dac_code(0) << 6;
 }
 
-static uint32_t lpc1768_timer_now(void *ctx)
+uint32_t lpc1768_timer_now(void *ctx)
 {
     (void)ctx;
     return DWT_CYCCNT; /* free-running at CCLK: 480000 counts per tick */
-}
-
-static const fw_port_t lpc1768_port_def = {
-    .ctx = &g_dev,
-    .slot_size = LPC1768_SLOT_SIZE,
-    .flash_erase = lpc1768_flash_erase,
-    .flash_program = lpc1768_flash_program,
-    .flash_read = lpc1768_flash_read,
-    .dac_write = lpc1768_dac_write,
-    .timer_now = lpc1768_timer_now,
-    .timer_per_tick = LPC1768_CYCLES_PER_TICK,
-    .board = WIRE_BOARD_LPC1768,
-    .tick_us = LPC1768_TICK_US,
-};
-
-const fw_port_t *lpc1768_port(void)
-{
-    return &lpc1768_port_def;
 }
 
 static void pll0_feed(void)

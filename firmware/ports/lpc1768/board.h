@@ -1,13 +1,11 @@
 /*
- * board.h - the LPC1768 board layer: clock, tick timer, the two UARTs, the DAC and the IAP flash
- * slots, and the fw_port_t the core runs on.
+ * board.h - the LPC1768 board layer: clock, tick timer, the two UARTs, the DAC, the cycle counter
+ * and the IAP flash slots. Hardware drivers only; the device and its fw_port_t live in main.c.
  */
 #ifndef LPC1768_BOARD_H
 #define LPC1768_BOARD_H
 
 #include <stdint.h>
-
-#include "crane_fw.h"
 
 #define LPC1768_CCLK_HZ 96000000u       /* PLL0: 12 MHz crystal x 24 / 3 */
 #define LPC1768_TICK_US 5000u           /* one fw_device_tick every 5 ms */
@@ -22,9 +20,14 @@
 extern const uint8_t crane_taps_slot_a[LPC1768_SLOT_SIZE];
 extern const uint8_t crane_taps_slot_b[LPC1768_SLOT_SIZE];
 
-/* The port of this board: flash slots through IAP, DAC, DWT cycle counter for overrun detection.
- * Building it touches no register. */
-const fw_port_t *lpc1768_port(void);
+/* The drivers main.c puts into the core's fw_port_t (the ctx argument is not used). Each touches
+ * only its hardware. flash_erase and flash_program mask interrupts for every IAP ROM call (about
+ * 100 ms per sector erase, 1 ms per 256-byte page): the tick stops meanwhile. */
+int lpc1768_flash_erase(void *ctx, unsigned slot);
+int lpc1768_flash_program(void *ctx, unsigned slot, uint32_t offset, const uint8_t *data, uint32_t len);
+const uint8_t *lpc1768_flash_read(void *ctx, unsigned slot);
+void lpc1768_dac_write(void *ctx, int16_t command_q15);
+uint32_t lpc1768_timer_now(void *ctx); /* DWT cycle counter: LPC1768_CYCLES_PER_TICK per tick */
 
 /* Clock: PLL0 to 96 MHz from the 12 MHz crystal; flash accelerator at 5 clocks; peripheral
  * clocks: TIMER0 = CCLK, UART0/UART1/DAC = CCLK/4 = 24 MHz. Returns 0, or -1 if the crystal or
@@ -45,9 +48,6 @@ static inline uint32_t lpc1768_dac_code(int16_t command_q15)
 {
     return ((uint32_t)((int32_t)command_q15 + 32768)) >> 6;
 }
-
-/* Copy .data and zero .bss (the reset handler's memory setup; startup.c). */
-void lpc1768_init_memory(void);
 
 /* Status code of the last IAP call (0 = CMD_SUCCESS), for a debugger. */
 extern volatile uint32_t lpc1768_iap_last_status;

@@ -1,21 +1,28 @@
 /*
- * main.c - the mbed LPC1768 firmware: the device, its interrupt handlers and the main loop.
+ * main.c - the mbed LPC1768 firmware: the device, its port, its interrupt handlers and the main
+ * loop. This file owns the device (g_dev) and builds the fw_port_t from the board drivers of
+ * board.c; board.c knows neither the device nor the core's policies.
  *
- * Interrupts (all at one NVIC priority, so they never preempt one another):
+ * Interrupts (all at one NVIC priority, so they never preempt one another; prototypes in
+ * handlers.h, placed in the vector table by startup.c):
  *   TIMER0_IRQHandler  every 5 ms: acknowledge MR0, fw_device_tick(&g_dev) (which writes the DAC)
  *   UART0_IRQHandler   protocol UART (USB serial, /dev/ttyACM0 on the host): every received byte
  *                      -> fw_device_serial_byte; a THRE interrupt only wakes the main loop
  *   UART1_IRQHandler   XBee UART: every received byte -> fw_device_radio_byte
- * Main loop: fw_device_poll (protocol commands, flash programming for COMMIT), then moves the
- * bytes of fw_device_tx_take into the UART0 FIFO, then sleeps (wfi) until the next interrupt.
+ * Main loop: fw_device_poll (protocol commands; the flash work of a COMMIT, which the core runs
+ * only while the net is at rest because an IAP call stops the tick), then moves the bytes of
+ * fw_device_tx_take into the UART0 FIFO, then sleeps (wfi) until the next interrupt. A COMMIT
+ * waiting for rest does not block the loop: ticks, telemetry and the UARTs go on meanwhile.
  *
  * crane_timing_setup() is for cycle counting under an emulator (hil/timing.py): it sets up the
  * memory and g_dev exactly like reset does, but touches no clock or peripheral register.
  */
+#include <stddef.h>
 #include <stdint.h>
 
 #include "board.h"
 #include "crane_fw.h"
+#include "handlers.h"
 
 #ifndef CRANE_XBEE_API_MODE
 #define CRANE_XBEE_API_MODE 2 /* XBee AP=2 (escaped); the build sets it (CMake CRANE_XBEE_API_MODE) */
@@ -24,6 +31,21 @@
 #include "lpc1768_regs.h"
 
 fw_device_t g_dev;
+
+/* The board's services and facts for the core. Building it touches no register. */
+static const fw_port_t g_port = {
+    .ctx = NULL,
+    .slot_size = LPC1768_SLOT_SIZE,
+    .flash_erase = lpc1768_flash_erase,
+    .flash_program = lpc1768_flash_program,
+    .flash_read = lpc1768_flash_read,
+    .dac_write = lpc1768_dac_write,
+    .timer_now = lpc1768_timer_now,
+    .timer_per_tick = LPC1768_CYCLES_PER_TICK,
+    .board = WIRE_BOARD_LPC1768,
+    .tick_us = LPC1768_TICK_US,
+    .flash_stalls_tick = 1u, /* IAP calls run with interrupts masked (board.c) */
+};
 
 static volatile uint32_t g_wake;        /* set by every handler: the main loop has work */
 static uint8_t g_tx_buf[64];            /* bytes taken from the core, not yet in the FIFO */
@@ -96,26 +118,17 @@ static void sleep_until_interrupt(void)
     __asm volatile("cpsie i" ::: "memory");
 }
 
-/* Called by the flash driver (inside fw_device_poll) while it waits for the net to become idle:
- * only sleeps; the UART is not drained from inside the core's poll, so telemetry queued
- * meanwhile may be dropped (and counted) by the core. */
-void lpc1768_service_while_waiting(void)
-{
-    g_wake = 0u;
-    sleep_until_interrupt();
-}
-
 void crane_timing_setup(void)
 {
     lpc1768_init_memory();
-    (void)fw_device_init(&g_dev, lpc1768_port());
+    (void)fw_device_init(&g_dev, &g_port);
     fw_device_set_api_mode(&g_dev, CRANE_XBEE_API_MODE);
 }
 
 int main(void)
 {
     (void)lpc1768_clock_init();
-    (void)fw_device_init(&g_dev, lpc1768_port());
+    (void)fw_device_init(&g_dev, &g_port);
     fw_device_set_api_mode(&g_dev, CRANE_XBEE_API_MODE);
     lpc1768_peripherals_init();
     for (;;) {

@@ -8,17 +8,12 @@
 #include <stdint.h>
 
 #include "board.h"
+#include "handlers.h"
 
+/* Linker script symbols (lpc1768.ld). */
 extern uint32_t __data_start, __data_end, __data_load, __bss_start, __bss_end, __stack_top;
 
-int main(void);
-void Reset_Handler(void);
-void Default_Handler(void);
-
-/* Handlers the firmware defines in main.c; any other interrupt lands in Default_Handler. */
-void TIMER0_IRQHandler(void);
-void UART0_IRQHandler(void);
-void UART1_IRQHandler(void);
+/* The handlers are declared in handlers.h; any interrupt without one lands in Default_Handler. */
 
 typedef void (*vector_t)(void);
 

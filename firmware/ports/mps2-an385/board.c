@@ -1,5 +1,5 @@
 /*
- * board.c - mps2-an385 port services and peripheral set-up (QEMU).
+ * board.c - mps2-an385 (QEMU) drivers and peripheral set-up; no device, no policy.
  */
 #include <stddef.h>
 #include <stdint.h>
@@ -15,7 +15,7 @@ static uint8_t *slot_base(unsigned slot)
     return slot == 0u ? crane_taps_slot_a : crane_taps_slot_b;
 }
 
-static int mps2_flash_erase(void *ctx, unsigned slot)
+int mps2_flash_erase(void *ctx, unsigned slot)
 {
     (void)ctx;
     if (slot > 1u) {
@@ -28,7 +28,7 @@ static int mps2_flash_erase(void *ctx, unsigned slot)
     return 0;
 }
 
-static int mps2_flash_program(void *ctx, unsigned slot, uint32_t offset, const uint8_t *data, uint32_t len)
+int mps2_flash_program(void *ctx, unsigned slot, uint32_t offset, const uint8_t *data, uint32_t len)
 {
     (void)ctx;
     if (slot > 1u || data == NULL || offset > MPS2_SLOT_SIZE || len > MPS2_SLOT_SIZE - offset) {
@@ -41,13 +41,13 @@ static int mps2_flash_program(void *ctx, unsigned slot, uint32_t offset, const u
     return 0;
 }
 
-static const uint8_t *mps2_flash_read(void *ctx, unsigned slot)
+const uint8_t *mps2_flash_read(void *ctx, unsigned slot)
 {
     (void)ctx;
     return slot > 1u ? NULL : slot_base(slot);
 }
 
-static void mps2_dac_write(void *ctx, int16_t command_q15)
+void mps2_dac_write(void *ctx, int16_t command_q15)
 {
     (void)ctx;
     mps2_dac_last = command_q15;
@@ -59,28 +59,10 @@ uint32_t mps2_clock_now(void)
     return ~TIMER_VALUE(TIMER0_BASE);
 }
 
-static uint32_t mps2_timer_now(void *ctx)
+uint32_t mps2_timer_now(void *ctx)
 {
     (void)ctx;
     return mps2_clock_now();
-}
-
-static const fw_port_t mps2_port_def = {
-    .ctx = NULL,
-    .slot_size = MPS2_SLOT_SIZE,
-    .flash_erase = mps2_flash_erase,
-    .flash_program = mps2_flash_program,
-    .flash_read = mps2_flash_read,
-    .dac_write = mps2_dac_write,
-    .timer_now = mps2_timer_now,
-    .timer_per_tick = MPS2_CLOCKS_PER_TICK,
-    .board = WIRE_BOARD_MPS2_AN385,
-    .tick_us = MPS2_TICK_US,
-};
-
-const fw_port_t *mps2_port(void)
-{
-    return &mps2_port_def;
 }
 
 static void uart_init(uint32_t base, uint32_t ctrl)

@@ -1,13 +1,12 @@
 /*
  * board.h - the mps2-an385 (QEMU) board layer: SysTick tick, CMSDK UART0/UART1, a CMSDK timer as
- * free-running clock, the taps-table slots in reserved code memory, and the fw_port_t.
+ * free-running clock, the taps-table slots in reserved code memory. Hardware drivers only; the
+ * device and its fw_port_t live in main.c (and selftest.c).
  */
 #ifndef MPS2_BOARD_H
 #define MPS2_BOARD_H
 
 #include <stdint.h>
-
-#include "crane_fw.h"
 
 #define MPS2_TICK_US 5000u
 #define MPS2_CLOCKS_PER_TICK (25000000u / 1000000u * MPS2_TICK_US) /* 125000 */
@@ -20,10 +19,16 @@
 extern uint8_t crane_taps_slot_a[MPS2_SLOT_SIZE];
 extern uint8_t crane_taps_slot_b[MPS2_SLOT_SIZE];
 
-/* The board's port. The "flash" behaves like NOR flash: erase sets a slot to 0xFF, program can
- * only clear bits (stored = old & new), so a core that programs without erasing is caught by
- * its own verify. dac_write records the value (there is no DAC). */
-const fw_port_t *mps2_port(void);
+/* The drivers main.c (and selftest.c) put into the core's fw_port_t; ctx is not used. The
+ * "flash" behaves like NOR flash: erase sets a slot to 0xFF, program can only clear bits
+ * (stored = old & new), so a core that programs without erasing is caught by its own verify;
+ * it is RAM in QEMU, so flash work does not stop the tick. dac_write records the value (there
+ * is no DAC). */
+int mps2_flash_erase(void *ctx, unsigned slot);
+int mps2_flash_program(void *ctx, unsigned slot, uint32_t offset, const uint8_t *data, uint32_t len);
+const uint8_t *mps2_flash_read(void *ctx, unsigned slot);
+void mps2_dac_write(void *ctx, int16_t command_q15);
+uint32_t mps2_timer_now(void *ctx); /* mps2_clock_now: MPS2_CLOCKS_PER_TICK per tick */
 
 /* The last value dac_write received and the number of calls. */
 extern volatile int16_t mps2_dac_last;
@@ -43,8 +48,5 @@ void mps2_peripherals_init(void);
  * the UART handlers. */
 void mps2_systick_start(void);
 void mps2_systick_stop(void);
-
-/* Copy .data and zero .bss (startup.c). */
-void mps2_init_memory(void);
 
 #endif /* MPS2_BOARD_H */

@@ -1,5 +1,6 @@
 /*
  * main.c - the mps2-an385 firmware (crane_fw_mps2.elf) for QEMU: the same core as the LPC1768.
+ * This file owns the device (g_dev) and builds its fw_port_t from the drivers of board.c.
  *
  *   SysTick_Handler  every 5 ms: fw_device_tick(&g_dev)
  *   UART0RX_Handler  protocol UART: received bytes -> fw_device_serial_byte
@@ -17,9 +18,25 @@
 #define CRANE_XBEE_API_MODE 2 /* XBee AP=2 (escaped); the build sets it (CMake CRANE_XBEE_API_MODE) */
 #endif
 #include "fw_device_def.h"
+#include "handlers.h"
 #include "mps2_regs.h"
 
 fw_device_t g_dev;
+
+/* The board's services and facts for the core. */
+static const fw_port_t g_port = {
+    .ctx = NULL,
+    .slot_size = MPS2_SLOT_SIZE,
+    .flash_erase = mps2_flash_erase,
+    .flash_program = mps2_flash_program,
+    .flash_read = mps2_flash_read,
+    .dac_write = mps2_dac_write,
+    .timer_now = mps2_timer_now,
+    .timer_per_tick = MPS2_CLOCKS_PER_TICK,
+    .board = WIRE_BOARD_MPS2_AN385,
+    .tick_us = MPS2_TICK_US,
+    .flash_stalls_tick = 0u, /* the slots are RAM in QEMU: flash work never stops the tick */
+};
 
 static volatile uint32_t g_wake;
 static uint8_t g_tx_buf[64];
@@ -76,7 +93,7 @@ static void uart0_tx_pump(void)
 
 int main(void)
 {
-    (void)fw_device_init(&g_dev, mps2_port());
+    (void)fw_device_init(&g_dev, &g_port);
     fw_device_set_api_mode(&g_dev, CRANE_XBEE_API_MODE);
     mps2_peripherals_init();
     mps2_systick_start();

@@ -31,10 +31,25 @@
 #include "board.h"
 #include "crane_fw.h"
 #include "fw_device_def.h"
+#include "handlers.h"
 #include "mps2_regs.h"
 #include "semihost.h"
 
 static fw_device_t g_dev;  /* the device the SysTick handler runs */
+/* The board's services and facts for the core, as main.c builds them. */
+static const fw_port_t g_port = {
+    .ctx = NULL,
+    .slot_size = MPS2_SLOT_SIZE,
+    .flash_erase = mps2_flash_erase,
+    .flash_program = mps2_flash_program,
+    .flash_read = mps2_flash_read,
+    .dac_write = mps2_dac_write,
+    .timer_now = mps2_timer_now,
+    .timer_per_tick = MPS2_CLOCKS_PER_TICK,
+    .board = WIRE_BOARD_MPS2_AN385,
+    .tick_us = MPS2_TICK_US,
+    .flash_stalls_tick = 0u, /* the slots are RAM in QEMU: flash work never stops the tick */
+};
 /* Initialised data: its value reaches RAM only through the reset handler's .data copy (QEMU
  * loads the ELF at the load addresses, i.e. the image in code memory). */
 static volatile uint32_t g_data_probe[2] = {0x12345678u, 0x9ABCDEF0u};
@@ -346,7 +361,7 @@ static void test_store(void)
 {
     uint8_t img1[FW_TABLE_MAX_BYTES], img2[FW_TABLE_MAX_BYTES];
     const uint32_t len1 = encode(img1, &T1), len2 = encode(img2, &T2);
-    const fw_port_t *port = mps2_port();
+    const fw_port_t *port = &g_port;
     uint8_t slot = 0xEEu;
 
     /* Erased slots: the built-in default table. */
@@ -497,7 +512,7 @@ static void test_systick(void)
     for (uint32_t i = 0; i < SYSTICK_TICKS; i++) {
         u[i] = held;
     }
-    check_eq(fw_device_init(&g_dev, mps2_port()), WIRE_ERR_OK, "boot T1 for the SysTick run");
+    check_eq(fw_device_init(&g_dev, &g_port), WIRE_ERR_OK, "boot T1 for the SysTick run");
     fw_device_joystick(&g_dev, held); /* held for every tick (link timeout 400 ticks) */
     const uint32_t dac0 = mps2_dac_writes;
     g_systick_count = 0u;

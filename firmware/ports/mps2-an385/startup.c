@@ -6,13 +6,10 @@
  */
 #include <stdint.h>
 
-#include "board.h"
+#include "handlers.h"
 
+/* Linker script symbols (mps2.ld). */
 extern uint32_t __data_start, __data_end, __data_load, __bss_start, __bss_end, __stack_top;
-
-int main(void);
-void Reset_Handler(void);
-void Default_Handler(void);
 
 #define WEAK_HANDLER(name) void name(void) __attribute__((weak, alias("Default_Handler")))
 WEAK_HANDLER(NMI_Handler);

@@ -73,6 +73,7 @@ const fw_port_t *fw_native_port_ram(fw_native_port_t *np, uint8_t *mem, uint32_t
     np->port.dac_write = ram_dac;
     np->port.board = WIRE_BOARD_NATIVE;
     np->port.tick_us = tick_us ? tick_us : WIRE_TICK_DEFAULT_PERIOD_US;
+    np->port.flash_stalls_tick = 0u; /* RAM flash: erase and program never stop the tick */
     np->flash.mem = mem;
     np->flash.slot_size = slot_size;
     np->flash.budget = -1;
