@@ -61,13 +61,14 @@ typedef struct fw_port {
     uint32_t (*timer_now)(void *ctx);
     uint32_t timer_per_tick;
     uint8_t board;          /* a wire.json board id */
-    uint32_t tick_us;       /* the board's tick period in microseconds */
     /* 1 when an erase or program stops the tick (interrupts masked while the
      * flash is busy, the DAC holding its last value). The core then starts the
      * flash work of a COMMIT only while the net is at rest (state QUALIFY,
      * input and output zero), waiting for that up to FW_FLASH_IDLE_WAIT_US
-     * (fw_device_def.h) of ticks before it answers FLASH_ERROR. */
+     * (fw_device_def.h) of ticks before it answers FLASH_ERROR. (Placed in the
+     * padding after board: the struct keeps its size.) */
     uint8_t flash_stalls_tick;
+    uint32_t tick_us;       /* the board's tick period in microseconds */
 } fw_port_t;
 
 /* The whole device state. Its full definition lives in fw_device_def.h so a

@@ -147,11 +147,6 @@ struct fw_device {
     uint8_t staging[FW_TABLE_MAX_BYTES];
     uint16_t staged_len;
     uint8_t last_error;
-    /* Flash work of an accepted COMMIT, waiting until the port allows it (fw_device_poll). */
-    uint8_t flash_queued;           /* 1: staging waits to be programmed into flash_slot */
-    uint8_t flash_slot;             /* the slot not in force */
-    uint8_t flash_req_seq;          /* SEQ of the COMMIT request, for its reply */
-    uint32_t flash_since;           /* tick count when the work was queued */
 
     /* TX: replies (poll -> tx_take) and telemetry (tick -> tx_take). */
     uint8_t tx_reply[FW_TX_REPLY_BYTES];
@@ -163,6 +158,13 @@ struct fw_device {
 
     /* Radio. */
     fw_xbee_t xbee;
+
+    /* Flash work of an accepted COMMIT, waiting until the port allows it (fw_device_poll).
+     * Last in the struct, so the offsets of the fields the tick reads stay as they were. */
+    uint8_t flash_queued;           /* 1: staging waits to be programmed into flash_slot */
+    uint8_t flash_slot;             /* the slot not in force */
+    uint8_t flash_req_seq;          /* SEQ of the COMMIT request, for its reply */
+    uint32_t flash_since;           /* tick count when the work was queued */
 };
 
 #define FW_DEVICE_MAGIC 0x43524E45u /* "ENRC" */
