@@ -76,9 +76,9 @@ int fw_device_init(fw_device_t *dev, const fw_port_t *port)
 
     uint8_t *def = dev->image[1]; /* scratch for the default image */
     uint16_t dlen = fw_table_default(def, dev->tick_us);
-    use_table(dev, 0u, def, dlen, 0xFFu);
+    use_table(dev, 0u, def, dlen, FW_SLOT_NONE);
     memset(dev->image[1], 0, sizeof dev->image[1]);
-    dev->slot_of[1] = 0xFFu;
+    dev->slot_of[1] = FW_SLOT_NONE;
 
     int result = WIRE_ERR_FLASH_ERROR;
     int best = -1;
@@ -115,9 +115,9 @@ int fw_device_init(fw_device_t *dev, const fw_port_t *port)
     dev->active_idx = 0u;
     dev->pending = 0u;
     dev->state = WIRE_STATE_QUALIFY;
-    dev->quiet = 0xFFFFFFFFu;
+    dev->quiet = FW_TICKS_SATURATED;
     dev->idle = 1u;
-    dev->sample_age = 0xFFFFFFFFu;
+    dev->sample_age = FW_TICKS_SATURATED;
     dev->telem_decim = 1u;
     dev->xbee.api_mode = 2u;
     dev->last_error = (uint8_t)result;
@@ -212,18 +212,18 @@ uint32_t fw_device_tx_take(fw_device_t *dev, uint8_t *buf, uint32_t max)
         return 0u;
     }
     while (n < max) {
-        if (dev->tx_src == 0u) {
+        if (dev->tx_src == FW_TX_SRC_NONE) {
             if (dev->txr_head != dev->txr_tail) {
-                dev->tx_src = 1u;
+                dev->tx_src = FW_TX_SRC_REPLY;
                 dev->tx_left = (uint16_t)(dev->tx_reply[(dev->txr_tail + 1u) & (FW_TX_REPLY_BYTES - 1u)] + 4u);
             } else if (dev->txt_head != dev->txt_tail) {
-                dev->tx_src = 2u;
+                dev->tx_src = FW_TX_SRC_TELEM;
                 dev->tx_left = (uint16_t)(dev->tx_telem[(dev->txt_tail + 1u) & (FW_TX_TELEM_BYTES - 1u)] + 4u);
             } else {
                 break;
             }
         }
-        if (dev->tx_src == 1u) {
+        if (dev->tx_src == FW_TX_SRC_REPLY) {
             uint32_t tail = dev->txr_tail;
             while (n < max && dev->tx_left > 0u) {
                 buf[n++] = dev->tx_reply[tail++ & (FW_TX_REPLY_BYTES - 1u)];
@@ -239,13 +239,40 @@ uint32_t fw_device_tx_take(fw_device_t *dev, uint8_t *buf, uint32_t max)
             dev->txt_tail = tail;
         }
         if (dev->tx_left == 0u) {
-            dev->tx_src = 0u;
+            dev->tx_src = FW_TX_SRC_NONE;
         }
     }
     return n;
 }
 
-/* ---------------- the tick ---------------- */
+/* ---------------- the tick ----------------
+ * fw_device_tick runs its documented phases (docs/firmware.md, "The tick") in order, each a
+ * static inline helper with one call site, so the compiler folds them back into one function:
+ * timing (late start), swap, read input, qualify, convolve, state, output, telemetry, timing
+ * (long tick). */
+
+/* Timing, at the start: the overrun check "started late" (more than 1/8 period after the
+ * previous start: the previous tick ran long or the timer was held off); the start time is
+ * kept in last_start. Only with a timer (timer_now and timer_per_tick). */
+static inline void tick_timing_start(fw_device_t *dev, uint8_t *overrun)
+{
+    uint32_t t0 = dev->port.timer_now(dev->port.ctx);
+    uint32_t per = dev->port.timer_per_tick;
+    if (dev->have_last_start && (uint32_t)(t0 - dev->last_start) > per + per / 8u) {
+        *overrun = 1u;
+    }
+    dev->last_start = t0;
+    dev->have_last_start = 1u;
+}
+
+/* Timing, at the end: the overrun check "ran longer than one period" (since last_start). */
+static inline void tick_timing_end(fw_device_t *dev, uint8_t *overrun)
+{
+    uint32_t t1 = dev->port.timer_now(dev->port.ctx);
+    if ((uint32_t)(t1 - dev->last_start) > dev->port.timer_per_tick) {
+        *overrun = 1u;
+    }
+}
 
 static void swap_table(fw_device_t *dev)
 {
@@ -263,7 +290,22 @@ static void swap_table(fw_device_t *dev)
     dev->pending = 0u;
 }
 
-static int16_t read_input(fw_device_t *dev, const fw_taps_t *t)
+/* Swap: a pending table comes into force when the net was idle at the end of the last tick,
+ * no spurious sample is left to zero, and no accepted sample is younger than the new table's
+ * qualify time plus its last delay. */
+static inline void tick_swap(fw_device_t *dev)
+{
+    if (dev->pending && dev->idle && dev->zero_from == dev->zero_to) {
+        const fw_taps_t *next = &dev->taps[dev->active_idx ^ 1u]; /* one read of the volatile index */
+        if (dev->quiet > (uint32_t)next->qualify_ticks + next->max_delay) {
+            swap_table(dev);
+        }
+    }
+}
+
+/* Read input: the newest mailbox sample is held; stale after link_timeout_ticks (a link loss,
+ * counted once); inside the deadband it reads 0. */
+static inline int16_t tick_read_input(fw_device_t *dev, const fw_taps_t *t)
 {
     uint32_t bm = dev->bench_mail;
     uint32_t rm = dev->radio_mail;
@@ -281,7 +323,7 @@ static int16_t read_input(fw_device_t *dev, const fw_taps_t *t)
     if (fresh) {
         dev->sample_age = 0u;
         dev->link_up = 1u;
-    } else if (dev->sample_age != 0xFFFFFFFFu) {
+    } else if (dev->sample_age != FW_TICKS_SATURATED) {
         dev->sample_age++;
     }
     int16_t x = 0;
@@ -298,39 +340,12 @@ static int16_t read_input(fw_device_t *dev, const fw_taps_t *t)
     return x;
 }
 
-int16_t fw_device_tick(fw_device_t *dev)
+/* Qualify, on the write side: x (already in ring[n]) extends or ends the current run; a run
+ * that reaches q ticks is accepted, one that ends before is spurious. */
+static inline void tick_qualify(fw_device_t *dev, int16_t x, uint32_t n, uint32_t q)
 {
-    if (dev == NULL || dev->magic != FW_DEVICE_MAGIC) {
-        return 0;
-    }
-    uint32_t t0 = 0u;
-    uint8_t overrun = 0u;
-    if (dev->port.timer_now != NULL && dev->port.timer_per_tick != 0u) {
-        t0 = dev->port.timer_now(dev->port.ctx);
-        uint32_t per = dev->port.timer_per_tick;
-        if (dev->have_last_start && (uint32_t)(t0 - dev->last_start) > per + per / 8u) {
-            overrun = 1u; /* started late: the previous tick ran long or the timer was held off */
-        }
-        dev->last_start = t0;
-        dev->have_last_start = 1u;
-    }
-
-    if (dev->pending && dev->idle && dev->zero_from == dev->zero_to &&
-        dev->quiet > (uint32_t)dev->taps[dev->active_idx ^ 1u].qualify_ticks +
-                         dev->taps[dev->active_idx ^ 1u].max_delay) {
-        swap_table(dev);
-    }
-    const fw_taps_t *t = &dev->taps[dev->active_idx];
-    const uint32_t q = t->qualify_ticks;
-    const uint32_t n = dev->tick;
-
-    int16_t x = read_input(dev, t);
-    dev->input = x;
-    dev->ring[n & FW_RING_MASK] = x;
-
-    /* Qualification of the write side. */
     if (x != 0) {
-        if (dev->run_len < 0xFFFFu) {
+        if (dev->run_len < UINT16_MAX) { /* saturating */
             dev->run_len++;
         }
         if (!dev->run_accepted && dev->run_len >= q) {
@@ -338,7 +353,7 @@ int16_t fw_device_tick(fw_device_t *dev)
         }
         if (dev->run_accepted) {
             dev->quiet = 0u;
-        } else if (dev->quiet != 0xFFFFFFFFu) {
+        } else if (dev->quiet != FW_TICKS_SATURATED) {
             dev->quiet++;
         }
     } else {
@@ -357,13 +372,16 @@ int16_t fw_device_tick(fw_device_t *dev)
         }
         dev->run_len = 0u;
         dev->run_accepted = 0u;
-        if (dev->quiet != 0xFFFFFFFFu) {
+        if (dev->quiet != FW_TICKS_SATURATED) {
             dev->quiet++;
         }
     }
+}
 
-    /* Sparse convolution on the read side r = n - q. */
-    const uint32_t r = n - q;
+/* Convolve, on the read side r = n - q: zero a spurious sample reached for the first time,
+ * then y = round(sum_i g_i * ring[r - d_i] / 2^15) (see the header comment). */
+static inline int16_t tick_convolve(fw_device_t *dev, const fw_taps_t *t, uint32_t r)
+{
     if ((uint32_t)(r - dev->zero_from) < (uint32_t)(dev->zero_to - dev->zero_from)) {
         dev->ring[r & FW_RING_MASK] = 0; /* a spurious sample, reached for the first time */
         if (r + 1u == dev->zero_to) {
@@ -376,8 +394,13 @@ int16_t fw_device_tick(fw_device_t *dev)
     }
     /* |acc| < 2^30 (see the header comment): the biased value is in [0, 2^31). */
     uint64_t biased = (uint64_t)(acc + ((int64_t)1 << 30) + ((int64_t)1 << 14));
-    int16_t y = (int16_t)((int32_t)(uint32_t)(biased >> 15) - (int32_t)32768);
+    return (int16_t)((int32_t)(uint32_t)(biased >> 15) - (int32_t)32768);
+}
 
+/* State: SHAPE while accepted input is read, DRAIN until the last tap has passed it, else
+ * QUALIFY; and whether the net is idle for a swap at the next tick. */
+static inline void tick_state(fw_device_t *dev, const fw_taps_t *t, uint32_t r)
+{
     if (dev->ring[r & FW_RING_MASK] != 0) {
         dev->state = WIRE_STATE_SHAPE;
         dev->drain_left = t->max_delay;
@@ -387,13 +410,21 @@ int16_t fw_device_tick(fw_device_t *dev)
     } else {
         dev->state = WIRE_STATE_QUALIFY;
     }
-    dev->idle = (uint8_t)(dev->run_len == 0u && dev->quiet > q + t->max_delay);
-    dev->output = y;
-    dev->tick = n + 1u;
+    dev->idle = (uint8_t)(dev->run_len == 0u && dev->quiet > (uint32_t)t->qualify_ticks + t->max_delay);
+}
 
+/* Output: the shaped command to the DAC. */
+static inline void tick_output(fw_device_t *dev, int16_t y)
+{
     if (dev->port.dac_write != NULL) {
         dev->port.dac_write(dev->port.ctx, y);
     }
+}
+
+/* Telemetry: every telem_decim-th tick one sample (tick, state, input, output) is queued;
+ * a full queue drops it, counted. */
+static inline void tick_telemetry(fw_device_t *dev, uint32_t n, int16_t x, int16_t y)
+{
     if (dev->telem_on) {
         if (++dev->telem_count >= dev->telem_decim) {
             uint8_t p[WIRE_TELEMETRY_SAMPLE_SIZE];
@@ -407,12 +438,39 @@ int16_t fw_device_tick(fw_device_t *dev)
             }
         }
     }
+}
 
-    if (dev->port.timer_now != NULL && dev->port.timer_per_tick != 0u) {
-        uint32_t t1 = dev->port.timer_now(dev->port.ctx);
-        if ((uint32_t)(t1 - t0) > dev->port.timer_per_tick) {
-            overrun = 1u; /* ran longer than one period */
-        }
+int16_t fw_device_tick(fw_device_t *dev)
+{
+    if (dev == NULL || dev->magic != FW_DEVICE_MAGIC) {
+        return 0;
+    }
+    const int timed = dev->port.timer_now != NULL && dev->port.timer_per_tick != 0u;
+    uint8_t overrun = 0u;
+    if (timed) {
+        tick_timing_start(dev, &overrun);
+    }
+
+    tick_swap(dev);
+    const fw_taps_t *t = &dev->taps[dev->active_idx];
+    const uint32_t n = dev->tick;           /* the write side */
+    const uint32_t r = n - t->qualify_ticks; /* the read side */
+
+    int16_t x = tick_read_input(dev, t);
+    dev->input = x;
+    dev->ring[n & FW_RING_MASK] = x;
+    tick_qualify(dev, x, n, t->qualify_ticks);
+
+    int16_t y = tick_convolve(dev, t, r);
+    tick_state(dev, t, r);
+    dev->output = y;
+    dev->tick = n + 1u;
+
+    tick_output(dev, y);
+    tick_telemetry(dev, n, x, y);
+
+    if (timed) {
+        tick_timing_end(dev, &overrun);
     }
     if (overrun) {
         fw_count(dev, FW_COUNTER_OVERRUNS);
@@ -444,6 +502,6 @@ uint32_t fw_device_active_sequence(const fw_device_t *dev)
     return dev ? dev->taps[dev->active_idx].sequence : 0u;
 }
 
-uint8_t fw_device_active_slot(const fw_device_t *dev) { return dev ? dev->slot_of[dev->active_idx] : 0xFFu; }
+uint8_t fw_device_active_slot(const fw_device_t *dev) { return dev ? dev->slot_of[dev->active_idx] : FW_SLOT_NONE; }
 uint8_t fw_device_pending(const fw_device_t *dev) { return dev ? dev->pending : 0u; }
 uint8_t fw_device_last_error(const fw_device_t *dev) { return dev ? dev->last_error : 0u; }
