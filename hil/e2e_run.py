@@ -329,7 +329,11 @@ def run(args: argparse.Namespace, out: TextIO = sys.stdout, err: TextIO = sys.st
     # Time 0 of every run is the first tick with input (the board's output is zero before).
     nz_in = np.flatnonzero(rec.input_q15)
     start = int(nz_in[0]) if nz_in.size else 0
-    n = int(max(rec.output_q15.size - start, profile.size))
+    # The crane runs over the move and the tail the recording was meant to hold, however many
+    # ticks the host let the board run meanwhile: a loaded host loses ticks, and a shorter window
+    # finds a smaller residual swing (the unshaped link 2 fell to 23.37 deg from the errata's 23.6).
+    move_ticks = profile.size - int(np.flatnonzero(profile)[0])
+    n = int(max(rec.output_q15.size - start, move_ticks + round(tail_s * TICK_RATE_HZ)))
     shaped_cmd = _pad(rec.output_q15[start:], n)
     unshaped_cmd = _pad(profile[np.flatnonzero(profile)[0]:], n)
     received_cmd = _pad(rec.input_q15[start:], n)
