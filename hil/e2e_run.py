@@ -98,9 +98,32 @@ def _samples_to_recording(samples: list[dict[str, Any]], sent: np.ndarray) -> Re
                      output_q15=pick("output", np.int16), joystick_sent=sent)
 
 
+def poll_board_ticks(dev: Device, samples: list[dict[str, Any]], ticks: int, timeout_s: float) -> int:
+    """Poll ``dev`` until its telemetry (appended to ``samples``) has advanced ``ticks`` board
+    ticks, or ``timeout_s`` seconds of host time have passed (a guard against a board that
+    stopped); returns the ticks it advanced.
+
+    The board's ticks, not the host's seconds: an emulated board keeps the host's time and loses
+    the ticks that fall due while the host keeps it waiting for a CPU, so a tail timed in host
+    seconds can end before the board has finished the move (seen beside loaded test runs: the
+    board ran 40 % of the ticks, the recording stopped mid-shaper).
+    """
+    start = samples[-1]["tick"] if samples else None
+    advanced = 0
+    deadline = time.monotonic() + timeout_s
+    while advanced < ticks and time.monotonic() < deadline:
+        dev.poll(0.05)
+        if samples:
+            if start is None:
+                start = samples[0]["tick"]
+            advanced = int(samples[-1]["tick"]) - int(start)
+    return advanced
+
+
 def record_move(dev: Device, profile: np.ndarray, *, radio_port: str | None, api_mode: int,
                 tail_s: float, out: TextIO) -> Recording:
-    """Stream telemetry from ``dev`` while ``profile`` is sent at 200 Hz, then ``tail_s`` more.
+    """Stream telemetry from ``dev`` while ``profile`` is sent at 200 Hz, then ``tail_s`` more
+    of the board's own time (its ticks, :func:`poll_board_ticks`).
 
     With ``radio_port`` the samples go out as XBee API frames through that module
     (``host.joystick.JoystickSender``); without, as bench JOYSTICK requests on ``dev``.
@@ -136,7 +159,7 @@ def record_move(dev: Device, profile: np.ndarray, *, radio_port: str | None, api
         dev.poll(0.1)
         sender_counters = {"sent": int(profile.size), "via": "JOYSTICK command", "late": late,
                            "replies": dev.unawaited_replies}
-    dev.poll(tail_s)
+    poll_board_ticks(dev, samples, int(round(tail_s * TICK_RATE_HZ)), timeout_s=10.0 * tail_s + 5.0)
     dev.telemetry(False)
     dev.poll(0.2)
     rec = _samples_to_recording(samples, profile)
