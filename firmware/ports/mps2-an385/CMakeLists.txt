@@ -29,9 +29,16 @@ crane_mps2_image(crane_fw_selftest selftest.c)
 
 find_program(QEMU_SYSTEM_ARM qemu-system-arm)
 find_program(TIMEOUT_PROGRAM timeout)
+# -icount: the self-test checks time (the SysTick period, no overrun), so the guest's clock must
+# not be the host's: with -icount shift=N the virtual clock advances 2^N ns per instruction
+# executed, whatever the host's load. N = 6 (64 ns) is the smallest shift no faster than the
+# board: the 25 MHz Cortex-M3 retires at most one instruction per 40 ns clock (N = 5, 32 ns,
+# would be faster than the real CPU can be).
+set(MPS2_SELFTEST_ICOUNT_SHIFT 6)
 if(QEMU_SYSTEM_ARM AND TIMEOUT_PROGRAM)
     add_test(NAME mps2_selftest
         COMMAND ${TIMEOUT_PROGRAM} 60 ${QEMU_SYSTEM_ARM} -M mps2-an385 -display none -monitor none
+                -icount shift=${MPS2_SELFTEST_ICOUNT_SHIFT}
                 -semihosting-config enable=on,target=native -kernel $<TARGET_FILE:crane_fw_selftest>)
     # The result is QEMU's exit status: the self-test's SYS_EXIT_EXTENDED code (0 = all passed).
     set_tests_properties(mps2_selftest PROPERTIES TIMEOUT 90)

@@ -3,7 +3,7 @@
  * target CPU under QEMU, exit status 0 when all pass (SYS_EXIT_EXTENDED), 1 when a check
  * fails, 2 on a hard fault.
  *
- * Run: qemu-system-arm -M mps2-an385 -display none -monitor none
+ * Run: qemu-system-arm -M mps2-an385 -display none -monitor none -icount shift=6
  *          -semihosting-config enable=on,target=native -kernel crane_fw_selftest.elf
  *
  * The expected values are computed here, independently of the core: a bitwise CRC-32 and
@@ -22,7 +22,11 @@
  *      steps, a sign change, a release, a spurious tap of Q - 1 ticks during the drain, rounding
  *      ties) against the reference, sample by sample.
  *   5. SysTick: real 5 ms interrupts run the tick: 12 ticks of a held input, outputs against
- *      the reference, the 11 periods against 11 x 125000 counts of the 25 MHz timer.
+ *      the reference, each of the 11 periods (from the SysTick counter's own phase, not the
+ *      interrupt's arrival) against 125000 counts of the 25 MHz timer, no overrun counted.
+ *
+ * The timing checks need a deterministic clock: ctest runs QEMU with -icount shift=6 (one
+ * instruction per 64 ns, no faster than the 25 MHz Cortex-M3's one per 40 ns clock).
  */
 #include <stddef.h>
 #include <stdint.h>
@@ -492,18 +496,31 @@ static void test_convolution(void)
 
 static volatile uint32_t g_systick_count;
 static volatile int16_t g_systick_out[SYSTICK_TICKS];
-static volatile uint32_t g_systick_time[SYSTICK_TICKS];
+static volatile uint32_t g_systick_expiry[SYSTICK_TICKS]; /* when the period began, clocks */
+static volatile uint32_t g_systick_width[SYSTICK_TICKS];  /* the uncertainty of that, clocks */
+static volatile uint32_t g_systick_late[SYSTICK_TICKS];   /* handler entry after it, clocks */
 
 void SysTick_Handler(void)
 {
+    /* When did this SysTick period begin? Not "now" (that adds the interrupt's delivery
+     * latency, which is the host's on QEMU), but now minus what the SysTick counter has
+     * counted down since its reload: RVR - CVR clocks. The CVR read is bracketed by two reads
+     * of the free-running clock, so the instant is known to within their distance. */
+    const uint32_t t0 = mps2_clock_now();
+    const uint32_t cvr = SYST_CVR;
+    const uint32_t t1 = mps2_clock_now();
     uint32_t k = g_systick_count;
     int16_t y = fw_device_tick(&g_dev);
     if (k < SYSTICK_TICKS) {
         g_systick_out[k] = y;
-        g_systick_time[k] = mps2_clock_now();
+        g_systick_late[k] = MPS2_SYSTICK_RVR - cvr;
+        g_systick_expiry[k] = t0 - g_systick_late[k];
+        g_systick_width[k] = t1 - t0;
     }
     g_systick_count = k + 1u;
 }
+
+static uint32_t umax(uint32_t a, uint32_t b) { return a > b ? a : b; }
 
 static void test_systick(void)
 {
@@ -518,11 +535,13 @@ static void test_systick(void)
     g_systick_count = 0u;
     const uint32_t t_start = mps2_clock_now();
     mps2_systick_start();
+    /* A busy wait, no wfi: under -icount (the ctest command line) the virtual clock of a guest
+     * that never sleeps is its instruction count alone, so the host's load cannot move it; a
+     * sleeping guest's virtual clock follows the host's while it sleeps. */
     while (g_systick_count < SYSTICK_TICKS) {
-        if ((uint32_t)(mps2_clock_now() - t_start) > 25000000u * 10u) {
+        if ((uint32_t)(mps2_clock_now() - t_start) > MPS2_SYSCLK_HZ * 10u) {
             break; /* 10 s of the 25 MHz clock: SysTick is not running */
         }
-        __asm volatile("wfi");
     }
     mps2_systick_stop();
     check_eq((int32_t)g_systick_count, SYSTICK_TICKS, "SysTick interrupts ran the tick");
@@ -531,17 +550,37 @@ static void test_systick(void)
     for (uint32_t n = 0; n < SYSTICK_TICKS; n++) {
         check_eq(g_systick_out[n], ref_output(u, SYSTICK_TICKS, n, &T1), "SysTick-driven output");
     }
-    /* 11 periods between the first and the last tick: 11 x 125000 counts of the 25 MHz clock.
-     * QEMU's virtual clock follows the host; a loaded host delivers late, never early. */
-    const uint32_t span = g_systick_time[SYSTICK_TICKS - 1u] - g_systick_time[0];
-    const uint32_t nominal = (SYSTICK_TICKS - 1u) * MPS2_CLOCKS_PER_TICK;
+    /* The 11 periods between the first and the last tick, in clocks of the independent 25 MHz
+     * timer, each against 125000. The tolerance is derived, not guessed: each period's start is
+     * known to within its bracket (g_systick_width) plus one count of each counter read. Under
+     * -icount the clock is deterministic (instructions x 2^shift ns): no period may be lost and
+     * the core's own overrun check, which times the tick with the same clock, must count none. */
+    uint32_t worst_err = 0, worst_tol = 0, worst_late = 0, bad = 0;
+    for (uint32_t n = 0; n + 1u < SYSTICK_TICKS; n++) {
+        const uint32_t d = g_systick_expiry[n + 1u] - g_systick_expiry[n];
+        const uint32_t err = d > MPS2_CLOCKS_PER_TICK ? d - MPS2_CLOCKS_PER_TICK : MPS2_CLOCKS_PER_TICK - d;
+        const uint32_t tol = g_systick_width[n] + g_systick_width[n + 1u] + 2u;
+        bad += err > tol ? 1u : 0u;
+        worst_err = umax(worst_err, err);
+        worst_tol = umax(worst_tol, tol);
+    }
+    for (uint32_t n = 0; n < SYSTICK_TICKS; n++) {
+        worst_late = umax(worst_late, g_systick_late[n]);
+    }
+    const uint32_t span = g_systick_expiry[SYSTICK_TICKS - 1u] - g_systick_expiry[0];
     put("systick: 11 periods took ");
     put_i((int32_t)span);
     put(" clocks (nominal ");
-    put_i((int32_t)nominal);
-    put(")\n");
-    CHECK(span >= nominal - nominal / 20u, "tick period not shorter than 5 ms");
-    CHECK(span <= nominal * 4u, "tick period not grossly longer than 5 ms");
+    put_i((int32_t)((SYSTICK_TICKS - 1u) * MPS2_CLOCKS_PER_TICK));
+    put("), worst period error ");
+    put_i((int32_t)worst_err);
+    put(" of a tolerance of ");
+    put_i((int32_t)worst_tol);
+    put(" clocks, handler entry at most ");
+    put_i((int32_t)worst_late);
+    put(" clocks after the period began\n");
+    check_eq((int32_t)bad, 0, "tick periods differing from 125000 clocks by more than their tolerance");
+    check_eq((int32_t)fw_device_counter(&g_dev, FW_COUNTER_OVERRUNS), 0, "no overrun under a deterministic clock");
 }
 
 void HardFault_Handler(void)
