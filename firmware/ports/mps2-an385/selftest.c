@@ -18,6 +18,8 @@
  *      code-memory slots, the pending table swapped in at an idle tick; reboot (fw_device_init of
  *      a fresh device) picks the newest valid slot; a second table goes to the other slot and
  *      wins; a torn copy of the newest slot makes the older one win.
+ *   3b. COMMIT queue: on a port copy whose flash work "stops the tick", a COMMIT while moving
+ *      touches no slot and is answered only at the first poll at rest.
  *   4. Convolution: 300 ticks of a known input (a spurious tap shorter than the qualify time,
  *      steps, a sign change, a release, a spurious tap of Q - 1 ticks during the drain, rounding
  *      ties) against the reference, sample by sample.
@@ -419,6 +421,62 @@ static void test_store(void)
     check_eq((int32_t)fw_device_active_sequence(&g_dev), (int32_t)T1.sequence, "T1 for the convolution");
 }
 
+/* The core's COMMIT queue on the target CPU, on a port that says its flash work stops the tick
+ * (as the LPC1768's does): a COMMIT while the crane moves touches no slot and gets no reply
+ * until the net is at rest, then is programmed and answered at the first poll after. */
+static void test_flash_queue(void)
+{
+    fw_port_t stalling = g_port;
+    stalling.flash_stalls_tick = 1u;
+    uint8_t img2[FW_TABLE_MAX_BYTES];
+    const uint32_t len2 = encode(img2, &T2);
+    uint8_t slot = 0xEEu;
+    check_eq(fw_device_init(&g_boot, &stalling), WIRE_ERR_OK, "queue: boot T1 on a stalling port");
+    for (uint32_t k = 0; k < 10u; k++) {
+        fw_device_joystick(&g_boot, 12000);
+        (void)fw_device_tick(&g_boot);
+    }
+    check_eq(fw_device_state(&g_boot), WIRE_STATE_SHAPE, "queue: moving");
+    check_eq(write_and_commit(&g_boot, img2, len2, 64u, &slot), -1, "queue: no COMMIT reply while moving");
+    const uint8_t commit_seq = g_frame_seq;
+    uint32_t erased = 0u;
+    for (uint32_t i = 0; i < MPS2_SLOT_SIZE; i++) {
+        erased += crane_taps_slot_b[i] == 0xFFu;
+    }
+    check_eq((int32_t)erased, (int32_t)MPS2_SLOT_SIZE, "queue: slot B untouched while moving");
+    uint8_t r[WIRE_SERIAL_MAX_FRAME + 8u];
+    uint32_t silent = 0u;
+    for (uint32_t k = 0; k < 30u; k++) {
+        fw_device_joystick(&g_boot, 12000);
+        (void)fw_device_tick(&g_boot);
+        (void)fw_device_poll(&g_boot);
+        silent += fw_device_tx_take(&g_boot, r, (uint32_t)sizeof r) == 0u;
+    }
+    check_eq((int32_t)silent, 30, "queue: still waiting while moving");
+    /* Released at tick k = 1 (the first zero input): T1 is at rest at k = 1 + Q + last delay
+     * = 28 (docs/firmware.md); the reply comes at that poll, not one earlier. */
+    int32_t answered_after = -1;
+    uint32_t n = 0u;
+    for (int32_t k = 1; k <= 60 && answered_after < 0; k++) {
+        fw_device_joystick(&g_boot, 0);
+        (void)fw_device_tick(&g_boot);
+        const int at_rest = fw_device_state(&g_boot) == WIRE_STATE_QUALIFY && fw_device_output(&g_boot) == 0;
+        (void)fw_device_poll(&g_boot);
+        n = fw_device_tx_take(&g_boot, r, (uint32_t)sizeof r);
+        if (n > 0u) {
+            answered_after = at_rest ? k : -2;
+        }
+    }
+    check_eq(answered_after, (int32_t)(1u + T1.qualify + T1.delay[T1.n - 1u]), "queue: answered at the first poll at rest");
+    CHECK(n == WIRE_COMMIT_REP_SIZE + 6u && r[2] == (WIRE_CMD_COMMIT | WIRE_SERIAL_REPLY_BIT) && r[3] == commit_seq &&
+              r[4] == WIRE_ERR_OK && r[4 + WIRE_COMMIT_REP_OFF_SLOT] == 1u,
+          "queue: the COMMIT reply, OK, slot B");
+    CHECK(memcmp(crane_taps_slot_b, img2, len2) == 0, "queue: slot B holds T2 byte for byte");
+    tick_until_active(&g_boot, T2.sequence);
+    check_eq((int32_t)fw_device_active_sequence(&g_boot), (int32_t)T2.sequence, "queue: T2 in force");
+    CHECK(g_port.flash_erase(g_port.ctx, 1u) == 0, "queue: erase slot B again");
+}
+
 #define CONV_TICKS 300u
 
 static void test_convolution(void)
@@ -599,6 +657,7 @@ int main(void)
     test_crc();
     test_validation();
     test_store();
+    test_flash_queue();
     test_convolution();
     test_systick();
     put(g_failures ? "self-test FAILED: " : "self-test passed: ");
