@@ -44,13 +44,12 @@ def paper_design():
     shapers of eqs. 56-57 at 1.1 and 2.4 Hz), computed here from the closed forms."""
     from shapers import convolve, quantize, zvd
 
-    from hil.design import Design
     from hil.scenarios import TICK_S
+    from host.design import design_of
 
     sh = convolve(zvd(1.1), zvd(2.4))
-    return Design(label="paper ZVD(1.1)*ZVD(2.4)", shaper=sh,
-                  quantized=quantize(sh, TICK_S, 15, improve=False),
-                  bands_hz=())
+    return design_of(sh, quantize(sh, TICK_S, 15, improve=False), source="paper eq. 58",
+                     label="paper ZVD(1.1)*ZVD(2.4)")
 
 
 def _metrics_json(res) -> dict:

@@ -36,7 +36,8 @@ from pathlib import Path
 
 import numpy as np
 
-from hil.design import Design, design_for_crane, table_bytes, unshaped_design
+from hil.design import design_for_crane, table_bytes, unshaped_design
+from host.design import Design
 from hil.metrics import RunMetrics, relative_to, run_metrics
 from hil.scenarios import TICK_S, FirmwareSpec, Scenario
 

@@ -6,7 +6,9 @@ linearised modes and the amplitude bands of those modes
 insensitivity, -> ``shapers.design_direct`` on the 5 ms tick grid ->
 ``shapers.quantize`` (Q15 gains summing to exactly 32768) ->
 ``host.table.encode_table`` (the bytes the firmware loads through the serial
-protocol).
+protocol). Every design here is a ``host.design.Design``, the one type the host
+flashes too; this module adds the store of the project's designs under
+``hil/designs/`` and the scenario's table parameters (:func:`table_bytes`).
 
 Example::
 
@@ -21,34 +23,21 @@ from __future__ import annotations
 
 import functools
 import json
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from hil.scenarios import TICK_S, FirmwareSpec, ShaperSpec
+from host.design import Design, design_of
 
-
-@dataclass(frozen=True)
-class Design:
-    """A shaper ready for the firmware: the float design, its quantized form and the
-    bands (Hz) it was designed on; ``label`` names it in plots and tables."""
-
-    label: str
-    shaper: object            # shapers.Shaper
-    quantized: object         # shapers.QuantizedShaper
-    bands_hz: tuple[tuple[float, float], ...]
-
-    @property
-    def duration_s(self) -> float:
-        """Time of the last tap, s."""
-        return float(self.quantized.delays_ticks[-1]) * TICK_S
+__all__ = ["Design", "design_bands", "design_key", "design_fresh", "save_design", "load_saved_design",
+           "design_for_crane", "design_from_json", "unshaped_design", "table_bytes", "DESIGN_DIR"]
 
 
 def design_bands(crane, spec: ShaperSpec) -> tuple[tuple[float, float], ...]:
     """Bands (Hz) the project designs on: each mode's amplitude band up to
     ``spec.max_amplitude_deg``, widened to ``[(1 - I/2) lo, (1 + I/2) hi]``."""
-    from host.design_and_flash import bands_for_crane
+    from host.design import bands_for_crane
 
     bands, _ = bands_for_crane(crane, spec.insensitivity, spec.max_amplitude_deg)
     return tuple(bands)
@@ -76,24 +65,23 @@ def design_fresh(crane, spec: ShaperSpec) -> Design:
     """Design the project's shaper for ``crane`` now (seconds to a minute: the amplitude
     bands need free-vibration runs, the grid design a linear programme).
 
-    This is ``host.design_and_flash.design``, the function that designs the table a crane
+    This is ``host.design.design``, the function that designs the table a crane
     builder flashes: the minimum-duration grid design, quantized to Q15 and re-verified
     (with a quantization margin where plain rounding would exceed vtol). It runs without
     a tap limit below the build's (the fast LP, not the slow tap-limited search), then
     the tap count is checked against ``spec.max_taps``.
     """
-    from host import design_and_flash as daf
+    from host.design import DesignSpec, default_limits, design
     from shapers import Band
 
     bands_hz = design_bands(crane, spec)
-    dspec = daf.DesignSpec(bands=tuple(Band(lo, hi) for lo, hi in bands_hz), vtol=spec.vtol,
-                           source=f"crane {crane.name}")
-    d = daf.design(dspec, daf.default_limits(int(round(TICK_S * 1e6))))
-    shaper, q = d.shaper, d.quantized
-    if q.delays_ticks.size > spec.max_taps:
+    dspec = DesignSpec(bands=tuple(Band(lo, hi) for lo, hi in bands_hz), vtol=spec.vtol,
+                       source=f"crane {crane.name}")
+    d = design(dspec, default_limits(int(round(TICK_S * 1e6))))
+    if d.num_taps > spec.max_taps:
         raise ValueError(f"shaper.max_taps: the design for {crane.name} needs "
-                         f"{q.delays_ticks.size} taps, more than {spec.max_taps}")
-    return Design(label="project shaper", shaper=shaper, quantized=q, bands_hz=bands_hz)
+                         f"{d.num_taps} taps, more than {spec.max_taps}")
+    return d
 
 
 def _design_name(crane, spec: ShaperSpec) -> str:
@@ -123,7 +111,7 @@ def load_saved_design(crane, spec: ShaperSpec) -> Design | None:
     """The stored design for exactly this crane and spec (float shaper and its stored
     quantization, whose gains must sum to 32768): the committed reference in
     :data:`DESIGN_DIR`, else the cached one in :func:`cache_design_dir`; None if absent."""
-    from shapers import QuantizedShaper, Shaper
+    from shapers import Band, QuantizedShaper, Shaper
 
     name = _design_name(crane, spec)
     for p in (DESIGN_DIR / name, cache_design_dir() / name):
@@ -145,8 +133,8 @@ def load_saved_design(crane, spec: ShaperSpec) -> Design | None:
                         q_bits=15, source=shaper)
     if int(q.gains_q.sum()) != 32768 or q.delays_ticks[0] != 0 or np.any(np.diff(q.delays_ticks) <= 0):
         raise ValueError(f"stored design {p}: gains do not sum to 32768 or delays not increasing")
-    return Design(label="project shaper", shaper=shaper, quantized=q,
-                  bands_hz=tuple(tuple(b) for b in data["bands_hz"]))
+    return design_of(shaper, q, bands=[Band(float(lo), float(hi)) for lo, hi in data["bands_hz"]],
+                     vtol=spec.vtol, source=f"crane {crane.name}", label="project shaper")
 
 
 @functools.lru_cache(maxsize=16)
@@ -181,8 +169,8 @@ def design_from_json(path: str | Path, label: str | None = None) -> Design:
     except (json.JSONDecodeError, KeyError, TypeError) as exc:
         raise ValueError(f"shaper: {p} is not a shaper JSON: {exc}") from exc
     q = quantize(shaper, sample_time_s=TICK_S, q_bits=15)
-    bands = tuple((float(b.low_hz), float(b.high_hz)) for b in getattr(shaper, "bands", ()))
-    return Design(label=label or p.stem, shaper=shaper, quantized=q, bands_hz=bands)
+    return design_of(shaper, q, bands=tuple(getattr(shaper, "bands", ())), source=f"shaper file {p}",
+                     label=label or p.stem)
 
 
 def unshaped_design() -> Design:
@@ -191,16 +179,13 @@ def unshaped_design() -> Design:
 
     shaper = Shaper(amplitudes=np.array([1.0]), times_s=np.array([0.0]), bands=(), worst_v=(),
                     kind="unshaped")
-    return Design(label="unshaped", shaper=shaper, quantized=quantize(shaper, TICK_S, 15),
-                  bands_hz=())
+    return design_of(shaper, quantize(shaper, TICK_S, 15), source="one tap", label="unshaped")
 
 
 def table_bytes(design: Design, fw: FirmwareSpec, qualify_ticks: int | None = None,
                 sequence: int = 1) -> bytes:
-    """The taps table image for ``design`` with the scenario's firmware parameters."""
-    from host.table import encode_table
-
-    return encode_table(design.quantized,
-                        qualify_ticks=fw.qualify_ticks if qualify_ticks is None else qualify_ticks,
-                        deadband_q15=fw.deadband_q15, link_timeout_ticks=fw.link_timeout_ticks,
-                        sequence=sequence)
+    """The taps table image for ``design`` with the scenario's firmware parameters (and
+    ``qualify_ticks`` instead of the scenario's if given)."""
+    return design.with_table(qualify_ticks=fw.qualify_ticks if qualify_ticks is None else qualify_ticks,
+                             deadband_q15=fw.deadband_q15,
+                             link_timeout_ticks=fw.link_timeout_ticks).encode(sequence)

@@ -7,8 +7,9 @@ One run does what a crane builder does, with every part running for real:
 2. the board: QEMU ``mps2-an385`` running the firmware image (``--port emulated``,
    the default), the native board (``--emulator native``) or a real mbed
    (``--port /dev/ttyACM0``);
-3. ``host.design_and_flash``'s own functions design the shaper on the board's
-   tick, write it over UART0, read it back, commit and confirm it active;
+3. the design library designs the shaper on the board's tick (``host.design``) and
+   writes it over UART0, reads it back, commits and confirms it active
+   (``host.flash``);
 4. the paper's trapezoid as joystick samples at 200 Hz: through the link
    emulator's two XBee modules into the board's UART1 (emulated boards), through
    a real XBee (``--radio /dev/ttyUSB0``) or, with neither, as the protocol's
@@ -46,10 +47,14 @@ import numpy as np
 
 from crane_shaper import add_version_argument
 from crane_shaper.build import BuildError
-from host import design_and_flash as daf
 from host import joystick_profiles
+from host.design import (DEFAULT_CRANE, DEFAULT_CRANE_INSENSITIVITY, DEFAULT_MAX_AMPLITUDE_DEG,
+                         TableTooLarge, check_fits, design, limits_from_info, resolve_crane,
+                         spec_for_crane)
+from host.design import summary as design_summary
 from host.device import Device, DeviceError
 from host.emulated import EmulatorError
+from host.flash import FlashError, flash_device
 from host.wire import STATES
 
 TICK_RATE_HZ = 200.0
@@ -244,10 +249,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--radio", default=None,
                    help="a real XBee module's serial port for the joystick samples (real board); "
                         "emulated boards use the link emulator")
-    p.add_argument("--crane", default=daf.DEFAULT_CRANE, help="plant preset or crane TOML file (default fmi)")
-    p.add_argument("--insensitivity", type=float, default=daf.DEFAULT_CRANE_INSENSITIVITY,
+    p.add_argument("--crane", default=DEFAULT_CRANE, help="plant preset or crane TOML file (default fmi)")
+    p.add_argument("--insensitivity", type=float, default=DEFAULT_CRANE_INSENSITIVITY,
                    help="widen each mode's amplitude band to [(1-I/2) low, (1+I/2) high] (default 0.4)")
-    p.add_argument("--max-amplitude-deg", type=float, default=daf.DEFAULT_MAX_AMPLITUDE_DEG,
+    p.add_argument("--max-amplitude-deg", type=float, default=DEFAULT_MAX_AMPLITUDE_DEG,
                    help="largest swing the amplitude bands cover, deg (default 25)")
     p.add_argument("--full-speed", type=float, default=1.0, help="trolley speed at full joystick, m/s")
     p.add_argument("--seed", type=int, default=1, help="seed of the radio channel model")
@@ -282,13 +287,10 @@ def run(args: argparse.Namespace, out: TextIO = sys.stdout, err: TextIO = sys.st
         raise ValueError(f"--full-speed: must be > 0 m/s, got {args.full_speed}")
     out_dir: Path = args.out
     out_dir.mkdir(parents=True, exist_ok=True)
-    crane = plant.load_crane(args.crane) if args.crane.endswith(".toml") else plant.preset(args.crane)
+    crane, _ = resolve_crane(args.crane)
     modes = plant.linear_modes(crane)
-
-    flash_args = daf.build_parser().parse_args(
-        ["--port", args.port, "--crane", args.crane, "--insensitivity", str(args.insensitivity),
-         "--max-amplitude-deg", str(args.max_amplitude_deg)])
-    spec = daf.spec_from_args(flash_args)
+    spec = spec_for_crane(args.crane, insensitivity=args.insensitivity,
+                          max_amplitude_deg=args.max_amplitude_deg)
 
     board = None
     emu = None
@@ -321,11 +323,11 @@ def run(args: argparse.Namespace, out: TextIO = sys.stdout, err: TextIO = sys.st
                 print(f"radio: link emulator (API mode {board_api_mode}), joystick module on {radio}",
                       file=out)
             board_name = info.get("board_name", info.get("board"))
-            limits = daf.limits_from_info(info)
-            d = daf.design(spec, limits)
-            daf.check_fits(d, limits)
-            print(daf.summary(d), file=out)
-            sequence = daf.flash_device(dev, d, out=out, err=err)
+            limits = limits_from_info(info)
+            d = design(spec, limits)
+            check_fits(d, limits)
+            print(design_summary(d), file=out)
+            sequence = flash_device(dev, d, out=out, err=err)
             table = d.encode(sequence)
             tail_s = (d.qualify_ticks + d.last_delay_ticks) / TICK_RATE_HZ + 1.0
             profile = operator_profile(args.full_speed)
@@ -475,7 +477,7 @@ def main(argv: Sequence[str] | None = None, out: TextIO = sys.stdout, err: TextI
     except ValueError as exc:
         print(f"error: {exc}", file=err)
         return EXIT_USAGE
-    except (DeviceError, daf.FlashError, OSError, EmulatorError, BuildError) as exc:
+    except (DeviceError, FlashError, TableTooLarge, OSError, EmulatorError, BuildError) as exc:
         print(f"error: {exc}", file=err)
         return EXIT_UNAVAILABLE
     if args.json:

@@ -70,7 +70,9 @@ def named_constants(mod) -> dict[str, int]:
 
 
 def returned_codes(mod) -> set[int]:
-    """Integers returned by the entry points (main, cmd_*, _cmd_*), resolving names via the module."""
+    """Integers returned by the entry points (main, cmd_*, _cmd_*), resolving names via the module,
+    and the codes of the module's exception table ``EXIT_CODES`` (exception, code, message) if it
+    has one (main returns the code of the row an exception matches)."""
     tree = ast.parse(inspect.getsource(mod))
 
     def value(node) -> set[int]:
@@ -86,7 +88,7 @@ def returned_codes(mod) -> set[int]:
             return value(node.args[0])
         return set()
 
-    codes: set[int] = set()
+    codes: set[int] = {int(code) for _, code, _ in getattr(mod, "EXIT_CODES", ())}
     for fn in ast.walk(tree):
         if isinstance(fn, ast.FunctionDef) and (fn.name == "main" or fn.name.startswith(("cmd_", "_cmd_"))):
             for node in ast.walk(fn):
@@ -126,6 +128,15 @@ def test_design_and_flash_meanings_are_its_exit_code_docs():
     from host.design_and_flash import EXIT_CODE_DOCS, ExitCode
     rows = {name: meaning for _, name, meaning in TABLES["host.design_and_flash"]}
     assert rows == {f"ExitCode.{c.name}": EXIT_CODE_DOCS[c] for c in ExitCode}
+
+
+def test_design_and_flash_maps_an_exception_to_every_failure_code():
+    from host.design_and_flash import EXIT_CODES, ExitCode
+    assert {code for _, code, _ in EXIT_CODES} == set(ExitCode) - {ExitCode.OK}
+    # a row never shadows a later one: no class is a subclass of an earlier row's class
+    classes = [cls for cls, _, _ in EXIT_CODES]
+    for i, later in enumerate(classes):
+        assert not any(issubclass(later, earlier) for earlier in classes[:i]), later
 
 
 def test_ei_damping_limits_in_doc_are_the_code_constants():

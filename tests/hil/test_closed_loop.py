@@ -215,7 +215,7 @@ def test_cli_run_json_and_outputs(tmp_path, capsys):
 
 @pytest.mark.parametrize("name", ["paper-trapezoid", "hydraulic"])
 def test_stored_design_is_what_the_chain_designs_now(name):
-    # hil/designs/ caches host.design_and_flash.design's result; re-design and compare tap
+    # hil/designs/ caches host.design.design's result; re-design and compare tap
     # for tap (if this fails after a change in plant, shapers or host, run
     # `python -m hil design`)
     from hil.design import design_fresh

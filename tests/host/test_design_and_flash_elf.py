@@ -16,7 +16,9 @@ from pathlib import Path
 import pytest
 from elftools.elf.elffile import ELFFile
 
-from host.design_and_flash import ExitCode, FlashError, elf_to_bin, find_elf_slot, main, write_image
+from host.design import TableTooLarge
+from host.design_and_flash import ExitCode, main
+from host.image import ImageError, elf_to_bin, find_elf_slot, write_image
 from host.device import TABLE_ACTIVE, Device
 from host.emulated import ensure_qemu_elf, start_qemu
 from host.table import decode_table, encode_table, table_size, validate_table
@@ -80,7 +82,7 @@ def test_slot_symbol_is_found_where_pyelftools_puts_it(small_elf):
     raw = small_elf.read_bytes()
     assert raw[slot.file_offset:slot.file_offset + slot.size] == bytes([0xA5]) * SLOT_SIZE
     assert find_elf_slot(small_elf, "no_such_symbol", ".taps_slot_a") is None
-    with pytest.raises(FlashError, match="is in section .taps_slot_b"):
+    with pytest.raises(ImageError, match="is in section .taps_slot_b"):
         find_elf_slot(small_elf, "crane_taps_slot_b", ".taps_slot_a")
 
 
@@ -124,19 +126,16 @@ def test_bin_output_matches_objcopy_of_the_patched_elf(small_elf, tmp_path):
 def test_image_errors_name_the_cause(small_elf, tmp_path):
     with pytest.raises(ValueError, match="--out"):
         write_image(small_elf, tmp_path / "image.hex", make_table(), out=io.StringIO())
-    with pytest.raises(FlashError) as e:
+    with pytest.raises(ImageError, match="no such file"):
         write_image(tmp_path / "missing.elf", tmp_path / "x.elf", make_table(), out=io.StringIO())
-    assert e.value.code == ExitCode.IMAGE_ERROR
     junk = tmp_path / "junk.elf"
     junk.write_bytes(b"not an elf at all")
-    with pytest.raises(FlashError, match="not a readable ELF") as e:
+    with pytest.raises(ImageError, match="not a readable ELF"):
         write_image(junk, tmp_path / "x.elf", make_table(), out=io.StringIO())
-    assert e.value.code == ExitCode.IMAGE_ERROR
     big = encode_table(list(range(0, 2 * 130, 2)), [32768 - 129] + [1] * 129)
     assert len(big) > SLOT_SIZE
-    with pytest.raises(FlashError, match="slot A holds 512") as e:
+    with pytest.raises(TableTooLarge, match="slot A holds 512"):
         write_image(small_elf, tmp_path / "x.elf", big, out=io.StringIO())
-    assert e.value.code == ExitCode.TOO_LARGE
     assert not (tmp_path / "x.elf").exists()
 
 

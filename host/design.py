@@ -1,0 +1,743 @@
+"""The design library: what to cancel, what the target allows, the shaper table itself.
+
+From a specification (the modes, bands or crane to cancel, and the tolerated
+residual vibration) and the limits of a target (its tick, taps, table bytes and
+input ring), :func:`design` makes the minimum-duration shaper on the target's
+tick, quantizes it to the Q15 table the firmware runs and verifies the
+*quantized* table per band. :func:`check_fits` checks it against the target and
+:func:`summary` describes it in a few lines. Nothing here talks to a device or
+touches a file: :mod:`host.flash` puts a :class:`Design` on a device,
+:mod:`host.image` into a firmware image, and ``python -m host.design_and_flash``
+maps its flags onto these functions.
+
+Example
+-------
+>>> spec = spec_for_modes([1.10, 2.82], insensitivity=0.4, vtol=0.05)
+>>> d = design(spec, default_limits(5000))
+>>> check_fits(d, default_limits(5000))
+>>> d.num_taps <= DEFAULT_MAX_TAPS, max(d.worst_v_quantized) <= 0.05
+(True, True)
+"""
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
+
+import numpy as np
+
+from host import wire
+from host.table import DEFAULT_MAX_TAPS, DEFAULT_RING_TICKS, encode_table, table_size
+from shapers import Band, InfeasibleSpecError, bands_from_modes, worst_vibration
+
+if TYPE_CHECKING:
+    import plant
+    from shapers import QuantizedShaper, Shaper
+
+#: What a design with no modes, bands or crane given is for: the Table 1 crane (the
+#: project's reference crane), its amplitude bands up to this swing (deg), widened by this
+#: insensitivity - the same design the main job (``python -m hil.e2e_run``) flashes.
+DEFAULT_CRANE = "fmi"
+DEFAULT_CRANE_INSENSITIVITY = 0.4
+DEFAULT_MAX_AMPLITUDE_DEG = 25.0
+#: Tolerated residual vibration (fraction) and link timeout (ms) when none is given.
+DEFAULT_VTOL = 0.05
+DEFAULT_LINK_TIMEOUT_MS = 100.0
+
+
+class TableTooLarge(Exception):
+    """The table does not fit the target: taps, bytes, or delay plus qualify time vs. its ring
+    (or a firmware image's slot)."""
+
+
+def pct(v: float) -> str:
+    """A fraction as a percentage with 4 significant digits.
+
+    Parameters
+    ----------
+    v : float
+        A fraction (0.05 = 5 %); a non-finite value prints as ``unknown``.
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> pct(0.04997)
+    '4.997%'
+    """
+    return "unknown" if not math.isfinite(v) else f"{100.0 * v:.4g}%"
+
+
+# --------------------------------------------------------------------------------------------
+# What to design for
+# --------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class DesignSpec:
+    """The bands (Hz, with their damping ratios) to keep below ``vtol`` (fraction), and a
+    one-line description of where they came from (``source``)."""
+
+    bands: tuple[Band, ...]
+    vtol: float
+    source: str
+
+
+def _check_vtol(vtol: float) -> None:
+    if not 0.0 < vtol < 1.0:
+        raise ValueError(f"--vtol: a fraction in (0, 1), got {vtol}")
+
+
+def _check_insensitivity(insensitivity: float | None) -> None:
+    if insensitivity is not None and not 0.0 <= insensitivity < 2.0:
+        raise ValueError(f"--insensitivity: must be in [0, 2), got {insensitivity}")
+
+
+def _damping_per_band(damping: Sequence[float] | None, n_bands: int) -> list[float]:
+    if damping is None:
+        return [0.0] * n_bands
+    values = [float(z) for z in damping]
+    if len(values) == 1:
+        values = values * n_bands
+    if len(values) != n_bands:
+        raise ValueError(f"--damping: give one value or one per mode ({n_bands}), got {len(values)}")
+    if any(not 0.0 <= z < 1.0 for z in values):
+        raise ValueError(f"--damping: damping ratios must be in [0, 1), got {values}")
+    return values
+
+
+def spec_for_modes(modes_hz: Sequence[float], insensitivity: float | None, *,
+                   damping: Sequence[float] | None = None, vtol: float = DEFAULT_VTOL) -> DesignSpec:
+    """A spec for mode frequencies, each widened to ``[(1 - I/2) f, (1 + I/2) f]``.
+
+    Parameters
+    ----------
+    modes_hz : sequence of float
+        Mode frequencies, Hz, each > 0.
+    insensitivity : float
+        Band width I (dimensionless, in [0, 2)); required (None raises ValueError).
+    damping : sequence of float, optional
+        Damping ratio in [0, 1), one value for all modes or one per mode (default 0).
+    vtol : float
+        Tolerated residual vibration, fraction in (0, 1).
+
+    Returns
+    -------
+    DesignSpec
+
+    Raises
+    ------
+    ValueError
+        A parameter out of range; the message names its command-line flag.
+
+    Examples
+    --------
+    >>> [(round(b.low_hz, 3), round(b.high_hz, 3)) for b in spec_for_modes([1.0], 0.4).bands]
+    [(0.8, 1.2)]
+    """
+    _check_vtol(vtol)
+    _check_insensitivity(insensitivity)
+    freqs = [float(f) for f in modes_hz]
+    if any(f <= 0 for f in freqs):
+        raise ValueError(f"--modes: frequencies must be positive (Hz), got {freqs}")
+    if insensitivity is None:
+        raise ValueError("--insensitivity is required with --modes (e.g. 0.4 for +-20 %)")
+    zetas = _damping_per_band(damping, len(freqs))
+    bands = tuple(Band(b.low_hz, b.high_hz, z) for b, z in
+                  zip(bands_from_modes(freqs, insensitivity), zetas))
+    return DesignSpec(bands, vtol, f"modes {freqs} Hz, insensitivity {insensitivity:g}")
+
+
+def spec_for_bands(bands_hz: Sequence[tuple[float, float]], *, damping: Sequence[float] | None = None,
+                   vtol: float = DEFAULT_VTOL) -> DesignSpec:
+    """A spec for explicit frequency bands.
+
+    Parameters
+    ----------
+    bands_hz : sequence of (float, float)
+        ``(low, high)`` in Hz, ``0 < low <= high``.
+    damping : sequence of float, optional
+        Damping ratio in [0, 1), one value for all bands or one per band (default 0).
+    vtol : float
+        Tolerated residual vibration, fraction in (0, 1).
+
+    Returns
+    -------
+    DesignSpec
+
+    Raises
+    ------
+    ValueError
+        A parameter out of range.
+
+    Examples
+    --------
+    >>> spec_for_bands([(0.9, 1.3)], vtol=0.03).bands[0].high_hz
+    1.3
+    """
+    _check_vtol(vtol)
+    ranges = [(float(lo), float(hi)) for lo, hi in bands_hz]
+    for lo, hi in ranges:
+        if not 0.0 < lo <= hi:
+            raise ValueError(f"--band: need 0 < LOW <= HIGH (Hz), got {lo:g}:{hi:g}")
+    zetas = _damping_per_band(damping, len(ranges))
+    return DesignSpec(tuple(Band(lo, hi, z) for (lo, hi), z in zip(ranges, zetas)), vtol,
+                      "explicit bands")
+
+
+def resolve_crane(name_or_path: str | Path) -> tuple["plant.Crane", str]:
+    """The crane a preset name or a TOML file describes, and a description of which.
+
+    Parameters
+    ----------
+    name_or_path : str or Path
+        A ``plant.preset`` name (``"fmi"``) or a crane TOML file.
+
+    Returns
+    -------
+    (plant.Crane, str)
+        The crane and e.g. ``"crane preset 'fmi'"`` or ``"crane file my.toml"``.
+
+    Raises
+    ------
+    ValueError
+        Neither a preset nor a readable crane file.
+
+    Examples
+    --------
+    >>> resolve_crane("fmi")[1]
+    "crane preset 'fmi'"
+    """
+    import plant
+
+    path = Path(name_or_path)
+    if path.suffix == ".toml" or path.exists():
+        if not path.is_file():
+            raise ValueError(f"--crane: no such crane file {str(name_or_path)!r}")
+        return plant.load_crane(path), f"crane file {path}"
+    try:
+        crane = plant.preset(str(name_or_path))
+    except (KeyError, ValueError) as exc:
+        raise ValueError(f"--crane: {str(name_or_path)!r} is neither a preset nor a TOML file "
+                         f"({exc})") from None
+    return crane, f"crane preset {str(name_or_path)!r}"
+
+
+def bands_for_crane(crane: "plant.Crane", insensitivity: float | None,
+                    max_amplitude_deg: float | None) -> tuple[list[tuple[float, float]], np.ndarray]:
+    """Design bands of a crane, and its linear mode frequencies.
+
+    Each mode's band is the range its frequency sweeps between small and
+    ``max_amplitude_deg`` swing (``plant.amplitude_bands``), extended to include the
+    linearised frequency, and with insensitivity I widened to
+    ``[(1 - I/2) low, (1 + I/2) high]`` (the convention of ``shapers.bands_from_modes``).
+    The HIL designs with this too.
+
+    Parameters
+    ----------
+    crane : plant.Crane
+    insensitivity : float or None
+        Widening I (dimensionless); None or 0 leaves the amplitude bands as they are.
+    max_amplitude_deg : float or None
+        Largest swing the bands cover, deg (None: ``plant.amplitude_bands``' default).
+
+    Returns
+    -------
+    (list of (float, float), numpy.ndarray)
+        The bands ``(low, high)`` in Hz, one per mode, and the linear frequencies in Hz.
+
+    Examples
+    --------
+    >>> import plant
+    >>> bands, f_hz = bands_for_crane(plant.preset("fmi"), 0.4, 25.0)
+    >>> bool(bands[0][0] < f_hz[0] < bands[0][1])
+    True
+    """
+    import plant
+
+    modes = plant.linear_modes(crane)
+    freqs_hz = np.asarray(modes.frequencies_hz, dtype=float)
+    kwargs = {} if max_amplitude_deg is None else {"max_amplitude_deg": max_amplitude_deg}
+    sweeps = plant.amplitude_bands(crane, **kwargs)
+    if len(sweeps) != len(freqs_hz):
+        raise ValueError(f"--crane: plant gave {len(sweeps)} amplitude bands for {len(freqs_hz)} modes")
+    bands = []
+    for f_hz, (lo, hi) in zip(freqs_hz, sweeps):
+        lo, hi = min(lo, hi, f_hz), max(lo, hi, f_hz)
+        if insensitivity:
+            lo, hi = lo * (1.0 - insensitivity / 2.0), hi * (1.0 + insensitivity / 2.0)
+        bands.append((float(lo), float(hi)))
+    return bands, freqs_hz
+
+
+def spec_for_crane(crane: "str | Path | plant.Crane", *, insensitivity: float | None = None,
+                   max_amplitude_deg: float | None = None, damping: Sequence[float] | None = None,
+                   vtol: float = DEFAULT_VTOL) -> DesignSpec:
+    """A spec for a crane's modes and their amplitude bands (:func:`bands_for_crane`).
+
+    Parameters
+    ----------
+    crane : str, Path or plant.Crane
+        A preset name or crane TOML file (:func:`resolve_crane`), or a crane.
+    insensitivity : float, optional
+        Widening I of the amplitude bands, in [0, 2).
+    max_amplitude_deg : float, optional
+        Largest swing the bands cover, deg (default: plant's).
+    damping : sequence of float, optional
+        Damping ratio in [0, 1), one value or one per mode (default 0).
+    vtol : float
+        Tolerated residual vibration, fraction in (0, 1).
+
+    Returns
+    -------
+    DesignSpec
+
+    Raises
+    ------
+    ValueError
+        A parameter out of range, or an unknown crane.
+
+    Examples
+    --------
+    >>> s = spec_for_crane("fmi", insensitivity=0.4, max_amplitude_deg=25.0)
+    >>> len(s.bands), s.source.startswith("crane preset 'fmi'")
+    (2, True)
+    """
+    _check_vtol(vtol)
+    _check_insensitivity(insensitivity)
+    if isinstance(crane, (str, Path)):
+        crane, what = resolve_crane(crane)
+    else:
+        what = f"crane {crane.name}"
+    ranges, freqs_hz = bands_for_crane(crane, insensitivity, max_amplitude_deg)
+    zetas = _damping_per_band(damping, len(ranges))
+    bands = tuple(Band(lo, hi, z) for (lo, hi), z in zip(ranges, zetas))
+    source = (f"{what}: linear modes {', '.join(f'{f:.4f}' for f in freqs_hz)} Hz, "
+              f"amplitude bands" + (f" widened by I={insensitivity:g}" if insensitivity else ""))
+    return DesignSpec(bands, vtol, source)
+
+
+def design_spec(*, modes_hz: Sequence[float] | None = None,
+                bands_hz: Sequence[tuple[float, float]] | None = None,
+                crane: "str | Path | plant.Crane | None" = None, insensitivity: float | None = None,
+                max_amplitude_deg: float | None = None, damping: Sequence[float] | None = None,
+                vtol: float = DEFAULT_VTOL) -> DesignSpec:
+    """The spec from at most one of ``modes_hz``, ``bands_hz``, ``crane``.
+
+    With none of them: ``crane=DEFAULT_CRANE`` with ``DEFAULT_CRANE_INSENSITIVITY`` and
+    ``DEFAULT_MAX_AMPLITUDE_DEG`` where not given. Dispatches to :func:`spec_for_modes`,
+    :func:`spec_for_bands` or :func:`spec_for_crane` (parameters as there; ``insensitivity``
+    does not apply to explicit bands).
+
+    Returns
+    -------
+    DesignSpec
+
+    Raises
+    ------
+    ValueError
+        More than one source given, or a parameter out of range.
+
+    Examples
+    --------
+    >>> design_spec(bands_hz=[(0.9, 1.3), (2.3, 3.2)], damping=[0.01]).bands[1].damping
+    0.01
+    """
+    given = [flag for flag, value in (("modes", modes_hz), ("band", bands_hz), ("crane", crane))
+             if value]
+    if len(given) > 1:
+        raise ValueError("give exactly one of --modes, --band or --crane"
+                         + f" (got {', '.join('--' + g for g in given)})")
+    if not given:
+        crane = DEFAULT_CRANE
+        if insensitivity is None:
+            insensitivity = DEFAULT_CRANE_INSENSITIVITY
+        if max_amplitude_deg is None:
+            max_amplitude_deg = DEFAULT_MAX_AMPLITUDE_DEG
+    if modes_hz:
+        return spec_for_modes(modes_hz, insensitivity, damping=damping, vtol=vtol)
+    if bands_hz:
+        _check_vtol(vtol)
+        _check_insensitivity(insensitivity)
+        if insensitivity is not None:
+            raise ValueError("--insensitivity does not apply to explicit --band ranges")
+        return spec_for_bands(bands_hz, damping=damping, vtol=vtol)
+    assert crane is not None
+    return spec_for_crane(crane, insensitivity=insensitivity, max_amplitude_deg=max_amplitude_deg,
+                          damping=damping, vtol=vtol)
+
+
+# --------------------------------------------------------------------------------------------
+# Limits of the target
+# --------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class TargetLimits:
+    """What the table must fit: the tick (us), taps, bytes and the input ring (ticks), and
+    where these limits come from (the device's INFO, or the default build offline)."""
+
+    tick_us: int
+    max_taps: int
+    ring_ticks: int
+    table_max_bytes: int
+    source: str
+
+
+def default_limits(tick_us: int | None, source: str = "default build") -> TargetLimits:
+    """Limits of the default firmware build, for when there is no device to ask.
+
+    Parameters
+    ----------
+    tick_us : int or None
+        The tick, us (None: wire.json's ``tick.default_period_us``).
+    source : str
+        Where the limits come from, for messages.
+
+    Returns
+    -------
+    TargetLimits
+        The default build's CRANE_MAX_TAPS and CRANE_RING_TICKS, and the bytes of a table of
+        that many taps.
+
+    Examples
+    --------
+    >>> default_limits(None).max_taps == DEFAULT_MAX_TAPS
+    True
+    """
+    return TargetLimits(tick_us=tick_us or int(wire.SPEC["tick"]["default_period_us"]),
+                        max_taps=DEFAULT_MAX_TAPS, ring_ticks=DEFAULT_RING_TICKS,
+                        table_max_bytes=table_size(DEFAULT_MAX_TAPS), source=source)
+
+
+def limits_from_info(info: Mapping[str, Any]) -> TargetLimits:
+    """The limits a device reports in its INFO reply.
+
+    Parameters
+    ----------
+    info : mapping
+        ``Device.info()``: ``tick_us`` (us), ``max_taps``, ``ring_ticks`` (ticks),
+        ``table_max_bytes`` (bytes).
+
+    Returns
+    -------
+    TargetLimits
+
+    Examples
+    --------
+    >>> limits_from_info({"tick_us": 5000, "max_taps": 32, "ring_ticks": 1024,
+    ...                   "table_max_bytes": 156}).source
+    'device'
+    """
+    return TargetLimits(tick_us=int(info["tick_us"]), max_taps=int(info["max_taps"]),
+                        ring_ticks=int(info["ring_ticks"]),
+                        table_max_bytes=int(info["table_max_bytes"]), source="device")
+
+
+# --------------------------------------------------------------------------------------------
+# The design
+# --------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Design:
+    """A designed and quantized shaper plus the table parameters, in device units.
+
+    ``spec`` holds the bands (Hz) and vtol it was designed for (``vtol`` is NaN for a
+    shaper that was not designed to one, e.g. the one-tap pass-through), ``shaper`` the
+    float shaper, ``quantized`` the taps on ``tick_us`` with Q15 gains, and
+    ``worst_v_quantized`` the verified worst V (fraction) of the quantized table per
+    band. ``qualify_ticks``, ``deadband_q15`` and ``link_timeout_ticks`` are the other
+    table fields; ``label`` names it in plots and tables.
+    """
+
+    spec: DesignSpec
+    shaper: "Shaper"
+    quantized: "QuantizedShaper"
+    worst_v_quantized: tuple[float, ...]
+    tick_us: int
+    max_taps: int
+    qualify_ticks: int
+    deadband_q15: int
+    link_timeout_ticks: int
+    label: str = "project shaper"
+
+    @property
+    def num_taps(self) -> int:
+        """Taps of the quantized table."""
+        return int(len(self.quantized.delays_ticks))
+
+    @property
+    def last_delay_ticks(self) -> int:
+        """Delay of the last tap, ticks."""
+        return int(self.quantized.delays_ticks[-1])
+
+    @property
+    def duration_s(self) -> float:
+        """Time of the last tap, s."""
+        return float(self.quantized.delays_ticks[-1]) * float(self.quantized.sample_time_s)
+
+    @property
+    def bands_hz(self) -> tuple[tuple[float, float], ...]:
+        """The design bands as ``(low, high)`` in Hz."""
+        return tuple((float(b.low_hz), float(b.high_hz)) for b in self.spec.bands)
+
+    def table_size(self) -> int:
+        """Bytes of the encoded table (header + taps + CRC)."""
+        return table_size(self.num_taps)
+
+    def with_table(self, *, qualify_ticks: int | None = None, deadband_q15: int | None = None,
+                   link_timeout_ticks: int | None = None) -> "Design":
+        """The same taps with other table fields (ticks, Q15); None keeps a field."""
+        changes = {k: v for k, v in (("qualify_ticks", qualify_ticks), ("deadband_q15", deadband_q15),
+                                     ("link_timeout_ticks", link_timeout_ticks)) if v is not None}
+        return dataclasses.replace(self, **changes)
+
+    def encode(self, sequence: int) -> bytes:
+        """The table bytes for ``sequence`` (``host.table.encode_table``)."""
+        return encode_table(self.quantized, self.qualify_ticks, self.deadband_q15,
+                            self.link_timeout_ticks, sequence)
+
+
+def design_of(shaper: "Shaper", quantized: "QuantizedShaper", *, bands: Sequence[Band] = (),
+              vtol: float = math.nan, source: str = "given shaper", label: str = "project shaper",
+              max_taps: int = DEFAULT_MAX_TAPS, qualify_ticks: int | None = None,
+              deadband_q15: int = 0, link_timeout_ticks: int | None = None) -> Design:
+    """A :class:`Design` for a shaper quantized elsewhere (a stored design, a closed form).
+
+    Parameters
+    ----------
+    shaper, quantized : shapers.Shaper, shapers.QuantizedShaper
+        The float shaper and its quantized taps (delays in ticks of
+        ``quantized.sample_time_s`` seconds, Q15 gains).
+    bands : sequence of shapers.Band
+        Bands the quantized table is verified on (its ``worst_v_quantized``).
+    vtol : float
+        The tolerance it was designed for, fraction (NaN: none).
+    source, label : str
+        Where the bands came from; the name in plots and tables.
+    max_taps : int
+        The tap limit it was designed under.
+    qualify_ticks, deadband_q15, link_timeout_ticks : int, optional
+        Table fields (ticks, Q15); defaults as :func:`design`'s (the shaper's duration, 0,
+        ``DEFAULT_LINK_TIMEOUT_MS``).
+
+    Returns
+    -------
+    Design
+
+    Examples
+    --------
+    >>> from shapers import quantize, zv
+    >>> sh = zv(1.0)
+    >>> d = design_of(sh, quantize(sh, 0.005, 15), bands=[Band(0.9, 1.1)], label="zv")
+    >>> d.num_taps, d.last_delay_ticks, d.qualify_ticks
+    (2, 100, 100)
+    """
+    tick_us = int(round(float(quantized.sample_time_s) * 1e6))
+    bands = tuple(bands)
+    runs = quantized.as_shaper()
+    worst = tuple(float(worst_vibration(runs, band)) for band in bands)
+    return Design(spec=DesignSpec(bands, vtol, source), shaper=shaper, quantized=quantized,
+                  worst_v_quantized=worst, tick_us=tick_us, max_taps=max_taps,
+                  qualify_ticks=(int(quantized.delays_ticks[-1]) if qualify_ticks is None
+                                 else qualify_ticks),
+                  deadband_q15=deadband_q15,
+                  link_timeout_ticks=(_ms_to_ticks(DEFAULT_LINK_TIMEOUT_MS, tick_us, "--link-timeout-ms")
+                                      if link_timeout_ticks is None else link_timeout_ticks),
+                  label=label)
+
+
+def _q_bits() -> int:
+    one = int(wire.SPEC["table"]["gain_one_q15"])
+    q_bits = one.bit_length() - 1
+    if one != 1 << q_bits:
+        raise ValueError(f"wire.json table.gain_one_q15 {one} is not a power of two")
+    return q_bits
+
+
+def _ms_to_ticks(ms: float, tick_us: int, name: str) -> int:
+    if not math.isfinite(ms) or ms < 0:
+        raise ValueError(f"{name}: must be >= 0 ms, got {ms}")
+    ticks = int(math.ceil(ms * 1000.0 / tick_us - 1e-9))
+    if ticks > 0xFFFF:
+        raise ValueError(f"{name}: {ms} ms is {ticks} ticks, above the table's 65535")
+    return ticks
+
+
+@functools.lru_cache(maxsize=16)
+def _design_quantized(bands: tuple[Band, ...], design_vtol: float, vtol: float, tick_s: float,
+                      max_taps: int, q_bits: int,
+                      seed: int) -> tuple["Shaper", "QuantizedShaper", tuple[float, ...]]:
+    """Design for `design_vtol` on the tick grid (shapers.design_direct), quantize, verify per band.
+
+    Plain rounding of the gains (largest remainder) first; only if that misses `vtol`
+    the slower LSB-move search of shapers.quantize. Remembered per process: a library
+    caller (or a test) asking for the same design again gets it at once.
+    Returns (float shaper, quantized shaper, worst V of the quantized table per band).
+    """
+    from shapers import design_direct, quantize
+
+    shaper = design_direct(list(bands), vtol=design_vtol, sample_time_s=tick_s, max_taps=max_taps,
+                           seed=seed)
+    for improve in (False, True):
+        quantized = quantize(shaper, sample_time_s=tick_s, q_bits=q_bits, improve=improve)
+        runs = quantized.as_shaper()
+        worst = tuple(float(worst_vibration(runs, band)) for band in bands)
+        if max(worst) <= vtol:
+            break
+    return shaper, quantized, worst
+
+
+def design(spec: DesignSpec, limits: TargetLimits, *, max_taps: int | None = None,
+           qualify_ms: float | None = None, deadband: float = 0.0,
+           link_timeout_ms: float = DEFAULT_LINK_TIMEOUT_MS, seed: int = 0,
+           label: str = "project shaper") -> Design:
+    """Design on the target's tick, quantize, and verify the quantized table per band.
+
+    Parameters
+    ----------
+    spec : DesignSpec
+        Bands (Hz) and vtol (fraction).
+    limits : TargetLimits
+        The target's tick (us) and tap limit.
+    max_taps : int, optional
+        At most this many taps (must not exceed ``limits.max_taps``).
+    qualify_ms : float, optional
+        Qualify time, ms (default: the shaper's duration).
+    deadband : float
+        Joystick deadband, fraction of full speed in [0, 1).
+    link_timeout_ms : float
+        Link timeout, ms.
+    seed : int
+        Seed of the optimiser.
+    label : str
+        The design's name in plots and tables.
+
+    Returns
+    -------
+    Design
+
+    Raises
+    ------
+    shapers.InfeasibleSpecError
+        No shaper within the limits meets vtol (also when quantization pushes a band above it).
+    TableTooLarge
+        ``max_taps`` above the target's limit.
+    ValueError
+        A parameter out of range.
+
+    Notes
+    -----
+    If plain rounding of the gains misses vtol, the design is repeated with a margin of one
+    Q15 LSB per tap (the most rounding can move V) and verified again.
+
+    Examples
+    --------
+    >>> d = design(spec_for_modes([1.1, 2.82], 0.4), TargetLimits(5000, 32, 1024, 156, "x"))
+    >>> int(d.quantized.gains_q.sum()), d.tick_us
+    (32768, 5000)
+    """
+    if max_taps is not None and max_taps < 1:
+        raise ValueError(f"--max-taps: must be >= 1, got {max_taps}")
+    if not 0.0 <= deadband < 1.0:
+        raise ValueError(f"--deadband: a fraction of full speed in [0, 1), got {deadband}")
+    if max_taps is not None and max_taps > limits.max_taps:
+        raise TableTooLarge(f"--max-taps {max_taps} is more than the {limits.source} "
+                            f"allows (max_taps {limits.max_taps})")
+    taps = limits.max_taps if max_taps is None else max_taps
+    tick_s = limits.tick_us * 1e-6
+    q_bits = _q_bits()
+    shaper, quantized, worst_q = _design_quantized(spec.bands, spec.vtol, spec.vtol, tick_s, taps, q_bits,
+                                                   seed)
+    if max(worst_q) > spec.vtol:
+        # Rounding the gains to Q(q_bits) moves V(f) = |sum a_i exp(s (t_i - T_n))| by at most
+        # sum |gain error| (each |exp(...)| <= 1 for damping >= 0), under one LSB per tap: a
+        # design with that margin meets vtol once quantized (and is verified again).
+        design_vtol = spec.vtol - taps / 2.0 ** q_bits
+        if design_vtol > 0:
+            shaper, quantized, worst_q = _design_quantized(spec.bands, design_vtol, spec.vtol,
+                                                           tick_s, taps, q_bits, seed)
+    if max(worst_q) > spec.vtol:
+        raise InfeasibleSpecError(
+            f"quantized to the {limits.tick_us} us tick and Q{q_bits} gains, the table's worst "
+            f"V is {pct(max(worst_q))} > vtol {pct(spec.vtol)}", best_v=max(worst_q),
+            best_shaper=quantized.as_shaper())
+    duration_ticks = int(quantized.delays_ticks[-1])
+    qualify_ticks = (duration_ticks if qualify_ms is None
+                     else _ms_to_ticks(qualify_ms, limits.tick_us, "--qualify-ms"))
+    return Design(spec=spec, shaper=shaper, quantized=quantized, worst_v_quantized=worst_q,
+                  tick_us=limits.tick_us, max_taps=taps, qualify_ticks=qualify_ticks,
+                  deadband_q15=min(int(round(deadband * 32768)), 32767),
+                  link_timeout_ticks=_ms_to_ticks(link_timeout_ms, limits.tick_us,
+                                                  "--link-timeout-ms"),
+                  label=label)
+
+
+def check_fits(d: Design, limits: TargetLimits) -> None:
+    """Check the table against the target's limits.
+
+    Parameters
+    ----------
+    d : Design
+    limits : TargetLimits
+        Taps, bytes and the input ring (ticks): the last delay plus the qualify time must
+        stay below the ring.
+
+    Raises
+    ------
+    TableTooLarge
+        A limit is exceeded (the message says which).
+
+    Examples
+    --------
+    >>> d = design(spec_for_modes([1.1], 0.4), default_limits(5000))
+    >>> check_fits(d, default_limits(5000))      # fits: returns None
+    """
+    if d.num_taps > limits.max_taps:
+        raise TableTooLarge(f"table too large for the device: {d.num_taps} taps, "
+                            f"the {limits.source} allows {limits.max_taps}")
+    if d.table_size() > limits.table_max_bytes:
+        raise TableTooLarge(f"table too large for the device: {d.table_size()} "
+                            f"bytes, the {limits.source} holds {limits.table_max_bytes}")
+    if d.last_delay_ticks + d.qualify_ticks >= limits.ring_ticks:
+        raise TableTooLarge(
+            f"table too large for the device: last delay {d.last_delay_ticks} + qualify "
+            f"{d.qualify_ticks} ticks must stay below its ring of {limits.ring_ticks} ticks "
+            f"({limits.ring_ticks * limits.tick_us / 1e6:g} s)")
+
+
+def summary(d: Design) -> str:
+    """A few lines: taps, duration, and the verified worst V of the quantized table per band.
+
+    Parameters
+    ----------
+    d : Design
+
+    Returns
+    -------
+    str
+        Lines ``design:``, ``shaper:``, one per band, ``taps ...`` and ``table: ...``.
+
+    Examples
+    --------
+    >>> d = design(spec_for_modes([1.1], 0.4), default_limits(5000))
+    >>> summary(d).splitlines()[1].startswith("shaper: ")
+    True
+    """
+    q = d.quantized
+    lines = [
+        f"design: {d.spec.source}; vtol {pct(d.spec.vtol)}",
+        f"shaper: {d.num_taps} taps (limit {d.max_taps}), duration {d.last_delay_ticks} ticks = "
+        f"{d.last_delay_ticks * d.tick_us / 1e6:.3f} s at {d.tick_us} us/tick",
+    ]
+    for band, v_float, v_q in zip(d.spec.bands, d.shaper.worst_v, d.worst_v_quantized):
+        lines.append(f"  band {band.low_hz:.3f}-{band.high_hz:.3f} Hz, damping {band.damping:g}: "
+                     f"worst V {pct(v_q)} quantized ({pct(v_float)} designed)")
+    lines.append("taps (delay ticks: gain Q15): " + ", ".join(
+        f"{int(t)}:{int(g)}" for t, g in zip(q.delays_ticks, q.gains_q)))
+    lines.append(f"table: {d.table_size()} bytes, qualify {d.qualify_ticks} ticks, deadband "
+                 f"{d.deadband_q15} Q15, link timeout {d.link_timeout_ticks} ticks")
+    return "\n".join(lines)
