@@ -3,24 +3,27 @@
 One run does what a crane builder does, with every part running for real:
 
 1. the Table 1 crane's modes (``plant.linear_modes``) and the band each mode
-   sweeps with amplitude (``plant.amplitude_bands``);
+   sweeps with amplitude (``plant.amplitude_bands``) (:func:`design_phase`);
 2. the board: QEMU ``mps2-an385`` running the firmware image (``--port emulated``,
    the default), the native board (``--emulator native``) or a real mbed
-   (``--port /dev/ttyACM0``);
+   (``--port /dev/ttyACM0``) (:func:`boot_board`, :func:`start_radio`);
 3. the design library designs the shaper on the board's tick (``host.design``) and
    writes it over UART0, reads it back, commits and confirms it active
-   (``host.flash``);
+   (``host.flash``) (:func:`flash_phase`);
 4. the paper's trapezoid as joystick samples at 200 Hz: through the link
    emulator's two XBee modules into the board's UART1 (emulated boards), through
    a real XBee (``--radio /dev/ttyUSB0``) or, with neither, as the protocol's
-   bench JOYSTICK command;
+   bench JOYSTICK command (:func:`record_move`; phases 2 to 4 are :func:`on_board`);
 5. the board's per-tick telemetry (state, input, output) is recorded over UART0;
    the recorded input sequence is replayed through the native build of the same
-   C sources (``hil.firmware``) and the two outputs compared sample for sample;
+   C sources (``hil.firmware``) and the two outputs compared sample for sample
+   (:func:`replay_phase`);
 6. the recorded output drives the multibody crane model; residual swing shaped
-   versus unshaped per link;
-7. the tick handler's cycle budget on the LPC1768 ELF (``hil.timing``);
-8. a summary table on stdout and a report folder (Markdown, plots, CSV).
+   versus unshaped per link (:func:`simulate_crane`);
+7. the tick handler's cycle budget on the LPC1768 ELF (``hil.timing``)
+   (:func:`timing_phase`);
+8. a summary table on stdout and a report folder (Markdown, plots, CSV)
+   (:func:`summarize`, :func:`check_run`, :func:`write_report_folder`).
 
 Command line::
 
@@ -48,8 +51,8 @@ import numpy as np
 from crane_shaper import add_version_argument
 from crane_shaper.build import BuildError
 from host import joystick_profiles
-from host.design import (DEFAULT_CRANE, DEFAULT_CRANE_INSENSITIVITY, DEFAULT_MAX_AMPLITUDE_DEG,
-                         TableTooLarge, check_fits, design, limits_from_info, resolve_crane,
+from host.design import (DEFAULT_CRANE, DEFAULT_CRANE_INSENSITIVITY, DEFAULT_MAX_AMPLITUDE_DEG, Design,
+                         DesignSpec, TableTooLarge, check_fits, design, limits_from_info, resolve_crane,
                          spec_for_crane)
 from host.design import summary as design_summary
 from host.device import Device, DeviceError
@@ -276,59 +279,126 @@ def _mode_band_lines(modes: Any, bands: Sequence[Any]) -> list[str]:
     return lines
 
 
-def run(args: argparse.Namespace, out: TextIO = sys.stdout, err: TextIO = sys.stderr) -> E2EResult:
-    """Carry out one end-to-end run (see the module docstring)."""
-    import plant
-    from hil import e2e_report
+@dataclass
+class BoardRun:
+    """What the board phases produced: the design flashed, its sequence and table bytes,
+    the board's name and API mode (from INFO), the joystick samples, the tail recorded after
+    them (s of board time) and the recording."""
 
+    design: Design
+    sequence: int
+    table: bytes
+    board_name: Any
+    board_api_mode: int
+    profile: np.ndarray
+    tail_s: float
+    rec: Recording
+
+
+@dataclass
+class CraneRuns:
+    """The crane driven three ways over the same ticks (see :func:`simulate_crane`): the
+    commands (Q15 per tick), the responses and their swing metrics, the residual swing
+    shaped as a percentage of received-unshaped per link, and the delay the shaper added."""
+
+    shaped_cmd: np.ndarray
+    unshaped_cmd: np.ndarray
+    received_cmd: np.ndarray
+    shaped: dict[str, np.ndarray]
+    unshaped: dict[str, np.ndarray]
+    received: dict[str, np.ndarray]
+    m_shaped: dict[str, Any]
+    m_unshaped: dict[str, Any]
+    m_received: dict[str, Any]
+    residual_pct: list[float]
+    delay: dict[str, float | None]
+
+
+def check_args(args: argparse.Namespace) -> None:
+    """Reject out-of-range arguments of ``python -m hil.e2e_run`` (ValueError names the flag)."""
     if not 0.0 <= args.loss < 1.0:
         raise ValueError(f"--loss: a probability in [0, 1), got {args.loss}")
     if args.full_speed <= 0:
         raise ValueError(f"--full-speed: must be > 0 m/s, got {args.full_speed}")
-    out_dir: Path = args.out
-    out_dir.mkdir(parents=True, exist_ok=True)
+
+
+def design_phase(args: argparse.Namespace) -> tuple[Any, Any, DesignSpec]:
+    """Phase 1, what to design for: the crane (preset or TOML file), its linear modes
+    (``plant.linear_modes``) and the design spec from its amplitude bands
+    (``host.design.spec_for_crane``: ``--insensitivity``, ``--max-amplitude-deg``).
+    Returns (crane, modes, spec); ValueError for a bad crane or parameter."""
+    import plant
+
     crane, _ = resolve_crane(args.crane)
     modes = plant.linear_modes(crane)
     spec = spec_for_crane(args.crane, insensitivity=args.insensitivity,
                           max_amplitude_deg=args.max_amplitude_deg)
+    return crane, modes, spec
 
+
+def boot_board(args: argparse.Namespace, out: TextIO) -> tuple[Any, str]:
+    """Phase 2, the board: start the emulated one (``--port emulated``) or name the real
+    one. Returns (the emulated board or None, its protocol port)."""
+    if args.port == "emulated":
+        from host.emulated import start_emulated
+
+        board = start_emulated(args.emulator)
+        print(f"board: emulated {args.emulator}, protocol {board.port}, radio UART {board.radio_port}",
+              file=out)
+        return board, board.port
+    print(f"board: {args.port}", file=out)
+    return None, args.port
+
+
+def start_radio(args: argparse.Namespace, board: Any, board_api_mode: int,
+                out: TextIO) -> tuple[Any, str | None, int]:
+    """Phase 2, the radio: for an emulated board with a radio UART, the link emulator's two
+    XBee modules (both in the board's API mode) between a joystick pty and that UART;
+    otherwise ``--radio`` (a real module, in ``--api-mode`` or the board's) or none.
+    Returns (the link emulator or None, the joystick module's port or None, its API mode)."""
+    api_mode = board_api_mode if args.api_mode is None else args.api_mode
+    if board is None or board.radio_port is None:
+        return None, args.radio, api_mode
+    from host.channel import Channel
+    from host.link_emulator import LinkEmulator
+
+    # both emulated modules in the board's API mode (it reports it in INFO)
+    emu = LinkEmulator(a="pty", b=f"open:{board.radio_port}",
+                       channel=Channel(seed=args.seed, loss=args.loss), api_mode=board_api_mode)
+    emu.start()
+    radio = emu.endpoints["a"]
+    print(f"radio: link emulator (API mode {board_api_mode}), joystick module on {radio}", file=out)
+    return emu, radio, board_api_mode
+
+
+def flash_phase(dev: Device, info: dict[str, Any], spec: DesignSpec, out: TextIO,
+                err: TextIO) -> tuple[Design, int, bytes]:
+    """Phase 3, design and flash: the shaper on the board's own tick and limits (its INFO),
+    checked to fit, summarised on ``out``, then written, read back, committed and confirmed
+    active (``host.flash.flash_device``). Returns (design, sequence, the table's bytes)."""
+    limits = limits_from_info(info)
+    d = design(spec, limits)
+    check_fits(d, limits)
+    print(design_summary(d), file=out)
+    sequence = flash_device(dev, d, out=out, err=err)
+    return d, sequence, d.encode(sequence)
+
+
+def on_board(args: argparse.Namespace, spec: DesignSpec, out: TextIO, err: TextIO) -> BoardRun:
+    """Phases 2 to 5 on the board: boot it (:func:`boot_board`) and its radio
+    (:func:`start_radio`), design and flash (:func:`flash_phase`), drive the paper's
+    trapezoid through the radio and record the telemetry (:func:`record_move`). The board
+    and the link emulator are stopped whatever happens."""
     board = None
     emu = None
-    port = args.port
-    radio = args.radio
     try:
-        if port == "emulated":
-            from host.emulated import start_emulated
-
-            board = start_emulated(args.emulator)
-            port = board.port
-            print(f"board: emulated {args.emulator}, protocol {port}, radio UART {board.radio_port}", file=out)
-        else:
-            print(f"board: {port}", file=out)
-
+        board, port = boot_board(args, out)
         with Device(port, timeout_s=1.0, retries=5) as dev:
             info = dev.info()
             board_api_mode = int(info["radio_api_mode"])
-            api_mode = board_api_mode if args.api_mode is None else args.api_mode
-            if board is not None and board.radio_port is not None:
-                from host.channel import Channel
-                from host.link_emulator import LinkEmulator
-
-                # both emulated modules in the board's API mode (it reports it in INFO)
-                emu = LinkEmulator(a="pty", b=f"open:{board.radio_port}",
-                                   channel=Channel(seed=args.seed, loss=args.loss), api_mode=board_api_mode)
-                emu.start()
-                radio = emu.endpoints["a"]
-                api_mode = board_api_mode
-                print(f"radio: link emulator (API mode {board_api_mode}), joystick module on {radio}",
-                      file=out)
+            emu, radio, api_mode = start_radio(args, board, board_api_mode, out)
             board_name = info.get("board_name", info.get("board"))
-            limits = limits_from_info(info)
-            d = design(spec, limits)
-            check_fits(d, limits)
-            print(design_summary(d), file=out)
-            sequence = flash_device(dev, d, out=out, err=err)
-            table = d.encode(sequence)
+            d, sequence, table = flash_phase(dev, info, spec, out, err)
             tail_s = (d.qualify_ticks + d.last_delay_ticks) / TICK_RATE_HZ + 1.0
             profile = operator_profile(args.full_speed)
             rec = record_move(dev, profile, radio_port=radio, api_mode=api_mode, tail_s=tail_s, out=out)
@@ -339,19 +409,31 @@ def run(args: argparse.Namespace, out: TextIO = sys.stdout, err: TextIO = sys.st
             emu.stop()
         if board is not None:
             board.close()
+    return BoardRun(design=d, sequence=sequence, table=table, board_name=board_name,
+                    board_api_mode=board_api_mode, profile=profile, tail_s=tail_s, rec=rec)
 
-    native_out = replay_native(table, rec.input_q15, api_mode=board_api_mode)
-    mismatches = int(np.count_nonzero(native_out != rec.output_q15))
 
-    # The crane, from rest, over the same number of ticks:
-    #  shaped   = the board's recorded output, tick by tick;
-    #  unshaped = the operator's samples straight to the servo (the paper's trapezoid exactly),
-    #             the reference the errata's 15.1 / 23.6 deg are for;
-    #  received = the input as the board received it over the radio (with the emulated link's
-    #             timing jitter: a sample late or twice), straight to the servo: the unshaped run
-    #             of exactly the input the shaper filtered, so the residual ratio measures the
-    #             shaper, not the link.
-    # Time 0 of every run is the first tick with input (the board's output is zero before).
+def replay_phase(br: BoardRun) -> tuple[np.ndarray, int]:
+    """Phase 5, replay: the recorded input through the native build of the same C sources
+    with the same table (:func:`replay_native`). Returns (native outputs, the number of
+    ticks whose output differs from the board's)."""
+    native_out = replay_native(br.table, br.rec.input_q15, api_mode=br.board_api_mode)
+    return native_out, int(np.count_nonzero(native_out != br.rec.output_q15))
+
+
+def simulate_crane(crane: Any, rec: Recording, profile: np.ndarray, tail_s: float,
+                   full_speed_mps: float) -> CraneRuns:
+    """Phase 6, simulate: the multibody crane from rest, over the same number of ticks.
+
+    ``shaped`` = the board's recorded output, tick by tick; ``unshaped`` = the operator's
+    samples straight to the servo (the paper's trapezoid exactly), the reference the
+    errata's 15.1 / 23.6 deg are for; ``received`` = the input as the board received it
+    over the radio (with the emulated link's timing jitter: a sample late or twice),
+    straight to the servo: the unshaped run of exactly the input the shaper filtered, so
+    the residual ratio measures the shaper, not the link. Time 0 of every run is the
+    first tick with input (the board's output is zero before); the runs cover the move and
+    the ``tail_s`` seconds the recording was meant to hold, or the recording if longer.
+    """
     nz_in = np.flatnonzero(rec.input_q15)
     start = int(nz_in[0]) if nz_in.size else 0
     # The crane runs over the move and the tail the recording was meant to hold, however many
@@ -365,19 +447,31 @@ def run(args: argparse.Namespace, out: TextIO = sys.stdout, err: TextIO = sys.st
     nz_out = np.flatnonzero(rec.output_q15)
     delay = {"start_s": (int(nz_out[0]) - start) / TICK_RATE_HZ if nz_out.size else None,
              "end_s": (int(nz_out[-1]) - int(nz_in[-1])) / TICK_RATE_HZ if nz_out.size and nz_in.size else None}
-    shaped = crane_response(crane, shaped_cmd, args.full_speed)
-    unshaped = crane_response(crane, unshaped_cmd, args.full_speed)
-    received = crane_response(crane, received_cmd, args.full_speed)
+    shaped = crane_response(crane, shaped_cmd, full_speed_mps)
+    unshaped = crane_response(crane, unshaped_cmd, full_speed_mps)
+    received = crane_response(crane, received_cmd, full_speed_mps)
     m_sh = swing_metrics(shaped, shaped_cmd)
     m_un = swing_metrics(unshaped, unshaped_cmd)
     m_rx = swing_metrics(received, received_cmd)
     residual_pct = [100.0 * a / b if b > 0 else float("nan")
                     for a, b in zip(m_sh["residual_deg"], m_rx["residual_deg"])]
+    return CraneRuns(shaped_cmd=shaped_cmd, unshaped_cmd=unshaped_cmd, received_cmd=received_cmd,
+                     shaped=shaped, unshaped=unshaped, received=received, m_shaped=m_sh,
+                     m_unshaped=m_un, m_received=m_rx, residual_pct=residual_pct, delay=delay)
 
+
+def timing_phase(table: bytes) -> dict[str, Any]:
+    """Phase 7, timing: the tick handler's cycles on the LPC1768 ELF with the flashed
+    table (``hil.timing.timing_report``)."""
     from hil import timing
 
-    timing_rep = timing.timing_report(timing.ensure_lpc1768_elf(), project_table=table)
+    return timing.timing_report(timing.ensure_lpc1768_elf(), project_table=table)
 
+
+def summarize(args: argparse.Namespace, modes: Any, br: BoardRun, native_out: np.ndarray,
+              mismatches: int, c: CraneRuns, timing_rep: dict[str, Any]) -> dict[str, Any]:
+    """Phase 8, the summary: every figure of the run as a JSON-ready dict."""
+    d, rec, sequence, board_name = br.design, br.rec, br.sequence, br.board_name
     states = rec.state
     summary: dict[str, Any] = {
         "board": board_name if board_name is not None else "?",
@@ -393,9 +487,9 @@ def run(args: argparse.Namespace, out: TextIO = sys.stdout, err: TextIO = sys.st
         "telemetry": {"ticks": int(rec.tick.size), "missing": rec.gaps,
                       "states_seen": [STATE_NAMES.get(int(v), str(int(v))) for v in np.unique(states)]},
         "native_replay": {"ticks": int(native_out.size), "mismatches": mismatches},
-        "unshaped": m_un, "unshaped_as_received": m_rx, "shaped": m_sh,
-        "delay_added_s": delay,
-        "residual_pct_of_unshaped": residual_pct,
+        "unshaped": c.m_unshaped, "unshaped_as_received": c.m_received, "shaped": c.m_shaped,
+        "delay_added_s": c.delay,
+        "residual_pct_of_unshaped": c.residual_pct,
         "board_status": {k: v for k, v in rec.status.items() if k != "frame"},
         "radio": {"sender": rec.sender_counters, "link": rec.link_counters},
         "timing": {"worst_instructions": timing_rep.get("worst_instructions"),
@@ -404,6 +498,13 @@ def run(args: argparse.Namespace, out: TextIO = sys.stdout, err: TextIO = sys.st
                    "budget_pct": timing_rep.get("budget_share_pct"),
                    "worst_cycles_16_taps": timing_rep.get("worst_cycles_16_taps")},
     }
+    return summary
+
+
+def check_run(summary: dict[str, Any], rec: Recording, native_out: np.ndarray, mismatches: int,
+              residual_pct: list[float]) -> dict[str, tuple[bool, str]]:
+    """Phase 8, the checks: each check's name -> (passed, detail)."""
+    states = rec.state
     checks: dict[str, tuple[bool, str]] = {
         "telemetry complete": (rec.gaps == 0 and rec.tick.size > 0,
                                f"{rec.tick.size} ticks, {rec.gaps} missing"),
@@ -420,9 +521,18 @@ def run(args: argparse.Namespace, out: TextIO = sys.stdout, err: TextIO = sys.st
                                      <= 0.01 * (summary["timing"]["budget_cycles"] or 480000),
                                      f"worst {summary['timing']['worst_cycles']} cycles"),
     }
-    result = E2EResult(summary=summary, checks=checks)
+    return checks
 
-    # Report folder: CSV of the run, figures, Markdown.
+
+def write_report_folder(args: argparse.Namespace, crane: Any, result: E2EResult, br: BoardRun,
+                        native_out: np.ndarray, c: CraneRuns, timing_rep: dict[str, Any]) -> None:
+    """Phase 8, the report folder ``args.out``: CSV of the run, ``summary.json``, figures,
+    Markdown (``hil.e2e_report.write_report``)."""
+    from hil import e2e_report
+
+    out_dir: Path = args.out
+    rec, summary, checks = br.rec, result.summary, result.checks
+    shaped, unshaped, shaped_cmd, unshaped_cmd = c.shaped, c.unshaped, c.shaped_cmd, c.unshaped_cmd
     _write_csv(out_dir / "telemetry.csv", ["tick", "state", "input_q15", "output_q15", "native_output_q15"],
                [rec.tick, rec.state, rec.input_q15, rec.output_q15, native_out])
     _write_csv(out_dir / "response.csv",
@@ -432,8 +542,27 @@ def run(args: argparse.Namespace, out: TextIO = sys.stdout, err: TextIO = sys.st
                 unshaped_cmd, unshaped["x_m"], unshaped["theta_deg"][:, 0], unshaped["theta_deg"][:, 1]])
     (out_dir / "summary.json").write_text(json.dumps({"summary": summary, "checks": {
         k: {"passed": ok, "detail": det} for k, (ok, det) in checks.items()}}, indent=2, default=float))
-    e2e_report.write_report(out_dir, result, crane=crane, design=d, shaped=shaped, unshaped=unshaped,
+    e2e_report.write_report(out_dir, result, crane=crane, design=br.design, shaped=shaped, unshaped=unshaped,
                             timing_rep=timing_rep, extras=not args.skip_report_extras)
+
+
+def run(args: argparse.Namespace, out: TextIO = sys.stdout, err: TextIO = sys.stderr) -> E2EResult:
+    """Carry out one end-to-end run: the phases of the module docstring, one function each.
+
+    ValueError for a bad argument; ``host.device.DeviceError``, ``host.flash.FlashError``,
+    ``host.design.TableTooLarge`` or OSError when the board or a tool is unavailable.
+    """
+    check_args(args)
+    args.out.mkdir(parents=True, exist_ok=True)
+    crane, modes, spec = design_phase(args)
+    br = on_board(args, spec, out, err)
+    native_out, mismatches = replay_phase(br)
+    c = simulate_crane(crane, br.rec, br.profile, br.tail_s, args.full_speed)
+    timing_rep = timing_phase(br.table)
+    summary = summarize(args, modes, br, native_out, mismatches, c, timing_rep)
+    checks = check_run(summary, br.rec, native_out, mismatches, c.residual_pct)
+    result = E2EResult(summary=summary, checks=checks)
+    write_report_folder(args, crane, result, br, native_out, c, timing_rep)
     return result
 
 
