@@ -1,0 +1,120 @@
+"""The design library called directly (no parser): specs, limits, the one Design type.
+
+The command line's own mapping is tested in test_design_and_flash.py; here the
+library gives the same results from plain values, and its figures are checked
+against independent computations (the bands formula, the verified worst V, the
+table bytes).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from host.design import (DEFAULT_CRANE_INSENSITIVITY, DEFAULT_MAX_AMPLITUDE_DEG, Design, TableTooLarge,
+                         TargetLimits, bands_for_crane, check_fits, default_limits, design, design_of,
+                         design_spec, resolve_crane, spec_for_bands, spec_for_crane, spec_for_modes)
+from host.table import decode_table
+from shapers import Band, worst_vibration
+
+
+def test_modes_spec_is_the_insensitivity_formula():
+    s = spec_for_modes([1.0, 2.5], 0.4, damping=[0.05], vtol=0.03)
+    assert np.allclose([(b.low_hz, b.high_hz, b.damping) for b in s.bands],
+                       [(0.8, 1.2, 0.05), (2.0, 3.0, 0.05)])
+    assert s.vtol == 0.03
+    with pytest.raises(ValueError, match="--insensitivity is required"):
+        spec_for_modes([1.0], None)
+    with pytest.raises(ValueError, match="--damping"):
+        spec_for_modes([1.0, 2.0], 0.4, damping=[0.1, 0.1, 0.1])
+
+
+def test_bands_spec_and_the_one_of_rule():
+    s = spec_for_bands([(0.9, 1.3), (2.3, 3.2)], damping=[0.01, 0.02])
+    assert [(b.low_hz, b.high_hz, b.damping) for b in s.bands] == [(0.9, 1.3, 0.01), (2.3, 3.2, 0.02)]
+    with pytest.raises(ValueError, match="--band"):
+        spec_for_bands([(2.0, 1.0)])
+    with pytest.raises(ValueError, match="exactly one of"):
+        design_spec(modes_hz=[1.0], bands_hz=[(1.0, 2.0)], insensitivity=0.4)
+    with pytest.raises(ValueError, match="does not apply"):
+        design_spec(bands_hz=[(1.0, 2.0)], insensitivity=0.4)
+
+
+def test_crane_spec_from_a_name_and_from_the_crane_itself():
+    crane, what = resolve_crane("fmi")
+    assert what == "crane preset 'fmi'"
+    by_name = spec_for_crane("fmi", insensitivity=0.4, max_amplitude_deg=25.0)
+    by_crane = spec_for_crane(crane, insensitivity=0.4, max_amplitude_deg=25.0)
+    assert by_name.bands == by_crane.bands
+    # the default spec is the Table 1 crane with the default widening and swing
+    assert design_spec().bands == spec_for_crane(
+        "fmi", insensitivity=DEFAULT_CRANE_INSENSITIVITY, max_amplitude_deg=DEFAULT_MAX_AMPLITUDE_DEG).bands
+    # widening is [(1 - I/2) lo, (1 + I/2) hi] of the unwidened bands
+    plain, _ = bands_for_crane(crane, None, 25.0)
+    wide = [(b.low_hz, b.high_hz) for b in by_crane.bands]
+    assert np.allclose(wide, [(lo * 0.8, hi * 1.2) for lo, hi in plain], rtol=1e-12)
+    with pytest.raises(ValueError, match="--crane"):
+        resolve_crane("no-such-crane")
+
+
+def test_design_verifies_the_quantized_table_and_encodes_it():
+    spec = spec_for_modes([1.10, 2.82], 0.4, vtol=0.05)
+    limits = default_limits(5000)
+    d = design(spec, limits, qualify_ms=120.0, deadband=0.02, link_timeout_ms=250.0)
+    assert isinstance(d, Design)
+    check_fits(d, limits)
+    q = d.quantized
+    assert int(q.gains_q.sum()) == 32768 and int(q.delays_ticks[0]) == 0
+    # worst V of the quantized taps, recomputed from the integers alone
+    amps = np.asarray(q.gains_q, dtype=float) / 32768.0
+    times = np.asarray(q.delays_ticks, dtype=float) * 0.005
+    for band, v in zip(spec.bands, d.worst_v_quantized):
+        assert v == pytest.approx(worst_vibration((amps, times), band), abs=1e-9)
+        assert v <= 0.05
+    table = decode_table(d.encode(sequence=7))
+    assert table["delays_ticks"] == [int(t) for t in q.delays_ticks]
+    assert table["qualify_ticks"] == math.ceil(120_000 / 5000)
+    assert table["deadband_q15"] == round(0.02 * 32768)
+    assert table["link_timeout_ticks"] == math.ceil(250_000 / 5000)
+    assert d.duration_s == pytest.approx(d.last_delay_ticks * 0.005)
+    other = decode_table(d.with_table(qualify_ticks=3).encode(sequence=7))
+    assert other["qualify_ticks"] == 3 and other["delays_ticks"] == table["delays_ticks"]
+
+
+def test_too_large_for_the_target_is_its_own_exception():
+    spec = spec_for_modes([1.10, 2.82], 0.4)
+    d = design(spec, default_limits(5000))
+    small = TargetLimits(5000, d.num_taps - 1, 1024, 10_000, "small device")
+    with pytest.raises(TableTooLarge, match="small device allows"):
+        check_fits(d, small)
+    with pytest.raises(TableTooLarge, match="max_taps"):
+        design(spec, small, max_taps=d.num_taps)
+    ring = TargetLimits(5000, 32, d.last_delay_ticks + d.qualify_ticks, 10_000, "device")
+    with pytest.raises(TableTooLarge, match="ring"):
+        check_fits(d, ring)
+
+
+def test_design_of_a_shaper_quantized_elsewhere():
+    from shapers import quantize, zv
+
+    sh = zv(1.0)
+    q = quantize(sh, 0.005, 15)
+    d = design_of(sh, q, bands=[Band(0.9, 1.1)], label="zv")
+    assert d.label == "zv" and d.bands_hz == ((0.9, 1.1),) and d.tick_us == 5000
+    assert d.worst_v_quantized[0] == pytest.approx(worst_vibration(q.as_shaper(), Band(0.9, 1.1)))
+    assert d.qualify_ticks == d.last_delay_ticks == 100 and d.link_timeout_ticks == 20
+    assert math.isnan(d.spec.vtol)
+
+
+def test_the_hil_designs_are_the_host_design_type():
+    from hil.design import design_for_crane, unshaped_design
+    from hil.scenarios import ShaperSpec
+
+    import plant
+
+    d = design_for_crane(plant.preset("fmi"), ShaperSpec())
+    u = unshaped_design()
+    assert isinstance(d, Design) and isinstance(u, Design)
+    assert u.num_taps == 1 and u.worst_v_quantized == ()
+    assert max(d.worst_v_quantized) <= ShaperSpec().vtol
