@@ -77,7 +77,7 @@ import threading
 import time
 import tty
 from dataclasses import dataclass, field
-from typing import Any, Callable, Protocol
+from typing import Any, Callable
 
 from crane_shaper import add_version_argument
 from host import xbee
@@ -559,21 +559,6 @@ class XBeePair:
 
 
 # ------------------------------------------------------------------ endpoints
-
-
-class _Endpoint(Protocol):
-    """A serial endpoint: non-blocking byte pipe to one host program."""
-
-    label: str
-    dropped_bytes: int
-
-    def fileobjs(self) -> list[Any]: ...
-
-    def on_readable(self, fobj: Any) -> bytes: ...
-
-    def write(self, data: bytes) -> None: ...
-
-    def close(self) -> None: ...
 
 
 class _PtyEndpoint:

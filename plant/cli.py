@@ -21,8 +21,8 @@ __all__ = ["main"]
 
 def _load_model(args):
     """A Crane (two-link description) or a general MultibodySystem ([[body]] tables)."""
-    from .description import crane_from_dict, load_crane, preset
-    from .multibody import load_system
+    from .description import crane_from_dict, preset
+    from .multibody import system_from_dict
     if args.crane and args.preset:
         raise ValueError("give either a crane TOML file or --preset, not both")
     if args.crane:
@@ -33,9 +33,13 @@ def _load_model(args):
             raise ValueError(f"cannot read crane description {path}: {exc.strerror}") from None
         except tomllib.TOMLDecodeError as exc:
             raise ValueError(f"{path}: not valid TOML: {exc}") from None
-        if "body" in data:
-            return load_system(path)
-        return load_crane(path)
+        # the file is read and parsed once, here; the description is built from the parsed tables
+        try:
+            if "body" in data:
+                return system_from_dict(data)
+            return crane_from_dict(data, name=path.stem)
+        except ValueError as exc:
+            raise ValueError(f"{path}: {exc}") from None
     return preset(args.preset or "fmi")
 
 
