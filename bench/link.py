@@ -18,7 +18,7 @@ import numpy as np
 from host import xbee
 from host.channel import BYTE_S, CCA_S, TURNAROUND_S, Channel, GilbertElliott, airtime_s
 from host.joystick import joystick_tx_frame
-from host.link_emulator import LinkEmulator, XBeePair
+from host.link import LinkEmulator, XBeePair
 
 
 def bench_in_process(ticks: int) -> None:

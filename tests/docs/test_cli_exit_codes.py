@@ -30,7 +30,7 @@ CLI_MODULES = {
     "hil": "hil.cli",
     "hil.e2e_run": "hil.e2e_run",
     "host.design_and_flash": "host.design_and_flash",
-    "host.link_emulator": "host.link_emulator",
+    "host.link_emulator": "host.link.cli",
     "host.joystick": "host.joystick",
 }
 

@@ -1,0 +1,265 @@
+"""The discrete-event core of the link emulator: two :class:`~host.link.module.XBeeModule`
+on one :class:`host.channel.Channel`, deterministic, no threads, no I/O.
+
+``write(side, bytes, t_s)`` gives the bytes a host sends to module ``side`` ("a" or "b")
+at ``t_s`` s; ``read(side, t_s)`` returns the bytes that module has put on its serial
+line by ``t_s`` (a frame can be split across calls, as on a real UART). Times must not
+decrease. Example::
+
+    >>> from host.link.pair import XBeePair
+    >>> from host.channel import Channel
+    >>> from host.xbee import Tx64, encode_frame, FrameParser, parse_frame
+    >>> pair = XBeePair(channel=Channel(seed=7), api_mode=2)
+    >>> pair.write("a", encode_frame(Tx64(1, pair.b.addr64, 0, b"hi").to_bytes(), 2), t_s=0.0)
+    >>> parse_frame(FrameParser(api_mode=2).feed(pair.read("b", t_s=0.010))[0]).data
+    b'hi'
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+from typing import Any, Callable
+
+from host import xbee
+from host.channel import Channel
+from host.link.module import AT_PARAMS, MY_16BIT_OFF, AtEffect, XBeeModule
+
+#: Delay from an FR (software reset) answer to the module's watchdog-reset modem status, s.
+RESET_DELAY_S = 0.1
+#: Remote AT: a 64-bit destination of broadcast, zero or all ones means "address by dst16".
+_DST64_UNKNOWN = (xbee.BROADCAST64, 0, 0xFFFFFFFFFFFFFFFF)
+
+
+class XBeePair:
+    """Two modules ("a", "b") on one channel; deterministic discrete-event core.
+
+    ``channel`` defaults to a lossless ``Channel(seed=0)``. ``api_mode`` and ``bd``
+    apply to both modules (change per module with AT commands or
+    :meth:`set_param`). ``rssi_dbm`` is the signal strength reported in RX frames.
+    See the module docstring for an example.
+    """
+
+    def __init__(self, channel: Channel | None = None, *, api_mode: int = 2, bd: int = 7,
+                 rssi_dbm: int = -40) -> None:
+        if not -100 <= rssi_dbm <= 0:
+            raise ValueError(f"rssi_dbm must be in -100..0 dBm, got {rssi_dbm!r}")
+        self.channel = channel if channel is not None else Channel(seed=0)
+        self.a = XBeeModule("a", api_mode, bd)
+        self.b = XBeeModule("b", api_mode, bd)
+        self.rssi_dbm = rssi_dbm
+        self._events: list[tuple[float, int, Callable[[float], None]]] = []
+        self._seq = itertools.count()
+        self.now_s = 0.0
+
+    # -------------------------------------------------------------- public API
+
+    def module(self, side: str) -> XBeeModule:
+        """The module on ``side`` ("a" or "b")."""
+        if side == "a":
+            return self.a
+        if side == "b":
+            return self.b
+        raise ValueError(f"side must be 'a' or 'b', got {side!r}")
+
+    def peer(self, m: XBeeModule) -> XBeeModule:
+        """The other module."""
+        return self.b if m is self.a else self.a
+
+    def set_param(self, side: str, name: str, value: int | bytes) -> None:
+        """Set an AT parameter directly (no serial traffic). Raises ValueError if the
+        module would reject it. Example: ``pair.set_param("a", "MY", 0x1234)``."""
+        m = self.module(side)
+        if isinstance(value, bytes):
+            param = value
+        else:
+            spec = AT_PARAMS.get(name.upper())
+            width = spec.width if spec is not None else 4
+            if not 0 <= int(value) < (1 << (8 * width)):
+                raise ValueError(f"{name}: value {value!r} does not fit {width} bytes")
+            param = int(value).to_bytes(width, "big")
+        status, _, effects = m.at(name.encode(), param)
+        if status != xbee.AT_OK or not param:
+            raise ValueError(f"{name}: value {value!r} rejected (AT status {status})")
+        self._apply_effects(m, effects, self.now_s)
+
+    def write(self, side: str, data: bytes, t_s: float) -> None:
+        """Bytes from the host to module ``side`` at ``t_s`` s (they arrive one serial
+        byte time apart after any earlier bytes)."""
+        self.advance(t_s)
+        m = self.module(side)
+        m.counters.bytes_in += len(data)
+        bt = m.byte_time_s
+        t = max(t_s, m.uart_in_free_s)
+        for i, fd in m.parser.feed_positions(bytes(data)):
+            self._at(t + (i + 1) * bt, lambda tt, m=m, fd=fd: self._host_frame(m, fd, tt))
+        m.uart_in_free_s = t + len(data) * bt
+
+    def advance(self, t_s: float) -> None:
+        """Run every event due at or before ``t_s`` s. Time never goes back: a
+        ``t_s`` before the last one raises ValueError."""
+        if t_s < self.now_s - 1e-9:
+            raise ValueError(f"t_s: {t_s!r} s is before the emulator's time {self.now_s!r} s")
+        while self._events and self._events[0][0] <= t_s:
+            t, _, fn = heapq.heappop(self._events)
+            self.now_s = max(self.now_s, t)
+            fn(t)
+        self.now_s = max(self.now_s, t_s)
+
+    def read(self, side: str, t_s: float) -> bytes:
+        """Bytes module ``side`` has sent to its host by ``t_s`` s (advances to t_s).
+        Output waits until read, so read both sides (or send with frame id 0 so
+        no TX status frames pile up)."""
+        self.advance(t_s)
+        return self.module(side).take_output(t_s)
+
+    def next_event_s(self) -> float | None:
+        """Time of the next internal event or output byte, or None if idle."""
+        times = [e[0] for e in self._events[:1]]
+        for m in (self.a, self.b):
+            t = m.next_output_s()
+            if t is not None:
+                times.append(t)
+        return min(times) if times else None
+
+    def counters(self) -> dict[str, Any]:
+        """Snapshot of all counters: channel, and per module (with parser counts)."""
+        out: dict[str, Any] = {"channel": self.channel.counters.as_dict()}
+        for m in (self.a, self.b):
+            d = m.counters.as_dict()
+            d["parser"] = m.parser.counters.as_dict()
+            out[m.side] = d
+        return out
+
+    # -------------------------------------------------------------- internals
+
+    def _at(self, t: float, fn: Callable[[float], None]) -> None:
+        heapq.heappush(self._events, (t, next(self._seq), fn))
+
+    def _apply_effects(self, m: XBeeModule, effects: list[AtEffect], t: float) -> None:
+        """Carry out what an AT command left to do once its response is queued."""
+        for effect in effects:
+            if effect is AtEffect.API_MODE:
+                m.parser.set_api_mode(m.api_mode)
+            elif effect is AtEffect.RESET:
+                self._at(t + RESET_DELAY_S,
+                         lambda tt, m=m: m.emit(xbee.ModemStatus(xbee.MODEM_WATCHDOG_RESET), tt))
+            else:  # a new AtEffect member must be handled here, not ignored
+                raise AssertionError(f"unhandled AT effect {effect!r}")
+
+    def _host_frame(self, m: XBeeModule, fd: bytes, t: float) -> None:
+        m.counters.frames_in += 1
+        try:
+            f = xbee.parse_frame(fd)
+        except ValueError:
+            m.counters.malformed_frames += 1
+            return
+        if isinstance(f, xbee.AtCommand):
+            mode, bt = m.api_mode, m.byte_time_s  # an AP/BD change applies after the answer
+            status, value, effects = m.at(f.command, f.param, queued=f.queued, apply=not f.queued)
+            m.emit(xbee.AtResponse(f.frame_id, bytes(f.command[:2]), status, value), t,
+                   api_mode=mode, byte_time_s=bt)
+            self._apply_effects(m, effects, t)
+        elif isinstance(f, (xbee.Tx64, xbee.Tx16)):
+            self._tx(m, f, t)
+        elif isinstance(f, xbee.RemoteAtCommand):
+            self._remote_at(m, f, t)
+        else:
+            m.counters.unknown_frames += 1
+
+    def _receiver_hears(self, src: XBeeModule, dst: XBeeModule, broadcast_pan: bool) -> bool:
+        return (src.params["CH"] == dst.params["CH"]
+                and (broadcast_pan or src.params["ID"] == dst.params["ID"]))
+
+    def _tx(self, m: XBeeModule, f: xbee.Tx64 | xbee.Tx16, t: float) -> None:
+        m.counters.tx_requests += 1
+        peer = self.peer(m)
+        if len(f.data) > xbee.MAX_RF_PAYLOAD:
+            m.counters.tx_oversize += 1
+            self._tx_status(m, f.frame_id, xbee.TX_STATUS_PAYLOAD_TOO_LARGE, t)
+            return
+        if isinstance(f, xbee.Tx64):
+            broadcast = f.dst64 == xbee.BROADCAST64
+            addressed = broadcast or f.dst64 == peer.addr64
+            dst_len = 2 if broadcast else 8
+        else:
+            broadcast = f.dst16 == xbee.BROADCAST16
+            addressed = broadcast or (f.dst16 == peer.my and peer.my < MY_16BIT_OFF)
+            dst_len = 2
+        mm = int(m.params["MM"])
+        ack = not broadcast and not (f.options & xbee.TX_OPT_DISABLE_ACK) and mm in (0, 2)
+        hears = addressed and self._receiver_hears(m, peer, bool(f.options & xbee.TX_OPT_BROADCAST_PAN))
+        start = max(t, m.radio_free_s)
+        out = self.channel.transmit(f.data, start, ack=ack, receiver=hears,
+                                    src_addr_len=8 if m.uses_64bit_source else 2,
+                                    dst_addr_len=dst_len, xbee_retries=int(m.params["RR"]),
+                                    dedupe=mm in (0, 3), dst=peer.side)
+        m.radio_free_s = out.t_done_s
+        if out.status == xbee.TX_STATUS_NO_ACK:
+            m.bump("EA")
+        elif out.status == xbee.TX_STATUS_CCA_FAILURE:
+            m.bump("EC")
+        self._tx_status(m, f.frame_id, out.status, out.t_done_s)
+        opts = (xbee.RX_OPT_ADDRESS_BROADCAST if broadcast else 0) | (
+            xbee.RX_OPT_PAN_BROADCAST if f.options & xbee.TX_OPT_BROADCAST_PAN else 0)
+        if m.uses_64bit_source:
+            rx: Any = xbee.Rx64(m.addr64, -self.rssi_dbm, opts, bytes(f.data))
+        else:
+            rx = xbee.Rx16(m.my, -self.rssi_dbm, opts, bytes(f.data))
+        for ta in out.deliveries_s:
+            self._at(ta, lambda tt, rx=rx, peer=peer: self._deliver(peer, rx, tt))
+
+    def _tx_status(self, m: XBeeModule, frame_id: int, status: int, t: float) -> None:
+        m.counters.tx_status[status] = m.counters.tx_status.get(status, 0) + 1
+        if frame_id:
+            self._at(t, lambda tt: m.emit(xbee.TxStatus(frame_id, status), tt))
+
+    def _deliver(self, peer: XBeeModule, rx: Any, t: float) -> None:
+        peer.params["DB"] = -self.rssi_dbm
+        peer.counters.rx_frames += 1
+        peer.counters.rx_bytes += len(rx.data)
+        peer.emit(rx, t)
+
+    def _remote_at(self, m: XBeeModule, f: xbee.RemoteAtCommand, t: float) -> None:
+        m.counters.remote_at += 1
+        peer = self.peer(m)
+        if f.dst64 in _DST64_UNKNOWN:  # 64-bit unknown: use dst16
+            addressed = f.dst16 == peer.my and peer.my < MY_16BIT_OFF
+        else:
+            addressed = f.dst64 == peer.addr64
+        hears = addressed and self._receiver_hears(m, peer, False)
+        req_len = len(f.to_bytes()) - 1
+        start = max(t, m.radio_free_s)
+        out = self.channel.transmit(req_len, start, ack=True, receiver=hears,
+                                    src_addr_len=8 if m.uses_64bit_source else 2,
+                                    dst_addr_len=8, dst=peer.side)
+        m.radio_free_s = out.t_done_s
+        cmd = bytes(f.command[:2])
+
+        def fail(tt: float) -> None:
+            m.emit(xbee.RemoteAtResponse(f.frame_id, f.dst64, f.dst16, cmd, xbee.AT_TX_FAILURE), tt)
+
+        if not out.deliveries_s:
+            if f.frame_id:
+                self._at(out.t_done_s, fail)
+            return
+
+        def at_peer(tt: float) -> None:
+            status, value, effects = peer.at(cmd, f.param)
+            self._apply_effects(peer, effects, tt)
+            resp = xbee.RemoteAtResponse(f.frame_id, peer.addr64, peer.my, cmd, status, value)
+            back = self.channel.transmit(len(resp.to_bytes()) - 1, max(tt, peer.radio_free_s),
+                                         ack=True, receiver=True,
+                                         src_addr_len=8, dst_addr_len=8, dst=m.side)
+            peer.radio_free_s = back.t_done_s
+            if not f.frame_id:
+                return
+            if back.deliveries_s:
+                def answered(t2: float) -> None:
+                    m.counters.remote_at_answered += 1
+                    m.emit(resp, t2)
+                self._at(back.deliveries_s[0], answered)
+            else:
+                self._at(back.t_done_s, fail)
+
+        self._at(out.deliveries_s[0], at_peer)
