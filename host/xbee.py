@@ -14,7 +14,9 @@ length field only.
 Frame types handled (the ones an S1 module speaks): TX64 0x00, TX16 0x01, AT
 command 0x08, queued AT command 0x09, remote AT command 0x17, RX64 0x80, RX16
 0x81, AT response 0x88, TX status 0x89, modem status 0x8A, remote AT response
-0x97.
+0x97. Each frame class describes its layout once, as a field list (``FIELDS``, of
+:class:`FrameField`), which drives its encoding (``to_bytes``), :func:`parse_frame`
+and its minimum length (:func:`min_frame_data`).
 
 Example::
 
@@ -28,8 +30,9 @@ Example::
 
 from __future__ import annotations
 
+import enum
 from dataclasses import dataclass, field
-from typing import Union
+from typing import ClassVar, Union
 
 START = 0x7E
 ESCAPE = 0x7D
@@ -157,6 +160,51 @@ def encode_frame(frame_data: bytes, api_mode: int = 1) -> bytes:
 # --------------------------------------------------------------------------- frames
 
 
+class FieldKind(enum.Enum):
+    """How a frame field is laid out on the wire."""
+
+    UINT = "uint"        #: unsigned big-endian integer of ``size`` bytes
+    COMMAND = "command"  #: a two-character AT command (2 bytes)
+    TAIL = "tail"        #: every byte to the end of the frame (``size`` 0: may be empty)
+
+
+@dataclass(frozen=True)
+class FrameField:
+    """One field of an API frame after the type byte: ``name`` (the frame object's
+    attribute), ``kind`` and ``size`` in bytes (0 for a tail)."""
+
+    name: str
+    kind: FieldKind
+    size: int
+
+    def encode(self, value: object) -> bytes:
+        """The field's bytes for ``value``; ValueError naming the field if it does not fit."""
+        if self.kind is FieldKind.UINT:
+            return _u(value, self.size, self.name)  # type: ignore[arg-type]
+        if self.kind is FieldKind.COMMAND:
+            return _cmd(value)  # type: ignore[arg-type]
+        return bytes(value)  # type: ignore[call-overload]
+
+    def decode(self, data: bytes, offset: int) -> tuple[object, int]:
+        """The field's value read at ``offset`` of the frame data, and the offset after it."""
+        if self.kind is FieldKind.TAIL:
+            return data[offset:], len(data)
+        end = offset + self.size
+        raw = data[offset:end]
+        return (int.from_bytes(raw, "big") if self.kind is FieldKind.UINT else raw), end
+
+
+def _uint(name: str, nbytes: int) -> FrameField:
+    return FrameField(name, FieldKind.UINT, nbytes)
+
+
+_COMMAND = FrameField("command", FieldKind.COMMAND, 2)
+
+
+def _tail(name: str) -> FrameField:
+    return FrameField(name, FieldKind.TAIL, 0)
+
+
 def _u(value: int, nbytes: int, name: str) -> bytes:
     if not isinstance(value, int) or not 0 <= value < (1 << (8 * nbytes)):
         raise ValueError(f"{name}: {value!r} is not an unsigned {8 * nbytes}-bit integer")
@@ -170,8 +218,24 @@ def _cmd(cmd: str | bytes) -> bytes:
     return c
 
 
+class _FieldFrame:
+    """Base of the frames described by a field list: ``FIELDS`` (after the type byte)
+    drives :meth:`to_bytes`, :func:`parse_frame` and :func:`min_frame_data`."""
+
+    FIELDS: ClassVar[tuple[FrameField, ...]] = ()
+    frame_type: int
+
+    def to_bytes(self) -> bytes:
+        """The frame data: type byte, then each field in order."""
+        return bytes([self.frame_type]) + b"".join(f.encode(getattr(self, f.name)) for f in self.FIELDS)
+
+    @classmethod
+    def _from_fields(cls, frame_type: int, values: dict[str, object]) -> "_FieldFrame":
+        return cls(**values)  # type: ignore[call-arg]
+
+
 @dataclass(frozen=True)
-class Tx64:
+class Tx64(_FieldFrame):
     """TX request, 64-bit destination (type 0x00). ``dst64`` = 0xFFFF broadcasts."""
 
     frame_id: int
@@ -179,14 +243,11 @@ class Tx64:
     options: int
     data: bytes
     frame_type = TX64
-
-    def to_bytes(self) -> bytes:
-        return (bytes([TX64]) + _u(self.frame_id, 1, "frame_id") + _u(self.dst64, 8, "dst64")
-                + _u(self.options, 1, "options") + bytes(self.data))
+    FIELDS = (_uint("frame_id", 1), _uint("dst64", 8), _uint("options", 1), _tail("data"))
 
 
 @dataclass(frozen=True)
-class Tx16:
+class Tx16(_FieldFrame):
     """TX request, 16-bit destination (type 0x01). ``dst16`` = 0xFFFF broadcasts."""
 
     frame_id: int
@@ -194,14 +255,11 @@ class Tx16:
     options: int
     data: bytes
     frame_type = TX16
-
-    def to_bytes(self) -> bytes:
-        return (bytes([TX16]) + _u(self.frame_id, 1, "frame_id") + _u(self.dst16, 2, "dst16")
-                + _u(self.options, 1, "options") + bytes(self.data))
+    FIELDS = (_uint("frame_id", 1), _uint("dst16", 2), _uint("options", 1), _tail("data"))
 
 
 @dataclass(frozen=True)
-class Rx64:
+class Rx64(_FieldFrame):
     """RX packet from a 64-bit source (type 0x80). ``rssi`` is -dBm (0x28 = -40 dBm)."""
 
     src64: int
@@ -209,14 +267,11 @@ class Rx64:
     options: int
     data: bytes
     frame_type = RX64
-
-    def to_bytes(self) -> bytes:
-        return (bytes([RX64]) + _u(self.src64, 8, "src64") + _u(self.rssi, 1, "rssi")
-                + _u(self.options, 1, "options") + bytes(self.data))
+    FIELDS = (_uint("src64", 8), _uint("rssi", 1), _uint("options", 1), _tail("data"))
 
 
 @dataclass(frozen=True)
-class Rx16:
+class Rx16(_FieldFrame):
     """RX packet from a 16-bit source (type 0x81). ``rssi`` is -dBm."""
 
     src16: int
@@ -224,44 +279,40 @@ class Rx16:
     options: int
     data: bytes
     frame_type = RX16
-
-    def to_bytes(self) -> bytes:
-        return (bytes([RX16]) + _u(self.src16, 2, "src16") + _u(self.rssi, 1, "rssi")
-                + _u(self.options, 1, "options") + bytes(self.data))
+    FIELDS = (_uint("src16", 2), _uint("rssi", 1), _uint("options", 1), _tail("data"))
 
 
 @dataclass(frozen=True)
-class TxStatus:
+class TxStatus(_FieldFrame):
     """TX status (type 0x89): 0 ok, 1 no ACK, 2 CCA failure, 3 purged."""
 
     frame_id: int
     status: int
     frame_type = TX_STATUS
-
-    def to_bytes(self) -> bytes:
-        return bytes([TX_STATUS]) + _u(self.frame_id, 1, "frame_id") + _u(self.status, 1, "status")
+    FIELDS = (_uint("frame_id", 1), _uint("status", 1))
 
 
 @dataclass(frozen=True)
-class AtCommand:
+class AtCommand(_FieldFrame):
     """Local AT command (type 0x08, or 0x09 queued). Empty ``param`` is a query."""
 
     frame_id: int
     command: bytes
     param: bytes = b""
     queued: bool = False
+    FIELDS = (_uint("frame_id", 1), _COMMAND, _tail("param"))
 
     @property
-    def frame_type(self) -> int:
+    def frame_type(self) -> int:  # type: ignore[override]
         return AT_COMMAND_QUEUED if self.queued else AT_COMMAND
 
-    def to_bytes(self) -> bytes:
-        return (bytes([self.frame_type]) + _u(self.frame_id, 1, "frame_id") + _cmd(self.command)
-                + bytes(self.param))
+    @classmethod
+    def _from_fields(cls, frame_type: int, values: dict[str, object]) -> "AtCommand":
+        return cls(**values, queued=(frame_type == AT_COMMAND_QUEUED))  # type: ignore[arg-type]
 
 
 @dataclass(frozen=True)
-class AtResponse:
+class AtResponse(_FieldFrame):
     """AT command response (type 0x88): status 0 ok, 1 error, 2 invalid command,
     3 invalid parameter; ``value`` is the read value (empty after a set)."""
 
@@ -270,14 +321,11 @@ class AtResponse:
     status: int
     value: bytes = b""
     frame_type = AT_RESPONSE
-
-    def to_bytes(self) -> bytes:
-        return (bytes([AT_RESPONSE]) + _u(self.frame_id, 1, "frame_id") + _cmd(self.command)
-                + _u(self.status, 1, "status") + bytes(self.value))
+    FIELDS = (_uint("frame_id", 1), _COMMAND, _uint("status", 1), _tail("value"))
 
 
 @dataclass(frozen=True)
-class RemoteAtCommand:
+class RemoteAtCommand(_FieldFrame):
     """Remote AT command request (type 0x17). ``options`` bit 0x02 = apply changes."""
 
     frame_id: int
@@ -287,15 +335,12 @@ class RemoteAtCommand:
     command: bytes
     param: bytes = b""
     frame_type = REMOTE_AT_COMMAND
-
-    def to_bytes(self) -> bytes:
-        return (bytes([REMOTE_AT_COMMAND]) + _u(self.frame_id, 1, "frame_id")
-                + _u(self.dst64, 8, "dst64") + _u(self.dst16, 2, "dst16")
-                + _u(self.options, 1, "options") + _cmd(self.command) + bytes(self.param))
+    FIELDS = (_uint("frame_id", 1), _uint("dst64", 8), _uint("dst16", 2), _uint("options", 1), _COMMAND,
+              _tail("param"))
 
 
 @dataclass(frozen=True)
-class RemoteAtResponse:
+class RemoteAtResponse(_FieldFrame):
     """Remote AT command response (type 0x97); status 4 = no response over the air."""
 
     frame_id: int
@@ -305,22 +350,17 @@ class RemoteAtResponse:
     status: int
     value: bytes = b""
     frame_type = REMOTE_AT_RESPONSE
-
-    def to_bytes(self) -> bytes:
-        return (bytes([REMOTE_AT_RESPONSE]) + _u(self.frame_id, 1, "frame_id")
-                + _u(self.src64, 8, "src64") + _u(self.src16, 2, "src16") + _cmd(self.command)
-                + _u(self.status, 1, "status") + bytes(self.value))
+    FIELDS = (_uint("frame_id", 1), _uint("src64", 8), _uint("src16", 2), _COMMAND, _uint("status", 1),
+              _tail("value"))
 
 
 @dataclass(frozen=True)
-class ModemStatus:
+class ModemStatus(_FieldFrame):
     """Modem status (type 0x8A): 0 hardware reset, 1 watchdog reset, ..."""
 
     status: int
     frame_type = MODEM_STATUS
-
-    def to_bytes(self) -> bytes:
-        return bytes([MODEM_STATUS]) + _u(self.status, 1, "status")
+    FIELDS = (_uint("status", 1),)
 
 
 @dataclass(frozen=True)
@@ -337,10 +377,25 @@ class UnknownFrame:
 Frame = Union[Tx64, Tx16, Rx64, Rx16, TxStatus, AtCommand, AtResponse, RemoteAtCommand,
               RemoteAtResponse, ModemStatus, UnknownFrame]
 
-# minimum frame data length (type byte included) per type
-_MIN_LEN = {TX64: 11, TX16: 5, RX64: 11, RX16: 5, TX_STATUS: 3, AT_COMMAND: 4,
-            AT_COMMAND_QUEUED: 4, REMOTE_AT_COMMAND: 15, AT_RESPONSE: 5,
-            REMOTE_AT_RESPONSE: 15, MODEM_STATUS: 2}
+#: The frame class of each type code this codec decodes.
+FRAME_CLASSES: dict[int, type[_FieldFrame]] = {
+    TX64: Tx64, TX16: Tx16, RX64: Rx64, RX16: Rx16, TX_STATUS: TxStatus, AT_COMMAND: AtCommand,
+    AT_COMMAND_QUEUED: AtCommand, REMOTE_AT_COMMAND: RemoteAtCommand, AT_RESPONSE: AtResponse,
+    REMOTE_AT_RESPONSE: RemoteAtResponse, MODEM_STATUS: ModemStatus,
+}
+
+
+def min_frame_data(frame_type: int) -> int:
+    """Shortest frame data (type byte included) of a decoded type, from its field list.
+
+    Raises KeyError for a type this codec does not decode. Example:
+    ``min_frame_data(TX64) == 11`` (type, frame id, 8-byte address, options).
+    """
+    return 1 + sum(f.size for f in FRAME_CLASSES[frame_type].FIELDS)
+
+
+#: :func:`min_frame_data` of every decoded type (computed once, for the parser's hot path).
+_MIN_FRAME_DATA = {t: min_frame_data(t) for t in FRAME_CLASSES}
 
 
 def parse_frame(frame_data: bytes) -> Frame:
@@ -356,32 +411,17 @@ def parse_frame(frame_data: bytes) -> Frame:
     if not d:
         raise ValueError("frame_data: empty")
     t = d[0]
-    need = _MIN_LEN.get(t)
-    if need is None:
+    cls = FRAME_CLASSES.get(t)
+    if cls is None:
         return UnknownFrame(t, d[1:])
+    need = _MIN_FRAME_DATA[t]
     if len(d) < need:
         raise ValueError(f"frame_data: type 0x{t:02X} needs at least {need} bytes, got {len(d)}")
-    if t == TX64:
-        return Tx64(d[1], int.from_bytes(d[2:10], "big"), d[10], d[11:])
-    if t == TX16:
-        return Tx16(d[1], int.from_bytes(d[2:4], "big"), d[4], d[5:])
-    if t == RX64:
-        return Rx64(int.from_bytes(d[1:9], "big"), d[9], d[10], d[11:])
-    if t == RX16:
-        return Rx16(int.from_bytes(d[1:3], "big"), d[3], d[4], d[5:])
-    if t == TX_STATUS:
-        return TxStatus(d[1], d[2])
-    if t in (AT_COMMAND, AT_COMMAND_QUEUED):
-        return AtCommand(d[1], d[2:4], d[4:], queued=(t == AT_COMMAND_QUEUED))
-    if t == AT_RESPONSE:
-        return AtResponse(d[1], d[2:4], d[4], d[5:])
-    if t == REMOTE_AT_COMMAND:
-        return RemoteAtCommand(d[1], int.from_bytes(d[2:10], "big"),
-                               int.from_bytes(d[10:12], "big"), d[12], d[13:15], d[15:])
-    if t == REMOTE_AT_RESPONSE:
-        return RemoteAtResponse(d[1], int.from_bytes(d[2:10], "big"),
-                                int.from_bytes(d[10:12], "big"), d[12:14], d[14], d[15:])
-    return ModemStatus(d[1])  # MODEM_STATUS
+    values: dict[str, object] = {}
+    offset = 1
+    for f in cls.FIELDS:
+        values[f.name], offset = f.decode(d, offset)
+    return cls._from_fields(t, values)  # type: ignore[return-value]
 
 
 # --------------------------------------------------------------------------- stream parser
