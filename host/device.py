@@ -5,7 +5,9 @@
 :mod:`host.wire`, matches each reply by its SEQ, retries a request that gets no
 reply within ``timeout_s`` up to ``retries`` times, and passes unasked telemetry
 frames to ``on_telemetry`` (or drops them). A reply whose status is not OK
-raises :class:`DeviceRejected` with the wire.json error name.
+raises :class:`DeviceRejected` with the wire.json error name. The request/reply loop
+is :class:`host.exchange.Exchange` over a :class:`host.exchange.SerialTransport`, the
+same loop every other byte transport (in-process firmware, Unicorn, QEMU) uses.
 
 Example::
 
@@ -16,51 +18,28 @@ Example::
 from __future__ import annotations
 
 import os
-import time
 from typing import Any, Callable
 
 import serial
 
 from host import wire
+from host.exchange import (DeviceError, DeviceRejected, Exchange, NotAnswering, ProtocolError,
+                           SerialTransport, checked_fields)
+
+__all__ = ["Device", "DeviceError", "DeviceRejected", "NoSuchPort", "NotAnswering", "ProtocolError",
+           "TABLE_ACTIVE", "TABLE_STAGING"]
 
 #: READ_TABLE ``which``: the table in force, or the RAM staging buffer.
 TABLE_ACTIVE = 0
 TABLE_STAGING = 1
 
 
-class DeviceError(Exception):
-    """Base class of everything that goes wrong talking to a device."""
-
-
 class NoSuchPort(DeviceError):
     """The serial port path does not exist or cannot be opened."""
 
 
-class NotAnswering(DeviceError):
-    """No valid reply to a request within the timeout, after every retry."""
-
-
-class ProtocolError(DeviceError):
-    """The device answered with something the protocol does not allow."""
-
-
-class DeviceRejected(DeviceError):
-    """The device answered a request with a non-OK status.
-
-    ``code`` is the wire.json error value, ``name`` its name (e.g. ``BAD_PERIOD``),
-    ``command`` the request's command name.
-    """
-
-    def __init__(self, code: int, name: str, command: str, doc: str = "") -> None:
-        self.code = int(code)
-        self.name = name
-        self.command = command
-        self.doc = doc
-        super().__init__(f"{command} rejected with {name} ({code})" + (f": {doc}" if doc else ""))
-
-
+#: Longest wait of one read (s): the port's read timeout, the poll interval of the loop.
 _POLL_S = 0.05
-_ERROR_DOCS: dict[int, str] = {e["value"]: e.get("doc", "") for e in wire.SPEC["errors"]}
 
 
 def _max_chunk_bytes() -> int:
@@ -97,14 +76,7 @@ class Device:
         self.retries = int(retries)
         self.on_telemetry = on_telemetry
         self.max_chunk_bytes = max_chunk_bytes
-        self._seq = 0
         self._info: dict[str, Any] | None = None
-        self._parser = wire.FrameParser()
-        self.stale_replies = 0
-        self.unawaited_sent = 0       # requests sent with wait=False ...
-        self.unawaited_replies = 0    # ... and replies to them read since
-        self.telemetry_frames = 0
-        self.last_tries = 0
         if not os.path.exists(port):
             raise NoSuchPort(f"{port}: no such device or file")
         try:
@@ -114,6 +86,35 @@ class Device:
         except (serial.SerialException, OSError) as exc:
             raise NoSuchPort(f"{port}: cannot open ({exc})") from None
         self._ser.reset_input_buffer()
+        self._exchange = Exchange(SerialTransport(self._ser, port), timeout_s=self.timeout_s,
+                                  retries=self.retries, on_async=self._handle_async)
+
+    # -- counters of the exchange ---------------------------------------------------------
+
+    @property
+    def stale_replies(self) -> int:
+        """Late replies to an earlier try, dropped."""
+        return self._exchange.stale_replies
+
+    @property
+    def unawaited_sent(self) -> int:
+        """Requests sent with ``wait=False``."""
+        return self._exchange.unawaited_sent
+
+    @property
+    def unawaited_replies(self) -> int:
+        """Replies to ``wait=False`` requests read since."""
+        return self._exchange.unawaited_replies
+
+    @property
+    def telemetry_frames(self) -> int:
+        """Unasked (telemetry) frames received."""
+        return self._exchange.async_frames
+
+    @property
+    def last_tries(self) -> int:
+        """Tries the last request took (1 = answered at once)."""
+        return self._exchange.last_tries
 
     # -- plumbing -------------------------------------------------------------------------
 
@@ -128,12 +129,7 @@ class Device:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def _next_seq(self) -> int:
-        self._seq = self._seq % 255 + 1      # 1..255; SEQ 0 is for unasked frames
-        return self._seq
-
     def _handle_async(self, frame: wire.Frame) -> None:
-        self.telemetry_frames += 1
         if self.on_telemetry is not None:
             name, fields = wire.decode_reply(frame)
             self.on_telemetry(dict(fields, frame=name))
@@ -145,56 +141,7 @@ class Device:
         tries of `timeout_s` each, DeviceRejected on a non-OK status.
         Example: ``dev.request("TELEMETRY", enable=1, decimation=10)``.
         """
-        if command not in wire.COMMANDS:
-            raise ValueError(f"command {command!r} not in wire.json; known: {sorted(wire.COMMANDS)}")
-        reply_code = wire.COMMANDS[command] | wire.REPLY_BIT
-        wire.encode_request(command, 0, **fields)          # bad fields: ValueError before any I/O
-        for attempt in range(self.retries):
-            self.last_tries = attempt + 1
-            seq = self._next_seq()
-            try:
-                self._ser.write(wire.encode_request(command, seq, **fields))
-                self._ser.flush()
-            except (serial.SerialException, OSError) as exc:
-                raise NotAnswering(f"{self.port}: cannot write {command} ({exc})") from None
-            deadline = time.monotonic() + self.timeout_s
-            while time.monotonic() < deadline:
-                reply = None
-                # Every frame of this read is handled, also those after the reply: telemetry
-                # that arrived in the same read must reach the callback, not be dropped.
-                for frame in self._read_frames():
-                    if frame.is_async:
-                        self._handle_async(frame)
-                    elif reply is None and frame.cmd == reply_code and frame.seq == seq:
-                        reply = frame
-                    elif self.unawaited_sent > self.unawaited_replies:
-                        self.unawaited_replies += 1   # the reply to a wait=False request
-                    else:
-                        self.stale_replies += 1       # a late reply to an earlier try
-                if reply is not None:
-                    return self._decode_reply(command, reply)
-        raise NotAnswering(f"{self.port}: no reply to {command} after {self.retries} tries "
-                           f"of {self.timeout_s:g} s")
-
-    def _read_frames(self) -> list[wire.Frame]:
-        """Wait up to one poll interval (50 ms) for bytes; return the frames they complete."""
-        try:
-            data = self._ser.read(max(1, self._ser.in_waiting))
-        except (serial.SerialException, OSError) as exc:
-            raise NotAnswering(f"{self.port}: read failed ({exc})") from None
-        return self._parser.feed(data) if data else []
-
-    @staticmethod
-    def _decode_reply(command: str, frame: wire.Frame) -> dict[str, Any]:
-        if not frame.payload:
-            raise ProtocolError(f"{command} reply without a status byte")
-        status = frame.payload[0]
-        if status != wire.ERRORS["OK"]:
-            raise DeviceRejected(status, wire.error_name(status), command, _ERROR_DOCS.get(status, ""))
-        try:
-            return wire.decode_reply(frame)[1]
-        except ValueError as exc:
-            raise ProtocolError(f"malformed {command} reply: {exc}") from None
+        return checked_fields(self._exchange.request(command, **fields))
 
     # -- commands -------------------------------------------------------------------------
 
@@ -300,11 +247,7 @@ class Device:
         if wait:
             self.request("JOYSTICK", value=int(value))
             return
-        try:
-            self._ser.write(wire.encode_request("JOYSTICK", self._next_seq(), value=int(value)))
-        except (serial.SerialException, OSError) as exc:
-            raise NotAnswering(f"{self.port}: cannot write JOYSTICK ({exc})") from None
-        self.unawaited_sent += 1
+        self._exchange.send_unawaited("JOYSTICK", value=int(value))
 
     def reset_counters(self) -> None:
         """Zero the STATUS counters (not the tick)."""
@@ -312,15 +255,4 @@ class Device:
 
     def poll(self, duration_s: float) -> int:
         """Read for `duration_s` seconds, handing telemetry to the callback. Returns frames seen."""
-        seen = 0
-        deadline = time.monotonic() + duration_s
-        while time.monotonic() < deadline:
-            for frame in self._read_frames():
-                seen += 1
-                if frame.is_async:
-                    self._handle_async(frame)
-                elif self.unawaited_sent > self.unawaited_replies:
-                    self.unawaited_replies += 1
-                else:
-                    self.stale_replies += 1
-        return seen
+        return self._exchange.poll(duration_s)
