@@ -32,6 +32,7 @@ from crane_shaper import build as fwbuild
 from crane_shaper import paths
 from host import table as tablemod
 from host import wire
+from host.exchange import Exchange, NotAnswering
 
 __all__ = ["load_library", "build_library", "Firmware", "reference_output", "accepted_input",
            "COUNTERS", "NO_SAMPLE", "REPO_ROOT", "LIB_RELATIVE"]
@@ -179,7 +180,10 @@ class Firmware:
         self.lib.fw_native_port_ram(self._port, self._flash_c, self.slot_size, self.tick_us)
         self.init_result = self.reboot()
         self.set_api_mode(api_mode)
-        self._seq = 0
+        #: Telemetry samples (decoded TELEMETRY_SAMPLE fields) received during requests.
+        self.telemetry: list[dict] = []
+        self._exchange = Exchange(_InProcessTransport(self), retries=1,
+                                  on_async=lambda f: self.telemetry.append(wire.decode_reply(f)[1]))
 
     # ---- lifecycle -------------------------------------------------------------------------
     def reboot(self) -> int:
@@ -311,31 +315,17 @@ class Firmware:
 
     # ---- protocol --------------------------------------------------------------------------
     def request(self, name: str, **fields) -> tuple[str, dict]:
-        """Send one protocol request through the real framing, poll, and decode the reply.
+        """Send one protocol request through the real framing, poll, and decode the reply
+        (whatever its status) as ``(name, fields)``, through :class:`host.exchange.Exchange`.
 
         Telemetry frames received meanwhile are kept in ``self.telemetry``. Raises RuntimeError
         if no reply comes.
         """
-        self._seq = (self._seq + 1) & 0xFF
-        self.serial_bytes(wire.encode_request(name, self._seq, **fields))
-        self.poll()
-        parser = getattr(self, "_parser", None)
-        if parser is None:
-            parser = self._parser = wire.FrameParser()
-            self.telemetry: list[dict] = []
-        reply = None
-        while True:
-            chunk = self.tx_take()
-            if not chunk:
-                break
-            for frame in parser.feed(chunk):
-                if frame.is_async:
-                    self.telemetry.append(wire.decode_reply(frame)[1])
-                elif frame.seq == self._seq and reply is None:
-                    reply = wire.decode_reply(frame)
-        if reply is None:
-            raise RuntimeError(f"no reply to {name}")
-        return reply
+        try:
+            reply = self._exchange.request(name, **fields)
+        except NotAnswering:
+            raise RuntimeError(f"no reply to {name}") from None
+        return wire.decode_reply(reply.frame)
 
     def load_table(self, table: bytes | None = None, *, delays_ticks: Sequence[int] | None = None,
                    gains_q15: Sequence[int] | None = None, max_idle_ticks: int = 5000, **table_fields) -> None:
@@ -378,6 +368,29 @@ class Firmware:
     def active_taps(self) -> dict:
         """The decoded active table (host.table.decode_table of READ_TABLE)."""
         return tablemod.decode_table(self.read_table(0))
+
+
+class _InProcessTransport:
+    """The protocol UART of an in-process :class:`Firmware` as a byte transport: a send
+    feeds the bytes and runs the main-loop poll; a receive takes everything the device
+    queued, or None when it queued nothing (nothing more comes before the next send)."""
+
+    label = "libcrane_fw"
+
+    def __init__(self, fw: Firmware) -> None:
+        self.fw = fw
+
+    def send(self, data: bytes) -> None:
+        self.fw.serial_bytes(data)
+        self.fw.poll()
+
+    def receive(self) -> bytes | None:
+        out = b""
+        while True:
+            chunk = self.fw.tx_take()
+            if not chunk:
+                return out or None
+            out += chunk
 
 
 def accepted_input(raw_q15: Iterable[int], qualify_ticks: int) -> np.ndarray:

@@ -92,7 +92,7 @@ class FirmwareMachine:
         if self.isr is None:
             raise ValueError(f"elf: no tick ISR among {ISR_CANDIDATES}")
         self.dev = self.cpu.symbol("g_dev")
-        self._seq = 0
+        self._exchange = None  # the request/reply loop, made at the first request
         self._radio_seq = 0
 
     # --- the IAP ROM ---------------------------------------------------------------
@@ -185,28 +185,16 @@ class FirmwareMachine:
 
     def request(self, name: str, **fields) -> dict:
         """One serial-protocol request through fw_device_serial_byte / fw_device_poll /
-        fw_device_tx_take; returns the decoded reply fields."""
-        from host import wire
+        fw_device_tx_take (the one loop of :class:`host.exchange.Exchange`); returns the
+        decoded reply fields, whatever the status."""
+        from host.exchange import Exchange, NotAnswering
 
-        self._seq = (self._seq + 1) & 0xFF
-        for byte in wire.encode_request(name, self._seq, **fields):
-            self.call("fw_device_serial_byte", self.dev, byte)
-        self.call("fw_device_poll", self.dev)
-        buf = 0x10007000  # scratch RAM above the image's 8 KB
-        parser = wire.FrameParser()
-        frames = []
-        while True:
-            n = self.call("fw_device_tx_take", self.dev, buf, 256)
-            if n == 0:
-                break
-            frames += parser.feed(self.cpu.read(buf, n))
-        for fr in frames:
-            if fr.is_reply and fr.seq == self._seq:
-                got, values = wire.decode_reply(fr)
-                if got != name:
-                    continue
-                return values
-        raise RuntimeError(f"no reply to {name} from the firmware under Unicorn")
+        if self._exchange is None:
+            self._exchange = Exchange(_UnicornTransport(self), retries=1)
+        try:
+            return self._exchange.request(name, **fields).fields()
+        except NotAnswering:
+            raise RuntimeError(f"no reply to {name} from the firmware under Unicorn") from None
 
     def info(self) -> dict:
         """The INFO reply (max_taps, ring_ticks, tick_us, chunk_max_bytes, ...)."""
@@ -217,6 +205,33 @@ class FirmwareMachine:
         from host.table import send_table
 
         return dict(send_table(self.request, table, chunk))
+
+
+class _UnicornTransport:
+    """The protocol UART of the firmware under Unicorn as a byte transport (see
+    :class:`host.exchange.ByteTransport`): bytes in through fw_device_serial_byte and a
+    fw_device_poll, out through fw_device_tx_take into scratch RAM."""
+
+    label = "unicorn"
+    #: Scratch RAM for fw_device_tx_take, above the image's 8 KB, and its size (bytes).
+    SCRATCH_ADDR = 0x10007000
+    SCRATCH_BYTES = 256
+
+    def __init__(self, machine: "FirmwareMachine") -> None:
+        self.m = machine
+
+    def send(self, data: bytes) -> None:
+        for byte in data:
+            self.m.call("fw_device_serial_byte", self.m.dev, byte)
+        self.m.call("fw_device_poll", self.m.dev)
+
+    def receive(self) -> bytes | None:
+        out = b""
+        while True:
+            n = self.m.call("fw_device_tx_take", self.m.dev, self.SCRATCH_ADDR, self.SCRATCH_BYTES)
+            if n == 0:
+                return out or None
+            out += bytes(self.m.cpu.read(self.SCRATCH_ADDR, n))
 
 
 @dataclass

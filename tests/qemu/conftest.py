@@ -17,9 +17,9 @@ started here is killed by its fixture's finalizer.
 """
 from __future__ import annotations
 
+import math
 import shutil
 import subprocess
-import time
 from pathlib import Path
 from typing import Any, Iterator
 
@@ -28,6 +28,7 @@ import serial
 
 from host import wire
 from host.emulated import start_qemu
+from host.exchange import Exchange, NotAnswering, SerialTransport
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 BUILD_DIR = REPO_ROOT / "build-mps2-an385"
@@ -75,6 +76,10 @@ def mps2_elf() -> Path:
     return ELF_PATH
 
 
+#: Seconds without a reply before a request is sent again.
+RESEND_S = 0.5
+
+
 class QemuBoard:
     """One QEMU run of the firmware: the protocol UART and the radio UART as pyserial ports.
 
@@ -95,46 +100,23 @@ class QemuBoard:
         except Exception:
             self.emulated.close()
             raise
-        self.parser = wire.FrameParser()
         self.telemetry: list[dict[str, Any]] = []
-        self._seq = 0
-
-    def _frames(self, wait_s: float) -> list[wire.Frame]:
-        data = self.proto.read(4096)
-        frames = self.parser.feed(data)
-        end = time.monotonic() + wait_s
-        while not frames and time.monotonic() < end:
-            frames = self.parser.feed(self.proto.read(4096))
-        return frames
+        # host.device.Device's loop, which returns refused statuses instead of raising
+        self.exchange = Exchange(SerialTransport(self.proto, self.ports["serial0"]), timeout_s=RESEND_S,
+                                 on_async=lambda f: self.telemetry.append(wire.decode_reply(f)[1]))
 
     def request(self, name: str, timeout_s: float = 3.0, **fields: Any) -> dict[str, Any]:
-        """Send request ``name`` and return the reply's fields; resend until ``timeout_s``."""
-        self._seq = self._seq % 255 + 1
-        seq = self._seq
-        frame = wire.encode_request(name, seq, **fields)
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            self.proto.write(frame)
-            resend_at = time.monotonic() + 0.5
-            while time.monotonic() < min(resend_at, deadline):
-                reply = None
-                for f in self._frames(0.05):      # all of them: telemetry may follow the reply
-                    got_name, values = wire.decode_reply(f)
-                    if f.is_async:
-                        self.telemetry.append(values)
-                    elif reply is None and f.seq == seq and got_name == name:
-                        reply = values
-                if reply is not None:
-                    return reply
-        raise TimeoutError(f"no {name} reply (seq {seq}) within {timeout_s} s")
+        """Send request ``name`` and return the reply's fields whatever its status; resend
+        (with a fresh SEQ) every RESEND_S s until ``timeout_s``."""
+        self.exchange.retries = max(1, math.ceil(timeout_s / RESEND_S))
+        try:
+            return self.exchange.request(name, **fields).fields()
+        except NotAnswering:
+            raise TimeoutError(f"no {name} reply within {timeout_s} s") from None
 
     def collect(self, duration_s: float) -> None:
         """Read for ``duration_s`` seconds, keeping telemetry samples."""
-        end = time.monotonic() + duration_s
-        while time.monotonic() < end:
-            for f in self._frames(0.02):
-                if f.is_async:
-                    self.telemetry.append(wire.decode_reply(f)[1])
+        self.exchange.poll(duration_s)
 
     def close(self) -> None:
         """Close the ports and stop QEMU (terminate, then kill)."""
