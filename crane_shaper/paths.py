@@ -8,7 +8,7 @@ Two layouts, one rule each:
   ``build-mps2-an385/`` (the ones ``cmake --preset P`` makes and the tests use);
 * **an installed wheel** (``pip install .``): the wheel carries a copy of those sources made
   when it was built (``crane_shaper/_src/``, with ``firmware/spec/wire.json``), and the build
-  trees go into the user cache directory, one per version.
+  trees go into the user cache directory, one per version and content of those sources.
 
 Files the tools write for themselves (the HIL's design cache, firmware builds of an installed
 package) go under :func:`cache_dir`: ``$CRANE_SHAPER_CACHE`` if set, else the platform's user
@@ -26,6 +26,8 @@ Example::
 """
 from __future__ import annotations
 
+import functools
+import hashlib
 import os
 from pathlib import Path
 
@@ -121,7 +123,7 @@ def build_dir(preset: str) -> Path:
     """The build tree of CMake preset ``preset`` (``native``, ``lpc1768``, ``mps2-an385``).
 
     In a checkout ``<repo>/build-<preset>``; from a wheel
-    ``<cache>/firmware-<version>/build-<preset>``.
+    ``<cache>/firmware-<version>-<hash of the wheel's sources>/build-<preset>``.
 
     Parameters
     ----------
@@ -140,4 +142,15 @@ def build_dir(preset: str) -> Path:
         return root / f"build-{preset}"
     from crane_shaper import __version__
 
-    return cache_dir() / f"firmware-{__version__}" / f"build-{preset}"
+    return cache_dir() / f"firmware-{__version__}-{_sources_digest()}" / f"build-{preset}"
+
+
+@functools.lru_cache(maxsize=1)
+def _sources_digest() -> str:
+    """12 hex digits of SHA-1 over the wheel's firmware sources (names and bytes), so a wheel
+    rebuilt with changed sources under the same version never reuses a stale build."""
+    h = hashlib.sha1()
+    root = source_root()
+    for f in sorted(p for p in root.rglob("*") if p.is_file() and "__pycache__" not in p.parts):
+        h.update(str(f.relative_to(root)).encode() + b"\0" + f.read_bytes() + b"\0")
+    return h.hexdigest()[:12]

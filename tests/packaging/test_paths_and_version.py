@@ -82,3 +82,28 @@ def test_console_scripts_are_the_documented_ones():
     rows = dict(re.findall(r"^\| `python -m (\S+)` \| `(crane-[a-z0-9-]+)` \|", doc, re.M))
     assert set(rows) == set(CLI_MAINS)
     assert {script: f"{CLI_MAINS[cmd]}:main" for cmd, script in rows.items()} == scripts
+
+
+def test_installed_build_dir_follows_the_sources(monkeypatch, tmp_path):
+    """Installed (no checkout), the build tree is in the cache, named by version and a hash
+    of the wheel's sources: changed sources never reuse a stale build."""
+    src = tmp_path / "src"
+    (src / "firmware" / "spec").mkdir(parents=True)
+    (src / "CMakeLists.txt").write_text("project(x)\n")
+    (src / "firmware" / "spec" / "wire.json").write_text("{}\n")
+    monkeypatch.setattr(paths, "repo_root", lambda: None)
+    monkeypatch.setattr(paths, "PACKAGED_SOURCES", src)
+    monkeypatch.setenv("CRANE_SHAPER_CACHE", str(tmp_path / "cache"))
+    paths._sources_digest.cache_clear()
+    try:
+        assert paths.source_root() == src
+        assert paths.wire_spec_path() == src / "firmware" / "spec" / "wire.json"
+        first = paths.build_dir("native")
+        from crane_shaper import __version__
+        assert first.name == "build-native" and first.parent.parent == tmp_path / "cache"
+        assert first.parent.name.startswith(f"firmware-{__version__}-")
+        (src / "firmware" / "spec" / "wire.json").write_text('{"changed": 1}\n')
+        paths._sources_digest.cache_clear()
+        assert paths.build_dir("native") != first
+    finally:
+        paths._sources_digest.cache_clear()
