@@ -35,7 +35,8 @@ from crane_shaper import build as fwbuild
 from crane_shaper import paths
 
 
-#: emulator name -> (CMake preset, build directory name)
+#: emulator name -> (CMake preset, its build directory in a checkout; crane_shaper.paths.build_dir
+#: gives the one actually used, checkout or installed)
 EMULATORS: dict[str, tuple[str, str]] = {
     "qemu": ("mps2-an385", "build-mps2-an385"),
     "native": ("native", "build-native"),
