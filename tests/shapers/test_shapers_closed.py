@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 
 from shapers import convolve, ei, ei2, ei3, mzv, vibration, zv, zvd, zvdd, zvdn
 from shapers.closed import ei2_undamped, ei3_undamped, hump_shaper_unit
-from shapers_reference import v_textbook
+from shapers_reference import v_textbook, worst_textbook
 
 freqs = st.floats(0.1, 20.0)
 dampings = st.floats(0.0, 0.7)
@@ -133,3 +133,17 @@ def test_ei_beyond_its_solution_branch_is_a_clear_error():
     from shapers import ShaperError
     with pytest.raises(ShaperError, match="no solution beyond z"):
         ei3(1.0, 0.5, 0.2)
+
+
+@pytest.mark.parametrize("make", [zv, zvd])
+@pytest.mark.parametrize("ins", [None, 0.3])
+def test_closed_shapers_verified_on_the_half_insensitivity_band(make, ins):
+    # closed shapers are verified on [(1 - I/2) f, (1 + I/2) f] (I = 0.2 by default): the worst V
+    # they report is the textbook worst over exactly that band (a band from (1 + I) reports more)
+    f, z = 1.5, 0.05
+    i = 0.2 if ins is None else ins
+    sh = make(f, z, insensitivity=ins)
+    lo, hi = (1 - i / 2) * f, (1 + i / 2) * f
+    assert (sh.bands[0].low_hz, sh.bands[0].high_hz) == pytest.approx((lo, hi), rel=1e-12)
+    assert sh.max_worst_v == pytest.approx(worst_textbook(sh.amplitudes, sh.times_s, lo, hi, z, n=4001),
+                                           abs=1e-4)

@@ -1,10 +1,12 @@
 """Quantisation: exact fixed-point sums, tick rounding, worst V of what the device runs."""
+import math
+
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from shapers import make_shaper, quantize, zvd
+from shapers import ei, make_shaper, quantize, zvd
 from shapers.quantize import largest_remainder
 
 
@@ -58,3 +60,46 @@ def test_quantize_bad_input():
         quantize(zvd(1.0), 0.005, 40)
     with pytest.raises(ValueError, match="sample_time_s"):
         quantize(zvd(1.0), 0.0)
+
+
+def _nearest_tick(t_s, dt_s):
+    """Nearest integer tick of ``t_s``, written out without numpy's rounding."""
+    return int(math.floor(t_s / dt_s + 0.5))
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.lists(st.tuples(st.floats(0.05, 1.0), st.floats(0.0, 1.0)), min_size=2, max_size=6),
+       st.sampled_from([0.005, 0.01]))
+def test_each_tap_is_at_the_nearest_tick_of_its_impulses(imps, dt):
+    # the device applies an impulse at its nearest tick: the delay error is at most half a tick
+    # (flooring would make it up to a whole tick, which lifts the residual vibration); taps whose
+    # impulses round to the same tick are merged, gains added: every gain is the floor or the
+    # ceiling of the exact merged amplitude in Q15
+    sh = make_shaper([p[0] for p in imps], [p[1] for p in imps], merge_tol_s=0.0)
+    frac = (sh.times_s / dt) % 1.0
+    assume(np.all(np.abs(frac - 0.5) > 1e-6))  # no exact tie between two ticks
+    qs = quantize(sh, dt, 15, improve=False)
+    merged: dict[int, float] = {}
+    for a, t in zip(sh.amplitudes, sh.times_s):
+        tick = _nearest_tick(t, dt)
+        merged[tick] = merged.get(tick, 0.0) + float(a)
+    first = min(merged)
+    taps = dict(zip(qs.delays_ticks.tolist(), qs.gains_q.tolist()))
+    assert set(taps) <= {k - first for k in merged}, "a tap at a tick no impulse rounds to"
+    for tick, amp in merged.items():
+        exact = amp * 2 ** 15
+        if tick - first in taps:
+            assert math.floor(exact) <= taps[tick - first] <= math.ceil(exact)
+        else:  # dropped: only a gain that rounds to zero may be
+            assert exact < 1.0
+
+
+def test_off_grid_ei_taps_rounded_not_floored():
+    # EI at 1.1007 Hz (the crane's first mode): its impulses fall at 0.85 and 0.70 of a 5 ms
+    # tick, so the nearest ticks are one above the floors
+    e = ei(1.1007)
+    dt = 0.005
+    qs = quantize(e, dt, 15)
+    assert qs.delays_ticks.tolist() == [_nearest_tick(t, dt) for t in e.times_s]
+    err = qs.delays_ticks * dt - e.times_s
+    assert np.all(np.abs(err) <= dt / 2 + 1e-12)
