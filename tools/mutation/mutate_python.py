@@ -1,0 +1,555 @@
+"""Mutation testing of the Python code: cosmic-ray's operators, our runner and equivalents list.
+
+cosmic-ray (https://cosmic-ray.readthedocs.io) finds the mutation sites and writes each mutant to
+disk; this script chooses the operators (realistic single-line bugs, ``tools/mutation/python.toml``),
+runs each mutant's module's own tests (``-x``) in one of ``--workers`` private copies of the tree
+(so two mutants never share a file), and reports per package::
+
+    total  equivalent  killed  survived  kill rate = killed / (total - equivalent)
+
+Mutants listed in ``tools/mutation/python-equivalents.toml`` (module, operator, the source line
+the mutant changes, its index among identical sites, and why it is equivalent) are not run and are
+left out of the rate. Entries that match no mutant are reported (and fail a full run), so the list
+cannot go stale silently.
+
+Commands::
+
+    python tools/mutation/mutate_python.py list   [--package P] [--module M]
+    python tools/mutation/mutate_python.py full   [--package P] [--module M] [--workers N]
+    python tools/mutation/mutate_python.py sample [--seed S] [--size N] [--workers N]
+
+``full`` runs every mutant (hours of CPU; see docs/testing.md); ``sample`` runs a fixed random
+sample (seeded, from the sorted mutant keys) and fails when its kill rate is below the target.
+
+Exit codes: 0 the kill rate meets the target (``list``: always), 1 kill rate below the target,
+2 bad arguments or configuration, 3 an unmutated module's tests fail (baseline).
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import difflib
+import json
+import os
+import random
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+import tomllib
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+EXIT_OK = 0
+EXIT_BELOW_TARGET = 1
+EXIT_USAGE = 2
+EXIT_BASELINE = 3
+
+ROOT = Path(__file__).resolve().parents[2]
+CONFIG = ROOT / "tools" / "mutation" / "python.toml"
+EQUIVALENTS = ROOT / "tools" / "mutation" / "python-equivalents.toml"
+OUT_DIR = ROOT / "build-mutation"
+
+
+@dataclasses.dataclass(frozen=True)
+class Mutant:
+    """One mutation: cosmic-ray's (module, operator, occurrence) plus a stable description."""
+
+    module: str  # path relative to the repository root
+    package: str
+    operator: str  # cosmic-ray operator name, e.g. core/ReplaceComparisonOperator_Lt_LtE
+    occurrence: int  # cosmic-ray's index of this site among the operator's sites in the module
+    line_no: int
+    line: str  # the stripped source line the mutation starts on
+    nth: int  # index among mutants with the same (module, operator, line)
+    function: str | None
+
+    @property
+    def key(self) -> str:
+        """Stable identifier: survives edits elsewhere in the module."""
+        return f"{self.module}|{self.operator}|{self.line}|{self.nth}"
+
+    @property
+    def label(self) -> str:
+        short = self.operator.split("/")[-1]
+        return f"{self.module}:{self.line_no} {short}#{self.nth} in {self.function or '<module>'}"
+
+
+@dataclasses.dataclass
+class Result:
+    mutant: Mutant
+    outcome: str  # killed | survived | timeout | no-mutation | error
+    seconds: float
+    diff: str = ""
+    covered: bool = True  # False: no test executes the mutated statement (survived unrun)
+
+
+def _die(msg: str, code: int = EXIT_USAGE) -> None:
+    print(f"mutate_python: {msg}", file=sys.stderr)
+    raise SystemExit(code)
+
+
+def load_config() -> dict:
+    """The operators, the modules with their tests and timeouts, the sample's seed/size/target."""
+    try:
+        cfg = tomllib.loads(CONFIG.read_text(encoding="utf-8"))
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        _die(f"cannot read {CONFIG}: {exc}")
+    for mod in cfg.get("module", []):
+        for key in ("path", "package", "tests", "timeout_s"):
+            if key not in mod:
+                _die(f"{CONFIG.name}: module entry {mod.get('path', '?')} lacks '{key}'")
+        if not (ROOT / mod["path"]).is_file():
+            _die(f"{CONFIG.name}: no such module {mod['path']}")
+        for t in mod["tests"]:
+            if not (ROOT / t.split("::")[0]).exists():
+                _die(f"{CONFIG.name}: {mod['path']}: no such test file {t}")
+    return cfg
+
+
+def load_equivalents() -> list[dict]:
+    """The recorded equivalent mutants; each must say why."""
+    try:
+        entries = tomllib.loads(EQUIVALENTS.read_text(encoding="utf-8")).get("equivalent", [])
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        _die(f"cannot read {EQUIVALENTS}: {exc}")
+    for e in entries:
+        for key in ("module", "operator", "line", "reason"):
+            if not e.get(key):
+                _die(f"{EQUIVALENTS.name}: entry {e} lacks '{key}'")
+        e.setdefault("nth", 0)
+    return entries
+
+
+def equivalent_key(entry: dict) -> str:
+    return f"{entry['module']}|{entry['operator']}|{entry['line']}|{entry['nth']}"
+
+
+def _annotation_ranges(nodes: list) -> list[tuple[tuple[int, int], tuple[int, int]]]:
+    """Source ranges of the type annotations (parameters, returns, annotated assignments)."""
+    out = []
+    for node in nodes:
+        ann = None
+        if node.type == "param" or node.type in ("funcdef", "lambdef"):
+            ann = getattr(node, "annotation", None)
+        elif node.type == "annassign":
+            ann = node.children[1]
+        if ann is not None:
+            out.append((ann.start_pos, ann.end_pos))
+    return out
+
+
+def _counted(op_name: str, node, start, annotations) -> bool:
+    """Whether a cosmic-ray site is a mutant we run.
+
+    Not: sites inside type annotations (never evaluated: the modules use
+    ``from __future__ import annotations`` or only evaluate them into ``__annotations__``), and
+    NumberReplacer on non-integer literals (0.05 -> 1.05 is no realistic bug; off-by-one is
+    about counts, indices, widths and exponents).
+    """
+    if any(a <= start < b for a, b in annotations):
+        return False
+    if op_name == "core/NumberReplacer":
+        try:
+            return isinstance(eval(node.value), int)  # noqa: S307 - a parsed numeric literal
+        except Exception:  # noqa: BLE001
+            return False
+    return True
+
+
+def enumerate_mutants(cfg: dict, modules: list[dict]) -> list[Mutant]:
+    """Every mutation site of the configured operators in ``modules``, in cosmic-ray's order."""
+    import cosmic_ray.plugins
+    from cosmic_ray.ast import ast_nodes, get_ast_from_path
+    from cosmic_ray.ast.ast_query import ASTQuery
+
+    known = set(cosmic_ray.plugins.operator_names())
+    for op in cfg["run"]["operators"]:
+        if op not in known:
+            _die(f"{CONFIG.name}: unknown cosmic-ray operator {op}")
+    out: list[Mutant] = []
+    for mod in modules:
+        path = ROOT / mod["path"]
+        lines = path.read_text(encoding="utf-8").splitlines()
+        tree = get_ast_from_path(path)
+        nodes = list(ast_nodes(tree))
+        annotations = _annotation_ranges(nodes)
+        for op_name in cfg["run"]["operators"]:
+            op = cosmic_ray.plugins.get_operator(op_name)()
+            seen: dict[str, int] = {}
+            occurrence = 0
+            for node in nodes:
+                for start, _end in op.mutation_positions(node):
+                    occurrence += 1
+                    if not _counted(op_name, node, start, annotations):
+                        continue
+                    line = lines[start[0] - 1].strip()
+                    nth = seen.get(line, 0)
+                    seen[line] = nth + 1
+                    out.append(Mutant(mod["path"], mod["package"], op_name, occurrence - 1,
+                                      start[0], line, nth, ASTQuery(node).get_definition_name()))
+    return out
+
+
+def make_copy(dest: Path) -> None:
+    """A private copy of the tracked tree (plus untracked files not ignored) at ``dest``."""
+    files = subprocess.run(["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"],
+                           cwd=ROOT, capture_output=True, check=True).stdout.split(b"\0")
+    for rel in files:
+        if not rel:
+            continue
+        src = ROOT / rel.decode()
+        if not src.is_file():
+            continue
+        dst = dest / rel.decode()
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(src, dst)
+
+
+@dataclasses.dataclass
+class Selection:
+    """Which tests to run for a mutant on each line of a module (from one coverage run)."""
+
+    statements: list[int]  # first lines of the module's statements
+    tests_by_line: dict[int, list[str]]  # statement line -> node ids that executed it
+    whole_list: set[int]  # statement lines executed outside a test's call: run the whole list
+    seconds: dict[str, float]  # node id -> its duration in the coverage run
+
+
+NATIVE_LIB = Path("build-native/firmware/ports/native/libcrane_fw.so")
+
+
+def _env(tree: Path) -> dict[str, str]:
+    env = dict(os.environ, PYTHONPATH=str(tree), PYTHONDONTWRITEBYTECODE="1", MPLBACKEND="Agg",
+               PYTHONHASHSEED="0")
+    if (ROOT / NATIVE_LIB).is_file():  # the C core is not mutated here: share the native build
+        env.setdefault("CRANE_FW_LIB", str(ROOT / NATIVE_LIB))
+    return env
+
+
+_RUNNING: set[subprocess.Popen] = set()
+
+
+def _pytest(tree: Path, tests: list[str], timeout_s: float, extra: list[str] = ()) -> tuple[str, float]:
+    """Run pytest on ``tests`` in ``tree``: ('passed' | 'failed' | 'timeout', seconds)."""
+    cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *extra, *tests]
+    t0 = time.monotonic()
+    proc = subprocess.Popen(cmd, cwd=tree, env=_env(tree), stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+    _RUNNING.add(proc)
+    try:
+        rc = proc.wait(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, 9)
+        proc.wait()
+        return "timeout", time.monotonic() - t0
+    finally:
+        _RUNNING.discard(proc)
+    return ("passed" if rc == 0 else "failed"), time.monotonic() - t0
+
+
+def coverage_selection(tree: Path, modules: list[dict]) -> dict[str, Selection]:
+    """One pytest run under coverage with per-test contexts over every module's test list.
+
+    For a mutant on line L the tests to run are those that executed L's statement: a test that
+    never executes the mutated statement cannot kill the mutant (modules whose code coverage
+    cannot see, numba-jitted ones, set ``coverage = false`` and always run their whole list).
+    """
+    import xml.etree.ElementTree as ET
+
+    import coverage
+
+    wanted = [m for m in modules if m.get("coverage", True)]
+    if not wanted:
+        return {}
+    tests = list(dict.fromkeys(t for m in wanted for t in m["tests"]))
+    pkgs = sorted({m["path"].split("/")[0] for m in wanted})
+    data_file, junit = tree / ".coverage-mutation", tree / "junit-mutation.xml"
+    env = dict(_env(tree), COVERAGE_FILE=str(data_file))
+    cmd = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "--cov-context=test",
+           "--cov-report=", f"--junitxml={junit}", *[f"--cov={p}" for p in pkgs], *tests]
+    print(f"coverage run: {len(tests)} test files", flush=True)
+    t0 = time.monotonic()
+    rc = subprocess.run(cmd, cwd=tree, env=env, stdout=subprocess.DEVNULL,
+                        stderr=subprocess.DEVNULL).returncode
+    print(f"coverage run: exit {rc} in {time.monotonic() - t0:.0f} s", flush=True)
+    if rc != 0:
+        _die(f"the unmutated tests fail (baseline): {' '.join(cmd[3:])}", EXIT_BASELINE)
+    seconds: dict[str, float] = {}
+    for case in ET.parse(junit).getroot().iter("testcase"):
+        file = case.get("file") or (case.get("classname", "").replace(".", "/") + ".py")
+        seconds[f"{file}::{case.get('name')}"] = float(case.get("time", 0.0))
+    cov = coverage.Coverage(data_file=str(data_file))
+    cov.load()
+    data = cov.get_data()
+    out = {}
+    for m in wanted:
+        path = str(tree / m["path"])
+        statements = sorted(cov.analysis2(path)[1])
+        by_line: dict[int, list[str]] = {}
+        whole: set[int] = set()
+        for line, contexts in (data.contexts_by_lineno(path) or {}).items():
+            for ctx in contexts:
+                node, _, phase = ctx.rpartition("|")
+                if not node:
+                    whole.add(line)  # executed at import or collection
+                elif phase == "run":
+                    by_line.setdefault(line, []).append(node)
+                else:  # in a fixture's setup or teardown: run every test of that test file
+                    by_line.setdefault(line, []).append(node.split("::")[0])
+        out[m["path"]] = Selection(statements, by_line, whole, seconds)
+    return out
+
+
+def tests_for(mutant: Mutant, mod: dict, sel: Selection | None) -> tuple[list[str], float]:
+    """The tests to run for ``mutant`` (fastest first) and their timeout in seconds.
+
+    An empty list: no test executes the mutated statement, so the mutant survives unrun.
+    """
+    if sel is None:
+        return list(mod["tests"]), float(mod["timeout_s"])
+    import bisect
+    i = bisect.bisect_right(sel.statements, mutant.line_no) - 1
+    stmt = sel.statements[i] if i >= 0 else mutant.line_no
+    if stmt in sel.whole_list:
+        return list(mod["tests"]), float(mod["timeout_s"])
+    nodes = list(dict.fromkeys(sel.tests_by_line.get(stmt, [])))
+    files = {n for n in nodes if "::" not in n}
+    nodes = [n for n in nodes if n.split("::")[0] not in files or "::" not in n]
+    cost = {n: sel.seconds.get(n, sum(s for k, s in sel.seconds.items() if k.startswith(n + "::")))
+            for n in nodes}
+    nodes.sort(key=lambda n: cost[n])
+    return nodes, min(float(mod["timeout_s"]), 30.0 + 4.0 * sum(cost.values()))
+
+
+def run_mutant(tree: Path, mutant: Mutant, mod: dict, sel: Selection | None) -> Result:
+    """Apply ``mutant`` in ``tree`` (cosmic-ray writes it and restores the file), run the tests."""
+    import cosmic_ray.plugins
+    from cosmic_ray.mutating import use_mutation
+
+    op = cosmic_ray.plugins.get_operator(mutant.operator)()
+    path = tree / mutant.module
+    tests, timeout_s = tests_for(mutant, mod, sel)
+    t0 = time.monotonic()
+    try:
+        with use_mutation(path, op, mutant.occurrence) as (original, mutated):
+            if mutated is None:
+                return Result(mutant, "no-mutation", 0.0)
+            diff = "".join(line for line in difflib.unified_diff(
+                original.splitlines(True), mutated.splitlines(True), n=0)
+                if line[:1] in "+-" and line[:3] not in ("+++", "---"))
+            if not tests:
+                return Result(mutant, "survived", 0.0, diff, covered=False)
+            status, _ = _pytest(tree, tests, timeout_s)
+    except Exception as exc:  # noqa: BLE001 - a mutant that breaks the runner is reported
+        return Result(mutant, "error", time.monotonic() - t0, repr(exc))
+    outcome = {"passed": "survived", "failed": "killed", "timeout": "timeout"}[status]
+    return Result(mutant, outcome, time.monotonic() - t0, diff)
+
+
+def run_all(mutants: list[Mutant], modules: dict[str, dict], workers: int,
+            use_coverage: bool = True) -> list[Result]:
+    """Run ``mutants`` on ``workers`` private tree copies; print progress as it goes."""
+    base = Path(tempfile.mkdtemp(prefix="crane-mutpy-"))
+    trees = [base / f"w{i}" for i in range(workers)]
+    try:
+        for tree in trees:
+            make_copy(tree)
+        needed = [modules[p] for p in sorted({m.module for m in mutants})]
+        selections = coverage_selection(trees[0], needed) if use_coverage else {}
+        for mod in needed if use_coverage else ():
+            if mod["path"] not in selections:
+                status, secs = _pytest(trees[0], mod["tests"], 4 * mod["timeout_s"])
+                print(f"baseline {mod['path']}: {status} in {secs:.1f} s", flush=True)
+                if status != "passed":
+                    _die(f"the unmutated tests of {mod['path']} fail (baseline)", EXIT_BASELINE)
+        free = list(trees)
+        lock = threading.Lock()
+        done: list[Result] = []
+
+        def job(m: Mutant) -> Result:
+            with lock:
+                tree = free.pop()
+            try:
+                r = run_mutant(tree, m, modules[m.module], selections.get(m.module))
+            finally:
+                with lock:
+                    free.append(tree)
+            with lock:
+                done.append(r)
+                mark = {"killed": ".", "timeout": "T", "survived": "S" if r.covered else "U"}.get(
+                    r.outcome, "?")
+                print(f"[{len(done)}/{len(mutants)}] {mark} {r.seconds:5.1f}s {m.label}",
+                      flush=True)
+            return r
+
+        with ThreadPoolExecutor(max_workers=workers) as pool:
+            return list(pool.map(job, mutants))
+    finally:
+        for proc in list(_RUNNING):
+            try:
+                os.killpg(proc.pid, 9)
+            except OSError:
+                pass
+        shutil.rmtree(base, ignore_errors=True)
+
+
+def summarize(results: list[Result], equivalent: list[Mutant], packages: list[str]) -> dict:
+    """Per package: total, equivalent, killed (timeouts count as killed), survived, rate."""
+    rows = {}
+    for pkg in packages + ["all"]:
+        rs = [r for r in results if pkg == "all" or r.mutant.package == pkg]
+        eq = [m for m in equivalent if pkg == "all" or m.package == pkg]
+        ran = [r for r in rs if r.outcome in ("killed", "timeout", "survived")]
+        killed = sum(r.outcome in ("killed", "timeout") for r in ran)
+        survived = sum(r.outcome == "survived" for r in ran)
+        other = len(rs) - len(ran)
+        rows[pkg] = {"total": len(rs) + len(eq), "equivalent": len(eq), "killed": killed,
+                     "survived": survived, "not_run": other,
+                     "kill_rate": killed / len(ran) if ran else None}
+    return rows
+
+
+def print_table(rows: dict) -> None:
+    print(f"{'package':10} {'total':>6} {'equiv':>6} {'killed':>7} {'survived':>9} "
+          f"{'other':>6} {'kill rate':>10}")
+    for pkg, r in rows.items():
+        rate = "-" if r["kill_rate"] is None else f"{100 * r['kill_rate']:.1f} %"
+        print(f"{pkg:10} {r['total']:6d} {r['equivalent']:6d} {r['killed']:7d} "
+              f"{r['survived']:9d} {r['not_run']:6d} {rate:>10}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("command", choices=["list", "full", "sample"])
+    ap.add_argument("--package", action="append", help="only this package (repeatable)")
+    ap.add_argument("--module", action="append", help="only this module path (repeatable)")
+    ap.add_argument("--workers", type=int, help="parallel test processes (default from config)")
+    ap.add_argument("--seed", type=int, help="sample seed (default from config)")
+    ap.add_argument("--size", type=int, help="sample size (default from config)")
+    ap.add_argument("--per-package", type=int,
+                    help="sample: this many mutants from each package instead of --size overall")
+    ap.add_argument("--no-coverage", action="store_true",
+                    help="full: run each module's whole test list (no selection by coverage)")
+    ap.add_argument("--target", type=float, help="kill-rate target, 0..1 (default from config)")
+    ap.add_argument("--json", type=Path, help="write results here (default build-mutation/)")
+    ap.add_argument("--survivors-of", type=Path, metavar="RESULTS",
+                    help="full: rerun only the mutants that survived in RESULTS (a results file of"
+                         " an earlier full run); the others keep their outcome there (only right"
+                         " when tests were added, not changed)")
+    args = ap.parse_args(argv)
+
+    cfg = load_config()
+    run_cfg = cfg.get("run", {})
+    workers = args.workers or int(run_cfg.get("workers", 2))
+    target_key = "sample_target_kill_rate" if args.command == "sample" else "target_kill_rate"
+    target = args.target if args.target is not None else float(run_cfg[target_key])
+    if workers < 1 or not 0.0 <= target <= 1.0:
+        _die("--workers must be >= 1 and --target within 0..1")
+    modules = [m for m in cfg["module"]
+               if (not args.package or m["package"] in args.package)
+               and (not args.module or m["path"] in args.module)]
+    if not modules:
+        _die("no module matches --package/--module")
+    by_path = {m["path"]: m for m in modules}
+    packages = sorted({m["package"] for m in modules})
+
+    mutants = enumerate_mutants(cfg, modules)
+    entries = load_equivalents()
+    eq_keys = {equivalent_key(e) for e in entries if e["module"] in by_path}
+    all_keys = {m.key for m in mutants}
+    stale = sorted(eq_keys - all_keys)
+    equivalent = [m for m in mutants if m.key in eq_keys]
+    todo = [m for m in mutants if m.key not in eq_keys]
+
+    if args.command == "list":
+        for pkg in packages:
+            n = sum(m.package == pkg for m in mutants)
+            e = sum(m.package == pkg for m in equivalent)
+            print(f"{pkg:10} {n:6d} mutants, {e} listed equivalent")
+        for k in stale:
+            print(f"stale equivalent (matches no mutant): {k}")
+        return EXIT_OK
+
+    if args.command == "sample":
+        seed = args.seed if args.seed is not None else int(run_cfg["sample_seed"])
+        size = args.size if args.size is not None else int(run_cfg["sample_size"])
+        scope = set(run_cfg.get("sample_packages", packages))
+        pool = sorted((m for m in todo if m.package in scope), key=lambda m: m.key)
+        rng = random.Random(seed)
+        if args.per_package:
+            todo = []
+            for pkg in sorted(scope):
+                part = [m for m in pool if m.package == pkg]
+                todo += rng.sample(part, min(args.per_package, len(part)))
+        else:
+            todo = rng.sample(pool, min(size, len(pool)))
+        print(f"sample: {len(todo)} of {len(pool)} mutants (seed {seed}), target "
+              f"{100 * target:.0f} %", flush=True)
+        equivalent = []
+
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(EXIT_USAGE))
+    previous: list[Result] = []
+    if args.command == "full" and args.survivors_of:
+        try:
+            old = {r["key"]: r for r in json.loads(args.survivors_of.read_text())["results"]}
+        except (OSError, ValueError, KeyError) as exc:
+            _die(f"cannot read --survivors-of {args.survivors_of}: {exc}")
+        by_key = {m.key: m for m in todo}
+        previous = [Result(by_key[k], r["outcome"], r["seconds"], r["diff"], r.get("covered", True))
+                    for k, r in old.items() if k in by_key and r["outcome"] != "survived"]
+        todo = [m for m in todo if m.key in old and old[m.key]["outcome"] == "survived"]
+        missing = len(by_key) - len(previous) - len(todo)
+        print(f"rerun: {len(todo)} survivors of {args.survivors_of}; {len(previous)} kept"
+              + (f"; {missing} mutants not in it are not run" if missing else ""), flush=True)
+    # the sample runs each mutant's whole module list (-x): no coverage run first, which would
+    # cost more than the sample; the full run selects the tests that execute the mutated line
+    results = previous + run_all(todo, by_path, workers,
+                                 use_coverage=args.command == "full" and not args.no_coverage)
+    rows = summarize(results, equivalent, packages)
+    print()
+    print_table(rows)
+    survivors = [r for r in results if r.outcome == "survived"]
+    if survivors:
+        print(f"\nsurvivors ({len(survivors)}):")
+        for r in sorted(survivors, key=lambda r: (r.mutant.module, r.mutant.line_no)):
+            print(f"  {r.mutant.label}{'' if r.covered else ' (no test executes it)'}\n    {r.diff.strip().replace(chr(10), chr(10) + '    ')}")
+    errors = [r for r in results if r.outcome in ("error", "no-mutation")]
+    for r in errors:
+        print(f"not run ({r.outcome}): {r.mutant.label} {r.diff}")
+    for k in stale:
+        print(f"stale equivalent (matches no mutant): {k}")
+
+    out = args.json or OUT_DIR / f"python-{args.command}.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps({
+        "summary": rows,
+        "results": [{"key": r.mutant.key, "label": r.mutant.label, "outcome": r.outcome,
+                     "covered": r.covered, "seconds": round(r.seconds, 2), "diff": r.diff}
+                    for r in results],
+        "equivalent": [m.key for m in equivalent]}, indent=1), encoding="utf-8")
+    print(f"\nresults: {out.relative_to(ROOT) if out.is_relative_to(ROOT) else out}")
+
+    rate = rows["all"]["kill_rate"]
+    if rate is None:
+        _die("no mutant was run")
+    if args.command == "full":
+        failing = [p for p in packages
+                   if rows[p]["kill_rate"] is not None and rows[p]["kill_rate"] < target]
+        if failing or stale:
+            print(f"below the {100 * target:.0f} % target: {', '.join(failing) or '-'}"
+                  + (f"; {len(stale)} stale equivalents" if stale else ""))
+            return EXIT_BELOW_TARGET
+        return EXIT_OK
+    if rate < target:
+        print(f"sample kill rate {100 * rate:.1f} % is below the target {100 * target:.0f} %")
+        return EXIT_BELOW_TARGET
+    print(f"sample kill rate {100 * rate:.1f} % meets the target {100 * target:.0f} %")
+    return EXIT_OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())
