@@ -8,6 +8,7 @@ from hypothesis import strategies as st
 
 from shapers import ei, make_shaper, quantize, zvd
 from shapers.quantize import largest_remainder
+from shapers_reference import worst_textbook
 
 
 @settings(max_examples=80, deadline=None)
@@ -103,3 +104,62 @@ def test_off_grid_ei_taps_rounded_not_floored():
     assert qs.delays_ticks.tolist() == [_nearest_tick(t, dt) for t in e.times_s]
     err = qs.delays_ticks * dt - e.times_s
     assert np.all(np.abs(err) <= dt / 2 + 1e-12)
+
+
+def _largest_remainder_reference(w, total):
+    """Hamilton's method written out: floors, then one unit each to the largest remainders."""
+    exact = [x / sum(w) * total for x in w]
+    out = [math.floor(e) for e in exact]
+    by_remainder = sorted(range(len(w)), key=lambda i: (-(exact[i] - out[i]), i))
+    for i in by_remainder[:total - sum(out)]:
+        out[i] += 1
+    return out
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.lists(st.integers(0, 1000), min_size=1, max_size=8).filter(lambda w: sum(w) > 0),
+       st.integers(1, 2 ** 20))
+def test_largest_remainder_is_hamiltons_method(w, total):
+    # integer weights keep the remainders exact, so ties are real ties (to the earlier index)
+    assert largest_remainder(np.array(w, dtype=float), total).tolist() == \
+        _largest_remainder_reference(w, total)
+
+
+@pytest.mark.parametrize("f_hz, q", [(1.17, 6), (1.17, 8), (2.6, 15), (4.3, 15)])
+def test_improved_gains_stay_roundings_and_never_raise_v(f_hz, q):
+    # the single-LSB swaps keep every gain the floor or the ceiling of its exact value and are
+    # kept only while they lower the worst V: the result is never worse than plain rounding
+    e = ei(f_hz)
+    plain, better = quantize(e, 0.005, q, improve=False), quantize(e, 0.005, q)
+    assert better.delays_ticks.tolist() == plain.delays_ticks.tolist()
+    exact = e.amplitudes * 2 ** q
+    assert np.all(better.gains_q >= np.floor(exact)) and np.all(better.gains_q <= np.ceil(exact))
+    assert int(better.gains_q.sum()) == 2 ** q
+    b = e.bands[0]
+
+    def v(qs):
+        return worst_textbook(qs.gains_q / 2 ** q, qs.delays_ticks * 0.005, b.low_hz, b.high_hz,
+                              b.damping, n=2001)
+    assert v(better) <= v(plain) + 1e-9
+
+
+def test_improve_finds_the_better_rounding_at_coarse_q():
+    # EI at 1.17 Hz in Q6: exact gains 16.8, 30.4, 16.8; largest remainder gives 17, 30, 17
+    # (V = 6.3 % on the band), the rounding 17, 31, 16 has V = 3.3 %
+    e = ei(1.17)
+    b = e.bands[0]
+    qs = quantize(e, 0.005, 6)
+    v = worst_textbook(qs.gains_q / 64, qs.delays_ticks * 0.005, b.low_hz, b.high_hz, 0.0, n=4001)
+    v_plain = worst_textbook([17 / 64, 30 / 64, 17 / 64], qs.delays_ticks * 0.005, b.low_hz,
+                             b.high_hz, 0.0, n=4001)
+    assert v_plain > 0.06 and v < 0.04
+    assert qs.as_shaper().max_worst_v == pytest.approx(v, abs=1e-4)
+
+
+def test_a_first_tap_rounded_to_zero_is_dropped_and_delays_restart_at_zero():
+    # a 1e-6 first impulse is below one Q15 LSB: it is dropped, and the delays count from the
+    # first tap that remains (t = 0.101 s -> tick 20; 0.6 s -> tick 120)
+    sh = make_shaper([1e-6, 0.5, 0.5], [0.0, 0.101, 0.6])
+    qs = quantize(sh, 0.005, 15)
+    assert qs.delays_ticks.tolist() == [0, _nearest_tick(0.6, 0.005) - _nearest_tick(0.101, 0.005)]
+    assert qs.gains_q.tolist() == [16384, 16384]

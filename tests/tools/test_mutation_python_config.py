@@ -39,7 +39,7 @@ def test_no_mutant_in_annotations_and_off_by_one_only_on_integers(cfg, tmp_path)
     # there; 0.05 -> 1.05 is no realistic bug, 3 -> 2 or 4 is
     src = tmp_path / "m.py"
     src.write_text("from __future__ import annotations\n"
-                   "def f(a: int | None, b: float = 0.5) -> list[int] | None:\n"
+                   "def f(a: int | None, *, b: float = 0.5) -> list[int] | None:\n"
                    "    x: int | None = None\n"
                    "    y = a | 3\n"
                    "    return [x, y, b * 0.05]\n", encoding="utf-8")
@@ -49,3 +49,4 @@ def test_no_mutant_in_annotations_and_off_by_one_only_on_integers(cfg, tmp_path)
     assert (2, "ReplaceBinaryOperator_BitOr_BitAnd") not in ops  # annotations only
     assert sum(op == "ReplaceBinaryOperator_BitOr_BitAnd" for _, op in ops) == 1
     assert [n for n, op in ops if op == "NumberReplacer"] == [4, 4]  # 3 +- 1; not 0.5 nor 0.05
+    assert [n for n, op in ops if op == "ReplaceBinaryOperator_Mul_Div"] == [5]  # b * 0.05, not *,

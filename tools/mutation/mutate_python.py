@@ -146,11 +146,15 @@ def _counted(op_name: str, node, start, annotations) -> bool:
     """Whether a cosmic-ray site is a mutant we run.
 
     Not: sites inside type annotations (never evaluated: the modules use
-    ``from __future__ import annotations`` or only evaluate them into ``__annotations__``), and
-    NumberReplacer on non-integer literals (0.05 -> 1.05 is no realistic bug; off-by-one is
+    ``from __future__ import annotations`` or only evaluate them into ``__annotations__``), the
+    bare ``*`` that starts keyword-only parameters (cosmic-ray takes it for a multiplication),
+    and NumberReplacer on non-integer literals (0.05 -> 1.05 is no realistic bug; off-by-one is
     about counts, indices, widths and exponents).
     """
     if any(a <= start < b for a, b in annotations):
+        return False
+    if node.type == "operator" and node.parent is not None and node.parent.type in (
+            "parameters", "lambdef", "varargslist"):
         return False
     if op_name == "core/NumberReplacer":
         try:
