@@ -1,5 +1,8 @@
 """Quantisation: exact fixed-point sums, tick rounding, worst V of what the device runs."""
+import dataclasses
+import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -7,7 +10,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from shapers import ei, make_shaper, quantize, zvd
-from shapers.quantize import largest_remainder
+from shapers.quantize import QuantizedShaper, largest_remainder
 from shapers_reference import worst_textbook
 
 
@@ -163,3 +166,54 @@ def test_a_first_tap_rounded_to_zero_is_dropped_and_delays_restart_at_zero():
     qs = quantize(sh, 0.005, 15)
     assert qs.delays_ticks.tolist() == [0, _nearest_tick(0.6, 0.005) - _nearest_tick(0.101, 0.005)]
     assert qs.gains_q.tolist() == [16384, 16384]
+
+
+def test_defaults_are_the_firmware_tick_and_gain_format():
+    # the firmware's taps table (firmware/spec/wire.json): 5 ms default tick, gains in Q15
+    spec = json.loads((Path(__file__).resolve().parents[2] / "firmware" / "spec" / "wire.json")
+                      .read_text(encoding="utf-8"))
+    qs = quantize(zvd(1.0))
+    assert qs.sample_time_s == spec["tick"]["default_period_us"] * 1e-6
+    assert 2 ** qs.q_bits == spec["table"]["gain_one_q15"]
+    assert qs.n_taps == 3 and qs.duration_ticks == int(qs.delays_ticks[-1]) == 200
+
+
+def test_quantized_shaper_is_frozen_and_compared_by_identity():
+    qs = quantize(zvd(1.0), 0.005, 15)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        qs.q_bits = 31
+    assert qs == qs and qs != quantize(zvd(1.0), 0.005, 15)  # arrays: no field-wise equality
+
+
+def test_as_shaper_is_what_the_device_runs():
+    # gains / 2**q at ticks * dt, kind names the source and the format, verified on its bands
+    e = ei(1.17)
+    qs = quantize(e, 0.005, 15)
+    run = qs.as_shaper()
+    assert run.kind == "ei@q15"
+    assert run.amplitudes.tolist() == pytest.approx((qs.gains_q / 32768).tolist(), abs=1e-15)
+    assert run.times_s.tolist() == pytest.approx((qs.delays_ticks * 0.005).tolist(), abs=1e-15)
+    assert run.bands == e.bands
+    bare = QuantizedShaper(qs.delays_ticks, qs.gains_q, 0.005, 15)
+    assert bare.as_shaper().kind == "shaper@q15" and bare.as_shaper().bands == ()
+
+
+@pytest.mark.parametrize("w", [[[1.0, 2.0]], [], [1.0, -0.5], [1.0, float("nan")], [0.0, 0.0]])
+def test_largest_remainder_rejects_bad_weights(w):
+    with pytest.raises(ValueError, match="weights"):
+        largest_remainder(np.array(w, dtype=float), 100)
+
+
+def test_q_bits_range_is_1_to_31_and_single_lsb_taps_are_kept():
+    sh = make_shaper([0.5, 2.0 ** -15, 0.5 - 2.0 ** -15], [0.0, 0.1, 0.3])
+    assert quantize(sh, 0.005, 15).gains_q.tolist() == [16384, 1, 16383]
+    assert quantize(sh, 0.005, 1).gains_q.sum() == 2 and quantize(sh, 0.005, 31).q_bits == 31
+    for bad in (0, 32, 2.5):
+        with pytest.raises(ValueError, match="q_bits"):
+            quantize(sh, 0.005, bad)
+
+
+def test_without_improve_the_gains_are_plain_largest_remainder():
+    e = ei(1.17)  # has bands, so improve could act: it must not when switched off
+    qs = quantize(e, 0.005, 6, improve=False)
+    assert qs.gains_q.tolist() == _largest_remainder_reference(e.amplitudes.tolist(), 64)
