@@ -199,7 +199,10 @@ def enumerate_mutants(cfg: dict, modules: list[dict]) -> list[Mutant]:
 
 
 def make_copy(dest: Path) -> None:
-    """A private copy of the tracked tree (plus untracked files not ignored) at ``dest``."""
+    """A private copy of the tracked tree (plus untracked files not ignored) at ``dest``.
+
+    The firmware build trees (``build-*``) are linked, not copied.
+    """
     files = subprocess.run(["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"],
                            cwd=ROOT, capture_output=True, check=True).stdout.split(b"\0")
     for rel in files:
@@ -211,6 +214,9 @@ def make_copy(dest: Path) -> None:
         dst = dest / rel.decode()
         dst.parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(src, dst)
+    for build in ROOT.glob("build-*"):  # firmware builds: C code, not mutated here; share them
+        if build.is_dir() and build.name != OUT_DIR.name:
+            (dest / build.name).symlink_to(build, target_is_directory=True)
 
 
 @dataclasses.dataclass
@@ -235,6 +241,18 @@ def _env(tree: Path) -> dict[str, str]:
 
 
 _RUNNING: set[subprocess.Popen] = set()
+_STOP = threading.Event()
+
+
+def _stop(*_args) -> None:
+    """SIGTERM/SIGINT: run no further mutant, kill the running tests, exit (copies removed)."""
+    _STOP.set()
+    for proc in list(_RUNNING):
+        try:
+            os.killpg(proc.pid, 9)
+        except OSError:
+            pass
+    raise SystemExit(EXIT_USAGE)
 
 
 def _pytest(tree: Path, tests: list[str], timeout_s: float, extra: list[str] = ()) -> tuple[str, float]:
@@ -255,10 +273,13 @@ def _pytest(tree: Path, tests: list[str], timeout_s: float, extra: list[str] = (
     return ("passed" if rc == 0 else "failed"), time.monotonic() - t0
 
 
-def coverage_selection(tree: Path, modules: list[dict]) -> dict[str, Selection]:
-    """One pytest run under coverage with per-test contexts over every module's test list.
+def coverage_selection(tree: Path, modules: list[dict],
+                       package_tests: dict[str, list[str]]) -> dict[str, Selection]:
+    """One pytest run under coverage with per-test contexts over the packages' test lists.
 
-    For a mutant on line L the tests to run are those that executed L's statement: a test that
+    ``package_tests``: the union of the test lists of every configured module of each package;
+    any of them may kill a mutant of the package. For a mutant on line L the tests to run are
+    those (of its package's list) that executed L's statement: a test that
     never executes the mutated statement cannot kill the mutant (modules whose code coverage
     cannot see, numba-jitted ones, set ``coverage = false`` and always run their whole list).
     """
@@ -269,7 +290,8 @@ def coverage_selection(tree: Path, modules: list[dict]) -> dict[str, Selection]:
     wanted = [m for m in modules if m.get("coverage", True)]
     if not wanted:
         return {}
-    tests = list(dict.fromkeys(t for m in wanted for t in m["tests"]))
+    tests = list(dict.fromkeys(t for pkg in sorted({m["package"] for m in wanted})
+                               for t in package_tests.get(pkg, [])))
     pkgs = sorted({m["path"].split("/")[0] for m in wanted})
     data_file, junit = tree / ".coverage-mutation", tree / "junit-mutation.xml"
     env = dict(_env(tree), COVERAGE_FILE=str(data_file))
@@ -277,8 +299,13 @@ def coverage_selection(tree: Path, modules: list[dict]) -> dict[str, Selection]:
            "--cov-report=", f"--junitxml={junit}", *[f"--cov={p}" for p in pkgs], *tests]
     print(f"coverage run: {len(tests)} test files", flush=True)
     t0 = time.monotonic()
-    rc = subprocess.run(cmd, cwd=tree, env=env, stdout=subprocess.DEVNULL,
-                        stderr=subprocess.DEVNULL).returncode
+    proc = subprocess.Popen(cmd, cwd=tree, env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+    _RUNNING.add(proc)
+    try:
+        rc = proc.wait()
+    finally:
+        _RUNNING.discard(proc)
     print(f"coverage run: exit {rc} in {time.monotonic() - t0:.0f} s", flush=True)
     if rc != 0:
         _die(f"the unmutated tests fail (baseline): {' '.join(cmd[3:])}", EXIT_BASELINE)
@@ -295,9 +322,12 @@ def coverage_selection(tree: Path, modules: list[dict]) -> dict[str, Selection]:
         statements = sorted(cov.analysis2(path)[1])
         by_line: dict[int, list[str]] = {}
         whole: set[int] = set()
+        own = tuple(t.split("::")[0] for t in package_tests[m["package"]])
         for line, contexts in (data.contexts_by_lineno(path) or {}).items():
             for ctx in contexts:
                 node, _, phase = ctx.rpartition("|")
+                if node and not node.startswith(own):
+                    continue
                 if not node:
                     whole.add(line)  # executed at import or collection
                 elif phase == "run":
@@ -355,7 +385,8 @@ def run_mutant(tree: Path, mutant: Mutant, mod: dict, sel: Selection | None) -> 
 
 
 def run_all(mutants: list[Mutant], modules: dict[str, dict], workers: int,
-            use_coverage: bool = True) -> list[Result]:
+            use_coverage: bool = True, package_tests: dict[str, list[str]] | None = None
+            ) -> list[Result]:
     """Run ``mutants`` on ``workers`` private tree copies; print progress as it goes."""
     base = Path(tempfile.mkdtemp(prefix="crane-mutpy-"))
     trees = [base / f"w{i}" for i in range(workers)]
@@ -363,7 +394,8 @@ def run_all(mutants: list[Mutant], modules: dict[str, dict], workers: int,
         for tree in trees:
             make_copy(tree)
         needed = [modules[p] for p in sorted({m.module for m in mutants})]
-        selections = coverage_selection(trees[0], needed) if use_coverage else {}
+        selections = coverage_selection(trees[0], needed, package_tests or {}) \
+            if use_coverage else {}
         for mod in needed if use_coverage else ():
             if mod["path"] not in selections:
                 status, secs = _pytest(trees[0], mod["tests"], 4 * mod["timeout_s"])
@@ -375,6 +407,8 @@ def run_all(mutants: list[Mutant], modules: dict[str, dict], workers: int,
         done: list[Result] = []
 
         def job(m: Mutant) -> Result:
+            if _STOP.is_set():
+                return Result(m, "not-run", 0.0)
             with lock:
                 tree = free.pop()
             try:
@@ -495,7 +529,8 @@ def main(argv: list[str] | None = None) -> int:
               f"{100 * target:.0f} %", flush=True)
         equivalent = []
 
-    signal.signal(signal.SIGTERM, lambda *_: sys.exit(EXIT_USAGE))
+    signal.signal(signal.SIGTERM, _stop)
+    signal.signal(signal.SIGINT, _stop)
     previous: list[Result] = []
     if args.command == "full" and args.survivors_of:
         try:
@@ -511,8 +546,13 @@ def main(argv: list[str] | None = None) -> int:
               + (f"; {missing} mutants not in it are not run" if missing else ""), flush=True)
     # the sample runs each mutant's whole module list (-x): no coverage run first, which would
     # cost more than the sample; the full run selects the tests that execute the mutated line
+    package_tests: dict[str, list[str]] = {}
+    for m in cfg["module"]:
+        package_tests.setdefault(m["package"], [])
+        package_tests[m["package"]] += [t for t in m["tests"] if t not in package_tests[m["package"]]]
     results = previous + run_all(todo, by_path, workers,
-                                 use_coverage=args.command == "full" and not args.no_coverage)
+                                 use_coverage=args.command == "full" and not args.no_coverage,
+                                 package_tests=package_tests)
     rows = summarize(results, equivalent, packages)
     print()
     print_table(rows)
@@ -521,6 +561,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"\nsurvivors ({len(survivors)}):")
         for r in sorted(survivors, key=lambda r: (r.mutant.module, r.mutant.line_no)):
             print(f"  {r.mutant.label}{'' if r.covered else ' (no test executes it)'}\n    {r.diff.strip().replace(chr(10), chr(10) + '    ')}")
+    if _STOP.is_set():
+        _die("stopped by a signal; nothing written", EXIT_USAGE)
     errors = [r for r in results if r.outcome in ("error", "no-mutation")]
     for r in errors:
         print(f"not run ({r.outcome}): {r.mutant.label} {r.diff}")
