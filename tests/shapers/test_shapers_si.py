@@ -4,17 +4,18 @@ import pytest
 from shapers import Band, design_direct, si
 from shapers_reference import worst_textbook
 
-F_HZ, INS, VTOL = 1.0, 0.4, 0.05
+INS, VTOL = 0.4, 0.05
 
 
-@pytest.mark.parametrize("z", [0.0, 0.1])
-def test_si_is_no_longer_than_an_independently_verified_design_for_its_band(z):
+@pytest.mark.parametrize("f_hz, z", [(1.0, 0.0), (1.0, 0.1), (0.4, 0.05)])
+def test_si_is_no_longer_than_an_independently_verified_design_for_its_band(f_hz, z):
     # SI is the minimum-duration shaper with V <= Vtol on [(1 - I/2) f, (1 + I/2) f] at damping z:
     # any other shaper verified (by the textbook formula) on that band at that damping bounds its
     # duration from above.  A design that ignores z (the undamped SI is 1.002 s, the damped one
-    # 0.967 s at z = 0.1) or keeps the longer of its grid and continuous candidates fails this.
-    lo, hi = (1 - INS / 2) * F_HZ, (1 + INS / 2) * F_HZ
-    s = si(F_HZ, z, INS, VTOL)
+    # 0.967 s at z = 0.1) or keeps the longer of its grid and continuous candidates fails this;
+    # at 0.4 Hz (2.5 s periods) a search cut short in absolute seconds does too.
+    lo, hi = (1 - INS / 2) * f_hz, (1 + INS / 2) * f_hz
+    s = si(f_hz, z, INS, VTOL)
     assert s.bands[0].damping == z
     assert (s.bands[0].low_hz, s.bands[0].high_hz) == pytest.approx((lo, hi), rel=1e-12)
     assert worst_textbook(s.amplitudes, s.times_s, lo, hi, z, n=2001) <= VTOL * (1 + 1e-6)
