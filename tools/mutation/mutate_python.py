@@ -518,11 +518,12 @@ def main(argv: list[str] | None = None) -> int:
         scope = set(run_cfg.get("sample_packages", packages))
         pool = sorted((m for m in todo if m.package in scope), key=lambda m: m.key)
         rng = random.Random(seed)
-        if args.per_package:
+        per_package = args.per_package or int(run_cfg.get("sample_per_package", 0))
+        if per_package and args.size is None:
             todo = []
             for pkg in sorted(scope):
                 part = [m for m in pool if m.package == pkg]
-                todo += rng.sample(part, min(args.per_package, len(part)))
+                todo += rng.sample(part, min(per_package, len(part)))
         else:
             todo = rng.sample(pool, min(size, len(pool)))
         print(f"sample: {len(todo)} of {len(pool)} mutants (seed {seed}), target "
