@@ -9,7 +9,7 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from shapers import ei, make_shaper, quantize, zvd
+from shapers import ei, make_shaper, quantize, zv, zvd
 from shapers.quantize import QuantizedShaper, largest_remainder
 from shapers_reference import worst_textbook
 
@@ -217,3 +217,17 @@ def test_without_improve_the_gains_are_plain_largest_remainder():
     e = ei(1.17)  # has bands, so improve could act: it must not when switched off
     qs = quantize(e, 0.005, 6, improve=False)
     assert qs.gains_q.tolist() == _largest_remainder_reference(e.amplitudes.tolist(), 64)
+
+
+def test_two_tap_shapers_are_improved_too():
+    # ZV (0.7 Hz, z = 0.05) in Q6: exact gains 34.51, 29.49; largest remainder gives 35, 29, the
+    # other rounding 34, 30 has the lower worst V on the band (textbook), and improve finds it
+    sh = zv(0.7, 0.05)
+    b = sh.bands[0]
+    plain, better = quantize(sh, 0.005, 6, improve=False), quantize(sh, 0.005, 6)
+
+    def v(qs):
+        return worst_textbook(qs.gains_q / 64, qs.delays_ticks * 0.005, b.low_hz, b.high_hz, 0.05,
+                              n=2001)
+    assert plain.gains_q.tolist() == _largest_remainder_reference(sh.amplitudes.tolist(), 64)
+    assert v(better) < v(plain) - 1e-3
