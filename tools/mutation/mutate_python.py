@@ -29,9 +29,9 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import difflib
+import hashlib
 import json
 import os
-import random
 import shutil
 import signal
 import subprocess
@@ -516,16 +516,18 @@ def main(argv: list[str] | None = None) -> int:
         seed = args.seed if args.seed is not None else int(run_cfg["sample_seed"])
         size = args.size if args.size is not None else int(run_cfg["sample_size"])
         scope = set(run_cfg.get("sample_packages", packages))
-        pool = sorted((m for m in todo if m.package in scope), key=lambda m: m.key)
-        rng = random.Random(seed)
+        # rank by a hash of (seed, key): a mutant is in the sample or not by its own key, so an
+        # edit elsewhere (new or removed mutants) leaves the rest of the sample as it was
+        def rank(m: Mutant) -> str:
+            return hashlib.sha256(f"{seed}|{m.key}".encode()).hexdigest()
+        pool = sorted((m for m in todo if m.package in scope), key=rank)
         per_package = args.per_package or int(run_cfg.get("sample_per_package", 0))
         if per_package and args.size is None:
             todo = []
             for pkg in sorted(scope):
-                part = [m for m in pool if m.package == pkg]
-                todo += rng.sample(part, min(per_package, len(part)))
+                todo += [m for m in pool if m.package == pkg][:per_package]
         else:
-            todo = rng.sample(pool, min(size, len(pool)))
+            todo = pool[:size]
         print(f"sample: {len(todo)} of {len(pool)} mutants (seed {seed}), target "
               f"{100 * target:.0f} %", flush=True)
         equivalent = []
