@@ -20,3 +20,7 @@ if [ -f build-mps2-an385/CTestTestfile.cmake ]; then
 fi
 
 python -m pytest -q -p no:cacheprovider
+
+# mutation testing of the Python code: a fixed sample of mutants, fails below the sample's target
+# (docs/testing.md; the full run is `python tools/mutation/mutate_python.py full`, hours)
+python tools/mutation/mutate_python.py sample
