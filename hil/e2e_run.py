@@ -397,7 +397,7 @@ def on_board(args: argparse.Namespace, spec: DesignSpec, out: TextIO, err: TextI
             info = dev.info()
             board_api_mode = int(info["radio_api_mode"])
             emu, radio, api_mode = start_radio(args, board, board_api_mode, out)
-            board_name = info.get("board_name", info.get("board"))
+            board_name = info["board"]
             d, sequence, table = flash_phase(dev, info, spec, out, err)
             tail_s = (d.qualify_ticks + d.last_delay_ticks) / TICK_RATE_HZ + 1.0
             profile = operator_profile(args.full_speed)
