@@ -519,7 +519,7 @@ static void test_systick(void)
     const uint32_t t_start = mps2_clock_now();
     mps2_systick_start();
     while (g_systick_count < SYSTICK_TICKS) {
-        if ((uint32_t)(mps2_clock_now() - t_start) > 25000000u * 10u) {
+        if ((uint32_t)(mps2_clock_now() - t_start) > MPS2_SYSCLK_HZ * 10u) {
             break; /* 10 s of the 25 MHz clock: SysTick is not running */
         }
         __asm volatile("wfi");
