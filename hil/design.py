@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from hil.scenarios import TICK_S, FirmwareSpec, ShaperSpec
+from host.table import GAIN_ONE_Q15
 
 
 @dataclass(frozen=True)
@@ -143,8 +144,8 @@ def load_saved_design(crane, spec: ShaperSpec) -> Design | None:
     q = QuantizedShaper(delays_ticks=np.array(data["delays_ticks"], dtype=np.int64),
                         gains_q=np.array(data["gains_q15"], dtype=np.int64), sample_time_s=TICK_S,
                         q_bits=15, source=shaper)
-    if int(q.gains_q.sum()) != 32768 or q.delays_ticks[0] != 0 or np.any(np.diff(q.delays_ticks) <= 0):
-        raise ValueError(f"stored design {p}: gains do not sum to 32768 or delays not increasing")
+    if int(q.gains_q.sum()) != GAIN_ONE_Q15 or q.delays_ticks[0] != 0 or np.any(np.diff(q.delays_ticks) <= 0):
+        raise ValueError(f"stored design {p}: gains do not sum to {GAIN_ONE_Q15} or delays not increasing")
     return Design(label="project shaper", shaper=shaper, quantized=q,
                   bands_hz=tuple(tuple(b) for b in data["bands_hz"]))
 

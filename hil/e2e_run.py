@@ -50,10 +50,12 @@ from host import design_and_flash as daf
 from host import joystick_profiles
 from host.device import Device, DeviceError
 from host.emulated import EmulatorError
-from host.wire import STATES
+from host.wire import BOARD_FACTS, STATE_NAMES, STATES
 
-TICK_RATE_HZ = 200.0
-STATE_NAMES = {v: k for k, v in STATES.items()}
+#: Ticks per second of the board the main job runs on (QEMU mps2-an385, wire.json boards).
+TICK_RATE_HZ: float = 1e6 / BOARD_FACTS["MPS2_AN385"].tick_us
+#: The LPC1768 tick's cycle budget, for a timing report that lacks it.
+_LPC1768_BUDGET_CYCLES: int = BOARD_FACTS["LPC1768"].cycles_per_tick
 
 EXIT_OK = 0
 EXIT_CHECK_FAILED = 1
@@ -388,7 +390,7 @@ def run(args: argparse.Namespace, out: TextIO = sys.stdout, err: TextIO = sys.st
         "back to idle": (int(states[-1]) == STATES["QUALIFY"] if states.size else False,
                          f"last state {int(states[-1]) if states.size else '-'}"),
         "tick under 1 % of budget": ((summary["timing"]["worst_cycles"] or 1e9)
-                                     <= 0.01 * (summary["timing"]["budget_cycles"] or 480000),
+                                     <= 0.01 * (summary["timing"]["budget_cycles"] or _LPC1768_BUDGET_CYCLES),
                                      f"worst {summary['timing']['worst_cycles']} cycles"),
     }
     result = E2EResult(summary=summary, checks=checks)

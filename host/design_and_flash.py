@@ -211,6 +211,8 @@ def bands_for_crane(crane: "plant.Crane", insensitivity: float | None,
 DEFAULT_CRANE = "fmi"
 DEFAULT_CRANE_INSENSITIVITY = 0.4
 DEFAULT_MAX_AMPLITUDE_DEG = 25.0
+#: The default link timeout of a designed table (ms), wire.json link.default_timeout_us.
+DEFAULT_LINK_TIMEOUT_MS = wire.DEFAULT_LINK_TIMEOUT_US / 1000.0
 
 
 def spec_from_args(args: argparse.Namespace) -> DesignSpec:
@@ -351,7 +353,7 @@ def _design_quantized(bands: tuple[Band, ...], design_vtol: float, vtol: float, 
 
 def design(spec: DesignSpec, limits: TargetLimits, *, max_taps: int | None = None,
            qualify_ms: float | None = None, deadband: float = 0.0,
-           link_timeout_ms: float = 100.0, seed: int = 0) -> Design:
+           link_timeout_ms: float = DEFAULT_LINK_TIMEOUT_MS, seed: int = 0) -> Design:
     """Design on the target's tick, quantize, and verify the quantized table per band.
 
     ``max_taps`` (if smaller) tightens the target's limit; ``qualify_ms`` defaults
@@ -680,8 +682,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="activations shorter than this (ms) are spurious (default: the shaper's duration)")
     des.add_argument("--deadband", type=float, default=0.0,
                      help="joystick deadband, fraction of full speed (default 0)")
-    des.add_argument("--link-timeout-ms", type=float, default=100.0,
-                     help="no radio sample for this long (ms) stops the crane, shaped (default 100)")
+    des.add_argument("--link-timeout-ms", type=float, default=DEFAULT_LINK_TIMEOUT_MS,
+                     help="no radio sample for this long (ms) stops the crane, shaped "
+                          f"(default {DEFAULT_LINK_TIMEOUT_MS:g})")
     des.add_argument("--tick-us", type=int, default=None,
                      help="design for this tick (us) instead of the device's; offline default "
                           "from wire.json. A device rejects a table whose tick is not its own.")
