@@ -53,6 +53,8 @@ def paper_design():
 
 
 def _metrics_json(res) -> dict:
+    from host.design import design_dict
+
     def one(run):
         m = run.metrics.to_dict()
         out = {"label": run.label, "travel_m": m["travel_m"], "links": []}
@@ -67,11 +69,11 @@ def _metrics_json(res) -> dict:
 
     d = res.design
     doc = {"scenario": res.scenario.name, "description": res.scenario.description,
-           "shaper": {"label": d.label, "taps": int(d.quantized.delays_ticks.size),
-                      "delays_ticks": [int(x) for x in d.quantized.delays_ticks],
-                      "gains_q15": [int(x) for x in d.quantized.gains_q],
-                      "duration_s": d.duration_s, "bands_hz": [list(b) for b in d.bands_hz]},
-           "qualify_s": res.scenario.firmware.qualify_ticks * 0.005,
+           # the design in the one key set of every JSON output (crane_shaper.vocab): bands
+           # [{low_hz, high_hz, damping}], shaper (Shaper.to_dict), table (delays_ticks, gains_q,
+           # q_bits, tick_us)
+           "design": design_dict(d),
+           "qualify_ms": res.scenario.firmware.qualify_ticks * d.tick_us / 1e3,
            "unshaped": one(res.unshaped), "shaped": one(res.shaped),
            "extra": [one(r) for r in res.extra],
            "normal_stop": one(res.normal_stop) if res.normal_stop is not None else None,
@@ -222,30 +224,38 @@ def cmd_design(args) -> int:
 def build_parser() -> argparse.ArgumentParser:
     """The argparse parser of ``python -m hil``."""
     from crane_shaper import add_version_argument
+    from crane_shaper.vocab import add_flag
 
-    p = argparse.ArgumentParser(prog="python -m hil", description=__doc__.split("\n")[0])
+    # plain text, not the module docstring's RST markup (``...``)
+    p = argparse.ArgumentParser(
+        prog="python -m hil",
+        description="Hardware in the loop: run the scenarios against the native firmware, time "
+                    "the tick ISR under Unicorn, re-design the project's shapers.",
+        epilog=f"exit codes: 0 ok, {EXIT_TARGET_MISSED} a target missed, {EXIT_BAD_INPUT} bad "
+               f"input, {EXIT_INFEASIBLE} infeasible spec, {EXIT_UNAVAILABLE} a tool is missing "
+               "or the firmware cannot be built (one line with the fix)")
     add_version_argument(p)
     sub = p.add_subparsers(dest="cmd", required=True)
     r = sub.add_parser("run", help="run one scenario")
     r.add_argument("scenario", help="scenario name (hil/scenarios/*.toml) or TOML path")
     r.add_argument("--shaper", help="a Shaper JSON file to use instead of the project's design")
     r.add_argument("--paper", action="store_true", help="also run the paper's ZVD*ZVD shaper")
-    r.add_argument("--json", action="store_true", help="print the metrics as JSON")
-    r.add_argument("-o", "--output", help="output directory (default hil-out/SCENARIO)")
+    add_flag(r, "json", help="print the metrics as one JSON object on stdout")
+    add_flag(r, "output", help="output directory (default hil-out/SCENARIO)")
     r.set_defaults(func=cmd_run)
     s = sub.add_parser("suite", help="run every scenario, print a summary table")
-    s.add_argument("-o", "--output", help="output root (default hil-out)")
-    s.add_argument("--json", action="store_true")
+    add_flag(s, "output", help="output root (default hil-out)")
+    add_flag(s, "json")
     s.add_argument("--paper", action="store_true", help="also run the paper's ZVD*ZVD shaper")
     s.set_defaults(func=cmd_suite)
     t = sub.add_parser("timing", help="tick ISR cost on the LPC1768 ELF under Unicorn")
     t.add_argument("elf", nargs="?", help="the LPC1768 ELF (default: build-lpc1768's, built if missing)")
-    t.add_argument("--json", action="store_true")
+    add_flag(t, "json")
     t.add_argument("--synthetic-16", action="store_true",
                    help="use an evenly spread 16-tap table instead of the project's shaper")
     t.set_defaults(func=cmd_timing)
     d = sub.add_parser("design", help="re-design and store the project's shapers")
-    d.add_argument("-o", "--output", help="directory to store them in (default: the user cache; "
+    add_flag(d, "output", help="directory to store them in (default: the user cache; "
                    "hil/designs in a checkout refreshes the committed references)")
     d.set_defaults(func=cmd_design)
     return p

@@ -106,7 +106,7 @@ def write_report(out_dir: Path, result: Any, *, crane: Any, design: Any, shaped:
     _plot_response(out_dir / "response.png", shaped, unshaped, 1.0)
     _plot_sensitivity(out_dir / "sensitivity.png", design)
     _plot_fft(out_dir / "fft.png", shaped, unshaped, max(s["shaped"]["t_stop_s"], s["unshaped"]["t_stop_s"]),
-              s["modes_hz"])
+              s["modes"]["frequencies_hz"])
     lines = ["# End-to-end run", "",
              f"Board: {s['port']}. The firmware's per-tick output was recorded over its protocol "
              "UART and replayed through the native build; the recorded output drove the multibody "
@@ -115,16 +115,17 @@ def write_report(out_dir: Path, result: Any, *, crane: Any, design: Any, shaped:
                        [[k, "PASS" if ok else "FAIL", d] for k, (ok, d) in result.checks.items()])
     lines += ["", "## Crane and shaper", ""]
     lines += _md_table(["mode", "linear frequency (Hz)", "mode ratio", "design band (Hz)"],
-                       [[i + 1, f"{f:.4f}", f"{r:+.3f}", f"{b[0]:.3f} - {b[1]:.3f}"]
-                        for i, (f, r, b) in enumerate(zip(s["modes_hz"], s["mode_ratios"], s["bands_hz"]))])
-    sh = s["shaper"]
+                       [[i + 1, f"{f:.4f}", f"{r:+.3f}", f"{b['low_hz']:.3f} - {b['high_hz']:.3f}"]
+                        for i, (f, r, b) in enumerate(zip(s["modes"]["frequencies_hz"],
+                                                          s["modes"]["mode_ratios"], s["bands"]))])
+    sh = s["table"]
     lines += ["", f"Shaper on the board: {sh['taps']} taps over {sh['duration_s']:.3f} s, qualify "
               f"{sh['qualify_ticks']} ticks, table sequence {sh['sequence']}; verified worst V of the "
-              "quantized table per band: " + ", ".join(f"{100 * v:.2f} %" for v in sh["worst_v_quantized"]),
+              "quantized table per band: " + ", ".join(f"{100 * v:.2f} %" for v in sh["worst_v"]),
               ""]
     lines += _md_table(["tap", "delay (ticks)", "time (s)", "gain (Q15)", "gain"],
                        [[i + 1, t, f"{t * 0.005:.3f}", g, f"{g / 32768:.5f}"]
-                        for i, (t, g) in enumerate(zip(sh["delays_ticks"], sh["gains_q15"]))])
+                        for i, (t, g) in enumerate(zip(sh["delays_ticks"], sh["gains_q"]))])
     lines += ["", "![sensitivity](sensitivity.png)", "", "## Response", ""]
     lines += ["Unshaped: the operator's trapezoid straight to the servo (the errata's reference, "
               "about 15.1 and 23.6 deg). As received: the input the board got over the radio, with "

@@ -49,6 +49,7 @@ from typing import Any, Sequence, TextIO
 import numpy as np
 
 from crane_shaper import add_version_argument
+from crane_shaper.vocab import add_flag
 from crane_shaper.build import BuildError
 from host import joystick_profiles
 from host.design import (DEFAULT_CRANE, DEFAULT_CRANE_INSENSITIVITY, DEFAULT_MAX_AMPLITUDE_DEG, Design,
@@ -253,20 +254,21 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a real XBee module's serial port for the joystick samples (real board); "
                         "emulated boards use the link emulator")
     p.add_argument("--crane", default=DEFAULT_CRANE, help="plant preset or crane TOML file (default fmi)")
-    p.add_argument("--insensitivity", type=float, default=DEFAULT_CRANE_INSENSITIVITY,
-                   help="widen each mode's amplitude band to [(1-I/2) low, (1+I/2) high] (default 0.4)")
-    p.add_argument("--max-amplitude-deg", type=float, default=DEFAULT_MAX_AMPLITUDE_DEG,
-                   help="largest swing the amplitude bands cover, deg (default 25)")
-    p.add_argument("--full-speed", type=float, default=1.0, help="trolley speed at full joystick, m/s")
+    add_flag(p, "insensitivity", type=float, default=DEFAULT_CRANE_INSENSITIVITY,
+             help="widen each mode's amplitude band to [(1-I/2) low, (1+I/2) high] "
+                  f"(default {DEFAULT_CRANE_INSENSITIVITY:g})")
+    add_flag(p, "max_amplitude_deg", default=DEFAULT_MAX_AMPLITUDE_DEG,
+             help=f"largest swing the amplitude bands cover, deg (default {DEFAULT_MAX_AMPLITUDE_DEG:g})")
+    add_flag(p, "full_speed_mps", default=1.0, help="trolley speed at full joystick, m/s (default 1)")
     p.add_argument("--seed", type=int, default=1, help="seed of the radio channel model")
     p.add_argument("--loss", type=float, default=0.0, help="random frame loss of the radio channel (0..1)")
     p.add_argument("--api-mode", type=int, choices=(1, 2), default=None,
                    help="API mode of the PC-side XBee module given with --radio (default: the board's, "
                         "from its INFO reply)")
-    p.add_argument("-o", "--out", type=Path, default=Path("report"), help="report folder (default ./report)")
+    add_flag(p, "output", type=Path, default=Path("report"), help="report folder (default ./report)")
     p.add_argument("--skip-report-extras", action="store_true",
                    help="leave out the slow report figures (maps, paper audit)")
-    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    add_flag(p, "json", help="print the summary as one JSON object on stdout")
     return p
 
 
@@ -318,8 +320,8 @@ def check_args(args: argparse.Namespace) -> None:
     """Reject out-of-range arguments of ``python -m hil.e2e_run`` (ValueError names the flag)."""
     if not 0.0 <= args.loss < 1.0:
         raise ValueError(f"--loss: a probability in [0, 1), got {args.loss}")
-    if args.full_speed <= 0:
-        raise ValueError(f"--full-speed: must be > 0 m/s, got {args.full_speed}")
+    if args.full_speed_mps <= 0:
+        raise ValueError(f"--full-speed-mps: must be > 0 m/s, got {args.full_speed_mps}")
 
 
 def design_phase(args: argparse.Namespace) -> tuple[Any, Any, DesignSpec]:
@@ -400,7 +402,7 @@ def on_board(args: argparse.Namespace, spec: DesignSpec, out: TextIO, err: TextI
             board_name = info["board"]
             d, sequence, table = flash_phase(dev, info, spec, out, err)
             tail_s = (d.qualify_ticks + d.last_delay_ticks) / TICK_RATE_HZ + 1.0
-            profile = operator_profile(args.full_speed)
+            profile = operator_profile(args.full_speed_mps)
             rec = record_move(dev, profile, radio_port=radio, api_mode=api_mode, tail_s=tail_s, out=out)
         if emu is not None:
             rec.link_counters = emu.counters()
@@ -476,14 +478,17 @@ def summarize(args: argparse.Namespace, modes: Any, br: BoardRun, native_out: np
     summary: dict[str, Any] = {
         "board": board_name if board_name is not None else "?",
         "port": args.port if args.port != "emulated" else f"emulated ({args.emulator})",
-        "modes_hz": [float(f) for f in modes.frequencies_hz],
-        "mode_ratios": [float(r) for r in modes.mode_ratios],
-        "bands_hz": [[b.low_hz, b.high_hz] for b in d.spec.bands],
-        "shaper": {"taps": d.num_taps, "duration_s": d.last_delay_ticks * d.tick_us * 1e-6,
-                   "delays_ticks": [int(t) for t in d.quantized.delays_ticks],
-                   "gains_q15": [int(g) for g in d.quantized.gains_q],
-                   "worst_v_quantized": list(d.worst_v_quantized),
-                   "qualify_ticks": d.qualify_ticks, "sequence": sequence},
+        # the one key set of every JSON output (crane_shaper.vocab): modes, bands, table
+        "modes": {"frequencies_hz": [float(f) for f in modes.frequencies_hz],
+                  "damping_ratios": [float(z) for z in modes.damping_ratios],
+                  "mode_ratios": [float(r) for r in modes.mode_ratios]},
+        "bands": [b.to_dict() for b in d.spec.bands],
+        "table": {"taps": d.num_taps, "duration_s": d.last_delay_ticks * d.tick_us * 1e-6,
+                  "delays_ticks": [int(t) for t in d.quantized.delays_ticks],
+                  "gains_q": [int(g) for g in d.quantized.gains_q],
+                  "q_bits": int(d.quantized.q_bits), "tick_us": int(d.tick_us),
+                  "worst_v": list(d.worst_v_quantized),
+                  "qualify_ticks": d.qualify_ticks, "sequence": sequence},
         "telemetry": {"ticks": int(rec.tick.size), "missing": rec.gaps,
                       "states_seen": [STATE_NAMES.get(int(v), str(int(v))) for v in np.unique(states)]},
         "native_replay": {"ticks": int(native_out.size), "mismatches": mismatches},
@@ -526,11 +531,11 @@ def check_run(summary: dict[str, Any], rec: Recording, native_out: np.ndarray, m
 
 def write_report_folder(args: argparse.Namespace, crane: Any, result: E2EResult, br: BoardRun,
                         native_out: np.ndarray, c: CraneRuns, timing_rep: dict[str, Any]) -> None:
-    """Phase 8, the report folder ``args.out``: CSV of the run, ``summary.json``, figures,
+    """Phase 8, the report folder ``args.output``: CSV of the run, ``summary.json``, figures,
     Markdown (``hil.e2e_report.write_report``)."""
     from hil import e2e_report
 
-    out_dir: Path = args.out
+    out_dir: Path = args.output
     rec, summary, checks = br.rec, result.summary, result.checks
     shaped, unshaped, shaped_cmd, unshaped_cmd = c.shaped, c.unshaped, c.shaped_cmd, c.unshaped_cmd
     _write_csv(out_dir / "telemetry.csv", ["tick", "state", "input_q15", "output_q15", "native_output_q15"],
@@ -553,11 +558,11 @@ def run(args: argparse.Namespace, out: TextIO = sys.stdout, err: TextIO = sys.st
     ``host.design.TableTooLarge`` or OSError when the board or a tool is unavailable.
     """
     check_args(args)
-    args.out.mkdir(parents=True, exist_ok=True)
+    args.output.mkdir(parents=True, exist_ok=True)
     crane, modes, spec = design_phase(args)
     br = on_board(args, spec, out, err)
     native_out, mismatches = replay_phase(br)
-    c = simulate_crane(crane, br.rec, br.profile, br.tail_s, args.full_speed)
+    c = simulate_crane(crane, br.rec, br.profile, br.tail_s, args.full_speed_mps)
     timing_rep = timing_phase(br.table)
     summary = summarize(args, modes, br, native_out, mismatches, c, timing_rep)
     checks = check_run(summary, br.rec, native_out, mismatches, c.residual_pct)
@@ -569,13 +574,13 @@ def run(args: argparse.Namespace, out: TextIO = sys.stdout, err: TextIO = sys.st
 def format_summary(res: E2EResult) -> str:
     """The summary table printed at the end of a run."""
     s = res.summary
-    sh = s["shaper"]
+    sh = s["table"]
     rows = [
         ("board", str(s["port"])),
-        ("modes (linear)", ", ".join(f"{f:.4f} Hz" for f in s["modes_hz"])),
-        ("design bands", ", ".join(f"{lo:.3f}-{hi:.3f} Hz" for lo, hi in s["bands_hz"])),
+        ("modes (linear)", ", ".join(f"{f:.4f} Hz" for f in s["modes"]["frequencies_hz"])),
+        ("design bands", ", ".join(f"{lo:.3f}-{hi:.3f} Hz" for lo, hi in ((b["low_hz"], b["high_hz"]) for b in s["bands"]))),
         ("shaper", f"{sh['taps']} taps, {sh['duration_s']:.3f} s, worst V "
-                   + ", ".join(f"{100 * v:.2f} %" for v in sh["worst_v_quantized"])),
+                   + ", ".join(f"{100 * v:.2f} %" for v in sh["worst_v"])),
         ("qualify time", f"{sh['qualify_ticks']} ticks"),
     ]
     for i in range(2):
@@ -615,7 +620,7 @@ def main(argv: Sequence[str] | None = None, out: TextIO = sys.stdout, err: TextI
                          indent=2, default=float), file=out)
     else:
         print(format_summary(res), file=out)
-        print(f"report: {args.out / 'README.md'}", file=out)
+        print(f"report: {args.output / 'README.md'}", file=out)
     return EXIT_OK if res.passed else EXIT_CHECK_FAILED
 
 

@@ -30,7 +30,8 @@ File format (every key but ``name`` has a default; units in the key names)::
     ack = true                # unicast with MAC ACK and retries; false: broadcast
 
     [firmware]
-    qualify_s = 0.2           # activations shorter than this are spurious
+    qualify_ms = 200          # activations shorter than this are spurious (ms; the old
+                              # key qualify_s, in s, is read with a warning)
     link_timeout_s = 0.1      # no sample for this long: shaped stop
     deadband_q15 = 0
 
@@ -97,16 +98,16 @@ class RadioSpec:
 
 @dataclass(frozen=True)
 class FirmwareSpec:
-    """Table parameters other than the taps: qualify time, link timeout (s), deadband (Q15)."""
+    """Table parameters other than the taps: qualify time (ms), link timeout (s), deadband (Q15)."""
 
-    qualify_s: float = 0.2
+    qualify_ms: float = 200.0
     link_timeout_s: float = 0.1
     deadband_q15: int = 0
 
     @property
     def qualify_ticks(self) -> int:
         """Qualify time in 5 ms ticks (rounded)."""
-        return int(round(self.qualify_s / TICK_S))
+        return int(round(self.qualify_ms * 1e-3 / TICK_S))
 
     @property
     def link_timeout_ticks(self) -> int:
@@ -217,12 +218,19 @@ def _from_dict(data: dict[str, Any], path: Path | None) -> Scenario:
         raise ValueError("scenario radio: loss/outages_s need transport = 'xbee'")
     radio = RadioSpec(transport, api_mode, loss, tuple(outages), bool(r.get("ack", True)))
 
-    _check_keys("firmware", sec["firmware"], {"qualify_s", "link_timeout_s", "deadband_q15"})
+    _check_keys("firmware", sec["firmware"], {"qualify_ms", "qualify_s", "link_timeout_s", "deadband_q15"})
     f = sec["firmware"]
-    qualify_s = float(f.get("qualify_s", 0.2))
-    if qualify_s < 0:
-        raise ValueError(f"scenario firmware.qualify_s must be >= 0, got {qualify_s}")
-    fw = FirmwareSpec(qualify_s, _positive("firmware.link_timeout_s", f.get("link_timeout_s", 0.1)),
+    if "qualify_s" in f:
+        if "qualify_ms" in f:
+            raise ValueError("scenario firmware: give qualify_ms, not both qualify_ms and qualify_s")
+        from crane_shaper.vocab import warn_deprecated
+        warn_deprecated("scenario key firmware.qualify_s", "qualify_ms")
+        qualify_ms = 1e3 * float(f["qualify_s"])
+    else:
+        qualify_ms = float(f.get("qualify_ms", 200.0))
+    if not qualify_ms >= 0:
+        raise ValueError(f"scenario firmware.qualify_ms must be >= 0, got {qualify_ms:g}")
+    fw = FirmwareSpec(qualify_ms, _positive("firmware.link_timeout_s", f.get("link_timeout_s", 0.1)),
                       int(f.get("deadband_q15", 0)))
     if not 0 <= fw.deadband_q15 <= 32767:
         raise ValueError(f"scenario firmware.deadband_q15 must be in 0..32767, got {fw.deadband_q15}")

@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 import numpy as np
 
+from crane_shaper.vocab import DEFAULT_INSENSITIVITY
 from host import wire
 from host.table import DEFAULT_MAX_TAPS, DEFAULT_RING_TICKS, encode_table, table_size
 from shapers import Band, InfeasibleSpecError, bands_from_modes, worst_vibration
@@ -41,7 +42,7 @@ if TYPE_CHECKING:
 #: project's reference crane), its amplitude bands up to this swing (deg), widened by this
 #: insensitivity - the same design the main job (``python -m hil.e2e_run``) flashes.
 DEFAULT_CRANE = "fmi"
-DEFAULT_CRANE_INSENSITIVITY = 0.4
+DEFAULT_CRANE_INSENSITIVITY = DEFAULT_INSENSITIVITY
 DEFAULT_MAX_AMPLITUDE_DEG = 25.0
 #: Tolerated residual vibration (fraction) and link timeout (ms) when none is given.
 DEFAULT_VTOL = 0.05
@@ -118,8 +119,9 @@ def spec_for_modes(modes_hz: Sequence[float], insensitivity: float | None, *,
     ----------
     modes_hz : sequence of float
         Mode frequencies, Hz, each > 0.
-    insensitivity : float
-        Band width I (dimensionless, in [0, 2)); required (None raises ValueError).
+    insensitivity : float or None
+        Band width I (dimensionless, in [0, 2)); None: the project's one default
+        (:data:`crane_shaper.vocab.DEFAULT_INSENSITIVITY`, 0.4, as ``shapers design``).
     damping : sequence of float, optional
         Damping ratio in [0, 1), one value for all modes or one per mode (default 0).
     vtol : float
@@ -145,7 +147,7 @@ def spec_for_modes(modes_hz: Sequence[float], insensitivity: float | None, *,
     if any(f <= 0 for f in freqs):
         raise ValueError(f"--modes: frequencies must be positive (Hz), got {freqs}")
     if insensitivity is None:
-        raise ValueError("--insensitivity is required with --modes (e.g. 0.4 for +-20 %)")
+        insensitivity = DEFAULT_INSENSITIVITY
     zetas = _damping_per_band(damping, len(freqs))
     bands = tuple(Band(b.low_hz, b.high_hz, z) for b, z in
                   zip(bands_from_modes(freqs, insensitivity), zetas))
@@ -674,6 +676,124 @@ def design(spec: DesignSpec, limits: TargetLimits, *, max_taps: int | None = Non
                   link_timeout_ticks=_ms_to_ticks(link_timeout_ms, limits.tick_us,
                                                   "--link-timeout-ms"),
                   label=label)
+
+
+def design_from_shaper(shaper: "Shaper", limits: TargetLimits, *, vtol: float = DEFAULT_VTOL,
+                       max_taps: int | None = None, qualify_ms: float | None = None,
+                       deadband: float = 0.0, link_timeout_ms: float = DEFAULT_LINK_TIMEOUT_MS,
+                       source: str = "shaper file", label: str = "given shaper") -> Design:
+    """A table for a shaper designed elsewhere (``python -m shapers design ... -o FILE``):
+    quantized to the target's tick and Q15 gains and verified, like :func:`design`'s.
+
+    Parameters
+    ----------
+    shaper : shapers.Shaper
+        The float shaper; its stored bands (Hz, damping) are the bands it is verified on.
+    limits : TargetLimits
+        The target's tick (us) and tap limit.
+    vtol : float
+        The quantized table's worst V must not exceed this fraction on any stored band.
+    max_taps, qualify_ms, deadband, link_timeout_ms
+        As :func:`design`.
+    source, label : str
+        Where the shaper came from; its name in tables.
+
+    Returns
+    -------
+    Design
+        ``worst_v_quantized``: V of the quantized taps per stored band.
+
+    Raises
+    ------
+    ValueError
+        The shaper stores no bands, or a parameter out of range.
+    shapers.InfeasibleSpecError
+        Quantized to the tick the table's worst V exceeds ``vtol`` (``best_v`` is that V).
+    TableTooLarge
+        More taps than ``max_taps`` or the target allows.
+
+    Examples
+    --------
+    >>> from shapers import zv
+    >>> d = design_from_shaper(zv(1.0, insensitivity=0.1), default_limits(5000), vtol=0.2)
+    >>> d.num_taps, d.last_delay_ticks
+    (2, 100)
+    """
+    from shapers import quantize
+
+    _check_vtol(vtol)
+    if not shaper.bands:
+        raise ValueError("--shaper: the file stores no bands to verify the table on "
+                         "(design it with python -m shapers design ... -o FILE)")
+    if max_taps is not None and max_taps < 1:
+        raise ValueError(f"--max-taps: must be >= 1, got {max_taps}")
+    if not 0.0 <= deadband < 1.0:
+        raise ValueError(f"--deadband: a fraction of full speed in [0, 1), got {deadband}")
+    taps = limits.max_taps if max_taps is None else max_taps
+    if taps > limits.max_taps:
+        raise TableTooLarge(f"--max-taps {taps} is more than the {limits.source} "
+                            f"allows (max_taps {limits.max_taps})")
+    tick_s = limits.tick_us * 1e-6
+    q_bits = _q_bits()
+    d = None
+    for improve in (False, True):
+        q = quantize(shaper, sample_time_s=tick_s, q_bits=q_bits, improve=improve)
+        d = design_of(shaper, q, bands=shaper.bands, vtol=vtol, source=source, label=label,
+                      max_taps=taps, deadband_q15=min(int(round(deadband * 32768)), 32767),
+                      link_timeout_ticks=_ms_to_ticks(link_timeout_ms, limits.tick_us,
+                                                      "--link-timeout-ms"))
+        if max(d.worst_v_quantized) <= vtol:
+            break
+    assert d is not None
+    if d.num_taps > taps:
+        raise TableTooLarge(f"table too large: the shaper quantizes to {d.num_taps} taps, "
+                            f"the limit is {taps}")
+    if max(d.worst_v_quantized) > vtol:
+        raise InfeasibleSpecError(
+            f"the shaper quantized to the {limits.tick_us} us tick and Q{q_bits} gains has worst "
+            f"V {pct(max(d.worst_v_quantized))} > vtol {pct(vtol)}",
+            best_v=max(d.worst_v_quantized), best_shaper=d.quantized.as_shaper())
+    if qualify_ms is not None:
+        d = d.with_table(qualify_ticks=_ms_to_ticks(qualify_ms, limits.tick_us, "--qualify-ms"))
+    return d
+
+
+def design_dict(d: Design) -> dict[str, Any]:
+    """The JSON object of a design, in the project's one key set (:mod:`crane_shaper.vocab`).
+
+    Parameters
+    ----------
+    d : Design
+
+    Returns
+    -------
+    dict
+        ``source``, ``vtol`` (fraction, None if none), ``bands`` (``[{low_hz, high_hz,
+        damping}]``), ``shaper`` (``Shaper.to_dict``), ``table`` (``delays_ticks``,
+        ``gains_q``, ``q_bits``, ``tick_us``, ``worst_v`` of the quantized taps per band and
+        ``bytes``), ``qualify_ms``, ``deadband_q15``, ``link_timeout_ms``, ``max_taps``.
+
+    Examples
+    --------
+    >>> d = design(spec_for_modes([1.1], 0.4), default_limits(5000))
+    >>> sorted(design_dict(d)["table"])[:3]
+    ['bytes', 'delays_ticks', 'gains_q']
+    """
+    q = d.quantized
+    return {
+        "source": d.spec.source, "label": d.label,
+        "vtol": None if math.isnan(d.spec.vtol) else float(d.spec.vtol),
+        "bands": [b.to_dict() for b in d.spec.bands],
+        "shaper": d.shaper.to_dict(),
+        "table": {"delays_ticks": [int(x) for x in q.delays_ticks],
+                  "gains_q": [int(x) for x in q.gains_q], "q_bits": int(q.q_bits),
+                  "tick_us": int(d.tick_us), "worst_v": [float(v) for v in d.worst_v_quantized],
+                  "bytes": int(d.table_size())},
+        "qualify_ms": d.qualify_ticks * d.tick_us / 1e3,
+        "deadband_q15": int(d.deadband_q15),
+        "link_timeout_ms": d.link_timeout_ticks * d.tick_us / 1e3,
+        "max_taps": int(d.max_taps),
+    }
 
 
 def check_fits(d: Design, limits: TargetLimits) -> None:

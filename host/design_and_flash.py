@@ -10,7 +10,7 @@ runs, prints a short summary with the verified worst residual vibration of the
   ``--port emulated``): write in chunks, read the staging buffer back, compare
   bytes and CRC-32, commit, and poll STATUS until the device reports the new
   sequence active;
-* writes it into a firmware image (``--elf firmware.elf --out image.bin|.elf``);
+* writes it into a firmware image (``--elf firmware.elf --output image.bin|.elf``);
 * or only prints (``--dry-run``).
 
 This module is only the command line: the flags map onto :mod:`host.design`
@@ -28,6 +28,7 @@ Example::
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 from enum import IntEnum
@@ -35,14 +36,16 @@ from pathlib import Path
 from typing import Callable, Sequence, TextIO
 
 from crane_shaper import add_version_argument
+from crane_shaper.vocab import add_flag
 from host.design import (DEFAULT_CRANE, DEFAULT_CRANE_INSENSITIVITY, DEFAULT_MAX_AMPLITUDE_DEG,
-                         DesignSpec, TableTooLarge, TargetLimits, check_fits, default_limits,
-                         design, design_spec, limits_from_info, pct, summary)
+                         Design, DesignSpec, TableTooLarge, TargetLimits, check_fits,
+                         default_limits, design, design_dict, design_from_shaper, design_spec,
+                         limits_from_info, pct, summary)
 from host.device import Device, DeviceError, DeviceRejected, NoSuchPort, NotAnswering
 from host.emulated import EmulatorError
 from host.flash import FlashError, NotConfirmed, VerifyFailed, flash_device
 from host.image import ImageError, limits_from_elf, write_image
-from shapers import InfeasibleSpecError, ShaperError
+from shapers import InfeasibleSpecError, Shaper, ShaperError
 
 
 class ExitCode(IntEnum):
@@ -138,31 +141,36 @@ def build_parser() -> argparse.ArgumentParser:
         "what to cancel (at most one of --modes, --band, --crane; none: the Table 1 crane "
         f"'{DEFAULT_CRANE}' with --insensitivity {DEFAULT_CRANE_INSENSITIVITY:g} "
         f"--max-amplitude-deg {DEFAULT_MAX_AMPLITUDE_DEG:g})")
-    src.add_argument("--modes", help="mode frequencies in Hz, comma separated, e.g. 1.10,2.82")
+    add_flag(src, "modes", help="mode frequencies in Hz, comma separated, e.g. 1.10,2.82")
     src.add_argument("--band", action="append", metavar="LOW:HIGH",
                      help="a frequency band in Hz to suppress; repeat per band")
+    src.add_argument("--shaper", type=Path, metavar="FILE",
+                     help="a shaper JSON (python -m shapers design ... -o FILE) instead of a "
+                          "design: quantized to the device's tick, checked to fit and against "
+                          "--vtol on the bands the file stores")
     src.add_argument("--crane", help="crane preset name (e.g. fmi) or TOML file: modes and their "
                                      "amplitude-dependent bands from plant")
-    src.add_argument("--insensitivity", type=float, default=None,
-                     help="band width I around each mode, [(1-I/2) f, (1+I/2) f]; required with "
-                          "--modes, widens the amplitude bands with --crane")
-    src.add_argument("--max-amplitude-deg", type=float, default=None,
-                     help="--crane: the largest swing (deg) the amplitude bands cover (plant's default)")
+    add_flag(src, "insensitivity", type=float, default=None,
+             help="band width I around each mode, [(1-I/2) f, (1+I/2) f] (default "
+                  f"{DEFAULT_CRANE_INSENSITIVITY:g} with --modes, the project's one default); "
+                  "widens the amplitude bands with --crane")
+    add_flag(src, "max_amplitude_deg", default=None,
+             help="--crane: the largest swing (deg) the amplitude bands cover (plant's default)")
     src.add_argument("--damping", default=None, help="damping ratio, one value or one per mode/band "
                                                      "(default 0)")
-    src.add_argument("--vtol", type=float, default=0.05,
-                     help="tolerated residual vibration, fraction (default 0.05)")
+    add_flag(src, "vtol", default=0.05,
+             help="tolerated residual vibration, a fraction (0.05 = 5 %%; default 0.05)")
     des = p.add_argument_group("table")
     des.add_argument("--max-taps", type=int, default=None,
                      help="at most this many taps (default and upper bound: the device's max_taps)")
-    des.add_argument("--qualify-ms", type=float, default=None,
-                     help="activations shorter than this (ms) are spurious (default: the shaper's duration)")
+    add_flag(des, "qualify_ms", default=None,
+             help="activations shorter than this (ms) are spurious (default: the shaper's duration)")
     des.add_argument("--deadband", type=float, default=0.0,
                      help="joystick deadband, fraction of full speed (default 0)")
     des.add_argument("--link-timeout-ms", type=float, default=100.0,
                      help="no radio sample for this long (ms) stops the crane, shaped (default 100)")
-    des.add_argument("--tick-us", type=int, default=None,
-                     help="design for this tick (us) instead of the device's; offline default "
+    add_flag(des, "tick_us", default=None,
+             help="design for this tick (us) instead of the device's; offline default "
                           "from wire.json. A device rejects a table whose tick is not its own.")
     des.add_argument("--seed", type=int, default=0, help="seed of the design's optimiser (default 0)")
     tgt = p.add_argument_group("target (one of --port, --elf, --dry-run)")
@@ -170,12 +178,15 @@ def build_parser() -> argparse.ArgumentParser:
     tgt.add_argument("--emulator", choices=["qemu", "native"], default="qemu",
                      help="with --port emulated: QEMU mps2-an385 board (default) or the native board")
     tgt.add_argument("--elf", type=Path, help="firmware ELF to put the table into (offline)")
-    tgt.add_argument("--out", type=Path, help="with --elf: output image, .elf or .bin")
+    add_flag(tgt, "output", type=Path, help="with --elf: output image, .elf or .bin")
     tgt.add_argument("--dry-run", action="store_true", help="design and print only")
     tgt.add_argument("--timeout-s", type=float, default=0.5, help="reply timeout per try (default 0.5 s)")
     tgt.add_argument("--retries", type=int, default=3, help="tries per request (default 3)")
     tgt.add_argument("--confirm-timeout-s", type=float, default=5.0,
                      help="how long to wait for the device to report the new table active (default 5 s)")
+    add_flag(p, "json", help="print one JSON object on stdout: the design (bands, shaper, "
+                             "quantized table, worst V per band) and what was written where; "
+                             "the text summary and errors go to stderr")
     return p
 
 
@@ -191,15 +202,38 @@ def spec_from_args(args: argparse.Namespace) -> DesignSpec:
         vtol=args.vtol)
 
 
+def _load_shaper(path: Path) -> Shaper:
+    """The shaper of a ``python -m shapers design ... -o FILE`` JSON (ValueError names --shaper)."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ValueError(f"--shaper: cannot read {path}: {exc.strerror or exc}") from None
+    try:
+        return Shaper.from_json(text)
+    except (ValueError, KeyError, TypeError) as exc:
+        raise ValueError(f"--shaper: {path} is not a shaper JSON: {exc}") from None
+
+
+def _check_shaper_args(args: argparse.Namespace) -> None:
+    if args.shaper is None:
+        return
+    clash = [flag for flag, v in (("--modes", args.modes), ("--band", args.band),
+                                  ("--crane", args.crane), ("--insensitivity", args.insensitivity),
+                                  ("--max-amplitude-deg", args.max_amplitude_deg),
+                                  ("--damping", args.damping)) if v is not None]
+    if clash:
+        raise ValueError(f"--shaper: the file is the design; {', '.join(clash)} do not apply")
+
+
 def _check_target_args(args: argparse.Namespace) -> None:
     if args.elf is not None and args.port is not None:
         raise ValueError("give either --port or --elf, not both")
-    if args.elf is not None and args.out is None and not args.dry_run:
-        raise ValueError("--elf needs --out image.bin|image.elf")
-    if args.out is not None and args.elf is None:
-        raise ValueError("--out needs --elf")
+    if args.elf is not None and args.output is None and not args.dry_run:
+        raise ValueError("--elf needs --output image.bin|image.elf")
+    if args.output is not None and args.elf is None:
+        raise ValueError("--output needs --elf")
     if args.elf is None and args.port is None and not args.dry_run:
-        raise ValueError("give --port PORT, --elf FILE --out FILE, or --dry-run")
+        raise ValueError("give --port PORT, --elf FILE --output FILE, or --dry-run")
     if args.tick_us is not None and args.tick_us <= 0:
         raise ValueError(f"--tick-us: must be > 0, got {args.tick_us}")
     if args.timeout_s <= 0:
@@ -209,19 +243,46 @@ def _check_target_args(args: argparse.Namespace) -> None:
 
 
 def run(args: argparse.Namespace, out: TextIO = sys.stdout, err: TextIO = sys.stderr) -> ExitCode:
-    """Carry out the parsed command line; raises the exceptions :data:`EXIT_CODES` lists."""
+    """Carry out the parsed command line; raises the exceptions :data:`EXIT_CODES` lists.
+
+    With ``--json`` the text goes to ``err`` and one JSON object to ``out``: the design
+    (:func:`host.design.design_dict`) plus ``target`` (``dry-run``, ``elf``, ``port``),
+    ``port``, ``written`` and, when written, ``output`` (image) or ``sequence`` (device).
+    """
     _check_target_args(args)
-    spec = spec_from_args(args)
-    knobs = dict(max_taps=args.max_taps, qualify_ms=args.qualify_ms, deadband=args.deadband,
-                 link_timeout_ms=args.link_timeout_ms, seed=args.seed)
+    _check_shaper_args(args)
+    json_out = bool(getattr(args, "json", False))
+    text = err if json_out else out
+    report: dict = {"target": "dry-run" if args.dry_run else ("elf" if args.elf is not None else "port"),
+                    "port": args.port, "written": False}
+    shaper = _load_shaper(args.shaper) if args.shaper is not None else None
+    spec = spec_from_args(args) if shaper is None else None
+
+    def make(limits: TargetLimits) -> Design:
+        if shaper is not None:
+            return design_from_shaper(shaper, limits, vtol=args.vtol, max_taps=args.max_taps,
+                                      qualify_ms=args.qualify_ms, deadband=args.deadband,
+                                      link_timeout_ms=args.link_timeout_ms,
+                                      source=f"shaper file {args.shaper}")
+        assert spec is not None
+        return design(spec, limits, max_taps=args.max_taps, qualify_ms=args.qualify_ms,
+                      deadband=args.deadband, link_timeout_ms=args.link_timeout_ms, seed=args.seed)
+
+    def emit(d: Design) -> None:
+        if json_out:
+            report.update(design_dict(d))
+            print(json.dumps(report), file=out)
+
     if args.port is None:
         limits = (limits_from_elf(args.elf, args.tick_us) if args.elf is not None
                   else default_limits(args.tick_us))
-        d = design(spec, limits, **knobs)
+        d = make(limits)
         check_fits(d, limits)
-        print(summary(d), file=out)
+        print(summary(d), file=text)
         if args.elf is not None and not args.dry_run:
-            write_image(args.elf, args.out, d.encode(sequence=1), out=out)
+            write_image(args.elf, args.output, d.encode(sequence=1), out=text)
+            report.update(written=True, output=str(args.output))
+        emit(d)
         return ExitCode.OK
 
     board = None
@@ -239,14 +300,16 @@ def run(args: argparse.Namespace, out: TextIO = sys.stdout, err: TextIO = sys.st
                       f"{limits.tick_us} us; it will reject the table", file=err)
                 limits = TargetLimits(args.tick_us, limits.max_taps, limits.ring_ticks,
                                       limits.table_max_bytes, limits.source)
-            d = design(spec, limits, **knobs)
+            d = make(limits)
             check_fits(d, limits)
-            print(summary(d), file=out)
+            print(summary(d), file=text)
             if not args.dry_run:
-                flash_device(dev, d, confirm_timeout_s=args.confirm_timeout_s, out=out, err=err)
+                seq = flash_device(dev, d, confirm_timeout_s=args.confirm_timeout_s, out=text, err=err)
+                report.update(written=True, sequence=int(seq))
     finally:
         if board is not None:
             board.close()
+    emit(d)
     return ExitCode.OK
 
 
@@ -258,6 +321,11 @@ def main(argv: Sequence[str] | None = None, out: TextIO = sys.stdout, err: TextI
     except tuple(cls for cls, _, _ in EXIT_CODES) as exc:
         code, message = next((code, fmt(exc)) for cls, code, fmt in EXIT_CODES if isinstance(exc, cls))
         print(f"error: {message}", file=err)
+        if getattr(args, "json", False):  # still one JSON object on stdout
+            doc = {"error": code.name, "exit_code": int(code), "message": message}
+            if isinstance(exc, InfeasibleSpecError):
+                doc["best_v"] = float(exc.best_v)
+            print(json.dumps(doc), file=out)
         return int(code)
 
 

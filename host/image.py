@@ -200,7 +200,7 @@ def write_image(elf_path: Path, out_path: Path, table: bytes, out: TextIO = sys.
     >>> write_image(Path("fw.elf"), Path("fw.bin"), d.encode(sequence=1))  # doctest: +SKIP
     """
     if out_path.suffix not in (".elf", ".bin"):
-        raise ValueError(f"--out: must end in .elf or .bin, got {str(out_path)!r}")
+        raise ValueError(f"--output: must end in .elf or .bin, got {str(out_path)!r}")
     if not elf_path.is_file():
         raise ImageError(f"--elf: no such file {str(elf_path)!r}")
     slot_a = _find_slot_or_fail(elf_path, ELF_SLOT_A_SYMBOL, ELF_SLOT_A_SECTION)
@@ -218,7 +218,7 @@ def write_image(elf_path: Path, out_path: Path, table: bytes, out: TextIO = sys.
     try:
         out_path.write_bytes(payload)
     except OSError as exc:
-        raise ImageError(f"--out: cannot write {out_path}: {exc}") from None
+        raise ImageError(f"--output: cannot write {out_path}: {exc}") from None
     print(f"image: table ({len(table)} bytes) at {ELF_SLOT_A_SYMBOL} 0x{slot_a.address:08x}"
           + ("" if slot_b is None else f", {ELF_SLOT_B_SYMBOL} erased") + f" -> {out_path}", file=out)
     return slot_a

@@ -15,6 +15,7 @@ from typing import Sequence
 import numpy as np
 
 from crane_shaper import add_version_argument
+from crane_shaper.vocab import add_flag
 
 __all__ = ["main"]
 
@@ -141,9 +142,13 @@ def _cmd_identify(args) -> int:
     data = read_angles_csv(args.data)
     out = {}
     for key in ("theta1_deg", "theta2_deg"):
-        est = identify_signal(data["t"], data[key], n_modes=args.modes, window=args.window)
-        out[key] = [{"freq_hz": e.freq_hz, "damping_ratio": e.damping_ratio, "amplitude_deg": e.amplitude}
-                    for e in est]
+        est = identify_signal(data["t"], data[key], n_modes=args.n_modes, window=args.window)
+        # the modes schema of every JSON output (crane_shaper.vocab): one signal does not
+        # show how the two links move together, so its mode ratios are unknown (null)
+        out[key] = {"frequencies_hz": [e.freq_hz for e in est],
+                    "damping_ratios": [e.damping_ratio for e in est],
+                    "mode_ratios": None,
+                    "amplitudes_deg": [e.amplitude for e in est]}
     if args.plot:
         import matplotlib
         matplotlib.use("Agg")
@@ -163,9 +168,9 @@ def _cmd_identify(args) -> int:
         print(json.dumps(out, indent=2))
     else:
         for key, est in out.items():
-            for k, e in enumerate(est):
-                print(f"{key} mode {k + 1}: {e['freq_hz']:.4f} Hz, damping ratio {e['damping_ratio']:.4f}, "
-                      f"amplitude {e['amplitude_deg']:.3f} deg")
+            for k, (f, z, a) in enumerate(zip(est["frequencies_hz"], est["damping_ratios"],
+                                              est["amplitudes_deg"])):
+                print(f"{key} mode {k + 1}: {f:.4f} Hz, damping ratio {z:.4f}, amplitude {a:.3f} deg")
     return 0
 
 
@@ -182,9 +187,13 @@ def _cmd_bands(args) -> int:
     model = _load_model(args)
     if not isinstance(model, Crane):
         raise ValueError("bands needs a two-link crane description")
-    bands = amplitude_bands(model, max_amplitude_deg=args.max_amplitude)
-    if args.json:
-        print(json.dumps({"bands_hz": bands, "max_amplitude_deg": args.max_amplitude}))
+    from .lagrange import linear_modes
+    bands = amplitude_bands(model, max_amplitude_deg=args.max_amplitude_deg)
+    zetas = list(linear_modes(model).damping_ratios)
+    if args.json:  # bands as everywhere: [{low_hz, high_hz, damping}], damping the mode's own
+        print(json.dumps({"bands": [{"low_hz": lo, "high_hz": hi, "damping": float(z)}
+                                    for (lo, hi), z in zip(bands, zetas)],
+                          "max_amplitude_deg": args.max_amplitude_deg}))
     else:
         for k, (lo, hi) in enumerate(bands):
             print(f"mode {k + 1}: {lo:.4f} .. {hi:.4f} Hz")
@@ -202,7 +211,7 @@ def _parser() -> argparse.ArgumentParser:
 
     sp = sub.add_parser("modes", help="linear natural frequencies, mode ratios, participation")
     crane_args(sp)
-    sp.add_argument("--json", action="store_true")
+    add_flag(sp, "json")
     sp.set_defaults(func=_cmd_modes)
 
     sp = sub.add_parser("simulate", help="nonlinear multibody simulation of a trapezoid move; CSV out")
@@ -216,25 +225,29 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--theta0", type=float, nargs=2, metavar=("TH1", "TH2"), help="initial link angles, deg")
     sp.add_argument("--servo-tau", type=float, default=None, help="servo time constant s (default: the crane's)")
     sp.add_argument("--baumgarte", type=float, default=20.0, help="alpha = beta (default 20)")
-    sp.add_argument("-o", "--output", help="CSV file (default stdout)")
+    add_flag(sp, "output", help="CSV file (default stdout)")
     sp.set_defaults(func=_cmd_simulate)
 
     sp = sub.add_parser("identify", help="modes and damping from a CSV of t, theta1, theta2")
-    sp.add_argument("data")
-    sp.add_argument("--modes", type=int, default=2)
-    sp.add_argument("--window", choices=["hann", "rect"], default="hann")
-    sp.add_argument("--plot", help="PNG of the spectra (the paper's Figs. 9-10)")
-    sp.add_argument("--json", action="store_true")
+    sp.add_argument("data", help="CSV with columns t (s), theta1_deg, theta2_deg "
+                                 "(python -m plant simulate writes one)")
+    add_flag(sp, "n_modes", default=2, aliases=("--modes",),
+             help="how many modes to identify in each signal, a count (default 2)")
+    sp.add_argument("--window", choices=["hann", "rect"], default="hann",
+                    help="window before the FFT (default hann)")
+    sp.add_argument("--plot", help="write a PNG of the spectra (the paper's Figs. 9-10)")
+    add_flag(sp, "json")
     sp.set_defaults(func=_cmd_identify)
 
     sp = sub.add_parser("maps", help="Figs. 9-12, 14, 15 and Tables 2-3 as PNG and CSV")
-    sp.add_argument("-o", "--output", required=True, help="output directory")
+    add_flag(sp, "output", required=True, help="output directory")
     sp.set_defaults(func=_cmd_maps)
 
     sp = sub.add_parser("bands", help="the frequency band each mode sweeps up to a swing amplitude")
     crane_args(sp)
-    sp.add_argument("--max-amplitude", type=float, default=40.0, help="deg (default 40)")
-    sp.add_argument("--json", action="store_true")
+    add_flag(sp, "max_amplitude_deg", default=40.0,
+             help="the largest swing angle the bands cover (deg, default 40)")
+    add_flag(sp, "json")
     sp.set_defaults(func=_cmd_bands)
     return p
 

@@ -15,6 +15,7 @@ import sys
 from typing import Sequence
 
 from crane_shaper import add_version_argument
+from crane_shaper.vocab import DEFAULT_INSENSITIVITY, add_flag
 
 from . import closed
 from .closed import EI_MAX_DAMPING
@@ -28,6 +29,15 @@ EXIT_CHECK_FAILED = 1
 EXIT_BAD_INPUT = 2
 EXIT_INFEASIBLE = 3
 EXIT_DESIGN_FAILED = 4
+
+def _wire_tick_us() -> int:
+    """The device's default tick (us), read from wire.json (the one place it is defined)."""
+    from crane_shaper.paths import wire_spec_path
+    with open(wire_spec_path(), encoding="utf-8") as fh:
+        return int(json.load(fh)["tick"]["default_period_us"])
+
+
+_DEFAULT_TICK_US = _wire_tick_us()
 
 KINDS = ("zv", "zvd", "zvdd", "zvdn", "mzv", "ei", "ei2", "ei3", "si", "convolve", "direct")
 
@@ -67,7 +77,7 @@ def _bands(args: argparse.Namespace) -> list[Band]:
     if not args.modes:
         raise ValueError("--modes F1,F2,... (Hz) or --band LOW:HIGH is required")
     modes = _floats(args.modes, "--modes")
-    ins = _floats(args.insensitivity, "--insensitivity") if args.insensitivity is not None else [0.4]
+    ins = _floats(args.insensitivity, "--insensitivity") if args.insensitivity is not None else [DEFAULT_INSENSITIVITY]
     if len(damp) not in (1, len(modes)):
         raise ValueError("--damping must be one value or one per mode")
     if len(ins) not in (1, len(modes)):
@@ -88,7 +98,7 @@ def _design(args: argparse.Namespace) -> Shaper:
             return getattr(closed, k)(f, z, insensitivity=ins)
         if k in ("ei", "ei2", "ei3"):
             return getattr(closed, k)(f, z, vtol, insensitivity=ins)
-        return si(f, z, ins if ins is not None else 0.4, vtol, seed=args.seed)
+        return si(f, z, ins if ins is not None else DEFAULT_INSENSITIVITY, vtol, seed=args.seed)
     bands = _bands(args)
     if k == "convolve":
         factor = args.factor
@@ -103,9 +113,12 @@ def _design(args: argparse.Namespace) -> Shaper:
             else:
                 parts.append(getattr(closed, factor)(b.center_hz, b.damping, insensitivity=b.insensitivity))
         return convolve(*parts, bands=bands)
-    if (args.impulses is None) == (args.sample_time is None):
-        raise ValueError("design direct needs exactly one of --impulses N or --sample-time S")
-    return design_direct(bands, vtol=vtol, n_impulses=args.impulses, sample_time_s=args.sample_time,
+    if (args.impulses is None) == (args.tick_us is None):
+        raise ValueError("design direct needs exactly one of --impulses N or --tick-us US")
+    if args.tick_us is not None and args.tick_us <= 0:
+        raise ValueError(f"--tick-us must be > 0 us, got {args.tick_us}")
+    return design_direct(bands, vtol=vtol, n_impulses=args.impulses,
+                         sample_time_s=None if args.tick_us is None else args.tick_us * 1e-6,
                          max_taps=args.max_taps, seed=args.seed)
 
 
@@ -126,10 +139,14 @@ def _print_shaper(sh: Shaper, out=None) -> None:
         print(f"  worst V over {b}: {100 * v:.3f} %", file=out)
 
 
-def _quant_dict(sh: Shaper, dt: float, q_bits: int) -> dict:
-    q = quantize(sh, dt, q_bits)
+def _quant_dict(sh: Shaper, tick_us: int, q_bits: int) -> dict:
+    if tick_us <= 0:
+        raise ValueError(f"--quantize-tick-us must be > 0 us, got {tick_us}")
+    q = quantize(sh, tick_us * 1e-6, q_bits)
     qs = q.as_shaper()
     d = q.to_dict()
+    d.pop("sample_time_s", None)
+    d["tick_us"] = int(tick_us)
     d["worst_v"] = list(qs.worst_v)
     d["worst_v_percent"] = [100 * v for v in qs.worst_v]
     return d
@@ -148,7 +165,7 @@ def cmd_design(args: argparse.Namespace) -> int:
         return EXIT_INFEASIBLE
     d = sh.to_dict()
     if args.quantize:
-        d["quantized"] = _quant_dict(sh, args.quantize_sample_time, args.q_bits)
+        d["quantized"] = _quant_dict(sh, args.quantize_tick_us, args.q_bits)
     if args.output:
         with open(args.output, "w") as fh:
             json.dump(d, fh, indent=1)
@@ -158,7 +175,7 @@ def cmd_design(args: argparse.Namespace) -> int:
         _print_shaper(sh)
         if args.quantize:
             q = d["quantized"]
-            print(f"  quantized (Q{q['q_bits']}, {q['sample_time_s']} s ticks): delays {q['delays_ticks']}, "
+            print(f"  quantized (Q{q['q_bits']}, {q['tick_us']} us ticks): delays {q['delays_ticks']}, "
                   f"gains {q['gains_q']}; worst V " + ", ".join(f"{v:.3f} %" for v in q["worst_v_percent"]))
     return EXIT_OK
 
@@ -243,21 +260,23 @@ def build_parser() -> argparse.ArgumentParser:
                    "ei/ei2/ei3 exist only up to z = " + " / ".join(f"{EI_MAX_DAMPING[k]:.3f}" for k in
                                                                     ("ei", "ei2", "ei3"))
                    + " at --vtol 0.05 (beyond: exit 4, use si)")
-    d.add_argument("--vtol", type=float, help="tolerable vibration as a fraction (default 0.05)")
-    d.add_argument("--insensitivity", help="I: band [(1-I/2)f, (1+I/2)f] (one, or one per mode)")
+    add_flag(d, "vtol", help="tolerable residual vibration, a fraction (0.05 = 5 %%; default 0.05)")
+    add_flag(d, "insensitivity", help="I: band [(1-I/2)f, (1+I/2)f] (one, or one per mode; "
+             f"default {DEFAULT_INSENSITIVITY:g} for direct/convolve/si, none for the other kinds)")
     d.add_argument("--derivatives", type=int, default=3, help="zvdn: number of derivative constraints")
-    d.add_argument("--modes", help="direct/convolve: mode frequencies F1,F2,... (Hz)")
+    add_flag(d, "modes", help="direct/convolve: mode frequencies F1,F2,... (Hz)")
     d.add_argument("--band", action="append", help="direct/convolve: band LOW:HIGH (Hz), repeat")
     d.add_argument("--factor", default="ei", help="convolve: single-mode kind per mode (default ei)")
     d.add_argument("--impulses", type=int, help="direct: continuous design with N impulses")
-    d.add_argument("--sample-time", type=float, help="direct: grid design with this sample time (s)")
+    add_flag(d, "tick_us", help="direct: grid design on this device tick (us, e.g. 5000)")
     d.add_argument("--max-taps", type=int, help="direct grid: at most K nonzero taps")
     d.add_argument("--seed", type=int, default=0, help="multi-start seed")
     d.add_argument("--quantize", action="store_true", help="also quantize (ticks, Q gains)")
-    d.add_argument("--quantize-sample-time", type=float, default=0.005, help="tick for --quantize (s)")
+    add_flag(d, "quantize_tick_us", default=_DEFAULT_TICK_US,
+             help=f"device tick for --quantize (us, default {_DEFAULT_TICK_US}: wire.json's)")
     d.add_argument("--q-bits", type=int, default=15, help="fractional bits for --quantize (15 or 31)")
-    d.add_argument("--json", action="store_true", help="print one JSON object")
-    d.add_argument("-o", "--output", help="also write the JSON to this file")
+    add_flag(d, "json")
+    add_flag(d, "output", help="also write the JSON to this file")
     d.set_defaults(func=cmd_design)
 
     c = sub.add_parser("check", help="worst V of a shaper JSON over bands")
@@ -265,9 +284,9 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--band", action="append",
                    help="LOW:HIGH (Hz), repeat (default: the bands stored in the file)")
     c.add_argument("--damping", help="damping ratio with --band (one, or one per band)")
-    c.add_argument("--vtol", type=float, help="exit 1 when any band exceeds this fraction")
+    add_flag(c, "vtol", help="exit 1 when any band's worst V exceeds this fraction (0.05 = 5 %%)")
     c.add_argument("--points", type=int, default=20001, help="frequencies per band")
-    c.add_argument("--json", action="store_true")
+    add_flag(c, "json")
     c.set_defaults(func=cmd_check)
 
     pl = sub.add_parser("plot", help="sensitivity curves / 3-D surface to a PNG")
@@ -276,15 +295,15 @@ def build_parser() -> argparse.ArgumentParser:
                     help="a figure like the paper's (3, 19, 20, 21, 22) or 'spec' (the 1.17/3.75 Hz designs)")
     pl.add_argument("--band", action="append",
                     help="shade this band LOW:HIGH (Hz), repeat (default: the shapers' stored bands)")
-    pl.add_argument("--vtol", type=float, default=0.05, help="draw this tolerance (fraction)")
+    add_flag(pl, "vtol", default=0.05, help="draw this tolerance, a fraction (0.05 = 5 %%; default 0.05)")
     pl.add_argument("--fmin", type=float, help="lowest frequency (Hz)")
     pl.add_argument("--fmax", type=float, help="highest frequency (Hz)")
     pl.add_argument("--surface", action="store_true", help="3-D surface over (f, z) of the first shaper")
-    pl.add_argument("-o", "--output", required=True, help="PNG file")
+    add_flag(pl, "output", required=True, help="PNG file")
     pl.set_defaults(func=cmd_plot)
 
     pa = sub.add_parser("paper", help="audit of the paper's shapers (eqs 56-67)")
-    pa.add_argument("--json", action="store_true")
+    add_flag(pa, "json")
     pa.set_defaults(func=cmd_paper)
     return p
 

@@ -43,9 +43,9 @@ def test_board_is_the_qemu_image(e2e_qemu):
 def test_board_output_is_the_exact_convolution_of_its_input(e2e_qemu):
     _, data, out = e2e_qemu
     rec = np.genfromtxt(out / "telemetry.csv", delimiter=",", names=True, dtype=np.int64)
-    sh = data["summary"]["shaper"]
+    sh = data["summary"]["table"]
     acc = accepted_input(rec["input_q15"], sh["qualify_ticks"])
-    ref = reference_output(acc, sh["delays_ticks"], sh["gains_q15"], sh["qualify_ticks"])
+    ref = reference_output(acc, sh["delays_ticks"], sh["gains_q"], sh["qualify_ticks"])
     # the 550-sample move arrived (QEMU ticks in real time; under load some samples merge)
     assert np.count_nonzero(rec["input_q15"]) > 275
     assert np.array_equal(ref, rec["output_q15"])

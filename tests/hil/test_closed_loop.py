@@ -237,8 +237,8 @@ def test_cli_run_with_a_shaper_file(tmp_path, capsys):
     f.write_text(convolve(zvd(1.1007), zvd(2.8163)).to_json())
     rc = main(["run", "paper-trapezoid", "--shaper", str(f), "--json", "-o", str(tmp_path / "o")])
     doc = json.loads(capsys.readouterr().out)
-    assert doc["shaper"]["label"] == "zz"
-    assert doc["shaper"]["taps"] == 9
+    assert doc["design"]["label"] == "zz"
+    assert len(doc["design"]["table"]["delays_ticks"]) == 9
     assert rc == (0 if doc["passed"] else 1)   # exit code follows the targets
     assert all(link["residual_pct"] < 100 for link in doc["links"])
     bad = tmp_path / "bad.json"

@@ -305,7 +305,7 @@ def test_delay_plus_qualify_beyond_the_ring_is_too_large(board):
 
 
 @pytest.mark.parametrize("argv, needle", [
-    (["--modes", "1.1", "--dry-run"], "--insensitivity is required"),
+    (["--modes", "1.1", "--insensitivity", "2.5", "--dry-run"], "--insensitivity"),
     (["--modes", "1.1,x", "--insensitivity", "0.4", "--dry-run"], "--modes"),
     (["--modes", "1.1", "--band", "1:2", "--insensitivity", "0.4", "--dry-run"], "exactly one of"),
     (["--band", "2:1", "--dry-run"], "--band"),
@@ -313,7 +313,7 @@ def test_delay_plus_qualify_beyond_the_ring_is_too_large(board):
     (["--modes", "1.1", "--insensitivity", "0.4", "--vtol", "5", "--dry-run"], "--vtol"),
     (["--modes", "1.1", "--insensitivity", "0.4", "--deadband", "1.5", "--dry-run"], "--deadband"),
     (["--modes", "1.1", "--insensitivity", "0.4"], "--port"),
-    (["--modes", "1.1", "--insensitivity", "0.4", "--elf", "x.elf"], "--out"),
+    (["--modes", "1.1", "--insensitivity", "0.4", "--elf", "x.elf"], "--output"),
     (["--crane", "no-such-crane", "--dry-run"], "--crane"),
 ])
 def test_bad_arguments_exit_2_naming_the_parameter(argv, needle):

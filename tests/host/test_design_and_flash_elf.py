@@ -124,7 +124,7 @@ def test_bin_output_matches_objcopy_of_the_patched_elf(small_elf, tmp_path):
 
 
 def test_image_errors_name_the_cause(small_elf, tmp_path):
-    with pytest.raises(ValueError, match="--out"):
+    with pytest.raises(ValueError, match="--output"):
         write_image(small_elf, tmp_path / "image.hex", make_table(), out=io.StringIO())
     with pytest.raises(ImageError, match="no such file"):
         write_image(tmp_path / "missing.elf", tmp_path / "x.elf", make_table(), out=io.StringIO())
@@ -148,7 +148,7 @@ def run_cli(*argv: str) -> tuple[int, str, str]:
 
 
 def test_cli_writes_the_designed_table_into_an_image(small_elf, tmp_path):
-    code, out, err = run_cli(*SPEC, "--elf", str(small_elf), "--out", str(tmp_path / "fw.elf"))
+    code, out, err = run_cli(*SPEC, "--elf", str(small_elf), "--output", str(tmp_path / "fw.elf"))
     assert code == ExitCode.OK, err
     a = symbol_bytes((tmp_path / "fw.elf").read_bytes(), "crane_taps_slot_a")
     n = a[6] | a[7] << 8                                  # num_taps (u16 at offset 6)
@@ -163,10 +163,10 @@ def test_cli_writes_the_designed_table_into_an_image(small_elf, tmp_path):
 
 
 def test_cli_image_errors(small_elf, tmp_path):
-    code, _, err = run_cli(*SPEC, "--elf", str(tmp_path / "none.elf"), "--out", str(tmp_path / "x.bin"))
+    code, _, err = run_cli(*SPEC, "--elf", str(tmp_path / "none.elf"), "--output", str(tmp_path / "x.bin"))
     assert code == ExitCode.IMAGE_ERROR and "no such file" in err
-    code, _, err = run_cli(*SPEC, "--elf", str(small_elf), "--out", str(tmp_path / "x.hex"))
-    assert code == ExitCode.BAD_ARGUMENTS and "--out" in err
+    code, _, err = run_cli(*SPEC, "--elf", str(small_elf), "--output", str(tmp_path / "x.hex"))
+    assert code == ExitCode.BAD_ARGUMENTS and "--output" in err
 
 
 @pytest.mark.qemu
@@ -174,7 +174,7 @@ def test_patched_mps2_image_boots_with_the_table(tmp_path):
     """The real firmware, patched offline, run under QEMU: it boots slot A with our table."""
     elf = ensure_qemu_elf()
     out_elf = tmp_path / "crane_fw_mps2_patched.elf"
-    code, _, err = run_cli(*SPEC, "--elf", str(elf), "--out", str(out_elf))
+    code, _, err = run_cli(*SPEC, "--elf", str(elf), "--output", str(out_elf))
     assert code == ExitCode.OK, err
     expected = symbol_bytes(out_elf.read_bytes(), "crane_taps_slot_a")
     with start_qemu(out_elf) as board, Device(board.port, timeout_s=1.0) as dev:
@@ -183,7 +183,7 @@ def test_patched_mps2_image_boots_with_the_table(tmp_path):
     assert (st["active_slot"], st["active_sequence"]) == (0, 1)
     assert active == expected[:len(active)] and validate_table(active, 5000) == 0
     # and the .bin of the same image holds the table at the slot's flash address
-    code, _, err = run_cli(*SPEC, "--elf", str(elf), "--out", str(tmp_path / "fw.bin"))
+    code, _, err = run_cli(*SPEC, "--elf", str(elf), "--output", str(tmp_path / "fw.bin"))
     assert code == ExitCode.OK, err
     slot = find_elf_slot(out_elf, "crane_taps_slot_a", ".taps_slot_a")
     image = (tmp_path / "fw.bin").read_bytes()
@@ -208,7 +208,7 @@ def test_lpc1768_bin_keeps_the_boot_rom_vector_checksum(tmp_path):
     import struct
 
     elf = lpc1768_elf()
-    code, _, err = run_cli(*SPEC, "--elf", str(elf), "--out", str(tmp_path / "crane.bin"))
+    code, _, err = run_cli(*SPEC, "--elf", str(elf), "--output", str(tmp_path / "crane.bin"))
     assert code == ExitCode.OK, err
     image = (tmp_path / "crane.bin").read_bytes()
     assert sum(struct.unpack_from("<8I", image, 0)) & 0xFFFFFFFF == 0
@@ -216,7 +216,7 @@ def test_lpc1768_bin_keeps_the_boot_rom_vector_checksum(tmp_path):
     n = image[slot.address + 6] | image[slot.address + 7] << 8
     table = image[slot.address:slot.address + table_size(n)]
     assert validate_table(table, 5000) == 0
-    run_cli(*SPEC, "--elf", str(elf), "--out", str(tmp_path / "crane.elf"))
+    run_cli(*SPEC, "--elf", str(elf), "--output", str(tmp_path / "crane.elf"))
     subprocess.run(["arm-none-eabi-objcopy", "-O", "binary", str(tmp_path / "crane.elf"),
                     str(tmp_path / "ref.bin")], check=True)
     assert (tmp_path / "ref.bin").read_bytes() == image

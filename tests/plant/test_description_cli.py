@@ -161,7 +161,7 @@ def test_cli_simulate_with_shaper_and_identify(tmp_path, capsys):
     capsys.readouterr()
     assert main(["identify", str(out_u), "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
-    assert d["theta1_deg"][0]["freq_hz"] == pytest.approx(1.1, abs=0.02)
+    assert d["theta1_deg"]["frequencies_hz"][0] == pytest.approx(1.1, abs=0.02)
     bad = tmp_path / "bad.json"
     bad.write_text("{}")
     assert main(["simulate", "--preset", "fmi", "--shaper", str(bad), "-o", str(out_s)]) == 2
