@@ -28,6 +28,7 @@ opened or the module does not answer in API mode.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import struct
 import sys
@@ -39,6 +40,7 @@ from typing import Any, Iterable, Iterator
 import numpy as np
 
 from crane_shaper import add_version_argument
+from crane_shaper.vocab import add_flag
 from host import joystick_profiles as profiles
 from host import xbee
 from host.wire import encode_joystick
@@ -289,13 +291,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--invert", action="store_true", help="invert the axis (with --device)")
     ap.add_argument("--duration", type=float, default=None, help="stop after S seconds (device: default until EOF)")
     ap.add_argument("--repeat", type=int, default=1, help="play the profile N times")
-    ap.add_argument("--full-speed-mps", type=float, default=1.0, help="speed that maps to 32767 (m/s)")
+    add_flag(ap, "full_speed_mps", default=1.0, help="speed that maps to 32767 (m/s, default 1)")
     ap.add_argument("--api-mode", type=int, choices=(1, 2), default=None,
                     help="API mode of the module (default: ask it with ATAP)")
     ap.add_argument("--baud", type=int, default=115200, help="serial rate of a real port")
     ap.add_argument("--dest64", type=_hex, default=xbee.BROADCAST64, help="64-bit destination, hex (default FFFF broadcast)")
     ap.add_argument("--dest16", type=_hex, default=None, help="send TX16 to this 16-bit address (hex) instead")
     ap.add_argument("--no-status", action="store_true", help="frame id 0: no TX status frames")
+    add_flag(ap, "json", help="at the end print one JSON object on stdout (module, port, "
+                             "counters); the text lines go to stderr")
     args = ap.parse_args(argv)
 
     if not 1.0 <= args.rate_hz <= 1000.0:
@@ -330,7 +334,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.api_mode is None and ap_value and ap_value[-1] in (1, 2):
             sender.api_mode = ap_value[-1]
             sender.parser.set_api_mode(ap_value[-1])
-        print(f"joystick: module {addr:016X} AP {sender.api_mode} on {args.port}", flush=True)
+        text = sys.stderr if args.json else sys.stdout
+        print(f"joystick: module {addr:016X} AP {sender.api_mode} on {args.port}", file=text, flush=True)
         need_baud = args.rate_hz * len(joystick_tx_frame(0, 0, dest64=args.dest64, dest16=args.dest16,
                                                          api_mode=sender.api_mode)) * 10
         if need_baud > 0.9 * args.baud:
@@ -356,7 +361,11 @@ def main(argv: list[str] | None = None) -> int:
             pass
         sender.drain()
         c = sender.counters.as_dict()
-        print("joystick: sent {sent} late {late_ticks} tx_status {tx_status}".format(**c), flush=True)
+        print("joystick: sent {sent} late {late_ticks} tx_status {tx_status}".format(**c), file=text,
+              flush=True)
+        if args.json:
+            print(json.dumps({"port": args.port, "addr64": f"{addr:016X}", "api_mode": int(sender.api_mode),
+                              "rate_hz": args.rate_hz, "counters": c}), flush=True)
     finally:
         sender.close()
         if reader is not None:

@@ -16,6 +16,7 @@ import threading
 from typing import Any
 
 from crane_shaper import add_version_argument
+from crane_shaper.vocab import add_flag
 from host.channel import Channel, GilbertElliott
 from host.link.module import baud_of
 from host.link.realtime import LinkEmulator
@@ -71,6 +72,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--my", default=None, metavar="MY_A,MY_B",
                     help="16-bit addresses in hex (default FFFE,FFFE: receivers get RX64)")
     ap.add_argument("--duration", type=float, default=None, help="stop after this many seconds")
+    add_flag(ap, "json", help="at the end print one JSON object on stdout (endpoints, modules, "
+                             "counters); the start-up lines go to stderr")
     args = ap.parse_args(argv)
     try:
         channel = build_channel(args)
@@ -88,11 +91,16 @@ def main(argv: list[str] | None = None) -> int:
             print(f"link_emulator: --my: {exc}", file=sys.stderr)
             emu.stop()
             return 2
+    text = sys.stderr if args.json else sys.stdout
+    modules = {}
     for side in ("a", "b"):
         m = emu.pair.module(side)
-        print(f"module {side.upper()}: {emu.endpoints[side]}")
-        print(f"  {side.upper()} address {m.addr64:016X} MY {m.my:04X} AP {m.api_mode} baud {m.baud}")
-    sys.stdout.flush()
+        modules[side] = {"endpoint": str(emu.endpoints[side]), "addr64": f"{m.addr64:016X}",
+                         "my": f"{m.my:04X}", "api_mode": int(m.api_mode), "baud": int(m.baud)}
+        print(f"module {side.upper()}: {emu.endpoints[side]}", file=text)
+        print(f"  {side.upper()} address {m.addr64:016X} MY {m.my:04X} AP {m.api_mode} baud {m.baud}",
+              file=text)
+    text.flush()
     done = threading.Event()
 
     def on_signal(signum: int, frame: Any) -> None:
@@ -103,7 +111,10 @@ def main(argv: list[str] | None = None) -> int:
     emu.start()
     done.wait(timeout=args.duration)
     emu.stop()
-    print("counters " + json.dumps(emu.counters(), sort_keys=True))
+    if args.json:
+        print(json.dumps({"modules": modules, "counters": emu.counters()}, sort_keys=True))
+    else:
+        print("counters " + json.dumps(emu.counters(), sort_keys=True))
     sys.stdout.flush()
     return 0
 

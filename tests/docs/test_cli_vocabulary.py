@@ -37,7 +37,7 @@ MUST_HAVE_JSON = {
     ("shapers", "design"), ("shapers", "check"), ("shapers", "paper"),
     ("plant", "modes"), ("plant", "identify"), ("plant", "bands"),
     ("hil", "run"), ("hil", "suite"), ("hil", "timing"),
-    ("hil.e2e_run",), ("host.design_and_flash",),
+    ("hil.e2e_run",), ("host.design_and_flash",), ("host.link_emulator",), ("host.joystick",),
 }
 
 
@@ -362,6 +362,18 @@ def test_a_shapers_json_is_flashed_by_design_and_flash(capsys, tmp_path):
     from host.design_and_flash import main
     assert main(["--shaper", str(f), "--modes", "1.1", "--dry-run"]) == 2
     assert main(["--shaper", str(tmp_path / "none.json"), "--dry-run"]) == 2
+
+
+def test_link_emulator_json_is_one_object():
+    import subprocess
+    import sys
+    r = subprocess.run([sys.executable, "-m", "host.link_emulator", "--duration", "0.2", "--json"],
+                       capture_output=True, text=True, timeout=60, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)
+    assert set(doc) == {"modules", "counters"}
+    assert doc["modules"]["a"]["endpoint"] in r.stderr     # the start-up lines went to stderr
+    assert doc["counters"]["channel"]["delivered"] == 0
 
 
 def test_design_dict_is_what_hil_reports():

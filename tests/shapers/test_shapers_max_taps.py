@@ -91,7 +91,7 @@ def test_max_taps_time_limit_bad_input():
 
 def test_cli_max_taps_3_exit_3_with_best_v(capsys):
     code = main(["design", "direct", "--modes", "1.17,3.75", "--insensitivity", "0.4", "--vtol", "0.05",
-                 "--sample-time", "0.005", "--max-taps", "3", "--json"])
+                 "--tick-us", "5000", "--max-taps", "3", "--json"])
     out, err = capsys.readouterr()
     assert code == 3
     d = json.loads(out)

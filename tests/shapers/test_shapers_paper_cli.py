@@ -64,7 +64,7 @@ def test_cli_design_json(capsys):
 
 def test_cli_direct_grid_json_and_check(tmp_path, capsys):
     path = tmp_path / "s.json"
-    code, out, _ = _run(["design", "direct", "--band", "0.9:1.1", "--band", "2.8:3.2", "--sample-time", "0.01",
+    code, out, _ = _run(["design", "direct", "--band", "0.9:1.1", "--band", "2.8:3.2", "--tick-us", "10000",
                          "--quantize", "--json", "-o", str(path)], capsys)
     assert code == 0
     d = json.loads(out)
@@ -85,7 +85,7 @@ def test_cli_direct_grid_json_and_check(tmp_path, capsys):
     (["design", "si", "--freq", "1", "--insensitivity", "0"], "insensitivity"),
     (["design", "direct", "--band", "2:1", "--impulses", "3"], "empty"),
     (["design", "direct", "--band", "1:1", "--impulses", "3"], "high_hz"),
-    (["design", "direct", "--band", "1:1", "--sample-time", "0.005"], "empty"),
+    (["design", "direct", "--band", "1:1", "--tick-us", "5000"], "empty"),
     (["design", "direct", "--modes", "1,3", "--impulses", "0"], "n_impulses"),
     (["design", "direct", "--modes", "1,3"], "--impulses"),
     (["design", "zv"], "--freq"),
@@ -149,7 +149,7 @@ def test_cli_check_and_plot_use_the_bands_stored_in_the_file(tmp_path, capsys, m
 
     path = tmp_path / "s.json"
     code, _, _ = _run(["design", "direct", "--band", "0.9:1.1", "--band", "2.8:3.2", "--damping", "0.02",
-                       "--sample-time", "0.01", "-o", str(path)], capsys)
+                       "--tick-us", "10000", "-o", str(path)], capsys)
     assert code == 0
     sh = Shaper.from_json(path.read_text())
     code, out, _ = _run(["check", str(path), "--json", "--vtol", "0.05"], capsys)
