@@ -91,6 +91,8 @@ class Concept:
         Other spellings no CLI may offer as a live (non-deprecated) flag.
     help_must : tuple of str
         Words the help of the flag must contain, wherever it appears.
+    kwargs : mapping
+        ``add_argument`` keywords every use of the flag shares (its ``type``).
     """
 
     key: str
@@ -110,42 +112,37 @@ class Concept:
         return self.flags[-1]
 
 
-def _c(*a: Any, **k: Any) -> Concept:  # short constructor for the table below
-    c = Concept(*a, **k)
-    return c
-
-
 #: Every shared concept, by key. The order is the order of ``docs/cli.md``'s table.
 CONCEPTS: dict[str, Concept] = {c.key: c for c in (
-    _c("output", ("-o", "--output"), "path", "the file or folder a command writes",
+    Concept("output", ("-o", "--output"), "path", "the file or folder a command writes",
        aliases=("--out",), forbidden=("--out", "--output-dir", "--outdir")),
-    _c("json", ("--json",), "-", "print one JSON object on stdout (the report) instead of text"),
-    _c("max_amplitude_deg", ("--max-amplitude-deg",), "deg",
+    Concept("json", ("--json",), "-", "print one JSON object on stdout (the report) instead of text"),
+    Concept("max_amplitude_deg", ("--max-amplitude-deg",), "deg",
        "the largest swing angle the amplitude bands cover", json_key="max_amplitude_deg",
        aliases=("--max-amplitude",), forbidden=("--max-amplitude", "--amplitude"),
        kwargs={"type": float}, help_must=("deg",)),
-    _c("tick_us", ("--tick-us",), "us", "the device tick (wire.json tick_us), whole microseconds",
+    Concept("tick_us", ("--tick-us",), "us", "the device tick (wire.json tick_us), whole microseconds",
        json_key="tick_us", aliases=("--sample-time",), alias_type=seconds_to_tick_us,
        forbidden=("--sample-time", "--tick", "--tick-s", "--dt-s"), kwargs={"type": int},
        help_must=("us",)),
-    _c("quantize_tick_us", ("--quantize-tick-us",), "us",
+    Concept("quantize_tick_us", ("--quantize-tick-us",), "us",
        "the device tick a quantized table is made for, whole microseconds", json_key="tick_us",
        aliases=("--quantize-sample-time",), alias_type=seconds_to_tick_us,
        forbidden=("--quantize-sample-time",), kwargs={"type": int}, help_must=("us",)),
-    _c("qualify_ms", ("--qualify-ms",), "ms",
+    Concept("qualify_ms", ("--qualify-ms",), "ms",
        "activations shorter than this are spurious (scenario key qualify_ms)",
        json_key="qualify_ms", forbidden=("--qualify-s", "--qualify"), kwargs={"type": float},
        help_must=("ms",)),
-    _c("full_speed_mps", ("--full-speed-mps",), "m/s", "trolley speed at full joystick",
+    Concept("full_speed_mps", ("--full-speed-mps",), "m/s", "trolley speed at full joystick",
        json_key="full_speed_mps", aliases=("--full-speed",), forbidden=("--full-speed",),
        kwargs={"type": float}, help_must=("m/s",)),
-    _c("n_modes", ("--n-modes",), "-", "how many modes to identify (a count)",
+    Concept("n_modes", ("--n-modes",), "-", "how many modes to identify (a count)",
        json_key="n_modes", forbidden=("--mode-count", "--nmodes"), kwargs={"type": int}),
-    _c("modes", ("--modes",), "Hz", "mode frequencies, comma separated (a list of Hz, never a count)",
+    Concept("modes", ("--modes",), "Hz", "mode frequencies, comma separated (a list of Hz, never a count)",
        json_key="frequencies_hz", help_must=("Hz",)),
-    _c("vtol", ("--vtol",), "fraction", "tolerable residual vibration, a fraction (0.05 = 5 %)",
+    Concept("vtol", ("--vtol",), "fraction", "tolerable residual vibration, a fraction (0.05 = 5 %)",
        json_key="vtol", kwargs={"type": float}, help_must=("fraction", "0.05 = 5 %")),
-    _c("insensitivity", ("--insensitivity",), "-",
+    Concept("insensitivity", ("--insensitivity",), "-",
        "I: the band [(1 - I/2) f, (1 + I/2) f] around each mode",
        json_key="insensitivity", forbidden=("--ins", "--i"), help_must=("default",)),
 )}
