@@ -8,7 +8,7 @@ set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
 
-apt_pkgs=(cmake gcc make gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm libcmocka-dev)
+apt_pkgs=(cmake gcc make ninja-build gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm libcmocka-dev)
 missing=()
 for p in "${apt_pkgs[@]}"; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Set everything up, then run every test: the C unit tests (ctest, native build with sanitizers),
-# the ARM builds (size checks) and the QEMU self-test, then the Python suite (pytest).
+# a sampled mutation run of the C core (docs/testing.md), the ARM builds (size checks) and the
+# QEMU self-test, then the Python suite (pytest).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
@@ -10,6 +11,8 @@ export PATH="$root/.venv/bin:$PATH"
 cmake --preset native >/dev/null
 cmake --build build-native -j2
 ctest --test-dir build-native --output-on-failure
+# A fixed sample of the C core's mutants; fails when its kill rate is below 90 % (docs/testing.md).
+python tools/mutate_c.py --sample 60 --seed 1 --min-kill-rate 90
 
 for preset in lpc1768 mps2-an385; do
     cmake --preset "$preset" >/dev/null

@@ -1,0 +1,366 @@
+/* test_edges.c - the core's boundaries, each checked against a stated property through the
+ * public API (crane_fw.h, the native port, the wire protocol): the serial RX ring exactly full,
+ * a maximum-length frame, resynchronisation after a stray SYNC, the 16-bit wrap of the radio
+ * sequence check, the overrun check's exact limits, RESET_COUNTERS' overflow baseline, the
+ * TELEMETRY argument check, the INT16_MIN clamp of the bench input, NULL data in the CRCs.
+ * (These are the boundaries a mutation run found unchecked: docs/testing.md.) */
+#include "fw_test_util.h"
+
+static tdev_t T;
+
+/* Poll and take until nothing moves; count the reply frames with command cmd | 0x80, and
+ * the telemetry samples (async frames), parsing the TX stream by its LEN bytes. */
+static void drain(tdev_t *t, uint8_t cmd, uint32_t *replies, uint32_t *telemetry)
+{
+    uint8_t out[1024];
+    for (int guard = 0; guard < 1000; guard++) {
+        int handled = fw_device_poll(&t->dev);
+        uint32_t got = fw_device_tx_take(&t->dev, out, sizeof out);
+        uint32_t i = 0;
+        while (i + 6 <= got) {
+            assert_int_equal(out[i], WIRE_SERIAL_SYNC);
+            if (replies != NULL && out[i + 2] == (uint8_t)(cmd | WIRE_SERIAL_REPLY_BIT)) {
+                (*replies)++;
+            }
+            if (telemetry != NULL && out[i + 2] == WIRE_ASYNC_TELEMETRY_SAMPLE) {
+                (*telemetry)++;
+            }
+            i += out[i + 1] + 4u;
+        }
+        assert_int_equal(i, got); /* whole frames only */
+        if (handled == 0 && got == 0) {
+            return;
+        }
+    }
+    fail_msg("drain did not settle");
+}
+
+/* The RX ring holds exactly FW_RX_RING_BYTES unread bytes: all of them are kept, the next one
+ * is lost and counted (never written over the oldest unread byte). Three rounds, so the ring
+ * indices wrap. */
+static void rx_ring_exact_full(void **st)
+{
+    (void)st;
+    tdev_new(&T);
+    uint8_t f[16];
+    uint32_t flen = make_frame(f, WIRE_CMD_INFO, 9, NULL, 0);
+    const uint32_t frames = FW_RX_RING_BYTES / flen;
+    const uint32_t pad = FW_RX_RING_BYTES - frames * flen;
+    for (uint32_t round = 1; round <= 3; round++) {
+        for (uint32_t k = 0; k < frames; k++) {
+            feed_serial(&T, f, flen);
+        }
+        for (uint32_t k = 0; k < pad; k++) {
+            fw_device_serial_byte(&T.dev, 0x00); /* noise between frames: not counted */
+        }
+        assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_SERIAL_DROPPED), round - 1u);
+        fw_device_serial_byte(&T.dev, 0x00); /* one past full */
+        assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_SERIAL_DROPPED), round);
+        uint32_t replies = 0;
+        drain(&T, WIRE_CMD_INFO, &replies, NULL);
+        assert_int_equal(replies, frames);
+    }
+}
+
+/* A frame of the largest LEN (WIRE_SERIAL_MAX_LEN, WIRE_SERIAL_MAX_FRAME bytes on the wire) is
+ * a frame like any other: executed (here: an unknown command, answered as such), not dropped;
+ * one byte longer is dropped. Back to back with a short frame, both are answered. */
+static void maximum_length_frame(void **st)
+{
+    (void)st;
+    tdev_new(&T);
+    uint8_t pl[WIRE_SERIAL_MAX_PAYLOAD];
+    for (uint32_t i = 0; i < sizeof pl; i++) {
+        pl[i] = (uint8_t)(i * 7u); /* includes SYNC bytes inside the payload */
+    }
+    uint8_t f[2 * WIRE_SERIAL_MAX_FRAME];
+    uint32_t n = make_frame(f, 0x33, 1, pl, WIRE_SERIAL_MAX_PAYLOAD);
+    assert_int_equal(n, WIRE_SERIAL_MAX_FRAME);
+    uint32_t m = make_frame(f + n, WIRE_CMD_INFO, 2, NULL, 0);
+    feed_serial(&T, f, n + m);
+    uint32_t unknown = 0, info = 0;
+    uint8_t out[600];
+    fw_device_poll(&T.dev);
+    uint32_t got = fw_device_tx_take(&T.dev, out, sizeof out);
+    for (uint32_t i = 0; i + 6 <= got; i += out[i + 1] + 4u) {
+        if (out[i + 2] == (0x33 | WIRE_SERIAL_REPLY_BIT)) {
+            unknown++;
+            assert_int_equal(out[i + 4], WIRE_ERR_UNKNOWN_COMMAND);
+        }
+        info += out[i + 2] == (WIRE_CMD_INFO | WIRE_SERIAL_REPLY_BIT);
+    }
+    assert_int_equal(unknown, 1);
+    assert_int_equal(info, 1);
+    assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_SERIAL_DROPPED), 0);
+    /* the same maximum frame with a WRITE_TABLE: longer than a table, answered BAD_OFFSET */
+    uint8_t rep[260];
+    put16(pl, 0);
+    assert_int_equal(transact(&T, WIRE_CMD_WRITE_TABLE, 3, pl, WIRE_SERIAL_MAX_PAYLOAD, rep), 1);
+    assert_int_equal(rep[0], WIRE_ERR_BAD_OFFSET);
+    /* LEN = max + 1: dropped, and the frame after it still answered */
+    uint8_t over[2] = {WIRE_SERIAL_SYNC, (uint8_t)(WIRE_SERIAL_MAX_LEN + 1u)};
+    feed_serial(&T, over, 2);
+    assert_int_equal(transact(&T, WIRE_CMD_INFO, 4, NULL, 0, rep), WIRE_INFO_REP_SIZE);
+    assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_SERIAL_DROPPED), 1);
+}
+
+/* A stray SYNC before a good frame costs only itself (one dropped frame), whatever the byte
+ * after it makes of the length: the frame's own SYNC (LEN 126: decided once 130 bytes are in),
+ * a valid short LEN (decided by the CRC), or an invalid LEN (decided at once). */
+static void stray_sync_before_good_frame(void **st)
+{
+    (void)st;
+    const uint8_t after[3][2] = {{0, 0}, {1, 0x03}, {1, 0x00}}; /* {count, byte} after the stray SYNC */
+    for (int c = 0; c < 3; c++) {
+        tdev_new(&T);
+        uint8_t f[16];
+        uint32_t n = make_frame(f, WIRE_CMD_INFO, 5, NULL, 0);
+        fw_device_serial_byte(&T.dev, WIRE_SERIAL_SYNC);
+        if (after[c][0]) {
+            fw_device_serial_byte(&T.dev, after[c][1]);
+        }
+        feed_serial(&T, f, n);
+        uint8_t z[140];
+        memset(z, 0, sizeof z); /* enough bytes for any LEN the stray SYNC may have claimed */
+        feed_serial(&T, z, sizeof z);
+        uint32_t replies = 0;
+        drain(&T, WIRE_CMD_INFO, &replies, NULL);
+        assert_int_equal(replies, 1);
+        assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_SERIAL_DROPPED), 1);
+    }
+}
+
+/* The radio sequence is 16-bit: 0xFFFF -> 0x0000 is no gap; a skip or a repeat is one gap. */
+static void radio_sequence_wraps(void **st)
+{
+    (void)st;
+    tdev_new(&T);
+    const uint16_t seqs[] = {0xFFFE, 0xFFFF, 0x0000, 0x0001, 0x0003, 0x0003, 0x0004};
+    const uint32_t gaps[] = {0, 0, 0, 0, 1, 2, 2};
+    for (unsigned i = 0; i < sizeof seqs / sizeof seqs[0]; i++) {
+        uint8_t d[40], x[100];
+        uint32_t n = make_rx(d, 0, seqs[i], (int16_t)(100 + i));
+        uint32_t m = make_xbee(x, d, n, 2);
+        feed_radio(&T, x, m);
+        assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_SAMPLES), i + 1u);
+        assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_SEQ_GAPS), gaps[i]);
+    }
+}
+
+/* A scripted timer: each call returns the next value. */
+static uint32_t g_times[32];
+static unsigned g_next;
+static uint32_t script_timer(void *ctx)
+{
+    (void)ctx;
+    return g_times[g_next++ % 32u];
+}
+
+/* The overrun check at its exact limits (per = 1000 timer units): a tick may start up to
+ * per + per/8 after the previous start and may run exactly per; one unit more is an overrun,
+ * and a tick late at both ends counts once. The timer may wrap; the first tick has no
+ * previous start. */
+static void overrun_limits(void **st)
+{
+    (void)st;
+    static fw_device_t dev;
+    fw_port_t p;
+    memset(&p, 0, sizeof p);
+    p.timer_now = script_timer;
+    p.timer_per_tick = 1000;
+    p.tick_us = TICK_US;
+    fw_device_init(&dev, &p);
+    const uint32_t b = 0xFFFFF000u; /* wraps during the script */
+    /* pairs (start, end) per tick and the overrun count after it */
+    const uint32_t script[][3] = {
+        {b + 0, b + 1000, 0},          /* first tick: runs exactly one period */
+        {b + 1125, b + 2125, 0},       /* starts exactly per + per/8 later */
+        {b + 2251, b + 2300, 1},       /* starts per + per/8 + 1 later */
+        {b + 3376, b + 4377, 2},       /* on time, runs per + 1 */
+        {b + 4502, b + 5503, 3},       /* late and long: one overrun */
+        {b + 5502, b + 5600, 3},       /* early is fine */
+        {b + 6627, b + 7627, 3},       /* exactly at both limits, across the wrap */
+    };
+    g_next = 0;
+    for (unsigned k = 0; k < sizeof script / sizeof script[0]; k++) {
+        g_times[2 * k] = script[k][0];
+        g_times[2 * k + 1] = script[k][1];
+    }
+    for (unsigned k = 0; k < sizeof script / sizeof script[0]; k++) {
+        fw_device_tick(&dev);
+        assert_int_equal(fw_device_counter(&dev, FW_COUNTER_OVERRUNS), script[k][2]);
+    }
+    assert_int_equal(g_next, 2u * (sizeof script / sizeof script[0]));
+}
+
+/* RESET_COUNTERS starts every counter from zero, the RX-overflow part of serial_dropped
+ * included; later losses count from there. */
+static void reset_counters_baseline(void **st)
+{
+    (void)st;
+    tdev_new(&T);
+    for (uint32_t i = 0; i < FW_RX_RING_BYTES + 3u; i++) {
+        fw_device_serial_byte(&T.dev, 0x00);
+    }
+    drain(&T, 0, NULL, NULL);
+    uint8_t bad[2] = {WIRE_SERIAL_SYNC, 0x00}; /* and one dropped frame */
+    feed_serial(&T, bad, 2);
+    drain(&T, 0, NULL, NULL);
+    assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_SERIAL_DROPPED), 4);
+    uint8_t rep[260];
+    assert_int_equal(transact(&T, WIRE_CMD_RESET_COUNTERS, 1, NULL, 0, rep), 1);
+    assert_int_equal(rep[0], WIRE_ERR_OK);
+    for (unsigned c = 0; c < FW_COUNTER_COUNT; c++) {
+        assert_int_equal(fw_device_counter(&T.dev, c), 0);
+    }
+    assert_int_equal(transact(&T, WIRE_CMD_STATUS, 2, NULL, 0, rep), WIRE_STATUS_REP_SIZE);
+    const uint8_t *sd = rep + WIRE_STATUS_REP_OFF_SERIAL_DROPPED;
+    assert_int_equal(sd[0] | sd[1] << 8 | sd[2] << 16 | (uint32_t)sd[3] << 24, 0);
+    for (uint32_t i = 0; i < FW_RX_RING_BYTES + 2u; i++) {
+        fw_device_serial_byte(&T.dev, 0x00);
+    }
+    assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_SERIAL_DROPPED), 2);
+}
+
+/* TELEMETRY: enable must be 0 or 1 (else BAD_REQUEST and nothing changes), decimation 0 means
+ * every tick, d means one sample every d ticks; disabling stops the stream. */
+static void telemetry_arguments(void **st)
+{
+    (void)st;
+    tdev_new(&T);
+    uint8_t rep[260];
+    uint8_t bad[2] = {2, 1};
+    assert_int_equal(transact(&T, WIRE_CMD_TELEMETRY, 1, bad, 2, rep), 1);
+    assert_int_equal(rep[0], WIRE_ERR_BAD_REQUEST);
+    uint8_t shortreq[1] = {1};
+    assert_int_equal(transact(&T, WIRE_CMD_TELEMETRY, 2, shortreq, 1, rep), 1);
+    assert_int_equal(rep[0], WIRE_ERR_BAD_REQUEST);
+    uint32_t tel = 0;
+    for (int k = 0; k < 10; k++) {
+        fw_device_tick(&T.dev);
+    }
+    drain(&T, 0, NULL, &tel);
+    assert_int_equal(tel, 0);
+    const uint8_t cases[][3] = {{1, 3, 4}, {1, 0, 12}, {1, 1, 12}, {1, 12, 1}, {0, 1, 0}}; /* enable, decim, samples in 12 ticks */
+    for (unsigned c = 0; c < sizeof cases / sizeof cases[0]; c++) {
+        uint8_t req[2] = {cases[c][0], cases[c][1]};
+        assert_int_equal(transact(&T, WIRE_CMD_TELEMETRY, (uint8_t)(3 + c), req, 2, rep), 1);
+        assert_int_equal(rep[0], WIRE_ERR_OK);
+        drain(&T, 0, NULL, NULL);
+        tel = 0;
+        for (int k = 0; k < 12; k++) {
+            fw_device_tick(&T.dev);
+            drain(&T, 0, NULL, &tel);
+        }
+        assert_int_equal(tel, cases[c][2]); /* 12 is a multiple of every decimation here */
+    }
+}
+
+/* The bench input clamps INT16_MIN to -32767 (the Q15 range is symmetric); every other value
+ * passes unchanged (the default table is one tap of gain 1: output = input). */
+static void bench_input_clamp(void **st)
+{
+    (void)st;
+    tdev_new(&T);
+    const int16_t in[] = {INT16_MIN, -32767, -1, 0, 1, 32767};
+    const int16_t want[] = {-32767, -32767, -1, 0, 1, 32767};
+    for (unsigned i = 0; i < sizeof in / sizeof in[0]; i++) {
+        fw_device_joystick(&T.dev, in[i]);
+        assert_int_equal(fw_device_tick(&T.dev), want[i]);
+        assert_int_equal(fw_device_input(&T.dev), want[i]);
+    }
+}
+
+/* NULL data reads as no data: the CRCs of the empty string. */
+static void crc_null_is_empty(void **st)
+{
+    (void)st;
+    assert_int_equal(fw_crc32(NULL, 9), 0x00000000u);
+    assert_int_equal(fw_crc16(NULL, 9), 0xFFFFu);
+}
+
+/* Every entry point refuses a NULL device (and the tick and poll a device never initialised)
+ * with its neutral result, touching nothing. */
+static void null_and_uninitialised_devices(void **st)
+{
+    (void)st;
+    fw_port_t p;
+    memset(&p, 0, sizeof p);
+    assert_int_equal(fw_device_init(NULL, &p), WIRE_ERR_BAD_REQUEST);
+    assert_int_equal(fw_device_tick(NULL), 0);
+    assert_int_equal(fw_device_poll(NULL), 0);
+    uint8_t buf[8];
+    assert_int_equal(fw_device_tx_take(NULL, buf, sizeof buf), 0);
+    fw_device_radio_byte(NULL, 0x7E);
+    fw_device_serial_byte(NULL, 0x7E);
+    fw_device_set_api_mode(NULL, 1);
+    fw_device_joystick(NULL, 5);
+    assert_int_equal(fw_device_state(NULL), 0);
+    assert_int_equal(fw_device_input(NULL), 0);
+    assert_int_equal(fw_device_output(NULL), 0);
+    assert_int_equal(fw_device_ticks(NULL), 0);
+    assert_int_equal(fw_device_counter(NULL, 0), 0);
+    assert_int_equal(fw_device_active_sequence(NULL), 0);
+    assert_int_equal(fw_device_active_slot(NULL), 0xFF);
+    assert_int_equal(fw_device_pending(NULL), 0);
+    assert_int_equal(fw_device_last_error(NULL), 0);
+    assert_int_equal(fw_table_validate(NULL, 100, TICK_US), WIRE_ERR_BAD_LENGTH);
+    /* a device whose init never ran: tick and poll do nothing */
+    static fw_device_t raw;
+    memset(&raw, 0, sizeof raw);
+    fw_device_serial_byte(&raw, 0x7E);
+    assert_int_equal(fw_device_tick(&raw), 0);
+    assert_int_equal(fw_device_poll(&raw), 0);
+    assert_int_equal(fw_device_ticks(&raw), 0);
+    /* a real device: no buffer, nothing taken; a counter index out of range reads 0 */
+    tdev_new(&T);
+    uint8_t rep[260];
+    assert_int_equal(transact(&T, WIRE_CMD_INFO, 1, NULL, 0, rep), WIRE_INFO_REP_SIZE);
+    fw_device_serial_byte(&T.dev, 0x7E);
+    uint8_t f[16];
+    feed_serial(&T, f, make_frame(f, WIRE_CMD_INFO, 2, NULL, 0) - 1u);
+    assert_int_equal(fw_device_tx_take(&T.dev, NULL, 100), 0);
+    assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_COUNT), 0);
+}
+
+/* After init the radio parser is in API mode 2 (escaped), as crane_fw.h documents: INFO says 2
+ * and an escaped frame is decoded; mode 1 must be selected explicitly. Other modes are ignored. */
+static void default_api_mode_is_2(void **st)
+{
+    (void)st;
+    tdev_new(&T);
+    uint8_t rep[260];
+    assert_int_equal(transact(&T, WIRE_CMD_INFO, 1, NULL, 0, rep), WIRE_INFO_REP_SIZE);
+    assert_int_equal(rep[WIRE_INFO_REP_OFF_RADIO_API_MODE], 2);
+    uint8_t d[40], x[100];
+    uint32_t n = make_rx(d, 0, 0x7D11, 0x137E); /* every escaped byte in the payload */
+    uint32_t m = make_xbee(x, d, n, 2);
+    feed_radio(&T, x, m);
+    fw_device_tick(&T.dev);
+    assert_int_equal(fw_device_input(&T.dev), 0x137E);
+    fw_device_set_api_mode(&T.dev, 3); /* ignored */
+    fw_device_set_api_mode(&T.dev, 0); /* ignored */
+    assert_int_equal(transact(&T, WIRE_CMD_INFO, 2, NULL, 0, rep), WIRE_INFO_REP_SIZE);
+    assert_int_equal(rep[WIRE_INFO_REP_OFF_RADIO_API_MODE], 2);
+    fw_device_set_api_mode(&T.dev, 1);
+    assert_int_equal(transact(&T, WIRE_CMD_INFO, 3, NULL, 0, rep), WIRE_INFO_REP_SIZE);
+    assert_int_equal(rep[WIRE_INFO_REP_OFF_RADIO_API_MODE], 1);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(rx_ring_exact_full),
+        cmocka_unit_test(maximum_length_frame),
+        cmocka_unit_test(stray_sync_before_good_frame),
+        cmocka_unit_test(radio_sequence_wraps),
+        cmocka_unit_test(overrun_limits),
+        cmocka_unit_test(reset_counters_baseline),
+        cmocka_unit_test(telemetry_arguments),
+        cmocka_unit_test(bench_input_clamp),
+        cmocka_unit_test(crc_null_is_empty),
+        cmocka_unit_test(null_and_uninitialised_devices),
+        cmocka_unit_test(default_api_mode_is_2),
+    };
+    return cmocka_run_group_tests_name("edges", tests, NULL, NULL);
+}

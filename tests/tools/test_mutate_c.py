@@ -1,0 +1,104 @@
+"""tools/mutate_c.py: the mutant generator, the equivalents file and the kill-rate arithmetic.
+
+The end-to-end path (copies, builds, ctest, pytest per mutant) runs in scripts/test.sh as the
+sampled mutation run; here the parts whose mistakes would make its figure wrong.
+"""
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+_spec = importlib.util.spec_from_file_location("mutate_c", ROOT / "tools" / "mutate_c.py")
+mc = importlib.util.module_from_spec(_spec)
+sys.modules["mutate_c"] = mc
+_spec.loader.exec_module(mc)
+
+SRC = """\
+#include <string.h>
+#define LIMIT 3u
+/* a < b in a comment */
+static const char *name = "x < y";
+static int f(int a, int b)
+{
+    uint8_t buf[16];
+    if (a < LIMIT && !b) {
+        a += 2;
+    }
+    g(a, b);
+    return a * b;
+}
+"""
+
+
+def descriptions(src: str) -> list[tuple[str, str]]:
+    return [(m.operator, m.description) for m in mc.generate("t.c", src)]
+
+
+def test_tokenizer_skips_comments_strings_and_preprocessor():
+    texts = [t.text for t in mc.tokenize(SRC)]
+    assert "include" not in texts and "LIMIT" in texts and '"x < y"' not in texts
+    assert texts.count("<") == 1  # only the one in f's code
+
+
+def test_every_operator_and_nothing_else():
+    got = descriptions(SRC)
+    expected = {
+        ("BRANCH", "if (a < LIMIT && !b) -> if (0)"), ("BRANCH", "if (a < LIMIT && !b) -> if (1)"),
+        ("NEG", "if (a < LIMIT && !b) -> if (!(a < LIMIT && !b))"),
+        ("ROR", "< -> <="), ("ROR", "< -> >="), ("LCR", "&& -> ||"), ("NEG", "!b -> b"),
+        ("SDL", "a += 2; -> ;"), ("AOR", "+= -> -="), ("CONST", "2 -> 3"), ("CONST", "2 -> 1"),
+        ("SDL", "g(a, b); -> ;"), ("SWAP", "a, b -> b, a"), ("AOR", "* -> /"),
+    }
+    assert set(got) == expected
+    assert len(got) == len(expected)  # no duplicates
+    # the array size of a declaration and the pointer star of a declaration are not mutated
+    assert ("CONST", "16 -> 17") not in got
+
+
+def test_mutants_apply_and_are_distinct():
+    ms = mc.generate("t.c", SRC)
+    outs = {m.apply(SRC) for m in ms}
+    assert len(outs) == len(ms) and SRC not in outs
+    assert all(m.function == "f" for m in ms)
+    assert len({m.ident for m in ms}) == len(ms)
+
+
+def test_kill_rate_excludes_compile_errors():
+    m = mc.generate("t.c", SRC)[0]
+    rs = [mc.Result(m, "killed")] * 9 + [mc.Result(m, "survived")] * 2 + [mc.Result(m, "compile-error")] * 5
+    assert mc.kill_rate(rs) == pytest.approx(100.0 * 9 / 11)
+    text = mc.report(rs, n_total=20, n_equiv=4, sampled=False)
+    assert "killed: 9" in text and "survived: 2" in text and "equivalent: 4" in text and "compile-error: 5" in text
+    assert "81.8 %" in text and "(20 total - 5 compile errors - 4 equivalents)" in text
+    assert mc.kill_rate([mc.Result(m, "compile-error")]) is None
+
+
+def test_equivalents_file_is_well_formed_and_current():
+    eqs = mc.load_equivalents(mc.EQUIVALENTS)
+    mutants = mc.all_mutants(ROOT)
+    for e in eqs:
+        n = sum(e.matches(m) for m in mutants)
+        assert n >= 1, f"{e} matches no mutant"
+        assert len(e.reason) > 20
+
+
+def test_equivalents_file_errors(tmp_path):
+    p = tmp_path / "eq.toml"
+    p.write_text('[[equivalent]]\nfile = "a.c"\nfunction = "f"\nline = "x;"\nmutation = "x; -> ;"\n')
+    with pytest.raises(ValueError, match="lacks reason"):
+        mc.load_equivalents(p)
+    p.write_text("[[equivalent]\n")
+    with pytest.raises(ValueError):
+        mc.load_equivalents(p)
+
+
+def test_bad_arguments_exit_2(capsys):
+    with pytest.raises(SystemExit) as exc:
+        mc.main(["--jobs", "0"])
+    assert exc.value.code == mc.EXIT_USAGE
+    assert mc.main(["--only", "nosuch.c:1:ROR:000000", "--list"]) == mc.EXIT_USAGE
+    assert "unknown mutant id" in capsys.readouterr().err
