@@ -25,7 +25,8 @@ Usage (from the repository root, with the project's venv on PATH)::
     python tools/mutate_c.py --list              # print the mutants, run nothing
 
 Exit codes: 0 the kill rate is at least ``--min-kill-rate``; 1 it is below; 2 bad arguments,
-an unreadable or stale equivalents file, or a tree whose unmutated build or tests fail.
+an unreadable equivalents file (or, on a full run, a stale entry: one that matches no mutant), or
+a tree whose unmutated build or tests fail.
 See docs/testing.md.
 """
 from __future__ import annotations
@@ -410,9 +411,10 @@ class Equivalent:
     reason: str
 
     def matches(self, m: Mutant) -> bool:
-        """Whether mutant ``m`` is this entry (same file, function, source line text and mutation)."""
-        return (m.file == self.file and m.function == self.function and m.line_text == self.line
-                and m.description == self.mutation)
+        """Whether mutant ``m`` is this entry (same file, source line text and mutation, and the same
+        enclosing function when the entry names one)."""
+        return (m.file == self.file and (not self.function or m.function == self.function)
+                and m.line_text == self.line and m.description == self.mutation)
 
 
 def load_equivalents(path: Path) -> list[Equivalent]:
@@ -431,10 +433,10 @@ def load_equivalents(path: Path) -> list[Equivalent]:
         raise ValueError(f"{path}: {exc}") from None
     out = []
     for k, e in enumerate(data.get("equivalent", [])):
-        missing = [f for f in ("file", "function", "line", "mutation", "reason") if not str(e.get(f, "")).strip()]
+        missing = [f for f in ("file", "line", "mutation", "reason") if not str(e.get(f, "")).strip()]
         if missing:
             raise ValueError(f"{path}: entry {k + 1} lacks {', '.join(missing)}")
-        out.append(Equivalent(e["file"], e["function"].strip(), e["line"].strip(), e["mutation"].strip(),
+        out.append(Equivalent(e["file"], str(e.get("function", "")).strip(), e["line"].strip(), e["mutation"].strip(),
                               e["reason"].strip()))
     return out
 
@@ -657,11 +659,13 @@ def select(mutants: Sequence[Mutant], equivalents: Sequence[Equivalent], a: argp
            ) -> tuple[list[Mutant], list[Mutant]]:
     """(mutants to run, mutants excluded as listed equivalents), after --file, --only and --sample."""
     pool = [m for m in mutants if (not a.file or m.file in a.file) and (not a.only or m.ident in a.only)]
+    if a.sample and a.sample < len(pool):
+        # drawn from every mutant's id, equivalents included (then set aside), so the sample
+        # stays the same when entries are added to the equivalents file
+        pool = random.Random(a.seed).sample(sorted(pool, key=lambda m: m.ident), a.sample)
+        pool.sort(key=lambda m: (m.file, m.start))
     equiv = [m for m in pool if any(e.matches(m) for e in equivalents)]
     run = [m for m in pool if m not in equiv]
-    if a.sample and a.sample < len(run):
-        run = random.Random(a.seed).sample(sorted(run, key=lambda m: m.ident), a.sample)
-        run.sort(key=lambda m: (m.file, m.start))
     return run, equiv
 
 
@@ -674,12 +678,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_USAGE
     mutants = all_mutants(ROOT)
     stale = [e for e in equivalents if not any(e.matches(m) for m in mutants)]
-    if stale:
-        for e in stale:
-            print(f"mutate_c: stale equivalents entry (matches no mutant): {e.file}: {e.function}: {e.line!r}: "
-                  f"{e.mutation}",
-                  file=sys.stderr)
-        return EXIT_USAGE
+    full = not (a.sample or a.file or a.only or a.list)
+    for e in stale:
+        print(f"mutate_c: {'' if full else 'warning: '}stale equivalents entry (matches no mutant): "
+              f"{e.file}: {e.function}: {e.line!r}: {e.mutation}", file=sys.stderr)
+    if stale and full:
+        return EXIT_USAGE  # a full run's figure names its equivalents exactly
     known = {m.ident for m in mutants}
     if any(i not in known for i in a.only):
         print(f"mutate_c: unknown mutant id(s): {', '.join(i for i in a.only if i not in known)}", file=sys.stderr)

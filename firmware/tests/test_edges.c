@@ -191,6 +191,53 @@ static void overrun_limits(void **st)
         assert_int_equal(fw_device_counter(&dev, FW_COUNTER_OVERRUNS), script[k][2]);
     }
     assert_int_equal(g_next, 2u * (sizeof script / sizeof script[0]));
+
+    /* one timer unit per tick: limits 1 (start) and 1 (run) */
+    p.timer_per_tick = 1;
+    fw_device_init(&dev, &p);
+    const uint32_t one[][3] = {{10, 11, 0}, {11, 12, 0}, {13, 13, 1}, {14, 16, 2}};
+    g_next = 0;
+    for (unsigned k = 0; k < 4; k++) {
+        g_times[2 * k] = one[k][0];
+        g_times[2 * k + 1] = one[k][1];
+    }
+    for (unsigned k = 0; k < 4; k++) {
+        fw_device_tick(&dev);
+        assert_int_equal(fw_device_counter(&dev, FW_COUNTER_OVERRUNS), one[k][2]);
+    }
+    /* timer_per_tick 0 (or no timer) disables the check: the timer is not even read */
+    p.timer_per_tick = 0;
+    fw_device_init(&dev, &p);
+    g_next = 0;
+    for (unsigned k = 0; k < 4; k++) {
+        fw_device_tick(&dev);
+    }
+    assert_int_equal(g_next, 0);
+    assert_int_equal(fw_device_counter(&dev, FW_COUNTER_OVERRUNS), 0);
+}
+
+/* The port's DAC receives every tick's output, and nothing else. */
+static void dac_gets_every_output(void **st)
+{
+    (void)st;
+    tdev_new(&T);
+    const uint16_t delays[2] = {0, 3};
+    const uint16_t gains[2] = {16384, 16384};
+    uint8_t tab[64];
+    uint32_t len = make_table(tab, 2, delays, gains, 0, 0, 50, 1);
+    assert_int_equal(load_via_protocol(&T, tab, len), WIRE_ERR_OK);
+    for (int k = 0; k < 50 && fw_device_pending(&T.dev); k++) {
+        fw_device_tick(&T.dev);
+    }
+    assert_int_equal(fw_device_pending(&T.dev), 0);
+    uint32_t writes = T.np.dac_writes;
+    for (int k = 0; k < 8; k++) {
+        fw_device_joystick(&T.dev, (int16_t)(1000 * (k + 1)));
+        int16_t y = fw_device_tick(&T.dev);
+        assert_int_equal(T.np.dac, y);
+        assert_int_equal(T.np.dac_writes, writes + (uint32_t)k + 1u);
+    }
+    assert_int_equal(T.np.dac, 6500); /* half of x[n] = 8000 plus half of x[n-3] = 5000 */
 }
 
 /* RESET_COUNTERS starts every counter from zero, the RX-overflow part of serial_dropped
@@ -355,6 +402,7 @@ int main(void)
         cmocka_unit_test(stray_sync_before_good_frame),
         cmocka_unit_test(radio_sequence_wraps),
         cmocka_unit_test(overrun_limits),
+        cmocka_unit_test(dac_gets_every_output),
         cmocka_unit_test(reset_counters_baseline),
         cmocka_unit_test(telemetry_arguments),
         cmocka_unit_test(bench_input_clamp),

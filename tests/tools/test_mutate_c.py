@@ -77,18 +77,25 @@ def test_kill_rate_excludes_compile_errors():
     assert mc.kill_rate([mc.Result(m, "compile-error")]) is None
 
 
-def test_equivalents_file_is_well_formed_and_current():
+def test_equivalents_file_is_well_formed():
     eqs = mc.load_equivalents(mc.EQUIVALENTS)
-    mutants = mc.all_mutants(ROOT)
-    for e in eqs:
-        n = sum(e.matches(m) for m in mutants)
-        assert n >= 1, f"{e} matches no mutant"
-        assert len(e.reason) > 20
+    assert eqs, "the equivalents file is empty or missing"
+    assert all(len(e.reason) > 20 for e in eqs)
+    assert len({(e.file, e.function, e.line, e.mutation) for e in eqs}) == len(eqs)  # no duplicates
+    # (that every entry still matches a mutant is checked by every full run: it exits 2 otherwise)
+
+
+def test_equivalent_matching():
+    m = next(x for x in mc.generate("t.c", SRC) if x.operator == "SDL" and "g(a" in x.description)
+    assert mc.Equivalent("t.c", "f", "g(a, b);", "g(a, b); -> ;", "r").matches(m)
+    assert mc.Equivalent("t.c", "", "g(a, b);", "g(a, b); -> ;", "r").matches(m)  # any function
+    assert not mc.Equivalent("t.c", "h", "g(a, b);", "g(a, b); -> ;", "r").matches(m)
+    assert not mc.Equivalent("u.c", "f", "g(a, b);", "g(a, b); -> ;", "r").matches(m)
 
 
 def test_equivalents_file_errors(tmp_path):
     p = tmp_path / "eq.toml"
-    p.write_text('[[equivalent]]\nfile = "a.c"\nfunction = "f"\nline = "x;"\nmutation = "x; -> ;"\n')
+    p.write_text('[[equivalent]]\nfile = "a.c"\nline = "x;"\nmutation = "x; -> ;"\n')
     with pytest.raises(ValueError, match="lacks reason"):
         mc.load_equivalents(p)
     p.write_text("[[equivalent]\n")
