@@ -133,6 +133,7 @@ class Mutant:
     line_text: str     # the original line, stripped (what the equivalents file names)
     description: str   # "old -> new" on one line (what the equivalents file's `mutation` names)
     function: str = ""  # the enclosing function ("" at file scope)
+    nth: int = 1       # 1 for the first mutant with this description on its line, 2 for the next...
 
     @property
     def ident(self) -> str:
@@ -351,11 +352,16 @@ def generate(file: str, text: str) -> list[Mutant]:
         ln = line_of(a)
         original = text[a:b]
         label = f"{_one_line(original)} -> {_one_line(new)}"
-        if op in ("BRANCH", "NEG") and len(original) > 1:
+        if op == "BRANCH" or (op == "NEG" and new.startswith("!(")):
             label = f"if ({_one_line(original)}) -> if ({_one_line(new)})"
         elif op == "NEG":
             label = f"{_one_line(text[a:tokens_after(tokens, a)])} -> {_one_line(text[b:tokens_after(tokens, a)])}"
         mutants.append(Mutant(file, ln, op, original, new, a, b, lines[ln - 1].strip(), label, function_at(a)))
+    count: dict[tuple[int, str], int] = {}
+    for k, m in enumerate(mutants):
+        key = (m.line, m.description)
+        count[key] = count.get(key, 0) + 1
+        mutants[k] = dataclasses.replace(m, nth=count[key])
     return mutants
 
 
@@ -409,12 +415,14 @@ class Equivalent:
     line: str
     mutation: str
     reason: str
+    nth: int = 0  # which of several identical mutations on the line (1-based); 0: every one
 
     def matches(self, m: Mutant) -> bool:
         """Whether mutant ``m`` is this entry (same file, source line text and mutation, and the same
         enclosing function when the entry names one)."""
         return (m.file == self.file and (not self.function or m.function == self.function)
-                and m.line_text == self.line and m.description == self.mutation)
+                and m.line_text == self.line and m.description == self.mutation
+                and (not self.nth or m.nth == self.nth))
 
 
 def load_equivalents(path: Path) -> list[Equivalent]:
@@ -436,8 +444,11 @@ def load_equivalents(path: Path) -> list[Equivalent]:
         missing = [f for f in ("file", "line", "mutation", "reason") if not str(e.get(f, "")).strip()]
         if missing:
             raise ValueError(f"{path}: entry {k + 1} lacks {', '.join(missing)}")
+        nth = e.get("nth", 0)
+        if not isinstance(nth, int) or nth < 0:
+            raise ValueError(f"{path}: entry {k + 1}: nth must be a positive integer")
         out.append(Equivalent(e["file"], str(e.get("function", "")).strip(), e["line"].strip(), e["mutation"].strip(),
-                              e["reason"].strip()))
+                              e["reason"].strip(), nth))
     return out
 
 
@@ -620,11 +631,15 @@ def report(results: Sequence[Result], n_total: int, n_equiv: int, sampled: bool)
         lines.append("survivors:")
         for r in sorted(survived, key=lambda r: (r.mutant.file, r.mutant.start)):
             m = r.mutant
-            lines.append(f"  {m.ident}  {m.description}    | {m.function}: {m.line_text}")
+            lines.append(f"  {m.ident}  {m.description}{_nth(m)}    | {m.function}: {m.line_text}")
     return "\n".join(lines)
 
 
 # ---------------------------------------------------------------- CLI
+
+
+def _nth(m: Mutant) -> str:
+    return f" (nth {m.nth})" if m.nth > 1 else ""
 
 
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
@@ -691,9 +706,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     todo, equiv = select(mutants, equivalents, a)
     if a.list:
         for m in todo:
-            print(f"{m.ident}  {m.description}    | {m.function}: {m.line_text}")
+            print(f"{m.ident}  {m.description}{_nth(m)}    | {m.function}: {m.line_text}")
         for m in equiv:
-            print(f"{m.ident}  {m.description}    | {m.function}: {m.line_text}    [equivalent]")
+            print(f"{m.ident}  {m.description}{_nth(m)}    | {m.function}: {m.line_text}    [equivalent]")
         return EXIT_OK
     originals = {p.name: p.read_text(encoding="utf-8") for p in (ROOT / SRC_REL).glob("*.c")}
     digests = {name: hashlib.sha1(text.encode()).hexdigest() for name, text in originals.items()}

@@ -394,6 +394,324 @@ static void default_api_mode_is_2(void **st)
     assert_int_equal(rep[WIRE_INFO_REP_OFF_RADIO_API_MODE], 1);
 }
 
+static uint32_t rd32(const uint8_t *p) { return p[0] | p[1] << 8 | p[2] << 16 | (uint32_t)p[3] << 24; }
+static uint32_t rd16(const uint8_t *p) { return (uint32_t)(p[0] | p[1] << 8); }
+
+static uint32_t g_clock;
+static uint32_t clock_timer(void *ctx)
+{
+    (void)ctx;
+    return g_clock;
+}
+static int16_t tick_after(tdev_t *t, uint32_t units)
+{
+    g_clock += units;
+    return fw_device_tick(&t->dev);
+}
+
+/* STATUS reports every read-out, each in its own field: a scenario makes every counter a
+ * different known number (overruns 1, spurious 2, link losses 3, serial drops 4, radio drops 5,
+ * sequence gaps 6, telemetry drops 7) and the other fields distinct known values. */
+static void status_reports_every_field(void **st)
+{
+    (void)st;
+    memset(&T, 0, sizeof T);
+    memset(T.flash, 0xFF, sizeof T.flash);
+    fw_native_port_ram(&T.np, T.flash, SLOT, TICK_US);
+    T.np.port.timer_now = clock_timer;
+    T.np.port.timer_per_tick = 1000;
+    fw_device_init(&T.dev, &T.np.port);
+    const uint16_t delays[2] = {0, 4};
+    const uint16_t gains[2] = {16384, 16384};
+    uint8_t tab[64], rep[260];
+    uint32_t len = make_table(tab, 2, delays, gains, 2, 0, 10, 9);
+    assert_int_equal(load_via_protocol(&T, tab, len), WIRE_ERR_OK);
+    while (fw_device_pending(&T.dev)) {
+        tick_after(&T, 1000);
+    }
+    tick_after(&T, 1126); /* one overrun */
+    for (int k = 0; k < 2; k++) { /* two spurious runs: 1 tick < qualify 2 */
+        fw_device_joystick(&T.dev, 500);
+        tick_after(&T, 1000);
+        fw_device_joystick(&T.dev, 0);
+        tick_after(&T, 1000);
+    }
+    for (int k = 0; k < 3; k++) { /* three link losses: no sample for 12 > 10 ticks */
+        fw_device_joystick(&T.dev, 300);
+        for (int i = 0; i < 12; i++) {
+            tick_after(&T, 1000);
+        }
+    }
+    uint8_t bad[2] = {WIRE_SERIAL_SYNC, 0x00};
+    for (int k = 0; k < 4; k++) { /* four dropped serial frames */
+        feed_serial(&T, bad, 2);
+    }
+    fw_device_poll(&T.dev);
+    uint8_t x[100], d[40];
+    const uint8_t txstatus[3] = {0x89, 0x01, 0x00};
+    for (int k = 0; k < 5; k++) { /* five dropped radio frames (not RX frames) */
+        feed_radio(&T, x, make_xbee(x, txstatus, 3, 2));
+    }
+    for (int k = 0; k < 7; k++) { /* seven samples, each skipping one: six gaps */
+        feed_radio(&T, x, make_xbee(x, d, make_rx(d, 0, (uint16_t)(100 + 2 * k), 0), 2));
+    }
+    uint8_t on[2] = {1, 1};
+    assert_int_equal(transact(&T, WIRE_CMD_TELEMETRY, 3, on, 2, rep), 1);
+    /* 24 ticks, nothing taken: 17 samples of 15 bytes fit the 256-byte queue, 7 are dropped */
+    for (int k = 0; k < 23; k++) {
+        fw_device_joystick(&T.dev, 1234);
+        tick_after(&T, 1000);
+    }
+    fw_device_joystick(&T.dev, 1000);
+    assert_int_equal(tick_after(&T, 1000), 1234); /* both taps still read 1234 */
+    uint8_t pl[WIRE_SERIAL_MAX_PAYLOAD];
+    assert_int_equal(transact(&T, 0x33, 4, pl, 0, rep), 1); /* last error: unknown command */
+    len = make_table(tab, 2, delays, gains, 2, 0, 10, 10);
+    assert_int_equal(load_via_protocol(&T, tab, len), WIRE_ERR_OK); /* pending: the net is busy */
+
+    assert_int_equal(transact(&T, WIRE_CMD_STATUS, 5, NULL, 0, rep), WIRE_STATUS_REP_SIZE);
+    assert_int_equal(rep[WIRE_STATUS_REP_OFF_STATUS], WIRE_ERR_OK);
+    assert_int_equal(rep[WIRE_STATUS_REP_OFF_STATE], WIRE_STATE_SHAPE);
+    assert_int_equal(rd32(rep + WIRE_STATUS_REP_OFF_TICK), fw_device_ticks(&T.dev));
+    assert_int_equal(rd32(rep + WIRE_STATUS_REP_OFF_OVERRUNS), 1);
+    assert_int_equal(rd32(rep + WIRE_STATUS_REP_OFF_SPURIOUS), 2);
+    assert_int_equal(rd32(rep + WIRE_STATUS_REP_OFF_LINK_LOSSES), 3);
+    assert_int_equal(rd32(rep + WIRE_STATUS_REP_OFF_SERIAL_DROPPED), 4);
+    assert_int_equal(rd32(rep + WIRE_STATUS_REP_OFF_RADIO_DROPPED), 5);
+    assert_int_equal(rd32(rep + WIRE_STATUS_REP_OFF_RADIO_SEQ_GAPS), 6);
+    assert_int_equal(rd32(rep + WIRE_STATUS_REP_OFF_TELEMETRY_DROPPED), 7);
+    assert_int_equal(rep[WIRE_STATUS_REP_OFF_LAST_ERROR], WIRE_ERR_UNKNOWN_COMMAND);
+    assert_int_equal(rep[WIRE_STATUS_REP_OFF_ACTIVE_SLOT], 0);
+    assert_int_equal(rd32(rep + WIRE_STATUS_REP_OFF_ACTIVE_SEQUENCE), 9);
+    assert_int_equal(rep[WIRE_STATUS_REP_OFF_PENDING], 1);
+    assert_int_equal(rd16(rep + WIRE_STATUS_REP_OFF_INPUT), 1000);
+    assert_int_equal(rd16(rep + WIRE_STATUS_REP_OFF_OUTPUT), 1234);
+    /* and the read-outs say the same */
+    assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_OVERRUNS), 1);
+    assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_TELEMETRY_DROPPED), 7);
+    assert_int_equal(fw_device_last_error(&T.dev), WIRE_ERR_UNKNOWN_COMMAND);
+    assert_int_equal(fw_device_state(&T.dev), WIRE_STATE_SHAPE);
+    assert_int_equal(fw_device_output(&T.dev), 1234);
+}
+
+/* INFO reports the build: protocol and firmware versions, board, limits, tick, radio mode. */
+static void info_reports_every_field(void **st)
+{
+    (void)st;
+    tdev_new(&T);
+    uint8_t rep[260];
+    assert_int_equal(transact(&T, WIRE_CMD_INFO, 1, NULL, 0, rep), WIRE_INFO_REP_SIZE);
+    assert_int_equal(rep[WIRE_INFO_REP_OFF_STATUS], WIRE_ERR_OK);
+    assert_int_equal(rep[WIRE_INFO_REP_OFF_PROTOCOL_VERSION], WIRE_PROTOCOL_VERSION);
+    assert_int_equal(rep[WIRE_INFO_REP_OFF_FW_MAJOR], CRANE_FW_VERSION_MAJOR);
+    assert_int_equal(rep[WIRE_INFO_REP_OFF_FW_MINOR], CRANE_FW_VERSION_MINOR);
+    assert_int_equal(rep[WIRE_INFO_REP_OFF_FW_PATCH], CRANE_FW_VERSION_PATCH);
+    assert_int_equal(rep[WIRE_INFO_REP_OFF_BOARD], WIRE_BOARD_NATIVE);
+    assert_int_equal(rd16(rep + WIRE_INFO_REP_OFF_MAX_TAPS), CRANE_MAX_TAPS);
+    assert_int_equal(rd16(rep + WIRE_INFO_REP_OFF_RING_TICKS), CRANE_RING_TICKS);
+    assert_int_equal(rd32(rep + WIRE_INFO_REP_OFF_TICK_US), TICK_US);
+    assert_int_equal(rd16(rep + WIRE_INFO_REP_OFF_TABLE_MAX_BYTES), 24 + 4 * CRANE_MAX_TAPS + 4);
+    assert_int_equal(rep[WIRE_INFO_REP_OFF_CHUNK_MAX_BYTES], WIRE_SERIAL_MAX_PAYLOAD - 2);
+    assert_int_equal(rep[WIRE_INFO_REP_OFF_RADIO_API_MODE], 2);
+}
+
+/* A table of CRANE_MAX_TAPS taps (the largest image) loads and reads back whole; one tap more
+ * is refused. READ_TABLE returns exactly the bytes asked for when they exist. */
+static void largest_table_and_partial_reads(void **st)
+{
+    (void)st;
+    tdev_new(&T);
+    uint16_t delays[CRANE_MAX_TAPS + 1], gains[CRANE_MAX_TAPS + 1];
+    for (unsigned i = 0; i <= CRANE_MAX_TAPS; i++) {
+        delays[i] = (uint16_t)(3 * i);
+        gains[i] = 1024; /* 32 x 1024 = 32768 */
+    }
+    uint8_t tab[24 + 4 * (CRANE_MAX_TAPS + 1) + 4], rep[260];
+    uint32_t len = make_table(tab, CRANE_MAX_TAPS, delays, gains, 0, 0, 20, 5);
+    assert_int_equal(len, 24 + 4 * CRANE_MAX_TAPS + 4);
+    assert_int_equal(load_via_protocol(&T, tab, len), WIRE_ERR_OK);
+    uint8_t rq[4] = {1, 0, 0, 255}; /* the staging buffer, from 0, as much as fits */
+    int n = transact(&T, WIRE_CMD_READ_TABLE, 7, rq, 4, rep);
+    assert_int_equal(n, 3 + (int)len);
+    assert_memory_equal(rep + 3, tab, len);
+    rq[0] = 0; /* the table in force: the default until the swap */
+    rq[3] = 5;
+    n = transact(&T, WIRE_CMD_READ_TABLE, 8, rq, 4, rep);
+    assert_int_equal(n, 3 + 5);
+    put16(rq + 1, 30);
+    rq[3] = 10; /* the default table has 32 bytes: 2 from offset 30 */
+    n = transact(&T, WIRE_CMD_READ_TABLE, 9, rq, 4, rep);
+    assert_int_equal(n, 3 + 2);
+    assert_int_equal(rd16(rep + 1), 30);
+    rq[0] = 2; /* no such buffer */
+    assert_int_equal(transact(&T, WIRE_CMD_READ_TABLE, 10, rq, 4, rep), 1);
+    assert_int_equal(rep[0], WIRE_ERR_BAD_REQUEST);
+    /* one tap more does not fit the staging buffer */
+    len = make_table(tab, CRANE_MAX_TAPS + 1, delays, gains, 0, 0, 20, 6);
+    assert_int_not_equal(load_via_protocol(&T, tab, len), WIRE_ERR_OK);
+}
+
+/* COMMIT while a table is pending is BUSY and changes nothing; a COMMIT of a staged table that
+ * fails validation is answered once, with the reason, and changes nothing either. */
+static void commit_busy_and_invalid(void **st)
+{
+    (void)st;
+    tdev_new(&T);
+    const uint16_t delays[2] = {0, 4};
+    const uint16_t gains[2] = {16384, 16384};
+    uint8_t tab[64], req[8], rep[260];
+    fw_device_joystick(&T.dev, 2000);
+    for (int k = 0; k < 3; k++) {
+        fw_device_tick(&T.dev);
+    }
+    uint32_t len = make_table(tab, 2, delays, gains, 0, 0, 50, 3);
+    assert_int_equal(load_via_protocol(&T, tab, len), WIRE_ERR_OK);
+    assert_int_equal(fw_device_pending(&T.dev), 1); /* input still moving: not idle */
+    uint32_t programs = T.np.flash.programs;
+    uint32_t len2 = make_table(tab, 2, delays, gains, 0, 0, 50, 4);
+    assert_int_equal(load_via_protocol(&T, tab, len2), WIRE_ERR_BUSY);
+    assert_int_equal(T.np.flash.programs, programs);
+    fw_device_joystick(&T.dev, 0);
+    for (int k = 0; k < 100 && fw_device_pending(&T.dev); k++) {
+        fw_device_tick(&T.dev);
+    }
+    assert_int_equal(fw_device_active_sequence(&T.dev), 3);
+    /* gains not summing to 1.0, CRC resealed: staged fine, refused at COMMIT */
+    const uint16_t badg[2] = {16384, 16383};
+    len = make_table(tab, 2, delays, badg, 0, 0, 50, 8);
+    uint8_t pl[120];
+    put16(pl, 0);
+    memcpy(pl + 2, tab, len);
+    assert_int_equal(transact(&T, WIRE_CMD_WRITE_TABLE, 1, pl, 2 + len, rep), WIRE_WRITE_TABLE_REP_SIZE);
+    put16(req, len);
+    put32(req + 2, ref_crc32(tab, len - 4));
+    uint8_t f[32], out[600];
+    feed_serial(&T, f, make_frame(f, WIRE_CMD_COMMIT, 2, req, 6));
+    fw_device_poll(&T.dev);
+    uint32_t got = fw_device_tx_take(&T.dev, out, sizeof out);
+    assert_int_equal(got, 6 + 1); /* one reply, status only */
+    assert_int_equal(out[4], WIRE_ERR_BAD_GAIN_SUM);
+    assert_int_equal(fw_device_pending(&T.dev), 0);
+    assert_int_equal(T.np.flash.programs, programs);
+    assert_int_equal(fw_device_active_sequence(&T.dev), 3);
+}
+
+/* fw_device_tx_take in pieces of any size gives the same byte stream as in one piece, never
+ * more than asked for (each piece into a buffer of exactly that size: ASan checks the bound). */
+static void tx_take_in_small_pieces(void **st)
+{
+    (void)st;
+    static tdev_t twin;
+    uint8_t whole[4096], pieces[4096];
+    uint32_t nw = 0, np = 0;
+    for (int dev = 0; dev < 2; dev++) {
+        tdev_t *t = dev ? &twin : &T;
+        tdev_new(t);
+        uint8_t on[2] = {1, 1}, f[16];
+        feed_serial(t, f, make_frame(f, WIRE_CMD_TELEMETRY, 1, on, 2));
+        fw_device_poll(&t->dev);
+        for (int k = 0; k < 12; k++) {
+            fw_device_joystick(&t->dev, (int16_t)(100 * k));
+            fw_device_tick(&t->dev);
+            if (k % 3 == 0) {
+                feed_serial(t, f, make_frame(f, WIRE_CMD_INFO, (uint8_t)k, NULL, 0));
+                fw_device_poll(&t->dev);
+            }
+        }
+    }
+    nw = fw_device_tx_take(&T.dev, whole, sizeof whole);
+    assert_true(nw > 200);
+    for (uint32_t size = 1; np < nw; size = size % 7u + 1u) {
+        uint8_t *buf = test_malloc(size);
+        uint32_t got = fw_device_tx_take(&twin.dev, buf, size);
+        assert_true(got <= size);
+        assert_true(got > 0);
+        memcpy(pieces + np, buf, got);
+        np += got;
+        test_free(buf);
+    }
+    assert_int_equal(np, nw);
+    assert_memory_equal(pieces, whole, nw);
+    assert_int_equal(fw_device_tx_take(&twin.dev, pieces, sizeof pieces), 0);
+}
+
+/* Selecting an API mode takes effect at once and restarts the parser (a frame half received
+ * in the old mode is forgotten); 1 and 2 are the only modes. */
+static void api_mode_switch_restarts_parser(void **st)
+{
+    (void)st;
+    tdev_new(&T);
+    uint8_t d[40], x[100], rep[260];
+    uint32_t n = make_rx(d, 0, 1, 0x7D11); /* escaped bytes in mode 2, raw in mode 1 */
+    uint32_t m = make_xbee(x, d, n, 2);
+    feed_radio(&T, x, 6); /* half a frame in mode 2 */
+    fw_device_set_api_mode(&T.dev, 1);
+    m = make_xbee(x, d, n, 1);
+    feed_radio(&T, x, m);
+    fw_device_tick(&T.dev);
+    assert_int_equal(fw_device_input(&T.dev), 0x7D11);
+    assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_SAMPLES), 1);
+    n = make_rx(d, 0, 2, 0x137E);
+    m = make_xbee(x, d, n, 1);
+    feed_radio(&T, x, 5); /* half a frame in mode 1 */
+    fw_device_set_api_mode(&T.dev, 2);
+    assert_int_equal(transact(&T, WIRE_CMD_INFO, 1, NULL, 0, rep), WIRE_INFO_REP_SIZE);
+    assert_int_equal(rep[WIRE_INFO_REP_OFF_RADIO_API_MODE], 2);
+    m = make_xbee(x, d, n, 2);
+    feed_radio(&T, x, m);
+    fw_device_tick(&T.dev);
+    assert_int_equal(fw_device_input(&T.dev), 0x137E);
+    assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_SAMPLES), 2);
+    fw_device_set_api_mode(&T.dev, 3);
+    assert_int_equal(transact(&T, WIRE_CMD_INFO, 2, NULL, 0, rep), WIRE_INFO_REP_SIZE);
+    assert_int_equal(rep[WIRE_INFO_REP_OFF_RADIO_API_MODE], 2);
+}
+
+/* A one-tap table (the smallest) is found in flash at boot like any other. */
+static void one_tap_table_survives_reboot(void **st)
+{
+    (void)st;
+    tdev_new(&T);
+    const uint16_t delays[1] = {0};
+    const uint16_t gains[1] = {32768};
+    uint8_t tab[64];
+    uint32_t len = make_table(tab, 1, delays, gains, 1, 0, 30, 21);
+    assert_int_equal(load_via_protocol(&T, tab, len), WIRE_ERR_OK);
+    tdev_boot(&T);
+    assert_int_equal(fw_device_last_error(&T.dev), WIRE_ERR_OK);
+    assert_int_equal(fw_device_active_slot(&T.dev), 0);
+    assert_int_equal(fw_device_active_sequence(&T.dev), 21);
+}
+
+/* The built-in table (no valid flash) is exactly: one tap of gain 1.0 at delay 0, qualify 0,
+ * deadband 0, link timeout = 100 ms rounded to ticks (at most 65535), sequence 0, a valid CRC:
+ * compared byte for byte with an image built independently, for several tick periods. */
+static void default_table_image(void **st)
+{
+    (void)st;
+    const uint32_t ticks_us[] = {5000, 1000, 3000, 6000, 7000, 40000, 1};
+    for (unsigned c = 0; c < sizeof ticks_us / sizeof ticks_us[0]; c++) {
+        uint32_t tick = ticks_us[c];
+        memset(&T, 0, sizeof T);
+        memset(T.flash, 0xFF, sizeof T.flash);
+        fw_native_port_ram(&T.np, T.flash, SLOT, tick);
+        assert_int_equal(fw_device_init(&T.dev, &T.np.port), WIRE_ERR_BAD_MAGIC); /* erased slots */
+        double want = 100000.0 / (double)tick + 0.5;
+        uint32_t timeout = want >= 65535.0 ? 65535u : (uint32_t)want;
+        const uint16_t delays[1] = {0};
+        const uint16_t gains[1] = {32768};
+        uint8_t ref[64], rep[260];
+        uint32_t len = make_table(ref, 1, delays, gains, 0, 0, (uint16_t)timeout, 0);
+        put32(ref + 8, tick);
+        reseal(ref, len);
+        uint8_t rq[4] = {0, 0, 0, 255};
+        int n = transact(&T, WIRE_CMD_READ_TABLE, 1, rq, 4, rep);
+        assert_int_equal(n, 3 + (int)len);
+        assert_memory_equal(rep + 3, ref, len);
+        assert_int_equal(fw_table_validate(rep + 3, len, tick), WIRE_ERR_OK);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -409,6 +727,14 @@ int main(void)
         cmocka_unit_test(crc_null_is_empty),
         cmocka_unit_test(null_and_uninitialised_devices),
         cmocka_unit_test(default_api_mode_is_2),
+        cmocka_unit_test(status_reports_every_field),
+        cmocka_unit_test(info_reports_every_field),
+        cmocka_unit_test(largest_table_and_partial_reads),
+        cmocka_unit_test(commit_busy_and_invalid),
+        cmocka_unit_test(tx_take_in_small_pieces),
+        cmocka_unit_test(api_mode_switch_restarts_parser),
+        cmocka_unit_test(one_tap_table_survives_reboot),
+        cmocka_unit_test(default_table_image),
     };
     return cmocka_run_group_tests_name("edges", tests, NULL, NULL);
 }
