@@ -659,6 +659,9 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     p.add_argument("--workdir", type=Path, default=ROOT / "build-mutation",
                    help="where the worker copies and their builds live (default build-mutation/)")
     p.add_argument("--list", action="store_true", help="print the mutants (id, mutation, line) and exit")
+    p.add_argument("--check-equivalents", action="store_true",
+                   help="run only the listed equivalents; exit 1 if any is killed or fails to compile "
+                        "(then it is not equivalent: remove it from the list)")
     p.add_argument("--log", type=Path, default=None, help="also write one line per mutant outcome here")
     p.add_argument("--results", type=Path, default=None, help="write every outcome here (JSON)")
     p.add_argument("--resume", type=Path, default=None, metavar="JSON",
@@ -704,6 +707,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"mutate_c: unknown mutant id(s): {', '.join(i for i in a.only if i not in known)}", file=sys.stderr)
         return EXIT_USAGE
     todo, equiv = select(mutants, equivalents, a)
+    n_selected = len(todo) + len(equiv)
+    if a.check_equivalents:
+        todo, equiv = equiv, []
     if a.list:
         for m in todo:
             print(f"{m.ident}  {m.description}{_nth(m)}    | {m.function}: {m.line_text}")
@@ -793,9 +799,17 @@ def main(argv: Sequence[str] | None = None) -> int:
              "status": r.status,
              "step": r.step, "detail": r.detail, "seconds": round(r.seconds, 2),
              "file_sha1": digests[r.mutant.file]} for r in results]}, indent=1), encoding="utf-8")
-    print(report(results, len(mutants) if not (a.file or a.only) else len(todo) + len(equiv), len(equiv),
-                 bool(a.sample)))
+    if not a.check_equivalents:
+        print(report(results, len(mutants) if not (a.file or a.only) else n_selected, len(equiv),
+                     bool(a.sample)))
     print(f"time: {time.monotonic() - t_start:.0f} s")
+    if a.check_equivalents:
+        wrong = [r for r in results if r.status != "survived"]
+        for r in wrong:
+            print(f"mutate_c: listed as equivalent but {r.status} ({r.step} {r.detail}): {r.mutant.ident}  "
+                  f"{r.mutant.description}    | {r.mutant.function}: {r.mutant.line_text}", file=sys.stderr)
+        print(f"equivalents checked: {len(results)}, survived {len(results) - len(wrong)}, not equivalent {len(wrong)}")
+        return EXIT_BELOW_TARGET if wrong else EXIT_OK
     rate = kill_rate(results)
     if rate is None or rate < a.min_kill_rate:
         print(f"mutate_c: kill rate below the target {a.min_kill_rate:.0f} %", file=sys.stderr)

@@ -712,6 +712,43 @@ static void default_table_image(void **st)
     }
 }
 
+/* A COMMIT whose flash programming fails is answered once with FLASH_ERROR and changes
+ * nothing: no table pending, the table in force stays, also after a reboot. */
+static void commit_flash_error_changes_nothing(void **st)
+{
+    (void)st;
+    tdev_new(&T);
+    const uint16_t delays[2] = {0, 4};
+    const uint16_t gains[2] = {16384, 16384};
+    uint8_t tab[64];
+    uint32_t len = make_table(tab, 2, delays, gains, 0, 0, 50, 3);
+    assert_int_equal(load_via_protocol(&T, tab, len), WIRE_ERR_OK);
+    for (int k = 0; k < 100 && fw_device_pending(&T.dev); k++) {
+        fw_device_tick(&T.dev);
+    }
+    assert_int_equal(fw_device_active_sequence(&T.dev), 3);
+    len = make_table(tab, 2, delays, gains, 0, 0, 50, 4);
+    uint8_t pl[120], req[8], rep[260], f[32], out[600];
+    put16(pl, 0);
+    memcpy(pl + 2, tab, len);
+    assert_int_equal(transact(&T, WIRE_CMD_WRITE_TABLE, 1, pl, 2 + len, rep), WIRE_WRITE_TABLE_REP_SIZE);
+    fw_native_flash_cut_after(&T.np, 0); /* the board dies at the first programmed byte */
+    put16(req, len);
+    put32(req + 2, ref_crc32(tab, len - 4));
+    feed_serial(&T, f, make_frame(f, WIRE_CMD_COMMIT, 2, req, 6));
+    fw_device_poll(&T.dev);
+    assert_int_equal(fw_device_tx_take(&T.dev, out, sizeof out), 6 + 1); /* one reply, status only */
+    assert_int_equal(out[4], WIRE_ERR_FLASH_ERROR);
+    assert_int_equal(fw_device_pending(&T.dev), 0);
+    for (int k = 0; k < 100; k++) {
+        fw_device_tick(&T.dev);
+    }
+    assert_int_equal(fw_device_active_sequence(&T.dev), 3);
+    fw_native_flash_cut_after(&T.np, -1);
+    tdev_boot(&T);
+    assert_int_equal(fw_device_active_sequence(&T.dev), 3);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -735,6 +772,7 @@ int main(void)
         cmocka_unit_test(api_mode_switch_restarts_parser),
         cmocka_unit_test(one_tap_table_survives_reboot),
         cmocka_unit_test(default_table_image),
+        cmocka_unit_test(commit_flash_error_changes_nothing),
     };
     return cmocka_run_group_tests_name("edges", tests, NULL, NULL);
 }
