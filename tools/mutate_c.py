@@ -740,7 +740,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         for w in workers:
             w.sync()
-            w.configure()
+        with ThreadPoolExecutor(jobs) as setup:  # the copies build side by side
+            for f in [setup.submit(w.configure) for w in workers]:
+                f.result()
         workers[0].baseline()
         for w in workers[1:]:
             w.ctest_s, w.pytest_s = workers[0].ctest_s, workers[0].pytest_s
