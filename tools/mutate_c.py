@@ -567,7 +567,7 @@ class Worker:
                 return Result(m, "compile-error", "build", _first_error(out), time.monotonic() - t0)
             if f"{m.file}.o" not in out:
                 raise RuntimeError(f"the build did not recompile {m.file} for {m.ident}:\n{out}")
-            ctest_limit = max(30.0, 10.0 * self.ctest_s)
+            ctest_limit = max(10.0, 20.0 * self.ctest_s)
             rc, out = self._ctest(ctest_limit)
             if rc is None:
                 return Result(m, "killed", "timeout:ctest", "", time.monotonic() - t0)
