@@ -749,6 +749,65 @@ static void commit_flash_error_changes_nothing(void **st)
     assert_int_equal(fw_device_active_sequence(&T.dev), 3);
 }
 
+/* A port that trusts the core: it programs whatever it is asked to, and records the extent. */
+#define SMALL_SLOT 40u
+static uint8_t g_small[2][SMALL_SLOT];
+static uint32_t g_small_extent;
+static int small_erase(void *ctx, unsigned slot)
+{
+    (void)ctx;
+    memset(g_small[slot & 1u], 0xFF, SMALL_SLOT);
+    return 0;
+}
+static int small_program(void *ctx, unsigned slot, uint32_t offset, const uint8_t *data, uint32_t len)
+{
+    (void)ctx;
+    if (offset + len > g_small_extent) {
+        g_small_extent = offset + len;
+    }
+    for (uint32_t i = 0; i < len && offset + i < SMALL_SLOT; i++) {
+        g_small[slot & 1u][offset + i] &= data[i];
+    }
+    return 0;
+}
+static const uint8_t *small_read(void *ctx, unsigned slot)
+{
+    (void)ctx;
+    return g_small[slot & 1u];
+}
+
+/* A table larger than the port's flash slot is refused (FLASH_ERROR) without asking the port
+ * to program past the slot; one that fits is programmed and verified. */
+static void commit_larger_than_slot(void **st)
+{
+    (void)st;
+    static tdev_t t;
+    memset(&t, 0, sizeof t);
+    memset(g_small, 0xFF, sizeof g_small);
+    g_small_extent = 0;
+    fw_port_t p;
+    memset(&p, 0, sizeof p);
+    p.slot_size = SMALL_SLOT;
+    p.flash_erase = small_erase;
+    p.flash_program = small_program;
+    p.flash_read = small_read;
+    p.tick_us = TICK_US;
+    fw_device_init(&t.dev, &p);
+    const uint16_t delays[4] = {0, 2, 4, 6};
+    const uint16_t gains[4] = {8192, 8192, 8192, 8192};
+    uint8_t tab[64];
+    uint32_t len = make_table(tab, 4, delays, gains, 0, 0, 50, 3); /* 44 bytes > 40 */
+    assert_int_equal(load_via_protocol(&t, tab, len), WIRE_ERR_FLASH_ERROR);
+    assert_true(g_small_extent <= SMALL_SLOT);
+    assert_int_equal(fw_device_pending(&t.dev), 0);
+    const uint16_t g3[3] = {16384, 8192, 8192};
+    len = make_table(tab, 3, delays, g3, 0, 0, 50, 4); /* 40 bytes: fits exactly */
+    assert_int_equal(len, SMALL_SLOT);
+    assert_int_equal(load_via_protocol(&t, tab, len), WIRE_ERR_OK);
+    assert_int_equal(g_small_extent, SMALL_SLOT);
+    assert_int_equal(fw_device_pending(&t.dev), 1);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -773,6 +832,7 @@ int main(void)
         cmocka_unit_test(one_tap_table_survives_reboot),
         cmocka_unit_test(default_table_image),
         cmocka_unit_test(commit_flash_error_changes_nothing),
+        cmocka_unit_test(commit_larger_than_slot),
     };
     return cmocka_run_group_tests_name("edges", tests, NULL, NULL);
 }
