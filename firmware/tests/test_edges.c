@@ -696,6 +696,7 @@ static void default_table_image(void **st)
         memset(T.flash, 0xFF, sizeof T.flash);
         fw_native_port_ram(&T.np, T.flash, SLOT, tick);
         assert_int_equal(fw_device_init(&T.dev, &T.np.port), WIRE_ERR_BAD_MAGIC); /* erased slots */
+        assert_int_equal(fw_device_last_error(&T.dev), WIRE_ERR_BAD_MAGIC);
         double want = 100000.0 / (double)tick + 0.5;
         uint32_t timeout = want >= 65535.0 ? 65535u : (uint32_t)want;
         const uint16_t delays[1] = {0};
@@ -808,6 +809,84 @@ static void commit_larger_than_slot(void **st)
     assert_int_equal(fw_device_pending(&t.dev), 1);
 }
 
+/* A port with no services at all (NULL): the default tick, the built-in table, tables in RAM. */
+static void init_without_port(void **st)
+{
+    (void)st;
+    memset(&T, 0, sizeof T);
+    assert_int_equal(fw_device_init(&T.dev, NULL), WIRE_ERR_FLASH_ERROR); /* no flash to load from */
+    uint8_t rep[260];
+    assert_int_equal(transact(&T, WIRE_CMD_INFO, 1, NULL, 0, rep), WIRE_INFO_REP_SIZE);
+    assert_int_equal(rd32(rep + WIRE_INFO_REP_OFF_TICK_US), WIRE_TICK_DEFAULT_PERIOD_US);
+    fw_device_joystick(&T.dev, 777);
+    assert_int_equal(fw_device_tick(&T.dev), 777);
+    assert_int_equal(fw_device_active_slot(&T.dev), 0xFF);
+}
+
+/* Flash slots the port cannot show (flash_read NULL) are skipped: none readable is
+ * FLASH_ERROR with the built-in table; a readable valid one is loaded. */
+static const uint8_t *g_slots[2];
+static const uint8_t *pick_read(void *ctx, unsigned slot)
+{
+    (void)ctx;
+    return slot < 2u ? g_slots[slot] : NULL;
+}
+static void init_skips_unreadable_slots(void **st)
+{
+    (void)st;
+    static fw_device_t dev;
+    fw_port_t p;
+    memset(&p, 0, sizeof p);
+    p.slot_size = SLOT;
+    p.flash_read = pick_read;
+    p.tick_us = TICK_US;
+    g_slots[0] = g_slots[1] = NULL;
+    assert_int_equal(fw_device_init(&dev, &p), WIRE_ERR_FLASH_ERROR);
+    assert_int_equal(fw_device_last_error(&dev), WIRE_ERR_FLASH_ERROR); /* init's result, for STATUS */
+    assert_int_equal(fw_device_active_slot(&dev), 0xFF);
+    static uint8_t img[SLOT];
+    memset(img, 0xFF, sizeof img);
+    const uint16_t delays[1] = {0};
+    const uint16_t gains[1] = {32768};
+    make_table(img, 1, delays, gains, 0, 0, 20, 12);
+    g_slots[1] = img;
+    assert_int_equal(fw_device_init(&dev, &p), WIRE_ERR_OK);
+    assert_int_equal(fw_device_active_slot(&dev), 1);
+    assert_int_equal(fw_device_active_sequence(&dev), 12);
+    /* the same valid table in both slots (not reachable through COMMIT): slot A is kept */
+    g_slots[0] = img;
+    assert_int_equal(fw_device_init(&dev, &p), WIRE_ERR_OK);
+    assert_int_equal(fw_device_active_slot(&dev), 0);
+}
+
+/* A slot smaller than the largest table is never read past its end, even when its header
+ * claims more taps than fit (the image is then rejected by its length). */
+static uint8_t g_tight[2][SMALL_SLOT];
+static const uint8_t *tight_read(void *ctx, unsigned slot)
+{
+    (void)ctx;
+    return g_tight[slot & 1u];
+}
+static void init_reads_only_the_slot(void **st)
+{
+    (void)st;
+    static fw_device_t dev;
+    fw_port_t p;
+    memset(&p, 0, sizeof p);
+    p.slot_size = SMALL_SLOT;
+    p.flash_read = tight_read;
+    p.tick_us = TICK_US;
+    memset(g_tight, 0xFF, sizeof g_tight);
+    const uint16_t delays[4] = {0, 2, 4, 6};
+    const uint16_t gains[4] = {8192, 8192, 8192, 8192};
+    uint8_t tab[64];
+    make_table(tab, 4, delays, gains, 0, 0, 50, 3); /* 44 bytes: claims more than the 40 of a slot */
+    memcpy(g_tight[1], tab, SMALL_SLOT);   /* slot B is last in memory: reading past it is caught */
+    memcpy(g_tight[0], tab, SMALL_SLOT);
+    assert_int_equal(fw_device_init(&dev, &p), WIRE_ERR_BAD_LENGTH);
+    assert_int_equal(fw_device_active_slot(&dev), 0xFF);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -833,6 +912,9 @@ int main(void)
         cmocka_unit_test(default_table_image),
         cmocka_unit_test(commit_flash_error_changes_nothing),
         cmocka_unit_test(commit_larger_than_slot),
+        cmocka_unit_test(init_without_port),
+        cmocka_unit_test(init_skips_unreadable_slots),
+        cmocka_unit_test(init_reads_only_the_slot),
     };
     return cmocka_run_group_tests_name("edges", tests, NULL, NULL);
 }
