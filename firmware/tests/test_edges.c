@@ -887,6 +887,48 @@ static void init_reads_only_the_slot(void **st)
     assert_int_equal(fw_device_active_slot(&dev), 0xFF);
 }
 
+/* Parse a TX byte stream into frames: each must have SYNC, a LEN, a good CRC-16. Returns the count. */
+static uint32_t whole_frames(const uint8_t *b, uint32_t n)
+{
+    uint32_t i = 0, frames = 0;
+    while (i < n) {
+        assert_int_equal(b[i], WIRE_SERIAL_SYNC);
+        uint32_t len = b[i + 1];
+        assert_true(i + len + 4u <= n);
+        assert_int_equal(fw_crc16(b + i + 1, len + 1u), (uint16_t)(b[i + len + 2] | b[i + len + 3] << 8));
+        i += len + 4u;
+        frames++;
+    }
+    return frames;
+}
+
+/* The telemetry queue at its exact limit: a sample frame is queued when the free space is
+ * exactly its size and dropped (counted) when one byte short, never written over unsent bytes. */
+static void telemetry_queue_exact_limit(void **st)
+{
+    (void)st;
+    const uint32_t frame = WIRE_TELEMETRY_SAMPLE_SIZE + 6u;
+    for (uint32_t shortfall = 0; shortfall <= 1u; shortfall++) {
+        tdev_new(&T);
+        uint8_t on[2] = {1, 1}, rep[260];
+        assert_int_equal(transact(&T, WIRE_CMD_TELEMETRY, 1, on, 2, rep), 1);
+        uint32_t fit = FW_TX_TELEM_BYTES / frame;
+        for (uint32_t k = 0; k < fit + 1u; k++) {
+            fw_device_tick(&T.dev);
+        }
+        assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_TELEMETRY_DROPPED), 1);
+        /* take bytes until exactly frame - shortfall bytes are free */
+        uint8_t stream[2 * FW_TX_TELEM_BYTES];
+        uint32_t freed = frame - shortfall - (FW_TX_TELEM_BYTES - fit * frame);
+        uint32_t got = fw_device_tx_take(&T.dev, stream, freed);
+        assert_int_equal(got, freed);
+        fw_device_tick(&T.dev);
+        assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_TELEMETRY_DROPPED), 1u + shortfall);
+        got += fw_device_tx_take(&T.dev, stream + got, sizeof stream - got);
+        assert_int_equal(whole_frames(stream, got), fit + 1u - shortfall);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -915,6 +957,7 @@ int main(void)
         cmocka_unit_test(init_without_port),
         cmocka_unit_test(init_skips_unreadable_slots),
         cmocka_unit_test(init_reads_only_the_slot),
+        cmocka_unit_test(telemetry_queue_exact_limit),
     };
     return cmocka_run_group_tests_name("edges", tests, NULL, NULL);
 }
