@@ -929,6 +929,25 @@ static void telemetry_queue_exact_limit(void **st)
     }
 }
 
+/* A frame once started is sent to its end: a reply queued while a telemetry frame is half
+ * taken comes after that frame, not inside it (replies go first only between frames). */
+static void frames_never_interleave(void **st)
+{
+    (void)st;
+    tdev_new(&T);
+    uint8_t on[2] = {1, 1}, rep[260], f[16], stream[600];
+    assert_int_equal(transact(&T, WIRE_CMD_TELEMETRY, 1, on, 2, rep), 1);
+    fw_device_tick(&T.dev); /* one telemetry frame queued */
+    uint32_t got = fw_device_tx_take(&T.dev, stream, 5);
+    assert_int_equal(got, 5);
+    feed_serial(&T, f, make_frame(f, WIRE_CMD_INFO, 2, NULL, 0));
+    fw_device_poll(&T.dev); /* a reply queued behind the half-sent frame */
+    got += fw_device_tx_take(&T.dev, stream + got, sizeof stream - got);
+    assert_int_equal(whole_frames(stream, got), 2);
+    assert_int_equal(stream[2], WIRE_ASYNC_TELEMETRY_SAMPLE);
+    assert_int_equal(stream[WIRE_TELEMETRY_SAMPLE_SIZE + 6 + 2], WIRE_CMD_INFO | WIRE_SERIAL_REPLY_BIT);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -958,6 +977,7 @@ int main(void)
         cmocka_unit_test(init_skips_unreadable_slots),
         cmocka_unit_test(init_reads_only_the_slot),
         cmocka_unit_test(telemetry_queue_exact_limit),
+        cmocka_unit_test(frames_never_interleave),
     };
     return cmocka_run_group_tests_name("edges", tests, NULL, NULL);
 }
