@@ -948,6 +948,30 @@ static void frames_never_interleave(void **st)
     assert_int_equal(stream[WIRE_TELEMETRY_SAMPLE_SIZE + 6 + 2], WIRE_CMD_INFO | WIRE_SERIAL_REPLY_BIT);
 }
 
+/* The deadband (docs/protocol.md): |input| below deadband_q15 reads as zero, |input| equal to it
+ * passes unchanged, on both sides of zero. */
+static void deadband_boundary(void **st)
+{
+    (void)st;
+    tdev_new(&T);
+    const uint16_t delays[1] = {0};
+    const uint16_t gains[1] = {32768};
+    uint8_t tab[64];
+    uint32_t len = make_table(tab, 1, delays, gains, 0, 100, 50, 2);
+    assert_int_equal(load_via_protocol(&T, tab, len), WIRE_ERR_OK);
+    for (int k = 0; k < 10 && fw_device_pending(&T.dev); k++) {
+        fw_device_tick(&T.dev);
+    }
+    assert_int_equal(fw_device_pending(&T.dev), 0);
+    const int16_t in[] = {100, 99, -99, -100, 0, 1, -1, 32767, -32767};
+    const int16_t want[] = {100, 0, 0, -100, 0, 0, 0, 32767, -32767};
+    for (unsigned i = 0; i < sizeof in / sizeof in[0]; i++) {
+        fw_device_joystick(&T.dev, in[i]);
+        assert_int_equal(fw_device_tick(&T.dev), want[i]);
+        assert_int_equal(fw_device_input(&T.dev), want[i]);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -978,6 +1002,7 @@ int main(void)
         cmocka_unit_test(init_reads_only_the_slot),
         cmocka_unit_test(telemetry_queue_exact_limit),
         cmocka_unit_test(frames_never_interleave),
+        cmocka_unit_test(deadband_boundary),
     };
     return cmocka_run_group_tests_name("edges", tests, NULL, NULL);
 }
