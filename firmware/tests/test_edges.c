@@ -972,6 +972,83 @@ static void deadband_boundary(void **st)
     }
 }
 
+static void load_and_swap(tdev_t *t, const uint8_t *tab, uint32_t len)
+{
+    assert_int_equal(load_via_protocol(t, tab, len), WIRE_ERR_OK);
+    for (int k = 0; k < 3000 && fw_device_pending(&t->dev); k++) {
+        fw_device_tick(&t->dev);
+    }
+    assert_int_equal(fw_device_pending(&t->dev), 0);
+}
+
+/* A table of CRANE_MAX_TAPS taps in force convolves exactly those taps: a held input comes out
+ * exactly (the gains sum to 1.0), whichever table buffer it was loaded into. */
+static void largest_table_output_exact(void **st)
+{
+    (void)st;
+    tdev_new(&T);
+    uint16_t delays[CRANE_MAX_TAPS], gains[CRANE_MAX_TAPS];
+    for (unsigned i = 0; i < CRANE_MAX_TAPS; i++) {
+        delays[i] = (uint16_t)(3 * i);
+        gains[i] = 32768 / CRANE_MAX_TAPS;
+    }
+    uint8_t tab[24 + 4 * CRANE_MAX_TAPS + 4];
+    const uint16_t d2[2] = {0, 1};
+    const uint16_t g2[2] = {16384, 16384};
+    for (uint32_t round = 0; round < 2; round++) {
+        uint32_t len = make_table(tab, 2, d2, g2, 0, 0, 20000, 10 + 2 * round); /* a small one first */
+        load_and_swap(&T, tab, len);
+        len = make_table(tab, CRANE_MAX_TAPS, delays, gains, 0, 0, 20000, 11 + 2 * round);
+        load_and_swap(&T, tab, len);
+        for (int k = 0; k < 3 * CRANE_MAX_TAPS + 5; k++) {
+            fw_device_joystick(&T.dev, 30000);
+            fw_device_tick(&T.dev);
+        }
+        assert_int_equal(fw_device_output(&T.dev), 30000);
+        fw_device_joystick(&T.dev, -30000);
+        for (int k = 0; k < 3 * CRANE_MAX_TAPS + 5; k++) {
+            fw_device_joystick(&T.dev, -30000);
+            fw_device_tick(&T.dev);
+        }
+        assert_int_equal(fw_device_output(&T.dev), -30000);
+        fw_device_joystick(&T.dev, 0);
+        for (int k = 0; k < 3 * CRANE_MAX_TAPS + 5; k++) {
+            fw_device_tick(&T.dev);
+        }
+    }
+}
+
+/* A telemetry sample (docs/protocol.md TELEMETRY_SAMPLE: unasked, SEQ 0) carries the tick, the
+ * state, the accepted input and the output of the tick that queued it. */
+static void telemetry_sample_content(void **st)
+{
+    (void)st;
+    tdev_new(&T);
+    const uint16_t d2[2] = {0, 4};
+    const uint16_t g2[2] = {16384, 16384};
+    uint8_t tab[64], rep[260], out[64];
+    load_and_swap(&T, tab, make_table(tab, 2, d2, g2, 0, 0, 50, 5));
+    uint8_t on[2] = {1, 1};
+    assert_int_equal(transact(&T, WIRE_CMD_TELEMETRY, 1, on, 2, rep), 1);
+    for (int k = 0; k < 12; k++) {
+        fw_device_joystick(&T.dev, (int16_t)(k < 8 ? 1000 * (k + 1) : 0));
+        fw_device_tick(&T.dev);
+        uint32_t got = fw_device_tx_take(&T.dev, out, sizeof out);
+        assert_int_equal(got, WIRE_TELEMETRY_SAMPLE_SIZE + 6u);
+        assert_int_equal(whole_frames(out, got), 1);
+        assert_int_equal(out[2], WIRE_ASYNC_TELEMETRY_SAMPLE);
+        assert_int_equal(out[3], 0); /* SEQ 0 */
+        const uint8_t *p = out + 4;
+        assert_int_equal(rd32(p + WIRE_TELEMETRY_SAMPLE_OFF_TICK), fw_device_ticks(&T.dev) - 1u);
+        assert_int_equal(p[WIRE_TELEMETRY_SAMPLE_OFF_STATE], fw_device_state(&T.dev));
+        assert_int_equal((int16_t)rd16(p + WIRE_TELEMETRY_SAMPLE_OFF_INPUT), fw_device_input(&T.dev));
+        assert_int_equal((int16_t)rd16(p + WIRE_TELEMETRY_SAMPLE_OFF_OUTPUT), fw_device_output(&T.dev));
+        if (k >= 4 && k < 8) {
+            assert_int_not_equal(fw_device_input(&T.dev), fw_device_output(&T.dev)); /* swaps would show */
+        }
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -1003,6 +1080,8 @@ int main(void)
         cmocka_unit_test(telemetry_queue_exact_limit),
         cmocka_unit_test(frames_never_interleave),
         cmocka_unit_test(deadband_boundary),
+        cmocka_unit_test(largest_table_output_exact),
+        cmocka_unit_test(telemetry_sample_content),
     };
     return cmocka_run_group_tests_name("edges", tests, NULL, NULL);
 }
