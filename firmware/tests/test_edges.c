@@ -56,6 +56,11 @@ static void rx_ring_exact_full(void **st)
         assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_SERIAL_DROPPED), round - 1u);
         fw_device_serial_byte(&T.dev, 0x00); /* one past full */
         assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_SERIAL_DROPPED), round);
+        for (unsigned c = 0; c < FW_COUNTER_COUNT; c++) { /* and no other counter */
+            if (c != FW_COUNTER_SERIAL_DROPPED) {
+                assert_int_equal(fw_device_counter(&T.dev, c), 0);
+            }
+        }
         uint32_t replies = 0;
         drain(&T, WIRE_CMD_INFO, &replies, NULL);
         assert_int_equal(replies, frames);
@@ -255,11 +260,18 @@ static void reset_counters_baseline(void **st)
     drain(&T, 0, NULL, NULL);
     assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_SERIAL_DROPPED), 4);
     uint8_t rep[260];
+    assert_int_equal(transact(&T, 0x33, 7, NULL, 0, rep), 1); /* an error ... */
+    assert_int_equal(fw_device_last_error(&T.dev), WIRE_ERR_UNKNOWN_COMMAND);
+    uint8_t off[2] = {0, 1};
+    assert_int_equal(transact(&T, WIRE_CMD_TELEMETRY, 8, off, 2, rep), 1); /* ... stays past an OK */
+    assert_int_equal(rep[0], WIRE_ERR_OK);
+    assert_int_equal(fw_device_last_error(&T.dev), WIRE_ERR_UNKNOWN_COMMAND);
     assert_int_equal(transact(&T, WIRE_CMD_RESET_COUNTERS, 1, NULL, 0, rep), 1);
     assert_int_equal(rep[0], WIRE_ERR_OK);
     for (unsigned c = 0; c < FW_COUNTER_COUNT; c++) {
         assert_int_equal(fw_device_counter(&T.dev, c), 0);
     }
+    assert_int_equal(fw_device_last_error(&T.dev), WIRE_ERR_OK); /* RESET_COUNTERS clears it */
     assert_int_equal(transact(&T, WIRE_CMD_STATUS, 2, NULL, 0, rep), WIRE_STATUS_REP_SIZE);
     const uint8_t *sd = rep + WIRE_STATUS_REP_OFF_SERIAL_DROPPED;
     assert_int_equal(sd[0] | sd[1] << 8 | sd[2] << 16 | (uint32_t)sd[3] << 24, 0);
