@@ -525,6 +525,16 @@ static void info_reports_every_field(void **st)
     assert_int_equal(rd16(rep + WIRE_INFO_REP_OFF_TABLE_MAX_BYTES), 24 + 4 * CRANE_MAX_TAPS + 4);
     assert_int_equal(rep[WIRE_INFO_REP_OFF_CHUNK_MAX_BYTES], WIRE_SERIAL_MAX_PAYLOAD - 2);
     assert_int_equal(rep[WIRE_INFO_REP_OFF_RADIO_API_MODE], 2);
+    /* the board id is the port's (not a constant of the core) */
+    memset(&T, 0, sizeof T);
+    fw_port_t p;
+    memset(&p, 0, sizeof p);
+    p.board = WIRE_BOARD_MPS2_AN385;
+    p.tick_us = 2000;
+    fw_device_init(&T.dev, &p);
+    assert_int_equal(transact(&T, WIRE_CMD_INFO, 2, NULL, 0, rep), WIRE_INFO_REP_SIZE);
+    assert_int_equal(rep[WIRE_INFO_REP_OFF_BOARD], WIRE_BOARD_MPS2_AN385);
+    assert_int_equal(rd32(rep + WIRE_INFO_REP_OFF_TICK_US), 2000);
 }
 
 /* A table of CRANE_MAX_TAPS taps (the largest image) loads and reads back whole; one tap more
