@@ -604,7 +604,15 @@ static void commit_busy_and_invalid(void **st)
     uint8_t pl[120];
     put16(pl, 0);
     memcpy(pl + 2, tab, len);
-    assert_int_equal(transact(&T, WIRE_CMD_WRITE_TABLE, 1, pl, 2 + len, rep), WIRE_WRITE_TABLE_REP_SIZE);
+    assert_int_equal(transact(&T, WIRE_CMD_WRITE_TABLE, 1, pl, 2 + len - 4, rep), WIRE_WRITE_TABLE_REP_SIZE);
+    assert_int_equal(rep[WIRE_WRITE_TABLE_REP_OFF_STATUS], WIRE_ERR_OK); /* the reply echoes the chunk */
+    assert_int_equal(rd16(rep + WIRE_WRITE_TABLE_REP_OFF_OFFSET), 0);
+    assert_int_equal(rep[WIRE_WRITE_TABLE_REP_OFF_LENGTH], len - 4);
+    put16(pl, len - 4); /* a second chunk: offset and length echoed */
+    memcpy(pl + 2, tab + len - 4, 4);
+    assert_int_equal(transact(&T, WIRE_CMD_WRITE_TABLE, 3, pl, 2 + 4, rep), WIRE_WRITE_TABLE_REP_SIZE);
+    assert_int_equal(rd16(rep + WIRE_WRITE_TABLE_REP_OFF_OFFSET), len - 4);
+    assert_int_equal(rep[WIRE_WRITE_TABLE_REP_OFF_LENGTH], 4);
     put16(req, len);
     put32(req + 2, ref_crc32(tab, len - 4));
     uint8_t f[32], out[600];
@@ -843,6 +851,24 @@ static void init_without_port(void **st)
     fw_device_joystick(&T.dev, 777);
     assert_int_equal(fw_device_tick(&T.dev), 777);
     assert_int_equal(fw_device_active_slot(&T.dev), 0xFF);
+    /* no flash: a COMMIT keeps the table in RAM, and it comes into force */
+    fw_device_joystick(&T.dev, 0);
+    for (int k = 0; k < 30; k++) {
+        fw_device_tick(&T.dev);
+    }
+    const uint16_t delays[2] = {0, 2};
+    const uint16_t gains[2] = {16384, 16384};
+    uint8_t tab[64];
+    uint32_t len = make_table(tab, 2, delays, gains, 0, 0, 50, 7);
+    put32(tab + 8, WIRE_TICK_DEFAULT_PERIOD_US);
+    reseal(tab, len);
+    assert_int_equal(load_via_protocol(&T, tab, len), WIRE_ERR_OK);
+    for (int k = 0; k < 10 && fw_device_pending(&T.dev); k++) {
+        fw_device_tick(&T.dev);
+    }
+    assert_int_equal(fw_device_active_sequence(&T.dev), 7);
+    fw_device_joystick(&T.dev, 1000);
+    assert_int_equal(fw_device_tick(&T.dev), 500); /* half the first tap */
 }
 
 /* Flash slots the port cannot show (flash_read NULL) are skipped: none readable is
