@@ -1097,6 +1097,48 @@ static void telemetry_sample_content(void **st)
     }
 }
 
+/* A COMMIT that does not name the staged table (wrong length or CRC) is answered once with
+ * COMMIT_MISMATCH and changes nothing, even when the staged bytes are a valid table; a staged
+ * image too short to hold a CRC is a mismatch, one that holds only a CRC is BAD_LENGTH. */
+static void commit_mismatch_changes_nothing(void **st)
+{
+    (void)st;
+    tdev_new(&T);
+    const uint16_t delays[2] = {0, 4};
+    const uint16_t gains[2] = {16384, 16384};
+    uint8_t tab[64], pl[120], req[8], rep[260], f[32], out[600];
+    uint32_t len = make_table(tab, 2, delays, gains, 0, 0, 50, 3);
+    put16(pl, 0);
+    memcpy(pl + 2, tab, len);
+    assert_int_equal(transact(&T, WIRE_CMD_WRITE_TABLE, 1, pl, 2 + len, rep), WIRE_WRITE_TABLE_REP_SIZE);
+    const uint32_t lens[2] = {len, len - 1};
+    const uint32_t crcs[2] = {ref_crc32(tab, len - 4) ^ 1u, ref_crc32(tab, len - 4)};
+    for (int c = 0; c < 2; c++) {
+        put16(req, lens[c]);
+        put32(req + 2, crcs[c]);
+        feed_serial(&T, f, make_frame(f, WIRE_CMD_COMMIT, (uint8_t)(2 + c), req, 6));
+        for (int k = 0; k < 5; k++) {
+            fw_device_poll(&T.dev);
+            fw_device_tick(&T.dev);
+        }
+        assert_int_equal(fw_device_tx_take(&T.dev, out, sizeof out), 6 + 1); /* one reply, status only */
+        assert_int_equal(out[4], WIRE_ERR_COMMIT_MISMATCH);
+        assert_int_equal(fw_device_pending(&T.dev), 0);
+        assert_int_equal(T.np.flash.programs, 0);
+        assert_int_equal(fw_device_active_slot(&T.dev), 0xFF);
+    }
+    /* 3 bytes staged: too short for a CRC; 4 bytes whose "CRC of nothing" (0) matches: BAD_LENGTH */
+    for (uint32_t n = 3; n <= 4; n++) {
+        put16(pl, 0);
+        memset(pl + 2, 0, n);
+        assert_int_equal(transact(&T, WIRE_CMD_WRITE_TABLE, 4, pl, 2 + n, rep), WIRE_WRITE_TABLE_REP_SIZE);
+        put16(req, n);
+        put32(req + 2, 0);
+        assert_int_equal(transact(&T, WIRE_CMD_COMMIT, 5, req, 6, rep), 1);
+        assert_int_equal(rep[0], n == 3 ? WIRE_ERR_COMMIT_MISMATCH : WIRE_ERR_BAD_LENGTH);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -1130,6 +1172,7 @@ int main(void)
         cmocka_unit_test(deadband_boundary),
         cmocka_unit_test(largest_table_output_exact),
         cmocka_unit_test(telemetry_sample_content),
+        cmocka_unit_test(commit_mismatch_changes_nothing),
     };
     return cmocka_run_group_tests_name("edges", tests, NULL, NULL);
 }
