@@ -1139,6 +1139,84 @@ static void commit_mismatch_changes_nothing(void **st)
     }
 }
 
+/* Every command refuses a payload of the wrong length with BAD_REQUEST (status only); a
+ * WRITE_TABLE chunk of no data is a valid chunk. */
+static void request_lengths(void **st)
+{
+    (void)st;
+    tdev_new(&T);
+    uint8_t pl[16], rep[260];
+    memset(pl, 0, sizeof pl);
+    const struct { uint8_t cmd; uint32_t len; } bad[] = {
+        {WIRE_CMD_INFO, 1}, {WIRE_CMD_READ_TABLE, 3}, {WIRE_CMD_READ_TABLE, 5}, {WIRE_CMD_WRITE_TABLE, 1},
+        {WIRE_CMD_WRITE_TABLE, 0}, {WIRE_CMD_COMMIT, 5}, {WIRE_CMD_COMMIT, 7}, {WIRE_CMD_STATUS, 1},
+        {WIRE_CMD_TELEMETRY, 3}, {WIRE_CMD_JOYSTICK, 1}, {WIRE_CMD_JOYSTICK, 3}, {WIRE_CMD_RESET_COUNTERS, 1},
+    };
+    for (unsigned i = 0; i < sizeof bad / sizeof bad[0]; i++) {
+        assert_int_equal(transact(&T, bad[i].cmd, (uint8_t)i, pl, bad[i].len, rep), 1);
+        assert_int_equal(rep[0], WIRE_ERR_BAD_REQUEST);
+    }
+    put16(pl, 0);
+    assert_int_equal(transact(&T, WIRE_CMD_WRITE_TABLE, 50, pl, 2, rep), WIRE_WRITE_TABLE_REP_SIZE);
+    assert_int_equal(rep[0], WIRE_ERR_OK);
+    assert_int_equal(rep[WIRE_WRITE_TABLE_REP_OFF_LENGTH], 0);
+}
+
+/* A port whose flash work stalls the tick: a COMMIT waits while the net moves, and is answered
+ * FLASH_ERROR once, after FW_FLASH_IDLE_WAIT_US of ticks in motion; other frames wait behind it
+ * and are then served. At rest the same COMMIT runs at once. */
+static void commit_waits_for_rest(void **st)
+{
+    (void)st;
+    memset(&T, 0, sizeof T);
+    memset(T.flash, 0xFF, sizeof T.flash);
+    fw_native_port_ram(&T.np, T.flash, SLOT, TICK_US);
+    T.np.port.flash_stalls_tick = 1u;
+    fw_device_init(&T.dev, &T.np.port);
+    const uint16_t delays[2] = {0, 4};
+    const uint16_t gains[2] = {16384, 16384};
+    uint8_t tab[64], pl[120], req[8], rep[260], f[32], out[600];
+    uint32_t len = make_table(tab, 2, delays, gains, 0, 0, 50, 3);
+    put16(pl, 0);
+    memcpy(pl + 2, tab, len);
+    assert_int_equal(transact(&T, WIRE_CMD_WRITE_TABLE, 1, pl, 2 + len, rep), WIRE_WRITE_TABLE_REP_SIZE);
+    fw_device_joystick(&T.dev, 3000);
+    fw_device_tick(&T.dev);
+    put16(req, len);
+    put32(req + 2, ref_crc32(tab, len - 4));
+    feed_serial(&T, f, make_frame(f, WIRE_CMD_COMMIT, 2, req, 6));
+    feed_serial(&T, f, make_frame(f, WIRE_CMD_INFO, 3, NULL, 0));
+    const uint32_t wait = FW_FLASH_IDLE_WAIT_US / TICK_US;
+    uint32_t commits = 0, infos = 0, at = 0;
+    for (uint32_t k = 0; k < wait + 20u; k++) {
+        fw_device_joystick(&T.dev, 3000); /* in motion all along */
+        fw_device_tick(&T.dev);
+        fw_device_poll(&T.dev);
+        uint32_t got = fw_device_tx_take(&T.dev, out, sizeof out);
+        for (uint32_t i = 0; i < got; i += out[i + 1] + 4u) {
+            if (out[i + 2] == (WIRE_CMD_COMMIT | WIRE_SERIAL_REPLY_BIT)) {
+                commits++;
+                at = k;
+                assert_int_equal(out[i + 4], WIRE_ERR_FLASH_ERROR);
+            }
+            infos += out[i + 2] == (WIRE_CMD_INFO | WIRE_SERIAL_REPLY_BIT);
+        }
+    }
+    assert_int_equal(commits, 1);
+    assert_int_equal(infos, 1);
+    assert_true(at + 2u >= wait && at <= wait + 2u);
+    assert_int_equal(T.np.flash.programs, 0);
+    /* at rest: runs at once */
+    fw_device_joystick(&T.dev, 0);
+    for (int k = 0; k < 20; k++) {
+        fw_device_tick(&T.dev);
+    }
+    assert_int_equal(fw_device_state(&T.dev), WIRE_STATE_QUALIFY);
+    assert_int_equal(transact(&T, WIRE_CMD_COMMIT, 4, req, 6, rep), WIRE_COMMIT_REP_SIZE);
+    assert_int_equal(rep[0], WIRE_ERR_OK);
+    assert_int_equal(T.np.flash.programs, 1);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -1173,6 +1251,8 @@ int main(void)
         cmocka_unit_test(largest_table_output_exact),
         cmocka_unit_test(telemetry_sample_content),
         cmocka_unit_test(commit_mismatch_changes_nothing),
+        cmocka_unit_test(request_lengths),
+        cmocka_unit_test(commit_waits_for_rest),
     };
     return cmocka_run_group_tests_name("edges", tests, NULL, NULL);
 }
