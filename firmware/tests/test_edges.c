@@ -504,6 +504,11 @@ static void status_reports_every_field(void **st)
     assert_int_equal(fw_device_last_error(&T.dev), WIRE_ERR_UNKNOWN_COMMAND);
     assert_int_equal(fw_device_state(&T.dev), WIRE_STATE_SHAPE);
     assert_int_equal(fw_device_output(&T.dev), 1234);
+    /* RESET_COUNTERS starts every one of them (each nonzero here) from zero */
+    assert_int_equal(transact(&T, WIRE_CMD_RESET_COUNTERS, 6, NULL, 0, rep), 1);
+    for (unsigned c = 0; c < FW_COUNTER_COUNT; c++) {
+        assert_int_equal(fw_device_counter(&T.dev, c), 0);
+    }
 }
 
 /* INFO reports the build: protocol and firmware versions, board, limits, tick, radio mode. */
