@@ -1222,6 +1222,36 @@ static void commit_waits_for_rest(void **st)
     assert_int_equal(T.np.flash.programs, 1);
 }
 
+/* A frame is executed when the reply queue has room for the largest reply
+ * (WIRE_SERIAL_MAX_FRAME bytes), exactly: with 258 bytes of replies waiting (254 free) the next
+ * request is answered at once, with 259 waiting it waits for the host to take them. */
+static void reply_queue_room_boundary(void **st)
+{
+    (void)st;
+    for (uint32_t extra = 0; extra <= 1u; extra++) {
+        tdev_new(&T);
+        uint8_t pl[160], rep[260], f[32], out[600];
+        put16(pl, 0);
+        memset(pl + 2, 0x5A, FW_TABLE_MAX_BYTES);
+        assert_int_equal(transact(&T, WIRE_CMD_WRITE_TABLE, 1, pl, 2 + 100, rep), WIRE_WRITE_TABLE_REP_SIZE);
+        put16(pl, 100);
+        assert_int_equal(transact(&T, WIRE_CMD_WRITE_TABLE, 2, pl, 2 + FW_TABLE_MAX_BYTES - 100, rep),
+                         WIRE_WRITE_TABLE_REP_SIZE);
+        /* two READ_TABLE replies of 6 + 3 + n bytes: 165 + 93 (+ 1) = 258 (259) bytes waiting */
+        const uint8_t n1 = FW_TABLE_MAX_BYTES, n2 = (uint8_t)(258u - (9u + FW_TABLE_MAX_BYTES) - 9u + extra);
+        uint8_t rq[4] = {1, 0, 0, n1};
+        feed_serial(&T, f, make_frame(f, WIRE_CMD_READ_TABLE, 3, rq, 4));
+        rq[3] = n2;
+        feed_serial(&T, f, make_frame(f, WIRE_CMD_READ_TABLE, 4, rq, 4));
+        assert_int_equal(fw_device_poll(&T.dev), 2);
+        feed_serial(&T, f, make_frame(f, WIRE_CMD_INFO, 5, NULL, 0));
+        assert_int_equal(fw_device_poll(&T.dev), extra ? 0 : 1);
+        uint32_t got = fw_device_tx_take(&T.dev, out, sizeof out);
+        assert_int_equal(whole_frames(out, got), extra ? 2u : 3u);
+        assert_int_equal(fw_device_poll(&T.dev), extra ? 1 : 0); /* room now */
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -1258,6 +1288,7 @@ int main(void)
         cmocka_unit_test(commit_mismatch_changes_nothing),
         cmocka_unit_test(request_lengths),
         cmocka_unit_test(commit_waits_for_rest),
+        cmocka_unit_test(reply_queue_room_boundary),
     };
     return cmocka_run_group_tests_name("edges", tests, NULL, NULL);
 }
