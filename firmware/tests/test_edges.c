@@ -1252,6 +1252,25 @@ static void reply_queue_room_boundary(void **st)
     }
 }
 
+/* Only RX64 (0x80) and RX16 (0x81) frames carry samples: another frame type with an RX16-shaped
+ * body and a valid joystick payload is dropped and counted. */
+static void radio_other_frame_types_dropped(void **st)
+{
+    (void)st;
+    tdev_new(&T);
+    const uint8_t types[] = {0x82, 0x83, 0x90, 0x00, 0x7F, 0xFF};
+    for (unsigned i = 0; i < sizeof types; i++) {
+        uint8_t d[40], x[100];
+        uint32_t n = make_rx(d, 0, (uint16_t)i, 1111);
+        d[0] = types[i];
+        feed_radio(&T, x, make_xbee(x, d, n, 2));
+        assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_DROPPED), i + 1u);
+        assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_SAMPLES), 0);
+    }
+    fw_device_tick(&T.dev);
+    assert_int_equal(fw_device_input(&T.dev), 0);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -1289,6 +1308,7 @@ int main(void)
         cmocka_unit_test(request_lengths),
         cmocka_unit_test(commit_waits_for_rest),
         cmocka_unit_test(reply_queue_room_boundary),
+        cmocka_unit_test(radio_other_frame_types_dropped),
     };
     return cmocka_run_group_tests_name("edges", tests, NULL, NULL);
 }
