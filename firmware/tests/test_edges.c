@@ -1271,6 +1271,26 @@ static void radio_other_frame_types_dropped(void **st)
     assert_int_equal(fw_device_input(&T.dev), 0);
 }
 
+/* In API mode 2 only a raw 0x7E starts a frame: outside a frame, an escaped 0x7E (0x7D 0x5E) is
+ * noise like any other byte, and the frame body after it is ignored (not a sample, not a drop). */
+static void radio_escaped_delimiter_is_not_a_start(void **st)
+{
+    (void)st;
+    tdev_new(&T);
+    uint8_t d[40], x[100];
+    uint32_t n = make_rx(d, 0, 1, 2222);
+    uint32_t m = make_xbee(x, d, n, 2);
+    fw_device_radio_byte(&T.dev, 0x7D);
+    fw_device_radio_byte(&T.dev, 0x5E);
+    feed_radio(&T, x + 1, m - 1);
+    assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_SAMPLES), 0);
+    assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_DROPPED), 0);
+    feed_radio(&T, x, m); /* the real frame after it */
+    assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_SAMPLES), 1);
+    fw_device_tick(&T.dev);
+    assert_int_equal(fw_device_input(&T.dev), 2222);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -1309,6 +1329,7 @@ int main(void)
         cmocka_unit_test(commit_waits_for_rest),
         cmocka_unit_test(reply_queue_room_boundary),
         cmocka_unit_test(radio_other_frame_types_dropped),
+        cmocka_unit_test(radio_escaped_delimiter_is_not_a_start),
     };
     return cmocka_run_group_tests_name("edges", tests, NULL, NULL);
 }
