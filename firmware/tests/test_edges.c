@@ -1291,6 +1291,51 @@ static void radio_escaped_delimiter_is_not_a_start(void **st)
     assert_int_equal(fw_device_input(&T.dev), 2222);
 }
 
+/* Mode 1 parses frames by their length: a 1-byte and a FW_XBEE_MAX_DATA-byte frame are frames
+ * (dropped whole as no RX frame, even when their data is 0x7E bytes), one byte more is dropped
+ * at its length, and so is a length with a nonzero high byte, whatever follows. */
+static void radio_length_limits(void **st)
+{
+    (void)st;
+    tdev_new(&T);
+    fw_device_set_api_mode(&T.dev, 1);
+    uint8_t d[FW_XBEE_MAX_DATA + 1], x[300], r[40];
+    memset(d, 0x7E, sizeof d);
+    uint32_t m = make_xbee(x, d, 1, 1);
+    feed_radio(&T, x, m);
+    fw_device_radio_byte(&T.dev, 0x00);
+    fw_device_radio_byte(&T.dev, 0x00);
+    assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_DROPPED), 1);
+    m = make_xbee(x, d, FW_XBEE_MAX_DATA, 1);
+    feed_radio(&T, x, m);
+    assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_DROPPED), 2);
+    memset(d, 0x00, sizeof d);
+    m = make_xbee(x, d, FW_XBEE_MAX_DATA + 1, 1);
+    feed_radio(&T, x, m);
+    assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_DROPPED), 3);
+    uint32_t n = make_rx(r, 0, 1, 3333); /* a valid RX16 body behind a length of 0x0100 + n */
+    m = make_xbee(x, r, n, 1);
+    x[1] = 0x01;
+    feed_radio(&T, x, m);
+    assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_DROPPED), 4);
+    assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_SAMPLES), 0);
+    m = make_xbee(x, r, n, 1);
+    feed_radio(&T, x, m);
+    assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_SAMPLES), 1);
+    assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_DROPPED), 4);
+}
+
+/* A table image exactly one header long is judged on its header (its magic first), one byte
+ * shorter is BAD_LENGTH. */
+static void table_header_length(void **st)
+{
+    (void)st;
+    uint8_t h[WIRE_TABLE_HEADER_SIZE];
+    memset(h, 0, sizeof h);
+    assert_int_equal(fw_table_validate(h, WIRE_TABLE_HEADER_SIZE, TICK_US), WIRE_ERR_BAD_MAGIC);
+    assert_int_equal(fw_table_validate(h, WIRE_TABLE_HEADER_SIZE - 1u, TICK_US), WIRE_ERR_BAD_LENGTH);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -1330,6 +1375,8 @@ int main(void)
         cmocka_unit_test(reply_queue_room_boundary),
         cmocka_unit_test(radio_other_frame_types_dropped),
         cmocka_unit_test(radio_escaped_delimiter_is_not_a_start),
+        cmocka_unit_test(radio_length_limits),
+        cmocka_unit_test(table_header_length),
     };
     return cmocka_run_group_tests_name("edges", tests, NULL, NULL);
 }
