@@ -1334,6 +1334,16 @@ static void table_header_length(void **st)
     memset(h, 0, sizeof h);
     assert_int_equal(fw_table_validate(h, WIRE_TABLE_HEADER_SIZE, TICK_US), WIRE_ERR_BAD_MAGIC);
     assert_int_equal(fw_table_validate(h, WIRE_TABLE_HEADER_SIZE - 1u, TICK_US), WIRE_ERR_BAD_LENGTH);
+    /* delays must rise strictly from 0 at every tap, the second one included */
+    uint8_t tab[64];
+    const uint16_t gains[3] = {10000, 10000, 12768};
+    const uint16_t bad[3][3] = {{0, 0, 5}, {0, 5, 5}, {1, 2, 3}};
+    for (int c = 0; c < 3; c++) {
+        uint32_t len = make_table(tab, 3, bad[c], gains, 0, 0, 20, 1);
+        assert_int_equal(fw_table_validate(tab, len, TICK_US), WIRE_ERR_BAD_DELAYS);
+    }
+    const uint16_t good[3] = {0, 1, 2};
+    assert_int_equal(fw_table_validate(tab, make_table(tab, 3, good, gains, 0, 0, 20, 1), TICK_US), WIRE_ERR_OK);
 }
 
 int main(void)
