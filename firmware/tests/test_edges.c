@@ -724,7 +724,7 @@ static void one_tap_table_survives_reboot(void **st)
 static void default_table_image(void **st)
 {
     (void)st;
-    const uint32_t ticks_us[] = {5000, 1000, 3000, 6000, 7000, 40000, 1};
+    const uint32_t ticks_us[] = {5000, 1000, 3000, 6000, 7000, 40000, 1, 250000};
     for (unsigned c = 0; c < sizeof ticks_us / sizeof ticks_us[0]; c++) {
         uint32_t tick = ticks_us[c];
         memset(&T, 0, sizeof T);
@@ -733,7 +733,7 @@ static void default_table_image(void **st)
         assert_int_equal(fw_device_init(&T.dev, &T.np.port), WIRE_ERR_BAD_MAGIC); /* erased slots */
         assert_int_equal(fw_device_last_error(&T.dev), WIRE_ERR_BAD_MAGIC);
         double want = 100000.0 / (double)tick + 0.5;
-        uint32_t timeout = want >= 65535.0 ? 65535u : (uint32_t)want;
+        uint32_t timeout = want >= 65535.0 ? 65535u : want < 1.0 ? 1u : (uint32_t)want; /* 1..65535 ticks */
         const uint16_t delays[1] = {0};
         const uint16_t gains[1] = {32768};
         uint8_t ref[64], rep[260];
@@ -938,6 +938,16 @@ static void init_reads_only_the_slot(void **st)
     memcpy(g_tight[0], tab, SMALL_SLOT);
     assert_int_equal(fw_device_init(&dev, &p), WIRE_ERR_BAD_LENGTH);
     assert_int_equal(fw_device_active_slot(&dev), 0xFF);
+    g_tight[0][4] = 9; /* a wrong layout version is reported as such, whatever the length */
+    assert_int_equal(fw_device_init(&dev, &p), WIRE_ERR_BAD_VERSION);
+    /* slots smaller than a header: nothing read past them */
+    static uint8_t tiny[2][4];
+    memset(tiny, 0xFF, sizeof tiny);
+    g_slots[0] = tiny[0];
+    g_slots[1] = tiny[1];
+    p.flash_read = pick_read;
+    p.slot_size = 4;
+    assert_int_equal(fw_device_init(&dev, &p), WIRE_ERR_BAD_LENGTH);
 }
 
 /* Parse a TX byte stream into frames: each must have SYNC, a LEN, a good CRC-16. Returns the count. */
