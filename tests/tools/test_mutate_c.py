@@ -81,7 +81,7 @@ def test_equivalents_file_is_well_formed():
     eqs = mc.load_equivalents(mc.EQUIVALENTS)
     assert eqs, "the equivalents file is empty or missing"
     assert all(len(e.reason) > 20 for e in eqs)
-    assert len({(e.file, e.function, e.line, e.mutation) for e in eqs}) == len(eqs)  # no duplicates
+    assert len({(e.file, e.function, e.line, e.mutation, e.nth, e.prev) for e in eqs}) == len(eqs)  # no duplicates
     # (that every entry still matches a mutant is checked by every full run: it exits 2 otherwise)
 
 
