@@ -1202,7 +1202,7 @@ static void commit_waits_for_rest(void **st)
     feed_serial(&T, f, make_frame(f, WIRE_CMD_COMMIT, 2, req, 6));
     feed_serial(&T, f, make_frame(f, WIRE_CMD_INFO, 3, NULL, 0));
     const uint32_t wait = FW_FLASH_IDLE_WAIT_US / TICK_US;
-    uint32_t commits = 0, infos = 0, at = 0;
+    uint32_t commits = 0, infos = 0, at = 0, info_at = 0;
     for (uint32_t k = 0; k < wait + 20u; k++) {
         fw_device_joystick(&T.dev, 3000); /* in motion all along */
         fw_device_tick(&T.dev);
@@ -1214,11 +1214,15 @@ static void commit_waits_for_rest(void **st)
                 at = k;
                 assert_int_equal(out[i + 4], WIRE_ERR_FLASH_ERROR);
             }
-            infos += out[i + 2] == (WIRE_CMD_INFO | WIRE_SERIAL_REPLY_BIT);
+            if (out[i + 2] == (WIRE_CMD_INFO | WIRE_SERIAL_REPLY_BIT)) {
+                infos++;
+                info_at = k;
+            }
         }
     }
     assert_int_equal(commits, 1);
     assert_int_equal(infos, 1);
+    assert_int_equal(info_at, at); /* the frame behind it is served in the same poll */
     assert_true(at + 2u >= wait && at <= wait + 2u);
     assert_int_equal(T.np.flash.programs, 0);
     /* at rest: runs at once */
@@ -1356,6 +1360,26 @@ static void table_header_length(void **st)
     assert_int_equal(fw_table_validate(tab, make_table(tab, 3, good, gains, 0, 0, 20, 1), TICK_US), WIRE_ERR_OK);
 }
 
+/* Rounding to nearest, ties up (docs/firmware.md), at the exact boundary: with gains 1 and 32767
+ * the accumulator takes every residue, so acc = 16383 gives 0, acc = 16384 gives 1 and
+ * acc = -16384 gives 0, -16385 gives -1. */
+static void rounding_boundary(void **st)
+{
+    (void)st;
+    tdev_new(&T);
+    const uint16_t delays[2] = {0, 1};
+    const uint16_t gains[2] = {1, 32767};
+    uint8_t tab[64];
+    load_and_swap(&T, tab, make_table(tab, 2, delays, gains, 0, 0, 50, 2));
+    const int16_t x[] = {16383, 0, 16384, 0, -16384, 0, -16385, 0};
+    /* floor((x[n] + 32767 x[n-1] + 2^14) / 2^15), computed apart (exact integers) */
+    const int16_t want[] = {0, 16383, 1, 16384, 0, -16383, -1, -16384};
+    for (unsigned i = 0; i < sizeof x / sizeof x[0]; i++) {
+        fw_device_joystick(&T.dev, x[i]);
+        assert_int_equal(fw_device_tick(&T.dev), want[i]);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -1397,6 +1421,7 @@ int main(void)
         cmocka_unit_test(radio_escaped_delimiter_is_not_a_start),
         cmocka_unit_test(radio_length_limits),
         cmocka_unit_test(table_header_length),
+        cmocka_unit_test(rounding_boundary),
     };
     return cmocka_run_group_tests_name("edges", tests, NULL, NULL);
 }
