@@ -150,6 +150,10 @@ def write_report(out_dir: Path, result: Any, *, crane: Any, design: Any, shaped:
     lines += ["", f"Worst case: {t['worst_cycles']} estimated cycles, {t['worst_instructions']} instructions.",
               "", "## Board counters after the run", ""]
     lines += _md_table(["counter", "value"], [[k, v] for k, v in s["board_status"].items()])
+    lines += ["", f"Overruns: {s['overruns']['text']} (verdict `{s['overruns']['verdict']}`, "
+              "`hil/host_stalls.py`: an emulated board keeps the host's time, so a tick the host "
+              "held up counts as an overrun; the emulator's CPU waits, measured during the move, "
+              "bound how many of them the host can explain)."]
     lines += ["", "## Files", "",
               "- `telemetry.csv`: per tick: tick, state, input and output of the board, output of the native replay",
               "- `response.csv`: the crane model's response to the shaped and the unshaped command",

@@ -51,6 +51,7 @@ from host import joystick_profiles
 from host.device import Device, DeviceError
 from host.emulated import EmulatorError
 from host.wire import STATES
+from hil import host_stalls
 
 TICK_RATE_HZ = 200.0
 STATE_NAMES = {v: k for k, v in STATES.items()}
@@ -329,7 +330,11 @@ def run(args: argparse.Namespace, out: TextIO = sys.stdout, err: TextIO = sys.st
             table = d.encode(sequence)
             tail_s = (d.qualify_ticks + d.last_delay_ticks) / TICK_RATE_HZ + 1.0
             profile = operator_profile(args.full_speed)
-            rec = record_move(dev, profile, radio_port=radio, api_mode=api_mode, tail_s=tail_s, out=out)
+            # The emulator's CPU waits while the move runs say whose the board's overruns are
+            # (hil.host_stalls); record_move resets the counters at its start.
+            with host_stalls.StallMonitor(board.process.pid if board is not None else None,
+                                          1.0 / TICK_RATE_HZ) as monitor:
+                rec = record_move(dev, profile, radio_port=radio, api_mode=api_mode, tail_s=tail_s, out=out)
         if emu is not None:
             rec.link_counters = emu.counters()
     finally:
@@ -338,6 +343,8 @@ def run(args: argparse.Namespace, out: TextIO = sys.stdout, err: TextIO = sys.st
         if board is not None:
             board.close()
 
+    stalls = monitor.result()
+    overruns = host_stalls.attribute_overruns(rec.status.get("overruns"), stalls, emulated=board is not None)
     native_out = replay_native(table, rec.input_q15, api_mode=board_api_mode)
     mismatches = int(np.count_nonzero(native_out != rec.output_q15))
 
@@ -395,6 +402,8 @@ def run(args: argparse.Namespace, out: TextIO = sys.stdout, err: TextIO = sys.st
         "delay_added_s": delay,
         "residual_pct_of_unshaped": residual_pct,
         "board_status": {k: v for k, v in rec.status.items() if k != "frame"},
+        "overruns": overruns,
+        "host_stalls": host_stalls.as_dict(stalls),
         "radio": {"sender": rec.sender_counters, "link": rec.link_counters},
         "timing": {"worst_instructions": timing_rep.get("worst_instructions"),
                    "worst_cycles": timing_rep.get("worst_cycles"),
@@ -459,6 +468,7 @@ def format_summary(res: E2EResult) -> str:
                  f"of {t['budget_cycles']}"))
     rows.append(("board vs native", f"{s['native_replay']['mismatches']} of {s['native_replay']['ticks']} "
                  "samples differ"))
+    rows.append(("overruns", s["overruns"]["text"]))
     width = max(len(k) for k, _ in rows)
     lines = ["", "=" * 72, "Summary", "=" * 72]
     lines += [f"{k:<{width}}  {v}" for k, v in rows]
