@@ -46,10 +46,30 @@ def test_board_output_is_the_exact_convolution_of_its_input(e2e_qemu):
     sh = data["summary"]["shaper"]
     acc = accepted_input(rec["input_q15"], sh["qualify_ticks"])
     ref = reference_output(acc, sh["delays_ticks"], sh["gains_q15"], sh["qualify_ticks"])
-    # the 550-sample move arrived (QEMU ticks in real time; under load some samples merge)
-    assert np.count_nonzero(rec["input_q15"]) > 275
+    # The move arrived, checked without a timing tolerance: samples that fall due while the
+    # board is held up (a loaded host) merge, so how many ticks show input depends on the load;
+    # but every received value is one the profile sent, and the full-speed plateau (0.25 s of
+    # one value) and both ramps came through.
+    profile = e2e_run.operator_profile()
+    got = rec["input_q15"][rec["input_q15"] != 0]
+    assert set(got.tolist()) <= set(profile.tolist())
+    assert got.max() == profile.max()
+    peak = int(np.argmax(got))
+    assert 0 < got[0] < profile.max() and 0 < got[-1] < profile.max() and 0 < peak < got.size - 1
     assert np.array_equal(ref, rec["output_q15"])
     assert np.array_equal(rec["native_output_q15"], rec["output_q15"])
+
+
+def test_overrun_count_is_attributed(e2e_qemu):
+    _, data, out = e2e_qemu
+    s = data["summary"]
+    ov = s["overruns"]
+    assert ov["overruns"] == s["board_status"]["overruns"]
+    # an emulated board keeps the host's time: its waits were measured (hil.host_stalls)
+    assert s["host_stalls"] is not None and ov["verdict"] in ("none", "host", "firmware")
+    assert ov["explainable"] == s["host_stalls"]["explainable_overruns"]
+    assert (ov["verdict"] == "host") == (0 < ov["overruns"] <= ov["explainable"])
+    assert ov["text"] in (out / "README.md").read_text()
 
 
 def test_unshaped_reference_matches_the_errata(e2e_qemu):

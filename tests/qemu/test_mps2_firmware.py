@@ -11,6 +11,7 @@ import time
 
 import pytest
 
+from hil.host_stalls import StallMonitor
 from host import table, wire
 
 pytestmark = pytest.mark.qemu
@@ -154,20 +155,29 @@ def test_info_reports_the_board(board) -> None:
 
 
 def test_status_ticks_advance_at_5_ms(board) -> None:
-    t0 = time.monotonic()
-    first = board.request("STATUS")
-    t1 = time.monotonic()
-    time.sleep(0.6)
-    t2 = time.monotonic()
-    second = board.request("STATUS")
-    t3 = time.monotonic()
+    with StallMonitor(board.process.pid, TICK_S) as monitor:
+        t0 = time.monotonic()
+        first = board.request("STATUS")
+        t1 = time.monotonic()
+        time.sleep(0.6)
+        t2 = time.monotonic()
+        second = board.request("STATUS")
+        t3 = time.monotonic()
+    stalls = monitor.result()
+    assert stalls is not None, "the emulator's CPU waits could not be read (/proc/PID/task/*/schedstat)"
     assert first["active_slot"] == 0xFF  # erased slots: the built-in table
     assert wire.STATE_NAMES[second["state"]] == "QUALIFY"
     delta = second["tick"] - first["tick"]
-    # The two device reads happened within [t2 - t1, t3 - t0] of each other. QEMU's clock
-    # follows the host's: a loaded host may deliver ticks late, never early.
-    assert delta <= (t3 - t0) / TICK_S * 1.02 + 1, f"{delta} ticks in at most {t3 - t0:.3f} s"
-    assert delta >= 0.5 * (t2 - t1) / TICK_S, f"{delta} ticks in at least {t2 - t1:.3f} s"
+    # The two device reads happened within [t2 - t1, t3 - t0] of each other, and QEMU's virtual
+    # clock is the host clock (no -icount): at most one tick per 5 ms of that, plus the tick in
+    # progress at the first read.
+    assert delta <= (t3 - t0) / TICK_S + 1, f"{delta} ticks in at most {t3 - t0:.3f} s"
+    # Fewer only by the ticks the host made QEMU lose: SysTicks that fall due while QEMU waits
+    # for a CPU merge into one, so a wait of w loses at most w / 5 ms of them. The bound uses
+    # the measured waits of all QEMU's threads (summed: looser than the truth), not a guess.
+    lost_max = stalls.wait_s / TICK_S
+    assert delta >= (t2 - t1) / TICK_S - lost_max - 1, (
+        f"{delta} ticks in at least {t2 - t1:.3f} s, QEMU waited {stalls.wait_s:.3f} s for a CPU")
 
 
 def test_malformed_frames_are_dropped_and_counted(board) -> None:
@@ -183,16 +193,31 @@ def test_malformed_frames_are_dropped_and_counted(board) -> None:
 
 def test_joystick_input_shows_in_telemetry(board) -> None:
     assert board.request("TELEMETRY", enable=1, decimation=1)["status"] == wire.ERRORS["OK"]
-    end = time.monotonic() + 0.5
-    while time.monotonic() < end:
-        assert board.request("JOYSTICK", value=10000)["status"] == wire.ERRORS["OK"]
-        board.collect(0.02)
-    collect_until_stopped(board)  # the 100 ms link watchdog zeroes the input
+    sent: list[tuple[float, float]] = []  # per JOYSTICK: host time before the request, after the reply
+    with StallMonitor(board.process.pid, TICK_S) as monitor:
+        end = time.monotonic() + 0.5
+        while time.monotonic() < end:
+            before = time.monotonic()
+            assert board.request("JOYSTICK", value=10000)["status"] == wire.ERRORS["OK"]
+            sent.append((before, time.monotonic()))
+            board.collect(0.02)
+        collect_until_stopped(board)  # the 100 ms link watchdog zeroes the input
+    stalls = monitor.result()
+    assert stalls is not None, "the emulator's CPU waits could not be read (/proc/PID/task/*/schedstat)"
     status = board.request("STATUS")
     board.request("TELEMETRY", enable=0, decimation=1)
     samples = board.telemetry
     moving = [s for s in samples if s["input"] == 10000]
-    assert len(moving) >= 40, f"only {len(moving)} samples with the joystick input"
+    # How many ticks must show the input, derived from what happened: sample k reached the board
+    # within [before_k, after_k], so at least before_{k+1} - after_k before sample k+1; the board
+    # holds a sample for the default table's link timeout (100 ms = 20 ticks) and runs at least
+    # floor(gap / 5 ms) ticks in a gap, fewer only by the ticks lost while QEMU waited for a CPU
+    # (at most its measured wait / 5 ms).
+    hold_ticks = 20
+    gaps_s = [max(0.0, b1 - a0) for (_, a0), (b1, _) in zip(sent, sent[1:])]
+    want = sum(min(int(g / TICK_S), hold_ticks) for g in gaps_s) + hold_ticks - stalls.wait_s / TICK_S
+    assert len(moving) >= want, (f"only {len(moving)} samples with the joystick input, at least {want:.1f} "
+                                 f"expected ({len(sent)} JOYSTICKs, QEMU waited {stalls.wait_s:.3f} s)")
     assert all(s["output"] == s["input"] for s in samples), "default table: output must equal input"
     ticks = [s["tick"] for s in samples]
     assert ticks == list(range(ticks[0], ticks[0] + len(ticks))), "telemetry must have no gaps"
@@ -260,30 +285,51 @@ def test_xbee_frames_on_uart1_move_the_output(board) -> None:
     commit_table(board, table.encode_table([0], [32768], qualify_ticks=0, link_timeout_ticks=60, sequence=3))
     board.request("RESET_COUNTERS")
     value = 0x137D  # little-endian bytes 0x7D 0x13: both need API-mode-2 escapes
+    # The watchdog trips after 60 ticks without a sample. QEMU's clock is the host's, so in a
+    # host gap of g seconds the board runs at most g / 5 ms + 1 ticks: a gap shorter than
+    # (60 - 1) ticks between two frames cannot trip it; a longer one (a host that held this test
+    # up) may. `may_trip` counts those, so the expected link losses come from what happened.
+    trip_s = (60 - 1) * TICK_S
+    writes: list[float] = []
+
+    def may_trip(until: float) -> int:
+        times = writes + [until]
+        return sum(1 for a, b in zip(times, times[1:]) if b - a >= trip_s)
+
     seq = 0
     end = time.monotonic() + 0.4
     while time.monotonic() < end:
         seq += 1
         board.radio.write(rx16(seq, value))
+        writes.append(time.monotonic())
         time.sleep(0.02)
     status = board.request("STATUS")
-    assert (status["input"], status["output"]) == (value, value)
+    if may_trip(time.monotonic()) == 0:
+        assert (status["input"], status["output"]) == (value, value)
+    else:
+        assert (status["input"], status["output"]) in ((value, value), (0, 0))
     assert status["radio_dropped"] == 0 and status["radio_seq_gaps"] == 0
 
     board.radio.write(rx16(seq + 1, value, corrupt_checksum=True))  # dropped
     seq += 6  # a jump: seq+1 .. seq+5 never arrive as valid samples
     board.radio.write(rx16(seq, value))
+    writes.append(time.monotonic())
     end = time.monotonic() + 0.3
     while time.monotonic() < end:
         seq += 1
         board.radio.write(rx64(seq, -12000))
+        writes.append(time.monotonic())
         time.sleep(0.02)
     status = board.request("STATUS")
-    assert (status["input"], status["output"]) == (-12000, -12000)
+    if may_trip(time.monotonic()) == 0:
+        assert (status["input"], status["output"]) == (-12000, -12000)
+    else:
+        assert (status["input"], status["output"]) in ((-12000, -12000), (0, 0))
     assert status["radio_dropped"] == 1
     assert status["radio_seq_gaps"] == 1
 
     # No radio: the 300 ms watchdog stops the crane.
     status = wait_status(board, lambda st: (st["input"], st["output"]) == (0, 0))
     assert (status["input"], status["output"]) == (0, 0)
-    assert status["link_losses"] == 1
+    # one loss at the end, plus at most one per host gap long enough to trip the watchdog
+    assert 1 <= status["link_losses"] <= 1 + may_trip(writes[-1])
