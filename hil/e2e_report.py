@@ -128,8 +128,9 @@ def write_report(out_dir: Path, result: Any, *, crane: Any, design: Any, shaped:
     lines += ["", "![sensitivity](sensitivity.png)", "", "## Response", ""]
     lines += ["Unshaped: the operator's trapezoid straight to the servo (the errata's reference, "
               "about 15.1 and 23.6 deg). As received: the input the board got over the radio, with "
-              "the link's timing jitter, straight to the servo; the shaped residual is given as a "
-              "share of this one, since the shaper filtered exactly that input.", ""]
+              "the link's timing jitter, minus the runs shorter than the qualify time (which the "
+              "board zeroes), straight to the servo; the shaped residual is given as a share of "
+              "this one, since the shaper filtered exactly that input.", ""]
     lines += _md_table(["link", "unshaped peak / residual (deg)", "as received peak / residual (deg)",
                         "shaped peak / residual (deg)", "shaped residual (% of as received)"],
                        [[i + 1, f"{s['unshaped']['peak_deg'][i]:.2f} / {s['unshaped']['residual_deg'][i]:.2f}",

@@ -345,6 +345,8 @@ def run(args: argparse.Namespace, out: TextIO = sys.stdout, err: TextIO = sys.st
 
     stalls = monitor.result()
     overruns = host_stalls.attribute_overruns(rec.status.get("overruns"), stalls, emulated=board is not None)
+    from hil.firmware import accepted_input
+
     native_out = replay_native(table, rec.input_q15, api_mode=board_api_mode)
     mismatches = int(np.count_nonzero(native_out != rec.output_q15))
 
@@ -352,10 +354,13 @@ def run(args: argparse.Namespace, out: TextIO = sys.stdout, err: TextIO = sys.st
     #  shaped   = the board's recorded output, tick by tick;
     #  unshaped = the operator's samples straight to the servo (the paper's trapezoid exactly),
     #             the reference the errata's 15.1 / 23.6 deg are for;
-    #  received = the input as the board received it over the radio (with the emulated link's
-    #             timing jitter: a sample late or twice), straight to the servo: the unshaped run
-    #             of exactly the input the shaper filtered, so the residual ratio measures the
-    #             shaper, not the link.
+    #  received = the input as the board accepted it from the radio (with the emulated link's
+    #             timing jitter: a sample late or twice; minus the runs shorter than the qualify
+    #             time, which the board zeroes: a tap, or the start of a move that a link dropout
+    #             broke off, as a loaded host can make happen), straight to the servo: the unshaped
+    #             run of exactly the input the shaper filtered, so the residual ratio measures the
+    #             shaper, not the link. (With the raw received input, a dropout 60 ticks into the
+    #             move took a 3.0 % ratio to 5.1 %; with the accepted input 3.6 %.)
     # Time 0 of every run is the first tick with input (the board's output is zero before).
     nz_in = np.flatnonzero(rec.input_q15)
     start = int(nz_in[0]) if nz_in.size else 0
@@ -366,7 +371,7 @@ def run(args: argparse.Namespace, out: TextIO = sys.stdout, err: TextIO = sys.st
     n = int(max(rec.output_q15.size - start, move_ticks + round(tail_s * TICK_RATE_HZ)))
     shaped_cmd = _pad(rec.output_q15[start:], n)
     unshaped_cmd = _pad(profile[np.flatnonzero(profile)[0]:], n)
-    received_cmd = _pad(rec.input_q15[start:], n)
+    received_cmd = _pad(accepted_input(rec.input_q15, d.qualify_ticks)[start:].astype(np.int16), n)
     nz_out = np.flatnonzero(rec.output_q15)
     delay = {"start_s": (int(nz_out[0]) - start) / TICK_RATE_HZ if nz_out.size else None,
              "end_s": (int(nz_out[-1]) - int(nz_in[-1])) / TICK_RATE_HZ if nz_out.size and nz_in.size else None}
