@@ -331,9 +331,11 @@ def run(args: argparse.Namespace, out: TextIO = sys.stdout, err: TextIO = sys.st
             tail_s = (d.qualify_ticks + d.last_delay_ticks) / TICK_RATE_HZ + 1.0
             profile = operator_profile(args.full_speed)
             # The emulator's CPU waits while the move runs say whose the board's overruns are
-            # (hil.host_stalls); record_move resets the counters at its start.
+            # (hil.host_stalls); record_move resets the counters at its start. Sampled every 4
+            # ticks, not every tick: the monitor shares this process with the joystick sender
+            # and the link emulator, whose own lateness breaks the radio link on a busy host.
             with host_stalls.StallMonitor(board.process.pid if board is not None else None,
-                                          1.0 / TICK_RATE_HZ) as monitor:
+                                          1.0 / TICK_RATE_HZ, interval_s=4.0 / TICK_RATE_HZ) as monitor:
                 rec = record_move(dev, profile, radio_port=radio, api_mode=api_mode, tail_s=tail_s, out=out)
         if emu is not None:
             rec.link_counters = emu.counters()
