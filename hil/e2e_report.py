@@ -129,8 +129,9 @@ def write_report(out_dir: Path, result: Any, *, crane: Any, design: Any, shaped:
     lines += ["", "![sensitivity](sensitivity.png)", "", "## Response", ""]
     lines += ["Unshaped: the operator's trapezoid straight to the servo (the errata's reference, "
               "about 15.1 and 23.6 deg). As received: the input the board got over the radio, with "
-              "the link's timing jitter, straight to the servo; the shaped residual is given as a "
-              "share of this one, since the shaper filtered exactly that input.", ""]
+              "the link's timing jitter, minus the runs shorter than the qualify time (which the "
+              "board zeroes), straight to the servo; the shaped residual is given as a share of "
+              "this one, since the shaper filtered exactly that input.", ""]
     lines += _md_table(["link", "unshaped peak / residual (deg)", "as received peak / residual (deg)",
                         "shaped peak / residual (deg)", "shaped residual (% of as received)"],
                        [[i + 1, f"{s['unshaped']['peak_deg'][i]:.2f} / {s['unshaped']['residual_deg'][i]:.2f}",
@@ -151,6 +152,10 @@ def write_report(out_dir: Path, result: Any, *, crane: Any, design: Any, shaped:
     lines += ["", f"Worst case: {t['worst_cycles']} estimated cycles, {t['worst_instructions']} instructions.",
               "", "## Board counters after the run", ""]
     lines += _md_table(["counter", "value"], [[k, v] for k, v in s["board_status"].items()])
+    lines += ["", f"Overruns: {s['overruns']['text']} (verdict `{s['overruns']['verdict']}`, "
+              "`hil/host_stalls.py`: an emulated board keeps the host's time, so a tick the host "
+              "held up counts as an overrun; the emulator's CPU waits, measured during the move, "
+              "bound how many of them the host can explain)."]
     lines += ["", "## Files", "",
               "- `telemetry.csv`: per tick: tick, state, input and output of the board, output of the native replay",
               "- `response.csv`: the crane model's response to the shaped and the unshaped command",

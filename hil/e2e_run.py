@@ -60,6 +60,7 @@ from host.device import Device, DeviceError
 from host.emulated import EmulatorError
 from host.flash import FlashError, flash_device
 from host.wire import BOARD_FACTS, STATE_NAMES, STATES
+from hil import host_stalls
 
 #: Ticks per second of the board the main job runs on (QEMU mps2-an385, wire.json boards).
 TICK_RATE_HZ: float = 1e6 / BOARD_FACTS["MPS2_AN385"].tick_us
@@ -297,6 +298,8 @@ class BoardRun:
     profile: np.ndarray
     tail_s: float
     rec: Recording
+    overruns: dict[str, Any]
+    stalls: Any  # hil.host_stalls.HostStalls | None
 
 
 @dataclass
@@ -405,7 +408,13 @@ def on_board(args: argparse.Namespace, spec: DesignSpec, out: TextIO, err: TextI
             d, sequence, table = flash_phase(dev, info, spec, out, err)
             tail_s = (d.qualify_ticks + d.last_delay_ticks) / TICK_RATE_HZ + 1.0
             profile = operator_profile(args.full_speed_mps)
-            rec = record_move(dev, profile, radio_port=radio, api_mode=api_mode, tail_s=tail_s, out=out)
+            # The emulator's CPU waits while the move runs say whose the board's overruns are
+            # (hil.host_stalls); record_move resets the counters at its start. Sampled every 4
+            # ticks, not every tick: the monitor shares this process with the joystick sender
+            # and the link emulator, whose own lateness breaks the radio link on a busy host.
+            with host_stalls.StallMonitor(board.process.pid if board is not None else None,
+                                          1.0 / TICK_RATE_HZ, interval_s=4.0 / TICK_RATE_HZ) as monitor:
+                rec = record_move(dev, profile, radio_port=radio, api_mode=api_mode, tail_s=tail_s, out=out)
         if emu is not None:
             rec.link_counters = emu.counters()
     finally:
@@ -413,8 +422,11 @@ def on_board(args: argparse.Namespace, spec: DesignSpec, out: TextIO, err: TextI
             emu.stop()
         if board is not None:
             board.close()
+    stalls = monitor.result()
+    overruns = host_stalls.attribute_overruns(rec.status.get("overruns"), stalls, emulated=board is not None)
     return BoardRun(design=d, sequence=sequence, table=table, board_name=board_name,
-                    board_api_mode=board_api_mode, profile=profile, tail_s=tail_s, rec=rec)
+                    board_api_mode=board_api_mode, profile=profile, tail_s=tail_s, rec=rec,
+                    overruns=overruns, stalls=stalls)
 
 
 def replay_phase(br: BoardRun) -> tuple[np.ndarray, int]:
@@ -426,15 +438,18 @@ def replay_phase(br: BoardRun) -> tuple[np.ndarray, int]:
 
 
 def simulate_crane(crane: Any, rec: Recording, profile: np.ndarray, tail_s: float,
-                   full_speed_mps: float) -> CraneRuns:
+                   full_speed_mps: float, qualify_ticks: int) -> CraneRuns:
     """Phase 6, simulate: the multibody crane from rest, over the same number of ticks.
 
     ``shaped`` = the board's recorded output, tick by tick; ``unshaped`` = the operator's
     samples straight to the servo (the paper's trapezoid exactly), the reference the
-    errata's 15.1 / 23.6 deg are for; ``received`` = the input as the board received it
-    over the radio (with the emulated link's timing jitter: a sample late or twice),
-    straight to the servo: the unshaped run of exactly the input the shaper filtered, so
-    the residual ratio measures the shaper, not the link. Time 0 of every run is the
+    errata's 15.1 / 23.6 deg are for; ``received`` = the input as the board accepted it
+    from the radio (with the emulated link's timing jitter: a sample late or twice; minus
+    the runs shorter than ``qualify_ticks``, which the board zeroes: a tap, or the start of
+    a move that a link dropout broke off, as a loaded host can make happen), straight to
+    the servo: the unshaped run of exactly the input the shaper filtered, so the residual
+    ratio measures the shaper, not the link (with the raw received input, a dropout 60
+    ticks into the move took a 3.0 % ratio to 5.1 %; with the accepted input 3.6 %). Time 0 of every run is the
     first tick with input (the board's output is zero before); the runs cover the move and
     the ``tail_s`` seconds the recording was meant to hold, or the recording if longer.
     """
@@ -447,7 +462,9 @@ def simulate_crane(crane: Any, rec: Recording, profile: np.ndarray, tail_s: floa
     n = int(max(rec.output_q15.size - start, move_ticks + round(tail_s * TICK_RATE_HZ)))
     shaped_cmd = _pad(rec.output_q15[start:], n)
     unshaped_cmd = _pad(profile[np.flatnonzero(profile)[0]:], n)
-    received_cmd = _pad(rec.input_q15[start:], n)
+    from hil.firmware import accepted_input
+
+    received_cmd = _pad(accepted_input(rec.input_q15, qualify_ticks)[start:].astype(np.int16), n)
     nz_out = np.flatnonzero(rec.output_q15)
     delay = {"start_s": (int(nz_out[0]) - start) / TICK_RATE_HZ if nz_out.size else None,
              "end_s": (int(nz_out[-1]) - int(nz_in[-1])) / TICK_RATE_HZ if nz_out.size and nz_in.size else None}
@@ -498,6 +515,8 @@ def summarize(args: argparse.Namespace, modes: Any, br: BoardRun, native_out: np
         "delay_added_s": c.delay,
         "residual_pct_of_unshaped": c.residual_pct,
         "board_status": {k: v for k, v in rec.status.items() if k != "frame"},
+        "overruns": br.overruns,
+        "host_stalls": host_stalls.as_dict(br.stalls),
         "radio": {"sender": rec.sender_counters, "link": rec.link_counters},
         "timing": {"worst_instructions": timing_rep.get("worst_instructions"),
                    "worst_cycles": timing_rep.get("worst_cycles"),
@@ -564,7 +583,7 @@ def run(args: argparse.Namespace, out: TextIO = sys.stdout, err: TextIO = sys.st
     crane, modes, spec = design_phase(args)
     br = on_board(args, spec, out, err)
     native_out, mismatches = replay_phase(br)
-    c = simulate_crane(crane, br.rec, br.profile, br.tail_s, args.full_speed_mps)
+    c = simulate_crane(crane, br.rec, br.profile, br.tail_s, args.full_speed_mps, br.design.qualify_ticks)
     timing_rep = timing_phase(br.table)
     summary = summarize(args, modes, br, native_out, mismatches, c, timing_rep)
     checks = check_run(summary, br.rec, native_out, mismatches, c.residual_pct)
@@ -597,6 +616,7 @@ def format_summary(res: E2EResult) -> str:
                  f"of {t['budget_cycles']}"))
     rows.append(("board vs native", f"{s['native_replay']['mismatches']} of {s['native_replay']['ticks']} "
                  "samples differ"))
+    rows.append(("overruns", s["overruns"]["text"]))
     width = max(len(k) for k, _ in rows)
     lines = ["", "=" * 72, "Summary", "=" * 72]
     lines += [f"{k:<{width}}  {v}" for k, v in rows]
