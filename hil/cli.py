@@ -1,6 +1,6 @@
 """Command line of the HIL: ``python -m hil run|suite|timing|design``.
 
-``python -m hil run SCENARIO [--shaper FILE.json] [--paper] [--json] [-o DIR]``
+``python -m hil run SCENARIO [--crane FILE | --preset NAME] [--shaper FILE.json] [--paper] [--json] [-o DIR]``
     One scenario (name in hil/scenarios/ or a TOML path): the unshaped run,
     the project's shaper (or FILE.json, a ``Shaper.to_json`` file), optionally
     the paper's convolved ZVD(1.1 Hz)*ZVD(2.4 Hz) (``--paper``); writes one
@@ -139,9 +139,25 @@ def cmd_run(args) -> int:
     from hil.scenarios import load_scenario
 
     sc = load_scenario(args.scenario)
+    if args.crane or args.preset:
+        from dataclasses import replace
+
+        from crane_shaper.crane_args import load_crane_source
+
+        load_crane_source(args.crane, args.preset, default_preset=None)   # a bad crane: one line
+        crane_file = Path(args.crane) if args.crane and Path(args.crane).is_file() else None
+        crane = replace(sc.crane, file=crane_file,
+                        preset=args.preset or (args.crane if crane_file is None else sc.crane.preset))
+        sc = sc.with_changes(crane=crane)
     design = design_from_json(args.shaper) if args.shaper else None
     extra = [paper_design()] if args.paper else []
-    res = run_scenario(sc, design=design, extra=extra)
+    try:
+        res = run_scenario(sc, design=design, extra=extra)
+    except RuntimeError as exc:
+        if "refused" not in str(exc):
+            raise
+        raise ValueError(f"the firmware refused the table for {sc.crane.label}: {exc} (a shaper "
+                         "longer than the firmware's input ring; see docs/crane-file.md)") from None
     outdir = Path(args.output) if args.output else Path("hil-out") / sc.name
     doc = _write_outputs(res, outdir)
     if args.json:
@@ -228,6 +244,10 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="cmd", required=True)
     r = sub.add_parser("run", help="run one scenario")
     r.add_argument("scenario", help="scenario name (hil/scenarios/*.toml) or TOML path")
+    from crane_shaper.crane_args import add_crane_arguments
+
+    add_crane_arguments(r, default_preset=None,
+                        what="run with this crane instead of the scenario's (design, nominal crane)")
     r.add_argument("--shaper", help="a Shaper JSON file to use instead of the project's design")
     r.add_argument("--paper", action="store_true", help="also run the paper's ZVD*ZVD shaper")
     r.add_argument("--json", action="store_true", help="print the metrics as JSON")

@@ -104,13 +104,11 @@ class ScenarioResult:
 
 
 def real_crane(scenario: Scenario):
-    """The crane under the trolley: the scenario's preset with its modes moved by
+    """The crane under the trolley: the scenario's preset or crane file with its modes moved by
     ``crane.mode_scale`` (every length scaled by ``1/mode_scale^2``, inertias by its
     square, joint damping by its 1.5 power so damping ratios stay; the servo and full
     speed from the scenario where given)."""
-    from plant import preset
-
-    base = preset(scenario.crane.preset)
+    base = scenario.crane.load()
     s = 1.0 / scenario.crane.mode_scale ** 2
     crane = base
     if s != 1.0:
@@ -124,10 +122,8 @@ def real_crane(scenario: Scenario):
 
 
 def nominal_crane(scenario: Scenario):
-    """The crane the shaper is designed for: the scenario's preset, unchanged."""
-    from plant import preset
-
-    return preset(scenario.crane.preset)
+    """The crane the shaper is designed for: the scenario's preset or crane file, unchanged."""
+    return scenario.crane.load()
 
 
 def full_speed_mps(scenario: Scenario) -> float:

@@ -51,8 +51,9 @@ import numpy as np
 from crane_shaper import add_version_argument
 from crane_shaper.build import BuildError
 from host import joystick_profiles
-from host.design import (DEFAULT_CRANE, DEFAULT_CRANE_INSENSITIVITY, DEFAULT_MAX_AMPLITUDE_DEG, Design,
-                         DesignSpec, TableTooLarge, check_fits, design, limits_from_info, resolve_crane,
+from crane_shaper.crane_args import add_crane_arguments, crane_from_args
+from host.design import (DEFAULT_CRANE, DEFAULT_INSENSITIVITY, DEFAULT_MAX_AMPLITUDE_DEG, Design,
+                         DesignSpec, TableTooLarge, check_fits, design, limits_from_info,
                          spec_for_crane)
 from host.design import summary as design_summary
 from host.device import Device, DeviceError
@@ -252,11 +253,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--radio", default=None,
                    help="a real XBee module's serial port for the joystick samples (real board); "
                         "emulated boards use the link emulator")
-    p.add_argument("--crane", default=DEFAULT_CRANE, help="plant preset or crane TOML file (default fmi)")
-    p.add_argument("--insensitivity", type=float, default=DEFAULT_CRANE_INSENSITIVITY,
-                   help="widen each mode's amplitude band to [(1-I/2) low, (1+I/2) high] (default 0.4)")
+    add_crane_arguments(p, default_preset=DEFAULT_CRANE, what="the crane to design for and simulate")
+    p.add_argument("--insensitivity", type=float, default=DEFAULT_INSENSITIVITY,
+                   help="widen each mode's amplitude band to [(1-I/2) low, (1+I/2) high] "
+                        f"(default {DEFAULT_INSENSITIVITY:g}, the design default of host.design)")
     p.add_argument("--max-amplitude-deg", type=float, default=DEFAULT_MAX_AMPLITUDE_DEG,
-                   help="largest swing the amplitude bands cover, deg (default 25)")
+                   help="largest swing the amplitude bands cover, deg "
+                        f"(default {DEFAULT_MAX_AMPLITUDE_DEG:g}, the design default of host.design)")
     p.add_argument("--full-speed", type=float, default=1.0, help="trolley speed at full joystick, m/s")
     p.add_argument("--seed", type=int, default=1, help="seed of the radio channel model")
     p.add_argument("--loss", type=float, default=0.0, help="random frame loss of the radio channel (0..1)")
@@ -329,9 +332,9 @@ def design_phase(args: argparse.Namespace) -> tuple[Any, Any, DesignSpec]:
     Returns (crane, modes, spec); ValueError for a bad crane or parameter."""
     import plant
 
-    crane, _ = resolve_crane(args.crane)
+    crane, _ = crane_from_args(args)
     modes = plant.linear_modes(crane)
-    spec = spec_for_crane(args.crane, insensitivity=args.insensitivity,
+    spec = spec_for_crane(crane, insensitivity=args.insensitivity,
                           max_amplitude_deg=args.max_amplitude_deg)
     return crane, modes, spec
 

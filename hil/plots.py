@@ -62,7 +62,7 @@ def plot_scenario(res, path: str | Path) -> Path:
         ax.grid(True, alpha=0.3)
     axes[0].legend(fontsize=8, loc="upper right")
     axes[1].legend(fontsize=8, loc="upper right")
-    fig.suptitle(f"{sc.name}: firmware in the loop, {sc.crane.preset} crane"
+    fig.suptitle(f"{sc.name}: firmware in the loop, {sc.crane.label} crane"
                  + (f", modes x{sc.crane.mode_scale:g}" if sc.crane.mode_scale != 1 else ""))
     fig.tight_layout()
     out = Path(path)

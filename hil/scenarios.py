@@ -13,7 +13,9 @@ File format (every key but ``name`` has a default; units in the key names)::
     seed = 1                  # every random choice (radio loss) comes from it
 
     [crane]
-    preset = "fmi"            # plant.preset name: the crane the shaper is designed for
+    preset = "fmi"            # plant.preset name (plant.PRESETS): the crane the shaper is
+                              # designed for; or instead
+    # file = "my-crane.toml"  # a crane file (docs/crane-file.md), relative to this scenario
     mode_scale = 1.0          # the real crane's modes = mode_scale * design modes
                               # (all lengths scaled by 1/mode_scale^2)
 
@@ -38,7 +40,7 @@ File format (every key but ``name`` has a default; units in the key names)::
     full_speed_mps = 1.0      # Q15 32767 = this speed
     tau_s = 0.02              # first-order velocity servo lag
 
-    [shaper]
+    [shaper]                  # defaults: the design defaults of host.design
     max_amplitude_deg = 25.0  # amplitude band of the modes the design covers
     insensitivity = 0.4       # relative width added around each band (+-20 %)
     vtol = 0.05
@@ -64,6 +66,9 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from crane_shaper.crane_args import PRESET_NAMES
+from host.design import DEFAULT_INSENSITIVITY, DEFAULT_MAX_AMPLITUDE_DEG, DEFAULT_VTOL
+
 TICK_S = 0.005
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
 
@@ -73,10 +78,26 @@ _TOP = {"name", "description", "duration_s", "seed"} | _SECTIONS
 
 @dataclass(frozen=True)
 class CraneSpec:
-    """Which crane: ``preset`` (plant preset name) and ``mode_scale`` (real / design modes)."""
+    """Which crane: ``preset`` (plant preset name) or ``file`` (a crane TOML file, absolute
+    or relative to the working directory once loaded), and ``mode_scale`` (real / design modes)."""
 
     preset: str = "fmi"
     mode_scale: float = 1.0
+    file: Path | None = None
+
+    @property
+    def label(self) -> str:
+        """The crane's name in reports: the preset, or the crane file's stem."""
+        return self.file.stem if self.file is not None else self.preset
+
+    def load(self):
+        """The crane (``plant.Crane``) this names, through ``crane_shaper.crane_args``
+        (ValueError: one line naming the file and the item)."""
+        from crane_shaper.crane_args import load_crane_source
+
+        crane, _ = load_crane_source(self.file, None if self.file is not None else self.preset,
+                                     flag="scenario crane.file")
+        return crane
 
 
 @dataclass(frozen=True)
@@ -125,11 +146,12 @@ class ServoSpec:
 
 @dataclass(frozen=True)
 class ShaperSpec:
-    """How the project's shaper is designed for the scenario's nominal crane."""
+    """How the project's shaper is designed for the scenario's nominal crane (defaults: the
+    design defaults of :mod:`host.design`)."""
 
-    max_amplitude_deg: float = 25.0
-    insensitivity: float = 0.4
-    vtol: float = 0.05
+    max_amplitude_deg: float = DEFAULT_MAX_AMPLITUDE_DEG
+    insensitivity: float = DEFAULT_INSENSITIVITY
+    vtol: float = DEFAULT_VTOL
     max_taps: int = 16
 
 
@@ -192,9 +214,25 @@ def _from_dict(data: dict[str, Any], path: Path | None) -> Scenario:
         if not isinstance(data.get(k, {}), dict):
             raise ValueError(f"scenario [{k}] must be a table")
 
-    _check_keys("crane", sec["crane"], {"preset", "mode_scale"})
-    crane = CraneSpec(preset=str(sec["crane"].get("preset", "fmi")),
-                      mode_scale=_positive("crane.mode_scale", sec["crane"].get("mode_scale", 1.0)))
+    _check_keys("crane", sec["crane"], {"preset", "file", "mode_scale"})
+    c = sec["crane"]
+    if "preset" in c and "file" in c:
+        raise ValueError("scenario [crane]: give either preset or file, not both")
+    crane_file = None
+    if "file" in c:
+        if not isinstance(c["file"], str) or not c["file"]:
+            raise ValueError("scenario crane.file must be a path string")
+        crane_file = Path(c["file"])
+        if not crane_file.is_absolute() and path is not None:
+            crane_file = path.parent / crane_file
+        if not crane_file.is_file():
+            raise ValueError(f"scenario crane.file: no such crane file {str(crane_file)!r}")
+    preset_name = str(c.get("preset", "fmi"))
+    if crane_file is None and preset_name not in PRESET_NAMES:
+        raise ValueError(f"scenario crane.preset must be one of {', '.join(PRESET_NAMES)}, "
+                         f"got {preset_name!r}")
+    crane = CraneSpec(preset=preset_name, file=crane_file,
+                      mode_scale=_positive("crane.mode_scale", c.get("mode_scale", 1.0)))
 
     _check_keys("radio", sec["radio"], {"transport", "api_mode", "loss", "outages_s", "ack"})
     r = sec["radio"]
@@ -237,9 +275,9 @@ def _from_dict(data: dict[str, Any], path: Path | None) -> Scenario:
 
     _check_keys("shaper", sec["shaper"], {"max_amplitude_deg", "insensitivity", "vtol", "max_taps"})
     sh = sec["shaper"]
-    shaper = ShaperSpec(_positive("shaper.max_amplitude_deg", sh.get("max_amplitude_deg", 25.0)),
-                        float(sh.get("insensitivity", 0.4)),
-                        _positive("shaper.vtol", sh.get("vtol", 0.05)),
+    shaper = ShaperSpec(_positive("shaper.max_amplitude_deg", sh.get("max_amplitude_deg", DEFAULT_MAX_AMPLITUDE_DEG)),
+                        float(sh.get("insensitivity", DEFAULT_INSENSITIVITY)),
+                        _positive("shaper.vtol", sh.get("vtol", DEFAULT_VTOL)),
                         int(sh.get("max_taps", 16)))
     if not 0 <= shaper.insensitivity < 2:
         raise ValueError(f"scenario shaper.insensitivity must be in [0, 2), got {shaper.insensitivity}")

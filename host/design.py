@@ -37,14 +37,21 @@ if TYPE_CHECKING:
     import plant
     from shapers import QuantizedShaper, Shaper
 
-#: What a design with no modes, bands or crane given is for: the Table 1 crane (the
-#: project's reference crane), its amplitude bands up to this swing (deg), widened by this
-#: insensitivity - the same design the main job (``python -m hil.e2e_run``) flashes.
+#: The design defaults, stated once and used by every tool that designs (``shapers design
+#: direct|convolve``, ``host.design_and_flash``, ``hil`` scenarios and ``hil run``, the main
+#: job ``hil.e2e_run``): a crane's modes are covered from small swing up to
+#: ``DEFAULT_MAX_AMPLITUDE_DEG`` (the amplitude bands of ``plant.amplitude_bands``), each band
+#: widened by the insensitivity I = ``DEFAULT_INSENSITIVITY`` to ``[(1 - I/2) lo, (1 + I/2) hi]``
+#: (also the band around a mode given with ``--modes``), residual vibration at most
+#: ``DEFAULT_VTOL``. Why these values: docs/crane-file.md, "Design defaults". With no crane,
+#: modes or bands given, the design is for ``DEFAULT_CRANE`` (the paper's Table 1 crane).
 DEFAULT_CRANE = "fmi"
-DEFAULT_CRANE_INSENSITIVITY = 0.4
+DEFAULT_INSENSITIVITY = 0.4
 DEFAULT_MAX_AMPLITUDE_DEG = 25.0
-#: Tolerated residual vibration (fraction) and link timeout (ms) when none is given.
+#: The old name of :data:`DEFAULT_INSENSITIVITY` (the same value).
+DEFAULT_CRANE_INSENSITIVITY = DEFAULT_INSENSITIVITY
 DEFAULT_VTOL = 0.05
+#: Link timeout (ms) when none is given.
 DEFAULT_LINK_TIMEOUT_MS = 100.0
 
 
@@ -145,7 +152,7 @@ def spec_for_modes(modes_hz: Sequence[float], insensitivity: float | None, *,
     if any(f <= 0 for f in freqs):
         raise ValueError(f"--modes: frequencies must be positive (Hz), got {freqs}")
     if insensitivity is None:
-        raise ValueError("--insensitivity is required with --modes (e.g. 0.4 for +-20 %)")
+        insensitivity = DEFAULT_INSENSITIVITY
     zetas = _damping_per_band(damping, len(freqs))
     bands = tuple(Band(b.low_hz, b.high_hz, z) for b, z in
                   zip(bands_from_modes(freqs, insensitivity), zetas))
@@ -212,19 +219,15 @@ def resolve_crane(name_or_path: str | Path) -> tuple["plant.Crane", str]:
     >>> resolve_crane("fmi")[1]
     "crane preset 'fmi'"
     """
-    import plant
+    from crane_shaper.crane_args import PRESET_NAMES, load_crane_source
 
-    path = Path(name_or_path)
-    if path.suffix == ".toml" or path.exists():
-        if not path.is_file():
-            raise ValueError(f"--crane: no such crane file {str(name_or_path)!r}")
-        return plant.load_crane(path), f"crane file {path}"
-    try:
-        crane = plant.preset(str(name_or_path))
-    except (KeyError, ValueError) as exc:
-        raise ValueError(f"--crane: {str(name_or_path)!r} is neither a preset nor a TOML file "
-                         f"({exc})") from None
-    return crane, f"crane preset {str(name_or_path)!r}"
+    text = str(name_or_path)
+    if isinstance(name_or_path, Path) or text.endswith(".toml") or Path(text).exists():
+        return load_crane_source(crane_file=text, default_preset=None)
+    if text not in PRESET_NAMES:
+        raise ValueError(f"--crane: {text!r} is neither a preset ({', '.join(PRESET_NAMES)}) "
+                         f"nor a crane TOML file")
+    return load_crane_source(preset=text)
 
 
 def bands_for_crane(crane: "plant.Crane", insensitivity: float | None,
@@ -274,8 +277,8 @@ def bands_for_crane(crane: "plant.Crane", insensitivity: float | None,
     return bands, freqs_hz
 
 
-def spec_for_crane(crane: "str | Path | plant.Crane", *, insensitivity: float | None = None,
-                   max_amplitude_deg: float | None = None, damping: Sequence[float] | None = None,
+def spec_for_crane(crane: "str | Path | plant.Crane", *, insensitivity: float | None = DEFAULT_INSENSITIVITY,
+                   max_amplitude_deg: float | None = DEFAULT_MAX_AMPLITUDE_DEG, damping: Sequence[float] | None = None,
                    vtol: float = DEFAULT_VTOL) -> DesignSpec:
     """A spec for a crane's modes and their amplitude bands (:func:`bands_for_crane`).
 
@@ -284,9 +287,11 @@ def spec_for_crane(crane: "str | Path | plant.Crane", *, insensitivity: float | 
     crane : str, Path or plant.Crane
         A preset name or crane TOML file (:func:`resolve_crane`), or a crane.
     insensitivity : float, optional
-        Widening I of the amplitude bands, in [0, 2).
+        Widening I of the amplitude bands, in [0, 2) (default :data:`DEFAULT_INSENSITIVITY`;
+        None or 0: not widened).
     max_amplitude_deg : float, optional
-        Largest swing the bands cover, deg (default: plant's).
+        Largest swing the bands cover, deg (default :data:`DEFAULT_MAX_AMPLITUDE_DEG`; None:
+        ``plant.amplitude_bands``' own default).
     damping : sequence of float, optional
         Damping ratio in [0, 1), one value or one per mode (default 0).
     vtol : float
@@ -328,8 +333,9 @@ def design_spec(*, modes_hz: Sequence[float] | None = None,
                 vtol: float = DEFAULT_VTOL) -> DesignSpec:
     """The spec from at most one of ``modes_hz``, ``bands_hz``, ``crane``.
 
-    With none of them: ``crane=DEFAULT_CRANE`` with ``DEFAULT_CRANE_INSENSITIVITY`` and
-    ``DEFAULT_MAX_AMPLITUDE_DEG`` where not given. Dispatches to :func:`spec_for_modes`,
+    With none of them: ``crane=DEFAULT_CRANE``. For modes and cranes, ``insensitivity`` and
+    ``max_amplitude_deg`` not given are the design defaults (:data:`DEFAULT_INSENSITIVITY`,
+    :data:`DEFAULT_MAX_AMPLITUDE_DEG`), the same for a crane file as for a preset. Dispatches to :func:`spec_for_modes`,
     :func:`spec_for_bands` or :func:`spec_for_crane` (parameters as there; ``insensitivity``
     does not apply to explicit bands).
 
@@ -354,8 +360,9 @@ def design_spec(*, modes_hz: Sequence[float] | None = None,
                          + f" (got {', '.join('--' + g for g in given)})")
     if not given:
         crane = DEFAULT_CRANE
+    if not bands_hz:
         if insensitivity is None:
-            insensitivity = DEFAULT_CRANE_INSENSITIVITY
+            insensitivity = DEFAULT_INSENSITIVITY
         if max_amplitude_deg is None:
             max_amplitude_deg = DEFAULT_MAX_AMPLITUDE_DEG
     if modes_hz:

@@ -35,7 +35,8 @@ from pathlib import Path
 from typing import Callable, Sequence, TextIO
 
 from crane_shaper import add_version_argument
-from host.design import (DEFAULT_CRANE, DEFAULT_CRANE_INSENSITIVITY, DEFAULT_MAX_AMPLITUDE_DEG,
+from crane_shaper.crane_args import add_crane_arguments, load_crane_source
+from host.design import (DEFAULT_CRANE, DEFAULT_INSENSITIVITY, DEFAULT_MAX_AMPLITUDE_DEG, DEFAULT_VTOL,
                          DesignSpec, TableTooLarge, TargetLimits, check_fits, default_limits,
                          design, design_spec, limits_from_info, pct, summary)
 from host.device import Device, DeviceError, DeviceRejected, NoSuchPort, NotAnswering
@@ -135,23 +136,24 @@ def build_parser() -> argparse.ArgumentParser:
     )
     add_version_argument(p)
     src = p.add_argument_group(
-        "what to cancel (at most one of --modes, --band, --crane; none: the Table 1 crane "
-        f"'{DEFAULT_CRANE}' with --insensitivity {DEFAULT_CRANE_INSENSITIVITY:g} "
-        f"--max-amplitude-deg {DEFAULT_MAX_AMPLITUDE_DEG:g})")
+        "what to cancel (at most one of --modes, --band, --crane/--preset; none: --preset "
+        f"{DEFAULT_CRANE}). Design defaults, the same in every tool: --insensitivity "
+        f"{DEFAULT_INSENSITIVITY:g} --max-amplitude-deg {DEFAULT_MAX_AMPLITUDE_DEG:g} --vtol {DEFAULT_VTOL:g}")
     src.add_argument("--modes", help="mode frequencies in Hz, comma separated, e.g. 1.10,2.82")
     src.add_argument("--band", action="append", metavar="LOW:HIGH",
                      help="a frequency band in Hz to suppress; repeat per band")
-    src.add_argument("--crane", help="crane preset name (e.g. fmi) or TOML file: modes and their "
-                                     "amplitude-dependent bands from plant")
+    add_crane_arguments(src, default_preset=None,
+                        what="the crane whose modes and amplitude bands (plant) to cancel")
     src.add_argument("--insensitivity", type=float, default=None,
-                     help="band width I around each mode, [(1-I/2) f, (1+I/2) f]; required with "
-                          "--modes, widens the amplitude bands with --crane")
+                     help="band width I around each mode, [(1-I/2) f, (1+I/2) f], widening the "
+                          f"amplitude bands of a crane (default {DEFAULT_INSENSITIVITY:g}; not with --band)")
     src.add_argument("--max-amplitude-deg", type=float, default=None,
-                     help="--crane: the largest swing (deg) the amplitude bands cover (plant's default)")
+                     help="with a crane: the largest swing (deg) the amplitude bands cover "
+                          f"(default {DEFAULT_MAX_AMPLITUDE_DEG:g})")
     src.add_argument("--damping", default=None, help="damping ratio, one value or one per mode/band "
                                                      "(default 0)")
-    src.add_argument("--vtol", type=float, default=0.05,
-                     help="tolerated residual vibration, fraction (default 0.05)")
+    src.add_argument("--vtol", type=float, default=DEFAULT_VTOL,
+                     help=f"tolerated residual vibration, fraction (default {DEFAULT_VTOL:g})")
     des = p.add_argument_group("table")
     des.add_argument("--max-taps", type=int, default=None,
                      help="at most this many taps (default and upper bound: the device's max_taps)")
@@ -182,10 +184,16 @@ def build_parser() -> argparse.ArgumentParser:
 def spec_from_args(args: argparse.Namespace) -> DesignSpec:
     """The design spec of a parsed command line: its flags mapped onto ``host.design.design_spec``
     (ValueError names a bad parameter)."""
+    crane = args.preset
+    if args.crane:
+        crane = Path(args.crane)
+        if not crane.is_file():
+            load_crane_source(args.crane, default_preset=None)  # the one-line error, or the old `--crane fmi`
+            crane = args.crane
     return design_spec(
         modes_hz=_parse_floats(args.modes, "--modes") if args.modes else None,
         bands_hz=[_parse_band(b) for b in args.band] if args.band else None,
-        crane=args.crane or None, insensitivity=args.insensitivity,
+        crane=crane, insensitivity=args.insensitivity,
         max_amplitude_deg=args.max_amplitude_deg,
         damping=_parse_floats(args.damping, "--damping") if args.damping is not None else None,
         vtol=args.vtol)

@@ -8,39 +8,30 @@ import argparse
 import csv
 import json
 import sys
-import tomllib
 from pathlib import Path
 from typing import Sequence
 
 import numpy as np
 
 from crane_shaper import add_version_argument
+from crane_shaper.crane_args import add_crane_arguments
 
 __all__ = ["main"]
 
 
 def _load_model(args):
-    """A Crane (two-link description) or a general MultibodySystem ([[body]] tables)."""
-    from .description import crane_from_dict, preset
-    from .multibody import system_from_dict
-    if args.crane and args.preset:
-        raise ValueError("give either a crane TOML file or --preset, not both")
-    if args.crane:
-        path = Path(args.crane)
-        try:
-            data = tomllib.loads(path.read_text(encoding="utf-8"))
-        except OSError as exc:
-            raise ValueError(f"cannot read crane description {path}: {exc.strerror}") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise ValueError(f"{path}: not valid TOML: {exc}") from None
-        # the file is read and parsed once, here; the description is built from the parsed tables
-        try:
-            if "body" in data:
-                return system_from_dict(data)
-            return crane_from_dict(data, name=path.stem)
-        except ValueError as exc:
-            raise ValueError(f"{path}: {exc}") from None
-    return preset(args.preset or "fmi")
+    """A Crane (two-link description) or a general MultibodySystem ([[body]] tables), from
+    ``--crane FILE`` / ``--preset NAME`` (``crane_shaper.crane_args``; default fmi) or the
+    deprecated positional crane file."""
+    from crane_shaper.crane_args import crane_from_args
+    if args.crane_positional:
+        print("warning: the positional crane file is deprecated; use --crane "
+              f"{args.crane_positional}", file=sys.stderr)
+        if args.crane:
+            raise ValueError("give the crane file once: --crane FILE (the positional is deprecated)")
+        args.crane = args.crane_positional
+    model, _ = crane_from_args(args, allow_multibody=True)
+    return model
 
 
 def _cmd_modes(args) -> int:
@@ -197,8 +188,9 @@ def _parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="cmd", required=True)
 
     def crane_args(sp):
-        sp.add_argument("crane", nargs="?", help="crane TOML description ([link1]/[link2], or [[body]]/[[joint]])")
-        sp.add_argument("--preset", choices=["fmi", "hydraulic"], help="a built-in crane (default fmi)")
+        sp.add_argument("crane_positional", nargs="?", metavar="CRANE",
+                        help="deprecated: the same as --crane CRANE")
+        add_crane_arguments(sp)
 
     sp = sub.add_parser("modes", help="linear natural frequencies, mode ratios, participation")
     crane_args(sp)

@@ -15,6 +15,7 @@ import sys
 from typing import Sequence
 
 from crane_shaper import add_version_argument
+from crane_shaper.crane_args import add_crane_arguments
 
 from . import closed
 from .closed import EI_MAX_DAMPING
@@ -55,8 +56,29 @@ def _need(args: argparse.Namespace, name: str) -> float:
     return v
 
 
+def _crane_bands(args: argparse.Namespace, damp: list[float]) -> list[Band]:
+    """``--crane FILE``/``--preset NAME``: the crane's amplitude bands widened by I, the design
+    of ``host.design.bands_for_crane`` with its defaults. Imported here, at the command, so
+    that the shapers library never imports plant or host (they build on shapers)."""
+    from crane_shaper.crane_args import crane_from_args
+    from host.design import DEFAULT_INSENSITIVITY, DEFAULT_MAX_AMPLITUDE_DEG, bands_for_crane
+
+    if args.band or args.modes:
+        raise ValueError("give one of --modes, --band or --crane/--preset")
+    crane, _ = crane_from_args(args)
+    ins = float(args.insensitivity) if args.insensitivity is not None else DEFAULT_INSENSITIVITY
+    amp = args.max_amplitude_deg if args.max_amplitude_deg is not None else DEFAULT_MAX_AMPLITUDE_DEG
+    ranges, _ = bands_for_crane(crane, ins, amp)
+    if len(damp) not in (1, len(ranges)):
+        raise ValueError("--damping must be one value or one per mode")
+    zs = damp * len(ranges) if len(damp) == 1 else damp
+    return [Band(lo, hi, z) for (lo, hi), z in zip(ranges, zs)]
+
+
 def _bands(args: argparse.Namespace) -> list[Band]:
     damp = _floats(args.damping, "--damping") if args.damping is not None else [0.0]
+    if getattr(args, "crane", None) or getattr(args, "preset", None):
+        return _crane_bands(args, damp)
     if args.band:
         if args.modes:
             raise ValueError("give either --modes or --band, not both")
@@ -248,6 +270,11 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--derivatives", type=int, default=3, help="zvdn: number of derivative constraints")
     d.add_argument("--modes", help="direct/convolve: mode frequencies F1,F2,... (Hz)")
     d.add_argument("--band", action="append", help="direct/convolve: band LOW:HIGH (Hz), repeat")
+    add_crane_arguments(d, default_preset=None,
+                        what="direct/convolve: design for this crane's amplitude bands (instead of --modes/--band)")
+    d.add_argument("--max-amplitude-deg", type=float, default=None,
+                   help="with --crane/--preset: the largest swing the bands cover, deg (default 25, "
+                        "host.design's design default)")
     d.add_argument("--factor", default="ei", help="convolve: single-mode kind per mode (default ei)")
     d.add_argument("--impulses", type=int, help="direct: continuous design with N impulses")
     d.add_argument("--sample-time", type=float, help="direct: grid design with this sample time (s)")

@@ -3,6 +3,7 @@ import math
 
 import numpy as np
 import pytest
+from pathlib import Path
 
 from hil.metrics import relative_to, run_metrics
 from hil.scenarios import load_scenario, parse_scenario, scenario_names
@@ -106,3 +107,23 @@ def test_end_delay_only_where_the_input_ends_with_the_release():
     assert math.isnan(m.delay_end_s)
     assert m.to_dict()["delay_end_s"] is None
     assert m.delay_start_s == pytest.approx(0.1)
+
+
+def test_scenario_crane_file_is_relative_to_the_scenario_and_bad_cranes_are_one_line(tmp_path):
+    from hil.scenarios import parse_scenario
+
+    crane_toml = Path(__file__).resolve().parents[2] / "docs" / "examples" / "hook-and-beam.toml"
+    (tmp_path / "cranes").mkdir()
+    (tmp_path / "cranes" / "hb.toml").write_text(crane_toml.read_text())
+    sc = parse_scenario('name = "hb"\n[crane]\nfile = "cranes/hb.toml"\n', tmp_path / "hb.toml")
+    assert sc.crane.file == tmp_path / "cranes" / "hb.toml" and sc.crane.label == "hb"
+    import plant
+    assert [round(float(f), 4) for f in plant.linear_modes(sc.crane.load()).frequencies_hz] == [0.2415, 0.679]
+    # every preset of plant.PRESETS, not only two
+    for name in plant.description.PRESETS:
+        assert parse_scenario(f'name = "p"\n[crane]\npreset = "{name}"\n').crane.load().name == name
+    for text, needle in (('[crane]\nfile = "nope.toml"\n', "no such crane file"),
+                         ('[crane]\npreset = "tower"\n', "crane.preset must be one of"),
+                         ('[crane]\npreset = "fmi"\nfile = "cranes/hb.toml"\n', "either preset or file")):
+        with pytest.raises(ValueError, match=needle):
+            parse_scenario('name = "bad"\n' + text, tmp_path / "bad.toml")

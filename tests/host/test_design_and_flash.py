@@ -164,7 +164,7 @@ def test_spec_from_a_crane_preset_and_a_toml_file(tmp_path):
     crane = plant.preset("fmi")
     f_lin = plant.linear_modes(crane).frequencies_hz
     sweeps = plant.amplitude_bands(crane, max_amplitude_deg=10.0)
-    s = _spec("--crane", "fmi", "--max-amplitude-deg", "10")
+    s = _spec("--preset", "fmi", "--max-amplitude-deg", "10", "--insensitivity", "0")
     # the Table 1 crane's linearised modes (paper-errata.md: 1.1007 and 2.8163 Hz) lie in the bands
     assert np.allclose(f_lin, [1.1007, 2.8163], atol=6e-5)
     assert all(b.low_hz <= f <= b.high_hz for b, f in zip(s.bands, f_lin))
@@ -179,6 +179,32 @@ def test_spec_from_a_crane_preset_and_a_toml_file(tmp_path):
         assert band.low_hz == pytest.approx(0.9 * plain.low_hz)
         assert band.high_hz == pytest.approx(1.1 * plain.high_hz)
     assert "crane file" in from_file.source
+
+
+def test_one_crane_file_gives_one_design_spec_in_every_tool():
+    """design_and_flash --crane FILE, the main job's --crane FILE and a HIL scenario with
+    [crane] file = FILE design on the same bands: the design defaults are host.design's."""
+    import argparse
+
+    from hil import e2e_run
+    from hil.design import design_bands
+    from hil.scenarios import parse_scenario
+    from host.design import DEFAULT_INSENSITIVITY, DEFAULT_MAX_AMPLITUDE_DEG
+
+    crane_file = Path(__file__).resolve().parents[2] / "docs" / "examples" / "hook-and-beam.toml"
+    flash = _spec("--crane", str(crane_file))
+    e2e_args = e2e_run.build_parser().parse_args(["--crane", str(crane_file)])
+    assert (e2e_args.insensitivity, e2e_args.max_amplitude_deg) == (DEFAULT_INSENSITIVITY,
+                                                                    DEFAULT_MAX_AMPLITUDE_DEG)
+    _, _, e2e = e2e_run.design_phase(e2e_args)
+    sc = parse_scenario(f'name = "x"\n[crane]\nfile = "{crane_file.name}"\n',
+                        crane_file.parent / "x.toml")
+    hil_bands = design_bands(sc.crane.load(), sc.shaper)
+    for spec in (flash, e2e):
+        assert np.allclose([(b.low_hz, b.high_hz) for b in spec.bands], hil_bands, rtol=1e-12)
+        assert spec.vtol == sc.shaper.vtol
+    # and the default is widened: I = 0.4 on the bands up to 25 deg (not I = 0, 40 deg)
+    assert "widened by I=0.4" in flash.source
 
 
 def test_emulated_native_port_starts_its_own_board():
@@ -305,7 +331,7 @@ def test_delay_plus_qualify_beyond_the_ring_is_too_large(board):
 
 
 @pytest.mark.parametrize("argv, needle", [
-    (["--modes", "1.1", "--dry-run"], "--insensitivity is required"),
+    (["--crane", "no-such-crane.toml", "--dry-run"], "no such crane file"),
     (["--modes", "1.1,x", "--insensitivity", "0.4", "--dry-run"], "--modes"),
     (["--modes", "1.1", "--band", "1:2", "--insensitivity", "0.4", "--dry-run"], "exactly one of"),
     (["--band", "2:1", "--dry-run"], "--band"),

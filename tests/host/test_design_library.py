@@ -24,8 +24,9 @@ def test_modes_spec_is_the_insensitivity_formula():
     assert np.allclose([(b.low_hz, b.high_hz, b.damping) for b in s.bands],
                        [(0.8, 1.2, 0.05), (2.0, 3.0, 0.05)])
     assert s.vtol == 0.03
-    with pytest.raises(ValueError, match="--insensitivity is required"):
-        spec_for_modes([1.0], None)
+    # no insensitivity given: the design default, the same as every tool's
+    assert DEFAULT_CRANE_INSENSITIVITY == 0.4
+    assert np.allclose([(b.low_hz, b.high_hz) for b in spec_for_modes([1.0], None).bands], [(0.8, 1.2)])
     with pytest.raises(ValueError, match="--damping"):
         spec_for_modes([1.0, 2.0], 0.4, damping=[0.1, 0.1, 0.1])
 
