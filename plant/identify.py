@@ -317,8 +317,10 @@ def _amplitude_bands_cached(crane: Crane, max_amplitude_deg: float, n_amplitudes
     from .lagrange import linear_modes
     f_lin = linear_modes(crane).frequencies_hz
     amps = np.linspace(max_amplitude_deg / n_amplitudes, max_amplitude_deg, int(n_amplitudes))
+    from crane_shaper.progress import progress
+
     bands = []
-    for mode in (0, 1):
+    for mode in progress((0, 1), desc=f"amplitude bands of {crane.name} (free swings)", unit="mode"):
         f = np.concatenate([[f_lin[mode]], amplitude_sweep(crane, mode, amps, duration_s)])
         bands.append((float(f.min()), float(f.max())))
     return tuple(bands)

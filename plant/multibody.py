@@ -28,13 +28,27 @@ Joint damping: viscous torque ``-b (w_i - w_j)`` at revolute joints and force
 from __future__ import annotations
 
 import math
+import os
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 import numpy as np
-from numba import njit
+
+
+def _numba_cache_dir() -> None:
+    """Keep numba's compiled kernels (``cache=True``) in the user cache directory, so the
+    first-use compile (about 4.5 s) happens once per machine and never writes into the
+    package or the source tree; ``$NUMBA_CACHE_DIR`` set by the user wins."""
+    if "NUMBA_CACHE_DIR" not in os.environ:
+        from crane_shaper import paths
+
+        os.environ["NUMBA_CACHE_DIR"] = str(paths.cache_dir() / "numba")
+
+
+_numba_cache_dir()
+from numba import njit  # noqa: E402  (after the cache directory is set)
 
 from .description import Crane
 from .profiles import Profile

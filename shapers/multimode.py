@@ -343,51 +343,58 @@ def _max_taps_search(bands: Sequence[Band], vtol: float, dt: float, k: int, m_fr
     m_stop = min(limit, start + max(40, start // 2))
     best: tuple[float, np.ndarray] | None = None  # (sampled min-max V, taps) of the best support tried
     m = start
-    while True:  # at least one support is always tried, so the error carries a finite best V
-        m_tried = m
-        ticks = np.rint(rel * m).astype(int)
-        ticks = np.unique(np.clip(ticks, 0, m))
-        x, v = lp.minmax(m, ticks)
-        improved = True
-        while v > lp.r_ok and improved and time.monotonic() < deadline:
-            improved = False
-            for j in range(1, ticks.size - 1):
-                if time.monotonic() >= deadline:
-                    break
-                best_d = None
-                for d in (-3, -2, -1, 1, 2, 3):
-                    tt = ticks.copy()
-                    tt[j] += d
-                    if tt[j] <= tt[j - 1] or tt[j] >= tt[j + 1]:
-                        continue
-                    x2, v2 = lp.minmax(m, tt)
-                    if v2 < v - 1e-12:
-                        best_d, v, x = d, v2, x2
-                if best_d is not None:
-                    ticks[j] += best_d
-                    improved = True
-        if best is None or v < best[0]:
-            best = (v, x)
-        if v <= lp.r_ok:
-            t = np.arange(m + 1) * dt
-            nz = x > 0
-            worst, where = _dense_worst(x[nz], t[nz], bands)
-            bad = [w for vv, w in zip(worst, where) if vv > vtol]
-            if not bad:
-                lp_free.lp_solves += lp.lp_solves
-                return m, x
-            for fz in bad:
-                lp.add_freq(*fz)
-        else:
-            m += 1
-        if m > m_stop or time.monotonic() >= deadline:
-            break
-    lp_free.lp_solves += lp.lp_solves
-    why = "time limit" if time.monotonic() >= deadline else "duration limit"
-    msg = (f"no grid shaper with at most {k} taps found meeting V <= {100 * vtol:.3g} % up to "
-           f"{m_tried} ticks = {m_tried * dt:.4g} s ({why}: {time_limit_s:g} s, {m_stop} ticks)")
-    assert best is not None
-    raise _best_grid_error(msg, bands, best[1], dt)
+    from crane_shaper.progress import progress
+
+    bar = progress(total=m_stop - start + 1, desc=f"--max-taps {k}: shaper length", unit="tick")
+    try:
+        while True:  # at least one support is always tried, so the error carries a finite best V
+            m_tried = m
+            ticks = np.rint(rel * m).astype(int)
+            ticks = np.unique(np.clip(ticks, 0, m))
+            x, v = lp.minmax(m, ticks)
+            improved = True
+            while v > lp.r_ok and improved and time.monotonic() < deadline:
+                improved = False
+                for j in range(1, ticks.size - 1):
+                    if time.monotonic() >= deadline:
+                        break
+                    best_d = None
+                    for d in (-3, -2, -1, 1, 2, 3):
+                        tt = ticks.copy()
+                        tt[j] += d
+                        if tt[j] <= tt[j - 1] or tt[j] >= tt[j + 1]:
+                            continue
+                        x2, v2 = lp.minmax(m, tt)
+                        if v2 < v - 1e-12:
+                            best_d, v, x = d, v2, x2
+                    if best_d is not None:
+                        ticks[j] += best_d
+                        improved = True
+            if best is None or v < best[0]:
+                best = (v, x)
+            if v <= lp.r_ok:
+                t = np.arange(m + 1) * dt
+                nz = x > 0
+                worst, where = _dense_worst(x[nz], t[nz], bands)
+                bad = [w for vv, w in zip(worst, where) if vv > vtol]
+                if not bad:
+                    lp_free.lp_solves += lp.lp_solves
+                    return m, x
+                for fz in bad:
+                    lp.add_freq(*fz)
+            else:
+                m += 1
+                bar.update(1)
+            if m > m_stop or time.monotonic() >= deadline:
+                break
+        lp_free.lp_solves += lp.lp_solves
+        why = "time limit" if time.monotonic() >= deadline else "duration limit"
+        msg = (f"no grid shaper with at most {k} taps found meeting V <= {100 * vtol:.3g} % up to "
+               f"{m_tried} ticks = {m_tried * dt:.4g} s ({why}: {time_limit_s:g} s, {m_stop} ticks)")
+        assert best is not None
+        raise _best_grid_error(msg, bands, best[1], dt)
+    finally:
+        bar.close()
 
 
 def design_grid(bands: Sequence[Band], vtol: float = 0.05, sample_time_s: float = 0.005,
