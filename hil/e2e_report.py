@@ -68,28 +68,44 @@ def _plot_sensitivity(path: Path, design: Any) -> None:
     plt.close(fig)
 
 
-def _plot_fft(path: Path, shaped: dict, unshaped: dict, t_stop_s: float, modes_hz: list[float]) -> None:
-    from plant.identify import spectrum
+def _plot_fft(path: Path, shaped: dict, unshaped: dict, t_stop_s: float, modes_hz: list[float]) -> list[str]:
+    """Spectra of the residual swing after the stop: zero-padded Hann FFT
+    (``plant.identify.padded_spectrum``), the peaks identified in the unshaped swing
+    (``plant.identify.identify_signal``) marked and labelled in Hz, dotted lines at the
+    linear modes, x range from the data. Returns the peak labels drawn."""
+    from plant.identify import identify_signal, padded_spectrum, plot_spectrum_peaks, spectrum_xlim_hz
 
     fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    labels: list[str] = []
+    xlim = None
     for link, ax in enumerate(axes):
         for resp, label, color in ((unshaped, "unshaped", "tab:red"), (shaped, "shaped", "tab:blue")):
             keep = resp["t_s"] > t_stop_s
             if np.count_nonzero(keep) < 16:
                 continue
-            sp = spectrum(resp["t_s"][keep], resp["theta_deg"][keep, link])
-            ax.plot(sp.freqs_hz, sp.amplitude, color=color, label=label)
+            t, x = resp["t_s"][keep], resp["theta_deg"][keep, link]
+            sp = padded_spectrum(t, x)
+            peaks: list[float] = []
+            if label == "unshaped":
+                try:
+                    peaks = [e.freq_hz for e in identify_signal(t, x, n_modes=len(modes_hz) or 2)]
+                except ValueError:
+                    peaks = []
+                xlim = spectrum_xlim_hz(list(modes_hz) + peaks, sp.sample_rate_hz, float(t[-1] - t[0]))
+            labels += plot_spectrum_peaks(ax, sp, peaks, color=color, label=label)
         for f in modes_hz:
             ax.axvline(f, color="k", ls=":", lw=1)
         ax.set_ylabel(f"|FFT| link {link + 1} (deg)")
-        ax.set_xlim(0, 6)
+        if xlim is not None:
+            ax.set_xlim(*xlim)
         ax.grid(True, alpha=0.3)
         ax.legend()
-    axes[0].set_title("Spectra of the residual swing after the stop (dotted: linear modes)")
+    axes[0].set_title("Spectra of the residual swing after the stop (dots: identified peaks, dotted: linear modes)")
     axes[1].set_xlabel("frequency (Hz)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+    return labels
 
 
 def _md_table(header: list[str], rows: list[list[Any]]) -> list[str]:

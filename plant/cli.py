@@ -141,20 +141,7 @@ def _cmd_identify(args) -> int:
                     "mode_ratios": None,
                     "amplitudes_deg": [e.amplitude for e in est]}
     if args.plot:
-        import matplotlib
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-        fig, ax = plt.subplots(figsize=(7, 4))
-        for key in ("theta1_deg", "theta2_deg"):
-            s = spectrum(data["t"], data[key], args.window)
-            ax.plot(s.freqs_hz, s.amplitude, label=f"FFT {key}")
-        ax.set_xlabel("f (Hz)")
-        ax.set_ylabel("amplitude (deg)")
-        ax.set_xlim(0, min(10.0, 0.5 * s.sample_rate_hz))
-        ax.legend()
-        fig.tight_layout()
-        fig.savefig(args.plot, dpi=110)
-        plt.close(fig)
+        plot_identified(args.plot, data, out, args.window)
     if args.json:
         print(json.dumps(out, indent=2))
     else:
@@ -163,6 +150,37 @@ def _cmd_identify(args) -> int:
                                               est["amplitudes_deg"])):
                 print(f"{key} mode {k + 1}: {f:.4f} Hz, damping ratio {z:.4f}, amplitude {a:.3f} deg")
     return 0
+
+
+def plot_identified(path: str, data: dict, estimates: dict, window: str = "hann") -> list[str]:
+    """The spectra of ``plant identify --plot``: zero-padded windowed FFT of each angle
+    (``plant.identify.padded_spectrum``), each identified mode marked and labelled in Hz, x
+    range from the data (``spectrum_xlim_hz``). Returns the peak labels drawn, per angle in order."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .identify import padded_spectrum, plot_spectrum_peaks, spectrum_xlim_hz
+    fig, ax = plt.subplots(figsize=(7, 4))
+    labels: list[str] = []
+    peaks_all: list[float] = []
+    s = None
+    for key, color in (("theta1_deg", "tab:blue"), ("theta2_deg", "tab:orange")):
+        s = padded_spectrum(data["t"], data[key], window)
+        peaks = [e["freq_hz"] for e in estimates[key]]
+        peaks_all += peaks
+        labels += plot_spectrum_peaks(ax, s, peaks, color=color, label=f"{key} ({window} window, zero-padded)")
+    record_s = float(data["t"][-1] - data["t"][0])
+    ax.set_xlim(*spectrum_xlim_hz(peaks_all, s.sample_rate_hz, record_s))
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel("amplitude (deg)")
+    ax.set_title("identified modes (dots, in Hz)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return labels
 
 
 def _cmd_maps(args) -> int:

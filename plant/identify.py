@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import csv
 import functools
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
@@ -18,7 +19,7 @@ from .description import Crane
 
 __all__ = ["Spectrum", "spectrum", "find_peaks_hz", "refine_peak_hz", "fit_damped_modes", "ModeEstimate",
            "identify_signal", "read_angles_csv", "free_vibration_frequencies_hz", "amplitude_sweep",
-           "amplitude_bands"]
+           "amplitude_bands", "padded_spectrum", "spectrum_xlim_hz", "plot_spectrum_peaks"]
 
 
 @dataclass(frozen=True)
@@ -69,6 +70,65 @@ def spectrum(t_s, x, window: str = "hann") -> Spectrum:
     X = np.fft.rfft(xs * w)
     amp = 2.0 * np.abs(X) / np.sum(w)
     return Spectrum(np.fft.rfftfreq(n, 1.0 / fs), amp, window, fs)
+
+
+def padded_spectrum(t_s, x, window: str = "hann", pad_factor: int = 8) -> Spectrum:
+    """The windowed amplitude spectrum of :func:`spectrum`, zero-padded to at least
+    ``pad_factor`` times the record (a power of two) for display: the bins are
+    ``pad_factor`` times finer, so two modes a few record-bins apart are drawn as two
+    resolved peaks instead of a few bins joined by lines (the resolution itself is still
+    the record's, about 1 / record length in Hz). Heights as :func:`spectrum`'s.
+
+    Example:
+        >>> t = np.arange(600) / 60.0; s = padded_spectrum(t, 2 * np.sin(2 * np.pi * 1.55 * t))
+        >>> round(float(s.freqs_hz[np.argmax(s.amplitude)]), 2), round(float(s.amplitude.max()), 2)
+        (1.55, 2.0)
+    """
+    fs = _uniform_rate(t_s)
+    xs = np.asarray(x, float)
+    if xs.shape != np.shape(t_s):
+        raise ValueError("x must have the same shape as t_s")
+    if int(pad_factor) < 1:
+        raise ValueError(f"pad_factor must be at least 1, got {pad_factor!r}")
+    xs = xs - xs.mean()
+    n = xs.size
+    if window == "hann":
+        w = np.hanning(n + 2)[1:-1]
+    elif window == "rect":
+        w = np.ones(n)
+    else:
+        raise ValueError(f"window must be 'hann' or 'rect', got {window!r}")
+    nfft = 1 << int(math.ceil(math.log2(max(2, n * int(pad_factor)))))
+    X = np.fft.rfft(xs * w, nfft)
+    return Spectrum(np.fft.rfftfreq(nfft, 1.0 / fs), 2.0 * np.abs(X) / np.sum(w), window, fs)
+
+
+def spectrum_xlim_hz(peaks_hz, sample_rate_hz: float, record_s: float) -> tuple[float, float]:
+    """The x range of a spectrum plot, from the data: 0 to 2.5 x the highest peak (at least
+    20 record bins, at most Nyquist), so a 0.24 Hz crane fills the plot as a 2.8 Hz one does.
+
+    Example:
+        >>> [round(v, 3) for v in spectrum_xlim_hz([0.24, 0.68], 200.0, 30.0)]
+        [0.0, 1.7]
+    """
+    nyq = 0.5 * float(sample_rate_hz)
+    top = 2.5 * max([float(f) for f in peaks_hz if np.isfinite(f)] or [nyq / 2.5])
+    return 0.0, float(min(nyq, max(top, 20.0 / float(record_s))))
+
+
+def plot_spectrum_peaks(ax, spec: Spectrum, peaks_hz, *, color: str, label: str) -> list[str]:
+    """Draw ``spec`` on the matplotlib axes ``ax`` and mark each of ``peaks_hz`` on it with a
+    dot and its frequency as text (``"0.242 Hz"``, 3 decimals). Returns the peak labels drawn.
+    """
+    ax.plot(spec.freqs_hz, spec.amplitude, color=color, label=label, lw=1.2)
+    labels = []
+    for f in peaks_hz:
+        a = float(np.interp(f, spec.freqs_hz, spec.amplitude))
+        text = f"{float(f):.3f} Hz"
+        ax.plot([f], [a], "o", color=color, ms=4)
+        ax.annotate(text, (f, a), textcoords="offset points", xytext=(4, 6), fontsize=8, color=color)
+        labels.append(text)
+    return labels
 
 
 def refine_peak_hz(spec: Spectrum, k: int) -> float:

@@ -80,3 +80,35 @@ def test_read_csv_by_header(tmp_path):
     p.write_text("t,theta1,theta2\n0,1,2\n0.1,x,3\n")
     with pytest.raises(ValueError, match="row 3"):
         read_angles_csv(p)
+
+
+def test_identify_plot_labels_the_identified_modes_and_fits_a_slow_crane(tmp_path, capsys):
+    """plant identify --plot: the peak labels drawn are the identified modes (in Hz), and the
+    x range comes from the data: a 0.24 Hz crane is not a sliver of a 0-10 Hz axis."""
+    import json
+
+    from plant.cli import main, plot_identified
+    from plant.identify import padded_spectrum, read_angles_csv
+
+    t = np.arange(0, 60, 0.005)
+    th1 = 2.0 * np.exp(-0.01 * t) * np.sin(2 * np.pi * 0.2415 * t) + 0.5 * np.sin(2 * np.pi * 0.679 * t + 0.3)
+    th2 = 2.4 * np.exp(-0.01 * t) * np.sin(2 * np.pi * 0.2415 * t) - 1.2 * np.sin(2 * np.pi * 0.679 * t + 0.3)
+    csv_path = tmp_path / "swing.csv"
+    np.savetxt(csv_path, np.column_stack([t, th1, th2]), delimiter=",", header="t_s,theta1_deg,theta2_deg",
+               comments="")
+    png = tmp_path / "spec.png"
+    assert main(["identify", str(csv_path), "--json", "--plot", str(png)]) == 0
+    est = json.loads(capsys.readouterr().out)
+    assert png.stat().st_size > 0
+    found = sorted(e["freq_hz"] for e in est["theta1_deg"])
+    assert found == pytest.approx([0.2415, 0.679], abs=2e-3)
+    labels = plot_identified(str(tmp_path / "again.png"), read_angles_csv(csv_path), est)
+    assert labels == [f"{e['freq_hz']:.3f} Hz" for k in ("theta1_deg", "theta2_deg") for e in est[k]]
+    import matplotlib.pyplot as plt
+    from plant.identify import spectrum_xlim_hz
+    lo, hi = spectrum_xlim_hz(found, 200.0, 60.0)
+    assert lo == 0.0 and 0.679 < hi < 2.0
+    # zero padding: bins at least 8x finer than the record's 1/60 Hz
+    s = padded_spectrum(t, th1)
+    assert s.freqs_hz[1] <= 1 / (8 * 60)
+    plt.close("all")
