@@ -1,6 +1,6 @@
 # Firmware: the portable core, the generated wire header, and one port per build tree.
 
-set(WIRE_SPEC ${CMAKE_CURRENT_SOURCE_DIR}/spec/wire.json)
+set(WIRE_SPEC ${CRANE_WIRE_SPEC})
 set(WIRE_GEN_DIR ${CMAKE_CURRENT_BINARY_DIR}/generated)
 set(WIRE_GEN_H ${WIRE_GEN_DIR}/wire_gen.h)
 add_custom_command(

@@ -1,7 +1,9 @@
 """Codec for every byte layout of ``firmware/spec/wire.json``: serial frames, messages, joystick payload.
 
-Nothing here repeats a number of the spec: sizes, offsets, codes, error names, states and boards are
-all read from wire.json at import (the same file the firmware's ``wire_gen.h`` is generated from).
+Nothing here repeats a number of the spec: sizes, offsets, codes, the frame header, error names,
+states, counters, boards and their clocks, the build defaults and the default link timeout are all
+read from wire.json at import (the same file the firmware's ``wire_gen.h`` is generated from). This
+module is the one loader of the spec: every other Python module takes its numbers from here.
 
 Example::
 
@@ -26,7 +28,9 @@ from typing import Any, Iterable, Mapping
 
 __all__ = [
     "SPEC", "SPEC_PATH", "ERRORS", "ERROR_NAMES", "STATES", "STATE_NAMES", "BOARDS", "BOARD_NAMES",
-    "COMMANDS", "COMMAND_NAMES", "ASYNC", "SYNC", "MAX_LEN", "REPLY_BIT", "ASYNC_BIT",
+    "COMMANDS", "COMMAND_NAMES", "ASYNC", "SYNC", "MAX_LEN", "MIN_LEN", "REPLY_BIT", "ASYNC_BIT",
+    "FRAME_HEADER_SIZE", "FRAME_OVERHEAD", "COUNTERS", "COUNTER_NAMES", "BoardFacts", "BOARD_FACTS",
+    "DEFAULT_TICK_US", "DEFAULT_LINK_TIMEOUT_US", "BUILD_MAX_TAPS", "BUILD_RING_TICKS",
     "Frame", "FrameParser", "WireError", "crc16", "crc32", "error_name", "field_size",
     "pack_fields", "unpack_fields", "encode_frame", "decode_frame", "encode_request",
     "encode_reply", "decode_request", "decode_reply", "encode_joystick", "decode_joystick",
@@ -54,6 +58,48 @@ STATES: dict[str, int] = {s["name"]: s["value"] for s in SPEC["states"]}
 STATE_NAMES: dict[int, str] = {v: k for k, v in STATES.items()}
 BOARDS: dict[str, int] = {b["name"]: b["value"] for b in SPEC["boards"]}
 BOARD_NAMES: dict[int, str] = {v: k for k, v in BOARDS.items()}
+#: Counter name (lower case, as in STATUS) -> index of the firmware's FW_COUNTER_* enum.
+COUNTERS: dict[str, int] = {c["name"]: c["value"] for c in SPEC["counters"]}
+#: Counter names in index order.
+COUNTER_NAMES: tuple[str, ...] = tuple(sorted(COUNTERS, key=COUNTERS.__getitem__))
+#: The default device tick (us) and the default link timeout of a table (us).
+DEFAULT_TICK_US: int = SPEC["tick"]["default_period_us"]
+DEFAULT_LINK_TIMEOUT_US: int = SPEC["link"]["default_timeout_us"]
+#: The firmware's build defaults (a device reports its own limits in INFO).
+BUILD_MAX_TAPS: int = SPEC["build"]["max_taps"]
+BUILD_RING_TICKS: int = SPEC["build"]["ring_ticks"]
+
+
+@dataclass(frozen=True)
+class BoardFacts:
+    """A board of wire.json: id, tick (us), tick-timer clock (Hz, None if the board has none).
+
+    ``cycles_per_tick`` is the clock cycles of one tick, the tick handler's cycle budget.
+
+    >>> BOARD_FACTS["LPC1768"].cycles_per_tick == BOARD_FACTS["LPC1768"].clock_hz * BOARD_FACTS["LPC1768"].tick_us // 10**6
+    True
+    """
+
+    name: str
+    value: int
+    tick_us: int
+    clock_hz: int | None
+
+    @property
+    def cycles_per_tick(self) -> int | None:
+        """Clock cycles in one tick (None without a clock)."""
+        return None if self.clock_hz is None else self.clock_hz * self.tick_us // 10**6
+
+    @property
+    def tick_s(self) -> float:
+        """The tick in seconds."""
+        return self.tick_us * 1e-6
+
+
+#: Board name -> its facts (tick defaults to tick.default_period_us).
+BOARD_FACTS: dict[str, BoardFacts] = {
+    b["name"]: BoardFacts(b["name"], b["value"], int(b.get("tick_us", DEFAULT_TICK_US)), b.get("clock_hz"))
+    for b in SPEC["boards"]}
 _SER = SPEC["serial"]
 COMMANDS: dict[str, int] = {c["name"]: c["code"] for c in _SER["commands"]}
 COMMAND_NAMES: dict[int, str] = {v: k for k, v in COMMANDS.items()}
@@ -64,6 +110,9 @@ SYNC: int = _SER["sync"]
 MAX_LEN: int = _SER["max_len"]
 REPLY_BIT: int = _SER["reply_bit"]
 ASYNC_BIT: int = _SER["async_bit"]
+_FRAME = _SER["frame"]
+_HDR_FIELDS: list[dict[str, Any]] = _FRAME["header"]
+_TRAILER_FIELDS: list[dict[str, Any]] = _FRAME["trailer"]
 _RADIO = SPEC["radio"]
 _JOY_FIELDS = _RADIO["joystick_payload"]
 _JOY_CHECK = tuple(_RADIO.get("joystick_check_bytes", [1, _RADIO["joystick_payload_size"] - 1]))
@@ -151,6 +200,48 @@ def unpack_fields(fields: Iterable[Mapping[str, Any]], data: bytes) -> dict[str,
     return out
 
 
+def field_offsets(fields: Iterable[Mapping[str, Any]]) -> dict[str, int]:
+    """Byte offset of each field of a wire.json field list (``field_offsets(h)["len"]``)."""
+    out: dict[str, int] = {}
+    off = 0
+    for f in fields:
+        out[f["name"]] = off
+        if f["type"] not in _VARIABLE:
+            off += struct.calcsize("<" + _TYPE_FMT[f["type"]])
+    return out
+
+
+_HDR_OFF = field_offsets(_HDR_FIELDS)
+_SYNC_OFF = _HDR_OFF["sync"]
+_LEN_OFF = _HDR_OFF["len"]
+#: Bytes of the frame header (the offset of PAYLOAD).
+FRAME_HEADER_SIZE: int = field_size(_HDR_FIELDS)
+_LEN_FROM = _HDR_OFF[_FRAME["len_from"]]
+_CRC_FROM = _HDR_OFF[_FRAME["crc_from"]]
+_CRC_SIZE = field_size(_TRAILER_FIELDS)
+#: LEN of a frame with an empty payload.
+MIN_LEN: int = FRAME_HEADER_SIZE - _LEN_FROM
+#: Frame bytes that LEN does not count: a frame is LEN + FRAME_OVERHEAD bytes.
+FRAME_OVERHEAD: int = _LEN_FROM + _CRC_SIZE
+
+
+def _crc_field(body: bytes) -> bytes:
+    """The trailer of a frame whose header and payload are ``body``."""
+    return pack_fields(_TRAILER_FIELDS, {_TRAILER_FIELDS[0]["name"]: crc16(body[_CRC_FROM:])})
+
+
+def _crc_ok(frame: bytes | bytearray, length: int) -> tuple[bool, int, int]:
+    """(CRC matches, CRC in the frame, computed CRC) for a complete frame of LEN ``length``."""
+    end = _LEN_FROM + length
+    (got,) = unpack_fields(_TRAILER_FIELDS, bytes(frame[end:end + _CRC_SIZE])).values()
+    want = crc16(bytes(frame[_CRC_FROM:end]))
+    return got == want, got, want
+
+
+def _header(frame: bytes | bytearray) -> dict[str, int]:
+    return unpack_fields(_HDR_FIELDS, bytes(frame[:FRAME_HEADER_SIZE]))
+
+
 @dataclass(frozen=True)
 class Frame:
     """One serial frame: command code, sequence byte and payload bytes."""
@@ -177,30 +268,31 @@ def encode_frame(cmd: int, seq: int, payload: bytes = b"") -> bytes:
     if not 0 <= seq <= 0xFF:
         raise ValueError(f"seq {seq} outside 0..255")
     payload = bytes(payload)
-    length = 2 + len(payload)
+    length = MIN_LEN + len(payload)
     if length > MAX_LEN:
-        raise ValueError(f"payload of {len(payload)} bytes exceeds max_len {MAX_LEN} - 2")
-    body = bytes([length, cmd, seq]) + payload
-    return bytes([SYNC]) + body + struct.pack("<H", crc16(body))
+        raise ValueError(f"payload of {len(payload)} bytes exceeds max_len {MAX_LEN} - {MIN_LEN}")
+    body = pack_fields(_HDR_FIELDS, {"sync": SYNC, "len": length, "cmd": cmd, "seq": seq}) + payload
+    return body + _crc_field(body)
 
 
 def decode_frame(data: bytes) -> Frame:
     """Decode exactly one frame; raises WireError naming what is wrong."""
     data = bytes(data)
-    if len(data) < 6:
-        raise WireError(f"frame of {len(data)} bytes is shorter than the minimum 6")
-    if data[0] != SYNC:
-        raise WireError(f"frame starts with {data[0]:#04x}, not SYNC {SYNC:#04x}")
-    length = data[1]
-    if not 2 <= length <= MAX_LEN:
-        raise WireError(f"LEN {length} outside 2..{MAX_LEN}")
-    if len(data) != length + 4:
-        raise WireError(f"frame is {len(data)} bytes, LEN {length} says {length + 4}")
-    body = data[1:2 + length]
-    (crc,) = struct.unpack_from("<H", data, 2 + length)
-    if crc != crc16(body):
-        raise WireError(f"CRC16 {crc:#06x} != computed {crc16(body):#06x}")
-    return Frame(cmd=data[2], seq=data[3], payload=data[4:2 + length])
+    shortest = MIN_LEN + FRAME_OVERHEAD
+    if len(data) < shortest:
+        raise WireError(f"frame of {len(data)} bytes is shorter than the minimum {shortest}")
+    h = _header(data)
+    if h["sync"] != SYNC:
+        raise WireError(f"frame starts with {h['sync']:#04x}, not SYNC {SYNC:#04x}")
+    length = h["len"]
+    if not MIN_LEN <= length <= MAX_LEN:
+        raise WireError(f"LEN {length} outside {MIN_LEN}..{MAX_LEN}")
+    if len(data) != length + FRAME_OVERHEAD:
+        raise WireError(f"frame is {len(data)} bytes, LEN {length} says {length + FRAME_OVERHEAD}")
+    ok, crc, want = _crc_ok(data, length)
+    if not ok:
+        raise WireError(f"CRC16 {crc:#06x} != computed {want:#06x}")
+    return Frame(cmd=h["cmd"], seq=h["seq"], payload=data[FRAME_HEADER_SIZE:_LEN_FROM + length])
 
 
 class FrameParser:
@@ -230,30 +322,29 @@ class FrameParser:
         while True:
             if not buf:
                 break
-            if buf[0] != SYNC:
+            if buf[_SYNC_OFF] != SYNC:
                 idx = buf.find(bytes([SYNC]))
                 n = len(buf) if idx < 0 else idx
                 self.skipped += n
                 del buf[:n]
                 continue
-            if len(buf) < 2:
+            if len(buf) <= _LEN_OFF:
                 break
-            length = buf[1]
-            if not 2 <= length <= MAX_LEN:
+            length = buf[_LEN_OFF]
+            if not MIN_LEN <= length <= MAX_LEN:
                 self.dropped += 1
-                del buf[:1]
+                del buf[:_SYNC_OFF + 1]
                 continue
-            if len(buf) < length + 4:
+            if len(buf) < length + FRAME_OVERHEAD:
                 break
-            body = bytes(buf[1:2 + length])
-            (crc,) = struct.unpack_from("<H", buf, 2 + length)
-            if crc != crc16(body):
+            if not _crc_ok(buf, length)[0]:
                 self.dropped += 1
-                del buf[:1]
+                del buf[:_SYNC_OFF + 1]
                 continue
-            out.append(Frame(cmd=body[1], seq=body[2], payload=body[3:]))
+            h = _header(buf)
+            out.append(Frame(cmd=h["cmd"], seq=h["seq"], payload=bytes(buf[FRAME_HEADER_SIZE:_LEN_FROM + length])))
             self.frames += 1
-            del buf[:length + 4]
+            del buf[:length + FRAME_OVERHEAD]
         return out
 
     @property

@@ -89,8 +89,72 @@ def check_spec(spec: dict[str, Any]) -> None:
         vals = [e["value"] for e in spec[key]]
         if len(set(vals)) != len(vals):
             raise ValueError(f"{key} values are not unique")
-    if not 0 < ser["max_len"] <= 255:
-        raise ValueError("serial.max_len must fit the u8 LEN field")
+    fr = frame_layout(spec)
+    if fr["min_len"] < 0 or not fr["min_len"] <= ser["max_len"] <= 255:
+        raise ValueError("serial.max_len must fit the u8 LEN field and hold the header after len_from")
+    for name in ("sync", "len", "cmd", "seq"):
+        if name not in fr["offsets"]:
+            raise ValueError(f"serial.frame.header lacks the field {name!r}")
+    if fr["types"]["len"] != "u8" or fr["crc_size"] != TYPE_SIZES["u16"]:
+        raise ValueError("serial.frame: len must be u8 and the trailer one u16 CRC-16")
+    vals = sorted(c["value"] for c in spec["counters"])
+    if vals != list(range(len(vals))):
+        raise ValueError("counters values must be 0..n-1 (they index the device's counter array)")
+    for key in ("max_taps", "ring_ticks"):
+        if not isinstance(spec["build"][key], int) or spec["build"][key] < 1:
+            raise ValueError(f"build.{key} must be a positive integer")
+    ring = spec["build"]["ring_ticks"]
+    if ring & (ring - 1):
+        raise ValueError("build.ring_ticks must be a power of two")
+    for b in spec["boards"]:
+        if board_tick_us(spec, b) <= 0 or b.get("clock_hz", 1) <= 0:
+            raise ValueError(f"board {b['name']}: tick_us and clock_hz must be positive")
+        if "clock_hz" in b and (b["clock_hz"] * board_tick_us(spec, b)) % 1_000_000:
+            raise ValueError(f"board {b['name']}: a tick is not a whole number of clock cycles")
+
+
+def frame_layout(spec: dict[str, Any]) -> dict[str, Any]:
+    """The serial frame's derived geometry from ``serial.frame``.
+
+    Returns a dict: ``offsets`` and ``types`` (header field name -> offset / type), ``header_size``
+    (= offset of PAYLOAD), ``len_from`` and ``crc_from`` (offsets where LEN counting and the CRC
+    start), ``crc_size``, ``min_len`` (LEN of an empty payload), ``overhead`` (frame bytes that LEN
+    does not count: frame size = LEN + overhead).
+    """
+    fr = spec["serial"]["frame"]
+    layout, hsize, var = field_layout(fr["header"], "serial.frame.header")
+    _, csize, cvar = field_layout(fr["trailer"], "serial.frame.trailer")
+    if var or cvar:
+        raise ValueError("serial.frame header and trailer must be fixed-size")
+    offsets = {name: off for name, _, off in layout}
+    types = {name: t for name, t, _ in layout}
+    for key in ("len_from", "crc_from"):
+        if fr[key] not in offsets:
+            raise ValueError(f"serial.frame.{key} {fr[key]!r} is not a header field")
+    len_from, crc_from = offsets[fr["len_from"]], offsets[fr["crc_from"]]
+    return {"offsets": offsets, "types": types, "header_size": hsize, "len_from": len_from,
+            "crc_from": crc_from, "crc_size": csize, "min_len": hsize - len_from,
+            "overhead": len_from + csize}
+
+
+def board_tick_us(spec: dict[str, Any], board: dict[str, Any]) -> int:
+    """A board's tick in microseconds: its own ``tick_us``, else ``tick.default_period_us``."""
+    return int(board.get("tick_us", spec["tick"]["default_period_us"]))
+
+
+def command_table(spec: dict[str, Any]) -> list[dict[str, Any]]:
+    """The dispatch table of the serial commands: name, code, request size, has_tail, handler.
+
+    ``request_size`` is the fixed part of the request payload; with ``has_tail`` the request may
+    carry more bytes (a variable last field), otherwise exactly that many. ``handler`` is the C
+    function the firmware dispatches to: ``cmd_`` + the lower-case command name.
+    """
+    out = []
+    for c in spec["serial"]["commands"]:
+        _, size, variable = field_layout(c["request"], f"{c['name']}.request")
+        out.append({"name": c["name"], "code": c["code"], "request_size": size, "has_tail": variable,
+                    "handler": "cmd_" + _ident(c["name"]).lower()})
+    return out
 
 
 def _fields_c(prefix: str, fields: list[dict[str, Any]], where: str) -> list[str]:
@@ -115,6 +179,11 @@ def generate_header(spec: dict[str, Any], spec_name: str = "wire.json") -> str:
         "",
         f"#define WIRE_PROTOCOL_VERSION {spec['protocol_version']}u",
         f"#define WIRE_TICK_DEFAULT_PERIOD_US {spec['tick']['default_period_us']}u",
+        f"#define WIRE_LINK_DEFAULT_TIMEOUT_US {spec['link']['default_timeout_us']}u",
+        "",
+        "/* Build defaults (CMake passes CRANE_MAX_TAPS / CRANE_RING_TICKS, read from the same spec). */",
+        f"#define WIRE_BUILD_DEFAULT_MAX_TAPS {spec['build']['max_taps']}u",
+        f"#define WIRE_BUILD_DEFAULT_RING_TICKS {spec['build']['ring_ticks']}u",
         "",
         "/* Taps table: header, taps, CRC-32 (all little-endian). */",
         f"#define WIRE_TABLE_MAGIC 0x{tab['magic']:08X}u /* '{tab['magic_ascii']}' */",
@@ -127,15 +196,23 @@ def generate_header(spec: dict[str, Any], spec_name: str = "wire.json") -> str:
     ]
     L += _fields_c("WIRE_TABLE_HDR", tab["header"], "table.header")
     L += _fields_c("WIRE_TAP", tab["tap"], "table.tap")
+    fr = frame_layout(spec)
+    L += ["", "/* Serial framing: header, PAYLOAD, CRC16 (LE, over the bytes from crc_from to the end of PAYLOAD). */"]
+    L += _fields_c("WIRE_FRAME_HDR", ser["frame"]["header"], "serial.frame.header")
     L += [
-        "",
-        "/* Serial framing: SYNC LEN CMD SEQ PAYLOAD CRC16(LE, over LEN..PAYLOAD). */",
+        f"#define WIRE_FRAME_OFF_PAYLOAD {fr['header_size']}u",
+        f"#define WIRE_FRAME_LEN_FROM {fr['len_from']}u /* LEN counts the bytes from here to the end of PAYLOAD */",
+        f"#define WIRE_FRAME_CRC_FROM {fr['crc_from']}u /* the CRC covers the bytes from here to the end of PAYLOAD */",
+        f"#define WIRE_FRAME_CRC_SIZE {fr['crc_size']}u",
+        "#define WIRE_FRAME_OFF_CRC(len) (WIRE_FRAME_LEN_FROM + (len))",
+        "#define WIRE_FRAME_CRC_SPAN(len) (WIRE_FRAME_LEN_FROM - WIRE_FRAME_CRC_FROM + (len))",
+        "#define WIRE_FRAME_PAYLOAD_LEN(len) ((len) - WIRE_SERIAL_MIN_LEN)",
         f"#define WIRE_SERIAL_SYNC 0x{ser['sync']:02X}u",
         f"#define WIRE_SERIAL_MAX_LEN {ser['max_len']}u",
-        f"#define WIRE_SERIAL_MIN_LEN 2u",
-        f"#define WIRE_SERIAL_MAX_PAYLOAD {ser['max_len'] - 2}u",
-        "#define WIRE_SERIAL_OVERHEAD 4u /* SYNC, LEN, CRC16 */",
-        f"#define WIRE_SERIAL_MAX_FRAME {ser['max_len'] + 4}u",
+        f"#define WIRE_SERIAL_MIN_LEN {fr['min_len']}u",
+        f"#define WIRE_SERIAL_MAX_PAYLOAD {ser['max_len'] - fr['min_len']}u",
+        f"#define WIRE_SERIAL_OVERHEAD {fr['overhead']}u /* frame bytes LEN does not count */",
+        f"#define WIRE_SERIAL_MAX_FRAME {ser['max_len'] + fr['overhead']}u",
         f"#define WIRE_SERIAL_REPLY_BIT 0x{ser['reply_bit']:02X}u",
         f"#define WIRE_SERIAL_ASYNC_BIT 0x{ser['async_bit']:02X}u",
     ]
@@ -144,6 +221,12 @@ def generate_header(spec: dict[str, Any], spec_name: str = "wire.json") -> str:
         L += ["", f"#define WIRE_CMD_{n} {c['code']}u"]
         L += _fields_c(f"WIRE_{n}_REQ", c["request"], f"{c['name']}.request")
         L += _fields_c(f"WIRE_{n}_REP", c["reply"], f"{c['name']}.reply")
+    L += ["", "/* Command dispatch table: X(handler, code, request size, has tail). A request is well-formed",
+          " * when its payload is exactly the request size, or at least that with a tail. */",
+          "#define WIRE_COMMAND_TABLE(X) \\"]
+    L += [f"    X({c['handler']}, WIRE_CMD_{_ident(c['name'])}, WIRE_{_ident(c['name'])}_REQ_SIZE, {int(c['has_tail'])}u) \\"
+          for c in command_table(spec)]
+    L += ["    /* end */", f"#define WIRE_COMMAND_COUNT {len(ser['commands'])}u"]
     for a in ser["async"]:
         n = _ident(a["name"])
         L += ["", f"#define WIRE_ASYNC_{n} {a['code']}u"]
@@ -160,8 +243,18 @@ def generate_header(spec: dict[str, Any], spec_name: str = "wire.json") -> str:
     L += _fields_c("WIRE_JOY", rad["joystick_payload"], "radio.joystick_payload")
     L += ["", "/* States of the Petri net. */"]
     L += [f"#define WIRE_STATE_{_ident(s['name'])} {s['value']}u" for s in spec["states"]]
-    L += [f"#define WIRE_STATE_COUNT {len(spec['states'])}u", "", "/* Board ids. */"]
-    L += [f"#define WIRE_BOARD_{_ident(b['name'])} {b['value']}u" for b in spec["boards"]]
+    L += [f"#define WIRE_STATE_COUNT {len(spec['states'])}u", "",
+          "/* Device counters: the index of fw_device_counter(dev, which). */", "enum fw_counter {"]
+    L += [f"    FW_COUNTER_{_ident(c['name'])} = {c['value']}, /* {c['doc']} */"
+          for c in sorted(spec["counters"], key=lambda c: c["value"])]
+    L += [f"    FW_COUNTER_COUNT = {len(spec['counters'])}", "};", "", "/* Boards: id, tick, clock of the tick timer and cycle counter. */"]
+    for b in spec["boards"]:
+        n = _ident(b["name"])
+        L.append(f"#define WIRE_BOARD_{n} {b['value']}u")
+        L.append(f"#define WIRE_BOARD_{n}_TICK_US {board_tick_us(spec, b)}u")
+        if "clock_hz" in b:
+            L.append(f"#define WIRE_BOARD_{n}_CLOCK_HZ {b['clock_hz']}u")
+            L.append(f"#define WIRE_BOARD_{n}_CYCLES_PER_TICK {b['clock_hz'] * board_tick_us(spec, b) // 1_000_000}u")
     L += ["", "/* Error codes (status byte of every reply, last_error). */"]
     L += [f"#define WIRE_ERR_{_ident(e['name'])} {e['value']} /* {e['doc']} */" for e in spec["errors"]]
     L += [f"#define WIRE_ERR_COUNT {max(e['value'] for e in spec['errors']) + 1}", "", "#endif /* WIRE_GEN_H */", ""]
@@ -199,7 +292,14 @@ def generate_markdown(spec: dict[str, Any]) -> str:
         "",
         spec["_doc"],
         "",
-        f"Protocol version {spec['protocol_version']}; default tick {spec['tick']['default_period_us']} us.",
+        f"Protocol version {spec['protocol_version']}; default tick {spec['tick']['default_period_us']} us; "
+        f"default link timeout {spec['link']['default_timeout_us']} us.",
+        "",
+        "## Build defaults",
+        "",
+        spec["build"]["_doc"],
+        "",
+        f"max_taps {spec['build']['max_taps']}, ring_ticks {spec['build']['ring_ticks']}.",
         "",
         "## Taps table",
         "",
@@ -215,22 +315,29 @@ def generate_markdown(spec: dict[str, Any]) -> str:
     L += ["### Tap (repeated num_taps times after the header)", ""]
     L += _md_fields(tab["tap"], "table.tap")
     L += [f"Then the CRC-32 (u32, {tab['crc_size']} bytes).", "", "## Serial frames", "", ser["_doc"], ""]
+    fr = frame_layout(spec)
     L += [
-        f"SYNC = 0x{ser['sync']:02X}, LEN max {ser['max_len']}, reply bit 0x{ser['reply_bit']:02X}, "
+        f"SYNC = 0x{ser['sync']:02X}, LEN {fr['min_len']}..{ser['max_len']}, reply bit 0x{ser['reply_bit']:02X}, "
         f"async bit 0x{ser['async_bit']:02X}.",
         "",
-        "| byte | field |",
-        "| --- | --- |",
-        f"| 0 | SYNC 0x{ser['sync']:02X} |",
-        "| 1 | LEN = 2 + len(PAYLOAD) |",
-        "| 2 | CMD |",
-        "| 3 | SEQ |",
-        "| 4 .. 3+LEN-2 | PAYLOAD |",
-        "| last 2 | CRC-16/CCITT-FALSE over LEN..PAYLOAD, little-endian |",
+        ser["frame"]["_doc"],
         "",
-        "## Commands",
+        "Header:",
         "",
     ]
+    L += _md_fields(ser["frame"]["header"], "serial.frame.header")
+    L += [f"Then PAYLOAD (LEN - {fr['min_len']} bytes, from offset {fr['header_size']}), then the trailer at offset "
+          f"{fr['len_from']} + LEN:", ""]
+    L += _md_fields(ser["frame"]["trailer"], "serial.frame.trailer")
+    L += [f"LEN counts from `{ser['frame']['len_from']}` (offset {fr['len_from']}); the CRC covers from "
+          f"`{ser['frame']['crc_from']}` (offset {fr['crc_from']}) to the end of PAYLOAD; a frame is LEN + "
+          f"{fr['overhead']} bytes.", "",
+          "## Commands", "",
+          "Dispatch table (the firmware's lookup, generated as `WIRE_COMMAND_TABLE`):", "",
+          "| code | command | request bytes | handler |", "| ---: | --- | --- | --- |"]
+    L += [f"| 0x{c['code']:02X} | {c['name']} | {c['request_size']}{' or more' if c['has_tail'] else ''} | "
+          f"`{c['handler']}` |" for c in command_table(spec)]
+    L += [""]
     for c in ser["commands"]:
         L += [f"### {c['name']} (0x{c['code']:02X}, reply 0x{c['code'] | ser['reply_bit']:02X})", "", c.get("doc", ""), "",
               "Request:", ""]
@@ -244,10 +351,24 @@ def generate_markdown(spec: dict[str, Any]) -> str:
     L += ["## Radio joystick payload", "", rad["_doc"], "",
           f"Magic 0x{rad['joystick_magic']:02X}; check = XOR of payload bytes {check[0]}..{check[1] - 1}.", ""]
     L += _md_fields(rad["joystick_payload"], "radio.joystick_payload")
-    for key, title in (("states", "States"), ("boards", "Boards"), ("errors", "Error codes")):
-        L += [f"## {title}", "", "| value | name | notes |", "| ---: | --- | --- |"]
+    for key, title in (("states", "States"), ("counters", "Counters"), ("errors", "Error codes")):
+        L += [f"## {title}", ""]
+        if key == "counters":
+            L += [spec["_counters_doc"], ""]
+        L += ["| value | name | notes |", "| ---: | --- | --- |"]
         L += [f"| {e['value']} | `{e['name']}` | {_md_cell(e.get('doc', ''))} |" for e in spec[key]]
         L += [""]
+        if key == "states":
+            L += ["## Boards", "", spec["_boards_doc"], "",
+                  "| value | name | tick (us) | clock (Hz) | cycles per tick | notes |",
+                  "| ---: | --- | ---: | ---: | ---: | --- |"]
+            for b in spec["boards"]:
+                tick = board_tick_us(spec, b)
+                clock = b.get("clock_hz")
+                cyc = "" if clock is None else str(clock * tick // 1_000_000)
+                L.append(f"| {b['value']} | `{b['name']}` | {tick} | {'' if clock is None else clock} | {cyc} | "
+                         f"{_md_cell(b.get('doc', ''))} |")
+            L += [""]
     return "\n".join(L)
 
 

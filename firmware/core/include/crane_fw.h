@@ -8,8 +8,9 @@
  * buffers, no callbacks on the tick path, no structs passed by value.
  *
  * Byte layouts (taps table, serial frames, joystick payload), error codes,
- * state numbers and board ids come from firmware/spec/wire.json through the
- * generated header wire_gen.h; nothing here repeats them.
+ * state numbers, counter indices (FW_COUNTER_*), board ids and facts, and
+ * the build defaults come from firmware/spec/wire.json through the generated
+ * header wire_gen.h; nothing here repeats them.
  *
  * Rules for everything behind this header: no heap, no floating point,
  * fixed-size buffers whose bounds are checked, C11, -Wall -Wextra -Werror.
@@ -31,11 +32,12 @@ extern "C" {
 #define CRANE_FW_VERSION_MINOR 1
 #define CRANE_FW_VERSION_PATCH 0
 
+/* Build limits: CMake passes them (from wire.json "build", or a -D override). */
 #ifndef CRANE_MAX_TAPS
-#define CRANE_MAX_TAPS 32
+#define CRANE_MAX_TAPS WIRE_BUILD_DEFAULT_MAX_TAPS
 #endif
 #ifndef CRANE_RING_TICKS
-#define CRANE_RING_TICKS 1024 /* power of two; >= 2.5 s of shaper + qualify time at 5 ms */
+#define CRANE_RING_TICKS WIRE_BUILD_DEFAULT_RING_TICKS /* power of two */
 #endif
 
 /* ------------------------------------------------------------------------
@@ -131,23 +133,11 @@ uint8_t  fw_device_state(const fw_device_t *dev);        /* wire.json states */
 int16_t  fw_device_input(const fw_device_t *dev);        /* accepted input of the last tick */
 int16_t  fw_device_output(const fw_device_t *dev);       /* shaped output of the last tick */
 uint32_t fw_device_ticks(const fw_device_t *dev);
-uint32_t fw_device_counter(const fw_device_t *dev, unsigned which); /* FW_COUNTER_* */
+uint32_t fw_device_counter(const fw_device_t *dev, unsigned which); /* FW_COUNTER_* (wire_gen.h) */
 uint32_t fw_device_active_sequence(const fw_device_t *dev);
 uint8_t  fw_device_active_slot(const fw_device_t *dev);  /* 0, 1 or 0xFF: built-in default, no slot */
 uint8_t  fw_device_pending(const fw_device_t *dev);
 uint8_t  fw_device_last_error(const fw_device_t *dev);
-
-enum {
-    FW_COUNTER_OVERRUNS = 0,
-    FW_COUNTER_LINK_LOSSES,
-    FW_COUNTER_SERIAL_DROPPED,
-    FW_COUNTER_RADIO_DROPPED,
-    FW_COUNTER_RADIO_SEQ_GAPS,
-    FW_COUNTER_SPURIOUS,
-    FW_COUNTER_TELEMETRY_DROPPED,
-    FW_COUNTER_RADIO_SAMPLES,
-    FW_COUNTER_COUNT
-};
 
 /* Validate a table image without touching any device (the same check
  * COMMIT and boot apply). Returns an error code, OK when usable. */

@@ -46,8 +46,8 @@
 #endif
 /* Largest XBee frame data (type byte .. RF data) kept; RF data is at most 100 bytes. */
 #define FW_XBEE_MAX_DATA 112u
-/* The built-in default link timeout: 100 ms. */
-#define FW_DEFAULT_LINK_TIMEOUT_US 100000u
+/* The built-in default table's link timeout (wire.json link.default_timeout_us). */
+#define FW_DEFAULT_LINK_TIMEOUT_US WIRE_LINK_DEFAULT_TIMEOUT_US
 /* How long a COMMIT waits for the net to come to rest on a port whose flash work stops the
  * tick (fw_port_t.flash_stalls_tick), counted in ticks of the device: 2 s, then FLASH_ERROR. */
 #ifndef FW_FLASH_IDLE_WAIT_US

@@ -166,27 +166,31 @@ static int put_frame(uint8_t *ring, uint32_t size, volatile uint32_t *headp, uin
     if (len > WIRE_SERIAL_MAX_PAYLOAD) {
         return -1;
     }
-    uint32_t total = len + 6u;
+    uint32_t total = WIRE_SERIAL_MIN_LEN + len + WIRE_SERIAL_OVERHEAD;
     uint32_t head = *headp;
     if (ring_free(head, tail, size) < total) {
         return -1;
     }
-    uint8_t hdr[3] = {(uint8_t)(len + 2u), cmd, seq};
-    /* CRC-16 over LEN CMD SEQ PAYLOAD, fed in pieces (no copy). */
-    uint16_t crc = fw_crc16_update(0xFFFFu, hdr, 3u);
+    uint8_t hdr[WIRE_FRAME_HDR_SIZE];
+    hdr[WIRE_FRAME_HDR_OFF_SYNC] = WIRE_SERIAL_SYNC;
+    hdr[WIRE_FRAME_HDR_OFF_LEN] = (uint8_t)(WIRE_SERIAL_MIN_LEN + len);
+    hdr[WIRE_FRAME_HDR_OFF_CMD] = cmd;
+    hdr[WIRE_FRAME_HDR_OFF_SEQ] = seq;
+    /* CRC-16 over the header from crc_from, then the payload, fed in pieces (no copy). */
+    uint16_t crc = fw_crc16_update(0xFFFFu, hdr + WIRE_FRAME_CRC_FROM, WIRE_FRAME_HDR_SIZE - WIRE_FRAME_CRC_FROM);
     if (len) {
         crc = fw_crc16_update(crc, payload, len);
     }
     uint32_t mask = size - 1u;
-    ring[head++ & mask] = WIRE_SERIAL_SYNC;
-    for (unsigned i = 0; i < 3u; i++) {
+    for (unsigned i = 0; i < WIRE_FRAME_HDR_SIZE; i++) {
         ring[head++ & mask] = hdr[i];
     }
     for (uint32_t i = 0; i < len; i++) {
         ring[head++ & mask] = payload[i];
     }
-    ring[head++ & mask] = (uint8_t)crc;
-    ring[head++ & mask] = (uint8_t)(crc >> 8);
+    for (unsigned i = 0; i < WIRE_FRAME_CRC_SIZE; i++) { /* little-endian */
+        ring[head++ & mask] = (uint8_t)(crc >> (8u * i));
+    }
     *headp = head; /* publish the whole frame at once */
     return 0;
 }
@@ -215,10 +219,12 @@ uint32_t fw_device_tx_take(fw_device_t *dev, uint8_t *buf, uint32_t max)
         if (dev->tx_src == FW_TX_SRC_NONE) {
             if (dev->txr_head != dev->txr_tail) {
                 dev->tx_src = FW_TX_SRC_REPLY;
-                dev->tx_left = (uint16_t)(dev->tx_reply[(dev->txr_tail + 1u) & (FW_TX_REPLY_BYTES - 1u)] + 4u);
+                dev->tx_left = (uint16_t)(dev->tx_reply[(dev->txr_tail + WIRE_FRAME_HDR_OFF_LEN) & (FW_TX_REPLY_BYTES - 1u)] +
+                                        WIRE_SERIAL_OVERHEAD);
             } else if (dev->txt_head != dev->txt_tail) {
                 dev->tx_src = FW_TX_SRC_TELEM;
-                dev->tx_left = (uint16_t)(dev->tx_telem[(dev->txt_tail + 1u) & (FW_TX_TELEM_BYTES - 1u)] + 4u);
+                dev->tx_left = (uint16_t)(dev->tx_telem[(dev->txt_tail + WIRE_FRAME_HDR_OFF_LEN) & (FW_TX_TELEM_BYTES - 1u)] +
+                                        WIRE_SERIAL_OVERHEAD);
             } else {
                 break;
             }

@@ -12,8 +12,15 @@
  * SYNC that started it, so a truncated frame followed by a good one loses
  * only the truncated one. A frame is executed only when the reply queue has
  * room for the largest reply, so replies are never lost (the host waits).
- * Every reply has CMD | 0x80, the request's SEQ, and a status byte first; a
- * reply whose status is not OK carries only the status byte.
+ * Every reply has CMD | reply bit, the request's SEQ, and a status byte first;
+ * a reply whose status is not OK carries only the status byte.
+ *
+ * Dispatch is a lookup in the command table generated from wire.json
+ * (WIRE_COMMAND_TABLE: code, request size, has tail, handler): a request
+ * whose payload size does not match is answered BAD_REQUEST before its
+ * handler runs, an unknown code UNKNOWN_COMMAND. Every handler has the one
+ * signature fw_cmd_handler_t; header bytes are reached through the
+ * generated WIRE_FRAME_* offsets.
  */
 #include <string.h>
 
@@ -39,7 +46,7 @@ static void reply_status(fw_device_t *dev, uint8_t cmd, uint8_t seq, int status)
     if (status != WIRE_ERR_OK) {
         dev->last_error = s;
     }
-    (void)fw_tx_put_reply(dev, (uint8_t)(cmd | WIRE_SERIAL_REPLY_BIT), seq, &s, 1u);
+    (void)fw_tx_put_reply(dev, (uint8_t)(cmd | WIRE_SERIAL_REPLY_BIT), seq, &s, sizeof s);
 }
 
 static void reply(fw_device_t *dev, uint8_t cmd, uint8_t seq, const uint8_t *p, uint32_t len)
@@ -47,8 +54,14 @@ static void reply(fw_device_t *dev, uint8_t cmd, uint8_t seq, const uint8_t *p, 
     (void)fw_tx_put_reply(dev, (uint8_t)(cmd | WIRE_SERIAL_REPLY_BIT), seq, p, len);
 }
 
-static void cmd_info(fw_device_t *dev, uint8_t seq)
+/* A command handler: the request's SEQ and its payload (len bytes, already checked against the
+ * command's request size). It queues exactly one reply. */
+typedef void (*fw_cmd_handler_t)(fw_device_t *dev, uint8_t seq, const uint8_t *req, uint32_t len);
+
+static void cmd_info(fw_device_t *dev, uint8_t seq, const uint8_t *req, uint32_t len)
 {
+    (void)req;
+    (void)len;
     uint8_t p[WIRE_INFO_REP_SIZE];
     memset(p, 0, sizeof p);
     p[WIRE_INFO_REP_OFF_STATUS] = WIRE_ERR_OK;
@@ -66,8 +79,9 @@ static void cmd_info(fw_device_t *dev, uint8_t seq)
     reply(dev, WIRE_CMD_INFO, seq, p, sizeof p);
 }
 
-static void cmd_read_table(fw_device_t *dev, uint8_t seq, const uint8_t *req)
+static void cmd_read_table(fw_device_t *dev, uint8_t seq, const uint8_t *req, uint32_t len)
 {
+    (void)len;
     uint8_t which = req[WIRE_READ_TABLE_REQ_OFF_WHICH];
     uint32_t off = fw_ld16(req + WIRE_READ_TABLE_REQ_OFF_OFFSET);
     uint32_t want = req[WIRE_READ_TABLE_REQ_OFF_LENGTH];
@@ -145,8 +159,9 @@ static int program_slot(fw_device_t *dev, unsigned slot, const uint8_t *img, uin
     return WIRE_ERR_OK;
 }
 
-static void cmd_commit(fw_device_t *dev, uint8_t seq, const uint8_t *req)
+static void cmd_commit(fw_device_t *dev, uint8_t seq, const uint8_t *req, uint32_t req_len)
 {
+    (void)req_len;
     uint32_t len = fw_ld16(req + WIRE_COMMIT_REQ_OFF_LENGTH);
     uint32_t crc = fw_ld32(req + WIRE_COMMIT_REQ_OFF_CRC32);
     if (dev->pending) {
@@ -232,8 +247,10 @@ static int flash_service(fw_device_t *dev)
     return 0;
 }
 
-static void cmd_status(fw_device_t *dev, uint8_t seq)
+static void cmd_status(fw_device_t *dev, uint8_t seq, const uint8_t *req, uint32_t len)
 {
+    (void)req;
+    (void)len;
     uint8_t p[WIRE_STATUS_REP_SIZE];
     p[WIRE_STATUS_REP_OFF_STATUS] = WIRE_ERR_OK;
     p[WIRE_STATUS_REP_OFF_STATE] = dev->state;
@@ -254,75 +271,69 @@ static void cmd_status(fw_device_t *dev, uint8_t seq)
     reply(dev, WIRE_CMD_STATUS, seq, p, sizeof p);
 }
 
+static void cmd_telemetry(fw_device_t *dev, uint8_t seq, const uint8_t *pl, uint32_t len)
+{
+    (void)len;
+    if (pl[WIRE_TELEMETRY_REQ_OFF_ENABLE] > 1u) {
+        reply_status(dev, WIRE_CMD_TELEMETRY, seq, WIRE_ERR_BAD_REQUEST);
+        return;
+    }
+    dev->telem_decim = pl[WIRE_TELEMETRY_REQ_OFF_DECIMATION] ? pl[WIRE_TELEMETRY_REQ_OFF_DECIMATION] : 1u;
+    dev->telem_on = pl[WIRE_TELEMETRY_REQ_OFF_ENABLE];
+    reply_status(dev, WIRE_CMD_TELEMETRY, seq, WIRE_ERR_OK);
+}
+
+static void cmd_joystick(fw_device_t *dev, uint8_t seq, const uint8_t *pl, uint32_t len)
+{
+    (void)len;
+    int16_t v = (int16_t)fw_ld16(pl + WIRE_JOYSTICK_REQ_OFF_VALUE);
+    if (v == INT16_MIN) {
+        reply_status(dev, WIRE_CMD_JOYSTICK, seq, WIRE_ERR_BAD_REQUEST);
+        return;
+    }
+    fw_input_post_bench(dev, v);
+    reply_status(dev, WIRE_CMD_JOYSTICK, seq, WIRE_ERR_OK);
+}
+
+static void cmd_reset_counters(fw_device_t *dev, uint8_t seq, const uint8_t *pl, uint32_t len)
+{
+    (void)pl;
+    (void)len;
+    for (unsigned i = 0; i < FW_COUNTER_COUNT; i++) {
+        dev->counter_base[i] = dev->counters[i];
+    }
+    dev->rx_overflow_base = dev->rx_overflow;
+    dev->last_error = WIRE_ERR_OK;
+    reply_status(dev, WIRE_CMD_RESET_COUNTERS, seq, WIRE_ERR_OK);
+}
+
+/* The command table, generated from wire.json: one row per command. */
+typedef struct fw_command {
+    uint8_t code;
+    uint8_t request_size; /* fixed part of the request payload */
+    uint8_t has_tail;     /* 1: more bytes may follow (a variable last field); 0: exactly request_size */
+    fw_cmd_handler_t handler;
+} fw_command_t;
+
+#define FW_COMMAND_ROW(handler, code, request_size, has_tail) {(code), (request_size), (has_tail), handler},
+static const fw_command_t fw_commands[WIRE_COMMAND_COUNT] = {WIRE_COMMAND_TABLE(FW_COMMAND_ROW)};
+#undef FW_COMMAND_ROW
+
 static void execute(fw_device_t *dev, uint8_t cmd, uint8_t seq, const uint8_t *pl, uint32_t len)
 {
-    switch (cmd) {
-    case WIRE_CMD_INFO:
-        if (len != WIRE_INFO_REQ_SIZE) {
-            break;
+    for (unsigned i = 0; i < WIRE_COMMAND_COUNT; i++) {
+        const fw_command_t *c = &fw_commands[i];
+        if (c->code != cmd) {
+            continue;
         }
-        cmd_info(dev, seq);
-        return;
-    case WIRE_CMD_READ_TABLE:
-        if (len != WIRE_READ_TABLE_REQ_SIZE) {
-            break;
+        if (c->has_tail ? len < c->request_size : len != c->request_size) {
+            reply_status(dev, cmd, seq, WIRE_ERR_BAD_REQUEST);
+            return;
         }
-        cmd_read_table(dev, seq, pl);
-        return;
-    case WIRE_CMD_WRITE_TABLE:
-        if (len < WIRE_WRITE_TABLE_REQ_SIZE) {
-            break;
-        }
-        cmd_write_table(dev, seq, pl, len);
-        return;
-    case WIRE_CMD_COMMIT:
-        if (len != WIRE_COMMIT_REQ_SIZE) {
-            break;
-        }
-        cmd_commit(dev, seq, pl);
-        return;
-    case WIRE_CMD_STATUS:
-        if (len != WIRE_STATUS_REQ_SIZE) {
-            break;
-        }
-        cmd_status(dev, seq);
-        return;
-    case WIRE_CMD_TELEMETRY:
-        if (len != WIRE_TELEMETRY_REQ_SIZE || pl[WIRE_TELEMETRY_REQ_OFF_ENABLE] > 1u) {
-            break;
-        }
-        dev->telem_decim = pl[WIRE_TELEMETRY_REQ_OFF_DECIMATION] ? pl[WIRE_TELEMETRY_REQ_OFF_DECIMATION] : 1u;
-        dev->telem_on = pl[WIRE_TELEMETRY_REQ_OFF_ENABLE];
-        reply_status(dev, cmd, seq, WIRE_ERR_OK);
-        return;
-    case WIRE_CMD_JOYSTICK: {
-        if (len != WIRE_JOYSTICK_REQ_SIZE) {
-            break;
-        }
-        int16_t v = (int16_t)fw_ld16(pl + WIRE_JOYSTICK_REQ_OFF_VALUE);
-        if (v == INT16_MIN) {
-            break;
-        }
-        fw_input_post_bench(dev, v);
-        reply_status(dev, cmd, seq, WIRE_ERR_OK);
+        c->handler(dev, seq, pl, len);
         return;
     }
-    case WIRE_CMD_RESET_COUNTERS:
-        if (len != WIRE_RESET_COUNTERS_REQ_SIZE) {
-            break;
-        }
-        for (unsigned i = 0; i < FW_COUNTER_COUNT; i++) {
-            dev->counter_base[i] = dev->counters[i];
-        }
-        dev->rx_overflow_base = dev->rx_overflow;
-        dev->last_error = WIRE_ERR_OK;
-        reply_status(dev, cmd, seq, WIRE_ERR_OK);
-        return;
-    default:
-        reply_status(dev, cmd, seq, WIRE_ERR_UNKNOWN_COMMAND);
-        return;
-    }
-    reply_status(dev, cmd, seq, WIRE_ERR_BAD_REQUEST);
+    reply_status(dev, cmd, seq, WIRE_ERR_UNKNOWN_COMMAND);
 }
 
 /* Remove the first n bytes of the assembly buffer and anything up to the next SYNC after them. */
@@ -339,10 +350,11 @@ static void discard(fw_device_t *dev, uint32_t n)
     dev->frame_len = (uint16_t)keep;
 }
 
-/* Drop the frame that starts at frame[0] (counted): resynchronise on the next SYNC after it. */
+/* Drop the frame that starts at the buffer's start (counted): resynchronise on the next SYNC after
+ * its SYNC byte. */
 static void resync(fw_device_t *dev)
 {
-    discard(dev, 1u);
+    discard(dev, WIRE_FRAME_HDR_OFF_SYNC + 1u);
     fw_count(dev, FW_COUNTER_SERIAL_DROPPED);
 }
 
@@ -356,34 +368,35 @@ int fw_device_poll(fw_device_t *dev)
         if (flash_service(dev) != 0) {
             break; /* a COMMIT waits for the net to come to rest; the frames behind it wait too */
         }
-        if (dev->frame_len > 0u && dev->frame[0] != WIRE_SERIAL_SYNC) {
+        if (dev->frame_len > 0u && dev->frame[WIRE_FRAME_HDR_OFF_SYNC] != WIRE_SERIAL_SYNC) {
             discard(dev, 0u); /* noise between frames, not counted */
             continue;
         }
-        if (dev->frame_len >= 2u) {
-            uint32_t flen = dev->frame[1];
+        if (dev->frame_len > WIRE_FRAME_HDR_OFF_LEN) {
+            uint32_t flen = dev->frame[WIRE_FRAME_HDR_OFF_LEN];
             if (flen < WIRE_SERIAL_MIN_LEN || flen > WIRE_SERIAL_MAX_LEN) {
                 resync(dev);
                 continue;
             }
             uint32_t total = flen + WIRE_SERIAL_OVERHEAD;
             if (dev->frame_len >= total) {
-                uint16_t crc = fw_ld16(dev->frame + 2u + flen);
-                if (crc != fw_crc16(dev->frame + 1u, flen + 1u)) { /* over LEN, CMD, SEQ, PAYLOAD */
+                uint16_t crc = fw_ld16(dev->frame + WIRE_FRAME_OFF_CRC(flen));
+                if (crc != fw_crc16(dev->frame + WIRE_FRAME_CRC_FROM, WIRE_FRAME_CRC_SPAN(flen))) {
                     resync(dev);
                     continue;
                 }
                 if (fw_tx_reply_free(dev) < WIRE_SERIAL_MAX_FRAME) {
                     break; /* wait for the host to take the replies */
                 }
-                execute(dev, dev->frame[2], dev->frame[3], dev->frame + 4u, flen - 2u);
+                execute(dev, dev->frame[WIRE_FRAME_HDR_OFF_CMD], dev->frame[WIRE_FRAME_HDR_OFF_SEQ],
+                        dev->frame + WIRE_FRAME_OFF_PAYLOAD, WIRE_FRAME_PAYLOAD_LEN(flen));
                 discard(dev, total);
                 handled++;
                 continue;
             }
         }
         /* Need another byte: only here does the buffer grow, and only while it holds less
-         * than one whole frame (frame_len < 2, or < total <= WIRE_SERIAL_MAX_FRAME). */
+         * than one whole frame (no LEN byte yet, or < total <= WIRE_SERIAL_MAX_FRAME). */
         uint32_t tail = dev->rx_tail;
         if (tail == dev->rx_head) {
             break;

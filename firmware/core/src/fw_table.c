@@ -100,7 +100,8 @@ void fw_table_parse(fw_taps_t *taps, const uint8_t *table)
 uint16_t fw_table_default(uint8_t *buf, uint32_t tick_us)
 {
     uint32_t len = WIRE_TABLE_BYTES(1u);
-    uint32_t timeout = tick_us ? (FW_DEFAULT_LINK_TIMEOUT_US + tick_us / 2u) / tick_us : 20u;
+    uint32_t per = tick_us ? tick_us : WIRE_TICK_DEFAULT_PERIOD_US;
+    uint32_t timeout = (FW_DEFAULT_LINK_TIMEOUT_US + per / 2u) / per;
     if (timeout == 0u) {
         timeout = 1u;
     }

@@ -7,9 +7,12 @@
 
 #include <stdint.h>
 
-#define LPC1768_CCLK_HZ 96000000u       /* PLL0: 12 MHz crystal x 24 / 3 */
-#define LPC1768_TICK_US 5000u           /* one fw_device_tick every 5 ms */
-#define LPC1768_CYCLES_PER_TICK (LPC1768_CCLK_HZ / 1000000u * LPC1768_TICK_US) /* 480000 */
+#include "wire_gen.h" /* the board facts of wire.json; generated, no core dependency */
+
+/* Clock, tick and the cycles of one tick (the tick's budget) from wire.json boards. */
+#define LPC1768_CCLK_HZ WIRE_BOARD_LPC1768_CLOCK_HZ         /* PLL0: 12 MHz crystal x 24 / 3 */
+#define LPC1768_TICK_US WIRE_BOARD_LPC1768_TICK_US          /* one fw_device_tick per tick */
+#define LPC1768_CYCLES_PER_TICK WIRE_BOARD_LPC1768_CYCLES_PER_TICK
 #define LPC1768_UART_BAUD 115200u
 #define LPC1768_SLOT_SIZE 4096u         /* one 4 KB flash sector per taps slot */
 #define LPC1768_SLOT_A_SECTOR 4u        /* 0x4000 */

@@ -68,7 +68,7 @@ uint32_t mps2_timer_now(void *ctx)
 static void uart_init(uint32_t base, uint32_t ctrl)
 {
     UART_CTRL(base) = 0u;
-    UART_BAUDDIV(base) = 25000000u / MPS2_UART_BAUD; /* 217; QEMU needs >= 16 to transmit */
+    UART_BAUDDIV(base) = MPS2_SYSCLK_HZ / MPS2_UART_BAUD; /* 217; QEMU needs >= 16 to transmit */
     UART_INTCLEAR(base) = UART_INT_TX | UART_INT_RX;
     UART_CTRL(base) = ctrl;
 }

@@ -8,9 +8,12 @@
 
 #include <stdint.h>
 
-#define MPS2_TICK_US 5000u
-#define MPS2_CLOCKS_PER_TICK (25000000u / 1000000u * MPS2_TICK_US) /* 125000 */
-#define MPS2_SYSTICK_RVR (MPS2_CLOCKS_PER_TICK - 1u)               /* 124999, CSR = 7 */
+#include "wire_gen.h" /* the board facts of wire.json; generated, no core dependency */
+
+/* Tick and the system clock cycles of one tick from wire.json boards. */
+#define MPS2_TICK_US WIRE_BOARD_MPS2_AN385_TICK_US
+#define MPS2_CLOCKS_PER_TICK WIRE_BOARD_MPS2_AN385_CYCLES_PER_TICK
+#define MPS2_SYSTICK_RVR (MPS2_CLOCKS_PER_TICK - 1u) /* SysTick reload; CSR = 7 */
 #define MPS2_UART_BAUD 115200u
 #define MPS2_SLOT_SIZE 4096u
 

@@ -7,9 +7,11 @@
 
 #include <stdint.h>
 
+#include "wire_gen.h"
+
 #define REG32(addr) (*(volatile uint32_t *)(uintptr_t)(addr))
 
-#define MPS2_SYSCLK_HZ 25000000u
+#define MPS2_SYSCLK_HZ WIRE_BOARD_MPS2_AN385_CLOCK_HZ /* wire.json boards */
 
 /* CMSDK APB UART: UART0 = protocol, UART1 = XBee radio. */
 #define UART0_BASE 0x40004000u
