@@ -53,6 +53,8 @@ def paper_design():
 
 
 def _metrics_json(res) -> dict:
+    from hil.scenarios import TICK_S
+
     def one(run):
         m = run.metrics.to_dict()
         out = {"label": run.label, "travel_m": m["travel_m"], "links": []}
@@ -71,7 +73,7 @@ def _metrics_json(res) -> dict:
                       "delays_ticks": [int(x) for x in d.quantized.delays_ticks],
                       "gains_q15": [int(x) for x in d.quantized.gains_q],
                       "duration_s": d.duration_s, "bands_hz": [list(b) for b in d.bands_hz]},
-           "qualify_s": res.scenario.firmware.qualify_ticks * 0.005,
+           "qualify_s": res.scenario.firmware.qualify_ticks * TICK_S,
            "unshaped": one(res.unshaped), "shaped": one(res.shaped),
            "extra": [one(r) for r in res.extra],
            "normal_stop": one(res.normal_stop) if res.normal_stop is not None else None,

@@ -19,7 +19,7 @@
 #include <stdint.h>
 
 #ifndef DFIR_RING_TICKS
-#define DFIR_RING_TICKS 1024
+#error "DFIR_RING_TICKS: pass the firmware build's ring length (hil/timing.py passes INFO's ring_ticks)"
 #endif
 
 int16_t dfir_ring[DFIR_RING_TICKS];

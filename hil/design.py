@@ -29,6 +29,7 @@ import numpy as np
 
 from hil.scenarios import TICK_S, FirmwareSpec, ShaperSpec
 from host.design import Design, design_of
+from host.table import GAIN_ONE_Q15
 
 __all__ = ["Design", "design_bands", "design_key", "design_fresh", "save_design", "load_saved_design",
            "design_for_crane", "design_from_json", "unshaped_design", "table_bytes", "DESIGN_DIR"]
@@ -131,8 +132,8 @@ def load_saved_design(crane, spec: ShaperSpec) -> Design | None:
     q = QuantizedShaper(delays_ticks=np.array(data["delays_ticks"], dtype=np.int64),
                         gains_q=np.array(data["gains_q15"], dtype=np.int64), sample_time_s=TICK_S,
                         q_bits=15, source=shaper)
-    if int(q.gains_q.sum()) != 32768 or q.delays_ticks[0] != 0 or np.any(np.diff(q.delays_ticks) <= 0):
-        raise ValueError(f"stored design {p}: gains do not sum to 32768 or delays not increasing")
+    if int(q.gains_q.sum()) != GAIN_ONE_Q15 or q.delays_ticks[0] != 0 or np.any(np.diff(q.delays_ticks) <= 0):
+        raise ValueError(f"stored design {p}: gains do not sum to {GAIN_ONE_Q15} or delays not increasing")
     return design_of(shaper, q, bands=[Band(float(lo), float(hi)) for lo, hi in data["bands_hz"]],
                      vtol=spec.vtol, source=f"crane {crane.name}", label="project shaper")
 

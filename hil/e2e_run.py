@@ -58,10 +58,12 @@ from host.design import summary as design_summary
 from host.device import Device, DeviceError
 from host.emulated import EmulatorError
 from host.flash import FlashError, flash_device
-from host.wire import STATES
+from host.wire import BOARD_FACTS, STATE_NAMES, STATES
 
-TICK_RATE_HZ = 200.0
-STATE_NAMES = {v: k for k, v in STATES.items()}
+#: Ticks per second of the board the main job runs on (QEMU mps2-an385, wire.json boards).
+TICK_RATE_HZ: float = 1e6 / BOARD_FACTS["MPS2_AN385"].tick_us
+#: The LPC1768 tick's cycle budget, for a timing report that lacks it.
+_LPC1768_BUDGET_CYCLES: int = BOARD_FACTS["LPC1768"].cycles_per_tick
 
 EXIT_OK = 0
 EXIT_CHECK_FAILED = 1
@@ -518,7 +520,7 @@ def check_run(summary: dict[str, Any], rec: Recording, native_out: np.ndarray, m
         "back to idle": (int(states[-1]) == STATES["QUALIFY"] if states.size else False,
                          f"last state {int(states[-1]) if states.size else '-'}"),
         "tick under 1 % of budget": ((summary["timing"]["worst_cycles"] or 1e9)
-                                     <= 0.01 * (summary["timing"]["budget_cycles"] or 480000),
+                                     <= 0.01 * (summary["timing"]["budget_cycles"] or _LPC1768_BUDGET_CYCLES),
                                      f"worst {summary['timing']['worst_cycles']} cycles"),
     }
     return checks

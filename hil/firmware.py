@@ -43,9 +43,8 @@ LIB_IN_TREE = Path("firmware/ports/native/libcrane_fw.so")
 LIB_RELATIVE = Path("build-native") / LIB_IN_TREE
 #: Sentinel of :meth:`Firmware.tick_many` inputs: no joystick sample in that tick.
 NO_SAMPLE = -32768
-#: Counter names in the order of crane_fw.h's FW_COUNTER_* enum.
-COUNTERS = ("overruns", "link_losses", "serial_dropped", "radio_dropped", "radio_seq_gaps",
-            "spurious", "telemetry_dropped", "radio_samples")
+#: Counter names in the order of the FW_COUNTER_* enum (wire.json counters).
+COUNTERS: tuple[str, ...] = wire.COUNTER_NAMES
 
 _LIB: ctypes.CDLL | None = None
 
@@ -160,7 +159,7 @@ class Firmware:
     existing one to "reboot" a device on its old flash. ``api_mode`` is the radio's XBee API mode.
     """
 
-    def __init__(self, flash: bytearray | None = None, *, slot_size: int = 512, tick_us: int = 5000,
+    def __init__(self, flash: bytearray | None = None, *, slot_size: int = 512, tick_us: int = wire.DEFAULT_TICK_US,
                  api_mode: int = 2, lib: ctypes.CDLL | None = None) -> None:
         if slot_size < tablemod.table_size(1):
             raise ValueError(f"slot_size {slot_size} is smaller than the smallest table")

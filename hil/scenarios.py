@@ -31,7 +31,7 @@ File format (every key but ``name`` has a default; units in the key names)::
 
     [firmware]
     qualify_s = 0.2           # activations shorter than this are spurious
-    link_timeout_s = 0.1      # no sample for this long: shaped stop
+    link_timeout_s = 0.1      # no sample for this long: shaped stop (default: wire.json's)
     deadband_q15 = 0
 
     [servo]                   # default: the crane preset's own values
@@ -64,7 +64,11 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-TICK_S = 0.005
+from host import wire
+
+#: The firmware tick (s) and the default link timeout (s), from wire.json.
+TICK_S: float = wire.DEFAULT_TICK_US / 1e6
+LINK_TIMEOUT_S: float = wire.DEFAULT_LINK_TIMEOUT_US / 1e6
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
 
 _SECTIONS = {"crane", "joystick", "radio", "firmware", "servo", "shaper", "targets"}
@@ -100,17 +104,17 @@ class FirmwareSpec:
     """Table parameters other than the taps: qualify time, link timeout (s), deadband (Q15)."""
 
     qualify_s: float = 0.2
-    link_timeout_s: float = 0.1
+    link_timeout_s: float = LINK_TIMEOUT_S
     deadband_q15: int = 0
 
     @property
     def qualify_ticks(self) -> int:
-        """Qualify time in 5 ms ticks (rounded)."""
+        """Qualify time in firmware ticks (TICK_S, rounded)."""
         return int(round(self.qualify_s / TICK_S))
 
     @property
     def link_timeout_ticks(self) -> int:
-        """Link timeout in 5 ms ticks (rounded)."""
+        """Link timeout in firmware ticks (TICK_S, rounded)."""
         return int(round(self.link_timeout_s / TICK_S))
 
 
@@ -222,7 +226,7 @@ def _from_dict(data: dict[str, Any], path: Path | None) -> Scenario:
     qualify_s = float(f.get("qualify_s", 0.2))
     if qualify_s < 0:
         raise ValueError(f"scenario firmware.qualify_s must be >= 0, got {qualify_s}")
-    fw = FirmwareSpec(qualify_s, _positive("firmware.link_timeout_s", f.get("link_timeout_s", 0.1)),
+    fw = FirmwareSpec(qualify_s, _positive("firmware.link_timeout_s", f.get("link_timeout_s", LINK_TIMEOUT_S)),
                       int(f.get("deadband_q15", 0)))
     if not 0 <= fw.deadband_q15 <= 32767:
         raise ValueError(f"scenario firmware.deadband_q15 must be in 0..32767, got {fw.deadband_q15}")

@@ -26,7 +26,7 @@ What runs (``python -m hil timing ELF``):
    here with ``arm-none-eabi-gcc -O2 -mcpu=cortex-m3 -mthumb``): one tap per
    tick of the shaper's length, run under the same emulator.
 
-Budget: 96 MHz x 5 ms = 480,000 cycles per tick.
+Budget: the LPC1768's clock times its tick (wire.json boards, ``BUDGET_CYCLES``) cycles per tick.
 
 Example::
 
@@ -50,15 +50,16 @@ from crane_shaper import build as fwbuild
 from crane_shaper import paths
 from hil import cm3_cycles
 from hil.emu import CortexM3, MemoryMap
+from host import wire
 
-BUDGET_CYCLES = 480_000
+#: Cycles of one LPC1768 tick (its clock x its tick, wire.json boards): the tick handler's budget.
+BUDGET_CYCLES: int = wire.BOARD_FACTS["LPC1768"].cycles_per_tick
 IAP_ENTRY = 0x1FFF1FF0
 DENSE_FIR_C = Path(__file__).resolve().parent / "dense_fir.c"
 ISR_CANDIDATES = ("TIMER0_IRQHandler", "SysTick_Handler")
-STATE_NAMES = {0: "QUALIFY", 1: "SHAPE", 2: "DRAIN"}
-#: FW_COUNTER_* indices of crane_fw.h.
-COUNTER_LINK_LOSSES = 1
-COUNTER_SPURIOUS = 5
+#: FW_COUNTER_* indices (wire.json counters).
+COUNTER_LINK_LOSSES = wire.COUNTERS["link_losses"]
+COUNTER_SPURIOUS = wire.COUNTERS["spurious"]
 
 _IAP_SECTOR_KB = [4] * 16 + [32] * 14
 
@@ -555,5 +556,5 @@ def format_report(rep: dict) -> str:
                      f"({d['budget_share_pct']:.3f} %), {d['dense_over_sparse_x']:.1f}x the sparse "
                      f"steady-state worst")
     lines.append(f"\nworst_instructions {rep['worst_instructions']}  worst_cycles "
-                 f"{rep['worst_cycles']}  ({rep['budget_share_pct']:.3f} % of 480,000)")
+                 f"{rep['worst_cycles']}  ({rep['budget_share_pct']:.3f} % of {rep['budget_cycles']:,})")
     return "\n".join(lines)

@@ -45,7 +45,7 @@ DEFAULT_CRANE_INSENSITIVITY = 0.4
 DEFAULT_MAX_AMPLITUDE_DEG = 25.0
 #: Tolerated residual vibration (fraction) and link timeout (ms) when none is given.
 DEFAULT_VTOL = 0.05
-DEFAULT_LINK_TIMEOUT_MS = 100.0
+DEFAULT_LINK_TIMEOUT_MS = wire.DEFAULT_LINK_TIMEOUT_US / 1000.0  # wire.json link.default_timeout_us
 
 
 class TableTooLarge(Exception):

@@ -35,8 +35,8 @@ from pathlib import Path
 from typing import Callable, Sequence, TextIO
 
 from crane_shaper import add_version_argument
-from host.design import (DEFAULT_CRANE, DEFAULT_CRANE_INSENSITIVITY, DEFAULT_MAX_AMPLITUDE_DEG,
-                         DesignSpec, TableTooLarge, TargetLimits, check_fits, default_limits,
+from host.design import (DEFAULT_CRANE, DEFAULT_CRANE_INSENSITIVITY, DEFAULT_LINK_TIMEOUT_MS,
+                         DEFAULT_MAX_AMPLITUDE_DEG, DesignSpec, TableTooLarge, TargetLimits, check_fits, default_limits,
                          design, design_spec, limits_from_info, pct, summary)
 from host.device import Device, DeviceError, DeviceRejected, NoSuchPort, NotAnswering
 from host.emulated import EmulatorError
@@ -159,8 +159,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="activations shorter than this (ms) are spurious (default: the shaper's duration)")
     des.add_argument("--deadband", type=float, default=0.0,
                      help="joystick deadband, fraction of full speed (default 0)")
-    des.add_argument("--link-timeout-ms", type=float, default=100.0,
-                     help="no radio sample for this long (ms) stops the crane, shaped (default 100)")
+    des.add_argument("--link-timeout-ms", type=float, default=DEFAULT_LINK_TIMEOUT_MS,
+                     help="no radio sample for this long (ms) stops the crane, shaped "
+                          f"(default {DEFAULT_LINK_TIMEOUT_MS:g})")
     des.add_argument("--tick-us", type=int, default=None,
                      help="design for this tick (us) instead of the device's; offline default "
                           "from wire.json. A device rejects a table whose tick is not its own.")

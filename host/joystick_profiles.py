@@ -2,7 +2,7 @@
 
 A joystick value is a velocity command: the Q15 fraction of the crane's full speed
 (``full_speed_mps``, default 1.0 m/s), -32767..32767, one value per tick of
-``rate_hz`` (the sender's sample rate; 200 Hz = the firmware's 5 ms tick). The HIL
+``rate_hz`` (the sender's sample rate; default ``DEFAULT_RATE_HZ``, one per firmware tick). The HIL
 simulation and ``python -m host.joystick`` both use these.
 
 * :func:`trapezoid` - the paper's reference manoeuvre: 0.8 m/s^2 up to 1 m/s
@@ -31,6 +31,11 @@ from pathlib import Path
 from typing import Sequence
 
 import numpy as np
+
+from host import wire
+
+#: Default sample rate (Hz): one sample per firmware tick (wire.json tick.default_period_us).
+DEFAULT_RATE_HZ: float = 1e6 / wire.DEFAULT_TICK_US
 
 Q15_MAX = 32767
 
@@ -78,7 +83,7 @@ def trapezoid_velocity_mps(t_s: np.ndarray, *, accel_mps2: float = 0.8, top_spee
     return np.clip(v, 0.0, top_speed_mps)
 
 
-def trapezoid(rate_hz: float = 200.0, *, accel_mps2: float = 0.8, top_speed_mps: float = 1.0,
+def trapezoid(rate_hz: float = DEFAULT_RATE_HZ, *, accel_mps2: float = 0.8, top_speed_mps: float = 1.0,
               cruise_s: float = 0.25, decel_mps2: float = 0.8, full_speed_mps: float = 1.0,
               lead_s: float = 0.0, tail_s: float = 0.0, direction: int = 1) -> np.ndarray:
     """The paper's trapezoid as per-tick Q15 joystick values (int16 array).
@@ -105,7 +110,7 @@ def trapezoid(rate_hz: float = 200.0, *, accel_mps2: float = 0.8, top_speed_mps:
     return np.concatenate([np.zeros(n_lead, np.int16), q, np.zeros(n_tail, np.int16)])
 
 
-def taps(rate_hz: float = 200.0, *, durations_s: Sequence[float] = (0.05, 0.10, 0.15),
+def taps(rate_hz: float = DEFAULT_RATE_HZ, *, durations_s: Sequence[float] = (0.05, 0.10, 0.15),
          amplitude_q15: int = 16384, gap_s: float = 0.5, lead_s: float = 0.1,
          tail_s: float = 0.5, alternate_sign: bool = False) -> np.ndarray:
     """Spurious short taps: rectangular pulses of ``amplitude_q15`` lasting
@@ -132,7 +137,7 @@ def taps(rate_hz: float = 200.0, *, durations_s: Sequence[float] = (0.05, 0.10, 
     return np.concatenate(parts)
 
 
-def from_csv(path: str | Path, rate_hz: float = 200.0, *, full_speed_mps: float = 1.0) -> np.ndarray:
+def from_csv(path: str | Path, rate_hz: float = DEFAULT_RATE_HZ, *, full_speed_mps: float = 1.0) -> np.ndarray:
     """Recorded joystick values from a CSV file, as a per-tick int16 array.
 
     Accepted layouts (``#`` lines and blank lines ignored, header optional):

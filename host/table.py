@@ -42,9 +42,9 @@ CRC_SIZE: int = _T["crc_size"]
 GAIN_ONE_Q15: int = _T["gain_one_q15"]
 MAGIC: int = _T["magic"]
 LAYOUT_VERSION: int = _T["layout_version"]
-#: The native build's limits (CRANE_MAX_TAPS, CRANE_RING_TICKS); a device reports its own in INFO.
-DEFAULT_MAX_TAPS = 32
-DEFAULT_RING_TICKS = 1024
+#: The build defaults (CRANE_MAX_TAPS, CRANE_RING_TICKS, wire.json "build"); a device reports its own in INFO.
+DEFAULT_MAX_TAPS: int = wire.BUILD_MAX_TAPS
+DEFAULT_RING_TICKS: int = wire.BUILD_RING_TICKS
 _ERR = wire.ERRORS
 
 
@@ -101,13 +101,14 @@ def encode_table(delays_or_quantized: Any, *args: Any, gains_q15: Sequence[int] 
 
     Two call forms:
 
-    * ``encode_table(delays_ticks, gains_q15, *, sample_period_us=5000, qualify_ticks, deadband_q15,
+    * ``encode_table(delays_ticks, gains_q15, *, sample_period_us, qualify_ticks, deadband_q15,
       link_timeout_ticks, sequence)`` with integer delays (ticks) and Q15 gains (sum 32768);
     * ``encode_table(quantized, qualify_ticks, deadband_q15, link_timeout_ticks, sequence)`` with a
       ``shapers.QuantizedShaper`` (its ``delays_ticks``, ``gains_q`` with q_bits 15, ``sample_time_s``).
 
-    Defaults: ``sample_period_us`` from the quantized shaper or 5000 us; ``qualify_ticks`` = the
-    shaper's duration (last delay, in ticks); ``link_timeout_ticks`` = 100 ms in ticks;
+    Defaults: ``sample_period_us`` from the quantized shaper or wire.json's default tick (us);
+    ``qualify_ticks`` = the shaper's duration (last delay, in ticks); ``link_timeout_ticks`` =
+    wire.json's default link timeout in ticks (rounded, at least 1);
     ``deadband_q15`` 0; ``sequence`` 1. Only field ranges are checked here (ValueError naming the
     parameter); use :func:`validate_table` for the device's checks, so bad tables can be built for tests.
 
@@ -140,7 +141,7 @@ def encode_table(delays_or_quantized: Any, *args: Any, gains_q15: Sequence[int] 
             raise ValueError("gains_q15 missing")
         gains = [int(g) for g in gains_q15]
     if sample_period_us is None:
-        sample_period_us = wire.SPEC["tick"]["default_period_us"]
+        sample_period_us = wire.DEFAULT_TICK_US
     if len(delays) != len(gains):
         raise ValueError(f"delays_ticks has {len(delays)} entries, gains_q15 has {len(gains)}")
     if not 1 <= len(delays) <= 0xFFFF:
@@ -148,7 +149,7 @@ def encode_table(delays_or_quantized: Any, *args: Any, gains_q15: Sequence[int] 
     if qualify_ticks is None:
         qualify_ticks = max(delays)
     if link_timeout_ticks is None:
-        link_timeout_ticks = max(1, int(round(100_000 / int(sample_period_us))))
+        link_timeout_ticks = max(1, int(round(wire.DEFAULT_LINK_TIMEOUT_US / int(sample_period_us))))
     for name, v, hi in (("sample_period_us", sample_period_us, 0xFFFFFFFF), ("qualify_ticks", qualify_ticks, 0xFFFF),
                         ("deadband_q15", deadband_q15, 0xFFFF), ("link_timeout_ticks", link_timeout_ticks, 0xFFFF),
                         ("sequence", sequence, 0xFFFFFFFF), ("flags", flags, 0xFFFF)):
