@@ -1,9 +1,12 @@
 #!/usr/bin/env python3
 """Generate the C header ``wire_gen.h`` (or ``docs/protocol.md``) from ``firmware/spec/wire.json``.
 
-wire.json is the one definition of every byte layout shared by firmware and host. This script
-turns it into C constants (sizes, field offsets, codes) so no number is typed twice, and checks
-the spec for internal consistency (declared sizes equal the sum of the field sizes, codes unique).
+wire.json is the one definition of every byte layout and shared number of firmware and host. This
+script turns it into C constants (sizes, field offsets, codes, the frame header geometry, the
+FW_COUNTER_* enum, the build defaults, each board's tick, clock and cycles per tick) and the command
+dispatch table WIRE_COMMAND_TABLE(X) {handler, code, request size, has tail}, so no number is typed
+twice, and checks the spec for internal consistency (declared sizes equal the sum of the field
+sizes, codes unique, counters 0..n-1, a tick a whole number of clock cycles).
 
 Usage::
 
