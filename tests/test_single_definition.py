@@ -33,7 +33,7 @@ import pytest
 from host import wire
 
 ROOT = Path(__file__).resolve().parents[1]
-PY_DIRS = ("host", "hil", "shapers", "plant", "bench", "tools", "firmware/tools", "scripts")
+PY_DIRS = ("crane_shaper", "host", "hil", "shapers", "plant", "bench", "tools", "firmware/tools", "scripts")
 C_DIRS = ("firmware/core", "firmware/ports", "hil")
 DISTINCTIVE_MIN = 1000
 #: Layers below host (shapers, plant) cannot import host.wire (the layering is shapers <- plant <- host
