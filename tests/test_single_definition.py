@@ -173,7 +173,7 @@ def _context_rules() -> list[tuple[str, re.Pattern, str]]:
     rules.append(("any", re.compile(rf"(?i)\b\w*(?:tick|rate)\w*\b\s*[:=]\s*(?:float\s*=\s*)?{rate:g}(?:\.0*)?\b"),
                   "the tick rate (Hz)"))
     ms = wire.DEFAULT_LINK_TIMEOUT_US / 1000
-    rules.append(("any", re.compile(rf"(?i)\blink_timeout_(?:ms|s)\b[^=\n]*=\s*(?:{ms:g}(?:\.0*)?|{ms / 1000:g})\b"),
+    rules.append(("any", re.compile(rf"(?i)link_timeout_(?:ms|s)\b[^=\n]*=\s*(?:{ms:g}(?:\.0*)?|{ms / 1000:g})\b"),
                   "the default link timeout"))
     return rules
 
@@ -287,6 +287,7 @@ def test_exceptions_are_still_needed() -> None:
     ("hil/dense_fir.c", "#define DFIR_RING_TICKS 1024"),
     ("host/table.py", "t = max(1, int(round(100_000 / int(sample_period_us))))"),
     ("host/design.py", "def design(spec, link_timeout_ms: float = 100.0): pass"),
+    ("host/design.py", "DEFAULT_LINK_TIMEOUT_MS = 100.0"),
     ("host/wire.py", "x = SYNC == 0x7E"),
     ("host/wire.py", "length = data[1]"),
     ("host/wire.py", 'return Frame(cmd=data[2], seq=data[3], payload=data[4:2 + length])'),
