@@ -158,6 +158,10 @@ JSON_SCHEMAS: dict[str, dict[str, tuple[str, ...]]] = {
                "forbidden": ("times", "delays_s")},
     "table": {"required": ("delays_ticks", "gains_q", "q_bits", "tick_us"),
               "forbidden": ("sample_time_s", "delays", "gains")},
+    # one run of the crane (hil run, hil suite, the main job's summary): per-link lists
+    # [link 1, link 2], deg and m
+    "run": {"required": ("travel_m", "peak_deg", "residual_deg"),
+            "forbidden": ("links", "residual", "peak")},
 }
 
 #: Keys no JSON output may have anywhere (old spellings of the modes', bands' and run
@@ -251,7 +255,7 @@ def check_keys(obj: Mapping[str, Any], schema: str) -> list[str]:
     obj : mapping
         A decoded JSON object.
     schema : str
-        ``"modes"``, ``"band"``, ``"shaper"`` or ``"table"``.
+        ``"modes"``, ``"band"``, ``"shaper"``, ``"table"`` or ``"run"``.
 
     Returns
     -------

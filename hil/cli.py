@@ -56,16 +56,9 @@ def _metrics_json(res) -> dict:
     from host.design import design_dict
 
     def one(run):
-        m = run.metrics.to_dict()
-        out = {"label": run.label, "travel_m": m["travel_m"], "links": []}
-        for i in range(2):
-            out["links"].append({
-                "link": i + 1, "peak_deg": m["peak_deg"][i], "residual_deg": m["residual_deg"][i],
-                "residual_pct": None if m["residual_pct"] is None else m["residual_pct"][i],
-                "peak_pct": None if m["peak_pct"] is None else m["peak_pct"][i]})
-        out.update({k: m[k] for k in ("move_start_s", "move_end_s", "delay_start_s", "delay_end_s")})
-        out["counters"] = run.counters
-        return out
+        # the run-metrics object of every JSON output (crane_shaper.vocab "run"): per-link
+        # lists [link 1, link 2] under the same keys as the main job's summary
+        return {"label": run.label, **run.metrics.to_dict(), "counters": run.counters}
 
     d = res.design
     doc = {"scenario": res.scenario.name, "description": res.scenario.description,
@@ -78,10 +71,9 @@ def _metrics_json(res) -> dict:
            "extra": [one(r) for r in res.extra],
            "normal_stop": one(res.normal_stop) if res.normal_stop is not None else None,
            "checks": res.checks, "passed": res.passed}
-    # The headline figures at the top level, per link, as the issue asks.
-    doc["links"] = doc["shaped"]["links"]
-    doc["travel_m"] = doc["shaped"]["travel_m"]
-    doc["delay_end_s"] = doc["shaped"]["delay_end_s"]
+    # The headline figures of the shaped run at the top level (per-link lists).
+    doc.update({k: doc["shaped"][k] for k in ("travel_m", "peak_deg", "residual_deg", "residual_pct",
+                                                "delay_end_s")})
     return doc
 
 

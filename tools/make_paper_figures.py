@@ -223,14 +223,15 @@ def print_hil(metrics: dict) -> None:
     """Figs 23 and 26: residual swing per link, unshaped vs shaped, from the HIL metrics."""
     print("## Figs 23 / 26 (python -m hil run SCENARIO --json)")
     for scenario, m in metrics.items():
-        sh = m["shaper"]
-        print(f"{scenario}: project shaper {sh['taps']} taps, {sh['duration_s']:.3f} s, bands "
-              + ", ".join(f"[{lo:.3f}, {hi:.3f}]" for lo, hi in sh["bands_hz"]))
+        d = m["design"]
+        print(f"{scenario}: project shaper {len(d['table']['delays_ticks'])} taps, "
+              f"{d['shaper']['duration_s']:.3f} s, bands "
+              + ", ".join(f"[{b['low_hz']:.3f}, {b['high_hz']:.3f}]" for b in d["bands"]))
         for run in [m["unshaped"], m["shaped"], *m.get("extra", [])]:
+            pcts = run["residual_pct"] or [None, None]
             links = "; ".join(
-                f"link {ln['link']} residual {ln['residual_deg']:.2f} deg"
-                + (f" ({ln['residual_pct']:.2f} %)" if ln["residual_pct"] is not None else "")
-                for ln in run["links"])
+                f"link {i + 1} residual {deg:.2f} deg" + (f" ({pct:.2f} %)" if pct is not None else "")
+                for i, (deg, pct) in enumerate(zip(run["residual_deg"], pcts)))
             print(f"    {run['label']}: travel {run['travel_m']:.4f} m; {links}; counters {run['counters']}")
 
 

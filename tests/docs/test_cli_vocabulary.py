@@ -411,3 +411,29 @@ def test_docs_vocabulary_table_lists_every_concept():
     for schema, spec in vocab.JSON_SCHEMAS.items():
         for k in spec["required"]:
             assert f"`{k}`" in m.group(1), (schema, k)
+
+
+def test_run_metrics_are_one_object_in_hil_and_the_main_job():
+    """A run of the crane is reported with the same keys by ``hil run --json`` (each run of
+    the scenario) and by the main job's summary (``hil.e2e_run.swing_metrics``): per-link lists."""
+    import numpy as np
+
+    from hil import cli as hil_cli
+    from hil import e2e_run
+    from hil.closed_loop import run_scenario
+    from hil.scenarios import load_scenario
+
+    doc = hil_cli._metrics_json(run_scenario(load_scenario("paper-trapezoid")))
+    for run in [doc["unshaped"], doc["shaped"], *doc["extra"]]:
+        _check(run, "run")
+        assert len(run["peak_deg"]) == len(run["residual_deg"]) == 2
+    _no_old_keys(doc)
+    n = 400
+    t = np.arange(n) * 0.005
+    cmd = np.where((t > 0.1) & (t < 1.0), 10000, 0).astype(np.int16)
+    theta = np.stack([np.sin(7 * t), 0.5 * np.sin(17 * t)], axis=1)
+    m = e2e_run.swing_metrics({"t_s": t, "x_m": np.cumsum(cmd) * 1e-6, "theta_deg": theta}, cmd)
+    _check(m, "run")
+    # the residual is measured after the last nonzero command, link by link
+    after = t > t[np.flatnonzero(cmd)[-1]]
+    assert m["residual_deg"][1] <= 0.5 + 1e-12 and m["residual_deg"][0] <= np.abs(theta[after, 0]).max() + 1e-12

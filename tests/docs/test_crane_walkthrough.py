@@ -83,8 +83,9 @@ def test_the_walkthrough_runs_as_documented(tmp_path, monkeypatch):
     assert np.rint(np.array(sh["times_s"]) / 0.005).astype(int).tolist() == delays.tolist()
     assert np.allclose(np.array(sh["amplitudes"]) * 32768, gains, atol=40)
     # the HIL residual is reported per link, and the shaped one is the smaller
-    for shaped, unshaped in zip(metrics["links"], metrics["unshaped"]["links"]):
-        assert 0 <= shaped["residual_deg"] < 0.1 * unshaped["residual_deg"]
-        assert shaped["residual_pct"] == pytest.approx(100 * shaped["residual_deg"] / unshaped["residual_deg"])
+    for deg, pct, unshaped_deg in zip(metrics["residual_deg"], metrics["residual_pct"],
+                                      metrics["unshaped"]["residual_deg"]):
+        assert 0 <= deg < 0.1 * unshaped_deg
+        assert pct == pytest.approx(100 * deg / unshaped_deg)
     assert metrics["passed"] is True
     assert (tmp_path / "hook-and-beam-shaper.png").stat().st_size > 0

@@ -205,9 +205,13 @@ def test_cli_run_json_and_outputs(tmp_path, capsys):
     rc = main(["run", "paper-trapezoid", "--json", "-o", str(tmp_path)])
     doc = json.loads(capsys.readouterr().out)
     assert rc == 0
-    assert [k["link"] for k in doc["links"]] == [1, 2]
-    for link in doc["links"]:
-        assert link["residual_pct"] <= 5.0 and link["residual_deg"] > 0
+    assert len(doc["residual_pct"]) == len(doc["residual_deg"]) == 2     # link 1, link 2
+    for pct, deg in zip(doc["residual_pct"], doc["residual_deg"]):
+        assert pct <= 5.0 and deg > 0
+    assert doc["residual_deg"] == doc["shaped"]["residual_deg"]
+    # the shaped run's percentages are of the unshaped run's figures, link by link
+    assert doc["residual_pct"] == pytest.approx([100 * s / u for s, u in zip(doc["residual_deg"],
+                                                                              doc["unshaped"]["residual_deg"])])
     assert (tmp_path / "shaped.csv").read_text().splitlines()[0].startswith("t_s,")
     assert (tmp_path / "paper-trapezoid.png").stat().st_size > 10000
     assert main(["run", "no-such-scenario"]) == 2
@@ -240,7 +244,7 @@ def test_cli_run_with_a_shaper_file(tmp_path, capsys):
     assert doc["design"]["label"] == "zz"
     assert len(doc["design"]["table"]["delays_ticks"]) == 9
     assert rc == (0 if doc["passed"] else 1)   # exit code follows the targets
-    assert all(link["residual_pct"] < 100 for link in doc["links"])
+    assert all(pct < 100 for pct in doc["residual_pct"])
     bad = tmp_path / "bad.json"
     bad.write_text("{}")
     assert main(["run", "paper-trapezoid", "--shaper", str(bad)]) == 2
