@@ -262,9 +262,14 @@ static void cmd_status(fw_device_t *dev, uint8_t seq, const uint8_t *req, uint32
     fw_st32(p + WIRE_STATUS_REP_OFF_RADIO_SEQ_GAPS, fw_device_counter(dev, FW_COUNTER_RADIO_SEQ_GAPS));
     fw_st32(p + WIRE_STATUS_REP_OFF_SPURIOUS, fw_device_counter(dev, FW_COUNTER_SPURIOUS));
     p[WIRE_STATUS_REP_OFF_LAST_ERROR] = dev->last_error;
-    p[WIRE_STATUS_REP_OFF_ACTIVE_SLOT] = fw_device_active_slot(dev);
-    fw_st32(p + WIRE_STATUS_REP_OFF_ACTIVE_SEQUENCE, fw_device_active_sequence(dev));
-    p[WIRE_STATUS_REP_OFF_PENDING] = dev->pending;
+    /* One snapshot of the table in force: the tick may swap a pending table in between two
+     * reads (it flips active_idx, then clears pending), so pending is read first and slot and
+     * sequence through one index; never the old slot beside the new sequence. */
+    const uint8_t pending = dev->pending;
+    const unsigned act = dev->active_idx;
+    p[WIRE_STATUS_REP_OFF_ACTIVE_SLOT] = dev->slot_of[act];
+    fw_st32(p + WIRE_STATUS_REP_OFF_ACTIVE_SEQUENCE, dev->taps[act].sequence);
+    p[WIRE_STATUS_REP_OFF_PENDING] = pending;
     fw_st16(p + WIRE_STATUS_REP_OFF_INPUT, (uint16_t)dev->input);
     fw_st16(p + WIRE_STATUS_REP_OFF_OUTPUT, (uint16_t)dev->output);
     fw_st32(p + WIRE_STATUS_REP_OFF_TELEMETRY_DROPPED, fw_device_counter(dev, FW_COUNTER_TELEMETRY_DROPPED));
