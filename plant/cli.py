@@ -155,7 +155,9 @@ def _cmd_identify(args) -> int:
 def plot_identified(path: str, data: dict, estimates: dict, window: str = "hann") -> list[str]:
     """The spectra of ``plant identify --plot``: zero-padded windowed FFT of each angle
     (``plant.identify.padded_spectrum``), each identified mode marked and labelled in Hz, x
-    range from the data (``spectrum_xlim_hz``). Returns the peak labels drawn, per angle in order."""
+    range from the data (``spectrum_xlim_hz``). ``estimates`` is ``plant identify --json``'s
+    object: per angle the modes schema (``frequencies_hz``, ...). Returns the peak labels
+    drawn, per angle in order."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -167,7 +169,7 @@ def plot_identified(path: str, data: dict, estimates: dict, window: str = "hann"
     s = None
     for key, color in (("theta1_deg", "tab:blue"), ("theta2_deg", "tab:orange")):
         s = padded_spectrum(data["t"], data[key], window)
-        peaks = [e["freq_hz"] for e in estimates[key]]
+        peaks = list(estimates[key]["frequencies_hz"])
         peaks_all += peaks
         labels += plot_spectrum_peaks(ax, s, peaks, color=color, label=f"{key} ({window} window, zero-padded)")
     record_s = float(data["t"][-1] - data["t"][0])

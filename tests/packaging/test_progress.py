@@ -39,7 +39,7 @@ def test_plant_bands_shows_a_bar_on_a_tty_stderr_and_keeps_json_clean():
     os.close(master)
     assert p.returncode == 0
     doc = json.loads(p.stdout)                       # stdout is exactly one JSON document
-    assert len(doc["bands_hz"]) == 2
+    assert len(doc["bands"]) == 2 and all(b["low_hz"] < b["high_hz"] for b in doc["bands"])
     assert "amplitude bands of fmi" in err and "mode" in err
     # numba's compiled kernels are cached in the user cache directory, not the source tree
     from crane_shaper import paths

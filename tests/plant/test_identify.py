@@ -100,10 +100,10 @@ def test_identify_plot_labels_the_identified_modes_and_fits_a_slow_crane(tmp_pat
     assert main(["identify", str(csv_path), "--json", "--plot", str(png)]) == 0
     est = json.loads(capsys.readouterr().out)
     assert png.stat().st_size > 0
-    found = sorted(e["freq_hz"] for e in est["theta1_deg"])
+    found = sorted(est["theta1_deg"]["frequencies_hz"])
     assert found == pytest.approx([0.2415, 0.679], abs=2e-3)
     labels = plot_identified(str(tmp_path / "again.png"), read_angles_csv(csv_path), est)
-    assert labels == [f"{e['freq_hz']:.3f} Hz" for k in ("theta1_deg", "theta2_deg") for e in est[k]]
+    assert labels == [f"{f:.3f} Hz" for k in ("theta1_deg", "theta2_deg") for f in est[k]["frequencies_hz"]]
     import matplotlib.pyplot as plt
     from plant.identify import spectrum_xlim_hz
     lo, hi = spectrum_xlim_hz(found, 200.0, 60.0)

@@ -72,7 +72,8 @@ def _nearest_tick(t_s, dt_s):
 
 
 @settings(max_examples=80, deadline=None)
-@given(st.lists(st.tuples(st.floats(0.05, 1.0), st.floats(0.0, 1.0)), min_size=2, max_size=6),
+@given(st.lists(st.tuples(st.floats(0.05, 1.0), st.floats(0.0, 1.0)), min_size=2, max_size=6,
+                unique_by=lambda imp: imp[1]),  # impulse times distinct: a shaper's times increase
        st.sampled_from([0.005, 0.01]))
 def test_each_tap_is_at_the_nearest_tick_of_its_impulses(imps, dt):
     # the device applies an impulse at its nearest tick: the delay error is at most half a tick
