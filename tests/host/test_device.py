@@ -293,8 +293,10 @@ def test_a_commit_whose_reply_was_lost_is_confirmed_by_status(responder):
 
     r = responder(script)
     out, err = io.StringIO(), io.StringIO()
+    # 1 s per try: the lost reply costs one timeout, and an in-process responder held off by a
+    # busy host (0.2 s timed out under load) still answers the requests after it
     code = main(["--modes", "1.10,2.82", "--insensitivity", "0.4", "--port", r.path,
-                 "--timeout-s", "0.2"], out=out, err=err)
+                 "--timeout-s", "1.0"], out=out, err=err)
     assert code == ExitCode.OK, err.getvalue()
     assert len(commits) == 2
     assert "retry got BUSY" in out.getvalue() and "active: sequence 5" in out.getvalue()
