@@ -55,10 +55,22 @@ def spectrum(t_s, x, window: str = "hann") -> Spectrum:
         >>> round(float(s.freqs_hz[np.argmax(s.amplitude)]), 3), round(float(s.amplitude.max()), 3)
         (1.5, 2.0)
     """
+    fs, xs = _samples(t_s, x)
+    return _amplitude_spectrum(xs, fs, window, xs.size)
+
+
+def _samples(t_s, x) -> tuple[float, np.ndarray]:
+    """The uniform sample rate (Hz) of ``t_s`` and ``x`` as floats of the same shape."""
     fs = _uniform_rate(t_s)
     xs = np.asarray(x, float)
     if xs.shape != np.shape(t_s):
         raise ValueError("x must have the same shape as t_s")
+    return fs, xs
+
+
+def _amplitude_spectrum(xs: np.ndarray, fs: float, window: str, nfft: int) -> Spectrum:
+    """One-sided amplitude spectrum of ``xs`` (mean removed, windowed) over ``nfft`` points
+    (zero-padded when ``nfft`` exceeds the record); a sinusoid of amplitude A peaks near A."""
     xs = xs - xs.mean()
     n = xs.size
     if window == "hann":
@@ -67,9 +79,8 @@ def spectrum(t_s, x, window: str = "hann") -> Spectrum:
         w = np.ones(n)
     else:
         raise ValueError(f"window must be 'hann' or 'rect', got {window!r}")
-    X = np.fft.rfft(xs * w)
-    amp = 2.0 * np.abs(X) / np.sum(w)
-    return Spectrum(np.fft.rfftfreq(n, 1.0 / fs), amp, window, fs)
+    X = np.fft.rfft(xs * w, nfft)
+    return Spectrum(np.fft.rfftfreq(nfft, 1.0 / fs), 2.0 * np.abs(X) / np.sum(w), window, fs)
 
 
 def padded_spectrum(t_s, x, window: str = "hann", pad_factor: int = 8) -> Spectrum:
@@ -84,23 +95,11 @@ def padded_spectrum(t_s, x, window: str = "hann", pad_factor: int = 8) -> Spectr
         >>> round(float(s.freqs_hz[np.argmax(s.amplitude)]), 2), round(float(s.amplitude.max()), 2)
         (1.55, 2.0)
     """
-    fs = _uniform_rate(t_s)
-    xs = np.asarray(x, float)
-    if xs.shape != np.shape(t_s):
-        raise ValueError("x must have the same shape as t_s")
+    fs, xs = _samples(t_s, x)
     if int(pad_factor) < 1:
         raise ValueError(f"pad_factor must be at least 1, got {pad_factor!r}")
-    xs = xs - xs.mean()
-    n = xs.size
-    if window == "hann":
-        w = np.hanning(n + 2)[1:-1]
-    elif window == "rect":
-        w = np.ones(n)
-    else:
-        raise ValueError(f"window must be 'hann' or 'rect', got {window!r}")
-    nfft = 1 << int(math.ceil(math.log2(max(2, n * int(pad_factor)))))
-    X = np.fft.rfft(xs * w, nfft)
-    return Spectrum(np.fft.rfftfreq(nfft, 1.0 / fs), 2.0 * np.abs(X) / np.sum(w), window, fs)
+    nfft = 1 << int(math.ceil(math.log2(max(2, xs.size * int(pad_factor)))))
+    return _amplitude_spectrum(xs, fs, window, nfft)
 
 
 def spectrum_xlim_hz(peaks_hz, sample_rate_hz: float, record_s: float) -> tuple[float, float]:
