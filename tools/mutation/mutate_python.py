@@ -233,8 +233,10 @@ NATIVE_LIB = Path("build-native/firmware/ports/native/libcrane_fw.so")
 
 
 def _env(tree: Path) -> dict[str, str]:
+    # numba's cache per tree: an unchanged kernel file is compiled once per tree, a mutated one
+    # (a new source stamp) is recompiled from the mutated source
     env = dict(os.environ, PYTHONPATH=str(tree), PYTHONDONTWRITEBYTECODE="1", MPLBACKEND="Agg",
-               PYTHONHASHSEED="0")
+               PYTHONHASHSEED="0", NUMBA_CACHE_DIR=str(tree / ".numba-cache"))
     if (ROOT / NATIVE_LIB).is_file():  # the C core is not mutated here: share the native build
         env.setdefault("CRANE_FW_LIB", str(ROOT / NATIVE_LIB))
     return env
@@ -247,6 +249,10 @@ _STOP = threading.Event()
 def _stop(*_args) -> None:
     """SIGTERM/SIGINT: run no further mutant, kill the running tests, exit (copies removed)."""
     _STOP.set()
+    for server in list(_SERVERS.values()):  # SIGTERM: the server ends its running child's group
+        if server.proc is not None and server.proc.poll() is None:
+            server.proc.terminate()
+    time.sleep(0.2)
     for proc in list(_RUNNING):
         try:
             os.killpg(proc.pid, 9)
@@ -255,8 +261,68 @@ def _stop(*_args) -> None:
     raise SystemExit(EXIT_USAGE)
 
 
+class TestServer:
+    """``forkserver.py`` for one tree: the libraries imported once, one forked pytest per run.
+
+    Saves the interpreter start, the library imports and pytest's start-up (about 2 s) on every
+    mutant; the project's modules are still imported fresh from the tree by each run.
+    """
+
+    def __init__(self, tree: Path) -> None:
+        self.tree = tree
+        self.proc: subprocess.Popen | None = None
+
+    def start(self) -> None:
+        self.proc = subprocess.Popen(
+            [sys.executable, str(ROOT / "tools" / "mutation" / "forkserver.py")], cwd=self.tree,
+            env=_env(self.tree), stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL, text=True, start_new_session=True)
+        _RUNNING.add(self.proc)
+        if json.loads(self.proc.stdout.readline() or "{}").get("ready") is not True:
+            raise RuntimeError(f"the test server of {self.tree} did not start")
+
+    def run(self, tests: list[str], timeout_s: float) -> tuple[str, float]:
+        """Run ``tests`` (-x): ('passed' | 'failed' | 'timeout', seconds)."""
+        for attempt in (0, 1):
+            if self.proc is None or self.proc.poll() is not None:
+                self.start()
+            try:
+                self.proc.stdin.write(json.dumps({"tests": tests, "timeout_s": timeout_s}) + "\n")
+                self.proc.stdin.flush()
+                reply = self.proc.stdout.readline()
+            except (BrokenPipeError, OSError):
+                reply = ""
+            if reply:
+                r = json.loads(reply)
+                return r["status"], float(r["seconds"])
+            self.stop()  # the server died (killed from outside): start a new one, run again
+        raise RuntimeError(f"the test server of {self.tree} keeps dying")
+
+    def stop(self) -> None:
+        if self.proc is not None:
+            _RUNNING.discard(self.proc)
+            if self.proc.poll() is None:
+                self.proc.terminate()
+                try:
+                    self.proc.wait(timeout=10)
+                except subprocess.TimeoutExpired:
+                    os.killpg(self.proc.pid, 9)
+                    self.proc.wait()
+            self.proc = None
+
+
+_SERVERS: dict[Path, TestServer] = {}
+
+
 def _pytest(tree: Path, tests: list[str], timeout_s: float, extra: list[str] = ()) -> tuple[str, float]:
-    """Run pytest on ``tests`` in ``tree``: ('passed' | 'failed' | 'timeout', seconds)."""
+    """Run pytest on ``tests`` in ``tree``: ('passed' | 'failed' | 'timeout', seconds).
+
+    Through the tree's test server when it has one (``run_all`` starts them), else in a new
+    interpreter.
+    """
+    server = _SERVERS.get(tree)
+    if server is not None and not extra:
+        return server.run(tests, timeout_s)
     cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *extra, *tests]
     t0 = time.monotonic()
     proc = subprocess.Popen(cmd, cwd=tree, env=_env(tree), stdout=subprocess.DEVNULL,
@@ -385,8 +451,8 @@ def run_mutant(tree: Path, mutant: Mutant, mod: dict, sel: Selection | None) -> 
 
 
 def run_all(mutants: list[Mutant], modules: dict[str, dict], workers: int,
-            use_coverage: bool = True, package_tests: dict[str, list[str]] | None = None
-            ) -> list[Result]:
+            use_coverage: bool = True, package_tests: dict[str, list[str]] | None = None,
+            use_server: bool = True) -> list[Result]:
     """Run ``mutants`` on ``workers`` private tree copies; print progress as it goes."""
     base = Path(tempfile.mkdtemp(prefix="crane-mutpy-"))
     trees = [base / f"w{i}" for i in range(workers)]
@@ -402,6 +468,10 @@ def run_all(mutants: list[Mutant], modules: dict[str, dict], workers: int,
                 print(f"baseline {mod['path']}: {status} in {secs:.1f} s", flush=True)
                 if status != "passed":
                     _die(f"the unmutated tests of {mod['path']} fail (baseline)", EXIT_BASELINE)
+        if use_server:
+            for tree in trees:
+                _SERVERS[tree] = TestServer(tree)
+                _SERVERS[tree].start()
         free = list(trees)
         lock = threading.Lock()
         done: list[Result] = []
@@ -427,6 +497,10 @@ def run_all(mutants: list[Mutant], modules: dict[str, dict], workers: int,
         with ThreadPoolExecutor(max_workers=workers) as pool:
             return list(pool.map(job, mutants))
     finally:
+        for tree in trees:
+            server = _SERVERS.pop(tree, None)
+            if server is not None:
+                server.stop()
         for proc in list(_RUNNING):
             try:
                 os.killpg(proc.pid, 9)
@@ -472,6 +546,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="sample: this many mutants from each package instead of --size overall")
     ap.add_argument("--no-coverage", action="store_true",
                     help="full: run each module's whole test list (no selection by coverage)")
+    ap.add_argument("--no-server", action="store_true",
+                    help="start a new interpreter for every mutant's tests (slower; the test"
+                         " server forks one from a parent that imported the libraries once)")
     ap.add_argument("--target", type=float, help="kill-rate target, 0..1 (default from config)")
     ap.add_argument("--json", type=Path, help="write results here (default build-mutation/)")
     ap.add_argument("--survivors-of", type=Path, metavar="RESULTS",
@@ -555,7 +632,7 @@ def main(argv: list[str] | None = None) -> int:
         package_tests[m["package"]] += [t for t in m["tests"] if t not in package_tests[m["package"]]]
     results = previous + run_all(todo, by_path, workers,
                                  use_coverage=args.command == "full" and not args.no_coverage,
-                                 package_tests=package_tests)
+                                 package_tests=package_tests, use_server=not args.no_server)
     rows = summarize(results, equivalent, packages)
     print()
     print_table(rows)
