@@ -7,7 +7,7 @@ runs each mutant's module's own tests (``-x``) in one of ``--workers`` private c
 
     total  equivalent  killed  survived  kill rate = killed / (total - equivalent)
 
-Mutants listed in ``tools/mutation/python-equivalents.toml`` (module, operator, the source line
+Mutants listed in ``tools/mutation/equivalents/*.toml`` (module, operator, the source line
 the mutant changes, its index among identical sites, and why it is equivalent) are not run and are
 left out of the rate. Entries that match no mutant are reported (and fail a full run), so the list
 cannot go stale silently.
@@ -50,7 +50,7 @@ EXIT_BASELINE = 3
 
 ROOT = Path(__file__).resolve().parents[2]
 CONFIG = ROOT / "tools" / "mutation" / "python.toml"
-EQUIVALENTS = ROOT / "tools" / "mutation" / "python-equivalents.toml"
+EQUIVALENTS = ROOT / "tools" / "mutation" / "equivalents"  # one TOML file per module
 OUT_DIR = ROOT / "build-mutation"
 
 
@@ -111,16 +111,18 @@ def load_config() -> dict:
 
 
 def load_equivalents() -> list[dict]:
-    """The recorded equivalent mutants; each must say why."""
-    try:
-        entries = tomllib.loads(EQUIVALENTS.read_text(encoding="utf-8")).get("equivalent", [])
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        _die(f"cannot read {EQUIVALENTS}: {exc}")
-    for e in entries:
-        for key in ("module", "operator", "line", "reason"):
-            if not e.get(key):
-                _die(f"{EQUIVALENTS.name}: entry {e} lacks '{key}'")
-        e.setdefault("nth", 0)
+    """The recorded equivalent mutants (every ``*.toml`` of ``EQUIVALENTS``); each must say why."""
+    entries: list[dict] = []
+    for path in sorted(EQUIVALENTS.glob("*.toml")):
+        try:
+            entries += tomllib.loads(path.read_text(encoding="utf-8")).get("equivalent", [])
+        except (OSError, tomllib.TOMLDecodeError) as exc:
+            _die(f"cannot read {path}: {exc}")
+        for e in entries:
+            for key in ("module", "operator", "line", "reason"):
+                if not e.get(key):
+                    _die(f"{path.name}: entry {e} lacks '{key}'")
+            e.setdefault("nth", 0)
     return entries
 
 
