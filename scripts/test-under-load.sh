@@ -73,7 +73,8 @@ for i in $(seq 1 "$runs"); do
         verdict="FAIL (exit $rc)"
     fi
     summary=$(grep -E "^[0-9]+ (passed|failed)|[0-9]+ passed|tests passed|FAIL" "$log" | tail -n 3 | tr '\n' ' ')
-    echo "run $i/$runs: $verdict in ${secs} s; log $log; $summary"
+    load=$(cut -d' ' -f1-3 /proc/loadavg 2>/dev/null)
+    echo "run $i/$runs: $verdict in ${secs} s; load average ${load:-?}; log $log; $summary"
 done
 echo "test-under-load: $passed of $runs runs passed"
 [ "$passed" -eq "$runs" ]
