@@ -54,7 +54,9 @@ stop_busy() {
 trap stop_busy EXIT
 trap 'stop_busy; exit 130' INT TERM
 for _ in $(seq 1 "$procs"); do
-    sh -c 'while :; do :; done' &
+    # busy in the shell itself, looking every 100 000 rounds whether this script still runs: a
+    # busy process never outlives the script, even when the script is killed with SIGKILL
+    sh -c 'while kill -0 "$1" 2>/dev/null; do i=0; while [ "$i" -lt 100000 ]; do i=$((i + 1)); done; done' busy $$ &
     busy+=("$!")
 done
 echo "test-under-load: $procs CPU-bound processes (pids ${busy[*]:-none}) beside ${runs} run(s) of: ${cmd[*]}"
