@@ -149,6 +149,8 @@ def encode_table(delays_or_quantized: Any, *args: Any, gains_q15: Sequence[int] 
     if qualify_ticks is None:
         qualify_ticks = max(delays)
     if link_timeout_ticks is None:
+        if int(sample_period_us) == 0:
+            raise ValueError("sample_period_us = 0 has no default link_timeout_ticks: give link_timeout_ticks")
         link_timeout_ticks = max(1, int(round(wire.DEFAULT_LINK_TIMEOUT_US / int(sample_period_us))))
     for name, v, hi in (("sample_period_us", sample_period_us, 0xFFFFFFFF), ("qualify_ticks", qualify_ticks, 0xFFFF),
                         ("deadband_q15", deadband_q15, 0xFFFF), ("link_timeout_ticks", link_timeout_ticks, 0xFFFF),

@@ -64,6 +64,20 @@ def test_defaults_of_encode_table():
         assert tb.decode_table(tb.encode_table([0], [32768], sample_period_us=period))["link_timeout_ticks"] == ticks
 
 
+def test_a_zero_period_without_a_link_timeout_is_a_value_error():
+    """The default link timeout divides by the period: a zero period needs an explicit timeout
+    (it was a ZeroDivisionError); the table itself can still be built, for the device to refuse."""
+    with pytest.raises(ValueError, match="sample_period_us = 0 has no default link_timeout_ticks"):
+        tb.encode_table([0], [32768], sample_period_us=0)
+    t = tb.encode_table([0], [32768], sample_period_us=0, link_timeout_ticks=20)
+    assert tb.validate_table(t, 5000) == E["BAD_PERIOD"]
+    # a 1 us period gives a 100 000-tick default, out of the u16 field; -1 us is out of range itself
+    with pytest.raises(ValueError, match="link_timeout_ticks = 100000 outside 0..65535"):
+        tb.encode_table([0], [32768], sample_period_us=1)
+    with pytest.raises(ValueError, match="sample_period_us = -1 outside 0..4294967295"):
+        tb.encode_table([0], [32768], sample_period_us=-1)
+
+
 class _Quantized:
     delays_ticks = [0, 7]
     gains_q = [16384, 16384]
