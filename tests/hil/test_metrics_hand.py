@@ -3,6 +3,7 @@ docstring's definitions: the move spans the first to the last nonzero command, p
 residual after it, delays between first/last nonzero samples)."""
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -126,3 +127,9 @@ def test_to_dict_turns_tuples_into_lists_and_nan_into_none():
     assert m.to_dict() == {"peak_deg": [1.0, 2.0], "residual_deg": [0.5, None], "travel_m": 0.25,
                            "move_start_s": None, "move_end_s": 1.0, "delay_start_s": 0.1, "delay_end_s": None,
                            "residual_pct": None, "peak_pct": None}
+
+
+def test_metrics_are_immutable_values():
+    m = run_metrics(_t(3), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros((3, 2)), input_q15=np.zeros(3))
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        m.travel_m = 1.0

@@ -326,6 +326,9 @@ def test_mode1_resyncs_on_the_byte_after_a_bad_checksum_delimiter():
 
 def test_mode2_raw_delimiter_after_an_escape_starts_the_next_frame():
     p = FrameParser(api_mode=2)
+    assert p.feed(b"\x7e\x7d" + _good(2)) == [b"\x8a\x00"]  # the escape right after the delimiter
+    assert p.counters.truncated == 1 and p.counters.bytes_discarded == 2
+    p = FrameParser(api_mode=2)
     assert p.feed(b"\x7e\x00\x7d" + _good(2)) == [b"\x8a\x00"]
     assert p.counters.truncated == 1 and p.counters.bytes_discarded == 3
     p = FrameParser(api_mode=2)
