@@ -282,3 +282,10 @@ def test_joystick_decode_errors():
         wire.decode_joystick(body + bytes([0x01 ^ 0x00 ^ 0x00 ^ 0x80]))
     # the magic byte is outside the check: changing it alone does not change the check
     assert wire.encode_joystick(9, 100)[5] == 0x09 ^ 0x00 ^ 0x64 ^ 0x00
+
+
+def test_board_facts_are_immutable_values():
+    import dataclasses
+
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        wire.BOARD_FACTS["LPC1768"].tick_us = 1  # type: ignore[misc]

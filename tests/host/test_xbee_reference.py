@@ -386,3 +386,16 @@ def test_noise_without_delimiter_is_counted_and_positions_follow():
     assert p.counters.bytes_discarded == 3
     assert p.feed_positions(b"\x00" + _good(2)) == [(len(_good(2)), b"\x8a\x00")]
     assert p.counters.bytes_discarded == 4
+
+
+def test_frames_are_immutable_values():
+    import dataclasses
+
+    frames = [xbee.Tx64(1, 2, 0, b""), xbee.Tx16(1, 2, 0, b""), xbee.Rx64(1, 40, 0, b""), xbee.Rx16(1, 40, 0, b""),
+              xbee.TxStatus(1, 0), xbee.AtCommand(1, b"NI"), xbee.AtResponse(1, b"NI", 0),
+              xbee.RemoteAtCommand(1, 2, 3, 0, b"D0"), xbee.RemoteAtResponse(1, 2, 3, b"D0", 0), xbee.ModemStatus(0),
+              xbee.UnknownFrame(0x95, b""), xbee.FrameField("x", xbee.FieldKind.UINT, 1)]
+    for f in frames:
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            f.frame_id = 9  # type: ignore[misc]
+    assert len(set(frames)) == len(frames)  # values: hashable, and distinct here
