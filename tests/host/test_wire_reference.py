@@ -289,3 +289,21 @@ def test_board_facts_are_immutable_values():
 
     with pytest.raises(dataclasses.FrozenInstanceError):
         wire.BOARD_FACTS["LPC1768"].tick_us = 1  # type: ignore[misc]
+
+
+def test_joystick_check_defaults_to_the_bytes_between_magic_and_check(tmp_path):
+    """A spec without radio.joystick_check_bytes (CRANE_WIRE_JSON may name any spec) checks the
+    bytes after the magic up to the check byte, as wire.json documents: here 1..4 of 6."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    spec = json.loads(wire.SPEC_PATH.read_text())
+    del spec["radio"]["joystick_check_bytes"]
+    path = tmp_path / "wire.json"
+    path.write_text(json.dumps(spec))
+    code = "from host import wire; print(wire._JOY_CHECK, wire.encode_joystick(0x0102, 0x0304).hex())"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         env={**os.environ, "CRANE_WIRE_JSON": str(path)}).stdout.split()
+    assert out == ["(1,", "5)", "4a" + "0201" + "0403" + f"{0x02 ^ 0x01 ^ 0x04 ^ 0x03:02x}"]
