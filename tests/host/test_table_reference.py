@@ -101,6 +101,14 @@ def test_quantized_form():
         tb.encode_table(q14)
 
 
+def test_quantized_sample_time_becomes_whole_microseconds():
+    q = _Quantized()
+    q.sample_time_s = 2.0  # 2 s = 2 000 000 us
+    assert tb.decode_table(tb.encode_table(q, link_timeout_ticks=1))["sample_period_us"] == 2_000_000
+    q.sample_time_s = 0.0010004  # 1000.4 us rounds to 1000
+    assert tb.decode_table(tb.encode_table(q))["sample_period_us"] == 1000
+
+
 def test_a_sequence_with_a_delays_attribute_is_still_a_sequence():
     """Only an object with both delays_ticks and gains_q is a quantized shaper."""
     class Delays(list):
