@@ -206,6 +206,7 @@ def test_encode_frame_by_hand_and_its_length_limits():
     # a sum above 0xFF: only its low byte counts (0x80 + 0x90 = 0x110 -> 0xFF - 0x10 = 0xEF)
     assert xbee.checksum(b"\x80\x90") == 0xEF
     assert xbee.checksum(b"") == 0xFF
+    assert encode_frame(b"\x42", 1) == b"\x7e\x00\x01\x42\xbd"  # the shortest frame: its type byte alone
     big = bytes(0xFFFF)
     assert encode_frame(big, 1)[:3] == b"\x7e\xff\xff" and len(encode_frame(big, 1)) == 0xFFFF + 4
     with pytest.raises(ValueError, match="length 65536 outside 1..65535"):
