@@ -53,6 +53,14 @@ def test_a_move_still_going_at_the_end_has_its_last_sample_as_residual():
     assert m.move_end_s == 3 * DT and m.delay_end_s == 0.0
 
 
+def test_a_move_ending_one_tick_before_the_end_leaves_one_residual_sample():
+    cmd = np.array([0, 1, 1, 0])
+    th = np.array([[0.0, 0.0], [1.0, 1.0], [6.0, -6.0], [0.5, -0.25]])
+    m = run_metrics(_t(4), cmd, cmd, np.zeros(4), th, input_q15=cmd)
+    assert m.peak_deg == (6.0, 6.0)
+    assert m.residual_deg == (0.5, 0.25)  # tick 3 only: the last moving tick 2 is not after the move
+
+
 def test_without_motion_peak_and_residual_are_the_whole_runs():
     th = np.array([[1.0, -0.5], [-3.0, 0.25], [2.0, 2.0]])
     z = np.zeros(3)
@@ -114,6 +122,8 @@ def test_relative_to_is_a_percentage_of_the_unshaped_run():
     assert r.residual_pct == (25.0, 150.0)  # 100 * 1 / 4, 100 * 3 / 2
     assert r.peak_pct == (75.0, 12.5)       # 100 * 3 / 4, 100 * 1 / 8
     assert (r.peak_deg, r.residual_deg, r.travel_m) == (m.peak_deg, m.residual_deg, m.travel_m)
+    small = RunMetrics(peak_deg=(0.5, 0.25), residual_deg=(0.5, 0.25), **base)
+    assert relative_to(m, small).residual_pct == (200.0, 1200.0)  # 100 * 1 / 0.5, 100 * 3 / 0.25
     # an unshaped run without swing has no percentage
     zero = RunMetrics(peak_deg=(0.0, 2.0), residual_deg=(0.0, 0.0), **base)
     r = relative_to(m, zero)
