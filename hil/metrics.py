@@ -94,6 +94,8 @@ def run_metrics(t_s: np.ndarray, joystick_q15: np.ndarray, command_q15: np.ndarr
     operator's release). All arrays share the tick index.
     """
     t_s = np.asarray(t_s, dtype=float)
+    if t_s.ndim != 1:
+        raise ValueError(f"t_s: shape {t_s.shape}, expected (n,)")
     n = t_s.shape[0]
     joy = np.asarray(joystick_q15)
     cmd = np.asarray(command_q15)

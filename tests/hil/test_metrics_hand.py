@@ -77,6 +77,15 @@ def test_a_one_tick_run_is_measured():
     assert m.travel_m == 0.0 and m.delay_start_s == 0.0 and m.delay_end_s == 0.0
 
 
+def test_a_time_axis_that_is_not_a_vector_is_refused():
+    """t_s is (n,): a (1, n) row used to be read as a 1-tick run and blamed on joystick_q15, and an
+    (n, 1) column was accepted with each time an array."""
+    z = np.zeros(4)
+    for t in (_t(4)[None, :], _t(4)[:, None]):
+        with pytest.raises(ValueError, match=rf"t_s: shape \({t.shape[0]}, {t.shape[1]}\), expected \(n,\)"):
+            run_metrics(t, z, z, z, np.zeros((4, 2)), input_q15=z)
+
+
 def test_an_empty_run_is_refused():
     e = np.zeros(0)
     with pytest.raises(ValueError, match="t_s: empty run"):
