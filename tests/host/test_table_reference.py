@@ -250,6 +250,11 @@ def test_decode_table_names_the_failing_check():
         tb.decode_table(_image([0], [32768], crc=5))
     assert (err.value.code, err.value.name) == (E["BAD_CRC"], "BAD_CRC")
     assert isinstance(err.value, ValueError)
+    # 24 bytes are a whole header: its fields are judged (here the magic) before the length
+    with pytest.raises(tb.TableError, match=r"BAD_MAGIC \(magic 0x00000001\)"):
+        tb.decode_table(_image([0], [32768], magic=1)[:24])
+    with pytest.raises(tb.TableError, match=r"BAD_LENGTH \(24 bytes for 1 taps, expected 32\)"):
+        tb.decode_table(_image([0], [32768])[:24])
     # the header alone is enough to decode an image that announces no taps
     assert tb.decode_table(_image([], [], num_taps=0), check=True)["delays_ticks"] == []
 
