@@ -185,6 +185,7 @@ def test_pack_fields_errors_name_the_field():
 
 def test_requests_by_hand():
     assert wire.encode_request("STATUS", 7) == _frame(5, 7)
+    assert wire.encode_request("STATUS") == _frame(5, 0)  # SEQ defaults to 0
     assert wire.encode_request("JOYSTICK", 3, value=-2) == _frame(7, 3, b"\xfe\xff")
     assert wire.encode_request("COMMIT", 1, length=32, crc32=0x11223344) == _frame(4, 1, b"\x20\x00\x44\x33\x22\x11")
     assert wire.decode_request(wire.Frame(2, 0, b"\x01\x10\x00\x20")) == (
