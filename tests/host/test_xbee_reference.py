@@ -203,6 +203,8 @@ def test_encode_frame_by_hand_and_its_length_limits():
     # checksum 0xFF - (0x13 + 0xD9) & 0xFF = 0xFF - 0xEC = 0x13: escaped in mode 2, raw in mode 1
     assert encode_frame(b"\x13\xd9", 1) == b"\x7e\x00\x02\x13\xd9\x13"
     assert encode_frame(b"\x13\xd9", 2) == b"\x7e\x00\x02\x7d\x33\xd9\x7d\x33"
+    assert encode_frame(b"\x13\xd9") == encode_frame(b"\x13\xd9", 1)  # API mode 1 by default
+    assert FrameParser().api_mode == 1 and FrameParser().feed(b"\x7e\x00\x02\x13\xd9\x13") == [b"\x13\xd9"]
     # a sum above 0xFF: only its low byte counts (0x80 + 0x90 = 0x110 -> 0xFF - 0x10 = 0xEF)
     assert xbee.checksum(b"\x80\x90") == 0xEF
     assert xbee.checksum(b"") == 0xFF
