@@ -49,6 +49,10 @@ EXIT_USAGE = 2
 EXIT_BASELINE = 3
 
 ROOT = Path(__file__).resolve().parents[2]
+#: outcomes that --survivors-of runs again: survivors, and what a stopped run did not finish
+RERUN = ("survived", "not-run", "error")
+#: a mutant whose tests time out runs once more with this many times the timeout (docs/testing.md)
+RETRY_FACTOR = 3.0
 CONFIG = ROOT / "tools" / "mutation" / "python.toml"
 EQUIVALENTS = ROOT / "tools" / "mutation" / "equivalents"  # one TOML file per module
 OUT_DIR = ROOT / "build-mutation"
@@ -256,11 +260,11 @@ def _stop(*_args) -> None:
             server.proc.terminate()
     time.sleep(0.2)
     for proc in list(_RUNNING):
-        try:
-            os.killpg(proc.pid, 9)
-        except OSError:
-            pass
-    raise SystemExit(EXIT_USAGE)
+        if proc not in {sv.proc for sv in _SERVERS.values()}:
+            try:
+                os.killpg(proc.pid, 9)
+            except OSError:
+                pass
 
 
 class TestServer:
@@ -286,6 +290,8 @@ class TestServer:
     def run(self, tests: list[str], timeout_s: float) -> tuple[str, float]:
         """Run ``tests`` (-x): ('passed' | 'failed' | 'timeout', seconds)."""
         for attempt in (0, 1):
+            if _STOP.is_set():
+                return "stopped", 0.0
             if self.proc is None or self.proc.poll() is not None:
                 self.start()
             try:
@@ -375,6 +381,8 @@ def coverage_selection(tree: Path, modules: list[dict],
     finally:
         _RUNNING.discard(proc)
     print(f"coverage run: exit {rc} in {time.monotonic() - t0:.0f} s", flush=True)
+    if _STOP.is_set():
+        _die("stopped by a signal during the coverage run; nothing written", EXIT_USAGE)
     if rc != 0:
         _die(f"the unmutated tests fail (baseline): {' '.join(cmd[3:])}", EXIT_BASELINE)
     seconds: dict[str, float] = {}
@@ -446,9 +454,13 @@ def run_mutant(tree: Path, mutant: Mutant, mod: dict, sel: Selection | None) -> 
             if not tests:
                 return Result(mutant, "survived", 0.0, diff, covered=False)
             status, _ = _pytest(tree, tests, timeout_s)
+            if status == "timeout" and not _STOP.is_set():
+                # a busy host can make a slow test overrun: only a second run with
+                # RETRY_FACTOR x the time that still does not end counts as a hang (killed)
+                status, _ = _pytest(tree, tests, RETRY_FACTOR * timeout_s)
     except Exception as exc:  # noqa: BLE001 - a mutant that breaks the runner is reported
         return Result(mutant, "error", time.monotonic() - t0, repr(exc))
-    outcome = {"passed": "survived", "failed": "killed", "timeout": "timeout"}[status]
+    outcome = {"passed": "survived", "failed": "killed", "timeout": "timeout"}.get(status, "not-run")
     return Result(mutant, outcome, time.monotonic() - t0, diff)
 
 
@@ -488,6 +500,8 @@ def run_all(mutants: list[Mutant], modules: dict[str, dict], workers: int,
             finally:
                 with lock:
                     free.append(tree)
+            if _STOP.is_set():  # its tests were killed by the stop: no outcome
+                return Result(m, "not-run", 0.0)
             with lock:
                 done.append(r)
                 mark = {"killed": ".", "timeout": "T", "survived": "S" if r.covered else "U"}.get(
@@ -554,9 +568,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--target", type=float, help="kill-rate target, 0..1 (default from config)")
     ap.add_argument("--json", type=Path, help="write results here (default build-mutation/)")
     ap.add_argument("--survivors-of", type=Path, metavar="RESULTS",
-                    help="full: rerun only the mutants that survived in RESULTS (a results file of"
-                         " an earlier full run); the others keep their outcome there (only right"
-                         " when tests were added, not changed)")
+                    help="full: rerun only the mutants that survived (or were not finished) in"
+                         " RESULTS (a results file of an earlier full run, also of a stopped one);"
+                         " the others keep their outcome there (only right when tests were added,"
+                         " not changed)")
     args = ap.parse_args(argv)
 
     cfg = load_config()
@@ -621,10 +636,11 @@ def main(argv: list[str] | None = None) -> int:
             _die(f"cannot read --survivors-of {args.survivors_of}: {exc}")
         by_key = {m.key: m for m in todo}
         previous = [Result(by_key[k], r["outcome"], r["seconds"], r["diff"], r.get("covered", True))
-                    for k, r in old.items() if k in by_key and r["outcome"] != "survived"]
-        todo = [m for m in todo if m.key in old and old[m.key]["outcome"] == "survived"]
+                    for k, r in old.items() if k in by_key and r["outcome"] not in RERUN]
+        todo = [m for m in todo if m.key in old and old[m.key]["outcome"] in RERUN]
         missing = len(by_key) - len(previous) - len(todo)
-        print(f"rerun: {len(todo)} survivors of {args.survivors_of}; {len(previous)} kept"
+        print(f"rerun: {len(todo)} survivors or unfinished mutants of {args.survivors_of}; "
+              f"{len(previous)} kept"
               + (f"; {missing} mutants not in it are not run" if missing else ""), flush=True)
     # the sample runs each mutant's whole module list (-x): no coverage run first, which would
     # cost more than the sample; the full run selects the tests that execute the mutated line
@@ -643,8 +659,6 @@ def main(argv: list[str] | None = None) -> int:
         print(f"\nsurvivors ({len(survivors)}):")
         for r in sorted(survivors, key=lambda r: (r.mutant.module, r.mutant.line_no)):
             print(f"  {r.mutant.label}{'' if r.covered else ' (no test executes it)'}\n    {r.diff.strip().replace(chr(10), chr(10) + '    ')}")
-    if _STOP.is_set():
-        _die("stopped by a signal; nothing written", EXIT_USAGE)
     errors = [r for r in results if r.outcome in ("error", "no-mutation")]
     for r in errors:
         print(f"not run ({r.outcome}): {r.mutant.label} {r.diff}")
@@ -660,6 +674,9 @@ def main(argv: list[str] | None = None) -> int:
                     for r in results],
         "equivalent": [m.key for m in equivalent]}, indent=1), encoding="utf-8")
     print(f"\nresults: {out.relative_to(ROOT) if out.is_relative_to(ROOT) else out}")
+    if _STOP.is_set():
+        _die(f"stopped by a signal: the results so far are in {out} (the rest 'not-run'; "
+             "--survivors-of it runs them)", EXIT_USAGE)
 
     rate = rows["all"]["kill_rate"]
     if rate is None:
