@@ -209,3 +209,38 @@ def test_continuous_infeasible_reports_min_max_v():
     assert sh.n_impulses == 2 and sh.max_worst_v == pytest.approx(e.best_v)
     assert sh.duration_s == pytest.approx(1 / 2.0, rel=1e-2)
     assert f"best worst-case V found {100 * e.best_v:.2f} %" in str(e)
+
+
+# --- a coarse grid: 0.4 s ticks at 1 Hz put the phasors on the fifth roots of unity ---------------
+
+def _two_tap_best_v(m_values, dt, band):
+    """Closed form: two taps m ticks apart give at best V = max_f |cos(pi f m dt)| (equal amplitudes)."""
+    f = np.linspace(band.low_hz, band.high_hz, 2001)
+    return min(float(np.abs(np.cos(np.pi * f * m * dt)).max()) for m in m_values)
+
+
+def test_coarse_grid_three_taps_closed_form():
+    # one tick (two taps 0.4 s apart) leaves V >= sin(0.1 pi) = 31 %; two ticks: taps at 0, 144 and
+    # 288 degrees; V(1 Hz) = 0 with symmetric amplitudes needs a1 = -2 a0 cos(0.8 pi)
+    sh = design_grid([NARROW], 0.05, 0.4)
+    assert sh.info["ticks"] == [0, 1, 2]
+    a0 = 1.0 / (2.0 - 2.0 * math.cos(0.8 * math.pi))
+    assert sh.amplitudes.tolist() == pytest.approx([a0, -2 * a0 * math.cos(0.8 * math.pi), a0], abs=2e-3)
+
+
+def test_max_taps_two_on_a_coarse_grid_hits_the_duration_limit():
+    # no multiple of 0.4 s is within 0.1 s of an odd half period of 1 Hz, so no two-tap shaper meets
+    # 5 %; the search runs to its duration bound, limit = ceil(4 * 2 / 0.999 / 0.4) + 10 = 31 ticks
+    dt = 0.4
+    with pytest.raises(InfeasibleSpecError) as info:
+        design_grid([NARROW], 0.05, dt, max_taps=2)
+    e = info.value
+    msg = str(e)
+    assert "at most 2 taps" in msg and "up to 31 ticks = 12.4 s" in msg and "duration limit" in msg
+    # a sound bound (no 2-tap shaper of at most 31 ticks does better) and the best of the ticks tried
+    # (from the unrestricted optimum, 2 ticks, up)
+    assert e.best_v >= _two_tap_best_v(range(1, 32), dt, NARROW) - 1e-6
+    assert e.best_v == pytest.approx(_two_tap_best_v(range(2, 32), dt, NARROW), abs=2e-4)
+    sh = e.best_shaper
+    assert sh.n_impulses == 2 and sh.max_worst_v == pytest.approx(e.best_v)
+    assert f"best worst-case V found {100 * e.best_v:.2f} %" in msg
