@@ -244,3 +244,35 @@ def test_max_taps_two_on_a_coarse_grid_hits_the_duration_limit():
     sh = e.best_shaper
     assert sh.n_impulses == 2 and sh.max_worst_v == pytest.approx(e.best_v)
     assert f"best worst-case V found {100 * e.best_v:.2f} %" in msg
+
+
+def test_grid_max_taps_three_on_a_damped_band():
+    # with damping the tap-limited search scales its bounds by exp(z w m dt); the result must still
+    # meet V <= vtol (checked with the textbook formula) and be no shorter than the continuous
+    # 3-impulse design rounded up to the grid (a 3-tap grid shaper is a 3-impulse shaper)
+    band, dt, vtol = Band(0.85, 1.15, 0.05), 0.01, 0.05
+    cont = design_continuous([band], vtol, 3, n_starts=6)
+    m_lo = math.ceil(cont.duration_s / dt - 1e-6)
+    sh = design_grid([band], vtol, dt, max_taps=3)
+    m = round(sh.duration_s / dt)
+    assert sh.n_impulses <= 3 and m_lo <= m <= m_lo + 1
+    assert worst_textbook(sh.amplitudes, sh.times_s, 0.85, 1.15, 0.05, n=4001) <= vtol * (1 + 1e-9)
+
+
+def test_continuous_three_impulses_infeasible_min_max_is_the_symmetric_optimum():
+    # [0.7, 1.3] at 5 % needs more than 3 impulses.  Undamped V is unchanged by time reversal, and the
+    # min-max optimum here is symmetric: a brute-force search over a, 1 - 2a, a at 0, T/2, T
+    # (|H| = |2a cos(pi f T) + 1 - 2a|) gives the reference
+    f = np.linspace(0.7, 1.3, 401)
+    T = np.linspace(0.95, 1.05, 101)
+    a = np.linspace(0.26, 0.30, 81)
+    x = np.cos(np.pi * f[None, :] * T[:, None])  # (T, f)
+    v = np.abs(2 * a[:, None, None] * x[None] + 1 - 2 * a[:, None, None]).max(axis=2)
+    ref = float(v.min())
+    with pytest.raises(InfeasibleSpecError, match="no 3-impulse shaper found") as info:
+        design_continuous([Band(0.7, 1.3)], 0.05, 3, n_starts=6)
+    e = info.value
+    assert e.best_v == pytest.approx(ref, abs=2e-3)
+    sh = e.best_shaper
+    assert sh.n_impulses == 3 and np.all(np.diff(sh.times_s) > 0)
+    assert worst_textbook(sh.amplitudes, sh.times_s, 0.7, 1.3, n=4001) == pytest.approx(e.best_v, abs=1e-4)
