@@ -276,3 +276,41 @@ def test_continuous_three_impulses_infeasible_min_max_is_the_symmetric_optimum()
     sh = e.best_shaper
     assert sh.n_impulses == 3 and np.all(np.diff(sh.times_s) > 0)
     assert worst_textbook(sh.amplitudes, sh.times_s, 0.7, 1.3, n=4001) == pytest.approx(e.best_v, abs=1e-4)
+
+
+def _four_equal_spaced(f, T, a):
+    """V of a, 1/2 - a, 1/2 - a, a at 0, T/3, 2T/3, T (undamped): |2a cos(3 th) + (1 - 2a) cos(th)|, th = pi f T / 3."""
+    th = np.pi * f[None, None, :] * T[None, :, None] / 3
+    aa = a[:, None, None]
+    return np.abs(2 * aa * np.cos(3 * th) + (1 - 2 * aa) * np.cos(th))
+
+
+def test_continuous_four_impulses_no_longer_than_the_best_symmetric_equally_spaced_one():
+    # a brute-force search over the symmetric equally spaced 4-impulse family gives a feasible
+    # shaper of duration T_ref: the optimiser searches a superset, so it may not be longer
+    band, vtol = Band(0.7, 1.3), 0.05
+    f = np.linspace(0.7, 1.3, 301)
+    T = np.linspace(1.30, 1.50, 401)
+    a = np.linspace(0.12, 0.20, 161)
+    ok = (_four_equal_spaced(f, T, a).max(axis=2) <= vtol).any(axis=0)
+    t_ref = float(T[np.argmax(ok)])
+    sh = design_continuous([band], vtol, 4, n_starts=6)
+    assert sh.n_impulses <= 4 and np.all(np.diff(sh.times_s) > 0)
+    assert math.acos(vtol) / (math.pi * 0.7) <= sh.duration_s <= t_ref + 1e-3
+    assert worst_textbook(sh.amplitudes, sh.times_s, 0.7, 1.3, n=4001) <= vtol * (1 + 1e-9)
+
+
+def test_continuous_four_impulses_infeasible_best_v_no_worse_than_the_symmetric_family():
+    # [0.6, 1.4] at 5 % needs more than 4 impulses; the min-max may not do worse than the best
+    # symmetric equally spaced 4-impulse shaper found by brute force
+    f = np.linspace(0.6, 1.4, 301)
+    T = np.linspace(1.2, 1.8, 241)
+    a = np.linspace(0.10, 0.22, 121)
+    ref = float(_four_equal_spaced(f, T, a).max(axis=2).min())
+    with pytest.raises(InfeasibleSpecError, match="no 4-impulse shaper found") as info:
+        design_continuous([Band(0.6, 1.4)], 0.05, 4, n_starts=6)
+    e = info.value
+    assert 0.05 < e.best_v <= ref + 1e-3
+    sh = e.best_shaper
+    assert np.all(np.diff(sh.times_s) > 0)
+    assert worst_textbook(sh.amplitudes, sh.times_s, 0.6, 1.4, n=4001) == pytest.approx(e.best_v, abs=1e-4)
