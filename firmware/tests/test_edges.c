@@ -1380,6 +1380,33 @@ static void rounding_boundary(void **st)
     }
 }
 
+/* A refused request changes nothing and is answered once (docs/protocol.md: one reply per
+ * request): a JOYSTICK of INT16_MIN (not a joystick value) gets exactly one reply frame,
+ * BAD_REQUEST, and posts no sample: the input stays at the last accepted value. */
+static void joystick_int16_min_refused_once(void **st)
+{
+    (void)st;
+    tdev_new(&T);
+    uint8_t f[16], pl[2];
+    put16(pl, 1234u);
+    feed_serial(&T, f, make_frame(f, WIRE_CMD_JOYSTICK, 1, pl, 2));
+    uint32_t replies = 0;
+    drain(&T, WIRE_CMD_JOYSTICK, &replies, NULL);
+    assert_int_equal(replies, 1);
+    assert_int_equal(fw_device_tick(&T.dev), 1234);
+    put16(pl, 0x8000u); /* -32768 */
+    feed_serial(&T, f, make_frame(f, WIRE_CMD_JOYSTICK, 2, pl, 2));
+    fw_device_poll(&T.dev);
+    uint8_t out[64];
+    uint32_t got = fw_device_tx_take(&T.dev, out, sizeof out);
+    assert_int_equal(got, 7u); /* one frame: SYNC LEN CMD SEQ STATUS CRC16 */
+    assert_int_equal(out[2], (uint8_t)(WIRE_CMD_JOYSTICK | WIRE_SERIAL_REPLY_BIT));
+    assert_int_equal(out[3], 2);
+    assert_int_equal(out[4], WIRE_ERR_BAD_REQUEST);
+    assert_int_equal(fw_device_tick(&T.dev), 1234);
+    assert_int_equal(fw_device_input(&T.dev), 1234);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -1422,6 +1449,7 @@ int main(void)
         cmocka_unit_test(radio_length_limits),
         cmocka_unit_test(table_header_length),
         cmocka_unit_test(rounding_boundary),
+        cmocka_unit_test(joystick_int16_min_refused_once),
     };
     return cmocka_run_group_tests_name("edges", tests, NULL, NULL);
 }
