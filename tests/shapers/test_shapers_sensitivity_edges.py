@@ -87,3 +87,13 @@ def test_surface_flattens_any_grid_shape():
     s = surface(sh, [[0.5, 1.0], [1.5, 2.0]], [[0.0]])
     assert s.shape == (1, 4)
     assert s[0] == pytest.approx(np.cos(np.pi * np.array([0.5, 1.0, 1.5, 2.0]) / 2) ** 2, abs=1e-12)
+
+
+def test_edges_found_when_the_interval_lies_between_two_grid_points():
+    # ZV at 1 Hz, 5 %: V = |cos(pi f / 2)| <= 0.05 on [r, 2 - r], r = (2/pi) acos(0.05) = 0.968.
+    # A 4-point grid over [0, 2] Hz (0, 2/3, 4/3, 2) sees V = 0.5 on both sides of 1 Hz and no point
+    # inside: the ends are bracketed by 1 Hz itself and refined to the same closed form
+    r = 2 / math.pi * math.acos(0.05)
+    got, lo, hi = insensitivity(zv(1.0), 1.0, 0.05, n=4)
+    assert lo == pytest.approx(r, abs=1e-8) and hi == pytest.approx(2 - r, abs=1e-8)
+    assert got == pytest.approx(2 * (1 - r), abs=1e-8)
