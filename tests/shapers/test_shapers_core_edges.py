@@ -156,12 +156,13 @@ def test_worst_vibration_needs_two_points_and_a_shaper_or_a_pair():
 
 
 def test_worst_vibration_refines_an_interior_peak():
-    # ZVD designed at 1 Hz over [0.5, 3.5] Hz: V = cos^2(pi f / 2) peaks at exactly 1 at f = 2 Hz.
-    # Four grid points (0.5, 1.5, 2.5, 3.5) see only cos^2(pi / 4) = 0.5; the refined search finds 1,
-    # the unrefined one keeps the sampled 0.5
+    # ZVD designed at 1 Hz over [0.5, 3.2] Hz: V = cos^2(pi f / 2) peaks at exactly 1 at f = 2 Hz.
+    # Four grid points (0.5, 1.4, 2.3, 3.2) see at most cos^2(1.15 pi) = 0.794 (at 2.3 Hz); the
+    # refined search between its neighbours (1.4, 3.2) finds 1, the unrefined one keeps 0.794
     zvd = ([0.25, 0.5, 0.25], [0.0, 0.5, 1.0])
-    assert worst_vibration(zvd, Band(0.5, 3.5), n=4) == pytest.approx(1.0, abs=1e-9)
-    assert worst_vibration(zvd, Band(0.5, 3.5), n=4, refine=False) == pytest.approx(0.5, abs=1e-12)
+    assert worst_vibration(zvd, Band(0.5, 3.2), n=4) == pytest.approx(1.0, abs=1e-9)
+    assert worst_vibration(zvd, Band(0.5, 3.2), n=4, refine=False) == pytest.approx(
+        math.cos(1.15 * math.pi) ** 2, abs=1e-12)
     # peak just inside the upper end: [1.2, 2.05] with 2 points samples 1.2 and 2.05 only
     assert worst_vibration(zvd, Band(1.2, 2.05), n=2) == pytest.approx(1.0, abs=1e-9)
     # and just inside the lower end
