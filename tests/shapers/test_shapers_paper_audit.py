@@ -130,6 +130,21 @@ def test_factor_3x3_matches_a_damped_factor_by_its_first_amplitude():
     assert again["amplitudes"] == pytest.approx(fac["amplitudes"], abs=1e-12)
 
 
+def test_factor_3x3_rank1_residual_is_the_singular_value_ratio():
+    # not a convolution: on the lattice {0, .5, 1} + {0, .1, .2} the amplitude matrix
+    # [[2, 1, 1], [1, 2, 1], [1, 1, 2]] / 12 = (I + J) / 12 has singular values 4, 1, 1 (/ 12):
+    # the residual sigma_2 / sigma_1 is 1/4, and the leading vectors are uniform (1/3 each)
+    slow, fast = (0.0, 0.5, 1.0), (0.0, 0.1, 0.2)
+    m = [[2, 1, 1], [1, 2, 1], [1, 1, 2]]
+    amps = [m[i][j] / 12 for i in range(3) for j in range(3)]
+    times = [slow[i] + fast[j] for i in range(3) for j in range(3)]
+    out = paper.factor_3x3(amps, times)
+    for fac in out:
+        assert fac["rank1_residual"] == pytest.approx(0.25, abs=1e-12)
+        assert fac["amplitudes"] == pytest.approx([1 / 3] * 3, abs=1e-12)
+    assert [f["freq_hz"] for f in out] == pytest.approx([1.0, 5.0], abs=1e-12)
+
+
 @pytest.fixture
 def fake_direct(monkeypatch):
     calls = []

@@ -6,6 +6,7 @@ docstring and the CLI's documented defaults for the ranges. The slow designs (SI
 two-mode designs) are replaced by recorders: the test checks what each figure asks for.
 """
 import sys
+import warnings
 
 import matplotlib
 
@@ -31,8 +32,10 @@ def ax():
 
 def test_curves_draw_v_in_percent_with_bands_and_vtol(ax):
     sh = zvd(1.0)
-    plotting.plot_curves(ax, [sh, zv(2.0)], 0.5, 3.0, bands=[Band(0.8, 1.2), Band(2.0, 2.5)], vtol=0.05,
-                         title="T")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a clean stderr: drawing warns about nothing
+        plotting.plot_curves(ax, [sh, zv(2.0)], 0.5, 3.0, bands=[Band(0.8, 1.2), Band(2.0, 2.5)], vtol=0.05,
+                             title="T")
     lines = ax.get_lines()
     assert len(lines) == 3  # two curves and the Vtol line
     x, y = lines[0].get_data()
