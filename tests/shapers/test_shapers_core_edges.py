@@ -288,6 +288,17 @@ def test_merge_chains_against_the_moving_merged_time():
     assert t.tolist() == pytest.approx([1.025, 1.1], abs=1e-15)
 
 
+def test_merge_with_a_zero_amplitude_sits_at_the_other_impulse():
+    # the amplitude-weighted mean of 0 at 1.0 s and 0.5 at 1.05 s is 1.05 s: a zero weight does not
+    # hold the merged impulse at its own time (it did: the impulse moved by up to tol_s)
+    a, t = merge_impulses([0.0, 0.5, 0.5], [1.0, 1.05, 2.0], tol_s=0.1)
+    assert a.tolist() == [0.5, 0.5] and t.tolist() == [1.05, 2.0]
+    a, t = merge_impulses([0.0, 1.0], [0.0, 0.5], tol_s=1.0)
+    assert a.tolist() == [1.0] and t.tolist() == [0.5]
+    a, t = merge_impulses([0.5, 0.0], [1.0, 1.05], tol_s=0.1)  # and the other way round
+    assert a.tolist() == [0.5] and t.tolist() == [1.0]
+
+
 def test_merge_keeps_the_time_when_an_amplitude_is_negative():
     # a negative part does not move the impulse (a weighted mean with a negative weight could
     # leave the interval): 0.5 at 1.0 plus -0.2 at 1.1 is 0.3 at 1.0
