@@ -84,7 +84,9 @@ def test_surface_draws_v_percent_over_frequency_and_damping(monkeypatch):
     assert Z == pytest.approx(100 * surface(sh, X[0], Y[:, 0]), abs=1e-12)
     assert Z[0] == pytest.approx(_zvd_pct(X[0]), abs=1e-9)  # z = 0 row: the closed form
     (ax3,) = [a for a in fig.axes if a.name == "3d"]
-    assert ax3.get_subplotspec().get_geometry() == (1, 1, 0, 0)  # the one plot: the whole figure
+    # the figure's one plot fills it (beside its colour bar): more than half its height and width
+    _, _, width, height = ax3.get_position().bounds
+    assert height > 0.5 and width > 0.5
     assert ax3.get_title() == "zvd: V over frequency and damping"
     assert (ax3.get_xlabel(), ax3.get_ylabel(), ax3.get_zlabel()) == ("frequency (Hz)", "damping ratio", "V (%)")
     plt.close(fig)
