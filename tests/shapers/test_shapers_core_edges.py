@@ -195,6 +195,7 @@ def test_shaper_rejects_zero_amplitude_and_near_misses():
     with pytest.raises(ValueError, match=r"times_s\[0\] must be 0"):
         Shaper(np.array([0.5, 0.5]), np.array([-2e-12, 1.0]))
     Shaper(np.array([0.5, 0.5]), np.array([5e-13, 1.0]))  # within 1e-12
+    Shaper(np.array([0.5, 0.5]), np.array([1e-12, 1.0]))  # the tolerance itself is accepted
     with pytest.raises(ValueError, match="increasing"):
         Shaper(np.array([0.25, 0.5, 0.25]), np.array([0.0, 1.0, 0.5]))
     with pytest.raises(ValueError, match="one value per band"):
