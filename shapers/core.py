@@ -446,7 +446,10 @@ def merge_impulses(amplitudes: Any, times_s: Any, tol_s: float = 1e-9,
         if out_t and ti - out_t[-1] <= tol_s:
             tot = out_a[-1] + ai
             if tot != 0:
-                out_t[-1] = (out_a[-1] * out_t[-1] + ai * ti) / tot if (out_a[-1] >= 0 and ai >= 0) else out_t[-1]
+                if out_a[-1] == 0:  # a zero weight does not hold the time: the impulse is ai's
+                    out_t[-1] = float(ti)
+                elif out_a[-1] > 0 and ai > 0:  # a negative part does not move it
+                    out_t[-1] = (out_a[-1] * out_t[-1] + ai * ti) / tot
             out_a[-1] = tot
         else:
             out_a.append(float(ai))

@@ -296,8 +296,10 @@ def test_merge_with_a_zero_amplitude_sits_at_the_other_impulse():
     assert a.tolist() == [0.5, 0.5] and t.tolist() == [1.05, 2.0]
     a, t = merge_impulses([0.0, 1.0], [0.0, 0.5], tol_s=1.0)
     assert a.tolist() == [1.0] and t.tolist() == [0.5]
-    a, t = merge_impulses([0.5, 0.0], [1.0, 1.05], tol_s=0.1)  # and the other way round
-    assert a.tolist() == [0.5] and t.tolist() == [1.0]
+    a, t = merge_impulses([0.1, 0.0], [0.3, 0.35], tol_s=0.1)  # and the other way round: exactly 0.3
+    assert a.tolist() == [0.1] and t.tolist() == [0.3]
+    a, t = merge_impulses([0.0, -0.5, 1.0], [1.0, 1.05, 3.0], tol_s=0.1, drop_below=-1.0)
+    assert a.tolist() == [-0.5, 1.0] and t.tolist() == [1.05, 3.0]  # the only nonzero part's time
 
 
 def test_merge_keeps_the_time_when_an_amplitude_is_negative():
