@@ -308,6 +308,12 @@ def test_quantize_tick_must_be_positive(tick, capsys):
     assert code == 2 and "--quantize-tick-us must be > 0 us" in err
 
 
+def test_quantize_tick_of_one_us_is_accepted(capsys):
+    # 1 us is > 0: ZV at 1 Hz (0 and 0.5 s) is 0 and 500000 ticks of 1 us, Q15 halves
+    q = _json(["design", "zv", "--freq", "1", "--quantize", "--quantize-tick-us", "1"], capsys)["quantized"]
+    assert q["tick_us"] == 1 and q["delays_ticks"] == [0, 500000] and q["gains_q"] == [16384, 16384]
+
+
 def test_output_file_holds_the_same_document_as_stdout(tmp_path, capsys):
     path = tmp_path / "s.json"
     d = _json(["design", "zv", "--freq", "1", "--insensitivity", "0.2", "-o", str(path)], capsys)
