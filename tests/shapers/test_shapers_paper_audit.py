@@ -52,6 +52,8 @@ def test_audit_eq58_printed_corrected_and_exact():
     assert [o["label"] for o in e["own"]] == ["exact ZVD(1.1)*ZVD(2.4)"]
     assert e["own"][0]["times_s"] == pytest.approx(exact, abs=1e-12)
     assert e["printed"]["v_at_2p4_hz_percent"] == pytest.approx(6.8, abs=0.05)
+    v24 = float(paper.vibration(np.asarray(paper.EQ58[0]), np.asarray(paper.EQ58[1]), 2.4))  # V in %: 100 V
+    assert e["printed"]["v_at_2p4_hz_percent"] == pytest.approx(100 * v24, abs=1e-12)
     assert e["corrected"]["times_s"] == paper.EQ58_CORRECTED[1]
     assert e["verdict"] == ("times 0.8760 and 0.8080 are misprints of 0.870 and 0.908 (as printed V(2.4 Hz) = "
                             "6.8 %); exact convolution times " + ", ".join(f"{t:.4f}" for t in exact))
@@ -143,6 +145,20 @@ def test_factor_3x3_rank1_residual_is_the_singular_value_ratio():
         assert fac["rank1_residual"] == pytest.approx(0.25, abs=1e-12)
         assert fac["amplitudes"] == pytest.approx([1 / 3] * 3, abs=1e-12)
     assert [f["freq_hz"] for f in out] == pytest.approx([1.0, 5.0], abs=1e-12)
+
+
+def test_factor_3x3_rank1_residual_of_a_rank_2_matrix():
+    # (J + 0.5 a b^T) / 9 with a = (1, 0, -1) / sqrt 2 and b = (1, -2, 1) / sqrt 6, both orthogonal
+    # to (1, 1, 1): singular values 3 / 9 and 0.5 / 9 and 0, so the residual is 1/6 (and the third
+    # singular value, 0, plays no part)
+    a = np.array([1.0, 0.0, -1.0]) / math.sqrt(2)
+    b = np.array([1.0, -2.0, 1.0]) / math.sqrt(6)
+    m = (np.ones((3, 3)) + 0.5 * np.outer(a, b)) / 9
+    slow, fast = (0.0, 0.5, 1.0), (0.0, 0.1, 0.2)
+    amps = [m[i, j] for i in range(3) for j in range(3)]
+    times = [slow[i] + fast[j] for i in range(3) for j in range(3)]
+    for fac in paper.factor_3x3(amps, times):
+        assert fac["rank1_residual"] == pytest.approx(1 / 6, abs=1e-12)
 
 
 @pytest.fixture
