@@ -190,6 +190,8 @@ def test_shaper_rejects_zero_amplitude_and_near_misses():
     with pytest.raises(ValueError, match="sum to 1"):
         Shaper(np.array([0.5, 0.5 + 2e-9]), np.array([0.0, 1.0]))
     Shaper(np.array([0.5, 0.5 + 5e-10]), np.array([0.0, 1.0]))  # within the 1e-9 tolerance
+    with pytest.raises(ValueError, match=r"times_s\[0\] must be 0, got \S*0\.25\b"):  # names the first time
+        Shaper(np.array([0.25, 0.5, 0.25]), np.array([0.25, 0.5, 1.0]))
     with pytest.raises(ValueError, match=r"times_s\[0\] must be 0"):
         Shaper(np.array([0.5, 0.5]), np.array([2e-12, 1.0]))
     with pytest.raises(ValueError, match=r"times_s\[0\] must be 0"):
@@ -296,8 +298,10 @@ def test_merge_with_a_zero_amplitude_sits_at_the_other_impulse():
     assert a.tolist() == [0.5, 0.5] and t.tolist() == [1.05, 2.0]
     a, t = merge_impulses([0.0, 1.0], [0.0, 0.5], tol_s=1.0)
     assert a.tolist() == [1.0] and t.tolist() == [0.5]
-    a, t = merge_impulses([0.1, 0.0], [0.3, 0.35], tol_s=0.1)  # and the other way round: exactly 0.3
-    assert a.tolist() == [0.1] and t.tolist() == [0.3]
+    a, t = merge_impulses([0.1, 0.0], [0.7, 0.75], tol_s=0.1)  # and the other way round: exactly 0.7
+    assert a.tolist() == [0.1] and t.tolist() == [0.7]  # (0.1 * 0.7) / 0.1 would round to 0.6999...98
+    a, t = merge_impulses([0.0, 0.0], [1.0, 1.05], tol_s=0.1, drop_below=-1.0)
+    assert a.tolist() == [0.0] and t.tolist() == [1.0]  # nothing to weigh: the first time stays
     a, t = merge_impulses([0.0, -0.5, 1.0], [1.0, 1.05, 3.0], tol_s=0.1, drop_below=-1.0)
     assert a.tolist() == [-0.5, 1.0] and t.tolist() == [1.05, 3.0]  # the only nonzero part's time
 
