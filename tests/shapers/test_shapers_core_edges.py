@@ -306,6 +306,17 @@ def test_merge_with_a_zero_amplitude_sits_at_the_other_impulse():
     assert a.tolist() == [-0.5, 1.0] and t.tolist() == [1.05, 3.0]  # the only nonzero part's time
 
 
+def test_merge_later_in_the_sequence_uses_the_impulse_before_it():
+    # the merge is with the last kept impulse, not the first: 0.5 at 1.05 joins 0.3 at 1.0 at
+    # (0.3 * 1.0 + 0.5 * 1.05) / 0.8 = 1.03125, whatever comes first (here a zero at 0 s)
+    a, t = merge_impulses([0.0, 0.3, 0.5], [0.0, 1.0, 1.05], tol_s=0.1, drop_below=-1.0)
+    assert a.tolist() == pytest.approx([0.0, 0.8], abs=1e-15)
+    assert t.tolist() == pytest.approx([0.0, 1.03125], abs=1e-15)
+    # a zero second impulse hands its slot to 0.5 at 1.05; the first impulse keeps 0 s
+    a, t = merge_impulses([0.3, 0.0, 0.5], [0.0, 1.0, 1.05], tol_s=0.1)
+    assert a.tolist() == [0.3, 0.5] and t.tolist() == [0.0, 1.05]
+
+
 def test_merge_keeps_the_time_when_an_amplitude_is_negative():
     # a negative part does not move the impulse (a weighted mean with a negative weight could
     # leave the interval): 0.5 at 1.0 plus -0.2 at 1.1 is 0.3 at 1.0
