@@ -322,14 +322,23 @@ def _rk4(y, t0, t1, h_max, tseg, u0, ua, bpar, jint, jpar, fpar, minv, nc, work)
 
 
 @njit(cache=True)
+def _max_abs(phi, nc):
+    """max |phi[0:nc]|, NaN if any entry is NaN (a broken-down state must not read as satisfied)."""
+    m = 0.0
+    for p in range(nc):
+        a = abs(phi[p])
+        if a != a:
+            return a
+        if a > m:
+            m = a
+    return m
+
+
+@njit(cache=True)
 def _violation_w(y, jint, jpar, n, work):
     D, G, phi, phid, gam = work[0], work[1], work[2], work[3], work[4]
     _constraints(y[0:n], y[n:2 * n], y[2 * n], y[2 * n + 1], jint, jpar, D, phi, phid, gam)
-    m = 0.0
-    for p in range(phi.shape[0]):
-        if abs(phi[p]) > m:
-            m = abs(phi[p])
-    return m
+    return _max_abs(phi, phi.shape[0])
 
 
 @njit(cache=True)
@@ -339,11 +348,7 @@ def _violation(y, jint, jpar, nc, n):
     phid = np.zeros(nc)
     gam = np.zeros(nc)
     _constraints(y[0:n], y[n:2 * n], y[2 * n], y[2 * n + 1], jint, jpar, D, phi, phid, gam)
-    m = 0.0
-    for p in range(nc):
-        if abs(phi[p]) > m:
-            m = abs(phi[p])
-    return m
+    return _max_abs(phi, nc)
 
 
 @njit(cache=True)
