@@ -302,3 +302,49 @@ def test_simulated_profile_steps_between_outputs():
     np.testing.assert_allclose(res["t"], [0.0, 0.2, 0.4, 0.6], rtol=1e-15)
     np.testing.assert_allclose(res["x"], expect[:, 0], rtol=1e-12, atol=1e-15)
     np.testing.assert_allclose(res["v"], expect[:, 1], rtol=1e-12)
+
+
+def test_two_ticks_are_twice_the_steps_of_one():
+    # the second tick starts at t0 = dt: its step count depends on (t1 - t0) only
+    m, b = 2.0, 8.0
+    sim = MultibodyCrane(_damped_cart(m, b), servo_tau_s=0.05, step_s=0.05)
+    sim.y[3] = 1.0
+    sim.step(0.0, 0.25)
+    sim.step(0.0, 0.25)
+    A = np.array([[0.0, 1.0], [0.0, -b / m]])
+    x, v = np.linalg.matrix_power(_rk4_matrix(A, 0.05), 10) @ [0.0, 1.0]
+    assert (sim.trolley_x_m, sim.trolley_v_mps) == (pytest.approx(x, rel=1e-12), pytest.approx(v, rel=1e-12))
+
+
+# ------------------------------------------------------------------ the reported constraint violation
+@pytest.mark.parametrize("make", SYSTEMS)
+def test_violation_is_the_largest_absolute_phi(make):
+    s = make()
+    rng = np.random.default_rng(41)
+    sim = MultibodyCrane(s, servo_tau_s=0.5, step_s=1e-3)
+    for _ in range(3):
+        sim.y[:] = random_state(s, rng)
+        expect = np.max(np.abs(phi_ref(s, sim.y[:s.n], sim.y[2 * s.n])))
+        assert sim.constraint_violation == pytest.approx(expect, rel=1e-12)
+    # the violation a tick returns (kept in max_violation) is the one of the state it ends in
+    # (on the damped cart, whose initial pose satisfies its joint, moved 0.01 off it)
+    s = _damped_cart()
+    sim = MultibodyCrane(s, servo_tau_s=0.5, step_s=1e-3)
+    sim.y[:s.n] += [0.0, 0.01, -0.02]
+    sim.max_violation = 0.0
+    sim.step(0.0, 2e-3)
+    expect = np.max(np.abs(phi_ref(s, sim.y[:s.n], sim.y[2 * s.n])))
+    assert sim.max_violation == pytest.approx(expect, rel=1e-12) and expect > 1e-4
+
+
+def test_first_output_is_the_state_the_run_starts_from(fmi):
+    # a command that jumps to 0.5 m/s at t = 0: row 0 is the state before the run (at rest), the
+    # ideal servo's velocity jump (an impulse) shows from the next output on
+    from plant.profiles import Profile
+    jump = Profile(np.array([0.0]), np.array([0.5]), np.array([0.0]))
+    sim = MultibodyCrane(fmi)
+    sim.reset(4.0, -2.0)
+    r = sim.simulate_profile(jump, 0.02, 0.01)
+    assert r["v"][0] == 0.0 and r["x"][0] == 0.0
+    np.testing.assert_allclose([r["theta1_deg"][0], r["theta2_deg"][0]], [4.0, -2.0], rtol=1e-12)
+    assert r["v"][1] == pytest.approx(0.5, rel=1e-12) and r["x"][2] == pytest.approx(0.01, rel=1e-9)
