@@ -348,3 +348,17 @@ def test_first_output_is_the_state_the_run_starts_from(fmi):
     assert r["v"][0] == 0.0 and r["x"][0] == 0.0
     np.testing.assert_allclose([r["theta1_deg"][0], r["theta2_deg"][0]], [4.0, -2.0], rtol=1e-12)
     assert r["v"][1] == pytest.approx(0.5, rel=1e-12) and r["x"][2] == pytest.approx(0.01, rel=1e-9)
+
+
+# ------------------------------------------------------------------ numba's cache directory
+def test_numba_cache_directory_default_and_user_setting(monkeypatch):
+    # stated in plant/_kernel.py: the user cache directory by default, $NUMBA_CACHE_DIR set by the user wins
+    from crane_shaper import paths
+    from plant import _kernel
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    _kernel._numba_cache_dir()
+    import os
+    assert os.environ["NUMBA_CACHE_DIR"] == str(paths.cache_dir() / "numba")
+    monkeypatch.setenv("NUMBA_CACHE_DIR", "/somewhere/else")
+    _kernel._numba_cache_dir()
+    assert os.environ["NUMBA_CACHE_DIR"] == "/somewhere/else"
