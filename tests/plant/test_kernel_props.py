@@ -362,3 +362,14 @@ def test_numba_cache_directory_default_and_user_setting(monkeypatch):
     monkeypatch.setenv("NUMBA_CACHE_DIR", "/somewhere/else")
     _kernel._numba_cache_dir()
     assert os.environ["NUMBA_CACHE_DIR"] == "/somewhere/else"
+
+
+def test_ideal_servo_tick_moves_the_trolley_at_the_command(fmi):
+    # tau = 0: the command's velocity is taken at once (an impulse), so after one tick of dt the
+    # trolley and the servo both moved v dt and move at v, and the joints still hold
+    sim = MultibodyCrane(fmi, servo_tau_s=0.0)
+    sim.step(0.4, 0.01)
+    n = sim.system.n
+    assert sim.trolley_v_mps == pytest.approx(0.4, rel=1e-9) and sim.y[2 * n + 1] == 0.4
+    assert sim.trolley_x_m == pytest.approx(0.004, rel=1e-9) and sim.y[2 * n] == pytest.approx(0.004, rel=1e-12)
+    assert sim.max_violation < 1e-9 and np.all(sim.theta_deg != 0)
