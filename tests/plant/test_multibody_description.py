@@ -117,13 +117,18 @@ def test_angles_of_body_and_line_outputs():
     # to point b, atan2(dx, -dy); a ground point is global
     s = MultibodySystem(ARM, [GUIDE, PIN], angle_outputs=[
         ("body", "arm"), ("line", "cart", (0.0, 0.0), "arm", (0.5, 0.0)),
-        ("line", "ground", (1.0, 2.0), "arm", (0.0, 0.0))])
+        ("line", "ground", (1.0, 2.0), "arm", (0.0, 0.0)), ("line", "cart", (0.1, -0.2), "arm", (0.3, 0.25))])
     c = np.array([[0.3, 0.0, 0.0, 0.3 + 0.5 * math.sin(0.2), -0.5 * math.cos(0.2), 0.2 - math.pi / 2]])
     ang = s.angles_deg(c)
-    assert ang.shape == (1, 3)
+    assert ang.shape == (1, 4)
     tip = c[0, 3:5] + 0.5 * np.array([math.cos(c[0, 5]), math.sin(c[0, 5])])
     expect = [math.degrees(0.2), math.degrees(math.atan2(tip[0] - 0.3, 0.0 - tip[1])),
               math.degrees(math.atan2(c[0, 3] - 1.0, 2.0 - c[0, 4]))]
+    # points off the xi axis: s = (xi, eta) rotated by the body's angle
+    f = c[0, 5]
+    pa = c[0, :2] + [0.1, -0.2]                      # the cart is not rotated (phi = 0)
+    pb = c[0, 3:5] + [0.3 * math.cos(f) - 0.25 * math.sin(f), 0.3 * math.sin(f) + 0.25 * math.cos(f)]
+    expect.append(math.degrees(math.atan2(pb[0] - pa[0], pa[1] - pb[1])))
     np.testing.assert_allclose(ang[0], expect, rtol=1e-12)
     assert MultibodySystem(ARM, [GUIDE, PIN]).angles_deg(np.zeros((4, 6))).shape == (4, 0)
 
@@ -284,3 +289,18 @@ def test_system_from_dict_and_its_errors(tmp_path):
     wrong.write_text('[[body]]\nname = "b"\nmass_kg = -1.0\ninertia_kgm2 = 0.5\n', encoding="utf-8")
     with pytest.raises(ValueError, match=r"wrong.toml: body 'b': mass_kg must be positive"):
         load_system(wrong)
+
+
+def test_a_profile_run_later_is_the_same_motion_shifted_in_time(fmi):
+    # the profile's breakpoints count from the start of the run: rest held for 0.3 s first, then the
+    # same command gives the same motion as from t = 0 (the crane at rest is an equilibrium)
+    from plant import PAPER_TRAPEZOID
+    a = MultibodyCrane(fmi)
+    for _ in range(3):
+        a.step(0.0, 0.1)
+    ra = a.simulate_profile(PAPER_TRAPEZOID, 1.0, 0.05)
+    rb = MultibodyCrane(fmi).simulate_profile(PAPER_TRAPEZOID, 1.0, 0.05)
+    np.testing.assert_allclose(ra["t"], rb["t"] + 0.3, rtol=1e-12)
+    for key in ("x", "v", "theta1_deg", "theta2_deg"):
+        np.testing.assert_allclose(ra[key], rb[key], rtol=0, atol=1e-9)
+    assert abs(rb["theta1_deg"]).max() > 1.0                    # the command did swing the links
