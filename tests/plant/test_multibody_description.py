@@ -304,3 +304,16 @@ def test_a_profile_run_later_is_the_same_motion_shifted_in_time(fmi):
     for key in ("x", "v", "theta1_deg", "theta2_deg"):
         np.testing.assert_allclose(ra[key], rb[key], rtol=0, atol=1e-9)
     assert abs(rb["theta1_deg"]).max() > 1.0                    # the command did swing the links
+
+
+def test_crane_system_initial_poses_hang_at_rest_on_their_joints(fmi, hydraulic):
+    # c0: the links hanging straight down from the trolley at x = 0 (hand-written), and every joint
+    # equation satisfied there (Phi(c0) = 0; the servo at xs = 0)
+    l1, l2 = fmi.link1, fmi.link2
+    s = crane_system(fmi)
+    np.testing.assert_allclose(s.c0, [0, 0, 0, 0, -l1.com_m, -np.pi / 2, 0, -l1.length_m - l2.com_m, -np.pi / 2],
+                               atol=1e-15)
+    for crane in (fmi, hydraulic):
+        s = crane_system(crane)
+        np.testing.assert_allclose(s.constraints(s.state())[0], 0.0, atol=1e-15)
+        np.testing.assert_allclose(s.angles_deg(s.c0), [0.0, 0.0], atol=1e-12)
