@@ -317,3 +317,17 @@ def test_crane_system_initial_poses_hang_at_rest_on_their_joints(fmi, hydraulic)
         s = crane_system(crane)
         np.testing.assert_allclose(s.constraints(s.state())[0], 0.0, atol=1e-15)
         np.testing.assert_allclose(s.angles_deg(s.c0), [0.0, 0.0], atol=1e-12)
+
+
+def test_a_drifting_or_singular_run_raises(fmi):
+    # no Baumgarte, coarse steps, a large swing: Phi drifts past 1 (m) with every value still finite
+    sim = MultibodyCrane(fmi, step_s=0.05, baumgarte=(0.0, 0.0))
+    sim.reset(80.0, -80.0)
+    with pytest.raises(RuntimeError, match=r"multibody simulation failed \(singular"):
+        sim.simulate_profile(REST, 2.0, 0.05)
+    # a zero Jacobian row (a distance joint whose points coincide): the run turns NaN
+    s = MultibodySystem([Body("bob", 1.0, 0.1, 0.0, -1.0, 0.0)], [Joint("rope", "distance", "ground", "bob", length_m=1.0)])
+    sim = MultibodyCrane(s, servo_tau_s=0.1)
+    sim.y[:3] = 0.0
+    with pytest.raises(RuntimeError, match=r"multibody simulation failed \(singular"):
+        sim.simulate_profile(REST, 0.05, 0.01)
