@@ -373,3 +373,18 @@ def test_ideal_servo_tick_moves_the_trolley_at_the_command(fmi):
     assert sim.trolley_v_mps == pytest.approx(0.4, rel=1e-9) and sim.y[2 * n + 1] == 0.4
     assert sim.trolley_x_m == pytest.approx(0.004, rel=1e-9) and sim.y[2 * n] == pytest.approx(0.004, rel=1e-12)
     assert sim.max_violation < 1e-9 and np.all(sim.theta_deg != 0)
+
+
+def test_ideal_servo_follows_a_piecewise_profile(fmi):
+    # ideal servo: the trolley's position and velocity are the profile's own closed forms (the
+    # integral of the piecewise-linear velocity), breakpoints at output times and between them;
+    # a second run later in time gives the same positions (the segments count from its start)
+    from plant.profiles import Profile
+    prof = Profile(np.array([0.0, 0.1, 0.25, 0.33]), np.array([0.2, 0.2, 0.5, 0.1]), np.array([0.0, 2.0, -5.0, 0.0]))
+    sim = MultibodyCrane(fmi, step_s=2e-3)
+    r = sim.simulate_profile(prof, 0.4, 0.05)
+    np.testing.assert_allclose(r["x"], prof.position(r["t"]), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(r["v"][1:], prof.velocity(r["t"][1:]), rtol=0, atol=1e-9)
+    x0 = sim.trolley_x_m
+    r2 = sim.simulate_profile(prof, 0.4, 0.05)
+    np.testing.assert_allclose(r2["x"], x0 + prof.position(r2["t"] - 0.4), rtol=0, atol=1e-9)
