@@ -130,7 +130,12 @@ def test_angles_of_body_and_line_outputs():
     pb = c[0, 3:5] + [0.3 * math.cos(f) - 0.25 * math.sin(f), 0.3 * math.sin(f) + 0.25 * math.cos(f)]
     expect.append(math.degrees(math.atan2(pb[0] - pa[0], pa[1] - pb[1])))
     np.testing.assert_allclose(ang[0], expect, rtol=1e-12)
-    assert MultibodySystem(ARM, [GUIDE, PIN]).angles_deg(np.zeros((4, 6))).shape == (4, 0)
+    # no outputs: an empty last axis, whatever the leading shape ("configurations c (shape (..., n))")
+    plain = MultibodySystem(ARM, [GUIDE, PIN])
+    assert plain.angles_deg(np.zeros((4, 6))).shape == (4, 0)
+    assert plain.angles_deg(np.zeros(6)).shape == (0,)
+    assert plain.angles_deg(np.zeros((2, 3, 6))).shape == (2, 3, 0)
+    assert s.angles_deg(c[0]).shape == (4,) and s.angles_deg(np.stack([c, c])).shape == (2, 1, 4)
 
 
 def test_crane_system_of_a_cable_crane():
