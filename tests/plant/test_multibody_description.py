@@ -336,3 +336,12 @@ def test_a_drifting_or_singular_run_raises(fmi):
     sim.y[:3] = 0.0
     with pytest.raises(RuntimeError, match=r"multibody simulation failed \(singular"):
         sim.simulate_profile(REST, 0.05, 0.01)
+
+
+def test_bodies_and_joints_are_immutable():
+    # frozen dataclasses: a system's arrays are compiled from them once, so they must not change later
+    import dataclasses
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        ARM[0].mass_kg = 2.0
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        PIN.damping = 1.0
