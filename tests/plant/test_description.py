@@ -191,3 +191,15 @@ def test_presets_load_from_their_files():
     assert preset("hydraulic").servo_tau_s == 0.05 and preset("hydraulic").trolley_mass_kg == 50.0
     with pytest.raises(ValueError, match="preset must be one of fmi, hydraulic, got 'tower'"):
         preset_path("tower")
+
+
+def test_paper_initial_conditions_keep_the_papers_senses():
+    # paper, Figs. 7 and 8: 31.84 deg and 26.39 deg both clockwise (the same sense: first-mode-like,
+    # in phase like chi1 > 0); 35.65 deg clockwise and 14.42 deg counter-clockwise (opposite senses:
+    # second-mode-like, like chi2 < 0). Mirrored as a whole (module docstring), signs relative kept.
+    from plant import linear_modes
+    from plant.description import FIG7_THETA_DEG, FIG8_THETA_DEG
+    chi1, chi2 = linear_modes(preset("fmi")).mode_ratios
+    assert FIG7_THETA_DEG == (31.84, 26.39) and FIG7_THETA_DEG[1] / FIG7_THETA_DEG[0] * chi1 > 0
+    assert tuple(abs(v) for v in FIG8_THETA_DEG) == (35.65, 14.42)
+    assert FIG8_THETA_DEG[0] > 0 and FIG8_THETA_DEG[1] / FIG8_THETA_DEG[0] * chi2 > 0
