@@ -260,3 +260,105 @@ def test_sweep_amplitudes_must_be_below_90_deg(fmi, amp):
 def test_band_arguments_are_checked(fmi, kw, msg):
     with pytest.raises(ValueError, match=msg):
         amplitude_bands(fmi, **kw)
+
+
+# ----------------------------------------------------------------------------- sweeps: peak choice
+# The sweeps' simulator is replaced by one that returns chosen tones, so that the rule they
+# state (start in the linear mode shape scaled to the amplitude; the strongest peak of the
+# larger link within 0.5..1.2 x the linear frequency, else the strongest peak) is checked
+# against signals whose answer is known. The simulator itself is tested in test_multibody.
+
+
+class ToneCrane:
+    """A stand-in for MultibodyCrane: records its calls, returns the tones of ``TONES``."""
+
+    TONES: dict = {}
+    calls: list = []
+
+    def __init__(self, crane, servo_tau_s=None, step_s=None):
+        ToneCrane.calls.append(("init", crane.name, servo_tau_s, step_s))
+
+    def reset(self, theta1_deg=0.0, theta2_deg=0.0):
+        ToneCrane.calls.append(("reset", theta1_deg, theta2_deg))
+
+    def simulate_profile(self, profile, t_end_s, dt_out_s, theta0_deg=None):
+        ToneCrane.calls.append(("run", float(profile.velocity(1.0)), t_end_s, dt_out_s))
+        t = np.arange(int(round(t_end_s / dt_out_s)) + 1) * dt_out_s
+        out = {"t": t}
+        for key in ("theta1_deg", "theta2_deg"):
+            out[key] = sum(a * np.cos(2 * np.pi * f * t) for f, a in ToneCrane.TONES.get(key, [(7.77, 1e-3)]))
+        return out
+
+
+@pytest.fixture
+def tones(monkeypatch):
+    import plant.multibody
+    monkeypatch.setattr(plant.multibody, "MultibodyCrane", ToneCrane)
+    ToneCrane.calls = []
+    ToneCrane.TONES = {}
+    return ToneCrane
+
+
+def test_sweep_starts_in_the_mode_shape_and_reads_the_larger_link(fmi, tones):
+    from plant import linear_modes
+    m = linear_modes(fmi)
+    f1 = m.frequencies_hz[0]
+    tones.TONES = {"theta2_deg": [(1.07, 1.0)], "theta1_deg": [(0.8, 5.0)]}
+    out = amplitude_sweep(fmi, 0, [10.0, 20.0], duration_s=20.0, sample_rate_hz=50.0)
+    assert out == pytest.approx([1.07, 1.07], abs=1e-3)     # link 2 swings more in mode 1 (chi1 = 1.48)
+    assert tones.calls[0] == ("init", "fmi", 0.0, 2e-3)
+    resets = [c for c in tones.calls if c[0] == "reset"]
+    chi1 = m.mode_ratios[0]
+    assert resets[0][1:] == pytest.approx((10.0 / chi1, 10.0)) and resets[1][1:] == pytest.approx((20.0 / chi1, 20.0))
+    runs = [c for c in tones.calls if c[0] == "run"]
+    assert runs == [("run", 0.0, 20.0, pytest.approx(0.02))] * 2
+    # the second mode: links in opposite senses, link 2 larger (chi2 = -2.66)
+    tones.calls = []
+    tones.TONES = {"theta2_deg": [(2.7, 1.0)], "theta1_deg": [(2.0, 5.0)]}
+    assert amplitude_sweep(fmi, 1, [8.0], duration_s=20.0) == pytest.approx([2.7], abs=1e-3)
+    reset = [c for c in tones.calls if c[0] == "reset"][0]
+    # theta1 keeps its sign, the larger link 2 swings the other way by the amplitude
+    assert reset[1:] == pytest.approx((8.0 / abs(m.mode_ratios[1]), -8.0))
+    assert f1 < 1.2
+
+
+def test_sweep_takes_the_strongest_peak_inside_the_modes_band(fmi, tones):
+    # linear mode 1 at 1.1007 Hz: band 0.55 .. 1.32 Hz. Stronger tones at 0.45 Hz and 1.38 Hz lie
+    # outside it (the latter's lobe reaches into the band's top), a weaker one at 1.05 Hz inside
+    tones.TONES = {"theta2_deg": [(0.45, 4.0), (1.05, 1.0), (1.38, 5.0)]}
+    assert amplitude_sweep(fmi, 0, [5.0]) == pytest.approx([1.05], abs=1e-3)
+    # two tones inside: the stronger wins
+    tones.TONES = {"theta2_deg": [(0.7, 1.0), (1.2, 2.0)]}
+    assert amplitude_sweep(fmi, 0, [5.0]) == pytest.approx([1.2], abs=1e-3)
+    # nothing inside the band: the strongest peak anywhere
+    tones.TONES = {"theta2_deg": [(0.3, 1.0), (2.0, 3.0)]}
+    assert amplitude_sweep(fmi, 0, [5.0]) == pytest.approx([2.0], abs=1e-3)
+
+
+def test_bands_span_the_linear_frequency_and_every_amplitude(fmi, tones):
+    from plant import linear_modes
+    crane = fmi.replace(name="fmi-tones")        # its own lru_cache entry
+    f_lin = linear_modes(crane).frequencies_hz
+    tones.TONES = {"theta2_deg": [(1.05, 1.0), (2.5, 1.0)]}
+    bands = amplitude_bands(crane, max_amplitude_deg=30.0, n_amplitudes=3, duration_s=10.0)
+    assert bands == [pytest.approx((1.05, f_lin[0]), abs=1e-3), pytest.approx((2.5, f_lin[1]), abs=1e-3)]
+    amps = [c[2] for c in tones.calls if c[0] == "reset"]     # link 2's start, the larger link
+    assert amps == pytest.approx([10.0, 20.0, 30.0, -10.0, -20.0, -30.0])
+    assert {c[2] for c in tones.calls if c[0] == "run"} == {10.0}
+    # a measured frequency above the linear one widens the band upwards
+    tones.TONES = {"theta2_deg": [(1.2, 1.0), (2.9, 1.0)]}
+    hi = amplitude_bands(crane, max_amplitude_deg=30.0, n_amplitudes=1, duration_s=10.0)
+    assert hi == [pytest.approx((f_lin[0], 1.2), abs=1e-3), pytest.approx((f_lin[1], 2.9), abs=1e-3)]
+    # the same arguments again: the cached bands, no new simulation
+    n = len(tones.calls)
+    assert amplitude_bands(crane, max_amplitude_deg=30.0, n_amplitudes=1, duration_s=10.0) == hi
+    assert len(tones.calls) == n
+
+
+def test_free_vibration_peaks_of_link_2(fmi, tones):
+    from plant.identify import free_vibration_frequencies_hz
+    tones.TONES = {"theta2_deg": [(0.9, 1.0), (2.1, 0.5), (3.3, 0.2)], "theta1_deg": [(1.6, 9.0)]}
+    f = free_vibration_frequencies_hz(fmi, (12.0, -4.0), duration_s=16.0, sample_rate_hz=40.0, n_modes=3)
+    assert f == pytest.approx([0.9, 2.1, 3.3], abs=1e-3)
+    assert ("reset", 12.0, -4.0) in tones.calls and ("run", 0.0, 16.0, pytest.approx(0.025)) in tones.calls
+    assert free_vibration_frequencies_hz(fmi, (1.0, 1.0), duration_s=16.0) == pytest.approx([0.9, 2.1], abs=1e-3)
