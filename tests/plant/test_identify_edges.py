@@ -89,6 +89,10 @@ def hann_lobe(d, k=20, n=64, df=0.5):
 @pytest.mark.parametrize("d", [0.0, 0.3, 0.49, -0.2, -0.45])
 def test_hann_two_bin_estimator_inverts_the_main_lobe_ratio(d):
     assert refine_peak_hz(hann_lobe(d), 20) == pytest.approx(10.0 + d * 0.5, abs=1e-12)
+    # a spectrum over a band that does not start at 0 Hz: the shift is in units of its bin spacing
+    s = hann_lobe(d)
+    band = Spectrum(s.freqs_hz + 3.0, s.amplitude, "hann", 64.0)
+    assert refine_peak_hz(band, 20) == pytest.approx(13.0 + d * 0.5, abs=1e-12)
 
 
 @pytest.mark.parametrize("centre", [2.237, 2.16, 2.2])
@@ -96,6 +100,8 @@ def test_rect_log_parabola_finds_a_gaussian_centre(centre):
     f = np.arange(50) * 0.1
     s = Spectrum(f, 0.5 * np.exp(-((f - centre) / 0.3) ** 2), "rect", 10.0)
     assert refine_peak_hz(s, 22) == pytest.approx(centre, abs=1e-12)
+    shifted = Spectrum(f + 7.0, s.amplitude, "rect", 10.0)
+    assert refine_peak_hz(shifted, 22) == pytest.approx(centre + 7.0, abs=1e-12)
 
 
 def test_flat_top_and_edge_bins_are_not_moved():
