@@ -230,9 +230,14 @@ def test_shaper_file_errors_name_the_file(tmp_path, capsys):
 
 
 def swing_csv(tmp_path):
+    # two damped modes: 1.1 Hz with damping ratio 0.002, 2.8 Hz with 0.004 (damped frequencies
+    # f sqrt(1 - z^2), within 1e-5 of f)
     t = np.arange(1200) / 60.0
-    th1 = 3.0 * np.cos(2 * np.pi * 1.1 * t) + 1.0 * np.cos(2 * np.pi * 2.8 * t)
-    th2 = 4.0 * np.cos(2 * np.pi * 1.1 * t) - 2.0 * np.cos(2 * np.pi * 2.8 * t)
+    w1, w2 = 2 * np.pi * 1.1, 2 * np.pi * 2.8
+    m1 = np.exp(-0.002 * w1 * t) * np.cos(w1 * np.sqrt(1 - 0.002 ** 2) * t)
+    m2 = np.exp(-0.004 * w2 * t) * np.cos(w2 * np.sqrt(1 - 0.004 ** 2) * t)
+    th1 = 3.0 * m1 + 1.0 * m2
+    th2 = 4.0 * m1 - 2.0 * m2
     p = tmp_path / "swing.csv"
     np.savetxt(p, np.column_stack([t, th1, th2]), delimiter=",", header="t_s,theta1_deg,theta2_deg", comments="")
     return str(p)
@@ -244,8 +249,9 @@ def test_identify_text_and_defaults(tmp_path, capsys):
     assert code == 0
     lines = out.splitlines()
     assert len(lines) == 4
-    assert lines[0].startswith("theta1_deg mode 1: 1.1000 Hz, damping ratio 0.0000, amplitude 3.000 deg")
-    assert lines[3].startswith("theta2_deg mode 2: 2.8000 Hz, damping ratio 0.0000, amplitude 2.000 deg")
+    assert lines[0] == "theta1_deg mode 1: 1.1000 Hz, damping ratio 0.0020, amplitude 3.000 deg"
+    assert lines[1] == "theta1_deg mode 2: 2.8000 Hz, damping ratio 0.0040, amplitude 1.000 deg"
+    assert lines[3] == "theta2_deg mode 2: 2.8000 Hz, damping ratio 0.0040, amplitude 2.000 deg"
 
 
 def test_identify_json_one_mode_rect_window(tmp_path, capsys):
