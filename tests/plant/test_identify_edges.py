@@ -329,9 +329,11 @@ def test_sweep_starts_in_the_mode_shape_and_reads_the_larger_link(fmi, tones):
 
 
 def test_sweep_takes_the_strongest_peak_inside_the_modes_band(fmi, tones):
-    # linear mode 1 at 1.1007 Hz: band 0.55 .. 1.32 Hz. Stronger tones at 0.45 Hz and 1.38 Hz lie
-    # outside it (the latter's lobe reaches into the band's top), a weaker one at 1.05 Hz inside
-    tones.TONES = {"theta2_deg": [(0.45, 4.0), (1.05, 1.0), (1.38, 5.0)]}
+    # linear mode 1 at 1.1007 Hz: band 0.55 .. 1.32 Hz. Stronger tones at 0.53 Hz and 1.35 Hz lie
+    # just outside it (their lobes reach into the band, rising at its top, falling at its
+    # bottom, higher than the peak inside: only a local maximum counts), a weaker one at 1.05 Hz
+    # inside
+    tones.TONES = {"theta2_deg": [(0.53, 8.0), (1.05, 1.0), (1.35, 8.0)]}
     assert amplitude_sweep(fmi, 0, [5.0]) == pytest.approx([1.05], abs=1e-3)
     # two tones inside: the stronger wins
     tones.TONES = {"theta2_deg": [(0.7, 1.0), (1.2, 2.0)]}
