@@ -14,7 +14,7 @@ import pytest
 
 from plant import FIG8_THETA_DEG, Crane, Link, linear_modes, preset
 from plant.maps import (TABLE_ALPHAS, TABLE_LENGTHS_M, _write_csv, _write_table, fig9_10_data, fig11_data,
-                        fig12_data, fig14_data, fig15_data, table2, table3)
+                        fig12_data, fig14_data, fig15_data, table2, table3, write_maps)
 
 # Tables 2 and 3 as corrected in the errata (rows l = 0.1 .. 0.5 m, columns alpha = 1/2, 1, 4/3, 2)
 TABLE2 = [[1.5097, 1.2622, 1.1491, 0.9900], [1.0675, 0.8925, 0.8125, 0.7001],
@@ -114,3 +114,44 @@ def test_surface_csv_is_one_row_per_grid_point(tmp_path):
     assert rows[1] == ["0", "3.141592654", "0"]
     np.testing.assert_allclose(np.array(rows[1:], float)[:, 2], np.arange(6) / 7, rtol=1e-9)
     assert [r[0] for r in rows[1:]] == ["0", "1", "2", "3", "4", "5"]
+
+
+def png_size(path):
+    """Width and height (px) from a PNG's IHDR chunk."""
+    head = path.read_bytes()[:24]
+    assert head[:8] == b"\x89PNG\r\n\x1a\n" and head[12:16] == b"IHDR"
+    return int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
+
+
+def test_write_maps_into_a_new_folder_lists_every_file_it_writes(tmp_path, monkeypatch):
+    # small grids and a short free swing keep it fast; the full-size data are checked above
+    import plant.maps as maps
+    for name in ("fig11_data", "fig12_data", "fig14_data", "fig15_data"):
+        real = getattr(maps, name)
+        monkeypatch.setattr(maps, name, lambda real=real: real(n=5))
+    real9 = maps.fig9_10_data
+    monkeypatch.setattr(maps, "fig9_10_data", lambda crane, theta0: real9(crane, theta0, duration_s=2.0))
+    out = tmp_path / "new" / "maps"                 # parents are created
+    paths = write_maps(out, crane=preset("fmi"))
+    assert sorted(p.name for p in paths) == sorted(p.name for p in out.iterdir())
+    assert len(paths) == len(set(paths)) == 2 + 2 * 6
+    # each surface CSV holds its figure's data, one row per grid point
+    rows = list(csv.reader((out / "fig14_cable_rod_modes.csv").open()))
+    d = fig14_data(n=5)
+    assert rows[0] == list(d) and len(rows) == 1 + 5 * 5
+    np.testing.assert_allclose(np.array(rows[1:], float), np.column_stack([np.ravel(d[k]) for k in d]), rtol=1e-9)
+    # the spectra of Figs. 9-10, one row per frequency bin
+    rows = list(csv.reader((out / "fig9_10_fft_fig8_condition.csv").open()))
+    d9 = real9(preset("fmi"), FIG8_THETA_DEG, duration_s=2.0)
+    assert rows[0] == ["freq_hz", "amp_theta1_deg", "amp_theta2_deg"]
+    np.testing.assert_allclose(np.array(rows[1:], float),
+                               np.column_stack([d9["freqs_hz"], d9["amp1_deg"], d9["amp2_deg"]]), rtol=1e-9, atol=1e-12)
+    # one panel per quantity, every panel the same size: a two-panel surface is twice as wide as a
+    # one-panel one, of the same height
+    w2, h2 = png_size(out / "fig11_two_rod_modes.png")
+    w1, h1 = png_size(out / "fig12_two_rod_mode_contribution.png")
+    assert (w2, h2) == (2 * w1, h1)
+    assert png_size(out / "fig14_cable_rod_modes.png") == png_size(out / "fig15_cable_rod_mode_ratios.png") == (w2, h2)
+    # Figs. 9-10 stack the time history over the spectrum: taller than a surface panel is
+    w, h = png_size(out / "fig9_10_fft_fig7_condition.png")
+    assert h > h1 and png_size(out / "fig9_10_fft_fig8_condition.png") == (w, h)
