@@ -144,14 +144,15 @@ def test_small_acceleration_steps_follow_the_participation_formula():
     steps = [(0.0, 0.005), (0.45, -0.008), (1.3, 0.003)]        # (time, change of acceleration)
     prof = Profile(np.array([0.0, 0.45, 1.3, 5.0]), np.array([0.0, 0.00225, -0.004, 0.0]),
                    np.array([0.005, -0.003, 0.0, 0.0]))
-    t = np.array([0.2, 0.45, 0.7, 1.3, 1.9, 2.6])                # t_out ends before the last knot
-    r = simulate_minimal(crane, t, profile=prof)
-    ref = np.zeros((2, t.size))
-    for tk, da in steps:
-        dt = np.clip(t - tk, 0.0, None)
-        ref += -(da / g) * np.degrees(phi @ (p[:, None] * (1 - np.cos(np.outer(w, dt)))))
-    np.testing.assert_allclose(r["theta1_deg"], ref[0], atol=1e-7)
-    np.testing.assert_allclose(r["theta2_deg"], ref[1], atol=1e-7)
+    # output times on the knots, and off them (a segment's end is then not an output time)
+    for t in (np.array([0.2, 0.45, 0.7, 1.3, 1.9, 2.6]), np.array([0.1, 0.2, 0.7, 1.9, 2.6])):
+        r = simulate_minimal(crane, t, profile=prof)         # t_out ends before the last knot
+        ref = np.zeros((2, t.size))
+        for tk, da in steps:
+            dt = np.clip(t - tk, 0.0, None)
+            ref += -(da / g) * np.degrees(phi @ (p[:, None] * (1 - np.cos(np.outer(w, dt)))))
+        np.testing.assert_allclose(r["theta1_deg"], ref[0], atol=1e-7)
+        np.testing.assert_allclose(r["theta2_deg"], ref[1], atol=1e-7)
 
 
 def test_rest_stays_at_rest_and_a_held_sample_stream_is_used():
