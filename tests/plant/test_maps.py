@@ -152,6 +152,12 @@ def test_write_maps_into_a_new_folder_lists_every_file_it_writes(tmp_path, monke
     w1, h1 = png_size(out / "fig12_two_rod_mode_contribution.png")
     assert (w2, h2) == (2 * w1, h1)
     assert png_size(out / "fig14_cable_rod_modes.png") == png_size(out / "fig15_cable_rod_mode_ratios.png") == (w2, h2)
+    # every panel is filled with its colour map (a figure of empty axes is white and gray)
+    import matplotlib.pyplot as plt
+    for name in ("fig11_two_rod_modes", "fig12_two_rod_mode_contribution"):
+        rgb = plt.imread(out / f"{name}.png")[..., :3]
+        coloured = (rgb.max(axis=-1) - rgb.min(axis=-1)) > 0.2
+        assert coloured.mean() > 0.25
     # Figs. 9-10 stack the time history over the spectrum: taller than a surface panel is
     w, h = png_size(out / "fig9_10_fft_fig7_condition.png")
     assert h > h1 and png_size(out / "fig9_10_fft_fig8_condition.png") == (w, h)
