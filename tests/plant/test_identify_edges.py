@@ -370,3 +370,18 @@ def test_free_vibration_peaks_of_link_2(fmi, tones):
     assert f == pytest.approx([0.9, 2.1, 3.3], abs=1e-3)
     assert ("reset", 12.0, -4.0) in tones.calls and ("run", 0.0, 16.0, pytest.approx(0.025)) in tones.calls
     assert free_vibration_frequencies_hz(fmi, (1.0, 1.0), duration_s=16.0) == pytest.approx([0.9, 2.1], abs=1e-3)
+
+
+def test_damped_fit_keeps_each_mode_near_its_start():
+    # the fit's bounds: a mode's damped frequency within 0.8..1.2 x its start frequency (so two
+    # modes cannot drift onto each other) and its damping ratio within 0..0.5. A 2 s record of a
+    # tone outside that band, started at 1 Hz, ends on the band's edge.
+    t = np.arange(200) / 100.0
+    (lo,) = fit_damped_modes(t, np.cos(2 * np.pi * 0.75 * t + 0.3), [1.0])
+    (hi,) = fit_damped_modes(t, np.cos(2 * np.pi * 1.3 * t + 0.3), [1.0])
+    assert lo.freq_hz == pytest.approx(0.8, abs=1e-9) and hi.freq_hz == pytest.approx(1.2, abs=1e-9)
+    assert 0.0 <= lo.damping_ratio < 1e-6 and 0.0 <= hi.damping_ratio < 1e-6
+    t = np.arange(600) / 60.0
+    w = 2 * np.pi * 1.0
+    (heavy,) = fit_damped_modes(t, np.exp(-0.7 * w * t) * np.cos(w * np.sqrt(1 - 0.49) * t), [0.714])
+    assert heavy.damping_ratio == pytest.approx(0.5, abs=1e-9)
