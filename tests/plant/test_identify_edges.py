@@ -190,6 +190,8 @@ def test_xlim_from_the_highest_peak_with_floor_and_nyquist():
     assert spectrum_xlim_hz([40.0], 50.0, 100.0) == (0.0, 25.0)          # Nyquist
     assert spectrum_xlim_hz([np.nan, 1.0, np.inf], 100.0, 100.0) == (0.0, 2.5)
     assert spectrum_xlim_hz([], 30.0, 100.0) == (0.0, 15.0)
+    assert spectrum_xlim_hz([], 32.0, 100.0) == (0.0, 16.0)             # no peak: up to Nyquist
+    assert spectrum_xlim_hz([0.01], 100.0, 30.0) == (0.0, pytest.approx(2 / 3))
 
 
 def test_peak_marks_sit_on_the_curve_with_hz_labels():
@@ -357,6 +359,10 @@ def test_bands_span_the_linear_frequency_and_every_amplitude(fmi, tones):
     tones.TONES = {"theta2_deg": [(1.2, 1.0), (2.9, 1.0)]}
     hi = amplitude_bands(crane, max_amplitude_deg=30.0, n_amplitudes=1, duration_s=10.0)
     assert hi == [pytest.approx((f_lin[0], 1.2), abs=1e-3), pytest.approx((f_lin[1], 2.9), abs=1e-3)]
+    # the shortest record allowed, 2 s
+    short = amplitude_bands(crane, max_amplitude_deg=30.0, n_amplitudes=1, duration_s=2.0)
+    assert [c for c in tones.calls if c[0] == "run"][-1] == ("run", 0.0, 2.0, pytest.approx(0.01))
+    assert len(short) == 2
     # the same arguments again: the cached bands, no new simulation
     n = len(tones.calls)
     assert amplitude_bands(crane, max_amplitude_deg=30.0, n_amplitudes=1, duration_s=10.0) == hi

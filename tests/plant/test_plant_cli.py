@@ -316,3 +316,25 @@ def test_bands_json_and_text_with_each_modes_damping(tmp_path, capsys, monkeypat
 def test_bands_needs_a_two_link_crane(tmp_path, capsys):
     code, _, err = run(capsys, ["bands", "--crane", write(tmp_path, "mb.toml", MULTIBODY)])
     assert code == 2 and "error: bands needs a two-link crane description" in err
+
+
+def test_identify_plot_range_uses_the_record_length(tmp_path, capsys, monkeypatch):
+    # a record from t = 100 s to 160 s at 100 Hz: 60 s long (the 20-bin floor of the x range is
+    # 20 / 60 s), whatever its start time
+    seen = []
+    real = plant.identify.spectrum_xlim_hz
+
+    def spy(peaks, fs, record_s):
+        seen.append((list(peaks), fs, record_s))
+        return real(peaks, fs, record_s)
+
+    monkeypatch.setattr(plant.identify, "spectrum_xlim_hz", spy)
+    t = 100.0 + np.arange(6001) * 0.01
+    x = np.cos(2 * np.pi * 0.1 * (t - 100.0))
+    p = tmp_path / "late.csv"
+    np.savetxt(p, np.column_stack([t, x, 2 * x]), delimiter=",", header="t_s,theta1_deg,theta2_deg", comments="")
+    assert main(["identify", str(p), "--n-modes", "1", "--json", "--plot", str(tmp_path / "late.png")]) == 0
+    est = json.loads(capsys.readouterr().out)
+    (peaks, fs, record_s), = seen
+    assert record_s == pytest.approx(60.0) and fs == pytest.approx(100.0)
+    assert peaks == est["theta1_deg"]["frequencies_hz"] + est["theta2_deg"]["frequencies_hz"]
