@@ -391,3 +391,11 @@ def test_damped_fit_keeps_each_mode_near_its_start():
     w = 2 * np.pi * 1.0
     (heavy,) = fit_damped_modes(t, np.exp(-0.7 * w * t) * np.cos(w * np.sqrt(1 - 0.49) * t), [0.714])
     assert heavy.damping_ratio == pytest.approx(0.5, abs=1e-9)
+
+
+def test_exactly_one_percent_jitter_is_uniform_enough():
+    # steps of 99 and 101 s: mean 100 s, every step exactly 1 % (1.0 s, 0.01 x 100 rounds to 1.0)
+    # off the mean: "within 1 %" includes it
+    t = np.concatenate([[0.0], np.cumsum(np.tile([99.0, 101.0], 5))])
+    s = spectrum(t, np.cos(2 * np.pi * t / 400.0))
+    assert s.sample_rate_hz == 0.01

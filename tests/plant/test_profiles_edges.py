@@ -208,3 +208,13 @@ def test_servo_shapes_and_ideal_limit():
     for bad in (-1e-12, np.nan, -np.inf):
         with pytest.raises(ValueError, match="tau_s must not be negative"):
             ServoModel(bad)
+
+
+def test_profiles_and_servos_are_immutable():
+    # frozen dataclasses: the shared PAPER_TRAPEZOID (and any profile handed to a simulator)
+    # cannot be changed behind its users' backs
+    import dataclasses
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        PAPER_TRAPEZOID.times_s = np.array([0.0])
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        ServoModel(0.1).tau_s = 0.0
