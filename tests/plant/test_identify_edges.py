@@ -399,3 +399,14 @@ def test_exactly_one_percent_jitter_is_uniform_enough():
     t = np.concatenate([[0.0], np.cumsum(np.tile([99.0, 101.0], 5))])
     s = spectrum(t, np.cos(2 * np.pi * t / 400.0))
     assert s.sample_rate_hz == 0.01
+
+
+def test_peak_selection_boundaries_are_inclusive():
+    # a peak on the min_hz bin itself counts (20 s at 60 Hz: bin 1 is exactly 0.05 Hz)
+    t = np.arange(1200) / 60.0
+    (f, a), = find_peaks_hz(t, 5 * np.cos(2 * np.pi * 0.05 * t) + np.cos(2 * np.pi * 1.0 * t), n_peaks=1)
+    assert a == pytest.approx(5.0, rel=1e-2) and f < 0.06
+    # tones exactly 4 bins apart (bins of 1/16 Hz, exact in binary) are both found
+    t = np.arange(1024) / 64.0
+    peaks = find_peaks_hz(t, np.cos(2 * np.pi * 2.0 * t) + 0.8 * np.cos(2 * np.pi * 2.25 * t), n_peaks=2)
+    assert [round(f, 3) for f, _ in peaks] == [2.0, 2.25]

@@ -338,3 +338,12 @@ def test_identify_plot_range_uses_the_record_length(tmp_path, capsys, monkeypatc
     (peaks, fs, record_s), = seen
     assert record_s == pytest.approx(60.0) and fs == pytest.approx(100.0)
     assert peaks == est["theta1_deg"]["frequencies_hz"] + est["theta2_deg"]["frequencies_hz"]
+
+
+@pytest.mark.parametrize("argv", [[], ["maps"]])
+def test_a_missing_subcommand_or_maps_folder_is_a_usage_error(argv, capsys):
+    # argparse usage errors exit 2 (docs/cli.md), never a traceback
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    assert "required" in capsys.readouterr().err

@@ -218,3 +218,10 @@ def test_profiles_and_servos_are_immutable():
         PAPER_TRAPEZOID.times_s = np.array([0.0])
     with pytest.raises(dataclasses.FrozenInstanceError):
         ServoModel(0.1).tau_s = 0.0
+
+
+def test_nothing_moves_before_t_zero():
+    t = np.array([-2.0, -1.0, -0.5, -1e-9])
+    for p in (PAPER_TRAPEZOID, sampled_profile([0.3, 0.2], 0.5)):
+        assert not p.velocity(t).any() and not p.acceleration(t).any() and not p.position(t).any()
+        assert not ServoModel(0.1).velocity(p, t).any()
