@@ -347,3 +347,9 @@ def test_a_missing_subcommand_or_maps_folder_is_a_usage_error(argv, capsys):
         main(argv)
     assert exc.value.code == 2
     assert "required" in capsys.readouterr().err
+
+
+def test_simulate_summary_from_one_sample_after_the_stop(capsys):
+    # the move stops at 2.75 s; a run to 3 s in steps of 0.25 s has one sample after it
+    code, _, err = run(capsys, ["simulate", "--t-end", "3", "--dt", "0.25"])
+    assert code == 0 and "residual swing (deg): " in err
