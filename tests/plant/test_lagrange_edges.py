@@ -64,6 +64,16 @@ def test_an_inverted_crane_is_refused():
     object.__setattr__(c, "g_mps2", -9.81)
     with pytest.raises(ValueError, match="non-positive stiffness"):
         linear_modes(c)
+    # without gravity there is no restoring moment at all: zero stiffness is refused too
+    object.__setattr__(c, "g_mps2", 0.0)
+    with pytest.raises(ValueError, match="non-positive stiffness"):
+        linear_modes(c)
+
+
+def test_modes_are_immutable():
+    import dataclasses
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        linear_modes(preset("fmi")).frequencies_hz = np.zeros(2)
 
 
 def test_closed_forms_scale_with_gravity_and_mass():
@@ -82,7 +92,8 @@ def test_closed_forms_scale_with_gravity_and_mass():
     np.testing.assert_allclose(K3, 6 * K1, rtol=1e-14)
 
 
-@pytest.mark.parametrize("args", [(0.0, 1.0, 0.5), (1.0, -1.0, 0.5), (1.0, 1.0, 0.0), ([1.0, -2.0], 1.0, 0.5)])
+@pytest.mark.parametrize("args", [(0.0, 1.0, 0.5), (1.0, -1.0, 0.5), (1.0, 0.0, 0.5), (1.0, -0.5, 0.5),
+                                  (1.0, 1.0, 0.0), ([1.0, -2.0], 1.0, 0.5)])
 def test_two_rod_frequencies_need_positive_parameters(args):
     with pytest.raises(ValueError, match="alpha, mass_ratio and rod_length_m must be positive"):
         two_rod_frequencies_hz(*args)
