@@ -225,3 +225,10 @@ def test_nothing_moves_before_t_zero():
     for p in (PAPER_TRAPEZOID, sampled_profile([0.3, 0.2], 0.5)):
         assert not p.velocity(t).any() and not p.acceleration(t).any() and not p.position(t).any()
         assert not ServoModel(0.1).velocity(p, t).any()
+
+
+def test_shaping_a_slow_sample_stream_ends_at_rest():
+    # samples held 1.5 s each: the command drops to 0 at 3 s, and so does its shaped version
+    p = sampled_profile([0.3, 0.2], 1.5).shaped([0.5, 0.5], [0.0, 0.25])
+    assert p.velocity(10.0) == 0.0 and p.position(10.0) == pytest.approx(0.75, abs=1e-15)
+    np.testing.assert_allclose(p.velocity([0.1, 1.6, 1.8, 3.1, 3.3]), [0.15, 0.25, 0.2, 0.1, 0.0], atol=1e-15)
