@@ -156,7 +156,8 @@ def test_small_acceleration_steps_follow_the_participation_formula():
     prof = Profile(np.array([0.0, 0.45, 1.3, 5.0]), np.array([0.0, 0.00225, -0.004, 0.0]),
                    np.array([0.005, -0.003, 0.0, 0.0]))
     # output times on the knots, and off them (a segment's end is then not an output time)
-    for t in (np.array([0.2, 0.45, 0.7, 1.3, 1.9, 2.6]), np.array([0.1, 0.2, 0.7, 1.9, 2.6])):
+    # and with a knot (0.45 s) between the last two output times
+    for t in (np.array([0.2, 0.45, 0.7, 1.3, 1.9, 2.6]), np.array([0.1, 0.2, 0.7, 1.9, 2.6]), np.array([0.3, 1.0])):
         r = simulate_minimal(crane, t, profile=prof)         # t_out ends before the last knot
         ref = np.zeros((2, t.size))
         for tk, da in steps:
