@@ -232,3 +232,6 @@ def test_shaping_a_slow_sample_stream_ends_at_rest():
     p = sampled_profile([0.3, 0.2], 1.5).shaped([0.5, 0.5], [0.0, 0.25])
     assert p.velocity(10.0) == 0.0 and p.position(10.0) == pytest.approx(0.75, abs=1e-15)
     np.testing.assert_allclose(p.velocity([0.1, 1.6, 1.8, 3.1, 3.3]), [0.15, 0.25, 0.2, 0.1, 0.0], atol=1e-15)
+    # one impulse: the last knots are 1.5 s apart
+    q = sampled_profile([0.3, 0.2], 1.5).shaped([1.0], [0.0])
+    assert q.velocity(10.0) == 0.0 and q.position(10.0) == pytest.approx(0.75, abs=1e-15)
