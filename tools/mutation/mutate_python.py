@@ -53,6 +53,8 @@ ROOT = Path(__file__).resolve().parents[2]
 RERUN = ("survived", "not-run", "error")
 #: a mutant whose tests time out runs once more with this many times the timeout (docs/testing.md)
 RETRY_FACTOR = 3.0
+#: set for a full run only: the sample's verdict cannot fail by a false kill, only be slower
+RETRY_TIMEOUTS = threading.Event()
 CONFIG = ROOT / "tools" / "mutation" / "python.toml"
 EQUIVALENTS = ROOT / "tools" / "mutation" / "equivalents"  # one TOML file per module
 OUT_DIR = ROOT / "build-mutation"
@@ -454,7 +456,7 @@ def run_mutant(tree: Path, mutant: Mutant, mod: dict, sel: Selection | None) -> 
             if not tests:
                 return Result(mutant, "survived", 0.0, diff, covered=False)
             status, _ = _pytest(tree, tests, timeout_s)
-            if status == "timeout" and not _STOP.is_set():
+            if status == "timeout" and RETRY_TIMEOUTS.is_set() and not _STOP.is_set():
                 # a busy host can make a slow test overrun: only a second run with
                 # RETRY_FACTOR x the time that still does not end counts as a hang (killed)
                 status, _ = _pytest(tree, tests, RETRY_FACTOR * timeout_s)
@@ -628,6 +630,8 @@ def main(argv: list[str] | None = None) -> int:
 
     signal.signal(signal.SIGTERM, _stop)
     signal.signal(signal.SIGINT, _stop)
+    if args.command == "full":
+        RETRY_TIMEOUTS.set()
     previous: list[Result] = []
     if args.command == "full" and args.survivors_of:
         try:
