@@ -86,50 +86,10 @@ body_i = "cart"
     assert "joint 'guide2' over-constrains" in capsys.readouterr().err
 
 
-def test_general_description_modes(tmp_path, capsys):
+def test_general_description_modes(tmp_path, capsys, table1_bodies_toml):
     # the Table 1 crane written as bodies and joints gives the Lagrangian frequencies
     p = tmp_path / "mb.toml"
-    p.write_text("""
-g_mps2 = 9.81
-angles = [["body", "l1"], ["body", "l2"]]
-[[body]]
-name = "trolley"
-mass_kg = 0.585
-inertia_kgm2 = 0.01
-[[body]]
-name = "l1"
-mass_kg = 0.09912
-inertia_kgm2 = 2.26875e-4
-y_m = -0.0825
-phi_deg = -90
-[[body]]
-name = "l2"
-mass_kg = 0.07434
-inertia_kgm2 = 1.21422e-4
-y_m = -0.235
-phi_deg = -90
-[[joint]]
-name = "guide"
-kind = "translational"
-body_i = "trolley"
-[[joint]]
-name = "drive"
-kind = "driver"
-body_i = "trolley"
-[[joint]]
-name = "A"
-kind = "revolute"
-body_i = "trolley"
-body_j = "l1"
-point_j = [-0.0825, 0.0]
-[[joint]]
-name = "B"
-kind = "revolute"
-body_i = "l1"
-body_j = "l2"
-point_i = [0.0825, 0.0]
-point_j = [-0.07, 0.0]
-""")
+    p.write_text("g_mps2 = 9.81\n" + table1_bodies_toml)
     assert main(["modes", str(p), "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     np.testing.assert_allclose(out["frequencies_hz"], [1.1007040279, 2.8162793871], rtol=1e-8)

@@ -42,48 +42,6 @@ mass_kg = 1.0
 inertia_kgm2 = 0.0
 """
 
-MULTIBODY = """
-angles = [["body", "l1"], ["body", "l2"]]
-[[body]]
-name = "trolley"
-mass_kg = 0.585
-inertia_kgm2 = 0.01
-[[body]]
-name = "l1"
-mass_kg = 0.09912
-inertia_kgm2 = 2.26875e-4
-y_m = -0.0825
-phi_deg = -90
-[[body]]
-name = "l2"
-mass_kg = 0.07434
-inertia_kgm2 = 1.21422e-4
-y_m = -0.235
-phi_deg = -90
-[[joint]]
-name = "guide"
-kind = "translational"
-body_i = "trolley"
-[[joint]]
-name = "drive"
-kind = "driver"
-body_i = "trolley"
-[[joint]]
-name = "A"
-kind = "revolute"
-body_i = "trolley"
-body_j = "l1"
-point_j = [-0.0825, 0.0]
-[[joint]]
-name = "B"
-kind = "revolute"
-body_i = "l1"
-body_j = "l2"
-point_i = [0.0825, 0.0]
-point_j = [-0.07, 0.0]
-"""
-
-
 def write(tmp_path, name, text):
     p = tmp_path / name
     p.write_text(text)
@@ -132,8 +90,8 @@ def test_modes_of_point_masses_skip_the_multibody_model(tmp_path, capsys):
         assert code == 0 and "multibody_frequencies_hz" not in json.loads(out)
 
 
-def test_modes_text_of_a_multibody_file_has_no_participation(tmp_path, capsys):
-    code, out, _ = run(capsys, ["modes", "--crane", write(tmp_path, "mb.toml", MULTIBODY)])
+def test_modes_text_of_a_multibody_file_has_no_participation(tmp_path, capsys, table1_bodies_toml):
+    code, out, _ = run(capsys, ["modes", "--crane", write(tmp_path, "mb.toml", table1_bodies_toml)])
     assert code == 0
     assert out.splitlines() == ["mode 1: 1.1007 Hz  mode ratio +1.476", "mode 2: 2.8163 Hz  mode ratio -2.661"]
 
@@ -201,8 +159,8 @@ def test_simulate_bad_numbers_exit_2(capsys, argv, msg):
     assert code == 2 and f"error: {msg}" in err and out == ""
 
 
-def test_simulate_theta0_needs_a_two_link_crane(tmp_path, capsys):
-    mb = write(tmp_path, "mb.toml", MULTIBODY)
+def test_simulate_theta0_needs_a_two_link_crane(tmp_path, capsys, table1_bodies_toml):
+    mb = write(tmp_path, "mb.toml", table1_bodies_toml)
     code, _, err = run(capsys, ["simulate", "--crane", mb, "--theta0", "1", "0", "--t-end", "0.1"])
     assert code == 2 and "--theta0 needs a two-link crane description" in err
     code, out, _ = run(capsys, ["simulate", "--crane", mb, "--t-end", "0.5", "--dt", "0.25"])
@@ -313,8 +271,8 @@ def test_bands_json_and_text_with_each_modes_damping(tmp_path, capsys, monkeypat
     assert out.splitlines() == ["mode 1: 1.0500 .. 1.1000 Hz", "mode 2: 2.2000 .. 2.8000 Hz"]
 
 
-def test_bands_needs_a_two_link_crane(tmp_path, capsys):
-    code, _, err = run(capsys, ["bands", "--crane", write(tmp_path, "mb.toml", MULTIBODY)])
+def test_bands_needs_a_two_link_crane(tmp_path, capsys, table1_bodies_toml):
+    code, _, err = run(capsys, ["bands", "--crane", write(tmp_path, "mb.toml", table1_bodies_toml)])
     assert code == 2 and "error: bands needs a two-link crane description" in err
 
 
