@@ -16,6 +16,7 @@ import numpy as np
 from crane_shaper import add_version_argument
 from crane_shaper.vocab import add_flag
 from crane_shaper.crane_args import add_crane_arguments
+from crane_shaper.outputs import check_output_dir, check_output_file, writing
 
 __all__ = ["main"]
 
@@ -98,6 +99,8 @@ def _cmd_simulate(args) -> int:
             raise ValueError(f"{opt} must be positive, got {val}")
     if args.servo_tau is not None and args.servo_tau < 0:
         raise ValueError(f"--servo-tau must not be negative, got {args.servo_tau}")
+    if args.output:
+        check_output_file(args.output)
     model = _load_model(args)
     prof = trapezoid_profile(args.accel, args.speed, args.cruise)
     if args.shaper:
@@ -109,15 +112,18 @@ def _cmd_simulate(args) -> int:
         raise ValueError("--theta0 needs a two-link crane description")
     res = sim.simulate_profile(prof, args.t_end, args.dt, theta0_deg=theta0 if isinstance(model, Crane) else None)
     keys = ["t", "x", "v"] + sorted(k for k in res if k.startswith("theta"))
-    fh = open(args.output, "w", newline="") if args.output else sys.stdout
-    try:
+
+    def write_csv(fh) -> None:
         w = csv.writer(fh)
         w.writerow(["t_s", "x_m", "v_mps"] + keys[3:])
         for row in zip(*(res[k] for k in keys)):
             w.writerow([f"{v:.9g}" for v in row])
-    finally:
-        if args.output:
-            fh.close()
+
+    if args.output:
+        with writing(args.output) as path, open(path, "w", newline="", encoding="utf-8") as fh:
+            write_csv(fh)
+    else:
+        write_csv(sys.stdout)
     t_stop = prof.end_time_s
     if res["t"][-1] > t_stop:
         resid = residual_swing_deg(res, t_stop_s=t_stop)
@@ -130,6 +136,8 @@ def _cmd_simulate(args) -> int:
 
 def _cmd_identify(args) -> int:
     from .identify import identify_signal, read_angles_csv, spectrum
+    if args.plot:
+        check_output_file(args.plot, "--plot")
     data = read_angles_csv(args.data)
     out = {}
     for key in ("theta1_deg", "theta2_deg"):
@@ -141,7 +149,8 @@ def _cmd_identify(args) -> int:
                     "mode_ratios": None,
                     "amplitudes_deg": [e.amplitude for e in est]}
     if args.plot:
-        plot_identified(args.plot, data, out, args.window)
+        with writing(args.plot, "--plot"):
+            plot_identified(args.plot, data, out, args.window)
     if args.json:
         print(json.dumps(out, indent=2))
     else:
@@ -187,7 +196,10 @@ def plot_identified(path: str, data: dict, estimates: dict, window: str = "hann"
 
 def _cmd_maps(args) -> int:
     from .maps import write_maps
-    for p in write_maps(args.output):
+    check_output_dir(args.output)
+    with writing(args.output):
+        paths = write_maps(args.output)
+    for p in paths:
         print(p)
     return 0
 

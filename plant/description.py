@@ -34,18 +34,41 @@ FIG8_THETA_DEG = (35.65, -14.42)
 PRESETS = ("fmi", "hydraulic")
 
 
+#: The accepted range of each number of a crane description, by its key (unit in the key):
+#: far beyond any real crane, and small enough that the modes (f ~ sqrt(g / L)) and the
+#: simulation stay finite and meaningful. A value outside is refused, naming the key
+#: (docs/crane-file.md, "Errors").
+RANGES: dict[str, tuple[float, float]] = {
+    "length_m": (1e-3, 1e3),
+    "com_m": (0.0, 1e3),
+    "mass_kg": (1e-6, 1e6),
+    "inertia_kgm2": (0.0, 1e6),
+    "damping_nms": (0.0, 1e6),
+    "g_mps2": (0.1, 100.0),
+    "tau_s": (0.0, 100.0),
+    "full_speed_mps": (1e-3, 100.0),
+}
+
+
+def _in_range(name: str, v: float, value: Any) -> float:
+    lo, hi = RANGES[name.rsplit(".", 1)[-1]]
+    if v < lo or v > hi:
+        raise ValueError(f"{name} must be in [{lo:g}, {hi:g}], got {value!r}")
+    return v
+
+
 def _positive(name: str, value: Any) -> float:
     v = _finite(name, value)
     if v <= 0.0:
         raise ValueError(f"{name} must be positive, got {value!r}")
-    return v
+    return _in_range(name, v, value)
 
 
 def _nonneg(name: str, value: Any) -> float:
     v = _finite(name, value)
     if v < 0.0:
         raise ValueError(f"{name} must not be negative, got {value!r}")
-    return v
+    return _in_range(name, v, value)
 
 
 def _finite(name: str, value: Any) -> float:

@@ -17,6 +17,7 @@ from typing import Sequence
 from crane_shaper import add_version_argument
 from crane_shaper.vocab import DEFAULT_INSENSITIVITY, add_flag
 from crane_shaper.crane_args import add_crane_arguments
+from crane_shaper.outputs import check_output_file, writing
 
 from . import closed
 from .closed import EI_MAX_DAMPING
@@ -175,6 +176,8 @@ def _quant_dict(sh: Shaper, tick_us: int, q_bits: int) -> dict:
 
 
 def cmd_design(args: argparse.Namespace) -> int:
+    if args.output:
+        check_output_file(args.output)
     try:
         sh = _design(args)
     except InfeasibleSpecError as e:
@@ -189,7 +192,7 @@ def cmd_design(args: argparse.Namespace) -> int:
     if args.quantize:
         d["quantized"] = _quant_dict(sh, args.quantize_tick_us, args.q_bits)
     if args.output:
-        with open(args.output, "w") as fh:
+        with writing(args.output) as path, open(path, "w", encoding="utf-8") as fh:
             json.dump(d, fh, indent=1)
     if args.json:
         print(json.dumps(d))
@@ -237,6 +240,7 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 def cmd_plot(args: argparse.Namespace) -> int:
     from . import plotting
+    check_output_file(args.output)
     shapers = []
     for p in args.shapers:
         try:
@@ -248,8 +252,9 @@ def cmd_plot(args: argparse.Namespace) -> int:
         bands = [Band.parse(b) for b in args.band]
     else:  # the bands the shapers were designed for, each once
         bands = list(dict.fromkeys(b for sh in shapers for b in sh.bands))
-    plotting.plot_command(args.output, shapers=shapers, figure=args.figure, bands=bands, vtol=args.vtol,
-                          fmin_hz=args.fmin, fmax_hz=args.fmax, surface=args.surface)
+    with writing(args.output):
+        plotting.plot_command(args.output, shapers=shapers, figure=args.figure, bands=bands, vtol=args.vtol,
+                              fmin_hz=args.fmin, fmax_hz=args.fmax, surface=args.surface)
     print(f"wrote {args.output}")
     return EXIT_OK
 

@@ -32,7 +32,7 @@ import numpy as np
 from scipy.optimize import root
 from scipy.special import comb
 
-from .core import (Band, Shaper, ShaperError, check_damping, check_freq, check_insensitivity,
+from .core import (MAX_IMPULSES, Band, Shaper, ShaperError, check_damping, check_freq, check_insensitivity,
                    check_vtol, make_shaper)
 
 DEFAULT_VERIFY_INSENSITIVITY = 0.2
@@ -64,8 +64,9 @@ def zvdn(freq_hz: float, damping: float = 0.0, n: int = 1, *, insensitivity: flo
     """
     f = check_freq("freq_hz", freq_hz)
     z = check_damping("damping", damping)
-    if int(n) != n or n < 0:
-        raise ValueError(f"n (number of derivative constraints) must be an integer >= 0, got {n!r}")
+    if int(n) != n or not 0 <= n <= MAX_IMPULSES - 2:
+        raise ValueError(f"n (number of derivative constraints) must be an integer in "
+                         f"[0, {MAX_IMPULSES - 2}], got {n!r}")
     n = int(n)
     K = math.exp(-z * math.pi / math.sqrt(1 - z * z))
     i = np.arange(n + 2)

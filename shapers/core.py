@@ -23,6 +23,21 @@ import numpy as np
 DENSE_POINTS = 20001
 """Default number of frequencies per band for the dense verification."""
 
+FREQ_MIN_HZ = 1e-3
+"""Lowest accepted mode or band frequency (Hz): a shaper lasts about half a period, 500 s here."""
+FREQ_MAX_HZ = 1e4
+"""Highest accepted mode or band frequency (Hz); far above any crane, and where the phasors
+``exp(s t)`` stay finite (at 1e308 Hz they overflow to NaN)."""
+VTOL_MIN = 1e-3
+"""Smallest accepted tolerable vibration (fraction, 0.1 %): below it the LP margins
+(``vtol * 6e-4``) fall under the solver's 1e-7 feasibility tolerance, and the rounding of a
+table's gains (one Q15 LSB per tap, up to 32 taps = 0.1 %) cannot keep it anyway."""
+MAX_IMPULSES = 64
+"""Most impulses of a designed shaper: ``n_impulses`` of a continuous-time design, and
+``n + 2`` of a ZVD^n (``zvdn``)."""
+MAX_POINTS = 1_000_001
+"""Most frequencies per band a worst-V check evaluates."""
+
 
 class ShaperError(Exception):
     """Base class of the toolkit's own (non-ValueError) errors."""
@@ -54,6 +69,8 @@ def check_freq(name: str, value: Any) -> float:
         raise ValueError(f"{name} must be a number (Hz), got {value!r}") from None
     if not math.isfinite(v) or v <= 0.0:
         raise ValueError(f"{name} must be a positive finite frequency in Hz, got {value!r}")
+    if not FREQ_MIN_HZ <= v <= FREQ_MAX_HZ:
+        raise ValueError(f"{name} must be in [{FREQ_MIN_HZ:g}, {FREQ_MAX_HZ:g}] Hz, got {value!r}")
     return v
 
 
@@ -69,13 +86,17 @@ def check_damping(name: str, value: Any) -> float:
 
 
 def check_vtol(value: Any, name: str = "vtol") -> float:
-    """Return ``value`` as a vibration tolerance fraction; ValueError unless in (0, 1)."""
+    """Return ``value`` as a vibration tolerance fraction; ValueError unless in
+    ``[VTOL_MIN, 1)`` (0.001 = 0.1 % up to, not including, 1)."""
     try:
         v = float(value)
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number in (0, 1), got {value!r}") from None
+        raise ValueError(f"{name} must be a number in [{VTOL_MIN:g}, 1), got {value!r}") from None
     if not math.isfinite(v) or v <= 0.0 or v >= 1.0:
         raise ValueError(f"{name} (tolerable vibration, a fraction) must be in (0, 1), got {value!r}")
+    if v < VTOL_MIN:
+        raise ValueError(f"{name} (tolerable vibration, a fraction) must be at least {VTOL_MIN:g} "
+                         f"({100 * VTOL_MIN:g} %), got {value!r}")
     return v
 
 
@@ -282,8 +303,8 @@ def worst_vibration(shaper_or_pair: Any, band: "Band | Sequence[float]", n: int 
         0.0955
     """
     b = as_band(band)
-    if int(n) < 2:
-        raise ValueError(f"n must be >= 2, got {n}")
+    if int(n) < 2 or int(n) > MAX_POINTS:
+        raise ValueError(f"n (points per band) must be in [2, {MAX_POINTS}], got {n}")
     a, t = _impulses_of(shaper_or_pair)
     f = b.grid(int(n))
     v = vibration(a, t, f, b.damping)

@@ -37,10 +37,18 @@ from typing import Sequence
 import numpy as np
 from scipy.optimize import linprog, minimize
 
-from .core import (DENSE_POINTS, Band, InfeasibleSpecError, Shaper, ShaperError, as_band, check_vtol,
+from .core import (DENSE_POINTS, MAX_IMPULSES, Band, InfeasibleSpecError, Shaper, ShaperError, as_band, check_vtol,
                    make_shaper, s_of, vibration)
 
 MARGIN = 2e-4
+MAX_GRID_TICKS = 4096
+"""Most ticks (LP columns) a grid design searches: the LP of ``m`` ticks has ``m + 1``
+columns and a row count set by the bands (not the tick), so this bounds every LP. A spec
+whose shortest possible shaper is longer than this many ticks is refused (ValueError,
+naming the tick); the upward search stops here (InfeasibleSpecError with the best V)."""
+LP_ITERATIONS_PER_SIZE = 10
+"""Simplex iteration bound of each grid LP, per row plus column (the designs of the test
+suite need at most about 0.35); an LP that hits it ends the design with ShaperError."""
 GRID_PER_CYCLE = 12.0
 """Sampled frequencies per (Hz of band width x s of duration) in the grid LP."""
 """Relative safety margin on vtol used inside the optimisers (dense check uses vtol itself)."""
@@ -238,9 +246,13 @@ class _GridLP:
         n = nvar
         c = np.zeros(n + 1)
         c[-1] = 1.0
+        max_iter = LP_ITERATIONS_PER_SIZE * (A.shape[0] + n + 2)
         res = linprog(c, A_ub=np.hstack([A, -bs[:, None]]), b_ub=np.zeros(A.shape[0]),
                       A_eq=np.concatenate([np.ones(n), [0.0]])[None, :], b_eq=[1.0],
-                      bounds=(0, None), method="highs-ds")
+                      bounds=(0, None), method="highs-ds", options={"maxiter": max_iter})
+        if res.status == 1:
+            raise ShaperError(f"grid design: an LP of {A.shape[0]} rows x {n} ticks did not finish "
+                              f"within its bound of {max_iter} simplex iterations")
         if res.status != 0:
             raise ShaperError(f"grid design: LP failed ({res.message})")
         return np.maximum(res.x[:n], 0.0), float(res.x[-1])
@@ -264,16 +276,16 @@ def _min_ticks(lp: "_GridLP", lo: int, hi: int, x_hi: np.ndarray | None) -> tupl
 
 def _upward(lp: "_GridLP", start: int, limit: int) -> tuple[int, int, np.ndarray]:
     """Exponential search from ``start`` ticks: (last infeasible m, first feasible m, its taps)."""
-    lo, m = 0, max(1, start)
+    lo, m = 0, max(1, min(start, limit))
     while True:
         x = lp.solve(m)
         if x is not None:
             return lo, m, x
-        if m > limit:
+        if m >= limit:
             x, _ = lp.minmax(m, np.arange(m + 1))
             raise _best_grid_error(f"no grid shaper of at most {m} ticks meets V <= {100 * lp.vtol:.3g} %",
                                    lp.bands, x, lp.dt)
-        lo, m = m, 2 * m
+        lo, m = m, min(2 * m, limit)
 
 
 def _grid_search(lp: "_GridLP", start: int, limit: int, hint: tuple[int, np.ndarray] | None) -> tuple[int, np.ndarray]:
@@ -426,13 +438,18 @@ def design_grid(bands: Sequence[Band], vtol: float = 0.05, sample_time_s: float 
     if max(b.high_hz for b in bands) >= 0.5 / dt:
         raise ValueError(f"sample_time_s {dt} s is too long for the bands (Nyquist {0.5 / dt} Hz)")
     t_max = _upper_duration(bands) if max_duration_s is None else float(max_duration_s)
-    limit = int(math.ceil(4 * t_max / dt)) + 10
+    limit = min(int(math.ceil(4 * t_max / dt)) + 10, MAX_GRID_TICKS)
     start = max(1, int(0.5 / max(b.high_hz for b in bands) / dt))
     if all(b.damping == 0.0 for b in bands):
         # undamped: positive impulses within T give |H(f)| >= cos(pi f T) while 2 pi f T < pi, so
         # V(f_low) <= vtol needs T >= acos(vtol) / (pi f_low): no shorter shaper exists
         f_low = min(b.low_hz for b in bands)
         start = max(start, int(math.floor(math.acos(vtol) / (math.pi * f_low) / dt)))
+    if start > MAX_GRID_TICKS:
+        raise ValueError(
+            f"the tick (sample_time_s) {dt:g} s is too fine for these bands: their shortest shaper lasts at least "
+            f"{start * dt:.4g} s = {start} ticks, above the grid design's {MAX_GRID_TICKS} ticks "
+            f"(MAX_GRID_TICKS); use a tick of at least {start * dt / MAX_GRID_TICKS:.3g} s")
     hint = None
     t_ref = sum(1.0 / b.low_hz for b in bands)
     c = int(coarse_factor)
@@ -586,7 +603,7 @@ def _grid_seed(bands: Sequence[Band], vtol: float, n: int, t_ref: float) -> list
         return []
     try:
         g = design_grid(bands, vtol, dt)
-    except (InfeasibleSpecError, ShaperError):
+    except (InfeasibleSpecError, ShaperError, ValueError):
         return []
     a, t = g.amplitudes, g.times_s
     if a.size < n:
@@ -606,8 +623,8 @@ def design_continuous(bands: Sequence[Band], vtol: float = 0.05, n_impulses: int
     """Minimum-duration N-impulse shaper in continuous time; see :func:`design_direct`."""
     bands = _check_bands(bands)
     vtol = check_vtol(vtol)
-    if int(n_impulses) != n_impulses or n_impulses < 1:
-        raise ValueError(f"n_impulses must be an integer >= 1, got {n_impulses!r}")
+    if int(n_impulses) != n_impulses or not 1 <= n_impulses <= MAX_IMPULSES:
+        raise ValueError(f"n_impulses must be an integer in [1, {MAX_IMPULSES}], got {n_impulses!r}")
     n = int(n_impulses)
     t_cap = _upper_duration(bands) if max_duration_s is None else float(max_duration_s)
     if n == 1:
