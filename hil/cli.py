@@ -33,6 +33,8 @@ import math
 import sys
 from pathlib import Path
 
+from crane_shaper.outputs import check_output_dir, writing
+
 EXIT_TARGET_MISSED = 1
 EXIT_BAD_INPUT = 2
 EXIT_INFEASIBLE = 3
@@ -88,18 +90,20 @@ def _clean(o):
 
 
 def _write_outputs(res, outdir: Path) -> dict:
+    from crane_shaper.outputs import check_output_dir, writing
     from hil.plots import plot_scenario
 
-    outdir.mkdir(parents=True, exist_ok=True)
-    res.unshaped.write_csv(outdir / "unshaped.csv")
-    res.shaped.write_csv(outdir / "shaped.csv")
-    for i, r in enumerate(res.extra):
-        r.write_csv(outdir / f"extra{i + 1}.csv")
-    if res.normal_stop is not None:
-        res.normal_stop.write_csv(outdir / "normal_stop.csv")
+    check_output_dir(outdir)
     doc = _clean(_metrics_json(res))
-    (outdir / "metrics.json").write_text(json.dumps(doc, indent=1) + "\n")
-    plot_scenario(res, outdir / f"{res.scenario.name}.png")
+    with writing(outdir):
+        res.unshaped.write_csv(outdir / "unshaped.csv")
+        res.shaped.write_csv(outdir / "shaped.csv")
+        for i, r in enumerate(res.extra):
+            r.write_csv(outdir / f"extra{i + 1}.csv")
+        if res.normal_stop is not None:
+            res.normal_stop.write_csv(outdir / "normal_stop.csv")
+        (outdir / "metrics.json").write_text(json.dumps(doc, indent=1) + "\n")
+        plot_scenario(res, outdir / f"{res.scenario.name}.png")
     return doc
 
 
@@ -145,6 +149,8 @@ def cmd_run(args) -> int:
         sc = sc.with_changes(crane=crane)
     design = design_from_json(args.shaper) if args.shaper else None
     extra = [paper_design()] if args.paper else []
+    outdir = Path(args.output) if args.output else Path("hil-out") / sc.name
+    check_output_dir(outdir)   # before the run: an unwritable folder fails at once
     try:
         res = run_scenario(sc, design=design, extra=extra)
     except RuntimeError as exc:
@@ -152,7 +158,6 @@ def cmd_run(args) -> int:
             raise
         raise ValueError(f"the firmware refused the table for {sc.crane.label}: {exc} (a shaper "
                          "longer than the firmware's input ring; see docs/crane-file.md)") from None
-    outdir = Path(args.output) if args.output else Path("hil-out") / sc.name
     doc = _write_outputs(res, outdir)
     if args.json:
         print(json.dumps(doc, indent=1))
@@ -167,7 +172,7 @@ def cmd_suite(args) -> int:
     from hil.closed_loop import run_scenario
     from hil.scenarios import load_scenario, scenario_names
 
-    root = Path(args.output) if args.output else Path("hil-out")
+    root = check_output_dir(Path(args.output) if args.output else Path("hil-out"))
     lines, docs, ok = [], {}, True
     if not args.json:
         print(SUMMARY_HEADER, flush=True)
@@ -184,7 +189,8 @@ def cmd_suite(args) -> int:
         print(json.dumps({"passed": ok, "scenarios": docs}, indent=1))
     else:
         print(f"\n{'all targets met' if ok else 'some targets MISSED'}; outputs in {root}/")
-    (root / "summary.txt").write_text(SUMMARY_HEADER + "\n" + "\n".join(lines) + "\n")
+    with writing(root / "summary.txt") as path:
+        path.write_text(SUMMARY_HEADER + "\n" + "\n".join(lines) + "\n")
     return 0 if ok else EXIT_TARGET_MISSED
 
 
@@ -214,6 +220,8 @@ def cmd_design(args) -> int:
     from hil.design import design_fresh, save_design
     from hil.scenarios import load_scenario, scenario_names
 
+    if args.output:
+        check_output_dir(args.output)
     done = set()
     for name in scenario_names():
         sc = load_scenario(name)
@@ -223,7 +231,8 @@ def cmd_design(args) -> int:
             continue
         done.add(key)
         d = design_fresh(crane, sc.shaper)
-        p = save_design(d, crane, sc.shaper, Path(args.output) if args.output else None)
+        with writing(args.output or "the design cache"):
+            p = save_design(d, crane, sc.shaper, Path(args.output) if args.output else None)
         print(f"{crane.name}: {d.quantized.delays_ticks.size} taps, {d.duration_s:.3f} s, bands "
               f"{[tuple(round(x, 3) for x in b) for b in d.bands_hz]} -> {p}")
     return 0
@@ -276,11 +285,15 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit code."""
     from crane_shaper.build import BuildError
+    from crane_shaper.outputs import OutputError
     from shapers import InfeasibleSpecError
 
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
+    except OutputError as exc:   # an output that cannot be written (crane_shaper.outputs)
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_UNAVAILABLE
     except BuildError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_UNAVAILABLE

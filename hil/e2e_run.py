@@ -51,6 +51,7 @@ import numpy as np
 from crane_shaper import add_version_argument
 from crane_shaper.vocab import add_flag
 from crane_shaper.build import BuildError
+from crane_shaper.outputs import OutputError, check_output_dir, writing
 from host import joystick_profiles
 from crane_shaper.crane_args import add_crane_arguments, crane_from_args
 from host.design import (DEFAULT_CRANE, DEFAULT_INSENSITIVITY, DEFAULT_MAX_AMPLITUDE_DEG, Design,
@@ -581,7 +582,7 @@ def run(args: argparse.Namespace, out: TextIO = sys.stdout, err: TextIO = sys.st
     ``host.design.TableTooLarge`` or OSError when the board or a tool is unavailable.
     """
     check_args(args)
-    args.output.mkdir(parents=True, exist_ok=True)
+    check_output_dir(args.output)
     crane, modes, spec = design_phase(args)
     br = on_board(args, spec, out, err)
     native_out, mismatches = replay_phase(br)
@@ -590,7 +591,8 @@ def run(args: argparse.Namespace, out: TextIO = sys.stdout, err: TextIO = sys.st
     summary = summarize(args, modes, br, native_out, mismatches, c, timing_rep)
     checks = check_run(summary, br.rec, native_out, mismatches, c.residual_pct)
     result = E2EResult(summary=summary, checks=checks)
-    write_report_folder(args, crane, result, br, native_out, c, timing_rep)
+    with writing(args.output):
+        write_report_folder(args, crane, result, br, native_out, c, timing_rep)
     return result
 
 
@@ -632,6 +634,9 @@ def main(argv: Sequence[str] | None = None, out: TextIO = sys.stdout, err: TextI
     args = build_parser().parse_args(argv)
     try:
         res = run(args, out=out, err=err)
+    except OutputError as exc:   # an output that cannot be written (crane_shaper.outputs)
+        print(f"error: {exc}", file=err)
+        return EXIT_UNAVAILABLE
     except ValueError as exc:
         print(f"error: {exc}", file=err)
         return EXIT_USAGE

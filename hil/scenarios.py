@@ -62,6 +62,8 @@ Example::
 
 from __future__ import annotations
 
+import math
+import re
 import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -202,17 +204,63 @@ def _check_keys(section: str, got: dict[str, Any], allowed: set[str]) -> None:
                          f"allowed: {sorted(allowed)}")
 
 
+#: A scenario's name: it names its output folder (``hil-out/NAME``) and plot file, so it is a
+#: name, never a path: letters, digits, ``.``, ``_``, ``-``, starting with a letter or digit,
+#: at most 64 characters (no separator, no ``..``, nothing absolute).
+NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}")
+#: Longest simulated run of a scenario (s); ``duration_s`` above it is refused.
+MAX_DURATION_S = 3600.0
+
+
 def _positive(name: str, value: float) -> float:
-    value = float(value)
-    if not value > 0:
-        raise ValueError(f"scenario {name} must be > 0, got {value}")
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"scenario {name} must be a number, got {value!r}") from None
+    if not value > 0 or not math.isfinite(value):
+        raise ValueError(f"scenario {name} must be a finite number > 0, got {value}")
     return value
+
+
+def check_scenario_name(name: Any) -> str:
+    """``name`` if it is a scenario name (:data:`NAME_PATTERN`), else ValueError.
+
+    Parameters
+    ----------
+    name : Any
+        The ``name`` of a scenario file.
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    ValueError
+        Not a string, empty, or with a character a name cannot have (``/``, ``\\``, ``..``
+        at the start, a space...): a name is never a path.
+
+    Examples
+    --------
+    >>> check_scenario_name("paper-trapezoid")
+    'paper-trapezoid'
+    >>> check_scenario_name("../x")
+    Traceback (most recent call last):
+    ...
+    ValueError: scenario name: '../x' is not a name (letters, digits, '.', '_', '-', starting with a letter or digit, at most 64 characters; it names the output folder, never a path)
+    """
+    if not isinstance(name, str) or not name:
+        raise ValueError("scenario name: missing or not a non-empty string")
+    if not NAME_PATTERN.fullmatch(name):
+        raise ValueError(f"scenario name: {name!r} is not a name (letters, digits, '.', '_', '-', "
+                         "starting with a letter or digit, at most 64 characters; it names the "
+                         "output folder, never a path)")
+    return name
 
 
 def _from_dict(data: dict[str, Any], path: Path | None) -> Scenario:
     _check_keys("top level", data, _TOP)
-    if "name" not in data or not isinstance(data["name"], str) or not data["name"]:
-        raise ValueError("scenario name: missing or not a non-empty string")
+    check_scenario_name(data.get("name"))
     sec = {k: dict(data.get(k, {})) for k in _SECTIONS}
     for k, v in sec.items():
         if not isinstance(data.get(k, {}), dict):
@@ -307,6 +355,8 @@ def _from_dict(data: dict[str, Any], path: Path | None) -> Scenario:
         raise ValueError("scenario [joystick]: 'profile' is required")
 
     duration_s = _positive("duration_s", data.get("duration_s", 8.0))
+    if duration_s > MAX_DURATION_S:
+        raise ValueError(f"scenario duration_s must be at most {MAX_DURATION_S:g} s, got {duration_s:g}")
     return Scenario(name=data["name"], description=str(data.get("description", "")),
                     duration_s=duration_s, seed=int(data.get("seed", 1)), crane=crane,
                     joystick=joystick, radio=radio, firmware=fw, servo=servo, shaper=shaper,
@@ -335,4 +385,8 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     if not p.is_file():
         raise ValueError(f"scenario: no such scenario {name_or_path!r} "
                          f"(known: {', '.join(scenario_names())})")
-    return parse_scenario(p.read_text(), p)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ValueError(f"scenario: cannot read {p}: {exc.strerror or exc}") from None
+    return parse_scenario(text, p)

@@ -43,7 +43,9 @@ from host.design import (DEFAULT_CRANE, DEFAULT_INSENSITIVITY, DEFAULT_LINK_TIME
                          Design, DesignSpec, TableTooLarge, TargetLimits, check_fits,
                          default_limits, design, design_dict, design_from_shaper, design_spec,
                          limits_from_info, pct, summary)
-from host.device import Device, DeviceError, DeviceRejected, NoSuchPort, NotAnswering
+from crane_shaper.outputs import OutputError, check_output_file
+from host import wire
+from host.device import BadDevice, Device, DeviceError, DeviceRejected, NoSuchPort, NotAnswering
 from host.emulated import EmulatorError
 from host.flash import FlashError, NotConfirmed, VerifyFailed, flash_device
 from host.image import ImageError, limits_from_elf, write_image
@@ -65,6 +67,7 @@ class ExitCode(IntEnum):
     NOT_CONFIRMED = 9
     EMULATOR_FAILED = 10
     IMAGE_ERROR = 11
+    BAD_DEVICE = 12
 
 
 #: One line per exit code; docs/cli.md's table is tested against this.
@@ -81,6 +84,7 @@ EXIT_CODE_DOCS: dict[ExitCode, str] = {
     ExitCode.NOT_CONFIRMED: "the device accepted the commit but did not report the new table active in time",
     ExitCode.EMULATOR_FAILED: "--port emulated: the emulated board could not be built or started",
     ExitCode.IMAGE_ERROR: "--elf: the image lacks the table slot symbol, or the output cannot be written",
+    ExitCode.BAD_DEVICE: "the device's INFO reports limits outside wire.json's info_ranges (a bad board): nothing is designed or written",
 }
 
 
@@ -103,9 +107,15 @@ EXIT_CODES: tuple[tuple[type[Exception], ExitCode, Callable[[BaseException], str
     (NoSuchPort, ExitCode.NO_SUCH_PORT, lambda e: f"no such port: {e}"),
     (NotAnswering, ExitCode.NOT_ANSWERING, lambda e: f"device not answering: {e}"),
     (DeviceRejected, ExitCode.DEVICE_REJECTED, lambda e: f"device rejected the request: {e}"),
+    (BadDevice, ExitCode.BAD_DEVICE, str),
     (DeviceError, ExitCode.FAILED, lambda e: f"device: {e}"),
+    (OutputError, ExitCode.IMAGE_ERROR, str),
     (ValueError, ExitCode.BAD_ARGUMENTS, str),
 )
+
+
+#: The accepted --tick-us (us): the tick range a device may report (wire.json info_ranges).
+_TICK_LO, _TICK_HI = wire.INFO_RANGES["tick_us"]
 
 
 def _parse_floats(text: str, name: str) -> list[float]:
@@ -242,10 +252,13 @@ def _check_target_args(args: argparse.Namespace) -> None:
         raise ValueError("--elf needs --output image.bin|image.elf")
     if args.output is not None and args.elf is None:
         raise ValueError("--output needs --elf")
+    if args.output is not None and not args.dry_run:
+        check_output_file(args.output)   # before the design: an unwritable image fails at once
     if args.elf is None and args.port is None and not args.dry_run:
         raise ValueError("give --port PORT, --elf FILE --output FILE, or --dry-run")
-    if args.tick_us is not None and args.tick_us <= 0:
-        raise ValueError(f"--tick-us: must be > 0, got {args.tick_us}")
+    if args.tick_us is not None and not _TICK_LO <= args.tick_us <= _TICK_HI:
+        raise ValueError(f"--tick-us: must be in [{_TICK_LO}, {_TICK_HI}] us (wire.json info_ranges), "
+                         f"got {args.tick_us}")
     if args.timeout_s <= 0:
         raise ValueError(f"--timeout-s: must be > 0, got {args.timeout_s}")
     if args.retries < 1:

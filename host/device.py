@@ -26,7 +26,7 @@ from host import wire
 from host.exchange import (DeviceError, DeviceRejected, Exchange, NotAnswering, ProtocolError,
                            SerialTransport, checked_fields)
 
-__all__ = ["Device", "DeviceError", "DeviceRejected", "NoSuchPort", "NotAnswering", "ProtocolError",
+__all__ = ["BadDevice", "Device", "DeviceError", "DeviceRejected", "NoSuchPort", "NotAnswering", "ProtocolError",
            "TABLE_ACTIVE", "TABLE_STAGING"]
 
 #: READ_TABLE ``which``: the table in force, or the RAM staging buffer.
@@ -36,6 +36,11 @@ TABLE_STAGING = 1
 
 class NoSuchPort(DeviceError):
     """The serial port path does not exist or cannot be opened."""
+
+
+class BadDevice(ProtocolError):
+    """The device's INFO reports limits outside wire.json's ``info_ranges``: a bad board,
+    whose figures nothing is designed for."""
 
 
 #: Longest wait of one read (s): the port's read timeout, the poll interval of the loop.
@@ -148,11 +153,16 @@ class Device:
     def info(self) -> dict[str, Any]:
         """INFO: firmware version, board id, max_taps, ring_ticks, tick_us (us), table_max_bytes,
         chunk_max_bytes. The last answer is kept for sizing table chunks. Raises ProtocolError
-        if the device speaks another protocol version than wire.json's."""
+        if the device speaks another protocol version than wire.json's, BadDevice if a limit is
+        outside wire.json's ``info_ranges`` (``tick_us = 1``, ``max_taps = 0``, ...)."""
         info = self.request("INFO")
         if info["protocol_version"] != wire.SPEC["protocol_version"]:
             raise ProtocolError(f"{self.port}: the device speaks protocol version "
                                 f"{info['protocol_version']}, this host {wire.SPEC['protocol_version']}")
+        bad = wire.info_out_of_range(info)
+        if bad:
+            raise BadDevice(f"{self.port}: a bad board: its INFO reports {', '.join(bad)}, outside "
+                            "the ranges of wire.json info_ranges")
         self._info = info
         return info
 

@@ -68,6 +68,38 @@ DEFAULT_LINK_TIMEOUT_US: int = SPEC["link"]["default_timeout_us"]
 #: The firmware's build defaults (a device reports its own limits in INFO).
 BUILD_MAX_TAPS: int = SPEC["build"]["max_taps"]
 BUILD_RING_TICKS: int = SPEC["build"]["ring_ticks"]
+#: The ranges the host trusts in a device's INFO reply, field -> (min, max) inclusive
+#: (wire.json ``info_ranges``).
+INFO_RANGES: dict[str, tuple[int, int]] = {k: (int(v[0]), int(v[1])) for k, v in SPEC["info_ranges"].items()
+                                           if not k.startswith("_")}
+
+
+def info_out_of_range(info: dict[str, Any]) -> list[str]:
+    """The INFO fields outside :data:`INFO_RANGES`, each as ``"name value (min..max)"``.
+
+    Parameters
+    ----------
+    info : dict
+        A decoded INFO reply (``tick_us`` in us, ``max_taps``, ``ring_ticks`` in ticks,
+        ``table_max_bytes``, ``chunk_max_bytes`` in bytes).
+
+    Returns
+    -------
+    list of str
+        Empty when every field is in range (a missing field counts as out of range).
+
+    Examples
+    --------
+    >>> info_out_of_range({"tick_us": 1, "max_taps": 32, "ring_ticks": 1024,
+    ...                    "table_max_bytes": 156, "chunk_max_bytes": 64})
+    ['tick_us 1 (100..1000000)']
+    """
+    bad = []
+    for name, (lo, hi) in INFO_RANGES.items():
+        value = info.get(name)
+        if not isinstance(value, int) or not lo <= value <= hi:
+            bad.append(f"{name} {value} ({lo}..{hi})")
+    return bad
 
 
 @dataclass(frozen=True)

@@ -32,14 +32,23 @@ EXIT_BAD_INPUT = 2
 EXIT_INFEASIBLE = 3
 EXIT_DESIGN_FAILED = 4
 
-def _wire_tick_us() -> int:
-    """The device's default tick (us), read from wire.json (the one place it is defined)."""
+def _wire_ticks_us() -> tuple[int, int, int]:
+    """The device's default tick and the accepted tick range (us), read from wire.json (the one
+    place they are defined: ``tick.default_period_us``, ``info_ranges.tick_us``)."""
     from crane_shaper.paths import wire_spec_path
     with open(wire_spec_path(), encoding="utf-8") as fh:
-        return int(json.load(fh)["tick"]["default_period_us"])
+        spec = json.load(fh)
+    lo, hi = spec["info_ranges"]["tick_us"]
+    return int(spec["tick"]["default_period_us"]), int(lo), int(hi)
 
 
-_DEFAULT_TICK_US = _wire_tick_us()
+_DEFAULT_TICK_US, _TICK_MIN_US, _TICK_MAX_US = _wire_ticks_us()
+
+
+def _check_tick_us(flag: str, tick_us: int) -> None:
+    if not _TICK_MIN_US <= tick_us <= _TICK_MAX_US:
+        raise ValueError(f"{flag} must be in [{_TICK_MIN_US}, {_TICK_MAX_US}] us (a device's tick, "
+                         f"wire.json info_ranges), got {tick_us}")
 
 KINDS = ("zv", "zvd", "zvdd", "zvdn", "mzv", "ei", "ei2", "ei3", "si", "convolve", "direct")
 
@@ -138,8 +147,8 @@ def _design(args: argparse.Namespace) -> Shaper:
         return convolve(*parts, bands=bands)
     if (args.impulses is None) == (args.tick_us is None):
         raise ValueError("design direct needs exactly one of --impulses N or --tick-us US")
-    if args.tick_us is not None and args.tick_us <= 0:
-        raise ValueError(f"--tick-us must be > 0 us, got {args.tick_us}")
+    if args.tick_us is not None:
+        _check_tick_us("--tick-us", args.tick_us)
     return design_direct(bands, vtol=vtol, n_impulses=args.impulses,
                          sample_time_s=None if args.tick_us is None else args.tick_us * 1e-6,
                          max_taps=args.max_taps, seed=args.seed)
@@ -163,8 +172,7 @@ def _print_shaper(sh: Shaper, out=None) -> None:
 
 
 def _quant_dict(sh: Shaper, tick_us: int, q_bits: int) -> dict:
-    if tick_us <= 0:
-        raise ValueError(f"--quantize-tick-us must be > 0 us, got {tick_us}")
+    _check_tick_us("--quantize-tick-us", tick_us)
     q = quantize(sh, tick_us * 1e-6, q_bits)
     qs = q.as_shaper()
     d = q.to_dict()

@@ -283,7 +283,9 @@ def _upward(lp: "_GridLP", start: int, limit: int) -> tuple[int, int, np.ndarray
             return lo, m, x
         if m >= limit:
             x, _ = lp.minmax(m, np.arange(m + 1))
-            raise _best_grid_error(f"no grid shaper of at most {m} ticks meets V <= {100 * lp.vtol:.3g} %",
+            raise _best_grid_error(f"no grid shaper of at most {m} ticks of {lp.dt:g} s ({m * lp.dt:.4g} s) "
+                                   f"meets V <= {100 * lp.vtol:.3g} % (the search stops at "
+                                   f"min(4 x a ZVDD per band, MAX_GRID_TICKS = {MAX_GRID_TICKS} ticks))",
                                    lp.bands, x, lp.dt)
         lo, m = m, min(2 * m, limit)
 

@@ -106,6 +106,16 @@ def check_spec(spec: dict[str, Any]) -> None:
     for key in ("max_taps", "ring_ticks"):
         if not isinstance(spec["build"][key], int) or spec["build"][key] < 1:
             raise ValueError(f"build.{key} must be a positive integer")
+    rng = spec["info_ranges"]
+    for key in ("tick_us", "max_taps", "ring_ticks", "table_max_bytes", "chunk_max_bytes"):
+        lo, hi = rng[key]
+        if not (isinstance(lo, int) and isinstance(hi, int) and 0 <= lo <= hi):
+            raise ValueError(f"info_ranges.{key} must be [min, max] integers, 0 <= min <= max")
+    for key in ("max_taps", "ring_ticks"):
+        if not rng[key][0] <= spec["build"][key] <= rng[key][1]:
+            raise ValueError(f"build.{key} is outside info_ranges.{key}")
+    if not rng["tick_us"][0] <= spec["tick"]["default_period_us"] <= rng["tick_us"][1]:
+        raise ValueError("tick.default_period_us is outside info_ranges.tick_us")
     ring = spec["build"]["ring_ticks"]
     if ring & (ring - 1):
         raise ValueError("build.ring_ticks must be a power of two")
@@ -183,6 +193,8 @@ def generate_header(spec: dict[str, Any], spec_name: str = "wire.json") -> str:
         f"#define WIRE_PROTOCOL_VERSION {spec['protocol_version']}u",
         f"#define WIRE_TICK_DEFAULT_PERIOD_US {spec['tick']['default_period_us']}u",
         f"#define WIRE_LINK_DEFAULT_TIMEOUT_US {spec['link']['default_timeout_us']}u",
+        f"#define WIRE_TICK_MIN_US {spec['info_ranges']['tick_us'][0]}u /* info_ranges.tick_us */",
+        f"#define WIRE_TICK_MAX_US {spec['info_ranges']['tick_us'][1]}u",
         "",
         "/* Build defaults (CMake passes CRANE_MAX_TAPS / CRANE_RING_TICKS, read from the same spec). */",
         f"#define WIRE_BUILD_DEFAULT_MAX_TAPS {spec['build']['max_taps']}u",
@@ -303,6 +315,14 @@ def generate_markdown(spec: dict[str, Any]) -> str:
         spec["build"]["_doc"],
         "",
         f"max_taps {spec['build']['max_taps']}, ring_ticks {spec['build']['ring_ticks']}.",
+        "",
+        "## INFO ranges",
+        "",
+        spec["info_ranges"]["_doc"],
+        "",
+        "| field | min | max |",
+        "| --- | --- | --- |",
+        *(f"| {k} | {v[0]} | {v[1]} |" for k, v in spec["info_ranges"].items() if not k.startswith("_")),
         "",
         "## Taps table",
         "",

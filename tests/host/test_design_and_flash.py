@@ -298,14 +298,25 @@ def test_device_rejects_a_table_for_another_tick(board):
 
 
 def test_infeasible_spec_exits_3_with_best_v(board):
-    """0.002 % residual vibration: no table with Q15 gains gets there (one LSB is 0.003 %)."""
+    """Three taps cannot hold both modes of docs/cli.md's example below 5 %: exit 3 with the best V."""
     before = snapshot(board.port)
-    code, _, err = run_cli("--modes", "2.0", "--insensitivity", "0.02", "--vtol", "0.00002",
+    code, _, err = run_cli("--modes", "1.17,3.75", "--insensitivity", "0.4", "--max-taps", "3",
                            "--port", board.port)
     assert code == ExitCode.INFEASIBLE, err
     m = re.search(r"best worst-case V ([0-9.e+-]+)%", err)
-    assert m and float(m.group(1)) / 100 > 0.00002
-    assert "spec infeasible" in err and "Q15" in err
+    assert m and float(m.group(1)) / 100 > 0.05
+    assert "spec infeasible" in err
+    assert snapshot(board.port) == before
+
+
+def test_vtol_below_the_accepted_range_exits_2(board):
+    """0.002 % residual vibration is below shapers.core.VTOL_MIN (0.1 %): refused at once, exit 2,
+    the device untouched (it used to be searched for, and at 1e-300 the search never ended)."""
+    before = snapshot(board.port)
+    code, _, err = run_cli("--modes", "2.0", "--insensitivity", "0.02", "--vtol", "0.00002",
+                           "--port", board.port)
+    assert code == ExitCode.BAD_ARGUMENTS, err
+    assert "vtol" in err and "0.001" in err
     assert snapshot(board.port) == before
 
 

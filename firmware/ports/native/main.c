@@ -153,7 +153,7 @@ int main(int argc, char **argv)
             api_mode = parse_long(a, v, 1, 2);
             i++;
         } else if (strcmp(a, "--tick-us") == 0) {
-            tick_us = parse_long(a, v, 100, 1000000);
+            tick_us = parse_long(a, v, WIRE_TICK_MIN_US, WIRE_TICK_MAX_US);
             i++;
         } else if (strcmp(a, "--ticks") == 0) {
             max_ticks = parse_long(a, v, 0, 0x7FFFFFFF);
