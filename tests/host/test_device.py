@@ -329,3 +329,41 @@ def test_another_protocol_version_is_refused(responder):
     with Device(r.path) as dev:
         with pytest.raises(ProtocolError, match="protocol version"):
             dev.info()
+
+
+@pytest.mark.parametrize("field, value", [
+    ("tick_us", 1), ("tick_us", 0xFFFFFFFF), ("max_taps", 0), ("max_taps", 65535), ("ring_ticks", 0),
+    ("ring_ticks", 65535), ("table_max_bytes", 0), ("chunk_max_bytes", 0)])
+def test_info_outside_wire_json_ranges_is_a_bad_board(responder, field, value):
+    """Issue 13: a board reporting tick_us = 1 made the design run for minutes; INFO is trusted
+    only within wire.json info_ranges, and a bad board is one line naming the field."""
+    from host.device import BadDevice
+
+    lo, hi = wire.INFO_RANGES[field]
+    assert not lo <= value <= hi                       # the case is really outside the range
+    r = responder(lambda f, n: [reply_ok(f, **dict(INFO, **{field: value}))])
+    with Device(r.path) as dev:
+        with pytest.raises(BadDevice, match=rf"a bad board: its INFO reports {field} {value} \({lo}\.\.{hi}\)"):
+            dev.info()
+
+
+def test_info_at_the_ends_of_the_ranges_is_accepted(responder):
+    for end in (0, 1):
+        info = dict(INFO, **{k: v[end] for k, v in wire.INFO_RANGES.items()})
+        r = responder(lambda f, n, info=info: [reply_ok(f, **info)])
+        with Device(r.path) as dev:
+            assert dev.info()["tick_us"] == wire.INFO_RANGES["tick_us"][end]
+
+
+def test_design_and_flash_refuses_a_bad_board_with_exit_12(responder):
+    import io
+
+    from host.design_and_flash import ExitCode, main
+
+    r = responder(lambda f, n: [reply_ok(f, **dict(INFO, tick_us=1))])
+    err = io.StringIO()
+    code = main(["--modes", "1.10,2.82", "--port", r.path], out=io.StringIO(), err=err)
+    assert code == ExitCode.BAD_DEVICE == 12
+    lines = err.getvalue().strip().splitlines()
+    assert len(lines) == 1 and "a bad board" in lines[0] and "tick_us 1" in lines[0]
+    assert [wire.COMMAND_NAMES[f.cmd] for f in r.requests] == ["INFO"]   # nothing written
