@@ -277,6 +277,12 @@ def _hex(text: str) -> int:
         raise argparse.ArgumentTypeError(f"{text!r} is not a hex number") from None
 
 
+#: Most --repeat of a profile (the repeated profile is built in memory), and the longest
+#: --duration (s, a day); beyond (or inf, NaN): exit 2.
+MAX_REPEAT = 10_000
+MAX_DURATION_S = 24 * 3600.0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry (see the module docstring)."""
     ap = argparse.ArgumentParser(prog="python -m host.joystick",
@@ -305,8 +311,12 @@ def main(argv: list[str] | None = None) -> int:
     if not 1.0 <= args.rate_hz <= 1000.0:
         print(f"joystick: --rate-hz {args.rate_hz} outside 1..1000", file=sys.stderr)
         return 2
-    if args.repeat < 1:
-        print(f"joystick: --repeat {args.repeat} must be >= 1", file=sys.stderr)
+    if not 1 <= args.repeat <= MAX_REPEAT:
+        print(f"joystick: --repeat {args.repeat} must be in 1..{MAX_REPEAT}", file=sys.stderr)
+        return 2
+    if args.duration is not None and not 0.0 < args.duration <= MAX_DURATION_S:
+        print(f"joystick: --duration must be in (0, {MAX_DURATION_S:g}] s, got {args.duration}",
+              file=sys.stderr)
         return 2
     reader = None
     values: Iterable[int]

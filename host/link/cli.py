@@ -50,6 +50,10 @@ def build_channel(args: argparse.Namespace) -> Channel:
                    cca_busy=args.cca_busy)
 
 
+#: Longest --duration (s): a year; longer (or inf, NaN) is refused (inf overflowed the wait).
+MAX_DURATION_S = 365 * 24 * 3600.0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry: run the emulator until killed or --duration s."""
     ap = argparse.ArgumentParser(prog=_PROG, description=_DESCRIPTION)
@@ -75,6 +79,10 @@ def main(argv: list[str] | None = None) -> int:
     add_flag(ap, "json", help="at the end print one JSON object on stdout (endpoints, modules, "
                              "counters); the start-up lines go to stderr")
     args = ap.parse_args(argv)
+    if args.duration is not None and not 0.0 < args.duration <= MAX_DURATION_S:
+        print(f"link_emulator: --duration must be in (0, {MAX_DURATION_S:g}] s, got {args.duration}",
+              file=sys.stderr)
+        return 2
     try:
         channel = build_channel(args)
         baud_of(args.bd)

@@ -20,7 +20,8 @@ ROOT = Path(__file__).resolve().parents[2]
 
 #: command module -> the module holding its main (as tests/docs/test_cli_exit_codes.py)
 MAINS = {"shapers": "shapers.cli", "plant": "plant.cli", "hil": "hil.cli",
-         "hil.e2e_run": "hil.e2e_run", "host.design_and_flash": "host.design_and_flash"}
+         "hil.e2e_run": "hil.e2e_run", "host.design_and_flash": "host.design_and_flash",
+         "host.link_emulator": "host.link.cli", "host.joystick": "host.joystick"}
 
 BIG_CRANE = ("[link1]\nlength_m = 1e300\ncable = true\n[link2]\nlength_m = 1\ncom_m = 0.5\n"
              "mass_kg = 1\ninertia_kgm2 = 0.1\n")
@@ -79,6 +80,11 @@ CASES = [
     ("host.design_and_flash", "--tick-us 4294967296 --dry-run", 2, "--tick-us"),
     ("host.design_and_flash", "--vtol 1e-300 --dry-run", 2, "vtol"),
     ("host.design_and_flash", "--modes 1e308 --dry-run", 2, "freq"),
+    ("host.link_emulator", "--duration inf", 2, "--duration"),
+    ("host.link_emulator", "--duration nan", 2, "--duration"),
+    ("host.joystick", "--port TMP/tty --repeat 1000000000", 2, "--repeat"),
+    ("host.joystick", "--port TMP/tty --duration nan", 2, "--duration"),
+    ("host.joystick", "--port TMP/tty --duration inf", 2, "--duration"),
     # scenario names are names, never paths
     ("hil", "run TMP/sc-dotdot.toml", 2, "scenario name"),
     ("hil", "run TMP/sc-abs.toml", 2, "scenario name"),
@@ -109,7 +115,8 @@ def test_bad_input_exits_with_its_documented_code(tmp_path, monkeypatch, module,
     got, err = _run(module, args)
     assert got == code, err
     assert "Traceback" not in err
-    errors = [line for line in err.splitlines() if line.startswith(("error", "infeasible"))]
+    errors = [line for line in err.splitlines()
+              if line.startswith(("error", "infeasible", "link_emulator:", "joystick:"))]
     assert len(errors) == 1 and word in errors[0], err
     assert not list(Path("/").glob("abs")) and not (tmp_path.parent / "x").exists()
 
