@@ -328,8 +328,11 @@ def check_args(args: argparse.Namespace) -> None:
     """Reject out-of-range arguments of ``python -m hil.e2e_run`` (ValueError names the flag)."""
     if not 0.0 <= args.loss < 1.0:
         raise ValueError(f"--loss: a probability in [0, 1), got {args.loss}")
-    if args.full_speed_mps <= 0:
-        raise ValueError(f"--full-speed-mps: must be > 0 m/s, got {args.full_speed_mps}")
+    from plant.description import RANGES   # the crane file's range of the same number
+
+    lo, hi = RANGES["full_speed_mps"]
+    if not lo <= args.full_speed_mps <= hi:
+        raise ValueError(f"--full-speed-mps: must be in [{lo:g}, {hi:g}] m/s, got {args.full_speed_mps}")
 
 
 def design_phase(args: argparse.Namespace) -> tuple[Any, Any, DesignSpec]:

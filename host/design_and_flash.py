@@ -114,6 +114,11 @@ EXIT_CODES: tuple[tuple[type[Exception], ExitCode, Callable[[BaseException], str
 )
 
 
+#: Bounds of the waits (s) and tries: a silent device ends the command within
+#: retries x timeout (at most 100 x 60 s), never an infinite (or NaN) wait.
+MAX_TIMEOUT_S = 60.0
+MAX_RETRIES = 100
+MAX_CONFIRM_TIMEOUT_S = 600.0
 #: The accepted --tick-us (us): the tick range a device may report (wire.json info_ranges).
 _TICK_LO, _TICK_HI = wire.INFO_RANGES["tick_us"]
 
@@ -259,10 +264,13 @@ def _check_target_args(args: argparse.Namespace) -> None:
     if args.tick_us is not None and not _TICK_LO <= args.tick_us <= _TICK_HI:
         raise ValueError(f"--tick-us: must be in [{_TICK_LO}, {_TICK_HI}] us (wire.json info_ranges), "
                          f"got {args.tick_us}")
-    if args.timeout_s <= 0:
-        raise ValueError(f"--timeout-s: must be > 0, got {args.timeout_s}")
-    if args.retries < 1:
-        raise ValueError(f"--retries: must be >= 1, got {args.retries}")
+    if not 0 < args.timeout_s <= MAX_TIMEOUT_S:
+        raise ValueError(f"--timeout-s: must be in (0, {MAX_TIMEOUT_S:g}] s, got {args.timeout_s}")
+    if not 1 <= args.retries <= MAX_RETRIES:
+        raise ValueError(f"--retries: must be in 1..{MAX_RETRIES}, got {args.retries}")
+    if not 0 < args.confirm_timeout_s <= MAX_CONFIRM_TIMEOUT_S:
+        raise ValueError(f"--confirm-timeout-s: must be in (0, {MAX_CONFIRM_TIMEOUT_S:g}] s, "
+                         f"got {args.confirm_timeout_s}")
 
 
 def run(args: argparse.Namespace, out: TextIO = sys.stdout, err: TextIO = sys.stderr) -> ExitCode:

@@ -17,6 +17,7 @@ Example::
 """
 from __future__ import annotations
 
+import math
 import os
 from typing import Any, Callable
 
@@ -72,8 +73,8 @@ class Device:
                  max_chunk_bytes: int | None = None) -> None:
         if max_chunk_bytes is not None and max_chunk_bytes < 1:
             raise ValueError(f"max_chunk_bytes must be >= 1, got {max_chunk_bytes}")
-        if timeout_s <= 0:
-            raise ValueError(f"timeout_s must be > 0 s, got {timeout_s}")
+        if not (math.isfinite(timeout_s) and timeout_s > 0):
+            raise ValueError(f"timeout_s must be a finite time > 0 s, got {timeout_s}")
         if retries < 1:
             raise ValueError(f"retries must be >= 1, got {retries}")
         self.port = port

@@ -20,6 +20,11 @@ from crane_shaper.outputs import check_output_dir, check_output_file, writing
 
 __all__ = ["main"]
 
+#: Longest simulated time (s) and most output samples of ``plant simulate`` (t_end / dt):
+#: beyond, the arrays would not fit in memory (``--t-end 1e12`` asked for 437 TiB).
+MAX_T_END_S = 3600.0
+MAX_SAMPLES = 1e7
+
 
 def _load_model(args):
     """A Crane (two-link description) or a general MultibodySystem ([[body]] tables), from
@@ -97,6 +102,13 @@ def _cmd_simulate(args) -> int:
     for opt, val in (("--t-end", args.t_end), ("--dt", args.dt)):
         if not val > 0:
             raise ValueError(f"{opt} must be positive, got {val}")
+    if not args.t_end <= MAX_T_END_S:
+        raise ValueError(f"--t-end must be at most {MAX_T_END_S:g} s, got {args.t_end}")
+    if args.t_end / args.dt > MAX_SAMPLES:
+        raise ValueError(f"--t-end / --dt is {args.t_end / args.dt:.3g} output samples, more than "
+                         f"{MAX_SAMPLES:g}: use a larger --dt")
+    if args.theta0 and not all(-180.0 <= th <= 180.0 for th in args.theta0):
+        raise ValueError(f"--theta0 must be angles in [-180, 180] deg, got {args.theta0}")
     if args.servo_tau is not None and args.servo_tau < 0:
         raise ValueError(f"--servo-tau must not be negative, got {args.servo_tau}")
     if args.output:
@@ -110,7 +122,11 @@ def _cmd_simulate(args) -> int:
     theta0 = tuple(args.theta0) if args.theta0 else (0.0, 0.0)
     if not isinstance(model, Crane) and any(theta0):
         raise ValueError("--theta0 needs a two-link crane description")
-    res = sim.simulate_profile(prof, args.t_end, args.dt, theta0_deg=theta0 if isinstance(model, Crane) else None)
+    try:
+        res = sim.simulate_profile(prof, args.t_end, args.dt,
+                                   theta0_deg=theta0 if isinstance(model, Crane) else None)
+    except RuntimeError as exc:   # a blow-up of the integration: the input made it
+        raise ValueError(f"simulate: {exc} (--theta0, --baumgarte, --dt or the crane)") from None
     keys = ["t", "x", "v"] + sorted(k for k in res if k.startswith("theta"))
 
     def write_csv(fh) -> None:
