@@ -210,6 +210,8 @@ def _check_keys(section: str, got: dict[str, Any], allowed: set[str]) -> None:
 NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}")
 #: Longest simulated run of a scenario (s); ``duration_s`` above it is refused.
 MAX_DURATION_S = 3600.0
+#: Accepted ``[crane] mode_scale`` (the true crane's modes over the nominal one's).
+MODE_SCALE_RANGE = (0.01, 100.0)
 
 
 def _positive(name: str, value: float) -> float:
@@ -219,6 +221,16 @@ def _positive(name: str, value: float) -> float:
         raise ValueError(f"scenario {name} must be a number, got {value!r}") from None
     if not value > 0 or not math.isfinite(value):
         raise ValueError(f"scenario {name} must be a finite number > 0, got {value}")
+    return value
+
+
+def _nonneg(name: str, value: float) -> float:
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"scenario {name} must be a number, got {value!r}") from None
+    if not (value >= 0 and math.isfinite(value)):
+        raise ValueError(f"scenario {name} must be a finite number >= 0, got {value}")
     return value
 
 
@@ -285,6 +297,9 @@ def _from_dict(data: dict[str, Any], path: Path | None) -> Scenario:
                          f"got {preset_name!r}")
     crane = CraneSpec(preset=preset_name, file=crane_file,
                       mode_scale=_positive("crane.mode_scale", c.get("mode_scale", 1.0)))
+    if not MODE_SCALE_RANGE[0] <= crane.mode_scale <= MODE_SCALE_RANGE[1]:
+        raise ValueError(f"scenario crane.mode_scale must be in [{MODE_SCALE_RANGE[0]:g}, "
+                         f"{MODE_SCALE_RANGE[1]:g}], got {crane.mode_scale:g}")
 
     _check_keys("radio", sec["radio"], {"transport", "api_mode", "loss", "outages_s", "ack"})
     r = sec["radio"]
@@ -317,8 +332,8 @@ def _from_dict(data: dict[str, Any], path: Path | None) -> Scenario:
         qualify_ms = 1e3 * float(f["qualify_s"])
     else:
         qualify_ms = float(f.get("qualify_ms", 200.0))
-    if not qualify_ms >= 0:
-        raise ValueError(f"scenario firmware.qualify_ms must be >= 0, got {qualify_ms:g}")
+    if not (qualify_ms >= 0 and math.isfinite(qualify_ms)):
+        raise ValueError(f"scenario firmware.qualify_ms must be finite and >= 0, got {qualify_ms:g}")
     fw = FirmwareSpec(qualify_ms, _positive("firmware.link_timeout_s", f.get("link_timeout_s", LINK_TIMEOUT_S)),
                       int(f.get("deadband_q15", 0)))
     if not 0 <= fw.deadband_q15 <= 32767:
@@ -346,8 +361,9 @@ def _from_dict(data: dict[str, Any], path: Path | None) -> Scenario:
     _check_keys("targets", sec["targets"], {"residual_pct_max", "travel_m_max", "normal_stop"})
     t = sec["targets"]
     targets = Targets(
-        residual_pct_max=None if "residual_pct_max" not in t else float(t["residual_pct_max"]),
-        travel_m_max=None if "travel_m_max" not in t else float(t["travel_m_max"]),
+        residual_pct_max=None if "residual_pct_max" not in t else _positive("targets.residual_pct_max",
+                                                                            t["residual_pct_max"]),
+        travel_m_max=None if "travel_m_max" not in t else _nonneg("targets.travel_m_max", t["travel_m_max"]),
         normal_stop=bool(t.get("normal_stop", False)))
 
     joystick = sec["joystick"] if "joystick" in data else {"profile": "trapezoid"}
@@ -369,7 +385,10 @@ def parse_scenario(text: str, path: Path | None = None) -> Scenario:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"scenario {path or '<text>'}: not valid TOML: {exc}") from exc
-    return _from_dict(data, path)
+    try:
+        return _from_dict(data, path)
+    except (TypeError, OverflowError) as exc:   # a value of the wrong kind (a list for a number...)
+        raise ValueError(f"scenario {path or '<text>'}: a value of the wrong type or size: {exc}") from None
 
 
 def scenario_names() -> list[str]:

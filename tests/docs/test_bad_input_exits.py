@@ -36,7 +36,10 @@ def _files(tmp: Path) -> dict[str, str]:
                                  '"bands": [{"low_hz": 0.9, "high_hz": 1.1, "damping": 0}]}',
                                  encoding="utf-8")
     for name, line in (("dotdot", 'name = "../x"'), ("abs", 'name = "/abs/path"'),
-                       ("space", 'name = "a b"'), ("inf", 'name = "ok"\nduration_s = inf')):
+                       ("space", 'name = "a b"'), ("inf", 'name = "ok"\nduration_s = inf'),
+                       ("qinf", 'name = "ok"\n[firmware]\nqualify_ms = inf'),
+                       ("scale", 'name = "ok"\n[crane]\nmode_scale = 1e300'),
+                       ("list", 'name = "ok"\n[radio]\noutages_s = [1]')):
         (tmp / f"sc-{name}.toml").write_text(line + "\n", encoding="utf-8")
     (tmp / "dir").mkdir()
     return {"TMP": str(tmp)}
@@ -100,6 +103,9 @@ CASES = [
     ("hil", "run TMP/sc-abs.toml", 2, "scenario name"),
     ("hil", "run TMP/sc-space.toml", 2, "scenario name"),
     ("hil", "run TMP/sc-inf.toml", 2, "duration_s"),
+    ("hil", "run TMP/sc-qinf.toml", 2, "qualify_ms"),
+    ("hil", "run TMP/sc-scale.toml", 2, "mode_scale"),
+    ("hil", "run TMP/sc-list.toml", 2, "wrong type"),
 ]
 
 

@@ -88,6 +88,9 @@ BAD_FILES = {
     "link1.length_m must be positive, got -1":
         "[link1]\nlength_m = -1\ncable = true\n[link2]\nlength_m = 1\ncom_m = 0.5\nmass_kg = 1\n"
         "inertia_kgm2 = 0.1\n",
+    "link1.length_m must be in [0.001, 1000], got 1e+300":
+        "[link1]\nlength_m = 1e300\ncable = true\n[link2]\nlength_m = 1\ncom_m = 0.5\nmass_kg = 1\n"
+        "inertia_kgm2 = 0.1\n",
 }
 
 
