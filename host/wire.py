@@ -92,7 +92,7 @@ def info_out_of_range(info: dict[str, Any]) -> list[str]:
     --------
     >>> info_out_of_range({"tick_us": 1, "max_taps": 32, "ring_ticks": 1024,
     ...                    "table_max_bytes": 156, "chunk_max_bytes": 64})
-    ['tick_us 1 (100..1000000)']
+    ['tick_us 1 (100..500000)']
     """
     bad = []
     for name, (lo, hi) in INFO_RANGES.items():
