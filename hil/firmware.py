@@ -199,6 +199,7 @@ class Firmware:
         if api_mode not in (1, 2):
             raise ValueError(f"api_mode must be 1 or 2, got {api_mode}")
         self.lib.fw_device_set_api_mode(self._dev, api_mode)
+        self._api_mode = api_mode
 
     # ---- ticks and input -------------------------------------------------------------------
     def tick(self) -> int:
@@ -216,7 +217,8 @@ class Firmware:
         """Run ticks in C. ``inputs``: per tick a sample posted before the tick (``NO_SAMPLE``:
         none), or an int n to run n ticks with no new samples.
 
-        Returns the int16 outputs array, or (outputs, states, accepted_inputs) with ``with_states``.
+        Returns the int16 outputs array, or (outputs, states, inputs) with ``with_states`` (the
+        device's ``input`` per tick: after watchdog, deadband, STOP and enable, before the gate).
         """
         if isinstance(inputs, (int, np.integer)):
             n = int(inputs)
@@ -235,6 +237,19 @@ class Firmware:
         self.lib.fw_native_run(self._dev, None if inp is None else inp.ctypes.data, out.ctypes.data,
                                st.ctypes.data, acc.ctypes.data, n)
         return (out, st, acc) if with_states else out
+
+    def radio_sample(self, seq: int, value_q15: int, flags: int | None = None, *, rx64: bool = False) -> None:
+        """One joystick sample as it comes off the radio: a version 2 payload (``flags`` a mask of
+        ``wire.JOY_FLAGS``, default ENABLE) in an RX16 (or RX64) API frame of this device's
+        API mode, fed to the radio parser."""
+        from host import xbee
+
+        payload = wire.encode_joystick(seq, value_q15, flags)
+        if rx64:
+            frame = xbee.Rx64(src64=0x0013A20040000001, rssi=0x28, options=0, data=payload)
+        else:
+            frame = xbee.Rx16(src16=0x0001, rssi=0x28, options=0, data=payload)
+        self.radio_bytes(xbee.encode_frame(frame.to_bytes(), api_mode=self._api_mode))
 
     def radio_bytes(self, data: bytes) -> None:
         """Bytes arriving on the radio UART (XBee API frames)."""
@@ -264,7 +279,7 @@ class Firmware:
 
     @property
     def input(self) -> int:
-        """Accepted input of the last tick (after watchdog and deadband), Q15."""
+        """Input of the last tick (after watchdog, deadband, STOP and enable; before the gate), Q15."""
         return int(self.lib.fw_device_input(self._dev))
 
     @property
@@ -294,7 +309,7 @@ class Firmware:
 
     @property
     def pending(self) -> int:
-        """1 while a committed table waits for an idle tick."""
+        """1 while a committed table waits for a tick with no part due (at rest or a held speed)."""
         return int(self.lib.fw_device_pending(self._dev))
 
     @property
@@ -393,33 +408,38 @@ class _InProcessTransport:
 
 
 def accepted_input(raw_q15: Iterable[int], qualify_ticks: int) -> np.ndarray:
-    """Reference qualification in Python: zero every nonzero run shorter than ``qualify_ticks``.
+    """Reference gate in Python: the accepted input ``a`` of the firmware's net.
 
-    ``raw_q15`` is the per-tick input after watchdog and deadband. A run still going at the end
-    of the array is kept (its fate is not decided yet, and it is not read before it is).
+    ``raw_q15`` is the per-tick input after watchdog, deadband, STOP and enable (the ``input`` the
+    device reports). ``a[n] = raw[n]`` from the tick at which the nonzero run containing ``n`` has
+    lasted ``qualify_ticks`` ticks (its ``qualify_ticks``-th tick; at once for 0 or 1), else 0: a
+    run shorter than that is never accepted, and a zero is passed at once (stops never wait).
+    Not modelled: a table with NO_DRIVE (a = 0) and the hold-off after an immediate stop.
+
+    >>> accepted_input([0, 5, 5, 0, 7, 7, 7, 0, 9], 3).tolist()
+    [0, 0, 0, 0, 0, 0, 7, 0, 0]
     """
     u = np.array(list(raw_q15), dtype=np.int64)
-    out = u.copy()
-    n = u.size
-    i = 0
-    while i < n:
-        if u[i] == 0:
-            i += 1
-            continue
-        j = i
-        while j < n and u[j] != 0:
-            j += 1
-        if j < n and (j - i) < qualify_ticks:
-            out[i:j] = 0
-        i = j
+    out = np.zeros_like(u)
+    run = 0
+    q = int(qualify_ticks)
+    for k in range(u.size):
+        run = run + 1 if u[k] != 0 else 0
+        if run and run >= q:
+            out[k] = u[k]
     return out
 
 
 def reference_output(accepted_q15: Sequence[int] | np.ndarray, delays_ticks: Sequence[int],
-                     gains_q15: Sequence[int], qualify_ticks: int) -> np.ndarray:
-    """Reference convolution: y[n] = round_half_up(sum_i g_i * u[n - Q - d_i] / 32768), u = 0 before 0.
+                     gains_q15: Sequence[int]) -> np.ndarray:
+    """Reference convolution: y[n] = round_half_up(sum_i g_i * a[n - d_i] / 32768), a = 0 before 0,
+    saturated to -32767..32767 (the firmware scatters the changes of ``a`` forward instead; with
+    one table the two are equal, docs/firmware.md).
 
     Computed with exact Python integers (floor division), independent of the C code.
+
+    >>> reference_output([0, 100, 100, 100], [0, 2], [16384, 16384]).tolist()
+    [0, 50, 50, 100]
     """
     u = [int(v) for v in accepted_q15]
     n = len(u)
@@ -427,8 +447,8 @@ def reference_output(accepted_q15: Sequence[int] | np.ndarray, delays_ticks: Seq
     for k in range(n):
         acc = 0
         for d, g in zip(delays_ticks, gains_q15):
-            idx = k - qualify_ticks - int(d)
+            idx = k - int(d)
             if idx >= 0:
                 acc += int(g) * u[idx]
-        y[k] = (acc + 16384) // 32768
+        y[k] = min(32767, max(-32767, (acc + 16384) // 32768))
     return y

@@ -58,7 +58,7 @@ DEFAULT_LINK_TIMEOUT_MS = wire.DEFAULT_LINK_TIMEOUT_US / 1000.0
 
 
 class TableTooLarge(Exception):
-    """The table does not fit the target: taps, bytes, or delay plus qualify time vs. its ring
+    """The table does not fit the target: taps, bytes, or the last delay vs. its ring
     (or a firmware image's slot)."""
 
 
@@ -811,8 +811,8 @@ def check_fits(d: Design, limits: TargetLimits) -> None:
     ----------
     d : Design
     limits : TargetLimits
-        Taps, bytes and the input ring (ticks): the last delay plus the qualify time must
-        stay below the ring.
+        Taps, bytes and the future-output ring (ticks): the last delay must stay below the
+        ring (the qualify time needs no ring space).
 
     Raises
     ------
@@ -830,10 +830,10 @@ def check_fits(d: Design, limits: TargetLimits) -> None:
     if d.table_size() > limits.table_max_bytes:
         raise TableTooLarge(f"table too large for the device: {d.table_size()} "
                             f"bytes, the {limits.source} holds {limits.table_max_bytes}")
-    if d.last_delay_ticks + d.qualify_ticks >= limits.ring_ticks:
+    if d.last_delay_ticks >= limits.ring_ticks:
         raise TableTooLarge(
-            f"table too large for the device: last delay {d.last_delay_ticks} + qualify "
-            f"{d.qualify_ticks} ticks must stay below its ring of {limits.ring_ticks} ticks "
+            f"table too large for the device: last delay {d.last_delay_ticks} ticks must stay "
+            f"below its future-output ring of {limits.ring_ticks} ticks "
             f"({limits.ring_ticks * limits.tick_us / 1e6:g} s)")
 
 

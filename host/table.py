@@ -11,11 +11,13 @@ Validation order (first failing check wins):
   4. num_taps 0 or above max_taps                    -> TOO_MANY_TAPS
   5. length != header + 4 * num_taps + 4             -> BAD_LENGTH
   6. CRC-32                                          -> BAD_CRC
-  7. flags != 0                                      -> BAD_FLAGS
+  7. a flag bit outside table.flags                  -> BAD_FLAGS
   8. sample_period_us != device tick                 -> BAD_PERIOD
   9. delays not 0, strictly increasing               -> BAD_DELAYS
- 10. last delay + qualify_ticks >= ring_ticks        -> DELAY_TOO_LONG
+ 10. last delay >= ring_ticks                        -> DELAY_TOO_LONG
  11. gains do not sum to exactly 32768               -> BAD_GAIN_SUM
+ 12. link timeout above link.max_timeout_us, or not
+     below a nonzero qualify_ticks                   -> BAD_LINK_TIMEOUT
 
 Example::
 
@@ -46,6 +48,7 @@ LAYOUT_VERSION: int = _T["layout_version"]
 DEFAULT_MAX_TAPS: int = wire.BUILD_MAX_TAPS
 DEFAULT_RING_TICKS: int = wire.BUILD_RING_TICKS
 _ERR = wire.ERRORS
+_KNOWN_FLAGS = sum(wire.TABLE_FLAGS.values())
 
 
 class TableError(wire.WireError):
@@ -107,8 +110,10 @@ def encode_table(delays_or_quantized: Any, *args: Any, gains_q15: Sequence[int] 
       ``shapers.QuantizedShaper`` (its ``delays_ticks``, ``gains_q`` with q_bits 15, ``sample_time_s``).
 
     Defaults: ``sample_period_us`` from the quantized shaper or wire.json's default tick (us);
-    ``qualify_ticks`` = the shaper's duration (last delay, in ticks); ``link_timeout_ticks`` =
-    wire.json's default link timeout in ticks (rounded, at least 1);
+    ``link_timeout_ticks`` = wire.json's default link timeout in ticks (rounded, at least 1);
+    ``qualify_ticks`` = the shaper's duration (last delay, in ticks), but at least the link timeout
+    + 1 (validation needs timeout < qualify: one frame held for the timeout is no planned move),
+    and 0 for a one-tap table of delay 0;
     ``deadband_q15`` 0; ``sequence`` 1. Only field ranges are checked here (ValueError naming the
     parameter); use :func:`validate_table` for the device's checks, so bad tables can be built for tests.
 
@@ -146,10 +151,12 @@ def encode_table(delays_or_quantized: Any, *args: Any, gains_q15: Sequence[int] 
         raise ValueError(f"delays_ticks has {len(delays)} entries, gains_q15 has {len(gains)}")
     if not 1 <= len(delays) <= 0xFFFF:
         raise ValueError(f"delays_ticks must have 1..65535 taps, got {len(delays)}")
-    if qualify_ticks is None:
-        qualify_ticks = max(delays)
     if link_timeout_ticks is None:
         link_timeout_ticks = max(1, int(round(wire.DEFAULT_LINK_TIMEOUT_US / int(sample_period_us))))
+    if qualify_ticks is None:
+        qualify_ticks = max(delays)
+        if qualify_ticks > 0:
+            qualify_ticks = max(qualify_ticks, int(link_timeout_ticks) + 1)
     for name, v, hi in (("sample_period_us", sample_period_us, 0xFFFFFFFF), ("qualify_ticks", qualify_ticks, 0xFFFF),
                         ("deadband_q15", deadband_q15, 0xFFFF), ("link_timeout_ticks", link_timeout_ticks, 0xFFFF),
                         ("sequence", sequence, 0xFFFFFFFF), ("flags", flags, 0xFFFF)):
@@ -196,7 +203,7 @@ def validate_table(data: bytes, tick_us: int, *, max_taps: int = DEFAULT_MAX_TAP
     (crc,) = struct.unpack_from("<I", data, len(data) - CRC_SIZE)
     if crc != wire.crc32(data[:-CRC_SIZE]):
         return _ERR["BAD_CRC"]
-    if h["flags"] != 0:
+    if h["flags"] & ~_KNOWN_FLAGS:
         return _ERR["BAD_FLAGS"]
     if h["sample_period_us"] != tick_us:
         return _ERR["BAD_PERIOD"]
@@ -204,10 +211,13 @@ def validate_table(data: bytes, tick_us: int, *, max_taps: int = DEFAULT_MAX_TAP
     delays = [d for d, _ in taps]
     if delays[0] != 0 or any(b <= a for a, b in zip(delays, delays[1:])):
         return _ERR["BAD_DELAYS"]
-    if delays[-1] + h["qualify_ticks"] >= ring_ticks:
+    if delays[-1] >= ring_ticks:
         return _ERR["DELAY_TOO_LONG"]
     if sum(g for _, g in taps) != GAIN_ONE_Q15:
         return _ERR["BAD_GAIN_SUM"]
+    q, timeout = h["qualify_ticks"], h["link_timeout_ticks"]
+    if timeout * tick_us > wire.MAX_LINK_TIMEOUT_US or (q > 0 and timeout >= q):
+        return _ERR["BAD_LINK_TIMEOUT"]
     return _ERR["OK"]
 
 

@@ -30,7 +30,8 @@ __all__ = [
     "SPEC", "SPEC_PATH", "ERRORS", "ERROR_NAMES", "STATES", "STATE_NAMES", "BOARDS", "BOARD_NAMES",
     "COMMANDS", "COMMAND_NAMES", "ASYNC", "SYNC", "MAX_LEN", "MIN_LEN", "REPLY_BIT", "ASYNC_BIT",
     "FRAME_HEADER_SIZE", "FRAME_OVERHEAD", "COUNTERS", "COUNTER_NAMES", "BoardFacts", "BOARD_FACTS",
-    "DEFAULT_TICK_US", "DEFAULT_LINK_TIMEOUT_US", "BUILD_MAX_TAPS", "BUILD_RING_TICKS",
+    "DEFAULT_TICK_US", "DEFAULT_LINK_TIMEOUT_US", "MAX_LINK_TIMEOUT_US", "TABLE_FLAGS", "JOY_FLAGS",
+    "BUILD_MAX_TAPS", "BUILD_RING_TICKS", "JoystickSample", "decode_joystick_sample",
     "Frame", "FrameParser", "WireError", "crc16", "crc32", "error_name", "field_size",
     "pack_fields", "unpack_fields", "encode_frame", "decode_frame", "encode_request",
     "encode_reply", "decode_request", "decode_reply", "encode_joystick", "decode_joystick",
@@ -65,6 +66,12 @@ COUNTER_NAMES: tuple[str, ...] = tuple(sorted(COUNTERS, key=COUNTERS.__getitem__
 #: The default device tick (us) and the default link timeout of a table (us).
 DEFAULT_TICK_US: int = SPEC["tick"]["default_period_us"]
 DEFAULT_LINK_TIMEOUT_US: int = SPEC["link"]["default_timeout_us"]
+#: The longest link timeout table validation accepts (us): BAD_LINK_TIMEOUT above it.
+MAX_LINK_TIMEOUT_US: int = SPEC["link"]["max_timeout_us"]
+#: Table flag name -> bit mask (header field ``flags``): STOP_IMMEDIATE, NO_DRIVE.
+TABLE_FLAGS: dict[str, int] = {f["name"]: 1 << f["bit"] for f in SPEC["table"]["flags"]}
+#: Joystick payload flag name -> bit mask: ENABLE (dead-man held), STOP (stop button).
+JOY_FLAGS: dict[str, int] = {f["name"]: 1 << f["bit"] for f in SPEC["radio"]["joystick_flags"]}
 #: The firmware's build defaults (a device reports its own limits in INFO).
 BUILD_MAX_TAPS: int = SPEC["build"]["max_taps"]
 BUILD_RING_TICKS: int = SPEC["build"]["ring_ticks"]
@@ -116,6 +123,7 @@ _TRAILER_FIELDS: list[dict[str, Any]] = _FRAME["trailer"]
 _RADIO = SPEC["radio"]
 _JOY_FIELDS = _RADIO["joystick_payload"]
 _JOY_CHECK = tuple(_RADIO.get("joystick_check_bytes", [1, _RADIO["joystick_payload_size"] - 1]))
+_JOY_KNOWN = sum(JOY_FLAGS.values())
 
 
 class WireError(ValueError):
@@ -409,29 +417,77 @@ def _joy_check(body: bytes) -> int:
     return c
 
 
-def encode_joystick(seq: int, value_q15: int) -> bytes:
-    """The radio joystick payload (RF data of an XBee frame): magic, seq (wraps at 2**16), value, check.
+def encode_joystick(seq: int, value_q15: int, flags: int | None = None) -> bytes:
+    """The radio joystick payload (RF data of an XBee frame), version 2: magic, version, seq (wraps
+    at 2**16), flags, axes (1), value, check.
 
-    ``value_q15`` is the Q15 fraction of full speed, -32767..32767.
+    ``value_q15`` is the Q15 fraction of full speed, -32767..32767; ``flags`` a mask of
+    :data:`JOY_FLAGS` (default ``ENABLE``: the dead-man switch held, no STOP). A sample without
+    ENABLE, or with STOP, stops the crane.
+
+    >>> p = encode_joystick(5, -1200, JOY_FLAGS["ENABLE"] | JOY_FLAGS["STOP"])
+    >>> decode_joystick_sample(p).flags == JOY_FLAGS["ENABLE"] | JOY_FLAGS["STOP"]
+    True
     """
     if not -32767 <= int(value_q15) <= 32767:
         raise ValueError(f"value_q15 {value_q15} outside -32767..32767")
-    vals = {"magic": _RADIO["joystick_magic"], "seq": int(seq) & 0xFFFF, "value": int(value_q15), "check": 0}
+    fl = JOY_FLAGS["ENABLE"] if flags is None else int(flags)
+    if fl & ~_JOY_KNOWN:
+        raise ValueError(f"joystick flags {fl:#04x} outside the known bits {_JOY_KNOWN:#04x}")
+    vals = {"magic": _RADIO["joystick_magic"], "version": _RADIO["joystick_version"], "seq": int(seq) & 0xFFFF,
+            "flags": fl, "axes": _RADIO["joystick_axes"], "value": int(value_q15), "check": 0}
     body = bytearray(pack_fields(_JOY_FIELDS, vals))
     body[-1] = _joy_check(bytes(body))
     return bytes(body)
 
 
-def decode_joystick(data: bytes) -> tuple[int, int]:
-    """(seq, value_q15) of a joystick payload; raises WireError for a bad size, magic, check or value."""
+@dataclass(frozen=True)
+class JoystickSample:
+    """A decoded joystick payload: sequence number, value (Q15 of full speed), flags (JOY_FLAGS)."""
+
+    seq: int
+    value_q15: int
+    flags: int
+
+    @property
+    def enabled(self) -> bool:
+        """The enable (dead-man) bit is set."""
+        return bool(self.flags & JOY_FLAGS["ENABLE"])
+
+    @property
+    def stop(self) -> bool:
+        """The STOP bit is set."""
+        return bool(self.flags & JOY_FLAGS["STOP"])
+
+
+def decode_joystick_sample(data: bytes) -> JoystickSample:
+    """Decode a version 2 joystick payload as the firmware does; WireError for a bad size, magic,
+    version (a version 1 payload included), check, unknown flag bit, axes count or value.
+
+    >>> decode_joystick_sample(encode_joystick(7, 100)).enabled
+    True
+    """
     data = bytes(data)
     if len(data) != _RADIO["joystick_payload_size"]:
         raise WireError(f"joystick payload is {len(data)} bytes, expected {_RADIO['joystick_payload_size']}")
     f = unpack_fields(_JOY_FIELDS, data)
     if f["magic"] != _RADIO["joystick_magic"]:
         raise WireError(f"joystick magic {f['magic']:#04x} != {_RADIO['joystick_magic']:#04x}")
+    if f["version"] != _RADIO["joystick_version"]:
+        raise WireError(f"joystick payload version {f['version']} != {_RADIO['joystick_version']}")
     if f["check"] != _joy_check(data):
         raise WireError(f"joystick check {f['check']:#04x} != computed {_joy_check(data):#04x}")
+    if f["flags"] & ~_JOY_KNOWN:
+        raise WireError(f"joystick flags {f['flags']:#04x} has unknown bits")
+    if f["axes"] != _RADIO["joystick_axes"]:
+        raise WireError(f"joystick axes {f['axes']} != {_RADIO['joystick_axes']}")
     if f["value"] == -32768:
         raise WireError("joystick value -32768 outside -32767..32767")
-    return f["seq"], f["value"]
+    return JoystickSample(f["seq"], f["value"], f["flags"])
+
+
+def decode_joystick(data: bytes) -> tuple[int, int]:
+    """(seq, value_q15) of a joystick payload (see :func:`decode_joystick_sample` for the flags);
+    raises WireError for a payload the firmware drops."""
+    smp = decode_joystick_sample(data)
+    return smp.seq, smp.value_q15

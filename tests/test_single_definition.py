@@ -45,6 +45,9 @@ FLOAT_EXEMPT_DIRS = ("shapers", "plant", "bench", "tools")
 EXCEPTIONS: dict[tuple[str, int | float], str] = {
     ("hil/firmware.py", 5000): "max_idle_ticks = 5000: a count of ticks to wait for idle, not the 5000 us tick",
     ("host/joystick.py", 0.005): "time.sleep(0.005): the sender's TX-status polling interval, not the device tick",
+    ("firmware/ports/native/main.c", 1000000): "microseconds per second (clock and --tick-us bound), not "
+                                               "link.max_timeout_us",
+    ("firmware/tools/gen_wire.py", 1000000): "microseconds per second (cycles per tick), not link.max_timeout_us",
 }
 
 

@@ -154,6 +154,18 @@ static inline int load_via_protocol(tdev_t *t, const uint8_t *tab, uint32_t len)
     return r < 1 ? -1 : rep[0];
 }
 
+/* Load a one-tap table (gain 1.0, qualify 0: output = input) and let it come into force: the
+ * built-in default table of an erased board does not drive (NO_DRIVE). */
+static inline void load_one_tap(tdev_t *t)
+{
+    uint8_t b[64];
+    const uint16_t d[1] = {0}, g[1] = {32768};
+    uint32_t len = make_table(b, 1, d, g, 0, 0, 20, 1);
+    assert_int_equal(load_via_protocol(t, b, len), 0);
+    fw_device_tick(&t->dev);
+    assert_int_equal(fw_device_pending(&t->dev), 0);
+}
+
 /* XBee frame (API mode 1 or 2) around frame data; returns its length. */
 static inline uint32_t make_xbee(uint8_t *out, const uint8_t *data, uint32_t n, int mode)
 {
@@ -180,8 +192,9 @@ static inline uint32_t make_xbee(uint8_t *out, const uint8_t *data, uint32_t n, 
     return o;
 }
 
-/* RX16 (or RX64 when rx64) frame data carrying a joystick payload; returns its length. */
-static inline uint32_t make_rx(uint8_t *d, int rx64, uint16_t seq, int16_t value)
+/* RX16 (or RX64 when rx64) frame data carrying a version 2 joystick payload with the given
+ * flags (written out by hand: magic, version, seq, flags, axes, value, check); returns its length. */
+static inline uint32_t make_rx_flags(uint8_t *d, int rx64, uint16_t seq, int16_t value, uint8_t flags)
 {
     uint32_t o = 0;
     d[o++] = rx64 ? 0x80 : 0x81;
@@ -191,11 +204,47 @@ static inline uint32_t make_rx(uint8_t *d, int rx64, uint16_t seq, int16_t value
     d[o++] = 0x28; /* rssi */
     d[o++] = 0x00; /* options */
     uint8_t *p = d + o;
-    p[0] = WIRE_JOY_MAGIC;
+    p[0] = 0x4A;
+    p[1] = 2;
+    put16(p + 2, seq);
+    p[4] = flags;
+    p[5] = 1;
+    put16(p + 6, (uint16_t)value);
+    p[8] = (uint8_t)(p[1] ^ p[2] ^ p[3] ^ p[4] ^ p[5] ^ p[6] ^ p[7]);
+    return o + 9;
+}
+
+#define JOY_ENABLE 0x01u
+#define JOY_STOP 0x02u
+
+/* The same with ENABLE set (a normal sample). */
+static inline uint32_t make_rx(uint8_t *d, int rx64, uint16_t seq, int16_t value)
+{
+    return make_rx_flags(d, rx64, seq, value, JOY_ENABLE);
+}
+
+/* A version 1 payload (magic, seq, value, check: no version byte, no enable bit). */
+static inline uint32_t make_rx_v1(uint8_t *d, uint16_t seq, int16_t value)
+{
+    uint32_t o = 0;
+    d[o++] = 0x81;
+    d[o++] = 0x10;
+    d[o++] = 0x11;
+    d[o++] = 0x28;
+    d[o++] = 0x00;
+    uint8_t *p = d + o;
+    p[0] = 0x4A;
     put16(p + 1, seq);
     put16(p + 3, (uint16_t)value);
     p[5] = (uint8_t)(p[1] ^ p[2] ^ p[3] ^ p[4]);
     return o + 6;
+}
+
+/* Set a table image's flags field and reseal it. */
+static inline void set_table_flags(uint8_t *buf, uint32_t len, uint16_t flags)
+{
+    put16(buf + 18, flags);
+    put32(buf + len - 4, ref_crc32(buf, len - 4));
 }
 
 static inline void feed_radio(tdev_t *t, const uint8_t *d, uint32_t n)

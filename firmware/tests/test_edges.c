@@ -316,11 +316,12 @@ static void telemetry_arguments(void **st)
 }
 
 /* The bench input clamps INT16_MIN to -32767 (the Q15 range is symmetric); every other value
- * passes unchanged (the default table is one tap of gain 1: output = input). */
+ * passes unchanged (through a one-tap table of gain 1: output = input). */
 static void bench_input_clamp(void **st)
 {
     (void)st;
     tdev_new(&T);
+    load_one_tap(&T);
     const int16_t in[] = {INT16_MIN, -32767, -1, 0, 1, 32767};
     const int16_t want[] = {-32767, -32767, -1, 0, 1, 32767};
     for (unsigned i = 0; i < sizeof in / sizeof in[0]; i++) {
@@ -436,19 +437,20 @@ static void status_reports_every_field(void **st)
     const uint16_t delays[2] = {0, 4};
     const uint16_t gains[2] = {16384, 16384};
     uint8_t tab[64], rep[260];
-    uint32_t len = make_table(tab, 2, delays, gains, 2, 0, 10, 9);
+    uint32_t len = make_table(tab, 2, delays, gains, 11, 0, 10, 9); /* timeout 10 < qualify 11 */
     assert_int_equal(load_via_protocol(&T, tab, len), WIRE_ERR_OK);
     while (fw_device_pending(&T.dev)) {
         tick_after(&T, 1000);
     }
     tick_after(&T, 1126); /* one overrun */
-    for (int k = 0; k < 2; k++) { /* two spurious runs: 1 tick < qualify 2 */
+    for (int k = 0; k < 2; k++) { /* two spurious runs: 1 tick < qualify 11 */
         fw_device_joystick(&T.dev, 500);
         tick_after(&T, 1000);
         fw_device_joystick(&T.dev, 0);
         tick_after(&T, 1000);
     }
-    for (int k = 0; k < 3; k++) { /* three link losses: no sample for 12 > 10 ticks */
+    for (int k = 0; k < 3; k++) { /* three link losses: no sample for 12 > 10 ticks; each
+                                    * sample held for the timeout is a spurious run too */
         fw_device_joystick(&T.dev, 300);
         for (int i = 0; i < 12; i++) {
             tick_after(&T, 1000);
@@ -475,18 +477,18 @@ static void status_reports_every_field(void **st)
         tick_after(&T, 1000);
     }
     fw_device_joystick(&T.dev, 1000);
-    assert_int_equal(tick_after(&T, 1000), 1234); /* both taps still read 1234 */
+    assert_int_equal(tick_after(&T, 1000), 1117); /* the change passes at once: 1234 - 234 / 2 */
     uint8_t pl[WIRE_SERIAL_MAX_PAYLOAD];
     assert_int_equal(transact(&T, 0x33, 4, pl, 0, rep), 1); /* last error: unknown command */
-    len = make_table(tab, 2, delays, gains, 2, 0, 10, 10);
-    assert_int_equal(load_via_protocol(&T, tab, len), WIRE_ERR_OK); /* pending: the net is busy */
+    len = make_table(tab, 2, delays, gains, 11, 0, 10, 10);
+    assert_int_equal(load_via_protocol(&T, tab, len), WIRE_ERR_OK); /* pending: a part is due */
 
     assert_int_equal(transact(&T, WIRE_CMD_STATUS, 5, NULL, 0, rep), WIRE_STATUS_REP_SIZE);
     assert_int_equal(rep[WIRE_STATUS_REP_OFF_STATUS], WIRE_ERR_OK);
     assert_int_equal(rep[WIRE_STATUS_REP_OFF_STATE], WIRE_STATE_SHAPE);
     assert_int_equal(rd32(rep + WIRE_STATUS_REP_OFF_TICK), fw_device_ticks(&T.dev));
     assert_int_equal(rd32(rep + WIRE_STATUS_REP_OFF_OVERRUNS), 1);
-    assert_int_equal(rd32(rep + WIRE_STATUS_REP_OFF_SPURIOUS), 2);
+    assert_int_equal(rd32(rep + WIRE_STATUS_REP_OFF_SPURIOUS), 5);
     assert_int_equal(rd32(rep + WIRE_STATUS_REP_OFF_LINK_LOSSES), 3);
     assert_int_equal(rd32(rep + WIRE_STATUS_REP_OFF_SERIAL_DROPPED), 4);
     assert_int_equal(rd32(rep + WIRE_STATUS_REP_OFF_RADIO_DROPPED), 5);
@@ -497,13 +499,13 @@ static void status_reports_every_field(void **st)
     assert_int_equal(rd32(rep + WIRE_STATUS_REP_OFF_ACTIVE_SEQUENCE), 9);
     assert_int_equal(rep[WIRE_STATUS_REP_OFF_PENDING], 1);
     assert_int_equal(rd16(rep + WIRE_STATUS_REP_OFF_INPUT), 1000);
-    assert_int_equal(rd16(rep + WIRE_STATUS_REP_OFF_OUTPUT), 1234);
+    assert_int_equal(rd16(rep + WIRE_STATUS_REP_OFF_OUTPUT), 1117);
     /* and the read-outs say the same */
     assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_OVERRUNS), 1);
     assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_TELEMETRY_DROPPED), 7);
     assert_int_equal(fw_device_last_error(&T.dev), WIRE_ERR_UNKNOWN_COMMAND);
     assert_int_equal(fw_device_state(&T.dev), WIRE_STATE_SHAPE);
-    assert_int_equal(fw_device_output(&T.dev), 1234);
+    assert_int_equal(fw_device_output(&T.dev), 1117);
     /* RESET_COUNTERS starts every one of them (each nonzero here) from zero */
     assert_int_equal(transact(&T, WIRE_CMD_RESET_COUNTERS, 6, NULL, 0, rep), 1);
     for (unsigned c = 0; c < FW_COUNTER_COUNT; c++) {
@@ -710,7 +712,7 @@ static void one_tap_table_survives_reboot(void **st)
     const uint16_t delays[1] = {0};
     const uint16_t gains[1] = {32768};
     uint8_t tab[64];
-    uint32_t len = make_table(tab, 1, delays, gains, 1, 0, 30, 21);
+    uint32_t len = make_table(tab, 1, delays, gains, 31, 0, 30, 21);
     assert_int_equal(load_via_protocol(&T, tab, len), WIRE_ERR_OK);
     tdev_boot(&T);
     assert_int_equal(fw_device_last_error(&T.dev), WIRE_ERR_OK);
@@ -719,12 +721,13 @@ static void one_tap_table_survives_reboot(void **st)
 }
 
 /* The built-in table (no valid flash) is exactly: one tap of gain 1.0 at delay 0, qualify 0,
- * deadband 0, link timeout = 100 ms rounded to ticks (at most 65535), sequence 0, a valid CRC:
+ * deadband 0, link timeout = 100 ms rounded to ticks (at most 65535 and at most 1 s), flags
+ * NO_DRIVE, sequence 0, a valid CRC:
  * compared byte for byte with an image built independently, for several tick periods. */
 static void default_table_image(void **st)
 {
     (void)st;
-    const uint32_t ticks_us[] = {5000, 1000, 3000, 6000, 7000, 40000, 1, 250000};
+    const uint32_t ticks_us[] = {5000, 1000, 3000, 6000, 7000, 40000, 1, 250000, 1500000};
     for (unsigned c = 0; c < sizeof ticks_us / sizeof ticks_us[0]; c++) {
         uint32_t tick = ticks_us[c];
         memset(&T, 0, sizeof T);
@@ -734,11 +737,15 @@ static void default_table_image(void **st)
         assert_int_equal(fw_device_last_error(&T.dev), WIRE_ERR_BAD_MAGIC);
         double want = 100000.0 / (double)tick + 0.5;
         uint32_t timeout = want >= 65535.0 ? 65535u : want < 1.0 ? 1u : (uint32_t)want; /* 1..65535 ticks */
+        if ((double)timeout * (double)tick > 1e6) {
+            timeout = 1000000u / tick; /* never above 1 s: 0 ticks on a tick above 1 s */
+        }
         const uint16_t delays[1] = {0};
         const uint16_t gains[1] = {32768};
         uint8_t ref[64], rep[260];
         uint32_t len = make_table(ref, 1, delays, gains, 0, 0, (uint16_t)timeout, 0);
         put32(ref + 8, tick);
+        put16(ref + 18, 2); /* NO_DRIVE */
         reseal(ref, len);
         uint8_t rq[4] = {0, 0, 0, 255};
         int n = transact(&T, WIRE_CMD_READ_TABLE, 1, rq, 4, rep);
@@ -854,7 +861,8 @@ static void init_without_port(void **st)
     assert_int_equal(transact(&T, WIRE_CMD_INFO, 1, NULL, 0, rep), WIRE_INFO_REP_SIZE);
     assert_int_equal(rd32(rep + WIRE_INFO_REP_OFF_TICK_US), WIRE_TICK_DEFAULT_PERIOD_US);
     fw_device_joystick(&T.dev, 777);
-    assert_int_equal(fw_device_tick(&T.dev), 777);
+    assert_int_equal(fw_device_tick(&T.dev), 0); /* the built-in table does not drive */
+    assert_int_equal(fw_device_input(&T.dev), 777);
     assert_int_equal(fw_device_active_slot(&T.dev), 0xFF);
     /* no flash: a COMMIT keeps the table in RAM, and it comes into force */
     fw_device_joystick(&T.dev, 0);
@@ -1059,9 +1067,9 @@ static void largest_table_output_exact(void **st)
     const uint16_t d2[2] = {0, 1};
     const uint16_t g2[2] = {16384, 16384};
     for (uint32_t round = 0; round < 2; round++) {
-        uint32_t len = make_table(tab, 2, d2, g2, 0, 0, 20000, 10 + 2 * round); /* a small one first */
+        uint32_t len = make_table(tab, 2, d2, g2, 0, 0, 200, 10 + 2 * round); /* a small one first */
         load_and_swap(&T, tab, len);
-        len = make_table(tab, CRANE_MAX_TAPS, delays, gains, 0, 0, 20000, 11 + 2 * round);
+        len = make_table(tab, CRANE_MAX_TAPS, delays, gains, 0, 0, 200, 11 + 2 * round);
         load_and_swap(&T, tab, len);
         for (int k = 0; k < 3 * CRANE_MAX_TAPS + 5; k++) {
             fw_device_joystick(&T.dev, 30000);

@@ -30,7 +30,8 @@ static void info_and_status(void **st)
     uint8_t v[2] = {0x10, 0x27}; /* 10000 */
     n = transact(&T, WIRE_CMD_JOYSTICK, 10, v, 2, rep);
     assert_int_equal(rep[0], 0);
-    assert_int_equal(fw_device_tick(&T.dev), 10000);
+    assert_int_equal(fw_device_tick(&T.dev), 0); /* the built-in table does not drive */
+    assert_int_equal(fw_device_input(&T.dev), 10000);
 }
 
 static void bad_frames_dropped_and_counted(void **st)

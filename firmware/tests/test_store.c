@@ -1,4 +1,4 @@
-/* test_store.c - the A/B table store: boot choice, commit, swap only when idle, power cuts. */
+/* test_store.c - the A/B table store: boot choice, commit, swap once no part is due, power cuts. */
 #include "fw_test_util.h"
 
 static tdev_t T;
@@ -6,7 +6,7 @@ static tdev_t T;
 static uint32_t table_a(uint8_t *b, uint32_t seq)
 {
     uint16_t d[3] = {0, 10, 20}, g[3] = {8192, 16384, 8192};
-    return make_table(b, 3, d, g, 20, 0, 20, seq);
+    return make_table(b, 3, d, g, 20, 0, 19, seq);
 }
 
 static uint32_t table_b(uint8_t *b, uint32_t seq)
@@ -21,9 +21,19 @@ static void boot_defaults_on_erased_flash(void **st)
     tdev_new(&T);
     assert_int_equal(fw_device_active_slot(&T.dev), 0xFF);
     assert_int_equal(fw_device_active_sequence(&T.dev), 0);
-    /* default: one tap of 1.0, qualify 0 -> output follows input at once */
-    fw_device_joystick(&T.dev, 1234);
-    assert_int_equal(fw_device_tick(&T.dev), 1234);
+    /* default: NO_DRIVE - no designed table, no motion (and so no unshaped step on a link
+     * loss): the bench input and the radio input are both ignored. */
+    uint8_t d[40], x[100];
+    for (int k = 0; k < 50; k++) {
+        fw_device_joystick(&T.dev, 30000);
+        assert_int_equal(fw_device_tick(&T.dev), 0);
+        assert_int_equal(fw_device_input(&T.dev), 30000); /* the input is read; the gate refuses it */
+        feed_radio(&T, x, make_xbee(x, d, make_rx(d, 0, (uint16_t)k, 30000), 2));
+        assert_int_equal(fw_device_tick(&T.dev), 0);
+        assert_int_equal(fw_device_state(&T.dev), WIRE_STATE_QUALIFY);
+    }
+    assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_SAMPLES), 50);
+    assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_SPURIOUS), 0);
 }
 
 static void boot_picks_newest_valid_slot(void **st)
@@ -59,7 +69,8 @@ static void commit_goes_to_idle_slot_and_swaps_when_idle(void **st)
     assert_int_equal(fw_device_pending(&T.dev), 0);
     assert_int_equal(fw_device_active_slot(&T.dev), 0);
     assert_memory_equal(T.flash, a, la);
-    /* Start a move, then commit B: it must wait until the net is idle. */
+    /* Start a move, then commit B in its ramp: B comes into force at the first tick with no
+     * part of A due (the ramp delivered, the speed held), not only at rest. */
     for (int k = 0; k < 30; k++) {
         fw_device_joystick(&T.dev, 8000);
         fw_device_tick(&T.dev);
@@ -72,26 +83,33 @@ static void commit_goes_to_idle_slot_and_swaps_when_idle(void **st)
     put32(req + 2, ref_crc32(b, lb - 4)); /* the table's own CRC names it */
     assert_true(transact(&T, WIRE_CMD_COMMIT, 9, req, 6, rep) >= 1);
     assert_int_equal(rep[0], WIRE_ERR_BUSY);
-    int k = 0;
+    /* A accepted the run at its 20th tick (k = 19): 2000, 6000 from k = 29, 8000 from k = 39;
+     * its last part is due at k = 39, so B is in force from tick k = 40 on. */
+    int k = 30;
+    int16_t y[200];
     for (; k < 100; k++) {
         fw_device_joystick(&T.dev, 8000);
-        fw_device_tick(&T.dev);
-        assert_int_equal(fw_device_active_sequence(&T.dev), 1);
+        y[k] = fw_device_tick(&T.dev);
+        assert_int_equal(fw_device_active_sequence(&T.dev), k < 40 ? 1 : 2);
+        assert_int_equal(y[k], k < 39 ? 6000 : 8000); /* the swap changes nothing by itself */
     }
-    /* Released at tick r (first zero): A is back in QUALIFY at r + Q + last delay = r + 40,
-     * but B reads further back (Q + last delay = 80 ticks): the swap waits until no accepted
-     * sample is younger than that, at the start of tick r + 81, so no history needs clearing. */
-    for (k = 0; k <= 80; k++) {
+    assert_int_equal(fw_device_active_slot(&T.dev), 1);
+    assert_int_equal(fw_device_pending(&T.dev), 0);
+    /* Released: the stop is shaped by B (taps 0, 4, 9, 15, 40 with gains 1000 .. 22768). */
+    int32_t left = 32768;
+    const uint16_t bd[5] = {0, 4, 9, 15, 40}, bg[5] = {1000, 2000, 3000, 4000, 22768};
+    for (k = 0; k <= 45; k++) {
         fw_device_joystick(&T.dev, 0);
-        fw_device_tick(&T.dev);
-        assert_int_equal(fw_device_active_sequence(&T.dev), 1);
-        assert_int_equal(fw_device_pending(&T.dev), 1);
+        int16_t yk = fw_device_tick(&T.dev);
+        for (int i = 0; i < 5; i++) {
+            if (bd[i] == k) {
+                left -= bg[i];
+            }
+        }
+        assert_int_equal(yk, (8000 * left + 16384) / 32768);
     }
     assert_int_equal(fw_device_output(&T.dev), 0);
     assert_int_equal(fw_device_state(&T.dev), WIRE_STATE_QUALIFY);
-    fw_device_tick(&T.dev);
-    assert_int_equal(fw_device_active_sequence(&T.dev), 2);
-    assert_int_equal(fw_device_active_slot(&T.dev), 1);
     /* An older sequence is refused, the table in force stays. */
     uint32_t lo = table_a(a, 2);
     assert_int_equal(load_via_protocol(&T, a, lo), WIRE_ERR_BAD_SEQUENCE);
@@ -264,7 +282,7 @@ static void commit_while_moving_waits_for_rest(void **st)
         assert_int_equal(fw_device_tx_take(&T.dev, rep, sizeof rep), 0);
     }
     assert_int_equal(g_flash_calls, 0);
-    /* Released at tick r: back in QUALIFY with zero output at r + Q + last delay = r + 40. */
+    /* Released at tick r: back in QUALIFY with zero output at r + last delay = r + 20. */
     int rest_at = -1;
     for (k = 0; k < 60; k++) {
         tick_with(&T, 0);
@@ -276,7 +294,7 @@ static void commit_while_moving_waits_for_rest(void **st)
             break;
         }
     }
-    assert_int_equal(rest_at, 40);
+    assert_int_equal(rest_at, 20);
     assert_int_equal(g_moving_flash_calls, 0);
     /* The COMMIT reply first (slot 1, sequence 2), then the STATUS reply, in order. */
     uint8_t out[200];
@@ -303,9 +321,18 @@ static void commit_gives_up_after_the_idle_wait(void **st)
     memset(&T, 0, sizeof T);
     memset(T.flash, 0xFF, sizeof T.flash);
     tdev_boot_stalling(&T);
+    /* The erased board's default table does not drive: load a one-tap table first (at rest,
+     * so at once), then move and commit A. */
+    uint8_t one[64];
+    const uint16_t d1[1] = {0}, g1[1] = {32768};
+    uint32_t l1 = make_table(one, 1, d1, g1, 0, 0, 20, 1);
+    assert_true(stage_and_commit(&T, one, l1, 2, rep) >= 1 && rep[0] == WIRE_ERR_OK);
+    la = table_a(a, 2);
+    g_flash_calls = 0u;
     for (int k = 0; k < 5; k++) {
         tick_with(&T, -5000);
     }
+    assert_int_equal(fw_device_output(&T.dev), -5000);
     assert_int_equal(stage_and_commit(&T, a, la, 2, rep), -1);
     for (uint32_t k = 0; k < limit; k++) {
         tick_with(&T, -5000);
@@ -323,7 +350,8 @@ static void commit_gives_up_after_the_idle_wait(void **st)
     assert_int_equal(g_flash_calls, 0);
     assert_int_equal(fw_device_last_error(&T.dev), WIRE_ERR_FLASH_ERROR);
     assert_int_equal(fw_device_pending(&T.dev), 0);
-    assert_int_equal(fw_device_active_slot(&T.dev), 0xFF);
+    assert_int_equal(fw_device_active_slot(&T.dev), 0);
+    assert_int_equal(fw_device_active_sequence(&T.dev), 1);
     /* Nothing was queued any more: the same COMMIT again, at rest, goes through. */
     for (int k = 0; k < 30; k++) {
         tick_with(&T, 0);

@@ -78,6 +78,10 @@ def check_spec(spec: dict[str, Any]) -> None:
     _, psize, var = field_layout(rad["joystick_payload"], "radio.joystick_payload")
     if var or psize != rad["joystick_payload_size"]:
         raise ValueError("radio.joystick_payload_size does not match its fields")
+    for where, flags, width in (("table.flags", tab["flags"], 16), ("radio.joystick_flags", rad["joystick_flags"], 8)):
+        bits = [f["bit"] for f in flags]
+        if len(set(bits)) != len(bits) or not all(0 <= b < width for b in bits):
+            raise ValueError(f"{where}: bits must be unique and fit the field")
     ser = spec["serial"]
     codes = [c["code"] for c in ser["commands"]] + [a["code"] for a in ser["async"]]
     if len(set(codes)) != len(codes):
@@ -183,6 +187,7 @@ def generate_header(spec: dict[str, Any], spec_name: str = "wire.json") -> str:
         f"#define WIRE_PROTOCOL_VERSION {spec['protocol_version']}u",
         f"#define WIRE_TICK_DEFAULT_PERIOD_US {spec['tick']['default_period_us']}u",
         f"#define WIRE_LINK_DEFAULT_TIMEOUT_US {spec['link']['default_timeout_us']}u",
+        f"#define WIRE_LINK_MAX_TIMEOUT_US {spec['link']['max_timeout_us']}u",
         "",
         "/* Build defaults (CMake passes CRANE_MAX_TAPS / CRANE_RING_TICKS, read from the same spec). */",
         f"#define WIRE_BUILD_DEFAULT_MAX_TAPS {spec['build']['max_taps']}u",
@@ -198,6 +203,9 @@ def generate_header(spec: dict[str, Any], spec_name: str = "wire.json") -> str:
         "#define WIRE_TABLE_BYTES(num_taps) (WIRE_TABLE_HEADER_SIZE + WIRE_TABLE_TAP_SIZE * (num_taps) + WIRE_TABLE_CRC_SIZE)",
     ]
     L += _fields_c("WIRE_TABLE_HDR", tab["header"], "table.header")
+    L += ["/* Table flags (header field flags): any other bit set is BAD_FLAGS. */"]
+    L += [f"#define WIRE_TABLE_FLAG_{_ident(f['name'])} 0x{1 << f['bit']:04X}u /* {f['doc']} */" for f in tab["flags"]]
+    L += [f"#define WIRE_TABLE_FLAGS_KNOWN 0x{sum(1 << f['bit'] for f in tab['flags']):04X}u"]
     L += _fields_c("WIRE_TAP", tab["tap"], "table.tap")
     fr = frame_layout(spec)
     L += ["", "/* Serial framing: header, PAYLOAD, CRC16 (LE, over the bytes from crc_from to the end of PAYLOAD). */"]
@@ -242,7 +250,11 @@ def generate_header(spec: dict[str, Any], spec_name: str = "wire.json") -> str:
         f"#define WIRE_JOY_PAYLOAD_SIZE {rad['joystick_payload_size']}u",
         f"#define WIRE_JOY_CHECK_FIRST {check[0]}u /* check = XOR of payload[FIRST..END-1] */",
         f"#define WIRE_JOY_CHECK_END {check[1]}u",
+        f"#define WIRE_JOY_VERSION {rad['joystick_version']}u",
+        f"#define WIRE_JOY_AXES {rad['joystick_axes']}u",
     ]
+    L += [f"#define WIRE_JOY_FLAG_{_ident(f['name'])} 0x{1 << f['bit']:02X}u /* {f['doc']} */" for f in rad["joystick_flags"]]
+    L += [f"#define WIRE_JOY_FLAGS_KNOWN 0x{sum(1 << f['bit'] for f in rad['joystick_flags']):02X}u"]
     L += _fields_c("WIRE_JOY", rad["joystick_payload"], "radio.joystick_payload")
     L += ["", "/* States of the Petri net. */"]
     L += [f"#define WIRE_STATE_{_ident(s['name'])} {s['value']}u" for s in spec["states"]]
@@ -317,6 +329,9 @@ def generate_markdown(spec: dict[str, Any]) -> str:
     L += _md_fields(tab["header"], "table.header")
     L += ["### Tap (repeated num_taps times after the header)", ""]
     L += _md_fields(tab["tap"], "table.tap")
+    L += ["Table flags:", "", "| bit | name | meaning |", "| ---: | --- | --- |"]
+    L += [f"| {f['bit']} | `{f['name']}` | {_md_cell(f['doc'])} |" for f in tab["flags"]]
+    L += ["", f"Link timeout: at most {spec['link']['max_timeout_us']} us; {_md_cell(spec['link']['_max_doc'])}", ""]
     L += [f"Then the CRC-32 (u32, {tab['crc_size']} bytes).", "", "## Serial frames", "", ser["_doc"], ""]
     fr = frame_layout(spec)
     L += [
@@ -352,8 +367,12 @@ def generate_markdown(spec: dict[str, Any]) -> str:
         L += _md_fields(a["payload"], a["name"])
     check = rad.get("joystick_check_bytes", [1, rad["joystick_payload_size"] - 1])
     L += ["## Radio joystick payload", "", rad["_doc"], "",
-          f"Magic 0x{rad['joystick_magic']:02X}; check = XOR of payload bytes {check[0]}..{check[1] - 1}.", ""]
+          f"Magic 0x{rad['joystick_magic']:02X}, version {rad['joystick_version']}, {rad['joystick_axes']} axis; "
+          f"{rad['joystick_payload_size']} bytes; check = XOR of payload bytes {check[0]}..{check[1] - 1}.", ""]
     L += _md_fields(rad["joystick_payload"], "radio.joystick_payload")
+    L += ["Flags:", "", "| bit | name | meaning |", "| ---: | --- | --- |"]
+    L += [f"| {f['bit']} | `{f['name']}` | {_md_cell(f['doc'])} |" for f in rad["joystick_flags"]]
+    L += [""]
     for key, title in (("states", "States"), ("counters", "Counters"), ("errors", "Error codes")):
         L += [f"## {title}", ""]
         if key == "counters":

@@ -69,7 +69,7 @@ def test_protocol_radio_and_flash_file(native_exe, tmp_path):
     try:
         info = dev.request("INFO")
         assert info["status"] == 0 and info["board"] == wire.BOARDS["NATIVE"] and info["tick_us"] == 5000
-        t = tb.encode_table([0, 30], [16384, 16384], qualify_ticks=4, link_timeout_ticks=40, sequence=11)
+        t = tb.encode_table([0, 30], [16384, 16384], qualify_ticks=41, link_timeout_ticks=40, sequence=11)
         for off in range(0, len(t), info["chunk_max_bytes"]):
             assert dev.request("WRITE_TABLE", offset=off, data=t[off:off + info["chunk_max_bytes"]])["status"] == 0
         rep = dev.request("COMMIT", length=len(t), crc32=tb.table_crc(t))

@@ -61,15 +61,33 @@ def test_frame_round_trip_and_errors():
 
 
 def test_joystick_payload():
+    """Version 2: magic 0x4A, version 2, seq u16, flags (bit 0 ENABLE, bit 1 STOP), axes 1,
+    value i16, check = XOR of bytes 1..7 (the numbers pinned here, not read from the spec)."""
     p = wire.encode_joystick(0x1234, -2)
-    assert len(p) == wire.SPEC["radio"]["joystick_payload_size"]
-    assert p[0] == 0x4A and p[5] == p[1] ^ p[2] ^ p[3] ^ p[4]
+    assert len(p) == 9 == wire.SPEC["radio"]["joystick_payload_size"]
+    assert p[0] == 0x4A and p[1] == 2 and p[2:4] == b"\x34\x12" and p[4] == 0x01 and p[5] == 1
+    assert p[6:8] == b"\xfe\xff" and p[8] == p[1] ^ p[2] ^ p[3] ^ p[4] ^ p[5] ^ p[6] ^ p[7]
+    assert wire.JOY_FLAGS == {"ENABLE": 1, "STOP": 2}
     assert wire.decode_joystick(p) == (0x1234, -2)
+    s = wire.decode_joystick_sample(wire.encode_joystick(7, 5, flags=wire.JOY_FLAGS["STOP"]))
+    assert (s.seq, s.value_q15, s.enabled, s.stop) == (7, 5, False, True)
     assert wire.decode_joystick(wire.encode_joystick(70000, 1))[0] == 70000 & 0xFFFF
     with pytest.raises(wire.WireError, match="check"):
-        wire.decode_joystick(p[:5] + bytes([p[5] ^ 1]))
+        wire.decode_joystick(p[:8] + bytes([p[8] ^ 1]))
+    v1 = bytes([0x4A, 0x34, 0x12, 0xFE, 0xFF, 0x34 ^ 0x12 ^ 0xFE ^ 0xFF])
+    with pytest.raises(wire.WireError, match="bytes"):
+        wire.decode_joystick(v1)
+    bad = bytearray(p)
+    bad[1] = 1
+    bad[8] = 0
+    for i in range(1, 8):
+        bad[8] ^= bad[i]
+    with pytest.raises(wire.WireError, match="version"):
+        wire.decode_joystick(bytes(bad))
     with pytest.raises(ValueError, match="value_q15"):
         wire.encode_joystick(0, -32768)
+    with pytest.raises(ValueError, match="flags"):
+        wire.encode_joystick(0, 0, flags=4)
 
 
 frames = st.builds(lambda c, s, p: wire.encode_frame(c, s, p), st.sampled_from([1, 2, 3, 4, 5, 6, 7, 0x33]),
@@ -117,9 +135,11 @@ def tables(draw):
     cuts = sorted(draw(st.lists(st.integers(0, 32768), min_size=n - 1, max_size=n - 1)))
     edges = [0] + cuts + [32768]
     gains = [b - a for a, b in zip(edges, edges[1:])]
-    q = draw(st.integers(0, 100))
+    q = draw(st.integers(0, 300))
+    timeout = draw(st.integers(0, min(q - 1, 200) if q > 0 else 200))  # valid: <= 1 s and < q
     return tb.encode_table(delays, gains, qualify_ticks=q, deadband_q15=draw(st.integers(0, 1000)),
-                           link_timeout_ticks=draw(st.integers(1, 100)), sequence=draw(st.integers(0, 2**32 - 1)))
+                           link_timeout_ticks=timeout, sequence=draw(st.integers(0, 2**32 - 1)),
+                           flags=draw(st.sampled_from([0, 1, 2, 3])))
 
 
 @SETTINGS
@@ -147,10 +167,27 @@ def test_validation_codes_by_name():
     assert tb.validate_table(tb.encode_table([0, 10], [1, 2]), 5000) == e["BAD_GAIN_SUM"]
     assert tb.validate_table(tb.encode_table([0, 0], [1, 32767]), 5000) == e["BAD_DELAYS"]
     assert tb.validate_table(tb.encode_table([1], [32768]), 5000) == e["BAD_DELAYS"]
-    assert tb.validate_table(tb.encode_table([0, 1000], [1, 32767], qualify_ticks=24), 5000) == e["DELAY_TOO_LONG"]
-    assert tb.validate_table(tb.encode_table([0, 1000], [1, 32767], qualify_ticks=23), 5000) == e["OK"]
+    assert tb.validate_table(tb.encode_table([0, 1024], [1, 32767], qualify_ticks=0), 5000) == e["DELAY_TOO_LONG"]
+    assert tb.validate_table(tb.encode_table([0, 1023], [1, 32767], qualify_ticks=5000), 5000) == e["OK"]
     assert tb.validate_table(tb.encode_table(list(range(33)), [32768] + [0] * 32), 5000) == e["TOO_MANY_TAPS"]
-    assert tb.validate_table(tb.encode_table([0], [32768], flags=1), 5000) == e["BAD_FLAGS"]
+    for f in (1, 2, 3):
+        assert tb.validate_table(tb.encode_table([0], [32768], flags=f), 5000) == e["OK"]
+    assert tb.validate_table(tb.encode_table([0], [32768], flags=4), 5000) == e["BAD_FLAGS"]
+    # link timeout: <= 1 s (200 ticks of 5 ms, 1000 of 1 ms) and below a nonzero qualify time
+    lt = e["BAD_LINK_TIMEOUT"]
+    assert tb.validate_table(tb.encode_table([0], [32768], qualify_ticks=0, link_timeout_ticks=200), 5000) == 0
+    assert tb.validate_table(tb.encode_table([0], [32768], qualify_ticks=0, link_timeout_ticks=201), 5000) == lt
+    assert tb.validate_table(tb.encode_table([0], [32768], qualify_ticks=0, link_timeout_ticks=65535), 5000) == lt
+    assert tb.validate_table(tb.encode_table([0], [32768], sample_period_us=1000, qualify_ticks=0,
+                                             link_timeout_ticks=1000), 1000) == 0
+    assert tb.validate_table(tb.encode_table([0], [32768], qualify_ticks=40, link_timeout_ticks=40), 5000) == lt
+    assert tb.validate_table(tb.encode_table([0], [32768], qualify_ticks=41, link_timeout_ticks=40), 5000) == 0
+    # encode_table's default qualify time keeps a short shaper valid: at least timeout + 1
+    assert tb.decode_table(tb.encode_table([0, 3], [1, 32767]))["qualify_ticks"] == 21
+    fw = Firmware()
+    for t in (tb.encode_table([0], [32768], qualify_ticks=q, link_timeout_ticks=to) for q, to in
+              ((0, 200), (0, 201), (40, 40), (41, 40), (5, 0))):
+        assert fw.validate(t) == tb.validate_table(t, 5000)
     assert tb.validate_table(ok[:-1], 5000) == e["BAD_LENGTH"]
     assert tb.validate_table(ok[:-1] + bytes([ok[-1] ^ 1]), 5000) == e["BAD_CRC"]
     d = tb.decode_table(ok)
@@ -226,8 +263,10 @@ def test_docstring_examples(fwlib):
 
 def test_telemetry_stream_through_wrapper(fwlib):
     fw = Firmware()
+    fw.load_table(delays_ticks=[0], gains_q15=[32768], qualify_ticks=0)  # the built-in one does not drive
+    t0 = fw.ticks
     assert fw.request("TELEMETRY", enable=1, decimation=2)[1]["status"] == 0
     fw.tick_many([3000] * 10)
-    assert fw.request("STATUS")[1]["tick"] == 10
-    assert [t["tick"] for t in fw.telemetry] == [1, 3, 5, 7, 9]
+    assert fw.request("STATUS")[1]["tick"] == t0 + 10
+    assert [t["tick"] for t in fw.telemetry] == [t0 + 1, t0 + 3, t0 + 5, t0 + 7, t0 + 9]
     assert all(t["input"] == 3000 and t["output"] == 3000 for t in fw.telemetry)

@@ -7,7 +7,7 @@
  *
  * Concurrency on a microcontroller (single core): each field is written by
  * one context only.
- *   - tick ISR:        ring, net state, held input, tick-owned counters,
+ *   - tick ISR:        F ring, gate and net state, held input, tick-owned counters,
  *                      telemetry queue head, active table index (swap).
  *   - radio RX ISR:    xbee parser, radio mailbox, radio counters.
  *   - protocol RX ISR: rx ring head, rx overflow count.
@@ -56,7 +56,7 @@
 
 /* Sentinels. */
 #define FW_SLOT_NONE 0xFFu              /* slot_of: a table in no flash slot (the built-in default) */
-#define FW_TICKS_SATURATED 0xFFFFFFFFu  /* quiet, sample_age: longer ago than a uint32_t counts */
+#define FW_TICKS_SATURATED 0xFFFFFFFFu  /* sample_age: longer ago than a uint32_t counts */
 /* tx_src: the queue whose frame fw_device_tx_take is sending. */
 enum { FW_TX_SRC_NONE = 0, FW_TX_SRC_REPLY = 1, FW_TX_SRC_TELEM = 2 };
 
@@ -66,6 +66,7 @@ typedef struct fw_taps {
     uint16_t qualify_ticks;
     uint16_t deadband_q15;
     uint16_t link_timeout_ticks;
+    uint16_t flags;              /* wire.json table.flags */
     uint16_t max_delay;          /* delay of the last tap (the shaper's duration in ticks) */
     uint32_t sequence;
     uint16_t delay[CRANE_MAX_TAPS];
@@ -96,31 +97,31 @@ struct fw_device {
     uint8_t image[2][FW_TABLE_MAX_BYTES];
     uint16_t image_len[2];
     volatile uint8_t active_idx;
-    volatile uint8_t pending;       /* 1: taps[!active_idx] waits for an idle tick */
+    volatile uint8_t pending;       /* 1: taps[!active_idx] comes into force at the next tick */
     uint8_t slot_of[2];             /* flash slot (0, 1) of each table, FW_SLOT_NONE = built-in */
 
-    /* The net and the delay line (tick). */
-    int16_t ring[CRANE_RING_TICKS];
-    uint32_t tick;                  /* ticks run so far; the write index of the next tick */
+    /* The gate and the future-output ring (tick): docs/firmware.md "The net". */
+    int32_t fut[CRANE_RING_TICKS];  /* F: parts g_k * dx (Q30) scattered to the tick they are due */
+    int64_t y_acc;                  /* Y: sum of the parts delivered so far (Q30); y = round(Y / 2^15) */
+    uint32_t tick;                  /* ticks run so far; the index of the next tick */
     uint16_t run_len;               /* length of the current nonzero input run (saturating) */
-    uint8_t run_accepted;           /* the current run reached qualify_ticks */
-    uint8_t idle;                   /* nothing accepted in flight: a table may be swapped */
-    uint16_t drain_left;            /* ticks until the last tap has passed the last accepted sample */
-    uint32_t quiet;                 /* ticks since the last accepted nonzero sample was written
-                                       (saturating at FW_TICKS_SATURATED) */
-    uint32_t zero_from, zero_to;    /* ticks [from, to) of spurious input still to be zeroed as the
-                                       read side reaches them; empty when equal */
+    uint8_t run_accepted;           /* the current run reached qualify_ticks and was accepted */
     uint8_t state;                  /* wire.json states */
-    int16_t input;                  /* accepted input of the last tick (after watchdog, deadband) */
+    int16_t accepted;               /* accepted input a of the last tick (the gate's output) */
+    uint16_t drain_left;            /* ticks after this one whose F slot may still hold a part */
+    uint16_t discard_left;          /* ticks whose F slot is dropped unread (an immediate stop) */
+    int16_t input;                  /* input of the last tick (after watchdog, deadband, STOP, enable) */
     int16_t output;                 /* shaped command of the last tick */
 
-    /* Input: radio and bench mailboxes, value in the low 16 bits, a post
-     * count in the high 16 bits; one 32-bit store per post. */
+    /* Input: radio and bench mailboxes, value in the low 16 bits, the sample's flags
+     * (wire.json radio.joystick_flags) in bits 16..23, a post count in bits 24..31; one
+     * 32-bit store per post. */
     volatile uint32_t radio_mail;
     volatile uint32_t bench_mail;
-    uint16_t radio_seen;
-    uint16_t bench_seen;
+    uint8_t radio_seen;
+    uint8_t bench_seen;
     int16_t held;                   /* last valid sample */
+    uint8_t held_flags;             /* its flags (a bench sample: ENABLE) */
     uint32_t sample_age;            /* ticks since the last valid sample (saturating at FW_TICKS_SATURATED) */
     uint8_t link_up;
 

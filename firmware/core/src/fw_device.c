@@ -1,50 +1,33 @@
 /*
- * fw_device.c - initialisation, the 5 ms tick (the Petri net and the sparse
+ * fw_device.c - initialisation, the 5 ms tick (the gate and the scattered
  * convolution), input mailboxes, the TX queues and the read-outs.
  *
- * THE NET AND THE CONVOLUTION
+ * THE GATE AND THE FUTURE-OUTPUT RING (docs/firmware.md "The net", proofs there)
  *
- * Every tick n the accepted raw input u[n] (last valid sample, zero after the
- * link timeout, zero inside the deadband) is written into the delay line
- * ring[n mod R]. The convolution reads Q = qualify_ticks later:
+ * Every tick n the input x(n) (last valid sample held, 0 after the link
+ * timeout, 0 inside the deadband, 0 while the sample says STOP or lacks
+ * ENABLE) goes through the gate, whose output is the accepted input a(n):
  *
- *     y[n] = round( sum_i g_i * ring[n - Q - d_i] / 32768 )
+ *     x(n) == 0                       a(n) = 0   (a stop: release, STOP, enable
+ *                                                 lost, link lost: at once)
+ *     x(n) != 0, run of length L      a(n) = x(n) once L >= qualify_ticks (and
+ *                                                 ever after in this run), else 0
  *
- * A run of nonzero input (an activation) is accepted when it has lasted Q
- * ticks. A run that ends (input back to 0) after fewer than Q ticks is
- * spurious: its samples, all younger than Q ticks and so not yet read, are
- * zeroed in the ring one per tick as the read side reaches them (an
- * interval [zero_from, zero_to) remembers them: O(1) per tick), and it is
- * counted. The convolution therefore only ever
- * sees accepted input, delayed by Q: y is exactly the convolution of the
- * accepted input with the taps, whatever the state, and a state change never
- * makes the output jump.
+ * so qualification delays only the start of a move; a run that ends before
+ * it is accepted never changes a (spurious, counted). The change
+ * dx = a(n) - a(n-1), when nonzero, is scattered forward into the ring F with
+ * the taps in force now, exactly (Q30 parts g_k * dx, which sum to dx * 2^15):
  *
- * States (read side, r = n - Q):
- *   SHAPE    ring[r] != 0: accepted input is being read;
- *   DRAIN    ring[r] == 0 but an accepted sample is still under a tap
- *            (fewer than max_delay + 1 ticks since the last nonzero read);
- *   QUALIFY  the whole window ring[r - max_delay .. r] is zero, output 0;
- *            a new activation is being stored and qualified, or none.
- * A new activation during DRAIN is qualified the same way while the drain
- * goes on (the state stays DRAIN until either its accepted samples reach the
- * read side - SHAPE - or the drain ends - QUALIFY); if it is spurious it is
- * zeroed and never shows. After the release at tick n_rel (first zero input
- * after an accepted run) the net is back in QUALIFY at tick
- * n_rel + Q + max_delay exactly.
+ *     F[(n + d_k) mod R] += g_k * dx;  Y += F[n mod R];  F[n mod R] = 0
+ *     y(n) = sat(round(Y / 2^15))
  *
- * Fixed point: input and output Q15 (int16, -32767..32767 = -1..1 of full
- * speed), gains unsigned Q15 (uint16, sum exactly 32768 = 1.0, checked by
- * table validation). Products g_i * x are Q30 in int32 (|g x| <= 2^15 *
- * 32767 < 2^30); they are accumulated in int64. Because the gains are >= 0
- * and sum to 2^15, |acc| <= 2^15 * max|x| < 2^30, and acc / 2^15 is a
- * weighted mean of the window's samples, so it lies within [min x, max x].
- * Rounding: y = floor((acc + 2^14) / 2^15), round to nearest with ties toward
- * +infinity; computed on a biased unsigned value (acc + 2^30 >= 0) so no
- * right shift of a negative number is involved. Rounding a value in
- * [min x, max x] to an integer cannot leave that integer interval, so no
- * saturation is needed; a held input x gives acc = 2^15 x and y = x exactly.
- * Cost: one multiply-accumulate per tap per tick.
+ * With one table Y(n) = sum_k g_k a(n - d_k): y is the convolution of the
+ * accepted input with the taps, and a held a comes out exactly. A tick with
+ * dx == 0 does no tap work; a ramp costs one multiply-add-store per tap.
+ * A pending table comes into force at the first tick with no part due in F
+ * (at rest or at a held speed), so every slot holds parts of one table.
+ * States: SHAPE a != 0; DRAIN a == 0 with parts still due (or dropped by an
+ * immediate stop); QUALIFY nothing accepted, nothing due, output 0.
  */
 #include <string.h>
 
@@ -115,8 +98,6 @@ int fw_device_init(fw_device_t *dev, const fw_port_t *port)
     dev->active_idx = 0u;
     dev->pending = 0u;
     dev->state = WIRE_STATE_QUALIFY;
-    dev->quiet = FW_TICKS_SATURATED;
-    dev->idle = 1u;
     dev->sample_age = FW_TICKS_SATURATED;
     dev->telem_decim = 1u;
     dev->xbee.api_mode = 2u;
@@ -127,10 +108,12 @@ int fw_device_init(fw_device_t *dev, const fw_port_t *port)
 
 /* ---------------- input ---------------- */
 
-static uint32_t mail_word(uint32_t old, int16_t v)
+/* The mailbox word: value (bits 0..15), flags (16..23), a post count (24..31) that tells the
+ * tick a new sample came; 256 posts between two ticks would be needed to hide one. */
+static uint32_t mail_word(uint32_t old, int16_t v, uint8_t flags)
 {
-    uint32_t count = ((old >> 16) + 1u) & 0xFFFFu;
-    return (count << 16) | (uint16_t)v;
+    uint32_t count = ((old >> 24) + 1u) & 0xFFu;
+    return (count << 24) | ((uint32_t)flags << 16) | (uint16_t)v;
 }
 
 void fw_input_post_bench(fw_device_t *dev, int16_t value_q15)
@@ -138,15 +121,15 @@ void fw_input_post_bench(fw_device_t *dev, int16_t value_q15)
     if (value_q15 < -32767) {
         value_q15 = -32767;
     }
-    dev->bench_mail = mail_word(dev->bench_mail, value_q15);
+    dev->bench_mail = mail_word(dev->bench_mail, value_q15, (uint8_t)WIRE_JOY_FLAG_ENABLE);
 }
 
-void fw_input_post_radio(fw_device_t *dev, int16_t value_q15)
+void fw_input_post_radio(fw_device_t *dev, int16_t value_q15, uint8_t flags)
 {
     if (value_q15 < -32767) {
         value_q15 = -32767;
     }
-    dev->radio_mail = mail_word(dev->radio_mail, value_q15);
+    dev->radio_mail = mail_word(dev->radio_mail, value_q15, (uint8_t)(flags & WIRE_JOY_FLAGS_KNOWN));
 }
 
 void fw_device_joystick(fw_device_t *dev, int16_t value_q15)
@@ -254,8 +237,8 @@ uint32_t fw_device_tx_take(fw_device_t *dev, uint8_t *buf, uint32_t max)
 /* ---------------- the tick ----------------
  * fw_device_tick runs its documented phases (docs/firmware.md, "The tick") in order, each a
  * static inline helper with one call site, so the compiler folds them back into one function:
- * timing (late start), swap, read input, qualify, convolve, state, output, telemetry, timing
- * (long tick). */
+ * timing (late start), swap, read input, gate, scatter, deliver, state, output, telemetry,
+ * timing (long tick). */
 
 /* Timing, at the start: the overrun check "started late" (more than 1/8 period after the
  * previous start: the previous tick ran long or the timer was held off); the start time is
@@ -280,50 +263,42 @@ static inline void tick_timing_end(fw_device_t *dev, uint8_t *overrun)
     }
 }
 
-static void swap_table(fw_device_t *dev)
-{
-    /* Called only when idle (no run being qualified, no spurious samples left
-     * to zero: a new qualify time moves the read side) and when no accepted
-     * sample was written for more than the new table's qualify time plus its
-     * last delay (see the caller): every ring slot the new table can read is
-     * already zero, so the history needs no clearing - a memset of the whole
-     * ring here would cost more than the rest of the tick. quiet keeps
-     * counting; it is a property of the input, not of the table. */
-    dev->active_idx = (uint8_t)(dev->active_idx ^ 1u);
-    dev->run_len = 0u;
-    dev->run_accepted = 0u;
-    dev->drain_left = 0u;
-    dev->pending = 0u;
-}
-
-/* Swap: a pending table comes into force when the net was idle at the end of the last tick,
- * no spurious sample is left to zero, and no accepted sample is younger than the new table's
- * qualify time plus its last delay. */
+/* Swap: a pending table comes into force at the first tick at which no part is due in F
+ * (drain_left and discard_left 0 at the end of the last tick): at rest, or at a held speed
+ * once the shaper has delivered the last change (Y = 2^15 a exactly). It does not wait for
+ * rest or for the run being qualified (which goes on counting against the new qualify time).
+ * Every later part comes from the new table, so each slot holds parts of one table only: the
+ * output stays the convolution of one table with the accepted input (continuous, within the
+ * input's range, the int32 bound of F holds). Swapping with parts of the old table still due
+ * could superpose two tables' delays, e.g. a late old part after an early new one, briefly
+ * reversing the command. (COMMIT's flash work itself still waits for rest where the port's
+ * flash stops the tick: fw_protocol.c.) */
 static inline void tick_swap(fw_device_t *dev)
 {
-    if (dev->pending && dev->idle && dev->zero_from == dev->zero_to) {
-        const fw_taps_t *next = &dev->taps[dev->active_idx ^ 1u]; /* one read of the volatile index */
-        if (dev->quiet > (uint32_t)next->qualify_ticks + next->max_delay) {
-            swap_table(dev);
-        }
+    if (dev->pending && dev->drain_left == 0u && dev->discard_left == 0u) {
+        dev->active_idx = (uint8_t)(dev->active_idx ^ 1u);
+        dev->pending = 0u;
     }
 }
 
-/* Read input: the newest mailbox sample is held; stale after link_timeout_ticks (a link loss,
- * counted once); inside the deadband it reads 0. */
+/* Read input: the newest mailbox sample (value and flags) is held; stale after
+ * link_timeout_ticks (a link loss, counted once); inside the deadband it reads 0; a sample
+ * with STOP, or without ENABLE, reads 0. */
 static inline int16_t tick_read_input(fw_device_t *dev, const fw_taps_t *t)
 {
     uint32_t bm = dev->bench_mail;
     uint32_t rm = dev->radio_mail;
     int fresh = 0;
-    if ((uint16_t)(bm >> 16) != dev->bench_seen) {
-        dev->bench_seen = (uint16_t)(bm >> 16);
+    if ((uint8_t)(bm >> 24) != dev->bench_seen) {
+        dev->bench_seen = (uint8_t)(bm >> 24);
         dev->held = (int16_t)(uint16_t)bm;
+        dev->held_flags = (uint8_t)(bm >> 16);
         fresh = 1;
     }
-    if ((uint16_t)(rm >> 16) != dev->radio_seen) {
-        dev->radio_seen = (uint16_t)(rm >> 16);
+    if ((uint8_t)(rm >> 24) != dev->radio_seen) {
+        dev->radio_seen = (uint8_t)(rm >> 24);
         dev->held = (int16_t)(uint16_t)rm;
+        dev->held_flags = (uint8_t)(rm >> 16);
         fresh = 1;
     }
     if (fresh) {
@@ -343,80 +318,115 @@ static inline int16_t tick_read_input(fw_device_t *dev, const fw_taps_t *t)
     if (mag < (int32_t)t->deadband_q15) {
         x = 0;
     }
+    if ((dev->held_flags & (WIRE_JOY_FLAG_STOP | WIRE_JOY_FLAG_ENABLE)) != WIRE_JOY_FLAG_ENABLE) {
+        x = 0;
+    }
     return x;
 }
 
-/* Qualify, on the write side: x (already in ring[n]) extends or ends the current run; a run
- * that reaches q ticks is accepted, one that ends before is spurious. */
-static inline void tick_qualify(fw_device_t *dev, int16_t x, uint32_t n, uint32_t q)
+/* Gate: x == 0 ends the run at once (a(n) = 0: the stop is never delayed); a nonzero run is
+ * accepted once it has lasted q ticks, and from then on a(n) = x(n). A run that ends before
+ * that is spurious (counted) and never produced an a != 0. While an immediate stop drops the
+ * old parts (discard_left) nothing is accepted: a start may wait, a stop never does. A table
+ * with NO_DRIVE (the built-in default) accepts nothing. */
+static inline int16_t tick_gate(fw_device_t *dev, const fw_taps_t *t, int16_t x)
 {
-    if (x != 0) {
-        if (dev->run_len < UINT16_MAX) { /* saturating */
-            dev->run_len++;
-        }
-        if (!dev->run_accepted && dev->run_len >= q) {
-            dev->run_accepted = 1u;
-        }
-        if (dev->run_accepted) {
-            dev->quiet = 0u;
-        } else if (dev->quiet != FW_TICKS_SATURATED) {
-            dev->quiet++;
-        }
-    } else {
+    if ((t->flags & WIRE_TABLE_FLAG_NO_DRIVE) != 0u) { /* accepts nothing, counts nothing */
+        dev->run_len = 0u;
+        dev->run_accepted = 0u;
+        return 0;
+    }
+    if (x == 0) {
         if (dev->run_len > 0u && !dev->run_accepted) {
-            /* Spurious: the run n-run_len .. n-1 is younger than q ticks, not yet read.
-             * Rather than zero it here (up to q stores in one tick), remember it: the read
-             * side zeroes each of its samples on reaching it, before any tap reads it (tap
-             * delay 0 reads a sample first). An interval still pending is merged: between
-             * it and this run there can only be zeros, since an accepted run needs q ticks
-             * and the pending interval is younger than q (see docs/firmware.md). */
-            if (dev->zero_from == dev->zero_to) {
-                dev->zero_from = n - dev->run_len;
-            }
-            dev->zero_to = n;
             fw_count(dev, FW_COUNTER_SPURIOUS);
         }
         dev->run_len = 0u;
         dev->run_accepted = 0u;
-        if (dev->quiet != FW_TICKS_SATURATED) {
-            dev->quiet++;
+        return 0;
+    }
+    if (dev->run_len < UINT16_MAX) { /* saturating; q <= UINT16_MAX, so a long run is accepted */
+        dev->run_len++;
+    }
+    if (!dev->run_accepted && dev->run_len >= t->qualify_ticks && dev->discard_left == 0u) {
+        dev->run_accepted = 1u;
+    }
+    return dev->run_accepted ? x : 0;
+}
+
+/* Immediate stop (a STOP sample under a table with STOP_IMMEDIATE): Y and the accepted input
+ * go to 0 in this tick, and the parts still in F (slots n .. n + drain_left, after this tick's
+ * decrement) are dropped unread, one per tick as the read side reaches them: O(1) now, no
+ * clearing loop. */
+static inline void tick_immediate_stop(fw_device_t *dev, const fw_taps_t *t)
+{
+    if ((dev->held_flags & WIRE_JOY_FLAG_STOP) != 0u && (t->flags & WIRE_TABLE_FLAG_STOP_IMMEDIATE) != 0u &&
+        (dev->y_acc != 0 || dev->drain_left != 0u || dev->accepted != 0)) {
+        dev->y_acc = 0;
+        dev->accepted = 0;
+        if ((uint32_t)dev->drain_left + 1u > dev->discard_left) {
+            dev->discard_left = (uint16_t)(dev->drain_left + 1u);
+        }
+        dev->drain_left = 0u;
+    }
+}
+
+/* Scatter: dx = a(n) - a(n-1) != 0 goes to F[n + d_k] as g_k * dx for every tap of the table in
+ * force (Q30, exact: the parts sum to dx * 2^15). |g_k dx| <= 2^15 * 65534 < 2^31, and a slot
+ * holds parts of the same due tick only, whose sum is bounded the same way (docs/firmware.md);
+ * the sums are formed in uint32 so that even a table outside the validator's bounds wraps
+ * instead of overflowing (the output stage then saturates). */
+static inline void tick_scatter(fw_device_t *dev, const fw_taps_t *t, uint32_t n, int16_t a)
+{
+    int32_t dx = (int32_t)a - (int32_t)dev->accepted;
+    dev->accepted = a;
+    if (dx != 0) {
+        const uint32_t udx = (uint32_t)dx;
+        for (uint32_t k = 0; k < t->num_taps; k++) {
+            uint32_t j = (n + t->delay[k]) & FW_RING_MASK;
+            dev->fut[j] = (int32_t)((uint32_t)dev->fut[j] + (uint32_t)t->gain[k] * udx);
+        }
+        if (t->max_delay > dev->drain_left) {
+            dev->drain_left = t->max_delay;
         }
     }
 }
 
-/* Convolve, on the read side r = n - q: zero a spurious sample reached for the first time,
- * then y = round(sum_i g_i * ring[r - d_i] / 2^15) (see the header comment). */
-static inline int16_t tick_convolve(fw_device_t *dev, const fw_taps_t *t, uint32_t r)
+/* Deliver: Y += F[n], F[n] = 0 (dropped instead during an immediate stop's discard), then
+ * y = round(Y / 2^15) to nearest, ties toward +infinity, saturated to -32767..32767. */
+static inline int16_t tick_deliver(fw_device_t *dev, uint32_t n)
 {
-    if ((uint32_t)(r - dev->zero_from) < (uint32_t)(dev->zero_to - dev->zero_from)) {
-        dev->ring[r & FW_RING_MASK] = 0; /* a spurious sample, reached for the first time */
-        if (r + 1u == dev->zero_to) {
-            dev->zero_from = dev->zero_to;
-        }
+    const uint32_t j = n & FW_RING_MASK;
+    const int32_t part = dev->fut[j];
+    dev->fut[j] = 0;
+    if (dev->discard_left > 0u) {
+        dev->discard_left--;
+    } else {
+        dev->y_acc += part;
     }
-    int64_t acc = 0;
-    for (uint32_t i = 0; i < t->num_taps; i++) {
-        acc += (int64_t)((int32_t)t->gain[i] * (int32_t)dev->ring[(r - t->delay[i]) & FW_RING_MASK]);
+    const int64_t full = (int64_t)32767 * (int64_t)WIRE_TABLE_GAIN_ONE_Q15;
+    const int64_t yq = dev->y_acc;
+    if (yq >= full) {
+        return 32767;
     }
-    /* |acc| < 2^30 (see the header comment): the biased value is in [0, 2^31). */
-    uint64_t biased = (uint64_t)(acc + ((int64_t)1 << 30) + ((int64_t)1 << 14));
-    return (int16_t)((int32_t)(uint32_t)(biased >> 15) - (int32_t)32768);
+    if (yq <= -full) {
+        return -32767;
+    }
+    /* |yq| < 32767 * 2^15 < 2^30: the biased value is in (0, 2^31). */
+    uint32_t biased = (uint32_t)((int32_t)yq + ((int32_t)1 << 30) + ((int32_t)1 << 14));
+    return (int16_t)((int32_t)(biased >> 15) - (int32_t)32768);
 }
 
-/* State: SHAPE while accepted input is read, DRAIN until the last tap has passed it, else
- * QUALIFY; and whether the net is idle for a swap at the next tick. */
-static inline void tick_state(fw_device_t *dev, const fw_taps_t *t, uint32_t r)
+/* State: SHAPE while the accepted input is nonzero, DRAIN while parts are still due (or being
+ * dropped), else QUALIFY (output 0). */
+static inline void tick_state(fw_device_t *dev)
 {
-    if (dev->ring[r & FW_RING_MASK] != 0) {
+    if (dev->accepted != 0) {
         dev->state = WIRE_STATE_SHAPE;
-        dev->drain_left = t->max_delay;
-    } else if (dev->drain_left > 0u) {
+    } else if (dev->drain_left > 0u || dev->discard_left > 0u) {
         dev->state = WIRE_STATE_DRAIN;
-        dev->drain_left--;
     } else {
         dev->state = WIRE_STATE_QUALIFY;
     }
-    dev->idle = (uint8_t)(dev->run_len == 0u && dev->quiet > (uint32_t)t->qualify_ticks + t->max_delay);
 }
 
 /* Output: the shaped command to the DAC. */
@@ -459,16 +469,18 @@ int16_t fw_device_tick(fw_device_t *dev)
 
     tick_swap(dev);
     const fw_taps_t *t = &dev->taps[dev->active_idx];
-    const uint32_t n = dev->tick;           /* the write side */
-    const uint32_t r = n - t->qualify_ticks; /* the read side */
+    const uint32_t n = dev->tick;
+    if (dev->drain_left > 0u) {
+        dev->drain_left--; /* slot n is read this tick: n + 1 .. n + drain_left may hold parts */
+    }
 
     int16_t x = tick_read_input(dev, t);
     dev->input = x;
-    dev->ring[n & FW_RING_MASK] = x;
-    tick_qualify(dev, x, n, t->qualify_ticks);
-
-    int16_t y = tick_convolve(dev, t, r);
-    tick_state(dev, t, r);
+    int16_t a = tick_gate(dev, t, x);
+    tick_immediate_stop(dev, t);
+    tick_scatter(dev, t, n, a);
+    int16_t y = tick_deliver(dev, n);
+    tick_state(dev);
     dev->output = y;
     dev->tick = n + 1u;
 

@@ -45,8 +45,9 @@ uint32_t fw_tx_reply_free(const fw_device_t *dev);
 
 /* Post a bench sample to the input mailbox (main-loop context). */
 void fw_input_post_bench(fw_device_t *dev, int16_t value_q15);
-/* Post a radio sample (radio ISR context). */
-void fw_input_post_radio(fw_device_t *dev, int16_t value_q15);
+/* Post a radio sample with its wire.json joystick flags (radio ISR context): the one way radio
+ * input and its STOP and ENABLE bits reach the tick. */
+void fw_input_post_radio(fw_device_t *dev, int16_t value_q15, uint8_t flags);
 
 /* Reset the radio parser (keeps the api mode). */
 void fw_radio_reset(fw_device_t *dev);

@@ -9,12 +9,15 @@
  * frame (the one in progress is dropped as truncated).
  *
  * Accepted: RX64 (0x80: src64[8], rssi, options, data) and RX16 (0x81:
- * src16[2], rssi, options, data) whose data is exactly the joystick payload
- * of wire.json (magic, seq, value, check) with a valid magic and check and a
- * value in -32767..32767. Everything else that forms a frame - bad checksum,
+ * src16[2], rssi, options, data) whose data is exactly the version 2 joystick
+ * payload of wire.json (magic, version, seq, flags, axes, value, check) with a
+ * valid magic, version, check, no unknown flag bit, axes 1 and a value in
+ * -32767..32767; the value and its flags (STOP, ENABLE) are posted to the tick
+ * (fw_input_post_radio). Everything else that forms a frame - bad checksum,
  * length 0 or above FW_XBEE_MAX_DATA, another frame type, a payload of the
- * wrong size or content, a frame cut short by a new delimiter (mode 2) - is
- * dropped and counted in radio_dropped. Bytes outside frames are ignored.
+ * wrong size or content (a version 1 payload: no enable bit, so it never
+ * drives), a frame cut short by a new delimiter (mode 2) - is dropped and
+ * counted in radio_dropped. Bytes outside frames are ignored.
  * A valid sample whose seq is not the previous seq + 1 (mod 2^16) counts one
  * sequence gap (the first sample after init does not); it is used anyway.
  */
@@ -73,7 +76,10 @@ static void frame_done(fw_device_t *dev)
         check ^= p[i];
     }
     int16_t value = (int16_t)fw_ld16(p + WIRE_JOY_OFF_VALUE);
-    if (p[WIRE_JOY_OFF_MAGIC] != WIRE_JOY_MAGIC || p[WIRE_JOY_OFF_CHECK] != check || value == INT16_MIN) {
+    const uint8_t flags = p[WIRE_JOY_OFF_FLAGS];
+    if (p[WIRE_JOY_OFF_MAGIC] != WIRE_JOY_MAGIC || p[WIRE_JOY_OFF_VERSION] != WIRE_JOY_VERSION ||
+        p[WIRE_JOY_OFF_CHECK] != check || (flags & ~(uint32_t)WIRE_JOY_FLAGS_KNOWN) != 0u ||
+        p[WIRE_JOY_OFF_AXES] != WIRE_JOY_AXES || value == INT16_MIN) {
         drop(dev);
         return;
     }
@@ -84,7 +90,7 @@ static void frame_done(fw_device_t *dev)
     xb->have_seq = 1u;
     xb->last_seq = seq;
     fw_count(dev, FW_COUNTER_RADIO_SAMPLES);
-    fw_input_post_radio(dev, value);
+    fw_input_post_radio(dev, value, flags);
 }
 
 void fw_device_radio_byte(fw_device_t *dev, uint8_t byte)

@@ -7,11 +7,14 @@
  *   4. num_taps 0 or above CRANE_MAX_TAPS         TOO_MANY_TAPS
  *   5. length != header + 4 * num_taps + 4        BAD_LENGTH
  *   6. CRC-32                                     BAD_CRC
- *   7. flags != 0                                 BAD_FLAGS
+ *   7. a flag bit not in table.flags              BAD_FLAGS
  *   8. sample_period_us != device tick            BAD_PERIOD
  *   9. delays not 0, strictly increasing          BAD_DELAYS
- *  10. last delay + qualify_ticks >= ring ticks   DELAY_TOO_LONG
+ *  10. last delay >= ring ticks                   DELAY_TOO_LONG
  *  11. gains do not sum to exactly 32768          BAD_GAIN_SUM
+ *  12. link timeout above link.max_timeout_us (ticks x tick_us), or qualify_ticks > 0 and
+ *      link_timeout_ticks >= qualify_ticks        BAD_LINK_TIMEOUT
+ *      (one frame is held for the timeout: that run must stay shorter than the qualify time)
  */
 #include <string.h>
 
@@ -39,7 +42,7 @@ int fw_table_validate(const uint8_t *table, uint32_t len, uint32_t tick_us)
     if (fw_ld32(table + body) != fw_crc32(table, body)) {
         return WIRE_ERR_BAD_CRC;
     }
-    if (fw_ld16(table + WIRE_TABLE_HDR_OFF_FLAGS) != 0u) {
+    if ((fw_ld16(table + WIRE_TABLE_HDR_OFF_FLAGS) & ~(uint32_t)WIRE_TABLE_FLAGS_KNOWN) != 0u) {
         return WIRE_ERR_BAD_FLAGS;
     }
     if (fw_ld32(table + WIRE_TABLE_HDR_OFF_SAMPLE_PERIOD_US) != tick_us) {
@@ -55,8 +58,7 @@ int fw_table_validate(const uint8_t *table, uint32_t len, uint32_t tick_us)
         }
         prev = d;
     }
-    uint32_t qualify = fw_ld16(table + WIRE_TABLE_HDR_OFF_QUALIFY_TICKS);
-    if (prev + qualify >= (uint32_t)CRANE_RING_TICKS) {
+    if (prev >= (uint32_t)CRANE_RING_TICKS) {
         return WIRE_ERR_DELAY_TOO_LONG;
     }
     for (uint32_t i = 0; i < n; i++) {
@@ -64,6 +66,11 @@ int fw_table_validate(const uint8_t *table, uint32_t len, uint32_t tick_us)
     }
     if (gain_sum != WIRE_TABLE_GAIN_ONE_Q15) {
         return WIRE_ERR_BAD_GAIN_SUM;
+    }
+    uint32_t qualify = fw_ld16(table + WIRE_TABLE_HDR_OFF_QUALIFY_TICKS);
+    uint32_t timeout = fw_ld16(table + WIRE_TABLE_HDR_OFF_LINK_TIMEOUT_TICKS);
+    if ((uint64_t)timeout * tick_us > (uint64_t)WIRE_LINK_MAX_TIMEOUT_US || (qualify > 0u && timeout >= qualify)) {
+        return WIRE_ERR_BAD_LINK_TIMEOUT;
     }
     return WIRE_ERR_OK;
 }
@@ -88,6 +95,7 @@ void fw_table_parse(fw_taps_t *taps, const uint8_t *table)
     taps->qualify_ticks = fw_ld16(table + WIRE_TABLE_HDR_OFF_QUALIFY_TICKS);
     taps->deadband_q15 = fw_ld16(table + WIRE_TABLE_HDR_OFF_DEADBAND_Q15);
     taps->link_timeout_ticks = fw_ld16(table + WIRE_TABLE_HDR_OFF_LINK_TIMEOUT_TICKS);
+    taps->flags = fw_ld16(table + WIRE_TABLE_HDR_OFF_FLAGS);
     taps->sequence = fw_ld32(table + WIRE_TABLE_HDR_OFF_SEQUENCE);
     for (uint32_t i = 0; i < taps->num_taps && i < (uint32_t)CRANE_MAX_TAPS; i++) {
         const uint8_t *t = table + WIRE_TABLE_HEADER_SIZE + WIRE_TABLE_TAP_SIZE * i;
@@ -108,6 +116,9 @@ uint16_t fw_table_default(uint8_t *buf, uint32_t tick_us)
     if (timeout > 0xFFFFu) {
         timeout = 0xFFFFu;
     }
+    if ((uint64_t)timeout * per > (uint64_t)WIRE_LINK_MAX_TIMEOUT_US) {
+        timeout = WIRE_LINK_MAX_TIMEOUT_US / per; /* within the validator's bound on any tick */
+    }
     memset(buf, 0, FW_TABLE_MAX_BYTES);
     fw_st32(buf + WIRE_TABLE_HDR_OFF_MAGIC, WIRE_TABLE_MAGIC);
     fw_st16(buf + WIRE_TABLE_HDR_OFF_LAYOUT_VERSION, WIRE_TABLE_LAYOUT_VERSION);
@@ -116,7 +127,11 @@ uint16_t fw_table_default(uint8_t *buf, uint32_t tick_us)
     fw_st16(buf + WIRE_TABLE_HDR_OFF_QUALIFY_TICKS, 0u);
     fw_st16(buf + WIRE_TABLE_HDR_OFF_DEADBAND_Q15, 0u);
     fw_st16(buf + WIRE_TABLE_HDR_OFF_LINK_TIMEOUT_TICKS, (uint16_t)timeout);
-    fw_st16(buf + WIRE_TABLE_HDR_OFF_FLAGS, 0u);
+    /* NO_DRIVE: a board with no valid table for its crane does not move it. The one tap of
+     * 1.0 would pass the raw input (an unshaped 30,000-count step on a link loss); with
+     * NO_DRIVE the gate accepts nothing and the output stays 0 until a designed table is
+     * committed. */
+    fw_st16(buf + WIRE_TABLE_HDR_OFF_FLAGS, (uint16_t)WIRE_TABLE_FLAG_NO_DRIVE);
     fw_st32(buf + WIRE_TABLE_HDR_OFF_SEQUENCE, 0u);
     fw_st16(buf + WIRE_TABLE_HEADER_SIZE + WIRE_TAP_OFF_DELAY_TICKS, 0u);
     fw_st16(buf + WIRE_TABLE_HEADER_SIZE + WIRE_TAP_OFF_GAIN_Q15, (uint16_t)WIRE_TABLE_GAIN_ONE_Q15);
