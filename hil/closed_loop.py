@@ -158,7 +158,7 @@ def _radio_frames(scenario: Scenario, joy: np.ndarray) -> tuple[list[list[bytes]
         t = k * TICK_S
         if any(a <= t < b for a, b in radio.outages_s):
             continue
-        payload = wire.encode_joystick(k & 0xFFFF, int(joy[k]))
+        payload = wire.encode_joystick(k & 0xFFFF, int(joy[k]), radio.flags_at(t))
         out = channel.transmit(payload, t, ack=not radio.broadcast)
         for arrival in out.deliveries_s:
             j = int(math.floor(arrival / TICK_S)) + 1   # the first tick at or after arrival
@@ -310,6 +310,51 @@ def watchdog_zero_tick(scenario: Scenario, run: Run) -> tuple[int, int]:
     return last_rx, (last_rx + int(zeros[0]) if zeros.size else -1)
 
 
+def stop_event_tick(scenario: Scenario, run: Run) -> tuple[str, int]:
+    """The firmware tick in which a stop must begin, from the scenario and the record of the
+    received samples alone (not from the firmware's output): ``(kind, tick)``.
+
+    * ``stop`` / ``disable``: the first tick that receives a sample sent at or after the start
+      of the first ``radio.stop_s`` (``radio.disable_s``) window;
+    * ``link_loss``: the tick the last sample sent before the first outage was received, plus
+      the scenario's link timeout (the watchdog holds a sample for ``link_timeout_ticks`` ticks);
+    * ``release``: the first tick that receives a sample sent at or after the operator's
+      release (the first zero after the last nonzero joystick sample).
+    """
+    if run.rx_sent_tick is None:
+        raise ValueError(f"run {run.label}: no record of the received samples")
+    rx = run.rx_sent_tick
+    windows = [("stop", scenario.radio.stop_s), ("disable", scenario.radio.disable_s)]
+    for kind, win in windows:
+        if win:
+            k_e = int(math.ceil(min(win)[0] / TICK_S - 1e-9))
+            break
+    else:
+        if scenario.radio.outages_s:
+            last_rx, _ = watchdog_zero_tick(scenario, run)
+            return "link_loss", last_rx + scenario.firmware.link_timeout_ticks
+        nz = np.flatnonzero(run.joystick_q15 != 0)
+        if nz.size == 0:
+            raise ValueError(f"scenario {scenario.name}: the joystick never moves, no stop")
+        kind, k_e = "release", int(nz[-1]) + 1
+    got = np.flatnonzero(rx >= k_e)
+    if got.size == 0:
+        raise ValueError(f"scenario {scenario.name}: the {kind} never reached the firmware")
+    return kind, int(got[0])
+
+
+def stop_latency_ticks(scenario: Scenario, run: Run) -> tuple[str, int, int]:
+    """``(kind, event_tick, latency)``: ticks from the stop event (:func:`stop_event_tick`) to
+    the first tick whose command is smaller in magnitude than the tick before (-1 if the
+    command never falls after the event, or was already 0)."""
+    kind, e = stop_event_tick(scenario, run)
+    y = np.abs(run.command_q15.astype(np.int64))
+    if e < 1 or y[e - 1] == 0:
+        return kind, e, -1
+    falls = np.flatnonzero(y[e:] < y[e - 1:-1])
+    return kind, e, (int(falls[0]) if falls.size else -1)
+
+
 def check_targets(res: ScenarioResult) -> dict[str, dict]:
     """Evaluate the scenario's targets; each entry has ``value``, ``limit`` and ``ok``."""
     tg = res.scenario.targets
@@ -327,6 +372,10 @@ def check_targets(res: ScenarioResult) -> dict[str, dict]:
         if tg.travel_m_max == 0.0:
             peak_cmd = int(np.abs(res.shaped.command_q15.astype(np.int32)).max())
             checks["command_q15"] = {"value": peak_cmd, "limit": 0, "ok": peak_cmd == 0}
+    if tg.stop_latency_ticks_max is not None:
+        kind, _, lat = stop_latency_ticks(res.scenario, res.shaped)
+        checks[f"stop_latency_ticks_{kind}"] = {"value": lat, "limit": tg.stop_latency_ticks_max,
+                                                "ok": bool(0 <= lat <= tg.stop_latency_ticks_max)}
     if tg.normal_stop and res.normal_stop is not None:
         # The watchdog must zero the input within the table's link timeout (+1 tick) of
         # the last sample received before the outage: the scenario's timeout, not the
@@ -364,9 +413,15 @@ def _swing_after_release(run: Run) -> tuple[float, float]:
 def run_scenario(scenario: Scenario, design: Design | None = None,
                  extra: list[Design] | None = None, *,
                  table_firmware: FirmwareSpec | None = None) -> ScenarioResult:
-    """All runs of a scenario and its checks: unshaped (one tap, no qualify), the
-    project's shaper designed for the nominal crane (or ``design``), the ``extra``
-    shapers, and for link-loss scenarios the normal-stop reference.
+    """All runs of a scenario and its checks: unshaped (one tap, through the same gate: the
+    scenario's qualify time), the project's shaper designed for the nominal crane (or
+    ``design``), the ``extra`` shapers, and for link-loss scenarios the normal-stop reference.
+
+    Why the unshaped reference is gated: the gate accepts a run at its qualify time with one
+    step of the stick's value then (docs/firmware.md), which changes the command the shaper
+    gets; the residual % compares the shaper's output with that same accepted command
+    unshaped, so it measures the shaper. Where the gate accepts nothing at all (spurious-taps)
+    the reference is the raw joystick (qualify 0), to show what the taps would have done.
 
     ``table_firmware`` gives the shaped run's table other parameters than the
     scenario's (e.g. a longer link timeout); the references and the checks keep the
@@ -375,7 +430,9 @@ def run_scenario(scenario: Scenario, design: Design | None = None,
     if design is None:
         design = design_for_crane(nominal_crane(scenario), scenario.shaper)
     joy = joystick_samples(scenario)
-    unshaped = simulate(scenario, unshaped_design(), "unshaped", qualify_ticks=0, joystick=joy)
+    unshaped = simulate(scenario, unshaped_design(), "unshaped", joystick=joy)
+    if not unshaped.command_q15.any():
+        unshaped = simulate(scenario, unshaped_design(), "unshaped", qualify_ticks=0, joystick=joy)
     shaped = simulate(scenario, design, joystick=joy, table_firmware=table_firmware)
     shaped.metrics = relative_to(shaped.metrics, unshaped.metrics)
     runs_extra = []

@@ -186,7 +186,18 @@ def unshaped_design() -> Design:
 def table_bytes(design: Design, fw: FirmwareSpec, qualify_ticks: int | None = None,
                 sequence: int = 1) -> bytes:
     """The taps table image for ``design`` with the scenario's firmware parameters (and
-    ``qualify_ticks`` instead of the scenario's if given)."""
-    return design.with_table(qualify_ticks=fw.qualify_ticks if qualify_ticks is None else qualify_ticks,
-                             deadband_q15=fw.deadband_q15,
-                             link_timeout_ticks=fw.link_timeout_ticks).encode(sequence)
+    ``qualify_ticks`` instead of the scenario's if given; the flag STOP_IMMEDIATE with
+    ``fw.stop_immediate``)."""
+    raw = design.with_table(qualify_ticks=fw.qualify_ticks if qualify_ticks is None else qualify_ticks,
+                            deadband_q15=fw.deadband_q15,
+                            link_timeout_ticks=fw.link_timeout_ticks).encode(sequence)
+    if not fw.stop_immediate:
+        return raw
+    from host import wire
+    from host.table import decode_table, encode_table
+
+    d = decode_table(raw)
+    return encode_table(d["delays_ticks"], d["gains_q15"], sample_period_us=d["sample_period_us"],
+                        qualify_ticks=d["qualify_ticks"], deadband_q15=d["deadband_q15"],
+                        link_timeout_ticks=d["link_timeout_ticks"], sequence=d["sequence"],
+                        flags=wire.TABLE_FLAGS["STOP_IMMEDIATE"])

@@ -30,12 +30,15 @@ File format (every key but ``name`` has a default; units in the key names)::
     loss = 0.0                # independent loss probability per sample
     outages_s = [[3.0, 8.0]]  # intervals with no delivery at all
     ack = true                # unicast with MAC ACK and retries; false: broadcast
+    stop_s = [[4.0, 9.0]]     # intervals in which the remote sends STOP (the stick as it is)
+    disable_s = [[4.0, 9.0]]  # intervals in which the enable (dead-man) bit is let go
 
     [firmware]
     qualify_ms = 200          # activations shorter than this are spurious (ms; the old
                               # key qualify_s, in s, is read with a warning)
     link_timeout_s = 0.1      # no sample for this long: shaped stop (default: wire.json's)
     deadband_q15 = 0
+    stop_immediate = false    # table flag STOP_IMMEDIATE: STOP zeroes the command at once
 
     [servo]                   # default: the crane preset's own values
     full_speed_mps = 1.0      # Q15 32767 = this speed
@@ -51,6 +54,8 @@ File format (every key but ``name`` has a default; units in the key names)::
     residual_pct_max = 5.0    # both links, % of the unshaped run
     travel_m_max = 0.0        # |travel| at most (spurious taps)
     normal_stop = true        # swing after the stop at most that of a normal shaped stop
+    stop_latency_ticks_max = 1  # ticks from the stop event (release, STOP, enable lost, link
+                              # timeout expired) to the first output change toward zero
 
 Example::
 
@@ -113,6 +118,17 @@ class RadioSpec:
     loss: float = 0.0
     outages_s: tuple[tuple[float, float], ...] = ()
     ack: bool = True
+    stop_s: tuple[tuple[float, float], ...] = ()
+    disable_s: tuple[tuple[float, float], ...] = ()
+
+    def flags_at(self, t_s: float) -> int:
+        """The joystick payload flags (wire.JOY_FLAGS) the remote sends at time ``t_s`` (s)."""
+        from host import wire
+
+        flags = 0 if any(a <= t_s < b for a, b in self.disable_s) else wire.JOY_FLAGS["ENABLE"]
+        if any(a <= t_s < b for a, b in self.stop_s):
+            flags |= wire.JOY_FLAGS["STOP"]
+        return flags
 
     @property
     def broadcast(self) -> bool:
@@ -127,6 +143,7 @@ class FirmwareSpec:
     qualify_ms: float = 200.0
     link_timeout_s: float = LINK_TIMEOUT_S
     deadband_q15: int = 0
+    stop_immediate: bool = False
 
     @property
     def qualify_ticks(self) -> int:
@@ -166,6 +183,7 @@ class Targets:
     residual_pct_max: float | None = None
     travel_m_max: float | None = None
     normal_stop: bool = False
+    stop_latency_ticks_max: int | None = None
 
 
 @dataclass(frozen=True)
@@ -238,7 +256,7 @@ def _from_dict(data: dict[str, Any], path: Path | None) -> Scenario:
     crane = CraneSpec(preset=preset_name, file=crane_file,
                       mode_scale=_positive("crane.mode_scale", c.get("mode_scale", 1.0)))
 
-    _check_keys("radio", sec["radio"], {"transport", "api_mode", "loss", "outages_s", "ack"})
+    _check_keys("radio", sec["radio"], {"transport", "api_mode", "loss", "outages_s", "ack", "stop_s", "disable_s"})
     r = sec["radio"]
     transport = str(r.get("transport", "xbee"))
     if transport not in ("xbee", "direct"):
@@ -255,11 +273,21 @@ def _from_dict(data: dict[str, Any], path: Path | None) -> Scenario:
             raise ValueError(f"scenario radio.outages_s: each entry must be [start_s, end_s] "
                              f"with start < end, got {item!r}")
         outages.append((float(item[0]), float(item[1])))
-    if transport == "direct" and (loss or outages):
-        raise ValueError("scenario radio: loss/outages_s need transport = 'xbee'")
-    radio = RadioSpec(transport, api_mode, loss, tuple(outages), bool(r.get("ack", True)))
+    windows = {}
+    for key in ("stop_s", "disable_s"):
+        windows[key] = []
+        for item in r.get(key, []):
+            if len(item) != 2 or not float(item[0]) < float(item[1]):
+                raise ValueError(f"scenario radio.{key}: each entry must be [start_s, end_s] "
+                                 f"with start < end, got {item!r}")
+            windows[key].append((float(item[0]), float(item[1])))
+    if transport == "direct" and (loss or outages or windows["stop_s"] or windows["disable_s"]):
+        raise ValueError("scenario radio: loss/outages_s/stop_s/disable_s need transport = 'xbee'")
+    radio = RadioSpec(transport, api_mode, loss, tuple(outages), bool(r.get("ack", True)),
+                      tuple(windows["stop_s"]), tuple(windows["disable_s"]))
 
-    _check_keys("firmware", sec["firmware"], {"qualify_ms", "qualify_s", "link_timeout_s", "deadband_q15"})
+    _check_keys("firmware", sec["firmware"], {"qualify_ms", "qualify_s", "link_timeout_s", "deadband_q15",
+                                              "stop_immediate"})
     f = sec["firmware"]
     if "qualify_s" in f:
         if "qualify_ms" in f:
@@ -272,7 +300,7 @@ def _from_dict(data: dict[str, Any], path: Path | None) -> Scenario:
     if not qualify_ms >= 0:
         raise ValueError(f"scenario firmware.qualify_ms must be >= 0, got {qualify_ms:g}")
     fw = FirmwareSpec(qualify_ms, _positive("firmware.link_timeout_s", f.get("link_timeout_s", LINK_TIMEOUT_S)),
-                      int(f.get("deadband_q15", 0)))
+                      int(f.get("deadband_q15", 0)), bool(f.get("stop_immediate", False)))
     if not 0 <= fw.deadband_q15 <= 32767:
         raise ValueError(f"scenario firmware.deadband_q15 must be in 0..32767, got {fw.deadband_q15}")
 
@@ -295,12 +323,14 @@ def _from_dict(data: dict[str, Any], path: Path | None) -> Scenario:
     if shaper.max_taps < 1:
         raise ValueError(f"scenario shaper.max_taps must be >= 1, got {shaper.max_taps}")
 
-    _check_keys("targets", sec["targets"], {"residual_pct_max", "travel_m_max", "normal_stop"})
+    _check_keys("targets", sec["targets"], {"residual_pct_max", "travel_m_max", "normal_stop",
+                                            "stop_latency_ticks_max"})
     t = sec["targets"]
     targets = Targets(
         residual_pct_max=None if "residual_pct_max" not in t else float(t["residual_pct_max"]),
         travel_m_max=None if "travel_m_max" not in t else float(t["travel_m_max"]),
-        normal_stop=bool(t.get("normal_stop", False)))
+        normal_stop=bool(t.get("normal_stop", False)),
+        stop_latency_ticks_max=None if "stop_latency_ticks_max" not in t else int(t["stop_latency_ticks_max"]))
 
     joystick = sec["joystick"] if "joystick" in data else {"profile": "trapezoid"}
     if "profile" not in joystick:

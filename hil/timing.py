@@ -340,7 +340,7 @@ def run_timing_scenario(machine: FirmwareMachine, table: bytes, swap_table: byte
         elif ll != losses0:
             label = "link_loss"
         elif st == 1:
-            label = "shape"
+            label = "ramp" if label_hint == "ramp" else "shape"
         elif st == 2:
             label = "drain"
         else:
@@ -360,6 +360,8 @@ def run_timing_scenario(machine: FirmwareMachine, table: bytes, swap_table: byte
         step(0, "idle")
     for _ in range(q + last + 40):            # a real activation: qualify, then SHAPE
         step(24000, "qualify")
+    for i in range(last + 40):                # a ramp: a change every tick, every tap scattered
+        step(24000 - 100 * (i % 100), "ramp")
     for _ in range(q + last + 10):            # release: DRAIN, then idle
         step(0, "idle")
     for _ in range(q + 20):                   # move again, then the link goes silent
@@ -471,12 +473,12 @@ def timing_report(elf: str | Path, project_table: bytes | None = None) -> dict:
     chunk = int(info["chunk_max_bytes"])
     # Check INFO's max_taps against the image itself: max_taps taps are accepted by COMMIT,
     # one more is refused.
-    m.send_table(spread_table(max_taps, 100, 20, 20, 2), chunk)
+    m.send_table(spread_table(max_taps, 100, 21, 20, 2), chunk)
     m.tick()                                  # idle: the pending table is swapped in
     if m.active_sequence() != 2:
         raise RuntimeError(f"the image did not install a table of {max_taps} taps")
     try:
-        m.send_table(spread_table(max_taps + 1, 100, 20, 20, 3), chunk)
+        m.send_table(spread_table(max_taps + 1, 100, 21, 20, 3), chunk)
         over_refused = False
     except RuntimeError as exc:
         if not any(code in str(exc) for code in ("TOO_MANY_TAPS", "BAD_LENGTH", "BAD_OFFSET")):

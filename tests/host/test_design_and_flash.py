@@ -135,14 +135,17 @@ def test_bare_port_designs_for_the_table1_crane_and_flashes(board):
 
 
 def test_table_parameters_reach_the_device(board):
-    code, out, err = run_cli(*SPEC, "--qualify-ms", "120", "--deadband", "0.02",
+    code, out, err = run_cli(*SPEC, "--qualify-ms", "320", "--deadband", "0.02",
                              "--link-timeout-ms", "250", "--port", board.port)
     assert code == ExitCode.OK, err
     t = decode_table(snapshot(board.port)[2])
     tick_us = t["sample_period_us"]
-    assert t["qualify_ticks"] == math.ceil(120_000 / tick_us)
+    assert t["qualify_ticks"] == math.ceil(320_000 / tick_us)
     assert t["deadband_q15"] == round(0.02 * 32768)
     assert t["link_timeout_ticks"] == math.ceil(250_000 / tick_us)
+    # a link timeout not below the qualify time is refused by the device (validation), one line
+    code, out, err = run_cli(*SPEC, "--qualify-ms", "120", "--link-timeout-ms", "250", "--port", board.port)
+    assert code == ExitCode.DEVICE_REJECTED and "BAD_LINK_TIMEOUT" in err and "Traceback" not in err
 
 
 def _spec(*argv: str):

@@ -104,11 +104,11 @@ def test_size_budget(image) -> None:
     sec = image["sections"]
     flash = sum(sec[s][1] for s in (".isr_vector", ".text", ".ARM.exidx", ".data") if s in sec)
     ram = sum(sec[s][1] for s in (".data", ".bss") if s in sec)
-    assert flash <= 16384 and ram <= 8192, (flash, ram)
+    assert flash <= 16384 and ram <= 12288, (flash, ram)
     size_check = _load_script("size_check")
     common = [str(image["elf"]), "--exclude", ".taps_slot_a,.taps_slot_b"]
-    assert size_check.main(common + ["--flash-max", "16384", "--ram-max", "8192"]) == 0
-    assert size_check.main(common + ["--flash-max", str(flash - 1), "--ram-max", "8192"]) == 1
+    assert size_check.main(common + ["--flash-max", "16384", "--ram-max", "12288"]) == 0
+    assert size_check.main(common + ["--flash-max", str(flash - 1), "--ram-max", "12288"]) == 1
     assert size_check.main(common + ["--flash-max", "16384", "--ram-max", str(ram - 1)]) == 1
 
 

@@ -6,7 +6,7 @@ if(NOT CMAKE_C_COMPILER_ID STREQUAL "GNU" OR NOT CMAKE_SYSTEM_PROCESSOR STREQUAL
 endif()
 
 set(CRANE_LPC1768_FLASH_MAX 16384 CACHE STRING "LPC1768 flash budget in bytes (code + rodata + data)")
-set(CRANE_LPC1768_RAM_MAX 8192 CACHE STRING "LPC1768 RAM budget in bytes (data + bss)")
+set(CRANE_LPC1768_RAM_MAX 12288 CACHE STRING "LPC1768 RAM budget in bytes (data + bss)")
 
 set(CRANE_XBEE_API_MODE 2 CACHE STRING "XBee API mode of the radio UART at boot: 1 or 2 (escaped, AP=2)")
 if(NOT CRANE_XBEE_API_MODE MATCHES "^[12]$")

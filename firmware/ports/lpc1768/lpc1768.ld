@@ -7,9 +7,10 @@
  * 4 KB each, are the two taps-table slots A and B, written at run time by the IAP ROM and patched
  * offline by the host (sections .taps_slot_a/.taps_slot_b, symbols crane_taps_slot_a/_b).
  *
- * RAM: the 8 KB budget (0x10000000-0x10001FFF) holds .data, .bss (the core's device state with its
- * 2 KB ring buffer) and the main stack. The rest of the 32 KB local SRAM stays unused, and the top
- * 32 bytes (0x10007FE0-) belong to the IAP ROM anyway.
+ * RAM: the 12 KB budget (0x10000000-0x10002FFF) holds .data, .bss (the core's device state with its
+ * 4 KB future-output ring: 1024 int32 slots, up from the 2 KB int16 input ring of the old net, which
+ * pushed the old 8 KB budget over by 936 bytes) and the main stack. The rest of the 32 KB local
+ * SRAM stays unused, and the top 32 bytes (0x10007FE0-) belong to the IAP ROM anyway.
  *
  * 0x2FC: the code read protection word; it is fixed at 0xFFFFFFFF (no CRP) so that no code or data
  * can land there by accident and lock the part.
@@ -30,7 +31,7 @@ MEMORY
     FLASH  (rx)  : ORIGIN = 0x00000000, LENGTH = 16K
     SLOT_A (r)   : ORIGIN = 0x00004000, LENGTH = 4K
     SLOT_B (r)   : ORIGIN = 0x00005000, LENGTH = 4K
-    RAM    (rwx) : ORIGIN = 0x10000000, LENGTH = 8K
+    RAM    (rwx) : ORIGIN = 0x10000000, LENGTH = 12K
 }
 
 SECTIONS
@@ -95,6 +96,6 @@ SECTIONS
 
 }
 
-ASSERT(__data_end - __data_start + __bss_end - __bss_start <= 8K, "LPC1768: .data + .bss exceed the 8 KB RAM budget")
+ASSERT(__data_end - __data_start + __bss_end - __bss_start <= 12K, "LPC1768: .data + .bss exceed the 12 KB RAM budget")
 ASSERT(SIZEOF(.taps_slot_a) == 4K, "LPC1768: taps slot A must fill flash sector 4 exactly")
 ASSERT(SIZEOF(.taps_slot_b) == 4K, "LPC1768: taps slot B must fill flash sector 5 exactly")

@@ -22,7 +22,7 @@
  *      touches no slot and is answered only at the first poll at rest.
  *   4. Convolution: 300 ticks of a known input (a spurious tap shorter than the qualify time,
  *      steps, a sign change, a release, a spurious tap of Q - 1 ticks during the drain, rounding
- *      ties) against the reference, sample by sample.
+ *      ties) against the reference of the gate and the convolution, sample by sample.
  *   5. SysTick: real 5 ms interrupts run the tick: 12 ticks of a held input, outputs against
  *      the reference, each of the 11 periods (from the SysTick counter's own phase, not the
  *      interrupt's arrival) against 125000 counts of the 25 MHz timer, no overrun counted.
@@ -153,10 +153,11 @@ typedef struct {
     uint32_t sequence;
 } test_table_t;
 
-/* Table 1: three taps, unequal gains (so an index mix-up shows), qualify 6 ticks. */
-static const test_table_t T1 = {3u, {0u, 9u, 21u}, {6000u, 17000u, 9768u}, 6u, 400u, 7u};
+/* Table 1: three taps, unequal gains (so an index mix-up shows), qualify 6 ticks, link timeout
+ * 5 ticks (below the qualify time, as validation requires). */
+static const test_table_t T1 = {3u, {0u, 9u, 21u}, {6000u, 17000u, 9768u}, 6u, 5u, 7u};
 /* Table 2: four taps, qualify 3 ticks, a newer sequence. */
-static const test_table_t T2 = {4u, {0u, 4u, 11u, 30u}, {8192u, 4096u, 12288u, 8192u}, 3u, 400u, 8u};
+static const test_table_t T2 = {4u, {0u, 4u, 11u, 30u}, {8192u, 4096u, 12288u, 8192u}, 3u, 2u, 8u};
 
 static uint32_t seal(uint8_t *buf, uint32_t len)
 {
@@ -256,31 +257,25 @@ static int write_and_commit(fw_device_t *dev, const uint8_t *img, uint32_t len, 
 
 /* ---------------- reference convolution ---------------- */
 
-/* y[n] = round(sum_i g_i * a[n - Q - d_i] / 32768), ties toward +inf, where a is the input with
- * every nonzero run shorter than Q removed (a run still open at the end counts as accepted only
- * once it has lasted Q samples, which is all the first n samples can show at tick n). */
+/* y[n] = round(sum_i g_i * a[n - d_i] / 32768), ties toward +inf, where a is the gate's accepted
+ * input: a[k] = u[k] once the nonzero run containing k has lasted Q samples at k (from its Q-th
+ * sample on), else 0 - a start waits for qualification, a zero passes at once. */
 static int16_t ref_output(const int16_t *u, uint32_t count, uint32_t n, const test_table_t *t)
 {
     int64_t acc = 0;
     for (unsigned i = 0; i < t->n; i++) {
-        int64_t k = (int64_t)n - t->qualify - t->delay[i];
+        int64_t k = (int64_t)n - t->delay[i];
         if (k < 0 || (uint64_t)k >= count) {
             continue;
         }
-        /* Is u[k] in an accepted run? Find the run around k within u[0..n]. */
         int32_t v = u[k];
         if (v != 0) {
-            uint32_t a = (uint32_t)k, b = (uint32_t)k;
+            uint32_t a = (uint32_t)k;
             while (a > 0u && u[a - 1u] != 0) {
                 a--;
             }
-            while (b + 1u <= n && b + 1u < count && u[b + 1u] != 0) {
-                b++;
-            }
-            uint32_t run = b - a + 1u;
-            int ended = (b + 1u <= n); /* the zero after the run has been seen by tick n */
-            if (run < t->qualify && ended) {
-                v = 0; /* spurious: zeroed before it is read */
+            if ((uint32_t)k - a + 1u < t->qualify) {
+                v = 0; /* not accepted (yet) at k */
             }
         }
         acc += (int64_t)t->gain[i] * v;
@@ -336,8 +331,14 @@ static void test_validation(void)
     check_eq(fw_table_validate(b, len, MPS2_TICK_US), WIRE_ERR_BAD_CRC, "corrupt gain caught by CRC");
 
     memcpy(b, good, len);
-    st16(b + WIRE_TABLE_HDR_OFF_FLAGS, 1u);
-    check_eq(fw_table_validate(b, seal(b, len), MPS2_TICK_US), WIRE_ERR_BAD_FLAGS, "flags set");
+    st16(b + WIRE_TABLE_HDR_OFF_FLAGS, 4u);
+    check_eq(fw_table_validate(b, seal(b, len), MPS2_TICK_US), WIRE_ERR_BAD_FLAGS, "unknown flag set");
+    st16(b + WIRE_TABLE_HDR_OFF_FLAGS, WIRE_TABLE_FLAG_STOP_IMMEDIATE);
+    check_eq(fw_table_validate(b, seal(b, len), MPS2_TICK_US), WIRE_ERR_OK, "known flag set");
+
+    memcpy(b, good, len);
+    st16(b + WIRE_TABLE_HDR_OFF_LINK_TIMEOUT_TICKS, T1.qualify);
+    check_eq(fw_table_validate(b, seal(b, len), MPS2_TICK_US), WIRE_ERR_BAD_LINK_TIMEOUT, "link timeout = qualify");
 
     check_eq(fw_table_validate(good, len, 4000u), WIRE_ERR_BAD_PERIOD, "period differs from tick");
 
@@ -346,9 +347,9 @@ static void test_validation(void)
     check_eq(fw_table_validate(b, seal(b, len), MPS2_TICK_US), WIRE_ERR_BAD_DELAYS, "delays not increasing");
 
     memcpy(b, good, len);
-    st16(b + tap0 + 2u * WIRE_TABLE_TAP_SIZE + WIRE_TAP_OFF_DELAY_TICKS, CRANE_RING_TICKS - T1.qualify);
+    st16(b + tap0 + 2u * WIRE_TABLE_TAP_SIZE + WIRE_TAP_OFF_DELAY_TICKS, CRANE_RING_TICKS);
     check_eq(fw_table_validate(b, seal(b, len), MPS2_TICK_US), WIRE_ERR_DELAY_TOO_LONG, "delay beyond ring");
-    st16(b + tap0 + 2u * WIRE_TABLE_TAP_SIZE + WIRE_TAP_OFF_DELAY_TICKS, CRANE_RING_TICKS - T1.qualify - 1u);
+    st16(b + tap0 + 2u * WIRE_TABLE_TAP_SIZE + WIRE_TAP_OFF_DELAY_TICKS, CRANE_RING_TICKS - 1u);
     check_eq(fw_table_validate(b, seal(b, len), MPS2_TICK_US), WIRE_ERR_OK, "longest delay that fits");
 
     memcpy(b, good, len);
@@ -453,8 +454,8 @@ static void test_flash_queue(void)
         silent += fw_device_tx_take(&g_boot, r, (uint32_t)sizeof r) == 0u;
     }
     check_eq((int32_t)silent, 30, "queue: still waiting while moving");
-    /* Released at tick k = 1 (the first zero input): T1 is at rest at k = 1 + Q + last delay
-     * = 28 (docs/firmware.md); the reply comes at that poll, not one earlier. */
+    /* Released at tick k = 1 (the first zero input): the stop starts at once and T1 is at rest
+     * at k = 1 + last delay = 22 (docs/firmware.md); the reply comes at that poll, not one earlier. */
     int32_t answered_after = -1;
     uint32_t n = 0u;
     for (int32_t k = 1; k <= 60 && answered_after < 0; k++) {
@@ -467,7 +468,7 @@ static void test_flash_queue(void)
             answered_after = at_rest ? k : -2;
         }
     }
-    check_eq(answered_after, (int32_t)(1u + T1.qualify + T1.delay[T1.n - 1u]), "queue: answered at the first poll at rest");
+    check_eq(answered_after, (int32_t)(1u + T1.delay[T1.n - 1u]), "queue: answered at the first poll at rest");
     CHECK(n == WIRE_COMMIT_REP_SIZE + 6u && r[2] == (WIRE_CMD_COMMIT | WIRE_SERIAL_REPLY_BIT) && r[3] == commit_seq &&
               r[4] == WIRE_ERR_OK && r[4 + WIRE_COMMIT_REP_OFF_SLOT] == 1u,
           "queue: the COMMIT reply, OK, slot B");
@@ -553,6 +554,7 @@ static void test_convolution(void)
 #define SYSTICK_TICKS 12u
 
 static volatile uint32_t g_systick_count;
+static volatile int16_t g_systick_in;
 static volatile int16_t g_systick_out[SYSTICK_TICKS];
 static volatile uint32_t g_systick_expiry[SYSTICK_TICKS]; /* when the period began, clocks */
 static volatile uint32_t g_systick_width[SYSTICK_TICKS];  /* the uncertainty of that, clocks */
@@ -568,6 +570,9 @@ void SysTick_Handler(void)
     const uint32_t cvr = SYST_CVR;
     const uint32_t t1 = mps2_clock_now();
     uint32_t k = g_systick_count;
+    if (k < SYSTICK_TICKS) {
+        fw_device_joystick(&g_dev, g_systick_in); /* a sample every tick, as the radio sends */
+    }
     int16_t y = fw_device_tick(&g_dev);
     if (k < SYSTICK_TICKS) {
         g_systick_out[k] = y;
@@ -588,7 +593,7 @@ static void test_systick(void)
         u[i] = held;
     }
     check_eq(fw_device_init(&g_dev, &g_port), WIRE_ERR_OK, "boot T1 for the SysTick run");
-    fw_device_joystick(&g_dev, held); /* held for every tick (link timeout 400 ticks) */
+    g_systick_in = held; /* posted by the handler before every tick */
     const uint32_t dac0 = mps2_dac_writes;
     g_systick_count = 0u;
     const uint32_t t_start = mps2_clock_now();
