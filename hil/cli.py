@@ -67,7 +67,9 @@ def _metrics_json(res) -> dict:
            # q_bits, tick_us)
            "design": design_dict(d),
            "qualify_ms": res.scenario.firmware.qualify_ticks * d.tick_us / 1e3,
-           "unshaped": one(res.unshaped), "shaped": one(res.shaped),
+           "unshaped": one(res.unshaped),
+           "unshaped_gated": one(res.unshaped_gated) if res.unshaped_gated is not None else None,
+           "shaped": one(res.shaped),
            "extra": [one(r) for r in res.extra],
            "normal_stop": one(res.normal_stop) if res.normal_stop is not None else None,
            "checks": res.checks, "passed": res.passed}
@@ -115,14 +117,15 @@ def _summary_line(res) -> str:
     pct = m.residual_pct or (math.nan, math.nan)
     checks = ", ".join(f"{k} {v['value']:.3g}<={v['limit']:.3g} {'ok' if v['ok'] else 'MISSED'}"
                        for k, v in res.checks.items())
+    g = (res.unshaped_gated or res.unshaped).metrics.residual_deg
     return (f"{res.scenario.name:16s} {res.unshaped.metrics.residual_deg[0]:6.2f} "
-            f"{res.unshaped.metrics.residual_deg[1]:6.2f} {m.residual_deg[0]:6.2f} "
+            f"{res.unshaped.metrics.residual_deg[1]:6.2f} {g[0]:6.2f} {g[1]:6.2f} {m.residual_deg[0]:6.2f} "
             f"{m.residual_deg[1]:6.2f} {_num(pct[0], 6, 2)} {_num(pct[1], 6, 2)} {m.peak_deg[0]:6.2f} "
             f"{m.peak_deg[1]:6.2f} {m.travel_m:7.3f} {_num(m.delay_end_s, 6, 3)}  "
             f"{'PASS' if res.passed else 'FAIL'}  {checks}")
 
 
-SUMMARY_HEADER = (f"{'scenario':16s} {'unsh1':>6s} {'unsh2':>6s} {'res1':>6s} {'res2':>6s} "
+SUMMARY_HEADER = (f"{'scenario':16s} {'unsh1':>6s} {'unsh2':>6s} {'gate1':>6s} {'gate2':>6s} {'res1':>6s} {'res2':>6s} "
                   f"{'%1':>6s} {'%2':>6s} {'peak1':>6s} {'peak2':>6s} {'travel':>7s} "
                   f"{'delay':>6s}  result  (deg, %, m, s)")
 

@@ -96,6 +96,10 @@ class ScenarioResult:
     extra: list[Run] = field(default_factory=list)
     normal_stop: Run | None = None
     checks: dict[str, dict] = field(default_factory=dict)
+    #: The unshaped reference through the scenario's gate (its qualify time): the residual %
+    #: of the shaped runs is of this run (None where the gate accepts nothing: then of
+    #: ``unshaped``, the raw joystick).
+    unshaped_gated: Run | None = None
 
     @property
     def passed(self) -> bool:
@@ -413,15 +417,16 @@ def _swing_after_release(run: Run) -> tuple[float, float]:
 def run_scenario(scenario: Scenario, design: Design | None = None,
                  extra: list[Design] | None = None, *,
                  table_firmware: FirmwareSpec | None = None) -> ScenarioResult:
-    """All runs of a scenario and its checks: unshaped (one tap, through the same gate: the
-    scenario's qualify time), the project's shaper designed for the nominal crane (or
-    ``design``), the ``extra`` shapers, and for link-loss scenarios the normal-stop reference.
+    """All runs of a scenario and its checks: unshaped (one tap, no qualify: the raw
+    joystick), unshaped through the same gate (the scenario's qualify time), the project's
+    shaper designed for the nominal crane (or ``design``), the ``extra`` shapers, and for
+    link-loss scenarios the normal-stop reference.
 
-    Why the unshaped reference is gated: the gate accepts a run at its qualify time with one
-    step of the stick's value then (docs/firmware.md), which changes the command the shaper
-    gets; the residual % compares the shaper's output with that same accepted command
-    unshaped, so it measures the shaper. Where the gate accepts nothing at all (spurious-taps)
-    the reference is the raw joystick (qualify 0), to show what the taps would have done.
+    Why the residual % is of the gated unshaped run: the gate accepts a run at its qualify
+    time with one step of the stick's value then (docs/firmware.md), which changes the
+    command the shaper gets; comparing the shaped output with that same accepted command
+    unshaped measures the shaper. Where the gate accepts nothing at all (spurious-taps) the
+    % is of the raw joystick's run.
 
     ``table_firmware`` gives the shaped run's table other parameters than the
     scenario's (e.g. a longer link timeout); the references and the checks keep the
@@ -430,22 +435,25 @@ def run_scenario(scenario: Scenario, design: Design | None = None,
     if design is None:
         design = design_for_crane(nominal_crane(scenario), scenario.shaper)
     joy = joystick_samples(scenario)
-    unshaped = simulate(scenario, unshaped_design(), "unshaped", joystick=joy)
-    if not unshaped.command_q15.any():
-        unshaped = simulate(scenario, unshaped_design(), "unshaped", qualify_ticks=0, joystick=joy)
+    unshaped = simulate(scenario, unshaped_design(), "unshaped", qualify_ticks=0, joystick=joy)
+    gated = simulate(scenario, unshaped_design(), "unshaped, gated", joystick=joy)
+    if not gated.command_q15.any():
+        gated = None
+    base = (gated or unshaped).metrics
+    unshaped.metrics = relative_to(unshaped.metrics, base)
     shaped = simulate(scenario, design, joystick=joy, table_firmware=table_firmware)
-    shaped.metrics = relative_to(shaped.metrics, unshaped.metrics)
+    shaped.metrics = relative_to(shaped.metrics, base)
     runs_extra = []
     for d in extra or []:
         r = simulate(scenario, d, joystick=joy)
-        r.metrics = relative_to(r.metrics, unshaped.metrics)
+        r.metrics = relative_to(r.metrics, base)
         runs_extra.append(r)
     ref = None
     if scenario.targets.normal_stop:
         ref = simulate(scenario, design, "normal stop",
                        joystick=normal_stop_joystick(scenario, joy), outages=False)
-        ref.metrics = relative_to(ref.metrics, unshaped.metrics)
+        ref.metrics = relative_to(ref.metrics, base)
     res = ScenarioResult(scenario=scenario, design=design, unshaped=unshaped, shaped=shaped,
-                         extra=runs_extra, normal_stop=ref)
+                         extra=runs_extra, normal_stop=ref, unshaped_gated=gated)
     res.checks = check_targets(res)
     return res

@@ -76,7 +76,7 @@ EXIT_CODE_DOCS: dict[ExitCode, str] = {
     ExitCode.NO_SUCH_PORT: "the serial port does not exist or cannot be opened",
     ExitCode.NOT_ANSWERING: "the device did not answer a request after all retries",
     ExitCode.DEVICE_REJECTED: "the device refused a request (prints its wire.json error name and reason)",
-    ExitCode.TOO_LARGE: "the table does not fit the device: taps, bytes, or delay plus qualify time vs. its ring",
+    ExitCode.TOO_LARGE: "the table does not fit the device: taps, bytes, or the last delay vs. its ring",
     ExitCode.VERIFY_FAILED: "the staging buffer read back differs from the table sent, or its CRC is wrong",
     ExitCode.NOT_CONFIRMED: "the device accepted the commit but did not report the new table active in time",
     ExitCode.EMULATOR_FAILED: "--port emulated: the emulated board could not be built or started",

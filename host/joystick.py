@@ -3,8 +3,9 @@
 The samples come from a profile (:mod:`host.joystick_profiles`: the paper's
 trapezoid, spurious taps, a CSV replay) or from a real Linux joystick
 (``/dev/input/jsN``). Each sample is one TX64 (or TX16) API frame whose RF data
-is the firmware's joystick payload (``host.wire.encode_joystick``: magic, seq,
-value, check). The module is the emulated one (a pty of ``host.link_emulator``)
+is the firmware's joystick payload, version 2 (``host.wire.encode_joystick``: magic,
+version, seq, flags, axes, value, check) with the ENABLE flag set (the firmware drops version 1
+payloads and never moves without ENABLE; ``flags`` sends STOP or no ENABLE). The module is the emulated one (a pty of ``host.link_emulator``)
 or a real XBee on a serial port.
 
 Command line::
@@ -54,14 +55,15 @@ JS_EVENT_INIT = 0x80
 
 def joystick_tx_frame(seq: int, value_q15: int, *, dest64: int | None = xbee.BROADCAST64,
                       dest16: int | None = None, frame_id: int = 0, options: int = 0,
-                      api_mode: int = 2) -> bytes:
+                      api_mode: int = 2, flags: int | None = None) -> bytes:
     """The serial API frame (bytes) that sends one joystick sample through an XBee.
 
     TX64 to ``dest64`` (default broadcast 0xFFFF), or TX16 to ``dest16`` if given.
-    ``frame_id`` 0 asks for no TX status. Example: ``joystick_tx_frame(0, 0)[3] == 0x00``
-    (the TX64 frame type after delimiter and length).
+    ``frame_id`` 0 asks for no TX status; ``flags`` the payload flags (``host.wire.JOY_FLAGS``,
+    default ENABLE). Example: ``joystick_tx_frame(0, 0)[3] == 0x00`` (the TX64 frame type after
+    delimiter and length).
     """
-    payload = encode_joystick(seq, value_q15)
+    payload = encode_joystick(seq, value_q15, flags)
     if dest16 is not None:
         f: Any = xbee.Tx16(frame_id, dest16, options, payload)
     else:

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from hil.closed_loop import (joystick_samples, nominal_crane, real_crane, run_scenario, simulate)
+from hil.firmware import accepted_input
 from hil.design import design_bands, design_for_crane, load_saved_design
 from hil.scenarios import load_scenario
 
@@ -27,25 +28,33 @@ def test_paper_trapezoid_target(trap):
     m = trap.shaped.metrics
     assert max(m.residual_pct) <= 5.0
     assert trap.passed
-    # travel: the joystick's own distance (sum of samples * tick), an independent figure
+    # travel: the accepted input's own distance (sum of samples * tick), an independent figure;
+    # the gate holds back the first qualify - 1 ticks of the ramp (39 ticks up to 0.156 m/s)
+    acc = accepted_input(trap.shaped.input_q15, load_scenario("paper-trapezoid").firmware.qualify_ticks)
+    assert m.travel_m == pytest.approx(acc.sum() / 32767 * 0.005, abs=2e-3)
     joy = trap.shaped.joystick_q15.astype(float)
-    assert m.travel_m == pytest.approx(joy.sum() / 32767 * 0.005, abs=2e-3)
-    assert m.travel_m == pytest.approx(1.5, abs=2e-3)
-    # delay: qualify (+1 radio tick) at the start; qualify + shaper duration at the end
+    lost = joy[np.flatnonzero(joy)[0]:][:39].sum() / 32767 * 0.005
+    assert m.travel_m == pytest.approx(1.5 - lost, abs=2e-3) and 0.01 < lost < 0.02
+    # delay: qualify - 1 (+1 radio tick) at the start; the shaper's duration (+1) at the end:
+    # the stop does not wait for the qualify time any more
     q_s = 0.2
-    assert m.delay_start_s == pytest.approx(q_s + 0.005, abs=1e-9)
-    assert m.delay_end_s == pytest.approx(q_s + trap.design.duration_s + 0.005, abs=0.006)
+    assert m.delay_start_s == pytest.approx(q_s - 0.005 + 0.005, abs=1e-9)
+    assert m.delay_end_s == pytest.approx(trap.design.duration_s + 0.005, abs=0.006)
 
 
 def test_firmware_output_is_the_convolution_of_its_accepted_input(trap):
-    # independent reference: numpy convolution of the accepted input, delayed by qualify
+    # independent reference: numpy convolution of the gated input (a run passes from its
+    # qualify-th tick, computed here), no delay
     run, q = trap.shaped, trap.design.quantized
     u = run.input_q15.astype(np.int64)
     Q = load_scenario("paper-trapezoid").firmware.qualify_ticks
+    run_len = np.zeros(u.size, dtype=np.int64)
+    for k in range(u.size):
+        run_len[k] = (run_len[k - 1] + 1 if k else 1) if u[k] else 0
+    u = np.where(run_len >= Q, u, 0)
     h = np.zeros(int(q.delays_ticks[-1]) + 1, dtype=np.int64)
     h[q.delays_ticks] = q.gains_q
     y = np.convolve(u, h)[:u.size]
-    y = np.concatenate([np.zeros(Q, np.int64), y[:u.size - Q]])
     want = (y + (1 << 14)) >> 15
     assert np.array_equal(run.command_q15.astype(np.int64), want)
 
@@ -118,7 +127,7 @@ def test_link_loss_makes_a_shaped_stop_like_a_normal_one(link_loss):
     # the trolley stops long before the operator's release at 7.25 s
     v = res.shaped.trolley_v_mps
     t = res.shaped.t_s
-    assert np.all(np.abs(v[t > 3.1 + 0.2 + res.design.duration_s + 0.05]) < 1e-6)
+    assert np.all(np.abs(v[t > 3.1 + res.design.duration_s + 0.05]) < 1e-6)
 
 
 def _first_zero_after_motion(inp):
@@ -146,11 +155,13 @@ def test_a_late_watchdog_fails_the_link_loss_check(link_loss):
     # the firmware's table says 0.2 s (40 ticks) while the scenario specifies 0.1 s
     sc = load_scenario("link-loss")
     late = run_scenario(sc, design=link_loss.design,
-                        table_firmware=dataclasses.replace(sc.firmware, link_timeout_s=0.2))
+                        table_firmware=dataclasses.replace(sc.firmware, link_timeout_s=0.2, qualify_ms=205))
     assert not late.passed
     wd = late.checks["watchdog_zero_tick"]
     assert (wd["value"], wd["limit"], wd["ok"]) == (600 + 40, 600 + 20 + 1, False)
     assert late.shaped.counters["link_losses"] == 1
+    # (qualify 200 ms = 40 ticks: a 40-tick timeout is refused by validation, the scenario
+    # runs it with a qualify time of 41 ticks)
     # the reference does not follow the faulty firmware: it is the scenario's stop
     assert np.array_equal(late.normal_stop.command_q15, link_loss.normal_stop.command_q15)
     assert not np.array_equal(late.shaped.command_q15, link_loss.normal_stop.command_q15)
@@ -164,9 +175,9 @@ def test_link_loss_has_no_end_delay(link_loss):
     doc = _clean(_metrics_json(link_loss))
     assert doc["delay_end_s"] is None and doc["shaped"]["delay_end_s"] is None
     assert _summary_line(link_loss).split()[10] == "-"
-    # the normal stop is a real release: qualify + shaper + one radio tick after it
+    # the normal stop is a real release: the shaper + one radio tick after it (no qualify)
     ref = link_loss.normal_stop.metrics.delay_end_s
-    assert ref == pytest.approx(0.2 + link_loss.design.duration_s + 0.005, abs=1e-9)
+    assert ref == pytest.approx(link_loss.design.duration_s + 0.005, abs=1e-9)
     assert doc["normal_stop"]["delay_end_s"] == pytest.approx(ref)
 
 
@@ -209,9 +220,9 @@ def test_cli_run_json_and_outputs(tmp_path, capsys):
     for pct, deg in zip(doc["residual_pct"], doc["residual_deg"]):
         assert pct <= 5.0 and deg > 0
     assert doc["residual_deg"] == doc["shaped"]["residual_deg"]
-    # the shaped run's percentages are of the unshaped run's figures, link by link
+    # the shaped run's percentages are of the gated unshaped run's figures, link by link
     assert doc["residual_pct"] == pytest.approx([100 * s / u for s, u in zip(doc["residual_deg"],
-                                                                              doc["unshaped"]["residual_deg"])])
+                                                                              doc["unshaped_gated"]["residual_deg"])])
     assert (tmp_path / "shaped.csv").read_text().splitlines()[0].startswith("t_s,")
     assert (tmp_path / "paper-trapezoid.png").stat().st_size > 10000
     assert main(["run", "no-such-scenario"]) == 2

@@ -143,7 +143,7 @@ class Cm3:
 def test_tick_handler_drives_the_dac_under_unicorn(image) -> None:
     delays, gains, qualify = [0, 4, 9], [8000, 16000, 8768], 3
     cpu = Cm3(image)
-    img = table.encode_table(delays, gains, qualify_ticks=qualify, link_timeout_ticks=500, sequence=9)
+    img = table.encode_table(delays, gains, qualify_ticks=qualify, link_timeout_ticks=2, sequence=9)
     cpu.uc.mem_write(image["symbols"]["crane_taps_slot_a"][0], img)  # patched as the host would
     cpu.call("crane_timing_setup")
     dev = image["symbols"]["g_dev"][0]
@@ -151,12 +151,14 @@ def test_tick_handler_drives_the_dac_under_unicorn(image) -> None:
     assert cpu.call("fw_device_active_slot", dev) == 0
 
     inputs = [0] * 3 + [20000] * 30 + [-32767] * 30 + [32767] * 30 + [0] * 20
+    # the gate: one nonzero run from tick 3, accepted at its qualify-th tick, passed from then on
+    accepted = [u if k >= 3 + qualify - 1 else 0 for k, u in enumerate(inputs)]
     for n, u in enumerate(inputs):
         cpu.call("fw_device_joystick", dev, u)
         cpu.uc.mem_write(T0_IR, b"\0\0\0\0")
         y = cpu.call("TIMER0_IRQHandler")
         assert cpu.word(T0_IR) == 1, "the handler must acknowledge MR0"
-        acc = sum(g * inputs[n - qualify - d] for d, g in zip(delays, gains) if n - qualify - d >= 0)
+        acc = sum(g * accepted[n - d] for d, g in zip(delays, gains) if n - d >= 0)
         want = (acc + (1 << 14)) >> 15
         output = cpu.call("fw_device_output", dev)
         output = output - (1 << 32) if output & 0x80000000 else output
@@ -275,7 +277,7 @@ def test_commit_programs_the_slots_through_iap(image) -> None:
     dev = image["symbols"]["g_dev"][0]
     assert cpu.call("fw_device_active_slot", dev) == 0xFF  # erased slots: built-in table
 
-    t1 = table.encode_table([0, 5, 12], [10000, 12768, 10000], qualify_ticks=4, sequence=21)
+    t1 = table.encode_table([0, 5, 12], [10000, 12768, 10000], qualify_ticks=4, link_timeout_ticks=3, sequence=21)
     rep = _commit(cpu, dev, t1, 10)
     assert (rep["status"], rep["slot"], rep["sequence"]) == (0, 0, 21)
     assert rom.calls == [(50, 4, 4, 0, 0), (52, 4, 4, 96000, 0),
@@ -286,7 +288,7 @@ def test_commit_programs_the_slots_through_iap(image) -> None:
     cpu.call("TIMER0_IRQHandler")  # idle: the pending table is swapped in
     assert cpu.call("fw_device_active_sequence", dev) == 21
 
-    t2 = table.encode_table([0, 8], [16384, 16384], qualify_ticks=2, sequence=22)
+    t2 = table.encode_table([0, 8], [16384, 16384], qualify_ticks=2, link_timeout_ticks=1, sequence=22)
     rep = _commit(cpu, dev, t2, 20)
     assert (rep["status"], rep["slot"]) == (0, 1)
     assert bytes(cpu.uc.mem_read(0x5000, len(t2))) == t2
@@ -346,6 +348,15 @@ def _stage_and_commit(cpu: Cm3, dev: int, img: bytes, seq: int) -> list:
     return _protocol(cpu, dev, wire.encode_request("COMMIT", seq + 1, length=len(img), crc32=table.table_crc(img)))
 
 
+def _driving_table(cpu: Cm3, dev: int) -> None:
+    """Commit a one-tap table (at rest: programmed at once) and tick it into force: the built-in
+    default of the erased slots does not drive (NO_DRIVE)."""
+    rep = _commit(cpu, dev, table.encode_table([0], [32768], qualify_ticks=0, sequence=3), 60)
+    assert rep["status"] == 0 and rep["slot"] == 0
+    cpu.call("TIMER0_IRQHandler")
+    assert cpu.call("fw_device_active_sequence", dev) == 3
+
+
 def test_commit_while_moving_waits_for_rest_and_gives_up(image) -> None:
     """A COMMIT while the crane moves: no IAP call while the net moves (an erase would stop the
     tick with the DAC held), and FLASH_ERROR once it has waited 2 s of ticks."""
@@ -355,6 +366,8 @@ def test_commit_while_moving_waits_for_rest_and_gives_up(image) -> None:
     dev = image["symbols"]["g_dev"][0]
     (name, info), = _protocol(cpu, dev, wire.encode_request("INFO", 1))
     limit_ticks = round(IDLE_WAIT_S * 1e6 / info["tick_us"])  # 400 at 5 ms
+    _driving_table(cpu, dev)
+    rom.calls.clear()
     for _ in range(3):
         _tick(cpu, dev, 9000)
     assert cpu.call("fw_device_state", dev) == wire.STATES["SHAPE"]
@@ -367,7 +380,7 @@ def test_commit_while_moving_waits_for_rest_and_gives_up(image) -> None:
     (name, rep), = _poll(cpu, dev)
     assert (name, rep["status"]) == ("COMMIT", wire.ERRORS["FLASH_ERROR"])
     assert rom.calls == [], "no IAP call may start while the net is busy"
-    assert cpu.call("fw_device_active_slot", dev) == 0xFF
+    assert cpu.call("fw_device_active_slot", dev) == 0 and cpu.call("fw_device_active_sequence", dev) == 3
     # The device still works: the next request is answered at once, and reports the error.
     (name, rep), = _protocol(cpu, dev, wire.encode_request("STATUS", 40))
     assert (name, rep["status"], rep["pending"]) == ("STATUS", 0, 0)
@@ -381,6 +394,8 @@ def test_commit_while_moving_runs_once_the_net_is_at_rest(image) -> None:
     rom = IapRom(cpu)
     cpu.call("crane_timing_setup")
     dev = image["symbols"]["g_dev"][0]
+    _driving_table(cpu, dev)
+    rom.calls.clear()
     for _ in range(3):
         _tick(cpu, dev, -12000)
     t1 = table.encode_table([0, 5], [16384, 16384], qualify_ticks=0, sequence=4)
@@ -388,14 +403,14 @@ def test_commit_while_moving_runs_once_the_net_is_at_rest(image) -> None:
     for _ in range(50):
         _tick(cpu, dev, -12000)
         assert _poll(cpu, dev) == [] and rom.calls == []
-    _tick(cpu, dev, 0)  # release: the default table (one tap, qualify 0) is at rest at once
+    _tick(cpu, dev, 0)  # release: the one-tap table (qualify 0) is at rest at once
     assert (cpu.call("fw_device_state", dev), cpu.call("fw_device_output", dev)) == (wire.STATES["QUALIFY"], 0)
     assert rom.calls == []
     (name, rep), = _poll(cpu, dev)
-    assert (name, rep["status"], rep["slot"], rep["sequence"]) == ("COMMIT", 0, 0, 4)
+    assert (name, rep["status"], rep["slot"], rep["sequence"]) == ("COMMIT", 0, 1, 4)
     assert [c[0] for c in rom.calls] == [50, 52, 50, 51]
-    assert bytes(cpu.uc.mem_read(0x4000, len(t1))) == t1
-    for _ in range(7):  # swapped in once no accepted sample is younger than Q + last delay = 5
+    assert bytes(cpu.uc.mem_read(0x5000, len(t1))) == t1
+    for _ in range(1):  # at rest, nothing due in F: in force at the next tick
         _tick(cpu, dev, 0)
     assert cpu.call("fw_device_active_sequence", dev) == 4
 

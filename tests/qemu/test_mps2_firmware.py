@@ -1,7 +1,7 @@
 """The mps2-an385 firmware under QEMU, through its two UARTs, as a host sees the board.
 
 Each test boots a fresh QEMU (erased slots: the built-in default table, one tap of gain 1.0 at
-delay 0, qualify 0, so output = input) and talks the serial protocol of host.wire on UART0 and
+delay 0, qualify 0, flags NO_DRIVE: it does not drive, the output stays 0) and talks the serial protocol of host.wire on UART0 and
 XBee API frames on UART1. The XBee frames and the reference convolution are built here,
 independently of the firmware and of host.xbee.
 """
@@ -48,10 +48,11 @@ def rx64(seq: int, value: int) -> bytes:
 
 
 def accepted_inputs(inputs: dict[int, int], qualify: int) -> dict[int, int | None]:
-    """The input the convolution reads: every nonzero run shorter than ``qualify`` ticks removed.
+    """The gate's accepted input: a nonzero run passes from its ``qualify``-th tick on, a zero at once.
 
-    ``inputs`` maps tick -> raw input (telemetry); ticks before the first are 0 (the board was
-    idle). A value is None when a missing tick (a dropped sample) leaves it undecided.
+    ``inputs`` maps tick -> input (telemetry); ticks before the first are 0 (the board was
+    idle). A value is None when a missing tick (a dropped sample) leaves it undecided: a run
+    whose start is not known and that is not yet ``qualify`` ticks long here.
     """
     first, last = min(inputs), max(inputs)
     out: dict[int, int | None] = {}
@@ -64,29 +65,24 @@ def accepted_inputs(inputs: dict[int, int], qualify: int) -> dict[int, int | Non
         start = n
         while n <= last and inputs.get(n, 0) != 0:
             n += 1
-        run = range(start, n)
         before_known = start == first or (start - 1) in inputs
-        after_known = n <= last and n in inputs  # the zero that ended the run was seen
-        if len(run) >= qualify:
-            value = {k: inputs[k] for k in run}
-        elif before_known and after_known:
-            value = {k: 0 for k in run}  # spurious
-        else:
-            value = {k: None for k in run}
-        out.update(value)
+        for k in range(start, n):
+            if k - start + 1 >= qualify:
+                out[k] = inputs[k]
+            else:
+                out[k] = 0 if before_known else None
     return out
 
 
-def reference_output(accepted: dict[int, int | None], n: int, delays: list[int], gains: list[int],
-                     qualify: int) -> int | None:
-    """y[n] = floor((sum g_i * a[n - Q - d_i] + 2^14) / 2^15), a = accepted input (0 before the data).
+def reference_output(accepted: dict[int, int | None], n: int, delays: list[int], gains: list[int]) -> int | None:
+    """y[n] = floor((sum g_i * a[n - d_i] + 2^14) / 2^15), a = accepted input (0 before the data).
 
     Returns None when a needed input is missing or undecided.
     """
     first = min(accepted)
     acc = 0
     for d, g in zip(delays, gains):
-        k = n - qualify - d
+        k = n - d
         if k < first:
             continue
         v = accepted.get(k)
@@ -96,13 +92,13 @@ def reference_output(accepted: dict[int, int | None], n: int, delays: list[int],
     return (acc + (1 << 14)) >> 15
 
 
-def test_reference_removes_spurious_runs() -> None:
+def test_reference_gates_runs() -> None:
     raw = {0: 0, 1: 5, 2: 5, 3: 0, 4: 7, 5: 7, 6: 7, 7: 0, 9: 3, 10: 0}
     acc = accepted_inputs(raw, qualify=3)
-    assert [acc[k] for k in range(8)] == [0, 0, 0, 0, 7, 7, 7, 0]
+    assert [acc[k] for k in range(8)] == [0, 0, 0, 0, 0, 0, 7, 0]
     assert acc[8] is None and acc[9] is None  # next to a missing tick: undecided
-    assert reference_output(acc, 7, [0, 1], [16384, 16384], 3) == 7 // 2 + 1  # (7 + 0) / 2 = 3.5 -> 4
-    assert reference_output(acc, 12, [0], [32768], 3) is None
+    assert reference_output(acc, 7, [0, 1], [16384, 16384]) == 7 // 2 + 1  # (0 + 7) / 2 = 3.5 -> 4
+    assert reference_output(acc, 10, [0, 1], [16384, 16384]) is None
 
 
 def collect_until_stopped(board, timeout_s: float = 4.0) -> None:
@@ -218,7 +214,7 @@ def test_joystick_input_shows_in_telemetry(board) -> None:
     want = sum(min(int(g / TICK_S), hold_ticks) for g in gaps_s) + hold_ticks - stalls.wait_s / TICK_S
     assert len(moving) >= want, (f"only {len(moving)} samples with the joystick input, at least {want:.1f} "
                                  f"expected ({len(sent)} JOYSTICKs, QEMU waited {stalls.wait_s:.3f} s)")
-    assert all(s["output"] == s["input"] for s in samples), "default table: output must equal input"
+    assert all(s["output"] == 0 for s in samples), "the built-in default table (NO_DRIVE) must not drive"
     ticks = [s["tick"] for s in samples]
     assert ticks == list(range(ticks[0], ticks[0] + len(ticks))), "telemetry must have no gaps"
     assert status["telemetry_dropped"] == 0
@@ -228,9 +224,10 @@ def test_joystick_input_shows_in_telemetry(board) -> None:
 
 
 def test_write_commit_table_and_shape(board) -> None:
-    delays, gains, qualify = [0, 7, 19], [9000, 15000, 8768], 5
-    # Link timeout 200 ticks (1 s): a busy host pausing between JOYSTICK requests does not
-    # break the activation into pieces.
+    delays, gains, qualify = [0, 7, 19], [9000, 15000, 8768], 201
+    # Link timeout 200 ticks (1 s, the longest validation allows): a busy host pausing between
+    # JOYSTICK requests does not break the activation into pieces; the qualify time must be
+    # longer (one frame held for the timeout is no move), so the move starts after 1 s.
     img = table.encode_table(delays, gains, qualify_ticks=qualify, deadband_q15=0,
                              link_timeout_ticks=200, sequence=5)
     assert sum(gains) == 32768
@@ -255,19 +252,19 @@ def test_write_commit_table_and_shape(board) -> None:
 
     board.request("TELEMETRY", enable=1, decimation=1)
     board.collect(0.05)
-    end = time.monotonic() + 0.6
+    end = time.monotonic() + 1.8
     while time.monotonic() < end:
         board.request("JOYSTICK", value=16000)
         board.collect(0.02)
     held_output = board.request("STATUS")["output"]
     board.collect(1.0)
-    collect_until_stopped(board)  # release by the watchdog (1 s), then qualify and the shaper's 19 ticks
+    collect_until_stopped(board)  # release by the watchdog (1 s), then the shaper's 19 ticks
     board.request("TELEMETRY", enable=0, decimation=1)
     samples = {s["tick"]: s for s in board.telemetry}
     accepted = accepted_inputs({n: s["input"] for n, s in samples.items()}, qualify)
     checked = 0
     for n, s in samples.items():
-        want = reference_output(accepted, n, delays, gains, qualify)
+        want = reference_output(accepted, n, delays, gains)
         if want is not None:
             assert s["output"] == want, f"tick {n}: output {s['output']}, reference {want}"
             checked += 1
