@@ -45,7 +45,7 @@ def test_board_output_is_the_exact_convolution_of_its_input(e2e_qemu):
     rec = np.genfromtxt(out / "telemetry.csv", delimiter=",", names=True, dtype=np.int64)
     sh = data["summary"]["table"]
     acc = accepted_input(rec["input_q15"], sh["qualify_ticks"])
-    ref = reference_output(acc, sh["delays_ticks"], sh["gains_q"], sh["qualify_ticks"])
+    ref = reference_output(acc, sh["delays_ticks"], sh["gains_q"])
     # The move arrived, checked without a timing tolerance: samples that fall due while the
     # board is held up (a loaded host) merge, so how many ticks show input depends on the load;
     # but every received value is one the profile sent, and the full-speed plateau (0.25 s of

@@ -91,9 +91,11 @@ def test_too_large_for_the_target_is_its_own_exception():
         check_fits(d, small)
     with pytest.raises(TableTooLarge, match="max_taps"):
         design(spec, small, max_taps=d.num_taps)
-    ring = TargetLimits(5000, 32, d.last_delay_ticks + d.qualify_ticks, 10_000, "device")
+    ring = TargetLimits(5000, 32, d.last_delay_ticks, 10_000, "device")
     with pytest.raises(TableTooLarge, match="ring"):
         check_fits(d, ring)
+    # the qualify time needs no ring space (the gate counts it): last delay + 1 slots suffice
+    check_fits(d, TargetLimits(5000, 32, d.last_delay_ticks + 1, 10_000, "device"))
 
 
 def test_design_of_a_shaper_quantized_elsewhere():
