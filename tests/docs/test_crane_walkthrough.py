@@ -83,9 +83,11 @@ def test_the_walkthrough_runs_as_documented(tmp_path, monkeypatch):
     assert np.rint(np.array(sh["times_s"]) / 0.005).astype(int).tolist() == delays.tolist()
     assert np.allclose(np.array(sh["amplitudes"]) * 32768, gains, atol=40)
     # the HIL residual is reported per link, and the shaped one is the smaller
-    for deg, pct, unshaped_deg in zip(metrics["residual_deg"], metrics["residual_pct"],
-                                      metrics["unshaped"]["residual_deg"]):
-        assert 0 <= deg < 0.1 * unshaped_deg
+    # (the % is of the unshaped run through the same gate, docs/hil.md)
+    for deg, pct, unshaped_deg, raw_deg in zip(metrics["residual_deg"], metrics["residual_pct"],
+                                               metrics["unshaped_gated"]["residual_deg"],
+                                               metrics["unshaped"]["residual_deg"]):
+        assert 0 <= deg < 0.1 * unshaped_deg and deg < 0.1 * raw_deg
         assert pct == pytest.approx(100 * deg / unshaped_deg)
     assert metrics["passed"] is True
     assert (tmp_path / "hook-and-beam-shaper.png").stat().st_size > 0
