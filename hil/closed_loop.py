@@ -22,8 +22,8 @@ the channel). Example::
     >>> from hil.scenarios import load_scenario
     >>> from hil.closed_loop import run_scenario
     >>> res = run_scenario(load_scenario("paper-trapezoid"))
-    >>> round(res.shaped.metrics.travel_m, 2)
-    1.5
+    >>> round(res.shaped.metrics.travel_m, 3)   # 1.5 m less the ramp the gate held back
+    1.485
 """
 
 from __future__ import annotations

@@ -174,7 +174,7 @@ def test_link_loss_has_no_end_delay(link_loss):
     assert math.isnan(link_loss.shaped.metrics.delay_end_s)
     doc = _clean(_metrics_json(link_loss))
     assert doc["delay_end_s"] is None and doc["shaped"]["delay_end_s"] is None
-    assert _summary_line(link_loss).split()[10] == "-"
+    assert _summary_line(link_loss).split()[12] == "-"
     # the normal stop is a real release: the shaper + one radio tick after it (no qualify)
     ref = link_loss.normal_stop.metrics.delay_end_s
     assert ref == pytest.approx(link_loss.design.duration_s + 0.005, abs=1e-9)

@@ -42,8 +42,17 @@ def test_16_tap_worst_tick_under_1000_cycles_in_every_state(report):
     run = report["runs"]["taps_16"]
     assert run["qualify_ticks"] >= 200
     assert run["worst_cycles"] < 1000, run["states"]
-    spread = [s["max_instructions"] for s in run["states"].values()]
-    assert max(spread) - min(spread) < 80, run["states"]   # no state has a loop of its own
+    # no state has a loop of its own: a tick without a change of the accepted input does no
+    # tap work (idle, qualify, spurious, swap: the same ~200 instructions whatever the table),
+    # and every tick that scatters costs the same within a few instructions
+    st = run["states"]
+    quiet = [st[k]["max_instructions"] for k in ("idle", "qualify", "spurious", "swap")]
+    assert max(quiet) - min(quiet) < 20 and max(quiet) < 250, st
+    busy = [st[k]["max_instructions"] for k in ("shape", "ramp", "drain", "link_loss")]
+    assert max(busy) - min(busy) < 20, st
+    big = report["runs"][f"max_taps_{report['info']['max_taps']}"]["states"]
+    assert [big[k]["max_instructions"] for k in ("idle", "qualify")] == \
+        [st[k]["max_instructions"] for k in ("idle", "qualify")]      # independent of the taps
 
 
 def test_uses_the_builds_maximum_tap_count(report):
@@ -55,7 +64,7 @@ def test_uses_the_builds_maximum_tap_count(report):
 
 def test_every_state_is_visited(report):
     for run in report["runs"].values():
-        assert {"idle", "qualify", "spurious", "shape", "drain", "link_loss", "swap"} \
+        assert {"idle", "qualify", "spurious", "shape", "ramp", "drain", "link_loss", "swap"} \
             <= set(run["states"])
 
 
@@ -73,7 +82,7 @@ def test_cost_grows_with_taps_and_dense_costs_more(report):
 
 
 def test_counts_are_exact_and_repeatable(elf):
-    t = spread_table(16, 200, 20, 20, 5)
+    t = spread_table(16, 200, 21, 20, 5)
     a = FirmwareMachine(elf)
     b = FirmwareMachine(elf)
     ra = run_timing_scenario(a, t, resequenced(t, 9), 64)
@@ -84,7 +93,7 @@ def test_counts_are_exact_and_repeatable(elf):
 
 def test_arm_firmware_output_equals_the_dense_reference(elf):
     # the emulated ARM build computes the same convolution as an independent numpy one
-    t = spread_table(16, 200, 20, 20, 5)
+    t = spread_table(16, 200, 21, 20, 5)
     m = FirmwareMachine(elf)
     run = run_timing_scenario(m, t, resequenced(t, 9), 64)
     out = np.array([r.output_q15 for r in run.ticks])
