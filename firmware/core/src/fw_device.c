@@ -359,8 +359,9 @@ static inline int16_t tick_gate(fw_device_t *dev, const fw_taps_t *t, int16_t x)
  * clearing loop. */
 static inline void tick_immediate_stop(fw_device_t *dev, const fw_taps_t *t)
 {
-    if ((dev->held_flags & WIRE_JOY_FLAG_STOP) != 0u && (t->flags & WIRE_TABLE_FLAG_STOP_IMMEDIATE) != 0u &&
-        (dev->y_acc != 0 || dev->drain_left != 0u || dev->accepted != 0)) {
+    /* Unconditional under STOP: at rest (Y, a and F all zero) it changes nothing, and with the
+     * last part due in slot n it gives the same y = 0 the delivery would. */
+    if ((dev->held_flags & WIRE_JOY_FLAG_STOP) != 0u && (t->flags & WIRE_TABLE_FLAG_STOP_IMMEDIATE) != 0u) {
         dev->y_acc = 0;
         dev->accepted = 0;
         if ((uint32_t)dev->drain_left + 1u > dev->discard_left) {
