@@ -322,13 +322,17 @@ def test_too_many_taps_for_the_device(board):
     assert snapshot(board.port) == before
 
 
-def test_delay_plus_qualify_beyond_the_ring_is_too_large(board):
-    before = snapshot(board.port)
+def test_delay_beyond_the_ring_is_too_large_qualify_is_not(board):
+    # the ring holds the shaper's delays only: a qualify time as long as the ring fits (the
+    # gate counts it), a shaper longer than the ring does not
     with Device(board.port) as dev:
         info = dev.info()
     ring_ms = info["ring_ticks"] * info["tick_us"] / 1000
-    code, _, err = run_cli(*SPEC, "--qualify-ms", str(ring_ms), "--port", board.port)
-    assert code == ExitCode.TOO_LARGE
+    code, _, err = run_cli(*SPEC, "--qualify-ms", str(ring_ms), "--dry-run")
+    assert code == ExitCode.OK, err
+    before = snapshot(board.port)
+    code, _, err = run_cli("--crane", str(REPO / "docs" / "examples" / "hook-and-beam.toml"), "--port", board.port)
+    assert code == ExitCode.TOO_LARGE, err
     assert f"ring of {info['ring_ticks']} ticks" in err
     assert snapshot(board.port) == before
 

@@ -97,7 +97,7 @@ def test_bin_is_the_elf_flash_image_with_a_valid_checksum(image) -> None:
     assert vectors[16 + 1] == sym["TIMER0_IRQHandler"][0] | 1
     assert vectors[16 + 5] == sym["UART0_IRQHandler"][0] | 1
     assert vectors[16 + 6] == sym["UART1_IRQHandler"][0] | 1
-    assert vectors[0] == sym["__stack_top"][0] and vectors[0] <= 0x10002000
+    assert vectors[0] == sym["__stack_top"][0] and vectors[0] <= 0x10003000  # the 12 KB RAM budget
 
 
 def test_size_budget(image) -> None:
@@ -282,7 +282,7 @@ def test_commit_programs_the_slots_through_iap(image) -> None:
     assert (rep["status"], rep["slot"], rep["sequence"]) == (0, 0, 21)
     assert rom.calls == [(50, 4, 4, 0, 0), (52, 4, 4, 96000, 0),
                          (50, 4, 4, 0, 0), (51, 0x4000, rom.calls[3][2], 256, 96000)]
-    assert rom.calls[3][2] % 4 == 0 and 0x10000000 <= rom.calls[3][2] < 0x10002000
+    assert rom.calls[3][2] % 4 == 0 and 0x10000000 <= rom.calls[3][2] < 0x10003000
     assert bytes(cpu.uc.mem_read(0x4000, len(t1))) == t1
     assert bytes(cpu.uc.mem_read(0x4000 + len(t1), 4096 - len(t1))) == b"\xff" * (4096 - len(t1))
     cpu.call("TIMER0_IRQHandler")  # idle: the pending table is swapped in

@@ -252,11 +252,19 @@ def test_write_commit_table_and_shape(board) -> None:
 
     board.request("TELEMETRY", enable=1, decimation=1)
     board.collect(0.05)
-    end = time.monotonic() + 1.8
+    # until the move is accepted (201 ticks) and fully delivered (+19): on a loaded host QEMU
+    # runs fewer ticks than the wall clock says, so wait for them rather than a fixed time
+    end = time.monotonic() + 15.0
+    held_output = 0
     while time.monotonic() < end:
         board.request("JOYSTICK", value=16000)
         board.collect(0.02)
-    held_output = board.request("STATUS")["output"]
+        held_output = board.request("STATUS")["output"]
+        if held_output == 16000:
+            for _ in range(5):   # a few more held ticks
+                board.request("JOYSTICK", value=16000)
+                board.collect(0.02)
+            break
     board.collect(1.0)
     collect_until_stopped(board)  # release by the watchdog (1 s), then the shaper's 19 ticks
     board.request("TELEMETRY", enable=0, decimation=1)
