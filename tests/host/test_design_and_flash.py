@@ -135,14 +135,17 @@ def test_bare_port_designs_for_the_table1_crane_and_flashes(board):
 
 
 def test_table_parameters_reach_the_device(board):
-    code, out, err = run_cli(*SPEC, "--qualify-ms", "120", "--deadband", "0.02",
+    code, out, err = run_cli(*SPEC, "--qualify-ms", "320", "--deadband", "0.02",
                              "--link-timeout-ms", "250", "--port", board.port)
     assert code == ExitCode.OK, err
     t = decode_table(snapshot(board.port)[2])
     tick_us = t["sample_period_us"]
-    assert t["qualify_ticks"] == math.ceil(120_000 / tick_us)
+    assert t["qualify_ticks"] == math.ceil(320_000 / tick_us)
     assert t["deadband_q15"] == round(0.02 * 32768)
     assert t["link_timeout_ticks"] == math.ceil(250_000 / tick_us)
+    # a link timeout not below the qualify time is refused by the device (validation), one line
+    code, out, err = run_cli(*SPEC, "--qualify-ms", "120", "--link-timeout-ms", "250", "--port", board.port)
+    assert code == ExitCode.DEVICE_REJECTED and "BAD_LINK_TIMEOUT" in err and "Traceback" not in err
 
 
 def _spec(*argv: str):
@@ -330,13 +333,17 @@ def test_too_many_taps_for_the_device(board):
     assert snapshot(board.port) == before
 
 
-def test_delay_plus_qualify_beyond_the_ring_is_too_large(board):
-    before = snapshot(board.port)
+def test_delay_beyond_the_ring_is_too_large_qualify_is_not(board):
+    # the ring holds the shaper's delays only: a qualify time as long as the ring fits (the
+    # gate counts it), a shaper longer than the ring does not
     with Device(board.port) as dev:
         info = dev.info()
     ring_ms = info["ring_ticks"] * info["tick_us"] / 1000
-    code, _, err = run_cli(*SPEC, "--qualify-ms", str(ring_ms), "--port", board.port)
-    assert code == ExitCode.TOO_LARGE
+    code, _, err = run_cli(*SPEC, "--qualify-ms", str(ring_ms), "--dry-run")
+    assert code == ExitCode.OK, err
+    before = snapshot(board.port)
+    code, _, err = run_cli("--crane", str(REPO / "docs" / "examples" / "hook-and-beam.toml"), "--port", board.port)
+    assert code == ExitCode.TOO_LARGE, err
     assert f"ring of {info['ring_ticks']} ticks" in err
     assert snapshot(board.port) == before
 
