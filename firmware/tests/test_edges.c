@@ -1395,6 +1395,11 @@ static void joystick_int16_min_refused_once(void **st)
 {
     (void)st;
     tdev_new(&T);
+    const uint16_t delays[1] = {0};
+    const uint16_t gains[1] = {32768};
+    uint8_t tab[64];
+    /* the erased-flash default drives nothing (NO_DRIVE): a one-tap table without qualify time */
+    load_and_swap(&T, tab, make_table(tab, 1, delays, gains, 0, 0, 50, 2));
     uint8_t f[16], pl[2];
     put16(pl, 1234u);
     feed_serial(&T, f, make_frame(f, WIRE_CMD_JOYSTICK, 1, pl, 2));
