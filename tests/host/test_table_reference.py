@@ -86,8 +86,12 @@ class _Quantized:
 
 def test_quantized_form():
     d = tb.decode_table(tb.encode_table(_Quantized()))  # no q_bits attribute: taken as Q15
+    # the default qualify is the shaper's 7 ticks raised to the default link timeout + 1 (the
+    # validator needs timeout < qualify): 20 + 1
+    timeout = d["link_timeout_ticks"]
+    assert timeout == 20
     assert (d["delays_ticks"], d["gains_q15"], d["sample_period_us"], d["qualify_ticks"]) == ([0, 7], [16384, 16384],
-                                                                                              5000, 7)
+                                                                                              5000, timeout + 1)
     d = tb.decode_table(tb.encode_table(_Quantized(), 3, 4, 5, 6, sample_period_us=1000))
     assert (d["qualify_ticks"], d["deadband_q15"], d["link_timeout_ticks"], d["sequence"],
             d["sample_period_us"]) == (3, 4, 5, 6, 1000)
@@ -185,7 +189,8 @@ def _cases():
     yield "num_taps says 3", _image(**ok, num_taps=3)
     yield "num_taps says 1", _image(**ok, num_taps=1)
     yield "bad crc", _image(**ok, crc=1)
-    yield "flags", _image(**ok, flags=1)
+    yield "flags", _image(**ok, flags=4)  # the first bit wire.json does not define
+    yield "both flags", _image(**ok, flags=3)  # STOP_IMMEDIATE | NO_DRIVE
     yield "flags high bit", _image(**ok, flags=0x8000)
     yield "period", _image(**ok, period=5001)
     yield "period low", _image(**ok, period=4999)
@@ -193,10 +198,15 @@ def _cases():
     yield "equal delays", _image([0, 10, 10], [16384, 16383, 1])
     yield "falling delays", _image([0, 10, 9], [16384, 16383, 1])
     yield "rising delays", _image([0, 1, 2], [16384, 16383, 1])
-    yield "last delay fits", _image([0, 1000], [1, 32767], qualify=23)
-    yield "last delay too long", _image([0, 1000], [1, 32767], qualify=24)
-    yield "single tap, 1023 qualify", _image([0], [32768], qualify=1023)
-    yield "single tap, 1024 qualify", _image([0], [32768], qualify=1024)
+    # the ring holds the delays only (the gate keeps no history): 1024 ticks, any qualify time
+    yield "last delay fits", _image([0, 1023], [1, 32767], qualify=23)
+    yield "last delay too long", _image([0, 1024], [1, 32767], qualify=23)
+    yield "single tap, qualify 65535", _image([0], [32768], qualify=65535)
+    # link timeout: at most 1 s (200 ticks of 5 ms), below a nonzero qualify time
+    yield "timeout 1 s", _image([0], [32768], timeout=200)
+    yield "timeout above 1 s", _image([0], [32768], timeout=201)
+    yield "timeout = qualify", _image([0], [32768], qualify=20, timeout=20)
+    yield "timeout < qualify", _image([0], [32768], qualify=21, timeout=20)
     yield "gains 32767", _image([0, 1], [16384, 16383])
     yield "gains 32769", _image([0, 1], [16384, 16385])
     yield "one tap 32768", _image([0], [32768])
@@ -217,16 +227,17 @@ def test_validate_table_codes_at_each_boundary():
         "flags": "BAD_FLAGS", "flags high bit": "BAD_FLAGS", "period": "BAD_PERIOD", "period low": "BAD_PERIOD",
         "first delay 1": "BAD_DELAYS", "equal delays": "BAD_DELAYS", "falling delays": "BAD_DELAYS",
         "rising delays": "OK", "last delay fits": "OK", "last delay too long": "DELAY_TOO_LONG",
-        "single tap, 1023 qualify": "OK", "single tap, 1024 qualify": "DELAY_TOO_LONG",
+        "single tap, qualify 65535": "OK", "both flags": "OK", "timeout 1 s": "OK",
+        "timeout above 1 s": "BAD_LINK_TIMEOUT", "timeout = qualify": "BAD_LINK_TIMEOUT", "timeout < qualify": "OK",
         "gains 32767": "BAD_GAIN_SUM", "gains 32769": "BAD_GAIN_SUM", "one tap 32768": "OK"}
 
 
 def test_validate_table_takes_the_builds_limits():
-    t = _image([0, 10, 20], [10000, 10000, 12768], qualify=5)
+    t = _image([0, 10, 20], [10000, 10000, 12768], qualify=25)
     assert tb.validate_table(t, 5000, max_taps=3) == E["OK"]
     assert tb.validate_table(t, 5000, max_taps=2) == E["TOO_MANY_TAPS"]
-    assert tb.validate_table(t, 5000, ring_ticks=26) == E["OK"]  # 20 + 5 < 26
-    assert tb.validate_table(t, 5000, ring_ticks=25) == E["DELAY_TOO_LONG"]
+    assert tb.validate_table(t, 5000, ring_ticks=21) == E["OK"]  # last delay 20 < 21 (the qualify time needs no ring)
+    assert tb.validate_table(t, 5000, ring_ticks=20) == E["DELAY_TOO_LONG"]
     assert tb.validate_table(t, 1000) == E["BAD_PERIOD"]
     assert tb.validate_table(_image([0, 10, 20], [10000, 10000, 12768], period=1000), 1000) == E["OK"]
 
@@ -285,7 +296,7 @@ def test_send_table_through_the_firmware_in_odd_chunks():
     """The firmware's WRITE_TABLE/COMMIT accept the chunks, and READ_TABLE gives the table back."""
     fw = Firmware()
     seq = fw.active_sequence + 1
-    t = tb.encode_table([0, 3, 11], [8192, 8192, 16384], qualify_ticks=4, sequence=seq)
+    t = tb.encode_table([0, 3, 11], [8192, 8192, 16384], qualify_ticks=24, sequence=seq)
     rep = tb.send_table(lambda name, **f: fw.request(name, **f)[1], t, 7)
     assert (rep["status"], rep["sequence"]) == (0, seq)
     for _ in range(100):
