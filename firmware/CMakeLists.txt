@@ -30,3 +30,9 @@ option(CRANE_NATIVE_TESTS "Build the cmocka unit tests in the native build" ON)
 if(CRANE_PORT STREQUAL "native" AND CRANE_NATIVE_TESTS)
     add_subdirectory(tests)
 endif()
+
+# libFuzzer harnesses (clang only; the `fuzz` preset): firmware/fuzz, docs/testing.md.
+option(CRANE_FUZZ "Build the libFuzzer harnesses of the core (needs clang)" OFF)
+if(CRANE_FUZZ)
+    add_subdirectory(fuzz)
+endif()

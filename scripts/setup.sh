@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Set up everything the project needs on a Debian machine (run as root, or with sudo available):
-# the ARM toolchain, QEMU and cmocka from apt, a .venv at the repository root with the
+# the ARM toolchain, QEMU, cmocka and clang (libFuzzer) from apt, a .venv at the repository root with the
 # project installed editable plus its test dependencies, and the native build tree
 # (build-native, configured with `cmake --preset native`), so that after
 # `. .venv/bin/activate` the README's commands work as written. Safe and fast to run again.
@@ -8,7 +8,9 @@ set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
 
-apt_pkgs=(cmake gcc make ninja-build gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm libcmocka-dev)
+# clang + libclang-rt-dev: the libFuzzer harnesses (scripts/fuzz.sh, the `fuzz` preset).
+apt_pkgs=(cmake gcc make ninja-build gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm libcmocka-dev
+          clang libclang-rt-dev)
 missing=()
 for p in "${apt_pkgs[@]}"; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

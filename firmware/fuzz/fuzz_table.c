@@ -1,0 +1,141 @@
+/*
+ * fuzz_table.c - libFuzzer harness of table validation (fw_table_validate), and of the tick
+ * running every table it accepts.
+ *
+ * Input: byte 0 configures the run, the rest is the table image.
+ *   byte 0 bit 0   write the image's correct CRC-32 into its last 4 bytes first (so the fuzzer
+ *                  explores the checks behind the CRC)
+ *   byte 0 bit 1   the device tick is the image's own sample_period_us (else the default tick)
+ *   byte 0 bit 2   fw_table_validate is also given every shorter prefix of the image
+ *
+ * Checks, for an image the validator accepts, every bound the tick relies on, recomputed here
+ * (docs/firmware.md "Taps table"): 1..CRANE_MAX_TAPS taps, the exact length, the CRC, known
+ * flags, the period, delays 0 and strictly increasing below CRANE_RING_TICKS, gains summing to
+ * exactly 1.0, link timeout <= link.max_timeout_us and below a nonzero qualify time. A refused
+ * image never comes into force. An accepted one is booted from flash (it must come into force
+ * with its sequence) and driven by full-scale bench steps of both signs: the tick invariants of
+ * fuzz_common.h and the held-input promises (fuzz_check_held) for that table.
+ */
+#include "fuzz_common.h"
+
+static fuzz_board_t board;
+
+/* The bounds, recomputed independently of fw_table.c. */
+static void check_accepted(const uint8_t *img, uint32_t len, uint32_t tick_us)
+{
+    uint32_t n = fuzz_ld16(img + WIRE_TABLE_HDR_OFF_NUM_TAPS);
+    FUZZ_CHECK(n >= 1u && n <= CRANE_MAX_TAPS, "accepted %u taps", n);
+    FUZZ_CHECK(len == WIRE_TABLE_HEADER_SIZE + WIRE_TABLE_TAP_SIZE * n + WIRE_TABLE_CRC_SIZE, "accepted %u bytes",
+               len);
+    FUZZ_CHECK(fuzz_ld32(img + WIRE_TABLE_HDR_OFF_MAGIC) == WIRE_TABLE_MAGIC, "accepted a bad magic");
+    FUZZ_CHECK(fuzz_ld16(img + WIRE_TABLE_HDR_OFF_LAYOUT_VERSION) == WIRE_TABLE_LAYOUT_VERSION, "accepted version");
+    FUZZ_CHECK(fuzz_ld32(img + len - WIRE_TABLE_CRC_SIZE) == fw_crc32(img, len - WIRE_TABLE_CRC_SIZE),
+               "accepted a bad CRC");
+    uint16_t flags = fuzz_ld16(img + WIRE_TABLE_HDR_OFF_FLAGS);
+    FUZZ_CHECK((flags & ~WIRE_TABLE_FLAGS_KNOWN) == 0u, "accepted flags 0x%04x", flags);
+    FUZZ_CHECK(fuzz_ld32(img + WIRE_TABLE_HDR_OFF_SAMPLE_PERIOD_US) == tick_us, "accepted another period");
+    uint64_t gains = 0u;
+    for (uint32_t k = 0; k < n; k++) {
+        const uint8_t *tap = img + WIRE_TABLE_HEADER_SIZE + WIRE_TABLE_TAP_SIZE * k;
+        uint32_t d = fuzz_ld16(tap + WIRE_TAP_OFF_DELAY_TICKS);
+        if (k == 0u) {
+            FUZZ_CHECK(d == 0u, "accepted first delay %u", d);
+        } else {
+            uint32_t prev = fuzz_ld16(tap - WIRE_TABLE_TAP_SIZE + WIRE_TAP_OFF_DELAY_TICKS);
+            FUZZ_CHECK(d > prev, "accepted delay %u after %u", d, prev);
+        }
+        FUZZ_CHECK(d < CRANE_RING_TICKS, "accepted delay %u", d);
+        gains += fuzz_ld16(tap + WIRE_TAP_OFF_GAIN_Q15);
+    }
+    FUZZ_CHECK(gains == WIRE_TABLE_GAIN_ONE_Q15, "accepted a gain sum of %llu", (unsigned long long)gains);
+    uint64_t q = fuzz_ld16(img + WIRE_TABLE_HDR_OFF_QUALIFY_TICKS);
+    uint64_t lt = fuzz_ld16(img + WIRE_TABLE_HDR_OFF_LINK_TIMEOUT_TICKS);
+    FUZZ_CHECK(lt * tick_us <= WIRE_LINK_MAX_TIMEOUT_US, "accepted a link timeout of %llu us",
+               (unsigned long long)(lt * tick_us));
+    FUZZ_CHECK(q == 0u || lt < q, "accepted link timeout %llu with qualify %llu", (unsigned long long)lt,
+               (unsigned long long)q);
+}
+
+/* Boot the image from flash and drive the tick with full-scale steps. */
+static void run_accepted(const uint8_t *img, uint32_t len, uint32_t tick_us)
+{
+    fuzz_board_init(&board, img, len, tick_us, 1, 0u);
+    FUZZ_CHECK(board.init_rc == WIRE_ERR_OK, "boot refused an accepted table: %d", board.init_rc);
+    FUZZ_CHECK(fw_device_active_slot(&board.dev) == 0u, "slot %u in force", fw_device_active_slot(&board.dev));
+    FUZZ_CHECK(fw_device_active_sequence(&board.dev) == fuzz_ld32(img + WIRE_TABLE_HDR_OFF_SEQUENCE),
+               "sequence %u in force", fw_device_active_sequence(&board.dev));
+    uint32_t n = fuzz_ld16(img + WIRE_TABLE_HDR_OFF_NUM_TAPS);
+    uint32_t d = fuzz_ld16(img + WIRE_TABLE_HEADER_SIZE + WIRE_TABLE_TAP_SIZE * (n - 1u) + WIRE_TAP_OFF_DELAY_TICKS);
+    uint32_t q = fuzz_ld16(img + WIRE_TABLE_HDR_OFF_QUALIFY_TICKS);
+    uint16_t flags = fuzz_ld16(img + WIRE_TABLE_HDR_OFF_FLAGS);
+    /* Phases: +full, -full (the largest change, 65534), a value near the deadband, release.
+     * Each long enough for the held checks where that fits in the budget of ticks. */
+    uint32_t hold = q + d + 3u;
+    if (hold > 600u) {
+        hold = 600u;
+    }
+    uint16_t deadband = fuzz_ld16(img + WIRE_TABLE_HDR_OFF_DEADBAND_Q15);
+    int32_t near = deadband > 32767u ? 32767 : (int32_t)deadband;
+    const int16_t phase[4] = {32767, -32767, (int16_t)near, 0};
+    fuzz_track_t t;
+    fuzz_track_init(&t, &board.dev);
+    for (unsigned p = 0; p < 4u; p++) {
+        for (uint32_t i = 0; i < hold; i++) {
+            if (phase[p] != 0) {
+                fw_device_joystick(&board.dev, phase[p]);
+            }
+            int16_t y = fw_device_tick(&board.dev);
+            fuzz_check_tick(&t, &board.dev, y);
+            fuzz_check_held(&t, y, q, d, flags);
+            fuzz_check_counters(&t, &board.dev, 0);
+        }
+    }
+}
+
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
+{
+    if (size < 1u || size - 1u > FUZZ_SLOT_BYTES) {
+        return 0;
+    }
+    uint8_t cfg = data[0];
+    uint32_t len = (uint32_t)(size - 1u);
+    static uint8_t img[FUZZ_SLOT_BYTES];
+    memcpy(img, data + 1, len);
+    if ((cfg & 1u) && len >= WIRE_TABLE_HEADER_SIZE + WIRE_TABLE_CRC_SIZE) {
+        fuzz_st32(img + len - WIRE_TABLE_CRC_SIZE, fw_crc32(img, len - WIRE_TABLE_CRC_SIZE));
+    }
+    uint32_t tick_us = WIRE_TICK_DEFAULT_PERIOD_US;
+    if ((cfg & 2u) && len >= WIRE_TABLE_HEADER_SIZE) {
+        tick_us = fuzz_ld32(img + WIRE_TABLE_HDR_OFF_SAMPLE_PERIOD_US);
+    }
+    if (cfg & 4u) {
+        for (uint32_t k = 0; k < len; k++) {
+            /* A prefix is never the right length for the tap count it claims, or has lost its CRC. */
+            int rc = fw_table_validate(img, k, tick_us);
+            FUZZ_CHECK(rc != WIRE_ERR_OK || k == WIRE_TABLE_BYTES(fuzz_ld16(img + WIRE_TABLE_HDR_OFF_NUM_TAPS)),
+                       "prefix of %u bytes accepted", k);
+        }
+    }
+    int rc = fw_table_validate(img, len, tick_us);
+    FUZZ_CHECK(rc >= WIRE_ERR_OK && rc < WIRE_ERR_COUNT, "validate returned %d", rc);
+    FUZZ_CHECK(fw_table_validate(img, len, tick_us) == rc, "validate is not a function of its input");
+    if (rc != WIRE_ERR_OK) {
+        /* A refused image never comes into force: a board booting it runs no slot. */
+        /* (Only when the slot holds exactly the image: boot reads the length the header claims,
+         * so a longer image's valid prefix, or a shorter one padded with erased bytes, may boot.) */
+        uint32_t claimed = len >= WIRE_TABLE_HEADER_SIZE ? fuzz_ld16(img + WIRE_TABLE_HDR_OFF_NUM_TAPS) : 0u;
+        int exact = claimed == 0u || claimed > CRANE_MAX_TAPS || len == WIRE_TABLE_BYTES(claimed);
+        if (exact && tick_us >= WIRE_TICK_MIN_US && tick_us <= WIRE_TICK_MAX_US) {
+            fuzz_board_init(&board, img, len, tick_us, 1, 0u);
+            FUZZ_CHECK(fw_device_active_slot(&board.dev) == FW_SLOT_NONE, "refused image (%d) in force", rc);
+            FUZZ_CHECK(board.init_rc != WIRE_ERR_OK, "refused image (%d) but init OK", rc);
+        }
+        return 0;
+    }
+    check_accepted(img, len, tick_us);
+    if (tick_us >= WIRE_TICK_MIN_US && tick_us <= WIRE_TICK_MAX_US) {
+        run_accepted(img, len, tick_us);
+    }
+    return 0;
+}

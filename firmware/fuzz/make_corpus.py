@@ -1,0 +1,166 @@
+"""Write the seed corpora of the libFuzzer harnesses (firmware/fuzz/corpus/<harness>/).
+
+Every seed is built with the host's own codecs (:mod:`host.wire`, :mod:`host.xbee`,
+:mod:`host.table`), never by hand, so the seeds follow ``firmware/spec/wire.json``;
+``tests/firmware/test_fuzz_corpus.py`` checks that the committed files are what this script
+writes. Each seed starts with the harness's configuration byte(s) (see the comment at the top
+of each ``fuzz_*.c``).
+
+Usage::
+
+    python firmware/fuzz/make_corpus.py            # rewrite firmware/fuzz/corpus
+    python firmware/fuzz/make_corpus.py --out DIR  # somewhere else
+
+Example::
+
+    >>> seeds = serial_seeds()
+    >>> all(name.endswith(".bin") for name in seeds)
+    True
+"""
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from host import table, wire, xbee  # noqa: E402
+
+#: Configuration bytes (fuzz_serial.c): bit 2 preloads the harness's table in slot A; bits 3-4
+#: poll after every 1/4/32/256 bytes; bits 5-7 tick after every 2**k bytes. The second byte is
+#: the tx_take size.
+SERIAL_PRELOAD = 0x04
+SERIAL_STALLS = 0x01
+#: fuzz_radio.c: bit 0 API mode 2, bit 4 preloaded table.
+RADIO_API2 = 0x01
+RADIO_PRELOAD = 0x10
+#: fuzz_table.c: bit 0 fix the CRC, bit 1 device tick = the image's period, bit 2 prefixes too.
+TABLE_FIX_CRC = 0x01
+TABLE_OWN_TICK = 0x02
+TABLE_PREFIXES = 0x04
+
+
+ONE = table.GAIN_ONE_Q15
+
+
+def _table(**kw: int) -> bytes:
+    """A small valid three-tap table (delays 0, 3, 7 ticks; gains 1/2, 1/4, 1/4) at the default
+    tick: the table fuzz_common.h's fuzz_make_table builds in C."""
+    return table.encode_table([0, 3, 7], [ONE // 2, ONE // 4, ONE // 4], **kw)
+
+
+def serial_seeds() -> dict[str, bytes]:
+    """Seed inputs of fuzz_serial: a few frames of every request, and a table download.
+
+    Returns file name -> bytes.
+    """
+    req = wire.encode_request
+    img = _table(sequence=2, qualify_ticks=4, link_timeout_ticks=2)
+    half = len(img) // 2
+    download = (req("WRITE_TABLE", 1, offset=0, data=img[:half])
+                + req("WRITE_TABLE", 2, offset=half, data=img[half:])
+                + req("COMMIT", 3, length=len(img), crc32=table.table_crc(img)))
+    moves = b"".join(req("JOYSTICK", 10 + i, value=v) for i, v in enumerate((12000, 12000, -32767, 0)))
+    seeds = {
+        "info.bin": bytes([0, 64]) + req("INFO", 1),
+        "status.bin": bytes([SERIAL_PRELOAD, 64]) + req("STATUS", 7),
+        "read_active.bin": bytes([SERIAL_PRELOAD, 255]) + req("READ_TABLE", 2, which=0, offset=0, length=32),
+        "read_staging.bin": bytes([0, 17]) + req("READ_TABLE", 2, which=1, offset=4, length=8),
+        "telemetry_joystick.bin": (bytes([SERIAL_PRELOAD | (2 << 5), 32])
+                                   + req("TELEMETRY", 4, enable=1, decimation=1) + moves),
+        "reset_counters.bin": bytes([0, 8]) + b"\x7e\x05garbage" + req("RESET_COUNTERS", 9) + req("STATUS", 10),
+        "download_commit.bin": bytes([SERIAL_PRELOAD, 64]) + download + req("READ_TABLE", 4, which=0, offset=0,
+                                                                            length=len(img)),
+        "download_stalls.bin": bytes([SERIAL_PRELOAD | SERIAL_STALLS | (1 << 3), 255]) + moves + download,
+        "unknown_command.bin": bytes([0, 4]) + wire.encode_frame(0x3F, 5, b"\x01\x02"),
+    }
+    return seeds
+
+
+def _rx16(payload: bytes, api_mode: int, src16: int = 0x0001) -> bytes:
+    return xbee.encode_frame(xbee.Rx16(src16=src16, rssi=40, options=0, data=payload).to_bytes(), api_mode=api_mode)
+
+
+def _rx64(payload: bytes, api_mode: int, src64: int = 0x0013A20040A00001) -> bytes:
+    return xbee.encode_frame(xbee.Rx64(src64=src64, rssi=40, options=0, data=payload).to_bytes(), api_mode=api_mode)
+
+
+def radio_seeds() -> dict[str, bytes]:
+    """Seed inputs of fuzz_radio: joystick samples in RX16 and RX64 frames, API modes 1 and 2,
+    with STOP, without ENABLE, a version 1 payload and a frame of another type."""
+    joy = wire.encode_joystick
+    en, stop = wire.JOY_FLAGS["ENABLE"], wire.JOY_FLAGS["STOP"]
+    seeds: dict[str, bytes] = {}
+    for mode, bit in ((1, 0), (2, RADIO_API2)):
+        # A tick every 16 bytes: about one per frame, inside the table's 2-tick link timeout.
+        run = b"".join(_rx16(joy(i, 20000), mode) for i in range(16))
+        seeds[f"rx16_run_api{mode}.bin"] = bytes([bit | RADIO_PRELOAD | (4 << 1)]) + run
+        seeds[f"rx64_stop_api{mode}.bin"] = bytes([bit | RADIO_PRELOAD | (4 << 1)]) + b"".join(
+            [_rx64(joy(i, -15000), mode) for i in range(1, 10)] + [
+            _rx64(joy(10, -15000, en | stop), mode), _rx64(joy(11, 500, 0), mode)])
+        # 0x7E, 0x7D, 0x11 and 0x13 inside the payload: escaped in mode 2, raw in mode 1.
+        seeds[f"escapes_api{mode}.bin"] = bytes([bit | RADIO_PRELOAD]) + _rx16(joy(0x7E7D, 0x1113), mode, 0x7D13)
+        seeds[f"other_frames_api{mode}.bin"] = bytes([bit]) + b"".join([
+            xbee.encode_frame(xbee.TxStatus(frame_id=1, status=0).to_bytes(), api_mode=mode),
+            _rx16(b"\x4a\x01\x00\x05\x10\x00\x5e", mode),          # a version 1 payload: dropped
+            _rx16(joy(9, 100), mode)[:-3],                          # cut short
+            _rx16(joy(10, 100), mode)])
+    return seeds
+
+
+def table_seeds() -> dict[str, bytes]:
+    """Seed inputs of fuzz_table: valid tables (one tap, three taps, the build's largest, each
+    flag, a long last delay) and a few that each fail one check."""
+    n = wire.SPEC["build"]["max_taps"]
+    ring = wire.SPEC["build"]["ring_ticks"]
+    gains_n = [ONE // n] * n
+    gains_n[0] += ONE - sum(gains_n)
+    seeds = {
+        "one_tap.bin": bytes([0]) + table.encode_table([0], [ONE]),
+        "three_taps.bin": bytes([TABLE_PREFIXES]) + _table(qualify_ticks=4, link_timeout_ticks=2, deadband_q15=300),
+        "max_taps.bin": bytes([0]) + table.encode_table(list(range(n)), gains_n, qualify_ticks=n + 1),
+        "long_delay.bin": bytes([0]) + table.encode_table([0, ring - 1], [ONE // 2, ONE // 2], qualify_ticks=ring),
+        "bad_crc.bin": bytes([TABLE_FIX_CRC]) + _table()[:-1] + b"\x00",
+        "bad_gain_sum.bin": bytes([TABLE_FIX_CRC]) + table.encode_table([0, 3], [ONE // 2, ONE // 2 + 1]),
+        "own_tick.bin": bytes([TABLE_OWN_TICK]) + table.encode_table([0, 1], [ONE // 2, ONE // 2], sample_period_us=1000,
+                                                                   qualify_ticks=50, link_timeout_ticks=20),
+    }
+    for flag in wire.SPEC["table"]["flags"]:
+        seeds[f"flag_{flag['name'].lower()}.bin"] = bytes([0]) + _table(flags=1 << flag["bit"])
+    return seeds
+
+
+HARNESSES = {"serial": serial_seeds, "radio": radio_seeds, "table": table_seeds}
+
+
+def write_corpus(out: Path) -> dict[str, int]:
+    """Rewrite ``out/<harness>/`` with the seeds (old files removed); returns seeds per harness."""
+    counts = {}
+    for harness, make in HARNESSES.items():
+        d = out / harness
+        if d.exists():
+            shutil.rmtree(d)
+        d.mkdir(parents=True)
+        seeds = make()
+        for name, data in seeds.items():
+            (d / name).write_bytes(data)
+        counts[harness] = len(seeds)
+    return counts
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command line: ``--out DIR`` (default firmware/fuzz/corpus)."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parent / "corpus")
+    args = ap.parse_args(argv)
+    counts = write_corpus(args.out)
+    print(", ".join(f"{h}: {n} seeds" for h, n in counts.items()), f"in {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
