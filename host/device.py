@@ -61,7 +61,8 @@ class Device:
 
     ``timeout_s`` is the wait for one reply (s), ``retries`` the number of tries
     per request, ``baudrate`` matters only for a real UART (a pty ignores it).
-    ``on_telemetry(sample: dict)`` receives decoded TELEMETRY_SAMPLE frames.
+    ``on_telemetry(sample: dict)`` receives decoded TELEMETRY_SAMPLE frames (an unasked frame
+    that does not decode is dropped and counted in ``malformed_async``).
     ``max_chunk_bytes`` caps the table bytes per READ/WRITE_TABLE frame below the
     device's own ``chunk_max_bytes`` (e.g. for a slow or lossy link).
     Raises NoSuchPort when the port cannot be opened.
@@ -83,6 +84,7 @@ class Device:
         self.on_telemetry = on_telemetry
         self.max_chunk_bytes = max_chunk_bytes
         self._info: dict[str, Any] | None = None
+        self._malformed_async = 0
         if not os.path.exists(port):
             raise NoSuchPort(f"{port}: no such device or file")
         try:
@@ -135,9 +137,20 @@ class Device:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
+    @property
+    def malformed_async(self) -> int:
+        """Unasked frames (good CRC) that do not decode: an unknown async code or a payload of
+        the wrong size. Dropped and counted here, never raised from the request they came
+        during (they are not its reply)."""
+        return self._malformed_async
+
     def _handle_async(self, frame: wire.Frame) -> None:
-        if self.on_telemetry is not None:
+        try:
             name, fields = wire.decode_reply(frame)
+        except wire.WireError:
+            self._malformed_async += 1
+            return
+        if self.on_telemetry is not None:
             self.on_telemetry(dict(fields, frame=name))
 
     def request(self, command: str, **fields: Any) -> dict[str, Any]:

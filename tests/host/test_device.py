@@ -118,6 +118,22 @@ def test_telemetry_after_the_reply_in_the_same_read_is_not_lost(responder):
     assert [s["tick"] for s in samples] == [43, 44]
 
 
+def test_malformed_unasked_frames_are_dropped_and_counted_not_raised(responder):
+    # Found by the hypothesis fuzz (tests/host/test_fuzz_host.py): a telemetry frame of the
+    # wrong size, or an unknown async code, with a good CRC, raised WireError out of status().
+    code = wire.ASYNC["TELEMETRY_SAMPLE"]
+    bad = [wire.encode_frame(code, 0, b"\x00" * 12), wire.encode_frame(wire.ASYNC_BIT | 0x31, 0, b"\x01")]
+    r = responder(lambda f, n: bad + [reply_ok(f, **STATUS_FIELDS, active_sequence=5), telemetry_frame(9)])
+    for callback in (True, False):
+        samples: list[dict] = []
+        with Device(r.path, timeout_s=0.5, on_telemetry=samples.append if callback else None) as dev:
+            assert dev.status()["active_sequence"] == 5
+            dev.poll(0.1)
+            assert dev.malformed_async == 2
+            assert dev.telemetry_frames == 3
+        assert [s["tick"] for s in samples] == ([9] if callback else [])
+
+
 def test_lost_reply_is_retried_with_a_new_seq_and_stale_reply_ignored(responder):
     def script(f: wire.Frame, n: int) -> list[bytes]:
         if n == 1:
