@@ -8,11 +8,11 @@
 #   bash scripts/fuzz.sh --time 60 radio       # one harness
 #
 # Options: --time S (seconds per harness, default 15), --seed N (default 1), --keep (keep and
-# grow the working corpus build-fuzz/corpus/<harness>/ across runs instead of a fresh one),
-# --jobs N (parallel fuzzing processes per harness, default 1). Every run starts from the
-# committed seeds firmware/fuzz/corpus/<harness>/ (read only). A crash, a broken invariant, an
-# input running longer than 10 s or a leak fails the run (exit 1): the input is written to
-# build-fuzz/artifacts/ and the command that replays it is printed. Exit 2: bad arguments.
+# grow the working corpus build-fuzz/corpus/<harness>/ across runs instead of a fresh one).
+# Every run also reads the committed seeds firmware/fuzz/corpus/<harness>/ (never written). A
+# crash, a broken invariant, an input running longer than 10 s or a leak fails the run (exit 1):
+# the input is written to build-fuzz/artifacts/ and the command that replays it is printed.
+# Exit 2: bad arguments.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
@@ -20,21 +20,19 @@ cd "$root"
 time_s=15
 seed=1
 keep=0
-jobs=1
 harnesses=()
 while [ $# -gt 0 ]; do
     case "$1" in
         --time) time_s="${2:?--time needs seconds}"; shift 2 ;;
         --seed) seed="${2:?--seed needs a number}"; shift 2 ;;
         --keep) keep=1; shift ;;
-        --jobs) jobs="${2:?--jobs needs a number}"; shift 2 ;;
-        -h|--help) sed -n '2,16p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+        -h|--help) sed -n '2,15p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
         serial|radio|table) harnesses+=("$1"); shift ;;
         *) echo "fuzz.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
     esac
 done
 [ ${#harnesses[@]} -gt 0 ] || harnesses=(serial radio table)
-case "$time_s$seed$jobs" in *[!0-9]*) echo "fuzz.sh: --time, --seed and --jobs take whole numbers" >&2; exit 2 ;; esac
+case "$time_s$seed" in *[!0-9]*|"") echo "fuzz.sh: --time and --seed take whole numbers" >&2; exit 2 ;; esac
 
 if ! command -v clang >/dev/null; then
     echo "fuzz.sh: clang not found (bash scripts/setup.sh installs it)" >&2
@@ -56,22 +54,20 @@ for h in "${harnesses[@]}"; do
         work="$(mktemp -d "${TMPDIR:-/tmp}/crane-fuzz-$h.XXXXXX")"
     fi
     log="build-fuzz/fuzz-$h.log"
-    extra=()
-    [ "$jobs" -gt 1 ] && extra=(-jobs="$jobs" -workers="$jobs")
     echo "fuzz.sh: $h for $time_s s (seed $seed), corpus $work + firmware/fuzz/corpus/$h"
     set +e
     "$bin/fuzz_$h" -seed="$seed" -max_total_time="$time_s" -timeout=10 -rss_limit_mb=2048 \
-        -print_final_stats=1 -artifact_prefix="build-fuzz/artifacts/$h-" "${extra[@]}" \
+        -print_final_stats=1 -artifact_prefix="build-fuzz/artifacts/$h-" \
         "$work" "firmware/fuzz/corpus/$h" >"$log" 2>&1
     rc=$?
     set -e
-    runs="$(grep -o '^stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$' | tail -1)"
-    cov="$(grep -o 'cov: [0-9]*' "$log" | tail -1)"
+    runs="$(grep -o '^stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$' | tail -1 || true)"
+    cov="$(grep -o 'cov: [0-9]*' "$log" | tail -1 || true)"
     if [ "$rc" -ne 0 ]; then
         status=1
         echo "fuzz.sh: $h FAILED (exit $rc); log $log" >&2
         grep -E 'fuzz invariant broken|ERROR: |SUMMARY: ' "$log" | head -5 >&2 || true
-        art="$(grep -o "build-fuzz/artifacts/$h-[^ ]*" "$log" | tail -1)"
+        art="$(grep -o "build-fuzz/artifacts/$h-[^ ]*" "$log" | tail -1 || true)"
         [ -n "$art" ] && echo "fuzz.sh: replay with: $bin/fuzz_$h $art  (minimize: $bin/fuzz_$h -minimize_crash=1 -runs=10000 $art)" >&2
     else
         echo "fuzz.sh: $h ok: ${runs:-?} inputs, ${cov:-cov: ?} edges, corpus $(ls "$work" | wc -l) new + $(ls "firmware/fuzz/corpus/$h" | wc -l) seeds"

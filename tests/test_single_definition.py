@@ -33,8 +33,9 @@ import pytest
 from host import wire
 
 ROOT = Path(__file__).resolve().parents[1]
-PY_DIRS = ("crane_shaper", "host", "hil", "shapers", "plant", "bench", "tools", "firmware/tools", "scripts")
-C_DIRS = ("firmware/core", "firmware/ports", "hil")
+PY_DIRS = ("crane_shaper", "host", "hil", "shapers", "plant", "bench", "tools", "firmware/tools", "firmware/fuzz",
+           "scripts")
+C_DIRS = ("firmware/core", "firmware/ports", "firmware/fuzz", "hil")
 DISTINCTIVE_MIN = 1000
 #: Layers below host (shapers, plant) cannot import host.wire (the layering is shapers <- plant <- host
 #: <- hil), and bench/tools drive them: their tick-length floats are simulation/design step defaults
