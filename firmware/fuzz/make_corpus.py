@@ -31,10 +31,15 @@ if str(ROOT) not in sys.path:
 from host import table, wire, xbee  # noqa: E402
 
 #: Configuration bytes (fuzz_serial.c): bit 2 preloads the harness's table in slot A; bits 3-4
-#: poll after every 1/4/32/256 bytes; bits 5-7 tick after every 2**k bytes. The second byte is
-#: the tx_take size.
+#: poll after every 1/4/32/256 bytes; bits 5-7 tick after every 2**k bytes. The second byte:
+#: the tx_take size (bits 0-4: 8 k + 1 bytes) and how often (bits 5-7: every 2**k bytes).
 SERIAL_PRELOAD = 0x04
 SERIAL_STALLS = 0x01
+
+
+def _tx(size_k: int, every_k: int) -> int:
+    """fuzz_serial's second byte: tx_take of 8 size_k + 1 bytes after every 2**every_k bytes."""
+    return size_k | every_k << 5
 #: fuzz_radio.c: bit 0 API mode 2, bit 4 preloaded table.
 RADIO_API2 = 0x01
 RADIO_PRELOAD = 0x10
@@ -66,17 +71,19 @@ def serial_seeds() -> dict[str, bytes]:
                 + req("COMMIT", 3, length=len(img), crc32=table.table_crc(img)))
     moves = b"".join(req("JOYSTICK", 10 + i, value=v) for i, v in enumerate((12000, 12000, -32767, 0)))
     seeds = {
-        "info.bin": bytes([0, 64]) + req("INFO", 1),
-        "status.bin": bytes([SERIAL_PRELOAD, 64]) + req("STATUS", 7),
-        "read_active.bin": bytes([SERIAL_PRELOAD, 255]) + req("READ_TABLE", 2, which=0, offset=0, length=32),
-        "read_staging.bin": bytes([0, 17]) + req("READ_TABLE", 2, which=1, offset=4, length=8),
-        "telemetry_joystick.bin": (bytes([SERIAL_PRELOAD | (2 << 5), 32])
+        "info.bin": bytes([0, _tx(31, 0)]) + req("INFO", 1),
+        "status.bin": bytes([SERIAL_PRELOAD, _tx(4, 1)]) + req("STATUS", 7),
+        "read_active.bin": bytes([SERIAL_PRELOAD, _tx(31, 0)]) + req("READ_TABLE", 2, which=0, offset=0, length=32),
+        "read_staging.bin": bytes([0, _tx(2, 0)]) + req("READ_TABLE", 2, which=1, offset=4, length=8),
+        "telemetry_joystick.bin": (bytes([SERIAL_PRELOAD | (2 << 5), _tx(0, 0)])
                                    + req("TELEMETRY", 4, enable=1, decimation=1) + moves),
-        "reset_counters.bin": bytes([0, 8]) + b"\x7e\x05garbage" + req("RESET_COUNTERS", 9) + req("STATUS", 10),
-        "download_commit.bin": bytes([SERIAL_PRELOAD, 64]) + download + req("READ_TABLE", 4, which=0, offset=0,
+        "reset_counters.bin": bytes([0, _tx(1, 0)]) + b"\x7e\x05garbage" + req("RESET_COUNTERS", 9) + req("STATUS", 10),
+        "download_commit.bin": bytes([SERIAL_PRELOAD, _tx(8, 2)]) + download + req("READ_TABLE", 4, which=0, offset=0,
                                                                             length=len(img)),
-        "download_stalls.bin": bytes([SERIAL_PRELOAD | SERIAL_STALLS | (1 << 3), 255]) + moves + download,
-        "unknown_command.bin": bytes([0, 4]) + wire.encode_frame(0x3F, 5, b"\x01\x02"),
+        "download_stalls.bin": bytes([SERIAL_PRELOAD | SERIAL_STALLS | (1 << 3), _tx(31, 0)]) + moves + download,
+        # replies taken 1 byte per 128 stream bytes: the reply queue fills and the device waits
+        "status_burst.bin": bytes([0, _tx(0, 7)]) + b"".join(req("STATUS", 20 + i) for i in range(16)),
+        "unknown_command.bin": bytes([0, _tx(0, 3)]) + wire.encode_frame(0x3F, 5, b"\x01\x02"),
     }
     return seeds
 
