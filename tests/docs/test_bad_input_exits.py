@@ -105,7 +105,7 @@ CASES = [
     ("hil", "run TMP/sc-inf.toml", 2, "duration_s"),
     ("hil", "run TMP/sc-qinf.toml", 2, "qualify_ms"),
     ("hil", "run TMP/sc-scale.toml", 2, "mode_scale"),
-    ("hil", "run TMP/sc-list.toml", 2, "wrong type"),
+    ("hil", "run TMP/sc-list.toml", 2, "radio.outages_s: each entry must be [start_s, end_s]"),
 ]
 
 

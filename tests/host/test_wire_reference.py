@@ -254,35 +254,57 @@ def test_board_facts_by_hand():
 # ---------------------------------------------------------------- joystick payload
 
 
+def _xor(bs) -> int:
+    x = 0
+    for v in bs:
+        x ^= v
+    return x
+
+
 def test_joystick_payload_by_hand():
-    # magic 0x4A, seq u16 LE, value i16 LE, check = XOR of bytes 1..4
-    p = wire.encode_joystick(0x0102, 0x0304)
-    assert p == bytes([0x4A, 0x02, 0x01, 0x04, 0x03, 0x02 ^ 0x01 ^ 0x04 ^ 0x03])
+    # version 2: magic 0x4A, version 2, seq u16 LE, flags u8, axes 1, value i16 LE,
+    # check = XOR of bytes 1..7 (version to the end of value)
+    p = wire.encode_joystick(0x0102, 0x0304)  # flags default: ENABLE (bit 0)
+    body = [0x02, 0x02, 0x01, 0x01, 0x01, 0x04, 0x03]
+    assert p == bytes([0x4A] + body + [_xor(body)])
     assert wire.decode_joystick(p) == (0x0102, 0x0304)
-    assert wire.encode_joystick(0x1FFFF, -1)[1:3] == b"\xff\xff"
+    assert wire.decode_joystick_sample(p).flags == 1
+    stop = wire.encode_joystick(7, 0, wire.JOY_FLAGS["STOP"])
+    assert stop[4] == 0x02 and wire.decode_joystick_sample(stop).flags == 2
+    assert wire.encode_joystick(0x1FFFF, -1)[2:4] == b"\xff\xff"
     for v in (32767, -32767):
         assert wire.decode_joystick(wire.encode_joystick(5, v)) == (5, v)
     for v in (32768, -32768):
         with pytest.raises(ValueError, match=f"value_q15 {v} outside -32767..32767"):
             wire.encode_joystick(0, v)
+    with pytest.raises(ValueError, match="joystick flags 0x04 outside the known bits 0x03"):
+        wire.encode_joystick(0, 0, 4)
 
 
 def test_joystick_decode_errors():
     p = wire.encode_joystick(9, 100)
-    with pytest.raises(wire.WireError, match="joystick payload is 5 bytes, expected 6"):
-        wire.decode_joystick(p[:5])
-    with pytest.raises(wire.WireError, match="joystick payload is 7 bytes, expected 6"):
+    with pytest.raises(wire.WireError, match="joystick payload is 8 bytes, expected 9"):
+        wire.decode_joystick(p[:8])
+    with pytest.raises(wire.WireError, match="joystick payload is 10 bytes, expected 9"):
         wire.decode_joystick(p + b"\x00")
     with pytest.raises(wire.WireError, match="joystick magic 0x4b != 0x4a"):
         wire.decode_joystick(b"\x4b" + p[1:])
-    with pytest.raises(wire.WireError, match=f"joystick check {p[5] ^ 1:#04x} != computed {p[5]:#04x}"):
-        wire.decode_joystick(p[:5] + bytes([p[5] ^ 1]))
-    # -32768 with a correct check byte: out of range
-    body = bytes([0x4A, 0x01, 0x00, 0x00, 0x80])
+    with pytest.raises(wire.WireError, match=f"joystick check {p[8] ^ 1:#04x} != computed {p[8]:#04x}"):
+        wire.decode_joystick(p[:8] + bytes([p[8] ^ 1]))
+
+    def signed(body):  # a payload with a correct check byte
+        return bytes([0x4A] + body + [_xor(body)])
+
+    with pytest.raises(wire.WireError, match="joystick payload version 1 != 2"):
+        wire.decode_joystick(signed([0x01, 0x09, 0x00, 0x01, 0x01, 0x64, 0x00]))
+    with pytest.raises(wire.WireError, match="joystick flags 0x04 has unknown bits"):
+        wire.decode_joystick(signed([0x02, 0x09, 0x00, 0x04, 0x01, 0x64, 0x00]))
+    with pytest.raises(wire.WireError, match="joystick axes 2 != 1"):
+        wire.decode_joystick(signed([0x02, 0x09, 0x00, 0x01, 0x02, 0x64, 0x00]))
     with pytest.raises(wire.WireError, match="joystick value -32768 outside -32767..32767"):
-        wire.decode_joystick(body + bytes([0x01 ^ 0x00 ^ 0x00 ^ 0x80]))
+        wire.decode_joystick(signed([0x02, 0x01, 0x00, 0x01, 0x01, 0x00, 0x80]))
     # the magic byte is outside the check: changing it alone does not change the check
-    assert wire.encode_joystick(9, 100)[5] == 0x09 ^ 0x00 ^ 0x64 ^ 0x00
+    assert p[8] == _xor([0x02, 0x09, 0x00, 0x01, 0x01, 0x64, 0x00])
 
 
 def test_board_facts_are_immutable_values():
@@ -294,7 +316,7 @@ def test_board_facts_are_immutable_values():
 
 def test_joystick_check_defaults_to_the_bytes_between_magic_and_check(tmp_path):
     """A spec without radio.joystick_check_bytes (CRANE_WIRE_JSON may name any spec) checks the
-    bytes after the magic up to the check byte, as wire.json documents: here 1..4 of 6."""
+    bytes after the magic up to the check byte, as wire.json documents: here 1..7 of 9."""
     import json
     import os
     import subprocess
@@ -307,4 +329,5 @@ def test_joystick_check_defaults_to_the_bytes_between_magic_and_check(tmp_path):
     code = "from host import wire; print(wire._JOY_CHECK, wire.encode_joystick(0x0102, 0x0304).hex())"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                          env={**os.environ, "CRANE_WIRE_JSON": str(path)}).stdout.split()
-    assert out == ["(1,", "5)", "4a" + "0201" + "0403" + f"{0x02 ^ 0x01 ^ 0x04 ^ 0x03:02x}"]
+    body = [0x02, 0x02, 0x01, 0x01, 0x01, 0x04, 0x03]
+    assert out == ["(1,", "8)", "4a" + bytes(body).hex() + f"{_xor(body):02x}"]
