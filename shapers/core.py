@@ -62,7 +62,7 @@ class InfeasibleSpecError(ShaperError):
 # validation helpers (all raise ValueError naming the parameter)
 
 def check_freq(name: str, value: Any) -> float:
-    """Return ``value`` as a float frequency in Hz; ValueError unless finite and > 0."""
+    """Return ``value`` as a float frequency in Hz; ValueError unless in [FREQ_MIN_HZ, FREQ_MAX_HZ]."""
     try:
         v = float(value)
     except (TypeError, ValueError):

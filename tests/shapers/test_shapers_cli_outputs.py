@@ -198,8 +198,10 @@ def test_crane_bands_bad_input_exit_2(crane_bands, extra, word, capsys):
 
 @pytest.mark.parametrize("argv, word", [
     (["--impulses", "3", "--tick-us", "5000"], "exactly one of --impulses N or --tick-us US"),
-    (["--tick-us", "0"], "--tick-us must be > 0 us"),
-    (["--tick-us", "-5"], "--tick-us must be > 0 us"),
+    (["--tick-us", "0"], "--tick-us must be in [100, 500000] us"),
+    (["--tick-us", "-5"], "--tick-us must be in [100, 500000] us"),
+    (["--tick-us", "99"], "--tick-us must be in [100, 500000] us"),  # just below wire.json info_ranges.tick_us
+    (["--tick-us", "500001"], "--tick-us must be in [100, 500000] us"),  # just above
 ])
 def test_direct_argument_errors_exit_2(argv, word, capsys):
     code, _, err = _run(["design", "direct", "--band", "1:2"] + argv, capsys)
@@ -209,9 +211,12 @@ def test_direct_argument_errors_exit_2(argv, word, capsys):
 def test_direct_passes_the_tick_in_seconds_and_the_seed(monkeypatch, capsys):
     seen = []
     monkeypatch.setattr(cli, "design_direct", lambda bands, **kw: seen.append(kw) or zv(1.0).verified(bands))
-    _json(["design", "direct", "--band", "1:2", "--tick-us", "1"], capsys)  # 1 us is > 0: accepted
+    _json(["design", "direct", "--band", "1:2", "--tick-us", "100"], capsys)  # the range's low end: accepted
+    _json(["design", "direct", "--band", "1:2", "--tick-us", "500000"], capsys)  # and its high end
     _json(["design", "direct", "--band", "1:2", "--impulses", "4", "--max-taps", "3", "--seed", "7"], capsys)
-    assert seen == [{"vtol": 0.05, "n_impulses": None, "sample_time_s": pytest.approx(1e-6, rel=1e-12),
+    assert seen == [{"vtol": 0.05, "n_impulses": None, "sample_time_s": pytest.approx(1e-4, rel=1e-12),
+                     "max_taps": None, "seed": 0},
+                    {"vtol": 0.05, "n_impulses": None, "sample_time_s": pytest.approx(0.5, rel=1e-12),
                      "max_taps": None, "seed": 0},
                     {"vtol": 0.05, "n_impulses": 4, "sample_time_s": None, "max_taps": 3, "seed": 7}]
 
@@ -302,16 +307,18 @@ def test_quantize_text_and_explicit_tick_and_bits(capsys):
                                     f"gains {[int(x) for x in ref.gains_q]}; worst V {100 * v:.3f} %")
 
 
-@pytest.mark.parametrize("tick", ["0", "-1"])
-def test_quantize_tick_must_be_positive(tick, capsys):
+@pytest.mark.parametrize("tick", ["0", "-1", "99", "500001"])
+def test_quantize_tick_must_be_in_the_device_range(tick, capsys):
     code, _, err = _run(["design", "zv", "--freq", "1", "--quantize", "--quantize-tick-us", tick], capsys)
-    assert code == 2 and "--quantize-tick-us must be > 0 us" in err
+    assert code == 2 and "--quantize-tick-us must be in [100, 500000] us" in err
 
 
-def test_quantize_tick_of_one_us_is_accepted(capsys):
-    # 1 us is > 0: ZV at 1 Hz (0 and 0.5 s) is 0 and 500000 ticks of 1 us, Q15 halves
-    q = _json(["design", "zv", "--freq", "1", "--quantize", "--quantize-tick-us", "1"], capsys)["quantized"]
-    assert q["tick_us"] == 1 and q["delays_ticks"] == [0, 500000] and q["gains_q"] == [16384, 16384]
+def test_quantize_tick_at_the_range_ends_is_accepted(capsys):
+    # ZV at 1 Hz (impulses at 0 and 0.5 s): 5000 ticks of 100 us, or 1 tick of 500000 us; Q15 halves
+    q = _json(["design", "zv", "--freq", "1", "--quantize", "--quantize-tick-us", "100"], capsys)["quantized"]
+    assert q["tick_us"] == 100 and q["delays_ticks"] == [0, 5000] and q["gains_q"] == [16384, 16384]
+    q = _json(["design", "zv", "--freq", "1", "--quantize", "--quantize-tick-us", "500000"], capsys)["quantized"]
+    assert q["tick_us"] == 500000 and q["delays_ticks"] == [0, 1] and q["gains_q"] == [16384, 16384]
 
 
 def test_output_file_holds_the_same_document_as_stdout(tmp_path, capsys):

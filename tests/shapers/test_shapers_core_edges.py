@@ -11,16 +11,17 @@ import numpy as np
 import pytest
 
 from shapers import Band, Shaper, bands_from_modes, make_shaper, merge_impulses, vibration, worst_vibration
-from shapers.core import (DENSE_POINTS, as_band, check_damping, check_freq, check_insensitivity, check_vtol,
-                          response, s_of)
+from shapers.core import (DENSE_POINTS, FREQ_MAX_HZ, FREQ_MIN_HZ, MAX_POINTS, VTOL_MIN, as_band, check_damping,
+                          check_freq, check_insensitivity, check_vtol, response, s_of)
 
 
 # ---- the validation helpers: the documented ranges, ends included or not ----------------------
 
 @pytest.mark.parametrize("check, ok, bad", [
-    (lambda v: check_freq("f", v), [1e-300, 2.5, "3"], [0.0, -1.0, math.inf, math.nan, "x", None]),
+    (lambda v: check_freq("f", v), [FREQ_MIN_HZ, 2.5, "3", FREQ_MAX_HZ],
+     [0.0, -1.0, 0.999 * FREQ_MIN_HZ, 1.001 * FREQ_MAX_HZ, 1e-300, math.inf, math.nan, "x", None]),
     (lambda v: check_damping("z", v), [0.0, 0.5, 0.999], [1.0, -1e-12, math.nan, math.inf, "x", None]),
-    (check_vtol, [1e-9, 0.5, 0.999], [0.0, 1.0, -0.1, math.nan, "x", None]),
+    (check_vtol, [VTOL_MIN, 0.5, 0.999], [0.0, 0.999 * VTOL_MIN, 1e-9, 1.0, -0.1, math.nan, "x", None]),
     (check_insensitivity, [1e-9, 1.0, 1.999], [0.0, 2.0, -0.1, math.inf, "x", None]),
 ])
 def test_validation_helpers_accept_their_documented_range_only(check, ok, bad):
@@ -147,8 +148,10 @@ def test_impulses_of_any_shape_are_flattened():
 def test_worst_vibration_needs_two_points_and_a_shaper_or_a_pair():
     zv = ([0.5, 0.5], [0.0, 0.5])
     assert worst_vibration(zv, Band(0.5, 1.0), n=2) == pytest.approx(math.cos(math.pi / 4), abs=1e-12)
-    with pytest.raises(ValueError, match="n must be >= 2"):
+    with pytest.raises(ValueError, match=r"n \(points per band\) must be in \[2, 1000001\], got 1"):
         worst_vibration(zv, Band(0.5, 1.0), n=1)
+    with pytest.raises(ValueError, match="must be in"):
+        worst_vibration(zv, Band(0.5, 1.0), n=MAX_POINTS + 1)
     with pytest.raises(ValueError, match="Shaper or an"):
         worst_vibration(3.0, Band(0.5, 1.0))
     with pytest.raises(ValueError, match="Shaper or an"):
