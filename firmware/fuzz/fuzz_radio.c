@@ -11,7 +11,9 @@
  * After the stream, 64 more ticks (past the link timeout and the table's last delay).
  *
  * Checks: the tick invariants of fuzz_common.h; counters never decrease (no RESET_COUNTERS on
- * this path); one byte completes at most one frame (radio_samples + radio_dropped grow by at most
+ * this path); a sample is accepted only at a byte where an independent reading of the stream
+ * ends a frame with a good checksum, for a data frame only with a valid v2 payload, and the
+ * tick then reads its value (0 with STOP or without ENABLE); one byte completes at most one frame (radio_samples + radio_dropped grow by at most
  * 1 per byte); no motion without a valid sample (the input stays 0 until radio_samples grows);
  * with the erased-flash default the output stays 0; with the known table the held-input promises
  * (fuzz_check_held); nothing is ever sent on the protocol UART without telemetry enabled.
@@ -19,6 +21,100 @@
 #include "fuzz_common.h"
 
 static fuzz_board_t board;
+
+/* An independent reading of the stream (the XBee API frame of platform-facts.md and the v2
+ * joystick payload of wire.json): it says at which bytes a frame with a good checksum ends and
+ * whether its RF data is a valid joystick sample. The device may refuse more (pairing, replay,
+ * a later rule), never accept a frame this reading does not end, nor a data frame (RX64/RX16)
+ * whose payload is not a valid sample, nor post another value. Other frame types it accepts (I/O
+ * samples) are checked for their framing only. */
+typedef struct ref_xbee {
+    uint8_t mode;
+    uint8_t in_frame, esc;
+    uint32_t got;            /* bytes of length + data + checksum received */
+    uint32_t len;
+    uint8_t data[FW_XBEE_MAX_DATA];
+    uint8_t sum;
+} ref_xbee_t;
+
+enum { REF_NONE = 0, REF_GOOD_OTHER, REF_GOOD_SAMPLE, REF_GOOD_NOT_SAMPLE };
+
+static int16_t ref_value;    /* the sample of the last REF_GOOD_SAMPLE (Q15), ... */
+static uint8_t ref_flags;    /* ... and its flags */
+
+static int ref_payload(const uint8_t *d, uint32_t len)
+{
+    uint32_t hdr;
+    if (d[0] == 0x80u) {
+        hdr = 1u + 8u + 2u;          /* type, src64, rssi, options */
+    } else if (d[0] == 0x81u) {
+        hdr = 1u + 2u + 2u;          /* type, src16, rssi, options */
+    } else {
+        return REF_GOOD_OTHER;
+    }
+    if (len != hdr + WIRE_JOY_SIZE) {
+        return REF_GOOD_NOT_SAMPLE;
+    }
+    const uint8_t *p = d + hdr;
+    uint8_t x = 0u;
+    for (unsigned i = WIRE_JOY_CHECK_FIRST; i < WIRE_JOY_CHECK_END; i++) {
+        x ^= p[i];
+    }
+    int16_t v = (int16_t)fuzz_ld16(p + WIRE_JOY_OFF_VALUE);
+    if (p[WIRE_JOY_OFF_MAGIC] != WIRE_JOY_MAGIC || p[WIRE_JOY_OFF_VERSION] != WIRE_JOY_VERSION ||
+        p[WIRE_JOY_OFF_CHECK] != x || (p[WIRE_JOY_OFF_FLAGS] & ~WIRE_JOY_FLAGS_KNOWN) != 0u ||
+        p[WIRE_JOY_OFF_AXES] != WIRE_JOY_AXES || v == INT16_MIN) {
+        return REF_GOOD_NOT_SAMPLE;
+    }
+    ref_value = v;
+    ref_flags = p[WIRE_JOY_OFF_FLAGS];
+    return REF_GOOD_SAMPLE;
+}
+
+/* One byte; returns REF_* for a frame that ends with it. */
+static int ref_byte(ref_xbee_t *r, uint8_t b)
+{
+    if (b == 0x7Eu && (r->mode == 2u || !r->in_frame)) {
+        r->in_frame = 1u;    /* mode 2: a raw delimiter always starts a frame */
+        r->esc = 0u;
+        r->got = 0u;
+        r->sum = 0u;
+        return REF_NONE;
+    }
+    if (!r->in_frame) {
+        return REF_NONE;
+    }
+    if (r->mode == 2u) {
+        if (b == 0x7Du) {
+            r->esc = 1u;
+            return REF_NONE;
+        }
+        if (r->esc) {
+            b ^= 0x20u;
+            r->esc = 0u;
+        }
+    }
+    r->got++;
+    if (r->got == 1u) {
+        r->len = (uint32_t)b << 8;
+    } else if (r->got == 2u) {
+        r->len |= b;
+        if (r->len == 0u || r->len > FW_XBEE_MAX_DATA) {
+            r->in_frame = 0u;
+        }
+    } else if (r->got <= 2u + r->len) {
+        r->data[r->got - 3u] = b;
+        r->sum = (uint8_t)(r->sum + b);
+    } else {
+        r->in_frame = 0u;
+        if ((uint8_t)(r->sum + b) == 0xFFu) {
+            return ref_payload(r->data, r->len);
+        }
+    }
+    return REF_NONE;
+}
+
+static ref_xbee_t ref;
 
 static void tick_once(fuzz_track_t *t, int preload)
 {
@@ -54,15 +150,40 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 
     fuzz_track_t t;
     fuzz_track_init(&t, &board.dev);
+    memset(&ref, 0, sizeof ref);
+    ref.mode = api_mode;
+    int posted = 0;           /* a data-frame sample was accepted since the last tick: its value */
+    int16_t posted_value = 0;
+    uint8_t posted_flags = 0u;
     for (size_t i = 1; i < size; i++) {
-        uint32_t frames_before = fw_device_counter(&board.dev, FW_COUNTER_RADIO_SAMPLES) +
-                                 fw_device_counter(&board.dev, FW_COUNTER_RADIO_DROPPED);
+        uint32_t samples_before = fw_device_counter(&board.dev, FW_COUNTER_RADIO_SAMPLES);
+        uint32_t frames_before = samples_before + fw_device_counter(&board.dev, FW_COUNTER_RADIO_DROPPED);
         fw_device_radio_byte(&board.dev, data[i]);
-        uint32_t frames_after = fw_device_counter(&board.dev, FW_COUNTER_RADIO_SAMPLES) +
-                                fw_device_counter(&board.dev, FW_COUNTER_RADIO_DROPPED);
+        int verdict = ref_byte(&ref, data[i]);
+        uint32_t samples_after = fw_device_counter(&board.dev, FW_COUNTER_RADIO_SAMPLES);
+        uint32_t frames_after = samples_after + fw_device_counter(&board.dev, FW_COUNTER_RADIO_DROPPED);
         FUZZ_CHECK(frames_after - frames_before <= 1u, "one byte ended %u frames", frames_after - frames_before);
+        if (samples_after != samples_before) {
+            FUZZ_CHECK(verdict == REF_GOOD_SAMPLE || verdict == REF_GOOD_OTHER,
+                       "byte %zu: a sample accepted where no good frame ends, or from a bad payload (%d)", i, verdict);
+            if (verdict == REF_GOOD_SAMPLE) {
+                posted = 1;
+                posted_value = ref_value;
+                posted_flags = ref_flags;
+            } else {
+                posted = 0;   /* another frame type: its value is the device's own reading */
+            }
+        }
         if (i % tick_n == 0u) {
             tick_once(&t, preload);
+            if (posted) {
+                /* The newest sample is the input of this tick: its value with ENABLE and no STOP. */
+                int16_t want = ((posted_flags & WIRE_JOY_FLAG_ENABLE) && !(posted_flags & WIRE_JOY_FLAG_STOP))
+                                   ? posted_value : 0;
+                FUZZ_CHECK(fw_device_input(&board.dev) == want, "sample %d flags 0x%02x read as %d",
+                           posted_value, posted_flags, fw_device_input(&board.dev));
+            }
+            posted = 0;
         }
     }
     for (unsigned r = 0; r < 64u; r++) {
