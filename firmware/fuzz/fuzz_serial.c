@@ -249,8 +249,9 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         fuzz_check_counters(&t, &board.dev, counters_may_reset(&out, resets_seen));
         resets_seen = out.resets;
     }
-    /* Drain: until 8 rounds in a row handle no frame, send nothing and find the net at rest
-     * (at most 600: past a COMMIT's 400-tick wait for rest). */
+    /* Drain: until 8 rounds in a row handle no frame, send nothing, find the net at rest (state
+     * QUALIFY, input and output 0: a COMMIT on a port whose flash stalls the tick waits for that)
+     * and every request answered; at most 600 rounds: past a COMMIT's 400-tick wait for rest. */
     for (unsigned r = 0, idle = 0; r < 600u && idle < 8u; r++) {
         int handled = fw_device_poll(&board.dev);
         int16_t y = fw_device_tick(&board.dev);
@@ -260,7 +261,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         fuzz_check_counters(&t, &board.dev, counters_may_reset(&out, resets_seen));
         resets_seen = out.resets;
         int quiet = handled == 0 && replies == out.replies && out.have == 0u && fw_device_pending(&board.dev) == 0u &&
-                    fw_device_state(&board.dev) == WIRE_STATE_QUALIFY;
+                    fw_device_state(&board.dev) == WIRE_STATE_QUALIFY && fw_device_input(&board.dev) == 0 &&
+                    fw_device_output(&board.dev) == 0 && (reqs.answered == reqs.count || board.dev.rx_overflow != 0u);
         idle = quiet ? idle + 1u : 0u;
     }
     FUZZ_CHECK(out.have == 0u, "device output ends inside a frame (%u bytes)", out.have);

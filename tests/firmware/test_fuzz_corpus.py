@@ -66,7 +66,7 @@ def _replies(fw: Firmware) -> list[tuple[str, int | None]]:
     return [(name, fields.get("status")) for name, fields in map(wire.decode_reply, frames)]
 
 
-def test_serial_seeds_are_requests_and_the_download_commits():
+def test_serial_seeds_are_requests_and_the_download_commits(fwlib):
     seeds = _seeds("serial")
     for name, data in seeds.items():
         p = wire.FrameParser()
@@ -76,7 +76,7 @@ def test_serial_seeds_are_requests_and_the_download_commits():
             assert p.dropped == 0 and p.skipped == 0 and p.pending == 0, name
     for name in ("download_commit.bin", "download_stalls.bin"):
         data = seeds[name]
-        fw = Firmware(_flash_with_preloaded(bool(data[0] & mc.SERIAL_PRELOAD)), slot_size=1024)
+        fw = Firmware(_flash_with_preloaded(bool(data[0] & mc.SERIAL_PRELOAD)), slot_size=1024, lib=fwlib)
         fw.serial_bytes(data[2:])
         seen = []
         for _ in range(50):
@@ -88,11 +88,12 @@ def test_serial_seeds_are_requests_and_the_download_commits():
         assert fw.active_sequence == 2
 
 
-def test_radio_seeds_are_frames_and_runs_move_the_output():
+def test_radio_seeds_are_frames_and_runs_move_the_output(fwlib):
     for name, data in _seeds("radio").items():
         mode = 2 if data[0] & mc.RADIO_API2 else 1
         assert xbee.FrameParser(api_mode=mode).feed(data[1:]), name
-        fw = Firmware(_flash_with_preloaded(bool(data[0] & mc.RADIO_PRELOAD)), slot_size=1024, api_mode=mode)
+        fw = Firmware(_flash_with_preloaded(bool(data[0] & mc.RADIO_PRELOAD)), slot_size=1024, api_mode=mode,
+                      lib=fwlib)
         every = 1 << ((data[0] >> 1) & 7)
         outs = []
         for i, b in enumerate(data[1:], 1):

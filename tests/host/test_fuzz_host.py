@@ -247,6 +247,10 @@ class FakeClock:
         return self.t
 
 
+#: Reads of one call after which the fake port fails the test instead of answering.
+READ_CAP = 100_000
+
+
 class FakeSerial:
     """Stands in for ``serial.Serial``: each request written gets the next scripted answer, a
     list of reads (bytes, or None for a read that times out empty)."""
@@ -281,6 +285,9 @@ class FakeSerial:
 
     def read(self, n: int) -> bytes:
         FakeSerial.reads += 1
+        # a client that kept reading forever would hang CI: fail instead (the bound checked
+        # after each call is far below this)
+        assert FakeSerial.reads < READ_CAP, "the client does not stop reading"
         data = self.pending.pop(0) if self.pending else None
         FakeSerial.clock.t += devmod._POLL_S if not data else 0.001
         return data or b""
