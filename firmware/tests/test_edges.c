@@ -1420,6 +1420,28 @@ static void joystick_int16_min_refused_once(void **st)
     assert_int_equal(fw_device_input(&T.dev), 1234);
 }
 
+/* The link watchdog's age saturates instead of wrapping: 2^32 ticks (248 days at 5 ms) without a
+ * sample must not make the last one fresh again. White-box: the age is set just below
+ * saturation (ticking 2^32 times is no test), then two ticks must leave it saturated and the input
+ * zero; a wrap would read the held 1000 as fresh and drive again. */
+static void sample_age_saturates(void **st)
+{
+    (void)st;
+    tdev_new(&T);
+    const uint16_t delays[1] = {0};
+    const uint16_t gains[1] = {32768};
+    uint8_t tab[64];
+    load_and_swap(&T, tab, make_table(tab, 1, delays, gains, 0, 0, 50, 2));
+    fw_device_joystick(&T.dev, 1000);
+    assert_int_equal(fw_device_tick(&T.dev), 1000);
+    T.dev.sample_age = FW_TICKS_SATURATED - 1u;
+    assert_int_equal(fw_device_tick(&T.dev), 0);
+    assert_int_equal(T.dev.sample_age, FW_TICKS_SATURATED);
+    assert_int_equal(fw_device_tick(&T.dev), 0);
+    assert_int_equal(T.dev.sample_age, FW_TICKS_SATURATED);
+    assert_int_equal(fw_device_input(&T.dev), 0);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -1463,6 +1485,7 @@ int main(void)
         cmocka_unit_test(table_header_length),
         cmocka_unit_test(rounding_boundary),
         cmocka_unit_test(joystick_int16_min_refused_once),
+        cmocka_unit_test(sample_age_saturates),
     };
     return cmocka_run_group_tests_name("edges", tests, NULL, NULL);
 }
