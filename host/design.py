@@ -460,7 +460,10 @@ class Design:
     float shaper, ``quantized`` the taps on ``tick_us`` with Q15 gains, and
     ``worst_v_quantized`` the verified worst V (fraction) of the quantized table per
     band. ``qualify_ticks``, ``deadband_q15`` and ``link_timeout_ticks`` are the other
-    table fields; ``label`` names it in plots and tables.
+    table fields; ``label`` names it in plots and tables; ``adc_centre_lsb`` and
+    ``adc_span_lsb`` the calibration of an XBee I/O-sample joystick (10-bit ADC counts: the
+    reading at rest, and the counts from it to full speed; 0 and 0: I/O-sample frames do not
+    drive, ``docs/real-board.md``).
     """
 
     spec: DesignSpec
@@ -473,6 +476,8 @@ class Design:
     deadband_q15: int
     link_timeout_ticks: int
     label: str = "project shaper"
+    adc_centre_lsb: int = 0
+    adc_span_lsb: int = 0
 
     @property
     def num_taps(self) -> int:
@@ -499,16 +504,23 @@ class Design:
         return table_size(self.num_taps)
 
     def with_table(self, *, qualify_ticks: int | None = None, deadband_q15: int | None = None,
-                   link_timeout_ticks: int | None = None) -> "Design":
-        """The same taps with other table fields (ticks, Q15); None keeps a field."""
+                   link_timeout_ticks: int | None = None, adc_centre_lsb: int | None = None,
+                   adc_span_lsb: int | None = None) -> "Design":
+        """The same taps with other table fields (ticks, Q15, ADC counts); None keeps a field.
+
+        Example: ``d.with_table(adc_centre_lsb=512, adc_span_lsb=400).adc_span_lsb == 400``.
+        """
         changes = {k: v for k, v in (("qualify_ticks", qualify_ticks), ("deadband_q15", deadband_q15),
-                                     ("link_timeout_ticks", link_timeout_ticks)) if v is not None}
+                                     ("link_timeout_ticks", link_timeout_ticks),
+                                     ("adc_centre_lsb", adc_centre_lsb), ("adc_span_lsb", adc_span_lsb))
+                   if v is not None}
         return dataclasses.replace(self, **changes)
 
     def encode(self, sequence: int) -> bytes:
         """The table bytes for ``sequence`` (``host.table.encode_table``)."""
         return encode_table(self.quantized, self.qualify_ticks, self.deadband_q15,
-                            self.link_timeout_ticks, sequence)
+                            self.link_timeout_ticks, sequence, adc_centre_lsb=self.adc_centre_lsb,
+                            adc_span_lsb=self.adc_span_lsb)
 
 
 def design_of(shaper: "Shaper", quantized: "QuantizedShaper", *, bands: Sequence[Band] = (),

@@ -18,6 +18,9 @@ Validation order (first failing check wins):
  11. gains do not sum to exactly 32768               -> BAD_GAIN_SUM
  12. link timeout above link.max_timeout_us, or not
      below a nonzero qualify_ticks                   -> BAD_LINK_TIMEOUT
+ 13. ADC joystick calibration: span 0 with centre not 0,
+     or span below io_sample.span_min_lsb, or centre
+     - span < 0, or centre + span > adc_max_lsb       -> BAD_ADC_CAL
 
 Example::
 
@@ -49,6 +52,7 @@ DEFAULT_MAX_TAPS: int = wire.BUILD_MAX_TAPS
 DEFAULT_RING_TICKS: int = wire.BUILD_RING_TICKS
 _ERR = wire.ERRORS
 _KNOWN_FLAGS = sum(wire.TABLE_FLAGS.values())
+_IO = wire.SPEC["radio"]["io_sample"]
 
 
 class TableError(wire.WireError):
@@ -99,7 +103,7 @@ def _header_values(data: bytes) -> dict[str, Any]:
 def encode_table(delays_or_quantized: Any, *args: Any, gains_q15: Sequence[int] | None = None,
                  sample_period_us: int | None = None, qualify_ticks: int | None = None,
                  deadband_q15: int = 0, link_timeout_ticks: int | None = None,
-                 sequence: int = 1, flags: int = 0) -> bytes:
+                 sequence: int = 1, flags: int = 0, adc_centre_lsb: int = 0, adc_span_lsb: int = 0) -> bytes:
     """Encode a taps table image (bytes, CRC-32 included).
 
     Two call forms:
@@ -114,11 +118,12 @@ def encode_table(delays_or_quantized: Any, *args: Any, gains_q15: Sequence[int] 
     ``qualify_ticks`` = the shaper's duration (last delay, in ticks), but at least the link timeout
     + 1 (validation needs timeout < qualify: one frame held for the timeout is no planned move),
     and 0 for a one-tap table of delay 0;
-    ``deadband_q15`` 0; ``sequence`` 1. Only field ranges are checked here (ValueError naming the
+    ``deadband_q15`` 0; ``sequence`` 1; ``adc_centre_lsb``/``adc_span_lsb`` 0 (the XBee I/O-sample
+    joystick's calibration in 10-bit ADC counts; span 0: I/O-sample frames do not drive). Only field ranges are checked here (ValueError naming the
     parameter); use :func:`validate_table` for the device's checks, so bad tables can be built for tests.
 
     >>> len(encode_table([0], [32768]))
-    32
+    36
     """
     if hasattr(delays_or_quantized, "delays_ticks") and hasattr(delays_or_quantized, "gains_q"):
         q = delays_or_quantized
@@ -161,7 +166,8 @@ def encode_table(delays_or_quantized: Any, *args: Any, gains_q15: Sequence[int] 
             qualify_ticks = max(qualify_ticks, int(link_timeout_ticks) + 1)
     for name, v, hi in (("sample_period_us", sample_period_us, 0xFFFFFFFF), ("qualify_ticks", qualify_ticks, 0xFFFF),
                         ("deadband_q15", deadband_q15, 0xFFFF), ("link_timeout_ticks", link_timeout_ticks, 0xFFFF),
-                        ("sequence", sequence, 0xFFFFFFFF), ("flags", flags, 0xFFFF)):
+                        ("sequence", sequence, 0xFFFFFFFF), ("flags", flags, 0xFFFF),
+                        ("adc_centre_lsb", adc_centre_lsb, 0xFFFF), ("adc_span_lsb", adc_span_lsb, 0xFFFF)):
         if not 0 <= int(v) <= hi:
             raise ValueError(f"{name} = {v} outside 0..{hi}")
     for i, (d, g) in enumerate(zip(delays, gains)):
@@ -173,7 +179,8 @@ def encode_table(delays_or_quantized: Any, *args: Any, gains_q15: Sequence[int] 
         "magic": MAGIC, "layout_version": LAYOUT_VERSION, "num_taps": len(delays),
         "sample_period_us": int(sample_period_us), "qualify_ticks": int(qualify_ticks),
         "deadband_q15": int(deadband_q15), "link_timeout_ticks": int(link_timeout_ticks),
-        "flags": int(flags), "sequence": int(sequence)})
+        "flags": int(flags), "sequence": int(sequence), "adc_centre_lsb": int(adc_centre_lsb),
+        "adc_span_lsb": int(adc_span_lsb)})
     taps = b"".join(wire.pack_fields(_T["tap"], {"delay_ticks": d, "gain_q15": g}) for d, g in zip(delays, gains))
     body = header + taps
     return body + struct.pack("<I", wire.crc32(body))
@@ -220,6 +227,10 @@ def validate_table(data: bytes, tick_us: int, *, max_taps: int = DEFAULT_MAX_TAP
     q, timeout = h["qualify_ticks"], h["link_timeout_ticks"]
     if timeout * tick_us > wire.MAX_LINK_TIMEOUT_US or (q > 0 and timeout >= q):
         return _ERR["BAD_LINK_TIMEOUT"]
+    centre, span = h["adc_centre_lsb"], h["adc_span_lsb"]
+    if (centre != 0 if span == 0 else
+            (span < _IO["span_min_lsb"] or centre < span or centre + span > _IO["adc_max_lsb"])):
+        return _ERR["BAD_ADC_CAL"]
     return _ERR["OK"]
 
 

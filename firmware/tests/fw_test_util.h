@@ -46,11 +46,12 @@ static inline uint32_t ref_crc32(const uint8_t *d, uint32_t n)
     return ~c;
 }
 
-/* Build a table image; returns its length. */
+/* Build a table image; returns its length (ADC calibration 0/0: I/O-sample frames do not drive). */
 static inline uint32_t make_table(uint8_t *buf, uint32_t n, const uint16_t *delays, const uint16_t *gains,
                                   uint16_t qualify, uint16_t deadband, uint16_t timeout, uint32_t seq)
 {
-    memset(buf, 0, 24 + 4 * n + 4);
+    const uint32_t h = WIRE_TABLE_HEADER_SIZE;
+    memset(buf, 0, h + 4 * n + 4);
     put32(buf + 0, WIRE_TABLE_MAGIC);
     put16(buf + 4, WIRE_TABLE_LAYOUT_VERSION);
     put16(buf + 6, n);
@@ -60,11 +61,13 @@ static inline uint32_t make_table(uint8_t *buf, uint32_t n, const uint16_t *dela
     put16(buf + 16, timeout);
     put16(buf + 18, 0);
     put32(buf + 20, seq);
+    put16(buf + 24, 0); /* adc_centre_lsb */
+    put16(buf + 26, 0); /* adc_span_lsb */
     for (uint32_t i = 0; i < n; i++) {
-        put16(buf + 24 + 4 * i, delays[i]);
-        put16(buf + 26 + 4 * i, gains[i]);
+        put16(buf + h + 4 * i, delays[i]);
+        put16(buf + h + 2 + 4 * i, gains[i]);
     }
-    uint32_t len = 24 + 4 * n + 4;
+    uint32_t len = h + 4 * n + 4;
     put32(buf + len - 4, ref_crc32(buf, len - 4));
     return len;
 }

@@ -529,7 +529,7 @@ static void info_reports_every_field(void **st)
     assert_int_equal(rd16(rep + WIRE_INFO_REP_OFF_MAX_TAPS), CRANE_MAX_TAPS);
     assert_int_equal(rd16(rep + WIRE_INFO_REP_OFF_RING_TICKS), CRANE_RING_TICKS);
     assert_int_equal(rd32(rep + WIRE_INFO_REP_OFF_TICK_US), TICK_US);
-    assert_int_equal(rd16(rep + WIRE_INFO_REP_OFF_TABLE_MAX_BYTES), 24 + 4 * CRANE_MAX_TAPS + 4);
+    assert_int_equal(rd16(rep + WIRE_INFO_REP_OFF_TABLE_MAX_BYTES), WIRE_TABLE_HEADER_SIZE + 4 * CRANE_MAX_TAPS + 4);
     assert_int_equal(rep[WIRE_INFO_REP_OFF_CHUNK_MAX_BYTES], WIRE_SERIAL_MAX_PAYLOAD - 2);
     assert_int_equal(rep[WIRE_INFO_REP_OFF_RADIO_API_MODE], 2);
     /* the board id is the port's (not a constant of the core) */
@@ -555,9 +555,9 @@ static void largest_table_and_partial_reads(void **st)
         delays[i] = (uint16_t)(3 * i);
         gains[i] = 1024; /* 32 x 1024 = 32768 */
     }
-    uint8_t tab[24 + 4 * (CRANE_MAX_TAPS + 1) + 4], rep[260];
+    uint8_t tab[WIRE_TABLE_HEADER_SIZE + 4 * (CRANE_MAX_TAPS + 1) + 4], rep[260];
     uint32_t len = make_table(tab, CRANE_MAX_TAPS, delays, gains, 0, 0, 20, 5);
-    assert_int_equal(len, 24 + 4 * CRANE_MAX_TAPS + 4);
+    assert_int_equal(len, WIRE_TABLE_HEADER_SIZE + 4 * CRANE_MAX_TAPS + 4);
     assert_int_equal(load_via_protocol(&T, tab, len), WIRE_ERR_OK);
     uint8_t rq[4] = {1, 0, 0, 255}; /* the staging buffer, from 0, as much as fits */
     int n = transact(&T, WIRE_CMD_READ_TABLE, 7, rq, 4, rep);
@@ -567,11 +567,11 @@ static void largest_table_and_partial_reads(void **st)
     rq[3] = 5;
     n = transact(&T, WIRE_CMD_READ_TABLE, 8, rq, 4, rep);
     assert_int_equal(n, 3 + 5);
-    put16(rq + 1, 30);
-    rq[3] = 10; /* the default table has 32 bytes: 2 from offset 30 */
+    put16(rq + 1, WIRE_TABLE_BYTES(1u) - 2u);
+    rq[3] = 10; /* the default table has WIRE_TABLE_BYTES(1) bytes: 2 from 2 before its end */
     n = transact(&T, WIRE_CMD_READ_TABLE, 9, rq, 4, rep);
     assert_int_equal(n, 3 + 2);
-    assert_int_equal(rd16(rep + 1), 30);
+    assert_int_equal(rd16(rep + 1), WIRE_TABLE_BYTES(1u) - 2u);
     rq[0] = 2; /* no such buffer */
     assert_int_equal(transact(&T, WIRE_CMD_READ_TABLE, 10, rq, 4, rep), 1);
     assert_int_equal(rep[0], WIRE_ERR_BAD_REQUEST);
@@ -793,7 +793,7 @@ static void commit_flash_error_changes_nothing(void **st)
 }
 
 /* A port that trusts the core: it programs whatever it is asked to, and records the extent. */
-#define SMALL_SLOT 40u
+#define SMALL_SLOT WIRE_TABLE_BYTES(3u) /* a slot that holds a 3-tap table exactly */
 static uint8_t g_small[2][SMALL_SLOT];
 static uint32_t g_small_extent;
 static int small_erase(void *ctx, unsigned slot)
@@ -839,12 +839,12 @@ static void commit_larger_than_slot(void **st)
     const uint16_t delays[4] = {0, 2, 4, 6};
     const uint16_t gains[4] = {8192, 8192, 8192, 8192};
     uint8_t tab[64];
-    uint32_t len = make_table(tab, 4, delays, gains, 0, 0, 50, 3); /* 44 bytes > 40 */
+    uint32_t len = make_table(tab, 4, delays, gains, 0, 0, 50, 3); /* 4 taps: one more than fits */
     assert_int_equal(load_via_protocol(&t, tab, len), WIRE_ERR_FLASH_ERROR);
     assert_true(g_small_extent <= SMALL_SLOT);
     assert_int_equal(fw_device_pending(&t.dev), 0);
     const uint16_t g3[3] = {16384, 8192, 8192};
-    len = make_table(tab, 3, delays, g3, 0, 0, 50, 4); /* 40 bytes: fits exactly */
+    len = make_table(tab, 3, delays, g3, 0, 0, 50, 4); /* 3 taps: fits exactly */
     assert_int_equal(len, SMALL_SLOT);
     assert_int_equal(load_via_protocol(&t, tab, len), WIRE_ERR_OK);
     assert_int_equal(g_small_extent, SMALL_SLOT);
@@ -1063,7 +1063,7 @@ static void largest_table_output_exact(void **st)
         delays[i] = (uint16_t)(3 * i);
         gains[i] = 32768 / CRANE_MAX_TAPS;
     }
-    uint8_t tab[24 + 4 * CRANE_MAX_TAPS + 4];
+    uint8_t tab[WIRE_TABLE_HEADER_SIZE + 4 * CRANE_MAX_TAPS + 4];
     const uint16_t d2[2] = {0, 1};
     const uint16_t g2[2] = {16384, 16384};
     for (uint32_t round = 0; round < 2; round++) {
@@ -1252,14 +1252,15 @@ static void reply_queue_room_boundary(void **st)
     (void)st;
     for (uint32_t extra = 0; extra <= 1u; extra++) {
         tdev_new(&T);
-        uint8_t pl[160], rep[260], f[32], out[600];
+        uint8_t pl[2 + FW_TABLE_MAX_BYTES], rep[260], f[32], out[600];
         put16(pl, 0);
         memset(pl + 2, 0x5A, FW_TABLE_MAX_BYTES);
         assert_int_equal(transact(&T, WIRE_CMD_WRITE_TABLE, 1, pl, 2 + 100, rep), WIRE_WRITE_TABLE_REP_SIZE);
         put16(pl, 100);
         assert_int_equal(transact(&T, WIRE_CMD_WRITE_TABLE, 2, pl, 2 + FW_TABLE_MAX_BYTES - 100, rep),
                          WIRE_WRITE_TABLE_REP_SIZE);
-        /* two READ_TABLE replies of 6 + 3 + n bytes: 165 + 93 (+ 1) = 258 (259) bytes waiting */
+        /* two READ_TABLE replies of 6 + 3 + n bytes: (9 + FW_TABLE_MAX_BYTES) + the rest of 258 (+ 1)
+         * bytes waiting */
         const uint8_t n1 = FW_TABLE_MAX_BYTES, n2 = (uint8_t)(258u - (9u + FW_TABLE_MAX_BYTES) - 9u + extra);
         uint8_t rq[4] = {1, 0, 0, n1};
         feed_serial(&T, f, make_frame(f, WIRE_CMD_READ_TABLE, 3, rq, 4));
@@ -1274,8 +1275,9 @@ static void reply_queue_room_boundary(void **st)
     }
 }
 
-/* Only RX64 (0x80) and RX16 (0x81) frames carry samples: another frame type with an RX16-shaped
- * body and a valid joystick payload is dropped and counted. */
+/* Only RX64 (0x80) and RX16 (0x81) frames carry joystick payloads: another frame type with an
+ * RX16-shaped body and a valid joystick payload is dropped and counted (0x82/0x83 are I/O sample
+ * frames, and that body is not a valid I/O sample: test_io_samples.c). */
 static void radio_other_frame_types_dropped(void **st)
 {
     (void)st;

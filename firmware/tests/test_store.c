@@ -116,7 +116,7 @@ static void commit_goes_to_idle_slot_and_swaps_when_idle(void **st)
     assert_int_equal(fw_device_active_sequence(&T.dev), 2);
     /* A bad table is refused with its code. */
     lo = table_a(a, 3);
-    a[24 + 2] ^= 1, reseal(a, lo);
+    a[WIRE_TABLE_HEADER_SIZE + 2] ^= 1, reseal(a, lo);
     assert_int_equal(load_via_protocol(&T, a, lo), WIRE_ERR_BAD_GAIN_SUM);
     assert_int_equal(fw_device_last_error(&T.dev), WIRE_ERR_BAD_GAIN_SUM);
     assert_int_equal(fw_device_pending(&T.dev), 0);

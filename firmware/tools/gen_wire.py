@@ -82,6 +82,14 @@ def check_spec(spec: dict[str, Any]) -> None:
         bits = [f["bit"] for f in flags]
         if len(set(bits)) != len(bits) or not all(0 <= b < width for b in bits):
             raise ValueError(f"{where}: bits must be unique and fit the field")
+    io = rad["io_sample"]
+    if not (0 <= io["adc_channel"] <= 5 and io["enable_dio"] != io["stop_dio"]
+            and all(0 <= io[k] <= 8 for k in ("enable_dio", "stop_dio"))
+            and io["enable_dio"] != io["adc_channel"] and io["stop_dio"] != io["adc_channel"]
+            and all(io[k] in (0, 1) for k in ("enable_active_level", "stop_active_level"))
+            and 1 <= io["span_min_lsb"] <= io["adc_max_lsb"] // 2 and io["max_samples"] >= 1):
+        raise ValueError("radio.io_sample: ADC channel 0..5, distinct DIO lines 0..8 not on the ADC pin, "
+                         "levels 0/1, 1 <= span_min_lsb <= adc_max_lsb / 2, max_samples >= 1")
     ser = spec["serial"]
     codes = [c["code"] for c in ser["commands"]] + [a["code"] for a in ser["async"]]
     if len(set(codes)) != len(codes):
@@ -268,6 +276,9 @@ def generate_header(spec: dict[str, Any], spec_name: str = "wire.json") -> str:
     L += [f"#define WIRE_JOY_FLAG_{_ident(f['name'])} 0x{1 << f['bit']:02X}u /* {f['doc']} */" for f in rad["joystick_flags"]]
     L += [f"#define WIRE_JOY_FLAGS_KNOWN 0x{sum(1 << f['bit'] for f in rad['joystick_flags']):02X}u"]
     L += _fields_c("WIRE_JOY", rad["joystick_payload"], "radio.joystick_payload")
+    io = rad["io_sample"]
+    L += ["", "/* XBee I/O sample frames (radio.io_sample): the joystick on the remote module's ADC. */"]
+    L += [f"#define WIRE_IO_{_ident(k)} {io[k]}u" for k in sorted(io) if not k.startswith("_")]
     L += ["", "/* States of the Petri net. */"]
     L += [f"#define WIRE_STATE_{_ident(s['name'])} {s['value']}u" for s in spec["states"]]
     L += [f"#define WIRE_STATE_COUNT {len(spec['states'])}u", "",
@@ -392,7 +403,11 @@ def generate_markdown(spec: dict[str, Any]) -> str:
     L += _md_fields(rad["joystick_payload"], "radio.joystick_payload")
     L += ["Flags:", "", "| bit | name | meaning |", "| ---: | --- | --- |"]
     L += [f"| {f['bit']} | `{f['name']}` | {_md_cell(f['doc'])} |" for f in rad["joystick_flags"]]
-    L += [""]
+    io = rad["io_sample"]
+    L += ["", "## Radio I/O sample frames (the joystick on the remote's ADC)", "", io["_doc"], "",
+          "| name | value |", "| --- | ---: |"]
+    L += [f"| `{k}` | {io[k]} |" for k in sorted(io) if not k.startswith("_")]
+    L += ["", f"Enable line: {io['_enable_doc']}.", "", f"Stop line: {io['_stop_doc']}.", ""]
     for key, title in (("states", "States"), ("counters", "Counters"), ("errors", "Error codes")):
         L += [f"## {title}", ""]
         if key == "counters":

@@ -16,11 +16,13 @@ from host import wire
 E = wire.ERRORS
 
 
-def _image(delays, gains, *, magic=0x53504154, version=1, num_taps=None, period=5000, qualify=0, deadband=0,
-           timeout=20, flags=0, sequence=1, crc=None) -> bytes:
-    """A table image by hand: the 24-byte header of wire.json's table section, the taps, the CRC-32."""
+def _image(delays, gains, *, magic=0x53504154, version=2, num_taps=None, period=5000, qualify=0, deadband=0,
+           timeout=20, flags=0, sequence=1, centre=0, span=0, crc=None) -> bytes:
+    """A table image by hand: the 28-byte header of wire.json's table section (layout 2), the taps,
+    the CRC-32."""
     n = len(delays) if num_taps is None else num_taps
-    body = struct.pack("<IHHIHHHHI", magic, version, n, period, qualify, deadband, timeout, flags, sequence)
+    body = struct.pack("<IHHIHHHHIHH", magic, version, n, period, qualify, deadband, timeout, flags, sequence,
+                       centre, span)
     body += b"".join(struct.pack("<HH", d, g) for d, g in zip(delays, gains))
     return body + struct.pack("<I", zlib.crc32(body) if crc is None else crc)
 
@@ -30,16 +32,19 @@ def test_encode_table_matches_the_hand_layout():
                         deadband_q15=33, link_timeout_ticks=44, sequence=0xDEADBEEF)
     assert t == _image([0, 7, 300], [1000, 2000, 29768], qualify=12, deadband=33, timeout=44,
                        sequence=0xDEADBEEF)
-    assert (tb.HEADER_SIZE, tb.TAP_SIZE, tb.CRC_SIZE, tb.GAIN_ONE_Q15) == (24, 4, 4, 32768)
-    assert tb.table_size(3) == len(t) == 24 + 3 * 4 + 4
-    assert tb.table_size(1) == 32
+    assert (tb.HEADER_SIZE, tb.TAP_SIZE, tb.CRC_SIZE, tb.GAIN_ONE_Q15) == (28, 4, 4, 32768)
+    assert tb.table_size(3) == len(t) == 28 + 3 * 4 + 4
+    assert tb.table_size(1) == 36
+    t = tb.encode_table([0], [32768], adc_centre_lsb=510, adc_span_lsb=400)
+    assert t == _image([0], [32768], qualify=0, centre=510, span=400)
 
 
 def test_decode_table_reads_every_field():
     t = _image([0, 9], [5, 32763], period=1000, qualify=3, deadband=4, timeout=6, sequence=77)
     d = tb.decode_table(t)
-    assert d == {"magic": 0x53504154, "layout_version": 1, "num_taps": 2, "sample_period_us": 1000,
+    assert d == {"magic": 0x53504154, "layout_version": 2, "num_taps": 2, "sample_period_us": 1000,
                  "qualify_ticks": 3, "deadband_q15": 4, "link_timeout_ticks": 6, "flags": 0, "sequence": 77,
+                 "adc_centre_lsb": 0, "adc_span_lsb": 0,
                  "delays_ticks": [0, 9], "gains_q15": [5, 32763], "crc32": zlib.crc32(t[:-4])}
 
 
@@ -176,11 +181,11 @@ def _cases():
     """Images at each check's boundary (hand-built, so bad ones can be made)."""
     ok = dict(delays=[0, 10], gains=[16384, 16384])
     yield "ok", _image(**ok)
-    yield "header only, bad magic", _image(**ok, magic=1)[:24]
-    yield "header only", _image(**ok)[:24]
-    yield "23 bytes", _image(**ok)[:23]
+    yield "header only, bad magic", _image(**ok, magic=1)[:28]
+    yield "header only", _image(**ok)[:28]
+    yield "23 bytes", _image(**ok)[:27]
     yield "bad magic", _image(**ok, magic=0x53504155)
-    yield "bad version", _image(**ok, version=2)
+    yield "bad version", _image(**ok, version=1)
     yield "version 0", _image(**ok, version=0)
     yield "zero taps", _image([], [], num_taps=0)
     yield "32 taps", _image(list(range(32)), [32768 - 31] + [1] * 31)
@@ -210,6 +215,17 @@ def _cases():
     yield "gains 32767", _image([0, 1], [16384, 16383])
     yield "gains 32769", _image([0, 1], [16384, 16385])
     yield "one tap 32768", _image([0], [32768])
+    # the ADC joystick's calibration (wire.json radio.io_sample: span_min_lsb 64, adc_max_lsb 1023)
+    yield "adc off", _image([0], [32768], centre=0, span=0)
+    yield "adc off, centre set", _image([0], [32768], centre=512, span=0)
+    yield "adc span 63", _image([0], [32768], centre=512, span=63)
+    yield "adc span 64", _image([0], [32768], centre=512, span=64)
+    yield "adc low end 0", _image([0], [32768], centre=400, span=400)
+    yield "adc low end -1", _image([0], [32768], centre=399, span=400)
+    yield "adc high end 1023", _image([0], [32768], centre=623, span=400)
+    yield "adc high end 1024", _image([0], [32768], centre=624, span=400)
+    yield "adc widest", _image([0], [32768], centre=511, span=511)
+    yield "adc span 512", _image([0], [32768], centre=512, span=512)
 
 
 @pytest.mark.parametrize("name, image", list(_cases()))
@@ -229,7 +245,10 @@ def test_validate_table_codes_at_each_boundary():
         "rising delays": "OK", "last delay fits": "OK", "last delay too long": "DELAY_TOO_LONG",
         "single tap, qualify 65535": "OK", "both flags": "OK", "timeout 1 s": "OK",
         "timeout above 1 s": "BAD_LINK_TIMEOUT", "timeout = qualify": "BAD_LINK_TIMEOUT", "timeout < qualify": "OK",
-        "gains 32767": "BAD_GAIN_SUM", "gains 32769": "BAD_GAIN_SUM", "one tap 32768": "OK"}
+        "gains 32767": "BAD_GAIN_SUM", "gains 32769": "BAD_GAIN_SUM", "one tap 32768": "OK",
+        "adc off": "OK", "adc off, centre set": "BAD_ADC_CAL", "adc span 63": "BAD_ADC_CAL", "adc span 64": "OK",
+        "adc low end 0": "OK", "adc low end -1": "BAD_ADC_CAL", "adc high end 1023": "OK",
+        "adc high end 1024": "BAD_ADC_CAL", "adc widest": "OK", "adc span 512": "BAD_ADC_CAL"}
 
 
 def test_validate_table_takes_the_builds_limits():
@@ -247,25 +266,25 @@ def test_validate_table_takes_the_builds_limits():
 
 def test_decode_table_names_the_failing_check():
     ok = _image([0, 10], [16384, 16384])
-    with pytest.raises(tb.TableError, match=r"table invalid: BAD_LENGTH \(23 bytes, header alone is 24\)"):
-        tb.decode_table(ok[:23])
+    with pytest.raises(tb.TableError, match=r"table invalid: BAD_LENGTH \(27 bytes, header alone is 28\)"):
+        tb.decode_table(ok[:27])
     with pytest.raises(tb.TableError, match=r"table invalid: BAD_MAGIC \(magic 0x00000001\)"):
         tb.decode_table(_image([0], [32768], magic=1))
-    with pytest.raises(tb.TableError, match=r"table invalid: BAD_VERSION \(layout_version 2\)"):
-        tb.decode_table(_image([0], [32768], version=2))
-    with pytest.raises(tb.TableError, match=r"table invalid: BAD_LENGTH \(35 bytes for 2 taps, expected 36\)"):
+    with pytest.raises(tb.TableError, match=r"table invalid: BAD_VERSION \(layout_version 1\)"):
+        tb.decode_table(_image([0], [32768], version=1))
+    with pytest.raises(tb.TableError, match=r"table invalid: BAD_LENGTH \(39 bytes for 2 taps, expected 40\)"):
         tb.decode_table(ok[:-1])
-    with pytest.raises(tb.TableError, match=r"BAD_LENGTH \(37 bytes for 2 taps, expected 36\)"):
+    with pytest.raises(tb.TableError, match=r"BAD_LENGTH \(41 bytes for 2 taps, expected 40\)"):
         tb.decode_table(ok + b"\x00")
     with pytest.raises(tb.TableError, match=r"^table invalid: BAD_CRC$") as err:
         tb.decode_table(_image([0], [32768], crc=5))
     assert (err.value.code, err.value.name) == (E["BAD_CRC"], "BAD_CRC")
     assert isinstance(err.value, ValueError)
-    # 24 bytes are a whole header: its fields are judged (here the magic) before the length
+    # 28 bytes are a whole header: its fields are judged (here the magic) before the length
     with pytest.raises(tb.TableError, match=r"BAD_MAGIC \(magic 0x00000001\)"):
-        tb.decode_table(_image([0], [32768], magic=1)[:24])
-    with pytest.raises(tb.TableError, match=r"BAD_LENGTH \(24 bytes for 1 taps, expected 32\)"):
-        tb.decode_table(_image([0], [32768])[:24])
+        tb.decode_table(_image([0], [32768], magic=1)[:28])
+    with pytest.raises(tb.TableError, match=r"BAD_LENGTH \(28 bytes for 1 taps, expected 36\)"):
+        tb.decode_table(_image([0], [32768])[:28])
     # the header alone is enough to decode an image that announces no taps
     assert tb.decode_table(_image([], [], num_taps=0), check=True)["delays_ticks"] == []
 
@@ -276,9 +295,9 @@ def test_decode_table_without_checks():
     assert (d["magic"], d["layout_version"], d["delays_ticks"], d["gains_q15"], d["crc32"]) == (
         7, 9, [0, 10], [16384, 16384], 0x01020304)
     assert tb.decode_table(t, check=False)["crc32"] == 0x01020304
-    with pytest.raises(tb.TableError, match=r"table invalid: BAD_LENGTH \(35 bytes for 2 taps\)$"):
+    with pytest.raises(tb.TableError, match=r"table invalid: BAD_LENGTH \(39 bytes for 2 taps\)$"):
         tb.decode_table(t[:-1], check=False)
-    with pytest.raises(tb.TableError, match=r"BAD_LENGTH \(10 bytes, header alone is 24\)"):
+    with pytest.raises(tb.TableError, match=r"BAD_LENGTH \(10 bytes, header alone is 28\)"):
         tb.decode_table(t[:10], check=False)
 
 

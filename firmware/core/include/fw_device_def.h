@@ -69,6 +69,8 @@ typedef struct fw_taps {
     uint16_t flags;              /* wire.json table.flags */
     uint16_t max_delay;          /* delay of the last tap (the shaper's duration in ticks) */
     uint32_t sequence;
+    uint16_t adc_centre_lsb;     /* XBee I/O-sample joystick calibration (wire.json radio.io_sample) */
+    uint16_t adc_span_lsb;       /* 0: I/O-sample frames do not drive */
     uint16_t delay[CRANE_MAX_TAPS];
     uint16_t gain[CRANE_MAX_TAPS];
 } fw_taps_t;

@@ -20,6 +20,13 @@
  * counted in radio_dropped. Bytes outside frames are ignored.
  * A valid sample whose seq is not the previous seq + 1 (mod 2^16) counts one
  * sequence gap (the first sample after init does not); it is used anyway.
+ *
+ * Also accepted: I/O sample frames (0x82 from a 64-bit, 0x83 from a 16-bit source,
+ * wire.json radio.io_sample) of a remote module that samples the joystick on its own
+ * AD0 pin: decoded by io_decode (count, channel mask, DIO and ADC samples), the newest
+ * ADC sample turned into Q15 by the table's calibration (adc_to_q15), ENABLE and STOP
+ * from the DIO lines. They carry no sequence number: no gap is counted, and only the
+ * link watchdog bounds how long one frame is held (docs/firmware.md "XBee I/O samples").
  */
 #include "fw_internal.h"
 
@@ -54,6 +61,120 @@ void fw_device_set_api_mode(fw_device_t *dev, uint8_t api_mode)
 
 static void drop(fw_device_t *dev) { fw_count(dev, FW_COUNTER_RADIO_DROPPED); }
 
+/* ---------------- XBee I/O samples (the joystick on the remote module's ADC) ---------------- */
+
+#define XB_IO_MASK_ADC_SHIFT 9u      /* channel mask bits 9..14: A0..A5 */
+#define XB_IO_MASK_ADC_BITS 0x3Fu
+#define XB_IO_MASK_DIO_BITS 0x1FFu   /* bits 0..8: D0..D8 */
+#define XB_IO_MASK_RESERVED 0x8000u
+#define XB_IO_HDR 3u                 /* count, channel mask (u16 big-endian) */
+#define XB_IO_NEED ((1u << (XB_IO_MASK_ADC_SHIFT + WIRE_IO_ADC_CHANNEL)) | (1u << WIRE_IO_ENABLE_DIO) | \
+                    (1u << WIRE_IO_STOP_DIO))
+
+static uint32_t bits_set(uint32_t v)
+{
+    uint32_t n = 0u;
+    for (; v != 0u; v &= v - 1u) {
+        n++;
+    }
+    return n;
+}
+
+/*
+ * Decode the sample data of an I/O sample frame (after src, rssi, options): p[0] count,
+ * p[1..2] channel mask (big-endian), then count samples of [DIO word if any D bit] and one
+ * big-endian value per ADC bit, lowest channel first. Accepts only a frame whose mask has
+ * the joystick's ADC channel and the enable and stop lines, no reserved bit, 1..max_samples
+ * samples, a length of exactly 3 + count x sample size, and every ADC value <= adc_max_lsb.
+ * Returns 1 with *raw = the newest sample of the joystick channel and *flags = ENABLE if
+ * every sample shows the enable line active, STOP if any sample shows the stop line active
+ * (a STOP press shorter than the packet interval is not lost); else 0 (dropped).
+ * Work: count <= max_samples samples of <= 6 values each; n <= FW_XBEE_MAX_DATA.
+ */
+static int io_decode(const uint8_t *p, uint32_t n, uint16_t *raw, uint8_t *flags)
+{
+    if (n < XB_IO_HDR) {
+        return 0;
+    }
+    const uint32_t count = p[0];
+    const uint32_t mask = ((uint32_t)p[1] << 8) | p[2];
+    if (count == 0u || count > WIRE_IO_MAX_SAMPLES || (mask & XB_IO_MASK_RESERVED) != 0u ||
+        (mask & XB_IO_NEED) != XB_IO_NEED) {
+        return 0;
+    }
+    const uint32_t adc_bits = (mask >> XB_IO_MASK_ADC_SHIFT) & XB_IO_MASK_ADC_BITS;
+    const uint32_t nadc = bits_set(adc_bits);
+    const uint32_t joy = bits_set(adc_bits & ((1u << WIRE_IO_ADC_CHANNEL) - 1u)); /* its index */
+    const uint32_t size = ((mask & XB_IO_MASK_DIO_BITS) != 0u ? 2u : 0u) + 2u * nadc;
+    if (n != XB_IO_HDR + count * size) {
+        return 0;
+    }
+    uint32_t enable = 1u, stop = 0u, value = 0u;
+    for (uint32_t i = 0; i < count; i++) {
+        const uint8_t *smp = p + XB_IO_HDR + i * size;
+        const uint32_t dio = ((uint32_t)smp[0] << 8) | smp[1]; /* present: the mask has D lines */
+        for (uint32_t j = 0; j < nadc; j++) {
+            const uint32_t v = ((uint32_t)smp[2u + 2u * j] << 8) | smp[3u + 2u * j];
+            if (v > WIRE_IO_ADC_MAX_LSB) {
+                return 0;
+            }
+            if (j == joy) {
+                value = v;
+            }
+        }
+        enable &= (uint32_t)(((dio >> WIRE_IO_ENABLE_DIO) & 1u) == WIRE_IO_ENABLE_ACTIVE_LEVEL);
+        stop |= (uint32_t)(((dio >> WIRE_IO_STOP_DIO) & 1u) == WIRE_IO_STOP_ACTIVE_LEVEL);
+    }
+    *raw = (uint16_t)value;
+    *flags = (uint8_t)((enable ? WIRE_JOY_FLAG_ENABLE : 0u) | (stop ? WIRE_JOY_FLAG_STOP : 0u));
+    return 1;
+}
+
+/*
+ * A 10-bit ADC reading to Q15 of full speed with the table's calibration:
+ *   q = round((raw - centre) x 32767 / span), halves away from zero, saturated to +-32767.
+ * Bounds (the validator guarantees span_min_lsb <= span, span <= centre, centre + span <=
+ * adc_max_lsb; io_decode guarantees raw <= adc_max_lsb = 1023):
+ *   |d| = |raw - centre| <= 1023, so |d| x 32767 <= 1023 x 32767 = 33,520,641 < 2^31 and
+ *   |d| x 32767 + span / 2 <= 33,520,641 + 511 < 2^31: no int32/uint32 overflow.
+ *   |d| <= span gives (|d| x 32767 + span / 2) / span <= 32767 + (span / 2) / span < 32768,
+ *   i.e. <= 32767 in integers: inside the calibrated range the result is never clamped and
+ *   d = +-span maps to exactly +-32767; beyond it (a stick past its calibrated end, a drifted
+ *   centre) the quotient is clamped to 32767. -32768 is never produced (INT16_MIN is not a
+ *   speed: wire.json value range -32767..32767).
+ *   Rounding: (m + floor(span / 2)) / span rounds m / span to nearest, ties (odd span never
+ *   ties; even span: m / span = k + 1/2) up in magnitude, so q(-d) = -q(d) exactly.
+ * Integer division (UDIV on the Cortex-M3, 2..12 cycles) in the radio ISR; no float.
+ */
+static int16_t adc_to_q15(uint32_t raw, uint32_t centre, uint32_t span)
+{
+    const uint32_t mag = raw >= centre ? raw - centre : centre - raw;
+    uint32_t q = (mag * (uint32_t)INT16_MAX + span / 2u) / span;
+    if (q > (uint32_t)INT16_MAX) {
+        q = (uint32_t)INT16_MAX;
+    }
+    return raw >= centre ? (int16_t)q : (int16_t)-(int32_t)q;
+}
+
+/* An I/O sample frame (type 0x82/0x83, hdr bytes of source, rssi and options): a joystick
+ * sample if io_decode accepts it and the table in force has a calibration (span > 0).
+ * The table is read from the radio ISR: taps[active_idx] is only ever replaced in the
+ * other slot (a pending commit parses into taps[!active_idx]) and swapped by one byte store
+ * of the tick, so both fields read here belong to one valid table. */
+static void io_frame_done(fw_device_t *dev, uint32_t hdr)
+{
+    const fw_xbee_t *xb = &dev->xbee;
+    const fw_taps_t *t = &dev->taps[dev->active_idx];
+    uint16_t raw = 0u;
+    uint8_t flags = 0u;
+    if (t->adc_span_lsb == 0u || !io_decode(xb->data + hdr, xb->len - hdr, &raw, &flags)) {
+        drop(dev);
+        return;
+    }
+    fw_count(dev, FW_COUNTER_RADIO_SAMPLES);
+    fw_input_post_radio(dev, adc_to_q15(raw, t->adc_centre_lsb, t->adc_span_lsb), flags);
+}
+
 static void frame_done(fw_device_t *dev)
 {
     fw_xbee_t *xb = &dev->xbee;
@@ -62,6 +183,9 @@ static void frame_done(fw_device_t *dev)
         hdr = XB_RX64_HDR;
     } else if (xb->data[0] == XB_RX16) {
         hdr = XB_RX16_HDR;
+    } else if (xb->data[0] == WIRE_IO_FRAME_TYPE_64 || xb->data[0] == WIRE_IO_FRAME_TYPE_16) {
+        io_frame_done(dev, xb->data[0] == WIRE_IO_FRAME_TYPE_64 ? XB_RX64_HDR : XB_RX16_HDR);
+        return;
     } else {
         drop(dev);
         return;

@@ -15,6 +15,9 @@
  *  12. link timeout above link.max_timeout_us (ticks x tick_us), or qualify_ticks > 0 and
  *      link_timeout_ticks >= qualify_ticks        BAD_LINK_TIMEOUT
  *      (one frame is held for the timeout: that run must stay shorter than the qualify time)
+ *  13. adc_span_lsb 0 with adc_centre_lsb not 0, or adc_span_lsb in 1..span_min_lsb-1, or
+ *      centre < span, or centre + span > adc_max_lsb  BAD_ADC_CAL
+ *      (the calibration of the XBee I/O-sample joystick, wire.json radio.io_sample)
  */
 #include <string.h>
 
@@ -72,6 +75,12 @@ int fw_table_validate(const uint8_t *table, uint32_t len, uint32_t tick_us)
     if ((uint64_t)timeout * tick_us > (uint64_t)WIRE_LINK_MAX_TIMEOUT_US || (qualify > 0u && timeout >= qualify)) {
         return WIRE_ERR_BAD_LINK_TIMEOUT;
     }
+    uint32_t centre = fw_ld16(table + WIRE_TABLE_HDR_OFF_ADC_CENTRE_LSB);
+    uint32_t span = fw_ld16(table + WIRE_TABLE_HDR_OFF_ADC_SPAN_LSB);
+    if (span == 0u ? centre != 0u
+                   : (span < WIRE_IO_SPAN_MIN_LSB || centre < span || centre + span > WIRE_IO_ADC_MAX_LSB)) {
+        return WIRE_ERR_BAD_ADC_CAL;
+    }
     return WIRE_ERR_OK;
 }
 
@@ -97,6 +106,8 @@ void fw_table_parse(fw_taps_t *taps, const uint8_t *table)
     taps->link_timeout_ticks = fw_ld16(table + WIRE_TABLE_HDR_OFF_LINK_TIMEOUT_TICKS);
     taps->flags = fw_ld16(table + WIRE_TABLE_HDR_OFF_FLAGS);
     taps->sequence = fw_ld32(table + WIRE_TABLE_HDR_OFF_SEQUENCE);
+    taps->adc_centre_lsb = fw_ld16(table + WIRE_TABLE_HDR_OFF_ADC_CENTRE_LSB);
+    taps->adc_span_lsb = fw_ld16(table + WIRE_TABLE_HDR_OFF_ADC_SPAN_LSB);
     for (uint32_t i = 0; i < taps->num_taps && i < (uint32_t)CRANE_MAX_TAPS; i++) {
         const uint8_t *t = table + WIRE_TABLE_HEADER_SIZE + WIRE_TABLE_TAP_SIZE * i;
         taps->delay[i] = fw_ld16(t + WIRE_TAP_OFF_DELAY_TICKS);
@@ -133,6 +144,8 @@ uint16_t fw_table_default(uint8_t *buf, uint32_t tick_us)
      * committed. */
     fw_st16(buf + WIRE_TABLE_HDR_OFF_FLAGS, (uint16_t)WIRE_TABLE_FLAG_NO_DRIVE);
     fw_st32(buf + WIRE_TABLE_HDR_OFF_SEQUENCE, 0u);
+    fw_st16(buf + WIRE_TABLE_HDR_OFF_ADC_CENTRE_LSB, 0u); /* span 0: I/O-sample frames do not drive */
+    fw_st16(buf + WIRE_TABLE_HDR_OFF_ADC_SPAN_LSB, 0u);
     fw_st16(buf + WIRE_TABLE_HEADER_SIZE + WIRE_TAP_OFF_DELAY_TICKS, 0u);
     fw_st16(buf + WIRE_TABLE_HEADER_SIZE + WIRE_TAP_OFF_GAIN_Q15, (uint16_t)WIRE_TABLE_GAIN_ONE_Q15);
     fw_st32(buf + len - WIRE_TABLE_CRC_SIZE, fw_crc32(buf, len - WIRE_TABLE_CRC_SIZE));
