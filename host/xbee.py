@@ -13,7 +13,8 @@ length field only.
 
 Frame types handled (the ones an S1 module speaks): TX64 0x00, TX16 0x01, AT
 command 0x08, queued AT command 0x09, remote AT command 0x17, RX64 0x80, RX16
-0x81, AT response 0x88, TX status 0x89, modem status 0x8A, remote AT response
+0x81, RX I/O samples 0x82 (64-bit source) and 0x83 (16-bit source; their sample data
+is :class:`IoSamples`), AT response 0x88, TX status 0x89, modem status 0x8A, remote AT response
 0x97. Each frame class describes its layout once, as a field list (``FIELDS``, of
 :class:`FrameField`), which drives its encoding (``to_bytes``), :func:`parse_frame`
 and its minimum length (:func:`min_frame_data`).
@@ -61,6 +62,8 @@ AT_COMMAND_QUEUED = 0x09
 REMOTE_AT_COMMAND = 0x17
 RX64 = 0x80
 RX16 = 0x81
+RX_IO64 = 0x82
+RX_IO16 = 0x83
 AT_RESPONSE = 0x88
 TX_STATUS = 0x89
 MODEM_STATUS = 0x8A
@@ -283,6 +286,131 @@ class Rx16(_FieldFrame):
 
 
 @dataclass(frozen=True)
+class RxIo64(_FieldFrame):
+    """I/O sample packet from a 64-bit source (type 0x82): ``data`` is the sample data
+    (:meth:`IoSamples.to_bytes`). ``rssi`` is -dBm."""
+
+    src64: int
+    rssi: int
+    options: int
+    data: bytes
+    frame_type = RX_IO64
+    FIELDS = (_uint("src64", 8), _uint("rssi", 1), _uint("options", 1), _tail("data"))
+
+
+@dataclass(frozen=True)
+class RxIo16(_FieldFrame):
+    """I/O sample packet from a 16-bit source (type 0x83); ``data`` as :class:`RxIo64`."""
+
+    src16: int
+    rssi: int
+    options: int
+    data: bytes
+    frame_type = RX_IO16
+    FIELDS = (_uint("src16", 2), _uint("rssi", 1), _uint("options", 1), _tail("data"))
+
+
+#: Channel indicator of an S1 I/O sample: bits 0..8 are DIO0..DIO8, bits 9..14 ADC0..ADC5.
+IO_DIO_LINES = 9
+IO_ADC_CHANNELS = 6
+IO_ADC_SHIFT = 9
+#: Largest 10-bit ADC value.
+IO_ADC_MAX = 1023
+
+
+@dataclass(frozen=True)
+class IoSamples:
+    """The sample data of an S1 I/O sample packet (RF data of a module sampling its pins).
+
+    ``mask`` is the channel indicator (bits 0..8 DIO0..8, bits 9..14 ADC0..5); ``dio`` the DIO
+    word of each sample (0 when no DIO line is sampled: then it is not sent); ``adc`` the
+    values (0..1023) of each sample for every ADC channel in the mask, lowest channel first.
+    On the wire: count (u8), mask (u16 big-endian), then per sample the DIO word (u16
+    big-endian, only if any DIO bit is set) and one u16 big-endian per ADC channel.
+
+    >>> s = IoSamples(mask=(1 << 9) | 0b110, dio=(0b100,), adc=((700,),))
+    >>> s.to_bytes().hex()
+    '010206000402bc'
+    >>> IoSamples.from_bytes(s.to_bytes()) == s, s.analog(0), s.line(2)
+    (True, [700], [1])
+    """
+
+    mask: int
+    dio: tuple[int, ...]
+    adc: tuple[tuple[int, ...], ...]
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.mask < (1 << (IO_ADC_SHIFT + IO_ADC_CHANNELS)):
+            raise ValueError(f"IoSamples.mask: {self.mask:#x} uses a bit above ADC5")
+        if not 1 <= len(self.adc) <= 0xFF or len(self.dio) != len(self.adc):
+            raise ValueError(f"IoSamples: 1..255 samples with one DIO word each, got {len(self.adc)} "
+                             f"ADC rows and {len(self.dio)} DIO words")
+        n = self.adc_channels
+        for i, row in enumerate(self.adc):
+            if len(row) != len(n) or any(not 0 <= int(v) <= IO_ADC_MAX for v in row):
+                raise ValueError(f"IoSamples.adc[{i}]: {len(n)} values in 0..{IO_ADC_MAX} expected, got {row!r}")
+        for i, w in enumerate(self.dio):
+            if not 0 <= int(w) < (1 << IO_DIO_LINES):
+                raise ValueError(f"IoSamples.dio[{i}]: {w!r} is not a 9-bit DIO word")
+
+    @property
+    def adc_channels(self) -> list[int]:
+        """The ADC channels in the mask, lowest first."""
+        return [c for c in range(IO_ADC_CHANNELS) if self.mask >> (IO_ADC_SHIFT + c) & 1]
+
+    @property
+    def has_dio(self) -> bool:
+        """True when any DIO line is sampled (the DIO word is sent)."""
+        return bool(self.mask & ((1 << IO_DIO_LINES) - 1))
+
+    def analog(self, channel: int) -> list[int]:
+        """The values of ADC ``channel`` (0..5), one per sample; KeyError if not sampled."""
+        chans = self.adc_channels
+        if channel not in chans:
+            raise KeyError(f"ADC{channel} is not in the channel mask {self.mask:#06x}")
+        j = chans.index(channel)
+        return [int(row[j]) for row in self.adc]
+
+    def line(self, dio: int) -> list[int]:
+        """The level (0/1) of DIO line ``dio`` (0..8), one per sample; KeyError if not sampled."""
+        if not self.mask >> dio & 1 or not 0 <= dio < IO_DIO_LINES:
+            raise KeyError(f"DIO{dio} is not in the channel mask {self.mask:#06x}")
+        return [int(w) >> dio & 1 for w in self.dio]
+
+    def to_bytes(self) -> bytes:
+        """The sample data on the wire (see the class docstring)."""
+        out = bytearray([len(self.adc)]) + self.mask.to_bytes(2, "big")
+        for w, row in zip(self.dio, self.adc):
+            if self.has_dio:
+                out += int(w).to_bytes(2, "big")
+            for v in row:
+                out += int(v).to_bytes(2, "big")
+        return bytes(out)
+
+    @classmethod
+    def from_bytes(cls, data: bytes) -> "IoSamples":
+        """Decode sample data; ValueError naming the problem if it is malformed."""
+        d = bytes(data)
+        if len(d) < 3:
+            raise ValueError(f"I/O sample data: {len(d)} bytes, the count and mask need 3")
+        count, mask = d[0], int.from_bytes(d[1:3], "big")
+        if count == 0 or mask >> (IO_ADC_SHIFT + IO_ADC_CHANNELS):
+            raise ValueError(f"I/O sample data: count {count}, mask {mask:#06x}")
+        nadc = bin(mask >> IO_ADC_SHIFT).count("1")
+        has_dio = bool(mask & ((1 << IO_DIO_LINES) - 1))
+        size = 2 * has_dio + 2 * nadc
+        if len(d) != 3 + count * size:
+            raise ValueError(f"I/O sample data: {len(d)} bytes, {count} samples of {size} need {3 + count * size}")
+        dio, adc = [], []
+        for i in range(count):
+            o = 3 + i * size
+            dio.append(int.from_bytes(d[o:o + 2], "big") if has_dio else 0)
+            o += 2 * has_dio
+            adc.append(tuple(int.from_bytes(d[o + 2 * j:o + 2 * j + 2], "big") for j in range(nadc)))
+        return cls(mask=mask, dio=tuple(dio), adc=tuple(adc))
+
+
+@dataclass(frozen=True)
 class TxStatus(_FieldFrame):
     """TX status (type 0x89): 0 ok, 1 no ACK, 2 CCA failure, 3 purged."""
 
@@ -374,12 +502,12 @@ class UnknownFrame:
         return bytes([self.frame_type]) + self.body
 
 
-Frame = Union[Tx64, Tx16, Rx64, Rx16, TxStatus, AtCommand, AtResponse, RemoteAtCommand,
+Frame = Union[Tx64, Tx16, Rx64, Rx16, RxIo64, RxIo16, TxStatus, AtCommand, AtResponse, RemoteAtCommand,
               RemoteAtResponse, ModemStatus, UnknownFrame]
 
 #: The frame class of each type code this codec decodes.
 FRAME_CLASSES: dict[int, type[_FieldFrame]] = {
-    TX64: Tx64, TX16: Tx16, RX64: Rx64, RX16: Rx16, TX_STATUS: TxStatus, AT_COMMAND: AtCommand,
+    TX64: Tx64, TX16: Tx16, RX64: Rx64, RX16: Rx16, RX_IO64: RxIo64, RX_IO16: RxIo16, TX_STATUS: TxStatus, AT_COMMAND: AtCommand,
     AT_COMMAND_QUEUED: AtCommand, REMOTE_AT_COMMAND: RemoteAtCommand, AT_RESPONSE: AtResponse,
     REMOTE_AT_RESPONSE: RemoteAtResponse, MODEM_STATUS: ModemStatus,
 }

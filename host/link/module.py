@@ -46,18 +46,21 @@ class AtEffect(enum.Enum):
 
     API_MODE = "api_mode"   #: AP changed: the serial parser switches to the new API mode
     RESET = "reset"         #: FR: a watchdog-reset modem status follows
+    SAMPLING = "sampling"   #: IR changed: I/O sampling restarts at the new rate (or stops, IR 0)
 
 
 @dataclass(frozen=True)
 class AtParam:
     """One AT parameter: value ``width`` in bytes (big-endian), allowed ``lo``..``hi``,
-    ``read_only`` for the host, and the :class:`AtEffect` a change has (None: none)."""
+    ``read_only`` for the host, the :class:`AtEffect` a change has (None: none), and
+    ``write_only`` (a query returns no value)."""
 
     width: int
     lo: int
     hi: int
     read_only: bool = False
     effect: AtEffect | None = None
+    write_only: bool = False   #: a query answers OK with no value (KY: the key is never read back)
 
 
 #: The numeric AT parameters of an S1 module. NI (a string) is handled on its own.
@@ -80,7 +83,19 @@ AT_PARAMS: dict[str, AtParam] = {
     "EC": AtParam(2, 0, 0),
     "EA": AtParam(2, 0, 0),
     "DB": AtParam(1, 0, 0xFF, read_only=True),
+    # I/O sampling: D0..D8 pin modes (0 disabled, 2 ADC (D0..D5 only), 3 digital input,
+    # 4/5 digital output low/high), IR sample period (ms, 0 = off), IT samples per packet.
+    **{f"D{n}": AtParam(1, 0, 5) for n in range(9)},
+    "IR": AtParam(2, 0, 0xFFFF, effect=AtEffect.SAMPLING),
+    "IT": AtParam(1, 1, 0xFF),
+    # AES: EE 1 encrypts every frame with the 128-bit key KY (write-only).
+    "EE": AtParam(1, 0, 1),
+    "KY": AtParam(16, 0, (1 << 128) - 1, write_only=True),
 }
+#: Pin modes of Dn.
+PIN_DISABLED, PIN_ADC, PIN_DIGITAL_IN, PIN_OUT_LOW, PIN_OUT_HIGH = 0, 2, 3, 4, 5
+#: Pins with an ADC (D0..D5 = AD0..AD5).
+ADC_PINS = 6
 #: AT commands that execute rather than read or set a parameter.
 AT_EXECUTE = ("WR", "AC", "FR", "RE")
 #: Parameters RE (restore defaults) leaves as they are: counters and the last RSSI.
@@ -95,6 +110,7 @@ def default_params(side: str, api_mode: int, bd: int) -> dict[str, Any]:
     return {"AP": api_mode, "HV": 0x1746, "VR": 0x10EF, "SH": DEFAULT_SH, "SL": DEFAULT_SL[side],
             "MY": xbee.MY_DISABLED, "DH": 0, "DL": 0, "CE": 0, "CH": 0x0C, "ID": 0x3332,
             "BD": bd, "RR": 0, "MM": 0, "PL": 4, "EC": 0, "EA": 0, "DB": 0,
+            **{f"D{n}": 0 for n in range(9)}, "IR": 0, "IT": 1, "EE": 0, "KY": 0,
             "NI": f"XBEE-{side.upper()}".encode()}
 
 
@@ -124,8 +140,11 @@ class ModuleCounters:
     tx_requests: int = 0
     tx_oversize: int = 0
     tx_status: dict[int, int] = field(default_factory=dict)  #: status -> count
-    rx_frames: int = 0           #: RX16/RX64 frames handed to the host
+    rx_frames: int = 0           #: RX16/RX64 (and I/O sample) frames handed to the host
     rx_bytes: int = 0            #: RF data bytes handed to the host
+    io_samples: int = 0          #: I/O samples this module took of its own pins
+    io_packets: int = 0          #: I/O sample packets it sent (IT samples each)
+    aes_dropped: int = 0         #: frames heard on air but not delivered: EE or KY differ
 
     def as_dict(self) -> dict[str, Any]:
         """The counters as a plain dict."""
@@ -236,6 +255,8 @@ class XBeeModule:
         value = self.params[name]
         if name == "NI":
             return bytes(value)
+        if AT_PARAMS[name].write_only:
+            return b""
         return int(value).to_bytes(AT_PARAMS[name].width, "big")
 
     @staticmethod
@@ -251,6 +272,8 @@ class XBeeModule:
         new = int.from_bytes(param, "big")
         if not spec.lo <= new <= spec.hi:
             return None
+        if name[0] == "D" and name[1:].isdigit() and (new == 1 or (new == PIN_ADC and int(name[1:]) >= ADC_PINS)):
+            return None  # 1 is a special function this model lacks; D6..D8 have no ADC
         if name == "BD":
             try:
                 baud_of(new)

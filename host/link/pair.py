@@ -19,11 +19,19 @@ from __future__ import annotations
 
 import heapq
 import itertools
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
+
+import numpy as np
 
 from host import xbee
 from host.channel import Channel
-from host.link.module import AT_PARAMS, MY_16BIT_OFF, AtEffect, XBeeModule
+from host.link.module import (ADC_PINS, AT_PARAMS, MY_16BIT_OFF, PIN_ADC, PIN_DIGITAL_IN, AtEffect,
+                              XBeeModule)
+
+#: The analog and digital inputs of a sampling module at time t_s: the voltage of each AD pin
+#: as a fraction of VREF (AD0 first; missing pins read 0) and the levels of the DIO lines as
+#: a 9-bit word (bit n = DIOn).
+PinInputs = Callable[[float], tuple[Sequence[float], int]]
 
 #: Delay from an FR (software reset) answer to the module's watchdog-reset modem status, s.
 RESET_DELAY_S = 0.1
@@ -51,6 +59,14 @@ class XBeePair:
         self._events: list[tuple[float, int, Callable[[float], None]]] = []
         self._seq = itertools.count()
         self.now_s = 0.0
+        # I/O sampling per side: the pin model, ADC noise (LSB rms), its generator, the
+        # samples of the packet being filled, and a generation number that retires the
+        # scheduled sample of an older IR.
+        self._pins: dict[str, PinInputs] = {}
+        self._noise_lsb: dict[str, float] = {}
+        self._rng: dict[str, np.random.Generator] = {}
+        self._io_pending: dict[str, list[tuple[int, tuple[int, ...]]]] = {"a": [], "b": []}
+        self._io_gen: dict[str, int] = {"a": 0, "b": 0}
 
     # -------------------------------------------------------------- public API
 
@@ -82,6 +98,30 @@ class XBeePair:
         if status != xbee.AT_OK or not param:
             raise ValueError(f"{name}: value {value!r} rejected (AT status {status})")
         self._apply_effects(m, effects, self.now_s)
+
+    def set_pins(self, side: str, pins: PinInputs | None, *, noise_lsb: float = 0.0, seed: int = 0) -> None:
+        """Give module ``side`` analog and digital inputs to sample (None: take them away).
+
+        With D0..D5 = 2 (ADC), D0..D8 = 3 (digital input) and IR > 0 the module samples its
+        pins every IR ms (10-bit: ``round(fraction x 1023 + noise)``, clipped to 0..1023;
+        ``noise_lsb`` is the rms of Gaussian ADC noise in LSB, from a generator seeded with
+        ``seed``), and every IT samples sends one I/O sample packet to DH:DL (DH 0 and DL below
+        0xFFFF: 16-bit address DL; DL 0xFFFF: broadcast), which the receiver delivers as 0x82
+        (the sender's MY >= 0xFFFE) or 0x83. Example::
+
+            pair.set_param("a", "D0", 2); pair.set_param("a", "IR", 5)
+            pair.set_pins("a", lambda t: ([0.5], 0), noise_lsb=0.5)
+        """
+        if not noise_lsb >= 0.0 or not np.isfinite(noise_lsb):
+            raise ValueError(f"noise_lsb must be a finite rms >= 0 LSB, got {noise_lsb!r}")
+        m = self.module(side)
+        if pins is None:
+            self._pins.pop(side, None)
+        else:
+            self._pins[side] = pins
+            self._noise_lsb[side] = float(noise_lsb)
+            self._rng[side] = np.random.default_rng(seed)
+        self._restart_sampling(m, self.now_s)
 
     def write(self, side: str, data: bytes, t_s: float) -> None:
         """Bytes from the host to module ``side`` at ``t_s`` s (they arrive one serial
@@ -141,6 +181,8 @@ class XBeePair:
         for effect in effects:
             if effect is AtEffect.API_MODE:
                 m.parser.set_api_mode(m.api_mode)
+            elif effect is AtEffect.SAMPLING:
+                self._restart_sampling(m, t)
             elif effect is AtEffect.RESET:
                 self._at(t + RESET_DELAY_S,
                          lambda tt, m=m: m.emit(xbee.ModemStatus(xbee.MODEM_WATCHDOG_RESET), tt))
@@ -168,11 +210,76 @@ class XBeePair:
             m.counters.unknown_frames += 1
 
     def _receiver_hears(self, src: XBeeModule, dst: XBeeModule, broadcast_pan: bool) -> bool:
-        return (src.params["CH"] == dst.params["CH"]
-                and (broadcast_pan or src.params["ID"] == dst.params["ID"]))
+        """Same channel and PAN (or a PAN broadcast), and the same AES setting: with EE = 1
+        on either side both need EE = 1 and the same KY, else the receiver delivers nothing
+        (and, in this model, does not acknowledge: the sender sees what it sees of a node out
+        of range). A frame on the right channel and PAN that fails the AES check counts in
+        the receiver's ``aes_dropped``."""
+        on_air = (src.params["CH"] == dst.params["CH"]
+                  and (broadcast_pan or src.params["ID"] == dst.params["ID"]))
+        if on_air and not self._aes_match(src, dst):
+            dst.counters.aes_dropped += 1
+            return False
+        return on_air
 
-    def _tx(self, m: XBeeModule, f: xbee.Tx64 | xbee.Tx16, t: float) -> None:
-        m.counters.tx_requests += 1
+    @staticmethod
+    def _aes_match(src: XBeeModule, dst: XBeeModule) -> bool:
+        if int(src.params["EE"]) == 0 and int(dst.params["EE"]) == 0:
+            return True
+        return (int(src.params["EE"]) == 1 and int(dst.params["EE"]) == 1
+                and int(src.params["KY"]) == int(dst.params["KY"]))
+
+    # -------------------------------------------------------------- I/O sampling
+
+    def _restart_sampling(self, m: XBeeModule, t: float) -> None:
+        """(Re)start the sampling of ``m`` from ``t`` at its IR; stop it when IR is 0 or the
+        module has no pin model. A packet half filled is dropped."""
+        self._io_gen[m.side] += 1
+        self._io_pending[m.side] = []
+        ir_s = int(m.params["IR"]) / 1000.0
+        if ir_s > 0 and m.side in self._pins:
+            gen = self._io_gen[m.side]
+            self._at(t + ir_s, lambda tt, m=m, gen=gen: self._sample(m, gen, tt))
+
+    def _sample(self, m: XBeeModule, gen: int, t: float) -> None:
+        side = m.side
+        if gen != self._io_gen[side] or side not in self._pins:
+            return  # an event of an older IR or pin model
+        analog, dio_levels = self._pins[side](t)
+        adc_pins = [n for n in range(ADC_PINS) if int(m.params[f"D{n}"]) == PIN_ADC]
+        din = [n for n in range(xbee.IO_DIO_LINES) if int(m.params[f"D{n}"]) == PIN_DIGITAL_IN]
+        noise = self._rng[side].normal(0.0, self._noise_lsb[side], len(adc_pins)) if self._noise_lsb[side] else             np.zeros(len(adc_pins))
+        values = []
+        for k, n in enumerate(adc_pins):
+            frac = float(analog[n]) if n < len(analog) else 0.0
+            values.append(int(np.clip(np.rint(frac * xbee.IO_ADC_MAX + noise[k]), 0, xbee.IO_ADC_MAX)))
+        word = sum(((int(dio_levels) >> n) & 1) << n for n in din)
+        m.counters.io_samples += 1
+        self._io_pending[side].append((word, tuple(values)))
+        if len(self._io_pending[side]) >= int(m.params["IT"]):
+            mask = sum(1 << n for n in din) | sum(1 << (xbee.IO_ADC_SHIFT + n) for n in adc_pins)
+            pend = self._io_pending[side]
+            self._io_pending[side] = []
+            if mask:
+                data = xbee.IoSamples(mask=mask, dio=tuple(w for w, _ in pend),
+                                      adc=tuple(v for _, v in pend)).to_bytes()
+                m.counters.io_packets += 1
+                self._tx(m, self._io_request(m, data), t, io=True)
+        self._at(t + int(m.params["IR"]) / 1000.0, lambda tt: self._sample(m, gen, tt))
+
+    @staticmethod
+    def _io_request(m: XBeeModule, data: bytes) -> xbee.Tx64 | xbee.Tx16:
+        """The transmission an I/O packet makes: to DH:DL, 16-bit when DH is 0 and DL < 0xFFFE
+        or DL is 0xFFFF (broadcast), no TX status (frame id 0)."""
+        dh, dl = int(m.params["DH"]), int(m.params["DL"])
+        if dh == 0 and (dl < MY_16BIT_OFF or dl == xbee.BROADCAST16):
+            return xbee.Tx16(0, dl, 0, data)
+        return xbee.Tx64(0, (dh << 32) | dl, 0, data)
+
+    def _tx(self, m: XBeeModule, f: xbee.Tx64 | xbee.Tx16, t: float, io: bool = False) -> None:
+        """Send ``f``'s data to the peer; ``io``: an I/O sample packet (delivered as 0x82/0x83)."""
+        if not io:
+            m.counters.tx_requests += 1
         peer = self.peer(m)
         if len(f.data) > xbee.MAX_RF_PAYLOAD:
             m.counters.tx_oversize += 1
@@ -203,9 +310,9 @@ class XBeePair:
         opts = (xbee.RX_OPT_ADDRESS_BROADCAST if broadcast else 0) | (
             xbee.RX_OPT_PAN_BROADCAST if f.options & xbee.TX_OPT_BROADCAST_PAN else 0)
         if m.uses_64bit_source:
-            rx: Any = xbee.Rx64(m.addr64, -self.rssi_dbm, opts, bytes(f.data))
+            rx: Any = (xbee.RxIo64 if io else xbee.Rx64)(m.addr64, -self.rssi_dbm, opts, bytes(f.data))
         else:
-            rx = xbee.Rx16(m.my, -self.rssi_dbm, opts, bytes(f.data))
+            rx = (xbee.RxIo16 if io else xbee.Rx16)(m.my, -self.rssi_dbm, opts, bytes(f.data))
         for ta in out.deliveries_s:
             self._at(ta, lambda tt, rx=rx, peer=peer: self._deliver(peer, rx, tt))
 

@@ -90,6 +90,16 @@ class LinkEmulator:
         with self._lock:
             self.pair.set_param(side, name, value)
 
+    def set_pins(self, side: str, pins: Any, *, noise_lsb: float = 0.0, seed: int = 0) -> None:
+        """Thread-safe :meth:`XBeePair.set_pins` (the sampling remote's inputs) while it runs."""
+        with self._lock:
+            self.pair.set_pins(side, pins, noise_lsb=noise_lsb, seed=seed)
+        os.write(self._wake_w, b"x")  # the thread recomputes its next event
+
+    def now_s(self) -> float:
+        """The emulator's clock (s since :meth:`start`), the time base of pin models."""
+        return self._now()
+
     def counters(self) -> dict[str, Any]:
         """Snapshot of the pair's counters plus bytes dropped at each endpoint."""
         with self._lock:
