@@ -49,6 +49,22 @@ void fw_input_post_bench(fw_device_t *dev, int16_t value_q15);
  * input and its STOP and ENABLE bits reach the tick. */
 void fw_input_post_radio(fw_device_t *dev, int16_t value_q15, uint8_t flags);
 
+/* The source of a radio frame, as its frame type gives it: the 64-bit address (big endian,
+ * as on the air) when the frame has one (has64 = 1), else the 16-bit one; and the RX options
+ * byte (platform facts: 0x02 address broadcast, 0x04 PAN broadcast). */
+typedef struct fw_radio_src {
+    uint8_t has64;
+    uint8_t options;
+    uint16_t addr16;
+    uint8_t addr64[8];
+} fw_radio_src_t;
+
+/* The sequence a joystick sample carries (absent for frames without one: pass NULL). */
+typedef struct fw_radio_seq {
+    uint16_t session; /* the remote's session (0 while the payload has none) */
+    uint16_t seq;     /* the sample's sequence within its session */
+} fw_radio_seq_t;
+
 /* Reset the radio parser (keeps the api mode). */
 void fw_radio_reset(fw_device_t *dev);
 

@@ -21,6 +21,8 @@
  * A valid sample whose seq is not the previous seq + 1 (mod 2^16) counts one
  * sequence gap (the first sample after init does not); it is used anyway.
  */
+#include <string.h>
+
 #include "fw_internal.h"
 
 enum { FW_XB_HUNT = 0, FW_XB_LEN_HI, FW_XB_LEN_LO, FW_XB_DATA, FW_XB_SUM };
@@ -54,23 +56,32 @@ void fw_device_set_api_mode(fw_device_t *dev, uint8_t api_mode)
 
 static void drop(fw_device_t *dev) { fw_count(dev, FW_COUNTER_RADIO_DROPPED); }
 
-static void frame_done(fw_device_t *dev)
+/* The one accept path: every joystick sample the radio delivers, whatever its frame type,
+ * passes here with its decoded source, value, flags and (when the frame carries one) its
+ * sequence. Here the source check, the staleness check and the post to the tick are made. */
+static void accept_sample(fw_device_t *dev, const fw_radio_src_t *src, int16_t value, uint8_t flags,
+                          const fw_radio_seq_t *seq)
 {
     fw_xbee_t *xb = &dev->xbee;
-    uint32_t hdr;
-    if (xb->data[0] == XB_RX64) {
-        hdr = XB_RX64_HDR;
-    } else if (xb->data[0] == XB_RX16) {
-        hdr = XB_RX16_HDR;
-    } else {
+    (void)src;
+    if (seq != NULL) {
+        if (xb->have_seq && seq->seq != (uint16_t)(xb->last_seq + 1u)) {
+            fw_count(dev, FW_COUNTER_RADIO_SEQ_GAPS);
+        }
+        xb->have_seq = 1u;
+        xb->last_seq = seq->seq;
+    }
+    fw_count(dev, FW_COUNTER_RADIO_SAMPLES);
+    fw_input_post_radio(dev, value, flags);
+}
+
+/* A data frame's RF data (RX64, RX16): exactly the joystick payload of wire.json, checked. */
+static void rx_data(fw_device_t *dev, const fw_radio_src_t *src, const uint8_t *p, uint32_t n)
+{
+    if (n != WIRE_JOY_PAYLOAD_SIZE) {
         drop(dev);
         return;
     }
-    if (xb->len != hdr + WIRE_JOY_PAYLOAD_SIZE) {
-        drop(dev);
-        return;
-    }
-    const uint8_t *p = xb->data + hdr;
     uint8_t check = 0u;
     for (uint32_t i = WIRE_JOY_CHECK_FIRST; i < WIRE_JOY_CHECK_END; i++) {
         check ^= p[i];
@@ -83,14 +94,32 @@ static void frame_done(fw_device_t *dev)
         drop(dev);
         return;
     }
-    uint16_t seq = fw_ld16(p + WIRE_JOY_OFF_SEQ);
-    if (xb->have_seq && seq != (uint16_t)(xb->last_seq + 1u)) {
-        fw_count(dev, FW_COUNTER_RADIO_SEQ_GAPS);
+    fw_radio_seq_t seq;
+    seq.session = 0u;
+    seq.seq = fw_ld16(p + WIRE_JOY_OFF_SEQ);
+    accept_sample(dev, src, value, flags, &seq);
+}
+
+/* Frame-type dispatch: decode the source (64-bit address, or 16-bit, and the RX options byte)
+ * of the frame types the board accepts; everything else is dropped. */
+static void frame_done(fw_device_t *dev)
+{
+    const fw_xbee_t *xb = &dev->xbee;
+    const uint8_t *d = xb->data;
+    fw_radio_src_t src;
+    memset(&src, 0, sizeof src);
+    if (d[0] == XB_RX64 && xb->len >= XB_RX64_HDR) {
+        src.has64 = 1u;
+        memcpy(src.addr64, d + 1, sizeof src.addr64);
+        src.options = d[10];
+        rx_data(dev, &src, d + XB_RX64_HDR, xb->len - XB_RX64_HDR);
+    } else if (d[0] == XB_RX16 && xb->len >= XB_RX16_HDR) {
+        src.addr16 = (uint16_t)((d[1] << 8) | d[2]);
+        src.options = d[4];
+        rx_data(dev, &src, d + XB_RX16_HDR, xb->len - XB_RX16_HDR);
+    } else {
+        drop(dev);
     }
-    xb->have_seq = 1u;
-    xb->last_seq = seq;
-    fw_count(dev, FW_COUNTER_RADIO_SAMPLES);
-    fw_input_post_radio(dev, value, flags);
 }
 
 void fw_device_radio_byte(fw_device_t *dev, uint8_t byte)
