@@ -35,7 +35,7 @@ from host import wire
 from host.exchange import Exchange, NotAnswering
 
 __all__ = ["load_library", "build_library", "Firmware", "reference_output", "accepted_input",
-           "COUNTERS", "NO_SAMPLE", "REPO_ROOT", "LIB_RELATIVE"]
+           "COUNTERS", "NO_SAMPLE", "REPO_ROOT", "LIB_RELATIVE", "REMOTE64", "PAIR_SLOT_BYTES"]
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 #: The library inside the native build tree (:func:`crane_shaper.paths.build_dir`).
@@ -43,6 +43,10 @@ LIB_IN_TREE = Path("firmware/ports/native/libcrane_fw.so")
 LIB_RELATIVE = Path("build-native") / LIB_IN_TREE
 #: Sentinel of :meth:`Firmware.tick_many` inputs: no joystick sample in that tick.
 NO_SAMPLE = -32768
+#: The 64-bit address (SH:SL) of the simulated joystick remote (a Digi OUI address).
+REMOTE64 = 0x0013A20040000001
+#: Bytes of each of the native port's two pairing-record slots (fw_native.h FW_NATIVE_PAIR_SLOT_BYTES).
+PAIR_SLOT_BYTES = 64
 #: Counter names in the order of the FW_COUNTER_* enum (wire.json counters).
 COUNTERS: tuple[str, ...] = wire.COUNTER_NAMES
 
@@ -74,7 +78,8 @@ def _declare(lib: ctypes.CDLL) -> None:
     vp, u8, u16, u32, i16, sz = c.c_void_p, c.c_uint8, c.c_uint16, c.c_uint32, c.c_int16, c.c_size_t
     sigs = {
         "fw_device_size": (sz, []), "fw_native_port_size": (sz, []),
-        "fw_native_port_ram": (vp, [vp, vp, u32, u32]), "fw_native_flash_cut_after": (None, [vp, c.c_int32]),
+        "fw_native_port_ram": (vp, [vp, vp, u32, u32]),
+        "fw_native_port_pair": (None, [vp, vp]), "fw_native_flash_cut_after": (None, [vp, c.c_int32]),
         "fw_device_init": (c.c_int, [vp, vp]), "fw_device_tick": (i16, [vp]),
         "fw_device_radio_byte": (None, [vp, u8]), "fw_device_set_api_mode": (None, [vp, u8]),
         "fw_device_serial_byte": (None, [vp, u8]), "fw_device_poll": (c.c_int, [vp]),
@@ -156,11 +161,14 @@ class Firmware:
     """One firmware device running in-process through ``libcrane_fw.so``.
 
     ``flash`` (bytearray, 2 * ``slot_size`` bytes, 0xFF = erased) is the simulated NOR flash; pass an
-    existing one to "reboot" a device on its old flash. ``api_mode`` is the radio's XBee API mode.
+    existing one to "reboot" a device on its old flash. ``pair_flash`` (2 * ``PAIR_SLOT_BYTES``) holds
+    the two pairing records the same way (a new board: erased, unpaired). ``api_mode`` is the radio's
+    XBee API mode.
     """
 
     def __init__(self, flash: bytearray | None = None, *, slot_size: int = 512, tick_us: int = wire.DEFAULT_TICK_US,
-                 api_mode: int = 2, lib: ctypes.CDLL | None = None) -> None:
+                 api_mode: int = 2, lib: ctypes.CDLL | None = None,
+                 pair_flash: bytearray | None = None) -> None:
         if slot_size < tablemod.table_size(1):
             raise ValueError(f"slot_size {slot_size} is smaller than the smallest table")
         if api_mode not in (1, 2):
@@ -177,6 +185,13 @@ class Firmware:
         self._port = (ctypes.c_uint64 * ((self.lib.fw_native_port_size() + 7) // 8))()  # 8-byte aligned
         self._dev = (ctypes.c_uint64 * ((self.lib.fw_device_size() + 7) // 8))()
         self.lib.fw_native_port_ram(self._port, self._flash_c, self.slot_size, self.tick_us)
+        if pair_flash is None:
+            pair_flash = bytearray(b"\xff" * (2 * PAIR_SLOT_BYTES))
+        if len(pair_flash) != 2 * PAIR_SLOT_BYTES:
+            raise ValueError(f"pair_flash has {len(pair_flash)} bytes, expected {2 * PAIR_SLOT_BYTES}")
+        self.pair_flash = pair_flash
+        self._pair_c = (ctypes.c_uint8 * len(pair_flash)).from_buffer(self.pair_flash)
+        self.lib.fw_native_port_pair(self._port, self._pair_c)
         self.init_result = self.reboot()
         self.set_api_mode(api_mode)
         #: Telemetry samples (decoded TELEMETRY_SAMPLE fields) received during requests.
@@ -238,18 +253,40 @@ class Firmware:
                                st.ctypes.data, acc.ctypes.data, n)
         return (out, st, acc) if with_states else out
 
-    def radio_sample(self, seq: int, value_q15: int, flags: int | None = None, *, rx64: bool = False) -> None:
+    def radio_sample(self, seq: int, value_q15: int, flags: int | None = None, *, rx64: bool = True,
+                     session: int = 1, src64: int = REMOTE64, options: int = 0, poll: bool = True) -> None:
         """One joystick sample as it comes off the radio: a version 2 payload (``flags`` a mask of
-        ``wire.JOY_FLAGS``, default ENABLE) in an RX16 (or RX64) API frame of this device's
-        API mode, fed to the radio parser."""
+        ``wire.JOY_FLAGS``, default ENABLE; the remote's ``session``) in an RX64 frame from
+        ``src64`` (or, ``rx64`` False, an RX16 frame from 0x0001) with the RX ``options`` byte, in
+        this device's API mode, fed to the radio parser; then (``poll``) one main-loop step, as
+        the board's main loop runs between frames (it writes a new session to the pairing record)."""
         from host import xbee
 
-        payload = wire.encode_joystick(seq, value_q15, flags)
+        payload = wire.encode_joystick(seq, value_q15, flags, session=session)
         if rx64:
-            frame = xbee.Rx64(src64=0x0013A20040000001, rssi=0x28, options=0, data=payload)
+            frame = xbee.Rx64(src64=src64, rssi=0x28, options=options, data=payload)
         else:
-            frame = xbee.Rx16(src16=0x0001, rssi=0x28, options=0, data=payload)
+            frame = xbee.Rx16(src16=0x0001, rssi=0x28, options=options, data=payload)
         self.radio_bytes(xbee.encode_frame(frame.to_bytes(), api_mode=self._api_mode))
+        if poll:
+            self.poll()
+
+    def pair(self, addr64: int = REMOTE64, *, session: int | None = 1) -> None:
+        """Pair with the remote ``addr64`` (PAIR_SET) and, with ``session``, let that session of
+        the remote start (one sample at rest, seq 0, value 0, which the board writes to its
+        pairing record), as a remote does when switched on; later samples of the session with seq
+        1, 2, ... drive. Raises RuntimeError naming the device's error code when refused."""
+        _, rep = self.request("PAIR_SET", addr64=int(addr64))
+        if rep["status"] != 0:
+            raise RuntimeError(f"PAIR_SET refused: {wire.error_name(rep['status'])}")
+        if session is not None:
+            self.radio_sample(0, 0, session=session, src64=addr64)
+            if not self.pair_get()["session_known"] or self.pair_get()["session"] != session & 0xFFFF:
+                raise RuntimeError("the remote's session was not written to the pairing record")
+
+    def pair_get(self) -> dict:
+        """The PAIR_GET reply fields (paired, addr64, session_known, session, teach, record_slot, ...)."""
+        return self.request("PAIR_GET")[1]
 
     def radio_bytes(self, data: bytes) -> None:
         """Bytes arriving on the radio UART (XBee API frames)."""

@@ -50,7 +50,7 @@ def _find_spec() -> Path:
 SPEC_PATH: Path = _find_spec()
 SPEC: dict[str, Any] = json.loads(SPEC_PATH.read_text())
 
-_TYPE_FMT = {"u8": "B", "i8": "b", "u16": "H", "i16": "h", "u32": "I", "i32": "i"}
+_TYPE_FMT = {"u8": "B", "i8": "b", "u16": "H", "i16": "h", "u32": "I", "i32": "i", "u64": "Q"}
 _VARIABLE = ("bytes", "str")
 
 ERRORS: dict[str, int] = {e["name"]: e["value"] for e in SPEC["errors"]}
@@ -449,24 +449,28 @@ def _joy_check(body: bytes) -> int:
     return c
 
 
-def encode_joystick(seq: int, value_q15: int, flags: int | None = None) -> bytes:
-    """The radio joystick payload (RF data of an XBee frame), version 2: magic, version, seq (wraps
-    at 2**16), flags, axes (1), value, check.
+def encode_joystick(seq: int, value_q15: int, flags: int | None = None, *, session: int = 1) -> bytes:
+    """The radio joystick payload (RF data of an XBee frame), version 2: magic, version, session,
+    seq (both wrap at 2**16), flags, axes (1), value, check.
 
     ``value_q15`` is the Q15 fraction of full speed, -32767..32767; ``flags`` a mask of
     :data:`JOY_FLAGS` (default ``ENABLE``: the dead-man switch held, no STOP). A sample without
-    ENABLE, or with STOP, stops the crane.
+    ENABLE, or with STOP, stops the crane. ``session`` is the remote's session number (it
+    persists it and takes the next one at every start; docs/firmware.md "Pairing and replay"):
+    the board drives only from samples newer, by (session, seq), than the last it accepted.
 
-    >>> p = encode_joystick(5, -1200, JOY_FLAGS["ENABLE"] | JOY_FLAGS["STOP"])
-    >>> decode_joystick_sample(p).flags == JOY_FLAGS["ENABLE"] | JOY_FLAGS["STOP"]
-    True
+    >>> p = encode_joystick(5, -1200, JOY_FLAGS["ENABLE"] | JOY_FLAGS["STOP"], session=3)
+    >>> s = decode_joystick_sample(p)
+    >>> s.flags == JOY_FLAGS["ENABLE"] | JOY_FLAGS["STOP"], s.session
+    (True, 3)
     """
     if not -32767 <= int(value_q15) <= 32767:
         raise ValueError(f"value_q15 {value_q15} outside -32767..32767")
     fl = JOY_FLAGS["ENABLE"] if flags is None else int(flags)
     if fl & ~_JOY_KNOWN:
         raise ValueError(f"joystick flags {fl:#04x} outside the known bits {_JOY_KNOWN:#04x}")
-    vals = {"magic": _RADIO["joystick_magic"], "version": _RADIO["joystick_version"], "seq": int(seq) & 0xFFFF,
+    vals = {"magic": _RADIO["joystick_magic"], "version": _RADIO["joystick_version"],
+            "session": int(session) & 0xFFFF, "seq": int(seq) & 0xFFFF,
             "flags": fl, "axes": _RADIO["joystick_axes"], "value": int(value_q15), "check": 0}
     body = bytearray(pack_fields(_JOY_FIELDS, vals))
     body[-1] = _joy_check(bytes(body))
@@ -475,11 +479,13 @@ def encode_joystick(seq: int, value_q15: int, flags: int | None = None) -> bytes
 
 @dataclass(frozen=True)
 class JoystickSample:
-    """A decoded joystick payload: sequence number, value (Q15 of full speed), flags (JOY_FLAGS)."""
+    """A decoded joystick payload: sequence number, value (Q15 of full speed), flags (JOY_FLAGS),
+    the remote's session."""
 
     seq: int
     value_q15: int
     flags: int
+    session: int = 0
 
     @property
     def enabled(self) -> bool:
@@ -515,7 +521,7 @@ def decode_joystick_sample(data: bytes) -> JoystickSample:
         raise WireError(f"joystick axes {f['axes']} != {_RADIO['joystick_axes']}")
     if f["value"] == -32768:
         raise WireError("joystick value -32768 outside -32767..32767")
-    return JoystickSample(f["seq"], f["value"], f["flags"])
+    return JoystickSample(f["seq"], f["value"], f["flags"], f["session"])
 
 
 def decode_joystick(data: bytes) -> tuple[int, int]:

@@ -192,9 +192,15 @@ static inline uint32_t make_xbee(uint8_t *out, const uint8_t *data, uint32_t n, 
     return o;
 }
 
+/* The remote the tests pair with: the RX64 source make_rx_flags writes (0x10 .. 0x17, big
+ * endian), and the session its payloads carry. */
+#define TEST_REMOTE64 0x1011121314151617ull
+#define TEST_SESSION 1u
+
 /* RX16 (or RX64 when rx64) frame data carrying a version 2 joystick payload with the given
- * flags (written out by hand: magic, version, seq, flags, axes, value, check); returns its length. */
-static inline uint32_t make_rx_flags(uint8_t *d, int rx64, uint16_t seq, int16_t value, uint8_t flags)
+ * flags and session (written out by hand: magic, version, session, seq, flags, axes, value,
+ * check); returns its length. */
+static inline uint32_t make_rx_sess(uint8_t *d, int rx64, uint16_t session, uint16_t seq, int16_t value, uint8_t flags)
 {
     uint32_t o = 0;
     d[o++] = rx64 ? 0x80 : 0x81;
@@ -206,12 +212,22 @@ static inline uint32_t make_rx_flags(uint8_t *d, int rx64, uint16_t seq, int16_t
     uint8_t *p = d + o;
     p[0] = 0x4A;
     p[1] = 2;
-    put16(p + 2, seq);
-    p[4] = flags;
-    p[5] = 1;
-    put16(p + 6, (uint16_t)value);
-    p[8] = (uint8_t)(p[1] ^ p[2] ^ p[3] ^ p[4] ^ p[5] ^ p[6] ^ p[7]);
-    return o + 9;
+    put16(p + 2, session);
+    put16(p + 4, seq);
+    p[6] = flags;
+    p[7] = 1;
+    put16(p + 8, (uint16_t)value);
+    uint8_t c = 0;
+    for (int i = 1; i < 10; i++) {
+        c ^= p[i];
+    }
+    p[10] = c;
+    return o + 11;
+}
+
+static inline uint32_t make_rx_flags(uint8_t *d, int rx64, uint16_t seq, int16_t value, uint8_t flags)
+{
+    return make_rx_sess(d, rx64, TEST_SESSION, seq, value, flags);
 }
 
 #define JOY_ENABLE 0x01u
@@ -252,6 +268,24 @@ static inline void feed_radio(tdev_t *t, const uint8_t *d, uint32_t n)
     for (uint32_t i = 0; i < n; i++) {
         fw_device_radio_byte(&t->dev, d[i]);
     }
+}
+
+/* Pair the device with TEST_REMOTE64 (PAIR_SET) and start its session TEST_SESSION as a remote
+ * does when switched on: one sample at rest (value 0, seq `before`), which the main loop writes
+ * to the pairing record; the session's samples from seq before + 1 on drive. */
+static inline void tdev_pair(tdev_t *t, uint16_t before)
+{
+    uint8_t req[8], rep[32], d[64], x[160];
+    for (int i = 0; i < 8; i++) {
+        req[i] = (uint8_t)(TEST_REMOTE64 >> (8 * i));
+    }
+    assert_int_equal(transact(t, WIRE_CMD_PAIR_SET, 9, req, 8, rep), 1);
+    assert_int_equal(rep[0], 0);
+    uint32_t n = make_rx_sess(d, 1, TEST_SESSION, before, 0, JOY_ENABLE);
+    feed_radio(t, x, make_xbee(x, d, n, t->dev.xbee.api_mode));
+    fw_device_poll(&t->dev);
+    assert_int_equal(t->dev.pair.live, 1);
+    assert_int_equal(t->dev.pair.session, TEST_SESSION);
 }
 
 /* Deterministic pseudo-random numbers (xorshift32). */

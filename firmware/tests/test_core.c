@@ -224,7 +224,7 @@ static void spurious_during_drain(void **st)
 static int16_t radio_tick(uint16_t seq, int16_t v, uint8_t flags)
 {
     uint8_t d[40], x[100];
-    uint32_t n = make_rx_flags(d, 0, seq, v, flags);
+    uint32_t n = make_rx_flags(d, 1, seq, v, flags);
     feed_radio(&T, x, make_xbee(x, d, n, 2));
     return fw_device_tick(&T.dev);
 }
@@ -244,6 +244,7 @@ static void stops_never_wait(void **st)
             set_table_flags(b, len, WIRE_TABLE_FLAG_STOP_IMMEDIATE);
         }
         assert_int_equal(load_via_protocol(&T, b, len), WIRE_ERR_OK);
+        tdev_pair(&T, 0xFFFFu);
         uint16_t seq = 0;
         int16_t y = 0;
         for (int k = 0; k < 200; k++) { /* accepted at tick 39, held: y = 12000 from tick 99 */
@@ -291,6 +292,7 @@ static void stops_never_wait(void **st)
     uint32_t len = make_table(b, 3, d, g, 0, 0, 20, 1);
     set_table_flags(b, len, WIRE_TABLE_FLAG_STOP_IMMEDIATE);
     assert_int_equal(load_via_protocol(&T, b, len), WIRE_ERR_OK);
+    tdev_pair(&T, 0xFFFFu);
     uint16_t seq = 0;
     for (int k = 0; k < 10; k++) {
         radio_tick(seq++, 20000, JOY_ENABLE);

@@ -135,20 +135,25 @@ static void stray_sync_before_good_frame(void **st)
     }
 }
 
-/* The radio sequence is 16-bit: 0xFFFF -> 0x0000 is no gap; a skip or a repeat is one gap. */
+/* The radio sequence is 16-bit: 0xFFFF -> 0x0000 is no gap and newer (serial-number
+ * arithmetic); a skip is one gap; a repeat is not newer: dropped as stale, no sample. */
 static void radio_sequence_wraps(void **st)
 {
     (void)st;
     tdev_new(&T);
-    const uint16_t seqs[] = {0xFFFE, 0xFFFF, 0x0000, 0x0001, 0x0003, 0x0003, 0x0004};
-    const uint32_t gaps[] = {0, 0, 0, 0, 1, 2, 2};
+    tdev_pair(&T, 0xFFFDu);
+    const uint16_t seqs[] = {0xFFFE, 0xFFFF, 0x0000, 0x0001, 0x0003, 0x0003, 0x0004, 0x0002};
+    const uint32_t samples[] = {1, 2, 3, 4, 5, 5, 6, 6};
+    const uint32_t gaps[] = {0, 0, 0, 0, 1, 1, 1, 1};
+    const uint32_t stale[] = {0, 0, 0, 0, 0, 1, 1, 2};
     for (unsigned i = 0; i < sizeof seqs / sizeof seqs[0]; i++) {
         uint8_t d[40], x[100];
-        uint32_t n = make_rx(d, 0, seqs[i], (int16_t)(100 + i));
+        uint32_t n = make_rx(d, 1, seqs[i], (int16_t)(100 + i));
         uint32_t m = make_xbee(x, d, n, 2);
         feed_radio(&T, x, m);
-        assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_SAMPLES), i + 1u);
+        assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_SAMPLES), samples[i]);
         assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_SEQ_GAPS), gaps[i]);
+        assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_STALE), stale[i]);
     }
 }
 
@@ -393,7 +398,8 @@ static void default_api_mode_is_2(void **st)
     assert_int_equal(transact(&T, WIRE_CMD_INFO, 1, NULL, 0, rep), WIRE_INFO_REP_SIZE);
     assert_int_equal(rep[WIRE_INFO_REP_OFF_RADIO_API_MODE], 2);
     uint8_t d[40], x[100];
-    uint32_t n = make_rx(d, 0, 0x7D11, 0x137E); /* every escaped byte in the payload */
+    tdev_pair(&T, 0x7D10u);
+    uint32_t n = make_rx(d, 1, 0x7D11, 0x137E); /* every escaped byte in the payload */
     uint32_t m = make_xbee(x, d, n, 2);
     feed_radio(&T, x, m);
     fw_device_tick(&T.dev);
@@ -424,7 +430,8 @@ static int16_t tick_after(tdev_t *t, uint32_t units)
 
 /* STATUS reports every read-out, each in its own field: a scenario makes every counter a
  * different known number (overruns 1, spurious 2, link losses 3, serial drops 4, radio drops 5,
- * sequence gaps 6, telemetry drops 7) and the other fields distinct known values. */
+ * sequence gaps 6, telemetry drops 7, foreign 8, broadcast 9, stale 10, session wait 11) and the
+ * other fields distinct known values. */
 static void status_reports_every_field(void **st)
 {
     (void)st;
@@ -434,6 +441,7 @@ static void status_reports_every_field(void **st)
     T.np.port.timer_now = clock_timer;
     T.np.port.timer_per_tick = 1000;
     fw_device_init(&T.dev, &T.np.port);
+    tdev_pair(&T, 99u); /* one sample waits for its session to be written: radio_session_wait 1 */
     const uint16_t delays[2] = {0, 4};
     const uint16_t gains[2] = {16384, 16384};
     uint8_t tab[64], rep[260];
@@ -467,7 +475,21 @@ static void status_reports_every_field(void **st)
         feed_radio(&T, x, make_xbee(x, txstatus, 3, 2));
     }
     for (int k = 0; k < 7; k++) { /* seven samples, each skipping one: six gaps */
-        feed_radio(&T, x, make_xbee(x, d, make_rx(d, 0, (uint16_t)(100 + 2 * k), 0), 2));
+        feed_radio(&T, x, make_xbee(x, d, make_rx(d, 1, (uint16_t)(100 + 2 * k), 0), 2));
+    }
+    for (int k = 0; k < 8; k++) { /* eight RX16 samples: no 64-bit source, foreign */
+        feed_radio(&T, x, make_xbee(x, d, make_rx(d, 0, (uint16_t)(200 + k), 0), 2));
+    }
+    for (int k = 0; k < 9; k++) { /* nine broadcasts of the paired remote (RX options 0x02) */
+        uint32_t n = make_rx(d, 1, (uint16_t)(300 + k), 0);
+        d[10] = (uint8_t)WIRE_RX_OPT_ADDRESS_BROADCAST;
+        feed_radio(&T, x, make_xbee(x, d, n, 2));
+    }
+    for (int k = 0; k < 10; k++) { /* ten replays of the last sample: stale */
+        feed_radio(&T, x, make_xbee(x, d, make_rx(d, 1, (uint16_t)(100 + 2 * 6), 0), 2));
+    }
+    for (int k = 0; k < 10; k++) { /* ten samples of a new session before the main loop ran */
+        feed_radio(&T, x, make_xbee(x, d, make_rx_sess(d, 1, TEST_SESSION + 1u, (uint16_t)k, 0, JOY_ENABLE), 2));
     }
     uint8_t on[2] = {1, 1};
     assert_int_equal(transact(&T, WIRE_CMD_TELEMETRY, 3, on, 2, rep), 1);
@@ -494,6 +516,10 @@ static void status_reports_every_field(void **st)
     assert_int_equal(rd32(rep + WIRE_STATUS_REP_OFF_RADIO_DROPPED), 5);
     assert_int_equal(rd32(rep + WIRE_STATUS_REP_OFF_RADIO_SEQ_GAPS), 6);
     assert_int_equal(rd32(rep + WIRE_STATUS_REP_OFF_TELEMETRY_DROPPED), 7);
+    assert_int_equal(rd32(rep + WIRE_STATUS_REP_OFF_RADIO_FOREIGN), 8);
+    assert_int_equal(rd32(rep + WIRE_STATUS_REP_OFF_RADIO_BROADCAST), 9);
+    assert_int_equal(rd32(rep + WIRE_STATUS_REP_OFF_RADIO_STALE), 10);
+    assert_int_equal(rd32(rep + WIRE_STATUS_REP_OFF_RADIO_SESSION_WAIT), 11);
     assert_int_equal(rep[WIRE_STATUS_REP_OFF_LAST_ERROR], WIRE_ERR_UNKNOWN_COMMAND);
     assert_int_equal(rep[WIRE_STATUS_REP_OFF_ACTIVE_SLOT], 0);
     assert_int_equal(rd32(rep + WIRE_STATUS_REP_OFF_ACTIVE_SEQUENCE), 9);
@@ -678,8 +704,9 @@ static void api_mode_switch_restarts_parser(void **st)
 {
     (void)st;
     tdev_new(&T);
+    tdev_pair(&T, 0u);
     uint8_t d[40], x[100], rep[260];
-    uint32_t n = make_rx(d, 0, 1, 0x7D11); /* escaped bytes in mode 2, raw in mode 1 */
+    uint32_t n = make_rx(d, 1, 1, 0x7D11); /* escaped bytes in mode 2, raw in mode 1 */
     uint32_t m = make_xbee(x, d, n, 2);
     feed_radio(&T, x, 6); /* half a frame in mode 2 */
     fw_device_set_api_mode(&T.dev, 1);
@@ -688,7 +715,7 @@ static void api_mode_switch_restarts_parser(void **st)
     fw_device_tick(&T.dev);
     assert_int_equal(fw_device_input(&T.dev), 0x7D11);
     assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_SAMPLES), 1);
-    n = make_rx(d, 0, 2, 0x137E);
+    n = make_rx(d, 1, 2, 0x137E);
     m = make_xbee(x, d, n, 1);
     feed_radio(&T, x, 5); /* half a frame in mode 1 */
     fw_device_set_api_mode(&T.dev, 2);
@@ -1299,8 +1326,9 @@ static void radio_escaped_delimiter_is_not_a_start(void **st)
 {
     (void)st;
     tdev_new(&T);
+    tdev_pair(&T, 0u);
     uint8_t d[40], x[100];
-    uint32_t n = make_rx(d, 0, 1, 2222);
+    uint32_t n = make_rx(d, 1, 1, 2222);
     uint32_t m = make_xbee(x, d, n, 2);
     fw_device_radio_byte(&T.dev, 0x7D);
     fw_device_radio_byte(&T.dev, 0x5E);
@@ -1321,6 +1349,7 @@ static void radio_length_limits(void **st)
     (void)st;
     tdev_new(&T);
     fw_device_set_api_mode(&T.dev, 1);
+    tdev_pair(&T, 0u);
     uint8_t d[FW_XBEE_MAX_DATA + 1], x[300], r[40];
     memset(d, 0x7E, sizeof d);
     uint32_t m = make_xbee(x, d, 1, 1);
@@ -1335,7 +1364,7 @@ static void radio_length_limits(void **st)
     m = make_xbee(x, d, FW_XBEE_MAX_DATA + 1, 1);
     feed_radio(&T, x, m);
     assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_DROPPED), 3);
-    uint32_t n = make_rx(r, 0, 1, 3333); /* a valid RX16 body behind a length of 0x0100 + n */
+    uint32_t n = make_rx(r, 1, 1, 3333); /* a valid RX64 body behind a length of 0x0100 + n */
     m = make_xbee(x, r, n, 1);
     x[1] = 0x01;
     feed_radio(&T, x, m);

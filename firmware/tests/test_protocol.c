@@ -178,8 +178,9 @@ static void radio_modes_and_errors(void **st)
         /* seq/value chosen to need escapes in mode 2: 0x7E, 0x7D, 0x11, 0x13 */
         uint16_t seqs[4] = {0x117E, 0x117F, 0x1180, 0x1182};
         int16_t vals[4] = {0x137D, -0x2000, 0x7E7E, 100};
+        tdev_pair(&T, 0x117Du);
         for (int i = 0; i < 4; i++) {
-            uint32_t n = make_rx(d, i & 1, seqs[i], vals[i]);
+            uint32_t n = make_rx(d, 1, seqs[i], vals[i]);
             uint32_t m = make_xbee(x, d, n, mode);
             feed_radio(&T, x, m);
             fw_device_tick(&T.dev);
@@ -188,8 +189,12 @@ static void radio_modes_and_errors(void **st)
         assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_SAMPLES), 4);
         assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_SEQ_GAPS), 1); /* 0x1180 -> 0x1182 */
         assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_DROPPED), 0);
-        /* bad checksum */
+        /* an RX16 frame (no 64-bit source) is a valid frame from a foreign source */
         uint32_t n = make_rx(d, 0, 0x1183, 5);
+        feed_radio(&T, x, make_xbee(x, d, n, mode));
+        assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_FOREIGN), 1);
+        /* bad checksum */
+        n = make_rx(d, 1, 0x1183, 5);
         uint32_t m = make_xbee(x, d, n, mode);
         x[m - 1] ^= 0x01;
         if (x[m - 1] == 0x7E || x[m - 1] == 0x7D || x[m - 1] == 0x11 || x[m - 1] == 0x13) {
@@ -201,7 +206,7 @@ static void radio_modes_and_errors(void **st)
         m = make_xbee(x, ts, 3, mode);
         feed_radio(&T, x, m);
         /* wrong payload length */
-        n = make_rx(d, 0, 0x1184, 5);
+        n = make_rx(d, 1, 0x1184, 5);
         d[n] = 0;
         m = make_xbee(x, d, n + 1, mode);
         feed_radio(&T, x, m);
@@ -213,21 +218,21 @@ static void radio_modes_and_errors(void **st)
         assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_DROPPED), 4);
         assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_SAMPLES), 4);
         /* still in step */
-        n = make_rx(d, 0, 0x1186, -777);
+        n = make_rx(d, 1, 0x1186, -777);
         m = make_xbee(x, d, n, mode);
         feed_radio(&T, x, m);
         fw_device_tick(&T.dev);
         assert_int_equal(fw_device_input(&T.dev), -777);
         if (mode == 1) {
             /* a payload holding 0x7E raw is parsed by length in mode 1 */
-            n = make_rx(d, 0, 0x7E7E, 0x7E7E);
+            n = make_rx(d, 1, 0x7E7E, 0x7E7E);
             m = make_xbee(x, d, n, 1);
             feed_radio(&T, x, m);
             fw_device_tick(&T.dev);
             assert_int_equal(fw_device_input(&T.dev), 0x7E7E);
         } else {
             /* mode 2: a frame cut by a new delimiter is dropped, the new one taken */
-            n = make_rx(d, 0, 0x1187, 42);
+            n = make_rx(d, 1, 0x1187, 42);
             m = make_xbee(x, d, n, 2);
             feed_radio(&T, x, m - 4);
             feed_radio(&T, x, m);
@@ -244,6 +249,7 @@ static void fuzz_radio_never_breaks(void **st)
     for (int mode = 1; mode <= 2; mode++) {
         tdev_new(&T);
         fw_device_set_api_mode(&T.dev, (uint8_t)mode);
+        tdev_pair(&T, 0u);
         uint32_t s = 99u + (uint32_t)mode;
         for (int i = 0; i < 50000; i++) {
             uint32_t r = rnd(&s);

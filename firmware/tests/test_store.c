@@ -24,11 +24,12 @@ static void boot_defaults_on_erased_flash(void **st)
     /* default: NO_DRIVE - no designed table, no motion (and so no unshaped step on a link
      * loss): the bench input and the radio input are both ignored. */
     uint8_t d[40], x[100];
+    tdev_pair(&T, 0xFFFFu);
     for (int k = 0; k < 50; k++) {
         fw_device_joystick(&T.dev, 30000);
         assert_int_equal(fw_device_tick(&T.dev), 0);
         assert_int_equal(fw_device_input(&T.dev), 30000); /* the input is read; the gate refuses it */
-        feed_radio(&T, x, make_xbee(x, d, make_rx(d, 0, (uint16_t)k, 30000), 2));
+        feed_radio(&T, x, make_xbee(x, d, make_rx(d, 1, (uint16_t)k, 30000), 2));
         assert_int_equal(fw_device_tick(&T.dev), 0);
         assert_int_equal(fw_device_state(&T.dev), WIRE_STATE_QUALIFY);
     }

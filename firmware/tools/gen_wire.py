@@ -24,7 +24,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-TYPE_SIZES = {"u8": 1, "i8": 1, "u16": 2, "i16": 2, "u32": 4, "i32": 4}
+TYPE_SIZES = {"u8": 1, "i8": 1, "u16": 2, "i16": 2, "u32": 4, "i32": 4, "u64": 8}
 VARIABLE_TYPES = ("bytes", "str")
 
 
@@ -78,7 +78,14 @@ def check_spec(spec: dict[str, Any]) -> None:
     _, psize, var = field_layout(rad["joystick_payload"], "radio.joystick_payload")
     if var or psize != rad["joystick_payload_size"]:
         raise ValueError("radio.joystick_payload_size does not match its fields")
-    for where, flags, width in (("table.flags", tab["flags"], 16), ("radio.joystick_flags", rad["joystick_flags"], 8)):
+    rec = rad["pairing_record"]
+    _, rsize, var = field_layout(rec["fields"], "radio.pairing_record")
+    if var or rsize != rec["size"]:
+        raise ValueError("radio.pairing_record.size does not match its fields")
+    if rec["magic"].to_bytes(4, "little").decode("ascii") != rec["magic_ascii"]:
+        raise ValueError("radio.pairing_record.magic is not its magic_ascii")
+    for where, flags, width in (("table.flags", tab["flags"], 16), ("radio.joystick_flags", rad["joystick_flags"], 8),
+                                ("radio.rx_options", rad["rx_options"], 8), ("radio.pairing_flags", rad["pairing_flags"], 16)):
         bits = [f["bit"] for f in flags]
         if len(set(bits)) != len(bits) or not all(0 <= b < width for b in bits):
             raise ValueError(f"{where}: bits must be unique and fit the field")
@@ -268,6 +275,16 @@ def generate_header(spec: dict[str, Any], spec_name: str = "wire.json") -> str:
     L += [f"#define WIRE_JOY_FLAG_{_ident(f['name'])} 0x{1 << f['bit']:02X}u /* {f['doc']} */" for f in rad["joystick_flags"]]
     L += [f"#define WIRE_JOY_FLAGS_KNOWN 0x{sum(1 << f['bit'] for f in rad['joystick_flags']):02X}u"]
     L += _fields_c("WIRE_JOY", rad["joystick_payload"], "radio.joystick_payload")
+    L += ["/* RX options bits of XBee RX frames the board drops (broadcasts). */"]
+    L += [f"#define WIRE_RX_OPT_{_ident(f['name'])} 0x{1 << f['bit']:02X}u" for f in rad["rx_options"]]
+    rec = rad["pairing_record"]
+    L += ["", "/* The pairing record (two flash records, A/B like the table). */",
+          f"#define WIRE_PAIR_MAGIC 0x{rec['magic']:08X}u /* '{rec['magic_ascii']}' */",
+          f"#define WIRE_PAIR_LAYOUT_VERSION {rec['layout_version']}u",
+          f"#define WIRE_PAIR_TEACH_MAX_S {rad['teach_max_s']}u"]
+    L += [f"#define WIRE_PAIR_FLAG_{_ident(f['name'])} 0x{1 << f['bit']:04X}u /* {f['doc']} */" for f in rad["pairing_flags"]]
+    L += [f"#define WIRE_PAIR_FLAGS_KNOWN 0x{sum(1 << f['bit'] for f in rad['pairing_flags']):04X}u"]
+    L += _fields_c("WIRE_PAIR", rec["fields"], "radio.pairing_record")
     L += ["", "/* States of the Petri net. */"]
     L += [f"#define WIRE_STATE_{_ident(s['name'])} {s['value']}u" for s in spec["states"]]
     L += [f"#define WIRE_STATE_COUNT {len(spec['states'])}u", "",
@@ -392,6 +409,16 @@ def generate_markdown(spec: dict[str, Any]) -> str:
     L += _md_fields(rad["joystick_payload"], "radio.joystick_payload")
     L += ["Flags:", "", "| bit | name | meaning |", "| ---: | --- | --- |"]
     L += [f"| {f['bit']} | `{f['name']}` | {_md_cell(f['doc'])} |" for f in rad["joystick_flags"]]
+    L += ["", "RX options bits (of the XBee RX frame around the payload) that drop a sample:", "",
+          "| bit | name | meaning |", "| ---: | --- | --- |"]
+    L += [f"| {f['bit']} | `{f['name']}` | {_md_cell(f['doc'])} |" for f in rad["rx_options"]]
+    rec = rad["pairing_record"]
+    L += ["", "## Pairing record", "", rec["_doc"], "",
+          f"Magic 0x{rec['magic']:08X} (`{rec['magic_ascii']}`), layout version {rec['layout_version']}; "
+          f"a teach-in lasts at most {rad['teach_max_s']} s.", ""]
+    L += _md_fields(rec["fields"], "radio.pairing_record")
+    L += ["Pairing flags:", "", "| bit | name | meaning |", "| ---: | --- | --- |"]
+    L += [f"| {f['bit']} | `{f['name']}` | {_md_cell(f['doc'])} |" for f in rad["pairing_flags"]]
     L += [""]
     for key, title in (("states", "States"), ("counters", "Counters"), ("errors", "Error codes")):
         L += [f"## {title}", ""]

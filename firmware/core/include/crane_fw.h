@@ -70,6 +70,10 @@ typedef struct fw_port {
      * (fw_device_def.h) of ticks before it answers FLASH_ERROR. (Placed in the
      * padding after board: the struct keeps its size.) */
     uint8_t flash_stalls_tick;
+    /* 2 when the port has two pairing-record slots, 2 and 3, reached through the same flash
+     * functions (each at least WIRE_PAIR_SIZE bytes); 0: the pairing lives in RAM only and a
+     * reset leaves the board unpaired (no radio input drives). In the padding too. */
+    uint8_t pair_slots;
     uint32_t tick_us;       /* the board's tick period in microseconds */
 } fw_port_t;
 
@@ -106,7 +110,9 @@ int fw_device_init(fw_device_t *dev, const fw_port_t *port);
  * held input comes out exactly. */
 int16_t fw_device_tick(fw_device_t *dev);
 
-/* A byte received on the radio UART (XBee API frames). ISR-safe, O(1). */
+/* A byte received on the radio UART (XBee API frames). ISR-safe, O(1). Only samples of the
+ * paired remote (the pairing record, PAIR_* commands) that are newer than the last accepted
+ * one drive; see docs/firmware.md "Pairing and replay". */
 void fw_device_radio_byte(fw_device_t *dev, uint8_t byte);
 /* Select the XBee API mode of the radio UART: 1 or 2 (escaped). Default 2. */
 void fw_device_set_api_mode(fw_device_t *dev, uint8_t api_mode);

@@ -82,9 +82,37 @@ typedef struct fw_xbee {
     uint16_t len;       /* frame data length from the header */
     uint16_t pos;       /* frame data bytes received */
     uint8_t data[FW_XBEE_MAX_DATA];
-    uint8_t have_seq;   /* a sample was seen: gaps are counted from the next */
-    uint16_t last_seq;
 } fw_xbee_t;
+
+/* Pairing (docs/firmware.md "Pairing and replay"). The record's RAM copy is written by the main
+ * loop (fw_pair.c) and read by the radio ISR; the ISR's tracking of the remote's session and
+ * sequence, its save requests and teach-in captures are written by the radio ISR only (handed
+ * over through post counts, as the mailboxes are). */
+typedef struct fw_pair {
+    /* main loop */
+    volatile uint8_t paired;        /* 1: addr64 is the paired remote */
+    volatile uint8_t session_known; /* 1: session is the last session allowed to drive */
+    volatile uint8_t live;          /* 1: session was written in this boot: its samples drive */
+    volatile uint8_t teach;         /* 1: a teach-in is armed */
+    volatile uint8_t gen;           /* changes with every new pairing: the ISR restarts its tracking */
+    uint8_t slot;                   /* port slot of the record in force (2, 3), FW_SLOT_NONE */
+    volatile uint16_t session;
+    uint8_t addr64[8];              /* big endian, as in the RX64 frame */
+    uint32_t sequence;              /* of the record in force */
+    uint32_t teach_until;           /* tick count at which the teach-in ends */
+    uint8_t want_seen, taught_seen; /* post counts the main loop has handled */
+    /* radio ISR */
+    uint8_t cur_valid;              /* cur_session / last_seq track the paired remote */
+    uint8_t cur_gen;                /* gen when the tracking started */
+    uint16_t cur_session;
+    uint16_t last_seq;              /* newest seq of cur_session seen from the paired remote */
+    volatile uint16_t want_session; /* a new session to be written before it drives */
+    volatile uint8_t want_count;
+    volatile uint8_t taught_count;  /* teach-in captures */
+    uint8_t teach_addr64[8];
+    volatile uint16_t teach_session;
+    volatile uint8_t teach_has_session;
+} fw_pair_t;
 
 struct fw_device {
     uint32_t magic;                 /* FW_DEVICE_MAGIC once initialised */
@@ -166,6 +194,9 @@ struct fw_device {
     uint8_t flash_slot;             /* the slot not in force */
     uint8_t flash_req_seq;          /* SEQ of the COMMIT request, for its reply */
     uint32_t flash_since;           /* tick count when the work was queued */
+
+    /* Pairing (after the flash work, for the same reason). */
+    fw_pair_t pair;
 };
 
 #define FW_DEVICE_MAGIC 0x43524E45u /* "ENRC" */

@@ -83,7 +83,7 @@ int fw_device_init(fw_device_t *dev, const fw_port_t *port)
                 continue;
             }
             uint32_t seq = fw_ld32(p + WIRE_TABLE_HDR_OFF_SEQUENCE);
-            if (best < 0 || seq > best_seq) {
+            if (best < 0 || fw_newer32(seq, best_seq)) { /* serial-number arithmetic, as COMMIT */
                 best = (int)s;
                 best_seq = seq;
                 best_len = len;
@@ -102,6 +102,7 @@ int fw_device_init(fw_device_t *dev, const fw_port_t *port)
     dev->telem_decim = 1u;
     dev->xbee.api_mode = 2u;
     dev->last_error = (uint8_t)result;
+    fw_pair_init(dev);
     dev->magic = FW_DEVICE_MAGIC;
     return result;
 }

@@ -65,6 +65,21 @@ typedef struct fw_radio_seq {
     uint16_t seq;     /* the sample's sequence within its session */
 } fw_radio_seq_t;
 
+/* Pairing (fw_pair.c, main loop): load the newest valid record at init; run the record writes
+ * the radio ISR and PAIR_TEACH asked for (at rest where the flash stops the tick). */
+void fw_pair_init(fw_device_t *dev);
+void fw_pair_service(fw_device_t *dev);
+/* The PAIR_* command handlers (fw_protocol.c's dispatch table names them). */
+void cmd_pair_get(fw_device_t *dev, uint8_t seq, const uint8_t *req, uint32_t len);
+void cmd_pair_set(fw_device_t *dev, uint8_t seq, const uint8_t *req, uint32_t len);
+void cmd_pair_clear(fw_device_t *dev, uint8_t seq, const uint8_t *req, uint32_t len);
+void cmd_pair_teach(fw_device_t *dev, uint8_t seq, const uint8_t *req, uint32_t len);
+/* Nothing in motion: state QUALIFY, input and output zero (the DAC at zero speed). */
+int fw_net_at_rest(const fw_device_t *dev);
+/* Serial-number arithmetic (RFC 1982): a is newer than b (1 .. 2^(n-1) - 1 ahead, mod 2^n). */
+static inline int fw_newer16(uint16_t a, uint16_t b) { return (int16_t)(uint16_t)(a - b) > 0; }
+static inline int fw_newer32(uint32_t a, uint32_t b) { return (int32_t)(uint32_t)(a - b) > 0; }
+
 /* Reset the radio parser (keeps the api mode). */
 void fw_radio_reset(fw_device_t *dev);
 

@@ -184,7 +184,10 @@ static void cmd_commit(fw_device_t *dev, uint8_t seq, const uint8_t *req, uint32
     unsigned act = dev->active_idx;
     uint32_t tseq = fw_ld32(dev->staging + WIRE_TABLE_HDR_OFF_SEQUENCE);
     uint8_t act_slot = dev->slot_of[act];
-    if (act_slot != FW_SLOT_NONE && tseq <= dev->taps[act].sequence) {
+    /* Newer by serial-number arithmetic (1 .. 2^31 - 1 ahead, mod 2^32), the rule of the boot
+     * choice too: a table of sequence 0xFFFFFFFF is followed by 0, 1, ..., never a lockout, and
+     * the two slots never differ by 2^31 (where neither would be newer). */
+    if (act_slot != FW_SLOT_NONE && !fw_newer32(tseq, dev->taps[act].sequence)) {
         reply_status(dev, WIRE_CMD_COMMIT, seq, WIRE_ERR_BAD_SEQUENCE);
         return;
     }
@@ -219,11 +222,6 @@ static void commit_run(fw_device_t *dev)
     reply(dev, WIRE_CMD_COMMIT, dev->flash_req_seq, p, sizeof p);
 }
 
-/* Nothing in motion: state QUALIFY, input and output zero (the DAC at zero speed). */
-static int net_at_rest(const fw_device_t *dev)
-{
-    return dev->state == WIRE_STATE_QUALIFY && dev->input == 0 && dev->output == 0;
-}
 
 /* The policy "flash work only at rest" for ports whose flash work stops the tick: run the
  * queued COMMIT now if allowed, answer FLASH_ERROR once it has waited more than
@@ -234,7 +232,7 @@ static int flash_service(fw_device_t *dev)
     if (!dev->flash_queued) {
         return 0;
     }
-    if (dev->port.flash_stalls_tick && !net_at_rest(dev)) {
+    if (dev->port.flash_stalls_tick && !fw_net_at_rest(dev)) {
         if (dev->tick - dev->flash_since <= FW_FLASH_IDLE_WAIT_US / dev->tick_us) {
             return 1;
         }
@@ -273,6 +271,10 @@ static void cmd_status(fw_device_t *dev, uint8_t seq, const uint8_t *req, uint32
     fw_st16(p + WIRE_STATUS_REP_OFF_INPUT, (uint16_t)dev->input);
     fw_st16(p + WIRE_STATUS_REP_OFF_OUTPUT, (uint16_t)dev->output);
     fw_st32(p + WIRE_STATUS_REP_OFF_TELEMETRY_DROPPED, fw_device_counter(dev, FW_COUNTER_TELEMETRY_DROPPED));
+    fw_st32(p + WIRE_STATUS_REP_OFF_RADIO_FOREIGN, fw_device_counter(dev, FW_COUNTER_RADIO_FOREIGN));
+    fw_st32(p + WIRE_STATUS_REP_OFF_RADIO_BROADCAST, fw_device_counter(dev, FW_COUNTER_RADIO_BROADCAST));
+    fw_st32(p + WIRE_STATUS_REP_OFF_RADIO_STALE, fw_device_counter(dev, FW_COUNTER_RADIO_STALE));
+    fw_st32(p + WIRE_STATUS_REP_OFF_RADIO_SESSION_WAIT, fw_device_counter(dev, FW_COUNTER_RADIO_SESSION_WAIT));
     reply(dev, WIRE_CMD_STATUS, seq, p, sizeof p);
 }
 
@@ -294,6 +296,10 @@ static void cmd_joystick(fw_device_t *dev, uint8_t seq, const uint8_t *pl, uint3
     int16_t v = (int16_t)fw_ld16(pl + WIRE_JOYSTICK_REQ_OFF_VALUE);
     if (v == INT16_MIN) {
         reply_status(dev, WIRE_CMD_JOYSTICK, seq, WIRE_ERR_BAD_REQUEST);
+        return;
+    }
+    if (dev->pair.paired) { /* the radio is the input of a paired board: no bench drive */
+        reply_status(dev, WIRE_CMD_JOYSTICK, seq, WIRE_ERR_PAIRED);
         return;
     }
     fw_input_post_bench(dev, v);
@@ -370,6 +376,7 @@ int fw_device_poll(fw_device_t *dev)
         return 0;
     }
     for (;;) {
+        fw_pair_service(dev);
         if (flash_service(dev) != 0) {
             break; /* a COMMIT waits for the net to come to rest; the frames behind it wait too */
         }

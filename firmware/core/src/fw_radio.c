@@ -8,18 +8,21 @@
  * 0x11, 0x13 travels as 0x7D, byte ^ 0x20; a raw 0x7E always starts a new
  * frame (the one in progress is dropped as truncated).
  *
- * Accepted: RX64 (0x80: src64[8], rssi, options, data) and RX16 (0x81:
+ * Accepted frames: RX64 (0x80: src64[8], rssi, options, data) and RX16 (0x81:
  * src16[2], rssi, options, data) whose data is exactly the version 2 joystick
- * payload of wire.json (magic, version, seq, flags, axes, value, check) with a
- * valid magic, version, check, no unknown flag bit, axes 1 and a value in
- * -32767..32767; the value and its flags (STOP, ENABLE) are posted to the tick
- * (fw_input_post_radio). Everything else that forms a frame - bad checksum,
+ * payload of wire.json (magic, version, session, seq, flags, axes, value,
+ * check) with a valid magic, version, check, no unknown flag bit, axes 1 and a
+ * value in -32767..32767. Everything else that forms a frame - bad checksum,
  * length 0 or above FW_XBEE_MAX_DATA, another frame type, a payload of the
  * wrong size or content (a version 1 payload: no enable bit, so it never
  * drives), a frame cut short by a new delimiter (mode 2) - is dropped and
  * counted in radio_dropped. Bytes outside frames are ignored.
- * A valid sample whose seq is not the previous seq + 1 (mod 2^16) counts one
- * sequence gap (the first sample after init does not); it is used anyway.
+ * Every valid sample then goes through accept_sample, the one accept path:
+ * broadcasts, sources other than the paired remote's 64-bit address (RX16
+ * included: a 16-bit address is a setting anyone can copy), samples not newer
+ * than the last (session, seq) of the remote, and a new session until it is
+ * written to the pairing record are dropped and counted; only the rest reach
+ * the tick (fw_input_post_radio) and feed the link watchdog.
  */
 #include <string.h>
 
@@ -58,18 +61,73 @@ static void drop(fw_device_t *dev) { fw_count(dev, FW_COUNTER_RADIO_DROPPED); }
 
 /* The one accept path: every joystick sample the radio delivers, whatever its frame type,
  * passes here with its decoded source, value, flags and (when the frame carries one) its
- * sequence. Here the source check, the staleness check and the post to the tick are made. */
+ * sequence. In order: a broadcast (RX options) is dropped (radio_broadcast); during a teach-in
+ * a unicast sample from a 64-bit source is captured for the main loop and drives nothing; a
+ * sample not from the paired remote's 64-bit address, or any while unpaired, is dropped
+ * (radio_foreign); a sequence not newer than the last seen of the remote is dropped
+ * (radio_stale); a sample of a new session is dropped until the main loop has written the
+ * session to the pairing record (radio_session_wait); the rest is posted to the tick. Only a
+ * posted sample feeds the link watchdog. */
 static void accept_sample(fw_device_t *dev, const fw_radio_src_t *src, int16_t value, uint8_t flags,
                           const fw_radio_seq_t *seq)
 {
-    fw_xbee_t *xb = &dev->xbee;
-    (void)src;
-    if (seq != NULL) {
-        if (xb->have_seq && seq->seq != (uint16_t)(xb->last_seq + 1u)) {
-            fw_count(dev, FW_COUNTER_RADIO_SEQ_GAPS);
+    fw_pair_t *pr = &dev->pair;
+    if ((src->options & (WIRE_RX_OPT_ADDRESS_BROADCAST | WIRE_RX_OPT_PAN_BROADCAST)) != 0u) {
+        fw_count(dev, FW_COUNTER_RADIO_BROADCAST);
+        return;
+    }
+    if (pr->teach) {
+        if (src->has64 && pr->taught_count == pr->taught_seen) { /* the first capture wins */
+            memcpy(pr->teach_addr64, src->addr64, sizeof pr->teach_addr64);
+            pr->teach_has_session = seq != NULL;
+            pr->teach_session = seq != NULL ? seq->session : 0u;
+            pr->taught_count = (uint8_t)(pr->taught_count + 1u);
         }
-        xb->have_seq = 1u;
-        xb->last_seq = seq->seq;
+        fw_count(dev, FW_COUNTER_RADIO_FOREIGN);
+        return;
+    }
+    if (!pr->paired || !src->has64 || memcmp(src->addr64, pr->addr64, sizeof pr->addr64) != 0) {
+        fw_count(dev, FW_COUNTER_RADIO_FOREIGN);
+        return;
+    }
+    if (seq != NULL) {
+        if (pr->cur_gen != pr->gen) { /* a new pairing: its remote's tracking starts afresh */
+            pr->cur_gen = pr->gen;
+            pr->cur_valid = 0u;
+        }
+        if (pr->cur_valid && seq->session == pr->cur_session) {
+            if (!fw_newer16(seq->seq, pr->last_seq)) {
+                fw_count(dev, FW_COUNTER_RADIO_STALE);
+                return;
+            }
+            if (seq->seq != (uint16_t)(pr->last_seq + 1u)) {
+                fw_count(dev, FW_COUNTER_RADIO_SEQ_GAPS);
+            }
+        } else {
+            /* The first sample of a session: newer than the one tracked, or else than the
+             * record's; the record's own session again only if it was written in this boot. */
+            int ok;
+            if (pr->cur_valid) {
+                ok = fw_newer16(seq->session, pr->cur_session);
+            } else if (!pr->session_known) {
+                ok = 1;
+            } else {
+                ok = fw_newer16(seq->session, pr->session) || (pr->live && seq->session == pr->session);
+            }
+            if (!ok) {
+                fw_count(dev, FW_COUNTER_RADIO_STALE);
+                return;
+            }
+            pr->cur_valid = 1u;
+            pr->cur_session = seq->session;
+        }
+        pr->last_seq = seq->seq;
+        if (!(pr->live && pr->session_known && pr->session == seq->session)) {
+            pr->want_session = seq->session; /* then the count: the main loop reads both */
+            pr->want_count = (uint8_t)(pr->want_count + 1u);
+            fw_count(dev, FW_COUNTER_RADIO_SESSION_WAIT);
+            return;
+        }
     }
     fw_count(dev, FW_COUNTER_RADIO_SAMPLES);
     fw_input_post_radio(dev, value, flags);
@@ -95,7 +153,7 @@ static void rx_data(fw_device_t *dev, const fw_radio_src_t *src, const uint8_t *
         return;
     }
     fw_radio_seq_t seq;
-    seq.session = 0u;
+    seq.session = fw_ld16(p + WIRE_JOY_OFF_SESSION);
     seq.seq = fw_ld16(p + WIRE_JOY_OFF_SEQ);
     accept_sample(dev, src, value, flags, &seq);
 }

@@ -5,14 +5,30 @@
 
 size_t fw_native_port_size(void) { return sizeof(fw_native_port_t); }
 
+/* Slots 0, 1: the table slots in mem; 2, 3: the pairing records in pair_mem (NULL: none). */
+static uint8_t *slot_mem(fw_native_flash_t *f, unsigned slot, uint32_t *size)
+{
+    if (slot <= 1u && f->mem != NULL) {
+        *size = f->slot_size;
+        return f->mem + (size_t)slot * f->slot_size;
+    }
+    if ((slot == 2u || slot == 3u) && f->pair_mem != NULL) {
+        *size = FW_NATIVE_PAIR_SLOT_BYTES;
+        return f->pair_mem + (size_t)(slot - 2u) * FW_NATIVE_PAIR_SLOT_BYTES;
+    }
+    return NULL;
+}
+
 static int ram_erase(void *ctx, unsigned slot)
 {
     fw_native_port_t *np = ctx;
     fw_native_flash_t *f = &np->flash;
-    if (f->mem == NULL || slot > 1u || f->dead) {
+    uint32_t size = 0u;
+    uint8_t *m = slot_mem(f, slot, &size);
+    if (m == NULL || f->dead) {
         return -1;
     }
-    memset(f->mem + (size_t)slot * f->slot_size, 0xFF, f->slot_size);
+    memset(m, 0xFF, size);
     f->erases++;
     return 0;
 }
@@ -21,12 +37,13 @@ static int ram_program(void *ctx, unsigned slot, uint32_t offset, const uint8_t 
 {
     fw_native_port_t *np = ctx;
     fw_native_flash_t *f = &np->flash;
-    if (f->mem == NULL || slot > 1u || f->dead || data == NULL || offset > f->slot_size ||
-        len > f->slot_size - offset) {
+    uint32_t size = 0u;
+    uint8_t *m = slot_mem(f, slot, &size);
+    if (m == NULL || f->dead || data == NULL || offset > size || len > size - offset) {
         return -1;
     }
     f->programs++;
-    uint8_t *dst = f->mem + (size_t)slot * f->slot_size + offset;
+    uint8_t *dst = m + offset;
     for (uint32_t i = 0; i < len; i++) {
         if (f->budget == 0) {
             f->dead = 1u; /* power gone part way through */
@@ -44,10 +61,8 @@ static int ram_program(void *ctx, unsigned slot, uint32_t offset, const uint8_t 
 static const uint8_t *ram_read(void *ctx, unsigned slot)
 {
     fw_native_port_t *np = ctx;
-    if (np->flash.mem == NULL || slot > 1u) {
-        return NULL;
-    }
-    return np->flash.mem + (size_t)slot * np->flash.slot_size;
+    uint32_t size = 0u;
+    return slot_mem(&np->flash, slot, &size);
 }
 
 static void ram_dac(void *ctx, int16_t v)
@@ -78,6 +93,15 @@ const fw_port_t *fw_native_port_ram(fw_native_port_t *np, uint8_t *mem, uint32_t
     np->flash.slot_size = slot_size;
     np->flash.budget = -1;
     return &np->port;
+}
+
+void fw_native_port_pair(fw_native_port_t *np, uint8_t *pair_mem)
+{
+    if (np == NULL) {
+        return;
+    }
+    np->flash.pair_mem = pair_mem;
+    np->port.pair_slots = pair_mem != NULL && np->port.flash_read != NULL ? 2u : 0u;
 }
 
 void fw_native_flash_cut_after(fw_native_port_t *np, int32_t bytes)

@@ -19,8 +19,12 @@ extern "C" {
  * Erase sets a slot to 0xFF; programming can only clear bits (new = old & data).
  * A power cut can be armed: after `budget` more programmed bytes nothing more
  * is written and every later erase/program fails, as on a dead board. */
+/* Bytes of each of the two pairing-record slots (2 and 3) of fw_native_port_pair. */
+#define FW_NATIVE_PAIR_SLOT_BYTES 64u
+
 typedef struct fw_native_flash {
     uint8_t *mem;
+    uint8_t *pair_mem;      /* the pairing-record slots 2 and 3 (2 * FW_NATIVE_PAIR_SLOT_BYTES), or NULL */
     uint32_t slot_size;
     int32_t budget;         /* bytes still programmable before the cut; < 0: no cut armed */
     uint32_t erases;
@@ -43,6 +47,11 @@ size_t fw_native_port_size(void);
  * pass 0xFF bytes for an erased flash). tick_us 0 means the default tick.
  * mem NULL: a port without flash (tables in RAM only). Returns np->port. */
 const fw_port_t *fw_native_port_ram(fw_native_port_t *np, uint8_t *mem, uint32_t slot_size, uint32_t tick_us);
+
+/* Give the port its two pairing-record slots (2 and 3) in caller memory pair_mem
+ * (2 * FW_NATIVE_PAIR_SLOT_BYTES bytes, 0xFF = erased; the same power cut applies), or none
+ * (NULL: the pairing lives in RAM only). Call after fw_native_port_ram, before fw_device_init. */
+void fw_native_port_pair(fw_native_port_t *np, uint8_t *pair_mem);
 
 /* Arm a power cut after `bytes` more programmed bytes (< 0 disarms, revives). */
 void fw_native_flash_cut_after(fw_native_port_t *np, int32_t bytes);

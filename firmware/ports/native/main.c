@@ -42,7 +42,7 @@ static void usage(FILE *f)
             "    radio: /dev/pts/M\n"
             "  then ticks until SIGINT/SIGTERM (or --ticks).\n"
             "options:\n"
-            "  --flash FILE     keep the flash slots A/B in FILE (created erased if missing);\n"
+            "  --flash FILE     keep the flash slots A/B and the pairing records in FILE (created erased if missing);\n"
             "                   default: a temporary file removed at exit\n"
             "  --api-mode 1|2   XBee API mode of the radio pty (default 2, escaped)\n"
             "  --tick-us US     tick period in microseconds (default %u)\n"
@@ -60,7 +60,7 @@ static int save_flash(void)
     if (g_flash_fd < 0) {
         return 0;
     }
-    size_t total = 2u * (size_t)g_slot_size;
+    size_t total = 2u * (size_t)g_slot_size + 2u * FW_NATIVE_PAIR_SLOT_BYTES;
     if (pwrite(g_flash_fd, g_flash, total, 0) != (ssize_t)total) {
         return -1;
     }
@@ -170,7 +170,8 @@ int main(int argc, char **argv)
         }
     }
 
-    size_t total = 2u * (size_t)g_slot_size;
+    /* Slots A and B of the table, then the two pairing-record slots. */
+    size_t total = 2u * (size_t)g_slot_size + 2u * FW_NATIVE_PAIR_SLOT_BYTES;
     g_flash = malloc(total); /* the PC side of the port; the core itself has no heap */
     if (g_flash == NULL) {
         return 1;
@@ -199,6 +200,7 @@ int main(int argc, char **argv)
     }
 
     fw_native_port_ram(&g_np, g_flash, g_slot_size, (uint32_t)tick_us);
+    fw_native_port_pair(&g_np, g_flash + 2u * (size_t)g_slot_size);
     ram_erase = g_np.port.flash_erase;
     ram_program = g_np.port.flash_program;
     g_np.port.flash_erase = file_erase;
