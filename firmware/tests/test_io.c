@@ -14,7 +14,7 @@ static tdev_t T;
 /* The joystick's channel mask: A0, D1 (enable), D2 (stop). */
 #define MASK_JOY ((1u << (9 + WIRE_IO_ADC_CHANNEL)) | (1u << WIRE_IO_ENABLE_DIO) | (1u << WIRE_IO_STOP_DIO))
 
-/* I/O sample frame data: 0x82 (src64) or 0x83 (src16), rssi, options 0, count, mask, then per
+/* I/O sample frame data: 0x82 (src64 = TEST_REMOTE64) or 0x83 (src16), rssi, options 0, count, mask, then per
  * sample the DIO word (if any D bit) and nadc ADC values (adc[i * nadc + j]). Returns its length. */
 static uint32_t make_io(uint8_t *d, int rx64, uint32_t count, uint32_t mask, const uint16_t *dio,
                         const uint16_t *adc)
@@ -58,6 +58,7 @@ static void load_adc_table(uint16_t centre, uint16_t span, uint16_t deadband)
     assert_int_equal(load_via_protocol(&T, b, len), 0);
     fw_device_tick(&T.dev);
     assert_int_equal(fw_device_pending(&T.dev), 0);
+    tdev_pair(&T, 0); /* paired with TEST_REMOTE64, the source make_io writes */
 }
 
 /* Send one single-sample joystick frame (mode 2) and return the input of the next tick. */
@@ -194,12 +195,12 @@ static void several_samples_per_frame(void **st)
         many[i] = (uint16_t)(520 + i);
         dios[i] = DIO_DRIVE;
     }
-    feed_radio(&T, x, make_xbee(x, d, make_io(d, 0, WIRE_IO_MAX_SAMPLES, MASK_JOY, dios, many), 2));
+    feed_radio(&T, x, make_xbee(x, d, make_io(d, 1, WIRE_IO_MAX_SAMPLES, MASK_JOY, dios, many), 2));
     fw_device_tick(&T.dev);
     assert_int_equal(fw_device_input(&T.dev), expect_q15(520 + WIRE_IO_MAX_SAMPLES - 1, 512, 400));
     assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_SAMPLES), 4);
     assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_DROPPED), 0);
-    feed_radio(&T, x, make_xbee(x, d, make_io(d, 0, WIRE_IO_MAX_SAMPLES + 1, MASK_JOY, dios, many), 2));
+    feed_radio(&T, x, make_xbee(x, d, make_io(d, 1, WIRE_IO_MAX_SAMPLES + 1, MASK_JOY, dios, many), 2));
     assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_DROPPED), 1);
 }
 
@@ -213,12 +214,12 @@ static void other_channels_skipped(void **st)
     const uint32_t mask = MASK_JOY | (1u << (9 + 3)) | (1u << (9 + 5)) | (1u << 7); /* + A3, A5, D7 */
     const uint16_t adc[6] = {300, 1000, 5, 912, 0, 1023};
     const uint16_t dio[2] = {1u << 7, DIO_DRIVE};
-    feed_radio(&T, x, make_xbee(x, d, make_io(d, 0, 2, mask, dio, adc), 2));
+    feed_radio(&T, x, make_xbee(x, d, make_io(d, 1, 2, mask, dio, adc), 2));
     fw_device_tick(&T.dev);
     assert_int_equal(fw_device_input(&T.dev), 32767); /* the second sample's A0 = 912 */
     fw_device_set_api_mode(&T.dev, 1);               /* the same in API mode 1 */
     const uint16_t adc2[6] = {300, 1000, 5, 312, 0, 1023};
-    feed_radio(&T, x, make_xbee(x, d, make_io(d, 0, 2, mask, dio, adc2), 1));
+    feed_radio(&T, x, make_xbee(x, d, make_io(d, 1, 2, mask, dio, adc2), 1));
     fw_device_tick(&T.dev);
     assert_int_equal(fw_device_input(&T.dev), -16384);
     assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_SAMPLES), 2);
@@ -266,6 +267,42 @@ static void malformed_frames_dropped(void **st)
     assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_SAMPLES), 0);
 }
 
+/* The same pairing rules as data frames: an I/O frame from another 64-bit source, from a
+ * 16-bit source, or with a broadcast bit in its RX options moves nothing and is counted. */
+static void pairing_rules(void **st)
+{
+    (void)st;
+    tdev_new(&T);
+    load_adc_table(512, 400, 0);
+    uint8_t d[64], x[160];
+    const uint16_t raw = 912, dio = DIO_DRIVE;
+    uint32_t samples = fw_device_counter(&T.dev, FW_COUNTER_RADIO_SAMPLES);
+    uint32_t n = make_io(d, 1, 1, MASK_JOY, &dio, &raw);
+    d[8] ^= 0x01u; /* another remote: the last byte of its address differs */
+    for (int k = 0; k < 200; k++) {
+        feed_radio(&T, x, make_xbee(x, d, n, 2));
+        fw_device_tick(&T.dev);
+        assert_int_equal(fw_device_input(&T.dev), 0);
+        assert_int_equal(fw_device_output(&T.dev), 0);
+    }
+    assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_FOREIGN), 200);
+    n = make_io(d, 0, 1, MASK_JOY, &dio, &raw); /* a 16-bit source: never paired */
+    feed_radio(&T, x, make_xbee(x, d, n, 2));
+    assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_FOREIGN), 201);
+    const uint8_t opts[2] = {WIRE_RX_OPT_ADDRESS_BROADCAST, WIRE_RX_OPT_PAN_BROADCAST};
+    for (unsigned i = 0; i < 2; i++) { /* the paired remote, but sent to broadcast */
+        n = make_io(d, 1, 1, MASK_JOY, &dio, &raw);
+        d[10] = opts[i];
+        feed_radio(&T, x, make_xbee(x, d, n, 2));
+        fw_device_tick(&T.dev);
+        assert_int_equal(fw_device_input(&T.dev), 0);
+        assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_BROADCAST), i + 1u);
+    }
+    assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_SAMPLES), samples);
+    assert_int_equal(input_of(912, DIO_DRIVE), 32767); /* the paired remote, unicast: drives */
+    assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_SAMPLES), samples + 1u);
+}
+
 /* A table with a calibration out of bounds is refused with BAD_ADC_CAL at COMMIT. */
 static void calibration_validated(void **st)
 {
@@ -300,6 +337,7 @@ int main(void)
         cmocka_unit_test(several_samples_per_frame),
         cmocka_unit_test(other_channels_skipped),
         cmocka_unit_test(malformed_frames_dropped),
+        cmocka_unit_test(pairing_rules),
         cmocka_unit_test(calibration_validated),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);

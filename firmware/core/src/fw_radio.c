@@ -8,26 +8,32 @@
  * 0x11, 0x13 travels as 0x7D, byte ^ 0x20; a raw 0x7E always starts a new
  * frame (the one in progress is dropped as truncated).
  *
- * Accepted: RX64 (0x80: src64[8], rssi, options, data) and RX16 (0x81:
+ * Accepted frames: RX64 (0x80: src64[8], rssi, options, data) and RX16 (0x81:
  * src16[2], rssi, options, data) whose data is exactly the version 2 joystick
- * payload of wire.json (magic, version, seq, flags, axes, value, check) with a
- * valid magic, version, check, no unknown flag bit, axes 1 and a value in
- * -32767..32767; the value and its flags (STOP, ENABLE) are posted to the tick
- * (fw_input_post_radio). Everything else that forms a frame - bad checksum,
+ * payload of wire.json (magic, version, session, seq, flags, axes, value,
+ * check) with a valid magic, version, check, no unknown flag bit, axes 1 and a
+ * value in -32767..32767. Everything else that forms a frame - bad checksum,
  * length 0 or above FW_XBEE_MAX_DATA, another frame type, a payload of the
  * wrong size or content (a version 1 payload: no enable bit, so it never
  * drives), a frame cut short by a new delimiter (mode 2) - is dropped and
  * counted in radio_dropped. Bytes outside frames are ignored.
- * A valid sample whose seq is not the previous seq + 1 (mod 2^16) counts one
- * sequence gap (the first sample after init does not); it is used anyway.
+ * Every valid sample then goes through accept_sample, the one accept path:
+ * broadcasts, sources other than the paired remote's 64-bit address (RX16
+ * included: a 16-bit address is a setting anyone can copy), samples not newer
+ * than the last (session, seq) of the remote, and a new session until it is
+ * written to the pairing record are dropped and counted; only the rest reach
+ * the tick (fw_input_post_radio) and feed the link watchdog.
  *
  * Also accepted: I/O sample frames (0x82 from a 64-bit, 0x83 from a 16-bit source,
  * wire.json radio.io_sample) of a remote module that samples the joystick on its own
  * AD0 pin: decoded by io_decode (count, channel mask, DIO and ADC samples), the newest
  * ADC sample turned into Q15 by the table's calibration (adc_to_q15), ENABLE and STOP
- * from the DIO lines. They carry no sequence number: no gap is counted, and only the
- * link watchdog bounds how long one frame is held (docs/firmware.md "XBee I/O samples").
+ * from the DIO lines, then accept_sample like any sample (pairing, broadcasts) with no
+ * sequence: no gap or staleness check, only the link watchdog bounds how long one frame
+ * is held (docs/firmware.md "XBee I/O samples").
  */
+#include <string.h>
+
 #include "fw_internal.h"
 
 enum { FW_XB_HUNT = 0, FW_XB_LEN_HI, FW_XB_LEN_LO, FW_XB_DATA, FW_XB_SUM };
@@ -60,6 +66,105 @@ void fw_device_set_api_mode(fw_device_t *dev, uint8_t api_mode)
 }
 
 static void drop(fw_device_t *dev) { fw_count(dev, FW_COUNTER_RADIO_DROPPED); }
+
+/* The one accept path: every joystick sample the radio delivers, whatever its frame type,
+ * passes here with its decoded source, value, flags and (when the frame carries one) its
+ * sequence. In order: a broadcast (RX options) is dropped (radio_broadcast); during a teach-in
+ * a unicast sample from a 64-bit source is captured for the main loop and drives nothing; a
+ * sample not from the paired remote's 64-bit address, or any while unpaired, is dropped
+ * (radio_foreign); a sequence not newer than the last seen of the remote is dropped
+ * (radio_stale); a sample of a new session is dropped until the main loop has written the
+ * session to the pairing record (radio_session_wait); the rest is posted to the tick. Only a
+ * posted sample feeds the link watchdog. */
+static void accept_sample(fw_device_t *dev, const fw_radio_src_t *src, int16_t value, uint8_t flags,
+                          const fw_radio_seq_t *seq)
+{
+    fw_pair_t *pr = &dev->pair;
+    if ((src->options & (WIRE_RX_OPT_ADDRESS_BROADCAST | WIRE_RX_OPT_PAN_BROADCAST)) != 0u) {
+        fw_count(dev, FW_COUNTER_RADIO_BROADCAST);
+        return;
+    }
+    if (pr->teach) {
+        if (src->has64 && pr->taught_count == pr->taught_seen) { /* the first capture wins */
+            memcpy(pr->teach_addr64, src->addr64, sizeof pr->teach_addr64);
+            pr->teach_has_session = seq != NULL;
+            pr->teach_session = seq != NULL ? seq->session : 0u;
+            pr->taught_count = (uint8_t)(pr->taught_count + 1u);
+        }
+        fw_count(dev, FW_COUNTER_RADIO_FOREIGN);
+        return;
+    }
+    if (!pr->paired || !src->has64 || memcmp(src->addr64, pr->addr64, sizeof pr->addr64) != 0) {
+        fw_count(dev, FW_COUNTER_RADIO_FOREIGN);
+        return;
+    }
+    if (seq != NULL) {
+        if (pr->cur_gen != pr->gen) { /* a new pairing: its remote's tracking starts afresh */
+            pr->cur_gen = pr->gen;
+            pr->cur_valid = 0u;
+        }
+        if (pr->cur_valid && seq->session == pr->cur_session) {
+            if (!fw_newer16(seq->seq, pr->last_seq)) {
+                fw_count(dev, FW_COUNTER_RADIO_STALE);
+                return;
+            }
+            if (seq->seq != (uint16_t)(pr->last_seq + 1u)) {
+                fw_count(dev, FW_COUNTER_RADIO_SEQ_GAPS);
+            }
+        } else {
+            /* The first sample of a session: newer than the one tracked, or else than the
+             * record's; the record's own session again only if it was written in this boot. */
+            int ok;
+            if (pr->cur_valid) {
+                ok = fw_newer16(seq->session, pr->cur_session);
+            } else if (!pr->session_known) {
+                ok = 1;
+            } else {
+                ok = fw_newer16(seq->session, pr->session) || (pr->live && seq->session == pr->session);
+            }
+            if (!ok) {
+                fw_count(dev, FW_COUNTER_RADIO_STALE);
+                return;
+            }
+            pr->cur_valid = 1u;
+            pr->cur_session = seq->session;
+        }
+        pr->last_seq = seq->seq;
+        if (!(pr->live && pr->session_known && pr->session == seq->session)) {
+            pr->want_session = seq->session; /* then the count: the main loop reads both */
+            pr->want_count = (uint8_t)(pr->want_count + 1u);
+            fw_count(dev, FW_COUNTER_RADIO_SESSION_WAIT);
+            return;
+        }
+    }
+    fw_count(dev, FW_COUNTER_RADIO_SAMPLES);
+    fw_input_post_radio(dev, value, flags);
+}
+
+/* A data frame's RF data (RX64, RX16): exactly the joystick payload of wire.json, checked. */
+static void rx_data(fw_device_t *dev, const fw_radio_src_t *src, const uint8_t *p, uint32_t n)
+{
+    if (n != WIRE_JOY_PAYLOAD_SIZE) {
+        drop(dev);
+        return;
+    }
+    uint8_t check = 0u;
+    for (uint32_t i = WIRE_JOY_CHECK_FIRST; i < WIRE_JOY_CHECK_END; i++) {
+        check ^= p[i];
+    }
+    int16_t value = (int16_t)fw_ld16(p + WIRE_JOY_OFF_VALUE);
+    const uint8_t flags = p[WIRE_JOY_OFF_FLAGS];
+    if (p[WIRE_JOY_OFF_MAGIC] != WIRE_JOY_MAGIC || p[WIRE_JOY_OFF_VERSION] != WIRE_JOY_VERSION ||
+        p[WIRE_JOY_OFF_CHECK] != check || (flags & ~(uint32_t)WIRE_JOY_FLAGS_KNOWN) != 0u ||
+        p[WIRE_JOY_OFF_AXES] != WIRE_JOY_AXES || value == INT16_MIN) {
+        drop(dev);
+        return;
+    }
+    fw_radio_seq_t seq;
+    seq.session = fw_ld16(p + WIRE_JOY_OFF_SESSION);
+    seq.seq = fw_ld16(p + WIRE_JOY_OFF_SEQ);
+    accept_sample(dev, src, value, flags, &seq);
+}
 
 /* ---------------- XBee I/O samples (the joystick on the remote module's ADC) ---------------- */
 
@@ -156,65 +261,53 @@ static int16_t adc_to_q15(uint32_t raw, uint32_t centre, uint32_t span)
     return raw >= centre ? (int16_t)q : (int16_t)-(int32_t)q;
 }
 
-/* An I/O sample frame (type 0x82/0x83, hdr bytes of source, rssi and options): a joystick
- * sample if io_decode accepts it and the table in force has a calibration (span > 0).
+/* An I/O sample frame's sample data (0x82/0x83, after source, rssi and options): a joystick
+ * sample for accept_sample (no sequence) if io_decode accepts it and the table in force has a
+ * calibration (span > 0); else dropped and counted.
  * The table is read from the radio ISR: taps[active_idx] is only ever replaced in the
  * other slot (a pending commit parses into taps[!active_idx]) and swapped by one byte store
  * of the tick, so both fields read here belong to one valid table. */
-static void io_frame_done(fw_device_t *dev, uint32_t hdr)
+static void rx_io(fw_device_t *dev, const fw_radio_src_t *src, const uint8_t *p, uint32_t n)
 {
-    const fw_xbee_t *xb = &dev->xbee;
     const fw_taps_t *t = &dev->taps[dev->active_idx];
     uint16_t raw = 0u;
     uint8_t flags = 0u;
-    if (t->adc_span_lsb == 0u || !io_decode(xb->data + hdr, xb->len - hdr, &raw, &flags)) {
+    if (t->adc_span_lsb == 0u || !io_decode(p, n, &raw, &flags)) {
         drop(dev);
         return;
     }
-    fw_count(dev, FW_COUNTER_RADIO_SAMPLES);
-    fw_input_post_radio(dev, adc_to_q15(raw, t->adc_centre_lsb, t->adc_span_lsb), flags);
+    accept_sample(dev, src, adc_to_q15(raw, t->adc_centre_lsb, t->adc_span_lsb), flags, NULL);
 }
 
+/* Frame-type dispatch: decode the source (64-bit address, or 16-bit, and the RX options byte)
+ * of the frame types the board accepts; everything else is dropped. */
 static void frame_done(fw_device_t *dev)
 {
-    fw_xbee_t *xb = &dev->xbee;
-    uint32_t hdr;
-    if (xb->data[0] == XB_RX64) {
-        hdr = XB_RX64_HDR;
-    } else if (xb->data[0] == XB_RX16) {
-        hdr = XB_RX16_HDR;
-    } else if (xb->data[0] == WIRE_IO_FRAME_TYPE_64 || xb->data[0] == WIRE_IO_FRAME_TYPE_16) {
-        io_frame_done(dev, xb->data[0] == WIRE_IO_FRAME_TYPE_64 ? XB_RX64_HDR : XB_RX16_HDR);
-        return;
+    const fw_xbee_t *xb = &dev->xbee;
+    const uint8_t *d = xb->data;
+    fw_radio_src_t src;
+    memset(&src, 0, sizeof src);
+    if (d[0] == XB_RX64 && xb->len >= XB_RX64_HDR) {
+        src.has64 = 1u;
+        memcpy(src.addr64, d + 1, sizeof src.addr64);
+        src.options = d[10];
+        rx_data(dev, &src, d + XB_RX64_HDR, xb->len - XB_RX64_HDR);
+    } else if (d[0] == XB_RX16 && xb->len >= XB_RX16_HDR) {
+        src.addr16 = (uint16_t)((d[1] << 8) | d[2]);
+        src.options = d[4];
+        rx_data(dev, &src, d + XB_RX16_HDR, xb->len - XB_RX16_HDR);
+    } else if (d[0] == WIRE_IO_FRAME_TYPE_64 && xb->len >= XB_RX64_HDR) {
+        src.has64 = 1u;
+        memcpy(src.addr64, d + 1, sizeof src.addr64);
+        src.options = d[10];
+        rx_io(dev, &src, d + XB_RX64_HDR, xb->len - XB_RX64_HDR);
+    } else if (d[0] == WIRE_IO_FRAME_TYPE_16 && xb->len >= XB_RX16_HDR) {
+        src.addr16 = (uint16_t)((d[1] << 8) | d[2]);
+        src.options = d[4];
+        rx_io(dev, &src, d + XB_RX16_HDR, xb->len - XB_RX16_HDR);
     } else {
         drop(dev);
-        return;
     }
-    if (xb->len != hdr + WIRE_JOY_PAYLOAD_SIZE) {
-        drop(dev);
-        return;
-    }
-    const uint8_t *p = xb->data + hdr;
-    uint8_t check = 0u;
-    for (uint32_t i = WIRE_JOY_CHECK_FIRST; i < WIRE_JOY_CHECK_END; i++) {
-        check ^= p[i];
-    }
-    int16_t value = (int16_t)fw_ld16(p + WIRE_JOY_OFF_VALUE);
-    const uint8_t flags = p[WIRE_JOY_OFF_FLAGS];
-    if (p[WIRE_JOY_OFF_MAGIC] != WIRE_JOY_MAGIC || p[WIRE_JOY_OFF_VERSION] != WIRE_JOY_VERSION ||
-        p[WIRE_JOY_OFF_CHECK] != check || (flags & ~(uint32_t)WIRE_JOY_FLAGS_KNOWN) != 0u ||
-        p[WIRE_JOY_OFF_AXES] != WIRE_JOY_AXES || value == INT16_MIN) {
-        drop(dev);
-        return;
-    }
-    uint16_t seq = fw_ld16(p + WIRE_JOY_OFF_SEQ);
-    if (xb->have_seq && seq != (uint16_t)(xb->last_seq + 1u)) {
-        fw_count(dev, FW_COUNTER_RADIO_SEQ_GAPS);
-    }
-    xb->have_seq = 1u;
-    xb->last_seq = seq;
-    fw_count(dev, FW_COUNTER_RADIO_SAMPLES);
-    fw_input_post_radio(dev, value, flags);
 }
 
 void fw_device_radio_byte(fw_device_t *dev, uint8_t byte)
