@@ -144,6 +144,7 @@ class ModuleCounters:
     rx_bytes: int = 0            #: RF data bytes handed to the host
     io_samples: int = 0          #: I/O samples this module took of its own pins
     io_packets: int = 0          #: I/O sample packets it sent (IT samples each)
+    io_busy_dropped: int = 0     #: I/O packets not sent: the radio still busy with the last one
     aes_dropped: int = 0         #: frames heard on air but not delivered: EE or KY differ
 
     def as_dict(self) -> dict[str, Any]:

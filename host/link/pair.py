@@ -260,7 +260,9 @@ class XBeePair:
             mask = sum(1 << n for n in din) | sum(1 << (xbee.IO_ADC_SHIFT + n) for n in adc_pins)
             pend = self._io_pending[side]
             self._io_pending[side] = []
-            if mask:
+            if mask and m.radio_free_s > t:
+                m.counters.io_busy_dropped += 1  # the last packet's retries still hold the radio
+            elif mask:
                 data = xbee.IoSamples(mask=mask, dio=tuple(w for w, _ in pend),
                                       adc=tuple(v for _, v in pend)).to_bytes()
                 m.counters.io_packets += 1
