@@ -14,6 +14,11 @@ One run does what a crane builder does, with every part running for real:
    emulator's two XBee modules into the board's UART1 (emulated boards), through
    a real XBee (``--radio /dev/ttyUSB0``) or, with neither, as the protocol's
    bench JOYSTICK command (:func:`record_move`; phases 2 to 4 are :func:`on_board`);
+   with ``--joystick adc`` (emulated boards) the paper's own wiring instead: an analog
+   stick on the remote module's AD0, sampled by that module (IR 5 ms, IT 1, 10-bit, ADC
+   noise) and delivered as I/O sample frames, both modules with AES (EE 1, the same KY),
+   the board paired with the remote and its table calibrated from readings of the stick
+   (:class:`AdcStick`, :func:`adc_calibration`);
 5. the board's per-tick telemetry (state, input, output) is recorded over UART0;
    the recorded input sequence is replayed through the native build of the same
    C sources (``hil.firmware``) and the two outputs compared sample for sample
@@ -30,6 +35,7 @@ Command line::
     python -m hil.e2e_run                      # QEMU board, report in ./report
     python -m hil.e2e_run --port /dev/ttyACM0  # a real mbed LPC1768
     python -m hil.e2e_run --emulator native -o /tmp/report
+    python -m hil.e2e_run --joystick adc       # the XBee-ADC joystick of the paper
 
 Exit codes: 0 every check passed; 1 a check failed (the summary says which);
 2 bad arguments; 4 the board or a tool could not be started or reached.
@@ -104,6 +110,82 @@ def operator_profile(full_speed_mps: float = 1.0, lead_s: float = 0.5) -> np.nda
     return np.concatenate([lead, np.asarray(trap, dtype=np.int16)])
 
 
+#: The emulated analog stick (``--joystick adc``): its reading at rest and its travel each way as
+#: fractions of VREF (a potentiometer stick whose rest is not mid-scale), the remote's ADC noise
+#: (rms LSB), its sample period IR (ms, one tick) and samples per packet IT, and the AES key both
+#: emulated modules share.
+ADC_STICK_REST_FRAC = 0.49
+ADC_STICK_TRAVEL_FRAC = 0.42
+ADC_NOISE_LSB = 0.5
+ADC_IR_MS = 5
+ADC_IT = 1
+ADC_AES_KEY = bytes.fromhex("2b7e151628aed2a6abf7158809cf4f3c")
+#: The deadband around the calibrated centre, in noise sigmas (plus the 1-LSB quantization).
+ADC_DEADBAND_SIGMA = 4.0
+
+
+@dataclass
+class AdcStick:
+    """The analog stick on the remote's AD0 and its enable (held) and stop (not pressed) lines,
+    as a pin model of the link emulator (``XBeePair.set_pins``): at rest until :meth:`play`
+    starts a Q15 profile at 200 Hz at emulator time ``t0_s``; a Q15 value q puts the stick at
+    ``rest + q / 32767 x travel`` of VREF. Example: ``AdcStick()(0.0) == ([0.49], 0)``.
+    """
+
+    rest_frac: float = ADC_STICK_REST_FRAC
+    travel_frac: float = ADC_STICK_TRAVEL_FRAC
+    profile: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int16))
+    t0_s: float = 0.0
+    frac_override: float | None = None
+
+    def play(self, profile: np.ndarray, t0_s: float) -> None:
+        """Move the stick through ``profile`` (Q15 per 5 ms) from emulator time ``t0_s``."""
+        self.profile, self.t0_s = np.asarray(profile, dtype=np.int16), float(t0_s)
+
+    def __call__(self, t_s: float) -> tuple[list[float], int]:
+        from host.adc_joystick import dio_word
+
+        if self.frac_override is not None:
+            return [self.frac_override], dio_word(True, False)
+        k = int(np.floor((t_s - self.t0_s) * TICK_RATE_HZ))
+        q = int(self.profile[k]) if 0 <= k < self.profile.size else 0
+        return [self.rest_frac + q / 32767.0 * self.travel_frac], dio_word(True, False)
+
+
+def adc_readings(frac: float, seconds: float = 0.5, *, seed: int = 0) -> np.ndarray:
+    """The remote's own 10-bit readings of a stick held at ``frac`` of VREF for ``seconds``
+    (the link emulator's sampling module in its discrete-event form, ADC noise
+    :data:`ADC_NOISE_LSB`): what a technician reads with a PC-side module while calibrating."""
+    from host import xbee
+    from host.link.pair import XBeePair
+
+    p = XBeePair(api_mode=2)
+    for name, v in (("D0", 2), ("IT", 10), ("DH", p.b.params["SH"]), ("DL", p.b.params["SL"]), ("IR", 1)):
+        p.set_param("a", name, v)
+    p.set_pins("a", lambda t: ([frac], 0), noise_lsb=ADC_NOISE_LSB, seed=seed)
+    parser = xbee.FrameParser(api_mode=2)
+    vals: list[int] = []
+    for t in np.arange(0.01, seconds + 1e-9, 0.01):
+        for fd in parser.feed(p.read("b", float(t))):
+            vals += xbee.IoSamples.from_bytes(xbee.parse_frame(fd).data).analog(0)
+    return np.asarray(vals)
+
+
+def adc_calibration(stick: AdcStick) -> tuple[Any, int]:
+    """The calibration steps of ``docs/real-board.md`` on the emulated stick: readings at rest
+    and held at both ends (:func:`adc_readings`), centre and span from them
+    (``host.adc_joystick.calibrate``), and a deadband of :data:`ADC_DEADBAND_SIGMA` noise sigmas
+    of the rest readings plus one LSB, in Q15. Returns (the calibration, deadband_q15)."""
+    from host.adc_joystick import calibrate
+
+    rest = adc_readings(stick.rest_frac, seed=1)
+    low = adc_readings(stick.rest_frac - stick.travel_frac, seed=2)
+    high = adc_readings(stick.rest_frac + stick.travel_frac, seed=3)
+    cal = calibrate(rest, low, high)
+    deadband = int(np.ceil((ADC_DEADBAND_SIGMA * float(rest.std()) + 1.0) * 32767 / cal.span_lsb))
+    return cal, deadband
+
+
 def _samples_to_recording(samples: list[dict[str, Any]], sent: np.ndarray) -> Recording:
     tick = np.array([s["tick"] for s in samples], dtype=np.uint32)
     order = np.argsort(tick, kind="stable")
@@ -135,12 +217,14 @@ def poll_board_ticks(dev: Device, samples: list[dict[str, Any]], ticks: int, tim
 
 
 def record_move(dev: Device, profile: np.ndarray, *, radio_port: str | None, api_mode: int,
-                tail_s: float, out: TextIO) -> Recording:
+                tail_s: float, out: TextIO, adc: tuple[Any, AdcStick] | None = None) -> Recording:
     """Stream telemetry from ``dev`` while ``profile`` is sent at 200 Hz, then ``tail_s`` more
     of the board's own time (its ticks, :func:`poll_board_ticks`).
 
-    With ``radio_port`` the samples go out as XBee API frames through that module
-    (``host.joystick.JoystickSender``); without, as bench JOYSTICK requests on ``dev``.
+    With ``adc`` = (the link emulator, its :class:`AdcStick`) the stick plays the profile on
+    the sampling remote's AD0; else with ``radio_port`` the samples go out as XBee API frames
+    through that module (``host.joystick.JoystickSender``); without, as bench JOYSTICK
+    requests on ``dev``.
     """
     from host.joystick import JoystickSender
 
@@ -150,7 +234,18 @@ def record_move(dev: Device, profile: np.ndarray, *, radio_port: str | None, api
     dev.telemetry(True, 1)
     dev.poll(0.3)                                  # a run of idle ticks before the move
     sender_counters: dict[str, Any] = {}
-    if radio_port is not None:
+    if adc is not None:
+        emu, stick = adc
+        t0 = emu.now_s() + 0.05
+        stick.play(profile, t0)                     # read by the emulator thread from t0 on
+        end = time.monotonic() + profile.size / TICK_RATE_HZ + 0.1
+        while time.monotonic() < end:
+            dev.poll(0.02)
+        c = emu.counters()["a"]
+        sender_counters = {"sent": int(profile.size), "via": "XBee I/O samples (AD0)",
+                           "io_samples": c["io_samples"], "io_packets": c["io_packets"],
+                           "io_busy_dropped": c["io_busy_dropped"], "noise_lsb": ADC_NOISE_LSB}
+    elif radio_port is not None:
         sender = JoystickSender(radio_port, api_mode=api_mode, want_status=True)
         worker = threading.Thread(target=sender.run, args=(profile.tolist(), TICK_RATE_HZ),
                                   name="joystick", daemon=True)
@@ -266,6 +361,10 @@ def build_parser() -> argparse.ArgumentParser:
              help="largest swing the amplitude bands cover, deg "
                   f"(default {DEFAULT_MAX_AMPLITUDE_DEG:g}, the design default of host.design)")
     add_flag(p, "full_speed_mps", default=1.0, help="trolley speed at full joystick, m/s (default 1)")
+    p.add_argument("--joystick", choices=("frames", "adc"), default="frames",
+                   help="frames: the joystick program's data frames (default); adc: the paper's analog "
+                        "stick on the remote XBee's AD0, sampled by the module (I/O sample frames, AES; "
+                        "emulated boards only)")
     p.add_argument("--seed", type=int, default=1, help="seed of the radio channel model")
     p.add_argument("--loss", type=float, default=0.0, help="random frame loss of the radio channel (0..1)")
     p.add_argument("--api-mode", type=int, choices=(1, 2), default=None,
@@ -333,6 +432,9 @@ def check_args(args: argparse.Namespace) -> None:
     lo, hi = RANGES["full_speed_mps"]
     if not lo <= args.full_speed_mps <= hi:
         raise ValueError(f"--full-speed-mps: must be in [{lo:g}, {hi:g}] m/s, got {args.full_speed_mps}")
+    if args.joystick == "adc" and (args.port != "emulated" or args.radio is not None):
+        raise ValueError("--joystick adc: the sampling remote is emulated; it needs --port emulated "
+                         "and no --radio (a real remote: docs/real-board.md)")
 
 
 def design_phase(args: argparse.Namespace) -> tuple[Any, Any, DesignSpec]:
@@ -378,19 +480,41 @@ def start_radio(args: argparse.Namespace, board: Any, board_api_mode: int,
     # both emulated modules in the board's API mode (it reports it in INFO)
     emu = LinkEmulator(a="pty", b=f"open:{board.radio_port}",
                        channel=Channel(seed=args.seed, loss=args.loss), api_mode=board_api_mode)
+    if getattr(args, "joystick", "frames") == "adc":
+        configure_adc_remote(emu)
     emu.start()
     radio = emu.endpoints["a"]
     print(f"radio: link emulator (API mode {board_api_mode}), joystick module on {radio}", file=out)
     return emu, radio, board_api_mode
 
 
+def configure_adc_remote(emu: Any) -> None:
+    """Module "a" of the link emulator as the paper's remote: AD0 an ADC input (D0 = 2), the
+    enable and stop lines digital inputs (wire.json ``radio.io_sample``), IR and IT, the board's
+    module as its destination (DH:DL), and AES on both modules with one key (EE 1, KY). The
+    AT settings of ``docs/real-board.md`` for a real remote."""
+    from host.adc_joystick import ENABLE_DIO, STOP_DIO
+
+    pair = emu.pair
+    for side in ("a", "b"):
+        pair.set_param(side, "EE", 1)
+        pair.set_param(side, "KY", ADC_AES_KEY)
+    for name, v in (("D0", 2), (f"D{ENABLE_DIO}", 3), (f"D{STOP_DIO}", 3), ("IT", ADC_IT),
+                    ("DH", pair.b.params["SH"]), ("DL", pair.b.params["SL"]), ("IR", ADC_IR_MS)):
+        pair.set_param("a", name, v)
+
+
 def flash_phase(dev: Device, info: dict[str, Any], spec: DesignSpec, out: TextIO,
-                err: TextIO) -> tuple[Design, int, bytes]:
+                err: TextIO, *, table_fields: dict[str, int] | None = None) -> tuple[Design, int, bytes]:
     """Phase 3, design and flash: the shaper on the board's own tick and limits (its INFO),
     checked to fit, summarised on ``out``, then written, read back, committed and confirmed
-    active (``host.flash.flash_device``). Returns (design, sequence, the table's bytes)."""
+    active (``host.flash.flash_device``); ``table_fields`` set other table fields
+    (``Design.with_table``: the ADC calibration and deadband). Returns (design, sequence, the
+    table's bytes)."""
     limits = limits_from_info(info)
     d = design(spec, limits)
+    if table_fields:
+        d = d.with_table(**table_fields)
     check_fits(d, limits)
     print(design_summary(d), file=out)
     sequence = flash_device(dev, d, out=out, err=err)
@@ -411,7 +535,20 @@ def on_board(args: argparse.Namespace, spec: DesignSpec, out: TextIO, err: TextI
             board_api_mode = int(info["radio_api_mode"])
             emu, radio, api_mode = start_radio(args, board, board_api_mode, out)
             board_name = info["board"]
-            d, sequence, table = flash_phase(dev, info, spec, out, err)
+            adc = None
+            table_fields: dict[str, int] = {}
+            if getattr(args, "joystick", "frames") == "adc" and emu is not None:
+                stick = AdcStick()
+                cal, deadband = adc_calibration(stick)
+                table_fields = {"adc_centre_lsb": cal.centre_lsb, "adc_span_lsb": cal.span_lsb,
+                                "deadband_q15": deadband}
+                print(f"joystick: XBee ADC on AD0, calibrated centre {cal.centre_lsb} LSB, span "
+                      f"{cal.span_lsb} LSB, deadband {deadband} Q15; AES on", file=out)
+                adc = (emu, stick)
+            d, sequence, table = flash_phase(dev, info, spec, out, err, table_fields=table_fields)
+            if adc is not None:
+                dev.request("PAIR_SET", addr64=emu.pair.a.addr64)   # only the remote drives
+                emu.set_pins("a", adc[1], noise_lsb=ADC_NOISE_LSB, seed=args.seed)
             tail_s = (d.qualify_ticks + d.last_delay_ticks) / TICK_RATE_HZ + 1.0
             profile = operator_profile(args.full_speed_mps)
             # The emulator's CPU waits while the move runs say whose the board's overruns are
@@ -420,7 +557,8 @@ def on_board(args: argparse.Namespace, spec: DesignSpec, out: TextIO, err: TextI
             # and the link emulator, whose own lateness breaks the radio link on a busy host.
             with host_stalls.StallMonitor(board.process.pid if board is not None else None,
                                           1.0 / TICK_RATE_HZ, interval_s=4.0 / TICK_RATE_HZ) as monitor:
-                rec = record_move(dev, profile, radio_port=radio, api_mode=api_mode, tail_s=tail_s, out=out)
+                rec = record_move(dev, profile, radio_port=radio, api_mode=api_mode, tail_s=tail_s, out=out,
+                                  adc=adc)
         if emu is not None:
             rec.link_counters = emu.counters()
     finally:
@@ -524,6 +662,8 @@ def summarize(args: argparse.Namespace, modes: Any, br: BoardRun, native_out: np
         "overruns": br.overruns,
         "host_stalls": host_stalls.as_dict(br.stalls),
         "radio": {"sender": rec.sender_counters, "link": rec.link_counters},
+        "joystick": {"kind": getattr(args, "joystick", "frames"), "adc_centre_lsb": d.adc_centre_lsb,
+                     "adc_span_lsb": d.adc_span_lsb, "deadband_q15": d.deadband_q15},
         "timing": {"worst_instructions": timing_rep.get("worst_instructions"),
                    "worst_cycles": timing_rep.get("worst_cycles"),
                    "budget_cycles": timing_rep.get("budget_cycles"),
