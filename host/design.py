@@ -791,7 +791,8 @@ def design_dict(d: Design) -> dict[str, Any]:
         ``source``, ``vtol`` (fraction, None if none), ``bands`` (``[{low_hz, high_hz,
         damping}]``), ``shaper`` (``Shaper.to_dict``), ``table`` (``delays_ticks``,
         ``gains_q``, ``q_bits``, ``tick_us``, ``worst_v`` of the quantized taps per band and
-        ``bytes``), ``qualify_ms``, ``deadband_q15``, ``link_timeout_ms``, ``max_taps``.
+        ``bytes``), ``qualify_ms``, ``deadband_q15``, ``link_timeout_ms``, ``max_taps``,
+        ``adc_centre_lsb``, ``adc_span_lsb`` (the XBee ADC joystick's calibration, 0 0: none).
 
     Examples
     --------
@@ -813,6 +814,7 @@ def design_dict(d: Design) -> dict[str, Any]:
         "deadband_q15": int(d.deadband_q15),
         "link_timeout_ms": d.link_timeout_ticks * d.tick_us / 1e3,
         "max_taps": int(d.max_taps),
+        "adc_centre_lsb": int(d.adc_centre_lsb), "adc_span_lsb": int(d.adc_span_lsb),
     }
 
 
@@ -879,5 +881,6 @@ def summary(d: Design) -> str:
     lines.append("taps (delay ticks: gain Q15): " + ", ".join(
         f"{int(t)}:{int(g)}" for t, g in zip(q.delays_ticks, q.gains_q)))
     lines.append(f"table: {d.table_size()} bytes, qualify {d.qualify_ticks} ticks, deadband "
-                 f"{d.deadband_q15} Q15, link timeout {d.link_timeout_ticks} ticks")
+                 f"{d.deadband_q15} Q15, link timeout {d.link_timeout_ticks} ticks"
+                 + (f", ADC joystick centre {d.adc_centre_lsb} span {d.adc_span_lsb} LSB" if d.adc_span_lsb else ""))
     return "\n".join(lines)

@@ -184,6 +184,12 @@ def build_parser() -> argparse.ArgumentParser:
              help="activations shorter than this (ms) are spurious (default: the shaper's duration)")
     des.add_argument("--deadband", type=float, default=0.0,
                      help="joystick deadband, fraction of full speed (default 0)")
+    des.add_argument("--adc-centre-lsb", type=int, default=0,
+                     help="XBee I/O-sample joystick: the remote's 10-bit AD0 reading at rest (LSB; "
+                          "docs/real-board.md; default 0 with --adc-span-lsb 0: no ADC joystick)")
+    des.add_argument("--adc-span-lsb", type=int, default=0,
+                     help="XBee I/O-sample joystick: AD0 counts from the centre to full speed, each side "
+                          "(LSB; 0: I/O-sample frames do not drive)")
     des.add_argument("--link-timeout-ms", type=float, default=DEFAULT_LINK_TIMEOUT_MS,
                      help="no radio sample for this long (ms) stops the crane, shaped "
                           f"(default {DEFAULT_LINK_TIMEOUT_MS:g})")
@@ -289,15 +295,21 @@ def run(args: argparse.Namespace, out: TextIO = sys.stdout, err: TextIO = sys.st
     shaper = _load_shaper(args.shaper) if args.shaper is not None else None
     spec = spec_from_args(args) if shaper is None else None
 
+    from host.adc_joystick import check_calibration
+
+    check_calibration(args.adc_centre_lsb, args.adc_span_lsb)   # ValueError: one line, exit 2
+    cal = {"adc_centre_lsb": args.adc_centre_lsb, "adc_span_lsb": args.adc_span_lsb}
+
     def make(limits: TargetLimits) -> Design:
         if shaper is not None:
             return design_from_shaper(shaper, limits, vtol=args.vtol, max_taps=args.max_taps,
                                       qualify_ms=args.qualify_ms, deadband=args.deadband,
                                       link_timeout_ms=args.link_timeout_ms,
-                                      source=f"shaper file {args.shaper}")
+                                      source=f"shaper file {args.shaper}").with_table(**cal)
         assert spec is not None
         return design(spec, limits, max_taps=args.max_taps, qualify_ms=args.qualify_ms,
-                      deadband=args.deadband, link_timeout_ms=args.link_timeout_ms, seed=args.seed)
+                      deadband=args.deadband, link_timeout_ms=args.link_timeout_ms,
+                      seed=args.seed).with_table(**cal)
 
     def emit(d: Design) -> None:
         if json_out:
