@@ -35,6 +35,8 @@ import enum
 from dataclasses import dataclass, field
 from typing import ClassVar, Union
 
+from host import wire as _wire
+
 START = 0x7E
 ESCAPE = 0x7D
 XON = 0x11
@@ -314,8 +316,8 @@ class RxIo16(_FieldFrame):
 IO_DIO_LINES = 9
 IO_ADC_CHANNELS = 6
 IO_ADC_SHIFT = 9
-#: Largest 10-bit ADC value.
-IO_ADC_MAX = 1023
+#: Largest 10-bit ADC value (wire.json ``radio.io_sample.adc_max_lsb``: the board checks the same).
+IO_ADC_MAX: int = int(_wire.SPEC["radio"]["io_sample"]["adc_max_lsb"])
 
 
 @dataclass(frozen=True)

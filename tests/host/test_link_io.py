@@ -17,7 +17,7 @@ from digi.xbee.packets.raw import RX16IOPacket, RX64IOPacket
 
 from hil.firmware import Firmware
 from host import adc_joystick as aj
-from host import wire, xbee
+from host import xbee
 from host.link.pair import XBeePair
 
 KEY = bytes(range(16))
@@ -311,4 +311,3 @@ def test_adc_reference_matches_the_firmware_rule_exhaustively():
             x = Fraction((r - centre) * 32767, span)
             mag = int(abs(x) + Fraction(1, 2))  # halves away from zero
             assert g == max(-32767, min(32767, mag if x >= 0 else -mag))
-    assert wire.SPEC["radio"]["io_sample"]["adc_max_lsb"] == xbee.IO_ADC_MAX
