@@ -41,8 +41,9 @@ from host.design import Design
 from hil.metrics import RunMetrics, relative_to, run_metrics
 from hil.scenarios import TICK_S, FirmwareSpec, Scenario
 
-#: Source address of the joystick's XBee (RX16 frames at the crane side).
-JOYSTICK_SRC16 = 0x0001
+#: 64-bit source address of the joystick's XBee (RX64 frames at the crane side): the remote the
+#: simulated board is paired with.
+from hil.firmware import REMOTE64  # noqa: E402  (a constant; the library loads only in Firmware())
 
 
 @dataclass
@@ -148,8 +149,9 @@ def joystick_samples(scenario: Scenario) -> np.ndarray:
 
 def _radio_frames(scenario: Scenario, joy: np.ndarray) -> tuple[list[list[bytes]], np.ndarray]:
     """For every tick, the radio UART bytes that have arrived at the firmware since the
-    previous tick (XBee RX16 API frames carrying joystick payloads), and the send tick of
-    the newest sample among them (-1 where nothing arrived)."""
+    previous tick (XBee RX64 API frames from the paired remote ``REMOTE64`` carrying joystick
+    payloads of its session 1), and the send tick of the newest sample among them (-1 where
+    nothing arrived)."""
     from host import wire, xbee
     from host.channel import Channel
 
@@ -163,11 +165,11 @@ def _radio_frames(scenario: Scenario, joy: np.ndarray) -> tuple[list[list[bytes]
         if any(a <= t < b for a, b in radio.outages_s):
             continue
         payload = wire.encode_joystick(k & 0xFFFF, int(joy[k]), radio.flags_at(t))
-        out = channel.transmit(payload, t, ack=not radio.broadcast)
+        out = channel.transmit(payload, t, ack=radio.ack)
         for arrival in out.deliveries_s:
             j = int(math.floor(arrival / TICK_S)) + 1   # the first tick at or after arrival
             if j < n:
-                frame = xbee.Rx16(src16=JOYSTICK_SRC16, rssi=0x28, options=0,
+                frame = xbee.Rx64(src64=REMOTE64, rssi=0x28, options=0,
                                   data=payload).to_bytes()
                 per_tick[j].append(xbee.encode_frame(frame, api_mode=radio.api_mode))
                 sent[j] = max(sent[j], k)
@@ -222,6 +224,8 @@ def simulate(scenario: Scenario, design: Design, label: str | None = None, *,
     fw = Firmware(api_mode=sc.radio.api_mode)
     fw.load_table(table_bytes(design, sc.firmware if table_firmware is None else table_firmware,
                               qualify_ticks=qualify_ticks))
+    if sc.radio.transport == "xbee":
+        fw.pair(REMOTE64)   # the remote's session 1 started at rest: its samples from seq 0 drive
     crane = real_crane(sc)
     tau_s = crane.servo_tau_s if sc.servo.tau_s is None else sc.servo.tau_s
     full_speed = full_speed_mps(sc)
@@ -240,6 +244,7 @@ def simulate(scenario: Scenario, design: Design, label: str | None = None, *,
         else:
             for b in frames[k]:
                 fw.radio_bytes(b)
+            fw.poll()   # the main loop between ticks
         out = fw.tick()
         cmd[k] = out
         inp[k] = fw.input

@@ -271,16 +271,17 @@ class Firmware:
         if poll:
             self.poll()
 
-    def pair(self, addr64: int = REMOTE64, *, session: int | None = 1) -> None:
+    def pair(self, addr64: int = REMOTE64, *, session: int | None = 1, before: int = 0xFFFF) -> None:
         """Pair with the remote ``addr64`` (PAIR_SET) and, with ``session``, let that session of
-        the remote start (one sample at rest, seq 0, value 0, which the board writes to its
-        pairing record), as a remote does when switched on; later samples of the session with seq
-        1, 2, ... drive. Raises RuntimeError naming the device's error code when refused."""
+        the remote start (one sample at rest, seq ``before``, value 0, which the board writes to
+        its pairing record), as a remote does when switched on; later samples of the session with
+        seq ``before + 1``, ... (mod 2**16) drive. Raises RuntimeError naming the device's error
+        code when refused."""
         _, rep = self.request("PAIR_SET", addr64=int(addr64))
         if rep["status"] != 0:
             raise RuntimeError(f"PAIR_SET refused: {wire.error_name(rep['status'])}")
         if session is not None:
-            self.radio_sample(0, 0, session=session, src64=addr64)
+            self.radio_sample(before, 0, session=session, src64=addr64)
             if not self.pair_get()["session_known"] or self.pair_get()["session"] != session & 0xFFFF:
                 raise RuntimeError("the remote's session was not written to the pairing record")
 

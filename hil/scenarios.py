@@ -29,7 +29,9 @@ File format (every key but ``name`` has a default; units in the key names)::
     api_mode = 2
     loss = 0.0                # independent loss probability per sample
     outages_s = [[3.0, 8.0]]  # intervals with no delivery at all
-    ack = true                # unicast with MAC ACK and retries; false: broadcast
+    ack = true                # unicast with MAC ACK and retries; false: unicast without ACK
+                              # (TX option disable-ACK: no retries); never broadcast, which a
+                              # paired board drops
     stop_s = [[4.0, 9.0]]     # intervals in which the remote sends STOP (the stick as it is)
     disable_s = [[4.0, 9.0]]  # intervals in which the enable (dead-man) bit is let go
 
@@ -134,7 +136,8 @@ class RadioSpec:
 
     @property
     def broadcast(self) -> bool:
-        """Samples sent without MAC ACK (no retries: each loss is a lost sample)."""
+        """Samples sent without MAC ACK (no retries: each loss is a lost sample); still unicast to
+        the board (a broadcast would be dropped by its pairing)."""
         return not self.ack
 
 

@@ -48,6 +48,7 @@ from unicorn import UC_HOOK_CODE
 
 from crane_shaper import build as fwbuild
 from crane_shaper import paths
+from hil.firmware import REMOTE64
 from hil import cm3_cycles
 from hil.emu import CortexM3, MemoryMap
 from host import wire
@@ -150,16 +151,31 @@ class FirmwareMachine:
         self.cpu.write(b, b"\xff" * size)
         self.cpu.write(a, table)
         self.call("crane_timing_setup")
+        self.pair()
+
+    def pair(self) -> None:
+        """Pair the board with the simulated remote (``hil.firmware.REMOTE64``) through the serial
+        protocol (PAIR_SET, fed to fw_device_serial_byte, then fw_device_poll as the main loop
+        does) and start the remote's session with one sample at rest, so the samples of
+        :meth:`joystick` drive (the LPC1768 port keeps the pairing in RAM: pair_slots 0)."""
+        from host import wire
+
+        for byte in wire.encode_request("PAIR_SET", 1, addr64=REMOTE64):
+            self.call("fw_device_serial_byte", self.dev, byte)
+        self.call("fw_device_poll", self.dev)
+        self._radio_seq = 0xFFFF
+        self.joystick(0)
+        self.call("fw_device_poll", self.dev)
 
     def joystick(self, value_q15: int) -> None:
-        """A joystick sample arrives over the radio: an XBee RX16 API frame (mode 2, the
-        firmware's default) carrying the wire.json joystick payload, fed byte by byte to
+        """A joystick sample arrives over the radio: an XBee RX64 API frame from the paired remote
+        (mode 2, the firmware's default) carrying the wire.json joystick payload, fed byte by byte to
         fw_device_radio_byte as the UART1 interrupt does (not counted: not the tick)."""
         from host import wire, xbee
 
         payload = wire.encode_joystick(self._radio_seq, int(value_q15))
         self._radio_seq = (self._radio_seq + 1) & 0xFFFF
-        frame = xbee.encode_frame(xbee.Rx16(src16=1, rssi=0x28, options=0, data=payload).to_bytes(),
+        frame = xbee.encode_frame(xbee.Rx64(src64=REMOTE64, rssi=0x28, options=0, data=payload).to_bytes(),
                                   api_mode=2)
         for byte in frame:
             self.call("fw_device_radio_byte", self.dev, byte)

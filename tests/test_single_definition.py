@@ -48,6 +48,8 @@ EXCEPTIONS: dict[tuple[str, int | float], str] = {
     ("firmware/ports/native/main.c", 1000000): "microseconds per second (clock and --tick-us bound), not "
                                                "link.max_timeout_us",
     ("firmware/tools/gen_wire.py", 1000000): "microseconds per second (cycles per tick), not link.max_timeout_us",
+    ("firmware/core/src/fw_pair.c", 1000000): "microseconds per second (a teach-in's seconds in ticks), not "
+                                              "link.max_timeout_us",
 }
 
 

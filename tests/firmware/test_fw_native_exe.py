@@ -7,8 +7,12 @@ import time
 
 import serial
 
+from hil.firmware import PAIR_SLOT_BYTES
 from host import table as tb
 from host import wire
+
+#: The source address of xbee_rx64's frames (01 02 .. 08).
+REMOTE64 = 0x0102030405060708
 
 
 class Exe:
@@ -77,7 +81,10 @@ def test_protocol_radio_and_flash_file(native_exe, tmp_path):
         deadline = time.monotonic() + 3
         while dev.request("STATUS")["active_sequence"] != 11:
             assert time.monotonic() < deadline
+        # the remote 01..08 (xbee_rx64's source) is paired: only it drives
+        assert dev.request("PAIR_SET", addr64=REMOTE64)["status"] == 0
         # joystick samples over the radio pty reach the net: the output rises 0 -> 6000 -> 12000
+        # (the first sample starts the remote's session: written to the record, then it drives)
         seen = set()
         deadline = time.monotonic() + 10
         i = 0
@@ -92,7 +99,9 @@ def test_protocol_radio_and_flash_file(native_exe, tmp_path):
                     break
                 assert time.monotonic() < deadline, s
         assert s["input"] == 12000 and seen <= {0, 6000, 12000}
-        assert s["radio_dropped"] == 0 and s["radio_seq_gaps"] == 0
+        assert s["radio_dropped"] == 0 and s["radio_seq_gaps"] == 0 and s["radio_session_wait"] == 1
+        assert s["radio_foreign"] == 0 and s["radio_stale"] == 0
+        last = i
     finally:
         dev.close()
     # the table survives a restart through the flash file
@@ -101,6 +110,18 @@ def test_protocol_radio_and_flash_file(native_exe, tmp_path):
         s = dev.request("STATUS")
         assert s["active_sequence"] == 11 and s["active_slot"] == 0
         assert bytes(dev.request("READ_TABLE", which=0, offset=0, length=200)["data"]) == t
+        # so does the pairing, with the session that drove: that session replayed after the
+        # reboot is stale (even with newer sequence numbers), and moves nothing
+        p = dev.request("PAIR_GET")
+        assert p["paired"] == 1 and p["addr64"] == REMOTE64 and p["session_known"] == 1 and p["session"] == 1
+        for k in range(40):
+            dev.radio.write(xbee_rx64(wire.encode_joystick(last + k, 12000)))
+            time.sleep(0.005)
+        deadline = time.monotonic() + 5
+        while (s := dev.request("STATUS"))["radio_stale"] < 40:
+            assert time.monotonic() < deadline, s
+        assert s["output"] == 0 and s["input"] == 0
+        assert dev.request("JOYSTICK", value=1000)["status"] == wire.ERRORS["PAIRED"]
     finally:
         dev.close()
-    assert os.path.getsize(flash) == 2 * 4096
+    assert os.path.getsize(flash) == 2 * 4096 + 2 * PAIR_SLOT_BYTES

@@ -163,6 +163,7 @@ class NetMachine(RuleBasedStateMachine):
         self.fw = Firmware()
         self.seq = 1
         _load(self.fw, params, self.seq)
+        self.fw.pair()   # its radio samples come from the paired remote
         self.model = Model(Table(params))
         self.model.n = self.fw.ticks
         self.link_losses0 = self.fw.counters["link_losses"]
@@ -248,6 +249,7 @@ test_net_against_model = NetMachine.TestCase
 def _fresh(params) -> Firmware:
     fw = Firmware()
     _load(fw, params)
+    fw.pair()
     return fw
 
 
@@ -377,6 +379,7 @@ def test_built_in_table_never_drives():
     """An erased board (no valid table) holds the output at 0 for any input, bench or radio: no
     unshaped step on a link loss because there is no motion to stop."""
     fw = Firmware()
+    fw.pair()
     assert fw.active_slot == 0xFF
     out, states, inp = fw.tick_many([30000] * 50 + [NO_SAMPLE] * 50, with_states=True)
     for k in range(20):
@@ -401,17 +404,22 @@ def test_link_loss_gives_shaped_stop():
 
 
 def test_radio_frames_drive_the_net():
-    """Joystick samples over XBee API frames (both modes, RX16 and RX64) reach the input; a
-    version 1 payload (no enable bit) is dropped and counted."""
+    """Joystick samples of the paired remote over XBee RX64 API frames (both modes) reach the
+    input; an RX16 frame (no 64-bit source) is foreign; a version 1 payload (no enable bit) is
+    dropped and counted."""
     for mode in (1, 2):
         fw = Firmware(api_mode=mode)
         fw.load_table(delays_ticks=[0], gains_q15=[ONE], qualify_ticks=0)
+        fw.pair(before=0x117D)
         for i, v in enumerate([1000, 0x7E7D, -0x1311, 5]):
-            fw.radio_sample(0x117E + i, v, rx64=bool(i % 2))
+            fw.radio_sample(0x117E + i, v)
             fw.tick()
             assert fw.input == v == fw.output
         c = fw.counters
         assert c["radio_samples"] == 4 and c["radio_dropped"] == 0 and c["radio_seq_gaps"] == 0
+        fw.radio_sample(0x1182, 777, rx64=False)
+        fw.tick()
+        assert fw.input == 5 and fw.counters["radio_foreign"] == 1
         v1 = bytes([0x4A, 0x00, 0x01, 0x10, 0x27, 0x00 ^ 0x01 ^ 0x10 ^ 0x27])   # seq 256, 10000
         data = bytes([0x81, 0x00, 0x01, 40, 0]) + v1
         body = len(data).to_bytes(2, "big") + data + bytes([0xFF - (sum(data) & 0xFF)])

@@ -61,27 +61,31 @@ def test_frame_round_trip_and_errors():
 
 
 def test_joystick_payload():
-    """Version 2: magic 0x4A, version 2, seq u16, flags (bit 0 ENABLE, bit 1 STOP), axes 1,
-    value i16, check = XOR of bytes 1..7 (the numbers pinned here, not read from the spec)."""
-    p = wire.encode_joystick(0x1234, -2)
-    assert len(p) == 9 == wire.SPEC["radio"]["joystick_payload_size"]
-    assert p[0] == 0x4A and p[1] == 2 and p[2:4] == b"\x34\x12" and p[4] == 0x01 and p[5] == 1
-    assert p[6:8] == b"\xfe\xff" and p[8] == p[1] ^ p[2] ^ p[3] ^ p[4] ^ p[5] ^ p[6] ^ p[7]
+    """Version 2: magic 0x4A, version 2, session u16, seq u16, flags (bit 0 ENABLE, bit 1 STOP),
+    axes 1, value i16, check = XOR of bytes 1..9 (the numbers pinned here, not read from the spec)."""
+    p = wire.encode_joystick(0x1234, -2, session=0x0A0B)
+    assert len(p) == 11 == wire.SPEC["radio"]["joystick_payload_size"]
+    assert p[0] == 0x4A and p[1] == 2 and p[2:4] == b"\x0b\x0a" and p[4:6] == b"\x34\x12"
+    assert p[6] == 0x01 and p[7] == 1 and p[8:10] == b"\xfe\xff"
+    chk = 0
+    for b in p[1:10]:
+        chk ^= b
+    assert p[10] == chk
     assert wire.JOY_FLAGS == {"ENABLE": 1, "STOP": 2}
     assert wire.decode_joystick(p) == (0x1234, -2)
     s = wire.decode_joystick_sample(wire.encode_joystick(7, 5, flags=wire.JOY_FLAGS["STOP"]))
-    assert (s.seq, s.value_q15, s.enabled, s.stop) == (7, 5, False, True)
+    assert (s.seq, s.value_q15, s.enabled, s.stop, s.session) == (7, 5, False, True, 1)
     assert wire.decode_joystick(wire.encode_joystick(70000, 1))[0] == 70000 & 0xFFFF
     with pytest.raises(wire.WireError, match="check"):
-        wire.decode_joystick(p[:8] + bytes([p[8] ^ 1]))
+        wire.decode_joystick(p[:10] + bytes([p[10] ^ 1]))
     v1 = bytes([0x4A, 0x34, 0x12, 0xFE, 0xFF, 0x34 ^ 0x12 ^ 0xFE ^ 0xFF])
     with pytest.raises(wire.WireError, match="bytes"):
         wire.decode_joystick(v1)
     bad = bytearray(p)
     bad[1] = 1
-    bad[8] = 0
-    for i in range(1, 8):
-        bad[8] ^= bad[i]
+    bad[10] = 0
+    for i in range(1, 10):
+        bad[10] ^= bad[i]
     with pytest.raises(wire.WireError, match="version"):
         wire.decode_joystick(bytes(bad))
     with pytest.raises(ValueError, match="value_q15"):

@@ -126,13 +126,13 @@ def test_parser_noise_is_skipped_not_dropped():
 # ---------------------------------------------------------------- fields
 
 
-STATUS_REPLY_SIZE = 1 + 1 + 4 * 7 + 1 + 1 + 4 + 1 + 2 + 2 + 4  # wire.json STATUS reply types, counted
+STATUS_REPLY_SIZE = 1 + 1 + 4 * 7 + 1 + 1 + 4 + 1 + 2 + 2 + 4 + 4 * 4  # wire.json STATUS reply types, counted
 
 
 def test_field_sizes_counted_by_hand():
     c = wire.SPEC["serial"]["commands"]
     by = {x["name"]: x for x in c}
-    assert wire.field_size(by["STATUS"]["reply"]) == STATUS_REPLY_SIZE == 45
+    assert wire.field_size(by["STATUS"]["reply"]) == STATUS_REPLY_SIZE == 61
     assert wire.field_size(by["INFO"]["reply"]) == 6 + 2 + 2 + 4 + 2 + 1 + 1
     assert wire.field_size(by["READ_TABLE"]["reply"]) == 3  # the data tail is not counted
     assert wire.field_offsets(by["READ_TABLE"]["reply"]) == {"status": 0, "offset": 1, "data": 3}
@@ -255,11 +255,18 @@ def test_board_facts_by_hand():
 
 
 def test_joystick_payload_by_hand():
-    # magic 0x4A, seq u16 LE, value i16 LE, check = XOR of bytes 1..4
-    p = wire.encode_joystick(0x0102, 0x0304)
-    assert p == bytes([0x4A, 0x02, 0x01, 0x04, 0x03, 0x02 ^ 0x01 ^ 0x04 ^ 0x03])
+    # magic 0x4A, version 2, session u16 LE, seq u16 LE, flags, axes 1, value i16 LE,
+    # check = XOR of bytes 1..9
+    p = wire.encode_joystick(0x0102, 0x0304, session=0x0506)
+    body = [0x4A, 0x02, 0x06, 0x05, 0x02, 0x01, 0x01, 0x01, 0x04, 0x03]
+    chk = 0
+    for b in body[1:]:
+        chk ^= b
+    assert p == bytes(body + [chk])
     assert wire.decode_joystick(p) == (0x0102, 0x0304)
-    assert wire.encode_joystick(0x1FFFF, -1)[1:3] == b"\xff\xff"
+    assert wire.decode_joystick_sample(p).session == 0x0506
+    assert wire.encode_joystick(0x1FFFF, -1)[4:6] == b"\xff\xff"
+    assert wire.encode_joystick(0, 0, session=0x1FFFF)[2:4] == b"\xff\xff"
     for v in (32767, -32767):
         assert wire.decode_joystick(wire.encode_joystick(5, v)) == (5, v)
     for v in (32768, -32768):
@@ -269,20 +276,20 @@ def test_joystick_payload_by_hand():
 
 def test_joystick_decode_errors():
     p = wire.encode_joystick(9, 100)
-    with pytest.raises(wire.WireError, match="joystick payload is 5 bytes, expected 6"):
+    with pytest.raises(wire.WireError, match="joystick payload is 5 bytes, expected 11"):
         wire.decode_joystick(p[:5])
-    with pytest.raises(wire.WireError, match="joystick payload is 7 bytes, expected 6"):
+    with pytest.raises(wire.WireError, match="joystick payload is 12 bytes, expected 11"):
         wire.decode_joystick(p + b"\x00")
     with pytest.raises(wire.WireError, match="joystick magic 0x4b != 0x4a"):
         wire.decode_joystick(b"\x4b" + p[1:])
-    with pytest.raises(wire.WireError, match=f"joystick check {p[5] ^ 1:#04x} != computed {p[5]:#04x}"):
-        wire.decode_joystick(p[:5] + bytes([p[5] ^ 1]))
+    with pytest.raises(wire.WireError, match=f"joystick check {p[10] ^ 1:#04x} != computed {p[10]:#04x}"):
+        wire.decode_joystick(p[:10] + bytes([p[10] ^ 1]))
     # -32768 with a correct check byte: out of range
-    body = bytes([0x4A, 0x01, 0x00, 0x00, 0x80])
+    body = bytes([0x4A, 0x02, 0x01, 0x00, 0x01, 0x00, 0x01, 0x01, 0x00, 0x80])
     with pytest.raises(wire.WireError, match="joystick value -32768 outside -32767..32767"):
-        wire.decode_joystick(body + bytes([0x01 ^ 0x00 ^ 0x00 ^ 0x80]))
+        wire.decode_joystick(body + bytes([0x02 ^ 0x01 ^ 0x01 ^ 0x01 ^ 0x01 ^ 0x80]))
     # the magic byte is outside the check: changing it alone does not change the check
-    assert wire.encode_joystick(9, 100)[5] == 0x09 ^ 0x00 ^ 0x64 ^ 0x00
+    assert wire.encode_joystick(9, 100)[10] == 0x02 ^ 0x01 ^ 0x09 ^ 0x01 ^ 0x01 ^ 0x64
 
 
 def test_board_facts_are_immutable_values():
@@ -294,7 +301,7 @@ def test_board_facts_are_immutable_values():
 
 def test_joystick_check_defaults_to_the_bytes_between_magic_and_check(tmp_path):
     """A spec without radio.joystick_check_bytes (CRANE_WIRE_JSON may name any spec) checks the
-    bytes after the magic up to the check byte, as wire.json documents: here 1..4 of 6."""
+    bytes after the magic up to the check byte, as wire.json documents: here 1..9 of 11."""
     import json
     import os
     import subprocess
@@ -304,7 +311,8 @@ def test_joystick_check_defaults_to_the_bytes_between_magic_and_check(tmp_path):
     del spec["radio"]["joystick_check_bytes"]
     path = tmp_path / "wire.json"
     path.write_text(json.dumps(spec))
-    code = "from host import wire; print(wire._JOY_CHECK, wire.encode_joystick(0x0102, 0x0304).hex())"
+    code = "from host import wire; print(wire._JOY_CHECK, wire.encode_joystick(0x0102, 0x0304, flags=0).hex())"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                          env={**os.environ, "CRANE_WIRE_JSON": str(path)}).stdout.split()
-    assert out == ["(1,", "5)", "4a" + "0201" + "0403" + f"{0x02 ^ 0x01 ^ 0x04 ^ 0x03:02x}"]
+    chk = 0x02 ^ 0x01 ^ 0x02 ^ 0x01 ^ 0x01 ^ 0x04 ^ 0x03  # version, session 1, seq, flags 0, axes, value
+    assert out == ["(1,", "10)", "4a02" + "0100" + "0201" + "0001" + "0403" + f"{chk:02x}"]
