@@ -1,0 +1,295 @@
+"""Only the paired remote drives the crane (issue 13): pairing, broadcasts, replay and staleness,
+the bench JOYSTICK of a paired board, the pairing record under power cuts, COMMIT after sequence
+0xFFFFFFFF. Everything runs through the native board library (hil.firmware.Firmware), ticks
+counted, never wall time."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hil.firmware import PAIR_SLOT_BYTES, REMOTE64, Firmware
+from host import table as tb
+from host import wire
+from host import xbee
+
+ONE = 32768
+ROGUE64 = 0x0013A20040BADBAD
+ENABLE = wire.JOY_FLAGS["ENABLE"]
+
+
+def _board(**kw) -> Firmware:
+    """A board with a one-tap table (output = input, qualify 0, link timeout 20 ticks), paired
+    with REMOTE64, its session 1 started."""
+    fw = Firmware(**kw)
+    fw.load_table(delays_ticks=[0], gains_q15=[ONE], qualify_ticks=0, link_timeout_ticks=20)
+    fw.pair()
+    return fw
+
+
+def test_rogue_transmitter_moves_nothing_200_of_200():
+    """A second transmitter on the same channel and PAN, unicast to the board with its own
+    64-bit address and a valid payload every tick (a newer session, a newer seq), moves nothing
+    in 200 of 200 ticks - alone, and beside the real joystick, whose output stays in force."""
+    fw = _board()
+    out = []
+    for k in range(200):
+        fw.radio_sample(k, 30000, src64=ROGUE64, session=7)
+        out.append(fw.tick())
+    assert out == [0] * 200
+    c = fw.counters
+    assert c["radio_foreign"] == 200 and c["radio_samples"] == 0
+    # beside the real joystick (8000) the rogue's 30000 never shows
+    out = []
+    for k in range(200):
+        fw.radio_sample(k, 8000)
+        fw.radio_sample(1000 + k, 30000, src64=ROGUE64, session=7)
+        out.append(fw.tick())
+    assert out == [8000] * 200
+    assert fw.counters["radio_foreign"] == 400 and fw.counters["radio_samples"] == 200
+
+
+def test_unpaired_board_takes_no_radio_input():
+    """A new board (erased pairing records) is unpaired: no radio sample moves it, each counted
+    foreign; the bench JOYSTICK still works (nothing claims the input)."""
+    fw = Firmware()
+    fw.load_table(delays_ticks=[0], gains_q15=[ONE], qualify_ticks=0, link_timeout_ticks=20)
+    assert fw.pair_get()["paired"] == 0 and fw.pair_get()["record_slot"] == 0xFF
+    out = []
+    for k in range(50):
+        fw.radio_sample(k, 20000)
+        out.append(fw.tick())
+    assert out == [0] * 50 and fw.counters["radio_foreign"] == 50
+    assert fw.request("JOYSTICK", value=1500)[1]["status"] == 0
+    assert fw.tick() == 1500
+
+
+@pytest.mark.parametrize("options", [xbee.RX_OPT_ADDRESS_BROADCAST, xbee.RX_OPT_PAN_BROADCAST,
+                                     xbee.RX_OPT_ADDRESS_BROADCAST | xbee.RX_OPT_PAN_BROADCAST])
+def test_broadcasts_move_nothing(options):
+    """Address- and PAN-broadcast frames are dropped even from the paired remote (every crane
+    of the PAN would hear them), counted in radio_broadcast."""
+    fw = _board()
+    out = []
+    for k in range(100):
+        fw.radio_sample(k, 25000, options=options)
+        out.append(fw.tick())
+    assert out == [0] * 100
+    assert fw.counters["radio_broadcast"] == 100 and fw.counters["radio_samples"] == 0
+    assert wire.SPEC["radio"]["rx_options"][0]["bit"] == 1   # 0x02, pinned to the platform fact
+
+
+def test_rx16_frames_move_nothing():
+    """RX16 frames carry no 64-bit source (the 16-bit MY is a setting anyone can copy): foreign."""
+    fw = _board()
+    out = []
+    for k in range(50):
+        fw.radio_sample(k, 25000, rx64=False)
+        out.append(fw.tick())
+    assert out == [0] * 50 and fw.counters["radio_foreign"] == 50
+
+
+def test_one_old_frame_repeated_does_not_hold_the_crane():
+    """The audit's case: one old frame repeated every 10 ticks kept the crane at full speed for
+    20,000 ticks with 0 link losses. Now the repeats are stale, do not feed the watchdog, and
+    the crane stops at the link timeout (20 ticks) after the last fresh sample."""
+    fw = _board()
+    for k in range(10):
+        fw.radio_sample(k, 32767)
+        fw.tick()
+    assert fw.output == 32767
+    out = np.zeros(20000, dtype=np.int16)
+    for n in range(20000):
+        if n % 10 == 0:
+            fw.radio_sample(9, 32767)          # the last frame, again
+        out[n] = fw.tick()
+    # the last fresh sample came before tick 0 here; the input reads 0 from the 20th tick on
+    assert (out[:19] == 32767).all() and (out[19:] == 0).all()
+    assert fw.counters["link_losses"] == 1 and fw.counters["radio_stale"] == 2000
+
+
+def test_sequence_window_and_wrap():
+    """Within a session a sample must be newer than the last (serial-number arithmetic mod
+    2^16): the wrap 0xFFFF -> 0 is newer, a sample 2^15 or more behind is stale."""
+    fw = Firmware()
+    fw.load_table(delays_ticks=[0], gains_q15=[ONE], qualify_ticks=0, link_timeout_ticks=20)
+    fw.pair(before=0xFFFE)
+    fw.radio_sample(0xFFFF, 100)
+    fw.radio_sample(0x0000, 200)
+    fw.tick()
+    assert fw.output == 200 and fw.counters["radio_stale"] == 0
+    fw.radio_sample(0x8000, 300)    # exactly 2^15 ahead of 0: not newer
+    fw.radio_sample(0x7FFF, 400)    # 2^15 - 1 ahead: newer (a gap)
+    fw.tick()
+    assert fw.output == 400 and fw.counters["radio_stale"] == 1 and fw.counters["radio_seq_gaps"] == 1
+
+
+def _record(fw: Firmware, k: int, value: int) -> bytes:
+    """The radio bytes of sample k of the remote's session 1 (as a sniffer records them)."""
+    return xbee.encode_frame(xbee.Rx64(src64=REMOTE64, rssi=0x28, options=0,
+                                       data=wire.encode_joystick(k, value, session=1)).to_bytes(),
+                             api_mode=2)
+
+
+def test_replayed_recording_moves_nothing_also_after_reboots():
+    """A recording of a real session (frames captured off the air), sent again later: while the
+    session runs, after the remote restarted (a new session), and after the board rebooted, it
+    moves nothing in any tick - each replayed sample counted stale."""
+    fw = _board()
+    rec = [_record(fw, k, 20000) for k in range(200)]
+    out = []
+    for frame in rec:                          # the live session, recorded
+        fw.radio_bytes(frame)
+        out.append(fw.tick())
+    assert out == [20000] * 200
+    for _ in range(40):                        # the operator lets go; the crane stops
+        fw.radio_bytes(xbee.encode_frame(xbee.Rx64(src64=REMOTE64, rssi=0x28, options=0,
+                                                   data=wire.encode_joystick(200, 0, session=1)).to_bytes()))
+        fw.tick()
+    fw.tick_many(40)
+    assert fw.output == 0
+
+    def replay(board: Firmware) -> list[int]:
+        y = []
+        for frame in rec:
+            board.radio_bytes(frame)
+            board.poll()
+            y.append(board.tick())
+        return y
+
+    stale0 = fw.counters["radio_stale"]
+    assert replay(fw) == [0] * 200                            # later, same boot
+    assert fw.counters["radio_stale"] - stale0 == 200
+    fw.radio_sample(0, 0, session=2)                          # the remote restarts: session 2
+    fw.radio_sample(1, 5000, session=2)
+    fw.tick()
+    assert fw.output == 5000
+    fw.radio_sample(2, 0, session=2)
+    fw.tick_many(40)
+    assert replay(fw) == [0] * 200                            # session 1 is older now
+    # the board reboots on its flash: the replay of session 1 (older) and of session 2 (the
+    # session in force at the reboot) both move nothing
+    fw2 = Firmware(fw.flash, pair_flash=fw.pair_flash)
+    assert fw2.pair_get()["session"] == 2 and fw2.pair_get()["paired"] == 1
+    assert replay(fw2) == [0] * 200
+    y = []
+    for k in range(3, 203):
+        fw2.radio_sample(k, 20000, session=2)
+        y.append(fw2.tick())
+    assert y == [0] * 200 and fw2.counters["radio_stale"] == 400
+    # the remote's next start (session 3) drives again: the first sample is written, then it drives
+    fw2.radio_sample(0, 0, session=3)
+    fw2.radio_sample(1, 7000, session=3)
+    assert fw2.tick() == 7000 and fw2.counters["radio_session_wait"] == 1
+
+
+def test_a_new_session_drives_only_once_written():
+    """Where the port's flash stops the tick, the record write of a new session waits for rest;
+    until it is written the session's samples move nothing (a reboot before the write cannot
+    re-open the session for a replay). Modelled here by not running the main loop."""
+    fw = _board()
+    wait0 = fw.counters["radio_session_wait"]
+    out = []
+    for k in range(30):
+        fw.radio_sample(k, 9000, session=5, poll=False)
+        out.append(fw.tick())
+    assert out == [0] * 30 and fw.counters["radio_session_wait"] - wait0 == 30
+    assert fw.pair_get()["session"] == 5      # the main loop ran (this request): written now
+    fw.radio_sample(30, 9000, session=5)
+    assert fw.tick() == 9000
+
+
+def test_bench_joystick_refused_on_a_paired_board():
+    """The serial JOYSTICK bench command cannot drive a crane whose radio is the input: a paired
+    board answers PAIRED and the output stays 0; after PAIR_CLEAR the bench works again."""
+    fw = _board()
+    for _ in range(20):
+        assert fw.request("JOYSTICK", value=12000)[1]["status"] == wire.ERRORS["PAIRED"]
+        assert fw.tick() == 0
+    assert fw.request("PAIR_CLEAR")[1]["status"] == 0
+    assert fw.pair_get()["paired"] == 0
+    assert fw.request("JOYSTICK", value=12000)[1]["status"] == 0
+    assert fw.tick() == 12000
+
+
+def test_pairing_changes_only_at_rest_and_refuses_broadcast_addresses():
+    fw = _board()
+    fw.radio_sample(0, 10000)
+    fw.tick()
+    assert fw.output == 10000
+    for req, fields in (("PAIR_SET", {"addr64": ROGUE64}), ("PAIR_CLEAR", {}), ("PAIR_TEACH", {"timeout_s": 5})):
+        assert fw.request(req, **fields)[1]["status"] == wire.ERRORS["NOT_AT_REST"]
+    assert fw.pair_get()["addr64"] == REMOTE64
+    for bad in (0, 0xFFFF, 0xFFFFFFFFFFFFFFFF):
+        assert fw.request("PAIR_SET", addr64=bad)[1]["status"] == wire.ERRORS["BAD_REQUEST"]
+    assert fw.request("PAIR_TEACH", timeout_s=wire.SPEC["radio"]["teach_max_s"] + 1)[1]["status"] == \
+        wire.ERRORS["BAD_REQUEST"]
+
+
+def test_teach_in_pairs_the_next_unicast_remote():
+    """PAIR_TEACH at rest: the next valid unicast sample from a 64-bit source pairs the board
+    with it (and its session); broadcasts and RX16 frames do not teach; nothing moves during the
+    teach-in; it ends after its timeout if nothing came, the old pairing in force."""
+    fw = Firmware()
+    fw.load_table(delays_ticks=[0], gains_q15=[ONE], qualify_ticks=0, link_timeout_ticks=20)
+    assert fw.request("PAIR_TEACH", timeout_s=1)[1]["status"] == 0
+    assert fw.pair_get()["teach"] == 1
+    fw.radio_sample(5, 9000, src64=ROGUE64, options=xbee.RX_OPT_ADDRESS_BROADCAST)
+    fw.radio_sample(5, 9000, rx64=False)
+    assert fw.tick() == 0 and fw.pair_get()["paired"] == 0
+    fw.radio_sample(5, 9000, session=4)          # the remote, unicast
+    assert fw.tick() == 0
+    p = fw.pair_get()
+    assert (p["paired"], p["addr64"], p["session"], p["session_known"], p["teach"]) == (1, REMOTE64, 4, 1, 0)
+    fw.radio_sample(6, 9000, session=4)
+    assert fw.tick() == 9000
+    fw.radio_sample(7, 9000, src64=ROGUE64, session=9)
+    fw.radio_sample(8, 0, session=4)
+    fw.tick_many(30)
+    # a teach-in that times out (1 s of ticks) leaves the pairing as it was
+    assert fw.request("PAIR_TEACH", timeout_s=1)[1]["status"] == 0
+    fw.tick_many(1_000_000 // fw.tick_us)
+    fw.poll()
+    p = fw.pair_get()
+    assert p["teach"] == 0 and p["addr64"] == REMOTE64
+    # survives a reboot
+    assert Firmware(fw.flash, pair_flash=fw.pair_flash).pair_get()["addr64"] == REMOTE64
+
+
+def test_pairing_survives_a_power_cut_at_any_byte_of_its_record_write():
+    """PAIR_SET of a new remote with the power cut after every possible number of programmed
+    bytes: after the reboot the board is paired with the old remote or the new one, never with
+    anything else and never unpaired."""
+    base = _board()
+    flash, pflash = bytearray(base.flash), bytearray(base.pair_flash)
+    size = wire.SPEC["radio"]["pairing_record"]["size"]
+    outcomes = set()
+    for cut in range(size + 1):
+        fw = Firmware(bytearray(flash), pair_flash=bytearray(pflash))
+        fw.cut_power_after(cut)
+        fw.request("PAIR_SET", addr64=ROGUE64)
+        after = Firmware(fw.flash, pair_flash=fw.pair_flash).pair_get()
+        assert after["paired"] == 1 and after["addr64"] in (REMOTE64, ROGUE64), (cut, after)
+        outcomes.add(after["addr64"])
+        if cut < size:
+            assert after["addr64"] == REMOTE64, cut      # the new record is incomplete
+    assert outcomes == {REMOTE64, ROGUE64}
+    assert len(pflash) == 2 * PAIR_SLOT_BYTES
+
+
+def test_commit_is_not_locked_out_after_sequence_0xffffffff():
+    """The audit's lockout: after a COMMIT of sequence 0xFFFFFFFF every later COMMIT failed, even
+    across reboots. Under serial-number arithmetic the next sequence is 0 (then 1, ...), at run
+    time and after a reboot; an older one is still refused."""
+    fw = Firmware()
+    fw.load_table(delays_ticks=[0], gains_q15=[ONE], sequence=0xFFFFFFFF)
+    assert fw.active_sequence == 0xFFFFFFFF
+    fw.load_table(delays_ticks=[0, 4], gains_q15=[16384, 16384], sequence=0)
+    assert fw.active_sequence == 0
+    fw2 = Firmware(fw.flash)                        # reboot: slot with 0 is newer than 0xFFFFFFFF
+    assert fw2.active_sequence == 0 and fw2.active_taps()["delays_ticks"] == [0, 4]
+    fw2.load_table(delays_ticks=[0], gains_q15=[ONE], sequence=1)
+    assert fw2.active_sequence == 1
+    with pytest.raises(RuntimeError, match="BAD_SEQUENCE"):
+        fw2.load_table(tb.encode_table([0], [ONE], sequence=0xFFFFFFFF))
+    with pytest.raises(RuntimeError, match="BAD_SEQUENCE"):   # 2^31 ahead: not newer either way
+        fw2.load_table(tb.encode_table([0], [ONE], sequence=1 + 0x80000000))
