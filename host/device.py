@@ -260,6 +260,40 @@ class Device:
             return
         self._exchange.send_unawaited("JOYSTICK", value=int(value))
 
+    def pair_get(self) -> dict[str, Any]:
+        """PAIR_GET: the pairing in force - ``paired`` (0/1), ``addr64`` (the remote's 64-bit
+        address, SH:SL), ``session_known``, ``session`` (the last remote session allowed to
+        drive), ``teach`` (1 while a teach-in waits), ``record_slot`` (2, 3; 0xFF none on flash),
+        ``record_sequence``.
+
+        Example: ``dev.pair_get()["addr64"] == 0x0013A20040000001``.
+        """
+        return self.request("PAIR_GET")
+
+    def pair_set(self, addr64: int) -> None:
+        """PAIR_SET: pair the board with the remote ``addr64`` (its next session drives). Only at
+        rest: DeviceRejected NOT_AT_REST otherwise; 0, 0xFFFF and all ones are BAD_REQUEST.
+
+        Example: ``dev.pair_set(0x0013A20040000001)``.
+        """
+        self.request("PAIR_SET", addr64=int(addr64))
+
+    def pair_clear(self) -> None:
+        """PAIR_CLEAR: unpair (no radio input drives; the bench JOYSTICK works again). At rest only.
+
+        Example: ``dev.pair_clear()``.
+        """
+        self.request("PAIR_CLEAR")
+
+    def pair_teach(self, timeout_s: int) -> None:
+        """PAIR_TEACH: for ``timeout_s`` seconds (1 .. wire.json radio.teach_max_s; 0 cancels) the
+        next valid unicast joystick sample from any 64-bit source pairs the board with it. At rest
+        only. Poll :meth:`pair_get` for the result.
+
+        Example: ``dev.pair_teach(30)``.
+        """
+        self.request("PAIR_TEACH", timeout_s=int(timeout_s))
+
     def reset_counters(self) -> None:
         """Zero the STATUS counters (not the tick)."""
         self.request("RESET_COUNTERS")

@@ -120,7 +120,7 @@ def flash_device(dev: TableDevice, d: "Design", *, confirm_timeout_s: float = 5.
     Raises
     ------
     VerifyFailed, NotConfirmed, FlashError
-        As their names say (FlashError: the device's sequence is at its maximum).
+        As their names say.
     host.device.DeviceError
         The device did not answer, or rejected a request.
 
@@ -134,9 +134,9 @@ def flash_device(dev: TableDevice, d: "Design", *, confirm_timeout_s: float = 5.
     1
     """
     status = dev.status()
-    sequence = int(status["active_sequence"]) + 1
-    if sequence > 0xFFFFFFFF:
-        raise FlashError("the device's active sequence is at its maximum")
+    # one more, mod 2^32: the device compares sequences by serial-number arithmetic, so the
+    # table after 0xFFFFFFFF is 0 (wire.json table.header sequence), never a lockout
+    sequence = (int(status["active_sequence"]) + 1) & 0xFFFFFFFF
     table = d.encode(sequence)
     dev.write_table(table, progress=progress_printer(err))
     back = dev.read_table(TABLE_STAGING, length=len(table))

@@ -4,26 +4,33 @@ The samples come from a profile (:mod:`host.joystick_profiles`: the paper's
 trapezoid, spurious taps, a CSV replay) or from a real Linux joystick
 (``/dev/input/jsN``). Each sample is one TX64 (or TX16) API frame whose RF data
 is the firmware's joystick payload, version 2 (``host.wire.encode_joystick``: magic,
-version, seq, flags, axes, value, check) with the ENABLE flag set (the firmware drops version 1
-payloads and never moves without ENABLE; ``flags`` sends STOP or no ENABLE). The module is the emulated one (a pty of ``host.link_emulator``)
-or a real XBee on a serial port.
+version, session, seq, flags, axes, value, check) with the ENABLE flag set (the firmware drops
+version 1 payloads and never moves without ENABLE; ``flags`` sends STOP or no ENABLE). The module
+is the emulated one (a pty of ``host.link_emulator``) or a real XBee on a serial port.
+
+The samples go unicast to the paired crane's XBee: ``--dest64`` (its SH:SL), else the
+``dest64`` of the pairing file. Broadcast (every crane of the PAN hears it, and a paired board
+drops it) only with ``--broadcast``, with a warning. The pairing file (``--pairing``, default
+:func:`default_pairing_path`) also keeps the remote's session number: every start takes the next
+one and writes it back before the first sample, so the board can refuse a recording of an
+earlier session (docs/firmware.md "Pairing and replay").
 
 Command line::
 
-    python -m host.joystick --port /dev/pts/5 --rate-hz 200 --profile trapezoid
-    python -m host.joystick --port /dev/ttyUSB0 --device /dev/input/js0 --axis 0 --duration 60
+    python -m host.joystick --port /dev/pts/5 --dest64 0013A20040A1B202 --profile trapezoid
+    python -m host.joystick --port /dev/ttyUSB0 --pairing crane1.json --device /dev/input/js0 --duration 60
 
 Library::
 
     >>> from host.joystick import joystick_tx_frame
     >>> from host.xbee import FrameParser, parse_frame
     >>> from host.wire import decode_joystick
-    >>> raw = joystick_tx_frame(seq=7, value_q15=-1200, api_mode=2)
+    >>> raw = joystick_tx_frame(seq=7, value_q15=-1200, dest64=0x0013A20040A1B202, api_mode=2)
     >>> decode_joystick(parse_frame(FrameParser(api_mode=2).feed(raw)[0]).data)
     (7, -1200)
 
-Exit codes: 0 done, 2 bad arguments or input (CSV, device), 3 port cannot be
-opened or the module does not answer in API mode.
+Exit codes: 0 done, 2 bad arguments or input (CSV, device, no destination, a pairing file that
+cannot be read or written), 3 port cannot be opened or the module does not answer in API mode.
 """
 
 from __future__ import annotations
@@ -53,17 +60,19 @@ JS_EVENT_AXIS = 0x02
 JS_EVENT_INIT = 0x80
 
 
-def joystick_tx_frame(seq: int, value_q15: int, *, dest64: int | None = xbee.BROADCAST64,
+def joystick_tx_frame(seq: int, value_q15: int, *, dest64: int | None = None,
                       dest16: int | None = None, frame_id: int = 0, options: int = 0,
-                      api_mode: int = 2, flags: int | None = None) -> bytes:
+                      api_mode: int = 2, flags: int | None = None, session: int = 1) -> bytes:
     """The serial API frame (bytes) that sends one joystick sample through an XBee.
 
-    TX64 to ``dest64`` (default broadcast 0xFFFF), or TX16 to ``dest16`` if given.
+    TX64 to ``dest64`` (the paired crane's XBee; ``xbee.BROADCAST64`` broadcasts, which a
+    paired board drops), or TX16 to ``dest16`` if given; one of them is required.
     ``frame_id`` 0 asks for no TX status; ``flags`` the payload flags (``host.wire.JOY_FLAGS``,
-    default ENABLE). Example: ``joystick_tx_frame(0, 0)[3] == 0x00`` (the TX64 frame type after
-    delimiter and length).
+    default ENABLE); ``session`` the remote's session number. Example:
+    ``joystick_tx_frame(0, 0, dest64=0x0013A20040A1B202)[3] == 0x00`` (the TX64 frame type
+    after delimiter and length).
     """
-    payload = encode_joystick(seq, value_q15, flags)
+    payload = encode_joystick(seq, value_q15, flags, session=session)
     if dest16 is not None:
         f: Any = xbee.Tx16(frame_id, dest16, options, payload)
     else:
@@ -71,6 +80,59 @@ def joystick_tx_frame(seq: int, value_q15: int, *, dest64: int | None = xbee.BRO
             raise ValueError("dest64 and dest16 are both None: give a destination")
         f = xbee.Tx64(frame_id, dest64, options, payload)
     return xbee.encode_frame(f.to_bytes(), api_mode)
+
+
+def default_pairing_path() -> str:
+    """The pairing file when ``--pairing`` is not given: ``$XDG_STATE_HOME/crane-shaper/joystick.json``
+    (``~/.local/state/...`` without XDG_STATE_HOME). Example: ``default_pairing_path().endswith("joystick.json")``."""
+    base = os.environ.get("XDG_STATE_HOME") or os.path.join(os.path.expanduser("~"), ".local", "state")
+    return os.path.join(base, "crane-shaper", "joystick.json")
+
+
+def read_pairing(path: str) -> dict[str, Any]:
+    """The pairing file's content: ``dest64`` (int or None) and ``session`` (the last session
+    this remote used, 0 if none). A missing file is an empty pairing; a broken one raises
+    ValueError naming it. Example: ``read_pairing("/nonexistent")["session"] == 0``."""
+    try:
+        with open(path, encoding="utf-8") as fh:
+            data = json.load(fh)
+    except FileNotFoundError:
+        return {"dest64": None, "session": 0}
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"pairing file {path}: {exc}") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"pairing file {path}: not a JSON object")
+    dest = data.get("dest64")
+    sess = data.get("session", 0)
+    try:
+        dest_v = None if dest is None else int(str(dest), 16)
+    except ValueError:
+        raise ValueError(f"pairing file {path}: dest64 {dest!r} is not hex") from None
+    if not isinstance(sess, int) or isinstance(sess, bool) or not 0 <= sess <= 0xFFFF:
+        raise ValueError(f"pairing file {path}: session {sess!r} is not 0..65535")
+    return {"dest64": dest_v, "session": sess}
+
+
+def next_session(path: str, dest64: int | None) -> int:
+    """Take the remote's next session number (the file's + 1, mod 2^16) and write it, with
+    ``dest64``, to the pairing file before any sample uses it (atomic replace, fsync), so a
+    restart never repeats a session. Raises ValueError if the file cannot be read or written.
+
+    Example: ``next_session(tmp / "p.json", 0x0013A20040A1B202)`` -> 1 for a new file, then 2."""
+    old = read_pairing(path)
+    session = (old["session"] + 1) & 0xFFFF
+    dest = dest64 if dest64 is not None else old["dest64"]
+    tmp = f"{path}.tmp"
+    try:
+        os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+        with open(tmp, "w", encoding="utf-8") as fh:
+            json.dump({"dest64": None if dest is None else f"{dest:016X}", "session": session}, fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except OSError as exc:
+        raise ValueError(f"pairing file {path}: cannot write ({exc.strerror})") from None
+    return session
 
 
 def js_axis_to_q15(raw: int, invert: bool = False) -> int:
@@ -167,14 +229,18 @@ class JoystickSender:
     """Sends joystick samples as API frames on a serial port (pty or real XBee).
 
     ``port`` is a device path; ``baud`` matters only for a real serial port.
-    ``want_status`` asks the module for a TX status per sample (frame ids 1..255).
+    ``want_status`` asks the module for a TX status per sample (frame ids 1..255). ``dest64``
+    (or ``dest16``) is the crane's XBee, required; ``session`` the remote's session number for
+    this run (:func:`next_session`).
     """
 
     def __init__(self, port: str, *, api_mode: int = 2, baud: int = 115200,
-                 dest64: int | None = xbee.BROADCAST64, dest16: int | None = None,
-                 want_status: bool = True) -> None:
+                 dest64: int | None = None, dest16: int | None = None,
+                 want_status: bool = True, session: int = 1) -> None:
         import serial  # pyserial
 
+        if dest64 is None and dest16 is None:
+            raise ValueError("no destination: give dest64 (the crane's XBee) or dest16")
         if api_mode not in (1, 2):
             raise ValueError(f"api_mode must be 1 or 2, got {api_mode!r}")
         try:
@@ -183,6 +249,7 @@ class JoystickSender:
             raise OSError(f"port {port!r}: {exc}") from None
         self.api_mode = api_mode
         self.dest64, self.dest16 = dest64, dest16
+        self.session = int(session) & 0xFFFF
         self.want_status = want_status
         self.parser = xbee.FrameParser(api_mode=api_mode)
         self.counters = SenderCounters()
@@ -228,7 +295,8 @@ class JoystickSender:
             self._frame_id = self._frame_id % 255 + 1
             fid = self._frame_id
         self.ser.write(joystick_tx_frame(self.seq, int(value_q15), dest64=self.dest64,
-                                         dest16=self.dest16, frame_id=fid, api_mode=self.api_mode))
+                                         dest16=self.dest16, frame_id=fid, api_mode=self.api_mode,
+                                         session=self.session))
         self.seq = (self.seq + 1) & 0xFFFF
         self.counters.sent += 1
 
@@ -303,8 +371,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--api-mode", type=int, choices=(1, 2), default=None,
                     help="API mode of the module (default: ask it with ATAP)")
     ap.add_argument("--baud", type=int, default=115200, help="serial rate of a real port")
-    ap.add_argument("--dest64", type=_hex, default=xbee.BROADCAST64, help="64-bit destination, hex (default FFFF broadcast)")
+    ap.add_argument("--dest64", type=_hex, default=None,
+                    help="the paired crane's XBee, 64-bit hex (SH:SL); default: the pairing file's")
     ap.add_argument("--dest16", type=_hex, default=None, help="send TX16 to this 16-bit address (hex) instead")
+    ap.add_argument("--broadcast", action="store_true",
+                    help="send to broadcast FFFF (every crane of the PAN hears it; a paired board drops it)")
+    ap.add_argument("--pairing", default=None,
+                    help="pairing file: the crane's dest64 and this remote's session number "
+                         "(default $XDG_STATE_HOME/crane-shaper/joystick.json)")
     ap.add_argument("--no-status", action="store_true", help="frame id 0: no TX status frames")
     add_flag(ap, "json", help="at the end print one JSON object on stdout (module, port, "
                              "counters); the text lines go to stderr")
@@ -320,6 +394,24 @@ def main(argv: list[str] | None = None) -> int:
         print(f"joystick: --duration must be in (0, {MAX_DURATION_S:g}] s, got {args.duration}",
               file=sys.stderr)
         return 2
+    pairing_path = args.pairing or default_pairing_path()
+    try:
+        paired = read_pairing(pairing_path)
+    except ValueError as exc:
+        print(f"joystick: {exc}", file=sys.stderr)
+        return 2
+    dest64 = args.dest64 if args.dest64 is not None else paired["dest64"]
+    if args.broadcast:
+        if args.dest64 is not None or args.dest16 is not None:
+            print("joystick: --broadcast with --dest64/--dest16: choose one", file=sys.stderr)
+            return 2
+        dest64 = xbee.BROADCAST64
+        print("joystick: warning: --broadcast: every crane on the PAN receives these samples, and a "
+              "paired crane drops them (it takes unicast from its paired remote only)", file=sys.stderr)
+    if dest64 is None and args.dest16 is None:
+        print(f"joystick: no destination: give --dest64 (the crane's XBee SH:SL), a --pairing file "
+              f"with dest64 (none in {pairing_path}), or --broadcast", file=sys.stderr)
+        return 2
     reader = None
     values: Iterable[int]
     try:
@@ -332,7 +424,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         sender = JoystickSender(args.port, api_mode=args.api_mode or 2, baud=args.baud,
-                                dest64=args.dest64, dest16=args.dest16, want_status=not args.no_status)
+                                dest64=dest64, dest16=args.dest16, want_status=not args.no_status)
     except (OSError, ValueError) as exc:
         print(f"joystick: {exc}", file=sys.stderr)
         return 3
@@ -343,12 +435,19 @@ def main(argv: list[str] | None = None) -> int:
         except (OSError, ValueError) as exc:
             print(f"joystick: {args.port}: {exc}", file=sys.stderr)
             return 3
+        try:
+            sender.session = next_session(pairing_path, None if args.broadcast else dest64)
+        except ValueError as exc:
+            print(f"joystick: {exc}", file=sys.stderr)
+            return 2
         if args.api_mode is None and ap_value and ap_value[-1] in (1, 2):
             sender.api_mode = ap_value[-1]
             sender.parser.set_api_mode(ap_value[-1])
         text = sys.stderr if args.json else sys.stdout
-        print(f"joystick: module {addr:016X} AP {sender.api_mode} on {args.port}", file=text, flush=True)
-        need_baud = args.rate_hz * len(joystick_tx_frame(0, 0, dest64=args.dest64, dest16=args.dest16,
+        dest_text = f"{args.dest16:04X}" if args.dest16 is not None else f"{dest64:016X}"
+        print(f"joystick: module {addr:016X} AP {sender.api_mode} on {args.port}, to {dest_text}, "
+              f"session {sender.session}", file=text, flush=True)
+        need_baud = args.rate_hz * len(joystick_tx_frame(0, 0, dest64=dest64, dest16=args.dest16,
                                                          api_mode=sender.api_mode)) * 10
         if need_baud > 0.9 * args.baud:
             print(f"joystick: warning: {args.rate_hz:g} frames/s need about {need_baud:.0f} baud, "
@@ -376,7 +475,8 @@ def main(argv: list[str] | None = None) -> int:
         print("joystick: sent {sent} late {late_ticks} tx_status {tx_status}".format(**c), file=text,
               flush=True)
         if args.json:
-            print(json.dumps({"port": args.port, "addr64": f"{addr:016X}", "api_mode": int(sender.api_mode),
+            print(json.dumps({"port": args.port, "addr64": f"{addr:016X}", "dest": dest_text,
+                              "session": sender.session, "api_mode": int(sender.api_mode),
                               "rate_hz": args.rate_hz, "counters": c}), flush=True)
     finally:
         sender.close()

@@ -221,5 +221,8 @@ def test_link_emulator_codes(capsys):
 def test_joystick_codes(tmp_path, capsys):
     from host import joystick
     assert _call(joystick.main, ["--port", str(tmp_path / "tty"), "--rate-hz", "0"]) == 2
-    assert _call(joystick.main, ["--port", str(tmp_path / "no-such-tty"), "--duration", "0.1"]) == 3
+    assert _call(joystick.main, ["--port", str(tmp_path / "no-such-tty"), "--duration", "0.1",
+                                 "--dest64", "0013A20040A1B202"]) == 3
+    assert _call(joystick.main, ["--port", str(tmp_path / "no-such-tty"),
+                                 "--pairing", str(tmp_path / "none.json")]) == 2   # no destination
     capsys.readouterr()

@@ -3,6 +3,7 @@ Linux joystick device (a FIFO of js_event records stands in for /dev/input/js0).
 
 from __future__ import annotations
 
+import json
 import os
 import select
 import subprocess
@@ -22,21 +23,27 @@ from host.joystick import (JS_EVENT, JS_EVENT_AXIS, JS_EVENT_BUTTON, JS_EVENT_IN
                            joystick_tx_frame, js_axis_to_q15, load_profile, parse_js_events)
 from host.link_emulator import LinkEmulator
 from host.wire import decode_joystick
+from host import wire
 from host.xbee import FrameParser, parse_frame
 
 A_ADDR = 0x0013A20040A1B201
+B_ADDR = 0x0013A20040A1B202
 
 
 def test_tx_frame_carries_the_wire_payload() -> None:
     for mode in (1, 2):
-        [fd] = FrameParser(api_mode=mode).feed(joystick_tx_frame(65535, 32767, frame_id=3, api_mode=mode))
+        [fd] = FrameParser(api_mode=mode).feed(joystick_tx_frame(65535, 32767, dest64=B_ADDR, frame_id=3,
+                                                                 api_mode=mode, session=9))
         f = parse_frame(fd)
-        assert isinstance(f, xbee.Tx64) and f.dst64 == xbee.BROADCAST64 and f.frame_id == 3
+        assert isinstance(f, xbee.Tx64) and f.dst64 == B_ADDR and f.frame_id == 3
         assert decode_joystick(f.data) == (65535, 32767)
+        assert wire.decode_joystick_sample(f.data).session == 9
+    with pytest.raises(ValueError, match="destination"):
+        joystick_tx_frame(0, 0)                      # no default destination (never broadcast)
     f = parse_frame(FrameParser(2).feed(joystick_tx_frame(1, -5, dest16=0x1234))[0])
     assert isinstance(f, xbee.Tx16) and f.dst16 == 0x1234 and decode_joystick(f.data) == (1, -5)
     with pytest.raises(ValueError):
-        joystick_tx_frame(0, -32768)
+        joystick_tx_frame(0, -32768, dest64=B_ADDR)
 
 
 def test_js_mapping_and_event_parsing() -> None:
@@ -82,18 +89,51 @@ def _run_cli(emu: LinkEmulator, *args: str) -> tuple[subprocess.CompletedProcess
     return r, got
 
 
-def test_cli_sends_the_trapezoid_through_the_emulated_link() -> None:
+def test_cli_sends_the_trapezoid_through_the_emulated_link(tmp_path: Path) -> None:
+    """Unicast to the crane's module (--dest64), session 1 from a new pairing file, then 2."""
+    pairing = tmp_path / "pairing.json"
     with LinkEmulator(channel=Channel(seed=1)) as emu:
-        r, got = _run_cli(emu, "--profile", "trapezoid", "--rate-hz", "200", "--duration", "1.0")
+        r, got = _run_cli(emu, "--profile", "trapezoid", "--rate-hz", "200", "--duration", "1.0",
+                          "--dest64", f"{B_ADDR:016X}", "--pairing", str(pairing))
         counters = emu.counters()
     assert r.returncode == 0, r.stderr
     assert f"module {A_ADDR:016X}" in r.stdout and "sent 200" in r.stdout
+    assert f"to {B_ADDR:016X}, session 1" in r.stdout and "warning" not in r.stderr
     rx = [f for f in got if isinstance(f, xbee.Rx64)]
-    assert all(f.src64 == A_ADDR and f.options == xbee.RX_OPT_ADDRESS_BROADCAST for f in rx)
-    decoded = [decode_joystick(f.data) for f in rx]
-    assert [s for s, _ in decoded] == list(range(200))
-    assert [v for _, v in decoded] == load_profile("trapezoid", 200.0)[:200].tolist()
+    assert all(f.src64 == A_ADDR and f.options == 0 for f in rx)       # unicast
+    samples = [wire.decode_joystick_sample(f.data) for f in rx]
+    assert [s.seq for s in samples] == list(range(200)) and {s.session for s in samples} == {1}
+    assert [s.value_q15 for s in samples] == load_profile("trapezoid", 200.0)[:200].tolist()
     assert counters["a"]["tx_status"] == {0: 200}
+    assert json.loads(pairing.read_text()) == {"dest64": f"{B_ADDR:016X}", "session": 1}
+    # the next start reads the destination from the pairing file and takes the next session
+    with LinkEmulator(channel=Channel(seed=1)) as emu:
+        r, got = _run_cli(emu, "--profile", "trapezoid", "--rate-hz", "200", "--duration", "0.1",
+                          "--pairing", str(pairing))
+    assert r.returncode == 0, r.stderr
+    assert {wire.decode_joystick_sample(f.data).session for f in got if isinstance(f, xbee.Rx64)} == {2}
+    assert json.loads(pairing.read_text())["session"] == 2
+
+
+def test_cli_broadcast_only_when_asked_with_a_warning(tmp_path: Path) -> None:
+    pairing = tmp_path / "pairing.json"
+    with LinkEmulator(channel=Channel(seed=1)) as emu:
+        r, got = _run_cli(emu, "--profile", "trapezoid", "--rate-hz", "200", "--duration", "0.1",
+                          "--broadcast", "--pairing", str(pairing))
+    assert r.returncode == 0, r.stderr
+    assert "warning: --broadcast" in r.stderr
+    rx = [f for f in got if isinstance(f, xbee.Rx64)]
+    assert rx and all(f.options == xbee.RX_OPT_ADDRESS_BROADCAST for f in rx)
+    with LinkEmulator(channel=Channel(seed=1)) as emu:   # no destination at all: exit 2, one line
+        r, got = _run_cli(emu, "--profile", "trapezoid", "--duration", "0.1",
+                          "--pairing", str(tmp_path / "none.json"))
+    assert r.returncode == 2 and "no destination" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert got == []
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    r = subprocess.run([sys.executable, "-m", "host.joystick", "--port", "/dev/null", "--pairing", str(bad)],
+                       capture_output=True, text=True, timeout=30)
+    assert r.returncode == 2 and "bad.json" in r.stderr and "Traceback" not in r.stderr
 
 
 def test_cli_csv_profile_tx16_and_api_mode_1(tmp_path: Path) -> None:
@@ -105,7 +145,7 @@ def test_cli_csv_profile_tx16_and_api_mode_1(tmp_path: Path) -> None:
         try:
             r = subprocess.run([sys.executable, "-m", "host.joystick", "--port", emu.endpoints["a"],
                                 "--profile", f"csv:{csv}", "--rate-hz", "100", "--dest16", "0B0B", "--repeat", "2",
-                                "--baud", "9600"],
+                                "--baud", "9600", "--pairing", str(tmp_path / "p.json")],
                                capture_output=True, text=True, timeout=30)
             time.sleep(0.1)
             data = os.read(fb, 65536)
@@ -113,10 +153,9 @@ def test_cli_csv_profile_tx16_and_api_mode_1(tmp_path: Path) -> None:
             os.close(fb)
     assert r.returncode == 0, r.stderr
     assert "AP 1" in r.stdout  # the sender asked the module for its API mode
-    # TX16 frame: 0x7E + length 2 + (type, id, dst16 2, options, 6-byte payload) + checksum = 15 bytes;
-    # 100 frames/s x 18 bytes (a 9-byte version 2 payload) x 10 bits = 18000 baud: more than a
-    # 9600-baud port carries
-    assert "need about 18000 baud" in r.stderr
+    # TX16 frame: 0x7E + length 2 + (type, id, dst16 2, options, 11-byte payload) + checksum = 20
+    # bytes; 100 frames/s x 20 bytes x 10 bits = 20000 baud: more than a 9600-baud port carries
+    assert "need about 20000 baud" in r.stderr
     rx = [parse_frame(f) for f in FrameParser(api_mode=1).feed(data)]
     assert [decode_joystick(f.data)[1] for f in rx] == [0, 1000, -2000, 32767] * 2
     assert all(f.options == 0 for f in rx)  # unicast
@@ -140,7 +179,7 @@ def test_cli_device_mode_reads_a_js_axis(tmp_path: Path) -> None:
     th.start()
     with LinkEmulator(channel=Channel(seed=3)) as emu:
         r, got = _run_cli(emu, "--device", str(fifo), "--axis", "1", "--invert", "--rate-hz", "100",
-                          "--duration", "0.5")
+                          "--duration", "0.5", "--dest64", f"{B_ADDR:016X}", "--pairing", str(tmp_path / "p.json"))
     th.join()
     assert r.returncode == 0, r.stderr
     vals = [decode_joystick(f.data)[1] for f in got if isinstance(f, xbee.Rx64)]
@@ -166,8 +205,8 @@ def test_js_reader_follows_only_its_axis() -> None:
 
 def test_cli_errors() -> None:
     def run(*args: str) -> subprocess.CompletedProcess:
-        return subprocess.run([sys.executable, "-m", "host.joystick", *args], capture_output=True, text=True,
-                              timeout=30)
+        return subprocess.run([sys.executable, "-m", "host.joystick", "--dest64", f"{B_ADDR:016X}", *args],
+                              capture_output=True, text=True, timeout=30)
 
     r = run("--port", "/dev/nonexistent-xbee")
     assert r.returncode == 3 and "nonexistent-xbee" in r.stderr

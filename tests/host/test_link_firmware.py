@@ -15,6 +15,9 @@ from host.emulated import start_native
 from host.link_emulator import LinkEmulator
 
 VALUE_Q15 = 12000
+#: The emulated modules' addresses (host.link.module DEFAULT_SH, DEFAULT_SL): the joystick's and the crane's.
+A_ADDR = 0x0013A20040A1B201
+B_ADDR = 0x0013A20040A1B202
 
 
 def test_joystick_samples_reach_the_native_firmware(tmp_path: Path) -> None:
@@ -25,10 +28,12 @@ def test_joystick_samples_reach_the_native_firmware(tmp_path: Path) -> None:
         with LinkEmulator(a="pty", b=f"open:{board.radio_port}", channel=Channel(seed=1)) as emu:
             dev = Device(board.port)
             try:
+                dev.pair_set(A_ADDR)          # the board takes the joystick's module only
                 dev.reset_counters()
                 before = dev.status()
                 joy = subprocess.Popen([sys.executable, "-m", "host.joystick", "--port", emu.endpoints["a"],
-                                        "--profile", f"csv:{csv}", "--rate-hz", "200"],
+                                        "--profile", f"csv:{csv}", "--rate-hz", "200",
+                                        "--dest64", f"{B_ADDR:016X}", "--pairing", str(tmp_path / "p.json")],
                                        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
                 seen = []
                 deadline = time.monotonic() + 10
@@ -48,3 +53,6 @@ def test_joystick_samples_reach_the_native_firmware(tmp_path: Path) -> None:
     # every frame parsed, no sequence gaps: the bytes the emulator produced are what the firmware expects
     assert after["radio_dropped"] == before["radio_dropped"] == 0
     assert after["radio_seq_gaps"] == 0
+    # the first samples of the remote's session (those before the main loop's next pass) wait for
+    # its pairing record write; none is foreign or stale
+    assert after["radio_session_wait"] >= 1 and after["radio_foreign"] == 0 and after["radio_stale"] == 0
