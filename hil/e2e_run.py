@@ -135,12 +135,15 @@ def poll_board_ticks(dev: Device, samples: list[dict[str, Any]], ticks: int, tim
 
 
 def record_move(dev: Device, profile: np.ndarray, *, radio_port: str | None, api_mode: int,
-                tail_s: float, out: TextIO) -> Recording:
+                tail_s: float, out: TextIO, dest64: int | None = None) -> Recording:
     """Stream telemetry from ``dev`` while ``profile`` is sent at 200 Hz, then ``tail_s`` more
     of the board's own time (its ticks, :func:`poll_board_ticks`).
 
     With ``radio_port`` the samples go out as XBee API frames through that module
-    (``host.joystick.JoystickSender``); without, as bench JOYSTICK requests on ``dev``.
+    (``host.joystick.JoystickSender``), unicast to ``dest64`` (the board's module), and the
+    board is first paired with that module's own address (SH:SL, PAIR_SET): only the paired
+    remote drives. Without, as bench JOYSTICK requests on ``dev`` (an unpaired board only: a
+    paired one refuses them, ValueError).
     """
     from host.joystick import JoystickSender
 
@@ -151,7 +154,12 @@ def record_move(dev: Device, profile: np.ndarray, *, radio_port: str | None, api
     dev.poll(0.3)                                  # a run of idle ticks before the move
     sender_counters: dict[str, Any] = {}
     if radio_port is not None:
-        sender = JoystickSender(radio_port, api_mode=api_mode, want_status=True)
+        if dest64 is None:
+            raise ValueError("the joystick samples need the board's XBee address (--radio-dest64)")
+        sender = JoystickSender(radio_port, api_mode=api_mode, want_status=True, dest64=dest64)
+        remote = int.from_bytes(sender.query("SH") + sender.query("SL"), "big")
+        dev.pair_set(remote)                      # at rest, before the move: a fresh session drives
+        print(f"paired the board with the joystick module {remote:016X}; samples to {dest64:016X}", file=out)
         worker = threading.Thread(target=sender.run, args=(profile.tolist(), TICK_RATE_HZ),
                                   name="joystick", daemon=True)
         worker.start()
@@ -161,6 +169,9 @@ def record_move(dev: Device, profile: np.ndarray, *, radio_port: str | None, api
         sender_counters = sender.counters.as_dict()
         sender.close()
     else:
+        if dev.pair_get()["paired"]:
+            raise ValueError("the board is paired with a remote, so it refuses the bench JOYSTICK: drive it "
+                             "through --radio, or unpair it first (python -m host.pair --port ... --clear)")
         t0 = time.monotonic()
         late = 0
         for k, v in enumerate(profile):
@@ -258,6 +269,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--radio", default=None,
                    help="a real XBee module's serial port for the joystick samples (real board); "
                         "emulated boards use the link emulator")
+    p.add_argument("--radio-dest64", default=None, type=lambda t: int(t, 16),
+                   help="with --radio: the board's XBee module, 64-bit hex (SH:SL); the samples go "
+                        "unicast to it and the board is paired with the --radio module")
     add_crane_arguments(p, default_preset=DEFAULT_CRANE, what="the crane to design for and simulate")
     add_flag(p, "insensitivity", type=float, default=DEFAULT_INSENSITIVITY,
              help="widen each mode's amplitude band to [(1-I/2) low, (1+I/2) high] "
@@ -384,6 +398,16 @@ def start_radio(args: argparse.Namespace, board: Any, board_api_mode: int,
     return emu, radio, board_api_mode
 
 
+def board_module_addr64(args: argparse.Namespace, emu: Any) -> int | None:
+    """The board's XBee module address the joystick samples go to: the link emulator's module
+    b (host.link.module DEFAULT_SH:DEFAULT_SL), else ``--radio-dest64``."""
+    if emu is not None:
+        from host.link.module import DEFAULT_SH, DEFAULT_SL
+
+        return (DEFAULT_SH << 32) | DEFAULT_SL["b"]
+    return getattr(args, "radio_dest64", None)
+
+
 def flash_phase(dev: Device, info: dict[str, Any], spec: DesignSpec, out: TextIO,
                 err: TextIO) -> tuple[Design, int, bytes]:
     """Phase 3, design and flash: the shaper on the board's own tick and limits (its INFO),
@@ -420,7 +444,8 @@ def on_board(args: argparse.Namespace, spec: DesignSpec, out: TextIO, err: TextI
             # and the link emulator, whose own lateness breaks the radio link on a busy host.
             with host_stalls.StallMonitor(board.process.pid if board is not None else None,
                                           1.0 / TICK_RATE_HZ, interval_s=4.0 / TICK_RATE_HZ) as monitor:
-                rec = record_move(dev, profile, radio_port=radio, api_mode=api_mode, tail_s=tail_s, out=out)
+                rec = record_move(dev, profile, radio_port=radio, api_mode=api_mode, tail_s=tail_s, out=out,
+                                  dest64=board_module_addr64(args, emu))
         if emu is not None:
             rec.link_counters = emu.counters()
     finally:

@@ -21,7 +21,8 @@ ROOT = Path(__file__).resolve().parents[2]
 #: command module -> the module holding its main (as tests/docs/test_cli_exit_codes.py)
 MAINS = {"shapers": "shapers.cli", "plant": "plant.cli", "hil": "hil.cli",
          "hil.e2e_run": "hil.e2e_run", "host.design_and_flash": "host.design_and_flash",
-         "host.link_emulator": "host.link.cli", "host.joystick": "host.joystick"}
+         "host.link_emulator": "host.link.cli", "host.joystick": "host.joystick",
+         "host.pair": "host.pair"}
 
 BIG_CRANE = ("[link1]\nlength_m = 1e300\ncable = true\n[link2]\nlength_m = 1\ncom_m = 0.5\n"
              "mass_kg = 1\ninertia_kgm2 = 0.1\n")

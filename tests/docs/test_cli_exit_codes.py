@@ -32,6 +32,7 @@ CLI_MODULES = {
     "host.design_and_flash": "host.design_and_flash",
     "host.link_emulator": "host.link.cli",
     "host.joystick": "host.joystick",
+    "host.pair": "host.pair",
 }
 
 

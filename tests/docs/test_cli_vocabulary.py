@@ -30,6 +30,7 @@ ENTRY_POINTS = {
     "host.design_and_flash": "host.design_and_flash",
     "host.link_emulator": "host.link.cli",
     "host.joystick": "host.joystick",
+    "host.pair": "host.pair",
 }
 
 #: Commands that report results (a figure, a table, a design): they must have --json.

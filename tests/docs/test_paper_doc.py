@@ -196,7 +196,8 @@ REAL_BOARD = DOC.parent / "real-board.md"
 def _command_flags(text: str) -> dict[str, set[str]]:
     """The --flags of every shell command line of ``text`` that runs one of the toolkit's modules."""
     modules = {"hil.e2e_run": "hil.e2e_run", "scripts/main.sh": "hil.e2e_run",
-               "host.design_and_flash": "host.design_and_flash", "host.joystick": "host.joystick"}
+               "host.design_and_flash": "host.design_and_flash", "host.joystick": "host.joystick",
+               "host.pair": "host.pair"}
     found: dict[str, set[str]] = {m: set() for m in set(modules.values())}
     text = re.sub(r"(?<!`)`(?!`)[^`]+`(?!`)", lambda m: m.group(0).replace("\n", " "), text)  # inline code
     lines = text.replace("\\\n", " ").splitlines()
@@ -220,7 +221,7 @@ def test_real_board_doc_uses_real_flags_and_build_defaults(capsys):
         helps[mod] = capsys.readouterr().out
         missing = sorted(f for f in used if not re.search(re.escape(f) + r"(?![\w-])", helps[mod]))
         assert not missing, f"docs/real-board.md uses {missing} that `python -m {mod} --help` does not list"
-    # every option named in the prose exists in one of the three commands
+    # every option named in the prose exists in one of the commands
     prose = set(re.findall(r"`(--[a-z][a-z0-9-]*)", text))
     unknown = sorted(f for f in prose if not any(re.search(re.escape(f) + r"(?![\w-])", h) for h in helps.values()))
     assert not unknown, f"docs/real-board.md names options no command has: {unknown}"

@@ -238,6 +238,8 @@ def test_not_confirmed_while_the_crane_moves(board):
     pending; the CLI says so (exit 9). Once released, the table becomes active."""
     seq0 = snapshot(board.port)[0]
     stop = threading.Event()
+    with Device(board.port) as dev:
+        dev.pair_set(0x0013A20040A00001)      # the remote below: only the paired one drives
 
     def hold_joystick() -> None:
         fd = os.open(board.radio_port, os.O_WRONLY | os.O_NOCTTY)
@@ -269,6 +271,8 @@ def test_not_confirmed_while_the_crane_moves(board):
     while snapshot(board.port)[0] != seq0 + 1:
         assert time.monotonic() < deadline, "released, the pending table never became active"
         time.sleep(0.05)
+    with Device(board.port) as dev:               # the module's other tests use an unpaired board
+        dev.pair_clear()
 
 
 def test_no_such_port():

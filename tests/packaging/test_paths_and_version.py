@@ -18,7 +18,8 @@ ROOT = Path(__file__).resolve().parents[2]
 PYPROJECT_VERSION = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["version"]
 CLI_MAINS = {"shapers": "shapers.cli", "plant": "plant.cli", "hil": "hil.cli",
              "hil.e2e_run": "hil.e2e_run", "host.design_and_flash": "host.design_and_flash",
-             "host.link_emulator": "host.link_emulator", "host.joystick": "host.joystick"}
+             "host.link_emulator": "host.link_emulator", "host.joystick": "host.joystick",
+             "host.pair": "host.pair"}
 
 
 def test_checkout_layout():
