@@ -51,6 +51,8 @@ class XBeePair:
         self._events: list[tuple[float, int, Callable[[float], None]]] = []
         self._seq = itertools.count()
         self.now_s = 0.0
+        #: Frames third nodes put on the air (:meth:`air_frame`).
+        self.air_frames = 0
 
     # -------------------------------------------------------------- public API
 
@@ -112,6 +114,25 @@ class XBeePair:
         no TX status frames pile up)."""
         self.advance(t_s)
         return self.module(side).take_output(t_s)
+
+    def air_frame(self, side: str, src64: int, data: bytes, t_s: float, *, broadcast: bool = False,
+                  pan_broadcast: bool = False, ch: int | None = None, pan_id: int | None = None) -> None:
+        """A frame that a third node on the air sends at ``t_s`` s to module ``side``: RF data
+        ``data`` from the 64-bit source ``src64`` (a node's own address, or one it copies),
+        unicast to that module (with MAC ACK) or, ``broadcast``, to 0xFFFF, ``pan_broadcast`` to
+        every PAN. ``ch`` / ``pan_id`` are the node's channel and PAN (default: the module's,
+        i.e. a node on the same channel and PAN). The module hears it as the real link's frames
+        (the same channel model) and delivers an RX64 frame with the RX options a real module
+        sets (0x02 address broadcast, 0x04 PAN broadcast). :mod:`host.link.intruders` plays
+        rogue transmitters and replayed recordings with it.
+
+        Example: ``pair.air_frame("b", 0x0013A20040BADBAD, payload, t_s=0.5)``.
+        """
+        if not 0 <= int(src64) <= 0xFFFFFFFFFFFFFFFF:
+            raise ValueError(f"src64 {src64!r} is not a 64-bit address")
+        dst = self.module(side)
+        self._at(float(t_s), lambda tt: self._foreign_tx(dst, int(src64), bytes(data), tt, broadcast,
+                                                         pan_broadcast, ch, pan_id))
 
     def next_event_s(self) -> float | None:
         """Time of the next internal event or output byte, or None if idle."""
@@ -208,6 +229,20 @@ class XBeePair:
             rx = xbee.Rx16(m.my, -self.rssi_dbm, opts, bytes(f.data))
         for ta in out.deliveries_s:
             self._at(ta, lambda tt, rx=rx, peer=peer: self._deliver(peer, rx, tt))
+
+    def _foreign_tx(self, dst: XBeeModule, src64: int, data: bytes, t: float, broadcast: bool,
+                    pan_broadcast: bool, ch: int | None, pan_id: int | None) -> None:
+        """The air side of :meth:`air_frame`: one transmission of a node outside the pair."""
+        self.air_frames += 1
+        hears = ((ch is None or ch == dst.params["CH"])
+                 and (pan_broadcast or pan_id is None or pan_id == dst.params["ID"]))
+        out = self.channel.transmit(data, t, ack=not broadcast, receiver=hears, src_addr_len=8,
+                                    dst_addr_len=2 if broadcast else 8, dst=dst.side)
+        opts = (xbee.RX_OPT_ADDRESS_BROADCAST if broadcast else 0) | (
+            xbee.RX_OPT_PAN_BROADCAST if pan_broadcast else 0)
+        rx = xbee.Rx64(src64, -self.rssi_dbm, opts, data)
+        for ta in out.deliveries_s:
+            self._at(ta, lambda tt, rx=rx: self._deliver(dst, rx, tt))
 
     def _tx_status(self, m: XBeeModule, frame_id: int, status: int, t: float) -> None:
         m.counters.tx_status[status] = m.counters.tx_status.get(status, 0) + 1

@@ -457,18 +457,32 @@ def test_uart_handlers_and_tx_pump_carry_the_protocol(image) -> None:
     assert name == "INFO" and wire.BOARD_NAMES[info["board"]] == "LPC1768"
     assert info["tick_us"] == 5000 and info["max_taps"] == 32 and info["ring_ticks"] == 1024
 
-    # RX16 frame in API mode 2 (the build's default): value 0x137D needs two escapes.
-    data = bytes([0x81, 0x00, 0x07, 30, 0x00]) + wire.encode_joystick(1, 0x137D)
-    body = len(data).to_bytes(2, "big") + data + bytes([0xFF - (sum(data) & 0xFF)])
-    escaped = bytearray()
-    for b in body:
-        escaped += bytes([0x7D, b ^ 0x20]) if b in (0x7E, 0x7D, 0x11, 0x13) else bytes([b])
-    uart1.rx = list(b"\x7e" + bytes(escaped))
+    # Only the paired remote drives: PAIR_SET over UART0 (the LPC1768 keeps it in RAM), then
+    # RX64 frames from that remote in API mode 2 (the build's default): the first starts its
+    # session (written by the main loop's poll), the next drives; value 0x137D needs two escapes.
+    remote = 0x0013A20040A1B2C3
+    uart0.rx = list(wire.encode_request("PAIR_SET", 43, addr64=remote))
+    cpu.call("UART0_IRQHandler")
+    assert cpu.call("fw_device_poll", dev) >= 1
+
+    def rx64(seq: int, value: int) -> list[int]:
+        data = bytes([0x80]) + remote.to_bytes(8, "big") + bytes([30, 0x00]) + wire.encode_joystick(seq, value)
+        body = len(data).to_bytes(2, "big") + data + bytes([0xFF - (sum(data) & 0xFF)])
+        escaped = bytearray()
+        for b in body:
+            escaped += bytes([0x7D, b ^ 0x20]) if b in (0x7E, 0x7D, 0x11, 0x13) else bytes([b])
+        return list(b"\x7e" + bytes(escaped))
+
+    uart1.rx = rx64(0, 0)
+    cpu.call("UART1_IRQHandler")
+    cpu.call("fw_device_poll", dev)
+    uart1.rx = rx64(1, 0x137D)
     cpu.call("UART1_IRQHandler")
     assert not uart1.rx
     cpu.call("TIMER0_IRQHandler")
     assert cpu.call("fw_device_input", dev) == 0x137D
     assert cpu.call("fw_device_counter", dev, 7) == 1  # FW_COUNTER_RADIO_SAMPLES
+    assert cpu.call("fw_device_counter", dev, 11) == 1  # FW_COUNTER_RADIO_SESSION_WAIT
 
 
 class Registers:

@@ -41,10 +41,14 @@ def rx16(seq: int, value: int, **kw: bool) -> bytes:
     return xbee_frame(bytes([0x81, 0x12, 0x34, 40, 0x00]) + wire.encode_joystick(seq, value), **kw)
 
 
-def rx64(seq: int, value: int) -> bytes:
-    """RX64 (0x80): a 64-bit source address, RSSI 40, options 0, the joystick payload."""
-    return xbee_frame(bytes([0x80]) + bytes.fromhex("0013a20040a1b2c3") + bytes([40, 0x00])
-                      + wire.encode_joystick(seq, value))
+#: The 64-bit source of rx64's frames: the remote the board is paired with in the radio test.
+REMOTE64 = 0x0013A20040A1B2C3
+
+
+def rx64(seq: int, value: int, **kw: bool) -> bytes:
+    """RX64 (0x80): the 64-bit source REMOTE64, RSSI 40, options 0, the joystick payload."""
+    return xbee_frame(bytes([0x80]) + REMOTE64.to_bytes(8, "big") + bytes([40, 0x00])
+                      + wire.encode_joystick(seq, value), **kw)
 
 
 def accepted_inputs(inputs: dict[int, int], qualify: int) -> dict[int, int | None]:
@@ -288,6 +292,14 @@ def test_xbee_frames_on_uart1_move_the_output(board) -> None:
     # An identity table (output = input) with a 300 ms link timeout, so that a busy host pausing
     # between radio frames does not trip the watchdog in the middle of the test.
     commit_table(board, table.encode_table([0], [32768], qualify_ticks=0, link_timeout_ticks=60, sequence=3))
+    # only the paired remote drives: pair with REMOTE64 and start its session (one sample at rest,
+    # seq 0, which the main loop writes to the pairing record before the session drives)
+    assert board.request("PAIR_SET", addr64=REMOTE64)["status"] == wire.ERRORS["OK"]
+    board.radio.write(rx64(0, 0))
+    deadline = time.monotonic() + 4.0
+    while not board.request("PAIR_GET")["session_known"]:
+        assert time.monotonic() < deadline, "the remote's session was never written"
+        time.sleep(0.05)
     board.request("RESET_COUNTERS")
     value = 0x137D  # little-endian bytes 0x7D 0x13: both need API-mode-2 escapes
     # The watchdog trips after 60 ticks without a sample. QEMU's clock is the host's, so in a
@@ -305,7 +317,7 @@ def test_xbee_frames_on_uart1_move_the_output(board) -> None:
     end = time.monotonic() + 0.4
     while time.monotonic() < end:
         seq += 1
-        board.radio.write(rx16(seq, value))
+        board.radio.write(rx64(seq, value))
         writes.append(time.monotonic())
         time.sleep(0.02)
     status = board.request("STATUS")
@@ -315,9 +327,10 @@ def test_xbee_frames_on_uart1_move_the_output(board) -> None:
         assert (status["input"], status["output"]) in ((value, value), (0, 0))
     assert status["radio_dropped"] == 0 and status["radio_seq_gaps"] == 0
 
-    board.radio.write(rx16(seq + 1, value, corrupt_checksum=True))  # dropped
+    board.radio.write(rx64(seq + 1, value, corrupt_checksum=True))  # dropped
+    board.radio.write(rx16(seq + 1, 30000))  # an RX16 frame: no 64-bit source, foreign
     seq += 6  # a jump: seq+1 .. seq+5 never arrive as valid samples
-    board.radio.write(rx16(seq, value))
+    board.radio.write(rx64(seq, value))
     writes.append(time.monotonic())
     end = time.monotonic() + 0.3
     while time.monotonic() < end:
@@ -332,9 +345,13 @@ def test_xbee_frames_on_uart1_move_the_output(board) -> None:
         assert (status["input"], status["output"]) in ((-12000, -12000), (0, 0))
     assert status["radio_dropped"] == 1
     assert status["radio_seq_gaps"] == 1
+    assert status["radio_foreign"] == 1 and status["radio_stale"] == 0
 
     # No radio: the 300 ms watchdog stops the crane.
     status = wait_status(board, lambda st: (st["input"], st["output"]) == (0, 0))
     assert (status["input"], status["output"]) == (0, 0)
     # one loss at the end, plus at most one per host gap long enough to trip the watchdog
     assert 1 <= status["link_losses"] <= 1 + may_trip(writes[-1])
+    # a paired board refuses the bench JOYSTICK; unpaired again for the other tests
+    assert board.request("JOYSTICK", value=1000)["status"] == wire.ERRORS["PAIRED"]
+    assert board.request("PAIR_CLEAR")["status"] == wire.ERRORS["OK"]
