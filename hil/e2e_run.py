@@ -217,14 +217,18 @@ def poll_board_ticks(dev: Device, samples: list[dict[str, Any]], ticks: int, tim
 
 
 def record_move(dev: Device, profile: np.ndarray, *, radio_port: str | None, api_mode: int,
-                tail_s: float, out: TextIO, adc: tuple[Any, AdcStick] | None = None) -> Recording:
+                tail_s: float, out: TextIO, dest64: int | None = None,
+                adc: tuple[Any, AdcStick] | None = None) -> Recording:
     """Stream telemetry from ``dev`` while ``profile`` is sent at 200 Hz, then ``tail_s`` more
     of the board's own time (its ticks, :func:`poll_board_ticks`).
 
     With ``adc`` = (the link emulator, its :class:`AdcStick`) the stick plays the profile on
-    the sampling remote's AD0; else with ``radio_port`` the samples go out as XBee API frames
-    through that module (``host.joystick.JoystickSender``); without, as bench JOYSTICK
-    requests on ``dev``.
+    the sampling remote's AD0 (the board already paired with that remote). Else with
+    ``radio_port`` the samples go out as XBee API frames through that module
+    (``host.joystick.JoystickSender``), unicast to ``dest64`` (the board's module), and the
+    board is first paired with that module's own address (SH:SL, PAIR_SET): only the paired
+    remote drives. Without, as bench JOYSTICK requests on ``dev`` (an unpaired board only: a
+    paired one refuses them, ValueError).
     """
     from host.joystick import JoystickSender
 
@@ -246,7 +250,12 @@ def record_move(dev: Device, profile: np.ndarray, *, radio_port: str | None, api
                            "io_samples": c["io_samples"], "io_packets": c["io_packets"],
                            "io_busy_dropped": c["io_busy_dropped"], "noise_lsb": ADC_NOISE_LSB}
     elif radio_port is not None:
-        sender = JoystickSender(radio_port, api_mode=api_mode, want_status=True)
+        if dest64 is None:
+            raise ValueError("the joystick samples need the board's XBee address (--radio-dest64)")
+        sender = JoystickSender(radio_port, api_mode=api_mode, want_status=True, dest64=dest64)
+        remote = int.from_bytes(sender.query("SH") + sender.query("SL"), "big")
+        dev.pair_set(remote)                      # at rest, before the move: a fresh session drives
+        print(f"paired the board with the joystick module {remote:016X}; samples to {dest64:016X}", file=out)
         worker = threading.Thread(target=sender.run, args=(profile.tolist(), TICK_RATE_HZ),
                                   name="joystick", daemon=True)
         worker.start()
@@ -256,6 +265,9 @@ def record_move(dev: Device, profile: np.ndarray, *, radio_port: str | None, api
         sender_counters = sender.counters.as_dict()
         sender.close()
     else:
+        if dev.pair_get()["paired"]:
+            raise ValueError("the board is paired with a remote, so it refuses the bench JOYSTICK: drive it "
+                             "through --radio, or unpair it first (python -m host.pair --port ... --clear)")
         t0 = time.monotonic()
         late = 0
         for k, v in enumerate(profile):
@@ -353,6 +365,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--radio", default=None,
                    help="a real XBee module's serial port for the joystick samples (real board); "
                         "emulated boards use the link emulator")
+    p.add_argument("--radio-dest64", default=None, type=lambda t: int(t, 16),
+                   help="with --radio: the board's XBee module, 64-bit hex (SH:SL); the samples go "
+                        "unicast to it and the board is paired with the --radio module")
     add_crane_arguments(p, default_preset=DEFAULT_CRANE, what="the crane to design for and simulate")
     add_flag(p, "insensitivity", type=float, default=DEFAULT_INSENSITIVITY,
              help="widen each mode's amplitude band to [(1-I/2) low, (1+I/2) high] "
@@ -504,6 +519,16 @@ def configure_adc_remote(emu: Any) -> None:
         pair.set_param("a", name, v)
 
 
+def board_module_addr64(args: argparse.Namespace, emu: Any) -> int | None:
+    """The board's XBee module address the joystick samples go to: the link emulator's module
+    b (host.link.module DEFAULT_SH:DEFAULT_SL), else ``--radio-dest64``."""
+    if emu is not None:
+        from host.link.module import DEFAULT_SH, DEFAULT_SL
+
+        return (DEFAULT_SH << 32) | DEFAULT_SL["b"]
+    return getattr(args, "radio_dest64", None)
+
+
 def flash_phase(dev: Device, info: dict[str, Any], spec: DesignSpec, out: TextIO,
                 err: TextIO, *, table_fields: dict[str, int] | None = None) -> tuple[Design, int, bytes]:
     """Phase 3, design and flash: the shaper on the board's own tick and limits (its INFO),
@@ -547,7 +572,7 @@ def on_board(args: argparse.Namespace, spec: DesignSpec, out: TextIO, err: TextI
                 adc = (emu, stick)
             d, sequence, table = flash_phase(dev, info, spec, out, err, table_fields=table_fields)
             if adc is not None:
-                dev.request("PAIR_SET", addr64=emu.pair.a.addr64)   # only the remote drives
+                dev.pair_set(emu.pair.a.addr64)                     # only the remote drives
                 emu.set_pins("a", adc[1], noise_lsb=ADC_NOISE_LSB, seed=args.seed)
             tail_s = (d.qualify_ticks + d.last_delay_ticks) / TICK_RATE_HZ + 1.0
             profile = operator_profile(args.full_speed_mps)
@@ -558,7 +583,7 @@ def on_board(args: argparse.Namespace, spec: DesignSpec, out: TextIO, err: TextI
             with host_stalls.StallMonitor(board.process.pid if board is not None else None,
                                           1.0 / TICK_RATE_HZ, interval_s=4.0 / TICK_RATE_HZ) as monitor:
                 rec = record_move(dev, profile, radio_port=radio, api_mode=api_mode, tail_s=tail_s, out=out,
-                                  adc=adc)
+                                  dest64=board_module_addr64(args, emu), adc=adc)
         if emu is not None:
             rec.link_counters = emu.counters()
     finally:

@@ -67,6 +67,8 @@ class XBeePair:
         self._rng: dict[str, np.random.Generator] = {}
         self._io_pending: dict[str, list[tuple[int, tuple[int, ...]]]] = {"a": [], "b": []}
         self._io_gen: dict[str, int] = {"a": 0, "b": 0}
+        #: Frames third nodes put on the air (:meth:`air_frame`).
+        self.air_frames = 0
 
     # -------------------------------------------------------------- public API
 
@@ -152,6 +154,30 @@ class XBeePair:
         no TX status frames pile up)."""
         self.advance(t_s)
         return self.module(side).take_output(t_s)
+
+    def air_frame(self, side: str, src64: int, data: bytes, t_s: float, *, broadcast: bool = False,
+                  pan_broadcast: bool = False, ch: int | None = None, pan_id: int | None = None,
+                  key: bytes | None = None) -> None:
+        """A frame that a third node on the air sends at ``t_s`` s to module ``side``: RF data
+        ``data`` from the 64-bit source ``src64`` (a node's own address, or one it copies),
+        unicast to that module (with MAC ACK) or, ``broadcast``, to 0xFFFF, ``pan_broadcast`` to
+        every PAN. ``ch`` / ``pan_id`` are the node's channel and PAN (default: the module's,
+        i.e. a node on the same channel and PAN). The module hears it as the real link's frames
+        (the same channel model) and delivers an RX64 frame with the RX options a real module
+        sets (0x02 address broadcast, 0x04 PAN broadcast). :mod:`host.link.intruders` plays
+        rogue transmitters and replayed recordings with it. ``key``: the node encrypts with this
+        16-byte AES key (None: it sends in the clear); the module delivers the frame only if its
+        own EE and KY match (EE 0 and no key, or EE 1 and the same key), as for the pair's frames.
+
+        Example: ``pair.air_frame("b", 0x0013A20040BADBAD, payload, t_s=0.5)``.
+        """
+        if key is not None and len(bytes(key)) != 16:
+            raise ValueError(f"key: a 16-byte AES key, got {len(bytes(key))} bytes")
+        if not 0 <= int(src64) <= 0xFFFFFFFFFFFFFFFF:
+            raise ValueError(f"src64 {src64!r} is not a 64-bit address")
+        dst = self.module(side)
+        self._at(float(t_s), lambda tt: self._foreign_tx(dst, int(src64), bytes(data), tt, broadcast,
+                                                         pan_broadcast, ch, pan_id, key))
 
     def next_event_s(self) -> float | None:
         """Time of the next internal event or output byte, or None if idle."""
@@ -317,6 +343,26 @@ class XBeePair:
             rx = (xbee.RxIo16 if io else xbee.Rx16)(m.my, -self.rssi_dbm, opts, bytes(f.data))
         for ta in out.deliveries_s:
             self._at(ta, lambda tt, rx=rx, peer=peer: self._deliver(peer, rx, tt))
+
+    def _foreign_tx(self, dst: XBeeModule, src64: int, data: bytes, t: float, broadcast: bool,
+                    pan_broadcast: bool, ch: int | None, pan_id: int | None,
+                    key: bytes | None = None) -> None:
+        """The air side of :meth:`air_frame`: one transmission of a node outside the pair."""
+        self.air_frames += 1
+        hears = ((ch is None or ch == dst.params["CH"])
+                 and (pan_broadcast or pan_id is None or pan_id == dst.params["ID"]))
+        aes_ok = (key is None and int(dst.params["EE"]) == 0) or (
+            key is not None and int(dst.params["EE"]) == 1 and int.from_bytes(bytes(key), "big") == int(dst.params["KY"]))
+        if hears and not aes_ok:
+            dst.counters.aes_dropped += 1
+            hears = False
+        out = self.channel.transmit(data, t, ack=not broadcast, receiver=hears, src_addr_len=8,
+                                    dst_addr_len=2 if broadcast else 8, dst=dst.side)
+        opts = (xbee.RX_OPT_ADDRESS_BROADCAST if broadcast else 0) | (
+            xbee.RX_OPT_PAN_BROADCAST if pan_broadcast else 0)
+        rx = xbee.Rx64(src64, -self.rssi_dbm, opts, data)
+        for ta in out.deliveries_s:
+            self._at(ta, lambda tt, rx=rx: self._deliver(dst, rx, tt))
 
     def _tx_status(self, m: XBeeModule, frame_id: int, status: int, t: float) -> None:
         m.counters.tx_status[status] = m.counters.tx_status.get(status, 0) + 1
