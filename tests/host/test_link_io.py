@@ -311,3 +311,23 @@ def test_adc_reference_matches_the_firmware_rule_exhaustively():
             x = Fraction((r - centre) * 32767, span)
             mag = int(abs(x) + Fraction(1, 2))  # halves away from zero
             assert g == max(-32767, min(32767, mag if x >= 0 else -mag))
+
+
+def test_a_third_node_needs_the_key_too():
+    """pair's rogue transmitter (XBeePair.air_frame) under AES: in the clear it delivers nothing
+    to an encrypting module; with another key nothing; with the stolen key it is delivered (what
+    AES cannot stop)."""
+    rogue = 0x0013A20040BADBAD
+    for key, delivered in ((None, False), (OTHER_KEY, False), (KEY, True)):
+        p = XBeePair(api_mode=2)
+        p.set_param("b", "EE", 1)
+        p.set_param("b", "KY", KEY)
+        p.air_frame("b", rogue, b"forged", 0.01, key=key)
+        got = [xbee.parse_frame(fd) for _, fd in frames_at_b(p, 0.1)]
+        assert (len(got) == 1 and got[0].src64 == rogue) if delivered else got == []
+        assert p.counters()["b"]["aes_dropped"] == (0 if delivered else 1)
+    p = XBeePair(api_mode=2)                  # no encryption anywhere: the clear frame arrives
+    p.air_frame("b", rogue, b"forged", 0.01)
+    assert len(frames_at_b(p, 0.1)) == 1
+    with pytest.raises(ValueError, match="16-byte"):
+        p.air_frame("b", rogue, b"x", 0.2, key=b"short")
