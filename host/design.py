@@ -460,7 +460,10 @@ class Design:
     float shaper, ``quantized`` the taps on ``tick_us`` with Q15 gains, and
     ``worst_v_quantized`` the verified worst V (fraction) of the quantized table per
     band. ``qualify_ticks``, ``deadband_q15`` and ``link_timeout_ticks`` are the other
-    table fields; ``label`` names it in plots and tables.
+    table fields; ``label`` names it in plots and tables; ``adc_centre_lsb`` and
+    ``adc_span_lsb`` the calibration of an XBee I/O-sample joystick (10-bit ADC counts: the
+    reading at rest, and the counts from it to full speed; 0 and 0: I/O-sample frames do not
+    drive, ``docs/real-board.md``).
     """
 
     spec: DesignSpec
@@ -473,6 +476,8 @@ class Design:
     deadband_q15: int
     link_timeout_ticks: int
     label: str = "project shaper"
+    adc_centre_lsb: int = 0
+    adc_span_lsb: int = 0
 
     @property
     def num_taps(self) -> int:
@@ -499,16 +504,23 @@ class Design:
         return table_size(self.num_taps)
 
     def with_table(self, *, qualify_ticks: int | None = None, deadband_q15: int | None = None,
-                   link_timeout_ticks: int | None = None) -> "Design":
-        """The same taps with other table fields (ticks, Q15); None keeps a field."""
+                   link_timeout_ticks: int | None = None, adc_centre_lsb: int | None = None,
+                   adc_span_lsb: int | None = None) -> "Design":
+        """The same taps with other table fields (ticks, Q15, ADC counts); None keeps a field.
+
+        Example: ``d.with_table(adc_centre_lsb=512, adc_span_lsb=400).adc_span_lsb == 400``.
+        """
         changes = {k: v for k, v in (("qualify_ticks", qualify_ticks), ("deadband_q15", deadband_q15),
-                                     ("link_timeout_ticks", link_timeout_ticks)) if v is not None}
+                                     ("link_timeout_ticks", link_timeout_ticks),
+                                     ("adc_centre_lsb", adc_centre_lsb), ("adc_span_lsb", adc_span_lsb))
+                   if v is not None}
         return dataclasses.replace(self, **changes)
 
     def encode(self, sequence: int) -> bytes:
         """The table bytes for ``sequence`` (``host.table.encode_table``)."""
         return encode_table(self.quantized, self.qualify_ticks, self.deadband_q15,
-                            self.link_timeout_ticks, sequence)
+                            self.link_timeout_ticks, sequence, adc_centre_lsb=self.adc_centre_lsb,
+                            adc_span_lsb=self.adc_span_lsb)
 
 
 def design_of(shaper: "Shaper", quantized: "QuantizedShaper", *, bands: Sequence[Band] = (),
@@ -779,7 +791,8 @@ def design_dict(d: Design) -> dict[str, Any]:
         ``source``, ``vtol`` (fraction, None if none), ``bands`` (``[{low_hz, high_hz,
         damping}]``), ``shaper`` (``Shaper.to_dict``), ``table`` (``delays_ticks``,
         ``gains_q``, ``q_bits``, ``tick_us``, ``worst_v`` of the quantized taps per band and
-        ``bytes``), ``qualify_ms``, ``deadband_q15``, ``link_timeout_ms``, ``max_taps``.
+        ``bytes``), ``qualify_ms``, ``deadband_q15``, ``link_timeout_ms``, ``max_taps``,
+        ``adc_centre_lsb``, ``adc_span_lsb`` (the XBee ADC joystick's calibration, 0 0: none).
 
     Examples
     --------
@@ -801,6 +814,7 @@ def design_dict(d: Design) -> dict[str, Any]:
         "deadband_q15": int(d.deadband_q15),
         "link_timeout_ms": d.link_timeout_ticks * d.tick_us / 1e3,
         "max_taps": int(d.max_taps),
+        "adc_centre_lsb": int(d.adc_centre_lsb), "adc_span_lsb": int(d.adc_span_lsb),
     }
 
 
@@ -867,5 +881,6 @@ def summary(d: Design) -> str:
     lines.append("taps (delay ticks: gain Q15): " + ", ".join(
         f"{int(t)}:{int(g)}" for t, g in zip(q.delays_ticks, q.gains_q)))
     lines.append(f"table: {d.table_size()} bytes, qualify {d.qualify_ticks} ticks, deadband "
-                 f"{d.deadband_q15} Q15, link timeout {d.link_timeout_ticks} ticks")
+                 f"{d.deadband_q15} Q15, link timeout {d.link_timeout_ticks} ticks"
+                 + (f", ADC joystick centre {d.adc_centre_lsb} span {d.adc_span_lsb} LSB" if d.adc_span_lsb else ""))
     return "\n".join(lines)

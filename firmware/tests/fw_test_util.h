@@ -46,11 +46,12 @@ static inline uint32_t ref_crc32(const uint8_t *d, uint32_t n)
     return ~c;
 }
 
-/* Build a table image; returns its length. */
+/* Build a table image; returns its length (ADC calibration 0/0: I/O-sample frames do not drive). */
 static inline uint32_t make_table(uint8_t *buf, uint32_t n, const uint16_t *delays, const uint16_t *gains,
                                   uint16_t qualify, uint16_t deadband, uint16_t timeout, uint32_t seq)
 {
-    memset(buf, 0, 24 + 4 * n + 4);
+    const uint32_t h = WIRE_TABLE_HEADER_SIZE;
+    memset(buf, 0, h + 4 * n + 4);
     put32(buf + 0, WIRE_TABLE_MAGIC);
     put16(buf + 4, WIRE_TABLE_LAYOUT_VERSION);
     put16(buf + 6, n);
@@ -60,11 +61,13 @@ static inline uint32_t make_table(uint8_t *buf, uint32_t n, const uint16_t *dela
     put16(buf + 16, timeout);
     put16(buf + 18, 0);
     put32(buf + 20, seq);
+    put16(buf + 24, 0); /* adc_centre_lsb */
+    put16(buf + 26, 0); /* adc_span_lsb */
     for (uint32_t i = 0; i < n; i++) {
-        put16(buf + 24 + 4 * i, delays[i]);
-        put16(buf + 26 + 4 * i, gains[i]);
+        put16(buf + h + 4 * i, delays[i]);
+        put16(buf + h + 2 + 4 * i, gains[i]);
     }
-    uint32_t len = 24 + 4 * n + 4;
+    uint32_t len = h + 4 * n + 4;
     put32(buf + len - 4, ref_crc32(buf, len - 4));
     return len;
 }
@@ -192,9 +195,15 @@ static inline uint32_t make_xbee(uint8_t *out, const uint8_t *data, uint32_t n, 
     return o;
 }
 
+/* The remote the tests pair with: the RX64 source make_rx_flags writes (0x10 .. 0x17, big
+ * endian), and the session its payloads carry. */
+#define TEST_REMOTE64 0x1011121314151617ull
+#define TEST_SESSION 1u
+
 /* RX16 (or RX64 when rx64) frame data carrying a version 2 joystick payload with the given
- * flags (written out by hand: magic, version, seq, flags, axes, value, check); returns its length. */
-static inline uint32_t make_rx_flags(uint8_t *d, int rx64, uint16_t seq, int16_t value, uint8_t flags)
+ * flags and session (written out by hand: magic, version, session, seq, flags, axes, value,
+ * check); returns its length. */
+static inline uint32_t make_rx_sess(uint8_t *d, int rx64, uint16_t session, uint16_t seq, int16_t value, uint8_t flags)
 {
     uint32_t o = 0;
     d[o++] = rx64 ? 0x80 : 0x81;
@@ -206,12 +215,22 @@ static inline uint32_t make_rx_flags(uint8_t *d, int rx64, uint16_t seq, int16_t
     uint8_t *p = d + o;
     p[0] = 0x4A;
     p[1] = 2;
-    put16(p + 2, seq);
-    p[4] = flags;
-    p[5] = 1;
-    put16(p + 6, (uint16_t)value);
-    p[8] = (uint8_t)(p[1] ^ p[2] ^ p[3] ^ p[4] ^ p[5] ^ p[6] ^ p[7]);
-    return o + 9;
+    put16(p + 2, session);
+    put16(p + 4, seq);
+    p[6] = flags;
+    p[7] = 1;
+    put16(p + 8, (uint16_t)value);
+    uint8_t c = 0;
+    for (int i = 1; i < 10; i++) {
+        c ^= p[i];
+    }
+    p[10] = c;
+    return o + 11;
+}
+
+static inline uint32_t make_rx_flags(uint8_t *d, int rx64, uint16_t seq, int16_t value, uint8_t flags)
+{
+    return make_rx_sess(d, rx64, TEST_SESSION, seq, value, flags);
 }
 
 #define JOY_ENABLE 0x01u
@@ -252,6 +271,24 @@ static inline void feed_radio(tdev_t *t, const uint8_t *d, uint32_t n)
     for (uint32_t i = 0; i < n; i++) {
         fw_device_radio_byte(&t->dev, d[i]);
     }
+}
+
+/* Pair the device with TEST_REMOTE64 (PAIR_SET) and start its session TEST_SESSION as a remote
+ * does when switched on: one sample at rest (value 0, seq `before`), which the main loop writes
+ * to the pairing record; the session's samples from seq before + 1 on drive. */
+static inline void tdev_pair(tdev_t *t, uint16_t before)
+{
+    uint8_t req[8], rep[32], d[64], x[160];
+    for (int i = 0; i < 8; i++) {
+        req[i] = (uint8_t)(TEST_REMOTE64 >> (8 * i));
+    }
+    assert_int_equal(transact(t, WIRE_CMD_PAIR_SET, 9, req, 8, rep), 1);
+    assert_int_equal(rep[0], 0);
+    uint32_t n = make_rx_sess(d, 1, TEST_SESSION, before, 0, JOY_ENABLE);
+    feed_radio(t, x, make_xbee(x, d, n, t->dev.xbee.api_mode));
+    fw_device_poll(&t->dev);
+    assert_int_equal(t->dev.pair.live, 1);
+    assert_int_equal(t->dev.pair.session, TEST_SESSION);
 }
 
 /* Deterministic pseudo-random numbers (xorshift32). */

@@ -126,13 +126,13 @@ def test_parser_noise_is_skipped_not_dropped():
 # ---------------------------------------------------------------- fields
 
 
-STATUS_REPLY_SIZE = 1 + 1 + 4 * 7 + 1 + 1 + 4 + 1 + 2 + 2 + 4  # wire.json STATUS reply types, counted
+STATUS_REPLY_SIZE = 1 + 1 + 4 * 7 + 1 + 1 + 4 + 1 + 2 + 2 + 4 + 4 * 4  # wire.json STATUS reply types, counted
 
 
 def test_field_sizes_counted_by_hand():
     c = wire.SPEC["serial"]["commands"]
     by = {x["name"]: x for x in c}
-    assert wire.field_size(by["STATUS"]["reply"]) == STATUS_REPLY_SIZE == 45
+    assert wire.field_size(by["STATUS"]["reply"]) == STATUS_REPLY_SIZE == 61
     assert wire.field_size(by["INFO"]["reply"]) == 6 + 2 + 2 + 4 + 2 + 1 + 1
     assert wire.field_size(by["READ_TABLE"]["reply"]) == 3  # the data tail is not counted
     assert wire.field_offsets(by["READ_TABLE"]["reply"]) == {"status": 0, "offset": 1, "data": 3}
@@ -262,16 +262,21 @@ def _xor(bs) -> int:
 
 
 def test_joystick_payload_by_hand():
-    # version 2: magic 0x4A, version 2, seq u16 LE, flags u8, axes 1, value i16 LE,
-    # check = XOR of bytes 1..7 (version to the end of value)
-    p = wire.encode_joystick(0x0102, 0x0304)  # flags default: ENABLE (bit 0)
-    body = [0x02, 0x02, 0x01, 0x01, 0x01, 0x04, 0x03]
-    assert p == bytes([0x4A] + body + [_xor(body)])
+    # magic 0x4A, version 2, session u16 LE, seq u16 LE, flags, axes 1, value i16 LE,
+    # check = XOR of bytes 1..9
+    p = wire.encode_joystick(0x0102, 0x0304, session=0x0506)
+    body = [0x4A, 0x02, 0x06, 0x05, 0x02, 0x01, 0x01, 0x01, 0x04, 0x03]
+    chk = 0
+    for b in body[1:]:
+        chk ^= b
+    assert p == bytes(body + [chk])
     assert wire.decode_joystick(p) == (0x0102, 0x0304)
-    assert wire.decode_joystick_sample(p).flags == 1
+    assert wire.decode_joystick_sample(p).session == 0x0506
+    assert wire.encode_joystick(0x1FFFF, -1)[4:6] == b"\xff\xff"
+    assert wire.encode_joystick(0, 0, session=0x1FFFF)[2:4] == b"\xff\xff"
+    assert wire.decode_joystick_sample(p).flags == 1  # default: ENABLE
     stop = wire.encode_joystick(7, 0, wire.JOY_FLAGS["STOP"])
-    assert stop[4] == 0x02 and wire.decode_joystick_sample(stop).flags == 2
-    assert wire.encode_joystick(0x1FFFF, -1)[2:4] == b"\xff\xff"
+    assert stop[6] == 0x02 and wire.decode_joystick_sample(stop).flags == 2
     for v in (32767, -32767):
         assert wire.decode_joystick(wire.encode_joystick(5, v)) == (5, v)
     for v in (32768, -32768):
@@ -283,28 +288,32 @@ def test_joystick_payload_by_hand():
 
 def test_joystick_decode_errors():
     p = wire.encode_joystick(9, 100)
-    with pytest.raises(wire.WireError, match="joystick payload is 8 bytes, expected 9"):
-        wire.decode_joystick(p[:8])
-    with pytest.raises(wire.WireError, match="joystick payload is 10 bytes, expected 9"):
+    with pytest.raises(wire.WireError, match="joystick payload is 5 bytes, expected 11"):
+        wire.decode_joystick(p[:5])
+    with pytest.raises(wire.WireError, match="joystick payload is 12 bytes, expected 11"):
         wire.decode_joystick(p + b"\x00")
     with pytest.raises(wire.WireError, match="joystick magic 0x4b != 0x4a"):
         wire.decode_joystick(b"\x4b" + p[1:])
-    with pytest.raises(wire.WireError, match=f"joystick check {p[8] ^ 1:#04x} != computed {p[8]:#04x}"):
-        wire.decode_joystick(p[:8] + bytes([p[8] ^ 1]))
+    with pytest.raises(wire.WireError, match=f"joystick check {p[10] ^ 1:#04x} != computed {p[10]:#04x}"):
+        wire.decode_joystick(p[:10] + bytes([p[10] ^ 1]))
+    # -32768 with a correct check byte: out of range
+    body = bytes([0x4A, 0x02, 0x01, 0x00, 0x01, 0x00, 0x01, 0x01, 0x00, 0x80])
+    with pytest.raises(wire.WireError, match="joystick value -32768 outside -32767..32767"):
+        wire.decode_joystick(body + bytes([0x02 ^ 0x01 ^ 0x01 ^ 0x01 ^ 0x01 ^ 0x80]))
+    # the magic byte is outside the check: changing it alone does not change the check
+    assert wire.encode_joystick(9, 100)[10] == 0x02 ^ 0x01 ^ 0x09 ^ 0x01 ^ 0x01 ^ 0x64
 
-    def signed(body):  # a payload with a correct check byte
+    def signed(body):  # a payload (magic .. value) with a correct check byte
         return bytes([0x4A] + body + [_xor(body)])
 
+    # version, session 1, seq 9, flags, axes, value 100
+    assert p == signed([0x02, 0x01, 0x00, 0x09, 0x00, 0x01, 0x01, 0x64, 0x00])
     with pytest.raises(wire.WireError, match="joystick payload version 1 != 2"):
-        wire.decode_joystick(signed([0x01, 0x09, 0x00, 0x01, 0x01, 0x64, 0x00]))
+        wire.decode_joystick(signed([0x01, 0x01, 0x00, 0x09, 0x00, 0x01, 0x01, 0x64, 0x00]))
     with pytest.raises(wire.WireError, match="joystick flags 0x04 has unknown bits"):
-        wire.decode_joystick(signed([0x02, 0x09, 0x00, 0x04, 0x01, 0x64, 0x00]))
+        wire.decode_joystick(signed([0x02, 0x01, 0x00, 0x09, 0x00, 0x04, 0x01, 0x64, 0x00]))
     with pytest.raises(wire.WireError, match="joystick axes 2 != 1"):
-        wire.decode_joystick(signed([0x02, 0x09, 0x00, 0x01, 0x02, 0x64, 0x00]))
-    with pytest.raises(wire.WireError, match="joystick value -32768 outside -32767..32767"):
-        wire.decode_joystick(signed([0x02, 0x01, 0x00, 0x01, 0x01, 0x00, 0x80]))
-    # the magic byte is outside the check: changing it alone does not change the check
-    assert p[8] == _xor([0x02, 0x09, 0x00, 0x01, 0x01, 0x64, 0x00])
+        wire.decode_joystick(signed([0x02, 0x01, 0x00, 0x09, 0x00, 0x01, 0x02, 0x64, 0x00]))
 
 
 def test_board_facts_are_immutable_values():
@@ -316,7 +325,7 @@ def test_board_facts_are_immutable_values():
 
 def test_joystick_check_defaults_to_the_bytes_between_magic_and_check(tmp_path):
     """A spec without radio.joystick_check_bytes (CRANE_WIRE_JSON may name any spec) checks the
-    bytes after the magic up to the check byte, as wire.json documents: here 1..7 of 9."""
+    bytes after the magic up to the check byte, as wire.json documents: here 1..9 of 11."""
     import json
     import os
     import subprocess
@@ -326,8 +335,8 @@ def test_joystick_check_defaults_to_the_bytes_between_magic_and_check(tmp_path):
     del spec["radio"]["joystick_check_bytes"]
     path = tmp_path / "wire.json"
     path.write_text(json.dumps(spec))
-    code = "from host import wire; print(wire._JOY_CHECK, wire.encode_joystick(0x0102, 0x0304).hex())"
+    code = "from host import wire; print(wire._JOY_CHECK, wire.encode_joystick(0x0102, 0x0304, flags=0).hex())"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                          env={**os.environ, "CRANE_WIRE_JSON": str(path)}).stdout.split()
-    body = [0x02, 0x02, 0x01, 0x01, 0x01, 0x04, 0x03]
-    assert out == ["(1,", "8)", "4a" + bytes(body).hex() + f"{_xor(body):02x}"]
+    chk = 0x02 ^ 0x01 ^ 0x02 ^ 0x01 ^ 0x01 ^ 0x04 ^ 0x03  # version, session 1, seq, flags 0, axes, value
+    assert out == ["(1,", "10)", "4a02" + "0100" + "0201" + "0001" + "0403" + f"{chk:02x}"]

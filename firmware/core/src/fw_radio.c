@@ -8,19 +8,32 @@
  * 0x11, 0x13 travels as 0x7D, byte ^ 0x20; a raw 0x7E always starts a new
  * frame (the one in progress is dropped as truncated).
  *
- * Accepted: RX64 (0x80: src64[8], rssi, options, data) and RX16 (0x81:
+ * Accepted frames: RX64 (0x80: src64[8], rssi, options, data) and RX16 (0x81:
  * src16[2], rssi, options, data) whose data is exactly the version 2 joystick
- * payload of wire.json (magic, version, seq, flags, axes, value, check) with a
- * valid magic, version, check, no unknown flag bit, axes 1 and a value in
- * -32767..32767; the value and its flags (STOP, ENABLE) are posted to the tick
- * (fw_input_post_radio). Everything else that forms a frame - bad checksum,
+ * payload of wire.json (magic, version, session, seq, flags, axes, value,
+ * check) with a valid magic, version, check, no unknown flag bit, axes 1 and a
+ * value in -32767..32767. Everything else that forms a frame - bad checksum,
  * length 0 or above FW_XBEE_MAX_DATA, another frame type, a payload of the
  * wrong size or content (a version 1 payload: no enable bit, so it never
  * drives), a frame cut short by a new delimiter (mode 2) - is dropped and
  * counted in radio_dropped. Bytes outside frames are ignored.
- * A valid sample whose seq is not the previous seq + 1 (mod 2^16) counts one
- * sequence gap (the first sample after init does not); it is used anyway.
+ * Every valid sample then goes through accept_sample, the one accept path:
+ * broadcasts, sources other than the paired remote's 64-bit address (RX16
+ * included: a 16-bit address is a setting anyone can copy), samples not newer
+ * than the last (session, seq) of the remote, and a new session until it is
+ * written to the pairing record are dropped and counted; only the rest reach
+ * the tick (fw_input_post_radio) and feed the link watchdog.
+ *
+ * Also accepted: I/O sample frames (0x82 from a 64-bit, 0x83 from a 16-bit source,
+ * wire.json radio.io_sample) of a remote module that samples the joystick on its own
+ * AD0 pin: decoded by io_decode (count, channel mask, DIO and ADC samples), the newest
+ * ADC sample turned into Q15 by the table's calibration (adc_to_q15), ENABLE and STOP
+ * from the DIO lines, then accept_sample like any sample (pairing, broadcasts) with no
+ * sequence: no gap or staleness check, only the link watchdog bounds how long one frame
+ * is held (docs/firmware.md "XBee I/O samples").
  */
+#include <string.h>
+
 #include "fw_internal.h"
 
 enum { FW_XB_HUNT = 0, FW_XB_LEN_HI, FW_XB_LEN_LO, FW_XB_DATA, FW_XB_SUM };
@@ -54,23 +67,87 @@ void fw_device_set_api_mode(fw_device_t *dev, uint8_t api_mode)
 
 static void drop(fw_device_t *dev) { fw_count(dev, FW_COUNTER_RADIO_DROPPED); }
 
-static void frame_done(fw_device_t *dev)
+/* The one accept path: every joystick sample the radio delivers, whatever its frame type,
+ * passes here with its decoded source, value, flags and (when the frame carries one) its
+ * sequence. In order: a broadcast (RX options) is dropped (radio_broadcast); during a teach-in
+ * a unicast sample from a 64-bit source is captured for the main loop and drives nothing; a
+ * sample not from the paired remote's 64-bit address, or any while unpaired, is dropped
+ * (radio_foreign); a sequence not newer than the last seen of the remote is dropped
+ * (radio_stale); a sample of a new session is dropped until the main loop has written the
+ * session to the pairing record (radio_session_wait); the rest is posted to the tick. Only a
+ * posted sample feeds the link watchdog. */
+static void accept_sample(fw_device_t *dev, const fw_radio_src_t *src, int16_t value, uint8_t flags,
+                          const fw_radio_seq_t *seq)
 {
-    fw_xbee_t *xb = &dev->xbee;
-    uint32_t hdr;
-    if (xb->data[0] == XB_RX64) {
-        hdr = XB_RX64_HDR;
-    } else if (xb->data[0] == XB_RX16) {
-        hdr = XB_RX16_HDR;
-    } else {
+    fw_pair_t *pr = &dev->pair;
+    if ((src->options & (WIRE_RX_OPT_ADDRESS_BROADCAST | WIRE_RX_OPT_PAN_BROADCAST)) != 0u) {
+        fw_count(dev, FW_COUNTER_RADIO_BROADCAST);
+        return;
+    }
+    if (pr->teach) {
+        if (src->has64 && pr->taught_count == pr->taught_seen) { /* the first capture wins */
+            memcpy(pr->teach_addr64, src->addr64, sizeof pr->teach_addr64);
+            pr->teach_has_session = seq != NULL;
+            pr->teach_session = seq != NULL ? seq->session : 0u;
+            pr->taught_count = (uint8_t)(pr->taught_count + 1u);
+        }
+        fw_count(dev, FW_COUNTER_RADIO_FOREIGN);
+        return;
+    }
+    if (!pr->paired || !src->has64 || memcmp(src->addr64, pr->addr64, sizeof pr->addr64) != 0) {
+        fw_count(dev, FW_COUNTER_RADIO_FOREIGN);
+        return;
+    }
+    if (seq != NULL) {
+        if (pr->cur_gen != pr->gen) { /* a new pairing: its remote's tracking starts afresh */
+            pr->cur_gen = pr->gen;
+            pr->cur_valid = 0u;
+        }
+        if (pr->cur_valid && seq->session == pr->cur_session) {
+            if (!fw_newer16(seq->seq, pr->last_seq)) {
+                fw_count(dev, FW_COUNTER_RADIO_STALE);
+                return;
+            }
+            if (seq->seq != (uint16_t)(pr->last_seq + 1u)) {
+                fw_count(dev, FW_COUNTER_RADIO_SEQ_GAPS);
+            }
+        } else {
+            /* The first sample of a session: newer than the one tracked, or else than the
+             * record's; the record's own session again only if it was written in this boot. */
+            int ok;
+            if (pr->cur_valid) {
+                ok = fw_newer16(seq->session, pr->cur_session);
+            } else if (!pr->session_known) {
+                ok = 1;
+            } else {
+                ok = fw_newer16(seq->session, pr->session) || (pr->live && seq->session == pr->session);
+            }
+            if (!ok) {
+                fw_count(dev, FW_COUNTER_RADIO_STALE);
+                return;
+            }
+            pr->cur_valid = 1u;
+            pr->cur_session = seq->session;
+        }
+        pr->last_seq = seq->seq;
+        if (!(pr->live && pr->session_known && pr->session == seq->session)) {
+            pr->want_session = seq->session; /* then the count: the main loop reads both */
+            pr->want_count = (uint8_t)(pr->want_count + 1u);
+            fw_count(dev, FW_COUNTER_RADIO_SESSION_WAIT);
+            return;
+        }
+    }
+    fw_count(dev, FW_COUNTER_RADIO_SAMPLES);
+    fw_input_post_radio(dev, value, flags);
+}
+
+/* A data frame's RF data (RX64, RX16): exactly the joystick payload of wire.json, checked. */
+static void rx_data(fw_device_t *dev, const fw_radio_src_t *src, const uint8_t *p, uint32_t n)
+{
+    if (n != WIRE_JOY_PAYLOAD_SIZE) {
         drop(dev);
         return;
     }
-    if (xb->len != hdr + WIRE_JOY_PAYLOAD_SIZE) {
-        drop(dev);
-        return;
-    }
-    const uint8_t *p = xb->data + hdr;
     uint8_t check = 0u;
     for (uint32_t i = WIRE_JOY_CHECK_FIRST; i < WIRE_JOY_CHECK_END; i++) {
         check ^= p[i];
@@ -83,14 +160,154 @@ static void frame_done(fw_device_t *dev)
         drop(dev);
         return;
     }
-    uint16_t seq = fw_ld16(p + WIRE_JOY_OFF_SEQ);
-    if (xb->have_seq && seq != (uint16_t)(xb->last_seq + 1u)) {
-        fw_count(dev, FW_COUNTER_RADIO_SEQ_GAPS);
+    fw_radio_seq_t seq;
+    seq.session = fw_ld16(p + WIRE_JOY_OFF_SESSION);
+    seq.seq = fw_ld16(p + WIRE_JOY_OFF_SEQ);
+    accept_sample(dev, src, value, flags, &seq);
+}
+
+/* ---------------- XBee I/O samples (the joystick on the remote module's ADC) ---------------- */
+
+#define XB_IO_MASK_ADC_SHIFT 9u      /* channel mask bits 9..14: A0..A5 */
+#define XB_IO_MASK_ADC_BITS 0x3Fu
+#define XB_IO_MASK_DIO_BITS 0x1FFu   /* bits 0..8: D0..D8 */
+#define XB_IO_MASK_RESERVED 0x8000u
+#define XB_IO_HDR 3u                 /* count, channel mask (u16 big-endian) */
+#define XB_IO_NEED ((1u << (XB_IO_MASK_ADC_SHIFT + WIRE_IO_ADC_CHANNEL)) | (1u << WIRE_IO_ENABLE_DIO) | \
+                    (1u << WIRE_IO_STOP_DIO))
+
+static uint32_t bits_set(uint32_t v)
+{
+    uint32_t n = 0u;
+    for (; v != 0u; v &= v - 1u) {
+        n++;
     }
-    xb->have_seq = 1u;
-    xb->last_seq = seq;
-    fw_count(dev, FW_COUNTER_RADIO_SAMPLES);
-    fw_input_post_radio(dev, value, flags);
+    return n;
+}
+
+/*
+ * Decode the sample data of an I/O sample frame (after src, rssi, options): p[0] count,
+ * p[1..2] channel mask (big-endian), then count samples of [DIO word if any D bit] and one
+ * big-endian value per ADC bit, lowest channel first. Accepts only a frame whose mask has
+ * the joystick's ADC channel and the enable and stop lines, no reserved bit, 1..max_samples
+ * samples, a length of exactly 3 + count x sample size, and every ADC value <= adc_max_lsb.
+ * Returns 1 with *raw = the newest sample of the joystick channel and *flags = ENABLE if
+ * every sample shows the enable line active, STOP if any sample shows the stop line active
+ * (a STOP press shorter than the packet interval is not lost); else 0 (dropped).
+ * Work: count <= max_samples samples of <= 6 values each; n <= FW_XBEE_MAX_DATA.
+ */
+static int io_decode(const uint8_t *p, uint32_t n, uint16_t *raw, uint8_t *flags)
+{
+    if (n < XB_IO_HDR) {
+        return 0;
+    }
+    const uint32_t count = p[0];
+    const uint32_t mask = ((uint32_t)p[1] << 8) | p[2];
+    if (count == 0u || count > WIRE_IO_MAX_SAMPLES || (mask & XB_IO_MASK_RESERVED) != 0u ||
+        (mask & XB_IO_NEED) != XB_IO_NEED) {
+        return 0;
+    }
+    const uint32_t adc_bits = (mask >> XB_IO_MASK_ADC_SHIFT) & XB_IO_MASK_ADC_BITS;
+    const uint32_t nadc = bits_set(adc_bits);
+    const uint32_t joy = bits_set(adc_bits & ((1u << WIRE_IO_ADC_CHANNEL) - 1u)); /* its index */
+    const uint32_t size = ((mask & XB_IO_MASK_DIO_BITS) != 0u ? 2u : 0u) + 2u * nadc;
+    if (n != XB_IO_HDR + count * size) {
+        return 0;
+    }
+    uint32_t enable = 1u, stop = 0u, value = 0u;
+    for (uint32_t i = 0; i < count; i++) {
+        const uint8_t *smp = p + XB_IO_HDR + i * size;
+        const uint32_t dio = ((uint32_t)smp[0] << 8) | smp[1]; /* present: the mask has D lines */
+        for (uint32_t j = 0; j < nadc; j++) {
+            const uint32_t v = ((uint32_t)smp[2u + 2u * j] << 8) | smp[3u + 2u * j];
+            if (v > WIRE_IO_ADC_MAX_LSB) {
+                return 0;
+            }
+            if (j == joy) {
+                value = v;
+            }
+        }
+        enable &= (uint32_t)(((dio >> WIRE_IO_ENABLE_DIO) & 1u) == WIRE_IO_ENABLE_ACTIVE_LEVEL);
+        stop |= (uint32_t)(((dio >> WIRE_IO_STOP_DIO) & 1u) == WIRE_IO_STOP_ACTIVE_LEVEL);
+    }
+    *raw = (uint16_t)value;
+    *flags = (uint8_t)((enable ? WIRE_JOY_FLAG_ENABLE : 0u) | (stop ? WIRE_JOY_FLAG_STOP : 0u));
+    return 1;
+}
+
+/*
+ * A 10-bit ADC reading to Q15 of full speed with the table's calibration:
+ *   q = round((raw - centre) x 32767 / span), halves away from zero, saturated to +-32767.
+ * Bounds (the validator guarantees span_min_lsb <= span, span <= centre, centre + span <=
+ * adc_max_lsb; io_decode guarantees raw <= adc_max_lsb = 1023):
+ *   |d| = |raw - centre| <= 1023, so |d| x 32767 <= 1023 x 32767 = 33,520,641 < 2^31 and
+ *   |d| x 32767 + span / 2 <= 33,520,641 + 511 < 2^31: no int32/uint32 overflow.
+ *   |d| <= span gives (|d| x 32767 + span / 2) / span <= 32767 + (span / 2) / span < 32768,
+ *   i.e. <= 32767 in integers: inside the calibrated range the result is never clamped and
+ *   d = +-span maps to exactly +-32767; beyond it (a stick past its calibrated end, a drifted
+ *   centre) the quotient is clamped to 32767. -32768 is never produced (INT16_MIN is not a
+ *   speed: wire.json value range -32767..32767).
+ *   Rounding: (m + floor(span / 2)) / span rounds m / span to nearest, ties (odd span never
+ *   ties; even span: m / span = k + 1/2) up in magnitude, so q(-d) = -q(d) exactly.
+ * Integer division (UDIV on the Cortex-M3, 2..12 cycles) in the radio ISR; no float.
+ */
+static int16_t adc_to_q15(uint32_t raw, uint32_t centre, uint32_t span)
+{
+    const uint32_t mag = raw >= centre ? raw - centre : centre - raw;
+    uint32_t q = (mag * (uint32_t)INT16_MAX + span / 2u) / span;
+    if (q > (uint32_t)INT16_MAX) {
+        q = (uint32_t)INT16_MAX;
+    }
+    return raw >= centre ? (int16_t)q : (int16_t)-(int32_t)q;
+}
+
+/* An I/O sample frame's sample data (0x82/0x83, after source, rssi and options): a joystick
+ * sample for accept_sample (no sequence) if io_decode accepts it and the table in force has a
+ * calibration (span > 0); else dropped and counted.
+ * The table is read from the radio ISR: taps[active_idx] is only ever replaced in the
+ * other slot (a pending commit parses into taps[!active_idx]) and swapped by one byte store
+ * of the tick, so both fields read here belong to one valid table. */
+static void rx_io(fw_device_t *dev, const fw_radio_src_t *src, const uint8_t *p, uint32_t n)
+{
+    const fw_taps_t *t = &dev->taps[dev->active_idx];
+    uint16_t raw = 0u;
+    uint8_t flags = 0u;
+    if (t->adc_span_lsb == 0u || !io_decode(p, n, &raw, &flags)) {
+        drop(dev);
+        return;
+    }
+    accept_sample(dev, src, adc_to_q15(raw, t->adc_centre_lsb, t->adc_span_lsb), flags, NULL);
+}
+
+/* Frame-type dispatch: decode the source (64-bit address, or 16-bit, and the RX options byte)
+ * of the frame types the board accepts; everything else is dropped. */
+static void frame_done(fw_device_t *dev)
+{
+    const fw_xbee_t *xb = &dev->xbee;
+    const uint8_t *d = xb->data;
+    fw_radio_src_t src;
+    memset(&src, 0, sizeof src);
+    if (d[0] == XB_RX64 && xb->len >= XB_RX64_HDR) {
+        src.has64 = 1u;
+        memcpy(src.addr64, d + 1, sizeof src.addr64);
+        src.options = d[10];
+        rx_data(dev, &src, d + XB_RX64_HDR, xb->len - XB_RX64_HDR);
+    } else if (d[0] == XB_RX16 && xb->len >= XB_RX16_HDR) {
+        src.addr16 = (uint16_t)((d[1] << 8) | d[2]);
+        src.options = d[4];
+        rx_data(dev, &src, d + XB_RX16_HDR, xb->len - XB_RX16_HDR);
+    } else if (d[0] == WIRE_IO_FRAME_TYPE_64 && xb->len >= XB_RX64_HDR) {
+        src.has64 = 1u;
+        memcpy(src.addr64, d + 1, sizeof src.addr64);
+        src.options = d[10];
+        rx_io(dev, &src, d + XB_RX64_HDR, xb->len - XB_RX64_HDR);
+    } else if (d[0] == WIRE_IO_FRAME_TYPE_16 && xb->len >= XB_RX16_HDR) {
+        src.addr16 = (uint16_t)((d[1] << 8) | d[2]);
+        src.options = d[4];
+        rx_io(dev, &src, d + XB_RX16_HDR, xb->len - XB_RX16_HDR);
+    } else {
+        drop(dev);
+    }
 }
 
 void fw_device_radio_byte(fw_device_t *dev, uint8_t byte)
