@@ -45,6 +45,11 @@ from hil.scenarios import TICK_S, FirmwareSpec, Scenario
 #: simulated board is paired with.
 from hil.firmware import REMOTE64  # noqa: E402  (a constant; the library loads only in Firmware())
 
+#: A rogue transmitter of the scenarios' ``radio.rogue_s``: its 64-bit address and its session
+#: (far ahead of the remote's 1: only the source check can refuse it).
+ROGUE64 = 0x0013A20040BADBAD
+ROGUE_SESSION = 0x4000
+
 
 @dataclass
 class Run:
@@ -173,6 +178,20 @@ def _radio_frames(scenario: Scenario, joy: np.ndarray) -> tuple[list[list[bytes]
                                   data=payload).to_bytes()
                 per_tick[j].append(xbee.encode_frame(frame, api_mode=radio.api_mode))
                 sent[j] = max(sent[j], k)
+    real = [list(f) for f in per_tick]
+    # a replayed recording: the frames that arrived in [from_s, to_s), again from at_s on
+    for a_s, b_s, at_s in radio.replay_s:
+        shift = int(round((at_s - a_s) / TICK_S))
+        for j in range(int(math.ceil(a_s / TICK_S)), min(n, int(math.ceil(b_s / TICK_S)))):
+            if j + shift < n:
+                per_tick[j + shift].extend(real[j])
+    # a rogue transmitter: its own address, a session of its own, full speed every tick
+    opts = xbee.RX_OPT_ADDRESS_BROADCAST if radio.rogue_broadcast else 0
+    for k in range(n):
+        if any(a <= k * TICK_S < b for a, b in radio.rogue_s) and k + 1 < n:
+            payload = wire.encode_joystick(k & 0xFFFF, 32767, wire.JOY_FLAGS["ENABLE"], session=ROGUE_SESSION)
+            frame = xbee.Rx64(src64=ROGUE64, rssi=0x30, options=opts, data=payload).to_bytes()
+            per_tick[k + 1].append(xbee.encode_frame(frame, api_mode=radio.api_mode))
     return per_tick, sent
 
 
@@ -381,6 +400,11 @@ def check_targets(res: ScenarioResult) -> dict[str, dict]:
         if tg.travel_m_max == 0.0:
             peak_cmd = int(np.abs(res.shaped.command_q15.astype(np.int32)).max())
             checks["command_q15"] = {"value": peak_cmd, "limit": 0, "ok": peak_cmd == 0}
+    if tg.still_after_s is not None:
+        k0 = int(round(tg.still_after_s / TICK_S))
+        tail = np.abs(res.shaped.command_q15[k0:].astype(np.int32))
+        peak = int(tail.max()) if tail.size else 0
+        checks["still_after_s_command_q15"] = {"value": peak, "limit": 0, "ok": peak == 0}
     if tg.stop_latency_ticks_max is not None:
         kind, _, lat = stop_latency_ticks(res.scenario, res.shaped)
         checks[f"stop_latency_ticks_{kind}"] = {"value": lat, "limit": tg.stop_latency_ticks_max,

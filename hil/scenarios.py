@@ -34,6 +34,11 @@ File format (every key but ``name`` has a default; units in the key names)::
                               # paired board drops
     stop_s = [[4.0, 9.0]]     # intervals in which the remote sends STOP (the stick as it is)
     disable_s = [[4.0, 9.0]]  # intervals in which the enable (dead-man) bit is let go
+    rogue_s = [[0.0, 8.0]]    # intervals in which a rogue transmitter (its own 64-bit address,
+                              # same channel and PAN) sends valid full-speed samples to the board
+    rogue_broadcast = false   # the rogue broadcasts instead (RX options 0x02)
+    replay_s = [[0.5, 4.5, 6.0]]  # [from_s, to_s, at_s]: the frames the board received in
+                              # [from_s, to_s) sent again from at_s on (a replayed recording)
 
     [firmware]
     qualify_ms = 200          # activations shorter than this are spurious (ms; the old
@@ -58,6 +63,7 @@ File format (every key but ``name`` has a default; units in the key names)::
     normal_stop = true        # swing after the stop at most that of a normal shaped stop
     stop_latency_ticks_max = 1  # ticks from the stop event (release, STOP, enable lost, link
                               # timeout expired) to the first output change toward zero
+    still_after_s = 5.5       # the command is exactly 0 in every tick from this time on
 
 Example::
 
@@ -124,6 +130,9 @@ class RadioSpec:
     ack: bool = True
     stop_s: tuple[tuple[float, float], ...] = ()
     disable_s: tuple[tuple[float, float], ...] = ()
+    rogue_s: tuple[tuple[float, float], ...] = ()
+    rogue_broadcast: bool = False
+    replay_s: tuple[tuple[float, float, float], ...] = ()
 
     def flags_at(self, t_s: float) -> int:
         """The joystick payload flags (wire.JOY_FLAGS) the remote sends at time ``t_s`` (s)."""
@@ -189,6 +198,7 @@ class Targets:
     travel_m_max: float | None = None
     normal_stop: bool = False
     stop_latency_ticks_max: int | None = None
+    still_after_s: float | None = None
 
 
 @dataclass(frozen=True)
@@ -322,7 +332,8 @@ def _from_dict(data: dict[str, Any], path: Path | None) -> Scenario:
         raise ValueError(f"scenario crane.mode_scale must be in [{MODE_SCALE_RANGE[0]:g}, "
                          f"{MODE_SCALE_RANGE[1]:g}], got {crane.mode_scale:g}")
 
-    _check_keys("radio", sec["radio"], {"transport", "api_mode", "loss", "outages_s", "ack", "stop_s", "disable_s"})
+    _check_keys("radio", sec["radio"], {"transport", "api_mode", "loss", "outages_s", "ack", "stop_s", "disable_s",
+                                        "rogue_s", "rogue_broadcast", "replay_s"})
     r = sec["radio"]
     transport = str(r.get("transport", "xbee"))
     if transport not in ("xbee", "direct"):
@@ -334,7 +345,7 @@ def _from_dict(data: dict[str, Any], path: Path | None) -> Scenario:
     if not 0.0 <= loss < 1.0:
         raise ValueError(f"scenario radio.loss must be in [0, 1), got {loss}")
     windows = {}
-    for key in ("outages_s", "stop_s", "disable_s"):
+    for key in ("outages_s", "stop_s", "disable_s", "rogue_s"):
         windows[key] = []
         for item in r.get(key, []):
             try:
@@ -345,11 +356,23 @@ def _from_dict(data: dict[str, Any], path: Path | None) -> Scenario:
                 raise ValueError(f"scenario radio.{key}: each entry must be [start_s, end_s] "
                                  f"with 0 <= start < end, got {item!r}")
             windows[key].append((start_s, end_s))
+    replays = []
+    for item in r.get("replay_s", []):
+        try:
+            a_s, b_s, at_s = (_nonneg("radio.replay_s", v) for v in item)
+        except (TypeError, ValueError):
+            a_s = b_s = at_s = 0.0
+        if not a_s < b_s <= at_s:
+            raise ValueError(f"scenario radio.replay_s: each entry must be [from_s, to_s, at_s] with "
+                             f"0 <= from < to <= at, got {item!r}")
+        replays.append((a_s, b_s, at_s))
     outages = windows["outages_s"]
-    if transport == "direct" and (loss or outages or windows["stop_s"] or windows["disable_s"]):
-        raise ValueError("scenario radio: loss/outages_s/stop_s/disable_s need transport = 'xbee'")
+    if transport == "direct" and (loss or outages or windows["stop_s"] or windows["disable_s"]
+                                  or windows["rogue_s"] or replays):
+        raise ValueError("scenario radio: loss/outages_s/stop_s/disable_s/rogue_s/replay_s need transport = 'xbee'")
     radio = RadioSpec(transport, api_mode, loss, tuple(outages), bool(r.get("ack", True)),
-                      tuple(windows["stop_s"]), tuple(windows["disable_s"]))
+                      tuple(windows["stop_s"]), tuple(windows["disable_s"]), tuple(windows["rogue_s"]),
+                      bool(r.get("rogue_broadcast", False)), tuple(replays))
 
     _check_keys("firmware", sec["firmware"], {"qualify_ms", "qualify_s", "link_timeout_s", "deadband_q15",
                                               "stop_immediate"})
@@ -389,7 +412,7 @@ def _from_dict(data: dict[str, Any], path: Path | None) -> Scenario:
         raise ValueError(f"scenario shaper.max_taps must be >= 1, got {shaper.max_taps}")
 
     _check_keys("targets", sec["targets"], {"residual_pct_max", "travel_m_max", "normal_stop",
-                                            "stop_latency_ticks_max"})
+                                            "stop_latency_ticks_max", "still_after_s"})
     t = sec["targets"]
     targets = Targets(
         residual_pct_max=None if "residual_pct_max" not in t else _positive("targets.residual_pct_max",
@@ -397,7 +420,8 @@ def _from_dict(data: dict[str, Any], path: Path | None) -> Scenario:
         travel_m_max=None if "travel_m_max" not in t else _nonneg("targets.travel_m_max", t["travel_m_max"]),
         normal_stop=bool(t.get("normal_stop", False)),
         stop_latency_ticks_max=None if "stop_latency_ticks_max" not in t else int(
-            _nonneg("targets.stop_latency_ticks_max", t["stop_latency_ticks_max"])))
+            _nonneg("targets.stop_latency_ticks_max", t["stop_latency_ticks_max"])),
+        still_after_s=None if "still_after_s" not in t else _nonneg("targets.still_after_s", t["still_after_s"]))
 
     joystick = sec["joystick"] if "joystick" in data else {"profile": "trapezoid"}
     if "profile" not in joystick:
