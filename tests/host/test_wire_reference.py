@@ -254,17 +254,23 @@ def test_board_facts_by_hand():
 # ---------------------------------------------------------------- joystick payload
 
 
+def _xor(bs) -> int:
+    x = 0
+    for v in bs:
+        x ^= v
+    return x
+
+
 def test_joystick_payload_by_hand():
-    # magic 0x4A, version 2, session u16 LE, seq u16 LE, flags, axes 1, value i16 LE,
-    # check = XOR of bytes 1..9
-    p = wire.encode_joystick(0x0102, 0x0304, session=0x0506)
-    body = [0x4A, 0x02, 0x06, 0x05, 0x02, 0x01, 0x01, 0x01, 0x04, 0x03]
-    chk = 0
-    for b in body[1:]:
-        chk ^= b
-    assert p == bytes(body + [chk])
+    # version 2: magic 0x4A, version 2, session u16 LE, seq u16 LE, flags u8, axes 1, value i16 LE,
+    # check = XOR of bytes 1..9 (version to the end of value)
+    p = wire.encode_joystick(0x0102, 0x0304, session=0x0506)  # flags default: ENABLE (bit 0)
+    body = [0x02, 0x06, 0x05, 0x02, 0x01, 0x01, 0x01, 0x04, 0x03]
+    assert p == bytes([0x4A] + body + [_xor(body)])
     assert wire.decode_joystick(p) == (0x0102, 0x0304)
-    assert wire.decode_joystick_sample(p).session == 0x0506
+    assert wire.decode_joystick_sample(p).flags == 1 and wire.decode_joystick_sample(p).session == 0x0506
+    stop = wire.encode_joystick(7, 0, wire.JOY_FLAGS["STOP"])
+    assert stop[6] == 0x02 and wire.decode_joystick_sample(stop).flags == 2
     assert wire.encode_joystick(0x1FFFF, -1)[4:6] == b"\xff\xff"
     assert wire.encode_joystick(0, 0, session=0x1FFFF)[2:4] == b"\xff\xff"
     for v in (32767, -32767):
@@ -272,24 +278,35 @@ def test_joystick_payload_by_hand():
     for v in (32768, -32768):
         with pytest.raises(ValueError, match=f"value_q15 {v} outside -32767..32767"):
             wire.encode_joystick(0, v)
+    with pytest.raises(ValueError, match="joystick flags 0x04 outside the known bits 0x03"):
+        wire.encode_joystick(0, 0, 4)
 
 
 def test_joystick_decode_errors():
     p = wire.encode_joystick(9, 100)
-    with pytest.raises(wire.WireError, match="joystick payload is 5 bytes, expected 11"):
-        wire.decode_joystick(p[:5])
+    with pytest.raises(wire.WireError, match="joystick payload is 10 bytes, expected 11"):
+        wire.decode_joystick(p[:10])
     with pytest.raises(wire.WireError, match="joystick payload is 12 bytes, expected 11"):
         wire.decode_joystick(p + b"\x00")
     with pytest.raises(wire.WireError, match="joystick magic 0x4b != 0x4a"):
         wire.decode_joystick(b"\x4b" + p[1:])
     with pytest.raises(wire.WireError, match=f"joystick check {p[10] ^ 1:#04x} != computed {p[10]:#04x}"):
         wire.decode_joystick(p[:10] + bytes([p[10] ^ 1]))
-    # -32768 with a correct check byte: out of range
-    body = bytes([0x4A, 0x02, 0x01, 0x00, 0x01, 0x00, 0x01, 0x01, 0x00, 0x80])
+
+    def signed(body):  # a payload with a correct check byte
+        return bytes([0x4A] + body + [_xor(body)])
+
+    # body: version, session (1), seq, flags, axes, value
+    with pytest.raises(wire.WireError, match="joystick payload version 1 != 2"):
+        wire.decode_joystick(signed([0x01, 0x01, 0x00, 0x09, 0x00, 0x01, 0x01, 0x64, 0x00]))
+    with pytest.raises(wire.WireError, match="joystick flags 0x04 has unknown bits"):
+        wire.decode_joystick(signed([0x02, 0x01, 0x00, 0x09, 0x00, 0x04, 0x01, 0x64, 0x00]))
+    with pytest.raises(wire.WireError, match="joystick axes 2 != 1"):
+        wire.decode_joystick(signed([0x02, 0x01, 0x00, 0x09, 0x00, 0x01, 0x02, 0x64, 0x00]))
     with pytest.raises(wire.WireError, match="joystick value -32768 outside -32767..32767"):
-        wire.decode_joystick(body + bytes([0x02 ^ 0x01 ^ 0x01 ^ 0x01 ^ 0x01 ^ 0x80]))
+        wire.decode_joystick(signed([0x02, 0x01, 0x00, 0x01, 0x00, 0x01, 0x01, 0x00, 0x80]))
     # the magic byte is outside the check: changing it alone does not change the check
-    assert wire.encode_joystick(9, 100)[10] == 0x02 ^ 0x01 ^ 0x09 ^ 0x01 ^ 0x01 ^ 0x64
+    assert p[10] == _xor([0x02, 0x01, 0x00, 0x09, 0x00, 0x01, 0x01, 0x64, 0x00])
 
 
 def test_board_facts_are_immutable_values():
@@ -314,5 +331,5 @@ def test_joystick_check_defaults_to_the_bytes_between_magic_and_check(tmp_path):
     code = "from host import wire; print(wire._JOY_CHECK, wire.encode_joystick(0x0102, 0x0304, flags=0).hex())"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                          env={**os.environ, "CRANE_WIRE_JSON": str(path)}).stdout.split()
-    chk = 0x02 ^ 0x01 ^ 0x02 ^ 0x01 ^ 0x01 ^ 0x04 ^ 0x03  # version, session 1, seq, flags 0, axes, value
-    assert out == ["(1,", "10)", "4a02" + "0100" + "0201" + "0001" + "0403" + f"{chk:02x}"]
+    body = [0x02, 0x01, 0x00, 0x02, 0x01, 0x00, 0x01, 0x04, 0x03]  # version, session 1, seq, flags 0, axes, value
+    assert out == ["(1,", "10)", "4a" + bytes(body).hex() + f"{_xor(body):02x}"]
