@@ -8,6 +8,9 @@
  *   byte 0 bit 0     API mode 2 (escaped) when set, else mode 1
  *   byte 0 bits 1-3  tick after every 1 << k stream bytes
  *   byte 0 bit 4     slot A preloaded with fuzz_make_table (else erased: the NO_DRIVE default)
+ *   byte 0 bit 5     paired with FUZZ_REMOTE64 (PAIR_SET over the serial protocol first; the main
+ *                    loop's fw_device_poll after every tick, which writes a new remote session):
+ *                    else unpaired, where no sample may be accepted at all
  * After the stream, 64 more ticks (past the link timeout and the table's last delay).
  *
  * Checks: the tick invariants of fuzz_common.h; counters never decrease (no RESET_COUNTERS on
@@ -21,6 +24,34 @@
 #include "fuzz_common.h"
 
 static fuzz_board_t board;
+
+/* The remote a paired run is paired with: the RX64 source of the committed seeds. */
+#define FUZZ_REMOTE64 0x0013A20040A00001ull
+
+/* PAIR_SET FUZZ_REMOTE64 through the serial protocol (frame built here: SYNC, LEN, CMD, SEQ,
+ * payload, CRC-16 of wire.json), the reply taken and checked OK. */
+static void pair_board(void)
+{
+    uint8_t f[4 + WIRE_PAIR_SET_REQ_SIZE + 2];
+    f[0] = WIRE_SERIAL_SYNC;
+    f[1] = (uint8_t)(2u + WIRE_PAIR_SET_REQ_SIZE);
+    f[2] = WIRE_CMD_PAIR_SET;
+    f[3] = 1u;
+    for (unsigned i = 0; i < 8u; i++) {
+        f[4 + WIRE_PAIR_SET_REQ_OFF_ADDR64 + i] = (uint8_t)(FUZZ_REMOTE64 >> (8u * i));
+    }
+    uint16_t crc = fw_crc16(f + 1, 3u + WIRE_PAIR_SET_REQ_SIZE);
+    f[4 + WIRE_PAIR_SET_REQ_SIZE] = (uint8_t)crc;
+    f[5 + WIRE_PAIR_SET_REQ_SIZE] = (uint8_t)(crc >> 8);
+    for (unsigned i = 0; i < sizeof f; i++) {
+        fw_device_serial_byte(&board.dev, f[i]);
+    }
+    fw_device_poll(&board.dev);
+    uint8_t rep[16];
+    uint32_t n = fw_device_tx_take(&board.dev, rep, sizeof rep);
+    FUZZ_CHECK(n == 7u && rep[2] == (WIRE_CMD_PAIR_SET | WIRE_SERIAL_REPLY_BIT) && rep[4] == WIRE_ERR_OK,
+               "PAIR_SET not answered OK (%u bytes, status %u)", n, n > 4u ? rep[4] : 0u);
+}
 
 /* An independent reading of the stream (the XBee API frame of platform-facts.md and the v2
  * joystick payload of wire.json): it says at which bytes a frame with a good checksum ends and
@@ -116,9 +147,12 @@ static int ref_byte(ref_xbee_t *r, uint8_t b)
 
 static ref_xbee_t ref;
 
-static void tick_once(fuzz_track_t *t, int preload)
+static void tick_once(fuzz_track_t *t, int preload, int paired)
 {
     int16_t y = fw_device_tick(&board.dev);
+    if (paired) {
+        fw_device_poll(&board.dev); /* the main loop: writes a new remote session to the record */
+    }
     fuzz_check_tick(t, &board.dev, y);
     fuzz_check_counters(t, &board.dev, 0);
     if (t->counters[FW_COUNTER_RADIO_SAMPLES] == 0u) {
@@ -142,11 +176,15 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     uint8_t api_mode = (cfg & 1u) ? 2u : 1u;
     uint32_t tick_n = 1u << ((cfg >> 1) & 7u);
     int preload = (cfg & 0x10u) != 0;
+    int paired = (cfg & 0x20u) != 0;
     uint8_t table[FW_TABLE_MAX_BYTES];
     uint32_t table_len = fuzz_make_table(table, WIRE_TICK_DEFAULT_PERIOD_US);
     fuzz_board_init(&board, preload ? table : NULL, table_len, 0u, 1, 0u);
     FUZZ_CHECK(!preload || board.init_rc == WIRE_ERR_OK, "preloaded table refused: %d", board.init_rc);
     fw_device_set_api_mode(&board.dev, api_mode);
+    if (paired) {
+        pair_board();
+    }
 
     fuzz_track_t t;
     fuzz_track_init(&t, &board.dev);
@@ -164,6 +202,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         uint32_t frames_after = samples_after + fw_device_counter(&board.dev, FW_COUNTER_RADIO_DROPPED);
         FUZZ_CHECK(frames_after - frames_before <= 1u, "one byte ended %u frames", frames_after - frames_before);
         if (samples_after != samples_before) {
+            FUZZ_CHECK(paired, "byte %zu: a sample accepted by an unpaired board", i);
             FUZZ_CHECK(verdict == REF_GOOD_SAMPLE || verdict == REF_GOOD_OTHER,
                        "byte %zu: a sample accepted where no good frame ends, or from a bad payload (%d)", i, verdict);
             if (verdict == REF_GOOD_SAMPLE) {
@@ -175,7 +214,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             }
         }
         if (i % tick_n == 0u) {
-            tick_once(&t, preload);
+            tick_once(&t, preload, paired);
             if (posted) {
                 /* The newest sample is the input of this tick: its value with ENABLE and no STOP. */
                 int16_t want = ((posted_flags & WIRE_JOY_FLAG_ENABLE) && !(posted_flags & WIRE_JOY_FLAG_STOP))
@@ -187,7 +226,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         }
     }
     for (unsigned r = 0; r < 64u; r++) {
-        tick_once(&t, preload);
+        tick_once(&t, preload, paired);
     }
     /* 64 ticks of silence: past the link timeout and the last delay, the crane is at rest. */
     FUZZ_CHECK(fw_device_output(&board.dev) == 0 && fw_device_state(&board.dev) == WIRE_STATE_QUALIFY,

@@ -40,9 +40,10 @@ SERIAL_STALLS = 0x01
 def _tx(size_k: int, every_k: int) -> int:
     """fuzz_serial's second byte: tx_take of 8 size_k + 1 bytes after every 2**every_k bytes."""
     return size_k | every_k << 5
-#: fuzz_radio.c: bit 0 API mode 2, bit 4 preloaded table.
+#: fuzz_radio.c: bit 0 API mode 2, bit 4 preloaded table, bit 5 paired with the seeds' RX64 source.
 RADIO_API2 = 0x01
 RADIO_PRELOAD = 0x10
+RADIO_PAIRED = 0x20
 #: fuzz_table.c: bit 0 fix the CRC, bit 1 device tick = the image's period, bit 2 prefixes too.
 TABLE_FIX_CRC = 0x01
 TABLE_OWN_TICK = 0x02
@@ -109,6 +110,16 @@ def radio_seeds() -> dict[str, bytes]:
         seeds[f"rx64_stop_api{mode}.bin"] = bytes([bit | RADIO_PRELOAD | (4 << 1)]) + b"".join(
             [_rx64(joy(i, -15000), mode) for i in range(1, 10)] + [
             _rx64(joy(10, -15000, en | stop), mode), _rx64(joy(11, 500, 0), mode)])
+        # paired with the RX64 source: a session start, samples that drive, a replayed one, a
+        # broadcast, a foreign source, an older and a newer session
+        seeds[f"rx64_paired_api{mode}.bin"] = bytes([bit | RADIO_PRELOAD | RADIO_PAIRED | (4 << 1)]) + b"".join(
+            [_rx64(joy(i, 12000), mode) for i in range(12)] + [
+            _rx64(joy(5, 30000), mode),
+            xbee.encode_frame(xbee.Rx64(src64=0x0013A20040A00001, rssi=40, options=xbee.RX_OPT_ADDRESS_BROADCAST,
+                                        data=joy(12, 30000)).to_bytes(), api_mode=mode),
+            _rx64(joy(13, 30000), mode, 0x0013A20040BADBAD),
+            _rx64(joy(14, 30000, session=0), mode),
+            _rx64(joy(0, 9000, session=2), mode), _rx64(joy(1, 9000, session=2), mode)])
         # 0x7E, 0x7D, 0x11 and 0x13 inside the payload: escaped in mode 2, raw in mode 1.
         seeds[f"escapes_api{mode}.bin"] = bytes([bit | RADIO_PRELOAD]) + _rx16(joy(0x7E7D, 0x1113), mode, 0x7D13)
         seeds[f"other_frames_api{mode}.bin"] = bytes([bit]) + b"".join([
