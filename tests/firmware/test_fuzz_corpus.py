@@ -89,25 +89,36 @@ def test_serial_seeds_are_requests_and_the_download_commits(fwlib):
 
 
 def test_radio_seeds_are_frames_and_runs_move_the_output(fwlib):
+    """Each radio seed is XBee frames; on an unpaired board (as fuzz_radio runs them without
+    RADIO_PAIRED) no seed moves anything; the paired seeds, run as the harness does (PAIR_SET,
+    a poll after every tick), move the output and hit every drop counter of the accept path."""
     for name, data in _seeds("radio").items():
         mode = 2 if data[0] & mc.RADIO_API2 else 1
         assert xbee.FrameParser(api_mode=mode).feed(data[1:]), name
+        paired = bool(data[0] & mc.RADIO_PAIRED)
         fw = Firmware(_flash_with_preloaded(bool(data[0] & mc.RADIO_PRELOAD)), slot_size=1024, api_mode=mode,
                       lib=fwlib)
+        if paired:
+            fw.pair(0x0013A20040A00001, session=None)
         every = 1 << ((data[0] >> 1) & 7)
         outs = []
         for i, b in enumerate(data[1:], 1):
             fw.radio_bytes(bytes([b]))
             if i % every == 0:
                 outs.append(fw.tick())
-        if name.startswith(("rx16_run", "rx64_stop")):
-            # the sample's value comes out held: 20000, or -15000 before the STOP
-            assert max(abs(v) for v in outs) in (20000, 15000), (name, outs)
-            assert fw.counters["radio_dropped"] == 0
+                if paired:
+                    fw.poll()
+        c = fw.counters
+        if paired:
+            assert max(abs(v) for v in outs) == 12000, (name, outs)
+            assert c["radio_stale"] >= 2 and c["radio_broadcast"] == 1 and c["radio_foreign"] == 1, c
+            assert c["radio_session_wait"] >= 2 and c["radio_dropped"] == 0, c
         else:
             assert max(abs(v) for v in outs or [0]) == 0, name
+            if name.startswith(("rx16_run", "rx64_stop")):
+                assert c["radio_foreign"] > 0 and c["radio_dropped"] == 0, (name, c)
         if name.startswith("other_frames"):
-            assert fw.counters["radio_dropped"] >= 2, name
+            assert c["radio_dropped"] >= 2, name
 
 
 @pytest.mark.parametrize("name,code", [
