@@ -37,6 +37,35 @@ static void boot_defaults_on_erased_flash(void **st)
     assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_SPURIOUS), 0);
 }
 
+/* Sequences compare by serial-number arithmetic: after 0xFFFFFFFF comes 0. The old lockout: a
+ * table of sequence 0xFFFFFFFF made every later COMMIT fail (nothing is "above" it), across
+ * reboots. Now a COMMIT of 0 is newer, it is in force after a reboot too, and an older one
+ * (0xFFFFFFFF again) is still refused. */
+static void sequence_wraps_without_lockout(void **st)
+{
+    (void)st;
+    uint8_t a[200], b[200];
+    uint32_t la = table_a(a, 0xFFFFFFFFu);
+    memset(&T, 0, sizeof T);
+    memset(T.flash, 0xFF, sizeof T.flash);
+    memcpy(T.flash, a, la);
+    tdev_boot(&T);
+    assert_int_equal(fw_device_active_sequence(&T.dev), 0xFFFFFFFFu);
+    uint32_t lb = table_b(b, 0u);
+    assert_int_equal(load_via_protocol(&T, b, lb), WIRE_ERR_OK);
+    fw_device_tick(&T.dev);
+    assert_int_equal(fw_device_active_sequence(&T.dev), 0u);
+    tdev_boot(&T); /* both slots valid: 0 is newer than 0xFFFFFFFF */
+    assert_int_equal(fw_device_active_slot(&T.dev), 1);
+    assert_int_equal(fw_device_active_sequence(&T.dev), 0u);
+    la = table_a(a, 0xFFFFFFFFu);
+    assert_int_equal(load_via_protocol(&T, a, la), WIRE_ERR_BAD_SEQUENCE);
+    la = table_a(a, 0x80000000u); /* 2^31 ahead: newer neither way, refused */
+    assert_int_equal(load_via_protocol(&T, a, la), WIRE_ERR_BAD_SEQUENCE);
+    la = table_a(a, 1u);
+    assert_int_equal(load_via_protocol(&T, a, la), WIRE_ERR_OK);
+}
+
 static void boot_picks_newest_valid_slot(void **st)
 {
     (void)st;
@@ -414,6 +443,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(boot_defaults_on_erased_flash),
         cmocka_unit_test(boot_picks_newest_valid_slot),
+        cmocka_unit_test(sequence_wraps_without_lockout),
         cmocka_unit_test(commit_goes_to_idle_slot_and_swaps_when_idle),
         cmocka_unit_test(power_cut_at_every_byte),
         cmocka_unit_test(commit_while_moving_waits_for_rest),
