@@ -32,13 +32,14 @@ ROGUE64 = 0x0013A20040BADBAD
 
 @dataclass
 class RogueTransmitter:
-    """A second joystick on the air: ``addr64``, ``value_q15`` at ``rate_hz`` samples per second,
+    """A second joystick on the air: ``addr64``, ``value_q15`` at ``rate_hz`` samples per second
+    (default one per device tick, 200 Hz),
     payloads of its own ``session`` (default far ahead of a real remote's: newer), unicast to the
     module it is scheduled at, or ``broadcast`` (address 0xFFFF; ``pan_broadcast`` every PAN)."""
 
     addr64: int = ROGUE64
     value_q15: int = 32767
-    rate_hz: float = 200.0
+    rate_hz: float = 1e6 / wire.DEFAULT_TICK_US   # one sample per device tick
     session: int = 0x4000
     broadcast: bool = False
     pan_broadcast: bool = False

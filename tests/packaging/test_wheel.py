@@ -25,7 +25,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPTS = ("crane-shapers", "crane-plant", "crane-flash", "crane-hil", "crane-e2e", "crane-link",
-           "crane-joystick")
+           "crane-joystick", "crane-pair")
 
 pytestmark = pytest.mark.slow
 
@@ -161,5 +161,8 @@ def test_link_e2e_and_joystick_real_commands(wheel_env):
     assert r.returncode == 0, r.stderr
     r = _run(["crane-e2e", "--port", str(cwd / "no-such-tty"), "-o", str(cwd / "report")], env, cwd)
     assert r.returncode == 4 and "Traceback" not in r.stderr, r.stderr
-    r = _run(["crane-joystick", "--port", str(cwd / "no-such-tty"), "--profile", "trapezoid"], env, cwd)
+    r = _run(["crane-joystick", "--port", str(cwd / "no-such-tty"), "--profile", "trapezoid",
+              "--dest64", "0013A20040A1B202"], env, cwd)
     assert r.returncode == 3 and "Traceback" not in r.stderr, r.stderr
+    r = _run(["crane-pair", "--port", str(cwd / "no-such-tty"), "--get"], env, cwd)
+    assert r.returncode == 3 and "no such port" in r.stderr and "Traceback" not in r.stderr, r.stderr
