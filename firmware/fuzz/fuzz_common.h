@@ -78,6 +78,10 @@ static inline uint32_t fuzz_make_table(uint8_t *out, uint32_t tick_us)
     fuzz_st16(out + WIRE_TABLE_HDR_OFF_QUALIFY_TICKS, FUZZ_TABLE_QUALIFY);
     fuzz_st16(out + WIRE_TABLE_HDR_OFF_LINK_TIMEOUT_TICKS, 2u);
     fuzz_st32(out + WIRE_TABLE_HDR_OFF_SEQUENCE, 1u);
+    /* an XBee ADC joystick calibration (mid-scale centre, a span inside the range) so that I/O
+     * sample frames reach the accept path as data frames do */
+    fuzz_st16(out + WIRE_TABLE_HDR_OFF_ADC_CENTRE_LSB, (uint16_t)((WIRE_IO_ADC_MAX_LSB + 1u) / 2u));
+    fuzz_st16(out + WIRE_TABLE_HDR_OFF_ADC_SPAN_LSB, (uint16_t)((WIRE_IO_ADC_MAX_LSB + 1u) / 2u - 12u));
     for (unsigned k = 0; k < FUZZ_TABLE_TAPS; k++) {
         uint8_t *tap = out + WIRE_TABLE_HEADER_SIZE + WIRE_TABLE_TAP_SIZE * k;
         fuzz_st16(tap + WIRE_TAP_OFF_DELAY_TICKS, delays[k]);

@@ -28,7 +28,7 @@ ROOT = Path(__file__).resolve().parents[2]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from host import table, wire, xbee  # noqa: E402
+from host import adc_joystick, table, wire, xbee  # noqa: E402
 
 #: Configuration bytes (fuzz_serial.c): bit 2 preloads the harness's table in slot A; bits 3-4
 #: poll after every 1/4/32/256 bytes; bits 5-7 tick after every 2**k bytes. The second byte:
@@ -97,6 +97,18 @@ def _rx64(payload: bytes, api_mode: int, src64: int = 0x0013A20040A00001) -> byt
     return xbee.encode_frame(xbee.Rx64(src64=src64, rssi=40, options=0, data=payload).to_bytes(), api_mode=api_mode)
 
 
+def _io(samples: list[tuple[int, bool, bool]]) -> bytes:
+    """I/O sample data of the ADC joystick: (AD0 reading, enable held, STOP pressed) per sample."""
+    io = wire.SPEC["radio"]["io_sample"]
+    mask = (1 << (xbee.IO_ADC_SHIFT + int(io["adc_channel"]))) | (1 << int(io["enable_dio"])) | (1 << int(io["stop_dio"]))
+    return xbee.IoSamples(mask=mask, dio=tuple(adc_joystick.dio_word(en, st) for _, en, st in samples),
+                          adc=tuple((v,) for v, _, _ in samples)).to_bytes()
+
+
+def _io64(data: bytes, api_mode: int, src64: int = 0x0013A20040A00001, options: int = 0) -> bytes:
+    return xbee.encode_frame(xbee.RxIo64(src64=src64, rssi=40, options=options, data=data).to_bytes(), api_mode=api_mode)
+
+
 def radio_seeds() -> dict[str, bytes]:
     """Seed inputs of fuzz_radio: joystick samples in RX16 and RX64 frames, API modes 1 and 2,
     with STOP, without ENABLE, a version 1 payload and a frame of another type."""
@@ -120,6 +132,17 @@ def radio_seeds() -> dict[str, bytes]:
             _rx64(joy(13, 30000), mode, 0x0013A20040BADBAD),
             _rx64(joy(14, 30000, session=0), mode),
             _rx64(joy(0, 9000, session=2), mode), _rx64(joy(1, 9000, session=2), mode)])
+        # the XBee ADC joystick (I/O sample frames 0x82/0x83, radio.io_sample), paired with the
+        # RX64 source: samples that drive, STOP, no enable, two samples per packet, a broadcast,
+        # a 16-bit source
+        seeds[f"io_paired_api{mode}.bin"] = bytes([bit | RADIO_PRELOAD | RADIO_PAIRED | (4 << 1)]) + b"".join(
+            [_io64(_io([(700 + 10 * i, True, False)]), mode) for i in range(10)] + [
+            _io64(_io([(900, True, True)]), mode),
+            _io64(_io([(300, False, False)]), mode),
+            _io64(_io([(520, True, False), (560, True, False)]), mode),
+            _io64(_io([(800, True, False)]), mode, options=xbee.RX_OPT_ADDRESS_BROADCAST),
+            xbee.encode_frame(xbee.RxIo16(src16=0x0001, rssi=40, options=0, data=_io([(800, True, False)])).to_bytes(),
+                              api_mode=mode)])
         # 0x7E, 0x7D, 0x11 and 0x13 inside the payload: escaped in mode 2, raw in mode 1.
         seeds[f"escapes_api{mode}.bin"] = bytes([bit | RADIO_PRELOAD]) + _rx16(joy(0x7E7D, 0x1113), mode, 0x7D13)
         seeds[f"other_frames_api{mode}.bin"] = bytes([bit]) + b"".join([
