@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from hil.firmware import Firmware
-from host import table, wire, xbee
+from host import adc_joystick, table, wire, xbee
 
 ROOT = Path(__file__).resolve().parents[2]
 FUZZ = ROOT / "firmware" / "fuzz"
@@ -43,20 +43,27 @@ def test_committed_corpus_is_what_the_script_writes(tmp_path):
         assert 5 <= len(fresh) <= 20 and all(len(b) < 1024 for b in fresh.values())
 
 
+#: fuzz_make_table's ADC joystick calibration: mid-scale centre, 12 LSB inside each end
+_ADC_MAX = int(wire.SPEC["radio"]["io_sample"]["adc_max_lsb"])
+_HARNESS_ADC = {"adc_centre_lsb": (_ADC_MAX + 1) // 2, "adc_span_lsb": (_ADC_MAX + 1) // 2 - 12}
+
+
 def _flash_with_preloaded(preload: bool) -> bytearray:
     """The harnesses' flash: two 1024-byte slots, slot A holding fuzz_make_table's image."""
     flash = bytearray(b"\xff" * 2048)
     if preload:
-        img = mc._table(qualify_ticks=4, link_timeout_ticks=2, sequence=1)
+        img = mc._table(qualify_ticks=4, link_timeout_ticks=2, sequence=1, **_HARNESS_ADC)
         flash[:len(img)] = img
     return flash
 
 
 def test_preloaded_table_matches_the_harness():
     """fuzz_common.h builds the same image in C (3 taps 0/3/7, qualify 4, link timeout 2)."""
-    img = mc._table(qualify_ticks=4, link_timeout_ticks=2, sequence=1)
+    img = mc._table(qualify_ticks=4, link_timeout_ticks=2, sequence=1, **_HARNESS_ADC)
     assert table.validate_table(img, wire.DEFAULT_TICK_US) == 0
     text = (FUZZ / "fuzz_common.h").read_text()
+    assert "ADC_CENTRE_LSB, (uint16_t)((WIRE_IO_ADC_MAX_LSB + 1u) / 2u))" in text
+    assert "ADC_SPAN_LSB, (uint16_t)((WIRE_IO_ADC_MAX_LSB + 1u) / 2u - 12u))" in text
     assert "delays[FUZZ_TABLE_TAPS] = {0u, 3u, FUZZ_TABLE_MAX_DELAY}" in text
     assert "#define FUZZ_TABLE_QUALIFY 4u" in text and "#define FUZZ_TABLE_MAX_DELAY 7u" in text
 
@@ -109,7 +116,13 @@ def test_radio_seeds_are_frames_and_runs_move_the_output(fwlib):
                 if paired:
                     fw.poll()
         c = fw.counters
-        if paired:
+        if paired and name.startswith("io_"):
+            # the ADC stick drives (at most the largest sample read without STOP, 790 LSB); the
+            # broadcast and the 16-bit source are dropped
+            top = int(adc_joystick.adc_to_q15(790, _HARNESS_ADC["adc_centre_lsb"], _HARNESS_ADC["adc_span_lsb"]))
+            assert 0 < max(abs(v) for v in outs) <= top, (name, outs, top)
+            assert c["radio_broadcast"] == 1 and c["radio_foreign"] == 1 and c["radio_dropped"] == 0, c
+        elif paired:
             assert max(abs(v) for v in outs) == 12000, (name, outs)
             assert c["radio_stale"] >= 2 and c["radio_broadcast"] == 1 and c["radio_foreign"] == 1, c
             assert c["radio_session_wait"] >= 2 and c["radio_dropped"] == 0, c
