@@ -63,12 +63,13 @@ def image(lpc1768_elf: Path):
             "segments": segments, "sections": sizes}
 
 
-def test_slots_are_named_sections_at_sectors_4_and_5(image) -> None:
+def test_slots_are_named_sections_at_sectors_4_to_7(image) -> None:
+    """Taps slots A, B in sectors 4, 5; pairing records A, B (port slots 2, 3) in sectors 6, 7."""
     sym, sec = image["symbols"], image["sections"]
-    assert sym["crane_taps_slot_a"] == (0x4000, SLOT_SIZE, ".taps_slot_a")
-    assert sym["crane_taps_slot_b"] == (0x5000, SLOT_SIZE, ".taps_slot_b")
-    assert sec[".taps_slot_a"][:3] == (0x4000, SLOT_SIZE, "SHT_PROGBITS")
-    assert sec[".taps_slot_b"][:3] == (0x5000, SLOT_SIZE, "SHT_PROGBITS")
+    for name, addr in (("taps_slot_a", 0x4000), ("taps_slot_b", 0x5000), ("pair_slot_a", 0x6000),
+                       ("pair_slot_b", 0x7000)):
+        assert sym["crane_" + name] == (addr, SLOT_SIZE, "." + name)
+        assert sec["." + name][:3] == (addr, SLOT_SIZE, "SHT_PROGBITS")
     for name in ("crane_timing_setup", "TIMER0_IRQHandler", "UART0_IRQHandler", "UART1_IRQHandler",
                  "g_dev", "fw_device_joystick", "fw_device_tick"):
         assert name in image["symbols"], f"{name} missing from the ELF"
@@ -80,7 +81,7 @@ def test_slots_are_named_sections_at_sectors_4_and_5(image) -> None:
 
 def test_bin_is_the_elf_flash_image_with_a_valid_checksum(image) -> None:
     raw = image["bin"].read_bytes()
-    assert len(raw) == 0x6000  # sectors 0-3 (code) + slot A + slot B
+    assert len(raw) == 0x8000  # sectors 0-3 (code) + taps slots A, B + pairing records A, B
     words = struct.unpack_from("<8I", raw)
     assert sum(words) % 2**32 == 0, "LPC17xx boot ROM needs words 0..7 summing to zero"
     mbed = _load_script("mbed_checksum")
@@ -89,7 +90,7 @@ def test_bin_is_the_elf_flash_image_with_a_valid_checksum(image) -> None:
     for addr, data in image["segments"]:
         if addr < len(raw):
             assert raw[addr:addr + len(data)] == data, f"segment at {addr:#x} differs in the .bin"
-    assert raw[0x4000:0x6000] == b"\xff" * 0x2000, "slots ship erased"
+    assert raw[0x4000:0x8000] == b"\xff" * 0x4000, "slots ship erased (no table, unpaired)"
     assert raw[0x2FC:0x300] == b"\xff\xff\xff\xff", "CRP word must be 0xFFFFFFFF (no protection)"
     vectors = struct.unpack_from("<51I", raw)
     sym = image["symbols"]
@@ -106,7 +107,7 @@ def test_size_budget(image) -> None:
     ram = sum(sec[s][1] for s in (".data", ".bss") if s in sec)
     assert flash <= 16384 and ram <= 12288, (flash, ram)
     size_check = _load_script("size_check")
-    common = [str(image["elf"]), "--exclude", ".taps_slot_a,.taps_slot_b"]
+    common = [str(image["elf"]), "--exclude", ".taps_slot_a,.taps_slot_b,.pair_slot_a,.pair_slot_b"]
     assert size_check.main(common + ["--flash-max", "16384", "--ram-max", "12288"]) == 0
     assert size_check.main(common + ["--flash-max", str(flash - 1), "--ram-max", "12288"]) == 1
     assert size_check.main(common + ["--flash-max", "16384", "--ram-max", str(ram - 1)]) == 1
@@ -319,7 +320,13 @@ def test_flash_program_refuses_to_reprogram_a_line(image) -> None:
     assert cpu.call("program", ctx, 1, 32, SCRATCH + 32, 8) == 0  # line 2, still erased: fine
     assert cpu.call("program", ctx, 1, 300, SCRATCH, 40) == 0      # second page, crossing no page end
     assert cpu.call("program", ctx, 1, 4090, SCRATCH, 10) == 0xFFFFFFFF  # beyond the slot
-    assert cpu.call("program", ctx, 2, 0, SCRATCH, 4) == 0xFFFFFFFF      # no slot 2
+    assert cpu.call("program", ctx, 4, 0, SCRATCH, 4) == 0xFFFFFFFF      # no slot 4
+    assert cpu.call("erase", ctx, 4) == 0xFFFFFFFF
+    # port slots 2 and 3: the pairing records in sectors 6 and 7
+    for slot, addr in ((2, 0x6000), (3, 0x7000)):
+        assert cpu.call("erase", ctx, slot) == 0
+        assert cpu.call("program", ctx, slot, 0, SCRATCH, 8) == 0
+        assert bytes(cpu.uc.mem_read(addr, 12)) == data[:8] + b"\xff" * 4
     flash = bytes(cpu.uc.mem_read(0x5000, 340))
     assert flash[:20] == data[:20] and flash[20:32] == b"\xff" * 12 and flash[32:40] == data[32:40]
     assert flash[300:340] == data
@@ -440,6 +447,7 @@ def test_uart_handlers_and_tx_pump_carry_the_protocol(image) -> None:
     """An INFO request through the UART0 registers and an XBee frame through UART1's, as the
     real handlers and the main loop's TX pump move them."""
     cpu = Cm3(image)
+    rom = IapRom(cpu)  # PAIR_SET and the remote's new session write the pairing record (sectors 6, 7)
     uart0 = Uart(cpu, 0x4000C000)
     uart1 = Uart(cpu, 0x40010000)
     cpu.call("crane_timing_setup")
@@ -457,13 +465,15 @@ def test_uart_handlers_and_tx_pump_carry_the_protocol(image) -> None:
     assert name == "INFO" and wire.BOARD_NAMES[info["board"]] == "LPC1768"
     assert info["tick_us"] == 5000 and info["max_taps"] == 32 and info["ring_ticks"] == 1024
 
-    # Only the paired remote drives: PAIR_SET over UART0 (the LPC1768 keeps it in RAM), then
+    # Only the paired remote drives: PAIR_SET over UART0 (a record in flash sector 6 or 7), then
     # RX64 frames from that remote in API mode 2 (the build's default): the first starts its
     # session (written by the main loop's poll), the next drives; value 0x137D needs two escapes.
     remote = 0x0013A20040A1B2C3
     uart0.rx = list(wire.encode_request("PAIR_SET", 43, addr64=remote))
     cpu.call("UART0_IRQHandler")
     assert cpu.call("fw_device_poll", dev) >= 1
+    erased = [c[1] for c in rom.calls if c[0] == 52]  # IAP erase (52) of the record's sector
+    assert erased and set(erased) <= {6, 7} and not rom.violations, (erased, rom.violations)
 
     def rx64(seq: int, value: int) -> list[int]:
         data = bytes([0x80]) + remote.to_bytes(8, "big") + bytes([30, 0x00]) + wire.encode_joystick(seq, value)

@@ -29,7 +29,7 @@ add_custom_command(TARGET crane_fw_lpc1768 POST_BUILD
     COMMAND ${CMAKE_SIZE} $<TARGET_FILE:crane_fw_lpc1768>
     COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/size_check.py $<TARGET_FILE:crane_fw_lpc1768>
             --size-tool ${CMAKE_SIZE} --flash-max ${CRANE_LPC1768_FLASH_MAX} --ram-max ${CRANE_LPC1768_RAM_MAX}
-            --exclude .taps_slot_a,.taps_slot_b --delete-on-fail
+            --exclude .taps_slot_a,.taps_slot_b,.pair_slot_a,.pair_slot_b --delete-on-fail
     COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/mbed_checksum.py $<TARGET_FILE:crane_fw_lpc1768>
             --objcopy ${CMAKE_OBJCOPY} --bin ${LPC1768_BIN}
     BYPRODUCTS ${LPC1768_BIN}

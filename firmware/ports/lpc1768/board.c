@@ -58,20 +58,25 @@ static uint32_t iap_call(uint32_t cmd, uint32_t p1, uint32_t p2, uint32_t p3, ui
     return result[0];
 }
 
+/* Port slots 0, 1: taps tables A, B; 2, 3: pairing records A, B (slot < LPC1768_PORT_SLOTS). */
 static const uint8_t *slot_base(unsigned slot)
 {
-    return slot == 0u ? crane_taps_slot_a : crane_taps_slot_b;
+    static const uint8_t *const base[LPC1768_PORT_SLOTS] = {crane_taps_slot_a, crane_taps_slot_b,
+                                                            crane_pair_slot_a, crane_pair_slot_b};
+    return base[slot];
 }
 
 static uint32_t slot_sector(unsigned slot)
 {
-    return slot == 0u ? LPC1768_SLOT_A_SECTOR : LPC1768_SLOT_B_SECTOR;
+    static const uint8_t sector[LPC1768_PORT_SLOTS] = {LPC1768_SLOT_A_SECTOR, LPC1768_SLOT_B_SECTOR,
+                                                       LPC1768_PAIR_A_SECTOR, LPC1768_PAIR_B_SECTOR};
+    return sector[slot];
 }
 
 int lpc1768_flash_erase(void *ctx, unsigned slot)
 {
     (void)ctx;
-    if (slot > 1u) {
+    if (slot >= LPC1768_PORT_SLOTS) {
         return -1;
     }
     const uint32_t sector = slot_sector(slot);
@@ -96,7 +101,7 @@ int lpc1768_flash_program(void *ctx, unsigned slot, uint32_t offset, const uint8
     static uint32_t page_words[LPC1768_IAP_PAGE / 4u]; /* IAP source: word-aligned RAM */
     uint8_t *page = (uint8_t *)page_words;
     (void)ctx;
-    if (slot > 1u || data == NULL || offset > LPC1768_SLOT_SIZE || len > LPC1768_SLOT_SIZE - offset) {
+    if (slot >= LPC1768_PORT_SLOTS || data == NULL || offset > LPC1768_SLOT_SIZE || len > LPC1768_SLOT_SIZE - offset) {
         return -1;
     }
     const uint8_t *base = slot_base(slot);
@@ -152,7 +157,7 @@ int lpc1768_flash_program(void *ctx, unsigned slot, uint32_t offset, const uint8
 const uint8_t *lpc1768_flash_read(void *ctx, unsigned slot)
 {
     (void)ctx;
-    return slot > 1u ? NULL : slot_base(slot);
+    return slot >= LPC1768_PORT_SLOTS ? NULL : slot_base(slot);
 }
 
 void lpc1768_dac_write(void *ctx, int16_t command_q15)

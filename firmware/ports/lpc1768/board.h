@@ -17,11 +17,17 @@
 #define LPC1768_SLOT_SIZE 4096u         /* one 4 KB flash sector per taps slot */
 #define LPC1768_SLOT_A_SECTOR 4u        /* 0x4000 */
 #define LPC1768_SLOT_B_SECTOR 5u        /* 0x5000 */
+#define LPC1768_PAIR_A_SECTOR 6u        /* 0x6000: pairing record A (port slot 2) */
+#define LPC1768_PAIR_B_SECTOR 7u        /* 0x7000: pairing record B (port slot 3) */
+#define LPC1768_PORT_SLOTS 4u           /* port slots 0, 1 (taps tables) and 2, 3 (pairing records) */
 #define LPC1768_IAP_PAGE 256u           /* smallest IAP "copy RAM to flash" unit */
 
 /* The taps-table slots, 4 KB each, in flash sectors 4 and 5 (defined in slots.c). */
 extern const uint8_t crane_taps_slot_a[LPC1768_SLOT_SIZE];
 extern const uint8_t crane_taps_slot_b[LPC1768_SLOT_SIZE];
+/* The pairing-record slots (port slots 2 and 3), 4 KB each, in flash sectors 6 and 7 (slots.c). */
+extern const uint8_t crane_pair_slot_a[LPC1768_SLOT_SIZE];
+extern const uint8_t crane_pair_slot_b[LPC1768_SLOT_SIZE];
 
 /* The drivers main.c puts into the core's fw_port_t (the ctx argument is not used). Each touches
  * only its hardware. flash_erase and flash_program mask interrupts for every IAP ROM call (about

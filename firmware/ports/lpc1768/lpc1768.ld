@@ -6,6 +6,8 @@
  * budget is enforced here as well as by size_check.py. Sector 4 (0x4000) and sector 5 (0x5000),
  * 4 KB each, are the two taps-table slots A and B, written at run time by the IAP ROM and patched
  * offline by the host (sections .taps_slot_a/.taps_slot_b, symbols crane_taps_slot_a/_b).
+ * Sectors 6 (0x6000) and 7 (0x7000), 4 KB each, are the pairing records A and B (port slots 2
+ * and 3: sections .pair_slot_a/.pair_slot_b), shipped erased (unpaired).
  *
  * RAM: the 12 KB budget (0x10000000-0x10002FFF) holds .data, .bss (the core's device state with its
  * 4 KB future-output ring: 1024 int32 slots, up from the 2 KB int16 input ring of the old net, which
@@ -31,6 +33,8 @@ MEMORY
     FLASH  (rx)  : ORIGIN = 0x00000000, LENGTH = 16K
     SLOT_A (r)   : ORIGIN = 0x00004000, LENGTH = 4K
     SLOT_B (r)   : ORIGIN = 0x00005000, LENGTH = 4K
+    PAIR_A (r)   : ORIGIN = 0x00006000, LENGTH = 4K
+    PAIR_B (r)   : ORIGIN = 0x00007000, LENGTH = 4K
     RAM    (rwx) : ORIGIN = 0x10000000, LENGTH = 12K
 }
 
@@ -94,8 +98,20 @@ SECTIONS
         KEEP(*(.taps_slot_b))
     } > SLOT_B
 
+    .pair_slot_a :
+    {
+        KEEP(*(.pair_slot_a))
+    } > PAIR_A
+
+    .pair_slot_b :
+    {
+        KEEP(*(.pair_slot_b))
+    } > PAIR_B
+
 }
 
 ASSERT(__data_end - __data_start + __bss_end - __bss_start <= 12K, "LPC1768: .data + .bss exceed the 12 KB RAM budget")
 ASSERT(SIZEOF(.taps_slot_a) == 4K, "LPC1768: taps slot A must fill flash sector 4 exactly")
 ASSERT(SIZEOF(.taps_slot_b) == 4K, "LPC1768: taps slot B must fill flash sector 5 exactly")
+ASSERT(SIZEOF(.pair_slot_a) == 4K, "LPC1768: pairing slot A must fill flash sector 6 exactly")
+ASSERT(SIZEOF(.pair_slot_b) == 4K, "LPC1768: pairing slot B must fill flash sector 7 exactly")

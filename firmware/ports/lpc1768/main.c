@@ -45,7 +45,7 @@ static const fw_port_t g_port = {
     .board = WIRE_BOARD_LPC1768,
     .tick_us = LPC1768_TICK_US,
     .flash_stalls_tick = 1u, /* IAP calls run with interrupts masked (board.c) */
-    .pair_slots = 0u, /* no pairing-record slots yet: the pairing lives in RAM, a reset unpairs */
+    .pair_slots = 2u, /* the pairing records in flash sectors 6 and 7 (port slots 2 and 3) */
 };
 
 static volatile uint32_t g_wake;        /* set by every handler: the main loop has work */

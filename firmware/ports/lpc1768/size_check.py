@@ -5,12 +5,12 @@ Runs ``arm-none-eabi-size -A`` on the ELF and classifies its allocated sections:
 
 - flash = everything loaded into flash: code, read-only data, the vector table and the initial
   values of ``.data`` (``.isr_vector``, ``.text``, ``.ARM.exidx``, ``.data``); sections listed with
-  ``--exclude`` (the taps-table slots) are reported apart and not counted;
+  ``--exclude`` (the taps-table and pairing-record slots) are reported apart and not counted;
 - RAM = ``.data`` + ``.bss`` (the core's ring buffer is in ``.bss``); ``.stack`` is reported apart.
 
 Usage::
 
-    size_check.py FIRMWARE.elf --flash-max 16384 --ram-max 8192 --exclude .taps_slot_a,.taps_slot_b
+    size_check.py FIRMWARE.elf --flash-max 16384 --ram-max 12288 --exclude .taps_slot_a,.taps_slot_b,.pair_slot_a,.pair_slot_b
 
 Exit status 1 (with a message naming the budget) when over. Example output::
 

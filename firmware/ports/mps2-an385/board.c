@@ -10,15 +10,18 @@
 volatile int16_t mps2_dac_last;
 volatile uint32_t mps2_dac_writes;
 
+/* Port slots 0, 1: taps tables A, B; 2, 3: pairing records A, B (slot < MPS2_PORT_SLOTS). */
 static uint8_t *slot_base(unsigned slot)
 {
-    return slot == 0u ? crane_taps_slot_a : crane_taps_slot_b;
+    static uint8_t *const base[MPS2_PORT_SLOTS] = {crane_taps_slot_a, crane_taps_slot_b, crane_pair_slot_a,
+                                                   crane_pair_slot_b};
+    return base[slot];
 }
 
 int mps2_flash_erase(void *ctx, unsigned slot)
 {
     (void)ctx;
-    if (slot > 1u) {
+    if (slot >= MPS2_PORT_SLOTS) {
         return -1;
     }
     volatile uint8_t *p = slot_base(slot);
@@ -31,7 +34,7 @@ int mps2_flash_erase(void *ctx, unsigned slot)
 int mps2_flash_program(void *ctx, unsigned slot, uint32_t offset, const uint8_t *data, uint32_t len)
 {
     (void)ctx;
-    if (slot > 1u || data == NULL || offset > MPS2_SLOT_SIZE || len > MPS2_SLOT_SIZE - offset) {
+    if (slot >= MPS2_PORT_SLOTS || data == NULL || offset > MPS2_SLOT_SIZE || len > MPS2_SLOT_SIZE - offset) {
         return -1;
     }
     volatile uint8_t *p = slot_base(slot) + offset;
@@ -44,7 +47,7 @@ int mps2_flash_program(void *ctx, unsigned slot, uint32_t offset, const uint8_t 
 const uint8_t *mps2_flash_read(void *ctx, unsigned slot)
 {
     (void)ctx;
-    return slot > 1u ? NULL : slot_base(slot);
+    return slot >= MPS2_PORT_SLOTS ? NULL : slot_base(slot);
 }
 
 void mps2_dac_write(void *ctx, int16_t command_q15)

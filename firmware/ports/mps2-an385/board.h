@@ -21,6 +21,10 @@
  * flash driver writes them (in QEMU the code memory is RAM). */
 extern uint8_t crane_taps_slot_a[MPS2_SLOT_SIZE];
 extern uint8_t crane_taps_slot_b[MPS2_SLOT_SIZE];
+/* The pairing-record slots (port slots 2 and 3) below them (slots.c). */
+extern uint8_t crane_pair_slot_a[MPS2_SLOT_SIZE];
+extern uint8_t crane_pair_slot_b[MPS2_SLOT_SIZE];
+#define MPS2_PORT_SLOTS 4u /* port slots 0, 1 (taps tables) and 2, 3 (pairing records) */
 
 /* The drivers main.c (and selftest.c) put into the core's fw_port_t; ctx is not used. The
  * "flash" behaves like NOR flash: erase sets a slot to 0xFF, program can only clear bits

@@ -36,7 +36,7 @@ static const fw_port_t g_port = {
     .board = WIRE_BOARD_MPS2_AN385,
     .tick_us = MPS2_TICK_US,
     .flash_stalls_tick = 0u, /* the slots are RAM in QEMU: flash work never stops the tick */
-    .pair_slots = 0u, /* no pairing-record slots yet: the pairing lives in RAM, a reset unpairs */
+    .pair_slots = 2u, /* the pairing records below the taps slots (port slots 2 and 3) */
 };
 
 static volatile uint32_t g_wake;

@@ -2,7 +2,9 @@
  * mps2.ld - memory layout for QEMU's mps2-an385 (Cortex-M3).
  *
  * Code memory: 4 MB at 0 (in QEMU a RAM the guest can write). The firmware sits at the bottom;
- * the top 8 KB are reserved for the two taps-table slots, 4 KB each:
+ * the top 16 KB are reserved for the two pairing-record slots and the two taps-table slots, 4 KB each:
+ *   0x003FC000 pairing record A (port slot 2: .pair_slot_a, crane_pair_slot_a)
+ *   0x003FD000 pairing record B (port slot 3: .pair_slot_b, crane_pair_slot_b)
  *   0x003FE000 slot A (.taps_slot_a, crane_taps_slot_a)
  *   0x003FF000 slot B (.taps_slot_b, crane_taps_slot_b)
  * They are loaded from the ELF like the code (erased = 0xFF, or whatever table the host patched
@@ -16,7 +18,9 @@ STACK_SIZE = 8192;
 
 MEMORY
 {
-    CODE   (rx)  : ORIGIN = 0x00000000, LENGTH = 0x003FE000
+    CODE   (rx)  : ORIGIN = 0x00000000, LENGTH = 0x003FC000
+    PAIR_A (rw)  : ORIGIN = 0x003FC000, LENGTH = 4K
+    PAIR_B (rw)  : ORIGIN = 0x003FD000, LENGTH = 4K
     SLOT_A (rw)  : ORIGIN = 0x003FE000, LENGTH = 4K
     SLOT_B (rw)  : ORIGIN = 0x003FF000, LENGTH = 4K
     RAM    (rwx) : ORIGIN = 0x20000000, LENGTH = 4M
@@ -76,7 +80,19 @@ SECTIONS
     {
         KEEP(*(.taps_slot_b))
     } > SLOT_B
+
+    .pair_slot_a :
+    {
+        KEEP(*(.pair_slot_a))
+    } > PAIR_A
+
+    .pair_slot_b :
+    {
+        KEEP(*(.pair_slot_b))
+    } > PAIR_B
 }
 
 ASSERT(SIZEOF(.taps_slot_a) == 4K, "mps2-an385: taps slot A must be 4 KB")
 ASSERT(SIZEOF(.taps_slot_b) == 4K, "mps2-an385: taps slot B must be 4 KB")
+ASSERT(SIZEOF(.pair_slot_a) == 4K, "mps2-an385: pairing slot A must be 4 KB")
+ASSERT(SIZEOF(.pair_slot_b) == 4K, "mps2-an385: pairing slot B must be 4 KB")

@@ -16,3 +16,10 @@ uint8_t crane_taps_slot_a[MPS2_SLOT_SIZE] = {ERASED_FILL_4096};
 
 __attribute__((section(".taps_slot_b"), used, aligned(256)))
 uint8_t crane_taps_slot_b[MPS2_SLOT_SIZE] = {ERASED_FILL_4096};
+
+/* The pairing records (port slots 2 and 3), erased: the board boots unpaired. */
+__attribute__((section(".pair_slot_a"), used, aligned(256)))
+uint8_t crane_pair_slot_a[MPS2_SLOT_SIZE] = {ERASED_FILL_4096};
+
+__attribute__((section(".pair_slot_b"), used, aligned(256)))
+uint8_t crane_pair_slot_b[MPS2_SLOT_SIZE] = {ERASED_FILL_4096};
