@@ -50,12 +50,12 @@ void fw_input_post_bench(fw_device_t *dev, int16_t value_q15);
 void fw_input_post_radio(fw_device_t *dev, int16_t value_q15, uint8_t flags);
 
 /* The source of a radio frame, as its frame type gives it: the 64-bit address (big endian,
- * as on the air) when the frame has one (has64 = 1), else the 16-bit one; and the RX options
- * byte (platform facts: 0x02 address broadcast, 0x04 PAN broadcast). */
+ * as on the air) when the frame has one (has64 = 1; a 16-bit source is never paired, so its
+ * address is not kept); and the RX options byte (platform facts: 0x02 address broadcast, 0x04
+ * PAN broadcast). */
 typedef struct fw_radio_src {
     uint8_t has64;
     uint8_t options;
-    uint16_t addr16;
     uint8_t addr64[8];
 } fw_radio_src_t;
 

@@ -293,7 +293,6 @@ static void frame_done(fw_device_t *dev)
         src.options = d[10];
         rx_data(dev, &src, d + XB_RX64_HDR, xb->len - XB_RX64_HDR);
     } else if (d[0] == XB_RX16 && xb->len >= XB_RX16_HDR) {
-        src.addr16 = (uint16_t)((d[1] << 8) | d[2]);
         src.options = d[4];
         rx_data(dev, &src, d + XB_RX16_HDR, xb->len - XB_RX16_HDR);
     } else if (d[0] == WIRE_IO_FRAME_TYPE_64 && xb->len >= XB_RX64_HDR) {
@@ -302,7 +301,6 @@ static void frame_done(fw_device_t *dev)
         src.options = d[10];
         rx_io(dev, &src, d + XB_RX64_HDR, xb->len - XB_RX64_HDR);
     } else if (d[0] == WIRE_IO_FRAME_TYPE_16 && xb->len >= XB_RX16_HDR) {
-        src.addr16 = (uint16_t)((d[1] << 8) | d[2]);
         src.options = d[4];
         rx_io(dev, &src, d + XB_RX16_HDR, xb->len - XB_RX16_HDR);
     } else {
