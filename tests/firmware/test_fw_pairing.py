@@ -293,3 +293,30 @@ def test_commit_is_not_locked_out_after_sequence_0xffffffff():
         fw2.load_table(tb.encode_table([0], [ONE], sequence=0xFFFFFFFF))
     with pytest.raises(RuntimeError, match="BAD_SEQUENCE"):   # 2^31 ahead: not newer either way
         fw2.load_table(tb.encode_table([0], [ONE], sequence=1 + 0x80000000))
+
+
+def test_each_record_write_takes_the_next_sequence_in_the_other_slot():
+    """Every pairing-record write (PAIR_SET, PAIR_CLEAR, a new session) is the record in force's
+    sequence + 1, in the other port slot (2, 3 alternately), like a table commit; a reboot picks
+    the newest."""
+    fw = _board()
+    first = fw.pair_get()
+    seqs, slots = [first["record_sequence"]], [first["record_slot"]]
+    for req, fields in (("PAIR_SET", {"addr64": ROGUE64}), ("PAIR_CLEAR", {}), ("PAIR_SET", {"addr64": REMOTE64})):
+        assert fw.request(req, **fields)[1]["status"] == 0
+        p = fw.pair_get()
+        seqs.append(p["record_sequence"])
+        slots.append(p["record_slot"])
+    assert seqs == [seqs[0] + k for k in range(4)]
+    assert set(slots) == {2, 3} and all(a != b for a, b in zip(slots, slots[1:]))
+    assert Firmware(fw.flash, pair_flash=fw.pair_flash).pair_get()["record_sequence"] == seqs[-1]
+
+
+def test_a_pairing_command_that_succeeds_keeps_the_last_error():
+    """STATUS last_error is the last error, as for every command: a refused PAIR_SET records
+    BAD_REQUEST, a PAIR_CLEAR that succeeds afterwards does not reset it to OK."""
+    fw = _board()
+    assert fw.request("PAIR_SET", addr64=0xFFFF)[1]["status"] == wire.ERRORS["BAD_REQUEST"]
+    assert fw.request("STATUS")[1]["last_error"] == wire.ERRORS["BAD_REQUEST"]
+    assert fw.request("PAIR_CLEAR")[1]["status"] == 0
+    assert fw.request("STATUS")[1]["last_error"] == wire.ERRORS["BAD_REQUEST"]
