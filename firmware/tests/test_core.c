@@ -67,6 +67,11 @@ static void table_validation_codes(void **st)
     assert_int_equal(fw_table_validate(b, len, TICK_US), WIRE_ERR_BAD_LINK_TIMEOUT);
     len = make_table(b, 3, d, g, 20, 0, 0, 1);
     assert_int_equal(fw_table_validate(b, len, TICK_US), WIRE_ERR_OK);
+    /* the smallest nonzero qualify time: 1 tick needs a link timeout of 0 */
+    len = make_table(b, 3, d, g, 1, 0, 1, 1);
+    assert_int_equal(fw_table_validate(b, len, TICK_US), WIRE_ERR_BAD_LINK_TIMEOUT);
+    len = make_table(b, 3, d, g, 1, 0, 0, 1);
+    assert_int_equal(fw_table_validate(b, len, TICK_US), WIRE_ERR_OK);
     len = make_table(b, 3, d, g, 201, 0, 200, 1);
     assert_int_equal(fw_table_validate(b, len, TICK_US), WIRE_ERR_OK);
     uint16_t gl[3] = {8192, 16384, 8191};
