@@ -194,7 +194,10 @@ def _residuals(x: np.ndarray, n_imp: int, feats: list[str], fixed: int, vtol: fl
 
 def _solve(n_humps: int, vtol: float, z: float, x0: np.ndarray) -> np.ndarray:
     with np.errstate(all="ignore"):
-        return _solve_raw(n_humps, vtol, z, x0)
+        try:
+            return _solve_raw(n_humps, vtol, z, x0)
+        except OverflowError:  # Python's float ** and complex abs raise where numpy gives inf
+            raise ShaperError(f"EI ({n_humps} hump) equations did not converge at z={z} (residual overflow)") from None
 
 
 def _solve_raw(n_humps: int, vtol: float, z: float, x0: np.ndarray) -> np.ndarray:

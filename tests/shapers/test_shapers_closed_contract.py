@@ -112,3 +112,20 @@ def test_ei_solve_reports_non_convergence():
         _solve(1, 0.05, 0.0, np.full(6, np.nan))
     with pytest.raises(ShaperError, match="did not converge"):
         _solve(1, 0.05, 0.0, np.array([0.1, 0.1, 5.0, 9.0, 0.1, 30.0]))
+
+
+def test_ei_residual_overflow_is_the_branch_end_error_not_a_traceback():
+    # ei3 at Vtol 35 % and z = 0.2: along the way a trial step makes |H| ** 2 overflow (Python's float
+    # ** raises where numpy gives inf); that is a failed solve like any other, so the continuation
+    # ends in the documented branch-end error, and the damping it names has a design
+    with pytest.raises(ShaperError) as info:
+        ei3(1.0, 0.2, 0.35)
+    msg = str(info.value)
+    assert msg.startswith("three-hump EI (Vtol 35 %) does not exist at damping z = 0.2: ")
+    zk = float(msg.split("no solution beyond z = ")[1].split(",")[0])
+    assert 0.0 < zk < 0.2
+    sh = ei3(1.0, zk - 1e-4, 0.35)
+    z = zk - 1e-4
+    assert max(v_textbook(sh.amplitudes, sh.times_s, fz, z) for fz in sh.info["zeros_hz"]) < 1e-8
+    assert max(v_textbook(sh.amplitudes, sh.times_s, fh, z) for fh in sh.info["humps_hz"]) == \
+        pytest.approx(0.35, abs=1e-8)
