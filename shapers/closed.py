@@ -20,7 +20,9 @@ z = 0.6932 (EI), 0.4506 (EI2), 0.3208 (EI3); the supported range is
 ``z <= EI_MAX_DAMPING[kind]`` (0.693, 0.450, 0.320).  Other Vtol move it (Vtol = 2 %:
 about 0.781, 0.550, 0.408; 10 %: 0.595, 0.355, 0.245).  Beyond it ``ei``/``ei2``/``ei3``
 raise :class:`ShaperError` ("defining equations have no solution ... branch ends";
-the CLI exits 4); use ``si`` (specified insensitivity) for more damping.
+the CLI exits 4); use ``si`` (specified insensitivity) for more damping.  The EI family
+is designed for Vtol below 0.5 (its seed looks for the undamped humps below V = 0.5):
+``ei``/``ei2``/``ei3`` raise ValueError for Vtol >= ``EI_VTOL_LIMIT`` (0.5; the CLI exits 2).
 """
 
 from __future__ import annotations
@@ -39,6 +41,9 @@ DEFAULT_VERIFY_INSENSITIVITY = 0.2
 
 EI_MAX_DAMPING: dict[str, float] = {"ei": 0.693, "ei2": 0.450, "ei3": 0.320}
 """Largest supported damping ratio of each EI-family shaper at Vtol = 5 % (see the module doc)."""
+
+EI_VTOL_LIMIT = 0.5
+"""The EI family's Vtol must be below this: the seed looks for the undamped humps below V = 0.5."""
 
 
 def _verify_band(freq_hz: float, damping: float, insensitivity: float | None) -> tuple[Band, ...]:
@@ -165,9 +170,12 @@ def _unknown_seed(n_humps: int, vtol: float) -> tuple[np.ndarray, np.ndarray, li
     v = np.abs(np.exp(2j * np.pi * r[:, None] * (t - t[-1])) @ a)
     # local minima (zeros) and maxima (humps) around r = 1
     mins = [i for i in range(1, r.size - 1) if v[i] <= v[i - 1] and v[i] <= v[i + 1] and v[i] < 1e-3]
-    maxs = [i for i in range(1, r.size - 1) if v[i] >= v[i - 1] and v[i] >= v[i + 1] and v[i] < 0.5]
+    maxs = [i for i in range(1, r.size - 1) if v[i] >= v[i - 1] and v[i] >= v[i + 1] and v[i] < EI_VTOL_LIMIT]
     nz = feats.count("z")
     nh = feats.count("h")
+    if len(mins) < nz or len(maxs) < nh:
+        raise ShaperError(f"EI ({n_humps} hump) at Vtol {100 * vtol:.3g} %: the undamped design's zeros and humps "
+                          f"were not all found (the seed looks for humps below V = {EI_VTOL_LIMIT:g})")
     # pick the nz zeros and nh humps closest to 1 (they alternate around it)
     mins = sorted(sorted(mins, key=lambda i: abs(r[i] - 1))[:nz])
     maxs = sorted(sorted(maxs, key=lambda i: abs(r[i] - 1))[:nh])
@@ -275,6 +283,8 @@ def _hump(n_humps: int, kind: str, freq_hz: float, damping: float, vtol: float,
     f = check_freq("freq_hz", freq_hz)
     z = check_damping("damping", damping)
     v = check_vtol(vtol)
+    if v >= EI_VTOL_LIMIT:
+        raise ValueError(f"vtol of the EI family must be below {EI_VTOL_LIMIT:g} ({100 * EI_VTOL_LIMIT:g} %), got {vtol!r}")
     a, t, fr = hump_shaper_unit(n_humps, v, z)
     feats, _ = _layout(n_humps)
     info = {"freq_hz": f, "damping": z, "vtol": v,

@@ -129,3 +129,37 @@ def test_ei_residual_overflow_is_the_branch_end_error_not_a_traceback():
     assert max(v_textbook(sh.amplitudes, sh.times_s, fz, z) for fz in sh.info["zeros_hz"]) < 1e-8
     assert max(v_textbook(sh.amplitudes, sh.times_s, fh, z) for fh in sh.info["humps_hz"]) == \
         pytest.approx(0.35, abs=1e-8)
+
+
+@pytest.mark.parametrize("make", [ei, ei2, ei3])
+@pytest.mark.parametrize("vtol", [0.5, 0.6, 0.8])
+def test_ei_family_vtol_from_one_half_is_a_clear_value_error(make, vtol):
+    # documented: the EI family is designed for Vtol < 0.5 (its seed looks for the humps below V = 0.5);
+    # it used to end in a StopIteration traceback (ei, ei3 at 0.5; all three above)
+    with pytest.raises(ValueError, match=r"vtol of the EI family must be below 0\.5 \(50 %\), got "):
+        make(1.0, 0.0, vtol)
+
+
+def test_ei_family_vtol_just_below_one_half_designs():
+    # the documented range reaches up to 0.5: at 0.499 the undamped shapers are the closed forms
+    from shapers.closed import ei3_undamped, ei_undamped
+    for make, closed in ((ei, ei_undamped), (ei3, ei3_undamped)):
+        sh = make(1.0, 0.0, 0.499)
+        assert sh.amplitudes.tolist() == pytest.approx(closed(0.499)[0].tolist(), abs=1e-9)
+
+
+@pytest.mark.parametrize("n_humps, vtol", [(1, 0.6), (3, 0.8)])
+def test_ei_unit_seed_without_its_humps_is_a_shaper_error(n_humps, vtol):
+    # hump_shaper_unit itself (no vtol check): a seed that finds too few zeros or humps says so
+    from shapers.closed import hump_shaper_unit
+    with pytest.raises(ShaperError, match=rf"EI \({n_humps} hump\) at Vtol {100 * vtol:.3g} %: the undamped "
+                                          r"design's zeros and humps were not all found"):
+        hump_shaper_unit(n_humps, vtol, 0.0)
+
+
+def test_cli_ei_vtol_one_half_exits_2(capsys):
+    from shapers.cli import EXIT_BAD_INPUT, main
+    code = main(["design", "ei", "--freq", "1.0", "--vtol", "0.5"])
+    _, err = capsys.readouterr()
+    assert code == EXIT_BAD_INPUT == 2
+    assert "vtol of the EI family must be below 0.5" in err and "Traceback" not in err
