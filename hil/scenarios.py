@@ -30,12 +30,15 @@ File format (every key but ``name`` has a default; units in the key names)::
     loss = 0.0                # independent loss probability per sample
     outages_s = [[3.0, 8.0]]  # intervals with no delivery at all
     ack = true                # unicast with MAC ACK and retries; false: broadcast
+    stop_s = [[4.0, 9.0]]     # intervals in which the remote sends STOP (the stick as it is)
+    disable_s = [[4.0, 9.0]]  # intervals in which the enable (dead-man) bit is let go
 
     [firmware]
     qualify_ms = 200          # activations shorter than this are spurious (ms; the old
                               # key qualify_s, in s, is read with a warning)
     link_timeout_s = 0.1      # no sample for this long: shaped stop (default: wire.json's)
     deadband_q15 = 0
+    stop_immediate = false    # table flag STOP_IMMEDIATE: STOP zeroes the command at once
 
     [servo]                   # default: the crane preset's own values
     full_speed_mps = 1.0      # Q15 32767 = this speed
@@ -51,6 +54,8 @@ File format (every key but ``name`` has a default; units in the key names)::
     residual_pct_max = 5.0    # both links, % of the unshaped run
     travel_m_max = 0.0        # |travel| at most (spurious taps)
     normal_stop = true        # swing after the stop at most that of a normal shaped stop
+    stop_latency_ticks_max = 1  # ticks from the stop event (release, STOP, enable lost, link
+                              # timeout expired) to the first output change toward zero
 
 Example::
 
@@ -62,6 +67,8 @@ Example::
 
 from __future__ import annotations
 
+import math
+import re
 import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -113,6 +120,17 @@ class RadioSpec:
     loss: float = 0.0
     outages_s: tuple[tuple[float, float], ...] = ()
     ack: bool = True
+    stop_s: tuple[tuple[float, float], ...] = ()
+    disable_s: tuple[tuple[float, float], ...] = ()
+
+    def flags_at(self, t_s: float) -> int:
+        """The joystick payload flags (wire.JOY_FLAGS) the remote sends at time ``t_s`` (s)."""
+        from host import wire
+
+        flags = 0 if any(a <= t_s < b for a, b in self.disable_s) else wire.JOY_FLAGS["ENABLE"]
+        if any(a <= t_s < b for a, b in self.stop_s):
+            flags |= wire.JOY_FLAGS["STOP"]
+        return flags
 
     @property
     def broadcast(self) -> bool:
@@ -127,6 +145,7 @@ class FirmwareSpec:
     qualify_ms: float = 200.0
     link_timeout_s: float = LINK_TIMEOUT_S
     deadband_q15: int = 0
+    stop_immediate: bool = False
 
     @property
     def qualify_ticks(self) -> int:
@@ -166,6 +185,7 @@ class Targets:
     residual_pct_max: float | None = None
     travel_m_max: float | None = None
     normal_stop: bool = False
+    stop_latency_ticks_max: int | None = None
 
 
 @dataclass(frozen=True)
@@ -202,17 +222,75 @@ def _check_keys(section: str, got: dict[str, Any], allowed: set[str]) -> None:
                          f"allowed: {sorted(allowed)}")
 
 
+#: A scenario's name: it names its output folder (``hil-out/NAME``) and plot file, so it is a
+#: name, never a path: letters, digits, ``.``, ``_``, ``-``, starting with a letter or digit,
+#: at most 64 characters (no separator, no ``..``, nothing absolute).
+NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}")
+#: Longest simulated run of a scenario (s); ``duration_s`` above it is refused.
+MAX_DURATION_S = 3600.0
+#: Accepted ``[crane] mode_scale`` (the true crane's modes over the nominal one's).
+MODE_SCALE_RANGE = (0.01, 100.0)
+
+
 def _positive(name: str, value: float) -> float:
-    value = float(value)
-    if not value > 0:
-        raise ValueError(f"scenario {name} must be > 0, got {value}")
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"scenario {name} must be a number, got {value!r}") from None
+    if not value > 0 or not math.isfinite(value):
+        raise ValueError(f"scenario {name} must be a finite number > 0, got {value}")
     return value
+
+
+def _nonneg(name: str, value: float) -> float:
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"scenario {name} must be a number, got {value!r}") from None
+    if not (value >= 0 and math.isfinite(value)):
+        raise ValueError(f"scenario {name} must be a finite number >= 0, got {value}")
+    return value
+
+
+def check_scenario_name(name: Any) -> str:
+    """``name`` if it is a scenario name (:data:`NAME_PATTERN`), else ValueError.
+
+    Parameters
+    ----------
+    name : Any
+        The ``name`` of a scenario file.
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    ValueError
+        Not a string, empty, or with a character a name cannot have (``/``, ``\\``, ``..``
+        at the start, a space...): a name is never a path.
+
+    Examples
+    --------
+    >>> check_scenario_name("paper-trapezoid")
+    'paper-trapezoid'
+    >>> check_scenario_name("../x")
+    Traceback (most recent call last):
+    ...
+    ValueError: scenario name: '../x' is not a name (letters, digits, '.', '_', '-', starting with a letter or digit, at most 64 characters; it names the output folder, never a path)
+    """
+    if not isinstance(name, str) or not name:
+        raise ValueError("scenario name: missing or not a non-empty string")
+    if not NAME_PATTERN.fullmatch(name):
+        raise ValueError(f"scenario name: {name!r} is not a name (letters, digits, '.', '_', '-', "
+                         "starting with a letter or digit, at most 64 characters; it names the "
+                         "output folder, never a path)")
+    return name
 
 
 def _from_dict(data: dict[str, Any], path: Path | None) -> Scenario:
     _check_keys("top level", data, _TOP)
-    if "name" not in data or not isinstance(data["name"], str) or not data["name"]:
-        raise ValueError("scenario name: missing or not a non-empty string")
+    check_scenario_name(data.get("name"))
     sec = {k: dict(data.get(k, {})) for k in _SECTIONS}
     for k, v in sec.items():
         if not isinstance(data.get(k, {}), dict):
@@ -237,8 +315,11 @@ def _from_dict(data: dict[str, Any], path: Path | None) -> Scenario:
                          f"got {preset_name!r}")
     crane = CraneSpec(preset=preset_name, file=crane_file,
                       mode_scale=_positive("crane.mode_scale", c.get("mode_scale", 1.0)))
+    if not MODE_SCALE_RANGE[0] <= crane.mode_scale <= MODE_SCALE_RANGE[1]:
+        raise ValueError(f"scenario crane.mode_scale must be in [{MODE_SCALE_RANGE[0]:g}, "
+                         f"{MODE_SCALE_RANGE[1]:g}], got {crane.mode_scale:g}")
 
-    _check_keys("radio", sec["radio"], {"transport", "api_mode", "loss", "outages_s", "ack"})
+    _check_keys("radio", sec["radio"], {"transport", "api_mode", "loss", "outages_s", "ack", "stop_s", "disable_s"})
     r = sec["radio"]
     transport = str(r.get("transport", "xbee"))
     if transport not in ("xbee", "direct"):
@@ -249,17 +330,26 @@ def _from_dict(data: dict[str, Any], path: Path | None) -> Scenario:
     loss = float(r.get("loss", 0.0))
     if not 0.0 <= loss < 1.0:
         raise ValueError(f"scenario radio.loss must be in [0, 1), got {loss}")
-    outages = []
-    for item in r.get("outages_s", []):
-        if len(item) != 2 or not float(item[0]) < float(item[1]):
-            raise ValueError(f"scenario radio.outages_s: each entry must be [start_s, end_s] "
-                             f"with start < end, got {item!r}")
-        outages.append((float(item[0]), float(item[1])))
-    if transport == "direct" and (loss or outages):
-        raise ValueError("scenario radio: loss/outages_s need transport = 'xbee'")
-    radio = RadioSpec(transport, api_mode, loss, tuple(outages), bool(r.get("ack", True)))
+    windows = {}
+    for key in ("outages_s", "stop_s", "disable_s"):
+        windows[key] = []
+        for item in r.get(key, []):
+            try:
+                start_s, end_s = (_nonneg(f"radio.{key}", v) for v in item)
+            except (TypeError, ValueError):
+                start_s = end_s = 0.0
+            if not start_s < end_s:
+                raise ValueError(f"scenario radio.{key}: each entry must be [start_s, end_s] "
+                                 f"with 0 <= start < end, got {item!r}")
+            windows[key].append((start_s, end_s))
+    outages = windows["outages_s"]
+    if transport == "direct" and (loss or outages or windows["stop_s"] or windows["disable_s"]):
+        raise ValueError("scenario radio: loss/outages_s/stop_s/disable_s need transport = 'xbee'")
+    radio = RadioSpec(transport, api_mode, loss, tuple(outages), bool(r.get("ack", True)),
+                      tuple(windows["stop_s"]), tuple(windows["disable_s"]))
 
-    _check_keys("firmware", sec["firmware"], {"qualify_ms", "qualify_s", "link_timeout_s", "deadband_q15"})
+    _check_keys("firmware", sec["firmware"], {"qualify_ms", "qualify_s", "link_timeout_s", "deadband_q15",
+                                              "stop_immediate"})
     f = sec["firmware"]
     if "qualify_s" in f:
         if "qualify_ms" in f:
@@ -269,10 +359,10 @@ def _from_dict(data: dict[str, Any], path: Path | None) -> Scenario:
         qualify_ms = 1e3 * float(f["qualify_s"])
     else:
         qualify_ms = float(f.get("qualify_ms", 200.0))
-    if not qualify_ms >= 0:
-        raise ValueError(f"scenario firmware.qualify_ms must be >= 0, got {qualify_ms:g}")
+    if not (qualify_ms >= 0 and math.isfinite(qualify_ms)):
+        raise ValueError(f"scenario firmware.qualify_ms must be finite and >= 0, got {qualify_ms:g}")
     fw = FirmwareSpec(qualify_ms, _positive("firmware.link_timeout_s", f.get("link_timeout_s", LINK_TIMEOUT_S)),
-                      int(f.get("deadband_q15", 0)))
+                      int(f.get("deadband_q15", 0)), bool(f.get("stop_immediate", False)))
     if not 0 <= fw.deadband_q15 <= 32767:
         raise ValueError(f"scenario firmware.deadband_q15 must be in 0..32767, got {fw.deadband_q15}")
 
@@ -295,18 +385,24 @@ def _from_dict(data: dict[str, Any], path: Path | None) -> Scenario:
     if shaper.max_taps < 1:
         raise ValueError(f"scenario shaper.max_taps must be >= 1, got {shaper.max_taps}")
 
-    _check_keys("targets", sec["targets"], {"residual_pct_max", "travel_m_max", "normal_stop"})
+    _check_keys("targets", sec["targets"], {"residual_pct_max", "travel_m_max", "normal_stop",
+                                            "stop_latency_ticks_max"})
     t = sec["targets"]
     targets = Targets(
-        residual_pct_max=None if "residual_pct_max" not in t else float(t["residual_pct_max"]),
-        travel_m_max=None if "travel_m_max" not in t else float(t["travel_m_max"]),
-        normal_stop=bool(t.get("normal_stop", False)))
+        residual_pct_max=None if "residual_pct_max" not in t else _positive("targets.residual_pct_max",
+                                                                            t["residual_pct_max"]),
+        travel_m_max=None if "travel_m_max" not in t else _nonneg("targets.travel_m_max", t["travel_m_max"]),
+        normal_stop=bool(t.get("normal_stop", False)),
+        stop_latency_ticks_max=None if "stop_latency_ticks_max" not in t else int(
+            _nonneg("targets.stop_latency_ticks_max", t["stop_latency_ticks_max"])))
 
     joystick = sec["joystick"] if "joystick" in data else {"profile": "trapezoid"}
     if "profile" not in joystick:
         raise ValueError("scenario [joystick]: 'profile' is required")
 
     duration_s = _positive("duration_s", data.get("duration_s", 8.0))
+    if duration_s > MAX_DURATION_S:
+        raise ValueError(f"scenario duration_s must be at most {MAX_DURATION_S:g} s, got {duration_s:g}")
     return Scenario(name=data["name"], description=str(data.get("description", "")),
                     duration_s=duration_s, seed=int(data.get("seed", 1)), crane=crane,
                     joystick=joystick, radio=radio, firmware=fw, servo=servo, shaper=shaper,
@@ -319,7 +415,10 @@ def parse_scenario(text: str, path: Path | None = None) -> Scenario:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"scenario {path or '<text>'}: not valid TOML: {exc}") from exc
-    return _from_dict(data, path)
+    try:
+        return _from_dict(data, path)
+    except (TypeError, OverflowError) as exc:   # a value of the wrong kind (a list for a number...)
+        raise ValueError(f"scenario {path or '<text>'}: a value of the wrong type or size: {exc}") from None
 
 
 def scenario_names() -> list[str]:
@@ -335,4 +434,8 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     if not p.is_file():
         raise ValueError(f"scenario: no such scenario {name_or_path!r} "
                          f"(known: {', '.join(scenario_names())})")
-    return parse_scenario(p.read_text(), p)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ValueError(f"scenario: cannot read {p}: {exc.strerror or exc}") from None
+    return parse_scenario(text, p)

@@ -3,8 +3,9 @@
 The samples come from a profile (:mod:`host.joystick_profiles`: the paper's
 trapezoid, spurious taps, a CSV replay) or from a real Linux joystick
 (``/dev/input/jsN``). Each sample is one TX64 (or TX16) API frame whose RF data
-is the firmware's joystick payload (``host.wire.encode_joystick``: magic, seq,
-value, check). The module is the emulated one (a pty of ``host.link_emulator``)
+is the firmware's joystick payload, version 2 (``host.wire.encode_joystick``: magic,
+version, seq, flags, axes, value, check) with the ENABLE flag set (the firmware drops version 1
+payloads and never moves without ENABLE; ``flags`` sends STOP or no ENABLE). The module is the emulated one (a pty of ``host.link_emulator``)
 or a real XBee on a serial port.
 
 Command line::
@@ -54,14 +55,15 @@ JS_EVENT_INIT = 0x80
 
 def joystick_tx_frame(seq: int, value_q15: int, *, dest64: int | None = xbee.BROADCAST64,
                       dest16: int | None = None, frame_id: int = 0, options: int = 0,
-                      api_mode: int = 2) -> bytes:
+                      api_mode: int = 2, flags: int | None = None) -> bytes:
     """The serial API frame (bytes) that sends one joystick sample through an XBee.
 
     TX64 to ``dest64`` (default broadcast 0xFFFF), or TX16 to ``dest16`` if given.
-    ``frame_id`` 0 asks for no TX status. Example: ``joystick_tx_frame(0, 0)[3] == 0x00``
-    (the TX64 frame type after delimiter and length).
+    ``frame_id`` 0 asks for no TX status; ``flags`` the payload flags (``host.wire.JOY_FLAGS``,
+    default ENABLE). Example: ``joystick_tx_frame(0, 0)[3] == 0x00`` (the TX64 frame type after
+    delimiter and length).
     """
-    payload = encode_joystick(seq, value_q15)
+    payload = encode_joystick(seq, value_q15, flags)
     if dest16 is not None:
         f: Any = xbee.Tx16(frame_id, dest16, options, payload)
     else:
@@ -277,6 +279,12 @@ def _hex(text: str) -> int:
         raise argparse.ArgumentTypeError(f"{text!r} is not a hex number") from None
 
 
+#: Most --repeat of a profile (the repeated profile is built in memory), and the longest
+#: --duration (s, a day); beyond (or inf, NaN): exit 2.
+MAX_REPEAT = 10_000
+MAX_DURATION_S = 24 * 3600.0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry (see the module docstring)."""
     ap = argparse.ArgumentParser(prog="python -m host.joystick",
@@ -305,8 +313,12 @@ def main(argv: list[str] | None = None) -> int:
     if not 1.0 <= args.rate_hz <= 1000.0:
         print(f"joystick: --rate-hz {args.rate_hz} outside 1..1000", file=sys.stderr)
         return 2
-    if args.repeat < 1:
-        print(f"joystick: --repeat {args.repeat} must be >= 1", file=sys.stderr)
+    if not 1 <= args.repeat <= MAX_REPEAT:
+        print(f"joystick: --repeat {args.repeat} must be in 1..{MAX_REPEAT}", file=sys.stderr)
+        return 2
+    if args.duration is not None and not 0.0 < args.duration <= MAX_DURATION_S:
+        print(f"joystick: --duration must be in (0, {MAX_DURATION_S:g}] s, got {args.duration}",
+              file=sys.stderr)
         return 2
     reader = None
     values: Iterable[int]

@@ -16,8 +16,14 @@ import numpy as np
 from crane_shaper import add_version_argument
 from crane_shaper.vocab import add_flag
 from crane_shaper.crane_args import add_crane_arguments
+from crane_shaper.outputs import check_output_dir, check_output_file, writing
 
 __all__ = ["main"]
+
+#: Longest simulated time (s) and most output samples of ``plant simulate`` (t_end / dt):
+#: beyond, the arrays would not fit in memory (``--t-end 1e12`` asked for 437 TiB).
+MAX_T_END_S = 3600.0
+MAX_SAMPLES = 1e7
 
 
 def _load_model(args):
@@ -96,8 +102,17 @@ def _cmd_simulate(args) -> int:
     for opt, val in (("--t-end", args.t_end), ("--dt", args.dt)):
         if not val > 0:
             raise ValueError(f"{opt} must be positive, got {val}")
+    if not args.t_end <= MAX_T_END_S:
+        raise ValueError(f"--t-end must be at most {MAX_T_END_S:g} s, got {args.t_end}")
+    if args.t_end / args.dt > MAX_SAMPLES:
+        raise ValueError(f"--t-end / --dt is {args.t_end / args.dt:.3g} output samples, more than "
+                         f"{MAX_SAMPLES:g}: use a larger --dt")
+    if args.theta0 and not all(-180.0 <= th <= 180.0 for th in args.theta0):
+        raise ValueError(f"--theta0 must be angles in [-180, 180] deg, got {args.theta0}")
     if args.servo_tau is not None and args.servo_tau < 0:
         raise ValueError(f"--servo-tau must not be negative, got {args.servo_tau}")
+    if args.output:
+        check_output_file(args.output)
     model = _load_model(args)
     prof = trapezoid_profile(args.accel, args.speed, args.cruise)
     if args.shaper:
@@ -107,17 +122,24 @@ def _cmd_simulate(args) -> int:
     theta0 = tuple(args.theta0) if args.theta0 else (0.0, 0.0)
     if not isinstance(model, Crane) and any(theta0):
         raise ValueError("--theta0 needs a two-link crane description")
-    res = sim.simulate_profile(prof, args.t_end, args.dt, theta0_deg=theta0 if isinstance(model, Crane) else None)
-    keys = ["t", "x", "v"] + sorted(k for k in res if k.startswith("theta"))
-    fh = open(args.output, "w", newline="") if args.output else sys.stdout
     try:
+        res = sim.simulate_profile(prof, args.t_end, args.dt,
+                                   theta0_deg=theta0 if isinstance(model, Crane) else None)
+    except RuntimeError as exc:   # a blow-up of the integration: the input made it
+        raise ValueError(f"simulate: {exc} (--theta0, --baumgarte, --dt or the crane)") from None
+    keys = ["t", "x", "v"] + sorted(k for k in res if k.startswith("theta"))
+
+    def write_csv(fh) -> None:
         w = csv.writer(fh)
         w.writerow(["t_s", "x_m", "v_mps"] + keys[3:])
         for row in zip(*(res[k] for k in keys)):
             w.writerow([f"{v:.9g}" for v in row])
-    finally:
-        if args.output:
-            fh.close()
+
+    if args.output:
+        with writing(args.output) as path, open(path, "w", newline="", encoding="utf-8") as fh:
+            write_csv(fh)
+    else:
+        write_csv(sys.stdout)
     t_stop = prof.end_time_s
     if res["t"][-1] > t_stop:
         resid = residual_swing_deg(res, t_stop_s=t_stop)
@@ -130,6 +152,8 @@ def _cmd_simulate(args) -> int:
 
 def _cmd_identify(args) -> int:
     from .identify import identify_signal, read_angles_csv, spectrum
+    if args.plot:
+        check_output_file(args.plot, "--plot")
     data = read_angles_csv(args.data)
     out = {}
     for key in ("theta1_deg", "theta2_deg"):
@@ -141,7 +165,8 @@ def _cmd_identify(args) -> int:
                     "mode_ratios": None,
                     "amplitudes_deg": [e.amplitude for e in est]}
     if args.plot:
-        plot_identified(args.plot, data, out, args.window)
+        with writing(args.plot, "--plot"):
+            plot_identified(args.plot, data, out, args.window)
     if args.json:
         print(json.dumps(out, indent=2))
     else:
@@ -187,7 +212,10 @@ def plot_identified(path: str, data: dict, estimates: dict, window: str = "hann"
 
 def _cmd_maps(args) -> int:
     from .maps import write_maps
-    for p in write_maps(args.output):
+    check_output_dir(args.output)
+    with writing(args.output):
+        paths = write_maps(args.output)
+    for p in paths:
         print(p)
     return 0
 
