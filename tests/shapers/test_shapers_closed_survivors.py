@@ -119,3 +119,17 @@ def test_ei_negative_amplitude_is_a_branch_end_not_a_shaper():
     with pytest.raises(ShaperError, match="EI \\(Vtol 2 %\\) does not exist at damping z = 0.78: ") as info:
         ei(1.0, 0.78, 0.02)
     assert branch_end_z(str(info.value)) <= 0.78
+
+
+def test_zvdn_derivative_count_bound_is_max_impulses_minus_two():
+    # documented range of n: [0, MAX_IMPULSES - 2], so that ZVD^n's n + 2 impulses fit a table;
+    # the largest n designs (its amplitudes the binomial closed form C(n+1, i) / 2^(n+1), undamped),
+    # one more is the ValueError that names the range
+    from shapers.core import MAX_IMPULSES
+    n = MAX_IMPULSES - 2
+    sh = zvdn(1.0, 0.0, n)
+    ref = np.array([math.comb(n + 1, i) / 2.0 ** (n + 1) for i in range(n + 2)])
+    assert sh.n_impulses == MAX_IMPULSES
+    assert sh.amplitudes.tolist() == pytest.approx(ref.tolist(), rel=1e-9)
+    with pytest.raises(ValueError, match=rf"must be an integer in \[0, {n}\], got {n + 1}$"):
+        zvdn(1.0, 0.0, n + 1)
