@@ -112,3 +112,54 @@ def test_ei_solve_reports_non_convergence():
         _solve(1, 0.05, 0.0, np.full(6, np.nan))
     with pytest.raises(ShaperError, match="did not converge"):
         _solve(1, 0.05, 0.0, np.array([0.1, 0.1, 5.0, 9.0, 0.1, 30.0]))
+
+
+def test_ei_residual_overflow_is_the_branch_end_error_not_a_traceback():
+    # ei3 at Vtol 35 % and z = 0.2: along the way a trial step makes |H| ** 2 overflow (Python's float
+    # ** raises where numpy gives inf); that is a failed solve like any other, so the continuation
+    # ends in the documented branch-end error, and the damping it names has a design
+    with pytest.raises(ShaperError) as info:
+        ei3(1.0, 0.2, 0.35)
+    msg = str(info.value)
+    assert msg.startswith("three-hump EI (Vtol 35 %) does not exist at damping z = 0.2: ")
+    zk = float(msg.split("no solution beyond z = ")[1].split(",")[0])
+    assert 0.0 < zk < 0.2
+    sh = ei3(1.0, zk - 1e-4, 0.35)
+    z = zk - 1e-4
+    assert max(v_textbook(sh.amplitudes, sh.times_s, fz, z) for fz in sh.info["zeros_hz"]) < 1e-8
+    assert max(v_textbook(sh.amplitudes, sh.times_s, fh, z) for fh in sh.info["humps_hz"]) == \
+        pytest.approx(0.35, abs=1e-8)
+
+
+@pytest.mark.parametrize("make", [ei, ei2, ei3])
+@pytest.mark.parametrize("vtol", [0.5, 0.6, 0.8])
+def test_ei_family_vtol_from_one_half_is_a_clear_value_error(make, vtol):
+    # documented: the EI family is designed for Vtol < 0.5 (its seed looks for the humps below V = 0.5);
+    # it used to end in a StopIteration traceback (ei, ei3 at 0.5; all three above)
+    with pytest.raises(ValueError, match=r"vtol of the EI family must be below 0\.5 \(50 %\), got "):
+        make(1.0, 0.0, vtol)
+
+
+def test_ei_family_vtol_just_below_one_half_designs():
+    # the documented range reaches up to 0.5: at 0.499 the undamped shapers are the closed forms
+    from shapers.closed import ei3_undamped, ei_undamped
+    for make, closed in ((ei, ei_undamped), (ei3, ei3_undamped)):
+        sh = make(1.0, 0.0, 0.499)
+        assert sh.amplitudes.tolist() == pytest.approx(closed(0.499)[0].tolist(), abs=1e-9)
+
+
+@pytest.mark.parametrize("n_humps, vtol", [(1, 0.6), (3, 0.8)])
+def test_ei_unit_seed_without_its_humps_is_a_shaper_error(n_humps, vtol):
+    # hump_shaper_unit itself (no vtol check): a seed that finds too few zeros or humps says so
+    from shapers.closed import hump_shaper_unit
+    with pytest.raises(ShaperError, match=rf"EI \({n_humps} hump\) at Vtol {100 * vtol:.3g} %: the undamped "
+                                          r"design's zeros and humps were not all found"):
+        hump_shaper_unit(n_humps, vtol, 0.0)
+
+
+def test_cli_ei_vtol_one_half_exits_2(capsys):
+    from shapers.cli import EXIT_BAD_INPUT, main
+    code = main(["design", "ei", "--freq", "1.0", "--vtol", "0.5"])
+    _, err = capsys.readouterr()
+    assert code == EXIT_BAD_INPUT == 2
+    assert "vtol of the EI family must be below 0.5" in err and "Traceback" not in err
