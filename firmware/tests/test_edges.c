@@ -1419,18 +1419,25 @@ static void rounding_boundary(void **st)
     }
 }
 
+/* A fresh board with a one-tap table (gain 1.0 at delay 0, no qualify time, link timeout 50):
+ * output = input. The erased-flash default drives nothing (NO_DRIVE), so tests of the input
+ * path load this first. */
+static void new_passthrough(tdev_t *t)
+{
+    tdev_new(t);
+    const uint16_t delays[1] = {0};
+    const uint16_t gains[1] = {32768};
+    uint8_t tab[64];
+    load_and_swap(t, tab, make_table(tab, 1, delays, gains, 0, 0, 50, 2));
+}
+
 /* A refused request changes nothing and is answered once (docs/protocol.md: one reply per
  * request): a JOYSTICK of INT16_MIN (not a joystick value) gets exactly one reply frame,
  * BAD_REQUEST, and posts no sample: the input stays at the last accepted value. */
 static void joystick_int16_min_refused_once(void **st)
 {
     (void)st;
-    tdev_new(&T);
-    const uint16_t delays[1] = {0};
-    const uint16_t gains[1] = {32768};
-    uint8_t tab[64];
-    /* the erased-flash default drives nothing (NO_DRIVE): a one-tap table without qualify time */
-    load_and_swap(&T, tab, make_table(tab, 1, delays, gains, 0, 0, 50, 2));
+    new_passthrough(&T);
     uint8_t f[16], pl[2];
     put16(pl, 1234u);
     feed_serial(&T, f, make_frame(f, WIRE_CMD_JOYSTICK, 1, pl, 2));
@@ -1458,11 +1465,7 @@ static void joystick_int16_min_refused_once(void **st)
 static void sample_age_saturates(void **st)
 {
     (void)st;
-    tdev_new(&T);
-    const uint16_t delays[1] = {0};
-    const uint16_t gains[1] = {32768};
-    uint8_t tab[64];
-    load_and_swap(&T, tab, make_table(tab, 1, delays, gains, 0, 0, 50, 2));
+    new_passthrough(&T);
     fw_device_joystick(&T.dev, 1000);
     assert_int_equal(fw_device_tick(&T.dev), 1000);
     T.dev.sample_age = FW_TICKS_SATURATED - 1u;
