@@ -340,3 +340,24 @@ def test_joystick_check_defaults_to_the_bytes_between_magic_and_check(tmp_path):
                          env={**os.environ, "CRANE_WIRE_JSON": str(path)}).stdout.split()
     chk = 0x02 ^ 0x01 ^ 0x02 ^ 0x01 ^ 0x01 ^ 0x04 ^ 0x03  # version, session 1, seq, flags 0, axes, value
     assert out == ["(1,", "10)", "4a02" + "0100" + "0201" + "0001" + "0403" + f"{chk:02x}"]
+
+
+def test_joystick_sample_flag_properties():
+    en, stop = wire.JOY_FLAGS["ENABLE"], wire.JOY_FLAGS["STOP"]
+    for flags, enabled, stopped in ((0, False, False), (en, True, False), (stop, False, True), (en | stop, True, True)):
+        s = wire.decode_joystick_sample(wire.encode_joystick(3, 100, flags))
+        assert (s.enabled, s.stop) == (enabled, stopped), flags
+
+
+def test_info_ranges_include_both_ends():
+    """Each INFO field of wire.json info_ranges is accepted at both ends of its range and refused
+    one past either end (a missing or non-integer field is out of range)."""
+    ok = {name: lo for name, (lo, hi) in wire.INFO_RANGES.items()}
+    assert wire.info_out_of_range(ok) == []
+    assert wire.info_out_of_range({name: hi for name, (lo, hi) in wire.INFO_RANGES.items()}) == []
+    for name, (lo, hi) in wire.INFO_RANGES.items():
+        for bad in (lo - 1, hi + 1, None, float(lo)):
+            info = dict(ok, **{name: bad})
+            if bad is None:
+                del info[name]
+            assert wire.info_out_of_range(info) == [f"{name} {bad} ({lo}..{hi})"], (name, bad)
