@@ -361,3 +361,11 @@ def test_info_ranges_include_both_ends():
             if bad is None:
                 del info[name]
             assert wire.info_out_of_range(info) == [f"{name} {bad} ({lo}..{hi})"], (name, bad)
+
+
+def test_joystick_sample_is_an_immutable_value():
+    import dataclasses
+
+    s = wire.decode_joystick_sample(wire.encode_joystick(3, 100))
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.value_q15 = 0  # type: ignore[misc]
