@@ -1476,6 +1476,24 @@ static void sample_age_saturates(void **st)
     assert_int_equal(fw_device_input(&T.dev), 0);
 }
 
+/* The output stage saturates at +-32767 (a second line of defence: a validated table keeps
+ * |Y| <= 32767 * 2^15, so this is white-box): an accumulator half an LSB beyond full scale, which
+ * rounding alone would take to 32768 (-32768 as int16), reads full scale; half an LSB inside it
+ * rounds normally (ties up). */
+static void output_saturates_beyond_full_scale(void **st)
+{
+    (void)st;
+    new_passthrough(&T);
+    const int32_t full = 32767 * 32768;
+    const int32_t half = 16384;
+    const int32_t acc[] = {full + half, full, full - half - 1, -full - half, -full, -full + half};
+    const int16_t want[] = {32767, 32767, 32766, -32767, -32767, -32766};
+    for (unsigned i = 0; i < sizeof acc / sizeof acc[0]; i++) {
+        T.dev.y_acc = acc[i];
+        assert_int_equal(fw_device_tick(&T.dev), want[i]);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -1520,6 +1538,7 @@ int main(void)
         cmocka_unit_test(rounding_boundary),
         cmocka_unit_test(joystick_int16_min_refused_once),
         cmocka_unit_test(sample_age_saturates),
+        cmocka_unit_test(output_saturates_beyond_full_scale),
     };
     return cmocka_run_group_tests_name("edges", tests, NULL, NULL);
 }
