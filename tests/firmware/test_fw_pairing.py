@@ -320,3 +320,68 @@ def test_a_pairing_command_that_succeeds_keeps_the_last_error():
     assert fw.request("STATUS")[1]["last_error"] == wire.ERRORS["BAD_REQUEST"]
     assert fw.request("PAIR_CLEAR")[1]["status"] == 0
     assert fw.request("STATUS")[1]["last_error"] == wire.ERRORS["BAD_REQUEST"]
+
+
+def test_immediate_stop_drops_every_part_still_due_and_the_next_move_starts_clean():
+    """A STOP under a table with STOP_IMMEDIATE zeroes the output in its tick and keeps it 0
+    while the parts already scattered fall due (they are dropped, none delivered late); a move
+    after it is the fresh shaped step, exactly: 1/4, 3/4, 1 of the value at delays 0, 10, 20."""
+    fw = Firmware()
+    fw.load_table(delays_ticks=[0, 10, 20], gains_q15=[ONE // 4, ONE // 2, ONE // 4], qualify_ticks=0,
+                  link_timeout_ticks=20, flags=wire.TABLE_FLAGS["STOP_IMMEDIATE"])
+    fw.pair()
+    seq = 0
+    outs = []
+    for _ in range(15):                       # mid-move: parts due at +10 and +20 are in the ring
+        fw.radio_sample(seq, 20000)
+        outs.append(fw.tick())
+        seq += 1
+    assert outs[-1] == 15000
+    stop = []
+    for _ in range(25):                       # STOP held past every due part
+        fw.radio_sample(seq, 20000, ENABLE | wire.JOY_FLAGS["STOP"])
+        stop.append(fw.tick())
+        seq += 1
+    for _ in range(5):                        # released
+        fw.radio_sample(seq, 0)
+        stop.append(fw.tick())
+        seq += 1
+    assert stop == [0] * 30
+    move = []
+    for _ in range(25):
+        fw.radio_sample(seq, 12000)
+        move.append(fw.tick())
+        seq += 1
+    assert move == [3000] * 10 + [9000] * 10 + [12000] * 5
+
+
+@pytest.mark.parametrize("stop_at", [1, 8, 9, 10])
+def test_a_one_tick_immediate_stop_drops_the_parts_still_due(stop_at):
+    """One STOP sample (table with STOP_IMMEDIATE) at tick ``stop_at`` of a step through taps at
+    delays 0 and 10, then release: the output is 0 from the STOP's tick on, also when the last
+    part falls due in the very next tick (stop_at 9) or in the STOP's own tick (10)."""
+    fw = Firmware()
+    fw.load_table(delays_ticks=[0, 10], gains_q15=[ONE // 2, ONE // 2], qualify_ticks=0,
+                  link_timeout_ticks=20, flags=wire.TABLE_FLAGS["STOP_IMMEDIATE"])
+    fw.pair()
+    outs = []
+    for n in range(30):
+        flags = ENABLE | wire.JOY_FLAGS["STOP"] if n == stop_at else ENABLE
+        fw.radio_sample(n, 20000 if n < stop_at else 0, flags)
+        outs.append(fw.tick())
+    want_before = [10000] * min(stop_at, 10) + [20000] * max(0, stop_at - 10)
+    assert outs == want_before + [0] * (30 - stop_at)
+
+
+def test_during_a_teach_in_even_the_paired_remote_drives_nothing():
+    """A teach-in on a paired board: every sample, the paired remote's included, is captured or
+    counted foreign and drives nothing until the main loop has ended the teach-in (its poll)."""
+    fw = _board()
+    assert fw.request("PAIR_TEACH", timeout_s=1)[1]["status"] == 0
+    before = fw.counters
+    fw.radio_sample(0, 9000, session=2, poll=False)  # the paired remote, a new session: captured
+    fw.radio_sample(1, 9000, session=2, poll=False)  # before the main loop ran: still teaching
+    assert fw.tick() == 0
+    after = fw.counters
+    assert after["radio_foreign"] - before["radio_foreign"] == 2
+    assert after["radio_samples"] == before["radio_samples"]
