@@ -379,8 +379,8 @@ def test_during_a_teach_in_even_the_paired_remote_drives_nothing():
     fw = _board()
     assert fw.request("PAIR_TEACH", timeout_s=1)[1]["status"] == 0
     before = fw.counters
-    fw.radio_sample(0, 9000, session=2, poll=False)  # the paired remote, a new session: captured
-    fw.radio_sample(1, 9000, session=2, poll=False)  # before the main loop ran: still teaching
+    fw.radio_sample(0, 9000, poll=False)  # the paired remote, its running session 1: captured
+    fw.radio_sample(1, 9000, poll=False)  # before the main loop ran: still teaching
     assert fw.tick() == 0
     after = fw.counters
     assert after["radio_foreign"] - before["radio_foreign"] == 2
