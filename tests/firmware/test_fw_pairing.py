@@ -385,3 +385,22 @@ def test_during_a_teach_in_even_the_paired_remote_drives_nothing():
     after = fw.counters
     assert after["radio_foreign"] - before["radio_foreign"] == 2
     assert after["radio_samples"] == before["radio_samples"]
+
+
+def test_pairing_again_starts_the_remotes_sequence_tracking_afresh():
+    """PAIR_SET is a new pairing even for the same remote: its sequence tracking starts over, so
+    after re-pairing the remote's session drives again from a lower seq (the operator chose it;
+    before, the remote's last seq 100 of that session would have made seq 10 and 11 stale)."""
+    fw = _board()
+    for n in range(100):
+        fw.radio_sample(n, 5000)
+        fw.tick()
+    assert fw.output == 5000
+    fw.radio_sample(100, 0)
+    fw.tick_many(30)
+    assert fw.output == 0
+    assert fw.request("PAIR_SET", addr64=REMOTE64)[1]["status"] == 0
+    fw.radio_sample(10, 0)                    # the session's first sample after the new pairing
+    fw.radio_sample(11, 7000)
+    assert fw.tick() == 7000
+    assert fw.counters["radio_stale"] == 0
