@@ -404,3 +404,22 @@ def test_pairing_again_starts_the_remotes_sequence_tracking_afresh():
     fw.radio_sample(11, 7000)
     assert fw.tick() == 7000
     assert fw.counters["radio_stale"] == 0
+
+
+def test_a_teach_in_ends_with_pair_teach_0_pair_set_or_pair_clear():
+    """PAIR_TEACH 0 cancels a teach-in (OK); PAIR_SET and PAIR_CLEAR end one too (the command's
+    pairing wins); a refused PAIR_SET (a broadcast address) changes nothing, the teach-in stays."""
+    fw = _board()
+    for end, fields in (("PAIR_TEACH", {"timeout_s": 0}), ("PAIR_SET", {"addr64": ROGUE64}), ("PAIR_CLEAR", {})):
+        assert fw.request("PAIR_TEACH", timeout_s=5)[1]["status"] == 0
+        assert fw.pair_get()["teach"] == 1
+        assert fw.request("PAIR_SET", addr64=0xFFFF)[1]["status"] == wire.ERRORS["BAD_REQUEST"]
+        assert fw.pair_get()["teach"] == 1
+        assert fw.request(end, **fields)[1]["status"] == 0
+        p = fw.pair_get()
+        assert p["status"] == 0 and p["teach"] == 0, end
+    assert fw.pair_get()["paired"] == 0
+    assert fw.request("PAIR_SET", addr64=REMOTE64)[1]["status"] == 0
+    for bad in (0, 0xFFFF, 0xFFFFFFFFFFFFFFFF):          # refused: the pairing in force stays
+        assert fw.request("PAIR_SET", addr64=bad)[1]["status"] == wire.ERRORS["BAD_REQUEST"]
+        assert fw.pair_get()["addr64"] == REMOTE64
