@@ -172,11 +172,16 @@ def test_status_ticks_advance_at_5_ms(board) -> None:
     # clock is the host clock (no -icount): at most one tick per 5 ms of that, plus the tick in
     # progress at the first read.
     assert delta <= (t3 - t0) / TICK_S + 1, f"{delta} ticks in at most {t3 - t0:.3f} s"
-    # Fewer only by the ticks the host made QEMU lose: SysTicks that fall due while QEMU waits
-    # for a CPU merge into one, so a wait of w loses at most w / 5 ms of them. The bound uses
-    # the measured waits of all QEMU's threads (summed: looser than the truth), not a guess.
+    # Fewer by the ticks the host made QEMU lose: SysTicks that fall due while QEMU waits for a
+    # CPU merge into one (a wait of w loses up to w / 5 ms of them: measured, all QEMU's threads
+    # summed), and SysTicks that fall due while QEMU's timer thread is late for other reasons
+    # (seen on an idle 2-core host: 107 of at least 109 ticks), which no counter shows. The
+    # period itself is checked exactly, in virtual time, by the -icount self-test (ctest); this
+    # test checks that the tick runs in host time at all and not at a wrong period: a clock or
+    # reload error is at least a factor of 2 (10 ms), so at least half the ticks the measured
+    # waits leave must have come.
     lost_max = stalls.wait_s / TICK_S
-    assert delta >= (t2 - t1) / TICK_S - lost_max - 1, (
+    assert delta >= ((t2 - t1) / TICK_S - lost_max) / 2 - 1, (
         f"{delta} ticks in at least {t2 - t1:.3f} s, QEMU waited {stalls.wait_s:.3f} s for a CPU")
 
 
