@@ -279,32 +279,32 @@ static void rx_io(fw_device_t *dev, const fw_radio_src_t *src, const uint8_t *p,
     accept_sample(dev, src, adc_to_q15(raw, t->adc_centre_lsb, t->adc_span_lsb), flags, NULL);
 }
 
-/* Frame-type dispatch: decode the source (64-bit address, or 16-bit, and the RX options byte)
- * of the frame types the board accepts; everything else is dropped. */
+/* Frame-type dispatch: the accepted types are data (RX64, RX16) and I/O samples (0x82, 0x83),
+ * each from a 64-bit source (type, src64[8], rssi, options) or a 16-bit one (type, src16[2],
+ * rssi, options); the source is decoded once, the same way for both kinds; everything else is
+ * dropped. */
 static void frame_done(fw_device_t *dev)
 {
     const fw_xbee_t *xb = &dev->xbee;
     const uint8_t *d = xb->data;
+    const int data = d[0] == XB_RX64 || d[0] == XB_RX16;
+    const int has64 = d[0] == XB_RX64 || d[0] == WIRE_IO_FRAME_TYPE_64;
+    const uint32_t hdr = has64 ? XB_RX64_HDR : XB_RX16_HDR;
+    if (!(data || d[0] == WIRE_IO_FRAME_TYPE_64 || d[0] == WIRE_IO_FRAME_TYPE_16) || xb->len < hdr) {
+        drop(dev);
+        return;
+    }
     fw_radio_src_t src;
     memset(&src, 0, sizeof src);
-    if (d[0] == XB_RX64 && xb->len >= XB_RX64_HDR) {
-        src.has64 = 1u;
+    src.has64 = (uint8_t)has64;
+    if (has64) {
         memcpy(src.addr64, d + 1, sizeof src.addr64);
-        src.options = d[10];
-        rx_data(dev, &src, d + XB_RX64_HDR, xb->len - XB_RX64_HDR);
-    } else if (d[0] == XB_RX16 && xb->len >= XB_RX16_HDR) {
-        src.options = d[4];
-        rx_data(dev, &src, d + XB_RX16_HDR, xb->len - XB_RX16_HDR);
-    } else if (d[0] == WIRE_IO_FRAME_TYPE_64 && xb->len >= XB_RX64_HDR) {
-        src.has64 = 1u;
-        memcpy(src.addr64, d + 1, sizeof src.addr64);
-        src.options = d[10];
-        rx_io(dev, &src, d + XB_RX64_HDR, xb->len - XB_RX64_HDR);
-    } else if (d[0] == WIRE_IO_FRAME_TYPE_16 && xb->len >= XB_RX16_HDR) {
-        src.options = d[4];
-        rx_io(dev, &src, d + XB_RX16_HDR, xb->len - XB_RX16_HDR);
+    }
+    src.options = d[hdr - 1u]; /* the options byte ends the header */
+    if (data) {
+        rx_data(dev, &src, d + hdr, xb->len - hdr);
     } else {
-        drop(dev);
+        rx_io(dev, &src, d + hdr, xb->len - hdr);
     }
 }
 
