@@ -291,6 +291,45 @@ static inline void tdev_pair(tdev_t *t, uint16_t before)
     assert_int_equal(t->dev.pair.session, TEST_SESSION);
 }
 
+/* DIO words: enable line (DIO1) held = 0, stop line (DIO2) closed = 0; released / pressed = 1. */
+#define DIO_DRIVE 0x0000u
+#define DIO_NO_ENABLE (1u << WIRE_IO_ENABLE_DIO)
+#define DIO_STOP (1u << WIRE_IO_STOP_DIO)
+/* The joystick's channel mask: A0, D1 (enable), D2 (stop). */
+#define MASK_JOY ((1u << (9 + WIRE_IO_ADC_CHANNEL)) | (1u << WIRE_IO_ENABLE_DIO) | (1u << WIRE_IO_STOP_DIO))
+
+/* I/O sample frame data: 0x82 (src64 = TEST_REMOTE64) or 0x83 (src16), rssi, options 0, count, mask, then per
+ * sample the DIO word (if any D bit) and nadc ADC values (adc[i * nadc + j]). Returns its length. */
+static inline uint32_t make_io(uint8_t *d, int rx64, uint32_t count, uint32_t mask, const uint16_t *dio,
+                        const uint16_t *adc)
+{
+    uint32_t o = 0;
+    d[o++] = rx64 ? 0x82 : 0x83;
+    for (int i = 0; i < (rx64 ? 8 : 2); i++) {
+        d[o++] = (uint8_t)(0x10 + i);
+    }
+    d[o++] = 0x28;
+    d[o++] = 0x00;
+    d[o++] = (uint8_t)count;
+    d[o++] = (uint8_t)(mask >> 8);
+    d[o++] = (uint8_t)mask;
+    uint32_t nadc = 0;
+    for (uint32_t b = 9; b <= 14; b++) {
+        nadc += (mask >> b) & 1u;
+    }
+    for (uint32_t i = 0; i < count; i++) {
+        if (mask & 0x1FFu) {
+            d[o++] = (uint8_t)(dio[i] >> 8);
+            d[o++] = (uint8_t)dio[i];
+        }
+        for (uint32_t j = 0; j < nadc; j++) {
+            d[o++] = (uint8_t)(adc[i * nadc + j] >> 8);
+            d[o++] = (uint8_t)adc[i * nadc + j];
+        }
+    }
+    return o;
+}
+
 /* Deterministic pseudo-random numbers (xorshift32). */
 static inline uint32_t rnd(uint32_t *s)
 {
