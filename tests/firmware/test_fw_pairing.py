@@ -15,6 +15,7 @@ from host import xbee
 ONE = 32768
 ROGUE64 = 0x0013A20040BADBAD
 ENABLE = wire.JOY_FLAGS["ENABLE"]
+PAIRED_FLAG = {f["name"]: 1 << f["bit"] for f in wire.SPEC["radio"]["pairing_flags"]}["PAIRED"]
 
 
 def _board(**kw) -> Firmware:
@@ -423,3 +424,122 @@ def test_a_teach_in_ends_with_pair_teach_0_pair_set_or_pair_clear():
     for bad in (0, 0xFFFF, 0xFFFFFFFFFFFFFFFF):          # refused: the pairing in force stays
         assert fw.request("PAIR_SET", addr64=bad)[1]["status"] == wire.ERRORS["BAD_REQUEST"]
         assert fw.pair_get()["addr64"] == REMOTE64
+
+
+def _records(fw: Firmware) -> list[dict]:
+    """The two pairing-record slots of the native port's flash, decoded here with struct from
+    wire.json's field list (independently of the firmware): a dict per slot, or None if erased."""
+    import struct
+    import zlib
+
+    spec = wire.SPEC["radio"]["pairing_record"]
+    fmt = "<" + "".join({"u16": "H", "u32": "I", "u64": "Q"}[f["type"]] for f in spec["fields"])
+    out = []
+    for k in range(2):
+        raw = bytes(fw.pair_flash[k * PAIR_SLOT_BYTES:k * PAIR_SLOT_BYTES + spec["size"]])
+        if raw == b"\xff" * len(raw):
+            out.append(None)
+            continue
+        rec = dict(zip((f["name"] for f in spec["fields"]), struct.unpack(fmt, raw)))
+        rec["crc_ok"] = rec["crc32"] == zlib.crc32(raw[:-4])
+        out.append(rec)
+    return out
+
+
+def _in_force(fw: Firmware) -> dict:
+    """The record in force according to PAIR_GET (slot 2 or 3), decoded from the flash."""
+    slot = fw.pair_get()["record_slot"]
+    rec = _records(fw)[slot - 2]
+    assert rec is not None and rec["crc_ok"]
+    return rec
+
+
+def test_pair_set_writes_the_address_and_no_session():
+    """PAIR_SET pairs with the address only: the record says PAIRED without SESSION_KNOWN and
+    session 0 (so the remote's next session, whatever its number, starts); PAIR_GET says the
+    same, also after a reboot."""
+    fw = Firmware()
+    fw.load_table(delays_ticks=[0], gains_q15=[ONE], qualify_ticks=0, link_timeout_ticks=20)
+    assert fw.request("PAIR_SET", addr64=ROGUE64)[1]["status"] == 0
+    for board in (fw, Firmware(fw.flash, pair_flash=fw.pair_flash)):
+        p = board.pair_get()
+        assert (p["paired"], p["addr64"], p["session_known"], p["session"]) == (1, ROGUE64, 0, 0)
+        rec = _in_force(board)
+        assert (rec["flags"], rec["addr64"], rec["session"]) == (PAIRED_FLAG, ROGUE64, 0)
+
+
+def test_pair_clear_forgets_the_remote_in_flash_too():
+    """PAIR_CLEAR writes a record with no flags, address 0 and session 0: the cleared board's
+    flash no longer names the old remote (a board sold on or re-used keeps no trace of it)."""
+    fw = _board()
+    assert fw.request("PAIR_CLEAR")[1]["status"] == 0
+    rec = _in_force(fw)
+    assert (rec["flags"], rec["addr64"], rec["session"]) == (0, 0, 0)
+    assert Firmware(fw.flash, pair_flash=fw.pair_flash).pair_get()["paired"] == 0
+
+
+def test_the_record_slot_in_force_is_the_same_after_a_reboot():
+    """After each write the slot PAIR_GET names is the one a reboot picks (the newer record), so
+    the next write goes to the other slot and never erases the record in force."""
+    fw = _board()
+    for req, fields in (("PAIR_SET", {"addr64": ROGUE64}), ("PAIR_CLEAR", {}), ("PAIR_SET", {"addr64": REMOTE64})):
+        assert fw.request(req, **fields)[1]["status"] == 0
+        before = fw.pair_get()
+        fw = Firmware(fw.flash, pair_flash=fw.pair_flash)
+        after = fw.pair_get()
+        assert (after["record_slot"], after["record_sequence"]) == (before["record_slot"], before["record_sequence"])
+        fw.load_table(delays_ticks=[0], gains_q15=[ONE], qualify_ticks=0, link_timeout_ticks=20,
+                      sequence=fw.active_sequence + 1)
+
+
+def test_a_remote_that_restarts_mid_move_drives_again_at_once_on_a_non_stalling_port():
+    """The native port's flash does not stop the tick, so a new session is written in the next
+    main-loop pass even while the crane moves: when the remote restarts mid-move (session 1 to 2)
+    its first sample of the new session waits and the next one drives - the output never drops."""
+    fw = _board()
+    out = []
+    for k in range(20):
+        fw.radio_sample(k, 8000)
+        out.append(fw.tick())
+    wait0 = fw.counters["radio_session_wait"]
+    for k in range(20):
+        fw.radio_sample(k, 8000, session=2)
+        out.append(fw.tick())
+    assert out == [8000] * 40
+    assert fw.counters["radio_session_wait"] - wait0 == 1
+    assert fw.pair_get()["session"] == 2
+
+
+def test_pair_teach_takes_up_to_its_maximum_and_a_refused_one_arms_nothing():
+    """PAIR_TEACH accepts 1 .. teach_max_s seconds; one above, or one while the crane moves, is
+    refused and leaves no teach-in armed."""
+    top = wire.SPEC["radio"]["teach_max_s"]
+    fw = _board()
+    assert fw.request("PAIR_TEACH", timeout_s=top)[1]["status"] == 0
+    assert fw.pair_get()["teach"] == 1
+    assert fw.request("PAIR_TEACH", timeout_s=0)[1]["status"] == 0
+    assert fw.request("PAIR_TEACH", timeout_s=top + 1)[1]["status"] == wire.ERRORS["BAD_REQUEST"]
+    assert fw.pair_get()["teach"] == 0
+    fw.radio_sample(0, 10000)
+    fw.tick()
+    assert fw.request("PAIR_TEACH", timeout_s=5)[1]["status"] == wire.ERRORS["NOT_AT_REST"]
+    assert fw.pair_get()["teach"] == 0
+    fw.radio_sample(1, 12000)
+    assert fw.tick() == 12000                 # still driving: nothing was armed
+
+
+@pytest.mark.parametrize("tick_us", [5000, 9901])
+def test_a_teach_in_lasts_exactly_its_seconds_in_whole_ticks(tick_us):
+    """A teach-in of s seconds ends after floor(s * 10^6 / tick_us) ticks: armed until the tick
+    before, over at that tick (9901 us: 1 s is 100.99 ticks, so 100; 5000 us: 200)."""
+    fw = Firmware(tick_us=tick_us)
+    fw.load_table(delays_ticks=[0], gains_q15=[ONE], qualify_ticks=0, link_timeout_ticks=20)
+    for s in (1, 3):
+        n = s * 1_000_000 // tick_us
+        assert fw.request("PAIR_TEACH", timeout_s=s)[1]["status"] == 0
+        fw.tick_many(n - 1)
+        fw.poll()
+        assert fw.pair_get()["teach"] == 1, (s, n)
+        fw.tick_many(1)
+        fw.poll()
+        assert fw.pair_get()["teach"] == 0, (s, n)

@@ -278,8 +278,8 @@ void cmd_pair_teach(fw_device_t *dev, uint8_t seq, const uint8_t *req, uint32_t 
         reply_status(dev, WIRE_CMD_PAIR_TEACH, seq, WIRE_ERR_NOT_AT_REST);
         return;
     }
-    /* tick_us >= WIRE_TICK_MIN_US, so s * (1e6 / tick_us) <= 60 * 10^4: no overflow. */
-    pr->teach_until = dev->tick + s * (1000000u / dev->tick_us);
+    /* floor(s x 10^6 / tick_us) ticks: s <= 60 keeps s x 10^6 <= 6 x 10^7 < 2^32. */
+    pr->teach_until = dev->tick + s * 1000000u / dev->tick_us;
     pr->taught_seen = pr->taught_count;
     pr->teach = 1u; /* published last: the ISR captures from now on */
     reply_status(dev, WIRE_CMD_PAIR_TEACH, seq, WIRE_ERR_OK);
