@@ -16,11 +16,16 @@ typedef struct fake {
     uint8_t bad[FSLOT];     /* what a read-back of a failing slot shows */
     int fail;               /* FAIL_*: applies to the pairing slots 2 and 3 */
     unsigned erases[NSLOT]; /* erase calls per slot */
+    /* Bytes the radio delivers while a pairing record is being programmed (the radio ISR runs
+     * during the write on a port whose flash does not stop interrupts); fed once. */
+    const uint8_t *isr_bytes;
+    uint32_t isr_len;
 } fake_t;
 
 static fake_t F;
 static fw_port_t P;
 static tdev_t T; /* its dev runs on P; its native port is unused */
+static uint8_t isr_buf[160];
 
 static int f_erase(void *ctx, unsigned slot)
 {
@@ -47,6 +52,11 @@ static int f_program(void *ctx, unsigned slot, uint32_t off, const uint8_t *d, u
     }
     for (uint32_t i = 0; i < n; i++) {
         f->mem[slot][off + i] &= d[i]; /* NOR: programming only clears bits */
+    }
+    if ((slot == 2u || slot == 3u) && f->isr_len > 0u) {
+        const uint32_t len = f->isr_len;
+        f->isr_len = 0u;
+        feed_radio(&T, f->isr_bytes, len);
     }
     return 0;
 }
@@ -369,6 +379,114 @@ static void a_stalling_flash_writes_a_new_session_only_at_rest(void **st)
     assert_int_equal(sample(2, seq++, 6000), 6000);
 }
 
+/* Arm the radio ISR to deliver, during the next pairing-record program, one data sample of
+ * `src` (session, seq, value 0). */
+static void isr_during_write(uint64_t src, uint16_t session, uint16_t seq)
+{
+    uint8_t d[64];
+    uint32_t n = make_rx_sess(d, 1, session, seq, 0, JOY_ENABLE);
+    for (int i = 0; i < 8; i++) {
+        d[1 + i] = (uint8_t)(src >> (56 - 8 * i)); /* the RX64 source, big endian */
+    }
+    F.isr_len = make_xbee(isr_buf, d, n, 2);
+    F.isr_bytes = isr_buf;
+}
+
+/* A new session's samples keep arriving while its record is being written: they wait (the
+ * record is not in force yet), and the session is written once - one record, one sequence. */
+static void a_session_is_written_once_even_when_its_samples_arrive_during_the_write(void **st)
+{
+    (void)st;
+    fresh();
+    paired_and_driving();
+    uint16_t seq = to_rest(11);
+    const uint32_t seq0 = pair_get().sequence;
+    const unsigned wait0 = fw_device_counter(&T.dev, FW_COUNTER_RADIO_SESSION_WAIT);
+    isr_during_write(TEST_REMOTE64, 2, 1);
+    assert_int_equal(sample(2, 0, 0), 0);
+    assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_SESSION_WAIT) - wait0, 2);
+    for (int k = 0; k < 3; k++) {
+        fw_device_poll(&T.dev);
+    }
+    pair_get_t g = pair_get();
+    assert_int_equal(g.session, 2);
+    assert_int_equal(g.sequence, seq0 + 1u);
+    assert_int_equal(sample(2, 2, 3000), 3000);
+    (void)seq;
+}
+
+/* A second remote captured while the teach-in's record is being written is not kept for the
+ * next teach-in: that one starts empty and waits for its own sample. */
+static void a_capture_during_the_teach_in_write_does_not_carry_over(void **st)
+{
+    (void)st;
+    fresh();
+    load_table();
+    assert_int_equal(pair_teach(5), WIRE_ERR_OK);
+    isr_during_write(0x0013A200BBBBBBBBull, 7, 0);
+    uint8_t d[64], x[160];
+    feed_radio(&T, x, make_xbee(x, d, make_rx_sess(d, 1, 1, 0, 0, JOY_ENABLE), 2));
+    fw_device_poll(&T.dev);
+    pair_get_t g = pair_get();
+    assert_true(g.addr64 == TEST_REMOTE64);
+    assert_int_equal(g.teach, 0);
+    assert_int_equal(pair_teach(5), WIRE_ERR_OK);
+    for (int k = 0; k < 3; k++) {
+        fw_device_poll(&T.dev);
+    }
+    g = pair_get();
+    assert_int_equal(g.teach, 1);
+    assert_true(g.addr64 == TEST_REMOTE64);
+}
+
+/* While a teach-in is armed no record is written but its capture. The window: a remote's new
+ * session asks to be written while the main loop writes the session before it, and PAIR_TEACH
+ * is already complete in the frame buffer (it waited for the host to read replies). The
+ * request then waits through the teach-in and is written when the teach-in has timed out. */
+static void a_teach_in_writes_nothing_but_its_capture(void **st)
+{
+    (void)st;
+    fresh();
+    paired_and_driving();
+    (void)to_rest(11);
+    uint8_t f[16], d[64], x[160], out[4096];
+    (void)fw_device_tx_take(&T.dev, out, sizeof out);
+    /* Fill the reply queue: PAIR_GETs until one waits for room (poll handles none). */
+    const uint32_t get_reply = WIRE_SERIAL_OVERHEAD + 2u + WIRE_PAIR_GET_REP_SIZE;
+    int guard = 0;
+    do {
+        feed_serial(&T, f, make_frame(f, WIRE_CMD_PAIR_GET, 7, NULL, 0));
+        assert_true(++guard < 1000);
+    } while (fw_device_poll(&T.dev) > 0);
+    const uint8_t secs = 1;
+    feed_serial(&T, f, make_frame(f, WIRE_CMD_PAIR_TEACH, 6, &secs, 1));
+    /* Room for the waiting PAIR_GET's reply only: it runs, PAIR_TEACH waits, complete. */
+    assert_int_equal(fw_device_tx_take(&T.dev, out, get_reply), get_reply);
+    assert_int_equal(fw_device_poll(&T.dev), 1);
+    isr_during_write(TEST_REMOTE64, 3, 0);
+    feed_radio(&T, x, make_xbee(x, d, make_rx_sess(d, 1, 2, 0, 0, JOY_ENABLE), 2));
+    (void)fw_device_tx_take(&T.dev, out, sizeof out);
+    assert_int_equal(fw_device_poll(&T.dev), 1); /* writes session 2 (3 asks meanwhile), arms */
+    (void)fw_device_tx_take(&T.dev, out, sizeof out);
+    pair_get_t g = pair_get();
+    assert_int_equal(g.teach, 1);
+    assert_int_equal(g.session, 2);
+    const uint32_t seq0 = g.sequence;
+    for (uint32_t k = 0; k + 1u < 1000000u / TICK_US; k++) {
+        fw_device_tick(&T.dev);
+        fw_device_poll(&T.dev);
+    }
+    g = pair_get();
+    assert_int_equal(g.teach, 1);
+    assert_int_equal(g.sequence, seq0);
+    fw_device_tick(&T.dev);
+    fw_device_poll(&T.dev);
+    g = pair_get();
+    assert_int_equal(g.teach, 0);
+    assert_int_equal(g.session, 3); /* the request is served after the teach-in */
+    assert_int_equal(g.sequence, seq0 + 1u);
+}
+
 /* PAIR_GET's status byte is written, not left to what the stack held. */
 static void __attribute__((noinline)) dirty_stack(void)
 {
@@ -399,6 +517,9 @@ int main(void)
         cmocka_unit_test(a_teach_in_by_an_io_frame_pairs_without_a_session),
         cmocka_unit_test(a_stalling_flash_writes_a_new_session_only_at_rest),
         cmocka_unit_test(pair_get_status_is_ok_whatever_the_stack_held),
+        cmocka_unit_test(a_session_is_written_once_even_when_its_samples_arrive_during_the_write),
+        cmocka_unit_test(a_capture_during_the_teach_in_write_does_not_carry_over),
+        cmocka_unit_test(a_teach_in_writes_nothing_but_its_capture),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -180,11 +180,8 @@ void fw_pair_service(fw_device_t *dev)
     if (w != pr->want_seen && pr->paired && flash_allowed(dev)) {
         const uint16_t s = pr->want_session;
         pr->want_seen = w;
-        if (pr->live && pr->session_known && pr->session == s) {
-            return; /* already written */
-        }
         if (pr->session_known && !fw_newer16(s, pr->session)) {
-            return; /* not newer than the record's: never written back */
+            return; /* the record's session (already written) or an older one: never written back */
         }
         pr->live = 0u;
         if (pair_write(dev, (uint16_t)(WIRE_PAIR_FLAG_PAIRED | WIRE_PAIR_FLAG_SESSION_KNOWN),
@@ -253,11 +250,9 @@ void cmd_pair_clear(fw_device_t *dev, uint8_t seq, const uint8_t *req, uint32_t 
         return;
     }
     dev->pair.teach = 0u;
-    int err = pair_write(dev, 0u, 0u, 0u);
-    if (err == WIRE_ERR_OK) {
-        new_pairing(&dev->pair, 0u);
-    }
-    reply_status(dev, WIRE_CMD_PAIR_CLEAR, seq, err);
+    /* No new_pairing: an unpaired board's samples never reach the tracking, and every way back
+     * to paired (PAIR_SET, a teach-in) starts a new pairing itself. */
+    reply_status(dev, WIRE_CMD_PAIR_CLEAR, seq, pair_write(dev, 0u, 0u, 0u));
 }
 
 void cmd_pair_teach(fw_device_t *dev, uint8_t seq, const uint8_t *req, uint32_t len)
