@@ -186,6 +186,40 @@ static void other_channels_skipped(void **st)
     assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_SAMPLES), 2);
 }
 
+/* Channels right after the joystick's (A1, A2): the value is still A0's, and every channel's
+ * value is range-checked, not only the joystick's; a frame is read to its own end only (the
+ * bytes a longer earlier frame left in the buffer behind it are not samples). */
+static void neighbouring_channels_read_in_place(void **st)
+{
+    (void)st;
+    tdev_new(&T);
+    load_adc_table(512, 400, 0);
+    uint8_t d[128], x[300];
+    const uint32_t mask = MASK_JOY | (1u << (9 + 1)) | (1u << (9 + 2)); /* A0, A1, A2 */
+    const uint16_t dio[2] = {DIO_DRIVE, DIO_DRIVE};
+    const uint16_t adc[6] = {700, 100, 900, 812, 3, 1023};
+    feed_radio(&T, x, make_xbee(x, d, make_io(d, 1, 2, mask, dio, adc), 2));
+    fw_device_tick(&T.dev);
+    assert_int_equal(fw_device_input(&T.dev), expect_q15(812, 512, 400));
+    for (unsigned bad = 0; bad < 6; bad++) { /* any one value above 1023 drops the frame */
+        uint16_t v[6];
+        memcpy(v, adc, sizeof v);
+        v[bad] = 1024;
+        const uint32_t before = fw_device_counter(&T.dev, FW_COUNTER_RADIO_DROPPED);
+        feed_radio(&T, x, make_xbee(x, d, make_io(d, 1, 2, mask, dio, v), 2));
+        assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_DROPPED), before + 1);
+    }
+    /* a long frame of 0xFF bytes (dropped: not a frame type the board takes), then a valid one */
+    memset(d, 0xFF, sizeof d);
+    d[0] = 0x8A; /* modem status, padded: dropped */
+    feed_radio(&T, x, make_xbee(x, d, 100, 2));
+    const uint16_t adc1[3] = {612, 100, 900};
+    feed_radio(&T, x, make_xbee(x, d, make_io(d, 1, 1, mask, dio, adc1), 2));
+    fw_device_tick(&T.dev);
+    assert_int_equal(fw_device_input(&T.dev), expect_q15(612, 512, 400));
+    assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_SAMPLES), 2);
+}
+
 /* Malformed I/O frames: dropped and counted one each, input stays 0. */
 static void malformed_frames_dropped(void **st)
 {
@@ -297,6 +331,7 @@ int main(void)
         cmocka_unit_test(enable_and_stop_lines),
         cmocka_unit_test(several_samples_per_frame),
         cmocka_unit_test(other_channels_skipped),
+        cmocka_unit_test(neighbouring_channels_read_in_place),
         cmocka_unit_test(malformed_frames_dropped),
         cmocka_unit_test(pairing_rules),
         cmocka_unit_test(calibration_validated),

@@ -170,7 +170,6 @@ static void rx_data(fw_device_t *dev, const fw_radio_src_t *src, const uint8_t *
 
 #define XB_IO_MASK_ADC_SHIFT 9u      /* channel mask bits 9..14: A0..A5 */
 #define XB_IO_MASK_ADC_BITS 0x3Fu
-#define XB_IO_MASK_DIO_BITS 0x1FFu   /* bits 0..8: D0..D8 */
 #define XB_IO_MASK_RESERVED 0x8000u
 #define XB_IO_HDR 3u                 /* count, channel mask (u16 big-endian) */
 #define XB_IO_NEED ((1u << (XB_IO_MASK_ADC_SHIFT + WIRE_IO_ADC_CHANNEL)) | (1u << WIRE_IO_ENABLE_DIO) | \
@@ -187,8 +186,9 @@ static uint32_t bits_set(uint32_t v)
 
 /*
  * Decode the sample data of an I/O sample frame (after src, rssi, options): p[0] count,
- * p[1..2] channel mask (big-endian), then count samples of [DIO word if any D bit] and one
- * big-endian value per ADC bit, lowest channel first. Accepts only a frame whose mask has
+ * p[1..2] channel mask (big-endian), then count samples of [DIO word if any D bit: always
+ * here, the required mask has the enable and stop lines] and one big-endian value per ADC bit,
+ * lowest channel first. Accepts only a frame whose mask has
  * the joystick's ADC channel and the enable and stop lines, no reserved bit, 1..max_samples
  * samples, a length of exactly 3 + count x sample size, and every ADC value <= adc_max_lsb.
  * Returns 1 with *raw = the newest sample of the joystick channel and *flags = ENABLE if
@@ -210,14 +210,14 @@ static int io_decode(const uint8_t *p, uint32_t n, uint16_t *raw, uint8_t *flags
     const uint32_t adc_bits = (mask >> XB_IO_MASK_ADC_SHIFT) & XB_IO_MASK_ADC_BITS;
     const uint32_t nadc = bits_set(adc_bits);
     const uint32_t joy = bits_set(adc_bits & ((1u << WIRE_IO_ADC_CHANNEL) - 1u)); /* its index */
-    const uint32_t size = ((mask & XB_IO_MASK_DIO_BITS) != 0u ? 2u : 0u) + 2u * nadc;
+    const uint32_t size = 2u + 2u * nadc; /* the DIO word (XB_IO_NEED has D lines), the values */
     if (n != XB_IO_HDR + count * size) {
         return 0;
     }
     uint32_t enable = 1u, stop = 0u, value = 0u;
     for (uint32_t i = 0; i < count; i++) {
         const uint8_t *smp = p + XB_IO_HDR + i * size;
-        const uint32_t dio = ((uint32_t)smp[0] << 8) | smp[1]; /* present: the mask has D lines */
+        const uint32_t dio = ((uint32_t)smp[0] << 8) | smp[1];
         for (uint32_t j = 0; j < nadc; j++) {
             const uint32_t v = ((uint32_t)smp[2u + 2u * j] << 8) | smp[3u + 2u * j];
             if (v > WIRE_IO_ADC_MAX_LSB) {
