@@ -543,3 +543,74 @@ def test_a_teach_in_lasts_exactly_its_seconds_in_whole_ticks(tick_us):
         fw.tick_many(1)
         fw.poll()
         assert fw.pair_get()["teach"] == 0, (s, n)
+
+
+def _stop_board() -> Firmware:
+    """Taps 1/4 at 0 and 3/4 at 10 ticks (unequal, so a stray part of one LSB shows after
+    rounding), STOP_IMMEDIATE, qualify 0, paired."""
+    fw = Firmware()
+    fw.load_table(delays_ticks=[0, 10], gains_q15=[ONE // 4, 3 * ONE // 4], qualify_ticks=0,
+                  link_timeout_ticks=20, flags=wire.TABLE_FLAGS["STOP_IMMEDIATE"])
+    fw.pair()
+    return fw
+
+
+def test_a_one_tick_stop_after_a_steady_move_leaves_exactly_zero():
+    """A steady move (longer than the last delay), one STOP tick, release: the output is 0 from
+    the STOP on, exactly, for longer than the last delay (no part of the stopped input is left
+    to come due, not even one LSB)."""
+    fw = _stop_board()
+    outs = []
+    for n in range(60):
+        flags = ENABLE | wire.JOY_FLAGS["STOP"] if n == 30 else ENABLE
+        fw.radio_sample(n, 20000 if n < 30 else 0, flags)
+        outs.append(fw.tick())
+    assert outs[29] == 20000
+    assert outs[30:] == [0] * 30
+
+
+@pytest.mark.parametrize("stop_ticks", [1, 2, 3])
+@pytest.mark.parametrize("restart_after", range(0, 10))
+def test_after_a_stop_of_any_length_the_next_move_is_the_fresh_shaped_step(stop_ticks, restart_after):
+    """A move started at tick 0 and stopped at tick 5 by a STOP held 1..3 ticks, released, and a
+    new move ``restart_after`` ticks later. Every output from the STOP until the new move is 0;
+    the new move is accepted once the stopped move's last part (tick 0 + last delay 10) has
+    passed, i.e. from tick max(its first tick, 11), and from there it is exactly the shaped step
+    (1/4 of the value for 10 ticks, then all of it): no part of the old move delivered, none of
+    the new one dropped, whatever tick the restart falls on."""
+    fw = _stop_board()
+    seq = 0
+
+    def step(value, flags=ENABLE):
+        nonlocal seq
+        fw.radio_sample(seq, value, flags)
+        seq += 1
+        return fw.tick()
+
+    for _ in range(5):
+        step(20000)
+    stopped = [step(20000, ENABLE | wire.JOY_FLAGS["STOP"]) for _ in range(stop_ticks)]
+    stopped += [step(0) for _ in range(restart_after)]
+    assert stopped == [0] * len(stopped)
+    first = 5 + stop_ticks + restart_after
+    wait = max(first, 11) - first
+    move = [step(12000) for _ in range(wait + 25)]
+    assert move == [0] * wait + [3000] * 10 + [12000] * 15
+
+
+def test_qualify_state_means_the_output_is_zero_and_stays_so():
+    """The state QUALIFY is reported only when the output is 0 and no part is still due: over a
+    move with release, at every tick, QUALIFY implies this output and every later one (until
+    the next input) are 0; the last tick with an output is reported DRAIN."""
+    fw = Firmware()
+    fw.load_table(delays_ticks=[0, 10], gains_q15=[ONE // 2, ONE // 2], qualify_ticks=0, link_timeout_ticks=20)
+    inputs = [15000] * 12 + [0] * 30
+    out, states, _ = fw.tick_many(inputs, with_states=True)
+    out, states = list(out), list(states)
+    q = wire.STATES["QUALIFY"]
+    for n, s in enumerate(states):
+        if s == q:
+            assert all(v == 0 for v in out[n:]), n
+    last = max(n for n, v in enumerate(out) if v != 0)
+    assert out[last] == 7500 and states[last] == wire.STATES["DRAIN"]
+    assert states[last + 1] == q
