@@ -487,6 +487,38 @@ static void a_teach_in_writes_nothing_but_its_capture(void **st)
     assert_int_equal(g.sequence, seq0 + 1u);
 }
 
+/* PAIR_TEACH 0 cancels a teach-in at any time, also while the crane moves (an unpaired board
+ * driven by the bench input), with exactly one reply; a refused PAIR_TEACH gets one reply too. */
+static void pair_teach_0_cancels_any_time_with_one_reply(void **st)
+{
+    (void)st;
+    fresh();
+    load_table();
+    assert_int_equal(pair_teach(5), WIRE_ERR_OK);
+    fw_device_joystick(&T.dev, 9000);
+    assert_int_equal(fw_device_tick(&T.dev), 9000);
+    const uint8_t cases[3][2] = {{0, WIRE_ERR_OK}, {5, WIRE_ERR_NOT_AT_REST}, {WIRE_PAIR_TEACH_MAX_S + 1, WIRE_ERR_BAD_REQUEST}};
+    for (unsigned c = 0; c < 3; c++) {
+        uint8_t f[16], out[512];
+        (void)fw_device_tx_take(&T.dev, out, sizeof out);
+        feed_serial(&T, f, make_frame(f, WIRE_CMD_PAIR_TEACH, (uint8_t)(20 + c), &cases[c][0], 1));
+        fw_device_poll(&T.dev);
+        const uint32_t got = fw_device_tx_take(&T.dev, out, sizeof out);
+        unsigned replies = 0;
+        for (uint32_t i = 0; i + 6u <= got; i += out[i + 1] + WIRE_SERIAL_OVERHEAD) {
+            if (out[i + 2] == (WIRE_CMD_PAIR_TEACH | WIRE_SERIAL_REPLY_BIT)) {
+                replies++;
+                assert_int_equal(out[i + 3], 20 + c);
+                assert_int_equal(out[i + 4], cases[c][1]);
+            }
+        }
+        assert_int_equal(replies, 1);
+        fw_device_joystick(&T.dev, 9000);
+        assert_int_equal(fw_device_tick(&T.dev), 9000); /* still moving */
+        assert_int_equal(pair_get().teach, 0);
+    }
+}
+
 /* PAIR_GET's status byte is written, not left to what the stack held. */
 static void __attribute__((noinline)) dirty_stack(void)
 {
@@ -520,6 +552,7 @@ int main(void)
         cmocka_unit_test(a_session_is_written_once_even_when_its_samples_arrive_during_the_write),
         cmocka_unit_test(a_capture_during_the_teach_in_write_does_not_carry_over),
         cmocka_unit_test(a_teach_in_writes_nothing_but_its_capture),
+        cmocka_unit_test(pair_teach_0_cancels_any_time_with_one_reply),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

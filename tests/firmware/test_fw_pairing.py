@@ -614,3 +614,40 @@ def test_qualify_state_means_the_output_is_zero_and_stays_so():
     last = max(n for n, v in enumerate(out) if v != 0)
     assert out[last] == 7500 and states[last] == wire.STATES["DRAIN"]
     assert states[last + 1] == q
+
+
+def test_an_immediate_stop_leaves_the_accumulator_exactly_zero():
+    """After an immediate stop the next move starts from an exact zero: a move of 1 LSB through
+    gains 16383/32768 and 16385/32768 gives round(16383/32768) = 0 for 10 ticks, then 1 (any
+    residue left in the accumulator, even one Q30 unit, would turn the first into a tie that
+    rounds up to 1)."""
+    fw = Firmware()
+    fw.load_table(delays_ticks=[0, 10], gains_q15=[16383, 16385], qualify_ticks=0, link_timeout_ticks=20,
+                  flags=wire.TABLE_FLAGS["STOP_IMMEDIATE"])
+    fw.pair()
+    seq = 0
+    for n in range(40):
+        fw.radio_sample(seq, 20000 if n < 30 else 0, ENABLE | wire.JOY_FLAGS["STOP"] if n == 30 else ENABLE)
+        seq += 1
+        fw.tick()
+    out = []
+    for _ in range(15):
+        fw.radio_sample(seq, 1)
+        seq += 1
+        out.append(fw.tick())
+    assert out == [0] * 10 + [1] * 5
+
+
+def test_the_state_is_drain_until_the_last_part_of_a_stopped_move_has_been_dropped():
+    """A move started at tick 0 (last delay 10) stopped at tick 5 by one STOP: DRAIN is reported
+    from the STOP to tick 9, while parts are still being dropped (the last at tick 10), and
+    QUALIFY from tick 10, when the last one has gone."""
+    fw = _stop_board()
+    states = []
+    for n in range(14):
+        flags = ENABLE | wire.JOY_FLAGS["STOP"] if n == 5 else ENABLE
+        fw.radio_sample(n, 20000 if n < 5 else 0, flags)
+        fw.tick()
+        states.append(fw.state)
+    d, q, s = wire.STATES["DRAIN"], wire.STATES["QUALIFY"], wire.STATES["SHAPE"]
+    assert states == [s] * 5 + [d] * 5 + [q] * 4

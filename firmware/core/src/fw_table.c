@@ -130,23 +130,19 @@ uint16_t fw_table_default(uint8_t *buf, uint32_t tick_us)
     if ((uint64_t)timeout * per > (uint64_t)WIRE_LINK_MAX_TIMEOUT_US) {
         timeout = WIRE_LINK_MAX_TIMEOUT_US / per; /* within the validator's bound on any tick */
     }
+    /* Zero from the memset: qualify_ticks, deadband_q15, sequence, adc_centre_lsb and
+     * adc_span_lsb (span 0: I/O-sample frames do not drive), the reserved bytes, the tap's delay. */
     memset(buf, 0, FW_TABLE_MAX_BYTES);
     fw_st32(buf + WIRE_TABLE_HDR_OFF_MAGIC, WIRE_TABLE_MAGIC);
     fw_st16(buf + WIRE_TABLE_HDR_OFF_LAYOUT_VERSION, WIRE_TABLE_LAYOUT_VERSION);
     fw_st16(buf + WIRE_TABLE_HDR_OFF_NUM_TAPS, 1u);
     fw_st32(buf + WIRE_TABLE_HDR_OFF_SAMPLE_PERIOD_US, tick_us);
-    fw_st16(buf + WIRE_TABLE_HDR_OFF_QUALIFY_TICKS, 0u);
-    fw_st16(buf + WIRE_TABLE_HDR_OFF_DEADBAND_Q15, 0u);
     fw_st16(buf + WIRE_TABLE_HDR_OFF_LINK_TIMEOUT_TICKS, (uint16_t)timeout);
     /* NO_DRIVE: a board with no valid table for its crane does not move it. The one tap of
      * 1.0 would pass the raw input (an unshaped 30,000-count step on a link loss); with
      * NO_DRIVE the gate accepts nothing and the output stays 0 until a designed table is
      * committed. */
     fw_st16(buf + WIRE_TABLE_HDR_OFF_FLAGS, (uint16_t)WIRE_TABLE_FLAG_NO_DRIVE);
-    fw_st32(buf + WIRE_TABLE_HDR_OFF_SEQUENCE, 0u);
-    fw_st16(buf + WIRE_TABLE_HDR_OFF_ADC_CENTRE_LSB, 0u); /* span 0: I/O-sample frames do not drive */
-    fw_st16(buf + WIRE_TABLE_HDR_OFF_ADC_SPAN_LSB, 0u);
-    fw_st16(buf + WIRE_TABLE_HEADER_SIZE + WIRE_TAP_OFF_DELAY_TICKS, 0u);
     fw_st16(buf + WIRE_TABLE_HEADER_SIZE + WIRE_TAP_OFF_GAIN_Q15, (uint16_t)WIRE_TABLE_GAIN_ONE_Q15);
     fw_st32(buf + len - WIRE_TABLE_CRC_SIZE, fw_crc32(buf, len - WIRE_TABLE_CRC_SIZE));
     return (uint16_t)len;
