@@ -150,7 +150,8 @@ def test_the_largest_tap_count_encodes():
 
 @pytest.mark.parametrize("name, hi", [("sample_period_us", 0xFFFFFFFF), ("qualify_ticks", 0xFFFF),
                                       ("deadband_q15", 0xFFFF), ("link_timeout_ticks", 0xFFFF),
-                                      ("sequence", 0xFFFFFFFF), ("flags", 0xFFFF)])
+                                      ("sequence", 0xFFFFFFFF), ("flags", 0xFFFF),
+                                      ("adc_centre_lsb", 0xFFFF), ("adc_span_lsb", 0xFFFF)])
 def test_header_fields_at_their_limits(name, hi):
     rest = {} if name == "link_timeout_ticks" else {"link_timeout_ticks": 20}
     t = tb.encode_table([0], [32768], **rest, **{name: hi})
@@ -359,3 +360,24 @@ def test_send_table_chunks_and_refusals():
 
     with pytest.raises(RuntimeError, match="COMMIT refused: COMMIT_MISMATCH"):
         tb.send_table(refuse_commit, t, 4)
+
+
+def test_the_default_qualify_of_a_short_table_stays_above_the_link_timeout():
+    """Without qualify_ticks, encode_table takes the last delay, raised to link timeout + 1 when
+    it is shorter (the validator's rule: a nonzero qualify must exceed the link timeout), also for
+    a last delay of 1 tick; a one-tap table keeps qualify 0."""
+    for last in (1, 2, 19, 20, 21):
+        d = tb.decode_table(tb.encode_table([0, last], [16384, 16384], link_timeout_ticks=20))
+        assert d["qualify_ticks"] == max(last, 21), last
+        assert tb.validate_table(tb.encode_table([0, last], [16384, 16384], link_timeout_ticks=20), 5000) == 0
+    assert tb.decode_table(tb.encode_table([0], [32768], link_timeout_ticks=20))["qualify_ticks"] == 0
+
+
+@pytest.mark.parametrize("qualify, timeout, ok", [(1, 1, False), (2, 1, True), (1, 0, True), (0, 5, True)])
+def test_validate_table_link_timeout_against_the_smallest_qualify(qualify, timeout, ok):
+    """A nonzero qualify must exceed the link timeout, from qualify 1 on (0 disables the gate's
+    qualification and the rule); the firmware agrees."""
+    image = tb.encode_table([0], [32768], qualify_ticks=qualify, link_timeout_ticks=timeout)
+    code = tb.validate_table(image, 5000)
+    assert code == (0 if ok else wire.ERRORS["BAD_LINK_TIMEOUT"])
+    assert Firmware().validate(image) == code
