@@ -485,7 +485,7 @@ class JoystickSample:
     seq: int
     value_q15: int
     flags: int
-    session: int = 0
+    session: int
 
     @property
     def enabled(self) -> bool:
