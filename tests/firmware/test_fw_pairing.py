@@ -475,7 +475,9 @@ def test_pair_clear_forgets_the_remote_in_flash_too():
     assert fw.request("PAIR_CLEAR")[1]["status"] == 0
     rec = _in_force(fw)
     assert (rec["flags"], rec["addr64"], rec["session"]) == (0, 0, 0)
-    assert Firmware(fw.flash, pair_flash=fw.pair_flash).pair_get()["paired"] == 0
+    for board in (fw, Firmware(fw.flash, pair_flash=fw.pair_flash), Firmware()):
+        p = board.pair_get()
+        assert (p["paired"], p["addr64"]) == (0, 0)       # PAIR_GET names no address when unpaired
 
 
 def test_the_record_slot_in_force_is_the_same_after_a_reboot():
