@@ -220,6 +220,27 @@ static void neighbouring_channels_read_in_place(void **st)
     assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_SAMPLES), 2);
 }
 
+/* Only the four frame types are decoded: a frame of another type (modem status 0x8A, TX status
+ * 0x89, AT response 0x88) whose bytes after a 16-bit-source header would read as a valid I/O
+ * sample is dropped as a frame (radio_dropped), never decoded (which would count it foreign). */
+static void other_frame_types_are_never_decoded(void **st)
+{
+    (void)st;
+    tdev_new(&T);
+    load_adc_table(512, 400, 0);
+    uint8_t d[128], x[300];
+    const uint16_t dio[1] = {DIO_DRIVE}, adc[1] = {912};
+    const uint8_t types[3] = {0x8A, 0x89, 0x88};
+    for (unsigned i = 0; i < 3; i++) {
+        uint32_t n = make_io(d, 0, 1, MASK_JOY, dio, adc); /* 0x83 layout */
+        d[0] = types[i];
+        const uint32_t drop0 = fw_device_counter(&T.dev, FW_COUNTER_RADIO_DROPPED);
+        feed_radio(&T, x, make_xbee(x, d, n, 2));
+        assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_DROPPED), drop0 + 1u);
+        assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_FOREIGN), 0);
+    }
+}
+
 /* Malformed I/O frames: dropped and counted one each, input stays 0. */
 static void malformed_frames_dropped(void **st)
 {
@@ -332,6 +353,7 @@ int main(void)
         cmocka_unit_test(several_samples_per_frame),
         cmocka_unit_test(other_channels_skipped),
         cmocka_unit_test(neighbouring_channels_read_in_place),
+        cmocka_unit_test(other_frame_types_are_never_decoded),
         cmocka_unit_test(malformed_frames_dropped),
         cmocka_unit_test(pairing_rules),
         cmocka_unit_test(calibration_validated),

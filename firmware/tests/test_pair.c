@@ -519,6 +519,35 @@ static void pair_teach_0_cancels_any_time_with_one_reply(void **st)
     }
 }
 
+/* A replay of an older session while a newer one waits to be written (the flash stops the tick,
+ * so the newer session of a remote that restarted mid-move is written only at rest): the older
+ * one is stale - newer than the record's session is not enough, it must be newer than the
+ * session the board already tracks - and it is never written. */
+static void an_older_session_is_stale_while_a_newer_one_waits(void **st)
+{
+    (void)st;
+    fresh();
+    P.flash_stalls_tick = 1u;
+    boot();
+    load_table();
+    assert_int_equal(pair_set(TEST_REMOTE64), WIRE_ERR_OK);
+    assert_int_equal(sample(5, 0, 0), 0); /* session 5 written at rest */
+    assert_int_equal(sample(5, 1, 6000), 6000);
+    assert_int_equal(sample(7, 0, 6000), 6000); /* the remote restarted: 7 waits, the held input drives on */
+    assert_int_equal(pair_get().session, 5);
+    const uint32_t stale0 = fw_device_counter(&T.dev, FW_COUNTER_RADIO_STALE);
+    const uint32_t wait0 = fw_device_counter(&T.dev, FW_COUNTER_RADIO_SESSION_WAIT);
+    (void)sample(6, 100, 6000); /* a recording of session 6 played back */
+    assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_STALE), stale0 + 1u);
+    assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_SESSION_WAIT), wait0);
+    for (int k = 0; k < 40; k++) {
+        fw_device_tick(&T.dev);
+    }
+    assert_int_equal(sample(7, 1, 0), 0); /* at rest: session 7 is written, never 6 */
+    assert_int_equal(pair_get().session, 7);
+    assert_int_equal(sample(7, 2, 2000), 2000);
+}
+
 /* PAIR_GET's status byte is written, not left to what the stack held. */
 static void __attribute__((noinline)) dirty_stack(void)
 {
@@ -553,6 +582,7 @@ int main(void)
         cmocka_unit_test(a_capture_during_the_teach_in_write_does_not_carry_over),
         cmocka_unit_test(a_teach_in_writes_nothing_but_its_capture),
         cmocka_unit_test(pair_teach_0_cancels_any_time_with_one_reply),
+        cmocka_unit_test(an_older_session_is_stale_while_a_newer_one_waits),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -653,3 +653,17 @@ def test_the_state_is_drain_until_the_last_part_of_a_stopped_move_has_been_dropp
         states.append(fw.state)
     d, q, s = wire.STATES["DRAIN"], wire.STATES["QUALIFY"], wire.STATES["SHAPE"]
     assert states == [s] * 5 + [d] * 5 + [q] * 4
+
+
+@pytest.mark.parametrize("session", [0, 1, 0x7FFF, 0x8000, 40000, 0xFFFF])
+def test_after_pair_set_any_first_session_of_the_remote_starts(session):
+    """PAIR_SET knows no session: the remote's first session, whatever its number (0 and those
+    2^15 or more ahead of 0 included, which serial-number arithmetic would not call newer than 0),
+    is written and drives."""
+    fw = Firmware()
+    fw.load_table(delays_ticks=[0], gains_q15=[ONE], qualify_ticks=0, link_timeout_ticks=20)
+    assert fw.request("PAIR_SET", addr64=REMOTE64)[1]["status"] == 0
+    fw.radio_sample(0, 0, session=session)
+    assert fw.pair_get()["session"] == session
+    fw.radio_sample(1, 4000, session=session)
+    assert fw.tick() == 4000
