@@ -1,4 +1,4 @@
-"""Command line: ``python -m plant {modes,simulate,identify,maps,bands}``.
+"""Command line: ``python -m plant {modes,simulate,identify,maps,bands,envelope}``.
 
 Exit codes: 0 ok, 2 bad input (the message names the item), 1 unexpected failure.
 """
@@ -24,6 +24,9 @@ __all__ = ["main"]
 #: beyond, the arrays would not fit in memory (``--t-end 1e12`` asked for 437 TiB).
 MAX_T_END_S = 3600.0
 MAX_SAMPLES = 1e7
+#: Hoisted lengths the ``plant envelope --plot`` curves are drawn through (the table's
+#: ``--lengths`` grid is marked on them).
+PLOT_LENGTHS = 200
 
 
 def _load_model(args):
@@ -31,7 +34,7 @@ def _load_model(args):
     ``--crane FILE`` / ``--preset NAME`` (``crane_shaper.crane_args``; default fmi) or the
     deprecated positional crane file."""
     from crane_shaper.crane_args import crane_from_args
-    if args.crane_positional:
+    if getattr(args, "crane_positional", None):
         print("warning: the positional crane file is deprecated; use --crane "
               f"{args.crane_positional}", file=sys.stderr)
         if args.crane:
@@ -239,6 +242,39 @@ def _cmd_bands(args) -> int:
     return 0
 
 
+def _cmd_envelope(args) -> int:
+    from .description import Crane
+    from .envelope import MAX_GRID_LENGTHS, envelope_lengths_m, envelope_modes, plot_envelope_modes
+    if not 2 <= args.lengths <= MAX_GRID_LENGTHS:
+        raise ValueError(f"--lengths must be a count in [2, {MAX_GRID_LENGTHS}], got {args.lengths}")
+    if args.plot:
+        check_output_file(args.plot, "--plot")
+    model = _load_model(args)
+    if model is None:
+        raise ValueError("envelope needs a crane: --crane FILE or --preset NAME (e.g. --preset bay)")
+    if not isinstance(model, Crane):
+        raise ValueError("envelope needs a two-link crane description")
+    modes = envelope_modes(model, envelope_lengths_m(model, args.lengths))
+    env = model.envelope
+    if args.plot:
+        dense = envelope_modes(model, envelope_lengths_m(model, PLOT_LENGTHS))
+        with writing(args.plot, "--plot"):
+            plot_envelope_modes(args.plot, dense, title=f"{model.name}: mode frequencies over the envelope",
+                                grid=modes)
+    if args.json:
+        print(json.dumps({"crane": model.name, "length_min_m": env.length_min_m,
+                          "length_max_m": env.length_max_m, **modes.to_dict()}, indent=2))
+    else:
+        print(f"{'length_m':>9}  {'load':<16} {'f1_hz':>8} {'f2_hz':>8} {'zeta1':>7} {'zeta2':>7} "
+              f"{'chi1':>8} {'chi2':>8}")
+        for i, length in enumerate(modes.lengths_m):
+            for j, name in enumerate(modes.load_names):
+                f, z, c = modes.frequencies_hz[i, j], modes.damping_ratios[i, j], modes.mode_ratios[i, j]
+                print(f"{length:9.3f}  {name:<16} {f[0]:8.4f} {f[1]:8.4f} {z[0]:7.4f} {z[1]:7.4f} "
+                      f"{c[0]:+8.3f} {c[1]:+8.3f}")
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m plant", description="Crane dynamics: modes, simulation, identification.")
     add_version_argument(p)
@@ -289,6 +325,16 @@ def _parser() -> argparse.ArgumentParser:
              help="the largest swing angle the bands cover (deg, default 40)")
     add_flag(sp, "json")
     sp.set_defaults(func=_cmd_bands)
+
+    sp = sub.add_parser("envelope", help="modes on a grid of hoisted length x load (the crane's [envelope])")
+    add_crane_arguments(sp, default_preset=None)
+    sp.add_argument("--lengths", type=int, default=10,
+                    help="how many hoisted lengths, evenly spaced over the envelope's range, ends included "
+                         "(a count, 2 .. 10000; default 10)")
+    sp.add_argument("--plot", help="write a PNG of the mode frequencies vs hoisted length, one line per "
+                                   "load and mode")
+    add_flag(sp, "json")
+    sp.set_defaults(func=_cmd_envelope)
     return p
 
 

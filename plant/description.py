@@ -18,20 +18,26 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
-__all__ = ["Link", "Crane", "load_crane", "crane_from_dict", "preset", "PRESETS", "preset_path",
-           "FIG7_THETA_DEG", "FIG8_THETA_DEG"]
+__all__ = ["Link", "Crane", "Load", "Envelope", "load_crane", "crane_from_dict", "preset", "PRESETS",
+           "preset_path", "FIG7_THETA_DEG", "FIG8_THETA_DEG", "LOAD_NAME_PATTERN"]
 
 #: Initial link angles of the paper's Fig. 7 (first-mode-like free vibration), deg.
 FIG7_THETA_DEG = (31.84, 26.39)
 #: Initial link angles of the paper's Fig. 8 (second-mode-like free vibration), deg.
 FIG8_THETA_DEG = (35.65, -14.42)
 
-PRESETS = ("fmi", "hydraulic")
+PRESETS = ("fmi", "hydraulic", "bay")
+
+#: A load's name in ``[[envelope.load]]``: it names a column of ``plant envelope`` and may be
+#: given on command lines, so letters, digits, ``.``, ``_``, ``-``, starting with a letter or
+#: digit, at most 64 characters.
+LOAD_NAME_PATTERN = r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}"
 
 
 #: The accepted range of each number of a crane description, by its key (unit in the key):
@@ -50,25 +56,25 @@ RANGES: dict[str, tuple[float, float]] = {
 }
 
 
-def _in_range(name: str, v: float, value: Any) -> float:
-    lo, hi = RANGES[name.rsplit(".", 1)[-1]]
+def _in_range(name: str, v: float, value: Any, key: str | None = None) -> float:
+    lo, hi = RANGES[key or name.rsplit(".", 1)[-1]]
     if v < lo or v > hi:
         raise ValueError(f"{name} must be in [{lo:g}, {hi:g}], got {value!r}")
     return v
 
 
-def _positive(name: str, value: Any) -> float:
+def _positive(name: str, value: Any, key: str | None = None) -> float:
     v = _finite(name, value)
     if v <= 0.0:
         raise ValueError(f"{name} must be positive, got {value!r}")
-    return _in_range(name, v, value)
+    return _in_range(name, v, value, key)
 
 
-def _nonneg(name: str, value: Any) -> float:
+def _nonneg(name: str, value: Any, key: str | None = None) -> float:
     v = _finite(name, value)
     if v < 0.0:
         raise ValueError(f"{name} must not be negative, got {value!r}")
-    return _in_range(name, v, value)
+    return _in_range(name, v, value, key)
 
 
 def _finite(name: str, value: Any) -> float:
@@ -148,6 +154,137 @@ class Link:
 
 
 @dataclass(frozen=True)
+class Load:
+    """One payload of a crane's envelope: the link 2 it hangs (sling and load), and the hook.
+
+    A load replaces the crane's link 2 (pinned at the hook: link 1's lower pin) and, where the
+    load changes the hook, link 1's mass and inertia; everything else is the crane's own.
+
+    Attributes:
+        name: the load's name (:data:`LOAD_NAME_PATTERN`), unique in its envelope.
+        length_m: link 2's pin-to-end length, m.
+        com_m: link 2's centre of mass below the hook pin, m (0 < com_m <= length_m).
+        mass_kg: link 2's mass (sling and payload), kg.
+        inertia_kgm2: link 2's moment of inertia about its own centre of mass, kg m^2.
+        damping_nms: viscous damping at the hook pin, N m s/rad (the crane file's
+            ``[link2] damping_nms`` when a ``[[envelope.load]]`` leaves it out).
+        link1_mass_kg: the hook's (link 1's) mass with this load, kg; None = the crane's.
+        link1_inertia_kgm2: link 1's inertia about its centre with this load, kg m^2;
+            None = the crane's.
+
+    Example:
+        >>> Load("empty", length_m=1.5, com_m=0.75, mass_kg=7.0, inertia_kgm2=1.3125).link2().mass_kg
+        7.0
+    """
+
+    name: str
+    length_m: float
+    com_m: float
+    mass_kg: float
+    inertia_kgm2: float
+    damping_nms: float = 0.0
+    link1_mass_kg: float | None = None
+    link1_inertia_kgm2: float | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not re.fullmatch(LOAD_NAME_PATTERN, self.name):
+            raise ValueError(f"envelope load name must be letters, digits, '.', '_' or '-', starting "
+                             f"with a letter or digit, at most 64 characters, got {self.name!r}")
+        link = self.link2()
+        if link.com_m == 0.0:
+            raise ValueError(f"{self._label}.com_m must be positive (a link whose centre is on its pin "
+                             "has no restoring moment)")
+        if self.link1_mass_kg is not None:
+            _positive(f"{self._label}.link1_mass_kg", self.link1_mass_kg, "mass_kg")
+        if self.link1_inertia_kgm2 is not None:
+            _nonneg(f"{self._label}.link1_inertia_kgm2", self.link1_inertia_kgm2, "inertia_kgm2")
+
+    @property
+    def _label(self) -> str:
+        return f"envelope.load[{self.name}]"
+
+    @property
+    def changes_hook(self) -> bool:
+        """True if the load sets link 1's mass or inertia."""
+        return self.link1_mass_kg is not None or self.link1_inertia_kgm2 is not None
+
+    def link2(self) -> Link:
+        """The load as the crane's link 2 (validated as a link: ranges, com_m <= length_m).
+
+        Example:
+            >>> Load("box", 2.5, 2.0, 500.0, 80.0).link2().name
+            'link2'
+        """
+        Link(length_m=self.length_m, com_m=self.com_m, mass_kg=self.mass_kg,
+             inertia_kgm2=self.inertia_kgm2, damping_nms=self.damping_nms, name=self._label)
+        return Link(length_m=float(self.length_m), com_m=float(self.com_m), mass_kg=float(self.mass_kg),
+                    inertia_kgm2=float(self.inertia_kgm2), damping_nms=float(self.damping_nms),
+                    name="link2")
+
+
+@dataclass(frozen=True)
+class Envelope:
+    """The operating envelope of a crane: the hoisted link's length range and the loads.
+
+    The hoisted link is always link 1 (the rope from the trolley to the hook). Hoisting moves
+    link 1's lower pin (the hook) and keeps link 1's mass with it: the distance from link 1's
+    centre of mass to its lower pin, ``length_m - com_m`` of the crane file, stays fixed, so
+    ``com_m = length_m - (file length_m - file com_m)`` follows the length (a rope with the hook
+    block at its lower end: ``com_m = length_m`` in the file, and the centre stays at the pin);
+    link 1's mass and inertia about its centre do not change (the rope's own mass is left out).
+    A massless cable has nothing to move: only its length changes.
+
+    Attributes:
+        length_min_m, length_max_m: the hoisted length's range, m (min < max).
+        loads: the payloads, each a :class:`Load` (possibly none: then the crane's own link 2
+            is the only load).
+
+    Example:
+        >>> e = Envelope(1.0, 10.0, (Load("empty", 1.5, 0.75, 7.0, 1.3125),)); e.load("empty").mass_kg
+        7.0
+    """
+
+    length_min_m: float
+    length_max_m: float
+    loads: tuple[Load, ...] = ()
+
+    def __post_init__(self) -> None:
+        lo = _positive("envelope.length_min_m", self.length_min_m, "length_m")
+        hi = _positive("envelope.length_max_m", self.length_max_m, "length_m")
+        if not lo < hi:
+            raise ValueError(f"envelope.length_min_m ({self.length_min_m}) must be below "
+                             f"envelope.length_max_m ({self.length_max_m})")
+        loads = tuple(self.loads)
+        for ld in loads:
+            if not isinstance(ld, Load):
+                raise ValueError(f"envelope loads must be Load objects, got {ld!r}")
+        names = [ld.name for ld in loads]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise ValueError(f"envelope load names must be unique: {', '.join(dup)} repeated")
+        object.__setattr__(self, "length_min_m", lo)
+        object.__setattr__(self, "length_max_m", hi)
+        object.__setattr__(self, "loads", loads)
+
+    @property
+    def load_names(self) -> tuple[str, ...]:
+        """The loads' names, in file order."""
+        return tuple(ld.name for ld in self.loads)
+
+    def load(self, name: str) -> Load:
+        """The load of that name (ValueError naming the known ones if there is none)."""
+        for ld in self.loads:
+            if ld.name == name:
+                return ld
+        known = ", ".join(self.load_names) or "none"
+        raise ValueError(f"no load {name!r} in the envelope (loads: {known})")
+
+    def contains(self, length_m: float) -> bool:
+        """True if ``length_min_m <= length_m <= length_max_m``."""
+        return self.length_min_m <= length_m <= self.length_max_m
+
+
+@dataclass(frozen=True)
 class Crane:
     """A trolley with a two-link payload.
 
@@ -161,6 +298,8 @@ class Crane:
             (0 = ideal: the trolley follows the command exactly).
         full_speed_mps: trolley speed of a full-scale (Q15 32767) command, m/s.
         name: preset or file name.
+        envelope: the operating envelope (hoisted length range and loads), or None for a
+            crane of one fixed configuration. ``link1.length_m`` must lie inside its range.
 
     Example:
         >>> c = preset("fmi"); c.link1.length_m, c.link2.mass_kg
@@ -174,6 +313,7 @@ class Crane:
     servo_tau_s: float = 0.0
     full_speed_mps: float = 1.0
     name: str = "crane"
+    envelope: Envelope | None = None
 
     def __post_init__(self) -> None:
         _positive("trolley.mass_kg", self.trolley_mass_kg)
@@ -184,6 +324,31 @@ class Crane:
             raise ValueError("link2 must be a massive link, not a cable (the payload hangs at its end)")
         if self.link2.com_m == 0.0:
             raise ValueError("link2.com_m must be positive (a link whose centre is on its pin has no restoring moment)")
+        if self.envelope is not None:
+            self._check_envelope(self.envelope)
+
+    def _check_envelope(self, env: Envelope) -> None:
+        if not isinstance(env, Envelope):
+            raise ValueError(f"envelope must be an Envelope, got {env!r}")
+        l1 = self.link1
+        if not env.contains(l1.length_m):
+            raise ValueError(f"link1.length_m ({l1.length_m:g}) must lie in the envelope's range "
+                             f"[{env.length_min_m:g}, {env.length_max_m:g}]")
+        if not l1.cable and env.length_min_m < self.hook_offset_m:
+            raise ValueError(f"envelope.length_min_m ({env.length_min_m:g}) must not be below link 1's "
+                             f"centre-to-lower-pin distance link1.length_m - link1.com_m "
+                             f"({self.hook_offset_m:g}): hoisting keeps that distance")
+        for ld in env.loads:
+            if l1.cable and ld.changes_hook:
+                raise ValueError(f"envelope.load[{ld.name}] sets link1 mass values, but link1 is a "
+                                 "massless cable")
+
+    @property
+    def hook_offset_m(self) -> float:
+        """Distance from link 1's centre of mass down to its lower pin, m (``length_m - com_m``;
+        0 for a cable): what hoisting keeps fixed (:class:`Envelope`)."""
+        l1 = self.link1
+        return 0.0 if l1.cable else l1.length_m - l1.com_m
 
     def replace(self, **changes: Any) -> "Crane":
         """A copy with some fields changed (validated again)."""
@@ -191,7 +356,11 @@ class Crane:
 
 
 _LINK_KEYS = {"length_m", "com_m", "mass_kg", "inertia_kgm2", "damping_nms", "cable"}
-_TOP_KEYS = {"name", "g_mps2", "trolley", "servo", "link1", "link2"}
+_TOP_KEYS = {"name", "g_mps2", "trolley", "servo", "link1", "link2", "envelope"}
+_ENVELOPE_KEYS = {"length_min_m", "length_max_m", "load"}
+_LOAD_KEYS = {"name", "length_m", "com_m", "mass_kg", "inertia_kgm2", "damping_nms", "link1_mass_kg",
+              "link1_inertia_kgm2"}
+_LOAD_LINK2 = ("length_m", "com_m", "mass_kg", "inertia_kgm2")
 
 
 def _link_from(table: Any, name: str) -> Link:
@@ -212,6 +381,42 @@ def _link_from(table: Any, name: str) -> Link:
     return Link(length_m=table["length_m"], com_m=table.get("com_m", 0.0),
                 mass_kg=table.get("mass_kg", 0.0), inertia_kgm2=table.get("inertia_kgm2", 0.0),
                 damping_nms=table.get("damping_nms", 0.0), cable=cable, name=name)
+
+
+def _envelope_from(table: Any, link2: Link) -> Envelope:
+    if not isinstance(table, Mapping):
+        raise ValueError("[envelope] must be a table")
+    unknown = set(table) - _ENVELOPE_KEYS
+    if unknown:
+        raise ValueError(f"[envelope] has unknown key(s): {', '.join(sorted(unknown))}")
+    for key in ("length_min_m", "length_max_m"):
+        if key not in table:
+            raise ValueError(f"[envelope] needs {key}")
+    raw = table.get("load", [])
+    if not isinstance(raw, list) or not all(isinstance(t, Mapping) for t in raw):
+        raise ValueError("envelope.load must be an array of tables ([[envelope.load]])")
+    loads = []
+    for k, t in enumerate(raw, start=1):
+        where = f"[[envelope.load]] number {k}"
+        unknown = set(t) - _LOAD_KEYS
+        if unknown:
+            raise ValueError(f"{where} has unknown key(s): {', '.join(sorted(unknown))}")
+        if "name" not in t:
+            raise ValueError(f"{where} needs name")
+        given = [key for key in _LOAD_LINK2 if key in t]
+        if not given:   # the file's own [link2]: its numbers are not repeated
+            t = {**t, **{key: getattr(link2, key) for key in _LOAD_LINK2}}
+        for key in _LOAD_LINK2:
+            if key not in t:
+                raise ValueError(f"{where} needs {key} (or none of {', '.join(_LOAD_LINK2)}: "
+                                 "the file's own [link2])")
+        loads.append(Load(name=t["name"], length_m=t["length_m"], com_m=t["com_m"], mass_kg=t["mass_kg"],
+                          inertia_kgm2=t["inertia_kgm2"],
+                          damping_nms=t.get("damping_nms", link2.damping_nms),
+                          link1_mass_kg=t.get("link1_mass_kg"),
+                          link1_inertia_kgm2=t.get("link1_inertia_kgm2")))
+    return Envelope(length_min_m=table["length_min_m"], length_max_m=table["length_max_m"],
+                    loads=tuple(loads))
 
 
 def crane_from_dict(data: Mapping[str, Any], name: str = "crane") -> Crane:
@@ -242,15 +447,18 @@ def crane_from_dict(data: Mapping[str, Any], name: str = "crane") -> Crane:
         bad = set(table) - keys
         if bad:
             raise ValueError(f"[{tname}] has unknown key(s): {', '.join(sorted(bad))}")
-    return Crane(link1=_link_from(data["link1"], "link1"), link2=_link_from(data["link2"], "link2"),
+    link1 = _link_from(data["link1"], "link1")
+    link2 = _link_from(data["link2"], "link2")
+    envelope = _envelope_from(data["envelope"], link2) if "envelope" in data else None
+    return Crane(link1=link1, link2=link2,
                  trolley_mass_kg=trolley.get("mass_kg", 0.585),
                  g_mps2=data.get("g_mps2", 9.81), servo_tau_s=servo.get("tau_s", 0.0),
                  full_speed_mps=trolley.get("full_speed_mps", 1.0),
-                 name=str(data.get("name", name)))
+                 name=str(data.get("name", name)), envelope=envelope)
 
 
 def load_crane(path_toml: str | Path) -> Crane:
-    """Load a crane from a TOML file (tables [link1], [link2], optional [trolley], [servo]).
+    """Load a crane from a TOML file (tables [link1], [link2], optional [trolley], [servo], [envelope]).
 
     Raises ValueError naming the file and the bad item.
 
@@ -274,7 +482,8 @@ def load_crane(path_toml: str | Path) -> Crane:
 
 
 def preset(name: str) -> Crane:
-    """A built-in crane: ``"fmi"`` (the paper's Table 1, corrected) or ``"hydraulic"`` (cable + rod).
+    """A built-in crane: ``"fmi"`` (the paper's Table 1, corrected), ``"hydraulic"`` (cable + rod)
+    or ``"bay"`` (a 5 t single-girder bay crane with a 1-10 m hoist and three loads: its envelope).
 
     Example:
         >>> preset("hydraulic").link1.cable

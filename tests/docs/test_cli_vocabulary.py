@@ -36,7 +36,7 @@ ENTRY_POINTS = {
 #: Commands that report results (a figure, a table, a design): they must have --json.
 MUST_HAVE_JSON = {
     ("shapers", "design"), ("shapers", "check"), ("shapers", "paper"),
-    ("plant", "modes"), ("plant", "identify"), ("plant", "bands"),
+    ("plant", "modes"), ("plant", "identify"), ("plant", "bands"), ("plant", "envelope"),
     ("hil", "run"), ("hil", "suite"), ("hil", "timing"),
     ("hil.e2e_run",), ("host.design_and_flash",), ("host.link_emulator",), ("host.joystick",),
 }
@@ -319,6 +319,8 @@ def test_plant_json(capsys, tmp_path):
         _check(ident[sig], "modes")
         assert len(ident[sig]["frequencies_hz"]) == 2
     assert ident["theta1_deg"]["frequencies_hz"][0] == pytest.approx(modes["frequencies_hz"][0], abs=0.05)
+    env = _json(capsys, "plant", ["envelope", "--preset", "bay", "--lengths", "3", "--json"])
+    _check(env, "modes")
 
 
 def test_design_and_flash_json(capsys, tmp_path):

@@ -36,9 +36,10 @@ def _toml_blocks(text: str) -> list[dict]:
 
 def test_worked_examples_are_the_presets_and_the_example_file(text):
     blocks = {b["name"]: crane_from_dict(b, name=b["name"]) for b in _toml_blocks(text)}
-    assert set(blocks) == {"fmi", "hydraulic", "hook-and-beam"}
+    assert set(blocks) == {"fmi", "hydraulic", "hook-and-beam", "bay"}
     assert blocks["fmi"] == preset("fmi")
     assert blocks["hydraulic"] == preset("hydraulic")
+    assert blocks["bay"] == preset("bay")
     assert blocks["hook-and-beam"] == load_crane(EXAMPLE)
 
 
@@ -49,7 +50,7 @@ def _crane_for(source: str):
 
 def test_quoted_mode_frequencies_are_computed(text):
     quotes = re.findall(r"`plant modes ([^`]+)` gives ([\d.]+) Hz and ([\d.]+) Hz", text)
-    assert len(quotes) == 3
+    assert len(quotes) == 4
     for source, f1, f2 in quotes:
         crane = _crane_for(source)
         lagrange = linear_modes(crane).frequencies_hz
@@ -63,9 +64,11 @@ def test_quoted_mode_frequencies_are_computed(text):
 def test_key_table_lists_exactly_the_accepted_keys(text):
     section = text.split("## Tables and keys", 1)[1].split("\n## ", 1)[0]
     rows = [line.split("|")[1:-1] for line in section.splitlines() if line.startswith("| ")]
-    keys = {re.sub(r"`", "", r[1]).strip() for r in rows[1:] if r[1].strip().startswith("`")}
-    accepted = (set(description._LINK_KEYS) | set(description._TOP_KEYS) | {"mass_kg", "full_speed_mps", "tau_s"})
-    accepted -= {"trolley", "servo", "link1", "link2"}
+    keys = {k.strip() for r in rows[1:] if r[1].strip().startswith("`")
+            for k in re.sub(r"`", "", r[1]).split(",")}
+    accepted = (set(description._LINK_KEYS) | set(description._TOP_KEYS) | {"mass_kg", "full_speed_mps", "tau_s"}
+                | set(description._ENVELOPE_KEYS) | set(description._LOAD_KEYS))
+    accepted -= {"trolley", "servo", "link1", "link2", "envelope", "load"}
     assert keys == accepted
 
 
@@ -91,6 +94,16 @@ BAD_FILES = {
     "link1.length_m must be in [0.001, 1000], got 1e+300":
         "[link1]\nlength_m = 1e300\ncable = true\n[link2]\nlength_m = 1\ncom_m = 0.5\nmass_kg = 1\n"
         "inertia_kgm2 = 0.1\n",
+    "[envelope] has unknown key(s): height_m":
+        "[link1]\nlength_m = 5.0\ncable = true\n[link2]\nlength_m = 1\ncom_m = 0.5\nmass_kg = 1\n"
+        "inertia_kgm2 = 0.1\n[envelope]\nlength_min_m = 1\nlength_max_m = 10\nheight_m = 8\n",
+    "link1.length_m (12) must lie in the envelope's range [1, 10]":
+        "[link1]\nlength_m = 12.0\ncable = true\n[link2]\nlength_m = 1\ncom_m = 0.5\nmass_kg = 1\n"
+        "inertia_kgm2 = 0.1\n[envelope]\nlength_min_m = 1\nlength_max_m = 10\n",
+    "envelope.load[beam].mass_kg must be positive, got -2000":
+        "[link1]\nlength_m = 5.0\ncable = true\n[link2]\nlength_m = 1\ncom_m = 0.5\nmass_kg = 1\n"
+        "inertia_kgm2 = 0.1\n[envelope]\nlength_min_m = 1\nlength_max_m = 10\n[[envelope.load]]\n"
+        "name = \"beam\"\nlength_m = 1.7\ncom_m = 1.5\nmass_kg = -2000\ninertia_kgm2 = 2700\n",
 }
 
 
@@ -109,3 +122,19 @@ def test_error_rows_are_the_loaders_messages(text, tmp_path):
             assert got.startswith(message[:-3])
         else:
             assert got == message
+
+
+def test_bay_corner_table_is_computed(text):
+    """The bay crane's table of modes at the envelope's corners is envelope_modes' figures."""
+    from plant import envelope_modes
+    section = text.split("### A bay crane's envelope", 1)[1].split("\n## ", 1)[0].split("\n### ", 1)[0]
+    rows = [r.split("|")[1:-1] for r in section.splitlines() if re.match(r"^\| \d", r)]
+    assert len(rows) == 6
+    c = preset("bay")
+    for r in rows:
+        length, load = float(r[0]), r[1].strip().strip("`")
+        m = envelope_modes(c, [length], [load])
+        computed = [*m.frequencies_hz[0, 0], *m.mode_ratios[0, 0], m.participation[0, 0, 1]]
+        for quoted, value in zip(r[2:], computed):
+            decimals = len(quoted.strip().split(".")[1])
+            assert float(quoted) == pytest.approx(round(float(value), decimals), abs=0), (length, load)

@@ -189,7 +189,7 @@ def test_presets_load_from_their_files():
         assert preset(name) == load_crane(preset_path(name))
         assert preset_path(name).name == f"{name}.toml"
     assert preset("hydraulic").servo_tau_s == 0.05 and preset("hydraulic").trolley_mass_kg == 50.0
-    with pytest.raises(ValueError, match="preset must be one of fmi, hydraulic, got 'tower'"):
+    with pytest.raises(ValueError, match="preset must be one of fmi, hydraulic, bay, got 'tower'"):
         preset_path("tower")
 
 
