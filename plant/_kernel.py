@@ -35,6 +35,11 @@ JT_REV, JT_TRANS, JT_DIST, JT_DRIVER = 0, 1, 2, 3
 #   driver: p4 = coordinate index, p5 = offset (c[idx] = xs + offset)
 # fpar = (g, alpha, beta, servo_k)  with servo_k = 1/tau (0: ideal)
 # state y = (c[0:n], cdot[n:2n], xs, vs)
+# hoisting (a rheonomic constraint, plant.multibody): hz = (dL, dL', dL'') the hoisted length's
+#   offset from the joint's reference length, m, and its rates at the time of evaluation;
+#   a revolute with jpar[k, 4] = 1 moves its point on body j by -dL along body j's xi axis,
+#   a distance joint with jpar[k, 5] = 1 has length jpar[k, 4] + dL.
+#   hseg = (dL0, dL'0, dL'') of a command segment: dL(t) = dL0 + dL'0 s + dL'' s^2 / 2, s = t - tseg.
 
 
 @njit(cache=True)
@@ -56,8 +61,8 @@ def _point(c, cd, b, sx, sy):
 
 
 @njit(cache=True)
-def _constraints(c, cd, xs, vs, jint, jpar, D, phi, phid, gam):
-    """Fill the Jacobian D, Phi, Phi' and gamma (without the driver's acceleration)."""
+def _constraints(c, cd, xs, vs, jint, jpar, D, phi, phid, gam, hz):
+    """Fill the Jacobian D, Phi, Phi' and gamma (without the driver's acceleration) at hoist hz."""
     D[:, :] = 0.0
     for k in range(jint.shape[0]):
         t = jint[k, 0]
@@ -71,8 +76,10 @@ def _constraints(c, cd, xs, vs, jint, jpar, D, phi, phid, gam):
             phid[r] = cd[idx] - vs
             gam[r] = 0.0
             continue
+        hoisted_rev = t == JT_REV and jpar[k, 4] != 0.0
+        sjx = jpar[k, 2] - hz[0] if hoisted_rev else jpar[k, 2]
         pix, piy, vix, viy, aix, aiy, wi = _point(c, cd, i, jpar[k, 0], jpar[k, 1])
-        pjx, pjy, vjx, vjy, ajx, ajy, wj = _point(c, cd, j, jpar[k, 2], jpar[k, 3])
+        pjx, pjy, vjx, vjy, ajx, ajy, wj = _point(c, cd, j, sjx, jpar[k, 3])
         if t == JT_REV:
             if i >= 0:
                 D[r, 3 * i] = 1.0
@@ -90,6 +97,14 @@ def _constraints(c, cd, xs, vs, jint, jpar, D, phi, phid, gam):
             phid[r + 1] = viy - vjy
             gam[r] = aix * wi * wi - ajx * wj * wj
             gam[r + 1] = aiy * wi * wi - ajy * wj * wj
+            if hoisted_rev:
+                # s_j(t) = (sj_xi - dL, sj_eta): Phi' gains -A_j s_j', gamma 2 w_j B_j s_j' + A_j s_j''
+                cj = math.cos(c[3 * j + 2])
+                sj = math.sin(c[3 * j + 2])
+                phid[r] += cj * hz[1]
+                phid[r + 1] += sj * hz[1]
+                gam[r] += 2.0 * wj * sj * hz[1] - cj * hz[2]
+                gam[r + 1] += -2.0 * wj * cj * hz[1] - sj * hz[2]
         elif t == JT_TRANS:
             # body i carries the axis u (local p4, p5); normal n = rot90(u)
             fi = c[3 * i + 2]
@@ -138,10 +153,16 @@ def _constraints(c, cd, xs, vs, jint, jpar, D, phi, phid, gam):
                 D[r, 3 * i + 1] -= dy
                 D[r, 3 * i + 2] -= dx * (-aiy) + dy * aix
             L = jpar[k, 4]
+            if jpar[k, 5] != 0.0:
+                L = jpar[k, 4] + hz[0]
             phi[r] = 0.5 * (dx * dx + dy * dy - L * L)
             phid[r] = dx * ddx + dy * ddy
             gam[r] = -(ddx * ddx + ddy * ddy + dx * (aix * wi * wi - ajx * wj * wj)
                        + dy * (aiy * wi * wi - ajy * wj * wj))
+            if jpar[k, 5] != 0.0:
+                # Phi = (d.d - L(t)^2) / 2: Phi' gains -L L', gamma L'^2 + L L''
+                phid[r] -= L * hz[1]
+                gam[r] += hz[1] * hz[1] + L * hz[2]
 
 
 @njit(cache=True)
@@ -215,7 +236,7 @@ def _solve_spd(G, rhs, nc):
 
 
 @njit(cache=True)
-def _deriv(t, y, tseg, u0, ua, bpar, jint, jpar, fpar, minv, D, G, phi, phid, gam, h, lam, dy):
+def _deriv(t, y, tseg, u0, ua, bpar, jint, jpar, fpar, minv, D, G, phi, phid, gam, h, lam, dy, hseg, hz):
     n = minv.shape[0]
     nc = D.shape[0]
     c = y[0:n]
@@ -230,7 +251,11 @@ def _deriv(t, y, tseg, u0, ua, bpar, jint, jpar, fpar, minv, D, G, phi, phid, ga
         a_s = k_servo * (u0 + ua * (t - tseg) - vs)
     else:
         a_s = ua
-    _constraints(c, cd, xs, vs, jint, jpar, D, phi, phid, gam)
+    sh = t - tseg
+    hz[0] = hseg[0] + hseg[1] * sh + 0.5 * hseg[2] * sh * sh
+    hz[1] = hseg[1] + hseg[2] * sh
+    hz[2] = hseg[2]
+    _constraints(c, cd, xs, vs, jint, jpar, D, phi, phid, gam, hz)
     _forces(c, cd, bpar, jint, jpar, g, h)
     for k in range(jint.shape[0]):
         if jint[k, 0] == JT_DRIVER:
@@ -263,6 +288,12 @@ def _deriv(t, y, tseg, u0, ua, bpar, jint, jpar, fpar, minv, D, G, phi, phid, ga
 @njit(cache=True)
 def _project_velocity(y, bpar, jint, jpar, minv, nc):
     """Mass-weighted projection of the body velocities onto D cdot = driver velocity (an impulse)."""
+    _project_velocity_hz(y, bpar, jint, jpar, minv, nc, np.zeros(3))
+
+
+@njit(cache=True)
+def _project_velocity_hz(y, bpar, jint, jpar, minv, nc, hz):
+    """The projection onto Phi' = 0 at hoist hz (a jump of the hoisting speed is an impulse too)."""
     n = minv.shape[0]
     D = np.zeros((nc, n))
     G = np.zeros((nc, nc))
@@ -271,7 +302,7 @@ def _project_velocity(y, bpar, jint, jpar, minv, nc):
     gam = np.zeros(nc)
     c = y[0:n]
     cd = y[n:2 * n]
-    _constraints(c, cd, y[2 * n], y[2 * n + 1], jint, jpar, D, phi, phid, gam)
+    _constraints(c, cd, y[2 * n], y[2 * n + 1], jint, jpar, D, phi, phid, gam, hz)
     for p in range(nc):
         phid[p] = -phid[p]
         for r in range(p + 1):
@@ -291,11 +322,11 @@ def _project_velocity(y, bpar, jint, jpar, minv, nc):
 def _work(n, nc, ny):
     """Scratch arrays for the integrator (allocated once per kernel call)."""
     return (np.empty((nc, n)), np.empty((nc, nc)), np.empty(nc), np.empty(nc), np.empty(nc), np.empty(n),
-            np.empty(nc), np.empty(ny), np.empty(ny), np.empty(ny), np.empty(ny), np.empty(ny))
+            np.empty(nc), np.empty(ny), np.empty(ny), np.empty(ny), np.empty(ny), np.empty(ny), np.zeros(3))
 
 
 @njit(cache=True)
-def _rk4(y, t0, t1, h_max, tseg, u0, ua, bpar, jint, jpar, fpar, minv, nc, work):
+def _rk4(y, t0, t1, h_max, tseg, u0, ua, bpar, jint, jpar, fpar, minv, nc, work, hseg):
     """Advance y from t0 to t1 with RK4 steps of at most h_max within one command segment."""
     ny = y.shape[0]
     if t1 <= t0:
@@ -304,19 +335,21 @@ def _rk4(y, t0, t1, h_max, tseg, u0, ua, bpar, jint, jpar, fpar, minv, nc, work)
     if nsteps < 1:
         nsteps = 1
     hs = (t1 - t0) / nsteps
-    D, G, phi, phid, gam, h, lam, k1, k2, k3, k4, yt = work
+    D, G, phi, phid, gam, h, lam, k1, k2, k3, k4, yt, hz = work
     for s in range(nsteps):
         t = t0 + s * hs
-        _deriv(t, y, tseg, u0, ua, bpar, jint, jpar, fpar, minv, D, G, phi, phid, gam, h, lam, k1)
+        _deriv(t, y, tseg, u0, ua, bpar, jint, jpar, fpar, minv, D, G, phi, phid, gam, h, lam, k1, hseg, hz)
         for q in range(ny):
             yt[q] = y[q] + 0.5 * hs * k1[q]
-        _deriv(t + 0.5 * hs, yt, tseg, u0, ua, bpar, jint, jpar, fpar, minv, D, G, phi, phid, gam, h, lam, k2)
+        _deriv(t + 0.5 * hs, yt, tseg, u0, ua, bpar, jint, jpar, fpar, minv, D, G, phi, phid, gam, h, lam, k2,
+               hseg, hz)
         for q in range(ny):
             yt[q] = y[q] + 0.5 * hs * k2[q]
-        _deriv(t + 0.5 * hs, yt, tseg, u0, ua, bpar, jint, jpar, fpar, minv, D, G, phi, phid, gam, h, lam, k3)
+        _deriv(t + 0.5 * hs, yt, tseg, u0, ua, bpar, jint, jpar, fpar, minv, D, G, phi, phid, gam, h, lam, k3,
+               hseg, hz)
         for q in range(ny):
             yt[q] = y[q] + hs * k3[q]
-        _deriv(t + hs, yt, tseg, u0, ua, bpar, jint, jpar, fpar, minv, D, G, phi, phid, gam, h, lam, k4)
+        _deriv(t + hs, yt, tseg, u0, ua, bpar, jint, jpar, fpar, minv, D, G, phi, phid, gam, h, lam, k4, hseg, hz)
         for q in range(ny):
             y[q] += hs / 6.0 * (k1[q] + 2.0 * k2[q] + 2.0 * k3[q] + k4[q])
 
@@ -335,39 +368,59 @@ def _max_abs(phi, nc):
 
 
 @njit(cache=True)
-def _violation_w(y, jint, jpar, n, work):
+def _violation_w(y, jint, jpar, n, work, hz):
     D, G, phi, phid, gam = work[0], work[1], work[2], work[3], work[4]
-    _constraints(y[0:n], y[n:2 * n], y[2 * n], y[2 * n + 1], jint, jpar, D, phi, phid, gam)
+    _constraints(y[0:n], y[n:2 * n], y[2 * n], y[2 * n + 1], jint, jpar, D, phi, phid, gam, hz)
     return _max_abs(phi, phi.shape[0])
 
 
 @njit(cache=True)
-def _violation(y, jint, jpar, nc, n):
+def _violation(y, jint, jpar, nc, n, hz):
     D = np.empty((nc, n))
     phi = np.zeros(nc)
     phid = np.zeros(nc)
     gam = np.zeros(nc)
-    _constraints(y[0:n], y[n:2 * n], y[2 * n], y[2 * n + 1], jint, jpar, D, phi, phid, gam)
+    _constraints(y[0:n], y[n:2 * n], y[2 * n], y[2 * n + 1], jint, jpar, D, phi, phid, gam, hz)
     return _max_abs(phi, nc)
 
 
 @njit(cache=True)
-def _step_cmd(y, t0, dt, v_cmd, h_max, bpar, jint, jpar, fpar, minv, nc):
-    """One command tick: hold v_cmd over dt (ideal servo: velocity jump + impulse projection)."""
-    if fpar[3] == 0.0:
+def _step_cmd(y, t0, dt, v_cmd, h_max, bpar, jint, jpar, fpar, minv, nc, hseg, hoisting):
+    """One command tick: hold v_cmd over dt (ideal servo: velocity jump + impulse projection) and
+    the hoisting speed hseg[1] from offset hseg[0] (hoisting: its jump projected too)."""
+    ideal = fpar[3] == 0.0
+    if ideal:
         y[2 * minv.shape[0] + 1] = v_cmd
-        _project_velocity(y, bpar, jint, jpar, minv, nc)
+    if ideal or hoisting:
+        _project_velocity_hz(y, bpar, jint, jpar, minv, nc, hseg)
     work = _work(minv.shape[0], nc, y.shape[0])
-    _rk4(y, t0, t0 + dt, h_max, t0, v_cmd, 0.0, bpar, jint, jpar, fpar, minv, nc, work)
-    return _violation_w(y, jint, jpar, minv.shape[0], work)
+    _rk4(y, t0, t0 + dt, h_max, t0, v_cmd, 0.0, bpar, jint, jpar, fpar, minv, nc, work, hseg)
+    hz = work[12]
+    hz[0] = hseg[0] + hseg[1] * dt + 0.5 * hseg[2] * dt * dt
+    hz[1] = hseg[1] + hseg[2] * dt
+    hz[2] = hseg[2]
+    return _violation_w(y, jint, jpar, minv.shape[0], work, hz)
+
+
+@njit(cache=True)
+def _hoist_at(seg_h, iseg, seg_t, t, hz):
+    """hz = (dL, dL', dL'') at time t within segment iseg of the hoist table seg_h (nseg x 3)."""
+    sh = t - seg_t[iseg]
+    hz[0] = seg_h[iseg, 0] + seg_h[iseg, 1] * sh + 0.5 * seg_h[iseg, 2] * sh * sh
+    hz[1] = seg_h[iseg, 1] + seg_h[iseg, 2] * sh
+    hz[2] = seg_h[iseg, 2]
 
 
 @njit(cache=True)
 def _simulate(y, t_start, seg_t, seg_u0, seg_ua, t_out, h_max, bpar, jint, jpar, fpar, minv, nc,
-              out_y, out_viol):
-    """Integrate over a piecewise-linear command; record the state at each t_out (>= t_start)."""
+              out_y, out_viol, seg_h, hoisting):
+    """Integrate over a piecewise-linear command; record the state at each t_out (>= t_start).
+
+    seg_h[k] = (dL0, dL'0, dL'') of segment k (the hoist; zeros without hoisting); with
+    ``hoisting`` the velocities are projected at every segment start (a hoisting-speed jump)."""
     n = minv.shape[0]
     work = _work(n, nc, y.shape[0])
+    hz = work[12]
     nseg = seg_t.shape[0]
     iseg = 0
     while iseg + 1 < nseg and seg_t[iseg + 1] <= t_start:
@@ -375,29 +428,36 @@ def _simulate(y, t_start, seg_t, seg_u0, seg_ua, t_out, h_max, bpar, jint, jpar,
     t = t_start
     nout = t_out.shape[0]
     iout = 0
+    _hoist_at(seg_h, iseg, seg_t, t, hz)
     while iout < nout and t_out[iout] <= t:
         for q in range(y.shape[0]):
             out_y[iout, q] = y[q]
-        out_viol[iout] = _violation_w(y, jint, jpar, n, work)
+        out_viol[iout] = _violation_w(y, jint, jpar, n, work, hz)
         iout += 1
     ideal = fpar[3] == 0.0
     if ideal:
         y[2 * n + 1] = seg_u0[iseg] + seg_ua[iseg] * (t - seg_t[iseg])
-        _project_velocity(y, bpar, jint, jpar, minv, nc)
+    if ideal or hoisting:
+        _hoist_at(seg_h, iseg, seg_t, t, hz)
+        _project_velocity_hz(y, bpar, jint, jpar, minv, nc, hz)
     while iout < nout:
         nxt_seg = seg_t[iseg + 1] if iseg + 1 < nseg else np.inf
         t_next = t_out[iout] if t_out[iout] < nxt_seg else nxt_seg
-        _rk4(y, t, t_next, h_max, seg_t[iseg], seg_u0[iseg], seg_ua[iseg], bpar, jint, jpar, fpar, minv, nc, work)
+        _rk4(y, t, t_next, h_max, seg_t[iseg], seg_u0[iseg], seg_ua[iseg], bpar, jint, jpar, fpar, minv, nc, work,
+             seg_h[iseg])
         t = t_next
         if t == nxt_seg:
             iseg += 1
             if ideal:
                 y[2 * n + 1] = seg_u0[iseg]
-                _project_velocity(y, bpar, jint, jpar, minv, nc)
+            if ideal or hoisting:
+                _hoist_at(seg_h, iseg, seg_t, t, hz)
+                _project_velocity_hz(y, bpar, jint, jpar, minv, nc, hz)
+        _hoist_at(seg_h, iseg, seg_t, t, hz)
         while iout < nout and t_out[iout] <= t:
             for q in range(y.shape[0]):
                 out_y[iout, q] = y[q]
-            out_viol[iout] = _violation_w(y, jint, jpar, n, work)
+            out_viol[iout] = _violation_w(y, jint, jpar, n, work, hz)
             iout += 1
 
 
@@ -408,4 +468,4 @@ def _accel_only(y, bpar, jint, jpar, fpar, minv, nc, out):
     D = np.empty((nc, n))
     G = np.empty((nc, nc))
     _deriv(0.0, y, 0.0, 0.0, 0.0, bpar, jint, jpar, fpar, minv, D, G, np.empty(nc), np.empty(nc),
-           np.empty(nc), np.empty(n), np.empty(nc), out)
+           np.empty(nc), np.empty(n), np.empty(nc), out, np.zeros(3), np.zeros(3))

@@ -15,6 +15,17 @@ J_i about the centre, link 1 pin-to-pin length L1; d = theta1 - theta2)::
 with bA, bB the viscous joint dampings at the upper pins of link 1 and link 2.
 Linearized about rest: ``M q'' + K q = -b a`` with ``b = K [1, 1] / g``.
 
+Hoisting (a prescribed link-1 length L(t), :class:`plant.profiles.LengthProfile`): link 1's
+centre keeps its distance e = L1 - c1 to the lower pin, so c1(t) = L(t) - e and c1' = L'
+(a cable: m1 = J1 = 0). With L(t) in the kinetic energy, Lagrange's equations gain, on the
+left-hand sides above (L1 -> L(t))::
+
+    + 2 (m1 c1 + m2 L) L' th1'                       (link 1: the -2 L' theta' / L term)
+    + m2 c2 (L'' sin d + 2 L' th1' cos d)             (link 2)
+
+(derived in docs/crane-file.md, "Hoisting"; a single pendulum's ``th'' + 2 L'/L th' + g/L sin th
+= 0`` when m2 -> 0 and e = 0).
+
 Frequencies are returned in Hz; rad/s is used only internally.
 """
 from __future__ import annotations
@@ -238,11 +249,16 @@ def two_rod_mode_ratios(alpha, mass_ratio, rod_length_m, g_mps2: float = 9.81):
 # ----------------------------------------------------------------------------- nonlinear ODE
 
 
-def minimal_rhs(crane: Crane, accel_fn: Callable[[float], float]) -> Callable[[float, np.ndarray], np.ndarray]:
+def minimal_rhs(crane: Crane, accel_fn: Callable[[float], float],
+                length_fn: Callable[[float], tuple] | None = None) -> Callable[[float, np.ndarray], np.ndarray]:
     """Right-hand side of the nonlinear minimal-coordinate ODE, state (th1, th2, th1', th2') in rad, rad/s.
 
-    accel_fn(t_s) gives the trolley acceleration in m/s^2.
+    accel_fn(t_s) gives the trolley acceleration in m/s^2; length_fn(t_s) (optional) the
+    hoisted length of link 1 and its rates ``(L, L', L'')`` in m, m/s, m/s^2 (the
+    variable-length equations of the module docstring).
     """
+    if length_fn is not None:
+        return _hoisted_rhs(crane, accel_fn, length_fn)
     a11, a12, a22, k1, k2, bA, bB = _link_terms(crane)
     g = crane.g_mps2
 
@@ -260,13 +276,48 @@ def minimal_rhs(crane: Crane, accel_fn: Callable[[float], float]) -> Callable[[f
     return rhs
 
 
+def _hoisted_rhs(crane: Crane, accel_fn, length_fn):
+    """The variable-length equations (module docstring): L(t) from length_fn, c1 = L - e."""
+    l1, l2 = crane.link1, crane.link2
+    m1, j1 = (0.0, 0.0) if l1.cable else (l1.mass_kg, l1.inertia_kgm2)
+    e = 0.0 if l1.cable else l1.length_m - l1.com_m
+    m2, c2, j2 = l2.mass_kg, l2.com_m, l2.inertia_kgm2
+    bA, bB = l1.damping_nms, l2.damping_nms
+    g = crane.g_mps2
+    a22 = m2 * c2 ** 2 + j2
+    k2 = m2 * c2
+
+    def rhs(t: float, y: np.ndarray) -> np.ndarray:
+        th1, th2, w1, w2 = y
+        a = accel_fn(t)
+        L, Ld, Ldd = (float(v) for v in length_fn(t)[:3])
+        c1 = 0.0 if l1.cable else L - e
+        a11 = m1 * c1 ** 2 + j1 + m2 * L ** 2
+        a12 = m2 * L * c2
+        k1 = m1 * c1 + m2 * L
+        d = th1 - th2
+        cd, sd = np.cos(d), np.sin(d)
+        m12 = a12 * cd
+        f1 = (-a12 * sd * w2 * w2 - k1 * (g * np.sin(th1) + a * np.cos(th1)) - bA * w1 + bB * (w2 - w1)
+              - 2.0 * k1 * Ld * w1)
+        f2 = (a12 * sd * w1 * w1 - k2 * (g * np.sin(th2) + a * np.cos(th2)) - bB * (w2 - w1)
+              - k2 * (Ldd * sd + 2.0 * Ld * w1 * cd))
+        det = a11 * a22 - m12 * m12
+        return np.array([w1, w2, (a22 * f1 - m12 * f2) / det, (a11 * f2 - m12 * f1) / det])
+
+    return rhs
+
+
 def simulate_minimal(crane: Crane, t_out_s: np.ndarray, theta0_deg=(0.0, 0.0), omega0_dps=(0.0, 0.0),
-                     profile=None, rtol: float = 1e-12, atol: float = 1e-13) -> dict:
+                     profile=None, rtol: float = 1e-12, atol: float = 1e-13, length=None) -> dict:
     """Integrate the nonlinear minimal ODE (scipy DOP853, piecewise over the profile's breakpoints).
 
     The trolley follows ``profile`` exactly (ideal servo); ``profile`` is a
-    :class:`plant.profiles.Profile` or None (trolley at rest).  Returns a dict of
-    arrays ``t``, ``theta1_deg``, ``theta2_deg``, ``omega1_dps``, ``omega2_dps``.
+    :class:`plant.profiles.Profile` or None (trolley at rest).  ``length`` (optional)
+    prescribes link 1's length: a :class:`plant.profiles.LengthProfile` (its breakpoints join
+    the profile's) or any callable ``length(t) -> (L, L', L'')`` (m, m/s, m/s^2; smooth between
+    the profile's breakpoints).  Returns a dict of arrays ``t``, ``theta1_deg``,
+    ``theta2_deg``, ``omega1_dps``, ``omega2_dps`` (and ``length_m`` with ``length``).
 
     Example:
         >>> from plant import preset
@@ -280,6 +331,8 @@ def simulate_minimal(crane: Crane, t_out_s: np.ndarray, theta0_deg=(0.0, 0.0), o
     knots = [0.0]
     if profile is not None:
         knots += [float(t) for t in profile.times_s if 0.0 < t < t_out[-1]]
+    if length is not None and hasattr(length, "times_s"):
+        knots += [float(t) for t in length.times_s if 0.0 < t < t_out[-1]]
     knots.append(float(t_out[-1]))
     knots = sorted(set(knots))
     out = np.empty((t_out.size, 4))
@@ -291,7 +344,20 @@ def simulate_minimal(crane: Crane, t_out_s: np.ndarray, theta0_deg=(0.0, 0.0), o
             acc = 0.0
         else:
             acc = float(profile.acceleration(0.5 * (t0 + t1)))
-        rhs = minimal_rhs(crane, lambda t, acc=acc: acc)
+        if length is not None and hasattr(length, "times_s"):
+            # within a segment of a LengthProfile: L'' constant (its value at the midpoint)
+            base, lac = float(t0), float(length.accel_mps2(0.5 * (t0 + t1)))
+            l0, r0 = float(length.length_m(base)), float(length.rate_mps(0.5 * (t0 + t1))) - lac * 0.5 * (t1 - t0)
+
+            def seg_length(t, base=base, l0=l0, r0=r0, lac=lac):
+                s = t - base
+                return l0 + r0 * s + 0.5 * lac * s * s, r0 + lac * s, lac
+
+            rhs = minimal_rhs(crane, lambda t, acc=acc: acc, seg_length)
+        elif length is not None:
+            rhs = minimal_rhs(crane, lambda t, acc=acc: acc, length)
+        else:
+            rhs = minimal_rhs(crane, lambda t, acc=acc: acc)
         sel = (t_out > t0) & (t_out <= t1)
         t_eval = np.union1d(t_out[sel], [t1])
         sol = solve_ivp(rhs, (t0, t1), y, method="DOP853", rtol=rtol, atol=atol, t_eval=t_eval)
@@ -301,5 +367,8 @@ def simulate_minimal(crane: Crane, t_out_s: np.ndarray, theta0_deg=(0.0, 0.0), o
             out[sel] = sol.y[:, :-1].T if t_out[sel][-1] != t1 else sol.y.T
         y = sol.y[:, -1]
     deg = np.degrees(out)
-    return {"t": t_out, "theta1_deg": deg[:, 0], "theta2_deg": deg[:, 1],
-            "omega1_dps": deg[:, 2], "omega2_dps": deg[:, 3]}
+    res = {"t": t_out, "theta1_deg": deg[:, 0], "theta2_deg": deg[:, 1],
+           "omega1_dps": deg[:, 2], "omega2_dps": deg[:, 3]}
+    if length is not None:
+        res["length_m"] = np.array([float(length(t)[0]) for t in t_out])
+    return res

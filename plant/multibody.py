@@ -12,6 +12,14 @@ Joints add constraint equations ``Phi(c, t) = 0``:
 * ``driver``: coordinate ``x`` (or ``y``/``phi``) of a body equals the trolley
   servo's position xs(t) (1 eq, rheonomic).
 
+Hoisting (``Joint(hoisted=True)``; :func:`crane_system` marks link 1's upper joint): the hoisted
+length L(t) = L_ref + dL(t) is prescribed, a rheonomic constraint.  A hoisted revolute's point
+on body j moves by -dL along body j's xi axis (the rope pays out of the link: the pin climbs
+the link, the link's centre keeps its distance to the lower pin); a hoisted distance joint
+(a cable) has length L_ref + dL.  Their Phi' and gamma gain the terms of the moving point
+(-A_j s_j'; 2 w_j B_j s_j' + A_j s_j'') or length (-L L'; L'^2 + L L''), and a jump of the
+hoisting speed is an impulse, projected like the ideal servo's.
+
 Ground is body index -1 (its points are global).  The equations of motion are
 eq. 35, ``[M -D^T; D 0] [c''; lambda] = [h; gamma]``, with Baumgarte
 stabilization ``D c'' = gamma - 2 alpha Phi' - beta^2 Phi`` (eq. 37; alpha = beta
@@ -37,8 +45,8 @@ import numpy as np
 
 from ._kernel import (JT_DIST, JT_DRIVER, JT_REV, JT_TRANS, _accel_only, _constraints, _forces,
                       _simulate, _step_cmd, _violation)
-from .description import Crane
-from .profiles import Profile
+from .description import RANGES, Crane
+from .profiles import LengthProfile, Profile, length_profile
 
 __all__ = ["Body", "Joint", "MultibodySystem", "MultibodyCrane", "crane_system", "load_system",
            "system_from_dict", "DEFAULT_STEP_S"]
@@ -75,6 +83,8 @@ class Joint:
     axis_i: local sliding axis of body_i (translational).
     length_m: distance joint length.  coordinate: "x" | "y" | "phi" (driver, on body_i).
     damping: N m s/rad (revolute) or N s/m (translational).
+    hoisted: the joint follows the prescribed hoisted length (revolute: its point on body_j
+        moves along body_j's xi axis; distance: its length changes); at most one joint.
     """
 
     name: str
@@ -87,6 +97,7 @@ class Joint:
     length_m: float = 0.0
     coordinate: str = "x"
     damping: float = 0.0
+    hoisted: bool = False
 
 
 @dataclass
@@ -129,6 +140,7 @@ class MultibodySystem:
         jpar = []
         row = 0
         drivers = 0
+        hoisted = 0
         for jt in self.joints:
             if jt.kind not in _JT_NAMES:
                 raise ValueError(f"joint {jt.name!r}: unknown kind {jt.kind!r} "
@@ -163,11 +175,23 @@ class MultibodySystem:
                     raise ValueError(f"joint {jt.name!r}: coordinate must be x, y or phi")
                 p[4] = _COORD[jt.coordinate]
                 drivers += 1
+            if jt.hoisted:
+                if t == JT_REV and j >= 0:
+                    p[4] = 1.0
+                elif t == JT_DIST:
+                    p[5] = 1.0
+                else:
+                    raise ValueError(f"joint {jt.name!r}: only a revolute joint onto a moving body_j or a "
+                                     "distance joint can be hoisted")
+                hoisted += 1
             jint.append([t, i, j, row])
             jpar.append(p)
             row += _JT_ROWS[t]
         if drivers > 1:
             raise ValueError("at most one driver joint (the trolley servo) is supported")
+        if hoisted > 1:
+            raise ValueError("at most one hoisted joint is supported")
+        self.hoisted = hoisted == 1
         self.nc = row
         self.jint = np.array(jint, dtype=np.int64).reshape(-1, 4)
         self.jpar = np.array(jpar, dtype=float).reshape(-1, 8)
@@ -201,28 +225,32 @@ class MultibodySystem:
         y[:self.n] = self.c0 if c is None else c
         return y
 
-    def jacobian(self, c: np.ndarray) -> np.ndarray:
-        """Constraint Jacobian D (nc x 3 nb) at configuration c."""
+    @staticmethod
+    def _hz(hoist: Sequence[float] | None) -> np.ndarray:
+        return np.zeros(3) if hoist is None else np.asarray(hoist, float).reshape(3)
+
+    def jacobian(self, c: np.ndarray, hoist: Sequence[float] | None = None) -> np.ndarray:
+        """Constraint Jacobian D (nc x 3 nb) at configuration c (hoist: (dL, dL', dL''), m, m/s, m/s^2)."""
         D = np.zeros((self.nc, self.n))
         z = np.zeros(self.nc)
         _constraints(np.asarray(c, float), np.zeros(self.n), 0.0, 0.0, self.jint, self.jpar,
-                     D, z.copy(), z.copy(), z.copy())
+                     D, z.copy(), z.copy(), z.copy(), self._hz(hoist))
         return D
 
-    def constraints(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(Phi, Phi') at kernel state y."""
+    def constraints(self, y: np.ndarray, hoist: Sequence[float] | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(Phi, Phi') at kernel state y (hoist: (dL, dL', dL''), default none)."""
         D = np.zeros((self.nc, self.n))
         phi, phid, gam = np.zeros(self.nc), np.zeros(self.nc), np.zeros(self.nc)
         _constraints(y[:self.n], y[self.n:2 * self.n], y[2 * self.n], y[2 * self.n + 1],
-                     self.jint, self.jpar, D, phi, phid, gam)
+                     self.jint, self.jpar, D, phi, phid, gam, self._hz(hoist))
         return phi, phid
 
-    def gamma(self, y: np.ndarray) -> np.ndarray:
+    def gamma(self, y: np.ndarray, hoist: Sequence[float] | None = None) -> np.ndarray:
         """gamma of eq. 32 (D c'' = gamma) at kernel state y; the driver's row holds 0 (its xs'' is added in the kernel)."""
         D = np.zeros((self.nc, self.n))
         phi, phid, gam = np.zeros(self.nc), np.zeros(self.nc), np.zeros(self.nc)
         _constraints(y[:self.n], y[self.n:2 * self.n], y[2 * self.n], y[2 * self.n + 1],
-                     self.jint, self.jpar, D, phi, phid, gam)
+                     self.jint, self.jpar, D, phi, phid, gam, self._hz(hoist))
         return gam
 
     def forces(self, y: np.ndarray) -> np.ndarray:
@@ -258,6 +286,8 @@ def crane_system(crane: Crane) -> MultibodySystem:
 
     A cable link becomes a distance joint (composite revolute-revolute) instead of a body.
     Point-mass links (zero inertia) are not supported here: use the Lagrangian model.
+    Link 1's upper joint (the revolute at the trolley, or the cable) is the hoisted joint, its
+    reference length the crane's ``link1.length_m``.
 
     Example:
         >>> from plant import preset
@@ -276,14 +306,14 @@ def crane_system(crane: Crane) -> MultibodySystem:
         bodies.append(Body("link2", l2.mass_kg, l2.inertia_kgm2, x_m=0.0, y_m=-l1.length_m - l2.com_m,
                            phi_rad=-np.pi / 2))
         joints.append(Joint("cable", "distance", "trolley", "link2", point_i=(0.0, 0.0),
-                            point_j=(-l2.com_m, 0.0), length_m=l1.length_m))
+                            point_j=(-l2.com_m, 0.0), length_m=l1.length_m, hoisted=True))
         outputs = [("line", "trolley", (0.0, 0.0), "link2", (-l2.com_m, 0.0)), ("body", "link2")]
     else:
         bodies.append(Body("link1", l1.mass_kg, l1.inertia_kgm2, x_m=0.0, y_m=-l1.com_m, phi_rad=-np.pi / 2))
         bodies.append(Body("link2", l2.mass_kg, l2.inertia_kgm2, x_m=0.0, y_m=-l1.length_m - l2.com_m,
                            phi_rad=-np.pi / 2))
         joints.append(Joint("A", "revolute", "trolley", "link1", point_i=(0.0, 0.0),
-                            point_j=(-l1.com_m, 0.0), damping=l1.damping_nms))
+                            point_j=(-l1.com_m, 0.0), damping=l1.damping_nms, hoisted=True))
         joints.append(Joint("B", "revolute", "link1", "link2", point_i=(l1.length_m - l1.com_m, 0.0),
                             point_j=(-l2.com_m, 0.0), damping=l2.damping_nms))
         outputs = [("body", "link1"), ("body", "link2")]
@@ -347,6 +377,12 @@ class MultibodyCrane:
         servo_tau_s: trolley velocity-loop time constant, s (0 = ideal; None = the crane's own).
         step_s: RK4 step, s.
 
+    Hoisting (a crane built from a Crane): link 1's length follows a prescribed L(t), either
+    per tick (``step(..., hoist_rate_mps=...)``, the hoist's speed held over the tick, an ideal
+    hoist drive) or over a whole run (``simulate_profile(..., length=LengthProfile)``). The
+    length must stay within the crane's envelope (without one: at least link 1's
+    centre-to-lower-pin distance ``length_m - com_m``, and within the file's length range).
+
     Example:
         >>> from plant import preset
         >>> sim = MultibodyCrane(preset("fmi")); sim.reset(10.0, 10.0)
@@ -379,15 +415,49 @@ class MultibodyCrane:
         s = self.system
         self._args = (s.bpar, s.jint, s.jpar, self.fpar, s.minv, s.nc)
         self.max_violation = 0.0
+        self._length_ref_m = None if self.crane is None else float(self.crane.link1.length_m)
+        self._hoist = np.zeros(3)      # (dL, dL', dL'') now: the hoisted length's offset and rates
         self.reset()
 
     # -- state ---------------------------------------------------------------------------
-    def reset(self, theta1_deg: float = 0.0, theta2_deg: float = 0.0, x_m: float = 0.0) -> None:
-        """Put the crane at rest with the given link angles (deg) and trolley position (m), t = 0."""
+    def reset(self, theta1_deg: float = 0.0, theta2_deg: float = 0.0, x_m: float = 0.0,
+              length_m: float | None = None) -> None:
+        """Put the crane at rest with the given link angles (deg), trolley position (m) and
+        hoisted length (m; None = the crane's own ``link1.length_m``), t = 0."""
+        if length_m is not None:
+            if self.crane is None:
+                raise ValueError("a hoisted length needs a crane built from a Crane description")
+            self._check_length_range(float(length_m), float(length_m))
+            self._hoist = np.array([float(length_m) - self._length_ref_m, 0.0, 0.0])
+        else:
+            self._hoist = np.zeros(3)
         self.y = self.system.state(self._pose(theta1_deg, theta2_deg, x_m))
         self.y[2 * self.system.n] = x_m
         self.t_s = 0.0
         self.max_violation = self.constraint_violation
+
+    @property
+    def length_m(self) -> float:
+        """The hoisted length (link 1) now, m (None for a general MultibodySystem)."""
+        return None if self._length_ref_m is None else self._length_ref_m + float(self._hoist[0])
+
+    def length_range_m(self) -> tuple[float, float]:
+        """The hoisted lengths this crane may take, m: the envelope's range, or without an
+        envelope from link 1's centre-to-lower-pin distance (and RANGES' smallest length) to
+        RANGES' largest length."""
+        if self.crane is None:
+            raise ValueError("hoisting needs a crane built from a Crane description")
+        env = self.crane.envelope
+        if env is not None:
+            return env.length_min_m, env.length_max_m
+        lo, hi = RANGES["length_m"]
+        return max(lo, self.crane.hook_offset_m), hi
+
+    def _check_length_range(self, lo_m: float, hi_m: float) -> None:
+        a, b = self.length_range_m()
+        if not (np.isfinite(lo_m) and np.isfinite(hi_m) and a <= lo_m and hi_m <= b):
+            raise ValueError(f"the hoisted length must stay within [{a:g}, {b:g}] m, "
+                             f"got {lo_m:g} .. {hi_m:g} m")
 
     def _pose(self, th1_deg: float, th2_deg: float, x_m: float) -> np.ndarray:
         s = self.system
@@ -397,13 +467,16 @@ class MultibodyCrane:
             c = s.c0.copy()
             return c
         l1, l2 = self.crane.link1, self.crane.link2
+        dl = float(self._hoist[0])
+        length1 = l1.length_m + dl if dl else l1.length_m
+        com1 = l1.com_m + dl if dl else l1.com_m
         t1, t2 = np.radians(th1_deg), np.radians(th2_deg)
         ex1, ey1 = np.sin(t1), -np.cos(t1)
         ex2, ey2 = np.sin(t2), -np.cos(t2)
         c = [x_m, 0.0, 0.0]
         if not l1.cable:
-            c += [x_m + l1.com_m * ex1, l1.com_m * ey1, t1 - np.pi / 2]
-        bx, by = x_m + l1.length_m * ex1, l1.length_m * ey1
+            c += [x_m + com1 * ex1, com1 * ey1, t1 - np.pi / 2]
+        bx, by = x_m + length1 * ex1, length1 * ey1
         c += [bx + l2.com_m * ex2, by + l2.com_m * ey2, t2 - np.pi / 2]
         return np.array(c)
 
@@ -425,18 +498,31 @@ class MultibodyCrane:
     @property
     def constraint_violation(self) -> float:
         """max |Phi| of the current state (m for position constraints, rad for angles)."""
-        return float(_violation(self.y, self.system.jint, self.system.jpar, self.system.nc, self.system.n))
+        return float(_violation(self.y, self.system.jint, self.system.jpar, self.system.nc, self.system.n,
+                                self._hoist))
 
     # -- stepping ------------------------------------------------------------------------
-    def step(self, velocity_cmd_mps: float, dt_s: float) -> None:
-        """Hold the servo's velocity command (m/s) for dt_s (s) and advance the simulation."""
+    def step(self, velocity_cmd_mps: float, dt_s: float, hoist_rate_mps: float = 0.0) -> None:
+        """Hold the servo's velocity command (m/s) and the hoisting speed (m/s, positive lowers
+        the hook; an ideal hoist drive) for dt_s (s) and advance the simulation."""
         v = float(velocity_cmd_mps)
         dt = float(dt_s)
+        rate = float(hoist_rate_mps)
         if not math.isfinite(v):
             raise ValueError(f"velocity_cmd_mps must be finite, got {velocity_cmd_mps!r}")
         if not (dt > 0 and math.isfinite(dt)):
             raise ValueError(f"dt_s must be positive, got {dt_s!r}")
-        viol = _step_cmd(self.y, self.t_s, dt, v, self.step_s, *self._args)
+        if not math.isfinite(rate):
+            raise ValueError(f"hoist_rate_mps must be finite, got {hoist_rate_mps!r}")
+        jump = rate != self._hoist[1]
+        if rate != 0.0 and self.crane is None:
+            raise ValueError("hoisting needs a crane built from a Crane description")
+        if rate != 0.0:
+            length = self.length_m + rate * dt
+            self._check_length_range(min(self.length_m, length), max(self.length_m, length))
+        hseg = np.array([self._hoist[0], rate, 0.0])
+        viol = _step_cmd(self.y, self.t_s, dt, v, self.step_s, *self._args, hseg, jump)
+        self._hoist = np.array([hseg[0] + rate * dt, rate, 0.0])
         self.t_s += dt
         if not viol < 1.0:  # NaN (singular constraint Jacobian) or a blow-up
             raise RuntimeError(f"multibody simulation failed at t = {self.t_s:.4f} s "
@@ -445,11 +531,18 @@ class MultibodyCrane:
             self.max_violation = viol
 
     def simulate_profile(self, profile: Profile, t_end_s: float, dt_out_s: float,
-                         theta0_deg: tuple[float, float] | None = None) -> dict:
+                         theta0_deg: tuple[float, float] | None = None, length=None) -> dict:
         """Run a command profile from the current state (reset first if theta0_deg is given).
 
+        ``length`` (optional) prescribes the hoisted length over the run, its time 0 the run's
+        start: a :class:`~plant.profiles.LengthProfile` (exact), or a callable
+        ``length(t) -> (L, L', ...)`` (m, m/s) sampled every dt_out_s
+        (:meth:`LengthProfile.from_callable`). Its start must be the crane's length now
+        (with theta0_deg the crane is reset at it).
+
         Returns a dict of arrays: t (s), x (m), v (m/s), theta1_deg, theta2_deg,
-        violation (max |Phi| at each output), and ``max_violation``.
+        violation (max |Phi| at each output), and ``max_violation``; with ``length`` also
+        length_m (m).
 
         Example:
             >>> from plant import preset, trapezoid_profile
@@ -457,19 +550,44 @@ class MultibodyCrane:
             >>> round(float(r["x"][-1]), 6)
             1.5
         """
-        if theta0_deg is not None:
-            self.reset(*theta0_deg)
         if not (t_end_s > 0 and math.isfinite(t_end_s)):
             raise ValueError(f"t_end_s must be positive, got {t_end_s!r}")
         if not (dt_out_s > 0 and math.isfinite(dt_out_s)):
             raise ValueError(f"dt_out_s must be positive, got {dt_out_s!r}")
+        lp = None
+        if length is not None:
+            if self.crane is None:
+                raise ValueError("hoisting needs a crane built from a Crane description")
+            lp = length if isinstance(length, LengthProfile) else (
+                LengthProfile.from_callable(length, t_end_s, dt_out_s) if callable(length) else length_profile(length))
+            self._check_length_range(*lp.extrema_m(t_end_s))
+        if theta0_deg is not None:
+            self.reset(*theta0_deg, length_m=None if lp is None else float(lp.length0_m))
+        elif lp is not None and abs(lp.length0_m - self.length_m) > 1e-12 * max(1.0, lp.length0_m):
+            raise ValueError(f"the length profile starts at {lp.length0_m:g} m but the crane's hoisted length "
+                             f"is {self.length_m:g} m (reset(length_m=...) or give theta0_deg)")
         n_out = int(round(t_end_s / dt_out_s))
         t_out = self.t_s + np.arange(n_out + 1) * dt_out_s
         s = self.system
         out_y = np.empty((t_out.size, self.y.size))
         viol = np.empty(t_out.size)
-        _simulate(self.y, self.t_s, profile.times_s + self.t_s, profile.v0_mps, profile.accel_mps2,
-                  t_out, self.step_s, s.bpar, s.jint, s.jpar, self.fpar, s.minv, s.nc, out_y, viol)
+        hoisting = lp is not None and not lp.is_constant
+        if hoisting:
+            knots = np.union1d(profile.times_s, lp.times_s)
+            seg_t = knots + self.t_s
+            u0, ua = profile.velocity(knots), profile.acceleration(knots)
+            seg_h = np.stack([lp.length_m(knots) - self._length_ref_m, lp.rate_mps(knots),
+                              lp.accel_mps2(knots)], axis=1)
+        else:
+            seg_t, u0, ua = profile.times_s + self.t_s, profile.v0_mps, profile.accel_mps2
+            seg_h = np.zeros((seg_t.size, 3))
+            seg_h[:, 0] = self._hoist[0]
+        _simulate(self.y, self.t_s, seg_t, u0, ua, t_out, self.step_s, s.bpar, s.jint, s.jpar, self.fpar,
+                  s.minv, s.nc, out_y, viol, seg_h, hoisting)
+        if lp is not None:
+            t_rel = t_out - t_out[0]
+            self._hoist = np.array([float(lp.length_m(t_rel[-1])) - self._length_ref_m,
+                                    float(lp.rate_mps(t_rel[-1])), float(lp.accel_mps2(t_rel[-1]))])
         self.t_s = float(t_out[-1])
         if not np.all(np.isfinite(out_y)) or not viol.max() < 1.0:
             raise RuntimeError("multibody simulation failed (singular constraint Jacobian or a blow-up); "
@@ -480,4 +598,6 @@ class MultibodyCrane:
                "max_violation": float(viol.max())}
         for k in range(ang.shape[1]):
             res[f"theta{k + 1}_deg"] = ang[:, k]
+        if lp is not None:
+            res["length_m"] = lp.length_m(t_out - t_out[0])
         return res

@@ -6,6 +6,11 @@ may jump at segment starts: segment k covers ``[times_s[k], times_s[k+1])``
 ``v0_mps[k] + accel_mps2[k] * (t - times_s[k])``.  This covers the paper's
 trapezoid, any trapezoid shaped by an impulse sequence (still piecewise
 linear), and a sampled command stream held for one tick each.
+
+A :class:`LengthProfile` is a prescribed hoisted length L(t): an initial length plus the
+travel of a hoisting-speed :class:`Profile` (positive speed pays rope out: the hook goes down),
+so L is piecewise quadratic with L' and L'' known exactly (``plant.multibody`` hoisting, and
+the variable-length equations of ``plant.lagrange``).
 """
 from __future__ import annotations
 
@@ -13,7 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Profile", "trapezoid_profile", "sampled_profile", "ServoModel", "PAPER_TRAPEZOID"]
+__all__ = ["Profile", "trapezoid_profile", "sampled_profile", "ServoModel", "PAPER_TRAPEZOID",
+           "LengthProfile", "length_profile", "hoist_profile"]
 
 
 @dataclass(frozen=True)
@@ -161,6 +167,158 @@ def sampled_profile(velocities_mps, dt_s: float) -> Profile:
     times = np.arange(v.size + 1) * dt_s
     v0 = np.concatenate([v, [0.0]])
     return Profile(times, v0, np.zeros_like(times))
+
+
+@dataclass(frozen=True)
+class LengthProfile:
+    """A prescribed hoisted length, m: ``L(t) = length0_m + rate.position(t)``.
+
+    Attributes:
+        length0_m: the length at t = 0, m.
+        rate: the hoisting speed L'(t), m/s (a :class:`Profile`: piecewise linear, jumps
+            allowed; positive lowers the hook).
+
+    Calling it gives ``(L, L', L'')`` (m, m/s, m/s^2) at the times t (s), the form
+    :func:`plant.lagrange.simulate_minimal` and :class:`plant.multibody.MultibodyCrane` take.
+
+    Example:
+        >>> p = hoist_profile(2.0, [(0.0, 6.0, 1.0, 0.5)])
+        >>> [round(float(v), 6) for v in p(np.array([0.0, 1.0, 20.0]))[0]]
+        [2.0, 2.25, 8.0]
+    """
+
+    length0_m: float
+    rate: Profile
+
+    def __post_init__(self) -> None:
+        if isinstance(self.length0_m, bool) or not np.isfinite(self.length0_m) or self.length0_m <= 0:
+            raise ValueError(f"length0_m must be positive, got {self.length0_m!r}")
+        if not isinstance(self.rate, Profile):
+            raise ValueError("rate must be a Profile (the hoisting speed)")
+        object.__setattr__(self, "length0_m", float(self.length0_m))
+
+    def length_m(self, t_s) -> np.ndarray:
+        """L(t), m."""
+        return self.length0_m + self.rate.position(t_s)
+
+    def rate_mps(self, t_s) -> np.ndarray:
+        """L'(t), m/s (right-continuous)."""
+        return self.rate.velocity(t_s)
+
+    def accel_mps2(self, t_s) -> np.ndarray:
+        """L''(t), m/s^2 (within segments)."""
+        return self.rate.acceleration(t_s)
+
+    def __call__(self, t_s) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self.length_m(t_s), self.rate_mps(t_s), self.accel_mps2(t_s)
+
+    @property
+    def times_s(self) -> np.ndarray:
+        """The breakpoints, s, where L' or L'' may jump."""
+        return self.rate.times_s
+
+    @property
+    def is_constant(self) -> bool:
+        """True if the length never changes."""
+        return bool(np.all(self.rate.v0_mps == 0.0) and np.all(self.rate.accel_mps2 == 0.0))
+
+    def extrema_m(self, t_end_s: float) -> tuple[float, float]:
+        """The smallest and largest L over [0, t_end_s], m (exact: knots, ends and the turning
+        points inside segments).
+
+        Example:
+            >>> hoist_profile(2.0, [(0.0, 6.0, 1.0, 0.5), (10.0, -5.0, 1.0, 0.5)]).extrema_m(30.0)
+            (2.0, 8.0)
+        """
+        r = self.rate
+        t = [0.0, float(t_end_s)] + [float(k) for k in r.times_s if 0.0 < k < t_end_s]
+        turn = np.where(r.accel_mps2 != 0.0, r.times_s - r.v0_mps / np.where(r.accel_mps2 != 0.0, r.accel_mps2, 1.0),
+                        -1.0)
+        seg_end = np.concatenate([r.times_s[1:], [np.inf]])
+        inside = (turn > r.times_s) & (turn < seg_end) & (turn > 0.0) & (turn < t_end_s)
+        t += [float(v) for v in turn[inside]]
+        values = self.length_m(np.array(t))
+        return float(values.min()), float(values.max())
+
+    @staticmethod
+    def from_callable(length_fn, t_end_s: float, dt_s: float) -> "LengthProfile":
+        """Sample a callable ``length_fn(t) -> (L, L', ...)`` every dt_s over [0, t_end_s] into a
+        LengthProfile whose speed is linear between the samples' L' (so L' is continuous and L
+        follows the callable to O(dt^2)); the speed is held after t_end_s.
+
+        Example:
+            >>> p = LengthProfile.from_callable(lambda t: (3.0 + 0.0 * t, 0.0 * t), 1.0, 0.1)
+            >>> float(p.length_m(0.55))
+            3.0
+        """
+        if not (np.isfinite(t_end_s) and t_end_s > 0 and np.isfinite(dt_s) and dt_s > 0):
+            raise ValueError("t_end_s and dt_s must be positive")
+        n = int(np.ceil(t_end_s / dt_s - 1e-9))
+        t = np.arange(n + 1) * dt_s
+        out = length_fn(t)
+        length = np.broadcast_to(np.asarray(out[0], float), t.shape)
+        rate = np.broadcast_to(np.asarray(out[1], float), t.shape)
+        if not (np.all(np.isfinite(length)) and np.all(np.isfinite(rate))):
+            raise ValueError("the length callable must give finite lengths and rates")
+        acc = np.concatenate([np.diff(rate) / dt_s, [0.0]])
+        v0 = rate.copy()
+        v0[-1] = rate[-1]
+        return LengthProfile(float(length[0]), Profile(t, v0, acc))
+
+
+def length_profile(length_m) -> LengthProfile:
+    """A LengthProfile from what a simulation may be given: a LengthProfile (as it is) or a
+    constant length (m).
+
+    Example:
+        >>> length_profile(4.0).is_constant
+        True
+    """
+    if isinstance(length_m, LengthProfile):
+        return length_m
+    if isinstance(length_m, bool) or not isinstance(length_m, (int, float, np.floating, np.integer)):
+        raise ValueError(f"a length profile must be a LengthProfile or a length in m, got {length_m!r}")
+    zero = np.zeros(1)
+    return LengthProfile(float(length_m), Profile(zero, zero, zero))
+
+
+def hoist_profile(length0_m: float, moves) -> LengthProfile:
+    """A hoisted length from rest: trapezoidal hoisting moves, each ``(start_s, delta_m, speed_mps,
+    accel_mps2)`` (delta > 0 lowers the hook; a move too short for its speed is triangular).
+    Moves may overlap (their speeds add).
+
+    Example:
+        >>> p = hoist_profile(2.0, [(1.0, 6.0, 1.0, 0.5), (11.0, -5.0, 1.0, 0.5)])
+        >>> [round(float(v), 9) for v in p.length_m(np.array([1.0, 9.0, 18.0]))]
+        [2.0, 8.0, 3.0]
+    """
+    knots: list[float] = [0.0]
+    parts = []
+    for start, delta, speed, accel in moves:
+        for name, v in (("start_s", start), ("speed_mps", speed), ("accel_mps2", accel), ("delta_m", delta)):
+            if not np.isfinite(v):
+                raise ValueError(f"hoist move {name} must be finite, got {v!r}")
+        if start < 0 or speed <= 0 or accel <= 0 or delta == 0:
+            raise ValueError("a hoist move needs start_s >= 0, speed_mps > 0, accel_mps2 > 0 and delta_m != 0")
+        dist = abs(float(delta))
+        peak = min(float(speed), float(np.sqrt(dist * accel)))
+        cruise = (dist - peak ** 2 / accel) / peak
+        p = trapezoid_profile(accel, peak, max(cruise, 0.0))
+        parts.append((p, float(np.sign(delta)), float(start)))
+        knots += [float(start) + float(k) for k in p.times_s]
+    knots_a = np.unique(np.array(knots))
+    mid = np.concatenate([(knots_a[:-1] + knots_a[1:]) / 2, [knots_a[-1] + 1.0]])
+    v_mid = np.zeros_like(knots_a)
+    acc = np.zeros_like(knots_a)
+    for p, sign, start in parts:
+        shifted = mid - start
+        inside = shifted >= 0
+        v_mid += sign * np.where(inside, p.velocity(np.where(inside, shifted, 0.0)), 0.0)
+        acc += sign * np.where(inside, p.acceleration(np.where(inside, shifted, 0.0)), 0.0)
+    v0 = v_mid - acc * (mid - knots_a)
+    acc[-1] = 0.0
+    v0[-1] = 0.0 if np.isclose(v0[-1], 0.0, atol=1e-12) else v0[-1]
+    return LengthProfile(float(length0_m), Profile(knots_a, v0, acc))
 
 
 @dataclass(frozen=True)
