@@ -24,6 +24,10 @@ __all__ = ["main"]
 #: beyond, the arrays would not fit in memory (``--t-end 1e12`` asked for 437 TiB).
 MAX_T_END_S = 3600.0
 MAX_SAMPLES = 1e7
+#: ``plant simulate --hoist`` defaults: a 5 t bay crane's main hoisting speed (8 m/min) and a
+#: gentle start (docs/crane-file.md, the bay crane).
+HOIST_SPEED_MPS = 0.1333
+HOIST_ACCEL_MPS2 = 0.2
 #: Hoisted lengths the ``plant envelope --plot`` curves are drawn through (the table's
 #: ``--lengths`` grid is marked on them).
 PLOT_LENGTHS = 200
@@ -121,16 +125,27 @@ def _cmd_simulate(args) -> int:
     if args.shaper:
         amps, times = _read_shaper(args.shaper)
         prof = prof.shaped(amps, times)
+    length = _hoist_from_args(args, model)
     sim = MultibodyCrane(model, baumgarte=(args.baumgarte, args.baumgarte), servo_tau_s=args.servo_tau)
+    if length is not None:
+        lo, hi = sim.length_range_m()
+        ends = (float(length.length_m(0.0)), float(length.length_m(length.times_s[-1])))
+        if not lo <= min(ends) <= max(ends) <= hi:
+            raise ValueError(f"--hoist: the hoisted length must stay within [{lo:g}, {hi:g}] m, "
+                             f"got {args.hoist}")
     theta0 = tuple(args.theta0) if args.theta0 else (0.0, 0.0)
     if not isinstance(model, Crane) and any(theta0):
         raise ValueError("--theta0 needs a two-link crane description")
     try:
         res = sim.simulate_profile(prof, args.t_end, args.dt,
-                                   theta0_deg=theta0 if isinstance(model, Crane) else None)
+                                   theta0_deg=theta0 if isinstance(model, Crane) else None, length=length)
     except RuntimeError as exc:   # a blow-up of the integration: the input made it
         raise ValueError(f"simulate: {exc} (--theta0, --baumgarte, --dt or the crane)") from None
-    keys = ["t", "x", "v"] + sorted(k for k in res if k.startswith("theta"))
+    except ValueError as exc:
+        if length is not None and "hoisted length" in str(exc):
+            raise ValueError(f"--hoist: {exc}") from None
+        raise
+    keys = ["t", "x", "v"] + sorted(k for k in res if k.startswith("theta")) + (["length_m"] if length else [])
 
     def write_csv(fh) -> None:
         w = csv.writer(fh)
@@ -151,6 +166,29 @@ def _cmd_simulate(args) -> int:
               + "; peak during move (deg): " + ", ".join(f"{v:.3f}" for v in peak)
               + f"; max constraint violation {res['max_violation']:.2e}", file=sys.stderr)
     return 0
+
+
+def _hoist_from_args(args, model):
+    """The LengthProfile of ``--hoist FROM_M:TO_M`` (a trapezoidal hoist move from t = 0 at
+    ``--hoist-speed`` and ``--hoist-accel``), or None."""
+    from .description import Crane
+    from .profiles import hoist_profile, length_profile
+    if args.hoist is None:
+        return None
+    if not isinstance(model, Crane):
+        raise ValueError("--hoist needs a two-link crane description")
+    try:
+        a, b = (float(v) for v in args.hoist.split(":"))
+    except ValueError:
+        raise ValueError(f"--hoist must be FROM_M:TO_M (hoisted lengths, m), got {args.hoist!r}") from None
+    for name, v in (("--hoist-speed", args.hoist_speed), ("--hoist-accel", args.hoist_accel)):
+        if not (v > 0 and np.isfinite(v)):
+            raise ValueError(f"{name} must be positive, got {v}")
+    if not (np.isfinite(a) and np.isfinite(b) and a > 0 and b > 0):
+        raise ValueError(f"--hoist lengths must be positive, got {args.hoist!r}")
+    if a == b:
+        return length_profile(a)
+    return hoist_profile(a, [(0.0, b - a, args.hoist_speed, args.hoist_accel)])
 
 
 def _cmd_identify(args) -> int:
@@ -301,6 +339,13 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--theta0", type=float, nargs=2, metavar=("TH1", "TH2"), help="initial link angles, deg")
     sp.add_argument("--servo-tau", type=float, default=None, help="servo time constant s (default: the crane's)")
     sp.add_argument("--baumgarte", type=float, default=20.0, help="alpha = beta (default 20)")
+    sp.add_argument("--hoist", metavar="FROM_M:TO_M",
+                    help="hoist link 1 from FROM_M to TO_M (m) during the move, from t = 0 (a trapezoidal "
+                         "hoist move; within the crane's envelope); the CSV gains length_m")
+    sp.add_argument("--hoist-speed", type=float, default=HOIST_SPEED_MPS,
+                    help=f"hoisting speed, m/s (default {HOIST_SPEED_MPS}: 8 m/min)")
+    sp.add_argument("--hoist-accel", type=float, default=HOIST_ACCEL_MPS2,
+                    help=f"hoisting acceleration, m/s^2 (default {HOIST_ACCEL_MPS2})")
     add_flag(sp, "output", help="CSV file (default stdout)")
     sp.set_defaults(func=_cmd_simulate)
 

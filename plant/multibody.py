@@ -571,8 +571,10 @@ class MultibodyCrane:
         s = self.system
         out_y = np.empty((t_out.size, self.y.size))
         viol = np.empty(t_out.size)
-        hoisting = lp is not None and not lp.is_constant
-        if hoisting:
+        moving = lp is not None and not lp.is_constant
+        # a hoist left moving by step() stops here (an impulse): project at the segment starts
+        hoisting = moving or self._hoist[1] != 0.0
+        if moving:
             knots = np.union1d(profile.times_s, lp.times_s)
             seg_t = knots + self.t_s
             u0, ua = profile.velocity(knots), profile.acceleration(knots)
@@ -588,6 +590,8 @@ class MultibodyCrane:
             t_rel = t_out - t_out[0]
             self._hoist = np.array([float(lp.length_m(t_rel[-1])) - self._length_ref_m,
                                     float(lp.rate_mps(t_rel[-1])), float(lp.accel_mps2(t_rel[-1]))])
+        else:
+            self._hoist = np.array([self._hoist[0], 0.0, 0.0])
         self.t_s = float(t_out[-1])
         if not np.all(np.isfinite(out_y)) or not viol.max() < 1.0:
             raise RuntimeError("multibody simulation failed (singular constraint Jacobian or a blow-up); "

@@ -261,9 +261,7 @@ class LengthProfile:
         if not (np.all(np.isfinite(length)) and np.all(np.isfinite(rate))):
             raise ValueError("the length callable must give finite lengths and rates")
         acc = np.concatenate([np.diff(rate) / dt_s, [0.0]])
-        v0 = rate.copy()
-        v0[-1] = rate[-1]
-        return LengthProfile(float(length[0]), Profile(t, v0, acc))
+        return LengthProfile(float(length[0]), Profile(t, rate.copy(), acc))
 
 
 def length_profile(length_m) -> LengthProfile:

@@ -182,3 +182,23 @@ def test_hoisting_stays_in_the_envelope_and_needs_a_crane():
         general.step(0.0, 0.005, hoist_rate_mps=0.1)
     # without an envelope: down to the hook's distance to its pin (hydraulic: a cable, any length)
     assert MultibodyCrane(preset("fmi")).length_range_m() == (pytest.approx(0.0825), 1000.0)
+
+
+def test_plant_simulate_hoists(tmp_path, capsys):
+    from plant.cli import main
+    out = tmp_path / "h.csv"
+    assert main(["simulate", "--preset", "bay", "--hoist", "2:8", "--hoist-speed", "1", "--hoist-accel", "0.5",
+                 "--servo-tau", "0", "--t-end", "10", "--dt", "0.05", "-o", str(out)]) == 0
+    capsys.readouterr()
+    data = np.genfromtxt(out, delimiter=",", names=True)
+    assert data.dtype.names == ("t_s", "x_m", "v_mps", "theta1_deg", "theta2_deg", "length_m")
+    lp = hoist_profile(2.0, [(0.0, 6.0, 1.0, 0.5)])
+    ref = MultibodyCrane(preset("bay"), servo_tau_s=0.0).simulate_profile(
+        trapezoid_profile(0.8, 1.0, 0.25), 10.0, 0.05, theta0_deg=(0.0, 0.0), length=lp)
+    np.testing.assert_allclose(data["length_m"], ref["length_m"], rtol=1e-8)
+    np.testing.assert_allclose(data["theta2_deg"], ref["theta2_deg"], rtol=1e-8, atol=1e-8)
+    for argv, needle in ((["--hoist", "2-8"], "--hoist must be FROM_M:TO_M"),
+                         (["--hoist", "2:18"], "--hoist: the hoisted length must stay within [1, 10] m"),
+                         (["--hoist", "2:8", "--hoist-speed", "0"], "--hoist-speed must be positive")):
+        assert main(["simulate", "--preset", "bay", "--t-end", "1", *argv]) == 2
+        assert needle in capsys.readouterr().err
