@@ -111,15 +111,17 @@ def test_held_at_another_length_is_the_configured_crane():
     assert hoisted.length_m == 8.5
 
 
-def test_per_tick_hoisting_is_the_sampled_length_profile():
+@pytest.mark.parametrize("tau_s", [0.0, 0.1])
+def test_per_tick_hoisting_is_the_sampled_length_profile(tau_s):
     """step(v, dt, hoist_rate) per 5 ms tick (what the HIL drives) = one run with the same
-    per-tick speeds as a LengthProfile."""
+    per-tick speeds as a LengthProfile (an ideal servo, and a lagging one: then only the
+    hoist's speed jumps are projected)."""
     crane = configure(preset("bay"), 3.0, "beam-2t")
     n = 600
     tick = 0.005
     v = np.where(np.arange(n) < 300, 0.3, 0.0)
     rate = np.where((np.arange(n) > 50) & (np.arange(n) < 450), 0.4, 0.0)
-    sim = MultibodyCrane(crane, servo_tau_s=0.0)
+    sim = MultibodyCrane(crane, servo_tau_s=tau_s)
     sim.reset(0.0, 0.0)
     th = np.empty((n, 2))
     for k in range(n):
@@ -127,7 +129,7 @@ def test_per_tick_hoisting_is_the_sampled_length_profile():
         th[k] = sim.theta_deg
     assert sim.length_m == pytest.approx(3.0 + 0.4 * 399 * tick, abs=1e-12)
     lp = LengthProfile(3.0, sampled_profile(rate, tick))
-    r = MultibodyCrane(crane, servo_tau_s=0.0).simulate_profile(sampled_profile(v, tick), n * tick, tick,
+    r = MultibodyCrane(crane, servo_tau_s=tau_s).simulate_profile(sampled_profile(v, tick), n * tick, tick,
                                                                 theta0_deg=(0.0, 0.0), length=lp)
     assert np.max(np.abs(r["theta1_deg"][1:] - th[:, 0])) < 1e-9
     assert np.max(np.abs(r["theta2_deg"][1:] - th[:, 1])) < 1e-9
@@ -202,3 +204,18 @@ def test_plant_simulate_hoists(tmp_path, capsys):
                          (["--hoist", "2:8", "--hoist-speed", "0"], "--hoist-speed must be positive")):
         assert main(["simulate", "--preset", "bay", "--t-end", "1", *argv]) == 2
         assert needle in capsys.readouterr().err
+
+
+def test_a_hoist_left_moving_by_step_stops_at_the_next_run():
+    # a lagging servo: only the hoist's stop can make the run project the velocities
+    sim = MultibodyCrane(configure(preset("bay"), 4.0, "empty"), servo_tau_s=0.1)
+    sim.reset(0.0, 0.0)
+    for _ in range(100):
+        sim.step(0.2, 0.005, hoist_rate_mps=0.5)
+    assert sim.length_m == pytest.approx(4.25, abs=1e-12)
+    r = sim.simulate_profile(trapezoid_profile(0.5, 0.5, 0.0), 0.01, 0.01)
+    assert "length_m" not in r and sim.length_m == pytest.approx(4.25, abs=1e-12)
+    # 10 ms later the constraint velocity is zero: the stop was projected (Baumgarte alone would
+    # leave most of the 0.5 m/s mismatch after 10 ms)
+    phi, phid = sim.system.constraints(sim.y, (sim.length_m - 4.0, 0.0, 0.0))
+    assert np.max(np.abs(phid)) < 1e-9 and r["max_violation"] < 1e-9
