@@ -219,3 +219,60 @@ def test_a_hoist_left_moving_by_step_stops_at_the_next_run():
     # leave most of the 0.5 m/s mismatch after 10 ms)
     phi, phid = sim.system.constraints(sim.y, (sim.length_m - 4.0, 0.0, 0.0))
     assert np.max(np.abs(phid)) < 1e-9 and r["max_violation"] < 1e-9
+
+
+# ------------------------------------------------------------------------------ length profiles
+
+def test_hoist_profile_moves_trapezoids_and_triangles_exactly():
+    p = hoist_profile(2.0, [(1.0, 6.0, 1.0, 0.5), (11.0, -5.0, 1.0, 0.5)])
+    # 6 m at 1 m/s, 0.5 m/s^2: 2 s up, 4 s cruise, 2 s down; L'' piecewise constant
+    assert p.times_s.tolist() == [0.0, 1.0, 3.0, 7.0, 9.0, 11.0, 13.0, 16.0, 18.0]
+    t = np.array([1.0, 2.0, 3.0, 5.0, 9.0, 12.0, 18.0, 30.0])
+    np.testing.assert_allclose(p.length_m(t), [2.0, 2.25, 3.0, 5.0, 8.0, 8.0 - 0.25, 3.0, 3.0], atol=1e-12)
+    np.testing.assert_allclose(p.rate_mps(t), [0.0, 0.5, 1.0, 1.0, 0.0, -0.5, 0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(p.accel_mps2(np.array([2.0, 5.0, 8.0, 12.0])), [0.5, 0.0, -0.5, -0.5])
+    tri = hoist_profile(5.0, [(0.0, -0.5, 1.0, 0.5)])        # too short for 1 m/s: peak 0.5 m/s
+    assert float(np.max(np.abs(tri.rate_mps(np.linspace(0, 3, 301))))) == pytest.approx(0.5, abs=1e-9)
+    assert float(tri.length_m(10.0)) == pytest.approx(4.5, abs=1e-12)
+    assert tri.extrema_m(10.0) == (pytest.approx(4.5), 5.0)
+    for bad in ([(0.0, 1.0, 0.0, 0.5)], [(-1.0, 1.0, 1.0, 0.5)], [(0.0, 0.0, 1.0, 0.5)],
+                [(0.0, float("inf"), 1.0, 0.5)]):
+        with pytest.raises(ValueError, match="hoist move"):
+            hoist_profile(2.0, bad)
+
+
+def test_length_profile_extrema_see_turning_points_inside_segments():
+    # speed 1 m/s falling at 0.5 m/s^2 over [0, 5): L rises to 4 m at t = 2, falls to 1.75 m
+    p = LengthProfile(3.0, Profile(np.array([0.0, 5.0]), np.array([1.0, -1.5]), np.array([-0.5, 0.0])))
+    assert p.extrema_m(5.0) == (pytest.approx(1.75, abs=1e-12), pytest.approx(4.0, abs=1e-12))
+    assert p.extrema_m(1.0) == (3.0, pytest.approx(3.75, abs=1e-12))
+
+
+def test_length_profile_inputs_are_checked():
+    zero = Profile(np.zeros(1), np.zeros(1), np.zeros(1))
+    with pytest.raises(ValueError, match="length0_m must be positive"):
+        LengthProfile(0.0, zero)
+    with pytest.raises(ValueError, match="rate must be a Profile"):
+        LengthProfile(1.0, [0.0])
+    with pytest.raises(ValueError, match="a length profile must be a LengthProfile or a length in m"):
+        MultibodyCrane(preset("bay")).simulate_profile(TROLLEY, 1.0, 0.1, length="long")
+    with pytest.raises(ValueError, match="finite lengths"):
+        LengthProfile.from_callable(lambda t: (np.nan * t, 0.0 * t), 1.0, 0.1)
+    with pytest.raises(ValueError, match="t_end_s and dt_s must be positive"):
+        LengthProfile.from_callable(lambda t: (t, t), 0.0, 0.1)
+    assert LengthProfile(2.0, zero).is_constant and not HOIST.is_constant
+
+
+def test_envelope_objects_check_their_parts():
+    from plant import Load
+    empty = Load("e", 1.0, 0.5, 1.0, 0.1)
+    with pytest.raises(ValueError, match="envelope loads must be Load objects"):
+        Envelope(1.0, 2.0, ("e",))
+    with pytest.raises(ValueError, match="envelope must be an Envelope"):
+        preset("bay").replace(envelope=(1.0, 10.0))
+    env = Envelope(1, 2, [empty])
+    assert env.loads == (empty,) and env.length_min_m == 1.0 and isinstance(env.length_min_m, float)
+    assert env.contains(1.0) and env.contains(2.0) and not env.contains(2.0000001)
+    assert not empty.changes_hook and Load("h", 1.0, 0.5, 1.0, 0.1, link1_inertia_kgm2=1.0).changes_hook
+    with pytest.raises(ValueError, match="no load 'x' in the envelope \\(loads: none\\)"):
+        Envelope(1.0, 2.0).load("x")
