@@ -1,0 +1,72 @@
+"""host.family: the bands a crane with an envelope sweeps over a rope-length interval (against
+the linear modes point by point, and the nesting the greedy cover needs)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import plant
+from host import family
+
+
+@pytest.fixture(scope="module")
+def bay_linear():
+    return family.crane_bands_over(plant.preset("bay"))
+
+
+def test_bands_over_are_the_extremes_of_the_linear_modes(bay_linear):
+    """Without amplitudes, each mode's band over [a, b] is the min/max of its frequency over every
+    load at a fine grid of lengths in [a, b] (computed here point by point with configure +
+    linear_modes), to the grid's resolution; damping is the least found (0 for the bay crane)."""
+    crane = plant.preset("bay")
+    for a, b in ((1.0, 10.0), (1.0, 1.3), (4.2, 6.9), (9.5, 10.0)):
+        got = bay_linear(a, b)
+        ls = np.linspace(a, b, 60)
+        f = np.array([[plant.linear_modes(plant.configure(crane, float(L), ld.name)).frequencies_hz
+                       for ld in crane.envelope.loads] for L in ls])
+        for m in range(2):
+            lo, hi = f[..., m].min(), f[..., m].max()
+            assert got[m][0] == pytest.approx(lo, rel=2e-3)
+            assert got[m][1] == pytest.approx(hi, rel=2e-3)
+            assert got[m][0] <= lo * (1 + 1e-12) and got[m][1] >= hi * (1 - 1e-3)
+        assert [z for _, _, z in got] == [0.0, 0.0]
+
+
+def test_one_length_is_the_spread_over_the_loads(bay_linear):
+    crane = plant.preset("bay")
+    (lo1, hi1, _), (lo2, hi2, _) = bay_linear(10.0, 10.0)
+    f = np.array([plant.linear_modes(plant.configure(crane, 10.0, ld.name)).frequencies_hz
+                  for ld in crane.envelope.loads])
+    assert (lo1, hi1) == pytest.approx((f[:, 0].min(), f[:, 0].max()), rel=1e-12)
+    assert (lo2, hi2) == pytest.approx((f[:, 1].min(), f[:, 1].max()), rel=1e-12)
+
+
+def test_a_sub_interval_lies_inside_the_interval(bay_linear):
+    """The nesting shapers.design_family's greedy cover relies on: for random [a', b'] inside
+    [a, b], each band of [a', b'] lies inside the band of [a, b]."""
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        a, b = np.sort(rng.uniform(1.0, 10.0, 2))
+        a2, b2 = np.sort(rng.uniform(a, b, 2))
+        outer, inner = bay_linear(a, b), bay_linear(a2, b2)
+        for (lo, hi, _), (lo2, hi2, _) in zip(outer, inner):
+            assert lo <= lo2 and hi2 <= hi
+
+
+def test_amplitude_bands_widen_the_linear_ones():
+    """With a swing amplitude the bands contain the linear ones (the modes soften with swing)."""
+    crane = plant.preset("bay")
+    lin = family.crane_bands_over(crane)(2.0, 5.0)
+    amp = family.crane_bands_over(crane, max_amplitude_deg=10.0)(2.0, 5.0)
+    for (lo, hi, _), (alo, ahi, _) in zip(lin, amp):
+        assert alo <= lo * (1 + 1e-9) and ahi >= hi * (1 - 1e-9)
+    assert any(alo < lo * 0.999 for (lo, _, _), (alo, _, _) in zip(lin, amp))
+
+
+def test_bad_input():
+    with pytest.raises(ValueError, match="has no \\[envelope\\]"):
+        family.crane_bands_over(plant.preset("fmi"))
+    over = family.crane_bands_over(plant.preset("bay"))
+    for a, b in ((0.5, 2.0), (2.0, 11.0), (5.0, 4.0), (float("nan"), 2.0)):
+        with pytest.raises(ValueError, match="outside the envelope"):
+            over(a, b)
