@@ -98,7 +98,7 @@ def info_out_of_range(info: dict[str, Any]) -> list[str]:
     Examples
     --------
     >>> info_out_of_range({"tick_us": 1, "max_taps": 32, "ring_ticks": 1024,
-    ...                    "table_max_bytes": 156, "chunk_max_bytes": 64})
+    ...                    "table_max_bytes": 156, "chunk_max_bytes": 64, "max_tables": 16})
     ['tick_us 1 (100..500000)']
     """
     bad = []

@@ -30,7 +30,7 @@
     } while (0)
 
 /* One flash slot: room for the largest table of the build. */
-#define FUZZ_SLOT_BYTES 1024u
+#define FUZZ_SLOT_BYTES 2048u
 #if FUZZ_SLOT_BYTES < FW_TABLE_MAX_BYTES
 #error "FUZZ_SLOT_BYTES must hold the largest table"
 #endif

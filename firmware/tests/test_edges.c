@@ -97,11 +97,18 @@ static void maximum_length_frame(void **st)
     assert_int_equal(unknown, 1);
     assert_int_equal(info, 1);
     assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_SERIAL_DROPPED), 0);
-    /* the same maximum frame with a WRITE_TABLE: longer than a table, answered BAD_OFFSET */
+    /* the same maximum frame with a WRITE_TABLE: staged whole when the staging buffer (the
+     * largest table or table set) holds it, else answered BAD_OFFSET */
     uint8_t rep[260];
     put16(pl, 0);
-    assert_int_equal(transact(&T, WIRE_CMD_WRITE_TABLE, 3, pl, WIRE_SERIAL_MAX_PAYLOAD, rep), 1);
-    assert_int_equal(rep[0], WIRE_ERR_BAD_OFFSET);
+    if (WIRE_SERIAL_MAX_PAYLOAD - 2u <= FW_TABLE_MAX_BYTES) {
+        assert_int_equal(transact(&T, WIRE_CMD_WRITE_TABLE, 3, pl, WIRE_SERIAL_MAX_PAYLOAD, rep), WIRE_WRITE_TABLE_REP_SIZE);
+        assert_int_equal(rep[0], WIRE_ERR_OK);
+        assert_int_equal(rep[WIRE_WRITE_TABLE_REP_OFF_LENGTH], WIRE_SERIAL_MAX_PAYLOAD - 2u);
+    } else {
+        assert_int_equal(transact(&T, WIRE_CMD_WRITE_TABLE, 3, pl, WIRE_SERIAL_MAX_PAYLOAD, rep), 1);
+        assert_int_equal(rep[0], WIRE_ERR_BAD_OFFSET);
+    }
     /* LEN = max + 1: dropped, and the frame after it still answered */
     uint8_t over[2] = {WIRE_SERIAL_SYNC, (uint8_t)(WIRE_SERIAL_MAX_LEN + 1u)};
     feed_serial(&T, over, 2);
@@ -555,7 +562,13 @@ static void info_reports_every_field(void **st)
     assert_int_equal(rd16(rep + WIRE_INFO_REP_OFF_MAX_TAPS), CRANE_MAX_TAPS);
     assert_int_equal(rd16(rep + WIRE_INFO_REP_OFF_RING_TICKS), CRANE_RING_TICKS);
     assert_int_equal(rd32(rep + WIRE_INFO_REP_OFF_TICK_US), TICK_US);
-    assert_int_equal(rd16(rep + WIRE_INFO_REP_OFF_TABLE_MAX_BYTES), WIRE_TABLE_HEADER_SIZE + 4 * CRANE_MAX_TAPS + 4);
+    /* the larger of a single table of CRANE_MAX_TAPS and a set of CRANE_MAX_TABLES tables with
+     * CRANE_SET_MAX_TAPS taps (header, breakpoints, a tap count per table, taps, CRC) */
+    const uint32_t single = WIRE_TABLE_HEADER_SIZE + 4u * CRANE_MAX_TAPS + 4u;
+    const uint32_t set = WIRE_SET_HEADER_SIZE + 2u * (CRANE_MAX_TABLES - 1u) + 2u * CRANE_MAX_TABLES + 4u * CRANE_SET_MAX_TAPS + 4u;
+    assert_int_equal(rd16(rep + WIRE_INFO_REP_OFF_TABLE_MAX_BYTES), set > single ? set : single);
+    assert_int_equal(rep[WIRE_INFO_REP_OFF_MAX_TABLES], CRANE_MAX_TABLES);
+    assert_int_equal(rd16(rep + WIRE_INFO_REP_OFF_SET_MAX_TAPS), CRANE_SET_MAX_TAPS);
     assert_int_equal(rep[WIRE_INFO_REP_OFF_CHUNK_MAX_BYTES], WIRE_SERIAL_MAX_PAYLOAD - 2);
     assert_int_equal(rep[WIRE_INFO_REP_OFF_RADIO_API_MODE], 2);
     /* the board id is the port's (not a constant of the core) */
@@ -1272,23 +1285,23 @@ static void commit_waits_for_rest(void **st)
 }
 
 /* A frame is executed when the reply queue has room for the largest reply
- * (WIRE_SERIAL_MAX_FRAME bytes), exactly: with 258 bytes of replies waiting (254 free) the next
+ * (WIRE_SERIAL_MAX_FRAME bytes), exactly (the staging filled with a single table's largest image): with 258 bytes of replies waiting (254 free) the next
  * request is answered at once, with 259 waiting it waits for the host to take them. */
 static void reply_queue_room_boundary(void **st)
 {
     (void)st;
     for (uint32_t extra = 0; extra <= 1u; extra++) {
         tdev_new(&T);
-        uint8_t pl[2 + FW_TABLE_MAX_BYTES], rep[260], f[32], out[600];
+        uint8_t pl[2 + FW_SINGLE_MAX_BYTES], rep[260], f[32], out[600];
         put16(pl, 0);
-        memset(pl + 2, 0x5A, FW_TABLE_MAX_BYTES);
+        memset(pl + 2, 0x5A, FW_SINGLE_MAX_BYTES);
         assert_int_equal(transact(&T, WIRE_CMD_WRITE_TABLE, 1, pl, 2 + 100, rep), WIRE_WRITE_TABLE_REP_SIZE);
         put16(pl, 100);
-        assert_int_equal(transact(&T, WIRE_CMD_WRITE_TABLE, 2, pl, 2 + FW_TABLE_MAX_BYTES - 100, rep),
+        assert_int_equal(transact(&T, WIRE_CMD_WRITE_TABLE, 2, pl, 2 + FW_SINGLE_MAX_BYTES - 100, rep),
                          WIRE_WRITE_TABLE_REP_SIZE);
-        /* two READ_TABLE replies of 6 + 3 + n bytes: (9 + FW_TABLE_MAX_BYTES) + the rest of 258 (+ 1)
+        /* two READ_TABLE replies of 6 + 3 + n bytes: (9 + FW_SINGLE_MAX_BYTES) + the rest of 258 (+ 1)
          * bytes waiting */
-        const uint8_t n1 = FW_TABLE_MAX_BYTES, n2 = (uint8_t)(258u - (9u + FW_TABLE_MAX_BYTES) - 9u + extra);
+        const uint8_t n1 = FW_SINGLE_MAX_BYTES, n2 = (uint8_t)(258u - (9u + FW_SINGLE_MAX_BYTES) - 9u + extra);
         uint8_t rq[4] = {1, 0, 0, n1};
         feed_serial(&T, f, make_frame(f, WIRE_CMD_READ_TABLE, 3, rq, 4));
         rq[3] = n2;

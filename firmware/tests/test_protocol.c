@@ -99,10 +99,18 @@ static void write_and_read_table_chunks(void **st)
     req[2] = 1;
     assert_int_equal(transact(&T, WIRE_CMD_WRITE_TABLE, 1, req, 3, rep), 1);
     assert_int_equal(rep[0], WIRE_ERR_BAD_OFFSET);
-    /* out of range */
-    put16(req, 0);
+    /* out of range: contiguous chunks up to 10 bytes short of the buffer, then 11 bytes */
     memset(req + 2, 0xAB, 200);
-    assert_int_equal(transact(&T, WIRE_CMD_WRITE_TABLE, 2, req, 2 + FW_TABLE_MAX_BYTES + 1, rep), 1);
+    uint32_t at = 0u;
+    while (at + 10u < FW_TABLE_MAX_BYTES) {
+        uint32_t n = FW_TABLE_MAX_BYTES - 10u - at < 200u ? FW_TABLE_MAX_BYTES - 10u - at : 200u;
+        put16(req, (uint16_t)at);
+        assert_int_equal(transact(&T, WIRE_CMD_WRITE_TABLE, 2, req, 2 + n, rep), WIRE_WRITE_TABLE_REP_SIZE);
+        assert_int_equal(rep[0], WIRE_ERR_OK);
+        at += n;
+    }
+    put16(req, (uint16_t)at);
+    assert_int_equal(transact(&T, WIRE_CMD_WRITE_TABLE, 2, req, 2 + 11, rep), 1);
     assert_int_equal(rep[0], WIRE_ERR_BAD_OFFSET);
     /* staging read-back */
     put16(req, 0);

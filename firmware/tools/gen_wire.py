@@ -74,6 +74,7 @@ def check_spec(spec: dict[str, Any]) -> None:
     magic = tab["magic"].to_bytes(4, "little").decode("ascii")
     if magic != tab["magic_ascii"]:
         raise ValueError(f"table.magic {tab['magic']:#x} is not {tab['magic_ascii']!r}")
+    check_table_set(spec)
     rad = spec["radio"]
     _, psize, var = field_layout(rad["joystick_payload"], "radio.joystick_payload")
     if var or psize != rad["joystick_payload_size"]:
@@ -143,6 +144,34 @@ def check_spec(spec: dict[str, Any]) -> None:
             raise ValueError(f"board {b['name']}: tick_us and clock_hz must be positive")
         if "clock_hz" in b and (b["clock_hz"] * board_tick_us(spec, b)) % 1_000_000:
             raise ValueError(f"board {b['name']}: a tick is not a whole number of clock cycles")
+
+
+def check_table_set(spec: dict[str, Any]) -> None:
+    """Raise ValueError unless ``table_set`` is consistent with ``table``: its header starts with the
+    table's header (same names, types and offsets but num_tables for num_taps), its sizes equal the
+    sum of its fields, the magics differ, the rope sources are unique and the NAMUR limits sane."""
+    tab, ts, rope = spec["table"], spec["table_set"], spec["rope"]
+    t_layout, _, _ = field_layout(tab["header"], "table.header")
+    s_layout, ssize, var = field_layout(ts["header"], "table_set.header")
+    if var or ssize != ts["header_size"]:
+        raise ValueError(f"table_set.header_size {ts['header_size']} != sum of its fields {ssize}")
+    prefix = [(("num_taps" if n == "num_tables" else n), ty, off) for n, ty, off in s_layout[:len(t_layout)]]
+    if prefix != t_layout:
+        raise ValueError("table_set.header must start with table.header (num_tables in place of num_taps)")
+    for key, size_key in (("breakpoint", "breakpoint_size"), ("table_head", "table_head_size")):
+        _, size, var = field_layout(ts[key], f"table_set.{key}")
+        if var or size != ts[size_key]:
+            raise ValueError(f"table_set.{size_key} does not match its fields")
+    if ts["magic"].to_bytes(4, "little").decode("ascii") != ts["magic_ascii"] or ts["magic"] == tab["magic"]:
+        raise ValueError("table_set.magic must be its magic_ascii and differ from table.magic")
+    vals = [r["value"] for r in ts["rope_sources"]]
+    if len(set(vals)) != len(vals) or not all(0 <= v <= 255 for v in vals):
+        raise ValueError("table_set.rope_sources values must be unique u8")
+    if not (0 < rope["fault_below_ua"] < 1000 * rope["loop_min_ma"] < 1000 * rope["loop_max_ma"] < rope["fault_above_ua"]
+            and 0 < rope["adc_span_min_lsb"] <= rope["adc_max_lsb"] and rope["max_stale_us"] > 0):
+        raise ValueError("rope: need 0 < fault_below_ua < 4 mA < 20 mA < fault_above_ua, a positive span and stale time")
+    if not 1 <= spec["build"]["max_tables"] <= 255 or spec["build"]["set_max_taps"] < spec["build"]["max_tables"]:
+        raise ValueError("build.max_tables must be 1..255 and build.set_max_taps at least max_tables")
 
 
 def frame_layout(spec: dict[str, Any]) -> dict[str, Any]:
@@ -219,6 +248,8 @@ def generate_header(spec: dict[str, Any], spec_name: str = "wire.json") -> str:
         "/* Build defaults (CMake passes CRANE_MAX_TAPS / CRANE_RING_TICKS, read from the same spec). */",
         f"#define WIRE_BUILD_DEFAULT_MAX_TAPS {spec['build']['max_taps']}u",
         f"#define WIRE_BUILD_DEFAULT_RING_TICKS {spec['build']['ring_ticks']}u",
+        f"#define WIRE_BUILD_DEFAULT_MAX_TABLES {spec['build']['max_tables']}u",
+        f"#define WIRE_BUILD_DEFAULT_SET_MAX_TAPS {spec['build']['set_max_taps']}u",
         "",
         "/* Taps table: header, taps, CRC-32 (all little-endian). */",
         f"#define WIRE_TABLE_MAGIC 0x{tab['magic']:08X}u /* '{tab['magic_ascii']}' */",
@@ -234,6 +265,22 @@ def generate_header(spec: dict[str, Any], spec_name: str = "wire.json") -> str:
     L += [f"#define WIRE_TABLE_FLAG_{_ident(f['name'])} 0x{1 << f['bit']:04X}u /* {f['doc']} */" for f in tab["flags"]]
     L += [f"#define WIRE_TABLE_FLAGS_KNOWN 0x{sum(1 << f['bit'] for f in tab['flags']):04X}u"]
     L += _fields_c("WIRE_TAP", tab["tap"], "table.tap")
+    ts, rope = spec["table_set"], spec["rope"]
+    L += ["", "/* Table set: header (starts with the table header), breakpoints, per table num_taps and taps, CRC-32. */",
+          f"#define WIRE_SET_MAGIC 0x{ts['magic']:08X}u /* '{ts['magic_ascii']}' */",
+          f"#define WIRE_SET_LAYOUT_VERSION {ts['layout_version']}u",
+          f"#define WIRE_SET_HEADER_SIZE {ts['header_size']}u",
+          f"#define WIRE_SET_BREAKPOINT_SIZE {ts['breakpoint_size']}u",
+          f"#define WIRE_SET_TABLE_HEAD_SIZE {ts['table_head_size']}u",
+          "/* Bytes of a set of n tables with t taps in all. */",
+          "#define WIRE_SET_BYTES(n, t) (WIRE_SET_HEADER_SIZE + WIRE_SET_BREAKPOINT_SIZE * ((n) - 1u) + "
+          "WIRE_SET_TABLE_HEAD_SIZE * (n) + WIRE_TABLE_TAP_SIZE * (t) + WIRE_TABLE_CRC_SIZE)"]
+    L += _fields_c("WIRE_SET_HDR", ts["header"], "table_set.header")
+    L += _fields_c("WIRE_SET_BP", ts["breakpoint"], "table_set.breakpoint")
+    L += _fields_c("WIRE_SET_TAB", ts["table_head"], "table_set.table_head")
+    L += [f"#define WIRE_ROPE_SRC_{_ident(r['name'])} {r['value']}u /* {r['doc']} */" for r in ts["rope_sources"]]
+    L += ["/* The rope-length input (wire.json rope). */"]
+    L += [f"#define WIRE_ROPE_{_ident(k)} {v}u" for k, v in rope.items() if not k.startswith("_")]
     fr = frame_layout(spec)
     L += ["", "/* Serial framing: header, PAYLOAD, CRC16 (LE, over the bytes from crc_from to the end of PAYLOAD). */"]
     L += _fields_c("WIRE_FRAME_HDR", ser["frame"]["header"], "serial.frame.header")
@@ -354,7 +401,8 @@ def generate_markdown(spec: dict[str, Any]) -> str:
         "",
         spec["build"]["_doc"],
         "",
-        f"max_taps {spec['build']['max_taps']}, ring_ticks {spec['build']['ring_ticks']}.",
+        f"max_taps {spec['build']['max_taps']}, ring_ticks {spec['build']['ring_ticks']}, "
+        f"max_tables {spec['build']['max_tables']}, set_max_taps {spec['build']['set_max_taps']}.",
         "",
         "## INFO ranges",
         "",
@@ -380,7 +428,21 @@ def generate_markdown(spec: dict[str, Any]) -> str:
     L += ["Table flags:", "", "| bit | name | meaning |", "| ---: | --- | --- |"]
     L += [f"| {f['bit']} | `{f['name']}` | {_md_cell(f['doc'])} |" for f in tab["flags"]]
     L += ["", f"Link timeout: at most {spec['link']['max_timeout_us']} us; {_md_cell(spec['link']['_max_doc'])}", ""]
-    L += [f"Then the CRC-32 (u32, {tab['crc_size']} bytes).", "", "## Serial frames", "", ser["_doc"], ""]
+    L += [f"Then the CRC-32 (u32, {tab['crc_size']} bytes).", ""]
+    ts, rope = spec["table_set"], spec["rope"]
+    L += ["## Table set", "", ts["_doc"], "",
+          f"Magic 0x{ts['magic']:08X} (`{ts['magic_ascii']}`), layout version {ts['layout_version']}; build default "
+          f"max_tables {spec['build']['max_tables']}, set_max_taps {spec['build']['set_max_taps']}.", "", "### Header", ""]
+    L += _md_fields(ts["header"], "table_set.header")
+    L += ["### Breakpoint (num_tables - 1 times after the header)", ""]
+    L += _md_fields(ts["breakpoint"], "table_set.breakpoint")
+    L += ["### Table (num_tables times after the breakpoints: this head, then num_taps taps)", ""]
+    L += _md_fields(ts["table_head"], "table_set.table_head")
+    L += ["Rope sources:", "", "| value | name | meaning |", "| ---: | --- | --- |"]
+    L += [f"| {r['value']} | `{r['name']}` | {_md_cell(r['doc'])} |" for r in ts["rope_sources"]]
+    L += ["", "### Rope-length input", "", rope["_doc"], "", "| name | value |", "| --- | ---: |"]
+    L += [f"| `{k}` | {v} |" for k, v in rope.items() if not k.startswith("_")]
+    L += ["", "## Serial frames", "", ser["_doc"], ""]
     fr = frame_layout(spec)
     L += [
         f"SYNC = 0x{ser['sync']:02X}, LEN {fr['min_len']}..{ser['max_len']}, reply bit 0x{ser['reply_bit']:02X}, "

@@ -126,10 +126,14 @@ def test_a_table_with_more_taps_than_the_build_is_refused(dev):
     gains[0] += 32768 - sum(gains)
     table = encode_table(list(range(0, 2 * n, 2)), gains, sample_period_us=info["tick_us"],
                          qualify_ticks=0, sequence=before[0] + 1)
-    assert len(table) > info["table_max_bytes"]
     with pytest.raises(DeviceRejected) as e:
-        dev.write_table(table)            # the chunk that would overflow the staging buffer
-    assert (e.value.command, e.value.name) == ("WRITE_TABLE", "BAD_OFFSET")
+        if len(table) > info["table_max_bytes"]:
+            dev.write_table(table)        # the chunk that would overflow the staging buffer
+        else:                             # it fits the staging buffer of a table set: COMMIT refuses it
+            dev.write_table(table)
+            dev.commit(len(table), table_crc(table))
+    assert (e.value.command, e.value.name) in (("WRITE_TABLE", "BAD_OFFSET"), ("COMMIT", "TOO_MANY_TAPS"))
+    assert (e.value.command == "COMMIT") == (len(table) <= info["table_max_bytes"])
     _unchanged(dev, before)
 
 

@@ -39,6 +39,12 @@ extern "C" {
 #ifndef CRANE_RING_TICKS
 #define CRANE_RING_TICKS WIRE_BUILD_DEFAULT_RING_TICKS /* power of two */
 #endif
+#ifndef CRANE_MAX_TABLES
+#define CRANE_MAX_TABLES WIRE_BUILD_DEFAULT_MAX_TABLES /* tables in a table set */
+#endif
+#ifndef CRANE_SET_MAX_TAPS
+#define CRANE_SET_MAX_TAPS WIRE_BUILD_DEFAULT_SET_MAX_TAPS /* taps of all the tables of a set */
+#endif
 
 /* ------------------------------------------------------------------------
  * Board services a port provides: hardware drivers and board facts, no
@@ -75,6 +81,11 @@ typedef struct fw_port {
      * reset leaves the board unpaired (no radio input drives). In the padding too. */
     uint8_t pair_slots;
     uint32_t tick_us;       /* the board's tick period in microseconds */
+    /* The rope-length ADC of a table set with rope_source ADC (wire.json table_set): the last
+     * 12-bit count of the 4-20 mA loop's shunt, or a value above WIRE_ROPE_ADC_MAX_LSB when there
+     * is none yet. Called once per tick from the tick; must not block (return the last
+     * conversion). NULL: the board has no rope ADC (an ADC set reads a rope fault). */
+    uint32_t (*rope_adc)(void *ctx);
 } fw_port_t;
 
 /* The whole device state. Its full definition lives in fw_device_def.h so a
@@ -134,6 +145,10 @@ uint32_t fw_device_tx_take(fw_device_t *dev, uint8_t *buf, uint32_t max);
 /* Bench/simulation input: as if a valid radio joystick sample arrived now. */
 void fw_device_joystick(fw_device_t *dev, int16_t value_q15);
 
+/* The rope length (mm) for a table set whose rope_source is COMMAND (the ROPE_LENGTH command
+ * does the same): main-loop context. Returns OK, or WRONG_ROPE_SOURCE (nothing posted). */
+int fw_device_rope_length(fw_device_t *dev, uint16_t length_mm);
+
 /* Read-outs for tests and simulation (the same numbers STATUS reports). */
 uint8_t  fw_device_state(const fw_device_t *dev);        /* wire.json states */
 int16_t  fw_device_input(const fw_device_t *dev);        /* accepted input of the last tick */
@@ -144,6 +159,9 @@ uint32_t fw_device_active_sequence(const fw_device_t *dev);
 uint8_t  fw_device_active_slot(const fw_device_t *dev);  /* 0, 1 or 0xFF: built-in default, no slot */
 uint8_t  fw_device_pending(const fw_device_t *dev);
 uint8_t  fw_device_last_error(const fw_device_t *dev);
+uint16_t fw_device_rope_mm(const fw_device_t *dev);     /* last valid rope length (mm) */
+uint8_t  fw_device_table_index(const fw_device_t *dev); /* table of the set in force for new increments */
+uint8_t  fw_device_rope_fault(const fw_device_t *dev);  /* 0 ok, 1 fault, 2 cleared but waiting for a release */
 
 /* Validate a table image without touching any device (the same check
  * COMMIT and boot apply). Returns an error code, OK when usable. */

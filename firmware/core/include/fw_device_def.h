@@ -29,8 +29,22 @@
 #error "CRANE_MAX_TAPS must be in 1..255"
 #endif
 
-/* Largest table image of this build (header + taps + CRC-32). */
-#define FW_TABLE_MAX_BYTES WIRE_TABLE_BYTES(CRANE_MAX_TAPS)
+#if CRANE_MAX_TABLES < 1 || CRANE_MAX_TABLES > 255
+#error "CRANE_MAX_TABLES must be in 1..255"
+#endif
+#if CRANE_SET_MAX_TAPS < CRANE_MAX_TABLES
+#error "CRANE_SET_MAX_TAPS must be at least CRANE_MAX_TABLES (one tap per table)"
+#endif
+
+/* Taps of a parsed set: a single table of CRANE_MAX_TAPS or a set of CRANE_SET_MAX_TAPS. */
+#define FW_POOL_TAPS (CRANE_SET_MAX_TAPS > CRANE_MAX_TAPS ? CRANE_SET_MAX_TAPS : CRANE_MAX_TAPS)
+/* Largest image of this build: a single table (header + taps + CRC-32) or a table set. */
+#define FW_SINGLE_MAX_BYTES WIRE_TABLE_BYTES(CRANE_MAX_TAPS)
+#define FW_SET_MAX_BYTES WIRE_SET_BYTES(CRANE_MAX_TABLES, CRANE_SET_MAX_TAPS)
+#define FW_TABLE_MAX_BYTES (FW_SET_MAX_BYTES > FW_SINGLE_MAX_BYTES ? FW_SET_MAX_BYTES : FW_SINGLE_MAX_BYTES)
+#if FW_TABLE_MAX_BYTES > 65535
+#error "a table image must fit the u16 offsets and lengths of the protocol"
+#endif
 /* Largest WRITE_TABLE chunk and READ_TABLE read that fit one frame. */
 #define FW_CHUNK_MAX_BYTES (WIRE_SERIAL_MAX_PAYLOAD - WIRE_WRITE_TABLE_REQ_SIZE)
 #define FW_READ_MAX_BYTES (WIRE_SERIAL_MAX_PAYLOAD - WIRE_READ_TABLE_REP_SIZE)
@@ -60,19 +74,37 @@
 /* tx_src: the queue whose frame fw_device_tx_take is sending. */
 enum { FW_TX_SRC_NONE = 0, FW_TX_SRC_REPLY = 1, FW_TX_SRC_TELEM = 2 };
 
-/* One table in its parsed form, as the tick reads it. */
-typedef struct fw_taps {
+/* One table of a set: its taps are delay[first .. first + num_taps - 1] of the set. */
+typedef struct fw_tab {
+    uint16_t first;
     uint16_t num_taps;
+    uint16_t max_delay;          /* delay of its last tap (its duration in ticks) */
+} fw_tab_t;
+
+/* A table set in its parsed form, as the tick reads it (a single 'TAPS' table: a set of one
+ * table, rope source NONE). */
+typedef struct fw_taps {
     uint16_t qualify_ticks;
     uint16_t deadband_q15;
     uint16_t link_timeout_ticks;
     uint16_t flags;              /* wire.json table.flags */
-    uint16_t max_delay;          /* delay of the last tap (the shaper's duration in ticks) */
     uint32_t sequence;
     uint16_t adc_centre_lsb;     /* XBee I/O-sample joystick calibration (wire.json radio.io_sample) */
     uint16_t adc_span_lsb;       /* 0: I/O-sample frames do not drive */
-    uint16_t delay[CRANE_MAX_TAPS];
-    uint16_t gain[CRANE_MAX_TAPS];
+    uint8_t num_tables;          /* 1 .. CRANE_MAX_TABLES */
+    uint8_t rope_source;         /* WIRE_ROPE_SRC_* */
+    uint8_t robust_index;        /* the table of a rope fault */
+    uint16_t hysteresis_mm;
+    uint16_t rope_stale_ticks;   /* COMMAND: a value this old is a fault */
+    /* ADC: a count below adc_lo_lsb or above adc_hi_lsb is a NAMUR fault (computed at parse);
+     * else L = len_4ma_mm + (count - adc_4ma_lsb) * (len_20ma_mm - len_4ma_mm) / (adc_20ma_lsb - adc_4ma_lsb). */
+    uint16_t rope_adc_lo_lsb, rope_adc_hi_lsb;
+    uint16_t rope_adc_4ma_lsb, rope_adc_20ma_lsb;
+    uint16_t rope_4ma_mm, rope_20ma_mm;
+    uint16_t lower_mm[CRANE_MAX_TABLES]; /* table i is for rope lengths from lower_mm[i] (lower_mm[0] = 0) */
+    fw_tab_t tab[CRANE_MAX_TABLES];
+    uint16_t delay[FW_POOL_TAPS];
+    uint16_t gain[FW_POOL_TAPS];
 } fw_taps_t;
 
 /* XBee API frame parser state (radio RX ISR). */
@@ -199,6 +231,17 @@ struct fw_device {
 
     /* Pairing (after the flash work, for the same reason). */
     fw_pair_t pair;
+
+    /* Rope length and table selection (tick; rope_mail: main loop -> tick, value in bits 0..15,
+     * a post count in bits 24..31). docs/firmware.md "Table sets". */
+    volatile uint32_t rope_mail;
+    uint8_t rope_seen;
+    uint8_t rope_fault;             /* 0 ok, 1 faulty or stale, 2 cleared: waiting for the input to read 0 */
+    volatile uint8_t tab_idx;       /* the table of the set in force for new increments */
+    uint8_t tab_want;               /* the table the rope length selects (with hysteresis) */
+    uint16_t rope_mm;               /* last valid rope length */
+    uint32_t rope_age;              /* ticks since the last ROPE_LENGTH (saturating) */
+    uint8_t tab_fresh;              /* 1: select without hysteresis at the next tick (after init) */
 };
 
 #define FW_DEVICE_MAGIC 0x43524E45u /* "ENRC" */

@@ -99,6 +99,8 @@ int fw_device_init(fw_device_t *dev, const fw_port_t *port)
     dev->pending = 0u;
     dev->state = WIRE_STATE_QUALIFY;
     dev->sample_age = FW_TICKS_SATURATED;
+    dev->rope_age = FW_TICKS_SATURATED; /* no rope length yet: a COMMAND set starts in a rope fault */
+    dev->tab_fresh = 1u;
     dev->telem_decim = 1u;
     dev->xbee.api_mode = 2u;
     dev->last_error = (uint8_t)result;
@@ -138,6 +140,16 @@ void fw_device_joystick(fw_device_t *dev, int16_t value_q15)
     if (dev != NULL) {
         fw_input_post_bench(dev, value_q15);
     }
+}
+
+int fw_device_rope_length(fw_device_t *dev, uint16_t length_mm)
+{
+    if (dev == NULL || dev->taps[dev->active_idx].rope_source != WIRE_ROPE_SRC_COMMAND) {
+        return WIRE_ERR_WRONG_ROPE_SOURCE;
+    }
+    uint32_t count = ((dev->rope_mail >> 24) + 1u) & 0xFFu;
+    dev->rope_mail = (count << 24) | length_mm; /* one store: the tick reads value and count together */
+    return WIRE_ERR_OK;
 }
 
 /* ---------------- TX queues ---------------- */
@@ -264,7 +276,7 @@ static inline void tick_timing_end(fw_device_t *dev, uint8_t *overrun)
     }
 }
 
-/* Swap: a pending table comes into force at the first tick at which no part is due in F
+/* Swap: a pending table (or set) comes into force at the first tick at which no part is due in F
  * (drain_left and discard_left 0 at the end of the last tick): at rest, or at a held speed
  * once the shaper has delivered the last change (Y = 2^15 a exactly). It does not wait for
  * rest or for the run being qualified (which goes on counting against the new qualify time).
@@ -274,12 +286,58 @@ static inline void tick_timing_end(fw_device_t *dev, uint8_t *overrun)
  * could superpose two tables' delays, e.g. a late old part after an early new one, briefly
  * reversing the command. (COMMIT's flash work itself still waits for rest where the port's
  * flash stops the tick: fw_protocol.c.) */
-static inline void tick_swap(fw_device_t *dev)
+static inline int tick_swap(fw_device_t *dev, int idle)
 {
-    if (dev->pending && dev->drain_left == 0u && dev->discard_left == 0u) {
+    if (dev->pending && idle) {
         dev->active_idx = (uint8_t)(dev->active_idx ^ 1u);
         dev->pending = 0u;
+        return 1;
     }
+    return 0;
+}
+
+/* Rope: the rope length of the set's source and the table it selects (docs/firmware.md "Table
+ * sets"). COMMAND: the newest ROPE_LENGTH, a fault once it is rope_stale_ticks old (or none came);
+ * ADC: the port's last count, a fault outside the NAMUR thresholds computed at parse, else mapped
+ * to mm (truncated toward zero, clamped to 0..65535; |(c - c4)(L20 - L4)| < 2^12 2^16: no int32
+ * overflow); NONE: table 0. A fault selects the robust table and blocks the input (rope_fault 1,
+ * counted on entry); once it clears, driving waits for the input to read 0 (rope_fault 2). */
+static inline void tick_rope(fw_device_t *dev, const fw_taps_t *t, int fresh)
+{
+    uint8_t fault = 0u;
+    if (t->rope_source == WIRE_ROPE_SRC_COMMAND) {
+        uint32_t rm = dev->rope_mail;
+        if ((uint8_t)(rm >> 24) != dev->rope_seen) {
+            dev->rope_seen = (uint8_t)(rm >> 24);
+            dev->rope_mm = (uint16_t)rm;
+            dev->rope_age = 0u;
+        } else if (dev->rope_age != FW_TICKS_SATURATED) {
+            dev->rope_age++;
+        }
+        fault = dev->rope_age >= t->rope_stale_ticks;
+    } else if (t->rope_source == WIRE_ROPE_SRC_ADC) {
+        uint32_t c = dev->port.rope_adc != NULL ? dev->port.rope_adc(dev->port.ctx) : FW_TICKS_SATURATED;
+        if (c < t->rope_adc_lo_lsb || c > t->rope_adc_hi_lsb) {
+            fault = 1u;
+        } else {
+            int32_t num = ((int32_t)c - (int32_t)t->rope_adc_4ma_lsb) * ((int32_t)t->rope_20ma_mm - (int32_t)t->rope_4ma_mm);
+            int32_t mm = (int32_t)t->rope_4ma_mm + num / ((int32_t)t->rope_adc_20ma_lsb - (int32_t)t->rope_adc_4ma_lsb);
+            dev->rope_mm = (uint16_t)(mm < 0 ? 0 : mm > 0xFFFF ? 0xFFFF : mm);
+        }
+    }
+    if (fault) {
+        if (dev->rope_fault != 1u) {
+            fw_count(dev, FW_COUNTER_ROPE_FAULTS);
+        }
+        dev->rope_fault = 1u;
+        dev->tab_want = t->robust_index;
+        return;
+    }
+    if (dev->rope_fault == 1u) {
+        dev->rope_fault = 2u;
+        fresh = 1; /* the robust table's index is no history for the hysteresis */
+    }
+    dev->tab_want = t->rope_source == WIRE_ROPE_SRC_NONE ? 0u : fw_set_select(t, dev->tab_want, dev->rope_mm, fresh);
 }
 
 /* Read input: the newest mailbox sample (value and flags) is held; stale after
@@ -321,6 +379,12 @@ static inline int16_t tick_read_input(fw_device_t *dev, const fw_taps_t *t)
     }
     if ((dev->held_flags & (WIRE_JOY_FLAG_STOP | WIRE_JOY_FLAG_ENABLE)) != WIRE_JOY_FLAG_ENABLE) {
         x = 0;
+    }
+    if (dev->rope_fault == 2u && x == 0) {
+        dev->rope_fault = 0u; /* cleared and released: the next activation drives */
+    }
+    if (dev->rope_fault != 0u) {
+        x = 0; /* a rope fault stops the crane as a link loss does */
     }
     return x;
 }
@@ -383,12 +447,15 @@ static inline void tick_scatter(fw_device_t *dev, const fw_taps_t *t, uint32_t n
     dev->accepted = a;
     if (dx != 0) {
         const uint32_t udx = (uint32_t)dx;
-        for (uint32_t k = 0; k < t->num_taps; k++) {
-            uint32_t j = (n + t->delay[k]) & FW_RING_MASK;
-            dev->fut[j] = (int32_t)((uint32_t)dev->fut[j] + (uint32_t)t->gain[k] * udx);
+        const fw_tab_t *tb = &t->tab[dev->tab_idx];
+        const uint16_t *delay = t->delay + tb->first;
+        const uint16_t *gain = t->gain + tb->first;
+        for (uint32_t k = 0; k < tb->num_taps; k++) {
+            uint32_t j = (n + delay[k]) & FW_RING_MASK;
+            dev->fut[j] = (int32_t)((uint32_t)dev->fut[j] + (uint32_t)gain[k] * udx);
         }
-        if (t->max_delay > dev->drain_left) {
-            dev->drain_left = t->max_delay;
+        if (tb->max_delay > dev->drain_left) {
+            dev->drain_left = tb->max_delay;
         }
     }
 }
@@ -469,8 +536,17 @@ int16_t fw_device_tick(fw_device_t *dev)
         tick_timing_start(dev, &overrun);
     }
 
-    tick_swap(dev);
+    /* Idle: no part is due in F (at rest, or at a held speed once the last change is delivered).
+     * A pending set and the table the rope length selects both come into force only then, so
+     * every slot of F holds parts of one table (docs/firmware.md "Table sets": the bounds). */
+    const int idle = dev->drain_left == 0u && dev->discard_left == 0u;
+    const int fresh = tick_swap(dev, idle) || dev->tab_fresh;
+    dev->tab_fresh = 0u;
     const fw_taps_t *t = &dev->taps[dev->active_idx];
+    tick_rope(dev, t, fresh);
+    if (idle) {
+        dev->tab_idx = dev->tab_want;
+    }
     const uint32_t n = dev->tick;
     if (dev->drain_left > 0u) {
         dev->drain_left--; /* slot n is read this tick: n + 1 .. n + drain_left may hold parts */
@@ -525,3 +601,6 @@ uint32_t fw_device_active_sequence(const fw_device_t *dev)
 uint8_t fw_device_active_slot(const fw_device_t *dev) { return dev ? dev->slot_of[dev->active_idx] : FW_SLOT_NONE; }
 uint8_t fw_device_pending(const fw_device_t *dev) { return dev ? dev->pending : 0u; }
 uint8_t fw_device_last_error(const fw_device_t *dev) { return dev ? dev->last_error : 0u; }
+uint16_t fw_device_rope_mm(const fw_device_t *dev) { return dev ? dev->rope_mm : 0u; }
+uint8_t fw_device_table_index(const fw_device_t *dev) { return dev ? dev->tab_idx : 0u; }
+uint8_t fw_device_rope_fault(const fw_device_t *dev) { return dev ? dev->rope_fault : 0u; }

@@ -35,6 +35,12 @@ uint16_t fw_crc16_update(uint16_t crc, const uint8_t *data, uint32_t len);
 void fw_table_parse(fw_taps_t *taps, const uint8_t *table);
 /* Build the built-in default table image into buf (FW_TABLE_MAX_BYTES); returns its length. */
 uint16_t fw_table_default(uint8_t *buf, uint32_t tick_us);
+/* The NAMUR thresholds of a rope ADC calibration (counts c4 at 4 mA, c20 > c4 at 20 mA): a count
+ * below *lo or above *hi is a current outside wire.json rope.fault_below_ua .. fault_above_ua. */
+void fw_rope_thresholds(uint32_t c4, uint32_t c20, uint32_t *lo, uint32_t *hi);
+/* The table a rope length selects: from table cur with the set's hysteresis (fresh = 0), or
+ * without a history (fresh = 1: the plain breakpoints). O(log num_tables). */
+uint8_t fw_set_select(const fw_taps_t *t, uint8_t cur, uint16_t mm, int fresh);
 /* Length a table image claims from its header, or 0 if it cannot be a table of this build. */
 uint32_t fw_table_claimed_len(const uint8_t *table, uint32_t avail);
 

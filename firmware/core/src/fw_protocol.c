@@ -76,6 +76,8 @@ static void cmd_info(fw_device_t *dev, uint8_t seq, const uint8_t *req, uint32_t
     fw_st16(p + WIRE_INFO_REP_OFF_TABLE_MAX_BYTES, (uint16_t)FW_TABLE_MAX_BYTES);
     p[WIRE_INFO_REP_OFF_CHUNK_MAX_BYTES] = (uint8_t)FW_CHUNK_MAX_BYTES;
     p[WIRE_INFO_REP_OFF_RADIO_API_MODE] = dev->xbee.api_mode;
+    p[WIRE_INFO_REP_OFF_MAX_TABLES] = (uint8_t)CRANE_MAX_TABLES;
+    fw_st16(p + WIRE_INFO_REP_OFF_SET_MAX_TAPS, (uint16_t)CRANE_SET_MAX_TAPS);
     reply(dev, WIRE_CMD_INFO, seq, p, sizeof p);
 }
 
@@ -275,6 +277,10 @@ static void cmd_status(fw_device_t *dev, uint8_t seq, const uint8_t *req, uint32
     fw_st32(p + WIRE_STATUS_REP_OFF_RADIO_BROADCAST, fw_device_counter(dev, FW_COUNTER_RADIO_BROADCAST));
     fw_st32(p + WIRE_STATUS_REP_OFF_RADIO_STALE, fw_device_counter(dev, FW_COUNTER_RADIO_STALE));
     fw_st32(p + WIRE_STATUS_REP_OFF_RADIO_SESSION_WAIT, fw_device_counter(dev, FW_COUNTER_RADIO_SESSION_WAIT));
+    fw_st16(p + WIRE_STATUS_REP_OFF_ROPE_MM, dev->rope_mm);
+    p[WIRE_STATUS_REP_OFF_TABLE_INDEX] = dev->tab_idx;
+    p[WIRE_STATUS_REP_OFF_ROPE_FAULT] = dev->rope_fault;
+    fw_st32(p + WIRE_STATUS_REP_OFF_ROPE_FAULTS, fw_device_counter(dev, FW_COUNTER_ROPE_FAULTS));
     reply(dev, WIRE_CMD_STATUS, seq, p, sizeof p);
 }
 
@@ -316,6 +322,12 @@ static void cmd_reset_counters(fw_device_t *dev, uint8_t seq, const uint8_t *pl,
     dev->rx_overflow_base = dev->rx_overflow;
     dev->last_error = WIRE_ERR_OK;
     reply_status(dev, WIRE_CMD_RESET_COUNTERS, seq, WIRE_ERR_OK);
+}
+
+static void cmd_rope_length(fw_device_t *dev, uint8_t seq, const uint8_t *pl, uint32_t len)
+{
+    (void)len;
+    reply_status(dev, WIRE_CMD_ROPE_LENGTH, seq, fw_device_rope_length(dev, fw_ld16(pl + WIRE_ROPE_LENGTH_REQ_OFF_LENGTH_MM)));
 }
 
 /* The command table, generated from wire.json: one row per command. */

@@ -1,8 +1,10 @@
-/* fw_table.c - validation and parsing of the taps table (layout: wire.json "table").
+/* fw_table.c - validation and parsing of the taps table (wire.json "table") and of the table
+ * set (wire.json "table_set"); both are one image, told apart by the magic.
  *
- * Validation order (first failing check wins; host/table.py validate_table mirrors it):
+ * Validation order of a taps table (first failing check wins; host/table.py validate_table
+ * mirrors it):
  *   1. shorter than the header                    BAD_LENGTH
- *   2. magic                                      BAD_MAGIC
+ *   2. magic ('TAPS'; 'TSET' goes to the set checks below)  BAD_MAGIC
  *   3. layout version                             BAD_VERSION
  *   4. num_taps 0 or above CRANE_MAX_TAPS         TOO_MANY_TAPS
  *   5. length != header + 4 * num_taps + 4        BAD_LENGTH
@@ -18,40 +20,37 @@
  *  13. adc_span_lsb 0 with adc_centre_lsb not 0, or adc_span_lsb in 1..span_min_lsb-1, or
  *      centre < span, or centre + span > adc_max_lsb  BAD_ADC_CAL
  *      (the calibration of the XBee I/O-sample joystick, wire.json radio.io_sample)
+ *
+ * Validation order of a table set (the same checks where the fields are the same):
+ *   1, 2 as above; 3. layout version != table_set.layout_version   BAD_VERSION
+ *   4. shorter than the set header                BAD_LENGTH
+ *   5. num_tables 0 or above CRANE_MAX_TABLES     TOO_MANY_TABLES
+ *   6. walking the tables in order: a table head past the end      BAD_LENGTH,
+ *      its num_taps 0 or above CRANE_MAX_TAPS, or all taps so far above CRANE_SET_MAX_TAPS
+ *                                                 TOO_MANY_TAPS;
+ *      then length != the walked length + 4       BAD_LENGTH
+ *   7. CRC-32 BAD_CRC; 8. flags BAD_FLAGS; 9. period BAD_PERIOD
+ *  10. table by table: delays BAD_DELAYS, last delay DELAY_TOO_LONG, gain sum BAD_GAIN_SUM
+ *  11. link timeout BAD_LINK_TIMEOUT; 12. joystick ADC calibration BAD_ADC_CAL (as 12, 13 above)
+ *  13. rope_source not in table_set.rope_sources, NONE with more than one table, or reserved
+ *      not 0                                      BAD_ROPE_SOURCE
+ *  14. robust_index >= num_tables                 BAD_ROBUST_INDEX
+ *  15. breakpoints not strictly increasing from above 0, or 2 x hysteresis_mm not below every
+ *      gap between neighbouring breakpoints (0, the lower end of table 0, counts as one)  BAD_BREAKPOINTS
+ *  16. the rope source's calibration              BAD_ROPE_CAL:
+ *      NONE: hysteresis and every calibration field 0;
+ *      ADC: adc_20ma <= rope.adc_max_lsb, adc_20ma - adc_4ma >= rope.adc_span_min_lsb, the NAMUR
+ *           thresholds (fw_rope_thresholds) within 1 .. adc_max_lsb - 1 (so a dead loop reading 0
+ *           and a saturated ADC are faults), rope_4ma_mm != rope_20ma_mm, stale ticks 0;
+ *      COMMAND: rope_stale_ticks 1 .. rope.max_stale_us in ticks (rounded down), ADC fields 0.
  */
 #include <string.h>
 
 #include "fw_internal.h"
 
-int fw_table_validate(const uint8_t *table, uint32_t len, uint32_t tick_us)
+/* The taps checks 9-11 of one table: n taps at taps (4 bytes each). */
+static int check_taps(const uint8_t *taps, uint32_t n)
 {
-    if (table == NULL || len < WIRE_TABLE_HEADER_SIZE) {
-        return WIRE_ERR_BAD_LENGTH;
-    }
-    if (fw_ld32(table + WIRE_TABLE_HDR_OFF_MAGIC) != WIRE_TABLE_MAGIC) {
-        return WIRE_ERR_BAD_MAGIC;
-    }
-    if (fw_ld16(table + WIRE_TABLE_HDR_OFF_LAYOUT_VERSION) != WIRE_TABLE_LAYOUT_VERSION) {
-        return WIRE_ERR_BAD_VERSION;
-    }
-    uint32_t n = fw_ld16(table + WIRE_TABLE_HDR_OFF_NUM_TAPS);
-    if (n == 0u || n > (uint32_t)CRANE_MAX_TAPS) {
-        return WIRE_ERR_TOO_MANY_TAPS;
-    }
-    if (len != WIRE_TABLE_BYTES(n)) {
-        return WIRE_ERR_BAD_LENGTH;
-    }
-    uint32_t body = len - WIRE_TABLE_CRC_SIZE;
-    if (fw_ld32(table + body) != fw_crc32(table, body)) {
-        return WIRE_ERR_BAD_CRC;
-    }
-    if ((fw_ld16(table + WIRE_TABLE_HDR_OFF_FLAGS) & ~(uint32_t)WIRE_TABLE_FLAGS_KNOWN) != 0u) {
-        return WIRE_ERR_BAD_FLAGS;
-    }
-    if (fw_ld32(table + WIRE_TABLE_HDR_OFF_SAMPLE_PERIOD_US) != tick_us) {
-        return WIRE_ERR_BAD_PERIOD;
-    }
-    const uint8_t *taps = table + WIRE_TABLE_HEADER_SIZE;
     uint32_t prev = 0u;
     uint32_t gain_sum = 0u;
     for (uint32_t i = 0; i < n; i++) {
@@ -70,13 +69,31 @@ int fw_table_validate(const uint8_t *table, uint32_t len, uint32_t tick_us)
     if (gain_sum != WIRE_TABLE_GAIN_ONE_Q15) {
         return WIRE_ERR_BAD_GAIN_SUM;
     }
-    uint32_t qualify = fw_ld16(table + WIRE_TABLE_HDR_OFF_QUALIFY_TICKS);
-    uint32_t timeout = fw_ld16(table + WIRE_TABLE_HDR_OFF_LINK_TIMEOUT_TICKS);
+    return WIRE_ERR_OK;
+}
+
+/* The header checks common to a table and a set (same offsets): 7, 8 before the taps ... */
+static int check_flags_period(const uint8_t *img, uint32_t tick_us)
+{
+    if ((fw_ld16(img + WIRE_TABLE_HDR_OFF_FLAGS) & ~(uint32_t)WIRE_TABLE_FLAGS_KNOWN) != 0u) {
+        return WIRE_ERR_BAD_FLAGS;
+    }
+    if (fw_ld32(img + WIRE_TABLE_HDR_OFF_SAMPLE_PERIOD_US) != tick_us) {
+        return WIRE_ERR_BAD_PERIOD;
+    }
+    return WIRE_ERR_OK;
+}
+
+/* ... and 12, 13 after them. */
+static int check_timeout_adc(const uint8_t *img, uint32_t tick_us)
+{
+    uint32_t qualify = fw_ld16(img + WIRE_TABLE_HDR_OFF_QUALIFY_TICKS);
+    uint32_t timeout = fw_ld16(img + WIRE_TABLE_HDR_OFF_LINK_TIMEOUT_TICKS);
     if ((uint64_t)timeout * tick_us > (uint64_t)WIRE_LINK_MAX_TIMEOUT_US || (qualify > 0u && timeout >= qualify)) {
         return WIRE_ERR_BAD_LINK_TIMEOUT;
     }
-    uint32_t centre = fw_ld16(table + WIRE_TABLE_HDR_OFF_ADC_CENTRE_LSB);
-    uint32_t span = fw_ld16(table + WIRE_TABLE_HDR_OFF_ADC_SPAN_LSB);
+    uint32_t centre = fw_ld16(img + WIRE_TABLE_HDR_OFF_ADC_CENTRE_LSB);
+    uint32_t span = fw_ld16(img + WIRE_TABLE_HDR_OFF_ADC_SPAN_LSB);
     if (span == 0u ? centre != 0u
                    : (span < WIRE_IO_SPAN_MIN_LSB || centre < span || centre + span > WIRE_IO_ADC_MAX_LSB)) {
         return WIRE_ERR_BAD_ADC_CAL;
@@ -84,23 +101,205 @@ int fw_table_validate(const uint8_t *table, uint32_t len, uint32_t tick_us)
     return WIRE_ERR_OK;
 }
 
+void fw_rope_thresholds(uint32_t c4, uint32_t c20, uint32_t *lo, uint32_t *hi)
+{
+    /* count(I) = c4 + (c20 - c4) (I - 4 mA) / 16 mA, exact rational; a count is a fault when
+     * count < count(fault_below) <=> count < c4 - floor(d (4 mA - below) / 16 mA) = lo (c4 is an
+     * integer, so the ceiling of c4 - x is c4 - floor(x)), or count > count(fault_above) <=>
+     * count > c4 + floor(d (above - 4 mA) / 16 mA) = hi. d <= 4095: products < 2^27. lo may be
+     * "negative": it is returned as 0 then (the validator refuses lo < 1). */
+    const uint32_t d = c20 - c4;
+    const uint32_t min_ua = 1000u * WIRE_ROPE_LOOP_MIN_MA;
+    const uint32_t span_ua = 1000u * WIRE_ROPE_LOOP_MAX_MA - min_ua;
+    const uint32_t below = d * (min_ua - WIRE_ROPE_FAULT_BELOW_UA) / span_ua;
+    const uint32_t above = d * (WIRE_ROPE_FAULT_ABOVE_UA - min_ua) / span_ua;
+    *lo = c4 > below ? c4 - below : 0u;
+    *hi = c4 + above;
+}
+
+/* Checks 13-16 of a set of n tables whose breakpoints start at bp. */
+static int check_rope(const uint8_t *img, uint32_t n, const uint8_t *bp, uint32_t tick_us)
+{
+    const uint32_t src = img[WIRE_SET_HDR_OFF_ROPE_SOURCE];
+    if ((src != WIRE_ROPE_SRC_NONE && src != WIRE_ROPE_SRC_ADC && src != WIRE_ROPE_SRC_COMMAND) ||
+        (src == WIRE_ROPE_SRC_NONE && n > 1u) || fw_ld16(img + WIRE_SET_HDR_OFF_RESERVED) != 0u) {
+        return WIRE_ERR_BAD_ROPE_SOURCE;
+    }
+    if (img[WIRE_SET_HDR_OFF_ROBUST_INDEX] >= n) {
+        return WIRE_ERR_BAD_ROBUST_INDEX;
+    }
+    const uint32_t h = fw_ld16(img + WIRE_SET_HDR_OFF_HYSTERESIS_MM);
+    uint32_t prev = 0u;
+    for (uint32_t i = 0; i + 1u < n; i++) {
+        uint32_t b = fw_ld16(bp + WIRE_SET_BREAKPOINT_SIZE * i + WIRE_SET_BP_OFF_LOWER_MM);
+        if (b <= prev || 2u * h >= b - prev) {
+            return WIRE_ERR_BAD_BREAKPOINTS;
+        }
+        prev = b;
+    }
+    const uint32_t c4 = fw_ld16(img + WIRE_SET_HDR_OFF_ROPE_ADC_4MA_LSB);
+    const uint32_t c20 = fw_ld16(img + WIRE_SET_HDR_OFF_ROPE_ADC_20MA_LSB);
+    const uint32_t l4 = fw_ld16(img + WIRE_SET_HDR_OFF_ROPE_4MA_MM);
+    const uint32_t l20 = fw_ld16(img + WIRE_SET_HDR_OFF_ROPE_20MA_MM);
+    const uint32_t stale = fw_ld16(img + WIRE_SET_HDR_OFF_ROPE_STALE_TICKS);
+    const uint32_t adc_any = c4 | c20 | l4 | l20;
+    int ok;
+    if (src == WIRE_ROPE_SRC_NONE) {
+        ok = h == 0u && adc_any == 0u && stale == 0u;
+    } else if (src == WIRE_ROPE_SRC_ADC) {
+        ok = stale == 0u && c20 <= WIRE_ROPE_ADC_MAX_LSB && c20 >= c4 + WIRE_ROPE_ADC_SPAN_MIN_LSB && l4 != l20;
+        if (ok) {
+            uint32_t lo, hi;
+            fw_rope_thresholds(c4, c20, &lo, &hi);
+            ok = lo >= 1u && hi <= WIRE_ROPE_ADC_MAX_LSB - 1u;
+        }
+    } else {
+        ok = adc_any == 0u && stale >= 1u && (uint64_t)stale * tick_us <= (uint64_t)WIRE_ROPE_MAX_STALE_US;
+    }
+    return ok ? WIRE_ERR_OK : WIRE_ERR_BAD_ROPE_CAL;
+}
+
+/* The walk of check 6: the length a set image claims (0: a table head past avail or a tap
+ * count out of range; *err says which). */
+static uint32_t set_walk(const uint8_t *img, uint32_t avail, int *err)
+{
+    const uint32_t n = fw_ld16(img + WIRE_SET_HDR_OFF_NUM_TABLES);
+    if (n == 0u || n > (uint32_t)CRANE_MAX_TABLES) {
+        *err = WIRE_ERR_TOO_MANY_TABLES;
+        return 0u;
+    }
+    uint32_t pos = WIRE_SET_HEADER_SIZE + WIRE_SET_BREAKPOINT_SIZE * (n - 1u);
+    uint32_t total = 0u;
+    for (uint32_t i = 0; i < n; i++) {
+        if (pos + WIRE_SET_TABLE_HEAD_SIZE > avail) {
+            *err = WIRE_ERR_BAD_LENGTH;
+            return 0u;
+        }
+        uint32_t k = fw_ld16(img + pos + WIRE_SET_TAB_OFF_NUM_TAPS);
+        total += k;
+        if (k == 0u || k > (uint32_t)CRANE_MAX_TAPS || total > (uint32_t)CRANE_SET_MAX_TAPS) {
+            *err = WIRE_ERR_TOO_MANY_TAPS;
+            return 0u;
+        }
+        pos += WIRE_SET_TABLE_HEAD_SIZE + WIRE_TABLE_TAP_SIZE * k; /* <= 44 + 510 + 255 * 2 + 4 * 2^16: no wrap */
+    }
+    *err = WIRE_ERR_OK;
+    return pos + WIRE_TABLE_CRC_SIZE;
+}
+
+static int validate_set(const uint8_t *img, uint32_t len, uint32_t tick_us)
+{
+    if (fw_ld16(img + WIRE_TABLE_HDR_OFF_LAYOUT_VERSION) != WIRE_SET_LAYOUT_VERSION) {
+        return WIRE_ERR_BAD_VERSION;
+    }
+    if (len < WIRE_SET_HEADER_SIZE) {
+        return WIRE_ERR_BAD_LENGTH;
+    }
+    int err;
+    uint32_t want = set_walk(img, len, &err);
+    if (err != WIRE_ERR_OK) {
+        return err;
+    }
+    if (len != want) {
+        return WIRE_ERR_BAD_LENGTH;
+    }
+    uint32_t body = len - WIRE_TABLE_CRC_SIZE;
+    if (fw_ld32(img + body) != fw_crc32(img, body)) {
+        return WIRE_ERR_BAD_CRC;
+    }
+    if ((err = check_flags_period(img, tick_us)) != WIRE_ERR_OK) {
+        return err;
+    }
+    const uint32_t n = fw_ld16(img + WIRE_SET_HDR_OFF_NUM_TABLES);
+    uint32_t pos = WIRE_SET_HEADER_SIZE + WIRE_SET_BREAKPOINT_SIZE * (n - 1u);
+    for (uint32_t i = 0; i < n; i++) {
+        uint32_t k = fw_ld16(img + pos + WIRE_SET_TAB_OFF_NUM_TAPS);
+        if ((err = check_taps(img + pos + WIRE_SET_TABLE_HEAD_SIZE, k)) != WIRE_ERR_OK) {
+            return err;
+        }
+        pos += WIRE_SET_TABLE_HEAD_SIZE + WIRE_TABLE_TAP_SIZE * k;
+    }
+    if ((err = check_timeout_adc(img, tick_us)) != WIRE_ERR_OK) {
+        return err;
+    }
+    return check_rope(img, n, img + WIRE_SET_HEADER_SIZE, tick_us);
+}
+
+int fw_table_validate(const uint8_t *table, uint32_t len, uint32_t tick_us)
+{
+    if (table == NULL || len < WIRE_TABLE_HEADER_SIZE) {
+        return WIRE_ERR_BAD_LENGTH;
+    }
+    const uint32_t magic = fw_ld32(table + WIRE_TABLE_HDR_OFF_MAGIC);
+    if (magic == WIRE_SET_MAGIC) {
+        return validate_set(table, len, tick_us);
+    }
+    if (magic != WIRE_TABLE_MAGIC) {
+        return WIRE_ERR_BAD_MAGIC;
+    }
+    if (fw_ld16(table + WIRE_TABLE_HDR_OFF_LAYOUT_VERSION) != WIRE_TABLE_LAYOUT_VERSION) {
+        return WIRE_ERR_BAD_VERSION;
+    }
+    uint32_t n = fw_ld16(table + WIRE_TABLE_HDR_OFF_NUM_TAPS);
+    if (n == 0u || n > (uint32_t)CRANE_MAX_TAPS) {
+        return WIRE_ERR_TOO_MANY_TAPS;
+    }
+    if (len != WIRE_TABLE_BYTES(n)) {
+        return WIRE_ERR_BAD_LENGTH;
+    }
+    uint32_t body = len - WIRE_TABLE_CRC_SIZE;
+    if (fw_ld32(table + body) != fw_crc32(table, body)) {
+        return WIRE_ERR_BAD_CRC;
+    }
+    int err = check_flags_period(table, tick_us);
+    if (err == WIRE_ERR_OK) {
+        err = check_taps(table + WIRE_TABLE_HEADER_SIZE, n);
+    }
+    if (err == WIRE_ERR_OK) {
+        err = check_timeout_adc(table, tick_us);
+    }
+    return err;
+}
+
 uint32_t fw_table_claimed_len(const uint8_t *table, uint32_t avail)
 {
     if (table == NULL || avail < WIRE_TABLE_HEADER_SIZE) {
         return 0u;
     }
-    uint32_t n = fw_ld16(table + WIRE_TABLE_HDR_OFF_NUM_TAPS);
-    if (n == 0u || n > (uint32_t)CRANE_MAX_TAPS) {
-        return 0u;
+    uint32_t len;
+    if (fw_ld32(table + WIRE_TABLE_HDR_OFF_MAGIC) == WIRE_SET_MAGIC) {
+        int err;
+        if (avail < WIRE_SET_HEADER_SIZE) {
+            return 0u;
+        }
+        len = set_walk(table, avail, &err);
+    } else {
+        uint32_t n = fw_ld16(table + WIRE_TABLE_HDR_OFF_NUM_TAPS);
+        if (n == 0u || n > (uint32_t)CRANE_MAX_TAPS) {
+            return 0u;
+        }
+        len = WIRE_TABLE_BYTES(n);
     }
-    uint32_t len = WIRE_TABLE_BYTES(n);
     return len <= avail ? len : 0u;
+}
+
+/* Parse taps of one table (k taps at src) into the set's pool at first. */
+static void parse_tab(fw_taps_t *taps, unsigned i, uint32_t first, const uint8_t *src, uint32_t k)
+{
+    fw_tab_t *tb = &taps->tab[i];
+    tb->first = (uint16_t)first;
+    tb->num_taps = (uint16_t)k;
+    for (uint32_t j = 0; j < k && first + j < (uint32_t)FW_POOL_TAPS; j++) {
+        const uint8_t *t = src + WIRE_TABLE_TAP_SIZE * j;
+        taps->delay[first + j] = fw_ld16(t + WIRE_TAP_OFF_DELAY_TICKS);
+        taps->gain[first + j] = fw_ld16(t + WIRE_TAP_OFF_GAIN_Q15);
+    }
+    tb->max_delay = k ? taps->delay[first + k - 1u] : 0u;
 }
 
 void fw_table_parse(fw_taps_t *taps, const uint8_t *table)
 {
     memset(taps, 0, sizeof *taps);
-    taps->num_taps = fw_ld16(table + WIRE_TABLE_HDR_OFF_NUM_TAPS);
     taps->qualify_ticks = fw_ld16(table + WIRE_TABLE_HDR_OFF_QUALIFY_TICKS);
     taps->deadband_q15 = fw_ld16(table + WIRE_TABLE_HDR_OFF_DEADBAND_Q15);
     taps->link_timeout_ticks = fw_ld16(table + WIRE_TABLE_HDR_OFF_LINK_TIMEOUT_TICKS);
@@ -108,12 +307,39 @@ void fw_table_parse(fw_taps_t *taps, const uint8_t *table)
     taps->sequence = fw_ld32(table + WIRE_TABLE_HDR_OFF_SEQUENCE);
     taps->adc_centre_lsb = fw_ld16(table + WIRE_TABLE_HDR_OFF_ADC_CENTRE_LSB);
     taps->adc_span_lsb = fw_ld16(table + WIRE_TABLE_HDR_OFF_ADC_SPAN_LSB);
-    for (uint32_t i = 0; i < taps->num_taps && i < (uint32_t)CRANE_MAX_TAPS; i++) {
-        const uint8_t *t = table + WIRE_TABLE_HEADER_SIZE + WIRE_TABLE_TAP_SIZE * i;
-        taps->delay[i] = fw_ld16(t + WIRE_TAP_OFF_DELAY_TICKS);
-        taps->gain[i] = fw_ld16(t + WIRE_TAP_OFF_GAIN_Q15);
+    if (fw_ld32(table + WIRE_TABLE_HDR_OFF_MAGIC) != WIRE_SET_MAGIC) { /* a taps table: a set of one */
+        taps->num_tables = 1u;
+        taps->rope_source = WIRE_ROPE_SRC_NONE;
+        parse_tab(taps, 0u, 0u, table + WIRE_TABLE_HEADER_SIZE, fw_ld16(table + WIRE_TABLE_HDR_OFF_NUM_TAPS));
+        return;
     }
-    taps->max_delay = taps->num_taps ? taps->delay[taps->num_taps - 1u] : 0u;
+    const uint32_t n = fw_ld16(table + WIRE_SET_HDR_OFF_NUM_TABLES);
+    taps->num_tables = (uint8_t)n;
+    taps->rope_source = table[WIRE_SET_HDR_OFF_ROPE_SOURCE];
+    taps->robust_index = table[WIRE_SET_HDR_OFF_ROBUST_INDEX];
+    taps->hysteresis_mm = fw_ld16(table + WIRE_SET_HDR_OFF_HYSTERESIS_MM);
+    taps->rope_stale_ticks = fw_ld16(table + WIRE_SET_HDR_OFF_ROPE_STALE_TICKS);
+    taps->rope_adc_4ma_lsb = fw_ld16(table + WIRE_SET_HDR_OFF_ROPE_ADC_4MA_LSB);
+    taps->rope_adc_20ma_lsb = fw_ld16(table + WIRE_SET_HDR_OFF_ROPE_ADC_20MA_LSB);
+    taps->rope_4ma_mm = fw_ld16(table + WIRE_SET_HDR_OFF_ROPE_4MA_MM);
+    taps->rope_20ma_mm = fw_ld16(table + WIRE_SET_HDR_OFF_ROPE_20MA_MM);
+    if (taps->rope_source == WIRE_ROPE_SRC_ADC) {
+        uint32_t lo, hi;
+        fw_rope_thresholds(taps->rope_adc_4ma_lsb, taps->rope_adc_20ma_lsb, &lo, &hi);
+        taps->rope_adc_lo_lsb = (uint16_t)lo;
+        taps->rope_adc_hi_lsb = (uint16_t)hi;
+    }
+    for (uint32_t i = 1; i < n && i < (uint32_t)CRANE_MAX_TABLES; i++) {
+        taps->lower_mm[i] = fw_ld16(table + WIRE_SET_HEADER_SIZE + WIRE_SET_BREAKPOINT_SIZE * (i - 1u));
+    }
+    uint32_t pos = WIRE_SET_HEADER_SIZE + WIRE_SET_BREAKPOINT_SIZE * (n - 1u);
+    uint32_t first = 0u;
+    for (uint32_t i = 0; i < n && i < (uint32_t)CRANE_MAX_TABLES; i++) {
+        uint32_t k = fw_ld16(table + pos + WIRE_SET_TAB_OFF_NUM_TAPS);
+        parse_tab(taps, i, first, table + pos + WIRE_SET_TABLE_HEAD_SIZE, k);
+        first += k;
+        pos += WIRE_SET_TABLE_HEAD_SIZE + WIRE_TABLE_TAP_SIZE * k;
+    }
 }
 
 uint16_t fw_table_default(uint8_t *buf, uint32_t tick_us)
@@ -146,4 +372,45 @@ uint16_t fw_table_default(uint8_t *buf, uint32_t tick_us)
     fw_st16(buf + WIRE_TABLE_HEADER_SIZE + WIRE_TAP_OFF_GAIN_Q15, (uint16_t)WIRE_TABLE_GAIN_ONE_Q15);
     fw_st32(buf + len - WIRE_TABLE_CRC_SIZE, fw_crc32(buf, len - WIRE_TABLE_CRC_SIZE));
     return (uint16_t)len;
+}
+
+/* The largest i in 0 .. n - 1 with lower[i] <= v (lower[0] = 0 <= v, lower strictly increasing):
+ * binary search, ceil(log2 n) steps. */
+static uint32_t table_at(const uint16_t *lower, uint32_t n, uint32_t v)
+{
+    uint32_t lo = 0u;
+    uint32_t hi = n - 1u;
+    while (lo < hi) {
+        uint32_t mid = (lo + hi + 1u) / 2u;
+        if (lower[mid] <= v) {
+            lo = mid;
+        } else {
+            hi = mid - 1u;
+        }
+    }
+    return lo;
+}
+
+uint8_t fw_set_select(const fw_taps_t *t, uint8_t cur, uint16_t mm, int fresh)
+{
+    const uint32_t n = t->num_tables;
+    const uint32_t h = t->hysteresis_mm;
+    if (n <= 1u) {
+        return 0u;
+    }
+    if (fresh || cur >= n) {
+        return (uint8_t)table_at(t->lower_mm, n, mm);
+    }
+    /* Up past lower[j] only when mm >= lower[j] + h; down past lower[j] only when mm + h < lower[j].
+     * Going up, the new table is the largest j with lower[j] + h <= mm; going down, the largest j
+     * with lower[j] <= mm + h (every breakpoint above it passed by more than h). Since 2h is below
+     * every gap, the two never both apply and the result is the table whose band, widened by h
+     * on each side, holds mm. */
+    if (cur + 1u < n && (uint32_t)mm >= (uint32_t)t->lower_mm[cur + 1u] + h) {
+        return (uint8_t)table_at(t->lower_mm, n, (uint32_t)mm - h);
+    }
+    if (cur > 0u && (uint32_t)mm + h < t->lower_mm[cur]) {
+        return (uint8_t)table_at(t->lower_mm, n, (uint32_t)mm + h);
+    }
+    return cur;
 }
