@@ -90,6 +90,8 @@ def _declare(lib: ctypes.CDLL) -> None:
         "fw_device_pending": (u8, [vp]), "fw_device_last_error": (u8, [vp]),
         "fw_table_validate": (c.c_int, [vp, u32, u32]), "fw_crc32": (u32, [vp, u32]), "fw_crc16": (u16, [vp, u32]),
         "fw_native_run": (u32, [vp, vp, vp, vp, vp, u32]),
+        "fw_device_rope_length": (c.c_int, [vp, u16]), "fw_native_set_rope_adc": (None, [vp, u32]),
+        "fw_device_rope_mm": (u16, [vp]), "fw_device_table_index": (u8, [vp]), "fw_device_rope_fault": (u8, [vp]),
     }
     for name, (res, args) in sigs.items():
         fn = getattr(lib, name)
@@ -227,6 +229,34 @@ class Firmware:
         if not -32767 <= v <= 32767:
             raise ValueError(f"value_q15 {v} outside -32767..32767")
         self.lib.fw_device_joystick(self._dev, v)
+
+    def rope_length(self, length_mm: int) -> int:
+        """Post a rope length (mm) as the ROPE_LENGTH command does (a set with rope_source
+        COMMAND); returns the error code (OK, or WRONG_ROPE_SOURCE: nothing posted)."""
+        if not 0 <= int(length_mm) <= 0xFFFF:
+            raise ValueError(f"length_mm {length_mm} outside 0..65535")
+        return int(self.lib.fw_device_rope_length(self._dev, int(length_mm)))
+
+    def set_rope_adc(self, count: int) -> None:
+        """What the port's rope ADC reads from now on (12-bit count; above 4095: no conversion)."""
+        if not 0 <= int(count) <= 0xFFFFFFFF:
+            raise ValueError(f"count {count} outside 0..2^32-1")
+        self.lib.fw_native_set_rope_adc(self._port, int(count))
+
+    @property
+    def rope_mm(self) -> int:
+        """The last valid rope length (mm)."""
+        return int(self.lib.fw_device_rope_mm(self._dev))
+
+    @property
+    def table_index(self) -> int:
+        """The table of the set in force for new increments."""
+        return int(self.lib.fw_device_table_index(self._dev))
+
+    @property
+    def rope_fault(self) -> int:
+        """0 ok, 1 rope fault (faulty or stale), 2 cleared but waiting for the input to read 0."""
+        return int(self.lib.fw_device_rope_fault(self._dev))
 
     def tick_many(self, inputs: Sequence[int] | np.ndarray | int, *, with_states: bool = False):
         """Run ticks in C. ``inputs``: per tick a sample posted before the tick (``NO_SAMPLE``:
@@ -398,7 +428,7 @@ class Firmware:
         _, info = self.request("INFO")
         tablemod.send_table(lambda name, **f: self.request(name, **f)[1], table,
                             int(info["chunk_max_bytes"]))
-        want = tablemod.decode_table(table)["sequence"]
+        want = tablemod.image_sequence(table)
         for _ in range(max_idle_ticks):
             if not self.pending and self.active_sequence == want:
                 return

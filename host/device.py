@@ -273,6 +273,15 @@ class Device:
             return
         self._exchange.send_unawaited("JOYSTICK", value=int(value))
 
+    def rope_length(self, length_mm: int) -> None:
+        """ROPE_LENGTH: the hoist rope length in mm (0..65535) for a table set whose rope source
+        is COMMAND; it selects the table for new increments and refreshes the set's staleness
+        watchdog (send it at least every ``rope_stale_ticks``). A set with another source refuses
+        it: DeviceRejected WRONG_ROPE_SOURCE."""
+        if not 0 <= int(length_mm) <= 0xFFFF:
+            raise ValueError(f"length_mm must be 0..65535 (mm), got {length_mm}")
+        self.request("ROPE_LENGTH", length_mm=int(length_mm))
+
     def pair_get(self) -> dict[str, Any]:
         """PAIR_GET: the pairing in force - ``paired`` (0/1), ``addr64`` (the remote's 64-bit
         address, SH:SL), ``session_known``, ``session`` (the last remote session allowed to

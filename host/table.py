@@ -22,6 +22,14 @@ Validation order (first failing check wins):
      or span below io_sample.span_min_lsb, or centre
      - span < 0, or centre + span > adc_max_lsb       -> BAD_ADC_CAL
 
+A table set (wire.json ``table_set``, magic 'TSET': up to max_tables tables with rope-length
+breakpoints and the rope source, one image) is encoded by :func:`encode_set`, decoded by
+:func:`decode_set` and checked by the same :func:`validate_table`, in the order of
+``fw_table_validate`` (firmware/core/src/fw_table.c lists it): version, set header length,
+TOO_MANY_TABLES, the walk over the tables (BAD_LENGTH / TOO_MANY_TAPS), length, CRC, flags,
+period, each table's delays and gains, link timeout, joystick ADC calibration, then
+BAD_ROPE_SOURCE, BAD_ROBUST_INDEX, BAD_BREAKPOINTS and BAD_ROPE_CAL.
+
 Example::
 
     >>> from host.table import encode_table, decode_table, validate_table
@@ -38,7 +46,9 @@ from host import wire
 
 __all__ = ["encode_table", "decode_table", "validate_table", "table_crc", "send_table", "table_size", "TableError",
            "HEADER_SIZE", "TAP_SIZE", "CRC_SIZE", "GAIN_ONE_Q15", "MAGIC", "LAYOUT_VERSION",
-           "DEFAULT_MAX_TAPS", "DEFAULT_RING_TICKS"]
+           "DEFAULT_MAX_TAPS", "DEFAULT_RING_TICKS", "encode_set", "decode_set", "set_size", "rope_thresholds",
+           "image_sequence", "ROPE_SOURCES", "SET_MAGIC", "SET_LAYOUT_VERSION", "SET_HEADER_SIZE",
+           "DEFAULT_MAX_TABLES", "DEFAULT_SET_MAX_TAPS"]
 
 _T = wire.SPEC["table"]
 HEADER_SIZE: int = _T["header_size"]
@@ -50,6 +60,18 @@ LAYOUT_VERSION: int = _T["layout_version"]
 #: The build defaults (CRANE_MAX_TAPS, CRANE_RING_TICKS, wire.json "build"); a device reports its own in INFO.
 DEFAULT_MAX_TAPS: int = wire.BUILD_MAX_TAPS
 DEFAULT_RING_TICKS: int = wire.BUILD_RING_TICKS
+_S = wire.SPEC["table_set"]
+_ROPE = wire.SPEC["rope"]
+SET_MAGIC: int = _S["magic"]
+SET_LAYOUT_VERSION: int = _S["layout_version"]
+SET_HEADER_SIZE: int = _S["header_size"]
+_BP_SIZE: int = _S["breakpoint_size"]
+_TAB_HEAD_SIZE: int = _S["table_head_size"]
+#: Rope-length sources of a set by name (wire.json table_set.rope_sources).
+ROPE_SOURCES: dict[str, int] = {r["name"]: r["value"] for r in _S["rope_sources"]}
+#: Build defaults of the set limits (CRANE_MAX_TABLES, CRANE_SET_MAX_TAPS); INFO reports a device's own.
+DEFAULT_MAX_TABLES: int = wire.SPEC["build"]["max_tables"]
+DEFAULT_SET_MAX_TAPS: int = wire.SPEC["build"]["set_max_taps"]
 _ERR = wire.ERRORS
 _KNOWN_FLAGS = sum(wire.TABLE_FLAGS.values())
 _IO = wire.SPEC["radio"]["io_sample"]
@@ -187,11 +209,13 @@ def encode_table(delays_or_quantized: Any, *args: Any, gains_q15: Sequence[int] 
 
 
 def validate_table(data: bytes, tick_us: int, *, max_taps: int = DEFAULT_MAX_TAPS,
-                   ring_ticks: int = DEFAULT_RING_TICKS) -> int:
-    """The device's check of a table image: returns a wire.json error code (0 = OK).
+                   ring_ticks: int = DEFAULT_RING_TICKS, max_tables: int = DEFAULT_MAX_TABLES,
+                   set_max_taps: int = DEFAULT_SET_MAX_TAPS) -> int:
+    """The device's check of a table or table set image: returns a wire.json error code (0 = OK).
 
-    ``tick_us`` is the device tick in microseconds; ``max_taps`` and ``ring_ticks`` are the build's
-    limits (reported by INFO). Mirrors ``fw_table_validate`` in firmware/core exactly.
+    ``tick_us`` is the device tick in microseconds; ``max_taps``, ``ring_ticks``, ``max_tables``
+    and ``set_max_taps`` are the build's limits (reported by INFO). Mirrors ``fw_table_validate``
+    in firmware/core exactly.
 
     >>> validate_table(encode_table([0, 3], [1, 32767]), 5000) == 0
     True
@@ -200,6 +224,8 @@ def validate_table(data: bytes, tick_us: int, *, max_taps: int = DEFAULT_MAX_TAP
     if len(data) < HEADER_SIZE:
         return _ERR["BAD_LENGTH"]
     h = _header_values(data)
+    if h["magic"] == SET_MAGIC:
+        return _validate_set(data, tick_us, max_taps, ring_ticks, max_tables, set_max_taps)
     if h["magic"] != MAGIC:
         return _ERR["BAD_MAGIC"]
     if h["layout_version"] != LAYOUT_VERSION:
@@ -216,7 +242,11 @@ def validate_table(data: bytes, tick_us: int, *, max_taps: int = DEFAULT_MAX_TAP
         return _ERR["BAD_FLAGS"]
     if h["sample_period_us"] != tick_us:
         return _ERR["BAD_PERIOD"]
-    taps = [struct.unpack_from("<HH", data, HEADER_SIZE + TAP_SIZE * i) for i in range(n)]
+    err = _check_taps([struct.unpack_from("<HH", data, HEADER_SIZE + TAP_SIZE * i) for i in range(n)], ring_ticks)
+    return err or _check_timeout_adc(h, tick_us)
+
+
+def _check_taps(taps: Sequence[tuple[int, int]], ring_ticks: int) -> int:
     delays = [d for d, _ in taps]
     if delays[0] != 0 or any(b <= a for a, b in zip(delays, delays[1:])):
         return _ERR["BAD_DELAYS"]
@@ -224,6 +254,10 @@ def validate_table(data: bytes, tick_us: int, *, max_taps: int = DEFAULT_MAX_TAP
         return _ERR["DELAY_TOO_LONG"]
     if sum(g for _, g in taps) != GAIN_ONE_Q15:
         return _ERR["BAD_GAIN_SUM"]
+    return _ERR["OK"]
+
+
+def _check_timeout_adc(h: Mapping[str, int], tick_us: int) -> int:
     q, timeout = h["qualify_ticks"], h["link_timeout_ticks"]
     if timeout * tick_us > wire.MAX_LINK_TIMEOUT_US or (q > 0 and timeout >= q):
         return _ERR["BAD_LINK_TIMEOUT"]
@@ -264,3 +298,244 @@ def decode_table(data: bytes, *, check: bool = True) -> dict[str, Any]:
     out["gains_q15"] = [t["gain_q15"] for t in taps]
     (out["crc32"],) = struct.unpack_from("<I", data, table_size(n) - CRC_SIZE)
     return out
+
+
+# ---- table sets ------------------------------------------------------------------------------
+
+def set_size(taps_per_table: Sequence[int]) -> int:
+    """Bytes of a table set whose tables have these tap counts: header, breakpoints, per table
+    its tap count and taps, CRC-32.
+
+    >>> set_size([2, 3])
+    74
+    """
+    n = len(taps_per_table)
+    return SET_HEADER_SIZE + _BP_SIZE * (n - 1) + _TAB_HEAD_SIZE * n + TAP_SIZE * sum(taps_per_table) + CRC_SIZE
+
+
+def rope_thresholds(adc_4ma_lsb: int, adc_20ma_lsb: int) -> tuple[int, int]:
+    """The NAMUR NE 43 fault thresholds in ADC counts of a rope-length calibration.
+
+    A count ``c`` is a rope fault when ``c < lo`` or ``c > hi``, i.e. exactly when its loop
+    current, on the line through (4 mA, ``adc_4ma_lsb``) and (20 mA, ``adc_20ma_lsb``), is below
+    wire.json ``rope.fault_below_ua`` or above ``rope.fault_above_ua``. Computed with exact
+    fractions (the firmware's integer form is checked against this).
+
+    Parameters
+    ----------
+    adc_4ma_lsb, adc_20ma_lsb : int
+        ADC counts at 4 mA and at 20 mA (12-bit), ``adc_20ma_lsb > adc_4ma_lsb``.
+
+    Returns
+    -------
+    (lo, hi) : tuple of int
+        ``lo`` may be below 0 for a calibration the validator refuses.
+
+    >>> rope_thresholds(745, 3724)
+    (708, 3817)
+    """
+    from fractions import Fraction
+    from math import ceil, floor
+    lo_ua, hi_ua = 1000 * _ROPE["loop_min_ma"], 1000 * _ROPE["loop_max_ma"]
+    slope = Fraction(adc_20ma_lsb - adc_4ma_lsb, hi_ua - lo_ua)            # counts per uA
+    at = lambda ua: adc_4ma_lsb + slope * (ua - lo_ua)                      # noqa: E731
+    return ceil(at(_ROPE["fault_below_ua"])), floor(at(_ROPE["fault_above_ua"]))
+
+
+def _validate_set(data: bytes, tick_us: int, max_taps: int, ring_ticks: int, max_tables: int,
+                  set_max_taps: int) -> int:
+    h = wire.unpack_fields(_S["header"], data[:SET_HEADER_SIZE]) if len(data) >= SET_HEADER_SIZE else None
+    if struct.unpack_from("<H", data, 4)[0] != SET_LAYOUT_VERSION:
+        return _ERR["BAD_VERSION"]
+    if h is None:
+        return _ERR["BAD_LENGTH"]
+    n = h["num_tables"]
+    if not 1 <= n <= max_tables:
+        return _ERR["TOO_MANY_TABLES"]
+    pos, counts = SET_HEADER_SIZE + _BP_SIZE * (n - 1), []
+    for _ in range(n):
+        if pos + _TAB_HEAD_SIZE > len(data):
+            return _ERR["BAD_LENGTH"]
+        (k,) = struct.unpack_from("<H", data, pos)
+        counts.append(k)
+        if not 1 <= k <= max_taps or sum(counts) > set_max_taps:
+            return _ERR["TOO_MANY_TAPS"]
+        pos += _TAB_HEAD_SIZE + TAP_SIZE * k
+    if len(data) != pos + CRC_SIZE:
+        return _ERR["BAD_LENGTH"]
+    (crc,) = struct.unpack_from("<I", data, len(data) - CRC_SIZE)
+    if crc != wire.crc32(data[:-CRC_SIZE]):
+        return _ERR["BAD_CRC"]
+    if h["flags"] & ~_KNOWN_FLAGS:
+        return _ERR["BAD_FLAGS"]
+    if h["sample_period_us"] != tick_us:
+        return _ERR["BAD_PERIOD"]
+    d = decode_set(data, check=False)
+    for tab in d["tables"]:
+        err = _check_taps(list(zip(tab["delays_ticks"], tab["gains_q15"])), ring_ticks)
+        if err:
+            return err
+    err = _check_timeout_adc(h, tick_us)
+    if err:
+        return err
+    src = h["rope_source"]
+    if src not in ROPE_SOURCES.values() or (src == ROPE_SOURCES["NONE"] and n > 1) or h["reserved"]:
+        return _ERR["BAD_ROPE_SOURCE"]
+    if h["robust_index"] >= n:
+        return _ERR["BAD_ROBUST_INDEX"]
+    edges = [0] + d["breakpoints_mm"]
+    if any(b <= a or 2 * h["hysteresis_mm"] >= b - a for a, b in zip(edges, edges[1:])):
+        return _ERR["BAD_BREAKPOINTS"]
+    c4, c20, l4, l20 = (h[k] for k in ("rope_adc_4ma_lsb", "rope_adc_20ma_lsb", "rope_4ma_mm", "rope_20ma_mm"))
+    stale = h["rope_stale_ticks"]
+    if src == ROPE_SOURCES["NONE"]:
+        ok = h["hysteresis_mm"] == 0 and not (c4 or c20 or l4 or l20 or stale)
+    elif src == ROPE_SOURCES["ADC"]:
+        ok = (stale == 0 and c20 <= _ROPE["adc_max_lsb"] and c20 - c4 >= _ROPE["adc_span_min_lsb"] and l4 != l20)
+        if ok:
+            lo, hi = rope_thresholds(c4, c20)
+            ok = lo >= 1 and hi <= _ROPE["adc_max_lsb"] - 1
+    else:
+        ok = not (c4 or c20 or l4 or l20) and 1 <= stale and stale * tick_us <= _ROPE["max_stale_us"]
+    return _ERR["OK"] if ok else _ERR["BAD_ROPE_CAL"]
+
+
+def encode_set(tables: Sequence[tuple[Sequence[int], Sequence[int]]], breakpoints_mm: Sequence[int] = (), *,
+               rope_source: str = "NONE", robust_index: int = 0, hysteresis_mm: int = 0,
+               rope_adc_4ma_lsb: int = 0, rope_adc_20ma_lsb: int = 0, rope_4ma_mm: int = 0, rope_20ma_mm: int = 0,
+               rope_stale_ticks: int = 0, sample_period_us: int | None = None, qualify_ticks: int | None = None,
+               deadband_q15: int = 0, link_timeout_ticks: int | None = None, sequence: int = 1, flags: int = 0,
+               adc_centre_lsb: int = 0, adc_span_lsb: int = 0, reserved: int = 0) -> bytes:
+    """Encode a table set image (bytes, CRC-32 included), wire.json ``table_set``.
+
+    Parameters
+    ----------
+    tables : sequence of (delays_ticks, gains_q15)
+        The tables in rope-length order; table ``i + 1`` is for rope lengths from
+        ``breakpoints_mm[i]`` up (integer ticks, Q15 gains summing to 32768 each).
+    breakpoints_mm : sequence of int
+        ``len(tables) - 1`` rope lengths in mm, strictly increasing.
+    rope_source : str
+        A name of :data:`ROPE_SOURCES` ("NONE", "ADC", "COMMAND").
+    robust_index, hysteresis_mm, rope_adc_4ma_lsb, rope_adc_20ma_lsb, rope_4ma_mm, rope_20ma_mm, rope_stale_ticks
+        The set fields of wire.json (the table used on a rope fault; mm; ADC counts at 4 and
+        20 mA and the lengths in mm they mean; the COMMAND staleness in ticks).
+    sample_period_us, qualify_ticks, deadband_q15, link_timeout_ticks, sequence, flags, adc_centre_lsb, adc_span_lsb
+        The common header fields, with the defaults of :func:`encode_table` (the qualify default
+        from the longest table).
+    reserved : int
+        0 (other values build invalid sets for tests).
+
+    Only field ranges are checked here (ValueError); :func:`validate_table` applies the device's checks.
+
+    >>> s = encode_set([([0, 40], [16384, 16384]), ([0, 60], [16384, 16384])], [3000],
+    ...                rope_source="COMMAND", rope_stale_ticks=100, qualify_ticks=30)
+    >>> len(s) == set_size([2, 2]), validate_table(s, 5000)
+    (True, 0)
+    """
+    tabs = [([int(d) for d in dl], [int(g) for g in gl]) for dl, gl in tables]
+    bps = [int(b) for b in breakpoints_mm]
+    if not 1 <= len(tabs) <= 0xFFFF:
+        raise ValueError(f"tables: 1..65535 tables, got {len(tabs)}")
+    if len(bps) != len(tabs) - 1:
+        raise ValueError(f"breakpoints_mm has {len(bps)} entries for {len(tabs)} tables (need {len(tabs) - 1})")
+    if rope_source not in ROPE_SOURCES:
+        raise ValueError(f"rope_source {rope_source!r} not one of {sorted(ROPE_SOURCES)}")
+    if sample_period_us is None:
+        sample_period_us = wire.DEFAULT_TICK_US
+    if link_timeout_ticks is None:
+        link_timeout_ticks = max(1, int(round(wire.DEFAULT_LINK_TIMEOUT_US / int(sample_period_us))))
+    if qualify_ticks is None:
+        longest = max(max(d) for d, _ in tabs if d) if any(d for d, _ in tabs) else 0
+        qualify_ticks = max(longest, int(link_timeout_ticks) + 1) if longest > 0 else 0
+    for i, (d, g) in enumerate(tabs):
+        if len(d) != len(g) or not 1 <= len(d) <= 0xFFFF:
+            raise ValueError(f"tables[{i}]: delays and gains must have the same 1..65535 entries")
+        if any(not 0 <= v <= 0xFFFF for v in d + g):
+            raise ValueError(f"tables[{i}]: a delay or gain outside 0..65535")
+    if any(not 0 <= b <= 0xFFFF for b in bps):
+        raise ValueError("breakpoints_mm: each 0..65535 mm")
+    values = {"magic": SET_MAGIC, "layout_version": SET_LAYOUT_VERSION, "num_tables": len(tabs),
+              "sample_period_us": int(sample_period_us), "qualify_ticks": int(qualify_ticks),
+              "deadband_q15": int(deadband_q15), "link_timeout_ticks": int(link_timeout_ticks), "flags": int(flags),
+              "sequence": int(sequence), "adc_centre_lsb": int(adc_centre_lsb), "adc_span_lsb": int(adc_span_lsb),
+              "rope_source": ROPE_SOURCES[rope_source], "robust_index": int(robust_index),
+              "hysteresis_mm": int(hysteresis_mm), "rope_adc_4ma_lsb": int(rope_adc_4ma_lsb),
+              "rope_adc_20ma_lsb": int(rope_adc_20ma_lsb), "rope_4ma_mm": int(rope_4ma_mm),
+              "rope_20ma_mm": int(rope_20ma_mm), "rope_stale_ticks": int(rope_stale_ticks), "reserved": int(reserved)}
+    for f in _S["header"]:
+        hi = (1 << (8 * {"u8": 1, "u16": 2, "u32": 4}[f["type"]])) - 1
+        if not 0 <= values[f["name"]] <= hi:
+            raise ValueError(f"{f['name']} = {values[f['name']]} outside 0..{hi}")
+    body = wire.pack_fields(_S["header"], values)
+    body += b"".join(wire.pack_fields(_S["breakpoint"], {"lower_mm": b}) for b in bps)
+    for d, g in tabs:
+        body += wire.pack_fields(_S["table_head"], {"num_taps": len(d)})
+        body += b"".join(wire.pack_fields(_T["tap"], {"delay_ticks": a, "gain_q15": b}) for a, b in zip(d, g))
+    return body + struct.pack("<I", wire.crc32(body))
+
+
+def decode_set(data: bytes, *, check: bool = True) -> dict[str, Any]:
+    """Decode a table set image: its header fields, ``breakpoints_mm``, ``tables`` (a list of
+    dicts with ``delays_ticks`` and ``gains_q15``) and ``crc32``. A single taps table ('TAPS') is
+    decoded as the set of one table it means (rope_source NONE).
+
+    With ``check`` the structure (magic, version, length, CRC) is verified first (TableError).
+
+    >>> decode_set(encode_table([0, 5], [16384, 16384]))["tables"]
+    [{'delays_ticks': [0, 5], 'gains_q15': [16384, 16384]}]
+    """
+    data = bytes(data)
+    if len(data) >= HEADER_SIZE and _header_values(data)["magic"] == MAGIC:
+        t = decode_table(data, check=check)
+        out: dict[str, Any] = {k: v for k, v in t.items() if k not in ("num_taps", "delays_ticks", "gains_q15")}
+        out.update(num_tables=1, rope_source=ROPE_SOURCES["NONE"], robust_index=0, hysteresis_mm=0,
+                   rope_adc_4ma_lsb=0, rope_adc_20ma_lsb=0, rope_4ma_mm=0, rope_20ma_mm=0, rope_stale_ticks=0,
+                   reserved=0, breakpoints_mm=[],
+                   tables=[{"delays_ticks": t["delays_ticks"], "gains_q15": t["gains_q15"]}])
+        return out
+    if len(data) < SET_HEADER_SIZE:
+        raise TableError(_ERR["BAD_LENGTH"], f"{len(data)} bytes, a set header alone is {SET_HEADER_SIZE}")
+    h = wire.unpack_fields(_S["header"], data[:SET_HEADER_SIZE])
+    if check:
+        if h["magic"] != SET_MAGIC:
+            raise TableError(_ERR["BAD_MAGIC"], f"magic {h['magic']:#010x}")
+        if h["layout_version"] != SET_LAYOUT_VERSION:
+            raise TableError(_ERR["BAD_VERSION"], f"layout_version {h['layout_version']}")
+    n = h["num_tables"]
+    pos = SET_HEADER_SIZE + _BP_SIZE * (n - 1)
+    if n < 1 or pos > len(data):
+        raise TableError(_ERR["BAD_LENGTH"], f"{n} tables do not fit {len(data)} bytes")
+    out = dict(h)
+    out["breakpoints_mm"] = list(struct.unpack_from(f"<{n - 1}H", data, SET_HEADER_SIZE))
+    out["tables"] = []
+    for _ in range(n):
+        if pos + _TAB_HEAD_SIZE > len(data):
+            raise TableError(_ERR["BAD_LENGTH"], "a table runs past the end")
+        (k,) = struct.unpack_from("<H", data, pos)
+        pos += _TAB_HEAD_SIZE
+        if pos + TAP_SIZE * k > len(data):
+            raise TableError(_ERR["BAD_LENGTH"], "a table runs past the end")
+        taps = [struct.unpack_from("<HH", data, pos + TAP_SIZE * i) for i in range(k)]
+        out["tables"].append({"delays_ticks": [d for d, _ in taps], "gains_q15": [g for _, g in taps]})
+        pos += TAP_SIZE * k
+    if check:
+        if len(data) != pos + CRC_SIZE:
+            raise TableError(_ERR["BAD_LENGTH"], f"{len(data)} bytes, the tables end at {pos} + CRC")
+        if struct.unpack_from("<I", data, pos)[0] != wire.crc32(data[:pos]):
+            raise TableError(_ERR["BAD_CRC"])
+    elif len(data) < pos + CRC_SIZE:
+        raise TableError(_ERR["BAD_LENGTH"], "no room for the CRC")
+    (out["crc32"],) = struct.unpack_from("<I", data, pos)
+    return out
+
+
+def image_sequence(data: bytes) -> int:
+    """The sequence field of a table or table set image (the same offset in both headers).
+
+    >>> image_sequence(encode_table([0], [32768], sequence=9))
+    9
+    """
+    if len(data) < HEADER_SIZE:
+        raise TableError(_ERR["BAD_LENGTH"], f"{len(data)} bytes, header alone is {HEADER_SIZE}")
+    return int(_header_values(bytes(data))["sequence"])

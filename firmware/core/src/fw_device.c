@@ -299,7 +299,7 @@ static inline int tick_swap(fw_device_t *dev, int idle)
 /* Rope: the rope length of the set's source and the table it selects (docs/firmware.md "Table
  * sets"). COMMAND: the newest ROPE_LENGTH, a fault once it is rope_stale_ticks old (or none came);
  * ADC: the port's last count, a fault outside the NAMUR thresholds computed at parse, else mapped
- * to mm (truncated toward zero, clamped to 0..65535; |(c - c4)(L20 - L4)| < 2^12 2^16: no int32
+ * to mm (the offset from the 4 mA length truncated toward zero, then clamped to 0..65535; |(c - c4)(L20 - L4)| < 2^12 2^16: no int32
  * overflow); NONE: table 0. A fault selects the robust table and blocks the input (rope_fault 1,
  * counted on entry); once it clears, driving waits for the input to read 0 (rope_fault 2). */
 static inline void tick_rope(fw_device_t *dev, const fw_taps_t *t, int fresh)

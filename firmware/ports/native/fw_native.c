@@ -72,6 +72,19 @@ static void ram_dac(void *ctx, int16_t v)
     np->dac_writes++;
 }
 
+static uint32_t ram_rope_adc(void *ctx)
+{
+    const fw_native_port_t *np = ctx;
+    return np->rope_adc_lsb;
+}
+
+void fw_native_set_rope_adc(fw_native_port_t *np, uint32_t count)
+{
+    if (np != NULL) {
+        np->rope_adc_lsb = count;
+    }
+}
+
 const fw_port_t *fw_native_port_ram(fw_native_port_t *np, uint8_t *mem, uint32_t slot_size, uint32_t tick_us)
 {
     if (np == NULL) {
@@ -86,6 +99,8 @@ const fw_port_t *fw_native_port_ram(fw_native_port_t *np, uint8_t *mem, uint32_t
         np->port.flash_read = ram_read;
     }
     np->port.dac_write = ram_dac;
+    np->port.rope_adc = ram_rope_adc;
+    np->rope_adc_lsb = WIRE_ROPE_ADC_MAX_LSB + 1u; /* no conversion yet: an ADC set reads a rope fault */
     np->port.board = WIRE_BOARD_NATIVE;
     np->port.tick_us = tick_us ? tick_us : WIRE_TICK_DEFAULT_PERIOD_US;
     np->port.flash_stalls_tick = 0u; /* RAM flash: erase and program never stop the tick */

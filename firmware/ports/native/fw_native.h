@@ -38,6 +38,7 @@ typedef struct fw_native_port {
     fw_native_flash_t flash;
     int16_t dac;            /* last dac_write value */
     uint32_t dac_writes;
+    uint32_t rope_adc_lsb;  /* what the rope ADC reads (fw_native_set_rope_adc) */
 } fw_native_port_t;
 
 /* Bytes of a fw_native_port_t (for ctypes). */
@@ -52,6 +53,10 @@ const fw_port_t *fw_native_port_ram(fw_native_port_t *np, uint8_t *mem, uint32_t
  * (2 * FW_NATIVE_PAIR_SLOT_BYTES bytes, 0xFF = erased; the same power cut applies), or none
  * (NULL: the pairing lives in RAM only). Call after fw_native_port_ram, before fw_device_init. */
 void fw_native_port_pair(fw_native_port_t *np, uint8_t *pair_mem);
+
+/* Set what the port's rope ADC (fw_port_t.rope_adc) returns from now on: a 12-bit count (a
+ * value above WIRE_ROPE_ADC_MAX_LSB: no conversion, the initial state). */
+void fw_native_set_rope_adc(fw_native_port_t *np, uint32_t count);
 
 /* Arm a power cut after `bytes` more programmed bytes (< 0 disarms, revives). */
 void fw_native_flash_cut_after(fw_native_port_t *np, int32_t bytes);

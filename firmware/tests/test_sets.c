@@ -1,0 +1,403 @@
+/* test_sets.c - the table set (wire.json table_set): its validator (every error code, each
+ * bound the tick relies on), the parse and the table selection with hysteresis, the rope
+ * sources and faults, and the store: a power cut at every byte of a set write leaves the old
+ * or the new image. Sets are built here by an own writer (make_set), not by the core. */
+#include "fw_test_util.h"
+
+static tdev_t T;
+
+/* Offsets of the set header written out by hand from wire.json (the table header's 28 bytes,
+ * then rope_source u8, robust_index u8, hysteresis u16, adc 4 mA u16, adc 20 mA u16, 4 mA mm u16,
+ * 20 mA mm u16, stale ticks u16, reserved u16: 44 bytes). */
+enum { S_SRC = 28, S_ROBUST = 29, S_HYST = 30, S_C4 = 32, S_C20 = 34, S_L4 = 36, S_L20 = 38, S_STALE = 40,
+       S_RES = 42, S_HDR = 44 };
+
+typedef struct set_spec {
+    uint32_t n;                 /* tables */
+    uint32_t taps[16];          /* taps per table */
+    uint16_t delay[16][8], gain[16][8];
+    uint16_t bp[15];
+    uint8_t src, robust;
+    uint16_t hyst, c4, c20, l4, l20, stale, qualify, timeout;
+    uint32_t seq;
+} set_spec_t;
+
+static uint32_t make_set(uint8_t *buf, const set_spec_t *s)
+{
+    uint32_t pos = S_HDR + 2u * (s->n - 1u);
+    memset(buf, 0, 2048);
+    put32(buf + 0, 0x54455354u); /* 'TSET' */
+    put16(buf + 4, 1);
+    put16(buf + 6, s->n);
+    put32(buf + 8, TICK_US);
+    put16(buf + 12, s->qualify);
+    put16(buf + 16, s->timeout);
+    put32(buf + 20, s->seq);
+    buf[S_SRC] = s->src;
+    buf[S_ROBUST] = s->robust;
+    put16(buf + S_HYST, s->hyst);
+    put16(buf + S_C4, s->c4);
+    put16(buf + S_C20, s->c20);
+    put16(buf + S_L4, s->l4);
+    put16(buf + S_L20, s->l20);
+    put16(buf + S_STALE, s->stale);
+    for (uint32_t i = 0; i + 1u < s->n; i++) {
+        put16(buf + S_HDR + 2u * i, s->bp[i]);
+    }
+    for (uint32_t i = 0; i < s->n; i++) {
+        put16(buf + pos, s->taps[i]);
+        pos += 2u;
+        for (uint32_t k = 0; k < s->taps[i]; k++) {
+            put16(buf + pos, s->delay[i][k]);
+            put16(buf + pos + 2u, s->gain[i][k]);
+            pos += 4u;
+        }
+    }
+    put32(buf + pos, ref_crc32(buf, pos));
+    return pos + 4u;
+}
+
+/* Three two-tap tables (delays 0/10, 0/20, 0/30, gains 1/2 each), breakpoints 2000 and 5000 mm,
+ * hysteresis 100 mm, the robust table 2, rope length by COMMAND (stale after 50 ticks). */
+static set_spec_t three(uint32_t seq)
+{
+    set_spec_t s;
+    memset(&s, 0, sizeof s);
+    s.n = 3;
+    for (uint32_t i = 0; i < 3; i++) {
+        s.taps[i] = 2;
+        s.delay[i][1] = (uint16_t)(10u * (i + 1u));
+        s.gain[i][0] = 16384;
+        s.gain[i][1] = 16384;
+    }
+    s.bp[0] = 2000;
+    s.bp[1] = 5000;
+    s.src = WIRE_ROPE_SRC_COMMAND;
+    s.robust = 2;
+    s.hyst = 100;
+    s.stale = 50;
+    s.timeout = 20;
+    s.seq = seq;
+    return s;
+}
+
+static int validate(const set_spec_t *s)
+{
+    uint8_t b[2048];
+    uint32_t len = make_set(b, s);
+    return fw_table_validate(b, len, TICK_US);
+}
+
+/* Every error code of the set checks, from one valid set changed in one field at a time. */
+static void validator_error_codes(void **st)
+{
+    (void)st;
+    set_spec_t s = three(1);
+    assert_int_equal(validate(&s), WIRE_ERR_OK);
+    uint8_t b[2048];
+    uint32_t len = make_set(b, &s);
+    /* length: one byte short, one byte more, shorter than the set header */
+    assert_int_equal(fw_table_validate(b, len - 1u, TICK_US), WIRE_ERR_BAD_LENGTH);
+    assert_int_equal(fw_table_validate(b, len + 1u, TICK_US), WIRE_ERR_BAD_LENGTH);
+    assert_int_equal(fw_table_validate(b, S_HDR - 1u, TICK_US), WIRE_ERR_BAD_LENGTH);
+    b[4] = 2; /* layout version */
+    assert_int_equal(fw_table_validate(b, len, TICK_US), WIRE_ERR_BAD_VERSION);
+    len = make_set(b, &s);
+    b[len - 1] ^= 1u;
+    assert_int_equal(fw_table_validate(b, len, TICK_US), WIRE_ERR_BAD_CRC);
+    assert_int_equal(fw_table_validate(b, len, TICK_US + 1u), WIRE_ERR_BAD_CRC);
+    len = make_set(b, &s);
+    assert_int_equal(fw_table_validate(b, len, TICK_US + 1u), WIRE_ERR_BAD_PERIOD);
+
+    set_spec_t v;
+    uint8_t z[2048];
+    memcpy(z, b, len);
+    put16(z + 6, 0);
+    assert_int_equal(fw_table_validate(z, len, TICK_US), WIRE_ERR_TOO_MANY_TABLES);
+    put16(z + 6, CRANE_MAX_TABLES + 1u);
+    assert_int_equal(fw_table_validate(z, len, TICK_US), WIRE_ERR_TOO_MANY_TABLES);
+    /* a table of 0 taps, and one claiming more taps than the image holds */
+    v = s;
+    v.taps[1] = 0;
+    assert_int_equal(validate(&v), WIRE_ERR_TOO_MANY_TAPS);
+    memcpy(z, b, len);
+    put16(z + S_HDR + 4u + 2u + 8u, 300); /* table 1's tap count */
+    assert_int_equal(fw_table_validate(z, len, TICK_US), WIRE_ERR_TOO_MANY_TAPS);
+    put16(z + S_HDR + 4u + 2u + 8u, 8);
+    assert_int_equal(fw_table_validate(z, len, TICK_US), WIRE_ERR_BAD_LENGTH);
+    /* taps: delays, ring, gains of the second table */
+    v = s;
+    v.delay[1][1] = 0;
+    assert_int_equal(validate(&v), WIRE_ERR_BAD_DELAYS);
+    v = s;
+    v.delay[1][1] = CRANE_RING_TICKS;
+    assert_int_equal(validate(&v), WIRE_ERR_DELAY_TOO_LONG);
+    v = s;
+    v.delay[1][1] = CRANE_RING_TICKS - 1u;
+    assert_int_equal(validate(&v), WIRE_ERR_OK);
+    v = s;
+    v.gain[2][1] = 16383;
+    assert_int_equal(validate(&v), WIRE_ERR_BAD_GAIN_SUM);
+    /* common header rules */
+    v = s;
+    v.qualify = 20; /* timeout 20 not below qualify 20 */
+    assert_int_equal(validate(&v), WIRE_ERR_BAD_LINK_TIMEOUT);
+    /* rope source */
+    v = s;
+    v.src = 3;
+    assert_int_equal(validate(&v), WIRE_ERR_BAD_ROPE_SOURCE);
+    v = s;
+    v.src = WIRE_ROPE_SRC_NONE;
+    v.stale = 0;
+    v.hyst = 0;
+    assert_int_equal(validate(&v), WIRE_ERR_BAD_ROPE_SOURCE); /* NONE with three tables */
+    memcpy(z, b, len);
+    put16(z + S_RES, 1);
+    reseal(z, len);
+    assert_int_equal(fw_table_validate(z, len, TICK_US), WIRE_ERR_BAD_ROPE_SOURCE);
+    v = s;
+    v.robust = 3;
+    assert_int_equal(validate(&v), WIRE_ERR_BAD_ROBUST_INDEX);
+    /* breakpoints: equal, decreasing, 0, and the hysteresis against the smallest gap */
+    v = s;
+    v.bp[1] = 2000;
+    assert_int_equal(validate(&v), WIRE_ERR_BAD_BREAKPOINTS);
+    v = s;
+    v.bp[0] = 0;
+    assert_int_equal(validate(&v), WIRE_ERR_BAD_BREAKPOINTS);
+    v = s;
+    v.hyst = 1000; /* 2 x 1000 = the gap 0..2000 */
+    assert_int_equal(validate(&v), WIRE_ERR_BAD_BREAKPOINTS);
+    v.hyst = 999;
+    assert_int_equal(validate(&v), WIRE_ERR_OK);
+    /* calibration: COMMAND stale 0, too long, ADC fields set */
+    v = s;
+    v.stale = 0;
+    assert_int_equal(validate(&v), WIRE_ERR_BAD_ROPE_CAL);
+    v.stale = (uint16_t)(WIRE_ROPE_MAX_STALE_US / TICK_US);
+    assert_int_equal(validate(&v), WIRE_ERR_OK);
+    v.stale++;
+    assert_int_equal(validate(&v), WIRE_ERR_BAD_ROPE_CAL);
+    v = s;
+    v.l4 = 1;
+    assert_int_equal(validate(&v), WIRE_ERR_BAD_ROPE_CAL);
+}
+
+/* ADC calibration: span, the NAMUR thresholds inside 1 .. 4094, lengths not equal. With a
+ * 150 ohm shunt and a 3.3 V reference: 4 mA = 0.6 V = 745 counts, 20 mA = 3.0 V = 3724. */
+static void validator_adc_calibration(void **st)
+{
+    (void)st;
+    set_spec_t s = three(1);
+    s.src = WIRE_ROPE_SRC_ADC;
+    s.stale = 0;
+    s.c4 = 745;
+    s.c20 = 3724;
+    s.l4 = 1000;
+    s.l20 = 10000;
+    assert_int_equal(validate(&s), WIRE_ERR_OK);
+    set_spec_t v = s;
+    v.stale = 1;
+    assert_int_equal(validate(&v), WIRE_ERR_BAD_ROPE_CAL);
+    v = s;
+    v.l20 = v.l4;
+    assert_int_equal(validate(&v), WIRE_ERR_BAD_ROPE_CAL);
+    v = s;
+    v.l4 = 10000; /* a decreasing mapping is fine */
+    v.l20 = 1000;
+    assert_int_equal(validate(&v), WIRE_ERR_OK);
+    v = s;
+    v.c20 = (uint16_t)(v.c4 + WIRE_ROPE_ADC_SPAN_MIN_LSB - 1u);
+    assert_int_equal(validate(&v), WIRE_ERR_BAD_ROPE_CAL);
+    v.c20++;
+    assert_int_equal(validate(&v), WIRE_ERR_OK);
+    v = s;
+    v.c20 = 4096;
+    assert_int_equal(validate(&v), WIRE_ERR_BAD_ROPE_CAL);
+    /* thresholds: 20.5 mA at 4095 or above refused; at 4094 accepted (span 16 mA over d counts:
+     * hi = c4 + floor(d * 16.5 / 16)) */
+    v = s;
+    v.c4 = 100;
+    v.c20 = 3971; /* d = 3871: hi = 100 + floor(3871 * 1.03125) = 100 + 3991 = 4091 */
+    assert_int_equal(validate(&v), WIRE_ERR_OK);
+    v.c20 = 3974; /* d = 3874: hi = 100 + 3995 = 4095 */
+    assert_int_equal(validate(&v), WIRE_ERR_BAD_ROPE_CAL);
+    /* lo = c4 - floor(d * 0.2 / 16) must be >= 1: c4 = 40, d = 3200 gives lo = 0 */
+    v = s;
+    v.c4 = 40;
+    v.c20 = 3240;
+    assert_int_equal(validate(&v), WIRE_ERR_BAD_ROPE_CAL);
+    v.c4 = 41;
+    v.c20 = 3241;
+    assert_int_equal(validate(&v), WIRE_ERR_OK);
+}
+
+/* The tick's selection: plain at the first tick, then with the hysteresis band; a fault picks
+ * the robust table; the selected table comes into force only at a tick with no part due. */
+static void selection_and_faults(void **st)
+{
+    (void)st;
+    tdev_new(&T);
+    set_spec_t s = three(1);
+    uint8_t b[2048];
+    uint32_t len = make_set(b, &s);
+    assert_int_equal(load_via_protocol(&T, b, len), WIRE_ERR_OK);
+    fw_device_tick(&T.dev);
+    assert_int_equal(fw_device_pending(&T.dev), 0);
+    /* no rope length yet: a fault, the robust table, counted once */
+    assert_int_equal(fw_device_rope_fault(&T.dev), 1);
+    assert_int_equal(fw_device_table_index(&T.dev), 2);
+    fw_device_tick(&T.dev);
+    assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_ROPE_FAULTS), 1);
+    const struct { uint16_t mm; uint8_t idx; } steps[] = {
+        {1500, 0}, {2050, 0}, {2099, 0}, {2100, 1}, {1950, 1}, {1901, 1}, {1899, 0}, {6000, 2}, {4950, 2},
+        {4899, 1}, {0, 0}, {65535, 2}, {2100, 1}};
+    for (unsigned i = 0; i < sizeof steps / sizeof steps[0]; i++) {
+        assert_int_equal(fw_device_rope_length(&T.dev, steps[i].mm), WIRE_ERR_OK);
+        fw_device_tick(&T.dev);
+        assert_int_equal(fw_device_rope_mm(&T.dev), steps[i].mm);
+        assert_int_equal(fw_device_table_index(&T.dev), steps[i].idx);
+        assert_int_equal(fw_device_rope_fault(&T.dev), 0);
+    }
+    /* stale: 50 ticks after the last value (it was read at age 0) */
+    for (int k = 1; k < 50; k++) {
+        fw_device_tick(&T.dev);
+        assert_int_equal(fw_device_rope_fault(&T.dev), 0);
+    }
+    fw_device_tick(&T.dev);
+    assert_int_equal(fw_device_rope_fault(&T.dev), 1);
+    assert_int_equal(fw_device_table_index(&T.dev), 2);
+    assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_ROPE_FAULTS), 2);
+    /* cleared while the stick is held: driving waits for a release */
+    fw_device_joystick(&T.dev, 10000);
+    fw_device_rope_length(&T.dev, 1000);
+    fw_device_tick(&T.dev);
+    assert_int_equal(fw_device_rope_fault(&T.dev), 2);
+    assert_int_equal(fw_device_table_index(&T.dev), 0);
+    for (int k = 0; k < 10; k++) {
+        fw_device_rope_length(&T.dev, 1000);
+        assert_int_equal(fw_device_tick(&T.dev), 0);
+        assert_int_equal(fw_device_input(&T.dev), 0);
+    }
+    fw_device_joystick(&T.dev, 0);
+    fw_device_rope_length(&T.dev, 1000);
+    fw_device_tick(&T.dev);
+    assert_int_equal(fw_device_rope_fault(&T.dev), 0);
+    fw_device_joystick(&T.dev, 10000);
+    fw_device_rope_length(&T.dev, 1000);
+    fw_device_tick(&T.dev);
+    assert_int_equal(fw_device_input(&T.dev), 10000);
+    /* moving: table 0's second tap is due in 10 ticks; a new rope length waits for it */
+    assert_int_equal(fw_device_output(&T.dev), 5000);
+    for (int k = 1; k < 10; k++) {
+        fw_device_rope_length(&T.dev, 6000);
+        fw_device_tick(&T.dev);
+        assert_int_equal(fw_device_table_index(&T.dev), 0);
+        assert_int_equal(fw_device_output(&T.dev), 5000);
+    }
+    fw_device_rope_length(&T.dev, 6000);
+    fw_device_tick(&T.dev); /* the last part is delivered in this tick */
+    assert_int_equal(fw_device_output(&T.dev), 10000);
+    fw_device_rope_length(&T.dev, 6000);
+    fw_device_tick(&T.dev);
+    assert_int_equal(fw_device_table_index(&T.dev), 2);
+    /* the release is shaped by table 2 (delays 0, 30) */
+    fw_device_joystick(&T.dev, 0);
+    for (int k = 0; k < 30; k++) {
+        fw_device_rope_length(&T.dev, 6000);
+        assert_int_equal(fw_device_tick(&T.dev), 5000);
+    }
+    fw_device_rope_length(&T.dev, 6000);
+    assert_int_equal(fw_device_tick(&T.dev), 0);
+    /* ROPE_LENGTH while the set takes no command: refused */
+    tdev_new(&T);
+    load_one_tap(&T);
+    uint8_t req[2], rep[8];
+    put16(req, 1234);
+    assert_int_equal(transact(&T, WIRE_CMD_ROPE_LENGTH, 9, req, 2, rep), 1);
+    assert_int_equal(rep[0], WIRE_ERR_WRONG_ROPE_SOURCE);
+}
+
+/* The ADC source: mapped length (truncated toward zero), faults exactly outside the thresholds,
+ * no ADC reading (the native port's initial state) a fault. */
+static void adc_source(void **st)
+{
+    (void)st;
+    tdev_new(&T);
+    set_spec_t s = three(1);
+    s.src = WIRE_ROPE_SRC_ADC;
+    s.stale = 0;
+    s.c4 = 745;
+    s.c20 = 3724;
+    s.l4 = 1000;
+    s.l20 = 10000;
+    uint8_t b[2048];
+    uint32_t len = make_set(b, &s);
+    assert_int_equal(load_via_protocol(&T, b, len), WIRE_ERR_OK);
+    fw_device_tick(&T.dev);
+    assert_int_equal(fw_device_rope_fault(&T.dev), 1);
+    /* thresholds: d = 2979; lo = 745 - floor(2979 / 80) = 745 - 37 = 708;
+     * hi = 745 + floor(2979 * 33 / 32) = 745 + 3072 = 3817 */
+    const struct { uint32_t c; int fault; } cases[] = {
+        {707, 1}, {708, 0}, {745, 0}, {3724, 0}, {2000, 0}, {3817, 0}, {3818, 1}, {0, 1}, {4095, 1}, {4096, 1}};
+    for (unsigned i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+        fw_native_set_rope_adc(&T.np, cases[i].c);
+        fw_device_tick(&T.dev);
+        fw_device_tick(&T.dev); /* a cleared fault needs the input 0 (it is) */
+        assert_int_equal(fw_device_rope_fault(&T.dev) != 0, cases[i].fault);
+        if (!cases[i].fault) {
+            int32_t want = 1000 + ((int32_t)cases[i].c - 745) * 9000 / 2979; /* C division: toward zero */
+            assert_int_equal(fw_device_rope_mm(&T.dev), want);
+        }
+    }
+}
+
+/* A power cut at every byte of a set's write leaves the old image (a set, or a single table) or
+ * the new set in force after the reboot, byte for byte. */
+static void power_cut_at_every_byte_of_a_set(void **st)
+{
+    (void)st;
+    uint8_t olds[2048], news[2048];
+    set_spec_t so = three(5), sn = three(6);
+    sn.delay[0][1] = 12;
+    uint32_t lo = make_set(olds, &so), ln = make_set(news, &sn);
+    uint8_t single[64];
+    const uint16_t d[2] = {0, 7}, g[2] = {16384, 16384};
+    uint32_t ls = make_table(single, 2, d, g, 0, 0, 20, 5);
+    unsigned old_seen = 0, new_seen = 0;
+    for (int variant = 0; variant < 2; variant++) {
+        const uint8_t *old = variant ? single : olds;
+        uint32_t ol = variant ? ls : lo;
+        for (uint32_t cut = 0; cut <= ln + 1u; cut++) {
+            tdev_new(&T);
+            assert_int_equal(load_via_protocol(&T, old, ol), WIRE_ERR_OK);
+            fw_device_tick(&T.dev);
+            fw_native_flash_cut_after(&T.np, (int32_t)cut);
+            int r = load_via_protocol(&T, news, ln);
+            assert_int_equal(r == WIRE_ERR_OK, cut >= ln);
+            fw_native_flash_cut_after(&T.np, -1);
+            tdev_boot(&T);
+            uint32_t seq = fw_device_active_sequence(&T.dev);
+            assert_int_equal(seq, cut >= ln ? 6u : 5u);
+            cut >= ln ? new_seen++ : old_seen++;
+            const uint8_t *want = cut >= ln ? news : old;
+            uint32_t wl = cut >= ln ? ln : ol;
+            uint8_t req[4] = {0, 0, 0, 200}, rep[260];
+            assert_int_equal(transact(&T, WIRE_CMD_READ_TABLE, 3, req, 4, rep), 3 + (int)wl);
+            assert_memory_equal(rep + 3, want, wl);
+        }
+    }
+    assert_true(old_seen > 0 && new_seen > 0);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(validator_error_codes),
+        cmocka_unit_test(validator_adc_calibration),
+        cmocka_unit_test(selection_and_faults),
+        cmocka_unit_test(adc_source),
+        cmocka_unit_test(power_cut_at_every_byte_of_a_set),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
