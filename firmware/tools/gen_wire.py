@@ -142,6 +142,9 @@ def check_spec(spec: dict[str, Any]) -> None:
     for b in spec["boards"]:
         if board_tick_us(spec, b) <= 0 or b.get("clock_hz", 1) <= 0:
             raise ValueError(f"board {b['name']}: tick_us and clock_hz must be positive")
+        ring_b = b.get("ring_ticks", ring)
+        if ring_b & (ring_b - 1) or not rng["ring_ticks"][0] <= ring_b <= rng["ring_ticks"][1]:
+            raise ValueError(f"board {b['name']}: ring_ticks must be a power of two within info_ranges.ring_ticks")
         if "clock_hz" in b and (b["clock_hz"] * board_tick_us(spec, b)) % 1_000_000:
             raise ValueError(f"board {b['name']}: a tick is not a whole number of clock cycles")
 
@@ -507,14 +510,14 @@ def generate_markdown(spec: dict[str, Any]) -> str:
         L += [""]
         if key == "states":
             L += ["## Boards", "", spec["_boards_doc"], "",
-                  "| value | name | tick (us) | clock (Hz) | cycles per tick | notes |",
-                  "| ---: | --- | ---: | ---: | ---: | --- |"]
+                  "| value | name | tick (us) | clock (Hz) | cycles per tick | ring ticks | notes |",
+                  "| ---: | --- | ---: | ---: | ---: | ---: | --- |"]
             for b in spec["boards"]:
                 tick = board_tick_us(spec, b)
                 clock = b.get("clock_hz")
                 cyc = "" if clock is None else str(clock * tick // 1_000_000)
                 L.append(f"| {b['value']} | `{b['name']}` | {tick} | {'' if clock is None else clock} | {cyc} | "
-                         f"{_md_cell(b.get('doc', ''))} |")
+                         f"{b.get('ring_ticks', spec['build']['ring_ticks'])} | {_md_cell(b.get('doc', ''))} |")
             L += [""]
     return "\n".join(L)
 

@@ -25,6 +25,9 @@ from unicorn.arm_const import (UC_ARM_REG_LR, UC_ARM_REG_PC, UC_ARM_REG_R0, UC_A
 
 from host import table, wire
 
+#: The future-output ring of this board's build (wire.json boards[].ring_ticks).
+BOARD_RING_TICKS = next(b for b in wire.SPEC["boards"] if b["name"] == "LPC1768")["ring_ticks"]
+
 PORT_DIR = Path(__file__).resolve().parents[2] / "firmware" / "ports" / "lpc1768"
 SLOT_SIZE = 4096
 DAC_CR = 0x4008C000
@@ -73,7 +76,7 @@ def test_slots_are_named_sections_at_sectors_4_to_7(image) -> None:
     for name in ("crane_timing_setup", "TIMER0_IRQHandler", "UART0_IRQHandler", "UART1_IRQHandler",
                  "g_dev", "fw_device_joystick", "fw_device_tick"):
         assert name in image["symbols"], f"{name} missing from the ELF"
-    assert image["symbols"]["g_dev"][2] == ".bss"
+    assert image["symbols"]["g_dev"][2] == ".ahb_bss"  # the AHB SRAM (lpc1768.ld)
     soft_float = [n for n in image["symbols"] if n.startswith(("__aeabi_f", "__aeabi_d", "__aeabi_i2f",
                                                                 "__aeabi_i2d", "__addsf3", "__adddf3"))]
     assert not soft_float, f"floating point linked into the firmware: {soft_float}"
@@ -104,21 +107,27 @@ def test_bin_is_the_elf_flash_image_with_a_valid_checksum(image) -> None:
 def test_size_budget(image) -> None:
     sec = image["sections"]
     flash = sum(sec[s][1] for s in (".isr_vector", ".text", ".ARM.exidx", ".data") if s in sec)
-    ram = sum(sec[s][1] for s in (".data", ".bss") if s in sec)
-    assert flash <= 16384 and ram <= 12288, (flash, ram)
+    local = sum(sec[s][1] for s in (".data", ".bss") if s in sec)
+    ahb = sec[".ahb_bss"][1]
+    ram = local + ahb
+    # local SRAM within its 12 KB budget, the AHB SRAM (g_dev) within its 32 KB, both <= 75 % of 64 KB
+    assert flash <= 16384 and local <= 12288 and ahb <= 32768 and ram <= 49152, (flash, local, ahb)
+    assert image["symbols"]["g_dev"][0] >= 0x2007C000
     size_check = _load_script("size_check")
     common = [str(image["elf"]), "--exclude", ".taps_slot_a,.taps_slot_b,.pair_slot_a,.pair_slot_b"]
-    assert size_check.main(common + ["--flash-max", "16384", "--ram-max", "12288"]) == 0
-    assert size_check.main(common + ["--flash-max", str(flash - 1), "--ram-max", "12288"]) == 1
+    assert size_check.main(common + ["--flash-max", "16384", "--ram-max", "49152"]) == 0
+    assert size_check.main(common + ["--flash-max", str(flash - 1), "--ram-max", "49152"]) == 1
     assert size_check.main(common + ["--flash-max", "16384", "--ram-max", str(ram - 1)]) == 1
 
 
 class Cm3:
-    """The LPC1768 ELF in Unicorn as a Cortex-M3: flash, 32 KB SRAM, peripherals and PPB as RAM."""
+    """The LPC1768 ELF in Unicorn as a Cortex-M3: flash, 32 KB SRAM, 32 KB AHB SRAM, peripherals and
+    PPB as RAM."""
 
     def __init__(self, image: dict) -> None:
         self.uc = Uc(UC_ARCH_ARM, UC_MODE_THUMB, cpu=UC_CPU_ARM_CORTEX_M3)
-        for base, size in ((0x0, 0x80000), (0x10000000, 0x8000), (0x40000000, 0x100000), (0xE0000000, 0x100000)):
+        for base, size in ((0x0, 0x80000), (0x10000000, 0x8000), (0x2007C000, 0x8000), (0x40000000, 0x100000),
+                           (0xE0000000, 0x100000)):
             self.uc.mem_map(base, size)
         for addr, data in image["segments"]:
             self.uc.mem_write(addr, data)
@@ -463,7 +472,7 @@ def test_uart_handlers_and_tx_pump_carry_the_protocol(image) -> None:
     assert len(frames) == 1 and frames[0].seq == 42
     name, info = wire.decode_reply(frames[0])
     assert name == "INFO" and wire.BOARD_NAMES[info["board"]] == "LPC1768"
-    assert info["tick_us"] == 5000 and info["max_taps"] == 32 and info["ring_ticks"] == 1024
+    assert info["tick_us"] == 5000 and info["max_taps"] == 32 and info["ring_ticks"] == BOARD_RING_TICKS
 
     # Only the paired remote drives: PAIR_SET over UART0 (a record in flash sector 6 or 7), then
     # RX64 frames from that remote in API mode 2 (the build's default): the first starts its

@@ -14,6 +14,9 @@ import pytest
 from hil.host_stalls import StallMonitor
 from host import table, wire
 
+#: The future-output ring of this board's build (wire.json boards[].ring_ticks).
+BOARD_RING_TICKS = next(b for b in wire.SPEC["boards"] if b["name"] == "MPS2_AN385")["ring_ticks"]
+
 pytestmark = pytest.mark.qemu
 
 TICK_S = 0.005
@@ -149,8 +152,10 @@ def test_info_reports_the_board(board) -> None:
     assert wire.BOARD_NAMES[info["board"]] == "MPS2_AN385"
     assert info["tick_us"] == 5000
     assert info["protocol_version"] == wire.SPEC["protocol_version"]
-    assert info["max_taps"] == 32 and info["ring_ticks"] == 1024
-    assert info["table_max_bytes"] == table.table_size(info["max_taps"])
+    assert info["max_taps"] == 32 and info["ring_ticks"] == BOARD_RING_TICKS
+    n, taps = info["max_tables"], info["set_max_taps"]     # the largest table or table set
+    assert info["table_max_bytes"] == max(table.table_size(info["max_taps"]),
+                                          table.set_size([1] * (n - 1) + [taps - (n - 1)]))
     assert info["radio_api_mode"] == 2      # CRANE_XBEE_API_MODE's default
 
 

@@ -9,10 +9,13 @@
  * Sectors 6 (0x6000) and 7 (0x7000), 4 KB each, are the pairing records A and B (port slots 2
  * and 3: sections .pair_slot_a/.pair_slot_b), shipped erased (unpaired).
  *
- * RAM: the 12 KB budget (0x10000000-0x10002FFF) holds .data, .bss (the core's device state with its
- * 4 KB future-output ring: 1024 int32 slots, up from the 2 KB int16 input ring of the old net, which
- * pushed the old 8 KB budget over by 936 bytes) and the main stack. The rest of the 32 KB local
- * SRAM stays unused, and the top 32 bytes (0x10007FE0-) belong to the IAP ROM anyway.
+ * RAM: the 12 KB local budget (0x10000000-0x10002FFF) holds .data, .bss and the main stack. The
+ * device state (g_dev: its future-output ring of CRANE_RING_TICKS = 4096 int32 slots, 16 KB, the
+ * table-set images and their parsed forms) does not fit there: it is placed in the AHB SRAM, the
+ * two 16 KB banks at 0x2007C000 and 0x20080000, contiguous, as one 32 KB region (section .ahb_bss,
+ * NOLOAD, zeroed by the reset handler; fw_device_init clears the device anyway). What is left of
+ * the AHB SRAM and the 20 KB of local SRAM above the budget are the room for a second shaped axis
+ * (another ring of 16 KB). The top 32 bytes of local SRAM (0x10007FE0-) belong to the IAP ROM.
  *
  * 0x2FC: the code read protection word; it is fixed at 0xFFFFFFFF (no CRP) so that no code or data
  * can land there by accident and lock the part.
@@ -36,6 +39,7 @@ MEMORY
     PAIR_A (r)   : ORIGIN = 0x00006000, LENGTH = 4K
     PAIR_B (r)   : ORIGIN = 0x00007000, LENGTH = 4K
     RAM    (rwx) : ORIGIN = 0x10000000, LENGTH = 12K
+    AHBRAM (rwx) : ORIGIN = 0x2007C000, LENGTH = 32K
 }
 
 SECTIONS
@@ -88,6 +92,14 @@ SECTIONS
         __stack_top = .;
     } > RAM
 
+    .ahb_bss (NOLOAD) : ALIGN(8)
+    {
+        __ahb_bss_start = .;
+        *(.ahb_bss*)
+        . = ALIGN(4);
+        __ahb_bss_end = .;
+    } > AHBRAM
+
     .taps_slot_a :
     {
         KEEP(*(.taps_slot_a))
@@ -111,6 +123,7 @@ SECTIONS
 }
 
 ASSERT(__data_end - __data_start + __bss_end - __bss_start <= 12K, "LPC1768: .data + .bss exceed the 12 KB RAM budget")
+ASSERT(__ahb_bss_end - __ahb_bss_start <= 32K, "LPC1768: .ahb_bss exceeds the 32 KB of AHB SRAM")
 ASSERT(SIZEOF(.taps_slot_a) == 4K, "LPC1768: taps slot A must fill flash sector 4 exactly")
 ASSERT(SIZEOF(.taps_slot_b) == 4K, "LPC1768: taps slot B must fill flash sector 5 exactly")
 ASSERT(SIZEOF(.pair_slot_a) == 4K, "LPC1768: pairing slot A must fill flash sector 6 exactly")

@@ -30,7 +30,9 @@
 #include "fw_device_def.h"
 #include "lpc1768_regs.h"
 
-fw_device_t g_dev;
+/* In the AHB SRAM (lpc1768.ld: the 16 KB ring of 4096 ticks and the table sets do not fit the
+ * 12 KB local budget). */
+__attribute__((section(".ahb_bss"))) fw_device_t g_dev;
 
 /* The board's services and facts for the core. Building it touches no register. */
 static const fw_port_t g_port = {

@@ -6,11 +6,12 @@ Runs ``arm-none-eabi-size -A`` on the ELF and classifies its allocated sections:
 - flash = everything loaded into flash: code, read-only data, the vector table and the initial
   values of ``.data`` (``.isr_vector``, ``.text``, ``.ARM.exidx``, ``.data``); sections listed with
   ``--exclude`` (the taps-table and pairing-record slots) are reported apart and not counted;
-- RAM = ``.data`` + ``.bss`` (the core's ring buffer is in ``.bss``); ``.stack`` is reported apart.
+- RAM = ``.data`` + ``.bss`` (local SRAM) + ``.ahb_bss`` (the AHB SRAM: the device state with its
+  future-output ring on the LPC1768); ``.stack`` is reported apart.
 
 Usage::
 
-    size_check.py FIRMWARE.elf --flash-max 16384 --ram-max 12288 --exclude .taps_slot_a,.taps_slot_b,.pair_slot_a,.pair_slot_b
+    size_check.py FIRMWARE.elf --flash-max 16384 --ram-max 49152 --exclude .taps_slot_a,.taps_slot_b,.pair_slot_a,.pair_slot_b
 
 Exit status 1 (with a message naming the budget) when over. Example output::
 
@@ -24,7 +25,7 @@ import sys
 from pathlib import Path
 
 FLASH_SECTIONS = (".isr_vector", ".text", ".ARM.exidx", ".data")
-RAM_SECTIONS = (".data", ".bss")
+RAM_SECTIONS = (".data", ".bss", ".ahb_bss")
 
 
 def parse_size_a(text: str) -> dict[str, tuple[int, int]]:
@@ -61,7 +62,7 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     flash = sum(sections.get(s, (0, 0))[0] for s in FLASH_SECTIONS)
     ram = sum(sections.get(s, (0, 0))[0] for s in RAM_SECTIONS)
-    parts = ", ".join(f"{s} {sections.get(s, (0, 0))[0]}" for s in FLASH_SECTIONS + (".bss",))
+    parts = ", ".join(f"{s} {sections.get(s, (0, 0))[0]}" for s in FLASH_SECTIONS + (".bss", ".ahb_bss"))
     slots = ", ".join(f"{s} {sections[s][0]} at {sections[s][1]:#x}" for s in sorted(excluded) if s in sections)
     print(f"size: flash {flash} / {args.flash_max} bytes ({100.0 * flash / args.flash_max:.1f} %), "
           f"RAM {ram} / {args.ram_max} bytes ({100.0 * ram / args.ram_max:.1f} %) [{parts}], "
@@ -71,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"size_check: flash use {flash} bytes exceeds the {args.flash_max}-byte budget", file=sys.stderr)
         status = 1
     if ram > args.ram_max:
-        print(f"size_check: RAM use (.data + .bss) {ram} bytes exceeds the {args.ram_max}-byte budget",
+        print(f"size_check: RAM use (.data + .bss + .ahb_bss) {ram} bytes exceeds the {args.ram_max}-byte budget",
               file=sys.stderr)
         status = 1
     if status and args.delete_on_fail:

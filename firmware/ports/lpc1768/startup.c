@@ -1,7 +1,7 @@
 /*
  * startup.c - LPC1768 vector table, reset handler and fault handlers.
  *
- * The reset handler copies .data from flash, zeroes .bss, then calls main(). Word 7 of the vector
+ * The reset handler copies .data from flash, zeroes .bss and .ahb_bss, then calls main(). Word 7 of the vector
  * table (offset 0x1C) is left 0 here and set by mbed_checksum.py after the link so that the first
  * eight words sum to zero: the LPC17xx boot ROM only starts user code with a valid checksum.
  */
@@ -12,6 +12,7 @@
 
 /* Linker script symbols (lpc1768.ld). */
 extern uint32_t __data_start, __data_end, __data_load, __bss_start, __bss_end, __stack_top;
+extern uint32_t __ahb_bss_start, __ahb_bss_end;
 
 /* The handlers are declared in handlers.h; any interrupt without one lands in Default_Handler. */
 
@@ -81,6 +82,9 @@ void lpc1768_init_memory(void)
         *dst++ = *src++;
     }
     for (uint32_t *dst = &__bss_start; dst < &__bss_end;) {
+        *dst++ = 0u;
+    }
+    for (uint32_t *dst = &__ahb_bss_start; dst < &__ahb_bss_end;) { /* the AHB SRAM's .bss (g_dev) */
         *dst++ = 0u;
     }
 }
