@@ -8,13 +8,14 @@
  * Concurrency on a microcontroller (single core): each field is written by
  * one context only.
  *   - tick ISR:        F ring, gate and net state, held input, tick-owned counters,
- *                      telemetry queue head, active table index (swap).
+ *                      telemetry queue head, active table index (swap), rope state and
+ *                      the selected table (tab_idx, tab_want, rope_*).
  *   - radio RX ISR:    xbee parser, radio mailbox, radio counters.
  *   - protocol RX ISR: rx ring head, rx overflow count.
  *   - main loop (fw_device_poll, fw_device_joystick, fw_device_tx_take):
  *                      frame assembly, staging, queued flash work, pending
  *                      table, reply queue, counter bases (RESET_COUNTERS),
- *                      queue tails.
+ *                      queue tails, the rope mailbox (ROPE_LENGTH).
  * Single-producer single-consumer rings publish with one aligned 32-bit store.
  */
 #ifndef FW_DEVICE_DEF_H

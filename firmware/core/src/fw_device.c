@@ -24,8 +24,10 @@
  * With one table Y(n) = sum_k g_k a(n - d_k): y is the convolution of the
  * accepted input with the taps, and a held a comes out exactly. A tick with
  * dx == 0 does no tap work; a ramp costs one multiply-add-store per tap.
- * A pending table comes into force at the first tick with no part due in F
- * (at rest or at a held speed), so every slot holds parts of one table.
+ * A pending table (or table set), and the table of the set the rope length
+ * selects, come into force at the first tick with no part due in F (at rest or
+ * at a held speed), so every slot holds parts of one table (docs/firmware.md
+ * "Table sets": why not at any tick).
  * States: SHAPE a != 0; DRAIN a == 0 with parts still due (or dropped by an
  * immediate stop); QUALIFY nothing accepted, nothing due, output 0.
  */
