@@ -284,15 +284,17 @@ class Firmware:
         return (out, st, acc) if with_states else out
 
     def radio_sample(self, seq: int, value_q15: int, flags: int | None = None, *, rx64: bool = True,
-                     session: int = 1, src64: int = REMOTE64, options: int = 0, poll: bool = True) -> None:
-        """One joystick sample as it comes off the radio: a version 2 payload (``flags`` a mask of
+                     session: int = 1, src64: int = REMOTE64, options: int = 0, poll: bool = True,
+                     rope_mm: int | None = None) -> None:
+        """One joystick sample as it comes off the radio: a version 2 payload (version 3 with the
+        rope length ``rope_mm``, for a table set with rope_source RADIO) (``flags`` a mask of
         ``wire.JOY_FLAGS``, default ENABLE; the remote's ``session``) in an RX64 frame from
         ``src64`` (or, ``rx64`` False, an RX16 frame from 0x0001) with the RX ``options`` byte, in
         this device's API mode, fed to the radio parser; then (``poll``) one main-loop step, as
         the board's main loop runs between frames (it writes a new session to the pairing record)."""
         from host import xbee
 
-        payload = wire.encode_joystick(seq, value_q15, flags, session=session)
+        payload = wire.encode_joystick(seq, value_q15, flags, session=session, rope_mm=rope_mm)
         if rx64:
             frame = xbee.Rx64(src64=src64, rssi=0x28, options=options, data=payload)
         else:

@@ -154,6 +154,7 @@ _HDR_FIELDS: list[dict[str, Any]] = _FRAME["header"]
 _TRAILER_FIELDS: list[dict[str, Any]] = _FRAME["trailer"]
 _RADIO = SPEC["radio"]
 _JOY_FIELDS = _RADIO["joystick_payload"]
+_JOY3_FIELDS = _RADIO["joystick_rope_payload"]
 _JOY_CHECK = tuple(_RADIO.get("joystick_check_bytes", [1, _RADIO["joystick_payload_size"] - 1]))
 _JOY_KNOWN = sum(JOY_FLAGS.values())
 
@@ -443,15 +444,18 @@ def decode_reply(frame: Frame) -> tuple[str, dict[str, Any]]:
 
 
 def _joy_check(body: bytes) -> int:
+    """XOR of the bytes from version up to the check (the last byte), either version."""
     c = 0
-    for b in body[_JOY_CHECK[0]:_JOY_CHECK[1]]:
+    for b in body[_JOY_CHECK[0]:len(body) - 1]:
         c ^= b
     return c
 
 
-def encode_joystick(seq: int, value_q15: int, flags: int | None = None, *, session: int = 1) -> bytes:
+def encode_joystick(seq: int, value_q15: int, flags: int | None = None, *, session: int = 1,
+                    rope_mm: int | None = None) -> bytes:
     """The radio joystick payload (RF data of an XBee frame), version 2: magic, version, session,
-    seq (both wrap at 2**16), flags, axes (1), value, check.
+    seq (both wrap at 2**16), flags, axes (1), value, check; with ``rope_mm`` (0..65535, the hoist
+    rope length in mm) version 3, which has the rope length before the check.
 
     ``value_q15`` is the Q15 fraction of full speed, -32767..32767; ``flags`` a mask of
     :data:`JOY_FLAGS` (default ``ENABLE``: the dead-man switch held, no STOP). A sample without
@@ -472,7 +476,13 @@ def encode_joystick(seq: int, value_q15: int, flags: int | None = None, *, sessi
     vals = {"magic": _RADIO["joystick_magic"], "version": _RADIO["joystick_version"],
             "session": int(session) & 0xFFFF, "seq": int(seq) & 0xFFFF,
             "flags": fl, "axes": _RADIO["joystick_axes"], "value": int(value_q15), "check": 0}
-    body = bytearray(pack_fields(_JOY_FIELDS, vals))
+    fields = _JOY_FIELDS
+    if rope_mm is not None:
+        if not 0 <= int(rope_mm) <= 0xFFFF:
+            raise ValueError(f"rope_mm {rope_mm} outside 0..65535")
+        vals.update(version=_RADIO["joystick_rope_version"], rope_mm=int(rope_mm))
+        fields = _JOY3_FIELDS
+    body = bytearray(pack_fields(fields, vals))
     body[-1] = _joy_check(bytes(body))
     return bytes(body)
 
@@ -486,6 +496,7 @@ class JoystickSample:
     value_q15: int
     flags: int
     session: int = 0
+    rope_mm: int | None = None      # a version 3 payload's rope length (mm)
 
     @property
     def enabled(self) -> bool:
@@ -499,20 +510,26 @@ class JoystickSample:
 
 
 def decode_joystick_sample(data: bytes) -> JoystickSample:
-    """Decode a version 2 joystick payload as the firmware does; WireError for a bad size, magic,
-    version (a version 1 payload included), check, unknown flag bit, axes count or value.
+    """Decode a version 2 or 3 joystick payload as the firmware does; WireError for a bad size,
+    magic, version (a version 1 payload included, or a version that does not match the size),
+    check, unknown flag bit, axes count or value.
 
     >>> decode_joystick_sample(encode_joystick(7, 100)).enabled
     True
+    >>> decode_joystick_sample(encode_joystick(7, 100, rope_mm=4200)).rope_mm
+    4200
     """
     data = bytes(data)
-    if len(data) != _RADIO["joystick_payload_size"]:
-        raise WireError(f"joystick payload is {len(data)} bytes, expected {_RADIO['joystick_payload_size']}")
-    f = unpack_fields(_JOY_FIELDS, data)
+    v3 = len(data) == _RADIO["joystick_rope_payload_size"]
+    if len(data) != _RADIO["joystick_payload_size"] and not v3:
+        raise WireError(f"joystick payload is {len(data)} bytes, expected {_RADIO['joystick_payload_size']} "
+                        f"(version {_RADIO['joystick_version']}) or {_RADIO['joystick_rope_payload_size']}")
+    f = unpack_fields(_JOY3_FIELDS if v3 else _JOY_FIELDS, data)
+    want = _RADIO["joystick_rope_version"] if v3 else _RADIO["joystick_version"]
     if f["magic"] != _RADIO["joystick_magic"]:
         raise WireError(f"joystick magic {f['magic']:#04x} != {_RADIO['joystick_magic']:#04x}")
-    if f["version"] != _RADIO["joystick_version"]:
-        raise WireError(f"joystick payload version {f['version']} != {_RADIO['joystick_version']}")
+    if f["version"] != want:
+        raise WireError(f"joystick payload version {f['version']} != {want} (a {len(data)}-byte payload)")
     if f["check"] != _joy_check(data):
         raise WireError(f"joystick check {f['check']:#04x} != computed {_joy_check(data):#04x}")
     if f["flags"] & ~_JOY_KNOWN:
@@ -521,7 +538,7 @@ def decode_joystick_sample(data: bytes) -> JoystickSample:
         raise WireError(f"joystick axes {f['axes']} != {_RADIO['joystick_axes']}")
     if f["value"] == -32768:
         raise WireError("joystick value -32768 outside -32767..32767")
-    return JoystickSample(f["seq"], f["value"], f["flags"], f["session"])
+    return JoystickSample(f["seq"], f["value"], f["flags"], f["session"], f.get("rope_mm"))
 
 
 def decode_joystick(data: bytes) -> tuple[int, int]:

@@ -144,7 +144,7 @@ static void validator_error_codes(void **st)
     assert_int_equal(validate(&v), WIRE_ERR_BAD_LINK_TIMEOUT);
     /* rope source */
     v = s;
-    v.src = 3;
+    v.src = WIRE_ROPE_SRC_RADIO + 1u; /* the first value not in table_set.rope_sources */
     assert_int_equal(validate(&v), WIRE_ERR_BAD_ROPE_SOURCE);
     v = s;
     v.src = WIRE_ROPE_SRC_NONE;

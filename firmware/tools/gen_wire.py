@@ -79,6 +79,11 @@ def check_spec(spec: dict[str, Any]) -> None:
     _, psize, var = field_layout(rad["joystick_payload"], "radio.joystick_payload")
     if var or psize != rad["joystick_payload_size"]:
         raise ValueError("radio.joystick_payload_size does not match its fields")
+    _, psize3, var = field_layout(rad["joystick_rope_payload"], "radio.joystick_rope_payload")
+    names3 = [f["name"] for f in rad["joystick_rope_payload"]]
+    if (var or psize3 != rad["joystick_rope_payload_size"] or names3[:-2] != [f["name"] for f in rad["joystick_payload"]][:-1]
+            or names3[-2:] != ["rope_mm", "check"] or rad["joystick_rope_check_bytes"] != [1, psize3 - 1]):
+        raise ValueError("radio.joystick_rope_payload: version 2's fields, then rope_mm and check; size and check bytes")
     rec = rad["pairing_record"]
     _, rsize, var = field_layout(rec["fields"], "radio.pairing_record")
     if var or rsize != rec["size"]:
@@ -333,6 +338,12 @@ def generate_header(spec: dict[str, Any], spec_name: str = "wire.json") -> str:
     L += [f"#define WIRE_JOY_FLAG_{_ident(f['name'])} 0x{1 << f['bit']:02X}u /* {f['doc']} */" for f in rad["joystick_flags"]]
     L += [f"#define WIRE_JOY_FLAGS_KNOWN 0x{sum(1 << f['bit'] for f in rad['joystick_flags']):02X}u"]
     L += _fields_c("WIRE_JOY", rad["joystick_payload"], "radio.joystick_payload")
+    L += ["/* Version 3: version 2 with rope_mm before the check (radio.joystick_rope_payload). */",
+          f"#define WIRE_JOY3_VERSION {rad['joystick_rope_version']}u",
+          f"#define WIRE_JOY3_PAYLOAD_SIZE {rad['joystick_rope_payload_size']}u",
+          f"#define WIRE_JOY3_CHECK_FIRST {rad['joystick_rope_check_bytes'][0]}u",
+          f"#define WIRE_JOY3_CHECK_END {rad['joystick_rope_check_bytes'][1]}u"]
+    L += _fields_c("WIRE_JOY3", rad["joystick_rope_payload"], "radio.joystick_rope_payload")
     io = rad["io_sample"]
     L += ["", "/* XBee I/O sample frames (radio.io_sample): the joystick on the remote module's ADC. */"]
     L += [f"#define WIRE_IO_{_ident(k)} {io[k]}u" for k in sorted(io) if not k.startswith("_")]
@@ -483,6 +494,10 @@ def generate_markdown(spec: dict[str, Any]) -> str:
           f"Magic 0x{rad['joystick_magic']:02X}, version {rad['joystick_version']}, {rad['joystick_axes']} axis; "
           f"{rad['joystick_payload_size']} bytes; check = XOR of payload bytes {check[0]}..{check[1] - 1}.", ""]
     L += _md_fields(rad["joystick_payload"], "radio.joystick_payload")
+    L += [f"Version {rad['joystick_rope_version']} (with the rope length): {rad['_joystick_rope_doc']} "
+          f"{rad['joystick_rope_payload_size']} bytes; check = XOR of payload bytes "
+          f"{rad['joystick_rope_check_bytes'][0]}..{rad['joystick_rope_check_bytes'][1] - 1}.", ""]
+    L += _md_fields(rad["joystick_rope_payload"], "radio.joystick_rope_payload")
     L += ["Flags:", "", "| bit | name | meaning |", "| ---: | --- | --- |"]
     L += [f"| {f['bit']} | `{f['name']}` | {_md_cell(f['doc'])} |" for f in rad["joystick_flags"]]
     io = rad["io_sample"]

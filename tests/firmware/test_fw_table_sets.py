@@ -221,3 +221,45 @@ def test_adc_thresholds_match_the_exact_currents(lib):
             if not fault:
                 offset = Fraction((c - c4) * 10000, c20 - c4)      # exact, from the 4 mA length
                 assert fw.rope_mm == 1000 + int(offset)            # the offset truncated toward zero
+
+
+def test_radio_source_takes_the_rope_length_of_version_3_samples_of_the_paired_remote(lib):
+    """rope_source RADIO: a version 3 sample of the paired remote selects the table and feeds the
+    rope staleness; version 2 samples still drive but carry no rope length (the rope goes stale:
+    a fault); a foreign remote's version 3 sample changes nothing; a version 3 payload with a bad
+    check is dropped."""
+    from hil.firmware import REMOTE64
+    fw = Firmware(lib=lib, slot_size=1024)
+    fw.pair(REMOTE64, session=1)
+    img = tb.encode_set([([0], [ONE]), ([0, 10], [ONE // 2, ONE // 2])], [3000], rope_source="RADIO",
+                        rope_stale_ticks=30, qualify_ticks=0, link_timeout_ticks=20, sequence=2)
+    assert fw.validate(img) == tb.validate_table(img, fw.tick_us) == 0
+    fw.load_table(img)
+    assert fw.rope_fault == 1
+    assert fw.rope_length(1234) == wire.ERRORS["WRONG_ROPE_SOURCE"]
+    seq = 1
+    for mm, want in ((1000, 0), (3500, 1), (2900, 0)):
+        fw.radio_sample(seq, 0, session=1, rope_mm=mm)
+        seq += 1
+        fw.tick()
+        assert (fw.rope_mm, fw.table_index, fw.rope_fault) == (mm, want, 0)
+    fw.radio_sample(seq, 0, session=1, rope_mm=3500, src64=REMOTE64 ^ 1)      # foreign: dropped
+    fw.tick()
+    assert (fw.rope_mm, fw.table_index) == (2900, 0)
+    bad = bytearray(wire.encode_joystick(seq, 0, session=1, rope_mm=3500))
+    bad[-2] ^= 1                                                              # rope_mm changed, check not
+    from host import xbee
+    before = fw.counters["radio_dropped"]
+    fw.radio_bytes(xbee.encode_frame(xbee.Rx64(src64=REMOTE64, rssi=0x28, options=0, data=bytes(bad)).to_bytes(),
+                                     api_mode=2))
+    fw.tick()
+    assert fw.counters["radio_dropped"] == before + 1 and fw.rope_mm == 2900
+    # version 2 samples drive, but the rope length goes stale 30 ticks after the last version 3
+    fw.radio_sample(seq, 8000, session=1)
+    fw.tick()
+    assert fw.input == 8000
+    for _ in range(40):
+        seq += 1
+        fw.radio_sample(seq, 8000, session=1)
+        fw.tick()
+    assert fw.rope_fault == 1 and fw.input == 0 and fw.counters["rope_faults"] == 2

@@ -77,12 +77,12 @@ def sets(draw):
         cuts = sorted(draw(st.lists(st.integers(0, ONE), min_size=k - 1, max_size=k - 1)))
         tables.append((d, [b - a for a, b in zip([0] + cuts, cuts + [ONE])]))
     bps = [700 * (i + 1) for i in range(n - 1)]
-    src = draw(st.sampled_from(["NONE", "ADC", "COMMAND"] if n == 1 else ["ADC", "COMMAND"]))
+    src = draw(st.sampled_from(["NONE", "ADC", "COMMAND", "RADIO"] if n == 1 else ["ADC", "COMMAND", "RADIO"]))
     f = dict(rope_source=src, robust_index=draw(st.integers(0, n - 1)), qualify_ticks=0, link_timeout_ticks=20,
              hysteresis_mm=0 if src == "NONE" else draw(st.integers(0, 349)))
     if src == "ADC":
         f.update(rope_adc_4ma_lsb=745, rope_adc_20ma_lsb=3724, rope_4ma_mm=500, rope_20ma_mm=9000)
-    elif src == "COMMAND":
+    elif src in ("COMMAND", "RADIO"):
         f.update(rope_stale_ticks=draw(st.integers(1, 200)))
     return tables, bps, f
 

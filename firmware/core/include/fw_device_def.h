@@ -236,7 +236,9 @@ struct fw_device {
     /* Rope length and table selection (tick; rope_mail: main loop -> tick, value in bits 0..15,
      * a post count in bits 24..31). docs/firmware.md "Table sets". */
     volatile uint32_t rope_mail;
+    volatile uint32_t rope_radio_mail; /* the same from version 3 joystick payloads (radio RX ISR) */
     uint8_t rope_seen;
+    uint8_t rope_radio_seen;
     uint8_t rope_fault;             /* 0 ok, 1 faulty or stale, 2 cleared: waiting for the input to read 0 */
     volatile uint8_t tab_idx;       /* the table of the set in force for new increments */
     uint8_t tab_want;               /* the table the rope length selects (with hysteresis) */

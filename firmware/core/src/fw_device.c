@@ -299,7 +299,8 @@ static inline int tick_swap(fw_device_t *dev, int idle)
 }
 
 /* Rope: the rope length of the set's source and the table it selects (docs/firmware.md "Table
- * sets"). COMMAND: the newest ROPE_LENGTH, a fault once it is rope_stale_ticks old (or none came);
+ * sets"). COMMAND / RADIO: the newest ROPE_LENGTH / version 3 joystick sample's rope_mm, a fault
+ * once it is rope_stale_ticks old (or none came);
  * ADC: the port's last count, a fault outside the NAMUR thresholds computed at parse, else mapped
  * to mm (the offset from the 4 mA length truncated toward zero, then clamped to 0..65535; |(c - c4)(L20 - L4)| < 2^12 2^16: no int32
  * overflow); NONE: table 0. A fault selects the robust table and blocks the input (rope_fault 1,
@@ -307,11 +308,16 @@ static inline int tick_swap(fw_device_t *dev, int idle)
 static inline void tick_rope(fw_device_t *dev, const fw_taps_t *t, int fresh)
 {
     uint8_t fault = 0u;
-    if (t->rope_source == WIRE_ROPE_SRC_COMMAND) {
-        uint32_t rm = dev->rope_mail;
-        if ((uint8_t)(rm >> 24) != dev->rope_seen) {
-            dev->rope_seen = (uint8_t)(rm >> 24);
-            dev->rope_mm = (uint16_t)rm;
+    const uint32_t cm = dev->rope_mail;       /* both mailboxes are followed whatever the source, */
+    const uint32_t rm = dev->rope_radio_mail; /* so a new set never takes an old value as new */
+    const int cmd_new = (uint8_t)(cm >> 24) != dev->rope_seen;
+    const int radio_new = (uint8_t)(rm >> 24) != dev->rope_radio_seen;
+    dev->rope_seen = (uint8_t)(cm >> 24);
+    dev->rope_radio_seen = (uint8_t)(rm >> 24);
+    if (t->rope_source == WIRE_ROPE_SRC_COMMAND || t->rope_source == WIRE_ROPE_SRC_RADIO) {
+        const int radio = t->rope_source == WIRE_ROPE_SRC_RADIO;
+        if (radio ? radio_new : cmd_new) {
+            dev->rope_mm = (uint16_t)(radio ? rm : cm);
             dev->rope_age = 0u;
         } else if (dev->rope_age != FW_TICKS_SATURATED) {
             dev->rope_age++;

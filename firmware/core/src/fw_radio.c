@@ -11,8 +11,9 @@
  * Accepted frames: RX64 (0x80: src64[8], rssi, options, data) and RX16 (0x81:
  * src16[2], rssi, options, data) whose data is exactly the version 2 joystick
  * payload of wire.json (magic, version, session, seq, flags, axes, value,
- * check) with a valid magic, version, check, no unknown flag bit, axes 1 and a
- * value in -32767..32767. Everything else that forms a frame - bad checksum,
+ * check), or version 3 (the same, then rope_mm before the check: a table set's
+ * RADIO rope length), with a valid magic, version for its size, check, no
+ * unknown flag bit, axes 1 and a value in -32767..32767. Everything else that forms a frame - bad checksum,
  * length 0 or above FW_XBEE_MAX_DATA, another frame type, a payload of the
  * wrong size or content (a version 1 payload: no enable bit, so it never
  * drives), a frame cut short by a new delimiter (mode 2) - is dropped and
@@ -77,7 +78,7 @@ static void drop(fw_device_t *dev) { fw_count(dev, FW_COUNTER_RADIO_DROPPED); }
  * session to the pairing record (radio_session_wait); the rest is posted to the tick. Only a
  * posted sample feeds the link watchdog. */
 static void accept_sample(fw_device_t *dev, const fw_radio_src_t *src, int16_t value, uint8_t flags,
-                          const fw_radio_seq_t *seq)
+                          const fw_radio_seq_t *seq, int32_t rope_mm)
 {
     fw_pair_t *pr = &dev->pair;
     if ((src->options & (WIRE_RX_OPT_ADDRESS_BROADCAST | WIRE_RX_OPT_PAN_BROADCAST)) != 0u) {
@@ -138,24 +139,30 @@ static void accept_sample(fw_device_t *dev, const fw_radio_src_t *src, int16_t v
         }
     }
     fw_count(dev, FW_COUNTER_RADIO_SAMPLES);
+    if (rope_mm >= 0) { /* a version 3 payload: its rope length too (before the sample) */
+        uint32_t count = ((dev->rope_radio_mail >> 24) + 1u) & 0xFFu;
+        dev->rope_radio_mail = (count << 24) | (uint32_t)rope_mm;
+    }
     fw_input_post_radio(dev, value, flags);
 }
 
-/* A data frame's RF data (RX64, RX16): exactly the joystick payload of wire.json, checked. */
+/* A data frame's RF data (RX64, RX16): exactly a joystick payload of wire.json, version 2 or
+ * version 3 (the same fields and checks, then rope_mm before the check), checked. */
 static void rx_data(fw_device_t *dev, const fw_radio_src_t *src, const uint8_t *p, uint32_t n)
 {
-    if (n != WIRE_JOY_PAYLOAD_SIZE) {
+    const int v3 = n == WIRE_JOY3_PAYLOAD_SIZE;
+    if (n != WIRE_JOY_PAYLOAD_SIZE && !v3) {
         drop(dev);
         return;
     }
     uint8_t check = 0u;
-    for (uint32_t i = WIRE_JOY_CHECK_FIRST; i < WIRE_JOY_CHECK_END; i++) {
+    for (uint32_t i = WIRE_JOY_CHECK_FIRST; i < n - 1u; i++) { /* check bytes [1, n - 1): both versions */
         check ^= p[i];
     }
     int16_t value = (int16_t)fw_ld16(p + WIRE_JOY_OFF_VALUE);
     const uint8_t flags = p[WIRE_JOY_OFF_FLAGS];
-    if (p[WIRE_JOY_OFF_MAGIC] != WIRE_JOY_MAGIC || p[WIRE_JOY_OFF_VERSION] != WIRE_JOY_VERSION ||
-        p[WIRE_JOY_OFF_CHECK] != check || (flags & ~(uint32_t)WIRE_JOY_FLAGS_KNOWN) != 0u ||
+    if (p[WIRE_JOY_OFF_MAGIC] != WIRE_JOY_MAGIC || p[WIRE_JOY_OFF_VERSION] != (v3 ? WIRE_JOY3_VERSION : WIRE_JOY_VERSION) ||
+        p[n - 1u] != check || (flags & ~(uint32_t)WIRE_JOY_FLAGS_KNOWN) != 0u ||
         p[WIRE_JOY_OFF_AXES] != WIRE_JOY_AXES || value == INT16_MIN) {
         drop(dev);
         return;
@@ -163,7 +170,7 @@ static void rx_data(fw_device_t *dev, const fw_radio_src_t *src, const uint8_t *
     fw_radio_seq_t seq;
     seq.session = fw_ld16(p + WIRE_JOY_OFF_SESSION);
     seq.seq = fw_ld16(p + WIRE_JOY_OFF_SEQ);
-    accept_sample(dev, src, value, flags, &seq);
+    accept_sample(dev, src, value, flags, &seq, v3 ? (int32_t)fw_ld16(p + WIRE_JOY3_OFF_ROPE_MM) : -1);
 }
 
 /* ---------------- XBee I/O samples (the joystick on the remote module's ADC) ---------------- */
@@ -276,7 +283,7 @@ static void rx_io(fw_device_t *dev, const fw_radio_src_t *src, const uint8_t *p,
         drop(dev);
         return;
     }
-    accept_sample(dev, src, adc_to_q15(raw, t->adc_centre_lsb, t->adc_span_lsb), flags, NULL);
+    accept_sample(dev, src, adc_to_q15(raw, t->adc_centre_lsb, t->adc_span_lsb), flags, NULL, -1);
 }
 
 /* Frame-type dispatch: the accepted types are data (RX64, RX16) and I/O samples (0x82, 0x83),

@@ -42,7 +42,7 @@
  *      ADC: adc_20ma <= rope.adc_max_lsb, adc_20ma - adc_4ma >= rope.adc_span_min_lsb, the NAMUR
  *           thresholds (fw_rope_thresholds) within 1 .. adc_max_lsb - 1 (so a dead loop reading 0
  *           and a saturated ADC are faults), rope_4ma_mm != rope_20ma_mm, stale ticks 0;
- *      COMMAND: rope_stale_ticks 1 .. rope.max_stale_us in ticks (rounded down), ADC fields 0.
+ *      COMMAND, RADIO: rope_stale_ticks 1 .. rope.max_stale_us in ticks (rounded down), ADC fields 0.
  */
 #include <string.h>
 
@@ -121,7 +121,8 @@ void fw_rope_thresholds(uint32_t c4, uint32_t c20, uint32_t *lo, uint32_t *hi)
 static int check_rope(const uint8_t *img, uint32_t n, const uint8_t *bp, uint32_t tick_us)
 {
     const uint32_t src = img[WIRE_SET_HDR_OFF_ROPE_SOURCE];
-    if ((src != WIRE_ROPE_SRC_NONE && src != WIRE_ROPE_SRC_ADC && src != WIRE_ROPE_SRC_COMMAND) ||
+    if ((src != WIRE_ROPE_SRC_NONE && src != WIRE_ROPE_SRC_ADC && src != WIRE_ROPE_SRC_COMMAND &&
+         src != WIRE_ROPE_SRC_RADIO) ||
         (src == WIRE_ROPE_SRC_NONE && n > 1u) || fw_ld16(img + WIRE_SET_HDR_OFF_RESERVED) != 0u) {
         return WIRE_ERR_BAD_ROPE_SOURCE;
     }
