@@ -602,7 +602,29 @@ def test_clock_and_peripheral_setup_registers(image) -> None:
     assert (pinsel0 >> 4) & 3 == 1 and (pinsel0 >> 6) & 3 == 1 and (pinsel0 >> 30) & 3 == 1
     assert pinsel1 & 3 == 1 and (pinsel1 >> 20) & 3 == 2 and (pinmode1 >> 20) & 3 == 2
     assert regs.last(DAC_CR) == 512 << 6  # mid-scale before the first tick
+    # The rope-length ADC: p15 = P0.23 = AD0.0 without pull resistor, powered, burst on AD0.0 only,
+    # START 000 (burst), ADC clock <= 13 MHz (UM10360 ch. 29), no ADC interrupt.
+    pclk_adc = cclk_hz / {0: 4, 1: 1, 2: 2, 3: 8}[(pclksel0 >> 24) & 3]
+    adcr = regs.last(0x40034000)
+    assert (pinsel1 >> 14) & 3 == 1 and (pinmode1 >> 14) & 3 == 2
+    assert regs.last(0x400FC0C4) & (1 << 12)
+    assert adcr & 0xFF == 1 and adcr & (1 << 16) and adcr & (1 << 21) and (adcr >> 24) & 7 == 0
+    assert pclk_adc / (((adcr >> 8) & 0xFF) + 1) <= 13e6
+    assert regs.last(0x4003400C) == 0
+    assert regs.index(0x400FC0C4, regs.last(0x400FC0C4)) < regs.index(0x40034000, adcr), "power before PDN"
     # NVIC: TIMER0 (1), UART0 (5), UART1 (6) enabled at one priority.
     assert regs.last(0xE000E100) == (1 << 1) | (1 << 5) | (1 << 6)
     prios = {irq: regs.last(0xE000E400 + irq) for irq in (1, 5, 6)}
     assert len(set(prios.values())) == 1 and None not in prios.values()
+
+
+def test_rope_adc_reads_the_last_conversion_or_none(image) -> None:
+    """lpc1768_rope_adc returns ADDR0's RESULT (bits 15:4) when DONE (bit 31) is set, and a value
+    above 4095 (no conversion: a rope fault for an ADC set) when it is not."""
+    cpu = Cm3(image)
+    cpu.sym["rope_adc"] = image["symbols"]["lpc1768_rope_adc"]
+    for result in (0, 745, 3724, 4095):
+        cpu.uc.mem_write(0x40034010, struct.pack("<I", (1 << 31) | (1 << 30) * (result & 1) | (result << 4) | 0xF))
+        assert cpu.call("rope_adc", 0) == result
+    cpu.uc.mem_write(0x40034010, struct.pack("<I", 3000 << 4))                   # no DONE
+    assert cpu.call("rope_adc", 0) == wire.SPEC["rope"]["adc_max_lsb"] + 1

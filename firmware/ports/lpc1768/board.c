@@ -242,9 +242,34 @@ static void uart_init(uint32_t base)
     UART_IER(base) = UART_IER_RBR;
 }
 
+/* The rope-length ADC (fw_port_t.rope_adc): the 4-20 mA loop's shunt on p15 (P0.23, AD0.0),
+ * converted continuously (burst mode, AD0.0 only, ADC clock 24 MHz / 2 = 12 MHz <= 13 MHz: one
+ * conversion per 65 clocks, 5.4 us). The tick reads the last result register: DONE is set by
+ * every conversion since the last read, so in a running ADC it is always set 5 ms later; a read
+ * without DONE means the ADC stopped and returns "no conversion" (above 4095: a rope fault)
+ * rather than an old value. */
+uint32_t lpc1768_rope_adc(void *ctx)
+{
+    (void)ctx;
+    const uint32_t r = ADC_DR0;
+    return (r & ADC_DR_DONE) != 0u ? (r >> 4) & 0xFFFu : WIRE_ROPE_ADC_MAX_LSB + 1u;
+}
+
+static void rope_adc_init(void)
+{
+    /* Power first, then PDN (UM10360 ch. 29). PCLK_ADC is CCLK / 4 = 24 MHz: PCLKSEL0 bits 25:24
+     * stay 00 from lpc1768_clock_init (PCLKSEL is written only before PLL0 connects, erratum). */
+    SC_PCONP |= PCONP_PCADC;
+    PINSEL1 = (PINSEL1 & ~(3u << 14)) | (1u << 14); /* P0.23 = AD0.0 */
+    PINMODE1 = (PINMODE1 & ~(3u << 14)) | (2u << 14); /* no pull resistor on the shunt */
+    ADC_INTEN = 0u;
+    ADC_CR = (1u << 0) | (1u << 8) | ADC_CR_BURST | ADC_CR_PDN; /* SEL AD0.0, CLKDIV 1 */
+}
+
 void lpc1768_peripherals_init(void)
 {
     SC_PCONP |= PCONP_PCTIM0 | PCONP_PCUART0 | PCONP_PCUART1;
+    rope_adc_init();
 
     /* P0.2 TXD0, P0.3 RXD0 (USB serial via the mbed interface chip); P0.15 TXD1 (p13),
      * P0.16 RXD1 (p14) for the XBee; P0.26 AOUT (p18) without pull resistor. */

@@ -36,6 +36,7 @@ int lpc1768_flash_erase(void *ctx, unsigned slot);
 int lpc1768_flash_program(void *ctx, unsigned slot, uint32_t offset, const uint8_t *data, uint32_t len);
 const uint8_t *lpc1768_flash_read(void *ctx, unsigned slot);
 void lpc1768_dac_write(void *ctx, int16_t command_q15);
+uint32_t lpc1768_rope_adc(void *ctx);  /* last 12-bit count of the rope loop on p15, > 4095: none */
 uint32_t lpc1768_timer_now(void *ctx); /* DWT cycle counter: LPC1768_CYCLES_PER_TICK per tick */
 
 /* Clock: PLL0 to 96 MHz from the 12 MHz crystal; flash accelerator at 5 clocks; peripheral

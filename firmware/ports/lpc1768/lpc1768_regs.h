@@ -31,6 +31,7 @@
 #define PCONP_PCTIM0   (1u << 1)
 #define PCONP_PCUART0  (1u << 3)
 #define PCONP_PCUART1  (1u << 4)
+#define PCONP_PCADC    (1u << 12)
 
 /* Pin connect block (ch. 8). */
 #define PINSEL0        REG32(0x4002C000u)
@@ -66,6 +67,15 @@
 #define UART_IER_RBR   (1u << 0)
 #define UART_IER_THRE  (1u << 1)
 #define UART_FIFO_SIZE 16u
+
+/* ADC (ch. 29): ADCR SEL 7:0, CLKDIV 15:8, BURST 16, PDN 21, START 26:24 (000 in burst mode);
+ * ADINTEN 0 in burst mode; ADDR0: RESULT 15:4, OVERRUN 30, DONE 31 (cleared by the read). */
+#define ADC_CR         REG32(0x40034000u)
+#define ADC_INTEN      REG32(0x4003400Cu)
+#define ADC_DR0        REG32(0x40034010u)
+#define ADC_CR_BURST   (1u << 16)
+#define ADC_CR_PDN     (1u << 21)
+#define ADC_DR_DONE    (1u << 31)
 
 /* DAC (ch. 30): VALUE in bits 15:6, BIAS bit 16. */
 #define DAC_CR         REG32(0x4008C000u)

@@ -40,6 +40,7 @@ static const fw_port_t g_port = {
     .slot_size = LPC1768_SLOT_SIZE,
     .flash_erase = lpc1768_flash_erase,
     .flash_program = lpc1768_flash_program,
+    .rope_adc = lpc1768_rope_adc,
     .flash_read = lpc1768_flash_read,
     .dac_write = lpc1768_dac_write,
     .timer_now = lpc1768_timer_now,
