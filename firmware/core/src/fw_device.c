@@ -291,8 +291,17 @@ static inline void tick_timing_end(fw_device_t *dev, uint8_t *overrun)
 static inline int tick_swap(fw_device_t *dev, int idle)
 {
     if (dev->pending && idle) {
+        const uint8_t old_src = dev->taps[dev->active_idx].rope_source;
         dev->active_idx = (uint8_t)(dev->active_idx ^ 1u);
         dev->pending = 0u;
+        if (dev->taps[dev->active_idx].rope_source != old_src) {
+            /* Another rope source: nothing posted for the old one is a value of the new one
+             * (a radio sample may have posted just before this swap), and the new one has none
+             * yet (a COMMAND or RADIO set starts stale: a fault until its first value). */
+            dev->rope_seen = (uint8_t)(dev->rope_mail >> 24);
+            dev->rope_radio_seen = (uint8_t)(dev->rope_radio_mail >> 24);
+            dev->rope_age = FW_TICKS_SATURATED;
+        }
         return 1;
     }
     return 0;
@@ -307,23 +316,26 @@ static inline int tick_swap(fw_device_t *dev, int idle)
  * counted on entry); once it clears, driving waits for the input to read 0 (rope_fault 2). */
 static inline void tick_rope(fw_device_t *dev, const fw_taps_t *t, int fresh)
 {
+    const uint8_t src = t->rope_source;
+    if (src == WIRE_ROPE_SRC_NONE && dev->rope_fault == 0u) { /* a single table: nothing to do */
+        dev->tab_want = 0u;
+        return;
+    }
     uint8_t fault = 0u;
-    const uint32_t cm = dev->rope_mail;       /* both mailboxes are followed whatever the source, */
-    const uint32_t rm = dev->rope_radio_mail; /* so a new set never takes an old value as new */
-    const int cmd_new = (uint8_t)(cm >> 24) != dev->rope_seen;
-    const int radio_new = (uint8_t)(rm >> 24) != dev->rope_radio_seen;
-    dev->rope_seen = (uint8_t)(cm >> 24);
-    dev->rope_radio_seen = (uint8_t)(rm >> 24);
-    if (t->rope_source == WIRE_ROPE_SRC_COMMAND || t->rope_source == WIRE_ROPE_SRC_RADIO) {
-        const int radio = t->rope_source == WIRE_ROPE_SRC_RADIO;
-        if (radio ? radio_new : cmd_new) {
-            dev->rope_mm = (uint16_t)(radio ? rm : cm);
+    if (src == WIRE_ROPE_SRC_COMMAND || src == WIRE_ROPE_SRC_RADIO) {
+        /* Only the source in force posts (ROPE_LENGTH refuses, the radio ISR skips the rope of a
+         * sample otherwise), and a swap to another source resynchronises both (tick_swap). */
+        const uint32_t m = src == WIRE_ROPE_SRC_RADIO ? dev->rope_radio_mail : dev->rope_mail;
+        uint8_t *seen = src == WIRE_ROPE_SRC_RADIO ? &dev->rope_radio_seen : &dev->rope_seen;
+        if ((uint8_t)(m >> 24) != *seen) {
+            *seen = (uint8_t)(m >> 24);
+            dev->rope_mm = (uint16_t)m;
             dev->rope_age = 0u;
         } else if (dev->rope_age != FW_TICKS_SATURATED) {
             dev->rope_age++;
         }
         fault = dev->rope_age >= t->rope_stale_ticks;
-    } else if (t->rope_source == WIRE_ROPE_SRC_ADC) {
+    } else if (src == WIRE_ROPE_SRC_ADC) {
         uint32_t c = dev->port.rope_adc != NULL ? dev->port.rope_adc(dev->port.ctx) : FW_TICKS_SATURATED;
         if (c < t->rope_adc_lo_lsb || c > t->rope_adc_hi_lsb) {
             fault = 1u;
@@ -345,7 +357,7 @@ static inline void tick_rope(fw_device_t *dev, const fw_taps_t *t, int fresh)
         dev->rope_fault = 2u;
         fresh = 1; /* the robust table's index is no history for the hysteresis */
     }
-    dev->tab_want = t->rope_source == WIRE_ROPE_SRC_NONE ? 0u : fw_set_select(t, dev->tab_want, dev->rope_mm, fresh);
+    dev->tab_want = src == WIRE_ROPE_SRC_NONE ? 0u : fw_set_select(t, dev->tab_want, dev->rope_mm, fresh);
 }
 
 /* Read input: the newest mailbox sample (value and flags) is held; stale after

@@ -139,7 +139,9 @@ static void accept_sample(fw_device_t *dev, const fw_radio_src_t *src, int16_t v
         }
     }
     fw_count(dev, FW_COUNTER_RADIO_SAMPLES);
-    if (rope_mm >= 0) { /* a version 3 payload: its rope length too (before the sample) */
+    /* A version 3 payload: its rope length too (before the sample), for a set that takes it
+     * (read through active_idx as rx_io reads the table: one valid set). */
+    if (rope_mm >= 0 && dev->taps[dev->active_idx].rope_source == WIRE_ROPE_SRC_RADIO) {
         uint32_t count = ((dev->rope_radio_mail >> 24) + 1u) & 0xFFu;
         dev->rope_radio_mail = (count << 24) | (uint32_t)rope_mm;
     }
