@@ -390,6 +390,42 @@ static void power_cut_at_every_byte_of_a_set(void **st)
     assert_true(old_seen > 0 && new_seen > 0);
 }
 
+/* A set with another rope source starts stale (a fault until its own first value), and the
+ * same source carries its value across a commit (a re-commit while moving does not stop). */
+static void swap_between_rope_sources(void **st)
+{
+    (void)st;
+    tdev_new(&T);
+    set_spec_t s = three(1);
+    uint8_t b[2048];
+    uint32_t len = make_set(b, &s);
+    assert_int_equal(load_via_protocol(&T, b, len), WIRE_ERR_OK);
+    fw_device_tick(&T.dev);
+    fw_device_rope_length(&T.dev, 3000);
+    fw_device_tick(&T.dev);
+    assert_int_equal(fw_device_rope_fault(&T.dev), 0);
+    assert_int_equal(fw_device_table_index(&T.dev), 1);
+    /* the same source again (sequence 2): no fault at the swap, the value stays */
+    s.seq = 2;
+    len = make_set(b, &s);
+    assert_int_equal(load_via_protocol(&T, b, len), WIRE_ERR_OK);
+    fw_device_tick(&T.dev);
+    assert_int_equal(fw_device_pending(&T.dev), 0);
+    assert_int_equal(fw_device_active_sequence(&T.dev), 2);
+    assert_int_equal(fw_device_rope_fault(&T.dev), 0);
+    assert_int_equal(fw_device_table_index(&T.dev), 1);
+    /* RADIO (sequence 3): stale from the swap, whatever the command mailbox held */
+    s.seq = 3;
+    s.src = WIRE_ROPE_SRC_RADIO;
+    len = make_set(b, &s);
+    assert_int_equal(load_via_protocol(&T, b, len), WIRE_ERR_OK);
+    fw_device_tick(&T.dev);
+    assert_int_equal(fw_device_active_sequence(&T.dev), 3);
+    assert_int_equal(fw_device_rope_fault(&T.dev), 1);
+    assert_int_equal(fw_device_table_index(&T.dev), 2);
+    assert_int_equal(fw_device_rope_length(&T.dev, 1000), WIRE_ERR_WRONG_ROPE_SOURCE);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -398,6 +434,7 @@ int main(void)
         cmocka_unit_test(selection_and_faults),
         cmocka_unit_test(adc_source),
         cmocka_unit_test(power_cut_at_every_byte_of_a_set),
+        cmocka_unit_test(swap_between_rope_sources),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
