@@ -252,7 +252,7 @@ uint32_t lpc1768_rope_adc(void *ctx)
 {
     (void)ctx;
     const uint32_t r = ADC_DR0;
-    return (r & ADC_DR_DONE) != 0u ? (r >> 4) & 0xFFFu : WIRE_ROPE_ADC_MAX_LSB + 1u;
+    return (r & ADC_DR_DONE) != 0u ? (r >> 4) & WIRE_ROPE_ADC_MAX_LSB : WIRE_ROPE_ADC_MAX_LSB + 1u; /* RESULT 15:4 */
 }
 
 static void rope_adc_init(void)
