@@ -128,3 +128,40 @@ def test_python_and_c_validators_agree_on_valid_and_broken_sets(fwlib, s, data):
         b[-4:] = struct.pack("<I", zlib.crc32(bytes(b[:-4])))           # re-sealed: past the CRC check
     got = tb.validate_table(bytes(b), 5000)
     assert got == fw.validate(bytes(b)), (kind, wire.error_name(got))
+
+
+def test_device_rope_length_against_the_native_board():
+    """host.device.Device.rope_length: refused by a single table (WRONG_ROPE_SOURCE, as a
+    DeviceRejected), a bad length refused before any I/O; with a COMMAND set in force the length
+    reaches STATUS and selects the table."""
+    import time
+
+    from host.device import Device, DeviceRejected
+    from host.emulated import start_native
+    board = start_native()
+    try:
+        with Device(board.port) as dev:
+            with pytest.raises(ValueError, match="length_mm must be 0..65535"):
+                dev.rope_length(70000)
+            with pytest.raises(DeviceRejected) as e:
+                dev.rope_length(1000)
+            assert (e.value.command, e.value.name) == ("ROPE_LENGTH", "WRONG_ROPE_SOURCE")
+            info, seq = dev.info(), dev.status()["active_sequence"] + 1
+            img = tb.encode_set([([0], [ONE]), ([0, 20], [ONE // 2, ONE // 2])], [3000], rope_source="COMMAND",
+                                rope_stale_ticks=200, qualify_ticks=0, link_timeout_ticks=20,
+                                sample_period_us=info["tick_us"], sequence=seq)
+            assert len(img) <= info["table_max_bytes"]
+            dev.write_table(img)
+            dev.commit(len(img), tb.table_crc(img))
+            deadline = time.monotonic() + 5.0
+            st_ = dev.status()
+            while (st_["pending"] or st_["active_sequence"] != seq) and time.monotonic() < deadline:
+                st_ = dev.status()
+            assert st_["active_sequence"] == seq and st_["rope_fault"] == 1      # no rope length yet
+            while st_["rope_mm"] != 3500 and time.monotonic() < deadline:
+                dev.rope_length(3500)                                           # refreshed: never stale
+                st_ = dev.status()
+            assert (st_["rope_mm"], st_["table_index"], st_["rope_fault"]) == (3500, 1, 0)
+            assert st_["rope_faults"] >= 1
+    finally:
+        board.close()
