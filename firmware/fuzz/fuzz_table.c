@@ -11,32 +11,52 @@
  * Checks, for an image the validator accepts, every bound the tick relies on, recomputed here
  * (docs/firmware.md "Taps table"): 1..CRANE_MAX_TAPS taps, the exact length, the CRC, known
  * flags, the period, delays 0 and strictly increasing below CRANE_RING_TICKS, gains summing to
- * exactly 1.0, link timeout <= link.max_timeout_us and below a nonzero qualify time. A refused
- * image never comes into force. An accepted one is booted from flash (it must come into force
- * with its sequence) and driven by full-scale bench steps of both signs: the tick invariants of
- * fuzz_common.h and the held-input promises (fuzz_check_held) for that table.
+ * exactly 1.0, link timeout <= link.max_timeout_us and below a nonzero qualify time; for a table
+ * set ('TSET', docs/firmware.md "Table sets") the same per table, plus the table count, the
+ * walked length, the total taps, a known rope source (NONE only with one table), the robust
+ * index, the breakpoints and the hysteresis, reserved 0. A refused image never comes into force.
+ * An accepted one is booted from flash (it must come into force with its sequence) and, a single
+ * table or a set of one table without a rope source, driven by full-scale bench steps of both
+ * signs: the tick invariants of fuzz_common.h and the held-input promises (fuzz_check_held) for
+ * that table (a set with a rope source starts in a rope fault: it is booted, not driven).
  */
 #include "fuzz_common.h"
 
 static fuzz_board_t board;
 
-/* The bounds, recomputed independently of fw_table.c. */
-static void check_accepted(const uint8_t *img, uint32_t len, uint32_t tick_us)
+/* The length a set image claims by walking its tables (0: it cannot be a set of this build),
+ * recomputed independently of fw_table.c. */
+static uint32_t set_claimed(const uint8_t *img, uint32_t avail)
 {
-    uint32_t n = fuzz_ld16(img + WIRE_TABLE_HDR_OFF_NUM_TAPS);
-    FUZZ_CHECK(n >= 1u && n <= CRANE_MAX_TAPS, "accepted %u taps", n);
-    FUZZ_CHECK(len == WIRE_TABLE_HEADER_SIZE + WIRE_TABLE_TAP_SIZE * n + WIRE_TABLE_CRC_SIZE, "accepted %u bytes",
-               len);
-    FUZZ_CHECK(fuzz_ld32(img + WIRE_TABLE_HDR_OFF_MAGIC) == WIRE_TABLE_MAGIC, "accepted a bad magic");
-    FUZZ_CHECK(fuzz_ld16(img + WIRE_TABLE_HDR_OFF_LAYOUT_VERSION) == WIRE_TABLE_LAYOUT_VERSION, "accepted version");
-    FUZZ_CHECK(fuzz_ld32(img + len - WIRE_TABLE_CRC_SIZE) == fw_crc32(img, len - WIRE_TABLE_CRC_SIZE),
-               "accepted a bad CRC");
-    uint16_t flags = fuzz_ld16(img + WIRE_TABLE_HDR_OFF_FLAGS);
-    FUZZ_CHECK((flags & ~WIRE_TABLE_FLAGS_KNOWN) == 0u, "accepted flags 0x%04x", flags);
-    FUZZ_CHECK(fuzz_ld32(img + WIRE_TABLE_HDR_OFF_SAMPLE_PERIOD_US) == tick_us, "accepted another period");
+    if (avail < WIRE_SET_HEADER_SIZE) {
+        return 0u;
+    }
+    uint32_t n = fuzz_ld16(img + WIRE_SET_HDR_OFF_NUM_TABLES);
+    if (n == 0u || n > CRANE_MAX_TABLES) {
+        return 0u;
+    }
+    uint32_t pos = WIRE_SET_HEADER_SIZE + WIRE_SET_BREAKPOINT_SIZE * (n - 1u);
+    uint32_t total = 0u;
+    for (uint32_t i = 0; i < n; i++) {
+        if (pos + WIRE_SET_TABLE_HEAD_SIZE > avail) {
+            return 0u;
+        }
+        uint32_t k = fuzz_ld16(img + pos);
+        total += k;
+        if (k == 0u || k > CRANE_MAX_TAPS || total > CRANE_SET_MAX_TAPS) {
+            return 0u;
+        }
+        pos += WIRE_SET_TABLE_HEAD_SIZE + WIRE_TABLE_TAP_SIZE * k;
+    }
+    return pos + WIRE_TABLE_CRC_SIZE;
+}
+
+/* One table's taps (n at tap0): delays 0, strictly increasing, in the ring; gains sum 1.0. */
+static void check_taps(const uint8_t *tap0, uint32_t n)
+{
     uint64_t gains = 0u;
     for (uint32_t k = 0; k < n; k++) {
-        const uint8_t *tap = img + WIRE_TABLE_HEADER_SIZE + WIRE_TABLE_TAP_SIZE * k;
+        const uint8_t *tap = tap0 + WIRE_TABLE_TAP_SIZE * k;
         uint32_t d = fuzz_ld16(tap + WIRE_TAP_OFF_DELAY_TICKS);
         if (k == 0u) {
             FUZZ_CHECK(d == 0u, "accepted first delay %u", d);
@@ -48,6 +68,57 @@ static void check_accepted(const uint8_t *img, uint32_t len, uint32_t tick_us)
         gains += fuzz_ld16(tap + WIRE_TAP_OFF_GAIN_Q15);
     }
     FUZZ_CHECK(gains == WIRE_TABLE_GAIN_ONE_Q15, "accepted a gain sum of %llu", (unsigned long long)gains);
+}
+
+/* The bounds of an accepted set (the common header fields are checked by check_accepted). */
+static void check_accepted_set(const uint8_t *img, uint32_t len)
+{
+    FUZZ_CHECK(fuzz_ld16(img + WIRE_TABLE_HDR_OFF_LAYOUT_VERSION) == WIRE_SET_LAYOUT_VERSION, "accepted set version");
+    FUZZ_CHECK(set_claimed(img, len) == len, "accepted a set of %u bytes", len);
+    const uint32_t n = fuzz_ld16(img + WIRE_SET_HDR_OFF_NUM_TABLES);
+    uint32_t pos = WIRE_SET_HEADER_SIZE + WIRE_SET_BREAKPOINT_SIZE * (n - 1u);
+    for (uint32_t i = 0; i < n; i++) {
+        uint32_t k = fuzz_ld16(img + pos);
+        check_taps(img + pos + WIRE_SET_TABLE_HEAD_SIZE, k);
+        pos += WIRE_SET_TABLE_HEAD_SIZE + WIRE_TABLE_TAP_SIZE * k;
+    }
+    const uint32_t src = img[WIRE_SET_HDR_OFF_ROPE_SOURCE];
+    FUZZ_CHECK(src == WIRE_ROPE_SRC_NONE || src == WIRE_ROPE_SRC_ADC || src == WIRE_ROPE_SRC_COMMAND ||
+                   src == WIRE_ROPE_SRC_RADIO, "accepted rope source %u", src);
+    FUZZ_CHECK(src != WIRE_ROPE_SRC_NONE || n == 1u, "accepted %u tables without a rope source", n);
+    FUZZ_CHECK(img[WIRE_SET_HDR_OFF_ROBUST_INDEX] < n, "accepted robust index %u", img[WIRE_SET_HDR_OFF_ROBUST_INDEX]);
+    FUZZ_CHECK(fuzz_ld16(img + WIRE_SET_HDR_OFF_RESERVED) == 0u, "accepted reserved bits");
+    const uint32_t h = fuzz_ld16(img + WIRE_SET_HDR_OFF_HYSTERESIS_MM);
+    uint32_t prev = 0u;
+    for (uint32_t i = 0; i + 1u < n; i++) {
+        uint32_t b = fuzz_ld16(img + WIRE_SET_HEADER_SIZE + WIRE_SET_BREAKPOINT_SIZE * i);
+        FUZZ_CHECK(b > prev && 2u * h < b - prev, "accepted breakpoint %u after %u (hysteresis %u)", b, prev, h);
+        prev = b;
+    }
+}
+
+/* The bounds, recomputed independently of fw_table.c. */
+static void check_accepted(const uint8_t *img, uint32_t len, uint32_t tick_us)
+{
+    if (fuzz_ld32(img + WIRE_TABLE_HDR_OFF_MAGIC) == WIRE_SET_MAGIC) {
+        check_accepted_set(img, len);
+        goto common;
+    }
+    {
+        uint32_t n = fuzz_ld16(img + WIRE_TABLE_HDR_OFF_NUM_TAPS);
+        FUZZ_CHECK(n >= 1u && n <= CRANE_MAX_TAPS, "accepted %u taps", n);
+        FUZZ_CHECK(len == WIRE_TABLE_HEADER_SIZE + WIRE_TABLE_TAP_SIZE * n + WIRE_TABLE_CRC_SIZE, "accepted %u bytes",
+                   len);
+        FUZZ_CHECK(fuzz_ld32(img + WIRE_TABLE_HDR_OFF_MAGIC) == WIRE_TABLE_MAGIC, "accepted a bad magic");
+        FUZZ_CHECK(fuzz_ld16(img + WIRE_TABLE_HDR_OFF_LAYOUT_VERSION) == WIRE_TABLE_LAYOUT_VERSION, "accepted version");
+        check_taps(img + WIRE_TABLE_HEADER_SIZE, n);
+    }
+common:
+    FUZZ_CHECK(fuzz_ld32(img + len - WIRE_TABLE_CRC_SIZE) == fw_crc32(img, len - WIRE_TABLE_CRC_SIZE),
+               "accepted a bad CRC");
+    uint16_t flags = fuzz_ld16(img + WIRE_TABLE_HDR_OFF_FLAGS);
+    FUZZ_CHECK((flags & ~WIRE_TABLE_FLAGS_KNOWN) == 0u, "accepted flags 0x%04x", flags);
+    FUZZ_CHECK(fuzz_ld32(img + WIRE_TABLE_HDR_OFF_SAMPLE_PERIOD_US) == tick_us, "accepted another period");
     uint64_t q = fuzz_ld16(img + WIRE_TABLE_HDR_OFF_QUALIFY_TICKS);
     uint64_t lt = fuzz_ld16(img + WIRE_TABLE_HDR_OFF_LINK_TIMEOUT_TICKS);
     FUZZ_CHECK(lt * tick_us <= WIRE_LINK_MAX_TIMEOUT_US, "accepted a link timeout of %llu us",
@@ -64,8 +135,16 @@ static void run_accepted(const uint8_t *img, uint32_t len, uint32_t tick_us)
     FUZZ_CHECK(fw_device_active_slot(&board.dev) == 0u, "slot %u in force", fw_device_active_slot(&board.dev));
     FUZZ_CHECK(fw_device_active_sequence(&board.dev) == fuzz_ld32(img + WIRE_TABLE_HDR_OFF_SEQUENCE),
                "sequence %u in force", fw_device_active_sequence(&board.dev));
+    const uint8_t *tap0 = img + WIRE_TABLE_HEADER_SIZE;
     uint32_t n = fuzz_ld16(img + WIRE_TABLE_HDR_OFF_NUM_TAPS);
-    uint32_t d = fuzz_ld16(img + WIRE_TABLE_HEADER_SIZE + WIRE_TABLE_TAP_SIZE * (n - 1u) + WIRE_TAP_OFF_DELAY_TICKS);
+    if (fuzz_ld32(img + WIRE_TABLE_HDR_OFF_MAGIC) == WIRE_SET_MAGIC) {
+        if (img[WIRE_SET_HDR_OFF_ROPE_SOURCE] != WIRE_ROPE_SRC_NONE) {
+            return; /* no rope length comes: a rope fault, nothing drives */
+        }
+        tap0 = img + WIRE_SET_HEADER_SIZE + WIRE_SET_TABLE_HEAD_SIZE; /* the one table */
+        n = fuzz_ld16(img + WIRE_SET_HEADER_SIZE);
+    }
+    uint32_t d = fuzz_ld16(tap0 + WIRE_TABLE_TAP_SIZE * (n - 1u) + WIRE_TAP_OFF_DELAY_TICKS);
     uint32_t q = fuzz_ld16(img + WIRE_TABLE_HDR_OFF_QUALIFY_TICKS);
     uint16_t flags = fuzz_ld16(img + WIRE_TABLE_HDR_OFF_FLAGS);
     /* Phases: +full, -full (the largest change, 65534), a value near the deadband, release.
@@ -126,6 +205,10 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
          * so a longer image's valid prefix, or a shorter one padded with erased bytes, may boot.) */
         uint32_t claimed = len >= WIRE_TABLE_HEADER_SIZE ? fuzz_ld16(img + WIRE_TABLE_HDR_OFF_NUM_TAPS) : 0u;
         int exact = claimed == 0u || claimed > CRANE_MAX_TAPS || len == WIRE_TABLE_BYTES(claimed);
+        if (len >= WIRE_TABLE_HEADER_SIZE && fuzz_ld32(img + WIRE_TABLE_HDR_OFF_MAGIC) == WIRE_SET_MAGIC) {
+            const uint32_t walked = set_claimed(img, len);
+            exact = walked == 0u || walked == len; /* boot reads the length the walk claims */
+        }
         if (exact && tick_us >= WIRE_TICK_MIN_US && tick_us <= WIRE_TICK_MAX_US) {
             fuzz_board_init(&board, img, len, tick_us, 1, 0u);
             FUZZ_CHECK(fw_device_active_slot(&board.dev) == FW_SLOT_NONE, "refused image (%d) in force", rc);

@@ -172,6 +172,16 @@ def table_seeds() -> dict[str, bytes]:
     }
     for flag in wire.SPEC["table"]["flags"]:
         seeds[f"flag_{flag['name'].lower()}.bin"] = bytes([0]) + _table(flags=1 << flag["bit"])
+    # table sets (docs/firmware.md "Table sets"): one without a rope source (driven), one with
+    # three tables and a COMMAND source (booted), one whose hysteresis is too wide for its gaps
+    tabs = [([0, 3, 7], [ONE // 2, ONE // 4, ONE // 4]), ([0, 5], [ONE // 2, ONE // 2]), ([0], [ONE])]
+    seeds["set_one_none.bin"] = bytes([0]) + table.encode_set(tabs[:1], qualify_ticks=8, link_timeout_ticks=2)
+    seeds["set_three_command.bin"] = bytes([0]) + table.encode_set(
+        tabs, [2000, 5000], rope_source="COMMAND", rope_stale_ticks=40, hysteresis_mm=100, robust_index=1,
+        qualify_ticks=8, link_timeout_ticks=2)
+    seeds["set_bad_breakpoints.bin"] = bytes([TABLE_FIX_CRC]) + table.encode_set(
+        tabs, [2000, 5000], rope_source="COMMAND", rope_stale_ticks=40, hysteresis_mm=1000, qualify_ticks=8,
+        link_timeout_ticks=2)
     return seeds
 
 

@@ -137,7 +137,8 @@ def test_radio_seeds_are_frames_and_runs_move_the_output(fwlib):
 @pytest.mark.parametrize("name,code", [
     ("one_tap.bin", "OK"), ("three_taps.bin", "OK"), ("max_taps.bin", "OK"), ("long_delay.bin", "OK"),
     ("flag_stop_immediate.bin", "OK"), ("flag_no_drive.bin", "OK"), ("own_tick.bin", "OK"),
-    ("bad_crc.bin", "BAD_CRC"), ("bad_gain_sum.bin", "BAD_GAIN_SUM")])
+    ("bad_crc.bin", "BAD_CRC"), ("bad_gain_sum.bin", "BAD_GAIN_SUM"), ("set_one_none.bin", "OK"),
+    ("set_three_command.bin", "OK"), ("set_bad_breakpoints.bin", "BAD_BREAKPOINTS")])
 def test_table_seeds_validate_as_named(name, code):
     data = _seeds("table")[name]
     img = bytearray(data[1:])
