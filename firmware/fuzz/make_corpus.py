@@ -177,10 +177,10 @@ def table_seeds() -> dict[str, bytes]:
     tabs = [([0, 3, 7], [ONE // 2, ONE // 4, ONE // 4]), ([0, 5], [ONE // 2, ONE // 2]), ([0], [ONE])]
     seeds["set_one_none.bin"] = bytes([0]) + table.encode_set(tabs[:1], qualify_ticks=8, link_timeout_ticks=2)
     seeds["set_three_command.bin"] = bytes([0]) + table.encode_set(
-        tabs, [2000, 5000], rope_source="COMMAND", rope_stale_ticks=40, hysteresis_mm=100, robust_index=1,
+        tabs, [2000, 4500], rope_source="COMMAND", rope_stale_ticks=40, hysteresis_mm=100, robust_index=1,
         qualify_ticks=8, link_timeout_ticks=2)
     seeds["set_bad_breakpoints.bin"] = bytes([TABLE_FIX_CRC]) + table.encode_set(
-        tabs, [2000, 5000], rope_source="COMMAND", rope_stale_ticks=40, hysteresis_mm=1000, qualify_ticks=8,
+        tabs, [2000, 4500], rope_source="COMMAND", rope_stale_ticks=40, hysteresis_mm=1000, qualify_ticks=8,
         link_timeout_ticks=2)
     return seeds
 
