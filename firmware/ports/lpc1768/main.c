@@ -30,7 +30,9 @@
 #include "fw_device_def.h"
 #include "lpc1768_regs.h"
 
-fw_device_t g_dev;
+/* In the AHB SRAM (lpc1768.ld: the 16 KB ring of 4096 ticks and the table sets do not fit the
+ * 12 KB local budget). */
+__attribute__((section(".ahb_bss"))) fw_device_t g_dev;
 
 /* The board's services and facts for the core. Building it touches no register. */
 static const fw_port_t g_port = {
@@ -38,6 +40,7 @@ static const fw_port_t g_port = {
     .slot_size = LPC1768_SLOT_SIZE,
     .flash_erase = lpc1768_flash_erase,
     .flash_program = lpc1768_flash_program,
+    .rope_adc = lpc1768_rope_adc,
     .flash_read = lpc1768_flash_read,
     .dac_write = lpc1768_dac_write,
     .timer_now = lpc1768_timer_now,
