@@ -12,6 +12,8 @@ from .core import (Band, InfeasibleSpecError, Shaper, ShaperError, as_band, band
 from .closed import ei, ei2, ei3, mzv, zv, zvd, zvdd, zvdn
 from .multimode import convolve, design_continuous, design_direct, design_grid
 from .quantize import QuantizedShaper, quantize
+from .schedule import (EnvelopeReport, EnvelopeTable, Family, Segment, design_family, design_table,
+                       envelope_report, envelope_worst, widen_bands)
 from .sensitivity import insensitivity, sensitivity_curve, surface
 from .si import si
 
@@ -20,4 +22,6 @@ __all__ = [
     "merge_impulses", "vibration", "worst_vibration", "zv", "zvd", "zvdd", "zvdn", "mzv", "ei", "ei2", "ei3",
     "si", "convolve", "design_direct", "design_grid", "design_continuous", "insensitivity",
     "sensitivity_curve", "surface", "quantize", "QuantizedShaper",
+    "design_family", "design_table", "envelope_report", "envelope_worst", "widen_bands", "Family",
+    "Segment", "EnvelopeReport", "EnvelopeTable",
 ]
