@@ -1,7 +1,8 @@
 """The scheduled family for a synthetic 1-10 m hoist (run by hand: `.venv/bin/python bench/schedule.py`).
 
-The crane: f1 = sqrt(9.81 / L) / 2 pi, f2 = 2.6 f1 +- 10 % (every load), damping 0.01, 5 ms
-tick, 32 taps, 4096-tick delay limit, Vtol 5 %, insensitivity the project default. Prints the
+The crane: f1 = sqrt(9.81 / L) / 2 pi, f2 = 2.6 f1 +- 10 % (every load), damping 0.01, the
+default tick and tap limit of wire.json (5 ms, 32), a 4096-tick ring (last delay <= 4095), the
+design defaults' Vtol (5 %) and insensitivity. Prints the
 side by side of ``shapers.envelope_report`` (the family, one robust table unless
 ``--no-robust``, the mid-envelope table) and the process CPU time; ``--json`` its object.
 """
@@ -18,6 +19,8 @@ _HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path[:] = [p for p in sys.path if os.path.abspath(p or ".") != _HERE]
 sys.path.insert(0, os.path.dirname(_HERE))
 
+from host import wire  # noqa: E402
+from host.design import DEFAULT_VTOL  # noqa: E402
 from shapers import envelope_report  # noqa: E402
 
 G_MPS2 = 9.81
@@ -43,7 +46,8 @@ def main() -> int:
     p.add_argument("--json", action="store_true")
     a = p.parse_args()
     t0 = time.process_time()
-    r = envelope_report(bands_over, a.min_m, a.max_m, vtol=0.05, sample_time_s=0.005, max_taps=32,
+    r = envelope_report(bands_over, a.min_m, a.max_m, vtol=DEFAULT_VTOL, sample_time_s=wire.DEFAULT_TICK_US * 1e-6,
+                        max_taps=wire.BUILD_MAX_TAPS,
                         max_delay_ticks=a.max_delay_ticks, resolution_m=a.resolution_m,
                         robust=not a.no_robust)
     print("\n".join(r.lines()))

@@ -55,6 +55,17 @@ DEFAULT_CRANE_INSENSITIVITY = DEFAULT_INSENSITIVITY
 DEFAULT_VTOL = 0.05
 #: The default link timeout of a designed table (ms), wire.json link.default_timeout_us.
 DEFAULT_LINK_TIMEOUT_MS = wire.DEFAULT_LINK_TIMEOUT_US / 1000.0
+#: The default qualify time of a designed table (ms): a nonzero run of the joystick shorter
+#: than this is spurious and never reaches the output. Why 150 ms: a joystick's contact bounce
+#: or a radio glitch (one frame, held for the link timeout) is shorter; an operator's deliberate
+#: move is longer, and every start waits qualify - 1 ticks (145 ms at 5 ms), not the seconds of
+#: the paper's rule (qualify = the shaper's duration, :data:`QUALIFY_SHAPER`) for a long rope.
+#: It must stay above the link timeout (:data:`DEFAULT_LINK_TIMEOUT_MS`, 100 ms): the table's
+#: BAD_LINK_TIMEOUT rule, so one frame held for the timeout stays spurious (docs/firmware.md).
+DEFAULT_QUALIFY_MS = 150.0
+#: The name of the paper's rule for ``qualify_ms`` (``--qualify-ms shaper``): the qualify time is
+#: the shaper's duration (its last delay), at least one tick above the link timeout.
+QUALIFY_SHAPER = "shaper"
 
 
 class TableTooLarge(Exception):
@@ -495,6 +506,17 @@ class Design:
         return float(self.quantized.delays_ticks[-1]) * float(self.quantized.sample_time_s)
 
     @property
+    def dead_time_ticks(self) -> int:
+        """Ticks every start waits before the output moves: the gate accepts a run at its
+        ``qualify_ticks``-th tick, so ``qualify_ticks - 1`` (0 for 0 or 1; docs/firmware.md)."""
+        return max(int(self.qualify_ticks) - 1, 0)
+
+    @property
+    def dead_time_s(self) -> float:
+        """:attr:`dead_time_ticks` in s."""
+        return self.dead_time_ticks * self.tick_us / 1e6
+
+    @property
     def bands_hz(self) -> tuple[tuple[float, float], ...]:
         """The design bands as ``(low, high)`` in Hz."""
         return tuple((float(b.low_hz), float(b.high_hz)) for b in self.spec.bands)
@@ -543,8 +565,8 @@ def design_of(shaper: "Shaper", quantized: "QuantizedShaper", *, bands: Sequence
     max_taps : int
         The tap limit it was designed under.
     qualify_ticks, deadband_q15, link_timeout_ticks : int, optional
-        Table fields (ticks, Q15); defaults as :func:`design`'s (the shaper's duration, 0,
-        ``DEFAULT_LINK_TIMEOUT_MS``).
+        Table fields (ticks, Q15); defaults as :func:`design`'s (:data:`DEFAULT_QUALIFY_MS`,
+        0, :data:`DEFAULT_LINK_TIMEOUT_MS`, in ticks).
 
     Returns
     -------
@@ -556,20 +578,21 @@ def design_of(shaper: "Shaper", quantized: "QuantizedShaper", *, bands: Sequence
     >>> sh = zv(1.0)
     >>> d = design_of(sh, quantize(sh, 0.005, 15), bands=[Band(0.9, 1.1)], label="zv")
     >>> d.num_taps, d.last_delay_ticks, d.qualify_ticks
-    (2, 100, 100)
+    (2, 100, 30)
     """
     tick_us = int(round(float(quantized.sample_time_s) * 1e6))
     bands = tuple(bands)
     runs = quantized.as_shaper()
     worst = tuple(float(worst_vibration(runs, band)) for band in bands)
+    if link_timeout_ticks is None:
+        link_timeout_ticks = _ms_to_ticks(DEFAULT_LINK_TIMEOUT_MS, tick_us, "--link-timeout-ms")
+    if qualify_ticks is None:
+        qualify_ticks = qualify_ticks_for(DEFAULT_QUALIFY_MS, int(quantized.delays_ticks[-1]),
+                                          link_timeout_ticks, tick_us)
     return Design(spec=DesignSpec(bands, vtol, source), shaper=shaper, quantized=quantized,
                   worst_v_quantized=worst, tick_us=tick_us, max_taps=max_taps,
-                  qualify_ticks=(int(quantized.delays_ticks[-1]) if qualify_ticks is None
-                                 else qualify_ticks),
-                  deadband_q15=deadband_q15,
-                  link_timeout_ticks=(_ms_to_ticks(DEFAULT_LINK_TIMEOUT_MS, tick_us, "--link-timeout-ms")
-                                      if link_timeout_ticks is None else link_timeout_ticks),
-                  label=label)
+                  qualify_ticks=qualify_ticks, deadband_q15=deadband_q15,
+                  link_timeout_ticks=link_timeout_ticks, label=label)
 
 
 def _q_bits() -> int:
@@ -586,6 +609,83 @@ def _ms_to_ticks(ms: float, tick_us: int, name: str) -> int:
     ticks = int(math.ceil(ms * 1000.0 / tick_us - 1e-9))
     if ticks > 0xFFFF:
         raise ValueError(f"{name}: {ms} ms is {ticks} ticks, above the table's 65535")
+    return ticks
+
+
+def qualify_ms_arg(text: str) -> "float | str":
+    """A ``--qualify-ms`` value: milliseconds (finite, >= 0) or :data:`QUALIFY_SHAPER`.
+
+    Parameters
+    ----------
+    text : str
+        ``"150"``, ``"0"`` or ``"shaper"``.
+
+    Returns
+    -------
+    float or str
+        The ms, or ``"shaper"``.
+
+    Raises
+    ------
+    ValueError
+        Neither (argparse turns it into a one-line usage error, exit 2).
+
+    Examples
+    --------
+    >>> qualify_ms_arg("150"), qualify_ms_arg("shaper")
+    (150.0, 'shaper')
+    """
+    if text.strip().lower() == QUALIFY_SHAPER:
+        return QUALIFY_SHAPER
+    try:
+        ms = float(text)
+    except ValueError:
+        raise ValueError(f"--qualify-ms: milliseconds or {QUALIFY_SHAPER!r}, got {text!r}") from None
+    if not (math.isfinite(ms) and ms >= 0):
+        raise ValueError(f"--qualify-ms: must be finite and >= 0 ms, got {text!r}")
+    return ms
+
+
+def qualify_ticks_for(qualify_ms: "float | str", duration_ticks: int, link_timeout_ticks: int,
+                      tick_us: int) -> int:
+    """The table's qualify time in ticks, checked against the link timeout.
+
+    Parameters
+    ----------
+    qualify_ms : float or str
+        Milliseconds (rounded up to ticks; 0: no qualify time), or :data:`QUALIFY_SHAPER`: the
+        shaper's duration ``duration_ticks``, raised to ``link_timeout_ticks + 1`` if shorter.
+    duration_ticks, link_timeout_ticks : int
+        The table's last delay and link timeout, ticks.
+    tick_us : int
+        The tick, us.
+
+    Returns
+    -------
+    int
+        Ticks.
+
+    Raises
+    ------
+    ValueError
+        A nonzero qualify time not above the link timeout (the table would be refused with
+        BAD_LINK_TIMEOUT: one frame held for the timeout must stay spurious), or out of range.
+
+    Examples
+    --------
+    >>> qualify_ticks_for(150.0, 242, 20, 5000), qualify_ticks_for("shaper", 242, 20, 5000)
+    (30, 242)
+    """
+    if qualify_ms == QUALIFY_SHAPER:
+        return max(int(duration_ticks), int(link_timeout_ticks) + 1) if duration_ticks > 0 else 0
+    if isinstance(qualify_ms, str):
+        qualify_ms = qualify_ms_arg(qualify_ms)
+    ticks = _ms_to_ticks(float(qualify_ms), tick_us, "--qualify-ms")
+    if 0 < ticks <= link_timeout_ticks:
+        raise ValueError(
+            f"--qualify-ms: {qualify_ms:g} ms = {ticks} ticks must be longer than the link timeout "
+            f"({link_timeout_ticks} ticks = {link_timeout_ticks * tick_us / 1e3:g} ms), or 0: one "
+            f"frame is held for the timeout and must stay spurious (the table's BAD_LINK_TIMEOUT)")
     return ticks
 
 
@@ -614,7 +714,7 @@ def _design_quantized(bands: tuple[Band, ...], design_vtol: float, vtol: float, 
 
 
 def design(spec: DesignSpec, limits: TargetLimits, *, max_taps: int | None = None,
-           qualify_ms: float | None = None, deadband: float = 0.0,
+           qualify_ms: "float | str | None" = DEFAULT_QUALIFY_MS, deadband: float = 0.0,
            link_timeout_ms: float = DEFAULT_LINK_TIMEOUT_MS, seed: int = 0,
            label: str = "project shaper") -> Design:
     """Design on the target's tick, quantize, and verify the quantized table per band.
@@ -627,8 +727,10 @@ def design(spec: DesignSpec, limits: TargetLimits, *, max_taps: int | None = Non
         The target's tick (us) and tap limit.
     max_taps : int, optional
         At most this many taps (must not exceed ``limits.max_taps``).
-    qualify_ms : float, optional
-        Qualify time, ms (default: the shaper's duration).
+    qualify_ms : float or str, optional
+        Qualify time, ms, rounded up to ticks (default :data:`DEFAULT_QUALIFY_MS`, also for
+        None; 0: none), or :data:`QUALIFY_SHAPER` (the paper's rule: the shaper's duration).
+        A nonzero value must be above the link timeout (:func:`qualify_ticks_for`).
     deadband : float
         Joystick deadband, fraction of full speed in [0, 1).
     link_timeout_ms : float
@@ -666,6 +768,9 @@ def design(spec: DesignSpec, limits: TargetLimits, *, max_taps: int | None = Non
         raise ValueError(f"--max-taps: must be >= 1, got {max_taps}")
     if not 0.0 <= deadband < 1.0:
         raise ValueError(f"--deadband: a fraction of full speed in [0, 1), got {deadband}")
+    # the qualify time against the link timeout before the design (a bad value fails at once)
+    qualify_ticks_for(DEFAULT_QUALIFY_MS if qualify_ms is None else qualify_ms, 1,
+                      _ms_to_ticks(link_timeout_ms, limits.tick_us, "--link-timeout-ms"), limits.tick_us)
     if max_taps is not None and max_taps > limits.max_taps:
         raise TableTooLarge(f"--max-taps {max_taps} is more than the {limits.source} "
                             f"allows (max_taps {limits.max_taps})")
@@ -688,18 +793,18 @@ def design(spec: DesignSpec, limits: TargetLimits, *, max_taps: int | None = Non
             f"V is {pct(max(worst_q))} > vtol {pct(spec.vtol)}", best_v=max(worst_q),
             best_shaper=quantized.as_shaper())
     duration_ticks = int(quantized.delays_ticks[-1])
-    qualify_ticks = (duration_ticks if qualify_ms is None
-                     else _ms_to_ticks(qualify_ms, limits.tick_us, "--qualify-ms"))
+    link_timeout_ticks = _ms_to_ticks(link_timeout_ms, limits.tick_us, "--link-timeout-ms")
+    qualify_ticks = qualify_ticks_for(DEFAULT_QUALIFY_MS if qualify_ms is None else qualify_ms,
+                                      duration_ticks, link_timeout_ticks, limits.tick_us)
     return Design(spec=spec, shaper=shaper, quantized=quantized, worst_v_quantized=worst_q,
                   tick_us=limits.tick_us, max_taps=taps, qualify_ticks=qualify_ticks,
                   deadband_q15=min(int(round(deadband * 32768)), 32767),
-                  link_timeout_ticks=_ms_to_ticks(link_timeout_ms, limits.tick_us,
-                                                  "--link-timeout-ms"),
-                  label=label)
+                  link_timeout_ticks=link_timeout_ticks, label=label)
 
 
 def design_from_shaper(shaper: "Shaper", limits: TargetLimits, *, vtol: float = DEFAULT_VTOL,
-                       max_taps: int | None = None, qualify_ms: float | None = None,
+                       max_taps: int | None = None,
+                       qualify_ms: "float | str | None" = DEFAULT_QUALIFY_MS,
                        deadband: float = 0.0, link_timeout_ms: float = DEFAULT_LINK_TIMEOUT_MS,
                        source: str = "shaper file", label: str = "given shaper") -> Design:
     """A table for a shaper designed elsewhere (``python -m shapers design ... -o FILE``):
@@ -773,9 +878,9 @@ def design_from_shaper(shaper: "Shaper", limits: TargetLimits, *, vtol: float = 
             f"the shaper quantized to the {limits.tick_us} us tick and Q{q_bits} gains has worst "
             f"V {pct(max(d.worst_v_quantized))} > vtol {pct(vtol)}",
             best_v=max(d.worst_v_quantized), best_shaper=d.quantized.as_shaper())
-    if qualify_ms is not None:
-        d = d.with_table(qualify_ticks=_ms_to_ticks(qualify_ms, limits.tick_us, "--qualify-ms"))
-    return d
+    return d.with_table(qualify_ticks=qualify_ticks_for(
+        DEFAULT_QUALIFY_MS if qualify_ms is None else qualify_ms, d.last_delay_ticks,
+        d.link_timeout_ticks, limits.tick_us))
 
 
 def design_dict(d: Design) -> dict[str, Any]:
@@ -791,7 +896,8 @@ def design_dict(d: Design) -> dict[str, Any]:
         ``source``, ``vtol`` (fraction, None if none), ``bands`` (``[{low_hz, high_hz,
         damping}]``), ``shaper`` (``Shaper.to_dict``), ``table`` (``delays_ticks``,
         ``gains_q``, ``q_bits``, ``tick_us``, ``worst_v`` of the quantized taps per band and
-        ``bytes``), ``qualify_ms``, ``deadband_q15``, ``link_timeout_ms``, ``max_taps``,
+        ``bytes``), ``qualify_ms``, ``dead_time_ms`` (what every start waits:
+        :attr:`Design.dead_time_ticks`), ``deadband_q15``, ``link_timeout_ms``, ``max_taps``,
         ``adc_centre_lsb``, ``adc_span_lsb`` (the XBee ADC joystick's calibration, 0 0: none).
 
     Examples
@@ -811,6 +917,7 @@ def design_dict(d: Design) -> dict[str, Any]:
                   "tick_us": int(d.tick_us), "worst_v": [float(v) for v in d.worst_v_quantized],
                   "bytes": int(d.table_size())},
         "qualify_ms": d.qualify_ticks * d.tick_us / 1e3,
+        "dead_time_ms": d.dead_time_ticks * d.tick_us / 1e3,
         "deadband_q15": int(d.deadband_q15),
         "link_timeout_ms": d.link_timeout_ticks * d.tick_us / 1e3,
         "max_taps": int(d.max_taps),
@@ -861,7 +968,8 @@ def summary(d: Design) -> str:
     Returns
     -------
     str
-        Lines ``design:``, ``shaper:``, one per band, ``taps ...`` and ``table: ...``.
+        Lines ``design:``, ``shaper:``, one per band, ``taps ...``, ``table: ...`` and
+        ``dead time: ...`` (what the qualify time adds to every start).
 
     Examples
     --------
@@ -883,4 +991,6 @@ def summary(d: Design) -> str:
     lines.append(f"table: {d.table_size()} bytes, qualify {d.qualify_ticks} ticks, deadband "
                  f"{d.deadband_q15} Q15, link timeout {d.link_timeout_ticks} ticks"
                  + (f", ADC joystick centre {d.adc_centre_lsb} span {d.adc_span_lsb} LSB" if d.adc_span_lsb else ""))
+    lines.append(f"dead time: every start waits {d.dead_time_ticks} ticks = {1e3 * d.dead_time_s:g} ms "
+                 f"(qualify {d.qualify_ticks * d.tick_us / 1e3:g} ms: shorter runs are spurious)")
     return "\n".join(lines)

@@ -39,10 +39,10 @@ from crane_shaper import add_version_argument
 from crane_shaper.crane_args import add_crane_arguments, load_crane_source
 from crane_shaper.vocab import add_flag
 from host.design import (DEFAULT_CRANE, DEFAULT_INSENSITIVITY, DEFAULT_LINK_TIMEOUT_MS,
-                         DEFAULT_MAX_AMPLITUDE_DEG, DEFAULT_VTOL,
+                         DEFAULT_MAX_AMPLITUDE_DEG, DEFAULT_QUALIFY_MS, DEFAULT_VTOL, QUALIFY_SHAPER,
                          Design, DesignSpec, TableTooLarge, TargetLimits, check_fits,
                          default_limits, design, design_dict, design_from_shaper, design_spec,
-                         limits_from_info, pct, summary)
+                         limits_from_info, pct, qualify_ms_arg, summary)
 from crane_shaper.outputs import OutputError, check_output_file
 from host import wire
 from host.device import BadDevice, Device, DeviceError, DeviceRejected, NoSuchPort, NotAnswering
@@ -145,6 +145,13 @@ def _parse_band(text: str) -> tuple[float, float]:
     return low, high
 
 
+def _qualify_type(text: str) -> "float | str":
+    try:
+        return qualify_ms_arg(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("--qualify-ms: ")) from None
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``python -m host.design_and_flash``."""
     p = argparse.ArgumentParser(
@@ -180,8 +187,10 @@ def build_parser() -> argparse.ArgumentParser:
     des = p.add_argument_group("table")
     des.add_argument("--max-taps", type=int, default=None,
                      help="at most this many taps (default and upper bound: the device's max_taps)")
-    add_flag(des, "qualify_ms", default=None,
-             help="activations shorter than this (ms) are spurious (default: the shaper's duration)")
+    add_flag(des, "qualify_ms", default=DEFAULT_QUALIFY_MS, type=_qualify_type, metavar="MS|shaper",
+             help=f"activations shorter than this (ms) are spurious; every start waits it less one "
+                  f"tick (default {DEFAULT_QUALIFY_MS:g} ms; must be above --link-timeout-ms, or 0; "
+                  f"'{QUALIFY_SHAPER}': the paper's rule, the shaper's duration)")
     des.add_argument("--deadband", type=float, default=0.0,
                      help="joystick deadband, fraction of full speed (default 0)")
     des.add_argument("--adc-centre-lsb", type=int, default=0,

@@ -24,6 +24,7 @@ import pytest
 
 from host import wire
 from host.design_and_flash import EXIT_CODE_DOCS, ExitCode, build_parser, main, spec_from_args
+from host.design import DEFAULT_QUALIFY_MS
 from host.device import TABLE_ACTIVE, Device
 from host.emulated import start_native
 from host.table import decode_table
@@ -78,7 +79,7 @@ def test_write_read_back_commit_and_confirm(board):
     assert t["sample_period_us"] == info["tick_us"]
     assert 1 <= t["num_taps"] <= info["max_taps"]
     assert sum(t["gains_q15"]) == wire.SPEC["table"]["gain_one_q15"]
-    assert t["qualify_ticks"] == t["delays_ticks"][-1]                      # default: duration
+    assert t["qualify_ticks"] == math.ceil(DEFAULT_QUALIFY_MS * 1000 / info["tick_us"])   # default
     assert t["link_timeout_ticks"] == math.ceil(100_000 / info["tick_us"])  # 100 ms
     assert t["deadband_q15"] == 0
     # the table on the device meets the spec on both bands, recomputed from its bytes
@@ -143,9 +144,35 @@ def test_table_parameters_reach_the_device(board):
     assert t["qualify_ticks"] == math.ceil(320_000 / tick_us)
     assert t["deadband_q15"] == round(0.02 * 32768)
     assert t["link_timeout_ticks"] == math.ceil(250_000 / tick_us)
-    # a link timeout not below the qualify time is refused by the device (validation), one line
+    # a link timeout not below the qualify time would be refused by the device (BAD_LINK_TIMEOUT):
+    # the host refuses it first, one line, and the board keeps its table
+    before = snapshot(board.port)
     code, out, err = run_cli(*SPEC, "--qualify-ms", "120", "--link-timeout-ms", "250", "--port", board.port)
-    assert code == ExitCode.DEVICE_REJECTED and "BAD_LINK_TIMEOUT" in err and "Traceback" not in err
+    assert code == ExitCode.BAD_ARGUMENTS and "BAD_LINK_TIMEOUT" in err and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1 and snapshot(board.port) == before
+
+
+def test_the_default_qualify_time_and_the_papers_rule(board):
+    # default: DEFAULT_QUALIFY_MS (150 ms = 30 ticks), and its dead time printed
+    code, out, err = run_cli(*SPEC, "--port", board.port)
+    assert code == ExitCode.OK, err
+    t = decode_table(snapshot(board.port)[2])
+    tick_us = t["sample_period_us"]
+    q = math.ceil(DEFAULT_QUALIFY_MS * 1000 / tick_us)
+    assert t["qualify_ticks"] == q and q > t["link_timeout_ticks"]
+    assert f"dead time: every start waits {q - 1} ticks = {(q - 1) * tick_us / 1000:g} ms" in out
+    # --qualify-ms shaper: the paper's rule, the shaper's duration
+    code, out, err = run_cli(*SPEC, "--qualify-ms", "shaper", "--port", board.port)
+    assert code == ExitCode.OK, err
+    t = decode_table(snapshot(board.port)[2])
+    assert t["qualify_ticks"] == t["delays_ticks"][-1] > 0
+    assert f"every start waits {t['delays_ticks'][-1] - 1} ticks" in out
+    # 0: no qualify time, no dead time
+    code, out, err = run_cli(*SPEC, "--qualify-ms", "0", "--dry-run")
+    assert code == ExitCode.OK and "every start waits 0 ticks = 0 ms" in out
+    with pytest.raises(SystemExit) as exc:      # argparse's usage error: one line, exit 2
+        build_parser().parse_args([*SPEC, "--qualify-ms", "soon", "--dry-run"])
+    assert exc.value.code == 2
 
 
 def _spec(*argv: str):

@@ -12,10 +12,12 @@ import math
 import numpy as np
 import pytest
 
-from host.design import (DEFAULT_CRANE_INSENSITIVITY, DEFAULT_MAX_AMPLITUDE_DEG, Design, TableTooLarge,
-                         TargetLimits, bands_for_crane, check_fits, default_limits, design, design_of,
-                         design_spec, resolve_crane, spec_for_bands, spec_for_crane, spec_for_modes)
-from host.table import decode_table
+from host.design import (DEFAULT_CRANE_INSENSITIVITY, DEFAULT_MAX_AMPLITUDE_DEG, DEFAULT_QUALIFY_MS,
+                         QUALIFY_SHAPER, Design, TableTooLarge, TargetLimits, bands_for_crane,
+                         check_fits, default_limits, design, design_dict, design_of, design_spec,
+                         qualify_ms_arg, qualify_ticks_for, resolve_crane, spec_for_bands,
+                         spec_for_crane, spec_for_modes, summary)
+from host.table import decode_table, validate_table
 from shapers import Band, worst_vibration
 
 
@@ -62,7 +64,7 @@ def test_crane_spec_from_a_name_and_from_the_crane_itself():
 def test_design_verifies_the_quantized_table_and_encodes_it():
     spec = spec_for_modes([1.10, 2.82], 0.4, vtol=0.05)
     limits = default_limits(5000)
-    d = design(spec, limits, qualify_ms=120.0, deadband=0.02, link_timeout_ms=250.0)
+    d = design(spec, limits, qualify_ms=300.0, deadband=0.02, link_timeout_ms=250.0)
     assert isinstance(d, Design)
     check_fits(d, limits)
     q = d.quantized
@@ -75,7 +77,7 @@ def test_design_verifies_the_quantized_table_and_encodes_it():
         assert v <= 0.05
     table = decode_table(d.encode(sequence=7))
     assert table["delays_ticks"] == [int(t) for t in q.delays_ticks]
-    assert table["qualify_ticks"] == math.ceil(120_000 / 5000)
+    assert table["qualify_ticks"] == math.ceil(300_000 / 5000)
     assert table["deadband_q15"] == round(0.02 * 32768)
     assert table["link_timeout_ticks"] == math.ceil(250_000 / 5000)
     assert d.duration_s == pytest.approx(d.last_delay_ticks * 0.005)
@@ -106,8 +108,41 @@ def test_design_of_a_shaper_quantized_elsewhere():
     d = design_of(sh, q, bands=[Band(0.9, 1.1)], label="zv")
     assert d.label == "zv" and d.bands_hz == ((0.9, 1.1),) and d.tick_us == 5000
     assert d.worst_v_quantized[0] == pytest.approx(worst_vibration(q.as_shaper(), Band(0.9, 1.1)))
-    assert d.qualify_ticks == d.last_delay_ticks == 100 and d.link_timeout_ticks == 20
+    # the default qualify time, not the shaper's duration (100 ticks)
+    assert d.last_delay_ticks == 100 and d.link_timeout_ticks == 20
+    assert d.qualify_ticks == math.ceil(DEFAULT_QUALIFY_MS * 1000 / 5000) == 30
     assert math.isnan(d.spec.vtol)
+
+
+def test_the_qualify_time_is_a_design_parameter_with_a_short_default():
+    spec = spec_for_modes([1.10, 2.82], 0.4, vtol=0.05)
+    limits = default_limits(5000)
+    d = design(spec, limits)
+    # 150 ms on a 5 ms tick, above the default 100 ms link timeout (the BAD_LINK_TIMEOUT rule)
+    assert DEFAULT_QUALIFY_MS == 150.0 and d.qualify_ticks == 30 > d.link_timeout_ticks == 20
+    assert (d.dead_time_ticks, d.dead_time_s) == (29, pytest.approx(0.145))
+    assert validate_table(d.encode(sequence=1), 5000) == 0
+    assert summary(d).splitlines()[-1] == ("dead time: every start waits 29 ticks = 145 ms "
+                                          "(qualify 150 ms: shorter runs are spurious)")
+    assert design_dict(d)["dead_time_ms"] == pytest.approx(145.0)
+    # the paper's rule by name: the shaper's duration
+    paper = design(spec, limits, qualify_ms=QUALIFY_SHAPER)
+    assert paper.qualify_ticks == paper.last_delay_ticks == d.last_delay_ticks
+    assert paper.dead_time_ticks == paper.last_delay_ticks - 1
+    # ... raised above the link timeout for a shaper shorter than it (else BAD_LINK_TIMEOUT)
+    assert qualify_ticks_for(QUALIFY_SHAPER, 12, 20, 5000) == 21
+    assert qualify_ticks_for(QUALIFY_SHAPER, 0, 20, 5000) == 0
+    # 0: no qualify time; a nonzero one not above the link timeout is refused before designing
+    assert design(spec, limits, qualify_ms=0).dead_time_ticks == 0
+    with pytest.raises(ValueError, match="BAD_LINK_TIMEOUT"):
+        design(spec, limits, qualify_ms=100.0)
+    with pytest.raises(ValueError, match="BAD_LINK_TIMEOUT"):
+        design(spec, limits, qualify_ms=200.0, link_timeout_ms=250.0)
+    assert design(spec, limits, qualify_ms=101.0).qualify_ticks == 21
+    with pytest.raises(ValueError, match="--qualify-ms"):
+        qualify_ms_arg("later")
+    with pytest.raises(ValueError, match="--qualify-ms"):
+        qualify_ms_arg("-5")
 
 
 def test_the_hil_designs_are_the_host_design_type():
