@@ -75,6 +75,12 @@ TICK_RATE_HZ: float = 1e6 / BOARD_FACTS["MPS2_AN385"].tick_us
 #: The LPC1768 tick's cycle budget, for a timing report that lacks it.
 _LPC1768_BUDGET_CYCLES: int = BOARD_FACTS["LPC1768"].cycles_per_tick
 
+#: How long the crane is watched once the board's output is back at 0 (s): the residual swing
+#: is the peak over this window. The unshaped Table 1 crane's link 2 peaks 5.0 s after the stop
+#: (23.61 deg, the errata's 23.6; 23.37 within 2.5 s). The tail of a recording is the shaper's
+#: duration plus this, not the qualify time: stops never wait for it (it was qualify + shaper +
+#: 1 s while the qualify time defaulted to the shaper's duration, 3.42 s: 23.52 deg).
+RESIDUAL_WINDOW_S = 4.5
 EXIT_OK = 0
 EXIT_CHECK_FAILED = 1
 EXIT_USAGE = 2
@@ -574,7 +580,7 @@ def on_board(args: argparse.Namespace, spec: DesignSpec, out: TextIO, err: TextI
             if adc is not None:
                 dev.pair_set(emu.pair.a.addr64)                     # only the remote drives
                 emu.set_pins("a", adc[1], noise_lsb=ADC_NOISE_LSB, seed=args.seed)
-            tail_s = (d.qualify_ticks + d.last_delay_ticks) / TICK_RATE_HZ + 1.0
+            tail_s = d.last_delay_ticks / TICK_RATE_HZ + RESIDUAL_WINDOW_S
             profile = operator_profile(args.full_speed_mps)
             # The emulator's CPU waits while the move runs say whose the board's overruns are
             # (hil.host_stalls); record_move resets the counters at its start. Sampled every 4
@@ -783,7 +789,7 @@ def format_summary(res: E2EResult) -> str:
     t = s["timing"]
     if s["delay_added_s"]["start_s"] is not None:
         rows.append(("delay added", f"{s['delay_added_s']['start_s']:.3f} s at the start (qualify), "
-                     f"{s['delay_added_s']['end_s']:.3f} s at the end (qualify + shaper)"))
+                     f"{s['delay_added_s']['end_s']:.3f} s at the end (the shaper: stops never wait)"))
     rows.append(("tick handler", f"worst {t['worst_cycles']} cycles ({t['worst_instructions']} instr.) "
                  f"of {t['budget_cycles']}"))
     rows.append(("board vs native", f"{s['native_replay']['mismatches']} of {s['native_replay']['ticks']} "
