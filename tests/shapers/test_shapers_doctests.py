@@ -5,7 +5,7 @@ import importlib
 import pytest
 
 MODULES = ["shapers", "shapers.core", "shapers.closed", "shapers.multimode", "shapers.quantize",
-           "shapers.sensitivity", "shapers.si"]
+           "shapers.sensitivity", "shapers.si", "shapers.schedule"]
 
 
 @pytest.mark.parametrize("name", MODULES)
