@@ -48,6 +48,7 @@ from host import wire
 from host.device import BadDevice, Device, DeviceError, DeviceRejected, NoSuchPort, NotAnswering
 from host.emulated import EmulatorError
 from host.flash import FlashError, NotConfirmed, VerifyFailed, flash_device
+from host.family import DEFAULT_MAX_DURATION_RATIO
 from host.image import ImageError, limits_from_elf, write_image
 from shapers import InfeasibleSpecError, Shaper, ShaperError
 
@@ -145,6 +146,18 @@ def _parse_band(text: str) -> tuple[float, float]:
     return low, high
 
 
+def _ratio_type(text: str) -> "float | None":
+    if text.strip().lower() == "none":
+        return None
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"a number >= 1 or 'none', got {text!r}") from None
+    if not (math.isfinite(v) and v >= 1.0):
+        raise argparse.ArgumentTypeError(f"a number >= 1 or 'none', got {text!r}")
+    return v
+
+
 def _qualify_type(text: str) -> "float | str":
     try:
         return qualify_ms_arg(text)
@@ -206,6 +219,29 @@ def build_parser() -> argparse.ArgumentParser:
              help="design for this tick (us) instead of the device's; offline default "
                           "from wire.json. A device rejects a table whose tick is not its own.")
     des.add_argument("--seed", type=int, default=0, help="seed of the design's optimiser (default 0)")
+    env = p.add_argument_group(
+        "envelope (a crane file with [envelope]: a scheduled family of tables, one per rope-length "
+        "segment, as one table set)")
+    env.add_argument("--single-table", action="store_true",
+                     help="design one table for the crane file's own configuration, not a family")
+    env.add_argument("--rope-source", choices=["command", "radio", "adc"], default="command",
+                     help="where the board reads the rope length: the ROPE_LENGTH command (default), "
+                          "the joystick payload (version 3) or a 4-20 mA hoist encoder on the ADC")
+    env.add_argument("--rope-adc-4ma-lsb", type=int, default=None,
+                     help="with --rope-source adc: the ADC count at 4 mA (docs/real-board.md)")
+    env.add_argument("--rope-adc-20ma-lsb", type=int, default=None,
+                     help="with --rope-source adc: the ADC count at 20 mA")
+    env.add_argument("--rope-hysteresis-mm", type=int, default=50,
+                     help="rope-length hysteresis at a breakpoint, mm (default 50)")
+    env.add_argument("--max-duration-ratio", type=_ratio_type, default=DEFAULT_MAX_DURATION_RATIO,
+                     metavar="K|none",
+                     help="each table at most K times the best table for its shortest rope (default "
+                          f"{DEFAULT_MAX_DURATION_RATIO:g}; 'none': the fewest tables, however long)")
+    env.add_argument("--resolution-m", type=float, default=None,
+                     help="the grid the rope-length breakpoints lie on, m (default 0.05)")
+    env.add_argument("--rope-stale-ms", type=float, default=500.0,
+                     help="a commanded or radio rope length older than this (ms) is a rope fault "
+                          "(default 500)")
     tgt = p.add_argument_group("target (one of --port, --elf, --dry-run)")
     tgt.add_argument("--port", help="serial port of the board (e.g. /dev/ttyACM0, a pty) or 'emulated'")
     tgt.add_argument("--emulator", choices=["qemu", "native"], default="qemu",
@@ -288,6 +324,109 @@ def _check_target_args(args: argparse.Namespace) -> None:
                          f"got {args.confirm_timeout_s}")
 
 
+def _envelope_crane(args: argparse.Namespace):
+    """The crane of --crane/--preset when it has an [envelope] (and --single-table is not given):
+    then a family is designed; else None (one table, as for every other source)."""
+    if args.single_table or args.modes or args.band or not (args.crane or args.preset):
+        return None
+    crane, _ = load_crane_source(args.crane, args.preset, default_preset=None)
+    return crane if getattr(crane, "envelope", None) is not None else None
+
+
+def _family_limits(args: argparse.Namespace, info: "dict | None") -> dict:
+    """The set's target: a device's INFO, or offline the LPC1768's ring (wire.json boards: the
+    board a crane builder flashes) with the build's tap and table limits."""
+    from host import table as tb
+
+    if info is not None:
+        return {"tick_us": int(info["tick_us"]), "max_taps": int(info["max_taps"]),
+                "ring_ticks": int(info["ring_ticks"]), "max_tables": int(info.get("max_tables", 1)),
+                "set_max_taps": int(info.get("set_max_taps", info["max_taps"])),
+                "table_max_bytes": int(info["table_max_bytes"]), "source": "device"}
+    ring = next(int(b["ring_ticks"]) for b in wire.SPEC["boards"] if b["name"] == "LPC1768")
+    return {"tick_us": int(args.tick_us or wire.DEFAULT_TICK_US), "max_taps": tb.DEFAULT_MAX_TAPS,
+            "ring_ticks": ring, "max_tables": tb.DEFAULT_MAX_TABLES, "set_max_taps": tb.DEFAULT_SET_MAX_TAPS,
+            # the largest set: max_tables tables sharing set_max_taps (what FW_TABLE_MAX_BYTES holds)
+            "table_max_bytes": tb.set_size([tb.DEFAULT_SET_MAX_TAPS // tb.DEFAULT_MAX_TABLES] * tb.DEFAULT_MAX_TABLES),
+            "source": "LPC1768 build (wire.json)"}
+
+
+def _run_family(args: argparse.Namespace, crane, report: dict, out: TextIO, err: TextIO) -> ExitCode:
+    """design_and_flash for a crane with an envelope: the scheduled family as one table set."""
+    from host.family import design_crane_family, family_summary
+
+    json_out = bool(getattr(args, "json", False))
+    text = err if json_out else out
+    if args.max_taps is not None or args.deadband or args.adc_centre_lsb or args.adc_span_lsb:
+        raise ValueError("--max-taps, --deadband and the ADC joystick flags apply to one table; with an "
+                         "envelope give --single-table, or leave them out")
+    source = args.rope_source.upper()
+    cal = None
+    if source == "ADC":
+        if args.rope_adc_4ma_lsb is None or args.rope_adc_20ma_lsb is None:
+            raise ValueError("--rope-source adc needs --rope-adc-4ma-lsb and --rope-adc-20ma-lsb")
+        env = crane.envelope
+        cal = {"rope_adc_4ma_lsb": args.rope_adc_4ma_lsb, "rope_adc_20ma_lsb": args.rope_adc_20ma_lsb,
+               "rope_4ma_mm": int(round(env.length_min_m * 1000)), "rope_20ma_mm": int(round(env.length_max_m * 1000))}
+    elif args.rope_adc_4ma_lsb is not None or args.rope_adc_20ma_lsb is not None:
+        raise ValueError("--rope-adc-4ma-lsb/--rope-adc-20ma-lsb need --rope-source adc")
+    if not 0 <= args.rope_hysteresis_mm <= 0xFFFF:
+        raise ValueError(f"--rope-hysteresis-mm: 0..65535 mm, got {args.rope_hysteresis_mm}")
+    insens = DEFAULT_INSENSITIVITY if args.insensitivity is None else args.insensitivity
+    amp = DEFAULT_MAX_AMPLITUDE_DEG if args.max_amplitude_deg is None else args.max_amplitude_deg
+
+    def make(lim: dict):
+        fd = design_crane_family(crane, tick_us=lim["tick_us"], max_taps=lim["max_taps"],
+                                 ring_ticks=lim["ring_ticks"], max_tables=lim["max_tables"], vtol=args.vtol,
+                                 insensitivity=insens, max_amplitude_deg=amp, qualify_ms=args.qualify_ms,
+                                 link_timeout_ms=args.link_timeout_ms, rope_source=source,
+                                 hysteresis_mm=args.rope_hysteresis_mm, rope_stale_ms=args.rope_stale_ms,
+                                 rope_calibration=cal, max_duration_ratio=args.max_duration_ratio,
+                                 resolution_m=args.resolution_m)
+        taps = sum(len(s.quantized.delays_ticks) for s in fd.family.segments)
+        if taps > lim["set_max_taps"] or fd.table_size > lim["table_max_bytes"]:
+            raise TableTooLarge(f"the family needs {taps} taps in {fd.table_size} bytes; the target's set holds "
+                                f"{lim['set_max_taps']} taps in {lim['table_max_bytes']} bytes ({lim['source']})")
+        print(family_summary(fd), file=text)
+        return fd
+
+    def emit(fd) -> None:
+        if json_out:
+            report.update(fd.to_dict())
+            print(json.dumps(report), file=out)
+
+    if args.port is None:
+        lim = _family_limits(args, None)
+        if args.elf is not None:
+            elf_lim = limits_from_elf(args.elf, args.tick_us)
+            lim.update(tick_us=elf_lim.tick_us, max_taps=elf_lim.max_taps, ring_ticks=elf_lim.ring_ticks,
+                       table_max_bytes=elf_lim.table_max_bytes, source=elf_lim.source)
+        fd = make(lim)
+        if args.elf is not None and not args.dry_run:
+            write_image(args.elf, args.output, fd.encode(sequence=1), out=text)
+            report.update(written=True, output=str(args.output))
+        emit(fd)
+        return ExitCode.OK
+    board = None
+    port = args.port
+    if port == "emulated":
+        from host.emulated import start_emulated
+        board = start_emulated(args.emulator)
+        port = board.port
+        print(f"emulated {args.emulator} board on {port}", file=err)
+    try:
+        with Device(port, timeout_s=args.timeout_s, retries=args.retries) as dev:
+            fd = make(_family_limits(args, dev.info()))
+            if not args.dry_run:
+                seq = flash_device(dev, fd, confirm_timeout_s=args.confirm_timeout_s, out=text, err=err)
+                report.update(written=True, sequence=int(seq))
+    finally:
+        if board is not None:
+            board.close()
+    emit(fd)
+    return ExitCode.OK
+
+
 def run(args: argparse.Namespace, out: TextIO = sys.stdout, err: TextIO = sys.stderr) -> ExitCode:
     """Carry out the parsed command line; raises the exceptions :data:`EXIT_CODES` lists.
 
@@ -302,6 +441,9 @@ def run(args: argparse.Namespace, out: TextIO = sys.stdout, err: TextIO = sys.st
     report: dict = {"target": "dry-run" if args.dry_run else ("elf" if args.elf is not None else "port"),
                     "port": args.port, "written": False}
     shaper = _load_shaper(args.shaper) if args.shaper is not None else None
+    fam_crane = _envelope_crane(args) if shaper is None else None
+    if fam_crane is not None:
+        return _run_family(args, fam_crane, report, out, err)
     spec = spec_from_args(args) if shaper is None else None
 
     from host.adc_joystick import check_calibration

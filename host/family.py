@@ -38,6 +38,11 @@ if TYPE_CHECKING:
 #: the extremes over its grid points and its two ends, so a sub-interval's bands lie inside the
 #: interval's (the monotonicity the greedy cover relies on).
 GRID_POINTS = 241
+#: A family's tables are at most this many times as long as the best table for their shortest
+#: rope alone (``shapers.design_family`` ``max_duration_ratio``): without a bound the fewest
+#: segments for a 1-10 m hoist is one 13.8 s table, which makes a 1 m rope wait as long as a
+#: 10 m one; with 1.5 no rope length waits more than half as long again as its own best table.
+DEFAULT_MAX_DURATION_RATIO = 1.5
 #: Rope lengths (log-spaced) at which the amplitude sweep of each mode is simulated; in between,
 #: the sweep's ratio to the linear frequency is interpolated in log length.
 AMPLITUDE_NODES = 5
@@ -212,3 +217,138 @@ def most_robust_index(family: "Family", bands_over: Callable[[float, float], Seq
     worst = [envelope_worst(s.quantized, bands_over, length_min_m, length_max_m)[0] for s in family.segments]
     k = int(np.argmin(worst))
     return k, float(worst[k])
+
+
+@dataclass(frozen=True)
+class FamilyDesign:
+    """A designed family on a target, ready to flash: the set image's fields, the family, and
+    the figures a crane engineer reads (``host.flash.flash_device`` writes it through
+    :meth:`encode`, as it writes a single :class:`host.design.Design`).
+
+    Attributes
+    ----------
+    family : shapers.Family
+    robust_index : int
+        The table used on a rope fault; ``robust_worst_v`` its worst V over the envelope.
+    tick_us, qualify_ticks, link_timeout_ticks : int
+    rope_source : str
+    set_fields : dict
+        The remaining ``encode_set`` fields (hysteresis, staleness, ADC calibration, table flags).
+    source : str
+        What was designed for (crane, envelope, loads).
+    """
+
+    family: "Family"
+    robust_index: int
+    robust_worst_v: float
+    tick_us: int
+    qualify_ticks: int
+    link_timeout_ticks: int
+    rope_source: str
+    set_fields: dict
+    source: str
+
+    def encode(self, sequence: int) -> bytes:
+        """The table set image with this commit ``sequence``."""
+        return family_set(self.family, sample_period_us=self.tick_us, qualify_ticks=self.qualify_ticks,
+                          link_timeout_ticks=self.link_timeout_ticks, robust_index=self.robust_index,
+                          rope_source=self.rope_source, sequence=sequence, **self.set_fields)
+
+    @property
+    def table_size(self) -> int:
+        """Bytes of the set image."""
+        return len(self.encode(1))
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready: the family, the set's fields, its size and the dead time."""
+        return {"kind": "family", "source": self.source, "family": self.family.to_dict(),
+                "robust_index": self.robust_index, "robust_worst_v": self.robust_worst_v,
+                "tick_us": self.tick_us, "qualify_ticks": self.qualify_ticks,
+                "dead_time_ms": max(self.qualify_ticks - 1, 0) * self.tick_us / 1e3,
+                "link_timeout_ticks": self.link_timeout_ticks, "rope_source": self.rope_source,
+                "set_bytes": self.table_size, **{k: int(v) for k, v in self.set_fields.items()}}
+
+
+def design_crane_family(crane: "plant.Crane", *, tick_us: int, max_taps: int, ring_ticks: int, max_tables: int,
+                        vtol: float, insensitivity: float, max_amplitude_deg: float | None,
+                        qualify_ms: "float | str", link_timeout_ms: float, rope_source: str = "COMMAND",
+                        hysteresis_mm: int = 50, rope_stale_ms: float = 500.0,
+                        rope_calibration: dict | None = None, resolution_m: float | None = None,
+                        max_duration_ratio: float | None = DEFAULT_MAX_DURATION_RATIO,
+                        flags: int = 0) -> FamilyDesign:
+    """Design the scheduled family of a crane with an envelope for a target.
+
+    Parameters
+    ----------
+    crane : plant.Crane
+        With an ``[envelope]``; every load is covered by every segment.
+    tick_us, max_taps, ring_ticks, max_tables : int
+        The target: tick (us), taps per table, the future-output ring (ticks: the last delay is
+        at most ``ring_ticks - 1``), tables per set.
+    vtol, insensitivity, max_amplitude_deg :
+        As ``host.design``: residual allowed, widening I of the bands, largest swing (deg).
+    qualify_ms, link_timeout_ms :
+        The gate's qualify time (ms or "shaper": the longest table's duration) and the link
+        timeout (ms), as ``host.design.design``.
+    rope_source, hysteresis_mm, rope_stale_ms, rope_calibration :
+        Where the rope length comes from ("COMMAND", "RADIO" or "ADC"), the hysteresis at a
+        breakpoint (mm), how old a commanded or radio length may get (ms), and for "ADC" the
+        ``rope_adc_4ma_lsb``/``rope_adc_20ma_lsb``/``rope_4ma_mm``/``rope_20ma_mm`` fields.
+    resolution_m : float, optional
+        The breakpoints' grid (m); default ``shapers.schedule``'s.
+    max_duration_ratio : float or None
+        Each table at most this many times the point design at its shortest rope (default
+        :data:`DEFAULT_MAX_DURATION_RATIO`; None: the fewest segments, however long).
+
+    Returns
+    -------
+    FamilyDesign
+
+    Raises
+    ------
+    shapers.InfeasibleSpecError
+        No family within the limits.
+    ValueError
+        The crane has no envelope, or a parameter out of range.
+    """
+    from host.design import _ms_to_ticks, qualify_ticks_for
+    from shapers import design_family
+
+    env = _check_envelope(crane)
+    over = crane_bands_over(crane, max_amplitude_deg=max_amplitude_deg)
+    kwargs = {} if resolution_m is None else {"resolution_m": float(resolution_m)}
+    fam = design_family(over, env.length_min_m, env.length_max_m, vtol=vtol, sample_time_s=tick_us * 1e-6,
+                        max_taps=max_taps, max_delay_ticks=ring_ticks - 1, max_tables=max_tables,
+                        insensitivity=insensitivity, max_duration_ratio=max_duration_ratio, **kwargs)
+    robust, worst = most_robust_index(fam, over, env.length_min_m, env.length_max_m)
+    link_ticks = max(1, _ms_to_ticks(link_timeout_ms, tick_us, "--link-timeout-ms"))
+    longest = max(int(s.quantized.delays_ticks[-1]) for s in fam.segments)
+    qualify = qualify_ticks_for(qualify_ms, longest, link_ticks, tick_us)
+    fields: dict[str, int] = {"hysteresis_mm": int(hysteresis_mm), "flags": int(flags)}
+    if rope_source in ("COMMAND", "RADIO"):
+        fields["rope_stale_ticks"] = max(1, _ms_to_ticks(rope_stale_ms, tick_us, "--rope-stale-ms"))
+    if rope_source == "ADC":
+        fields.update({k: int(v) for k, v in (rope_calibration or {}).items()})
+    loads = ", ".join(ld.name for ld in env.loads) or "its own link 2"
+    source = (f"crane {crane.name}: rope {env.length_min_m:g}-{env.length_max_m:g} m, loads {loads}"
+              + (f", swing up to {max_amplitude_deg:g} deg" if max_amplitude_deg else ""))
+    return FamilyDesign(family=fam, robust_index=robust, robust_worst_v=worst, tick_us=int(tick_us),
+                        qualify_ticks=qualify, link_timeout_ticks=link_ticks, rope_source=rope_source,
+                        set_fields=fields, source=source)
+
+
+def family_summary(fd: FamilyDesign) -> str:
+    """A few lines for the crane engineer: per segment its rope lengths, taps, duration and worst
+    V; the fault table; the gate's dead time; the set's size."""
+    lines = [f"family for {fd.source}: {len(fd.family.segments)} table{'s' if len(fd.family.segments) != 1 else ''} on a {fd.tick_us} us tick, "
+             f"Vtol {fd.family.vtol * 100:.1f} % over bands widened by I={fd.family.insensitivity:g}"]
+    for k, s in enumerate(fd.family.segments):
+        mark = "  (on a rope fault)" if k == fd.robust_index else ""
+        lines.append(f"  table {k}: rope {s.length_lo_m:.3f}-{s.length_hi_m:.3f} m, {len(s.quantized.delays_ticks)} "
+                     f"taps, {s.duration_ticks * fd.tick_us / 1e6:.3f} s, worst V {s.worst_v * 100:.2f} %{mark}")
+    lines.append(f"  rope fault: table {fd.robust_index}, worst V over the whole envelope "
+                 f"{fd.robust_worst_v * 100:.1f} %")
+    lines.append(f"  rope length from {fd.rope_source}; qualify {fd.qualify_ticks} ticks (dead time "
+                 f"{max(fd.qualify_ticks - 1, 0) * fd.tick_us / 1e3:g} ms at every start), link timeout "
+                 f"{fd.link_timeout_ticks} ticks; set {fd.table_size} bytes")
+    return "\n".join(lines)

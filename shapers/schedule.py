@@ -274,8 +274,18 @@ def design_family(bands_over: BandsOver, length_min_m: float, length_max_m: floa
                   sample_time_s: float, max_taps: int, max_delay_ticks: int,
                   max_tables: int = DEFAULT_MAX_TABLES, resolution_m: float = DEFAULT_RESOLUTION_M,
                   insensitivity: float = DEFAULT_INSENSITIVITY, q_bits: int = 15,
-                  design: TableDesign = design_table) -> Family:
+                  design: TableDesign = design_table,
+                  max_duration_ratio: float | None = None) -> Family:
     """The fewest rope-length segments whose tables each meet ``vtol`` (greedy cover).
+
+    With ``max_duration_ratio`` k, a segment [a, b] must also have a table no longer than k
+    times the point design at its shortest rope a (``bands_over(a, a)``): then no rope length
+    of the envelope waits more than k times as long as the best table for that length alone
+    would make it (the point design's duration grows with the rope length), and the family
+    is not one long robust table stretched over short ropes. The constraint keeps the
+    monotonicity below: a sub-interval [a', b'] with a' >= a has a table at most as long, and
+    the point design at a' is at least as long as at a. A segment of one grid step is always
+    accepted (it cannot be split).
 
     From ``length_min_m``, each segment is extended as far as a table still meets ``vtol``
     over ``widen_bands(bands_over(lo, hi), insensitivity)`` within the tap and delay limits:
@@ -317,6 +327,8 @@ def design_family(bands_over: BandsOver, length_min_m: float, length_max_m: floa
         Fractional bits of the gains (15: the firmware's Q15).
     design : callable
         The segment designer (:class:`TableDesign`; default :func:`design_table`).
+    max_duration_ratio : float or None
+        k >= 1 above, or None: fewest segments with no bound on their length.
 
     Returns
     -------
@@ -348,25 +360,45 @@ def design_family(bands_over: BandsOver, length_min_m: float, length_max_m: floa
         raise ValueError(f"max_delay_ticks must be an integer >= 1, got {max_delay_ticks}")
     n_grid = int(math.ceil((hi_m - lo_m) / resolution_m - 1e-9))
     grid = [lo_m + k * resolution_m for k in range(n_grid)] + [hi_m]   # grid[-1] = hi_m exactly
+    if max_duration_ratio is not None and not (math.isfinite(max_duration_ratio) and max_duration_ratio >= 1.0):
+        raise ValueError(f"max_duration_ratio must be >= 1 or None, got {max_duration_ratio}")
     cache: dict[tuple[int, int], Segment | None] = {}
     reasons: dict[tuple[int, int], str] = {}
     cpu = [0.0]
+    point_ticks: dict[int, int] = {}
+
+    def point(i: int) -> int:
+        """Ticks of the point design at grid[i] (the segment's shortest rope)."""
+        if i not in point_ticks:
+            bands = widen_bands(bands_over(grid[i], grid[i]), insensitivity)
+            t0 = time.process_time()
+            try:
+                point_ticks[i] = int(design(bands, vtol=vtol, sample_time_s=sample_time_s, max_taps=int(max_taps),
+                                            max_delay_ticks=int(max_delay_ticks), q_bits=q_bits).duration_ticks)
+            except ShaperError:
+                point_ticks[i] = int(max_delay_ticks)
+            finally:
+                cpu[0] += time.process_time() - t0
+        return point_ticks[i]
 
     def attempt(i: int, j: int) -> Segment | None:
         """The segment [grid[i], grid[j]] with its verified table, or None (remembered)."""
         if (i, j) not in cache:
+            limit = int(max_delay_ticks)
+            if max_duration_ratio is not None and j > i + 1:   # the ratio bound as a delay limit
+                limit = min(limit, int(math.floor(max_duration_ratio * point(i))))
             bands = widen_bands(bands_over(grid[i], grid[j]), insensitivity)
             t0 = time.process_time()
             try:
                 q = design(bands, vtol=vtol, sample_time_s=sample_time_s, max_taps=int(max_taps),
-                           max_delay_ticks=int(max_delay_ticks), q_bits=q_bits)
+                           max_delay_ticks=limit, q_bits=q_bits)
                 seg = _segment(grid[i], grid[j], q, bands)
                 ok = (seg.worst_v <= vtol and q.n_taps <= max_taps
-                      and q.duration_ticks <= max_delay_ticks)
+                      and q.duration_ticks <= limit)
                 if not ok:
                     reasons[(i, j)] = (f"the designer's table misses the limits (worst V "
                                        f"{100 * seg.worst_v:.3f} %, {q.n_taps} taps, "
-                                       f"{q.duration_ticks} ticks)")
+                                       f"{q.duration_ticks} ticks of at most {limit})")
                 cache[(i, j)] = seg if ok else None
             except ShaperError as exc:      # InfeasibleSpecError, or the optimiser gave up
                 reasons[(i, j)] = str(exc)
