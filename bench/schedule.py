@@ -41,7 +41,9 @@ def main() -> int:
     p.add_argument("--min-m", type=float, default=1.0)
     p.add_argument("--max-m", type=float, default=10.0)
     p.add_argument("--resolution-m", type=float, default=0.05)
-    p.add_argument("--max-delay-ticks", type=int, default=4095, help="last delay limit (a 4096-tick ring)")
+    lpc_ring = next(int(b["ring_ticks"]) for b in wire.SPEC["boards"] if b["name"] == "LPC1768")
+    p.add_argument("--max-delay-ticks", type=int, default=lpc_ring - 1,
+                   help="last delay limit (default: the LPC1768's ring, wire.json boards, less one)")
     p.add_argument("--no-robust", action="store_true", help="skip the one robust table (the slowest design)")
     p.add_argument("--json", action="store_true")
     a = p.parse_args()
