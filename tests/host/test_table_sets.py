@@ -165,3 +165,20 @@ def test_device_rope_length_against_the_native_board():
             assert st_["rope_faults"] >= 1
     finally:
         board.close()
+
+
+def test_encode_set_defaults_and_decode_set_checks_by_default():
+    """encode_set's set fields default to 0 (no hysteresis, no source calibration, robust table
+    0); decode_set checks the image unless told not to: a broken CRC is a TableError naming
+    BAD_CRC, and with check=False the fields still decode."""
+    from host import table as tb
+
+    image = tb.encode_set([([0], [32768]), ([0, 10], [16384, 16384])], [2000], rope_source="COMMAND",
+                          rope_stale_ticks=50)
+    d = tb.decode_set(image)
+    assert (d["hysteresis_mm"], d["robust_index"], d["rope_adc_4ma_lsb"], d["rope_4ma_mm"]) == (0, 0, 0, 0)
+    bad = bytearray(image)
+    bad[-1] ^= 0xFF
+    with pytest.raises(tb.TableError, match="BAD_CRC|CRC"):
+        tb.decode_set(bytes(bad))
+    assert tb.decode_set(bytes(bad), check=False)["breakpoints_mm"] == [2000]
