@@ -28,6 +28,7 @@ Example::
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import sys
@@ -324,6 +325,24 @@ def _check_target_args(args: argparse.Namespace) -> None:
                          f"got {args.confirm_timeout_s}")
 
 
+@contextlib.contextmanager
+def _open_device(args: argparse.Namespace, err: TextIO):
+    """The device of --port (starting the emulated board for 'emulated'), closed afterwards."""
+    board = None
+    port = args.port
+    if port == "emulated":
+        from host.emulated import start_emulated
+        board = start_emulated(args.emulator)
+        port = board.port
+        print(f"emulated {args.emulator} board on {port}", file=err)
+    try:
+        with Device(port, timeout_s=args.timeout_s, retries=args.retries) as dev:
+            yield dev
+    finally:
+        if board is not None:
+            board.close()
+
+
 def _envelope_crane(args: argparse.Namespace):
     """The crane of --crane/--preset when it has an [envelope] (and --single-table is not given):
     then a family is designed; else None (one table, as for every other source)."""
@@ -407,22 +426,11 @@ def _run_family(args: argparse.Namespace, crane, report: dict, out: TextIO, err:
             report.update(written=True, output=str(args.output))
         emit(fd)
         return ExitCode.OK
-    board = None
-    port = args.port
-    if port == "emulated":
-        from host.emulated import start_emulated
-        board = start_emulated(args.emulator)
-        port = board.port
-        print(f"emulated {args.emulator} board on {port}", file=err)
-    try:
-        with Device(port, timeout_s=args.timeout_s, retries=args.retries) as dev:
-            fd = make(_family_limits(args, dev.info()))
-            if not args.dry_run:
-                seq = flash_device(dev, fd, confirm_timeout_s=args.confirm_timeout_s, out=text, err=err)
-                report.update(written=True, sequence=int(seq))
-    finally:
-        if board is not None:
-            board.close()
+    with _open_device(args, err) as dev:
+        fd = make(_family_limits(args, dev.info()))
+        if not args.dry_run:
+            seq = flash_device(dev, fd, confirm_timeout_s=args.confirm_timeout_s, out=text, err=err)
+            report.update(written=True, sequence=int(seq))
     emit(fd)
     return ExitCode.OK
 
@@ -479,30 +487,19 @@ def run(args: argparse.Namespace, out: TextIO = sys.stdout, err: TextIO = sys.st
         emit(d)
         return ExitCode.OK
 
-    board = None
-    port = args.port
-    if port == "emulated":
-        from host.emulated import start_emulated
-        board = start_emulated(args.emulator)
-        port = board.port
-        print(f"emulated {args.emulator} board on {port}", file=err)
-    try:
-        with Device(port, timeout_s=args.timeout_s, retries=args.retries) as dev:
-            limits = limits_from_info(dev.info())
-            if args.tick_us is not None and args.tick_us != limits.tick_us:
-                print(f"warning: designing for --tick-us {args.tick_us}, the device ticks every "
-                      f"{limits.tick_us} us; it will reject the table", file=err)
-                limits = TargetLimits(args.tick_us, limits.max_taps, limits.ring_ticks,
-                                      limits.table_max_bytes, limits.source)
-            d = make(limits)
-            check_fits(d, limits)
-            print(summary(d), file=text)
-            if not args.dry_run:
-                seq = flash_device(dev, d, confirm_timeout_s=args.confirm_timeout_s, out=text, err=err)
-                report.update(written=True, sequence=int(seq))
-    finally:
-        if board is not None:
-            board.close()
+    with _open_device(args, err) as dev:
+        limits = limits_from_info(dev.info())
+        if args.tick_us is not None and args.tick_us != limits.tick_us:
+            print(f"warning: designing for --tick-us {args.tick_us}, the device ticks every "
+                  f"{limits.tick_us} us; it will reject the table", file=err)
+            limits = TargetLimits(args.tick_us, limits.max_taps, limits.ring_ticks,
+                                  limits.table_max_bytes, limits.source)
+        d = make(limits)
+        check_fits(d, limits)
+        print(summary(d), file=text)
+        if not args.dry_run:
+            seq = flash_device(dev, d, confirm_timeout_s=args.confirm_timeout_s, out=text, err=err)
+            report.update(written=True, sequence=int(seq))
     emit(d)
     return ExitCode.OK
 
