@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .core import DENSE_POINTS, Band, Shaper, make_shaper, vibration
+from .core import DENSE_POINTS, Band, Shaper, make_shaper, s_of, vibration
 
 
 @dataclass(frozen=True, eq=False)
@@ -94,6 +94,39 @@ def _worst(gains: np.ndarray, q: int, ticks: np.ndarray, dt: float, bands: tuple
     return out
 
 
+def _phasor_rows(ticks: np.ndarray, dt: float, bands: tuple[Band, ...], n: int) -> list[np.ndarray]:
+    """Per band, ``P[k, i] = exp(s_k (t_i - t_max))`` on ``n`` frequencies (``core.response``'s
+    terms): ``|P @ a|`` is V of amplitudes ``a`` at the band's sample frequencies."""
+    t = ticks * dt
+    u = t - t.max()
+    rows = []
+    for b in bands:
+        f = b.grid(n) if b.high_hz > b.low_hz else np.array([b.low_hz])
+        rows.append(np.exp(s_of(f, np.full(f.shape, b.damping))[:, None] * u[None, :]))
+    return rows
+
+
+def _best_swap(gains: np.ndarray, q: int, rows: list[np.ndarray], ups: np.ndarray, downs: np.ndarray,
+               best: float) -> tuple[float, tuple[int, int] | None]:
+    """The single-LSB swap (gain ``i`` up one, gain ``j`` down one) the scan of every pair in
+    order (``ups`` outer, ``downs`` inner, ``i != j``) keeps: each pair whose worst V is below
+    the running best by more than 1e-12 becomes the best. V of every pair from one matrix
+    product per band, as H changes by ``(P[:, i] - P[:, j]) / 2**q``."""
+    scale = float(2 ** q)
+    a = gains / scale
+    w = np.zeros((ups.size, downs.size))
+    for P in rows:
+        h = P @ a                                          # (n,)
+        down = P[:, downs] / scale                         # (n, len(downs))
+        for r, i in enumerate(ups):                        # one row of pairs at a time: bounded memory
+            w[r] = np.maximum(w[r], np.abs((h + P[:, i] / scale)[:, None] - down).max(axis=0))
+    move = None
+    for (r, c), v in np.ndenumerate(w):
+        if ups[r] != downs[c] and v < best - 1e-12:
+            best, move = float(v), (int(ups[r]), int(downs[c]))
+    return best, move
+
+
 def quantize(shaper: Shaper, sample_time_s: float = 0.005, q_bits: int = 15, *,
              improve: bool = True, search_points: int = 2001) -> QuantizedShaper:
     """Quantise ``shaper`` to integer tick delays (``sample_time_s`` in s) and Q``q_bits`` gains.
@@ -129,21 +162,18 @@ def quantize(shaper: Shaper, sample_time_s: float = 0.005, q_bits: int = 15, *,
         exact = amps / amps.sum() * total
         lo_g, hi_g = np.floor(exact).astype(np.int64), np.ceil(exact).astype(np.int64)
         best = _worst(gains, q, uniq, dt, bands, search_points)
+        rows = _phasor_rows(uniq, dt, bands, search_points)
         for _ in range(gains.size):
             ups = np.nonzero(gains < hi_g)[0]
             downs = np.nonzero((gains > lo_g) & (gains > 1))[0]
-            move = None
-            for i in ups:
-                for j in downs:
-                    g = gains.copy()
-                    g[i] += 1
-                    g[j] -= 1
-                    w = _worst(g, q, uniq, dt, bands, search_points)
-                    if w < best - 1e-12:
-                        best, move = w, g
+            if ups.size == 0 or downs.size == 0:
+                break
+            best, move = _best_swap(gains, q, rows, ups, downs, best)
             if move is None:
                 break
-            gains = move
+            gains = gains.copy()
+            gains[move[0]] += 1
+            gains[move[1]] -= 1
     keep = gains > 0
     if not np.all(keep):  # a zero gain tap is dropped; the sum is unchanged
         uniq, gains = uniq[keep], gains[keep]
