@@ -46,7 +46,8 @@ from .quantize import QuantizedShaper, quantize
 
 __all__ = ["Segment", "Family", "EnvelopeTable", "EnvelopeReport", "BandsOver", "TableDesign",
            "design_table", "design_family", "envelope_report", "widen_bands", "envelope_worst",
-           "DEFAULT_RESOLUTION_M", "DEFAULT_MAX_TABLES", "ENVELOPE_POINTS"]
+           "DEFAULT_RESOLUTION_M", "DEFAULT_MAX_TABLES", "ENVELOPE_POINTS",
+           "DESIGN_GRID_MIN_STEPS", "design_step_ticks"]
 
 #: Length resolution of the segment ends (m): breakpoints lie on ``length_min_m + k *
 #: resolution_m`` (and ``length_max_m``). 5 cm is below a hoist encoder's useful accuracy on a
@@ -56,6 +57,13 @@ DEFAULT_RESOLUTION_M = 0.05
 DEFAULT_MAX_TABLES = 16
 #: Rope lengths at which :func:`envelope_worst` evaluates a table over the envelope.
 ENVELOPE_POINTS = 91
+#: :func:`design_table` designs on a grid of ``k`` ticks with ``k = max(1, m_lb //
+#: DESIGN_GRID_MIN_STEPS)``, ``m_lb`` the ticks of ``acos(vtol) / (pi f_low)`` (the undamped
+#: lower bound of a shaper's duration): at least this many grid steps span the shortest
+#: possible table. Shapers under about 0.6 s on a 5 ms tick stay on the tick itself; a 1-10 m
+#: bay crane's 5-10 s tables are designed on 15-30 ms (its LPs shrink k-fold) and come out a
+#: few ticks longer than on the tick (docs/host.md has the measured figures).
+DESIGN_GRID_MIN_STEPS = 128
 
 
 class BandsOver(Protocol):
@@ -122,15 +130,49 @@ def widen_bands(bands: Sequence[SweptBand], insensitivity: float) -> tuple[Band,
     return tuple(Band(lo * k_lo, hi * k_hi, z) for lo, hi, z in parts)
 
 
-def design_table(bands: Sequence[Band], *, vtol: float, sample_time_s: float, max_taps: int,
-                 max_delay_ticks: int, q_bits: int = 15) -> QuantizedShaper:
-    """The project's table for ``bands``: minimum-duration grid design on the tick, quantized.
+def design_step_ticks(bands: Sequence[Band], vtol: float, sample_time_s: float) -> int:
+    """The grid step (ticks) :func:`design_table` designs on: ``max(1, m_lb //
+    DESIGN_GRID_MIN_STEPS)`` with ``m_lb = floor(acos(vtol) / (pi f_low) / sample_time_s)``.
 
-    ``design_grid`` (the LP: globally minimum duration on the tick grid; its LP proves
-    shorter durations infeasible), quantized to Q``q_bits`` gains (plain rounding, then the
-    LSB search) and verified per band; if the quantized table misses ``vtol``, designed again
-    for ``vtol - max_taps / 2**q_bits`` (one LSB per tap: the most rounding can move V), as
-    ``host.design.design`` does.
+    Parameters
+    ----------
+    bands : sequence of Band
+        Hz; ``f_low`` is the lowest band edge.
+    vtol : float
+        Fraction.
+    sample_time_s : float
+        The device tick, s.
+
+    Returns
+    -------
+    int
+        Ticks, >= 1.
+
+    Examples
+    --------
+    >>> design_step_ticks([Band(0.8, 1.2)], 0.05, 0.005)      # 0.8 Hz: about 0.6 s, on the tick
+    1
+    >>> design_step_ticks([Band(0.116, 0.2), Band(0.38, 1.4)], 0.05, 0.005)   # a 10 m rope
+    6
+    """
+    f_low = min(b.low_hz for b in bands)
+    m_lb = int(math.floor(math.acos(vtol) / (math.pi * f_low) / float(sample_time_s)))
+    return max(1, m_lb // DESIGN_GRID_MIN_STEPS)
+
+
+def design_table(bands: Sequence[Band], *, vtol: float, sample_time_s: float, max_taps: int,
+                 max_delay_ticks: int, q_bits: int = 15, step_ticks: int | None = None) -> QuantizedShaper:
+    """The project's table for ``bands``: minimum-duration grid design, quantized to the tick.
+
+    ``design_grid`` (the LP: globally minimum duration on its grid; its LP proves shorter
+    durations infeasible there) on a grid of ``step_ticks`` ticks (default
+    :func:`design_step_ticks`: the tick itself for short shapers; a few ticks for shapers of
+    seconds, whose LPs would otherwise have thousands of columns), quantized to Q``q_bits``
+    gains (plain rounding, then the LSB search) and verified per band; if the quantized table
+    misses ``vtol``, designed again for ``vtol - max_taps / 2**q_bits`` (one LSB per tap: the
+    most rounding can move V), as ``host.design.design`` does. On a grid of k ticks the table is
+    the shortest with its taps on multiples of k ticks (never shorter than on the tick itself), and
+    every tap still on the tick.
 
     Parameters
     ----------
@@ -146,6 +188,8 @@ def design_table(bands: Sequence[Band], *, vtol: float, sample_time_s: float, ma
         Largest allowed last delay, ticks (a longer minimum-duration shaper is infeasible).
     q_bits : int
         Fractional bits of the gains.
+    step_ticks : int, optional
+        The design grid's step, ticks (>= 1); default :func:`design_step_ticks`.
 
     Returns
     -------
@@ -167,14 +211,19 @@ def design_table(bands: Sequence[Band], *, vtol: float, sample_time_s: float, ma
     from .multimode import design_grid
 
     dt = float(sample_time_s)
-    # the grid search stops near 4 x max_duration_s / dt + 10 ticks: bound it at the limit
+    if step_ticks is None:
+        step_ticks = design_step_ticks(bands, vtol, dt)
+    if int(step_ticks) != step_ticks or step_ticks < 1:
+        raise ValueError(f"step_ticks must be an integer >= 1, got {step_ticks!r}")
+    step_s = int(step_ticks) * dt
+    # the grid search stops near 4 x max_duration_s / step_s + 10 steps: bound it at the limit
     cap_s = max(max_delay_ticks, 1) * dt / 4.0
     worst = math.inf
     for design_vtol in (vtol, vtol - max_taps / 2.0 ** q_bits):
         if design_vtol <= 0:
             break
         try:
-            sh = design_grid(list(bands), design_vtol, dt, max_taps=max_taps, max_duration_s=cap_s)
+            sh = design_grid(list(bands), design_vtol, step_s, max_taps=max_taps, max_duration_s=cap_s)
         except ValueError as exc:       # e.g. a band too low for the grid search's tick count
             raise InfeasibleSpecError(f"no grid design: {exc}", best_v=math.nan) from None
         if sh.times_s[-1] / dt > max_delay_ticks + 0.5:

@@ -174,3 +174,26 @@ def test_widen_bands_is_the_insensitivity_convention():
         pytest.approx((0.8, 1.2, 0.01)), pytest.approx((1.6, 3.6, 0.0))]
     with pytest.raises(ValueError, match="bands_over"):
         widen_bands([(2.0, 1.0)], 0.4)
+
+
+def test_a_long_table_on_a_coarser_design_grid_is_on_the_tick_and_barely_longer():
+    # two wide, lightly damped bands whose shortest table lasts about 2 s on a 5 ms tick:
+    # design_step_ticks picks a grid of k >= 2 ticks; the tick-grid LP optimum (step 1) is the
+    # reference: the coarse-grid table can be no shorter (its taps are a tick-grid candidate)
+    # and the point is that it costs little (here at most 1 %)
+    from shapers.schedule import design_step_ticks
+    bands = [Band(0.3, 0.45, 0.01), Band(0.9, 1.6, 0.0)]
+    k = design_step_ticks(bands, 0.05, 0.005)
+    assert k >= 2
+    coarse = design_table(bands, vtol=0.05, sample_time_s=0.005, max_taps=64, max_delay_ticks=2000)
+    fine = design_table(bands, vtol=0.05, sample_time_s=0.005, max_taps=64, max_delay_ticks=2000,
+                        step_ticks=1)
+    assert np.all(coarse.delays_ticks % k == 0)
+    assert fine.duration_ticks <= coarse.duration_ticks <= 1.01 * fine.duration_ticks
+    for q in (coarse, fine):
+        a = q.gains_q / 2.0 ** q.q_bits
+        t = q.delays_ticks * q.sample_time_s
+        assert max(float(np.abs(vibration(a, t, np.linspace(b.low_hz, b.high_hz, 4001), b.damping)).max())
+                   for b in bands) <= 0.05 + 1e-9
+    with pytest.raises(ValueError, match="step_ticks"):
+        design_table(bands, vtol=0.05, sample_time_s=0.005, max_taps=64, max_delay_ticks=2000, step_ticks=0)
