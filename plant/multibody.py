@@ -441,6 +441,12 @@ class MultibodyCrane:
         """The hoisted length (link 1) now, m (None for a general MultibodySystem)."""
         return None if self._length_ref_m is None else self._length_ref_m + float(self._hoist[0])
 
+    @property
+    def hoist_rate_mps(self) -> float:
+        """The hoisted length's rate now, m/s (positive lowers the hook): what the last
+        :meth:`step` held, or a length profile's rate at the end of the last run; 0 at rest."""
+        return float(self._hoist[1])
+
     def length_range_m(self) -> tuple[float, float]:
         """The hoisted lengths this crane may take, m: the envelope's range, or without an
         envelope from link 1's centre-to-lower-pin distance (and RANGES' smallest length) to
@@ -588,8 +594,9 @@ class MultibodyCrane:
                   s.minv, s.nc, out_y, viol, seg_h, hoisting)
         if lp is not None:
             t_rel = t_out - t_out[0]
+            # the acceleration is no state: the next step() or run prescribes its own
             self._hoist = np.array([float(lp.length_m(t_rel[-1])) - self._length_ref_m,
-                                    float(lp.rate_mps(t_rel[-1])), float(lp.accel_mps2(t_rel[-1]))])
+                                    float(lp.rate_mps(t_rel[-1])), 0.0])
         else:
             self._hoist = np.array([self._hoist[0], 0.0, 0.0])
         self.t_s = float(t_out[-1])
