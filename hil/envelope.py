@@ -33,14 +33,17 @@ import numpy as np
 
 from hil.metrics import RunMetrics, relative_to, run_metrics
 from hil.scenarios import TICK_S
+from host import wire
 
 #: A PLC posts the rope length (``ROPE_LENGTH``) this often, ticks (20 ms at 5 ms).
 ROPE_UPDATE_TICKS = 4
-#: The rope-length loop of docs/real-board.md: 4-20 mA across a 150 ohm shunt into the LPC1768's
-#: 12-bit ADC with its 3.3 V reference.
+#: The rope-length loop of docs/real-board.md: 4-20 mA (wire.json ``rope``) across a 150 ohm shunt
+#: into the LPC1768's 12-bit ADC with its 3.3 V reference.
 SHUNT_OHM = 150.0
 ADC_VREF_V = 3.3
-ADC_FULL_SCALE = 4095
+ADC_FULL_SCALE = int(wire.SPEC["rope"]["adc_max_lsb"])
+LOOP_MIN_MA = float(wire.SPEC["rope"]["loop_min_ma"])
+LOOP_MAX_MA = float(wire.SPEC["rope"]["loop_max_ma"])
 #: What a broken loop reads, mA (NAMUR NE 43: below 3.6 mA is a sensor fault).
 BROKEN_LOOP_MA = 2.0
 
@@ -60,13 +63,13 @@ def adc_count(current_ma: float) -> int:
 def adc_calibration(length_min_m: float, length_max_m: float) -> dict[str, int]:
     """``host.family.design_crane_family``'s ``rope_calibration`` for a loop that reads 4 mA at
     the shortest rope and 20 mA at the longest (m)."""
-    return {"rope_adc_4ma_lsb": adc_count(4.0), "rope_adc_20ma_lsb": adc_count(20.0),
+    return {"rope_adc_4ma_lsb": adc_count(LOOP_MIN_MA), "rope_adc_20ma_lsb": adc_count(LOOP_MAX_MA),
             "rope_4ma_mm": int(round(length_min_m * 1000)), "rope_20ma_mm": int(round(length_max_m * 1000))}
 
 
 def loop_current_ma(length_m: float, length_min_m: float, length_max_m: float) -> float:
     """The loop current (mA) of an encoder scaled 4 mA at ``length_min_m``, 20 mA at ``length_max_m``."""
-    return 4.0 + 16.0 * (length_m - length_min_m) / (length_max_m - length_min_m)
+    return LOOP_MIN_MA + (LOOP_MAX_MA - LOOP_MIN_MA) * (length_m - length_min_m) / (length_max_m - length_min_m)
 
 
 @dataclass(frozen=True)

@@ -20,6 +20,7 @@ import plant
 from hil import envelope as he
 from hil.firmware import reference_output
 from host import table as tb
+from host.design import DEFAULT_LINK_TIMEOUT_MS, DEFAULT_QUALIFY_MS
 
 CRANE = """name = "fmi-hoist"
 g_mps2 = 9.81
@@ -57,7 +58,8 @@ def fd(crane):
     from host.family import design_crane_family
 
     return design_crane_family(crane, tick_us=TICK_US, max_taps=32, ring_ticks=4096, max_tables=16, vtol=0.05,
-                               insensitivity=0.4, max_amplitude_deg=5.0, qualify_ms=150, link_timeout_ms=100,
+                               insensitivity=0.4, max_amplitude_deg=5.0, qualify_ms=DEFAULT_QUALIFY_MS,
+                               link_timeout_ms=DEFAULT_LINK_TIMEOUT_MS,
                                resolution_m=0.1)
 
 
@@ -119,7 +121,7 @@ def test_hoisting_while_travelling_follows_the_rope_without_a_step_or_lost_trave
         assert abs(r.metrics.travel_m - expected) <= 0.005 * abs(expected), (r.metrics.travel_m, expected)
         # no output step above the largest a single table makes from these increments
         dx = np.abs(np.diff(np.concatenate([[0], r.input_q15.astype(np.int64)]))).max()
-        bound = max(int(g.max()) for g in gains) * dx / 32768.0 + 1
+        bound = max(int(g.max()) for g in gains) * dx / tb.GAIN_ONE_Q15 + 1
         assert sw["largest_step"] <= bound, (sw, bound)
         # while the stick is held after the switches, the output is the held input exactly
         held = (r.joystick_q15 == 32767)

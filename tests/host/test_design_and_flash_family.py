@@ -16,7 +16,7 @@ from host import table as tb
 from shapers import design_table, widen_bands
 
 # The paper's mini crane, its link 1 hoisted from 0.12 m to 1.2 m (f1 about 1.3 to 0.45 Hz): a
-# small envelope whose family designs in seconds and fits the native build's 1024-tick ring.
+# small envelope whose family designs in seconds and fits a 1024-tick ring (the default build's).
 CRANE = """name = "fmi-hoist"
 g_mps2 = 9.81
 [trolley]
