@@ -296,6 +296,11 @@ def design_crane_family(crane: "plant.Crane", *, tick_us: int, max_taps: int, ri
         ``rope_adc_4ma_lsb``/``rope_adc_20ma_lsb``/``rope_4ma_mm``/``rope_20ma_mm`` fields.
     resolution_m : float, optional
         The breakpoints' grid (m); default ``shapers.schedule``'s.
+
+    Each segment's table is ``shapers.design_table`` with ``tap_limited=False``: a segment
+    whose minimum-duration table needs more than ``max_taps`` taps is infeasible (exact, and
+    fast), so the family takes a shorter segment with a shorter table instead of a longer
+    tap-limited one found by a heuristic.
     max_duration_ratio : float or None
         Each table at most this many times the point design at its shortest rope (default
         :data:`DEFAULT_MAX_DURATION_RATIO`; None: the fewest segments, however long).
@@ -311,15 +316,18 @@ def design_crane_family(crane: "plant.Crane", *, tick_us: int, max_taps: int, ri
     ValueError
         The crane has no envelope, or a parameter out of range.
     """
+    import functools
+
     from host.design import _ms_to_ticks, qualify_ticks_for
-    from shapers import design_family
+    from shapers import design_family, design_table
 
     env = _check_envelope(crane)
     over = crane_bands_over(crane, max_amplitude_deg=max_amplitude_deg)
     kwargs = {} if resolution_m is None else {"resolution_m": float(resolution_m)}
     fam = design_family(over, env.length_min_m, env.length_max_m, vtol=vtol, sample_time_s=tick_us * 1e-6,
                         max_taps=max_taps, max_delay_ticks=ring_ticks - 1, max_tables=max_tables,
-                        insensitivity=insensitivity, max_duration_ratio=max_duration_ratio, **kwargs)
+                        insensitivity=insensitivity, max_duration_ratio=max_duration_ratio,
+                        design=functools.partial(design_table, tap_limited=False), **kwargs)
     robust, worst = most_robust_index(fam, over, env.length_min_m, env.length_max_m)
     link_ticks = max(1, _ms_to_ticks(link_timeout_ms, tick_us, "--link-timeout-ms"))
     longest = max(int(s.quantized.delays_ticks[-1]) for s in fam.segments)

@@ -161,7 +161,8 @@ def design_step_ticks(bands: Sequence[Band], vtol: float, sample_time_s: float) 
 
 
 def design_table(bands: Sequence[Band], *, vtol: float, sample_time_s: float, max_taps: int,
-                 max_delay_ticks: int, q_bits: int = 15, step_ticks: int | None = None) -> QuantizedShaper:
+                 max_delay_ticks: int, q_bits: int = 15, step_ticks: int | None = None,
+                 tap_limited: bool = True) -> QuantizedShaper:
     """The project's table for ``bands``: minimum-duration grid design, quantized to the tick.
 
     ``design_grid`` (the LP: globally minimum duration on its grid; its LP proves shorter
@@ -190,6 +191,12 @@ def design_table(bands: Sequence[Band], *, vtol: float, sample_time_s: float, ma
         Fractional bits of the gains.
     step_ticks : int, optional
         The design grid's step, ticks (>= 1); default :func:`design_step_ticks`.
+    tap_limited : bool
+        When the minimum-duration design needs more than ``max_taps`` taps: True runs
+        ``design_grid``'s tap-limited search (a heuristic of up to 20 s and a multi-start
+        continuous design, finding a longer table with fewer taps, or not); False calls the
+        spec infeasible at once (exact: the LP's minimum-duration table has too many taps), as
+        a family's segment search does: a shorter segment is then tried, with a shorter table.
 
     Returns
     -------
@@ -223,9 +230,13 @@ def design_table(bands: Sequence[Band], *, vtol: float, sample_time_s: float, ma
         if design_vtol <= 0:
             break
         try:
-            sh = design_grid(list(bands), design_vtol, step_s, max_taps=max_taps, max_duration_s=cap_s)
+            sh = design_grid(list(bands), design_vtol, step_s, max_taps=max_taps if tap_limited else None,
+                             max_duration_s=cap_s)
         except ValueError as exc:       # e.g. a band too low for the grid search's tick count
             raise InfeasibleSpecError(f"no grid design: {exc}", best_v=math.nan) from None
+        if not tap_limited and sh.n_impulses > max_taps:
+            raise InfeasibleSpecError(f"the minimum-duration table needs {sh.n_impulses} taps, above the "
+                                      f"{max_taps}-tap limit", best_v=math.nan, best_shaper=sh)
         if sh.times_s[-1] / dt > max_delay_ticks + 0.5:
             raise InfeasibleSpecError(
                 f"the shortest shaper lasts {sh.duration_s:.3f} s = {int(round(sh.times_s[-1] / dt))} "

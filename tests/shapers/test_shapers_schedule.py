@@ -197,3 +197,15 @@ def test_a_long_table_on_a_coarser_design_grid_is_on_the_tick_and_barely_longer(
                    for b in bands) <= 0.05 + 1e-9
     with pytest.raises(ValueError, match="step_ticks"):
         design_table(bands, vtol=0.05, sample_time_s=0.005, max_taps=64, max_delay_ticks=2000, step_ticks=0)
+
+
+def test_without_the_tap_limited_search_too_many_taps_is_infeasible_at_once():
+    # the same wide two-band spec: its minimum-duration table has more taps than 6
+    bands = [Band(0.3, 0.45, 0.01), Band(0.9, 1.6, 0.0)]
+    full = design_table(bands, vtol=0.05, sample_time_s=0.005, max_taps=64, max_delay_ticks=2000)
+    assert full.n_taps > 6
+    with pytest.raises(InfeasibleSpecError, match="taps, above the 6-tap limit"):
+        design_table(bands, vtol=0.05, sample_time_s=0.005, max_taps=6, max_delay_ticks=2000, tap_limited=False)
+    fits = design_table(bands, vtol=0.05, sample_time_s=0.005, max_taps=full.n_taps, max_delay_ticks=2000,
+                        tap_limited=False)
+    assert fits.n_taps <= full.n_taps and fits.duration_ticks == full.duration_ticks
