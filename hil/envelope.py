@@ -14,7 +14,7 @@ Residuals are % of the same move with the one-tap table through the same gate (t
 convention of ``hil.closed_loop``). :func:`envelope_grid`, :func:`hoist_moves`,
 :func:`rope_fault_move` and :func:`switching` build the issue's cases; ``bench/envelope.py``
 runs them for the ``bay`` preset and prints the figures beside the issue's targets, and
-``tests/hil/test_envelope.py`` checks them on a small envelope.
+``tests/hil/test_envelope_hil.py`` checks them on a small envelope.
 
 Example
 -------
