@@ -15,6 +15,7 @@ Issue 14's targets for the ``bay`` preset (1-10 m hoist rope, a 60 kg hook, the 
 - a rope sensor fault mid-move (the 4-20 mA loop breaks at 8 s of a 10 m travel): the robust
   table's shaped stop, its residual beside the robust table's predicted V at that length.
 
+The firmware is the native library built with the LPC1768's ring (``build-bench-ring4096``).
 ``--quick`` runs 3 x 3 points without the mode errors. ``--json FILE`` writes every figure.
 The design takes about 3 minutes of CPU; the runs about as long again.
 """
@@ -45,6 +46,21 @@ from shapers import design_table, envelope_worst, widen_bands  # noqa: E402
 MAX_AMPLITUDE_DEG = 10.0
 
 
+def ring_library(ring_ticks: int) -> str:
+    """Build (once; incremental after) a native firmware library with the LPC1768's ring in
+    ``build-bench-ring<N>`` and return its path: the native build's default ring (1024 ticks)
+    does not hold the bay crane's 6-10 s tables."""
+    import subprocess
+
+    root = os.path.dirname(_HERE)
+    tree = os.path.join(root, f"build-bench-ring{ring_ticks}")
+    subprocess.run(["cmake", "-S", root, "-B", tree, "-DCRANE_PORT=native", "-DCMAKE_BUILD_TYPE=Release",
+                    "-DCRANE_NATIVE_TESTS=OFF", f"-DCRANE_RING_TICKS={ring_ticks}"], check=True,
+                   stdout=subprocess.DEVNULL)
+    subprocess.run(["cmake", "--build", tree, "--target", "crane_fw", "-j2"], check=True, stdout=subprocess.DEVNULL)
+    return os.path.join(tree, "firmware", "ports", "native", "libcrane_fw.so")
+
+
 def lpc1768_limits() -> tuple[int, int, int, int]:
     """(tick_us, max_taps, ring_ticks, max_tables) of the LPC1768 build, from wire.json."""
     board = next(b for b in wire.SPEC["boards"] if b["name"] == "LPC1768")
@@ -60,6 +76,7 @@ def main() -> int:
     crane = plant.preset("bay")
     env = crane.envelope
     tick_us, max_taps, ring, max_tables = lpc1768_limits()
+    os.environ["CRANE_FW_LIB"] = ring_library(ring)     # hil.firmware loads this library
     t0 = time.process_time()
     fd = design_crane_family(crane, tick_us=tick_us, max_taps=max_taps, ring_ticks=ring, max_tables=max_tables,
                              vtol=DEFAULT_VTOL, insensitivity=DEFAULT_INSENSITIVITY,

@@ -20,6 +20,7 @@ import plant
 from hil import envelope as he
 from hil.firmware import reference_output
 from host import table as tb
+from host import wire
 from host.design import DEFAULT_LINK_TIMEOUT_MS, DEFAULT_QUALIFY_MS
 
 CRANE = """name = "fmi-hoist"
@@ -44,6 +45,8 @@ length_min_m = 0.12
 length_max_m = 1.2
 """
 TICK_US = 5000
+#: The native build's ring (wire.json build default): the test crane's tables fit it.
+RING_TICKS = int(wire.SPEC["build"]["ring_ticks"])
 
 
 @pytest.fixture(scope="module")
@@ -57,7 +60,7 @@ def crane(tmp_path_factory):
 def fd(crane):
     from host.family import design_crane_family
 
-    return design_crane_family(crane, tick_us=TICK_US, max_taps=32, ring_ticks=4096, max_tables=16, vtol=0.05,
+    return design_crane_family(crane, tick_us=TICK_US, max_taps=32, ring_ticks=RING_TICKS, max_tables=16, vtol=0.05,
                                insensitivity=0.4, max_amplitude_deg=5.0, qualify_ms=DEFAULT_QUALIFY_MS,
                                link_timeout_ms=DEFAULT_LINK_TIMEOUT_MS,
                                resolution_m=0.1)
@@ -73,7 +76,7 @@ def mid_table(crane, fd):
     mid = 0.5 * (env.length_min_m + env.length_max_m)
     over = crane_bands_over(crane, max_amplitude_deg=5.0)
     q = design_table(widen_bands(over(mid, mid), 0.4), vtol=0.05, sample_time_s=TICK_US * 1e-6, max_taps=32,
-                     max_delay_ticks=4095)
+                     max_delay_ticks=RING_TICKS - 1)
     return tb.encode_table(q.delays_ticks.tolist(), q.gains_q.tolist(), qualify_ticks=fd.qualify_ticks,
                            link_timeout_ticks=fd.link_timeout_ticks, sample_period_us=TICK_US, sequence=1)
 
