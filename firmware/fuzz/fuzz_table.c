@@ -171,6 +171,34 @@ static void run_accepted(const uint8_t *img, uint32_t len, uint32_t tick_us)
     }
 }
 
+/* The length an image's header claims, read here apart from the core (wire_gen.h's layout): a
+ * taps table's WIRE_TABLE_BYTES(num_taps); a set's header, breakpoints, each table's head and
+ * taps, and the CRC, as far as the first k bytes hold the table heads (else 0: unknown). */
+static uint32_t claimed_len(const uint8_t *img, uint32_t k)
+{
+    if (k < WIRE_TABLE_HEADER_SIZE) {
+        return 0u;
+    }
+    if (fuzz_ld32(img + WIRE_SET_HDR_OFF_MAGIC) != WIRE_SET_MAGIC) {
+        return WIRE_TABLE_BYTES(fuzz_ld16(img + WIRE_TABLE_HDR_OFF_NUM_TAPS));
+    }
+    if (k < WIRE_SET_HEADER_SIZE) {
+        return 0u;
+    }
+    uint32_t n = fuzz_ld16(img + WIRE_SET_HDR_OFF_NUM_TABLES);
+    if (n == 0u) {
+        return 0u;
+    }
+    uint32_t pos = WIRE_SET_HEADER_SIZE + WIRE_SET_BREAKPOINT_SIZE * (n - 1u);
+    for (uint32_t i = 0; i < n; i++) {
+        if (pos + WIRE_SET_TABLE_HEAD_SIZE > k) {
+            return 0u;
+        }
+        pos += WIRE_SET_TABLE_HEAD_SIZE + WIRE_TABLE_TAP_SIZE * fuzz_ld16(img + pos + WIRE_SET_TAB_OFF_NUM_TAPS);
+    }
+    return pos + WIRE_TABLE_CRC_SIZE;
+}
+
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
@@ -190,10 +218,11 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     }
     if (cfg & 4u) {
         for (uint32_t k = 0; k < len; k++) {
-            /* A prefix is never the right length for the tap count it claims, or has lost its CRC. */
+            /* A prefix is accepted only at the length its own header claims (a taps table's tap
+             * count, or a set's tables: a set whose CRC also holds at a shorter length it claims
+             * is a valid set of its own), never shorter, and never without its CRC. */
             int rc = fw_table_validate(img, k, tick_us);
-            FUZZ_CHECK(rc != WIRE_ERR_OK || k == WIRE_TABLE_BYTES(fuzz_ld16(img + WIRE_TABLE_HDR_OFF_NUM_TAPS)),
-                       "prefix of %u bytes accepted", k);
+            FUZZ_CHECK(rc != WIRE_ERR_OK || k == claimed_len(img, k), "prefix of %u bytes accepted", k);
         }
     }
     int rc = fw_table_validate(img, len, tick_us);
