@@ -12,6 +12,7 @@ sensor fault mid-move (a broken 4-20 mA loop) ending in a shaped stop with the r
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,37 +24,16 @@ from host import table as tb
 from host import wire
 from host.design import DEFAULT_LINK_TIMEOUT_MS, DEFAULT_QUALIFY_MS
 
-CRANE = """name = "fmi-hoist"
-g_mps2 = 9.81
-[trolley]
-mass_kg = 0.585
-full_speed_mps = 0.3
-[servo]
-tau_s = 0.0
-[link1]
-length_m = 0.165
-com_m = 0.0825
-mass_kg = 0.09912
-inertia_kgm2 = 2.26875e-4
-[link2]
-length_m = 0.14
-com_m = 0.070
-mass_kg = 0.07434
-inertia_kgm2 = 1.21422e-4
-[envelope]
-length_min_m = 0.12
-length_max_m = 1.2
-"""
+CRANE_FILE = Path(__file__).resolve().parents[1] / "data" / "fmi-hoist.toml"
 TICK_US = 5000
 #: The native build's ring (wire.json build default): the test crane's tables fit it.
 RING_TICKS = int(wire.SPEC["build"]["ring_ticks"])
 
 
 @pytest.fixture(scope="module")
-def crane(tmp_path_factory):
-    p = tmp_path_factory.mktemp("envhil") / "fmi-hoist.toml"
-    p.write_text(CRANE, encoding="utf-8")
-    return plant.load_crane(p)
+def crane():
+    # at 0.3 m/s (the file's 1 m/s swings the crane well past the 5 deg its bands cover)
+    return plant.load_crane(CRANE_FILE).replace(full_speed_mps=0.3)
 
 
 @pytest.fixture(scope="module")

@@ -17,34 +17,12 @@ from shapers import design_table, widen_bands
 
 # The paper's mini crane, its link 1 hoisted from 0.12 m to 1.2 m (f1 about 1.3 to 0.45 Hz): a
 # small envelope whose family designs in seconds and fits a 1024-tick ring (the default build's).
-CRANE = """name = "fmi-hoist"
-g_mps2 = 9.81
-[trolley]
-mass_kg = 0.585
-full_speed_mps = 1.0
-[servo]
-tau_s = 0.0
-[link1]
-length_m = 0.165
-com_m = 0.0825
-mass_kg = 0.09912
-inertia_kgm2 = 2.26875e-4
-[link2]
-length_m = 0.14
-com_m = 0.070
-mass_kg = 0.07434
-inertia_kgm2 = 1.21422e-4
-[envelope]
-length_min_m = 0.12
-length_max_m = 1.2
-"""
+CRANE_FILE = Path(__file__).resolve().parents[1] / "data" / "fmi-hoist.toml"
 
 
 @pytest.fixture(scope="module")
-def crane_file(tmp_path_factory) -> Path:
-    p = tmp_path_factory.mktemp("env") / "fmi-hoist.toml"
-    p.write_text(CRANE)
-    return p
+def crane_file() -> Path:
+    return CRANE_FILE
 
 
 @pytest.fixture(scope="module")
