@@ -89,13 +89,16 @@ EXIT_UNAVAILABLE = 4
 
 @dataclass
 class Recording:
-    """Per-tick telemetry recorded from a board: tick numbers and Q15 values."""
+    """Per-tick telemetry recorded from a board: tick numbers, Q15 values, and the table of the
+    set in force and the rope fault state after each tick (wire.json TELEMETRY_SAMPLE)."""
 
     tick: np.ndarray
     state: np.ndarray
     input_q15: np.ndarray
     output_q15: np.ndarray
     joystick_sent: np.ndarray          #: the samples the joystick source sent, one per 5 ms
+    table_index: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.uint8))
+    rope_fault: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.uint8))
     status: dict[str, Any] = field(default_factory=dict)
     link_counters: dict[str, Any] = field(default_factory=dict)
     sender_counters: dict[str, Any] = field(default_factory=dict)
@@ -197,7 +200,8 @@ def _samples_to_recording(samples: list[dict[str, Any]], sent: np.ndarray) -> Re
     order = np.argsort(tick, kind="stable")
     pick = lambda key, dt: np.array([samples[i][key] for i in order], dtype=dt)  # noqa: E731
     return Recording(tick=tick[order], state=pick("state", np.uint8), input_q15=pick("input", np.int16),
-                     output_q15=pick("output", np.int16), joystick_sent=sent)
+                     output_q15=pick("output", np.int16), joystick_sent=sent,
+                     table_index=pick("table_index", np.uint8), rope_fault=pick("rope_fault", np.uint8))
 
 
 def poll_board_ticks(dev: Device, samples: list[dict[str, Any]], ticks: int, timeout_s: float) -> int:

@@ -500,8 +500,10 @@ static void status_reports_every_field(void **st)
     }
     uint8_t on[2] = {1, 1};
     assert_int_equal(transact(&T, WIRE_CMD_TELEMETRY, 3, on, 2, rep), 1);
-    /* 24 ticks, nothing taken: 17 samples of 15 bytes fit the 256-byte queue, 7 are dropped */
-    for (int k = 0; k < 23; k++) {
+    /* nothing taken: the 256-byte queue (one byte kept free) holds `fit` whole samples; `fit` + 7
+     * ticks drop 7 */
+    const int fit = (int)((FW_TX_TELEM_BYTES - 1u) / (WIRE_TELEMETRY_SAMPLE_SIZE + 6u)); /* + SYNC, LEN, CMD, SEQ, CRC16 */
+    for (int k = 0; k < fit + 7 - 1; k++) {
         fw_device_joystick(&T.dev, 1234);
         tick_after(&T, 1000);
     }

@@ -318,6 +318,62 @@ static void selection_and_faults(void **st)
     assert_int_equal(rep[0], WIRE_ERR_WRONG_ROPE_SOURCE);
 }
 
+/* The telemetry sample of a set (wire.json TELEMETRY_SAMPLE) carries the table in force and the
+ * rope fault state after its tick, as STATUS does: the table follows the rope length with its
+ * hysteresis, the robust table and fault 1 once the length is stale, fault 2 after it clears
+ * until a release. */
+static void telemetry_reports_table_and_fault(void **st)
+{
+    (void)st;
+    tdev_new(&T);
+    set_spec_t s = three(1);
+    uint8_t b[2048], rep[16], out[64];
+    uint32_t len = make_set(b, &s);
+    assert_int_equal(load_via_protocol(&T, b, len), WIRE_ERR_OK);
+    const uint8_t on[2] = {1, 1};
+    assert_int_equal(transact(&T, WIRE_CMD_TELEMETRY, 1, on, 2, rep), 1);
+    /* per tick: the rope length posted (0: none), the stick, the table and fault expected */
+    const struct { uint16_t mm; int16_t joy; uint8_t idx, fault; } steps[] = {
+        {0, 0, 2, 1}, {1500, 0, 0, 0}, {2100, 0, 1, 0}, {6000, 0, 2, 0}, {4899, 0, 1, 0}};
+    unsigned k = 0;
+    for (unsigned i = 0; i < sizeof steps / sizeof steps[0]; i++, k++) {
+        if (steps[i].mm != 0u) {
+            assert_int_equal(fw_device_rope_length(&T.dev, steps[i].mm), WIRE_ERR_OK);
+        }
+        fw_device_joystick(&T.dev, steps[i].joy);
+        fw_device_tick(&T.dev);
+        assert_int_equal(fw_device_tx_take(&T.dev, out, sizeof out), WIRE_TELEMETRY_SAMPLE_SIZE + 6u);
+        assert_int_equal(out[2], WIRE_ASYNC_TELEMETRY_SAMPLE);
+        assert_int_equal(out[4 + WIRE_TELEMETRY_SAMPLE_OFF_TABLE_INDEX], steps[i].idx);
+        assert_int_equal(out[4 + WIRE_TELEMETRY_SAMPLE_OFF_ROPE_FAULT], steps[i].fault);
+        assert_int_equal(out[4 + WIRE_TELEMETRY_SAMPLE_OFF_TABLE_INDEX], fw_device_table_index(&T.dev));
+        assert_int_equal(out[4 + WIRE_TELEMETRY_SAMPLE_OFF_ROPE_FAULT], fw_device_rope_fault(&T.dev));
+    }
+    /* stale (50 ticks without a length) while the stick is held: fault 1 and the robust table */
+    for (int n = 0; n < 50; n++) {
+        fw_device_joystick(&T.dev, 8000);
+        fw_device_tick(&T.dev);
+        assert_int_equal(fw_device_tx_take(&T.dev, out, sizeof out), WIRE_TELEMETRY_SAMPLE_SIZE + 6u);
+    }
+    assert_int_equal(out[4 + WIRE_TELEMETRY_SAMPLE_OFF_ROPE_FAULT], 1);
+    assert_int_equal(out[4 + WIRE_TELEMETRY_SAMPLE_OFF_TABLE_INDEX], 2);
+    /* a fresh length with the stick still held: cleared, driving blocked (2); the robust table
+     * stays in force while the stop's parts are due (30 ticks of table 2), then table 0 */
+    for (int n = 0; n <= 30; n++) {
+        fw_device_joystick(&T.dev, 8000);
+        fw_device_rope_length(&T.dev, 1000);
+        fw_device_tick(&T.dev);
+        assert_int_equal(fw_device_tx_take(&T.dev, out, sizeof out), WIRE_TELEMETRY_SAMPLE_SIZE + 6u);
+        assert_int_equal(out[4 + WIRE_TELEMETRY_SAMPLE_OFF_ROPE_FAULT], 2);
+        assert_int_equal(out[4 + WIRE_TELEMETRY_SAMPLE_OFF_TABLE_INDEX], fw_device_table_index(&T.dev));
+        if (n == 0) {
+            assert_int_equal(fw_device_table_index(&T.dev), 2);
+        }
+    }
+    assert_int_equal(out[4 + WIRE_TELEMETRY_SAMPLE_OFF_TABLE_INDEX], 0);
+    assert_int_equal((int16_t)(out[4 + WIRE_TELEMETRY_SAMPLE_OFF_INPUT] | (out[5 + WIRE_TELEMETRY_SAMPLE_OFF_INPUT] << 8)), 0);
+}
+
 /* The ADC source: mapped length (truncated toward zero), faults exactly outside the thresholds,
  * no ADC reading (the native port's initial state) a fault. */
 static void adc_source(void **st)
@@ -432,6 +488,7 @@ int main(void)
         cmocka_unit_test(validator_error_codes),
         cmocka_unit_test(validator_adc_calibration),
         cmocka_unit_test(selection_and_faults),
+        cmocka_unit_test(telemetry_reports_table_and_fault),
         cmocka_unit_test(adc_source),
         cmocka_unit_test(power_cut_at_every_byte_of_a_set),
         cmocka_unit_test(swap_between_rope_sources),

@@ -78,7 +78,7 @@ def telemetry_frame(tick: int) -> bytes:
     code = wire.ASYNC["TELEMETRY_SAMPLE"]
     spec = next(a for a in wire.SPEC["serial"]["async"] if a["code"] == code)
     return wire.encode_frame(code, 0, wire.pack_fields(spec["payload"], dict(
-        tick=tick, state=0, input=5, output=-7)))
+        tick=tick, state=0, input=5, output=-7, table_index=0, rope_fault=0)))
 
 
 @pytest.fixture
@@ -149,7 +149,7 @@ def test_lost_reply_is_retried_with_a_new_seq_and_stale_reply_ignored(responder)
         assert dev.stale_replies == 1
     assert st["active_sequence"] == 7
     assert len(r.requests) == 2 and r.requests[0].seq != r.requests[1].seq
-    assert samples == [dict(frame="TELEMETRY_SAMPLE", tick=42, state=0, input=5, output=-7)]
+    assert samples == [dict(frame="TELEMETRY_SAMPLE", tick=42, state=0, input=5, output=-7, table_index=0, rope_fault=0)]
 
 
 STATUS_FIELDS = dict(status=0, state=0, tick=1, overruns=0, link_losses=0, serial_dropped=0,

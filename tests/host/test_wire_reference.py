@@ -224,9 +224,10 @@ def test_reply_decoding_errors_and_unknown_codes():
         wire.decode_reply(wire.Frame(0xE3, 0, b""))
     with pytest.raises(wire.WireError, match="frame cmd 0x05 is not a reply"):
         wire.decode_reply(wire.Frame(0x05, 0, b"\x00"))
-    # async: TELEMETRY_SAMPLE 0x50 = tick u32, state u8, input i16, output i16
-    assert wire.decode_reply(wire.Frame(0x50, 0, b"\x0a\x00\x00\x00\x01\xff\x7f\x00\x80")) == (
-        "TELEMETRY_SAMPLE", {"tick": 10, "state": 1, "input": 32767, "output": -32768})
+    # async: TELEMETRY_SAMPLE 0x50 = tick u32, state u8, input i16, output i16, table_index u8, rope_fault u8
+    assert wire.decode_reply(wire.Frame(0x50, 0, b"\x0a\x00\x00\x00\x01\xff\x7f\x00\x80\x03\x02")) == (
+        "TELEMETRY_SAMPLE", {"tick": 10, "state": 1, "input": 32767, "output": -32768, "table_index": 3,
+                             "rope_fault": 2})
     with pytest.raises(wire.WireError, match="unknown async code 0x41"):
         wire.decode_reply(wire.Frame(0x41, 0, b""))
 

@@ -1,6 +1,6 @@
 /* fw_crc.c - the two checksums of the wire: CRC-32 (IEEE, = zlib.crc32) for tables and
  * CRC-16/CCITT-FALSE for serial frames. Bitwise (no lookup tables: the image must stay small,
- * and neither runs in the tick except CRC-16 over a 15-byte telemetry frame). */
+ * and neither runs in the tick except CRC-16 over a 17-byte telemetry frame). */
 #include "fw_internal.h"
 
 uint32_t fw_crc32(const uint8_t *data, uint32_t len)

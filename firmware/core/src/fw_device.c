@@ -526,8 +526,8 @@ static inline void tick_output(fw_device_t *dev, int16_t y)
     }
 }
 
-/* Telemetry: every telem_decim-th tick one sample (tick, state, input, output) is queued;
- * a full queue drops it, counted. */
+/* Telemetry: every telem_decim-th tick one sample (tick, state, input, output, the table index
+ * and the rope fault state after the tick) is queued; a full queue drops it, counted. */
 static inline void tick_telemetry(fw_device_t *dev, uint32_t n, int16_t x, int16_t y)
 {
     if (dev->telem_on) {
@@ -538,6 +538,8 @@ static inline void tick_telemetry(fw_device_t *dev, uint32_t n, int16_t x, int16
             p[WIRE_TELEMETRY_SAMPLE_OFF_STATE] = dev->state;
             fw_st16(p + WIRE_TELEMETRY_SAMPLE_OFF_INPUT, (uint16_t)x);
             fw_st16(p + WIRE_TELEMETRY_SAMPLE_OFF_OUTPUT, (uint16_t)y);
+            p[WIRE_TELEMETRY_SAMPLE_OFF_TABLE_INDEX] = dev->tab_idx;
+            p[WIRE_TELEMETRY_SAMPLE_OFF_ROPE_FAULT] = dev->rope_fault;
             if (fw_tx_put_telem(dev, WIRE_ASYNC_TELEMETRY_SAMPLE, 0u, p, sizeof p) != 0) {
                 fw_count(dev, FW_COUNTER_TELEMETRY_DROPPED);
             }
