@@ -34,7 +34,7 @@ from host import table as tablemod
 from host import wire
 from host.exchange import Exchange, NotAnswering
 
-__all__ = ["load_library", "build_library", "Firmware", "reference_output", "accepted_input",
+__all__ = ["load_library", "build_library", "Firmware", "reference_output", "reference_set_output", "accepted_input",
            "COUNTERS", "NO_SAMPLE", "REPO_ROOT", "LIB_RELATIVE", "REMOTE64", "PAIR_SLOT_BYTES"]
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -498,6 +498,54 @@ def accepted_input(raw_q15: Iterable[int], qualify_ticks: int) -> np.ndarray:
         if run and run >= q:
             out[k] = u[k]
     return out
+
+
+def reference_set_output(accepted_q15: Sequence[int] | np.ndarray,
+                         tables: Sequence[tuple[Sequence[int], Sequence[int]]],
+                         table_index: Sequence[int] | np.ndarray) -> np.ndarray:
+    """Reference output of a table set (Q15 per tick) from the accepted input and the table in
+    force at each tick, independent of the C code (docs/firmware.md "Table sets").
+
+    Every change ``dx_m`` of the accepted input at tick m keeps the table ``T_m =
+    table_index[m]``: ``Y(n) = sum_m dx_m * G_{T_m}(n - m)``, ``G_T(s)`` table T's cumulative
+    gain (Q15) up to delay s, then ``y = sat(floor((Y + 2^14) / 2^15))`` to -32767..32767. With
+    one table this is :func:`reference_output`. Exact: int64 convolutions (``|dx| < 2^16``,
+    ``G <= 2^15``, so a run of up to 2^30 ticks' worth of changes cannot overflow).
+
+    Parameters
+    ----------
+    accepted_q15 : array of int
+        The accepted input per tick (``accepted_input`` of the reported input).
+    tables : sequence of (delays_ticks, gains_q15)
+        The set's tables in order.
+    table_index : array of int
+        The table in force for each tick's new increment (telemetry ``table_index``).
+
+    >>> reference_set_output([0, 100, 100, 100, 0, 0], [([0, 2], [16384, 16384]), ([0], [32768])],
+    ...                      [0, 0, 0, 0, 1, 1]).tolist()
+    [0, 50, 50, 100, 0, 0]
+    """
+    a = np.asarray(accepted_q15, dtype=np.int64)
+    idx = np.asarray(table_index, dtype=np.int64)
+    if idx.shape != a.shape:
+        raise ValueError(f"table_index: {idx.shape} ticks for {a.shape} of input")
+    if idx.size and (idx.min() < 0 or idx.max() >= len(tables)):
+        raise ValueError(f"table_index outside 0..{len(tables) - 1}")
+    n = a.size
+    dx = np.diff(np.concatenate([[0], a]))
+    total = np.zeros(n, dtype=np.int64)
+    s = np.arange(n)
+    for t, (delays, gains) in enumerate(tables):
+        part = np.where(idx == t, dx, 0)
+        if not part.any():
+            continue
+        d = np.asarray(delays, dtype=np.int64)
+        g = np.asarray(gains, dtype=np.int64)
+        cum = np.zeros(n, dtype=np.int64)
+        for di, gi in zip(d, g):
+            cum[s >= di] += gi
+        total += np.convolve(part, cum)[:n]
+    return np.clip((total + (1 << 14)) >> 15, -32767, 32767)
 
 
 def reference_output(accepted_q15: Sequence[int] | np.ndarray, delays_ticks: Sequence[int],

@@ -28,7 +28,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from hil.firmware import Firmware
+from hil.firmware import Firmware, reference_set_output
 from host import table as tb
 from host import wire
 
@@ -136,6 +136,8 @@ def test_switching_while_moving_is_exact_and_bounded(lib, spec, data):
     ys, bounds = model(spec["tables"], rec)
     got = [r[0] for r in rec]
     assert got == ys
+    # hil.firmware's vectorized model (the main job checks the board with it) agrees
+    assert reference_set_output([r[1] for r in rec], spec["tables"], [r[2] for r in rec]).tolist() == got
     assert got[-1] == hold                                  # the held input, exactly
     for n_ in range(1, len(got)):
         assert abs(got[n_] - got[n_ - 1]) <= bounds[n_]
