@@ -49,7 +49,7 @@ from host import wire
 from host.device import BadDevice, Device, DeviceError, DeviceRejected, NoSuchPort, NotAnswering
 from host.emulated import EmulatorError
 from host.flash import FlashError, NotConfirmed, VerifyFailed, flash_device
-from host.family import DEFAULT_MAX_DURATION_RATIO
+from host.family import DEFAULT_MAX_DURATION_RATIO, check_family_fits, family_limits_from_info
 from host.image import ImageError, limits_from_elf, write_image
 from shapers import InfeasibleSpecError, Shaper, ShaperError
 
@@ -358,10 +358,7 @@ def _family_limits(args: argparse.Namespace, info: "dict | None") -> dict:
     from host import table as tb
 
     if info is not None:
-        return {"tick_us": int(info["tick_us"]), "max_taps": int(info["max_taps"]),
-                "ring_ticks": int(info["ring_ticks"]), "max_tables": int(info.get("max_tables", 1)),
-                "set_max_taps": int(info.get("set_max_taps", info["max_taps"])),
-                "table_max_bytes": int(info["table_max_bytes"]), "source": "device"}
+        return family_limits_from_info(info)
     ring = next(int(b["ring_ticks"]) for b in wire.SPEC["boards"] if b["name"] == "LPC1768")
     return {"tick_us": int(args.tick_us or wire.DEFAULT_TICK_US), "max_taps": tb.DEFAULT_MAX_TAPS,
             "ring_ticks": ring, "max_tables": tb.DEFAULT_MAX_TABLES, "set_max_taps": tb.DEFAULT_SET_MAX_TAPS,
@@ -402,10 +399,7 @@ def _run_family(args: argparse.Namespace, crane, report: dict, out: TextIO, err:
                                  hysteresis_mm=args.rope_hysteresis_mm, rope_stale_ms=args.rope_stale_ms,
                                  rope_calibration=cal, max_duration_ratio=args.max_duration_ratio,
                                  resolution_m=args.resolution_m)
-        taps = sum(len(s.quantized.delays_ticks) for s in fd.family.segments)
-        if taps > lim["set_max_taps"] or fd.table_size > lim["table_max_bytes"]:
-            raise TableTooLarge(f"the family needs {taps} taps in {fd.table_size} bytes; the target's set holds "
-                                f"{lim['set_max_taps']} taps in {lim['table_max_bytes']} bytes ({lim['source']})")
+        check_family_fits(fd, lim)
         print(family_summary(fd), file=text)
         return fd
 

@@ -345,6 +345,33 @@ def design_crane_family(crane: "plant.Crane", *, tick_us: int, max_taps: int, ri
                         set_fields=fields, source=source)
 
 
+def family_limits_from_info(info: "dict[str, Any]") -> dict[str, Any]:
+    """A device's limits for a table set, from its INFO reply: the tick (us), taps per table,
+    the ring (ticks), tables per set, taps of the whole set and the set's bytes.
+
+    Example
+    -------
+    >>> family_limits_from_info({"tick_us": 5000, "max_taps": 32, "ring_ticks": 4096, "max_tables": 16,
+    ...                          "set_max_taps": 256, "table_max_bytes": 1128})["max_tables"]
+    16
+    """
+    return {"tick_us": int(info["tick_us"]), "max_taps": int(info["max_taps"]),
+            "ring_ticks": int(info["ring_ticks"]), "max_tables": int(info.get("max_tables", 1)),
+            "set_max_taps": int(info.get("set_max_taps", info["max_taps"])),
+            "table_max_bytes": int(info["table_max_bytes"]), "source": "device"}
+
+
+def check_family_fits(fd: FamilyDesign, lim: "dict[str, Any]") -> None:
+    """Raise ``host.design.TableTooLarge`` (one line) when the family's set needs more taps or
+    bytes than the target holds (``lim``: :func:`family_limits_from_info` or the offline build's)."""
+    from host.design import TableTooLarge
+
+    taps = sum(len(s.quantized.delays_ticks) for s in fd.family.segments)
+    if taps > lim["set_max_taps"] or fd.table_size > lim["table_max_bytes"]:
+        raise TableTooLarge(f"the family needs {taps} taps in {fd.table_size} bytes; the target's set holds "
+                            f"{lim['set_max_taps']} taps in {lim['table_max_bytes']} bytes ({lim['source']})")
+
+
 def family_summary(fd: FamilyDesign) -> str:
     """A few lines for the crane engineer: per segment its rope lengths, taps, duration and worst
     V; the fault table; the gate's dead time; the set's size."""
