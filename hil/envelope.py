@@ -188,6 +188,40 @@ class EnvelopeRun:
         return float(max(m.residual_pct))
 
 
+def drive_crane(crane, move: Move, command_q15: np.ndarray, nominal_length_m: np.ndarray, *,
+                full_speed_mps: float, servo_tau_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The multibody crane of ``move`` (:func:`real_crane`) from rest, driven one tick at a time
+    by ``command_q15`` (Q15 of ``full_speed_mps``) while its hoisted length follows
+    ``nominal_length_m`` (m, at every tick boundary: one more than the commands; scaled with the
+    move's mode error).
+
+    Returns
+    -------
+    (x_m, theta_deg, length_m)
+        Per tick, at its end: trolley position (m), link angles (deg, n x 2), hoisted length (m).
+    """
+    from plant import MultibodyCrane
+
+    cmd = np.asarray(command_q15)
+    nominal = np.asarray(nominal_length_m, dtype=float)
+    n = cmd.shape[0]
+    if nominal.shape != (n + 1,):
+        raise ValueError(f"nominal_length_m: {nominal.shape} values for {n} ticks (want {n + 1})")
+    s_len = 1.0 / move.mode_scale ** 2
+    model = MultibodyCrane(real_crane(crane, move), servo_tau_s=servo_tau_s)
+    model.reset(0.0, 0.0)
+    x = np.zeros(n)
+    th = np.zeros((n, 2))
+    length = np.zeros(n)
+    for k in range(n):
+        rate = (nominal[k + 1] - nominal[k]) / TICK_S * s_len     # the hoist over this tick, m/s
+        model.step(float(cmd[k]) * (full_speed_mps / 32767.0), TICK_S, hoist_rate_mps=rate)
+        x[k] = model.trolley_x_m
+        th[k] = model.theta_deg
+        length[k] = model.length_m
+    return x, th, length
+
+
 def run_move(crane, table: bytes, move: Move, *, label: str = "", rope_source: str = "COMMAND",
              full_speed_mps: float | None = None, servo_tau_s: float | None = None,
              joystick: np.ndarray | None = None) -> EnvelopeRun:
@@ -214,7 +248,6 @@ def run_move(crane, table: bytes, move: Move, *, label: str = "", rope_source: s
         Metrics absolute (not yet relative to a reference).
     """
     from hil.firmware import Firmware
-    from plant import MultibodyCrane
 
     full = float(crane.full_speed_mps if full_speed_mps is None else full_speed_mps)
     tau = float(crane.servo_tau_s if servo_tau_s is None else servo_tau_s)
@@ -226,10 +259,6 @@ def run_move(crane, table: bytes, move: Move, *, label: str = "", rope_source: s
     n = joy.shape[0]
     lp = length_profile(move)
     env = crane.envelope
-    s_len = 1.0 / move.mode_scale ** 2
-    real = real_crane(crane, move)
-    model = MultibodyCrane(real, servo_tau_s=tau)
-    model.reset(0.0, 0.0)
     fw = Firmware(slot_size=max(512, 1 << (len(table) - 1).bit_length()))
     if fw.validate(table) != 0:
         raise ValueError(f"the firmware refuses the table (error {fw.validate(table)})")
@@ -242,9 +271,6 @@ def run_move(crane, table: bytes, move: Move, *, label: str = "", rope_source: s
         fw.rope_length(int(round(nominal[0] * 1000)))
     out = {k: np.zeros(n, dtype=dt) for k, dt in (("inp", np.int16), ("cmd", np.int16), ("idx", np.uint8),
                                                    ("fault", np.uint8))}
-    x = np.zeros(n)
-    th = np.zeros((n, 2))
-    length = np.zeros(n)
     for k in range(n):
         t0 = k * TICK_S
         failed = move.fault_s is not None and t0 >= move.fault_s
@@ -259,11 +285,7 @@ def run_move(crane, table: bytes, move: Move, *, label: str = "", rope_source: s
         out["inp"][k] = fw.input
         out["idx"][k] = fw.table_index
         out["fault"][k] = fw.rope_fault
-        rate = (nominal[k + 1] - nominal[k]) / TICK_S * s_len     # the hoist over this tick, m/s
-        model.step(cmd * (full / 32767.0), TICK_S, hoist_rate_mps=rate)
-        x[k] = model.trolley_x_m
-        th[k] = model.theta_deg
-        length[k] = model.length_m
+    x, th, length = drive_crane(crane, move, out["cmd"], nominal, full_speed_mps=full, servo_tau_s=tau)
     metrics = run_metrics(t_end, joy, out["cmd"], x, th, input_q15=out["inp"])
     return EnvelopeRun(move=move, label=label, t_s=t_end, joystick_q15=joy, input_q15=out["inp"],
                        command_q15=out["cmd"], table_index=out["idx"], rope_fault=out["fault"], length_m=length,
