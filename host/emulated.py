@@ -125,23 +125,34 @@ def find_qemu_elf(build_dir: Path | None = None) -> Path | None:
     return hits[0] if hits else None
 
 
+#: Presets brought up to date by this process: an emulated board runs the current sources (an
+#: image built before wire.json changed speaks another protocol), at the cost of one no-op
+#: ``cmake --build`` per process.
+_BUILT: set[tuple[str, str]] = set()
+
+
+def _build_once(preset: str, target: str) -> None:
+    key = (preset, str(paths.build_dir(preset)))
+    if key not in _BUILT:
+        _run_build(preset, target)
+        _BUILT.add(key)
+
+
 def ensure_native_executable() -> Path:
-    """Return the native board executable, building it (``cmake --preset native``) if missing."""
+    """Return the native board executable, built (``cmake --preset native``) from the current
+    sources once per process."""
+    _build_once(EMULATORS["native"][0], NATIVE_EXE_NAME)
     exe = find_native_executable()
-    if exe is None:
-        _run_build(EMULATORS["native"][0], NATIVE_EXE_NAME)
-        exe = find_native_executable()
     if exe is None:
         raise EmulatorError(f"the native build did not produce {NATIVE_EXE_NAME} under build-native/")
     return exe
 
 
 def ensure_qemu_elf() -> Path:
-    """Return the mps2-an385 firmware ELF, building it (``cmake --preset mps2-an385``) if missing."""
+    """Return the mps2-an385 firmware ELF, built (``cmake --preset mps2-an385``) from the current
+    sources once per process."""
+    _build_once(EMULATORS["qemu"][0], Path(QEMU_ELF_NAME).stem)
     elf = find_qemu_elf()
-    if elf is None:
-        _run_build(EMULATORS["qemu"][0], Path(QEMU_ELF_NAME).stem)
-        elf = find_qemu_elf()
     if elf is None:
         raise EmulatorError(f"the mps2-an385 build did not produce {QEMU_ELF_NAME} under build-mps2-an385/")
     return elf
