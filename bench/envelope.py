@@ -37,13 +37,14 @@ import numpy as np  # noqa: E402
 
 import plant  # noqa: E402
 from hil import envelope as he  # noqa: E402
+from hil.e2e_envelope import HOIST_HOLD_S  # noqa: E402
 from host import table as tb  # noqa: E402
 from host import wire  # noqa: E402
 from host.design import DEFAULT_INSENSITIVITY, DEFAULT_LINK_TIMEOUT_MS, DEFAULT_QUALIFY_MS, DEFAULT_VTOL  # noqa: E402
 from host.family import crane_bands_over, design_crane_family  # noqa: E402
 from shapers import design_table, envelope_worst, widen_bands  # noqa: E402
 
-MAX_AMPLITUDE_DEG = 10.0
+MAX_AMPLITUDE_DEG = he.DEFAULT_ENVELOPE_AMPLITUDE_DEG
 
 
 def ring_library(ring_ticks: int) -> str:
@@ -124,8 +125,8 @@ def main() -> int:
     start = 0.5 + fd.qualify_ticks * tick_us * 1e-6 + longest + 0.5
     print(f"\n{'hoist move (10 m travel)':34} {'res. %':>7} {'target':>7} {'tables':>10} {'travel m':>9} "
           f"{'expected':>9} {'err %':>6} {'step/bound':>11}")
-    for mv in he.hoist_moves(crane, "crate-1t", travel_m=10.0, hoist_start_s=start,
-                             hoist_time_s=30.0 - start - 2.0):
+    for mv in he.hoist_moves(crane, "crate-1t", travel_m=crane.full_speed_mps * HOIST_HOLD_S, hoist_start_s=start,
+                             hoist_time_s=HOIST_HOLD_S - start - 2.0):
         c = compare({"family": img}, mv)
         r = c.runs["family"]
         sw = he.switching(r)

@@ -50,7 +50,7 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence, TextIO
+from typing import Any, Callable, Sequence, TextIO
 
 import numpy as np
 
@@ -69,6 +69,7 @@ from host.emulated import EmulatorError
 from host.flash import FlashError, flash_device
 from host.wire import BOARD_FACTS, STATE_NAMES, STATES
 from hil import host_stalls
+from hil.envelope import DEFAULT_ENVELOPE_AMPLITUDE_DEG
 
 #: Ticks per second of the board the main job runs on (QEMU mps2-an385, wire.json boards).
 TICK_RATE_HZ: float = 1e6 / BOARD_FACTS["MPS2_AN385"].tick_us
@@ -204,10 +205,11 @@ def _samples_to_recording(samples: list[dict[str, Any]], sent: np.ndarray) -> Re
                      table_index=pick("table_index", np.uint8), rope_fault=pick("rope_fault", np.uint8))
 
 
-def poll_board_ticks(dev: Device, samples: list[dict[str, Any]], ticks: int, timeout_s: float) -> int:
+def poll_board_ticks(dev: Device, samples: list[dict[str, Any]], ticks: int, timeout_s: float,
+                     during: Callable[[], None] | None = None) -> int:
     """Poll ``dev`` until its telemetry (appended to ``samples``) has advanced ``ticks`` board
     ticks, or ``timeout_s`` seconds of host time have passed (a guard against a board that
-    stopped); returns the ticks it advanced.
+    stopped); returns the ticks it advanced. ``during`` is called between polls.
 
     The board's ticks, not the host's seconds: an emulated board keeps the host's time and loses
     the ticks that fall due while the host keeps it waiting for a CPU, so a tail timed in host
@@ -218,7 +220,9 @@ def poll_board_ticks(dev: Device, samples: list[dict[str, Any]], ticks: int, tim
     advanced = 0
     deadline = time.monotonic() + timeout_s
     while advanced < ticks and time.monotonic() < deadline:
-        dev.poll(0.05)
+        dev.poll(0.02 if during is not None else 0.05)
+        if during is not None:
+            during()
         if samples:
             if start is None:
                 start = samples[0]["tick"]
@@ -228,7 +232,8 @@ def poll_board_ticks(dev: Device, samples: list[dict[str, Any]], ticks: int, tim
 
 def record_move(dev: Device, profile: np.ndarray, *, radio_port: str | None, api_mode: int,
                 tail_s: float, out: TextIO, dest64: int | None = None,
-                adc: tuple[Any, AdcStick] | None = None) -> Recording:
+                adc: tuple[Any, AdcStick] | None = None,
+                during: Callable[[float | None], None] | None = None) -> Recording:
     """Stream telemetry from ``dev`` while ``profile`` is sent at 200 Hz, then ``tail_s`` more
     of the board's own time (its ticks, :func:`poll_board_ticks`).
 
@@ -238,15 +243,26 @@ def record_move(dev: Device, profile: np.ndarray, *, radio_port: str | None, api
     (``host.joystick.JoystickSender``), unicast to ``dest64`` (the board's module), and the
     board is first paired with that module's own address (SH:SL, PAIR_SET): only the paired
     remote drives. Without, as bench JOYSTICK requests on ``dev`` (an unpaired board only: a
-    paired one refuses them, ValueError).
+    paired one refuses them, ValueError). ``during`` (a PLC's work, e.g. posting the rope
+    length) is called between the polls, from before the move to the end of the tail, with the
+    seconds since the profile's first sample went out (None before).
     """
     from host.joystick import JoystickSender
 
     samples: list[dict[str, Any]] = []
     dev.on_telemetry = samples.append
+    t_start: list[float] = []
+
+    def hook() -> None:
+        if during is not None:
+            during(time.monotonic() - t_start[0] if t_start else None)
+
     dev.reset_counters()
     dev.telemetry(True, 1)
-    dev.poll(0.3)                                  # a run of idle ticks before the move
+    idle_end = time.monotonic() + 0.3                # a run of idle ticks before the move
+    while time.monotonic() < idle_end:
+        dev.poll(0.02)
+        hook()
     sender_counters: dict[str, Any] = {}
     if adc is not None:
         emu, stick = adc
@@ -268,9 +284,12 @@ def record_move(dev: Device, profile: np.ndarray, *, radio_port: str | None, api
         print(f"paired the board with the joystick module {remote:016X}; samples to {dest64:016X}", file=out)
         worker = threading.Thread(target=sender.run, args=(profile.tolist(), TICK_RATE_HZ),
                                   name="joystick", daemon=True)
+        hook()
+        t_start.append(time.monotonic())
         worker.start()
         while worker.is_alive():
             dev.poll(0.02)
+            hook()
         sender.drain(0.1)
         sender_counters = sender.counters.as_dict()
         sender.close()
@@ -279,6 +298,7 @@ def record_move(dev: Device, profile: np.ndarray, *, radio_port: str | None, api
             raise ValueError("the board is paired with a remote, so it refuses the bench JOYSTICK: drive it "
                              "through --radio, or unpair it first (python -m host.pair --port ... --clear)")
         t0 = time.monotonic()
+        t_start.append(t0)
         late = 0
         for k, v in enumerate(profile):
             wait = t0 + k / TICK_RATE_HZ - time.monotonic()
@@ -287,10 +307,13 @@ def record_move(dev: Device, profile: np.ndarray, *, radio_port: str | None, api
             elif wait < -1.0 / TICK_RATE_HZ:
                 late += 1
             dev.joystick(int(v), wait=False)     # on absolute deadlines, no round trip each
+            if k % 4 == 0:
+                hook()
         dev.poll(0.1)
         sender_counters = {"sent": int(profile.size), "via": "JOYSTICK command", "late": late,
                            "replies": dev.unawaited_replies}
-    poll_board_ticks(dev, samples, int(round(tail_s * TICK_RATE_HZ)), timeout_s=10.0 * tail_s + 5.0)
+    poll_board_ticks(dev, samples, int(round(tail_s * TICK_RATE_HZ)), timeout_s=10.0 * tail_s + 5.0,
+                     during=hook if during is not None else None)
     dev.telemetry(False)
     dev.poll(0.2)
     rec = _samples_to_recording(samples, profile)
@@ -382,10 +405,13 @@ def build_parser() -> argparse.ArgumentParser:
     add_flag(p, "insensitivity", type=float, default=DEFAULT_INSENSITIVITY,
              help="widen each mode's amplitude band to [(1-I/2) low, (1+I/2) high] "
                   f"(default {DEFAULT_INSENSITIVITY:g}, the design default of host.design)")
-    add_flag(p, "max_amplitude_deg", default=DEFAULT_MAX_AMPLITUDE_DEG,
+    add_flag(p, "max_amplitude_deg", default=None,
              help="largest swing the amplitude bands cover, deg "
-                  f"(default {DEFAULT_MAX_AMPLITUDE_DEG:g}, the design default of host.design)")
-    add_flag(p, "full_speed_mps", default=1.0, help="trolley speed at full joystick, m/s (default 1)")
+                  f"(default {DEFAULT_MAX_AMPLITUDE_DEG:g}, the design default of host.design; a crane with an "
+                  f"envelope: {DEFAULT_ENVELOPE_AMPLITUDE_DEG:g}, hil.envelope)")
+    add_flag(p, "full_speed_mps", default=None,
+             help="trolley speed at full joystick, m/s (default 1, the paper's trapezoid; a crane with an "
+                  "envelope: the crane file's)")
     p.add_argument("--joystick", choices=("frames", "adc"), default="frames",
                    help="frames: the joystick program's data frames (default); adc: the paper's analog "
                         "stick on the remote XBee's AD0, sampled by the module (I/O sample frames, AES; "
@@ -455,7 +481,7 @@ def check_args(args: argparse.Namespace) -> None:
     from plant.description import RANGES   # the crane file's range of the same number
 
     lo, hi = RANGES["full_speed_mps"]
-    if not lo <= args.full_speed_mps <= hi:
+    if args.full_speed_mps is not None and not lo <= args.full_speed_mps <= hi:
         raise ValueError(f"--full-speed-mps: must be in [{lo:g}, {hi:g}] m/s, got {args.full_speed_mps}")
     if args.joystick == "adc" and (args.port != "emulated" or args.radio is not None):
         raise ValueError("--joystick adc: the sampling remote is emulated; it needs --port emulated "
@@ -761,6 +787,15 @@ def run(args: argparse.Namespace, out: TextIO = sys.stdout, err: TextIO = sys.st
     """
     check_args(args)
     check_output_dir(args.output)
+    envelope_crane, _ = crane_from_args(args)
+    if getattr(envelope_crane, "envelope", None) is not None:    # the envelope's main job
+        from hil import e2e_envelope
+
+        return e2e_envelope.run(args, envelope_crane, out, err)
+    if args.full_speed_mps is None:
+        args.full_speed_mps = 1.0
+    if args.max_amplitude_deg is None:
+        args.max_amplitude_deg = DEFAULT_MAX_AMPLITUDE_DEG
     crane, modes, spec = design_phase(args)
     br = on_board(args, spec, out, err)
     native_out, mismatches = replay_phase(br)
@@ -777,6 +812,10 @@ def run(args: argparse.Namespace, out: TextIO = sys.stdout, err: TextIO = sys.st
 def format_summary(res: E2EResult) -> str:
     """The summary table printed at the end of a run."""
     s = res.summary
+    if s.get("kind") == "envelope":
+        from hil import e2e_envelope
+
+        return e2e_envelope.format_summary(res)
     sh = s["table"]
     rows = [
         ("board", str(s["port"])),
