@@ -41,6 +41,7 @@ import struct
 import subprocess
 import tempfile
 from dataclasses import dataclass, field
+from typing import Any
 from pathlib import Path
 
 import numpy as np
@@ -474,6 +475,46 @@ def ensure_lpc1768_elf() -> Path:
     return elf
 
 
+def _ramp_worst(elf: str | Path, image: bytes, rope: bool) -> dict[str, int]:
+    """Worst estimated cycles of the quiet ticks and of a 300-tick ramp (a change every tick, up
+    and down: every tap scattered each tick) with ``image``; with ``rope`` a ROPE_LENGTH before
+    every tick (within table 0's band: the selection runs, the table stays)."""
+    m = FirmwareMachine(elf)
+    m.setup(image)
+    worst = {"quiet": 0, "ramp": 0}
+    v = 0
+    for n in range(500):
+        if rope:
+            m.request("ROPE_LENGTH", length_mm=500 + (n % 7) * 10)
+        if 100 <= n < 400:
+            v = min(30000, v + 500) if n < 250 else max(0, v - 500)
+            m.joystick(v)
+        elif n % 10 == 0:
+            m.joystick(v)
+        r = m.tick()
+        k = "ramp" if 100 <= n < 400 else "quiet"
+        worst[k] = max(worst[k], r.cycles)
+    return worst
+
+
+def scheduled_vs_fixed(elf: str | Path, taps: int = 16, tables: int = 16) -> dict[str, Any]:
+    """The scheduled tick against the fixed-table tick with the same taps (issue 14's target:
+    the worst tick with scheduling at most 1.3 times the fixed one): a table of ``taps`` taps
+    alone, and as table 0 of a set of ``tables`` tables (one-tap tables beside it) whose rope
+    length comes by ROPE_LENGTH every tick. Estimated cycles of the worst quiet and ramp ticks."""
+    from host import table as tb
+
+    single = spread_table(taps, 200, 0, 20, 1)
+    d = tb.decode_table(single)
+    image = tb.encode_set([(d["delays_ticks"], d["gains_q15"])] + [([0], [tb.GAIN_ONE_Q15])] * (tables - 1),
+                          [1000 * (i + 1) for i in range(tables - 1)], rope_source="COMMAND", rope_stale_ticks=200,
+                          hysteresis_mm=100, qualify_ticks=0, link_timeout_ticks=20, sequence=1)
+    fixed = _ramp_worst(elf, single, rope=False)
+    sched = _ramp_worst(elf, image, rope=True)
+    return {"taps": taps, "tables": tables, "fixed": fixed, "scheduled": sched,
+            "ramp_ratio": sched["ramp"] / fixed["ramp"], "target_ratio": 1.3}
+
+
 def timing_report(elf: str | Path, project_table: bytes | None = None) -> dict:
     """The full timing report (JSON-ready dict) for ``elf``.
 
@@ -546,6 +587,8 @@ def timing_report(elf: str | Path, project_table: bytes | None = None) -> dict:
     report["worst_cycles_16_taps"] = report["runs"]["taps_16"]["worst_cycles"]
     report["worst_cycles_16_taps_without_swap"] = \
         report["runs"]["taps_16"]["worst_without_swap"]["cycles"]
+    if int(info.get("max_tables", 1)) >= 16:
+        report["table_set"] = scheduled_vs_fixed(elf, taps=min(16, max_taps), tables=16)
     return report
 
 
@@ -573,6 +616,12 @@ def format_report(rep: dict) -> str:
                      f"{d['instructions']} instructions, {d['cycles']} cycles "
                      f"({d['budget_share_pct']:.3f} %), {d['dense_over_sparse_x']:.1f}x the sparse "
                      f"steady-state worst")
+    if "table_set" in rep:
+        t = rep["table_set"]
+        lines.append(f"\ntable set ({t['tables']} tables, the rope length by ROPE_LENGTH every tick) against one "
+                     f"table of the same {t['taps']} taps, a ramp (a change every tick): worst "
+                     f"{t['scheduled']['ramp']} cycles vs {t['fixed']['ramp']} ({t['ramp_ratio']:.2f}x, target "
+                     f"<= {t['target_ratio']:g}x); quiet ticks {t['scheduled']['quiet']} vs {t['fixed']['quiet']}")
     lines.append(f"\nworst_instructions {rep['worst_instructions']}  worst_cycles "
                  f"{rep['worst_cycles']}  ({rep['budget_share_pct']:.3f} % of {rep['budget_cycles']:,})")
     return "\n".join(lines)
