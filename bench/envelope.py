@@ -15,7 +15,7 @@ Issue 14's targets for the ``bay`` preset (1-10 m hoist rope, a 60 kg hook, the 
 - a rope sensor fault mid-move (the 4-20 mA loop breaks at 8 s of a 10 m travel): the robust
   table's shaped stop, its residual beside the robust table's predicted V at that length.
 
-The firmware is the native library built with the LPC1768's ring (``build-bench-ring4096``).
+The firmware is the native library built with the LPC1768's ring (``hil.firmware.build_library(4096)``).
 ``--quick`` runs 3 x 3 points without the mode errors. ``--json FILE`` writes every figure.
 The design takes about 3 minutes of CPU; the runs about as long again.
 """
@@ -37,6 +37,7 @@ import numpy as np  # noqa: E402
 
 import plant  # noqa: E402
 from hil import envelope as he  # noqa: E402
+from hil.firmware import build_library  # noqa: E402
 from hil.e2e_envelope import HOIST_HOLD_S  # noqa: E402
 from host import table as tb  # noqa: E402
 from host import wire  # noqa: E402
@@ -45,21 +46,6 @@ from host.family import crane_bands_over, design_crane_family  # noqa: E402
 from shapers import design_table, envelope_worst, widen_bands  # noqa: E402
 
 MAX_AMPLITUDE_DEG = he.DEFAULT_ENVELOPE_AMPLITUDE_DEG
-
-
-def ring_library(ring_ticks: int) -> str:
-    """Build (once; incremental after) a native firmware library with the LPC1768's ring in
-    ``build-bench-ring<N>`` and return its path: the native build's default ring (1024 ticks)
-    does not hold the bay crane's 6-10 s tables."""
-    import subprocess
-
-    root = os.path.dirname(_HERE)
-    tree = os.path.join(root, f"build-bench-ring{ring_ticks}")
-    subprocess.run(["cmake", "-S", root, "-B", tree, "-DCRANE_PORT=native", "-DCMAKE_BUILD_TYPE=Release",
-                    "-DCRANE_NATIVE_TESTS=OFF", f"-DCRANE_RING_TICKS={ring_ticks}"], check=True,
-                   stdout=subprocess.DEVNULL)
-    subprocess.run(["cmake", "--build", tree, "--target", "crane_fw", "-j2"], check=True, stdout=subprocess.DEVNULL)
-    return os.path.join(tree, "firmware", "ports", "native", "libcrane_fw.so")
 
 
 def lpc1768_limits() -> tuple[int, int, int, int]:
@@ -77,7 +63,7 @@ def main() -> int:
     crane = plant.preset("bay")
     env = crane.envelope
     tick_us, max_taps, ring, max_tables = lpc1768_limits()
-    os.environ["CRANE_FW_LIB"] = ring_library(ring)     # hil.firmware loads this library
+    os.environ["CRANE_FW_LIB"] = str(build_library(ring))     # hil.firmware loads this library (the board's ring)
     t0 = time.process_time()
     fd = design_crane_family(crane, tick_us=tick_us, max_taps=max_taps, ring_ticks=ring, max_tables=max_tables,
                              vtol=DEFAULT_VTOL, insensitivity=DEFAULT_INSENSITIVITY,

@@ -107,7 +107,7 @@ def _run(cmd: list[str], cwd: Path, preset: str) -> None:
     raise BuildFailed(f"building the {preset} firmware failed ({' '.join(cmd)}):\n{tail}")
 
 
-def ensure_built(preset: str, targets: Sequence[str] = ()) -> Path:
+def ensure_built(preset: str, targets: Sequence[str] = (), *, sizes: dict[str, int] | None = None) -> Path:
     """Bring the firmware build tree of ``preset`` up to date for ``targets``; return the tree.
 
     Parameters
@@ -116,6 +116,10 @@ def ensure_built(preset: str, targets: Sequence[str] = ()) -> Path:
         ``native``, ``lpc1768`` or ``mps2-an385`` (a configure preset of ``CMakePresets.json``).
     targets : sequence of str
         CMake targets to build (empty: all).
+    sizes : dict, optional
+        Build sizes other than wire.json's, as CMake cache names without ``CRANE_`` and their
+        values (``{"RING_TICKS": 4096}``): a tree of its own beside the preset's
+        (``build-native-ring_ticks4096``), without the C tests.
 
     Returns
     -------
@@ -143,13 +147,16 @@ def ensure_built(preset: str, targets: Sequence[str] = ()) -> Path:
     except FileNotFoundError as exc:
         raise BuildFailed(str(exc)) from None
     tree = paths.build_dir(preset)
+    extra = [f"-DCRANE_{k}={int(v)}" for k, v in sorted((sizes or {}).items())]
+    if sizes:
+        tree = tree.with_name(tree.name + "-" + "-".join(f"{k.lower()}{int(v)}" for k, v in sorted(sizes.items())))
     tree.mkdir(parents=True, exist_ok=True)
     with open(tree / ".crane-build.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         if not (tree / "CMakeCache.txt").is_file():
-            cmd = [cmake, "--preset", preset, "-B", str(tree), f"-DPython3_EXECUTABLE={sys.executable}"]
-            if paths.repo_root() is None:
-                cmd.append("-DCRANE_NATIVE_TESTS=OFF")   # an installed package builds no C tests
+            cmd = [cmake, "--preset", preset, "-B", str(tree), f"-DPython3_EXECUTABLE={sys.executable}", *extra]
+            if paths.repo_root() is None or sizes:
+                cmd.append("-DCRANE_NATIVE_TESTS=OFF")   # an installed package (or a variant) builds no C tests
             _run(cmd, src, preset)
         _run([cmake, "--build", str(tree), "-j2"] + (["--target", *targets] if targets else []),
              src, preset)

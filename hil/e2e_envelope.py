@@ -130,14 +130,17 @@ def segment_mm(fd) -> list[int]:
 
 
 def replay_set_native(image: bytes, fd, input_q15: np.ndarray, table_index: np.ndarray,
-                      rope_fault: np.ndarray, stale_ticks: int, api_mode: int = 2) -> np.ndarray:
+                      rope_fault: np.ndarray, stale_ticks: int, api_mode: int = 2,
+                      ring_ticks: int | None = None) -> np.ndarray:
     """The native build of the same C sources, fed the board's reported input one per tick and a
     rope length that selects the table the board had in force (the middle of its segment), posted
     every tick except where the board went stale: not in the ``stale_ticks`` ticks before a fault
-    began, nor during it. Returns its output per tick."""
-    from hil.firmware import Firmware
+    began, nor during it; the library built with the board's ``ring_ticks`` (default: the
+    build's). Returns its output per tick."""
+    from hil.firmware import Firmware, build_library, load_library
 
-    fw = Firmware(api_mode=api_mode, slot_size=max(512, 1 << (len(image) - 1).bit_length()))
+    lib = load_library(build_library(ring_ticks)) if ring_ticks is not None else None
+    fw = Firmware(api_mode=api_mode, slot_size=max(512, 1 << (len(image) - 1).bit_length()), lib=lib)
     fw.load_table(image)
     mids = segment_mm(fd)
     n = int(input_q15.size)
@@ -294,7 +297,8 @@ def run(args: argparse.Namespace, crane, out: TextIO, err: TextIO):
                                       "unasked frames did not decode: an image built from other sources?)")
                 a = analyse(crane, sc, rec, fd, full)
                 native = replay_set_native(image, fd, rec.input_q15, rec.table_index, rec.rope_fault,
-                                           int(fd.set_fields["rope_stale_ticks"]), api_mode=api_mode)
+                                           int(fd.set_fields["rope_stale_ticks"]), api_mode=api_mode,
+                                           ring_ticks=lim["ring_ticks"])
                 mism = int(np.count_nonzero(native != rec.output_q15))
                 a["result"]["native_mismatches"] = mism
                 a["result"]["rope_posts"] = poster.posted

@@ -53,8 +53,15 @@ COUNTERS: tuple[str, ...] = wire.COUNTER_NAMES
 _LIB: ctypes.CDLL | None = None
 
 
-def build_library() -> Path:
+def build_library(ring_ticks: int | None = None) -> Path:
     """Bring the native build's ``crane_fw`` target up to date; return the library's path.
+
+    Parameters
+    ----------
+    ring_ticks : int, optional
+        A ring other than the build's (wire.json ``build.ring_ticks``): the library of a tree of
+        its own (``crane_shaper.build.ensure_built`` ``sizes``), e.g. a board's 4096 ticks for
+        the tables of a long rope.
 
     Returns
     -------
@@ -70,6 +77,8 @@ def build_library() -> Path:
 
     Example: ``build_library().name`` -> ``'libcrane_fw.so'``.
     """
+    if ring_ticks is not None and int(ring_ticks) != int(wire.SPEC["build"]["ring_ticks"]):
+        return fwbuild.ensure_built("native", ["crane_fw"], sizes={"RING_TICKS": int(ring_ticks)}) / LIB_IN_TREE
     return fwbuild.ensure_built("native", ["crane_fw"]) / LIB_IN_TREE
 
 
