@@ -120,15 +120,20 @@ def real_crane(scenario: Scenario):
     speed from the scenario where given)."""
     base = scenario.crane.load()
     s = 1.0 / scenario.crane.mode_scale ** 2
-    crane = base
-    if s != 1.0:
-        def scaled(link):
-            return dataclasses.replace(link, length_m=link.length_m * s, com_m=link.com_m * s,
-                                       inertia_kgm2=link.inertia_kgm2 * s * s,
-                                       damping_nms=link.damping_nms * s ** 1.5)
-        crane = base.replace(link1=scaled(base.link1), link2=scaled(base.link2),
-                             name=f"{base.name}*modes{scenario.crane.mode_scale:g}")
-    return crane
+    return base if s == 1.0 else scaled_crane(base, s, f"{base.name}*modes{scenario.crane.mode_scale:g}")
+
+
+def scaled_crane(crane, s: float, name: str):
+    """``crane`` (``plant.Crane``) with every length times ``s``: inertias times ``s^2``, joint
+    damping times ``s^1.5`` (the damping ratios stay), an envelope's rope range too (its loads
+    dropped: a configured crane's link 2 is scaled already); the modes move by ``1/sqrt(s)``."""
+    def scaled(link):
+        return dataclasses.replace(link, length_m=link.length_m * s, com_m=link.com_m * s,
+                                   inertia_kgm2=link.inertia_kgm2 * s * s, damping_nms=link.damping_nms * s ** 1.5)
+    env = getattr(crane, "envelope", None)
+    if env is not None:
+        env = dataclasses.replace(env, length_min_m=env.length_min_m * s, length_max_m=env.length_max_m * s, loads=())
+    return crane.replace(link1=scaled(crane.link1), link2=scaled(crane.link2), envelope=env, name=name)
 
 
 def nominal_crane(scenario: Scenario):

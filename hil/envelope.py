@@ -148,25 +148,17 @@ def length_profile(move: Move):
     return hoist_profile(move.length_m, list(move.hoist)) if move.hoist else constant(move.length_m)
 
 
-def _scaled(crane, s: float):
-    """``crane`` with every length times ``s`` (inertias ``s^2``, damping ``s^1.5``: the damping
-    ratios stay), its envelope's range too; the modes move by ``1/sqrt(s)``."""
-    def scaled(link):
-        return dataclasses.replace(link, length_m=link.length_m * s, com_m=link.com_m * s,
-                                   inertia_kgm2=link.inertia_kgm2 * s * s, damping_nms=link.damping_nms * s ** 1.5)
-    env = crane.envelope
-    env = dataclasses.replace(env, length_min_m=env.length_min_m * s, length_max_m=env.length_max_m * s, loads=())
-    return crane.replace(link1=scaled(crane.link1), link2=scaled(crane.link2), envelope=env,
-                         name=f"{crane.name}*{s:g}")
-
-
 def real_crane(crane, move: Move):
     """The crane the move runs on: ``plant.configure`` at the move's length and load, its modes
     moved by ``move.mode_scale``."""
+    from hil.closed_loop import scaled_crane
     from plant import configure
 
     c = configure(crane, move.length_m, move.load)
-    return c if move.mode_scale == 1.0 else _scaled(c, 1.0 / move.mode_scale ** 2)
+    if move.mode_scale == 1.0:
+        return c
+    s = 1.0 / move.mode_scale ** 2
+    return scaled_crane(c, s, f"{c.name}*{s:g}")
 
 
 @dataclass
@@ -265,8 +257,9 @@ def run_move(crane, table: bytes, move: Move, *, label: str = "", rope_source: s
     lp = length_profile(move)
     env = crane.envelope
     fw = Firmware(slot_size=max(512, 1 << (len(table) - 1).bit_length()))
-    if fw.validate(table) != 0:
-        raise ValueError(f"the firmware refuses the table (error {fw.validate(table)})")
+    refused = fw.validate(table)
+    if refused != 0:
+        raise ValueError(f"the firmware refuses the table (error {refused})")
     t_end = np.arange(1, n + 1) * TICK_S
     nominal = np.asarray(lp.length_m(np.concatenate([[0.0], t_end])), dtype=float)
     if rope_source == "ADC":      # the loop reads the rope from power-on, also while the set loads
