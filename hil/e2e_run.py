@@ -491,14 +491,14 @@ def check_args(args: argparse.Namespace) -> None:
 def design_phase(args: argparse.Namespace) -> tuple[Any, Any, DesignSpec]:
     """Phase 1, what to design for: the crane (preset or TOML file), its linear modes
     (``plant.linear_modes``) and the design spec from its amplitude bands
-    (``host.design.spec_for_crane``: ``--insensitivity``, ``--max-amplitude-deg``).
-    Returns (crane, modes, spec); ValueError for a bad crane or parameter."""
+    (``host.design.spec_for_crane``: ``--insensitivity``, ``--max-amplitude-deg``, None:
+    host.design's default). Returns (crane, modes, spec); ValueError for a bad crane or parameter."""
     import plant
 
     crane, _ = crane_from_args(args)
     modes = plant.linear_modes(crane)
-    spec = spec_for_crane(crane, insensitivity=args.insensitivity,
-                          max_amplitude_deg=args.max_amplitude_deg)
+    amp = DEFAULT_MAX_AMPLITUDE_DEG if args.max_amplitude_deg is None else args.max_amplitude_deg
+    spec = spec_for_crane(crane, insensitivity=args.insensitivity, max_amplitude_deg=amp)
     return crane, modes, spec
 
 
@@ -794,8 +794,6 @@ def run(args: argparse.Namespace, out: TextIO = sys.stdout, err: TextIO = sys.st
         return e2e_envelope.run(args, envelope_crane, out, err)
     if args.full_speed_mps is None:
         args.full_speed_mps = 1.0
-    if args.max_amplitude_deg is None:
-        args.max_amplitude_deg = DEFAULT_MAX_AMPLITUDE_DEG
     crane, modes, spec = design_phase(args)
     br = on_board(args, spec, out, err)
     native_out, mismatches = replay_phase(br)

@@ -507,8 +507,12 @@ def scheduled_vs_fixed(elf: str | Path, taps: int = 16, tables: int = 16) -> dic
     single = spread_table(taps, 200, 0, 20, 1)
     d = tb.decode_table(single)
     image = tb.encode_set([(d["delays_ticks"], d["gains_q15"])] + [([0], [tb.GAIN_ONE_Q15])] * (tables - 1),
-                          [1000 * (i + 1) for i in range(tables - 1)], rope_source="COMMAND", rope_stale_ticks=200,
+                          [1000 * (i + 1) for i in range(tables - 1)], rope_source="COMMAND", rope_stale_ticks=100,
                           hysteresis_mm=100, qualify_ticks=0, link_timeout_ticks=20, sequence=1)
+    for img in (single, image):                 # a refused image would time the default table
+        err = tb.validate_table(img, wire.DEFAULT_TICK_US)
+        if err != 0:
+            raise ValueError(f"the timing image is refused: {wire.error_name(err)}")
     fixed = _ramp_worst(elf, single, rope=False)
     sched = _ramp_worst(elf, image, rope=True)
     return {"taps": taps, "tables": tables, "fixed": fixed, "scheduled": sched,

@@ -219,13 +219,13 @@ def test_one_crane_file_gives_one_design_spec_in_every_tool():
     from hil import e2e_run
     from hil.design import design_bands
     from hil.scenarios import parse_scenario
-    from host.design import DEFAULT_INSENSITIVITY, DEFAULT_MAX_AMPLITUDE_DEG
+    from host.design import DEFAULT_INSENSITIVITY
 
     crane_file = Path(__file__).resolve().parents[2] / "docs" / "examples" / "hook-and-beam.toml"
     flash = _spec("--crane", str(crane_file))
     e2e_args = e2e_run.build_parser().parse_args(["--crane", str(crane_file)])
-    assert (e2e_args.insensitivity, e2e_args.max_amplitude_deg) == (DEFAULT_INSENSITIVITY,
-                                                                    DEFAULT_MAX_AMPLITUDE_DEG)
+    # None: the tool's default, host.design's for one table (the bands below show it)
+    assert (e2e_args.insensitivity, e2e_args.max_amplitude_deg) == (DEFAULT_INSENSITIVITY, None)
     _, _, e2e = e2e_run.design_phase(e2e_args)
     sc = parse_scenario(f'name = "x"\n[crane]\nfile = "{crane_file.name}"\n',
                         crane_file.parent / "x.toml")
