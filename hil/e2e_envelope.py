@@ -253,7 +253,8 @@ def run(args: argparse.Namespace, crane, out: TextIO, err: TextIO):
     ``hil.e2e_run.E2EResult`` whose summary has ``kind`` "envelope"."""
     from hil import e2e_run as e2e
     from host.device import Device, DeviceError
-    from host.family import check_family_fits, design_crane_family, family_limits_from_info, family_summary
+    from host.family import (DEFAULT_ENVELOPE_AMPLITUDE_DEG, check_family_fits, design_crane_family,
+                             family_limits_from_info, family_summary)
     from host.design import DEFAULT_LINK_TIMEOUT_MS, DEFAULT_QUALIFY_MS, DEFAULT_VTOL
     from host.flash import flash_device
     from crane_shaper.outputs import writing
@@ -275,7 +276,7 @@ def run(args: argparse.Namespace, crane, out: TextIO, err: TextIO):
             fd = design_crane_family(crane, tick_us=lim["tick_us"], max_taps=lim["max_taps"],
                                      ring_ticks=lim["ring_ticks"], max_tables=lim["max_tables"], vtol=DEFAULT_VTOL,
                                      insensitivity=args.insensitivity,
-                                     max_amplitude_deg=(he.DEFAULT_ENVELOPE_AMPLITUDE_DEG if args.max_amplitude_deg is None
+                                     max_amplitude_deg=(DEFAULT_ENVELOPE_AMPLITUDE_DEG if args.max_amplitude_deg is None
                                                         else args.max_amplitude_deg),
                                      qualify_ms=DEFAULT_QUALIFY_MS, link_timeout_ms=DEFAULT_LINK_TIMEOUT_MS,
                                      rope_source="COMMAND")

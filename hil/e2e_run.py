@@ -69,7 +69,7 @@ from host.emulated import EmulatorError
 from host.flash import FlashError, flash_device
 from host.wire import BOARD_FACTS, STATE_NAMES, STATES
 from hil import host_stalls
-from hil.envelope import DEFAULT_ENVELOPE_AMPLITUDE_DEG
+from host.family import DEFAULT_ENVELOPE_AMPLITUDE_DEG
 
 #: Ticks per second of the board the main job runs on (QEMU mps2-an385, wire.json boards).
 TICK_RATE_HZ: float = 1e6 / BOARD_FACTS["MPS2_AN385"].tick_us
@@ -408,7 +408,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_flag(p, "max_amplitude_deg", default=None,
              help="largest swing the amplitude bands cover, deg "
                   f"(default {DEFAULT_MAX_AMPLITUDE_DEG:g}, the design default of host.design; a crane with an "
-                  f"envelope: {DEFAULT_ENVELOPE_AMPLITUDE_DEG:g}, hil.envelope)")
+                  f"envelope: {DEFAULT_ENVELOPE_AMPLITUDE_DEG:g}, host.family)")
     add_flag(p, "full_speed_mps", default=None,
              help="trolley speed at full joystick, m/s (default 1, the paper's trapezoid; a crane with an "
                   "envelope: the crane file's)")

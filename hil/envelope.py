@@ -34,6 +34,7 @@ import numpy as np
 from hil.metrics import RunMetrics, relative_to, run_metrics
 from hil.scenarios import TICK_S
 from host import wire
+from host.family import DEFAULT_ENVELOPE_AMPLITUDE_DEG  # noqa: F401  (re-exported for the bench)
 
 #: A PLC posts the rope length (``ROPE_LENGTH``) this often, ticks (20 ms at 5 ms).
 ROPE_UPDATE_TICKS = 4
@@ -46,11 +47,6 @@ LOOP_MIN_MA = float(wire.SPEC["rope"]["loop_min_ma"])
 LOOP_MAX_MA = float(wire.SPEC["rope"]["loop_max_ma"])
 #: What a broken loop reads, mA (NAMUR NE 43: below 3.6 mA is a sensor fault).
 BROKEN_LOOP_MA = 2.0
-#: The largest swing an envelope's family covers by default, deg (the main job over an envelope,
-#: ``bench/envelope.py``): a step to the bay crane's 20 m/min swings a 1 m rope by about
-#: v / sqrt(g L) = 6 deg, less through its drive's lag; the one-table default (25 deg, for the
-#: paper's mini crane at 1 m/s) would widen a 10 m rope's bands for swings it never makes.
-DEFAULT_ENVELOPE_AMPLITUDE_DEG = 10.0
 
 
 def adc_count(current_ma: float) -> int:

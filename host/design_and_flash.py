@@ -49,7 +49,8 @@ from host import wire
 from host.device import BadDevice, Device, DeviceError, DeviceRejected, NoSuchPort, NotAnswering
 from host.emulated import EmulatorError
 from host.flash import FlashError, NotConfirmed, VerifyFailed, flash_device
-from host.family import DEFAULT_MAX_DURATION_RATIO, check_family_fits, family_limits_from_info
+from host.family import (DEFAULT_ENVELOPE_AMPLITUDE_DEG, DEFAULT_MAX_DURATION_RATIO, check_family_fits,
+                         family_limits_from_info)
 from host.image import ImageError, limits_from_elf, write_image
 from shapers import InfeasibleSpecError, Shaper, ShaperError
 
@@ -193,7 +194,7 @@ def build_parser() -> argparse.ArgumentParser:
                   f"amplitude bands of a crane (default {DEFAULT_INSENSITIVITY:g}; not with --band)")
     add_flag(src, "max_amplitude_deg", default=None,
              help="with a crane: the largest swing (deg) the amplitude bands cover "
-                  f"(default {DEFAULT_MAX_AMPLITUDE_DEG:g})")
+                  f"(default {DEFAULT_MAX_AMPLITUDE_DEG:g}; a crane with an envelope: {DEFAULT_ENVELOPE_AMPLITUDE_DEG:g})")
     src.add_argument("--damping", default=None, help="damping ratio, one value or one per mode/band "
                                                      "(default 0)")
     add_flag(src, "vtol", default=DEFAULT_VTOL,
@@ -389,7 +390,7 @@ def _run_family(args: argparse.Namespace, crane, report: dict, out: TextIO, err:
     if not 0 <= args.rope_hysteresis_mm <= 0xFFFF:
         raise ValueError(f"--rope-hysteresis-mm: 0..65535 mm, got {args.rope_hysteresis_mm}")
     insens = DEFAULT_INSENSITIVITY if args.insensitivity is None else args.insensitivity
-    amp = DEFAULT_MAX_AMPLITUDE_DEG if args.max_amplitude_deg is None else args.max_amplitude_deg
+    amp = DEFAULT_ENVELOPE_AMPLITUDE_DEG if args.max_amplitude_deg is None else args.max_amplitude_deg
 
     def make(lim: dict):
         fd = design_crane_family(crane, tick_us=lim["tick_us"], max_taps=lim["max_taps"],

@@ -43,6 +43,11 @@ GRID_POINTS = 241
 #: segments for a 1-10 m hoist is one 13.8 s table, which makes a 1 m rope wait as long as a
 #: 10 m one; with 1.5 no rope length waits more than half as long again as its own best table.
 DEFAULT_MAX_DURATION_RATIO = 1.5
+#: The largest swing an envelope's family covers by default, deg (``design_and_flash`` and the
+#: main job for a crane with an envelope): a step to the bay crane's 20 m/min swings a 1 m rope
+#: by about v / sqrt(g L) = 6 deg, less through its drive's lag; the one-table default (25 deg,
+#: for the paper's mini crane at 1 m/s) would widen a 10 m rope's bands for swings it never makes.
+DEFAULT_ENVELOPE_AMPLITUDE_DEG = 10.0
 #: Rope lengths (log-spaced) at which the amplitude sweep of each mode is simulated; in between,
 #: the sweep's ratio to the linear frequency is interpolated in log length.
 AMPLITUDE_NODES = 5
