@@ -135,6 +135,7 @@ class Mutant:
     function: str = ""  # the enclosing function ("" at file scope)
     nth: int = 1       # 1 for the first mutant with this description on its line, 2 for the next...
     prev_line: str = ""  # the previous non-blank source line, stripped (tells identical lines apart)
+    prev2_line: str = ""  # the one before it (where the previous line is the same too)
 
     @property
     def ident(self) -> str:
@@ -357,9 +358,10 @@ def generate(file: str, text: str) -> list[Mutant]:
             label = f"if ({_one_line(original)}) -> if ({_one_line(new)})"
         elif op == "NEG":
             label = f"{_one_line(text[a:tokens_after(tokens, a)])} -> {_one_line(text[b:tokens_after(tokens, a)])}"
-        prev_line = next((lines[k].strip() for k in range(ln - 2, -1, -1) if lines[k].strip()), "")
+        before = [lines[k].strip() for k in range(ln - 2, -1, -1) if lines[k].strip()][:2]
         mutants.append(Mutant(file, ln, op, original, new, a, b, lines[ln - 1].strip(), label, function_at(a),
-                              prev_line=prev_line))
+                              prev_line=before[0] if before else "",
+                              prev2_line=before[1] if len(before) > 1 else ""))
     count: dict[tuple[int, str], int] = {}
     for k, m in enumerate(mutants):
         key = (m.line, m.description)
@@ -420,13 +422,15 @@ class Equivalent:
     reason: str
     nth: int = 0  # which of several identical mutations on the line (1-based); 0: every one
     prev: str = ""  # the previous non-blank line's text, where the same line appears twice; "": any
+    prev2: str = ""  # the non-blank line before that, where the previous one is the same too; "": any
 
     def matches(self, m: Mutant) -> bool:
         """Whether mutant ``m`` is this entry (same file, source line text and mutation, and the same
         enclosing function when the entry names one)."""
         return (m.file == self.file and (not self.function or m.function == self.function)
                 and m.line_text == self.line and m.description == self.mutation
-                and (not self.nth or m.nth == self.nth) and (not self.prev or m.prev_line == self.prev))
+                and (not self.nth or m.nth == self.nth) and (not self.prev or m.prev_line == self.prev)
+                and (not self.prev2 or m.prev2_line == self.prev2))
 
 
 def load_equivalents(path: Path) -> list[Equivalent]:
@@ -452,7 +456,8 @@ def load_equivalents(path: Path) -> list[Equivalent]:
         if not isinstance(nth, int) or nth < 0:
             raise ValueError(f"{path}: entry {k + 1}: nth must be a positive integer")
         out.append(Equivalent(e["file"], str(e.get("function", "")).strip(), e["line"].strip(), e["mutation"].strip(),
-                              e["reason"].strip(), nth, str(e.get("prev", "")).strip()))
+                              e["reason"].strip(), nth, str(e.get("prev", "")).strip(),
+                              str(e.get("prev2", "")).strip()))
     return out
 
 

@@ -93,6 +93,18 @@ def test_equivalent_matching():
     assert not mc.Equivalent("u.c", "f", "g(a, b);", "g(a, b); -> ;", "r").matches(m)
 
 
+def test_equivalent_told_apart_by_the_lines_before():
+    # the same statement after the same line, twice: only the line before that tells them apart
+    src = ("void f(int a) {\n    if (a > 1) {\n        g(a);\n        h();\n    }\n"
+           "    if (a < 0) {\n        g(a);\n        h();\n    }\n}\n")
+    hs = [x for x in mc.generate("t.c", src) if x.operator == "SDL" and x.description == "h(); -> ;"]
+    assert [x.line for x in hs] == [4, 8]
+    first = mc.Equivalent("t.c", "f", "h();", "h(); -> ;", "r", prev="g(a);", prev2="if (a > 1) {")
+    assert [first.matches(x) for x in hs] == [True, False]
+    both = mc.Equivalent("t.c", "f", "h();", "h(); -> ;", "r", prev="g(a);")
+    assert [both.matches(x) for x in hs] == [True, True]
+
+
 def test_equivalents_file_errors(tmp_path):
     p = tmp_path / "eq.toml"
     p.write_text('[[equivalent]]\nfile = "a.c"\nline = "x;"\nmutation = "x; -> ;"\n')
