@@ -70,3 +70,34 @@ def test_bad_input():
     for a, b in ((0.5, 2.0), (2.0, 11.0), (5.0, 4.0), (float("nan"), 2.0)):
         with pytest.raises(ValueError, match="outside the envelope"):
             over(a, b)
+
+
+def test_family_limits_from_info_and_the_fit_check():
+    """A device's INFO gives the set's limits (an old INFO without set fields: one table of
+    max_taps), and a family whose set needs more taps or bytes than they allow is refused with
+    both figures in one line."""
+    from host.design import TableTooLarge
+    from shapers.schedule import Family, Segment
+
+    info = {"tick_us": 5000, "max_taps": 32, "ring_ticks": 4096, "max_tables": 16, "set_max_taps": 256,
+            "table_max_bytes": 1128}
+    lim = family.family_limits_from_info(info)
+    assert lim == {**info, "source": "device"}
+    old = family.family_limits_from_info({k: info[k] for k in ("tick_us", "max_taps", "ring_ticks",
+                                                                "table_max_bytes")})
+    assert (old["max_tables"], old["set_max_taps"]) == (1, 32)
+    from shapers import quantize
+    from shapers.core import Shaper
+
+    sh = Shaper(amplitudes=np.array([0.5, 0.5]), times_s=np.array([0.0, 0.5]))
+    q = quantize(sh, sample_time_s=0.005)
+    seg = Segment(length_lo_m=1.0, length_hi_m=2.0, shaper=sh, bands=(), worst_v=0.01, quantized=q)
+    fd = family.FamilyDesign(family=Family(segments=(seg, seg), vtol=0.05, insensitivity=0.4, sample_time_s=0.005,
+                                           resolution_m=0.05),
+                             robust_index=0, robust_worst_v=0.02, tick_us=5000, qualify_ticks=30, link_timeout_ticks=20,
+                             rope_source="COMMAND", set_fields={"rope_stale_ticks": 100}, source="test")
+    family.check_family_fits(fd, {**lim, "set_max_taps": 4, "table_max_bytes": fd.table_size})    # exactly fits
+    with pytest.raises(TableTooLarge, match=r"needs 4 taps in \d+ bytes; the target's set holds 3 taps"):
+        family.check_family_fits(fd, {**lim, "set_max_taps": 3})
+    with pytest.raises(TableTooLarge, match=f"holds 4 taps in {fd.table_size - 1} bytes"):
+        family.check_family_fits(fd, {**lim, "set_max_taps": 4, "table_max_bytes": fd.table_size - 1})
