@@ -51,6 +51,8 @@ EXIT_BASELINE = 3
 ROOT = Path(__file__).resolve().parents[2]
 #: outcomes that --survivors-of runs again: survivors, and what a stopped run did not finish
 RERUN = ("survived", "not-run", "error")
+#: outcomes that --continue runs: only what a stopped run did not finish
+UNFINISHED = ("not-run", "error")
 #: a mutant whose tests time out runs once more with this many times the timeout (docs/testing.md)
 RETRY_FACTOR = 3.0
 #: set for a full run only: the sample's verdict cannot fail by a false kill, only be slower
@@ -574,7 +576,12 @@ def main(argv: list[str] | None = None) -> int:
                          " RESULTS (a results file of an earlier full run, also of a stopped one);"
                          " the others keep their outcome there (only right when tests were added,"
                          " not changed)")
+    ap.add_argument("--continue", dest="continue_of", type=Path, metavar="RESULTS",
+                    help="full: run only the mutants a stopped run (RESULTS) did not finish; every"
+                         " other outcome, survivors too, is kept (right when no test changed since)")
     args = ap.parse_args(argv)
+    if args.survivors_of and args.continue_of:
+        _die("--survivors-of and --continue: give one", EXIT_USAGE)
 
     cfg = load_config()
     run_cfg = cfg.get("run", {})
@@ -633,17 +640,21 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "full":
         RETRY_TIMEOUTS.set()
     previous: list[Result] = []
-    if args.command == "full" and args.survivors_of:
+    earlier = args.survivors_of or args.continue_of
+    if args.command == "full" and earlier:
+        rerun = RERUN if args.survivors_of else UNFINISHED
+        flag = "--survivors-of" if args.survivors_of else "--continue"
         try:
-            old = {r["key"]: r for r in json.loads(args.survivors_of.read_text())["results"]}
+            old = {r["key"]: r for r in json.loads(earlier.read_text())["results"]}
         except (OSError, ValueError, KeyError) as exc:
-            _die(f"cannot read --survivors-of {args.survivors_of}: {exc}")
+            _die(f"cannot read {flag} {earlier}: {exc}")
         by_key = {m.key: m for m in todo}
         previous = [Result(by_key[k], r["outcome"], r["seconds"], r["diff"], r.get("covered", True))
-                    for k, r in old.items() if k in by_key and r["outcome"] not in RERUN]
-        todo = [m for m in todo if m.key in old and old[m.key]["outcome"] in RERUN]
+                    for k, r in old.items() if k in by_key and r["outcome"] not in rerun]
+        todo = [m for m in todo if m.key in old and old[m.key]["outcome"] in rerun]
         missing = len(by_key) - len(previous) - len(todo)
-        print(f"rerun: {len(todo)} survivors or unfinished mutants of {args.survivors_of}; "
+        what = "survivors or unfinished mutants" if args.survivors_of else "unfinished mutants"
+        print(f"rerun: {len(todo)} {what} of {earlier}; "
               f"{len(previous)} kept"
               + (f"; {missing} mutants not in it are not run" if missing else ""), flush=True)
     # the sample runs each mutant's whole module list (-x): no coverage run first, which would
@@ -680,7 +691,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\nresults: {out.relative_to(ROOT) if out.is_relative_to(ROOT) else out}")
     if _STOP.is_set():
         _die(f"stopped by a signal: the results so far are in {out} (the rest 'not-run'; "
-             "--survivors-of it runs them)", EXIT_USAGE)
+             "--continue it runs them)", EXIT_USAGE)
 
     rate = rows["all"]["kill_rate"]
     if rate is None:
