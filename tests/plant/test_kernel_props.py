@@ -60,7 +60,17 @@ def all_kinds_system() -> MultibodySystem:
     return MultibodySystem(bodies, joints)
 
 
-SYSTEMS = [ground_system, all_kinds_system]
+def reordered_system() -> MultibodySystem:
+    """``all_kinds_system`` with its bodies in another order: every joint between moving bodies
+    then has its body_j at index 1 or more (with body_j at index 0, as there, 3 j = 4 j = 2 j and
+    a wrong stride into body_j's coordinates goes unseen)."""
+    base = all_kinds_system()
+    order = ("slider", "cart", "bob", "arm")
+    bodies = sorted(base.bodies, key=lambda b: order.index(b.name))
+    return MultibodySystem(bodies, list(base.joints), g_mps2=base.g_mps2)
+
+
+SYSTEMS = [ground_system, all_kinds_system, reordered_system]
 
 
 # ------------------------------------------------------------------ references written by hand
