@@ -244,9 +244,12 @@ NATIVE_LIB = Path("build-native/firmware/ports/native/libcrane_fw.so")
 
 def _env(tree: Path) -> dict[str, str]:
     # numba's cache per tree: an unchanged kernel file is compiled once per tree, a mutated one
-    # (a new source stamp) is recompiled from the mutated source
+    # (a new source stamp) is recompiled from the mutated source. Bounds checked: numba does not
+    # check indices by default, so a mutant that reads past an array (np.zeros(2) for a 3-vector,
+    # hseg[3]) read whatever lay there and survived; checked, it raises IndexError, as the same
+    # bug in numpy would (the unmutated kernel passes its tests so: the baseline run shows it)
     env = dict(os.environ, PYTHONPATH=str(tree), PYTHONDONTWRITEBYTECODE="1", MPLBACKEND="Agg",
-               PYTHONHASHSEED="0", NUMBA_CACHE_DIR=str(tree / ".numba-cache"))
+               PYTHONHASHSEED="0", NUMBA_CACHE_DIR=str(tree / ".numba-cache"), NUMBA_BOUNDSCHECK="1")
     if (ROOT / NATIVE_LIB).is_file():  # the C core is not mutated here: share the native build
         env.setdefault("CRANE_FW_LIB", str(ROOT / NATIVE_LIB))
     return env
