@@ -286,12 +286,6 @@ def _deriv(t, y, tseg, u0, ua, bpar, jint, jpar, fpar, minv, D, G, phi, phid, ga
 
 
 @njit(cache=True)
-def _project_velocity(y, bpar, jint, jpar, minv, nc):
-    """Mass-weighted projection of the body velocities onto D cdot = driver velocity (an impulse)."""
-    _project_velocity_hz(y, bpar, jint, jpar, minv, nc, np.zeros(3))
-
-
-@njit(cache=True)
 def _project_velocity_hz(y, bpar, jint, jpar, minv, nc, hz):
     """The projection onto Phi' = 0 at hoist hz (a jump of the hoisting speed is an impulse too)."""
     n = minv.shape[0]

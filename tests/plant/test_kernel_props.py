@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pytest
 
-from plant._kernel import _accel_only, _project_velocity
+from plant._kernel import _accel_only, _project_velocity_hz
 from plant.multibody import Body, Joint, MultibodyCrane, MultibodySystem
 
 _COORD = {"x": 0, "y": 1, "phi": 2}
@@ -264,7 +264,7 @@ def test_velocity_projection_is_the_mass_weighted_impact_projection(make):
         r = D @ cd
         r[_driver_rows(s)] -= vs
         expect = cd - Minv @ D.T @ np.linalg.solve(D @ Minv @ D.T, r)
-        _project_velocity(y, s.bpar, s.jint, s.jpar, s.minv, s.nc)
+        _project_velocity_hz(y, s.bpar, s.jint, s.jpar, s.minv, s.nc, np.zeros(3))   # no hoist
         np.testing.assert_allclose(y[s.n:2 * s.n], expect, rtol=0, atol=1e-7)
         np.testing.assert_allclose(s.constraints(y)[1], 0.0, atol=1e-10)
 
