@@ -158,3 +158,19 @@ length_min_m = 1.5
     p.write_text(text.replace("length_min_m = 1.5", "length_max_m = 4.0"), encoding="utf-8")
     with pytest.raises(ValueError, match=r"\[envelope\] needs length_min_m"):
         load_crane(p)
+
+
+def test_a_run_shorter_than_half_an_output_step_is_the_start_alone():
+    """t_end_s below dt_out_s / 2 rounds to no output step: the run returns the state it starts
+    from, one sample, and leaves the crane's clock where it was (the next run goes on from it)."""
+    from plant import MultibodyCrane, preset
+    from plant.profiles import trapezoid_profile
+
+    m = MultibodyCrane(preset("fmi"), servo_tau_s=0.0)
+    m.reset(5.0, -2.0)
+    r = m.simulate_profile(trapezoid_profile(), 0.004, 0.01)
+    assert r["t"].tolist() == [0.0] and m.t_s == 0.0
+    assert (float(r["theta1_deg"][0]), float(r["theta2_deg"][0])) == pytest.approx((5.0, -2.0), abs=1e-9)
+    r2 = m.simulate_profile(trapezoid_profile(), 0.02, 0.01)
+    assert r2["t"].tolist() == pytest.approx([0.0, 0.01, 0.02])
+    assert float(r2["theta1_deg"][0]) == pytest.approx(5.0, abs=1e-9)
