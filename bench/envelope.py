@@ -42,10 +42,10 @@ from hil.e2e_envelope import HOIST_HOLD_S  # noqa: E402
 from host import table as tb  # noqa: E402
 from host import wire  # noqa: E402
 from host.design import DEFAULT_INSENSITIVITY, DEFAULT_LINK_TIMEOUT_MS, DEFAULT_QUALIFY_MS, DEFAULT_VTOL  # noqa: E402
-from host.family import crane_bands_over, design_crane_family  # noqa: E402
+from host.family import DEFAULT_ENVELOPE_AMPLITUDE_DEG, crane_bands_over, design_crane_family  # noqa: E402
 from shapers import design_table, envelope_worst, widen_bands  # noqa: E402
 
-MAX_AMPLITUDE_DEG = he.DEFAULT_ENVELOPE_AMPLITUDE_DEG
+MAX_AMPLITUDE_DEG = DEFAULT_ENVELOPE_AMPLITUDE_DEG
 
 
 def lpc1768_limits() -> tuple[int, int, int, int]:

@@ -130,16 +130,14 @@ def segment_mm(fd) -> list[int]:
 
 
 def replay_set_native(image: bytes, fd, input_q15: np.ndarray, table_index: np.ndarray,
-                      rope_fault: np.ndarray, stale_ticks: int, api_mode: int = 2,
-                      ring_ticks: int | None = None) -> np.ndarray:
+                      rope_fault: np.ndarray, stale_ticks: int, api_mode: int = 2, lib: Any = None) -> np.ndarray:
     """The native build of the same C sources, fed the board's reported input one per tick and a
     rope length that selects the table the board had in force (the middle of its segment), posted
     every tick except where the board went stale: not in the ``stale_ticks`` ticks before a fault
-    began, nor during it; the library built with the board's ``ring_ticks`` (default: the
-    build's). Returns its output per tick."""
-    from hil.firmware import Firmware, build_library, load_library
+    began, nor during it; ``lib`` the native library (``hil.firmware.load_library``; default:
+    the build's). Returns its output per tick."""
+    from hil.firmware import Firmware
 
-    lib = load_library(build_library(ring_ticks)) if ring_ticks is not None else None
     fw = Firmware(api_mode=api_mode, slot_size=max(512, 1 << (len(image) - 1).bit_length()), lib=lib)
     fw.load_table(image)
     mids = segment_mm(fd)
@@ -196,8 +194,7 @@ def analyse(crane, sc: Scenario, rec, fd, full_speed_mps: float) -> dict[str, An
                          command_q15=shaped_cmd, table_index=rec.table_index, rope_fault=rec.rope_fault,
                          length_m=length, trolley_x_m=x, theta_deg=th, counters=dict(rec.status),
                          metrics=relative_to(metrics, base))
-    tables = [(list(s.quantized.delays_ticks), list(s.quantized.gains_q)) for s in fd.family.segments]
-    model = reference_set_output(accepted, tables, rec.table_index)
+    model = reference_set_output(accepted, fd.tables, rec.table_index)
     sw = he.switching(run)
     res = {"name": sc.name, "kind": sc.kind, "ticks": n, "missing": rec.gaps,
            "residual_pct": run.residual_pct(), "residual_deg": list(run.metrics.residual_deg),
@@ -256,6 +253,7 @@ def run(args: argparse.Namespace, crane, out: TextIO, err: TextIO):
     from host.family import (DEFAULT_ENVELOPE_AMPLITUDE_DEG, check_family_fits, design_crane_family,
                              family_limits_from_info, family_summary)
     from host.design import DEFAULT_LINK_TIMEOUT_MS, DEFAULT_QUALIFY_MS, DEFAULT_VTOL
+    from hil.firmware import build_library, load_library
     from host.flash import flash_device
     from crane_shaper.outputs import writing
 
@@ -285,6 +283,7 @@ def run(args: argparse.Namespace, crane, out: TextIO, err: TextIO):
             print(family_summary(fd), file=out)
             print(f"designed in {design_cpu_s:.0f} s CPU", file=out)
             sequence = flash_device(dev, fd, out=out, err=err)
+            replay_lib = load_library(build_library(lim["ring_ticks"]))   # the board's ring, once
             image = fd.encode(sequence)
             longest = max(seg.duration_ticks for seg in fd.family.segments) * fd.tick_us * 1e-6
             for sc in scenarios(crane, longest_s=longest, qualify_ticks=fd.qualify_ticks):
@@ -299,7 +298,7 @@ def run(args: argparse.Namespace, crane, out: TextIO, err: TextIO):
                 a = analyse(crane, sc, rec, fd, full)
                 native = replay_set_native(image, fd, rec.input_q15, rec.table_index, rec.rope_fault,
                                            int(fd.set_fields["rope_stale_ticks"]), api_mode=api_mode,
-                                           ring_ticks=lim["ring_ticks"])
+                                           lib=replay_lib)
                 mism = int(np.count_nonzero(native != rec.output_q15))
                 a["result"]["native_mismatches"] = mism
                 a["result"]["rope_posts"] = poster.posted

@@ -34,7 +34,6 @@ import numpy as np
 from hil.metrics import RunMetrics, relative_to, run_metrics
 from hil.scenarios import TICK_S
 from host import wire
-from host.family import DEFAULT_ENVELOPE_AMPLITUDE_DEG  # noqa: F401  (re-exported for the bench)
 
 #: A PLC posts the rope length (``ROPE_LENGTH``) this often, ticks (20 ms at 5 ms).
 ROPE_UPDATE_TICKS = 4

@@ -168,6 +168,11 @@ def _mm(length_m: float) -> int:
     return int(round(length_m * 1000.0))
 
 
+def family_tables(family: "Family") -> list[tuple[list[int], list[int]]]:
+    """Each segment's quantized table as ``(delays_ticks, gains_q15)`` lists, in rope-length order."""
+    return [(list(s.quantized.delays_ticks), list(s.quantized.gains_q)) for s in family.segments]
+
+
 def family_set(family: "Family", *, sample_period_us: int, qualify_ticks: int, link_timeout_ticks: int,
                robust_index: int, rope_source: str = "COMMAND", hysteresis_mm: int = 50,
                rope_stale_ticks: int = 0, sequence: int = 1, flags: int = 0, **rope_calibration: int) -> bytes:
@@ -195,7 +200,7 @@ def family_set(family: "Family", *, sample_period_us: int, qualify_ticks: int, l
     """
     from host import table as tb
 
-    tables = [(list(s.quantized.delays_ticks), list(s.quantized.gains_q)) for s in family.segments]
+    tables = family_tables(family)
     breakpoints = [_mm(s.length_lo_m) for s in family.segments[1:]]
     return tb.encode_set(tables, breakpoints, rope_source=rope_source, robust_index=robust_index,
                          hysteresis_mm=hysteresis_mm, rope_stale_ticks=rope_stale_ticks,
@@ -258,6 +263,11 @@ class FamilyDesign:
         return family_set(self.family, sample_period_us=self.tick_us, qualify_ticks=self.qualify_ticks,
                           link_timeout_ticks=self.link_timeout_ticks, robust_index=self.robust_index,
                           rope_source=self.rope_source, sequence=sequence, **self.set_fields)
+
+    @property
+    def tables(self) -> list[tuple[list[int], list[int]]]:
+        """The set's tables as ``(delays_ticks, gains_q15)`` lists (:func:`family_tables`)."""
+        return family_tables(self.family)
 
     @property
     def table_size(self) -> int:
