@@ -21,7 +21,7 @@ import numpy as np
 from .description import Crane, Link, Load
 
 __all__ = ["MAX_GRID_LENGTHS", "EnvelopeModes", "configure", "envelope_modes", "envelope_lengths_m", "resolve_load",
-           "plot_envelope_modes"]
+           "envelope_modes_figure", "plot_envelope_modes"]
 
 
 #: Most hoisted lengths of one grid (:func:`envelope_lengths_m`, ``plant envelope --lengths``).
@@ -252,10 +252,48 @@ def envelope_modes(crane: Crane, lengths_m: Sequence[float] | np.ndarray,
                          damping_ratios=zeta, mode_ratios=chi, participation=participation)
 
 
+def envelope_modes_figure(modes: EnvelopeModes, title: str = "",
+                          grid: EnvelopeModes | None = None):
+    """A matplotlib figure of the mode frequencies (Hz) against the hoisted length (m): one line
+    per load and mode (mode 1 solid, mode 2 dashed, one colour per load), ``grid``'s points as
+    markers. The caller saves or shows it (and closes it: ``matplotlib.pyplot.close(fig)``).
+
+    Example:
+        >>> import matplotlib.pyplot as plt
+        >>> from plant import preset
+        >>> c = preset("bay")
+        >>> fig = envelope_modes_figure(envelope_modes(c, envelope_lengths_m(c, 20)))
+        >>> [line.get_label() for line in fig.axes[0].get_lines()][:2]
+        ['empty, mode 1', 'empty, mode 2']
+        >>> plt.close(fig)
+    """
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for j, name in enumerate(modes.load_names):
+        color = colors[j % len(colors)]
+        for k, style in ((0, "-"), (1, "--")):
+            ax.plot(modes.lengths_m, modes.frequencies_hz[:, j, k], style, color=color,
+                    label=f"{name}, mode {k + 1}")
+            if grid is not None and name in grid.load_names:
+                jj = grid.load_names.index(name)
+                ax.plot(grid.lengths_m, grid.frequencies_hz[:, jj, k], "o", color=color, markersize=3)
+    ax.set_xlabel("hoisted length, link 1 (m)")
+    ax.set_ylabel("mode frequency (Hz)")
+    ax.set_yscale("log")
+    ax.set_title(title or "mode frequencies over the envelope")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    return fig
+
+
 def plot_envelope_modes(path: str, modes: EnvelopeModes, title: str = "",
                         grid: EnvelopeModes | None = None) -> int:
-    """Write a PNG of the mode frequencies (Hz) against the hoisted length (m): one line per load
-    and mode (mode 1 solid, mode 2 dashed, one colour per load), ``grid``'s points as markers.
+    """Write a PNG of :func:`envelope_modes_figure` to ``path``.
 
     Returns the number of lines drawn (2 x loads).
 
@@ -267,29 +305,9 @@ def plot_envelope_modes(path: str, modes: EnvelopeModes, title: str = "",
         ...     plot_envelope_modes(os.path.join(d, "e.png"), envelope_modes(c, envelope_lengths_m(c, 20)))
         6
     """
-    import matplotlib
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7, 4.5))
-    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    lines = 0
-    for j, name in enumerate(modes.load_names):
-        color = colors[j % len(colors)]
-        for k, style in ((0, "-"), (1, "--")):
-            ax.plot(modes.lengths_m, modes.frequencies_hz[:, j, k], style, color=color,
-                    label=f"{name}, mode {k + 1}")
-            lines += 1
-            if grid is not None and name in grid.load_names:
-                jj = grid.load_names.index(name)
-                ax.plot(grid.lengths_m, grid.frequencies_hz[:, jj, k], "o", color=color, markersize=3)
-    ax.set_xlabel("hoisted length, link 1 (m)")
-    ax.set_ylabel("mode frequency (Hz)")
-    ax.set_yscale("log")
-    ax.set_title(title or "mode frequencies over the envelope")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7, ncol=2)
-    fig.tight_layout()
+    fig = envelope_modes_figure(modes, title, grid)
     fig.savefig(path, dpi=110)
     plt.close(fig)
-    return lines
+    return 2 * len(modes.load_names)
