@@ -3,6 +3,7 @@ modes on a grid (envelope_modes) against linear_modes point by point and against
 the bay preset's numbers recomputed from its parts, and ``plant envelope``."""
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -12,7 +13,7 @@ import pytest
 from plant import Crane, Envelope, Link, Load, configure, envelope_modes, linear_modes, preset
 from plant.cli import main
 from plant.description import crane_from_dict, load_crane
-from plant.envelope import envelope_lengths_m
+from plant.envelope import MAX_GRID_LENGTHS, envelope_lengths_m, envelope_modes_figure
 from plant.lagrange import cable_rod_frequencies_hz, cable_rod_mode_ratio
 
 G = 9.81
@@ -225,6 +226,71 @@ def test_envelope_modes_refuse_lengths_outside_and_bad_grids():
         envelope_modes(c, [])
     with pytest.raises(ValueError, match="whole number in"):
         envelope_lengths_m(c, 1)
+
+    with pytest.raises(ValueError, match="whole number in"):
+        envelope_lengths_m(c, True)               # a bool is not a count
+    with pytest.raises(ValueError, match="whole number in"):
+        envelope_lengths_m(c, MAX_GRID_LENGTHS + 1)
+    top = envelope_lengths_m(c, MAX_GRID_LENGTHS)  # the bound itself is allowed
+    assert top.size == MAX_GRID_LENGTHS and (top[0], top[-1]) == (1.0, 10.0)
+
+
+def test_a_hoisted_cable_stays_a_cable():
+    """A cable link 1 hoisted to any length is still a cable: no hook offset, no mass."""
+    crane = Crane(link1=Link.cable_link(1.2), link2=Link.uniform_rod(0.6, 20.0, "link2"),
+                  envelope=Envelope(0.3, 6.0))
+    hoisted = configure(crane, 4.0)
+    assert hoisted.link1.cable and hoisted.link1.length_m == 4.0
+    assert hoisted.hook_offset_m == 0.0 and hoisted.link1.mass_kg == 0.0
+
+
+def test_envelope_modes_are_a_frozen_record():
+    m = envelope_modes(preset("bay"), [1.0, 10.0])
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        m.lengths_m = np.array([2.0])
+
+
+def test_the_envelope_figure_draws_each_loads_two_modes_and_the_grid():
+    """What the plot shows is the grid's numbers: one solid (mode 1) and one dashed (mode 2) line
+    per load in the load's own colour, labelled with its mode's number, the coarse grid as
+    markers on the same colour, a log frequency axis, the default title and a grid."""
+    import matplotlib.pyplot as plt
+
+    c = preset("bay")
+    dense = envelope_modes(c, envelope_lengths_m(c, 12))
+    coarse = envelope_modes(c, envelope_lengths_m(c, 3))
+    fig = envelope_modes_figure(dense, grid=coarse)
+    try:
+        ax = fig.axes[0]
+        lines = ax.get_lines()
+        assert len(lines) == 4 * len(dense.load_names)          # 2 modes + 2 marker sets per load
+        solid = [ln for ln in lines if ln.get_linestyle() == "-"]
+        dashed = [ln for ln in lines if ln.get_linestyle() == "--"]
+        markers = [ln for ln in lines if ln.get_marker() == "o"]
+        assert len(solid) == len(dashed) == len(dense.load_names)
+        for j, name in enumerate(dense.load_names):
+            for k, line in ((0, solid[j]), (1, dashed[j])):
+                assert line.get_label() == f"{name}, mode {k + 1}"
+                np.testing.assert_array_equal(line.get_xdata(), dense.lengths_m)
+                np.testing.assert_array_equal(line.get_ydata(), dense.frequencies_hz[:, j, k])
+                mark = markers[2 * j + k]
+                assert mark.get_color() == line.get_color()
+                np.testing.assert_array_equal(mark.get_xdata(), coarse.lengths_m)
+                np.testing.assert_array_equal(mark.get_ydata(), coarse.frequencies_hz[:, j, k])
+            assert solid[j].get_color() == dashed[j].get_color()
+        assert len({ln.get_color() for ln in solid}) == len(dense.load_names)   # a colour per load
+        assert ax.get_yscale() == "log"
+        assert ax.get_title() == "mode frequencies over the envelope"
+        assert all(gl.get_visible() for gl in ax.xaxis.get_gridlines())
+        legend = [t.get_text() for t in ax.get_legend().get_texts()]
+        assert legend == [f"{name}, mode {k}" for name in dense.load_names for k in (1, 2)]
+    finally:
+        plt.close(fig)
+    fig = envelope_modes_figure(dense, title="bay")
+    try:
+        assert fig.axes[0].get_title() == "bay" and len(fig.axes[0].get_lines()) == 2 * len(dense.load_names)
+    finally:
+        plt.close(fig)
 
 
 # ------------------------------------------------------------------------------ the bay preset's numbers
