@@ -235,6 +235,16 @@ def validate_table(data: bytes, tick_us: int, *, max_taps: int = DEFAULT_MAX_TAP
         return _ERR["TOO_MANY_TAPS"]
     if len(data) != table_size(n):
         return _ERR["BAD_LENGTH"]
+    err = _check_crc_flags_period(data, h, tick_us)
+    if err:
+        return err
+    err = _check_taps([struct.unpack_from("<HH", data, HEADER_SIZE + TAP_SIZE * i) for i in range(n)], ring_ticks)
+    return err or _check_timeout_adc(h, tick_us)
+
+
+def _check_crc_flags_period(data: bytes, h: Mapping[str, int], tick_us: int) -> int:
+    """The checks a table and a table set share, in the firmware's order: the CRC-32 of
+    everything before it, no unknown flag, the device's tick."""
     (crc,) = struct.unpack_from("<I", data, len(data) - CRC_SIZE)
     if crc != wire.crc32(data[:-CRC_SIZE]):
         return _ERR["BAD_CRC"]
@@ -242,8 +252,7 @@ def validate_table(data: bytes, tick_us: int, *, max_taps: int = DEFAULT_MAX_TAP
         return _ERR["BAD_FLAGS"]
     if h["sample_period_us"] != tick_us:
         return _ERR["BAD_PERIOD"]
-    err = _check_taps([struct.unpack_from("<HH", data, HEADER_SIZE + TAP_SIZE * i) for i in range(n)], ring_ticks)
-    return err or _check_timeout_adc(h, tick_us)
+    return _ERR["OK"]
 
 
 def _check_taps(taps: Sequence[tuple[int, int]], ring_ticks: int) -> int:
@@ -363,13 +372,9 @@ def _validate_set(data: bytes, tick_us: int, max_taps: int, ring_ticks: int, max
         pos += _TAB_HEAD_SIZE + TAP_SIZE * k
     if len(data) != pos + CRC_SIZE:
         return _ERR["BAD_LENGTH"]
-    (crc,) = struct.unpack_from("<I", data, len(data) - CRC_SIZE)
-    if crc != wire.crc32(data[:-CRC_SIZE]):
-        return _ERR["BAD_CRC"]
-    if h["flags"] & ~_KNOWN_FLAGS:
-        return _ERR["BAD_FLAGS"]
-    if h["sample_period_us"] != tick_us:
-        return _ERR["BAD_PERIOD"]
+    err = _check_crc_flags_period(data, h, tick_us)
+    if err:
+        return err
     d = decode_set(data, check=False)
     for tab in d["tables"]:
         err = _check_taps(list(zip(tab["delays_ticks"], tab["gains_q15"])), ring_ticks)
