@@ -488,14 +488,15 @@ def check_args(args: argparse.Namespace) -> None:
                          "and no --radio (a real remote: docs/real-board.md)")
 
 
-def design_phase(args: argparse.Namespace) -> tuple[Any, Any, DesignSpec]:
-    """Phase 1, what to design for: the crane (preset or TOML file), its linear modes
-    (``plant.linear_modes``) and the design spec from its amplitude bands
+def design_phase(args: argparse.Namespace, crane: Any = None) -> tuple[Any, Any, DesignSpec]:
+    """Phase 1, what to design for: the crane (``crane``, or the preset or TOML file ``args``
+    name), its linear modes (``plant.linear_modes``) and the design spec from its amplitude bands
     (``host.design.spec_for_crane``: ``--insensitivity``, ``--max-amplitude-deg``, None:
     host.design's default). Returns (crane, modes, spec); ValueError for a bad crane or parameter."""
     import plant
 
-    crane, _ = crane_from_args(args)
+    if crane is None:
+        crane, _ = crane_from_args(args)
     modes = plant.linear_modes(crane)
     amp = DEFAULT_MAX_AMPLITUDE_DEG if args.max_amplitude_deg is None else args.max_amplitude_deg
     spec = spec_for_crane(crane, insensitivity=args.insensitivity, max_amplitude_deg=amp)
@@ -787,14 +788,14 @@ def run(args: argparse.Namespace, out: TextIO = sys.stdout, err: TextIO = sys.st
     """
     check_args(args)
     check_output_dir(args.output)
-    envelope_crane, _ = crane_from_args(args)
-    if getattr(envelope_crane, "envelope", None) is not None:    # the envelope's main job
+    crane, _ = crane_from_args(args)
+    if getattr(crane, "envelope", None) is not None:    # the envelope's main job
         from hil import e2e_envelope
 
-        return e2e_envelope.run(args, envelope_crane, out, err)
+        return e2e_envelope.run(args, crane, out, err)
     if args.full_speed_mps is None:
         args.full_speed_mps = 1.0
-    crane, modes, spec = design_phase(args)
+    crane, modes, spec = design_phase(args, crane)
     br = on_board(args, spec, out, err)
     native_out, mismatches = replay_phase(br)
     c = simulate_crane(crane, br.rec, br.profile, br.tail_s, args.full_speed_mps, br.design.qualify_ticks)
