@@ -677,6 +677,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
                    help="reuse the kills and compile errors of an earlier --results file whose source files "
                         "are unchanged (tests may only have been added), run only the rest")
     a = p.parse_args(argv)
+    a.workdir = a.workdir.resolve()   # the builds run inside the copies: a relative path would be theirs
     if a.jobs < 1 or a.sample < 0 or not 0.0 <= a.min_kill_rate <= 100.0:
         p.error("--jobs must be >= 1, --sample >= 0 and --min-kill-rate within 0..100")
     return a

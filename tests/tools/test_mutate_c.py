@@ -121,3 +121,12 @@ def test_bad_arguments_exit_2(capsys):
     assert exc.value.code == mc.EXIT_USAGE
     assert mc.main(["--only", "nosuch.c:1:ROR:000000", "--list"]) == mc.EXIT_USAGE
     assert "unknown mutant id" in capsys.readouterr().err
+
+
+def test_a_relative_workdir_is_the_callers(tmp_path, monkeypatch):
+    """The worker copies build inside themselves: ``--workdir`` is resolved against the directory
+    the tool was started in, once, before any worker uses it (a relative path made cmake look for
+    the copy inside the copy)."""
+    monkeypatch.chdir(tmp_path)
+    a = mc.parse_args(["--workdir", "mut", "--list"])
+    assert a.workdir == tmp_path / "mut" and a.workdir.is_absolute()
