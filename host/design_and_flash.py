@@ -34,7 +34,7 @@ import math
 import sys
 from enum import IntEnum
 from pathlib import Path
-from typing import Callable, Sequence, TextIO
+from typing import Any, Callable, Sequence, TextIO
 
 from crane_shaper import add_version_argument
 from crane_shaper.crane_args import add_crane_arguments, load_crane_source
@@ -404,30 +404,16 @@ def _run_family(args: argparse.Namespace, crane, report: dict, out: TextIO, err:
         print(family_summary(fd), file=text)
         return fd
 
-    def emit(fd) -> None:
-        if json_out:
-            report.update(fd.to_dict())
-            print(json.dumps(report), file=out)
-
-    if args.port is None:
+    def offline():
         lim = _family_limits(args, None)
         if args.elf is not None:
             elf_lim = limits_from_elf(args.elf, args.tick_us)
             lim.update(tick_us=elf_lim.tick_us, max_taps=elf_lim.max_taps, ring_ticks=elf_lim.ring_ticks,
                        table_max_bytes=elf_lim.table_max_bytes, source=elf_lim.source)
-        fd = make(lim)
-        if args.elf is not None and not args.dry_run:
-            write_image(args.elf, args.output, fd.encode(sequence=1), out=text)
-            report.update(written=True, output=str(args.output))
-        emit(fd)
-        return ExitCode.OK
-    with _open_device(args, err) as dev:
-        fd = make(_family_limits(args, dev.info()))
-        if not args.dry_run:
-            seq = flash_device(dev, fd, confirm_timeout_s=args.confirm_timeout_s, out=text, err=err)
-            report.update(written=True, sequence=int(seq))
-    emit(fd)
-    return ExitCode.OK
+        return make(lim)
+
+    return _deliver(args, report, out, err, offline, lambda dev: make(_family_limits(args, dev.info())),
+                    lambda fd: fd.to_dict())
 
 
 def run(args: argparse.Namespace, out: TextIO = sys.stdout, err: TextIO = sys.stderr) -> ExitCode:
@@ -465,37 +451,51 @@ def run(args: argparse.Namespace, out: TextIO = sys.stdout, err: TextIO = sys.st
                       deadband=args.deadband, link_timeout_ms=args.link_timeout_ms,
                       seed=args.seed).with_table(**cal)
 
-    def emit(d: Design) -> None:
-        if json_out:
-            report.update(design_dict(d))
-            print(json.dumps(report), file=out)
-
-    if args.port is None:
-        limits = (limits_from_elf(args.elf, args.tick_us) if args.elf is not None
-                  else default_limits(args.tick_us))
+    def checked(limits: TargetLimits) -> Design:
         d = make(limits)
         check_fits(d, limits)
         print(summary(d), file=text)
-        if args.elf is not None and not args.dry_run:
-            write_image(args.elf, args.output, d.encode(sequence=1), out=text)
-            report.update(written=True, output=str(args.output))
-        emit(d)
-        return ExitCode.OK
+        return d
 
-    with _open_device(args, err) as dev:
+    def offline() -> Design:
+        return checked(limits_from_elf(args.elf, args.tick_us) if args.elf is not None
+                       else default_limits(args.tick_us))
+
+    def on_device(dev) -> Design:
         limits = limits_from_info(dev.info())
         if args.tick_us is not None and args.tick_us != limits.tick_us:
             print(f"warning: designing for --tick-us {args.tick_us}, the device ticks every "
                   f"{limits.tick_us} us; it will reject the table", file=err)
             limits = TargetLimits(args.tick_us, limits.max_taps, limits.ring_ticks,
                                   limits.table_max_bytes, limits.source)
-        d = make(limits)
-        check_fits(d, limits)
-        print(summary(d), file=text)
-        if not args.dry_run:
-            seq = flash_device(dev, d, confirm_timeout_s=args.confirm_timeout_s, out=text, err=err)
-            report.update(written=True, sequence=int(seq))
-    emit(d)
+        return checked(limits)
+
+    return _deliver(args, report, out, err, offline, on_device, design_dict)
+
+
+def _deliver(args: argparse.Namespace, report: dict, out: TextIO, err: TextIO,
+             offline: Callable[[], Any], on_device: Callable[[Any], Any],
+             as_dict: Callable[[Any], dict]) -> ExitCode:
+    """The tail a single table and a family share: design offline (``offline()``) and, given
+    ``--elf`` and no ``--dry-run``, write the image into a copy of the ELF; or design for the
+    open device (``on_device(dev)``) and, without ``--dry-run``, flash it (write, read back,
+    commit, confirm). With ``--json`` the report plus ``as_dict(design)`` goes to ``out``."""
+    json_out = bool(getattr(args, "json", False))
+    text = err if json_out else out
+    if args.port is None:
+        d = offline()
+        if args.elf is not None and not args.dry_run:
+            write_image(args.elf, args.output, d.encode(sequence=1), out=text)
+            report.update(written=True, output=str(args.output))
+    else:
+        with _open_device(args, err) as dev:
+            d = on_device(dev)
+            if not args.dry_run:
+                seq = flash_device(dev, d, confirm_timeout_s=args.confirm_timeout_s, out=text, err=err)
+                report.update(written=True, sequence=int(seq))
+    if json_out:
+        report.update(as_dict(d))
+        print(json.dumps(report), file=out)
     return ExitCode.OK
 
 
