@@ -482,6 +482,191 @@ static void swap_between_rope_sources(void **st)
     assert_int_equal(fw_device_rope_length(&T.dev, 1000), WIRE_ERR_WRONG_ROPE_SOURCE);
 }
 
+/* A rope fault, then a single table (rope source NONE) coming into force: the fault clears
+ * (the single table needs no rope length), the stick must read 0 once, then the crane drives
+ * through table 0 of the new image. */
+static void a_fault_ends_with_a_single_table(void **st)
+{
+    (void)st;
+    tdev_new(&T);
+    set_spec_t s = three(1);
+    uint8_t b[2048];
+    uint32_t len = make_set(b, &s);
+    assert_int_equal(load_via_protocol(&T, b, len), WIRE_ERR_OK);
+    fw_device_tick(&T.dev);
+    assert_int_equal(fw_device_rope_fault(&T.dev), 1); /* no rope length yet */
+    const uint16_t d[2] = {0, 7}, g[2] = {16384, 16384};
+    len = make_table(b, 2, d, g, 0, 0, 20, 2);
+    assert_int_equal(load_via_protocol(&T, b, len), WIRE_ERR_OK);
+    fw_device_joystick(&T.dev, 8000); /* held through the fault: blocked */
+    assert_int_equal(fw_device_tick(&T.dev), 0); /* the swap */
+    assert_int_equal(fw_device_active_sequence(&T.dev), 2);
+    assert_int_equal(fw_device_rope_fault(&T.dev), 2); /* cleared; waiting for a 0 */
+    assert_int_equal(fw_device_table_index(&T.dev), 0);
+    assert_int_equal(fw_device_tick(&T.dev), 0);
+    assert_int_equal(fw_device_rope_fault(&T.dev), 2);
+    fw_device_joystick(&T.dev, 0);
+    fw_device_tick(&T.dev);
+    assert_int_equal(fw_device_rope_fault(&T.dev), 0);
+    assert_int_equal(fw_device_table_index(&T.dev), 0);
+    fw_device_joystick(&T.dev, 8000);
+    assert_int_equal(fw_device_tick(&T.dev), 4000); /* the new table's first tap */
+    for (int k = 1; k < 7; k++) {
+        assert_int_equal(fw_device_tick(&T.dev), 4000);
+    }
+    assert_int_equal(fw_device_tick(&T.dev), 8000);
+    assert_int_equal(fw_device_rope_fault(&T.dev), 0);
+    assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_ROPE_FAULTS), 1);
+}
+
+/* The hysteresis keeps the table in force near a breakpoint; a table that was not chosen by the
+ * rope length is no history for it: after a swap to a new set and after a fault (the robust
+ * table) the rope length selects afresh. Three tables, breakpoints 2000 / 5000, h = 100. */
+static void a_swap_and_a_cleared_fault_select_afresh(void **st)
+{
+    (void)st;
+    tdev_new(&T);
+    set_spec_t s = three(1);
+    uint8_t b[2048];
+    uint32_t len = make_set(b, &s);
+    assert_int_equal(load_via_protocol(&T, b, len), WIRE_ERR_OK);
+    fw_device_tick(&T.dev);
+    fw_device_rope_length(&T.dev, 1500);
+    fw_device_tick(&T.dev);
+    fw_device_rope_length(&T.dev, 2050); /* inside the band: table 0 stays */
+    fw_device_tick(&T.dev);
+    assert_int_equal(fw_device_table_index(&T.dev), 0);
+    s.seq = 2;
+    len = make_set(b, &s);
+    assert_int_equal(load_via_protocol(&T, b, len), WIRE_ERR_OK);
+    fw_device_tick(&T.dev); /* the swap: 2050 mm is table 1's, whatever was in force */
+    assert_int_equal(fw_device_active_sequence(&T.dev), 2);
+    assert_int_equal(fw_device_rope_fault(&T.dev), 0);
+    assert_int_equal(fw_device_table_index(&T.dev), 1);
+    fw_device_rope_length(&T.dev, 2050);
+    fw_device_tick(&T.dev);
+    assert_int_equal(fw_device_table_index(&T.dev), 1);
+    /* stale: the robust table 2; cleared at 4950 mm (inside table 2's widened band): table 1 */
+    for (int k = 0; k < 50; k++) {
+        fw_device_tick(&T.dev);
+    }
+    assert_int_equal(fw_device_rope_fault(&T.dev), 1);
+    assert_int_equal(fw_device_table_index(&T.dev), 2);
+    fw_device_rope_length(&T.dev, 4950);
+    fw_device_tick(&T.dev); /* the stick reads 0: cleared in the same tick */
+    assert_int_equal(fw_device_rope_fault(&T.dev), 0);
+    assert_int_equal(fw_device_table_index(&T.dev), 1);
+    fw_device_rope_length(&T.dev, 4950);
+    fw_device_tick(&T.dev);
+    assert_int_equal(fw_device_table_index(&T.dev), 1);
+}
+
+/* A swap to a set of another rope source and back: a length posted before the first swap is no
+ * value of the second COMMAND set, which starts in a fault until ROPE_LENGTH arrives. */
+static void a_length_posted_before_a_swap_is_not_the_next_sets(void **st)
+{
+    (void)st;
+    tdev_new(&T);
+    set_spec_t s = three(1);
+    uint8_t b[2048];
+    uint32_t len = make_set(b, &s);
+    assert_int_equal(load_via_protocol(&T, b, len), WIRE_ERR_OK);
+    fw_device_tick(&T.dev);
+    for (int k = 0; k < 3; k++) { /* several posts: the mailbox count is not 0 */
+        fw_device_rope_length(&T.dev, 3000);
+        fw_device_tick(&T.dev);
+    }
+    assert_int_equal(fw_device_table_index(&T.dev), 1);
+    s.seq = 2;
+    s.src = WIRE_ROPE_SRC_RADIO;
+    len = make_set(b, &s);
+    assert_int_equal(load_via_protocol(&T, b, len), WIRE_ERR_OK);
+    assert_int_equal(fw_device_rope_length(&T.dev, 1000), WIRE_ERR_OK); /* still the COMMAND set's */
+    fw_device_tick(&T.dev); /* the swap to RADIO: no radio length yet */
+    assert_int_equal(fw_device_active_sequence(&T.dev), 2);
+    assert_int_equal(fw_device_rope_fault(&T.dev), 1);
+    s.seq = 3;
+    s.src = WIRE_ROPE_SRC_COMMAND;
+    len = make_set(b, &s);
+    assert_int_equal(load_via_protocol(&T, b, len), WIRE_ERR_OK);
+    for (int k = 0; k < 5; k++) {
+        fw_device_tick(&T.dev);
+        assert_int_equal(fw_device_active_sequence(&T.dev), 3);
+        assert_int_equal(fw_device_rope_fault(&T.dev), 1);
+        assert_int_equal(fw_device_table_index(&T.dev), 2);
+    }
+    fw_device_rope_length(&T.dev, 1000);
+    fw_device_tick(&T.dev);
+    assert_int_equal(fw_device_rope_fault(&T.dev), 0);
+    assert_int_equal(fw_device_table_index(&T.dev), 0);
+}
+
+/* The ADC length is clamped to 0..65535 mm: the 4 mA length 0 and the 20 mA length 65535 (and
+ * the encoder the other way round) put the 3.8 mA and 20.5 mA ends of the accepted range past
+ * both. d = 2979 counts; accepted 708..3817 (adc_source). */
+static void adc_length_is_clamped(void **st)
+{
+    (void)st;
+    const struct { uint16_t l4, l20; uint32_t c; uint16_t mm; } cases[] = {
+        {0, 65535, 708, 0},         /* -37 * 65535 / 2979 = -813 */
+        {0, 65535, 744, 0},         /* -1 * 65535 / 2979 = -21 */
+        {0, 65535, 745, 0},
+        {0, 65535, 746, 21},        /* 65535 / 2979 = 21.99: toward zero */
+        {0, 65535, 3724, 65535},
+        {0, 65535, 3725, 65535},    /* 65557 */
+        {0, 65535, 3817, 65535},    /* 3072 * 65535 / 2979 = 67580 */
+        {0, 65535, 3723, 65513},    /* 2978 * 65535 / 2979 = 65513.0 */
+        {65535, 0, 708, 65535},     /* 65535 + 813 */
+        {65535, 0, 3817, 0},        /* 65535 - 67580 */
+        {65535, 0, 3724, 0},
+        {65535, 0, 3723, 22},       /* 65535 - 65513 */
+        {62556, 65535, 3724, 65535}, /* 1 mm a count: 62556 + (c - 745) */
+        {62556, 65535, 3725, 65535}, /* 65536: the first length past the clamp */
+    };
+    for (unsigned i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+        tdev_new(&T);
+        set_spec_t s = three(1);
+        s.src = WIRE_ROPE_SRC_ADC;
+        s.stale = 0;
+        s.c4 = 745;
+        s.c20 = 3724;
+        s.l4 = cases[i].l4;
+        s.l20 = cases[i].l20;
+        uint8_t b[2048];
+        uint32_t len = make_set(b, &s);
+        assert_int_equal(load_via_protocol(&T, b, len), WIRE_ERR_OK);
+        fw_native_set_rope_adc(&T.np, cases[i].c);
+        fw_device_tick(&T.dev);
+        assert_int_equal(fw_device_rope_fault(&T.dev), 0);
+        assert_int_equal(fw_device_rope_mm(&T.dev), cases[i].mm);
+    }
+}
+
+/* A set found in flash at boot has no table in force to be a history for the hysteresis: the
+ * first ADC count selects afresh. 1093 counts are 2051 mm, inside the band above 2000 mm
+ * (h = 100): table 1 from a fresh start, where table 0 would have kept table 0. */
+static void boot_selects_afresh(void **st)
+{
+    (void)st;
+    tdev_new(&T);
+    set_spec_t s = three(1);
+    s.src = WIRE_ROPE_SRC_ADC;
+    s.stale = 0;
+    s.c4 = 745;
+    s.c20 = 3724;
+    s.l4 = 1000;
+    s.l20 = 10000;
+    uint8_t b[2048];
+    uint32_t len = make_set(b, &s);
+    assert_int_equal(load_via_protocol(&T, b, len), WIRE_ERR_OK);
+    tdev_boot(&T);
+    fw_native_set_rope_adc(&T.np, 1093);
+    fw_device_tick(&T.dev);
+    assert_int_equal(fw_device_active_sequence(&T.dev), 1);
+    assert_int_equal(fw_device_rope_mm(&T.dev), 2051);
+    assert_int_equal(fw_device_table_index(&T.dev), 1);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -492,6 +677,11 @@ int main(void)
         cmocka_unit_test(adc_source),
         cmocka_unit_test(power_cut_at_every_byte_of_a_set),
         cmocka_unit_test(swap_between_rope_sources),
+        cmocka_unit_test(a_fault_ends_with_a_single_table),
+        cmocka_unit_test(a_swap_and_a_cleared_fault_select_afresh),
+        cmocka_unit_test(a_length_posted_before_a_swap_is_not_the_next_sets),
+        cmocka_unit_test(adc_length_is_clamped),
+        cmocka_unit_test(boot_selects_afresh),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

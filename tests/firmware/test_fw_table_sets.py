@@ -265,3 +265,41 @@ def test_radio_source_takes_the_rope_length_of_version_3_samples_of_the_paired_r
         fw.radio_sample(seq, 8000, session=1)
         fw.tick()
     assert fw.rope_fault == 1 and fw.input == 0 and fw.counters["rope_faults"] == 2
+
+
+def test_a_radio_length_posted_before_a_swap_is_no_value_of_the_next_radio_set(lib):
+    """A version 3 sample that arrives after a COMMAND set is committed but before it comes into
+    force is the old RADIO set's (posted, not yet read); after a swap to COMMAND and back to a
+    new RADIO set it is stale, not a fresh length: the new set waits in its fault (the robust
+    table) for a sample of its own."""
+    from hil.firmware import REMOTE64
+    fw = Firmware(lib=lib, slot_size=1024)
+    fw.pair(REMOTE64, session=1)
+    tables = [([0], [ONE]), ([0, 10], [ONE // 2, ONE // 2])]
+
+    def a_set(source: str, sequence: int) -> bytes:
+        return tb.encode_set(tables, [3000], rope_source=source, rope_stale_ticks=30, qualify_ticks=0,
+                             link_timeout_ticks=20, sequence=sequence)
+
+    fw.load_table(a_set("RADIO", 2))
+    seq = 1
+    for mm in (1000, 3500, 3500):
+        fw.radio_sample(seq, 0, session=1, rope_mm=mm)
+        seq += 1
+        fw.tick()
+    assert (fw.rope_mm, fw.table_index, fw.rope_fault) == (3500, 1, 0)
+    _, info = fw.request("INFO")
+    tb.send_table(lambda name, **f: fw.request(name, **f)[1], a_set("COMMAND", 3), int(info["chunk_max_bytes"]))
+    assert fw.pending
+    fw.radio_sample(seq, 0, session=1, rope_mm=1000)        # still the RADIO set's: posted, unread
+    seq += 1
+    fw.tick()                                                # the swap to COMMAND
+    assert (fw.active_sequence, fw.rope_fault, fw.table_index) == (3, 1, 0)
+    fw.load_table(a_set("RADIO", 4))
+    assert fw.active_sequence == 4
+    for _ in range(5):
+        fw.tick()
+        assert (fw.rope_fault, fw.table_index) == (1, 0)    # no length of its own yet
+    fw.radio_sample(seq, 0, session=1, rope_mm=3500)
+    fw.tick()
+    assert (fw.rope_mm, fw.table_index, fw.rope_fault) == (3500, 1, 0)
