@@ -72,6 +72,8 @@ static inline uint32_t make_table(uint8_t *buf, uint32_t n, const uint16_t *dela
     return len;
 }
 
+static inline uint32_t rd32(const uint8_t *p) { return p[0] | p[1] << 8 | p[2] << 16 | (uint32_t)p[3] << 24; }
+
 static inline void reseal(uint8_t *buf, uint32_t len) { put32(buf + len - 4, ref_crc32(buf, len - 4)); }
 
 static inline void tdev_boot(tdev_t *t)

@@ -376,6 +376,10 @@ static void null_and_uninitialised_devices(void **st)
     assert_int_equal(fw_device_active_slot(NULL), 0xFF);
     assert_int_equal(fw_device_pending(NULL), 0);
     assert_int_equal(fw_device_last_error(NULL), 0);
+    assert_int_equal(fw_device_rope_mm(NULL), 0);
+    assert_int_equal(fw_device_table_index(NULL), 0);
+    assert_int_equal(fw_device_rope_fault(NULL), 0);
+    assert_int_equal(fw_device_rope_length(NULL, 1000), WIRE_ERR_WRONG_ROPE_SOURCE);
     assert_int_equal(fw_table_validate(NULL, 100, TICK_US), WIRE_ERR_BAD_LENGTH);
     /* a device whose init never ran: tick and poll do nothing */
     static fw_device_t raw;
@@ -420,7 +424,6 @@ static void default_api_mode_is_2(void **st)
     assert_int_equal(rep[WIRE_INFO_REP_OFF_RADIO_API_MODE], 1);
 }
 
-static uint32_t rd32(const uint8_t *p) { return p[0] | p[1] << 8 | p[2] << 16 | (uint32_t)p[3] << 24; }
 static uint32_t rd16(const uint8_t *p) { return (uint32_t)(p[0] | p[1] << 8); }
 
 static uint32_t g_clock;

@@ -112,6 +112,12 @@ static void write_and_read_table_chunks(void **st)
     put16(req, (uint16_t)at);
     assert_int_equal(transact(&T, WIRE_CMD_WRITE_TABLE, 2, req, 2 + 11, rep), 1);
     assert_int_equal(rep[0], WIRE_ERR_BAD_OFFSET);
+    /* the 10 bytes that fill it exactly are taken; then not one more */
+    assert_int_equal(transact(&T, WIRE_CMD_WRITE_TABLE, 2, req, 2 + 10, rep), WIRE_WRITE_TABLE_REP_SIZE);
+    assert_int_equal(rep[0], WIRE_ERR_OK);
+    put16(req, (uint16_t)FW_TABLE_MAX_BYTES);
+    assert_int_equal(transact(&T, WIRE_CMD_WRITE_TABLE, 2, req, 2 + 1, rep), 1);
+    assert_int_equal(rep[0], WIRE_ERR_BAD_OFFSET);
     /* staging read-back */
     put16(req, 0);
     for (int i = 0; i < 50; i++) {

@@ -268,6 +268,11 @@ static void selection_and_faults(void **st)
     assert_int_equal(fw_device_rope_fault(&T.dev), 1);
     assert_int_equal(fw_device_table_index(&T.dev), 2);
     assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_ROPE_FAULTS), 2);
+    uint8_t status[WIRE_STATUS_REP_SIZE];
+    assert_int_equal(transact(&T, WIRE_CMD_STATUS, 7, NULL, 0, status), WIRE_STATUS_REP_SIZE);
+    assert_int_equal(rd32(status + WIRE_STATUS_REP_OFF_ROPE_FAULTS), 2);
+    assert_int_equal(status[WIRE_STATUS_REP_OFF_ROPE_FAULT], 1);
+    assert_int_equal(status[WIRE_STATUS_REP_OFF_TABLE_INDEX], 2);
     /* cleared while the stick is held: driving waits for a release */
     fw_device_joystick(&T.dev, 10000);
     fw_device_rope_length(&T.dev, 1000);
