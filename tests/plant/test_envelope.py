@@ -230,6 +230,8 @@ def test_envelope_modes_refuse_lengths_outside_and_bad_grids():
     with pytest.raises(ValueError, match="whole number in"):
         envelope_lengths_m(c, True)               # a bool is not a count
     with pytest.raises(ValueError, match="whole number in"):
+        envelope_lengths_m(c, 3.0)                # nor a float, even a whole one
+    with pytest.raises(ValueError, match="whole number in"):
         envelope_lengths_m(c, MAX_GRID_LENGTHS + 1)
     top = envelope_lengths_m(c, MAX_GRID_LENGTHS)  # the bound itself is allowed
     assert top.size == MAX_GRID_LENGTHS and (top[0], top[-1]) == (1.0, 10.0)
@@ -281,7 +283,9 @@ def test_the_envelope_figure_draws_each_loads_two_modes_and_the_grid():
         assert len({ln.get_color() for ln in solid}) == len(dense.load_names)   # a colour per load
         assert ax.get_yscale() == "log"
         assert ax.get_title() == "mode frequencies over the envelope"
-        assert all(gl.get_visible() for gl in ax.xaxis.get_gridlines())
+        fig.canvas.draw()                       # the ticks (and their grid lines) exist once drawn
+        grid_lines = ax.xaxis.get_gridlines() + ax.yaxis.get_gridlines()
+        assert grid_lines and all(gl.get_visible() for gl in grid_lines)
         legend = [t.get_text() for t in ax.get_legend().get_texts()]
         assert legend == [f"{name}, mode {k}" for name in dense.load_names for k in (1, 2)]
     finally:
