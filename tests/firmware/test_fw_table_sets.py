@@ -256,10 +256,24 @@ def test_radio_source_takes_the_rope_length_of_version_3_samples_of_the_paired_r
                                      api_mode=2))
     fw.tick()
     assert fw.counters["radio_dropped"] == before + 1 and fw.rope_mm == 2900
-    # version 2 samples drive, but the rope length goes stale 30 ticks after the last version 3
+    # every version 3 sample is a new length (the mailbox's count marks each one), 0 mm included
+    for k in range(20):
+        seq += 1
+        mm = (0, 1, 3500, 2999, 3000)[k % 5]
+        fw.radio_sample(seq, 0, session=1, rope_mm=mm)
+        fw.tick()
+        assert (fw.rope_mm, fw.rope_fault) == (mm, 0)
+    seq += 1
+    fw.radio_sample(seq, 0, session=1, rope_mm=2900)
+    fw.tick()
+    assert (fw.rope_mm, fw.table_index) == (2900, 0)
+    # version 2 samples drive, carry no length (the last one stays), and the rope length goes
+    # stale 30 ticks after the last version 3
+    seq += 1
     fw.radio_sample(seq, 8000, session=1)
     fw.tick()
     assert fw.input == 8000
+    assert (fw.rope_mm, fw.table_index, fw.rope_fault) == (2900, 0, 0)
     for _ in range(40):
         seq += 1
         fw.radio_sample(seq, 8000, session=1)
