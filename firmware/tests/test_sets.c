@@ -181,6 +181,44 @@ static void validator_error_codes(void **st)
     v = s;
     v.l4 = 1;
     assert_int_equal(validate(&v), WIRE_ERR_BAD_ROPE_CAL);
+    /* the hysteresis against the first gap at its bound (2 x 999 = 1998 < 1999), and against
+     * the second gap alone (2000 .. 2500: 2 x 250 = 500 is not below it) */
+    v = s;
+    v.hyst = 999;
+    v.bp[0] = 1999;
+    assert_int_equal(validate(&v), WIRE_ERR_OK);
+    v.bp[0] = 1998;
+    assert_int_equal(validate(&v), WIRE_ERR_BAD_BREAKPOINTS);
+    v = s;
+    v.hyst = 250;
+    v.bp[1] = 2500;
+    assert_int_equal(validate(&v), WIRE_ERR_BAD_BREAKPOINTS);
+    v.bp[1] = 2501;
+    assert_int_equal(validate(&v), WIRE_ERR_OK);
+    /* rope source NONE: one table and nothing of a rope length (hysteresis, calibration, staleness) */
+    set_spec_t one = s;
+    one.n = 1;
+    one.src = WIRE_ROPE_SRC_NONE;
+    one.robust = 0;
+    one.hyst = 0;
+    one.stale = 0;
+    assert_int_equal(validate(&one), WIRE_ERR_OK);
+    v = one;
+    v.n = 2;
+    v.bp[0] = 2000;
+    assert_int_equal(validate(&v), WIRE_ERR_BAD_ROPE_SOURCE);
+    v = one;
+    v.hyst = 1;
+    assert_int_equal(validate(&v), WIRE_ERR_BAD_ROPE_CAL);
+    v = one;
+    v.stale = 1;
+    assert_int_equal(validate(&v), WIRE_ERR_BAD_ROPE_CAL);
+    uint16_t *cal[4] = {&v.c4, &v.c20, &v.l4, &v.l20};
+    for (int k = 0; k < 4; k++) {
+        v = one;
+        *cal[k] = 1;
+        assert_int_equal(validate(&v), WIRE_ERR_BAD_ROPE_CAL);
+    }
 }
 
 /* ADC calibration: span, the NAMUR thresholds inside 1 .. 4094, lengths not equal. With a
@@ -672,6 +710,35 @@ static void boot_selects_afresh(void **st)
     assert_int_equal(fw_device_table_index(&T.dev), 1);
 }
 
+/* An XBee I/O sample (the joystick on the remote module's ADC) carries no rope length: under a
+ * RADIO set it drives (after its fault has cleared) but never clears the rope fault. */
+static void io_samples_carry_no_rope_length(void **st)
+{
+    (void)st;
+    tdev_new(&T);
+    set_spec_t s = three(1);
+    s.src = WIRE_ROPE_SRC_RADIO;
+    uint8_t b[2048];
+    uint32_t len = make_set(b, &s);
+    put16(b + WIRE_TABLE_HDR_OFF_ADC_CENTRE_LSB, 512);
+    put16(b + WIRE_TABLE_HDR_OFF_ADC_SPAN_LSB, 400);
+    reseal(b, len);
+    assert_int_equal(load_via_protocol(&T, b, len), WIRE_ERR_OK);
+    fw_device_tick(&T.dev);
+    tdev_pair(&T, 0);
+    uint8_t d[64], x[160];
+    const uint16_t dio = DIO_DRIVE;
+    const uint16_t raw = 512;
+    for (int k = 0; k < 10; k++) {
+        uint32_t n = make_io(d, 1, 1, MASK_JOY, &dio, &raw);
+        feed_radio(&T, x, make_xbee(x, d, n, 2));
+        fw_device_tick(&T.dev);
+        assert_int_equal(fw_device_rope_fault(&T.dev), 1);
+        assert_int_equal(fw_device_table_index(&T.dev), 2);
+    }
+    assert_true(fw_device_counter(&T.dev, FW_COUNTER_RADIO_SAMPLES) >= 10u);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -687,6 +754,7 @@ int main(void)
         cmocka_unit_test(a_length_posted_before_a_swap_is_not_the_next_sets),
         cmocka_unit_test(adc_length_is_clamped),
         cmocka_unit_test(boot_selects_afresh),
+        cmocka_unit_test(io_samples_carry_no_rope_length),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
