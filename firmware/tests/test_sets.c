@@ -258,6 +258,8 @@ static void validator_adc_calibration(void **st)
     v.c4 = 100;
     v.c20 = 3971; /* d = 3871: hi = 100 + floor(3871 * 1.03125) = 100 + 3991 = 4091 */
     assert_int_equal(validate(&v), WIRE_ERR_OK);
+    v.c20 = 3973; /* d = 3873: hi = 100 + floor(3994.03) = 4094, the last count allowed */
+    assert_int_equal(validate(&v), WIRE_ERR_OK);
     v.c20 = 3974; /* d = 3874: hi = 100 + 3995 = 4095 */
     assert_int_equal(validate(&v), WIRE_ERR_BAD_ROPE_CAL);
     /* lo = c4 - floor(d * 0.2 / 16) must be >= 1: c4 = 40, d = 3200 gives lo = 0 */
