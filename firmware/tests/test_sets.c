@@ -15,7 +15,7 @@ enum { S_SRC = 28, S_ROBUST = 29, S_HYST = 30, S_C4 = 32, S_C20 = 34, S_L4 = 36,
 typedef struct set_spec {
     uint32_t n;                 /* tables */
     uint32_t taps[16];          /* taps per table */
-    uint16_t delay[16][8], gain[16][8];
+    uint16_t delay[16][32], gain[16][32];
     uint16_t bp[15];
     uint8_t src, robust;
     uint16_t hyst, c4, c20, l4, l20, stale, qualify, timeout;
@@ -741,6 +741,66 @@ static void io_samples_carry_no_rope_length(void **st)
     assert_true(fw_device_counter(&T.dev, FW_COUNTER_RADIO_SAMPLES) >= 10u);
 }
 
+/* The walk over the tables: the set's tap total at its bound (16 tables of 16 taps = 256, the
+ * build's CRANE_SET_MAX_TAPS) is accepted and one tap more refused; an image cut anywhere (the
+ * bytes after the cut zero, as an erased or short buffer may hold) is BAD_LENGTH, never a read
+ * of a table head past the cut; a head that ends at the cut is read (its tap count judged). */
+static void walk_bounds(void **st)
+{
+    (void)st;
+    assert_int_equal(CRANE_SET_MAX_TAPS, 256);
+    set_spec_t s = three(1);
+    s.n = 16;
+    for (uint32_t i = 0; i < 16; i++) {
+        s.taps[i] = 16;
+        for (uint32_t k = 0; k < 16; k++) {
+            s.delay[i][k] = (uint16_t)(5u * k);
+            s.gain[i][k] = 2048;
+        }
+        if (i < 15u) {
+            s.bp[i] = (uint16_t)(1000u * (i + 1u));
+        }
+    }
+    s.robust = 15;
+    assert_int_equal(validate(&s), WIRE_ERR_OK);
+    s.taps[7] = 17;
+    s.delay[7][16] = 80;
+    s.gain[7][16] = 0;
+    assert_int_equal(validate(&s), WIRE_ERR_TOO_MANY_TAPS);
+
+    set_spec_t t = three(1);
+    uint8_t b[2048], z[2048];
+    uint32_t len = make_set(b, &t);
+    for (uint32_t cut = S_HDR; cut < len; cut++) {
+        memset(z, 0, sizeof z);
+        memcpy(z, b, cut);
+        assert_int_equal(fw_table_validate(z, cut, TICK_US), WIRE_ERR_BAD_LENGTH);
+    }
+    /* table 1's head (after 4 breakpoint bytes and table 0's 2 + 8) claims 0 taps; cut after it */
+    const uint32_t head1 = S_HDR + 4u + 2u + 8u;
+    memcpy(z, b, len);
+    put16(z + head1, 0);
+    assert_int_equal(fw_table_validate(z, head1 + 2u, TICK_US), WIRE_ERR_TOO_MANY_TAPS);
+    assert_int_equal(fw_table_validate(z, head1 + 1u, TICK_US), WIRE_ERR_BAD_LENGTH);
+}
+
+/* A boot finding no valid image reports the first slot's reason: a sealed set of no tables is
+ * TOO_MANY_TABLES (not a length error of a length it does not claim). */
+static void boot_reports_the_first_slots_reason(void **st)
+{
+    (void)st;
+    tdev_new(&T);
+    set_spec_t s = three(1);
+    uint8_t b[2048];
+    uint32_t len = make_set(b, &s);
+    put16(b + 6, 0);
+    reseal(b, len);
+    memcpy(T.flash, b, len);
+    tdev_boot(&T);
+    assert_int_equal(fw_device_last_error(&T.dev), WIRE_ERR_TOO_MANY_TABLES);
+    assert_int_equal(fw_device_active_sequence(&T.dev), 0); /* the built-in default */
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -757,6 +817,8 @@ int main(void)
         cmocka_unit_test(adc_length_is_clamped),
         cmocka_unit_test(boot_selects_afresh),
         cmocka_unit_test(io_samples_carry_no_rope_length),
+        cmocka_unit_test(walk_bounds),
+        cmocka_unit_test(boot_reports_the_first_slots_reason),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
