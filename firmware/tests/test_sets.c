@@ -782,6 +782,12 @@ static void walk_bounds(void **st)
     put16(z + head1, 0);
     assert_int_equal(fw_table_validate(z, head1 + 2u, TICK_US), WIRE_ERR_TOO_MANY_TAPS);
     assert_int_equal(fw_table_validate(z, head1 + 1u, TICK_US), WIRE_ERR_BAD_LENGTH);
+    /* the set header is judged whole before its table count: shorter is BAD_LENGTH, exactly its
+     * size goes on to the count */
+    memcpy(z, b, len);
+    put16(z + 6, 0);
+    assert_int_equal(fw_table_validate(z, S_HDR - 1u, TICK_US), WIRE_ERR_BAD_LENGTH);
+    assert_int_equal(fw_table_validate(z, S_HDR, TICK_US), WIRE_ERR_TOO_MANY_TABLES);
 }
 
 /* A boot finding no valid image reports the first slot's reason: a sealed set of no tables is
@@ -799,6 +805,13 @@ static void boot_reports_the_first_slots_reason(void **st)
     tdev_boot(&T);
     assert_int_equal(fw_device_last_error(&T.dev), WIRE_ERR_TOO_MANY_TABLES);
     assert_int_equal(fw_device_active_sequence(&T.dev), 0); /* the built-in default */
+    /* a sealed set whose table 1 has no taps: TOO_MANY_TAPS */
+    s.taps[1] = 0;
+    len = make_set(b, &s);
+    tdev_new(&T);
+    memcpy(T.flash, b, len);
+    tdev_boot(&T);
+    assert_int_equal(fw_device_last_error(&T.dev), WIRE_ERR_TOO_MANY_TAPS);
 }
 
 int main(void)
