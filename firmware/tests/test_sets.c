@@ -4,6 +4,10 @@
  * or the new image. Sets are built here by an own writer (make_set), not by the core. */
 #include "fw_test_util.h"
 
+#include <stdlib.h>
+
+#include "../core/src/fw_internal.h" /* white-box: fw_table_parse reads nothing past an image */
+
 static tdev_t T;
 
 /* Offsets of the set header written out by hand from wire.json (the table header's 28 bytes,
@@ -814,6 +818,62 @@ static void boot_reports_the_first_slots_reason(void **st)
     assert_int_equal(fw_device_last_error(&T.dev), WIRE_ERR_TOO_MANY_TAPS);
 }
 
+/* The parse reads each table's own taps and nothing past the image: a set of three and a
+ * single table, each in a heap block of exactly its length (ASan guards the bytes after it),
+ * parse to their fields and taps. */
+static void parse_reads_only_the_image(void **st)
+{
+    (void)st;
+    static fw_taps_t taps;
+    set_spec_t s = three(9);
+    uint8_t b[2048];
+    uint32_t len = make_set(b, &s);
+    uint8_t *img = malloc(len);
+    assert_non_null(img);
+    memcpy(img, b, len);
+    fw_table_parse(&taps, img);
+    free(img);
+    assert_int_equal(taps.num_tables, 3);
+    assert_int_equal(taps.sequence, 9);
+    assert_int_equal(taps.rope_source, WIRE_ROPE_SRC_COMMAND);
+    assert_int_equal(taps.lower_mm[1], 2000);
+    assert_int_equal(taps.lower_mm[2], 5000);
+    for (unsigned i = 0; i < 3u; i++) {
+        assert_int_equal(taps.tab[i].first, 2u * i);
+        assert_int_equal(taps.tab[i].num_taps, 2);
+        assert_int_equal(taps.tab[i].max_delay, 10u * (i + 1u));
+        assert_int_equal(taps.delay[2u * i + 1u], 10u * (i + 1u));
+        assert_int_equal(taps.gain[2u * i], 16384);
+    }
+    const uint16_t d[1] = {0}, g[1] = {32768};
+    len = make_table(b, 1, d, g, 3, 0, 20, 4);
+    img = malloc(len);
+    assert_non_null(img);
+    memcpy(img, b, len);
+    fw_table_parse(&taps, img);
+    free(img);
+    assert_int_equal(taps.num_tables, 1);
+    assert_int_equal(taps.qualify_ticks, 3);
+    assert_int_equal(taps.tab[0].num_taps, 1);
+    assert_int_equal(taps.gain[0], 32768);
+}
+
+/* A board whose table slot is smaller than a set header reports a stored image's own error
+ * (here its layout version), not a length it never claimed. */
+static void a_small_slot_reports_the_images_error(void **st)
+{
+    (void)st;
+    tdev_new(&T);
+    set_spec_t s = three(1);
+    uint8_t b[2048];
+    make_set(b, &s);
+    put16(b + 4, 7); /* layout version */
+    memcpy(T.flash, b, 40);
+    fw_native_port_ram(&T.np, T.flash, 40u, TICK_US);
+    fw_device_init(&T.dev, &T.np.port);
+    assert_int_equal(fw_device_last_error(&T.dev), WIRE_ERR_BAD_VERSION);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -832,6 +892,8 @@ int main(void)
         cmocka_unit_test(io_samples_carry_no_rope_length),
         cmocka_unit_test(walk_bounds),
         cmocka_unit_test(boot_reports_the_first_slots_reason),
+        cmocka_unit_test(parse_reads_only_the_image),
+        cmocka_unit_test(a_small_slot_reports_the_images_error),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
