@@ -845,6 +845,38 @@ static void parse_reads_only_the_image(void **st)
         assert_int_equal(taps.delay[2u * i + 1u], 10u * (i + 1u));
         assert_int_equal(taps.gain[2u * i], 16384);
     }
+    /* the largest set: 16 tables of 16 taps fill the pool exactly */
+    set_spec_t big = three(10);
+    big.n = 16;
+    big.robust = 15;
+    for (uint32_t i = 0; i < 16u; i++) {
+        big.taps[i] = 16;
+        for (uint32_t k = 0; k < 16u; k++) {
+            big.delay[i][k] = (uint16_t)(5u * k + i);
+            big.gain[i][k] = 2048;
+        }
+        big.delay[i][0] = 0;
+        if (i < 15u) {
+            big.bp[i] = (uint16_t)(1000u * (i + 1u));
+        }
+    }
+    len = make_set(b, &big);
+    assert_int_equal(fw_table_validate(b, len, TICK_US), WIRE_ERR_OK);
+    img = malloc(len);
+    assert_non_null(img);
+    memcpy(img, b, len);
+    fw_table_parse(&taps, img);
+    free(img);
+    assert_int_equal(taps.num_tables, 16);
+    assert_int_equal(taps.lower_mm[15], 15000);
+    for (unsigned i = 0; i < 16u; i++) {
+        assert_int_equal(taps.tab[i].first, 16u * i);
+        assert_int_equal(taps.tab[i].max_delay, 75u + i);
+        for (unsigned k = 1; k < 16u; k++) {
+            assert_int_equal(taps.delay[16u * i + k], 5u * k + i);
+        }
+    }
+    assert_int_equal(taps.gain[FW_POOL_TAPS - 1u], 2048);
     const uint16_t d[1] = {0}, g[1] = {32768};
     len = make_table(b, 1, d, g, 3, 0, 20, 4);
     img = malloc(len);
