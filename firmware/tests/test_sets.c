@@ -595,6 +595,9 @@ static void a_swap_and_a_cleared_fault_select_afresh(void **st)
     fw_device_rope_length(&T.dev, 2050);
     fw_device_tick(&T.dev);
     assert_int_equal(fw_device_table_index(&T.dev), 1);
+    fw_device_rope_length(&T.dev, 4950); /* up to the band below 5000 mm: table 1 stays */
+    fw_device_tick(&T.dev);
+    assert_int_equal(fw_device_table_index(&T.dev), 1);
     /* stale: the robust table 2; cleared at 4950 mm (inside table 2's widened band): table 1 */
     for (int k = 0; k < 50; k++) {
         fw_device_tick(&T.dev);
@@ -904,6 +907,53 @@ static void a_small_slot_reports_the_images_error(void **st)
     fw_native_port_ram(&T.np, T.flash, 40u, TICK_US);
     fw_device_init(&T.dev, &T.np.port);
     assert_int_equal(fw_device_last_error(&T.dev), WIRE_ERR_BAD_VERSION);
+    /* a set whose fifth table head lies past the 512-byte slot, with a bad layout version: the
+     * version is the reason (the length walk has no say in it) */
+    tdev_new(&T);
+    s.n = 5;
+    for (uint32_t i = 0; i < 5u; i++) {
+        s.taps[i] = 32;
+        for (uint32_t k = 0; k < 32u; k++) {
+            s.delay[i][k] = (uint16_t)k;
+            s.gain[i][k] = 1024;
+        }
+        if (i < 4u) {
+            s.bp[i] = (uint16_t)(1000u * (i + 1u));
+        }
+    }
+    make_set(b, &s);
+    put16(b + 4, 7);
+    memcpy(T.flash, b, SLOT);
+    tdev_boot(&T);
+    assert_int_equal(fw_device_last_error(&T.dev), WIRE_ERR_BAD_VERSION);
+}
+
+/* A set of one table with a rope source: nothing to select (table 0 whatever the length), but
+ * the length's faults still stop the crane. */
+static void a_one_table_set_with_a_rope_source(void **st)
+{
+    (void)st;
+    tdev_new(&T);
+    set_spec_t s = three(1);
+    s.n = 1;
+    s.robust = 0;
+    uint8_t b[2048];
+    uint32_t len = make_set(b, &s);
+    assert_int_equal(load_via_protocol(&T, b, len), WIRE_ERR_OK);
+    fw_device_tick(&T.dev);
+    assert_int_equal(fw_device_rope_fault(&T.dev), 1);
+    const uint16_t mm[] = {0, 1000, 2500, 9000, 65535};
+    for (unsigned i = 0; i < sizeof mm / sizeof mm[0]; i++) {
+        fw_device_rope_length(&T.dev, mm[i]);
+        fw_device_tick(&T.dev);
+        assert_int_equal(fw_device_rope_fault(&T.dev), 0);
+        assert_int_equal(fw_device_table_index(&T.dev), 0);
+    }
+    for (int k = 0; k < 50; k++) {
+        fw_device_tick(&T.dev);
+    }
+    assert_int_equal(fw_device_rope_fault(&T.dev), 1);
+    assert_int_equal(fw_device_table_index(&T.dev), 0);
 }
 
 int main(void)
@@ -926,6 +976,7 @@ int main(void)
         cmocka_unit_test(boot_reports_the_first_slots_reason),
         cmocka_unit_test(parse_reads_only_the_image),
         cmocka_unit_test(a_small_slot_reports_the_images_error),
+        cmocka_unit_test(a_one_table_set_with_a_rope_source),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
