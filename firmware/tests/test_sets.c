@@ -775,6 +775,20 @@ static void walk_bounds(void **st)
     s.gain[7][16] = 0;
     assert_int_equal(validate(&s), WIRE_ERR_TOO_MANY_TAPS);
 
+    /* one table at the build's CRANE_MAX_TAPS (32) is accepted; a head claiming 33 is refused */
+    set_spec_t w = three(1);
+    w.taps[1] = CRANE_MAX_TAPS;
+    for (uint32_t k = 0; k < CRANE_MAX_TAPS; k++) {
+        w.delay[1][k] = (uint16_t)(3u * k);
+        w.gain[1][k] = 1024;
+    }
+    assert_int_equal(CRANE_MAX_TAPS, 32);
+    assert_int_equal(validate(&w), WIRE_ERR_OK);
+    uint8_t wb[2048];
+    uint32_t wl = make_set(wb, &w);
+    put16(wb + S_HDR + 4u + 2u + 8u, CRANE_MAX_TAPS + 1u); /* table 1's head */
+    assert_int_equal(fw_table_validate(wb, wl, TICK_US), WIRE_ERR_TOO_MANY_TAPS);
+
     set_spec_t t = three(1);
     uint8_t b[2048], z[2048];
     uint32_t len = make_set(b, &t);
