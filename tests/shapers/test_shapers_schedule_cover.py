@@ -1,0 +1,245 @@
+"""The scheduled family's search and its reports (shapers.schedule), with a fast designer.
+
+A ZVDD shaper at the bands' geometric centre, quantized, stands in for ``design_table``: it is
+feasible exactly when its own V on the widened bands (from its integer gains) meets vtol, which
+is monotone in the segment (a wider segment has wider bands). That makes a fine grid (many
+points per segment) cheap, so the galloping-then-bisection search can be checked call by call
+against the greedy cover it must find, and the reports (``to_dict``, ``lines``) field by field
+against the numbers they print.
+"""
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from shapers import InfeasibleSpecError, design_family, envelope_report, quantize, vibration, zvdd
+from shapers.schedule import ENVELOPE_POINTS, envelope_worst, widen_bands
+
+G = 9.81
+VTOL = 0.05
+DT = 0.02
+
+
+def f1_hz(length_m: float) -> float:
+    return math.sqrt(G / length_m) / (2.0 * math.pi)
+
+
+def rope(a_m: float, b_m: float):
+    """One rope mode over lengths a..b, as (low, high, damping)."""
+    return [(f1_hz(b_m), f1_hz(a_m), 0.01)]
+
+
+def v_of(q, bands) -> float:
+    """Worst V of the quantized taps on the bands, from the integers alone."""
+    a = np.asarray(q.gains_q, dtype=float) / 2.0 ** q.q_bits
+    t = np.asarray(q.delays_ticks, dtype=float) * q.sample_time_s
+    return max(float(vibration(a, t, b.grid(801), b.damping).max()) for b in bands)
+
+
+class FastDesign:
+    """A ZVDD at the bands' centre; counts and remembers its calls (band sets)."""
+
+    def __init__(self):
+        self.calls = []
+
+    def __call__(self, bands, *, vtol, sample_time_s, max_taps, max_delay_ticks, q_bits=15):
+        self.calls.append(tuple(bands))
+        lo = min(b.low_hz for b in bands)
+        hi = max(b.high_hz for b in bands)
+        q = quantize(zvdd(math.sqrt(lo * hi), 0.01), sample_time_s, q_bits)
+        if q.duration_ticks > max_delay_ticks:
+            raise InfeasibleSpecError("longer than the delay limit", best_v=math.nan)
+        worst = v_of(q, bands)
+        if worst > vtol:
+            raise InfeasibleSpecError(f"worst V {worst:.4f}", best_v=worst)
+        return q
+
+
+INS = 0.2      # the insensitivity: a ZVDD meets 5 % on a segment's bands widened by +-10 %
+KW = dict(vtol=VTOL, sample_time_s=DT, max_taps=8, max_delay_ticks=800)
+FKW = dict(KW, insensitivity=INS)
+
+
+def feasible(a_m: float, b_m: float) -> bool:
+    try:
+        FastDesign()(widen_bands(rope(a_m, b_m), INS), **KW)
+    except InfeasibleSpecError:
+        return False
+    return True
+
+
+@pytest.fixture(scope="module")
+def fine():
+    """1-10 m on a 0.05 m grid (181 points): the search's calls recorded through bands_over."""
+    asked = []
+
+    def over(a_m, b_m):
+        asked.append((a_m, b_m))
+        return rope(a_m, b_m)
+
+    d = FastDesign()
+    fam = design_family(over, 1.0, 10.0, resolution_m=0.05, design=d, **FKW)
+    return fam, asked, d
+
+
+def test_the_search_is_galloping_then_bisection_and_finds_the_greedy_cover(fine):
+    fam, asked, d = fine
+    grid = [1.0 + 0.05 * k for k in range(180)] + [10.0]
+    last = len(grid) - 1
+    ok = {}
+
+    def f(i, j):
+        if (i, j) not in ok:
+            ok[(i, j)] = feasible(grid[i], grid[j])
+        return ok[(i, j)]
+
+    # the calls the search must make, segment by segment: j = i + 1, then i + 1 + 1, + 2, + 4, ...
+    # until one fails or the end, then bisection between the last success and the failure
+    want, i, ends = [], 0, []
+    while i < last:
+        want.append((i, i + 1))
+        assert f(i, i + 1)
+        j_ok, j_bad, step = i + 1, last + 1, 1
+        while j_ok < last:
+            j = min(j_ok + step, last)
+            want.append((i, j))
+            if not f(i, j):
+                j_bad = j
+                break
+            j_ok, step = j, 2 * step
+        while j_bad - j_ok > 1:
+            mid = (j_ok + j_bad) // 2
+            want.append((i, mid))
+            if f(i, mid):
+                j_ok = mid
+            else:
+                j_bad = mid
+        ends.append(j_ok)
+        i = j_ok
+    got = [(grid.index(a), grid.index(b)) for a, b in asked]
+    assert got == want
+    assert fam.designs == len(want) == len(d.calls)
+    assert [s.length_hi_m for s in fam.segments] == [grid[j] for j in ends]
+    assert len(fam.segments) >= 4                     # the case is not trivial
+    # greedy: no segment reaches one grid point further
+    for s in fam.segments[:-1]:
+        k = grid.index(s.length_hi_m)
+        assert not f(grid.index(s.length_lo_m), k + 1)
+    # logarithmic, not a scan: every segment's calls within 2 log2(n) + 2
+    n_pts = len(grid)
+    for s in fam.segments:
+        i0 = grid.index(s.length_lo_m)
+        assert sum(1 for a, _ in got if a == i0) <= 2 * math.ceil(math.log2(n_pts)) + 2
+
+
+def test_a_grid_that_does_not_divide_the_range_ends_exactly_at_its_top():
+    asked = []
+
+    def over(a_m, b_m):
+        asked.append((a_m, b_m))
+        return rope(a_m, b_m)
+
+    fam = design_family(over, 1.0, 2.0, resolution_m=0.3, design=FastDesign(), **FKW)
+    assert fam.breakpoints_m[0] == 1.0 and fam.breakpoints_m[-1] == 2.0
+    pts = sorted({x for pair in asked for x in pair})
+    assert pts == pytest.approx([1.0, 1.3, 1.6, 1.9, 2.0])
+    # a range that is a whole number of steps (up to rounding) has no sliver at the top
+    asked.clear()
+    design_family(over, 1.0, 1.9, resolution_m=0.3, design=FastDesign(), **FKW)
+    assert sorted({x for pair in asked for x in pair}) == pytest.approx([1.0, 1.3, 1.6, 1.9])
+
+
+def test_family_and_segment_dicts_are_their_fields(fine):
+    fam = fine[0]
+    doc = json.loads(json.dumps(fam.to_dict()))
+    assert doc["tick_us"] == 20000 and doc["vtol"] == VTOL and doc["resolution_m"] == 0.05
+    assert doc["insensitivity"] == INS and doc["designs"] == fam.designs
+    assert doc["breakpoints_m"] == list(fam.breakpoints_m)
+    assert len(doc["segments"]) == len(fam.segments)
+    for s, sd in zip(fam.segments, doc["segments"]):
+        q = s.quantized
+        assert (sd["length_lo_m"], sd["length_hi_m"]) == (s.length_lo_m, s.length_hi_m)
+        assert sd["duration_ticks"] == int(q.delays_ticks[-1])
+        assert sd["duration_s"] == pytest.approx(int(q.delays_ticks[-1]) * DT, rel=1e-12)
+        assert sd["num_taps"] == len(q.delays_ticks) and sd["worst_v"] == s.worst_v
+        assert sd["table"] == {"delays_ticks": [int(x) for x in q.delays_ticks],
+                               "gains_q": [int(x) for x in q.gains_q], "q_bits": 15, "tick_us": 20000}
+        assert sum(sd["table"]["gains_q"]) == 2 ** 15
+        assert sd["bands"] == [b.to_dict() for b in s.bands]
+        assert s.worst_v == pytest.approx(v_of(q, s.bands), abs=2e-4) and s.worst_v <= VTOL
+
+
+@pytest.fixture(scope="module")
+def report():
+    return envelope_report(rope, 1.0, 6.0, resolution_m=0.25, design=FastDesign(), **FKW)
+
+
+def test_the_report_takes_each_segments_worst_on_its_share_of_the_points(report):
+    fam = report.family
+    assert fam is not None and len(fam.segments) >= 3
+    for s, worst in zip(fam.segments, report.family_worst):
+        n = max(2, int(ENVELOPE_POINTS * (s.length_hi_m - s.length_lo_m) / (6.0 - 1.0)))
+        assert worst == envelope_worst(s.quantized, rope, s.length_lo_m, s.length_hi_m, n_lengths=n)
+        assert s.length_lo_m <= worst[1] <= s.length_hi_m
+    # the single tables over the whole envelope, at ENVELOPE_POINTS lengths
+    for t, (a, b) in ((report.robust, (1.0, 6.0)), (report.mid, (3.5, 3.5))):
+        assert t.designed_for_m == (a, b)
+        q = FastDesign()(widen_bands(rope(a, b), INS), **KW) if t.duration_s else None
+        if q is None:
+            assert t.reason and t.num_taps is None
+            continue
+        assert t.duration_s == pytest.approx(int(q.delays_ticks[-1]) * DT, rel=1e-12)
+        assert t.num_taps == len(q.delays_ticks)
+        assert (t.worst_v, t.worst_at_length_m, t.worst_at_hz) == envelope_worst(q, rope, 1.0, 6.0)
+
+
+def test_the_report_lines_print_the_fields(report):
+    lines = report.lines()
+    fam = report.family
+    assert lines[0] == "envelope 1-6 m, vtol 5 %"
+    assert lines[1] == (f"scheduled family: {len(fam.segments)} segments, {fam.designs} designs, "
+                        f"{fam.design_cpu_s:.1f} s CPU")
+    for s, (v, _, _), line in zip(fam.segments, report.family_worst, lines[2:]):
+        assert line == (f"  {s.length_lo_m:6.3f}-{s.length_hi_m:6.3f} m: {len(s.quantized.delays_ticks)} taps, "
+                        f"{s.duration_s:.3f} s, worst V {100 * s.worst_v:.2f} % (widened bands), "
+                        f"{100 * v:.2f} % on the crane's bands")
+    tail = lines[2 + len(fam.segments):]
+    assert len(tail) == 2
+    for t, line in zip((report.robust, report.mid), tail):
+        if t.duration_s is None:
+            assert line == f"{t.what}: infeasible: {t.reason}"
+        else:
+            assert line == (f"{t.what}: {t.num_taps} taps, {t.duration_s:.3f} s, worst V over the envelope "
+                            f"{100 * t.worst_v:.2f} % at {t.worst_at_length_m:.3f} m, {t.worst_at_hz:.4f} Hz")
+    assert report.mid.duration_s is not None and report.mid.worst_v > VTOL    # the mid table fails
+    assert "%" in tail[1] and f"{100 * report.mid.worst_v:.2f} %" in tail[1]
+    doc = json.loads(json.dumps(report.to_dict()))
+    for sd, (v, at_m, at_hz) in zip(doc["family"]["segments"], report.family_worst):
+        assert (sd["envelope_worst_v"], sd["envelope_worst_at_length_m"], sd["envelope_worst_at_hz"]) == (v, at_m, at_hz)
+    assert doc["length_min_m"] == 1.0 and doc["length_max_m"] == 6.0 and doc["vtol"] == VTOL
+
+
+def test_an_infeasible_family_is_reported_with_its_reason():
+    r = envelope_report(rope, 1.0, 6.0, resolution_m=0.25, design=FastDesign(), max_tables=1, robust=False,
+                        **FKW)
+    assert r.family is None and "max_tables = 1" in r.family_reason
+    assert r.lines()[1] == f"scheduled family: infeasible: {r.family_reason}"
+    assert r.robust.duration_s is None and r.robust.reason == "not designed (robust=False)"
+    assert r.lines()[2] == "one robust table: infeasible: not designed (robust=False)"
+    assert r.to_dict()["family"] is None and r.to_dict()["family_reason"] == r.family_reason
+
+
+def test_the_duration_ratio_bounds_every_segment_but_the_shortest():
+    """max_duration_ratio: a segment of more than one grid step may last at most ratio x the
+    point design at its shortest rope; a one-step segment is always allowed (the search needs one)."""
+    d = FastDesign()
+    fam = design_family(rope, 1.0, 10.0, resolution_m=0.25, design=d, max_duration_ratio=1.0, max_tables=200, **FKW)
+    free = design_family(rope, 1.0, 10.0, resolution_m=0.25, design=FastDesign(), **FKW)
+    assert len(fam.segments) > len(free.segments)
+    for s in fam.segments:
+        point = FastDesign()(widen_bands(rope(s.length_lo_m, s.length_lo_m), INS), **KW)
+        if s.length_hi_m - s.length_lo_m > 0.25 + 1e-9:
+            assert s.duration_ticks <= point.duration_ticks
