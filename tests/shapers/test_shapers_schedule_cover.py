@@ -243,3 +243,54 @@ def test_the_duration_ratio_bounds_every_segment_but_the_shortest():
         point = FastDesign()(widen_bands(rope(s.length_lo_m, s.length_lo_m), INS), **KW)
         if s.length_hi_m - s.length_lo_m > 0.25 + 1e-9:
             assert s.duration_ticks <= point.duration_ticks
+
+
+def test_the_duration_ratio_bounds_longer_segments_at_ratio_times_the_point_design():
+    fam = design_family(rope, 1.0, 10.0, resolution_m=0.25, design=FastDesign(), max_duration_ratio=1.5,
+                        max_tables=200, **FKW)
+    longer = [s for s in fam.segments if s.length_hi_m - s.length_lo_m > 0.25 + 1e-9]
+    assert longer                                   # the bound leaves room for segments of several steps
+    for s in longer:
+        point = FastDesign()(widen_bands(rope(s.length_lo_m, s.length_lo_m), INS), **KW)
+        assert s.duration_ticks <= math.floor(1.5 * point.duration_ticks)
+
+
+def test_cpu_time_is_the_designs_own():
+    import time
+    t0 = time.process_time()
+    fam = design_family(rope, 1.0, 4.0, resolution_m=0.25, design=FastDesign(),
+                        max_duration_ratio=1.5, **FKW)
+    r = envelope_report(rope, 1.0, 4.0, resolution_m=0.25, design=FastDesign(), **FKW)
+    spent = time.process_time() - t0
+    assert 0.0 < fam.design_cpu_s <= spent and 0.0 < r.family.design_cpu_s <= spent
+    assert r.family.design_cpu_s <= r.cpu_s <= spent
+
+
+@pytest.mark.parametrize("call, message", [
+    (lambda: widen_bands([(0.0, 1.0)], INS), "0 < low_hz <= high_hz"),
+    (lambda: widen_bands([(1.0, 1.0)], 2.0), "insensitivity must be in"),
+    (lambda: design_family(rope, 0.0, 4.0, design=FastDesign(), **FKW), "0 < length_min_m < length_max_m"),
+    (lambda: design_family(rope, 2.0, 2.0, design=FastDesign(), **FKW), "0 < length_min_m < length_max_m"),
+    (lambda: design_family(rope, 1.0, 2.0, design=FastDesign(), **dict(FKW, max_taps=0)), "max_taps"),
+    (lambda: design_family(rope, 1.0, 2.0, design=FastDesign(), **dict(FKW, max_delay_ticks=0)),
+     "max_delay_ticks"),
+])
+def test_arguments_out_of_range_are_refused(call, message):
+    with pytest.raises(ValueError, match=message):
+        call()
+
+
+def test_the_smallest_limits_are_allowed():
+    """One tap and a one-tick delay limit are valid limits (a designer may meet them or not)."""
+    seen = []
+
+    def one(bands, *, vtol, sample_time_s, max_taps, max_delay_ticks, q_bits=15):
+        seen.append((max_taps, max_delay_ticks))
+        return quantize(zvdd(1.0, 0.0), sample_time_s, q_bits)     # too long: refused by the checks
+
+    with pytest.raises(InfeasibleSpecError, match=r"even one 0.5 m segment at 1-1.5 m: the designer's table "
+                                                  r"misses the limits \(worst V [0-9.]+ %, 4 taps, [0-9]+ ticks "
+                                                  r"of at most 1\)"):
+        design_family(rope, 1.0, 2.0, resolution_m=0.5, design=one, **dict(FKW, max_taps=1, max_delay_ticks=1))
+    assert seen == [(1, 1)]
+
