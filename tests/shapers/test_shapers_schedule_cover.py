@@ -148,8 +148,11 @@ def test_a_grid_that_does_not_divide_the_range_ends_exactly_at_its_top():
     assert pts == pytest.approx([1.0, 1.3, 1.6, 1.9, 2.0])
     # a range that is a whole number of steps (up to rounding) has no sliver at the top
     asked.clear()
-    design_family(over, 1.0, 1.6, resolution_m=0.2, design=FastDesign(), **FKW)   # 0.6 / 0.2 = 3.0000000000000004
-    assert sorted({x for pair in asked for x in pair}) == pytest.approx([1.0, 1.2, 1.4, 1.6])
+    # 2.1 / 0.35 = 6.000000000000001 in floating point, and 1 + 6 x 0.35 = 3.0999999999999996: a
+    # seventh step would leave a 4e-16 m sliver below the top
+    design_family(over, 1.0, 3.1, resolution_m=0.35, design=FastDesign(), **FKW)
+    pts = sorted({x for pair in asked for x in pair})
+    assert len(pts) == 7 and pts[-1] == 3.1 and pts[-2] == pytest.approx(2.75)
 
 
 def test_family_and_segment_dicts_are_their_fields(fine):
