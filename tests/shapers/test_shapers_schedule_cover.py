@@ -180,6 +180,26 @@ def report():
     return envelope_report(rope, 1.0, 6.0, resolution_m=0.25, design=FastDesign(), **FKW)
 
 
+def test_the_report_samples_each_segment_on_its_share_of_the_points(monkeypatch):
+    import shapers.schedule as sched
+    calls = []
+    real = sched.envelope_worst
+
+    def spy(q, over, a_m, b_m, n_lengths=ENVELOPE_POINTS, n_freqs=2001):
+        calls.append((a_m, b_m, n_lengths))
+        return real(q, over, a_m, b_m, n_lengths, n_freqs)
+
+    monkeypatch.setattr(sched, "envelope_worst", spy)
+    r = sched.envelope_report(rope, 1.0, 6.0, resolution_m=0.25, design=FastDesign(), **FKW)
+    segs = r.family.segments
+    want = [(s.length_lo_m, s.length_hi_m,
+             max(2, int(ENVELOPE_POINTS * (s.length_hi_m - s.length_lo_m) / (6.0 - 1.0)))) for s in segs]
+    assert calls[:len(segs)] == want
+    singles = sum(t.duration_s is not None for t in (r.robust, r.mid))      # the robust and mid tables
+    assert singles >= 1 and calls[len(segs):] == [(1.0, 6.0, ENVELOPE_POINTS)] * singles
+    assert any(n > 2 for _, _, n in want) and sum(n for _, _, n in want) <= ENVELOPE_POINTS + 2 * len(segs)
+
+
 def test_the_report_takes_each_segments_worst_on_its_share_of_the_points(report):
     fam = report.family
     assert fam is not None and len(fam.segments) >= 3
