@@ -317,3 +317,28 @@ def test_the_smallest_limits_are_allowed():
         design_family(rope, 1.0, 2.0, resolution_m=0.5, design=one, **dict(FKW, max_taps=1, max_delay_ticks=1))
     assert seen == [(1, 1)]
 
+
+
+def test_design_table_retries_tighter_when_the_quantized_table_misses(monkeypatch):
+    """design_table's second attempt: when the quantized grid design misses vtol, the grid
+    designer is asked again for vtol - max_taps / 2**q_bits (room for the gains' rounding),
+    with the same search bound (a quarter of the delay limit, s); the table returned is verified
+    from its integers."""
+    import shapers.multimode as mm
+    from shapers import Band, design_table, zvd
+    asked = []
+
+    def grid(bands, vtol, step_s, max_taps=None, max_duration_s=None):
+        asked.append((vtol, step_s, max_taps, max_duration_s))
+        return zvd(3.0 if len(asked) == 1 else 1.0)      # the first misses the band, the second meets it
+
+    monkeypatch.setattr(mm, "design_grid", grid)
+    bands = [Band(0.95, 1.05, 0.0)]
+    q = design_table(bands, vtol=0.05, sample_time_s=0.005, max_taps=8, max_delay_ticks=400, step_ticks=2)
+    assert asked == [(0.05, 0.01, 8, 0.5), (pytest.approx(0.05 - 8 / 2 ** 15, abs=1e-15), 0.01, 8, 0.5)]
+    assert v_of(q, bands) <= 0.05 and int(q.delays_ticks[-1]) == 200
+    asked.clear()
+    with pytest.raises(InfeasibleSpecError, match=r"worst V is [0-9.]+ % > 5 %") as exc:
+        monkeypatch.setattr(mm, "design_grid", lambda *a, **k: asked.append(1) or zvd(3.0))
+        design_table(bands, vtol=0.05, sample_time_s=0.005, max_taps=8, max_delay_ticks=400, step_ticks=2)
+    assert len(asked) == 2 and f"{100 * exc.value.best_v:.3f} %" in str(exc.value) and exc.value.best_v > 0.05
