@@ -97,6 +97,17 @@ def pct(v: float) -> str:
 # What to design for
 # --------------------------------------------------------------------------------------------
 
+
+def dead_time_ticks(qualify_ticks: int) -> int:
+    """Ticks every start waits before the output moves, for a table's ``qualify_ticks``: the
+    gate accepts a run at its ``qualify_ticks``-th tick, so ``qualify_ticks - 1`` (0 for 0 or 1;
+    docs/firmware.md). A single table and a table set alike.
+
+    >>> dead_time_ticks(30), dead_time_ticks(1), dead_time_ticks(0)
+    (29, 0, 0)
+    """
+    return max(int(qualify_ticks) - 1, 0)
+
 @dataclass(frozen=True)
 class DesignSpec:
     """The bands (Hz, with their damping ratios) to keep below ``vtol`` (fraction), and a
@@ -507,9 +518,8 @@ class Design:
 
     @property
     def dead_time_ticks(self) -> int:
-        """Ticks every start waits before the output moves: the gate accepts a run at its
-        ``qualify_ticks``-th tick, so ``qualify_ticks - 1`` (0 for 0 or 1; docs/firmware.md)."""
-        return max(int(self.qualify_ticks) - 1, 0)
+        """Ticks every start waits before the output moves (:func:`dead_time_ticks`)."""
+        return dead_time_ticks(self.qualify_ticks)
 
     @property
     def dead_time_s(self) -> float:

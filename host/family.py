@@ -276,10 +276,12 @@ class FamilyDesign:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready: the family, the set's fields, its size and the dead time."""
+        from host.design import dead_time_ticks
+
         return {"kind": "family", "source": self.source, "family": self.family.to_dict(),
                 "robust_index": self.robust_index, "robust_worst_v": self.robust_worst_v,
                 "tick_us": self.tick_us, "qualify_ticks": self.qualify_ticks,
-                "dead_time_ms": max(self.qualify_ticks - 1, 0) * self.tick_us / 1e3,
+                "dead_time_ms": dead_time_ticks(self.qualify_ticks) * self.tick_us / 1e3,
                 "link_timeout_ticks": self.link_timeout_ticks, "rope_source": self.rope_source,
                 "set_bytes": self.table_size, **{k: int(v) for k, v in self.set_fields.items()}}
 
