@@ -101,3 +101,51 @@ def test_family_limits_from_info_and_the_fit_check():
         family.check_family_fits(fd, {**lim, "set_max_taps": 3})
     with pytest.raises(TableTooLarge, match=f"holds 4 taps in {fd.table_size - 1} bytes"):
         family.check_family_fits(fd, {**lim, "set_max_taps": 4, "table_max_bytes": fd.table_size - 1})
+
+
+def test_the_family_dict_reports_the_sets_dead_time_and_fields():
+    """FamilyDesign.to_dict: the dead time is host.design's rule for the set's qualify count
+    (a start waits qualify - 1 ticks; checked on the firmware in tests/firmware), the set's
+    fields and its image size."""
+    from host.design import dead_time_ticks
+    from shapers import quantize
+    from shapers.core import Shaper
+    from shapers.schedule import Family, Segment
+
+    sh = Shaper(amplitudes=np.array([0.5, 0.5]), times_s=np.array([0.0, 0.5]))
+    seg = Segment(length_lo_m=1.0, length_hi_m=2.0, shaper=sh, bands=(), worst_v=0.01,
+                  quantized=quantize(sh, sample_time_s=0.005))
+    for qualify, dead_ms in ((30, 145.0), (1, 0.0), (0, 0.0)):
+        fd = family.FamilyDesign(family=Family(segments=(seg, seg), vtol=0.05, insensitivity=0.4,
+                                               sample_time_s=0.005, resolution_m=0.05),
+                                 robust_index=1, robust_worst_v=0.02, tick_us=5000, qualify_ticks=qualify,
+                                 link_timeout_ticks=20 if qualify == 30 else 0, rope_source="COMMAND",
+                                 set_fields={"rope_stale_ticks": 100, "hysteresis_mm": 50}, source="test")
+        d = fd.to_dict()
+        assert d["dead_time_ms"] == dead_ms == dead_time_ticks(qualify) * 5.0
+        assert (d["qualify_ticks"], d["robust_index"], d["rope_source"], d["rope_stale_ticks"]) == (qualify, 1, "COMMAND", 100)
+        assert d["set_bytes"] == len(fd.encode(1)) and d["kind"] == "family"
+
+
+def test_the_crane_family_is_designed_on_the_tick_inside_the_ring(monkeypatch):
+    """design_crane_family asks the scheduler for tables on the device tick whose last delay
+    fits the ring (at most ring_ticks - 1: a delay indexes the ring), over the crane's envelope."""
+    import shapers
+
+    asked = {}
+
+    class Stop(Exception):
+        pass
+
+    def spy(over, lo, hi, **kw):
+        asked.update(kw, lo=lo, hi=hi)
+        raise Stop
+
+    monkeypatch.setattr(shapers, "design_family", spy)
+    with pytest.raises(Stop):
+        family.design_crane_family(plant.preset("bay"), tick_us=5000, max_taps=32, ring_ticks=4096, max_tables=16,
+                                   vtol=0.05, insensitivity=0.4, max_amplitude_deg=None, qualify_ms=150.0,
+                                   link_timeout_ms=100.0)
+    assert (asked["lo"], asked["hi"]) == (1.0, 10.0)
+    assert asked["max_delay_ticks"] == 4095 and asked["sample_time_s"] == pytest.approx(0.005, rel=1e-15)
+    assert (asked["max_taps"], asked["max_tables"], asked["vtol"], asked["insensitivity"]) == (32, 16, 0.05, 0.4)
