@@ -316,6 +316,14 @@ def test_the_smallest_limits_are_allowed():
                                                   r"of at most 1\)"):
         design_family(rope, 1.0, 2.0, resolution_m=0.5, design=one, **dict(FKW, max_taps=1, max_delay_ticks=1))
     assert seen == [(1, 1)]
+    # the worst V it names is the table's, in percent
+    import re
+    try:
+        design_family(rope, 1.0, 2.0, resolution_m=0.5, design=one, **dict(FKW, max_taps=1, max_delay_ticks=1))
+    except InfeasibleSpecError as exc:
+        named = float(re.search(r"worst V ([0-9.]+) %", str(exc)).group(1))
+    q = quantize(zvdd(1.0, 0.0), DT, 15)
+    assert named == pytest.approx(100 * v_of(q, widen_bands(rope(1.0, 1.5), INS)), abs=0.05)
 
 
 
