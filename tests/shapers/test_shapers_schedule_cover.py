@@ -350,3 +350,24 @@ def test_design_table_retries_tighter_when_the_quantized_table_misses(monkeypatc
         monkeypatch.setattr(mm, "design_grid", lambda *a, **k: asked.append(1) or zvd(3.0))
         design_table(bands, vtol=0.05, sample_time_s=0.005, max_taps=8, max_delay_ticks=400, step_ticks=2)
     assert len(asked) == 2 and f"{100 * exc.value.best_v:.3f} %" in str(exc.value) and exc.value.best_v > 0.05
+
+
+def test_limits_met_exactly_are_met(monkeypatch):
+    """Insensitivity 0 leaves the bands as they are; a designer's table with exactly max_taps
+    taps is taken; a resolution of 0 m is refused; no second design is asked for a vtol of 0
+    (vtol = max_taps / 2**15 leaves no room for the gains' rounding)."""
+    from shapers import Band, design_table
+    assert widen_bands([Band(1.0, 2.0)], 0.0) == (Band(1.0, 2.0),)
+    d = FastDesign()
+    fam = design_family(rope, 1.0, 1.2, resolution_m=0.1, design=d, **dict(FKW, max_taps=4))
+    assert {len(s.quantized.delays_ticks) for s in fam.segments} == {4}          # a ZVDD: 4 taps
+    with pytest.raises(ValueError, match="resolution_m"):
+        design_family(rope, 1.0, 2.0, resolution_m=0.0, design=FastDesign(), **FKW)
+    import shapers.multimode as mm
+    from shapers import zvd
+    asked = []
+    monkeypatch.setattr(mm, "design_grid", lambda bands, vtol, *a, **k: asked.append(vtol) or zvd(3.0))
+    with pytest.raises(InfeasibleSpecError, match="worst V is"):
+        design_table([Band(0.95, 1.05, 0.0)], vtol=8 / 2 ** 15, sample_time_s=0.005, max_taps=8,
+                     max_delay_ticks=400, step_ticks=2)
+    assert asked == [8 / 2 ** 15]
