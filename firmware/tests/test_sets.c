@@ -85,6 +85,20 @@ static set_spec_t three(uint32_t seq)
     return s;
 }
 
+/* three() with the rope length on the ADC: a 150 ohm shunt on a 3.3 V reference (4 mA = 745
+ * counts, 20 mA = 3724), 1000 mm at 4 mA, 10000 mm at 20 mA. */
+static set_spec_t adc_three(uint32_t seq)
+{
+    set_spec_t s = three(seq);
+    s.src = WIRE_ROPE_SRC_ADC;
+    s.stale = 0;
+    s.c4 = 745;
+    s.c20 = 3724;
+    s.l4 = 1000;
+    s.l20 = 10000;
+    return s;
+}
+
 static int validate(const set_spec_t *s)
 {
     uint8_t b[2048];
@@ -230,13 +244,7 @@ static void validator_error_codes(void **st)
 static void validator_adc_calibration(void **st)
 {
     (void)st;
-    set_spec_t s = three(1);
-    s.src = WIRE_ROPE_SRC_ADC;
-    s.stale = 0;
-    s.c4 = 745;
-    s.c20 = 3724;
-    s.l4 = 1000;
-    s.l20 = 10000;
+    set_spec_t s = adc_three(1);
     assert_int_equal(validate(&s), WIRE_ERR_OK);
     set_spec_t v = s;
     v.stale = 1;
@@ -429,13 +437,7 @@ static void adc_source(void **st)
 {
     (void)st;
     tdev_new(&T);
-    set_spec_t s = three(1);
-    s.src = WIRE_ROPE_SRC_ADC;
-    s.stale = 0;
-    s.c4 = 745;
-    s.c20 = 3724;
-    s.l4 = 1000;
-    s.l20 = 10000;
+    set_spec_t s = adc_three(1);
     uint8_t b[2048];
     uint32_t len = make_set(b, &s);
     assert_int_equal(load_via_protocol(&T, b, len), WIRE_ERR_OK);
@@ -677,11 +679,7 @@ static void adc_length_is_clamped(void **st)
     };
     for (unsigned i = 0; i < sizeof cases / sizeof cases[0]; i++) {
         tdev_new(&T);
-        set_spec_t s = three(1);
-        s.src = WIRE_ROPE_SRC_ADC;
-        s.stale = 0;
-        s.c4 = 745;
-        s.c20 = 3724;
+        set_spec_t s = adc_three(1);
         s.l4 = cases[i].l4;
         s.l20 = cases[i].l20;
         uint8_t b[2048];
@@ -701,13 +699,7 @@ static void boot_selects_afresh(void **st)
 {
     (void)st;
     tdev_new(&T);
-    set_spec_t s = three(1);
-    s.src = WIRE_ROPE_SRC_ADC;
-    s.stale = 0;
-    s.c4 = 745;
-    s.c20 = 3724;
-    s.l4 = 1000;
-    s.l20 = 10000;
+    set_spec_t s = adc_three(1);
     uint8_t b[2048];
     uint32_t len = make_set(b, &s);
     assert_int_equal(load_via_protocol(&T, b, len), WIRE_ERR_OK);
