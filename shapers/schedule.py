@@ -32,6 +32,7 @@ True
 """
 from __future__ import annotations
 
+import json
 import math
 import time
 from dataclasses import dataclass
@@ -53,8 +54,19 @@ __all__ = ["Segment", "Family", "EnvelopeTable", "EnvelopeReport", "BandsOver", 
 #: resolution_m`` (and ``length_max_m``). 5 cm is below a hoist encoder's useful accuracy on a
 #: 1-10 m hoist and keeps the bisection at about 8 designs per segment.
 DEFAULT_RESOLUTION_M = 0.05
-#: Most tables of a family: the firmware's table set holds at least 16 (issue 14).
-DEFAULT_MAX_TABLES = 16
+
+
+def _build_max_tables() -> int:
+    """The firmware build's default table set size, read from wire.json (``build.max_tables``,
+    its one definition)."""
+    from crane_shaper.paths import wire_spec_path
+    with open(wire_spec_path(), encoding="utf-8") as fh:
+        return int(json.load(fh)["build"]["max_tables"])
+
+
+#: Most tables of a family: as many as the firmware's table set holds (wire.json's build
+#: default; a board built with another CRANE_MAX_TABLES reports its own in INFO).
+DEFAULT_MAX_TABLES = _build_max_tables()
 #: Rope lengths at which :func:`envelope_worst` evaluates a table over the envelope.
 ENVELOPE_POINTS = 91
 #: :func:`design_table` designs on a grid of ``k`` ticks with ``k = max(1, m_lb //
@@ -518,7 +530,8 @@ def envelope_worst(q: QuantizedShaper, bands_over: BandsOver, length_lo_m: float
     Returns
     -------
     (float, float, float)
-        The worst V (fraction), the rope length (m) and the frequency (Hz) where it is.
+        The worst V (fraction), the rope length (m) and the frequency (Hz) where it is (on a
+        tie, the shortest such length and the lowest frequency).
 
     Examples
     --------
