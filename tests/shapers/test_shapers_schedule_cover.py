@@ -371,3 +371,172 @@ def test_limits_met_exactly_are_met(monkeypatch):
         design_table([Band(0.95, 1.05, 0.0)], vtol=8 / 2 ** 15, sample_time_s=0.005, max_taps=8,
                      max_delay_ticks=400, step_ticks=2)
     assert asked == [8 / 2 ** 15]
+
+
+# ---- what the mutation run of 16 Dec left: frozen results, messages' numbers, exact limits ----
+
+def test_results_are_frozen(fine, report):
+    """A family, its segments and the report are values: a field cannot be reassigned."""
+    import dataclasses
+    fam = fine[0]
+    for obj, name in ((fam, "vtol"), (fam.segments[0], "worst_v"), (report, "vtol"), (report.robust, "worst_v")):
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            setattr(obj, name, 0.5)
+
+
+def test_a_family_built_by_hand_counts_no_designs(fine):
+    from shapers.schedule import Family
+    fam = Family(fine[0].segments, vtol=VTOL, insensitivity=INS, sample_time_s=DT, resolution_m=0.05)
+    assert fam.designs == 0 and fam.design_cpu_s == 0.0 and fam.to_dict()["designs"] == 0
+
+
+def test_a_length_outside_the_family_names_both_ends(fine):
+    fam = fine[0]
+    for length_m in (0.5, 10.5):
+        with pytest.raises(ValueError, match=r"^length_m [0-9.]+ outside the family's \[1\.0, 10\.0\] m$"):
+            fam.segment_for(length_m)
+
+
+def test_the_delay_limit_message_names_the_shapers_ticks(monkeypatch):
+    """A grid design longer than the delay limit is refused at once, naming its own duration in
+    s and in ticks (its last tap over the tick, rounded) and the limit."""
+    import shapers.multimode as mm
+    from shapers import Band, design_table, zv
+    sh = zv(1.0 / (2 * 0.9980))            # last tap at 0.998 s = 199.6 ticks of 5 ms
+    monkeypatch.setattr(mm, "design_grid", lambda *a, **k: sh)
+    with pytest.raises(InfeasibleSpecError,
+                       match=r"^the shortest shaper lasts 0\.998 s = 200 ticks, above the 199-tick delay "
+                             r"limit$") as exc:
+        design_table([Band(0.45, 0.55)], vtol=0.05, sample_time_s=0.005, max_taps=8, max_delay_ticks=199)
+    assert exc.value.best_shaper is sh and math.isnan(exc.value.best_v)
+
+
+def test_a_last_tap_half_a_tick_past_the_limit_is_not_refused_before_rounding(monkeypatch):
+    """The delay check before quantizing allows half a tick: 198.5 ticks rounds (to even) to
+    198, inside a 198-tick limit (a tick of 1/256 s makes 198.5 ticks exact in floating point)."""
+    import shapers.multimode as mm
+    from shapers import Band, design_table, zv
+    dt = 1.0 / 256
+    sh = zv(1.0 / (2 * 198.5 * dt))
+    monkeypatch.setattr(mm, "design_grid", lambda *a, **k: sh)
+    f_q = 1.0 / (2 * 198 * dt)             # the quantized ZV's own frequency
+    q = design_table([Band(0.99 * f_q, 1.01 * f_q)], vtol=0.05, sample_time_s=dt, max_taps=8,
+                     max_delay_ticks=198)
+    assert q.delays_ticks.tolist() == [0, 198]
+
+
+def test_the_search_is_bounded_by_a_quarter_of_the_delay_limit_and_at_least_a_quarter_tick(monkeypatch):
+    import shapers.multimode as mm
+    from shapers import Band, design_table, zvd
+    asked = []
+    monkeypatch.setattr(mm, "design_grid",
+                        lambda bands, vtol, step_s, max_taps=None, max_duration_s=None:
+                        asked.append(max_duration_s) or zvd(1.0))
+    for limit in (0, 1, 2):
+        with pytest.raises(InfeasibleSpecError, match="delay limit"):
+            design_table([Band(0.95, 1.05)], vtol=0.05, sample_time_s=0.005, max_taps=8,
+                         max_delay_ticks=limit, step_ticks=1)
+    design_table([Band(0.95, 1.05)], vtol=0.05, sample_time_s=0.005, max_taps=8, max_delay_ticks=400,
+                 step_ticks=1)                               # zvd(1 Hz) fits: one design
+    assert asked == [0.005 / 4, 0.005 / 4, 2 * 0.005 / 4, 400 * 0.005 / 4]
+
+
+def _ei_q4(monkeypatch):
+    """An EI shaper at 0.8 Hz whose Q4 gains round plainly to [5, 7, 4] (worst V 12.5 % on
+    0.72-0.88 Hz) and by the LSB search to [4, 8, 4] (2.4 %); with Q4 gains there is no second
+    design (vtol - 8 / 16 <= 0)."""
+    import shapers.multimode as mm
+    from shapers import Band, ei, make_shaper
+    bands = [Band(0.72, 0.88, 0.0)]
+    e = ei(0.8, 0.05)
+    sh = make_shaper(e.amplitudes, e.times_s, bands=bands)
+    monkeypatch.setattr(mm, "design_grid", lambda *a, **k: sh)
+    plain = quantize(sh, 0.005, 4, improve=False)
+    best = quantize(sh, 0.005, 4, improve=True)
+    assert plain.gains_q.tolist() == [5, 7, 4] and best.gains_q.tolist() == [4, 8, 4]
+    return bands, plain, best
+
+
+def test_plain_rounding_is_kept_when_it_meets_vtol(monkeypatch):
+    from shapers import design_table
+    bands, plain, best = _ei_q4(monkeypatch)
+    assert v_of(plain, bands) == pytest.approx(0.125, abs=1e-3)
+    q = design_table(bands, vtol=0.13, sample_time_s=0.005, max_taps=8, max_delay_ticks=400, q_bits=4)
+    assert q.gains_q.tolist() == plain.gains_q.tolist()
+
+
+def test_the_lsb_search_rescues_a_plain_rounding_that_misses(monkeypatch):
+    from shapers import design_table
+    bands, plain, best = _ei_q4(monkeypatch)
+    assert v_of(best, bands) < 0.05 < v_of(plain, bands)
+    q = design_table(bands, vtol=0.05, sample_time_s=0.005, max_taps=8, max_delay_ticks=400, q_bits=4)
+    assert q.gains_q.tolist() == best.gains_q.tolist()
+
+
+def test_a_worst_v_equal_to_vtol_meets_it(monkeypatch):
+    """vtol is an upper bound met with equality: in design_table and in the family's check of
+    a designer's table (vtol set to exactly the table's own worst V)."""
+    from shapers import design_table
+    from shapers.schedule import _quantized_worst, _segment
+    bands, plain, best = _ei_q4(monkeypatch)
+    w = _quantized_worst(plain, bands)
+    q = design_table(bands, vtol=w, sample_time_s=0.005, max_taps=8, max_delay_ticks=400, q_bits=4)
+    assert q.gains_q.tolist() == plain.gains_q.tolist()
+    table = FastDesign()(widen_bands(rope(1.0, 1.1), INS), **KW)
+    exact = _segment(1.0, 1.1, table, widen_bands(rope(1.0, 1.1), INS)).worst_v
+    fam = design_family(rope, 1.0, 1.1, resolution_m=0.1, design=lambda *a, **k: table,
+                        **dict(FKW, vtol=exact))
+    assert len(fam.segments) == 1 and fam.segments[0].worst_v == exact
+
+
+@pytest.mark.parametrize("limit", ["taps", "delay"])
+def test_a_designers_table_over_a_limit_is_refused(limit):
+    """The family verifies what its designer returns: a table within vtol but with more taps
+    or a longer last delay than allowed is refused, whatever the designer claims."""
+    table = FastDesign()(widen_bands(rope(1.0, 1.5), INS), **KW)      # a ZVDD: 4 taps
+    kw = dict(FKW, max_taps=3) if limit == "taps" else dict(FKW, max_delay_ticks=int(table.duration_ticks) - 1)
+    with pytest.raises(InfeasibleSpecError, match="misses the limits"):
+        design_family(rope, 1.0, 1.5, resolution_m=0.5, design=lambda *a, **k: table, **kw)
+
+
+@pytest.mark.parametrize("kw, message", [
+    (dict(max_tables=0), "max_tables"), (dict(max_tables=1.5), "max_tables"),
+    (dict(max_duration_ratio=0.5), "max_duration_ratio"), (dict(max_duration_ratio=math.inf), "max_duration_ratio"),
+    (dict(max_duration_ratio=math.nan), "max_duration_ratio"),
+])
+def test_family_limits_out_of_range_are_refused(kw, message):
+    with pytest.raises(ValueError, match=message):
+        design_family(rope, 1.0, 2.0, design=FastDesign(), **dict(FKW, **kw))
+
+
+def test_one_table_and_a_ratio_of_one_are_allowed():
+    fam = design_family(rope, 1.0, 1.1, resolution_m=0.1, design=FastDesign(), max_tables=1,
+                        max_duration_ratio=1.0, **FKW)
+    assert len(fam.segments) == 1
+
+
+def test_the_design_grid_step_keeps_128_steps_across_the_shortest_table():
+    """design_step_ticks: k = max(1, m_lb // 128), m_lb the ticks of acos(vtol) / (pi f_low):
+    256 ticks give a step of 2, 255 a step of 1 (docs/host.md's figures assume 128)."""
+    from shapers import Band
+    from shapers.schedule import design_step_ticks
+    for m_lb, k in ((255, 1), (256, 2), (383, 2), (384, 3)):
+        f_low = math.acos(0.05) / (math.pi * (m_lb + 0.5) * 0.005)
+        assert design_step_ticks([Band(f_low, 2 * f_low)], 0.05, 0.005) == k
+
+
+def test_the_default_table_limit_is_the_firmwares():
+    """A family has at most as many tables as the firmware's table set holds (wire.json's build
+    default max_tables: the one definition)."""
+    from crane_shaper.paths import wire_spec_path
+    from shapers.schedule import DEFAULT_MAX_TABLES
+    with open(wire_spec_path(), encoding="utf-8") as fh:
+        assert DEFAULT_MAX_TABLES == json.load(fh)["build"]["max_tables"]
+
+
+def test_envelope_worst_names_the_first_length_and_frequency_of_a_tie():
+    """Bands that do not change with the rope length give the same V at every length: the worst
+    is reported at the shortest rope (the first of the tie)."""
+    q = quantize(zvdd(1.0, 0.0), 0.005, 15)
+    v, at_m, at_hz = envelope_worst(q, lambda a, b: [(0.6, 0.7, 0.0)], 2.0, 5.0, n_lengths=7)
+    assert at_m == 2.0 and at_hz == pytest.approx(0.6) and v > 0.0
