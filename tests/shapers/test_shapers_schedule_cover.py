@@ -401,8 +401,8 @@ def test_the_delay_limit_message_names_the_shapers_ticks(monkeypatch):
     """A grid design longer than the delay limit is refused at once, naming its own duration in
     s and in ticks (its last tap over the tick, rounded) and the limit."""
     import shapers.multimode as mm
-    from shapers import Band, design_table, zv
-    sh = zv(1.0 / (2 * 0.9980))            # last tap at 0.998 s = 199.6 ticks of 5 ms
+    from shapers import Band, design_table, zvd
+    sh = zvd(1.0 / 0.9980)                 # last tap at 0.998 s = 199.6 ticks of 5 ms (the middle one at 99.8)
     monkeypatch.setattr(mm, "design_grid", lambda *a, **k: sh)
     with pytest.raises(InfeasibleSpecError,
                        match=r"^the shortest shaper lasts 0\.998 s = 200 ticks, above the 199-tick delay "
@@ -540,3 +540,57 @@ def test_envelope_worst_names_the_first_length_and_frequency_of_a_tie():
     q = quantize(zvdd(1.0, 0.0), 0.005, 15)
     v, at_m, at_hz = envelope_worst(q, lambda a, b: [(0.6, 0.7, 0.0)], 2.0, 5.0, n_lengths=7)
     assert at_m == 2.0 and at_hz == pytest.approx(0.6) and v > 0.0
+
+
+def test_a_point_design_that_fails_bounds_its_segments_by_the_delay_limit():
+    """With max_duration_ratio, a segment's bound is ratio x the point design at its shortest
+    rope; where that point design itself fails, the bound is the delay limit."""
+    point_ratio = (1 + INS / 2) / (1 - INS / 2)      # a point's widened band: nothing swept
+    limits = []
+
+    def design(bands, *, vtol, sample_time_s, max_taps, max_delay_ticks, q_bits=15):
+        lo = min(b.low_hz for b in bands)
+        hi = max(b.high_hz for b in bands)
+        if abs(hi / lo - point_ratio) < 1e-12:
+            raise InfeasibleSpecError("no point design", best_v=math.nan)
+        limits.append(max_delay_ticks)
+        return FastDesign()(bands, vtol=vtol, sample_time_s=sample_time_s, max_taps=max_taps,
+                            max_delay_ticks=max_delay_ticks, q_bits=q_bits)
+
+    fam = design_family(rope, 1.0, 2.0, resolution_m=0.25, design=design, max_duration_ratio=1.0, **FKW)
+    assert fam.segments and len(limits) >= 2 and set(limits) == {800}
+
+
+def test_the_report_gives_a_short_segment_both_its_ends(monkeypatch):
+    """A segment's share of the envelope's points is at least 2 (its two ends), even one of
+    0.05 m in 9 m (0.5 point)."""
+    import shapers.schedule as sched
+    from shapers.schedule import _segment
+    q = quantize(zvdd(f1_hz(5.0), 0.01), DT, 15)
+    segs = (_segment(1.0, 1.05, q, widen_bands(rope(1.0, 1.05), INS)),
+            _segment(1.05, 10.0, q, widen_bands(rope(1.05, 10.0), INS)))
+    fam = sched.Family(segs, vtol=VTOL, insensitivity=INS, sample_time_s=DT, resolution_m=0.05)
+    monkeypatch.setattr(sched, "design_family", lambda *a, **k: fam)
+    calls = []
+    real = sched.envelope_worst
+
+    def spy(q, over, a_m, b_m, n_lengths=ENVELOPE_POINTS, n_freqs=2001):
+        calls.append(n_lengths)
+        return real(q, over, a_m, b_m, n_lengths, n_freqs)
+
+    monkeypatch.setattr(sched, "envelope_worst", spy)
+    sched.envelope_report(rope, 1.0, 10.0, design=FastDesign(), robust=False, **FKW)
+    assert calls[:2] == [2, int(ENVELOPE_POINTS * 8.95 / 9.0)]
+
+
+def test_envelope_worst_takes_at_least_one_length_and_the_grid_it_is_given():
+    q = quantize(zvdd(1.0, 0.0), 0.005, 15)
+    over = lambda a, b: [(0.5 / a, 0.6 / a, 0.0)]                       # noqa: E731
+    for n in (0, 1):
+        v, at_m, at_hz = envelope_worst(q, over, 2.0, 5.0, n_lengths=n)
+        assert at_m == 2.0 and v > 0.0                                     # the first length only
+    # n_freqs points per band, its ends included: the worst of a 3-point grid is at an end or the middle
+    v3, _, hz3 = envelope_worst(q, over, 2.0, 2.0, n_lengths=1, n_freqs=3)
+    assert hz3 in (pytest.approx(0.25), pytest.approx(0.275), pytest.approx(0.3))
+    f = np.array([0.25, 0.275, 0.3])
+    assert v3 == pytest.approx(float(np.max(vibration(q.gains_q / 2 ** 15, q.delays_ticks * 0.005, f, 0.0))))
