@@ -170,7 +170,7 @@ class _GridLP:
             self._e_cache = (n, np.exp(s_of(self.f, self.z)[:, None] * (np.arange(n) * self.dt)[None, :]))
         return self._e_cache[1][:, : m + 1]
 
-    def solve(self, m: int, cols: np.ndarray | None = None) -> np.ndarray | None:
+    def solve(self, m: int) -> np.ndarray | None:
         """Amplitudes (length m+1) meeting the sampled constraints (|H| <= r_ok), or None.
 
         Solves the min-max LP ``min t: Re(exp(-i th) H(w_k)) <= t`` over the kept cut
@@ -180,8 +180,6 @@ class _GridLP:
         H wherever |H| exceeds the LP's t.
         """
         E = self._phasors(m)
-        if cols is not None:
-            E = E[:, cols]
         sc = np.exp(2 * np.pi * self.f * self.z * m * self.dt)  # bound scale per frequency
         th = 2 * np.pi * (np.arange(self.n_dirs) + 0.5) / self.n_dirs
         base = np.vstack([(np.cos(a) * E.real + np.sin(a) * E.imag) for a in th])
@@ -199,10 +197,6 @@ class _GridLP:
                 return None
             v = np.abs(E @ x) / sc
             if float(v.max()) <= self.r_ok:
-                if cols is not None:
-                    full = np.zeros(m + 1)
-                    full[cols] = x
-                    return full
                 return x
             H = E @ x
             bad = np.nonzero(v > max(t_lp, 0.0) * (1 + 1e-7))[0]
