@@ -1,0 +1,47 @@
+"""The grid design's search bounds and its best-found shaper (shapers.multimode), from the
+mutation run of 16 Dec: what its other tests left unchecked.
+
+- The duration bound ``4 max_duration_s / dt + 10`` ticks is reached: a bound of the minimum
+  duration finds it, with or without the coarse stage (whose bound is a few ticks longer, so its
+  hint may also find it from a bound just below: then it is no proof); on the fine grid alone one
+  tick less does not.
+- An infeasible spec's best-found shaper is the best over every tap up to the bound: never
+  worse than a two-impulse ZV that fits in it.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from shapers import Band, InfeasibleSpecError, zv
+from shapers.core import worst_vibration
+from shapers.multimode import design_grid
+
+DT = 0.005
+
+
+@pytest.mark.parametrize("bands", [[Band(0.8, 1.2, 0.0)], [Band(1.5, 2.2, 0.0)]])
+@pytest.mark.parametrize("coarse_factor", [4, 1])
+def test_the_duration_bound_is_reached_exactly(bands, coarse_factor):
+    ticks = design_grid(bands, 0.05, DT, coarse_factor=coarse_factor).info["ticks"][-1]
+    at = design_grid(bands, 0.05, DT, max_duration_s=(ticks - 10) * DT / 4, coarse_factor=coarse_factor)
+    assert at.info["ticks"][-1] == ticks
+    if coarse_factor == 1:
+        with pytest.raises(InfeasibleSpecError, match=f"(at most|up to) {ticks - 1} ticks"):
+            design_grid(bands, 0.05, DT, max_duration_s=(ticks - 11) * DT / 4, coarse_factor=1)
+
+
+@pytest.mark.parametrize("coarse_factor", [4, 1])
+def test_an_infeasible_search_reports_the_best_over_every_tap_up_to_its_bound(coarse_factor):
+    """0.1 % on 1 Hz +- 5 % within 100 ticks (0.5 s) is infeasible; ZV(1 Hz) fits exactly (its
+    taps at 0 and 100 ticks, also on the coarse stage's grid of 4 ticks, which stops at 104), so
+    the best found is at most ZV's worst V (7.85 %; the search's V is on sampled frequencies, the
+    reported one dense: 3e-5 of it apart)."""
+    band = Band(0.95, 1.05, 0.0)
+    with pytest.raises(InfeasibleSpecError) as exc:
+        design_grid([band], 0.001, DT, max_duration_s=90 * DT / 4, coarse_factor=coarse_factor)
+    ref = float(worst_vibration(zv(1.0), band))
+    assert 0.001 < exc.value.best_v <= ref * (1 + 1e-4)
+    assert exc.value.best_shaper.times_s[-1] <= 104 * DT + 1e-12
