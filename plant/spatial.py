@@ -1,0 +1,346 @@
+"""The two-link payload in three dimensions: bridge and trolley travel, hoisting, slewing.
+
+The suspension point P0(t) moves in the horizontal plane (bridge along x, trolley along y, or
+the tip of a slewing boom); each link hangs from the pin above it by a spherical joint. A link
+is an axisymmetric body (the crane file's links: mass m_i, centre c_i from its upper pin,
+inertia J_i about its centre for swing about any horizontal axis, no inertia about its own
+axis, so it has no spin to speak of); its configuration is its unit direction u_i, pointing
+from its upper pin down the link (at rest u_i = (0, 0, -1), z up).
+
+Coordinates: the directions u1, u2 (6 numbers) with the constraints |u_i| = 1. With
+v_i = u_i', L(t) the hoisted length of link 1 (pin to pin) and c1(t) = L(t) - e (link 1's centre
+keeps its distance e to the lower pin, as in :mod:`plant.lagrange`; a cable has m1 = J1 = 0),
+the kinetic energy is ``T = 1/2 m1 |P0' + c1' u1 + c1 v1|^2 + 1/2 J1 |v1|^2 + 1/2 m2 |P0' + L' u1
++ L v1 + c2 v2|^2 + 1/2 J2 |v2|^2`` (for an axisymmetric body without spin, the swing's angular
+velocity is u x v and its magnitude |v|), the potential ``V = g (m1 c1 u1_z + m2 (L u1_z + c2
+u2_z))``, and Lagrange's equations with the multipliers of the constraints are::
+
+    (m1 c1^2 + J1 + m2 L^2) u1'' + m2 L c2 u2'' = f1 - mu1 u1
+    m2 L c2 u1'' + (m2 c2^2 + J2) u2''         = f2 - mu2 u2
+
+    f1 = -m1 c1 (a0 + c1'' u1 + 2 c1' v1) - m2 L (a0 + L'' u1 + 2 L' v1) - g (m1 c1 + m2 L) e_z + Q1
+    f2 = -m2 c2 (a0 + L'' u1 + 2 L' v1) - g m2 c2 e_z + Q2
+
+with a0 = P0'' and the joint dampings as torques ``-bA w1`` on link 1 and ``-bB (w2 - w1)`` on
+link 2 (its reaction on link 1), w_i = u_i x v_i, entering as Q_i = tau_i x u_i. The
+multipliers follow from ``u_i . u_i'' = -|v_i|^2`` (a 2 x 2 system): the mass matrix is the 2 x 2
+matrix K above times the 3 x 3 identity, so one step costs a handful of dot products, for one
+crane or (``spatial_accel``) a batch of them at once.
+
+In a vertical plane (P0 on a line, the links in the plane through it) the equations are
+:mod:`plant.lagrange`'s planar ones exactly; ``tests/plant/test_spatial.py`` checks that to
+1e-6 deg, and checks every move against a second derivation (minimal angle coordinates and the
+bodies' full rotation matrices, by sympy).
+
+Angles reported (degrees): a link's swing *in x* is ``atan2(u_x, -u_z)`` and *in y*
+``atan2(u_y, -u_z)``, its projections on the vertical planes through the axes (for a move along x
+alone, the planar model's theta); a slewing crane's are taken in the radial and tangential
+vertical planes of the boom tip, at each instant.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from .description import Crane
+from .profiles import LengthProfile, Profile
+
+__all__ = ["direction", "projected_angles_deg", "spatial_accel", "SlewMove", "simulate_spatial",
+           "residual_swing_3d_deg"]
+
+_EZ = np.array([0.0, 0.0, 1.0])
+
+
+def direction(theta_x_deg, theta_y_deg) -> np.ndarray:
+    """The unit direction of a link whose projected swing angles are ``theta_x``, ``theta_y`` (deg).
+
+    ``u = (tan theta_x, tan theta_y, -1) / |.|``: its projections on the xz and yz planes make
+    exactly those angles with the downward vertical (each in (-90, 90) deg).
+
+    Example:
+        >>> np.round(direction(30.0, 0.0), 6).tolist()
+        [0.5, 0.0, -0.866025]
+    """
+    tx, ty = np.radians(np.asarray(theta_x_deg, float)), np.radians(np.asarray(theta_y_deg, float))
+    w = np.stack([np.tan(tx), np.tan(ty), -np.ones(np.broadcast(tx, ty).shape)], axis=-1)
+    return w / np.linalg.norm(w, axis=-1, keepdims=True)
+
+
+def _direction_rate(theta_deg: tuple[float, float], rate_dps: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
+    tx, ty = math.radians(theta_deg[0]), math.radians(theta_deg[1])
+    w = np.array([math.tan(tx), math.tan(ty), -1.0])
+    wd = np.array([math.radians(rate_dps[0]) / math.cos(tx) ** 2, math.radians(rate_dps[1]) / math.cos(ty) ** 2, 0.0])
+    n = float(np.linalg.norm(w))
+    u = w / n
+    return u, (wd - u * float(u @ wd)) / n
+
+
+def projected_angles_deg(u: np.ndarray, e_x=(1.0, 0.0), e_y=(0.0, 1.0)) -> tuple[np.ndarray, np.ndarray]:
+    """A link's swing (deg) in the vertical planes through the horizontal directions ``e_x``, ``e_y``.
+
+    ``u`` has shape (..., 3); ``e_x``, ``e_y`` are unit horizontal vectors, (2,) or (..., 2) (for a
+    slewing boom: radial and tangential at each instant). Returns ``atan2(u . e, -u_z)`` for each.
+
+    Example:
+        >>> [round(float(a), 6) for a in projected_angles_deg(direction(10.0, -20.0))]
+        [10.0, -20.0]
+    """
+    u = np.asarray(u, float)
+    ex, ey = np.asarray(e_x, float), np.asarray(e_y, float)
+    hx = u[..., 0] * ex[..., 0] + u[..., 1] * ex[..., 1]
+    hy = u[..., 0] * ey[..., 0] + u[..., 1] * ey[..., 1]
+    return np.degrees(np.arctan2(hx, -u[..., 2])), np.degrees(np.arctan2(hy, -u[..., 2]))
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b over the last axis (numpy's cross costs more than this for 3-vectors)."""
+    ax, ay, az = a[..., 0], a[..., 1], a[..., 2]
+    bx, by, bz = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx], axis=-1)
+
+
+def _terms(crane: Crane) -> dict[str, float]:
+    l1, l2 = crane.link1, crane.link2
+    cable = bool(l1.cable)
+    return {"m1": 0.0 if cable else l1.mass_kg, "j1": 0.0 if cable else l1.inertia_kgm2,
+            "e": 0.0 if cable else l1.length_m - l1.com_m, "m2": l2.mass_kg, "c2": l2.com_m,
+            "j2": l2.inertia_kgm2, "bA": l1.damping_nms, "bB": l2.damping_nms, "g": crane.g_mps2,
+            "L": l1.length_m, "cable": cable}
+
+
+def spatial_accel(crane: Crane, u1: np.ndarray, u2: np.ndarray, v1: np.ndarray, v2: np.ndarray,
+                  a0_mps2: np.ndarray, length: tuple[Any, Any, Any] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The links' direction accelerations u1'', u2'' (1/s^2) of the module's equations.
+
+    Arrays of shape (..., 3) (a batch of cranes of the same description, or one): directions
+    ``u1``, ``u2`` (unit), their rates ``v1``, ``v2`` (1/s), the suspension point's
+    acceleration ``a0_mps2`` (..., 3) (m/s^2, z = 0 for a horizontal move). ``length`` is
+    (L, L', L'') of link 1 (m, m/s, m/s^2, scalars or (...)-shaped), default the crane's fixed
+    ``link1.length_m``.
+
+    Example:
+        >>> from plant import preset
+        >>> down = np.array([0.0, 0.0, -1.0]); z = np.zeros(3)
+        >>> a1, a2 = spatial_accel(preset("fmi"), down, down, z, z, np.array([1.0, 0.0, 0.0]))
+        >>> [round(float(x), 4) + 0.0 for x in a1], [round(float(x), 4) + 0.0 for x in a2]
+        ([-7.9887, 0.0, 0.0], [3.4085, 0.0, 0.0])
+
+    (the planar model's theta'' at rest under a 1 m/s^2 push: -7.9887 and 3.4085 rad/s^2)
+    """
+    p = _terms(crane)
+    m1, j1, m2, c2, j2, g = p["m1"], p["j1"], p["m2"], p["c2"], p["j2"], p["g"]
+    if length is None:
+        L, Ld, Ldd = p["L"], 0.0, 0.0
+    else:
+        L, Ld, Ldd = (np.asarray(x, float) for x in length)
+    c1 = 0.0 * L if p["cable"] else L - p["e"]
+    u1, u2, v1, v2, a0 = (np.asarray(x, float) for x in (u1, u2, v1, v2, a0_mps2))
+    Le = np.asarray(L)[..., None]
+    c1e = np.asarray(c1)[..., None]
+    Lde, Ldde = np.asarray(Ld)[..., None], np.asarray(Ldd)[..., None]
+    # the dampings: w = u x v, torques on the links, generalized forces tau x u
+    w1, w2 = _cross(u1, v1), _cross(u2, v2)
+    tau1 = -p["bA"] * w1 + p["bB"] * (w2 - w1)
+    tau2 = -p["bB"] * (w2 - w1)
+    hoist = a0 + Ldde * u1 + 2.0 * Lde * v1          # link 1's lower pin: a0 + L'' u1 + 2 L' v1 (+ L u1'')
+    f1 = (-m1 * c1e * hoist - m2 * Le * hoist - g * (m1 * c1e + m2 * Le) * _EZ + _cross(tau1, u1))
+    f2 = -m2 * c2 * hoist - g * m2 * c2 * _EZ + _cross(tau2, u2)
+    k11 = m1 * np.asarray(c1) ** 2 + j1 + m2 * np.asarray(L) ** 2
+    k12 = m2 * np.asarray(L) * c2
+    k22 = m2 * c2 ** 2 + j2
+    det = k11 * k22 - k12 * k12
+    i11, i12, i22 = k22 / det, -k12 / det, k11 / det
+    # u_i'' = sum_j Kinv_ij (f_j - mu_j u_j) with u_i . u_i'' = -|v_i|^2: A mu = b
+    d11 = np.einsum("...k,...k", u1, u1)
+    d22 = np.einsum("...k,...k", u2, u2)
+    d12 = np.einsum("...k,...k", u1, u2)
+    b1 = i11 * np.einsum("...k,...k", u1, f1) + i12 * np.einsum("...k,...k", u1, f2) + np.einsum("...k,...k", v1, v1)
+    b2 = i12 * np.einsum("...k,...k", u2, f1) + i22 * np.einsum("...k,...k", u2, f2) + np.einsum("...k,...k", v2, v2)
+    a11, a12, a21, a22 = i11 * d11, i12 * d12, i12 * d12, i22 * d22
+    adet = a11 * a22 - a12 * a21
+    mu1 = (a22 * b1 - a12 * b2) / adet
+    mu2 = (a11 * b2 - a21 * b1) / adet
+    g1 = f1 - mu1[..., None] * u1
+    g2 = f2 - mu2[..., None] * u2
+    i11e, i12e, i22e = (np.asarray(x)[..., None] for x in (i11, i12, i22))
+    return i11e * g1 + i12e * g2, i12e * g1 + i22e * g2
+
+
+@dataclass(frozen=True)
+class SlewMove:
+    """A slewing crane: the suspension point on a boom tip at ``radius_m`` (m) from the slewing
+    axis (the z axis), turning by the angle ``profile.position(t)`` (rad; the profile's velocity
+    is the slewing rate command in rad/s, its acceleration in rad/s^2), from angle 0 (the tip on
+    the x axis).
+
+    Example:
+        >>> from plant.profiles import trapezoid_profile
+        >>> s = SlewMove(5.0, trapezoid_profile(0.2, 0.1, 2.0))
+        >>> [round(float(x), 6) for x in s.tip_m(0.0)]
+        [5.0, 0.0]
+    """
+
+    radius_m: float
+    profile: Profile
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.radius_m) and self.radius_m > 0):
+            raise ValueError(f"radius_m must be positive (m), got {self.radius_m!r}")
+
+    def angle_rad(self, t_s) -> np.ndarray:
+        """Slewing angle, rad."""
+        return np.asarray(self.profile.position(t_s), float)
+
+    def tip_m(self, t_s) -> np.ndarray:
+        """The boom tip (x, y), m."""
+        psi = self.angle_rad(t_s)
+        return np.stack([self.radius_m * np.cos(psi), self.radius_m * np.sin(psi)], axis=-1)
+
+    def accel_mps2(self, t_s: float) -> np.ndarray:
+        """The tip's acceleration (x, y, 0), m/s^2: centripetal -R psi'^2 e_r and tangential R psi'' e_t
+        (psi'' right-continuous at the profile's breakpoints)."""
+        return self._accel(float(self.profile.position(t_s)), float(self.profile.velocity(t_s)),
+                           float(self.profile.acceleration(t_s)))
+
+    def _accel(self, psi: float, w: float, al: float) -> np.ndarray:
+        er = np.array([math.cos(psi), math.sin(psi), 0.0])
+        et = np.array([-math.sin(psi), math.cos(psi), 0.0])
+        return self.radius_m * (-w * w * er + al * et)
+
+    def segment_accel(self, t0_s: float, t1_s: float) -> Callable[[float], np.ndarray]:
+        """The tip's acceleration within one segment [t0, t1] of the profile (psi'' constant, its
+        midpoint value, so an integrator's stage at t1 does not see the next segment's)."""
+        al = float(self.profile.acceleration(0.5 * (t0_s + t1_s)))
+        psi0 = float(self.profile.position(t0_s))
+        w0 = float(self.profile.velocity(0.5 * (t0_s + t1_s))) - al * 0.5 * (t1_s - t0_s)
+
+        def accel(t: float) -> np.ndarray:
+            s = t - t0_s
+            return self._accel(psi0 + w0 * s + 0.5 * al * s * s, w0 + al * s, al)
+
+        return accel
+
+
+def simulate_spatial(crane: Crane, t_out_s, *, profile_x: Profile | None = None, profile_y: Profile | None = None,
+                     slew: SlewMove | None = None, theta0_deg=((0.0, 0.0), (0.0, 0.0)),
+                     omega0_dps=((0.0, 0.0), (0.0, 0.0)), length: LengthProfile | Callable | None = None,
+                     rtol: float = 1e-11, atol: float = 1e-12) -> dict[str, np.ndarray]:
+    """Integrate the three-dimensional two-link payload (scipy DOP853, piecewise over the breakpoints).
+
+    The suspension point follows ``profile_x`` (bridge, x) and ``profile_y`` (trolley, y)
+    exactly (ideal drives; m/s commands), or the boom tip of ``slew``; ``length`` prescribes
+    link 1's length as :func:`plant.lagrange.simulate_minimal` does. ``theta0_deg`` and
+    ``omega0_dps`` are per link (theta_x, theta_y) and their rates (deg, deg/s).
+
+    Returns a dict of arrays over ``t_out_s``: ``t``; ``u1``, ``u2`` (directions, (n, 3));
+    ``theta1_x_deg``, ``theta1_y_deg``, ``theta2_x_deg``, ``theta2_y_deg``; with ``slew`` also
+    ``theta{1,2}_radial_deg`` and ``theta{1,2}_tangential_deg`` and ``slew_rad``; with
+    ``length`` also ``length_m``.
+
+    Example:
+        >>> from plant import preset
+        >>> from plant.profiles import trapezoid_profile
+        >>> p = trapezoid_profile(0.8, 0.5, 0.5)
+        >>> r = simulate_spatial(preset("fmi"), np.linspace(0, 3, 4), profile_x=p, profile_y=p)
+        >>> bool(np.allclose(r["theta1_x_deg"], r["theta1_y_deg"]))    # a 45 deg move: equal swings
+        True
+    """
+    t_out = np.asarray(t_out_s, dtype=float)
+    if t_out.ndim != 1 or t_out.size == 0 or np.any(np.diff(t_out) <= 0) or t_out[0] < 0:
+        raise ValueError("t_out_s must be a non-empty increasing array of times >= 0")
+    if slew is not None and (profile_x is not None or profile_y is not None):
+        raise ValueError("give either slew or profile_x/profile_y, not both")
+    u1, v1 = _direction_rate(tuple(theta0_deg[0]), tuple(omega0_dps[0]))
+    u2, v2 = _direction_rate(tuple(theta0_deg[1]), tuple(omega0_dps[1]))
+    y = np.concatenate([u1, u2, v1, v2])
+    knots = {0.0, float(t_out[-1])}
+    for prof in (profile_x, profile_y, None if slew is None else slew.profile, length):
+        if prof is not None and hasattr(prof, "times_s"):
+            knots |= {float(t) for t in prof.times_s if 0.0 < t < t_out[-1]}
+    knots_s = sorted(knots)
+    out = np.empty((t_out.size, 12))
+    if t_out[0] == 0.0:
+        out[0] = y
+    for k in range(len(knots_s) - 1):
+        t0, t1 = knots_s[k], knots_s[k + 1]
+        mid = 0.5 * (t0 + t1)
+        if slew is None:
+            ax = 0.0 if profile_x is None else float(profile_x.acceleration(mid))
+            ay = 0.0 if profile_y is None else float(profile_y.acceleration(mid))
+            a_const = np.array([ax, ay, 0.0])
+
+            def accel(t, a_const=a_const):
+                return a_const
+        else:
+            accel = slew.segment_accel(t0, t1)
+        seg_length = _segment_length(length, t0, t1)
+
+        def rhs(t, s, accel=accel, seg_length=seg_length):
+            a1, a2 = spatial_accel(crane, s[0:3], s[3:6], s[6:9], s[9:12], accel(t),
+                                   None if seg_length is None else seg_length(t))
+            return np.concatenate([s[6:12], a1, a2])
+
+        sel = (t_out > t0) & (t_out <= t1)
+        t_eval = np.union1d(t_out[sel], [t1])
+        sol = solve_ivp(rhs, (t0, t1), y, method="DOP853", rtol=rtol, atol=atol, t_eval=t_eval)
+        if not sol.success:
+            raise RuntimeError(f"spatial ODE failed: {sol.message}")
+        if sel.any():
+            out[sel] = sol.y[:, :-1].T if t_out[sel][-1] != t1 else sol.y.T
+        y = sol.y[:, -1]
+    U1, U2 = out[:, 0:3], out[:, 3:6]
+    res: dict[str, np.ndarray] = {"t": t_out, "u1": U1, "u2": U2}
+    for i, U in ((1, U1), (2, U2)):
+        res[f"theta{i}_x_deg"], res[f"theta{i}_y_deg"] = projected_angles_deg(U)
+    if slew is not None:
+        psi = slew.angle_rad(t_out)
+        er = np.stack([np.cos(psi), np.sin(psi)], axis=-1)
+        et = np.stack([-np.sin(psi), np.cos(psi)], axis=-1)
+        res["slew_rad"] = psi
+        for i, U in ((1, U1), (2, U2)):
+            res[f"theta{i}_radial_deg"], res[f"theta{i}_tangential_deg"] = projected_angles_deg(U, er, et)
+    if length is not None:
+        res["length_m"] = np.array([float(length(t)[0]) for t in t_out])
+    return res
+
+
+def _segment_length(length, t0: float, t1: float):
+    """link 1's (L, L', L'') within one segment: a LengthProfile's is a quadratic (L'' constant,
+    its midpoint value), so the ODE sees it smooth; a callable as it is."""
+    if length is None:
+        return None
+    if not hasattr(length, "times_s"):
+        return length
+    lac = float(length.accel_mps2(0.5 * (t0 + t1)))
+    l0 = float(length.length_m(t0))
+    r0 = float(length.rate_mps(0.5 * (t0 + t1))) - lac * 0.5 * (t1 - t0)
+
+    def seg(t, base=t0, l0=l0, r0=r0, lac=lac):
+        s = t - base
+        return l0 + r0 * s + 0.5 * lac * s * s, r0 + lac * s, lac
+
+    return seg
+
+
+def residual_swing_3d_deg(result: dict[str, np.ndarray], t_from_s: float,
+                          planes: tuple[str, str] = ("x", "y")) -> dict[str, float]:
+    """Residual swing after ``t_from_s`` (s): the largest |angle| (deg) of each link in each plane.
+
+    ``planes`` names the result's angle pairs: ("x", "y") for travel, ("radial", "tangential")
+    for slewing. Keys ``theta{1,2}_{plane}_deg``.
+
+    Example:
+        >>> from plant import preset
+        >>> r = simulate_spatial(preset("fmi"), np.linspace(0, 2, 201), theta0_deg=((5.0, 0.0), (5.0, 0.0)))
+        >>> round(residual_swing_3d_deg(r, 0.0)["theta1_x_deg"], 3)
+        5.0
+    """
+    sel = result["t"] >= t_from_s
+    if not np.any(sel):
+        raise ValueError(f"no samples at or after t_from_s = {t_from_s} s")
+    return {f"theta{i}_{p}_deg": float(np.max(np.abs(result[f"theta{i}_{p}_deg"][sel])))
+            for i in (1, 2) for p in planes}
