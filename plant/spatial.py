@@ -46,11 +46,11 @@ from typing import Any, Callable
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .description import Crane
+from .description import RANGES, Crane
 from .profiles import LengthProfile, Profile
 
 __all__ = ["direction", "projected_angles_deg", "spatial_accel", "SlewMove", "simulate_spatial",
-           "residual_swing_3d_deg"]
+           "residual_swing_3d_deg", "SpatialCrane"]
 
 _EZ = np.array([0.0, 0.0, 1.0])
 
@@ -112,6 +112,44 @@ def _terms(crane: Crane) -> dict[str, float]:
             "L": l1.length_m, "cable": cable}
 
 
+def _mass_terms(p: dict[str, Any], L, c1) -> tuple[Any, Any, float]:
+    """K = [[k11, k12], [k12, k22]] of the module's equations (kg m^2)."""
+    return (p["m1"] * np.asarray(c1) ** 2 + p["j1"] + p["m2"] * np.asarray(L) ** 2,
+            p["m2"] * np.asarray(L) * p["c2"], p["m2"] * p["c2"] ** 2 + p["j2"])
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.einsum("...k,...k", a, b)
+
+
+def _constrained_solve(u1, u2, f1, f2, r1, r2, k11, k12, k22) -> tuple[np.ndarray, np.ndarray]:
+    """x_i with (K (x) I3) [x1; x2] = [f1 - mu1 u1; f2 - mu2 u2] and u_i . x_i = r_i.
+
+    x_i = sum_j Kinv_ij (f_j - mu_j u_j); the constraints give A mu = b, A_ij = Kinv_ij u_i . u_j,
+    b_i = sum_j Kinv_ij u_i . f_j - r_i."""
+    det = k11 * k22 - k12 * k12
+    i11, i12, i22 = k22 / det, -k12 / det, k11 / det
+    d12 = _dot(u1, u2)
+    b1 = i11 * _dot(u1, f1) + i12 * _dot(u1, f2) - r1
+    b2 = i12 * _dot(u2, f1) + i22 * _dot(u2, f2) - r2
+    a11, a12, a21, a22 = i11 * _dot(u1, u1), i12 * d12, i12 * d12, i22 * _dot(u2, u2)
+    adet = a11 * a22 - a12 * a21
+    mu1 = (a22 * b1 - a12 * b2) / adet
+    mu2 = (a11 * b2 - a21 * b1) / adet
+    g1 = f1 - mu1[..., None] * u1
+    g2 = f2 - mu2[..., None] * u2
+    i11e, i12e, i22e = (np.asarray(x)[..., None] for x in (i11, i12, i22))
+    return i11e * g1 + i12e * g2, i12e * g1 + i22e * g2
+
+
+def _lengths(p: dict[str, Any], length) -> tuple[Any, Any, Any, Any]:
+    if length is None:
+        L, Ld, Ldd = p["L"], 0.0, 0.0
+    else:
+        L, Ld, Ldd = (np.asarray(x, float) for x in length)
+    return L, Ld, Ldd, (0.0 * L if p["cable"] else L - p["e"])
+
+
 def spatial_accel(crane: Crane, u1: np.ndarray, u2: np.ndarray, v1: np.ndarray, v2: np.ndarray,
                   a0_mps2: np.ndarray, length: tuple[Any, Any, Any] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The links' direction accelerations u1'', u2'' (1/s^2) of the module's equations.
@@ -131,43 +169,36 @@ def spatial_accel(crane: Crane, u1: np.ndarray, u2: np.ndarray, v1: np.ndarray, 
 
     (the planar model's theta'' at rest under a 1 m/s^2 push: -7.9887 and 3.4085 rad/s^2)
     """
-    p = _terms(crane)
-    m1, j1, m2, c2, j2, g = p["m1"], p["j1"], p["m2"], p["c2"], p["j2"], p["g"]
-    if length is None:
-        L, Ld, Ldd = p["L"], 0.0, 0.0
-    else:
-        L, Ld, Ldd = (np.asarray(x, float) for x in length)
-    c1 = 0.0 * L if p["cable"] else L - p["e"]
+    return _accel(_terms(crane), u1, u2, v1, v2, a0_mps2, length)
+
+
+def _accel(p: dict[str, Any], u1, u2, v1, v2, a0_mps2, length) -> tuple[np.ndarray, np.ndarray]:
+    m1, m2, c2, g = p["m1"], p["m2"], p["c2"], p["g"]
+    L, Ld, Ldd, c1 = _lengths(p, length)
     u1, u2, v1, v2, a0 = (np.asarray(x, float) for x in (u1, u2, v1, v2, a0_mps2))
-    Le = np.asarray(L)[..., None]
-    c1e = np.asarray(c1)[..., None]
+    Le, c1e = np.asarray(L)[..., None], np.asarray(c1)[..., None]
     Lde, Ldde = np.asarray(Ld)[..., None], np.asarray(Ldd)[..., None]
     # the dampings: w = u x v, torques on the links, generalized forces tau x u
     w1, w2 = _cross(u1, v1), _cross(u2, v2)
     tau1 = -p["bA"] * w1 + p["bB"] * (w2 - w1)
     tau2 = -p["bB"] * (w2 - w1)
     hoist = a0 + Ldde * u1 + 2.0 * Lde * v1          # link 1's lower pin: a0 + L'' u1 + 2 L' v1 (+ L u1'')
-    f1 = (-m1 * c1e * hoist - m2 * Le * hoist - g * (m1 * c1e + m2 * Le) * _EZ + _cross(tau1, u1))
+    f1 = -m1 * c1e * hoist - m2 * Le * hoist - g * (m1 * c1e + m2 * Le) * _EZ + _cross(tau1, u1)
     f2 = -m2 * c2 * hoist - g * m2 * c2 * _EZ + _cross(tau2, u2)
-    k11 = m1 * np.asarray(c1) ** 2 + j1 + m2 * np.asarray(L) ** 2
-    k12 = m2 * np.asarray(L) * c2
-    k22 = m2 * c2 ** 2 + j2
-    det = k11 * k22 - k12 * k12
-    i11, i12, i22 = k22 / det, -k12 / det, k11 / det
-    # u_i'' = sum_j Kinv_ij (f_j - mu_j u_j) with u_i . u_i'' = -|v_i|^2: A mu = b
-    d11 = np.einsum("...k,...k", u1, u1)
-    d22 = np.einsum("...k,...k", u2, u2)
-    d12 = np.einsum("...k,...k", u1, u2)
-    b1 = i11 * np.einsum("...k,...k", u1, f1) + i12 * np.einsum("...k,...k", u1, f2) + np.einsum("...k,...k", v1, v1)
-    b2 = i12 * np.einsum("...k,...k", u2, f1) + i22 * np.einsum("...k,...k", u2, f2) + np.einsum("...k,...k", v2, v2)
-    a11, a12, a21, a22 = i11 * d11, i12 * d12, i12 * d12, i22 * d22
-    adet = a11 * a22 - a12 * a21
-    mu1 = (a22 * b1 - a12 * b2) / adet
-    mu2 = (a11 * b2 - a21 * b1) / adet
-    g1 = f1 - mu1[..., None] * u1
-    g2 = f2 - mu2[..., None] * u2
-    i11e, i12e, i22e = (np.asarray(x)[..., None] for x in (i11, i12, i22))
-    return i11e * g1 + i12e * g2, i12e * g1 + i22e * g2
+    k11, k12, k22 = _mass_terms(p, L, c1)
+    return _constrained_solve(u1, u2, f1, f2, -_dot(v1, v1), -_dot(v2, v2), k11, k12, k22)
+
+
+def _impulse(p: dict[str, Any], u1, u2, jump_mps, L, c1) -> tuple[np.ndarray, np.ndarray]:
+    """The links' rate changes (1/s) when the lower pin of link 1 jumps in velocity by
+    ``jump_mps`` (a suspension point's velocity step plus a hoisting speed step along u1): the
+    generalized impulse -[(m1 c1 + m2 L) d; m2 c2 d], tangent to the constraints."""
+    d = np.asarray(jump_mps, float)
+    f1 = -(p["m1"] * np.asarray(c1) + p["m2"] * np.asarray(L))[..., None] * d
+    f2 = -p["m2"] * p["c2"] * d
+    k11, k12, k22 = _mass_terms(p, L, c1)
+    z = np.zeros(np.shape(u1)[:-1])
+    return _constrained_solve(u1, u2, f1, f2, z, z, k11, k12, k22)
 
 
 @dataclass(frozen=True)
@@ -344,3 +375,143 @@ def residual_swing_3d_deg(result: dict[str, np.ndarray], t_from_s: float,
         raise ValueError(f"no samples at or after t_from_s = {t_from_s} s")
     return {f"theta{i}_{p}_deg": float(np.max(np.abs(result[f"theta{i}_{p}_deg"][sel])))
             for i in (1, 2) for p in planes}
+
+
+class SpatialCrane:
+    """The three-dimensional payload stepped tick by tick, as the HIL drives it.
+
+    Each horizontal axis (x: bridge, y: trolley) has the crane's first-order velocity loop
+    ``tau v' = v_cmd - v`` (``servo_tau_s``, default the crane's own; 0 = ideal: the velocity
+    jumps, an impulse on the links); the hoist is an ideal drive (its speed jumps with the
+    command, positive lowers the hook). Within a held command the suspension point's
+    acceleration is the servo's closed form, and the links' equations are integrated by
+    classical RK4 at ``step_s``, each step ending with the directions renormalized and their
+    rates made tangent (the constraints' drift removed).
+
+    Example:
+        >>> from plant import preset
+        >>> m = SpatialCrane(preset("fmi"))
+        >>> for _ in range(100):
+        ...     m.step((0.5, 0.3), 0.005)
+        >>> [round(float(v), 6) for v in m.xy_m], bool(m.theta_deg[0, 0] < 0 and m.theta_deg[0, 1] < 0)
+        ([0.25, 0.15], True)
+    """
+
+    def __init__(self, crane: Crane, servo_tau_s: float | None = None, step_s: float = 1e-3) -> None:
+        tau = crane.servo_tau_s if servo_tau_s is None else float(servo_tau_s)
+        if not (math.isfinite(tau) and tau >= 0):
+            raise ValueError(f"servo_tau_s must not be negative, got {servo_tau_s!r}")
+        if not (math.isfinite(step_s) and step_s > 0):
+            raise ValueError(f"step_s must be positive, got {step_s!r}")
+        self.crane = crane
+        self.servo_tau_s = tau
+        self.step_s = float(step_s)
+        self._p = _terms(crane)
+        self.reset()
+
+    def reset(self, theta_deg=((0.0, 0.0), (0.0, 0.0)), xy_m=(0.0, 0.0), length_m: float | None = None) -> None:
+        """At rest with the links at (theta_x, theta_y) each (deg), the suspension point at
+        ``xy_m`` (m) and link 1 at ``length_m`` (m; None = the crane's own), t = 0."""
+        length = self._p["L"] if length_m is None else float(length_m)
+        self._check_length(length)
+        self.u = np.stack([direction(*theta_deg[0]), direction(*theta_deg[1])])
+        self.v = np.zeros((2, 3))
+        self._xy = np.asarray(xy_m, float).copy()
+        self._vxy = np.zeros(2)
+        self._length = length
+        self._rate = 0.0
+        self.t_s = 0.0
+
+    def length_range_m(self) -> tuple[float, float]:
+        """The hoisted lengths this crane may take, m (as :class:`plant.MultibodyCrane`'s)."""
+        env = self.crane.envelope
+        if env is not None:
+            return env.length_min_m, env.length_max_m
+        lo, hi = RANGES["length_m"]
+        return max(lo, self.crane.hook_offset_m), hi
+
+    def _check_length(self, length_m: float) -> None:
+        a, b = self.length_range_m()
+        if not (math.isfinite(length_m) and a <= length_m <= b):
+            raise ValueError(f"the hoisted length must stay within [{a:g}, {b:g}] m, got {length_m:g} m")
+
+    @property
+    def xy_m(self) -> np.ndarray:
+        """The suspension point (x, y), m."""
+        return self._xy.copy()
+
+    @property
+    def v_mps(self) -> np.ndarray:
+        """Its velocity (x, y), m/s."""
+        return self._vxy.copy()
+
+    @property
+    def length_m(self) -> float:
+        """Link 1's hoisted length now, m."""
+        return float(self._length)
+
+    @property
+    def theta_deg(self) -> np.ndarray:
+        """Swing of each link in x and in y, deg: shape (2, 2), row = link."""
+        ax, ay = projected_angles_deg(self.u)
+        return np.stack([ax, ay], axis=-1)
+
+    def step(self, velocity_cmd_mps, dt_s: float, hoist_rate_mps: float = 0.0) -> None:
+        """Hold the axes' velocity commands (vx, vy) (m/s) and the hoisting speed (m/s) for dt_s (s)."""
+        vc = np.asarray(velocity_cmd_mps, float).reshape(2)
+        dt, rate = float(dt_s), float(hoist_rate_mps)
+        if not np.all(np.isfinite(vc)):
+            raise ValueError(f"velocity_cmd_mps must be finite, got {velocity_cmd_mps!r}")
+        if not (dt > 0 and math.isfinite(dt)):
+            raise ValueError(f"dt_s must be positive, got {dt_s!r}")
+        if not math.isfinite(rate):
+            raise ValueError(f"hoist_rate_mps must be finite, got {hoist_rate_mps!r}")
+        self._check_length(self._length + rate * dt)
+        p, tau = self._p, self.servo_tau_s
+        jump = (rate - self._rate) * self.u[0]
+        v0 = self._vxy.copy()
+        if tau == 0.0:
+            jump = jump + np.array([vc[0] - v0[0], vc[1] - v0[1], 0.0])
+        if np.any(jump != 0.0):
+            c1 = 0.0 if p["cable"] else self._length - p["e"]
+            d1, d2 = _impulse(p, self.u[0], self.u[1], jump, self._length, c1)
+            self.v = self.v + np.stack([d1, d2])
+        self._rate = rate
+        n = max(1, int(math.ceil(dt / self.step_s - 1e-9)))
+        h = dt / n
+        l0 = self._length
+        dv = vc - v0
+
+        def a0(s: float) -> np.ndarray:
+            if tau == 0.0:
+                return np.zeros(3)
+            k = math.exp(-s / tau) / tau
+            return np.array([dv[0] * k, dv[1] * k, 0.0])
+
+        def f(s: float, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            a1, a2 = _accel(p, u[0], u[1], v[0], v[1], a0(s), (l0 + rate * s, rate, 0.0))
+            return v, np.stack([a1, a2])
+
+        u, v = self.u, self.v
+        for k in range(n):
+            s = k * h
+            k1u, k1v = f(s, u, v)
+            k2u, k2v = f(s + h / 2, u + h / 2 * k1u, v + h / 2 * k1v)
+            k3u, k3v = f(s + h / 2, u + h / 2 * k2u, v + h / 2 * k2v)
+            k4u, k4v = f(s + h, u + h * k3u, v + h * k3v)
+            u = u + h / 6 * (k1u + 2 * k2u + 2 * k3u + k4u)
+            v = v + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+            u = u / np.linalg.norm(u, axis=-1, keepdims=True)
+            v = v - _dot(u, v)[..., None] * u
+        if not (np.all(np.isfinite(u)) and np.all(np.isfinite(v))):
+            raise RuntimeError(f"spatial simulation failed at t = {self.t_s + dt:.4f} s")
+        self.u, self.v = u, v
+        if tau == 0.0:
+            self._xy = self._xy + vc * dt
+            self._vxy = vc.copy()
+        else:
+            e = math.exp(-dt / tau)
+            self._xy = self._xy + vc * dt - dv * tau * (1.0 - e)
+            self._vxy = vc - dv * e
+        self._length = l0 + rate * dt
+        self.t_s += dt

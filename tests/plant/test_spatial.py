@@ -312,3 +312,111 @@ def test_bad_arguments_are_refused():
         simulate_spatial(crane, [1.0, 0.5])
     with pytest.raises(ValueError, match="radius_m"):
         SlewMove(0.0, p)
+
+
+# ---- the stepped model (HIL) ----
+
+def _commands(n_ticks: int, seed: int = 2) -> np.ndarray:
+    """Per-tick (vx, vy) commands: a joystick's ramps and holds on both axes, m/s."""
+    rng = np.random.default_rng(seed)
+    out = np.zeros((n_ticks, 2))
+    v = np.zeros(2)
+    for k in range(n_ticks):
+        if k % 40 == 0:
+            target = rng.uniform(-0.4, 0.4, 2) if k < n_ticks - 200 else np.zeros(2)
+        v = v + np.clip(target - v, -0.02, 0.02)
+        out[k] = v
+    return out
+
+
+@pytest.mark.parametrize("name", ["fmi", "bay"])
+def test_stepping_along_x_is_the_planar_stepped_model(name):
+    """Per-tick commands along x (an ideal velocity loop for fmi: each tick a velocity jump, an
+    impulse; the bay crane's 0.1 s loop) and a hoisting speed step: the planar MultibodyCrane."""
+    from plant import MultibodyCrane
+    from plant.spatial import SpatialCrane
+    crane = preset(name)
+    ours, planar = SpatialCrane(crane), MultibodyCrane(crane)
+    planar.reset(2.0, -1.0)
+    ours.reset(((2.0, 0.0), (-1.0, 0.0)))
+    cmd = _commands(600)
+    worst = 0.0
+    for k in range(600):
+        rate = 0.2 if 100 <= k < 300 else 0.0
+        ours.step((cmd[k, 0], 0.0), 0.005, hoist_rate_mps=rate)
+        planar.step(cmd[k, 0], 0.005, hoist_rate_mps=rate)
+        worst = max(worst, float(np.max(np.abs(ours.theta_deg[:, 0] - planar.theta_deg))))
+        assert np.all(ours.theta_deg[:, 1] == 0.0)
+    assert worst < 1e-5                                           # measured 1e-7 (fmi), 1e-11 (bay)
+    assert ours.xy_m[0] == pytest.approx(planar.trolley_x_m, abs=1e-9)
+    assert ours.length_m == pytest.approx(planar.length_m, abs=1e-12)
+
+
+def _stepped_reference(crane, cmd, tau, rates, theta0):
+    """The same ticks by DOP853 on spatial_accel, with the velocity loop's closed form inside each
+    tick and the jumps (ideal loop, hoisting speed) as plant.spatial's impulse at tick starts."""
+    from scipy.integrate import solve_ivp
+    from plant.spatial import _impulse, _terms
+    p = _terms(crane)
+    u = np.stack([direction(*theta0[0]), direction(*theta0[1])])
+    v = np.zeros((2, 3))
+    vxy, rate_old, L = np.zeros(2), 0.0, crane.link1.length_m
+    out = []
+    for k, (vc, rate) in enumerate(zip(cmd, rates)):
+        jump = (rate - rate_old) * u[0]
+        if tau == 0.0:
+            jump = jump + np.r_[vc - vxy, 0.0]
+        c1 = 0.0 if p["cable"] else L - p["e"]
+        d1, d2 = _impulse(p, u[0], u[1], jump, L, c1)
+        v = v + np.stack([d1, d2])
+        dv = vc - vxy
+
+        def rhs(s, y, dv=dv, L0=L, rate=rate):
+            a0 = np.zeros(3) if tau == 0.0 else np.r_[dv * math.exp(-s / tau) / tau, 0.0]
+            a1, a2 = spatial_accel(crane, y[0:3], y[3:6], y[6:9], y[9:12], a0, (L0 + rate * s, rate, 0.0))
+            return np.concatenate([y[6:12], a1, a2])
+
+        sol = solve_ivp(rhs, (0.0, 0.005), np.concatenate([u.ravel(), v.ravel()]), method="DOP853",
+                        rtol=1e-11, atol=1e-12)
+        y = sol.y[:, -1]
+        u, v = y[:6].reshape(2, 3), y[6:].reshape(2, 3)
+        vxy = vc.copy() if tau == 0.0 else vc - dv * math.exp(-0.005 / tau)
+        rate_old, L = rate, L + rate * 0.005
+        out.append(u.copy())
+    return np.array(out)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["fmi", "hydraulic"])
+def test_stepping_in_two_axes_matches_a_tight_integration(name):
+    from plant.spatial import SpatialCrane
+    crane = preset(name)
+    n = 300
+    cmd = _commands(n, seed=5)
+    rates = np.where((np.arange(n) >= 50) & (np.arange(n) < 150), -0.1 * crane.link1.length_m, 0.0)
+    theta0 = ((3.0, -2.0), (1.0, 4.0))
+    ref_u = _stepped_reference(crane, cmd, crane.servo_tau_s, rates, theta0)
+    m = SpatialCrane(crane)
+    m.reset(theta0)
+    worst = 0.0
+    for k in range(n):
+        m.step(cmd[k], 0.005, hoist_rate_mps=rates[k])
+        worst = max(worst, float(np.max(_angle_between_deg(m.u, ref_u[k]))))
+    assert worst < 1e-5                                           # measured 4e-7 (fmi), 9e-9 (hydraulic)
+    assert np.max(np.abs(m.theta_deg)) > 0.5                      # it swung, in both planes
+    assert abs(m.theta_deg[0, 1]) > 0.0 and abs(m.theta_deg[0, 0]) > 0.0
+
+
+def test_stepping_refuses_bad_input():
+    from plant.spatial import SpatialCrane
+    m = SpatialCrane(preset("bay"))
+    with pytest.raises(ValueError, match="finite"):
+        m.step((math.nan, 0.0), 0.005)
+    with pytest.raises(ValueError, match="dt_s"):
+        m.step((0.0, 0.0), 0.0)
+    with pytest.raises(ValueError, match="hoisted length must stay within"):
+        m.step((0.0, 0.0), 0.005, hoist_rate_mps=-1e4)
+    with pytest.raises(ValueError, match="servo_tau_s"):
+        SpatialCrane(preset("bay"), servo_tau_s=-1.0)
+    with pytest.raises(ValueError, match="hoisted length"):
+        m.reset(length_m=0.01)
