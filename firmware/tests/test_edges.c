@@ -1507,7 +1507,7 @@ static void output_saturates_beyond_full_scale(void **st)
     const int32_t acc[] = {full + half, full, full - half - 1, -full - half, -full, -full + half};
     const int16_t want[] = {32767, 32767, 32766, -32767, -32767, -32766};
     for (unsigned i = 0; i < sizeof acc / sizeof acc[0]; i++) {
-        T.dev.y_acc = acc[i];
+        T.dev.axis.y_acc = acc[i];
         assert_int_equal(fw_device_tick(&T.dev), want[i]);
     }
 }

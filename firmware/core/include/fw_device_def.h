@@ -7,7 +7,7 @@
  *
  * Concurrency on a microcontroller (single core): each field is written by
  * one context only.
- *   - tick ISR:        F ring, gate and net state, held input, tick-owned counters,
+ *   - tick ISR:        the axis (F ring, gate and net state), held input, tick-owned counters,
  *                      telemetry queue head, active table index (swap), rope state and
  *                      the selected table (tab_idx, tab_want, rope_*).
  *   - radio RX ISR:    xbee parser, radio mailbox, radio counters.
@@ -108,6 +108,21 @@ typedef struct fw_taps {
     uint16_t gain[FW_POOL_TAPS];
 } fw_taps_t;
 
+/* One shaped axis (tick): its gate, the future-output ring and its output, docs/firmware.md
+ * "The net". The table set and the input's flags are the device's, shared by every axis. */
+typedef struct fw_axis {
+    int32_t fut[CRANE_RING_TICKS];  /* F: parts g_k * dx (Q30) scattered to the tick they are due */
+    int64_t y_acc;                  /* Y: sum of the parts delivered so far (Q30); y = round(Y / 2^15) */
+    uint16_t run_len;               /* length of the current nonzero input run (saturating) */
+    uint8_t run_accepted;           /* the current run reached qualify_ticks and was accepted */
+    uint8_t state;                  /* wire.json states */
+    int16_t accepted;               /* accepted input a of the last tick (the gate's output) */
+    uint16_t drain_left;            /* ticks after this one whose F slot may still hold a part */
+    uint16_t discard_left;          /* ticks whose F slot is dropped unread (an immediate stop) */
+    int16_t input;                  /* input of the last tick (after watchdog, deadband, STOP, enable) */
+    int16_t output;                 /* shaped command of the last tick */
+} fw_axis_t;
+
 /* XBee API frame parser state (radio RX ISR). */
 typedef struct fw_xbee {
     uint8_t api_mode;   /* 1 or 2 */
@@ -163,18 +178,9 @@ struct fw_device {
     volatile uint8_t pending;       /* 1: taps[!active_idx] comes into force at the next tick */
     uint8_t slot_of[2];             /* flash slot (0, 1) of each table, FW_SLOT_NONE = built-in */
 
-    /* The gate and the future-output ring (tick): docs/firmware.md "The net". */
-    int32_t fut[CRANE_RING_TICKS];  /* F: parts g_k * dx (Q30) scattered to the tick they are due */
-    int64_t y_acc;                  /* Y: sum of the parts delivered so far (Q30); y = round(Y / 2^15) */
+    /* The shaped axis: its gate and future-output ring (tick). */
+    fw_axis_t axis;
     uint32_t tick;                  /* ticks run so far; the index of the next tick */
-    uint16_t run_len;               /* length of the current nonzero input run (saturating) */
-    uint8_t run_accepted;           /* the current run reached qualify_ticks and was accepted */
-    uint8_t state;                  /* wire.json states */
-    int16_t accepted;               /* accepted input a of the last tick (the gate's output) */
-    uint16_t drain_left;            /* ticks after this one whose F slot may still hold a part */
-    uint16_t discard_left;          /* ticks whose F slot is dropped unread (an immediate stop) */
-    int16_t input;                  /* input of the last tick (after watchdog, deadband, STOP, enable) */
-    int16_t output;                 /* shaped command of the last tick */
 
     /* Input: radio and bench mailboxes, value in the low 16 bits, the sample's flags
      * (wire.json radio.joystick_flags) in bits 16..23, a post count in bits 24..31; one

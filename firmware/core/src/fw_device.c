@@ -99,7 +99,7 @@ int fw_device_init(fw_device_t *dev, const fw_port_t *port)
     }
     dev->active_idx = 0u;
     dev->pending = 0u;
-    dev->state = WIRE_STATE_QUALIFY;
+    dev->axis.state = WIRE_STATE_QUALIFY;
     dev->sample_age = FW_TICKS_SATURATED;
     dev->rope_age = FW_TICKS_SATURATED; /* no rope length yet: a COMMAND set starts in a rope fault */
     dev->tab_fresh = 1u;
@@ -414,45 +414,45 @@ static inline int16_t tick_read_input(fw_device_t *dev, const fw_taps_t *t)
  * that is spurious (counted) and never produced an a != 0. While an immediate stop drops the
  * old parts (discard_left) nothing is accepted: a start may wait, a stop never does. A table
  * with NO_DRIVE (the built-in default) accepts nothing. */
-static inline int16_t tick_gate(fw_device_t *dev, const fw_taps_t *t, int16_t x)
+static inline int16_t tick_gate(fw_device_t *dev, fw_axis_t *ax, const fw_taps_t *t, int16_t x)
 {
     if ((t->flags & WIRE_TABLE_FLAG_NO_DRIVE) != 0u) { /* accepts nothing, counts nothing */
-        dev->run_len = 0u;
-        dev->run_accepted = 0u;
+        ax->run_len = 0u;
+        ax->run_accepted = 0u;
         return 0;
     }
     if (x == 0) {
-        if (dev->run_len > 0u && !dev->run_accepted) {
+        if (ax->run_len > 0u && !ax->run_accepted) {
             fw_count(dev, FW_COUNTER_SPURIOUS);
         }
-        dev->run_len = 0u;
-        dev->run_accepted = 0u;
+        ax->run_len = 0u;
+        ax->run_accepted = 0u;
         return 0;
     }
-    if (dev->run_len < UINT16_MAX) { /* saturating; q <= UINT16_MAX, so a long run is accepted */
-        dev->run_len++;
+    if (ax->run_len < UINT16_MAX) { /* saturating; q <= UINT16_MAX, so a long run is accepted */
+        ax->run_len++;
     }
-    if (!dev->run_accepted && dev->run_len >= t->qualify_ticks && dev->discard_left == 0u) {
-        dev->run_accepted = 1u;
+    if (!ax->run_accepted && ax->run_len >= t->qualify_ticks && ax->discard_left == 0u) {
+        ax->run_accepted = 1u;
     }
-    return dev->run_accepted ? x : 0;
+    return ax->run_accepted ? x : 0;
 }
 
 /* Immediate stop (a STOP sample under a table with STOP_IMMEDIATE): Y and the accepted input
  * go to 0 in this tick, and the parts still in F (slots n .. n + drain_left, after this tick's
  * decrement) are dropped unread, one per tick as the read side reaches them: O(1) now, no
  * clearing loop. */
-static inline void tick_immediate_stop(fw_device_t *dev, const fw_taps_t *t)
+static inline void tick_immediate_stop(const fw_device_t *dev, fw_axis_t *ax, const fw_taps_t *t)
 {
     /* Unconditional under STOP: at rest (Y, a and F all zero) it changes nothing, and with the
      * last part due in slot n it gives the same y = 0 the delivery would. */
     if ((dev->held_flags & WIRE_JOY_FLAG_STOP) != 0u && (t->flags & WIRE_TABLE_FLAG_STOP_IMMEDIATE) != 0u) {
-        dev->y_acc = 0;
-        dev->accepted = 0;
-        if ((uint32_t)dev->drain_left + 1u > dev->discard_left) {
-            dev->discard_left = (uint16_t)(dev->drain_left + 1u);
+        ax->y_acc = 0;
+        ax->accepted = 0;
+        if ((uint32_t)ax->drain_left + 1u > ax->discard_left) {
+            ax->discard_left = (uint16_t)(ax->drain_left + 1u);
         }
-        dev->drain_left = 0u;
+        ax->drain_left = 0u;
     }
 }
 
@@ -461,10 +461,10 @@ static inline void tick_immediate_stop(fw_device_t *dev, const fw_taps_t *t)
  * holds parts of the same due tick only, whose sum is bounded the same way (docs/firmware.md);
  * the sums are formed in uint32 so that even a table outside the validator's bounds wraps
  * instead of overflowing (the output stage then saturates). */
-static inline void tick_scatter(fw_device_t *dev, const fw_taps_t *t, uint32_t n, int16_t a)
+static inline void tick_scatter(const fw_device_t *dev, fw_axis_t *ax, const fw_taps_t *t, uint32_t n, int16_t a)
 {
-    int32_t dx = (int32_t)a - (int32_t)dev->accepted;
-    dev->accepted = a;
+    int32_t dx = (int32_t)a - (int32_t)ax->accepted;
+    ax->accepted = a;
     if (dx != 0) {
         const uint32_t udx = (uint32_t)dx;
         const fw_tab_t *tb = &t->tab[dev->tab_idx];
@@ -472,28 +472,28 @@ static inline void tick_scatter(fw_device_t *dev, const fw_taps_t *t, uint32_t n
         const uint16_t *gain = t->gain + tb->first;
         for (uint32_t k = 0; k < tb->num_taps; k++) {
             uint32_t j = (n + delay[k]) & FW_RING_MASK;
-            dev->fut[j] = (int32_t)((uint32_t)dev->fut[j] + (uint32_t)gain[k] * udx);
+            ax->fut[j] = (int32_t)((uint32_t)ax->fut[j] + (uint32_t)gain[k] * udx);
         }
-        if (tb->max_delay > dev->drain_left) {
-            dev->drain_left = tb->max_delay;
+        if (tb->max_delay > ax->drain_left) {
+            ax->drain_left = tb->max_delay;
         }
     }
 }
 
 /* Deliver: Y += F[n], F[n] = 0 (dropped instead during an immediate stop's discard), then
  * y = round(Y / 2^15) to nearest, ties toward +infinity, saturated to -32767..32767. */
-static inline int16_t tick_deliver(fw_device_t *dev, uint32_t n)
+static inline int16_t tick_deliver(fw_axis_t *ax, uint32_t n)
 {
     const uint32_t j = n & FW_RING_MASK;
-    const int32_t part = dev->fut[j];
-    dev->fut[j] = 0;
-    if (dev->discard_left > 0u) {
-        dev->discard_left--;
+    const int32_t part = ax->fut[j];
+    ax->fut[j] = 0;
+    if (ax->discard_left > 0u) {
+        ax->discard_left--;
     } else {
-        dev->y_acc += part;
+        ax->y_acc += part;
     }
     const int64_t full = (int64_t)32767 * (int64_t)WIRE_TABLE_GAIN_ONE_Q15;
-    const int64_t yq = dev->y_acc;
+    const int64_t yq = ax->y_acc;
     if (yq >= full) {
         return 32767;
     }
@@ -507,14 +507,14 @@ static inline int16_t tick_deliver(fw_device_t *dev, uint32_t n)
 
 /* State: SHAPE while the accepted input is nonzero, DRAIN while parts are still due (or being
  * dropped), else QUALIFY (output 0). */
-static inline void tick_state(fw_device_t *dev)
+static inline void tick_state(fw_axis_t *ax)
 {
-    if (dev->accepted != 0) {
-        dev->state = WIRE_STATE_SHAPE;
-    } else if (dev->drain_left > 0u || dev->discard_left > 0u) {
-        dev->state = WIRE_STATE_DRAIN;
+    if (ax->accepted != 0) {
+        ax->state = WIRE_STATE_SHAPE;
+    } else if (ax->drain_left > 0u || ax->discard_left > 0u) {
+        ax->state = WIRE_STATE_DRAIN;
     } else {
-        dev->state = WIRE_STATE_QUALIFY;
+        ax->state = WIRE_STATE_QUALIFY;
     }
 }
 
@@ -535,7 +535,7 @@ static inline void tick_telemetry(fw_device_t *dev, uint32_t n, int16_t x, int16
             uint8_t p[WIRE_TELEMETRY_SAMPLE_SIZE];
             dev->telem_count = 0u;
             fw_st32(p + WIRE_TELEMETRY_SAMPLE_OFF_TICK, n);
-            p[WIRE_TELEMETRY_SAMPLE_OFF_STATE] = dev->state;
+            p[WIRE_TELEMETRY_SAMPLE_OFF_STATE] = dev->axis.state;
             fw_st16(p + WIRE_TELEMETRY_SAMPLE_OFF_INPUT, (uint16_t)x);
             fw_st16(p + WIRE_TELEMETRY_SAMPLE_OFF_OUTPUT, (uint16_t)y);
             p[WIRE_TELEMETRY_SAMPLE_OFF_TABLE_INDEX] = dev->tab_idx;
@@ -561,7 +561,8 @@ int16_t fw_device_tick(fw_device_t *dev)
     /* Idle: no part is due in F (at rest, or at a held speed once the last change is delivered).
      * A pending set and the table the rope length selects both come into force only then, so
      * every slot of F holds parts of one table (docs/firmware.md "Table sets": the bounds). */
-    const int idle = dev->drain_left == 0u && dev->discard_left == 0u;
+    fw_axis_t *ax = &dev->axis;
+    const int idle = ax->drain_left == 0u && ax->discard_left == 0u;
     const int fresh = tick_swap(dev, idle) || dev->tab_fresh;
     dev->tab_fresh = 0u;
     const fw_taps_t *t = &dev->taps[dev->active_idx];
@@ -570,18 +571,18 @@ int16_t fw_device_tick(fw_device_t *dev)
         dev->tab_idx = dev->tab_want;
     }
     const uint32_t n = dev->tick;
-    if (dev->drain_left > 0u) {
-        dev->drain_left--; /* slot n is read this tick: n + 1 .. n + drain_left may hold parts */
+    if (ax->drain_left > 0u) {
+        ax->drain_left--; /* slot n is read this tick: n + 1 .. n + drain_left may hold parts */
     }
 
     int16_t x = tick_read_input(dev, t);
-    dev->input = x;
-    int16_t a = tick_gate(dev, t, x);
-    tick_immediate_stop(dev, t);
-    tick_scatter(dev, t, n, a);
-    int16_t y = tick_deliver(dev, n);
-    tick_state(dev);
-    dev->output = y;
+    ax->input = x;
+    int16_t a = tick_gate(dev, ax, t, x);
+    tick_immediate_stop(dev, ax, t);
+    tick_scatter(dev, ax, t, n, a);
+    int16_t y = tick_deliver(ax, n);
+    tick_state(ax);
+    ax->output = y;
     dev->tick = n + 1u;
 
     tick_output(dev, y);
@@ -598,9 +599,9 @@ int16_t fw_device_tick(fw_device_t *dev)
 
 /* ---------------- read-outs ---------------- */
 
-uint8_t fw_device_state(const fw_device_t *dev) { return dev ? dev->state : 0u; }
-int16_t fw_device_input(const fw_device_t *dev) { return dev ? dev->input : 0; }
-int16_t fw_device_output(const fw_device_t *dev) { return dev ? dev->output : 0; }
+uint8_t fw_device_state(const fw_device_t *dev) { return dev ? dev->axis.state : 0u; }
+int16_t fw_device_input(const fw_device_t *dev) { return dev ? dev->axis.input : 0; }
+int16_t fw_device_output(const fw_device_t *dev) { return dev ? dev->axis.output : 0; }
 uint32_t fw_device_ticks(const fw_device_t *dev) { return dev ? dev->tick : 0u; }
 
 uint32_t fw_device_counter(const fw_device_t *dev, unsigned which)

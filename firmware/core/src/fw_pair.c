@@ -138,7 +138,7 @@ static int pair_write(fw_device_t *dev, uint16_t flags, uint64_t addr64, uint16_
 
 int fw_net_at_rest(const fw_device_t *dev)
 {
-    return dev->state == WIRE_STATE_QUALIFY && dev->input == 0 && dev->output == 0;
+    return dev->axis.state == WIRE_STATE_QUALIFY && dev->axis.input == 0 && dev->axis.output == 0;
 }
 
 /* Flash work may run now: at rest, or any time on a port whose flash does not stop the tick. */

@@ -253,7 +253,7 @@ static void cmd_status(fw_device_t *dev, uint8_t seq, const uint8_t *req, uint32
     (void)len;
     uint8_t p[WIRE_STATUS_REP_SIZE];
     p[WIRE_STATUS_REP_OFF_STATUS] = WIRE_ERR_OK;
-    p[WIRE_STATUS_REP_OFF_STATE] = dev->state;
+    p[WIRE_STATUS_REP_OFF_STATE] = dev->axis.state;
     fw_st32(p + WIRE_STATUS_REP_OFF_TICK, dev->tick);
     fw_st32(p + WIRE_STATUS_REP_OFF_OVERRUNS, fw_device_counter(dev, FW_COUNTER_OVERRUNS));
     fw_st32(p + WIRE_STATUS_REP_OFF_LINK_LOSSES, fw_device_counter(dev, FW_COUNTER_LINK_LOSSES));
@@ -270,8 +270,8 @@ static void cmd_status(fw_device_t *dev, uint8_t seq, const uint8_t *req, uint32
     p[WIRE_STATUS_REP_OFF_ACTIVE_SLOT] = dev->slot_of[act];
     fw_st32(p + WIRE_STATUS_REP_OFF_ACTIVE_SEQUENCE, dev->taps[act].sequence);
     p[WIRE_STATUS_REP_OFF_PENDING] = pending;
-    fw_st16(p + WIRE_STATUS_REP_OFF_INPUT, (uint16_t)dev->input);
-    fw_st16(p + WIRE_STATUS_REP_OFF_OUTPUT, (uint16_t)dev->output);
+    fw_st16(p + WIRE_STATUS_REP_OFF_INPUT, (uint16_t)dev->axis.input);
+    fw_st16(p + WIRE_STATUS_REP_OFF_OUTPUT, (uint16_t)dev->axis.output);
     fw_st32(p + WIRE_STATUS_REP_OFF_TELEMETRY_DROPPED, fw_device_counter(dev, FW_COUNTER_TELEMETRY_DROPPED));
     fw_st32(p + WIRE_STATUS_REP_OFF_RADIO_FOREIGN, fw_device_counter(dev, FW_COUNTER_RADIO_FOREIGN));
     fw_st32(p + WIRE_STATUS_REP_OFF_RADIO_BROADCAST, fw_device_counter(dev, FW_COUNTER_RADIO_BROADCAST));
