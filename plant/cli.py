@@ -1,4 +1,4 @@
-"""Command line: ``python -m plant {modes,simulate,identify,maps,bands,envelope}``.
+"""Command line: ``python -m plant {modes,simulate,spatial,identify,maps,bands,envelope}``.
 
 Exit codes: 0 ok, 2 bad input (the message names the item), 1 unexpected failure.
 """
@@ -165,6 +165,71 @@ def _cmd_simulate(args) -> int:
         print("residual swing (deg): " + ", ".join(f"{v:.3f}" for v in resid)
               + "; peak during move (deg): " + ", ".join(f"{v:.3f}" for v in peak)
               + f"; max constraint violation {res['max_violation']:.2e}", file=sys.stderr)
+    return 0
+
+
+def _cmd_spatial(args) -> int:
+    from .description import Crane
+    from .profiles import trapezoid_profile
+    from .spatial import SlewMove, residual_swing_3d_deg, simulate_spatial, travel_move
+    for opt, val in (("--t-end", args.t_end), ("--dt", args.dt)):
+        if not val > 0:
+            raise ValueError(f"{opt} must be positive, got {val}")
+    if not args.t_end <= MAX_T_END_S:
+        raise ValueError(f"--t-end must be at most {MAX_T_END_S:g} s, got {args.t_end}")
+    if args.t_end / args.dt > MAX_SAMPLES:
+        raise ValueError(f"--t-end / --dt is {args.t_end / args.dt:.3g} output samples, more than "
+                         f"{MAX_SAMPLES:g}: use a larger --dt")
+    if args.theta0 and not all(-80.0 <= th <= 80.0 for th in args.theta0):
+        raise ValueError(f"--theta0 must be swing angles in [-80, 80] deg, got {args.theta0}")
+    if args.output:
+        check_output_file(args.output)
+    model = _load_model(args)
+    if not isinstance(model, Crane):
+        raise ValueError("plant spatial needs a two-link crane description")
+    slew = None
+    if args.move == "slew":
+        if args.slew_radius is None or not (args.slew_radius > 0 and np.isfinite(args.slew_radius)):
+            raise ValueError(f"--move slew needs --slew-radius R > 0 (m), got {args.slew_radius}")
+        r = float(args.slew_radius)
+        # the tip's acceleration and speed as given, as a turn rate (rad/s) of the boom
+        base = trapezoid_profile(args.accel / r, args.speed / r, args.cruise)
+    else:
+        base = trapezoid_profile(args.accel, args.speed, args.cruise)
+    if args.shaper:
+        amps, times = _read_shaper(args.shaper)
+        base = base.shaped(amps, times)
+    if args.move == "slew":
+        slew, px, py = SlewMove(float(args.slew_radius), base), None, None
+    else:
+        px, py = travel_move(args.move, base, heading_deg=args.heading)
+    length = _hoist_from_args(args, model)
+    th = args.theta0 or (0.0, 0.0, 0.0, 0.0)
+    t = np.arange(int(np.floor(args.t_end / args.dt + 1e-9)) + 1) * args.dt
+    try:
+        res = simulate_spatial(model, t, profile_x=px, profile_y=py, slew=slew, length=length,
+                               theta0_deg=((th[0], th[1]), (th[2], th[3])))
+    except RuntimeError as exc:
+        raise ValueError(f"spatial: {exc} (--theta0, --dt or the crane)") from None
+    planes = ("radial", "tangential") if slew is not None else ("x", "y")
+    keys = [f"theta{i}_{p}_deg" for i in (1, 2) for p in planes] + (["length_m"] if length is not None else [])
+
+    def write_csv(fh) -> None:
+        w = csv.writer(fh)
+        w.writerow(["t_s"] + keys)
+        for row in zip(res["t"], *(res[k] for k in keys)):
+            w.writerow([f"{v:.9g}" for v in row])
+
+    if args.output:
+        with writing(args.output) as path, open(path, "w", newline="", encoding="utf-8") as fh:
+            write_csv(fh)
+    else:
+        write_csv(sys.stdout)
+    t_stop = max(p.end_time_s for p in (px, py, None if slew is None else slew.profile) if p is not None)
+    if res["t"][-1] > t_stop:
+        resid = residual_swing_3d_deg(res, t_stop, planes)
+        print("residual swing after the move (deg): " + ", ".join(f"{k[:-4]} {v:.3f}" for k, v in resid.items()),
+              file=sys.stderr)
     return 0
 
 
@@ -348,6 +413,28 @@ def _parser() -> argparse.ArgumentParser:
                     help=f"hoisting acceleration, m/s^2 (default {HOIST_ACCEL_MPS2})")
     add_flag(sp, "output", help="CSV file (default stdout)")
     sp.set_defaults(func=_cmd_simulate)
+
+    sp = sub.add_parser("spatial", help="the payload in three dimensions: a two-axis, slewing or hoisting "
+                                         "move; CSV of each link's swing per plane")
+    crane_args(sp)
+    sp.add_argument("--move", choices=["x", "y", "diagonal", "l", "slew"], default="diagonal",
+                    help="x or y alone, diagonal (both at once along --heading), l (x, then y when x has "
+                         "stopped), slew (the boom tip on a circle of --slew-radius); default diagonal")
+    sp.add_argument("--heading", type=float, default=45.0, help="diagonal: direction from the x axis, deg (default 45)")
+    sp.add_argument("--slew-radius", type=float, default=None, help="slew: the boom tip's radius, m")
+    sp.add_argument("--shaper", help="shaper JSON (amplitudes, times_s) to shape the command of every axis")
+    sp.add_argument("--accel", type=float, default=0.8, help="m/s^2 (the tip's when slewing; default 0.8)")
+    sp.add_argument("--speed", type=float, default=1.0, help="top speed m/s (the tip's when slewing; default 1)")
+    sp.add_argument("--cruise", type=float, default=0.25, help="cruise time s (default 0.25)")
+    sp.add_argument("--t-end", type=float, default=20.0, help="s (default 20)")
+    sp.add_argument("--dt", type=float, default=1 / 60, help="output interval s (default 1/60)")
+    sp.add_argument("--theta0", type=float, nargs=4, metavar=("TH1X", "TH1Y", "TH2X", "TH2Y"),
+                    help="initial swing of each link in x and in y, deg")
+    sp.add_argument("--hoist", metavar="FROM_M:TO_M", help="hoist link 1 during the move, as plant simulate")
+    sp.add_argument("--hoist-speed", type=float, default=HOIST_SPEED_MPS, help="hoisting speed, m/s")
+    sp.add_argument("--hoist-accel", type=float, default=HOIST_ACCEL_MPS2, help="hoisting acceleration, m/s^2")
+    add_flag(sp, "output", help="CSV file (default stdout)")
+    sp.set_defaults(func=_cmd_spatial)
 
     sp = sub.add_parser("identify", help="modes and damping from a CSV of t, theta1, theta2")
     sp.add_argument("data", help="CSV with columns t (s), theta1_deg, theta2_deg "

@@ -50,7 +50,10 @@ from .description import RANGES, Crane
 from .profiles import LengthProfile, Profile
 
 __all__ = ["direction", "projected_angles_deg", "spatial_accel", "SlewMove", "simulate_spatial",
-           "residual_swing_3d_deg", "SpatialCrane"]
+           "residual_swing_3d_deg", "SpatialCrane", "travel_move", "MOVES"]
+
+#: The named moves of :func:`travel_move` (and ``plant spatial --move``).
+MOVES = ("x", "y", "diagonal", "l")
 
 _EZ = np.array([0.0, 0.0, 1.0])
 
@@ -337,6 +340,42 @@ def simulate_spatial(crane: Crane, t_out_s, *, profile_x: Profile | None = None,
     if length is not None:
         res["length_m"] = np.array([float(length(t)[0]) for t in t_out])
     return res
+
+
+def travel_move(kind: str, base: Profile, *, heading_deg: float = 45.0,
+                y_delay_s: float | None = None) -> tuple[Profile | None, Profile | None]:
+    """The bridge (x) and trolley (y) commands of a named move made of ``base`` (m/s).
+
+    ``"x"``, ``"y"``: ``base`` on that axis alone; ``"diagonal"``: both at once along
+    ``heading_deg`` from the x axis (``base`` scaled by cos and sin: the same path speed);
+    ``"l"``: ``base`` on x, then ``base`` on y starting ``y_delay_s`` later (default: when the x
+    command has ended, so the y move starts while the x swing is still on).
+
+    Example:
+        >>> from plant.profiles import trapezoid_profile
+        >>> px, py = travel_move("diagonal", trapezoid_profile(0.8, 1.0, 0.25), heading_deg=30.0)
+        >>> round(float(px.position(10.0)), 6), round(float(py.position(10.0)), 6)
+        (1.299038, 0.75)
+    """
+    if kind == "x":
+        return base, None
+    if kind == "y":
+        return None, base
+    if kind == "diagonal":
+        if not math.isfinite(heading_deg):
+            raise ValueError(f"heading_deg must be finite, got {heading_deg!r}")
+        c, s = math.cos(math.radians(heading_deg)), math.sin(math.radians(heading_deg))
+        return (Profile(base.times_s, c * base.v0_mps, c * base.accel_mps2),
+                Profile(base.times_s, s * base.v0_mps, s * base.accel_mps2))
+    if kind == "l":
+        delay = base.end_time_s if y_delay_s is None else float(y_delay_s)
+        if not (math.isfinite(delay) and delay >= 0):
+            raise ValueError(f"y_delay_s must be >= 0 (s), got {y_delay_s!r}")
+        if delay == 0.0:
+            return base, base
+        return base, Profile(np.concatenate([[0.0], base.times_s + delay]), np.concatenate([[0.0], base.v0_mps]),
+                             np.concatenate([[0.0], base.accel_mps2]))
+    raise ValueError(f"move must be one of {', '.join(MOVES)}, got {kind!r}")
 
 
 def _segment_length(length, t0: float, t1: float):
