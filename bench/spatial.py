@@ -127,9 +127,11 @@ def peer() -> None:
 
 def slewing() -> None:
     crane = preset("hydraulic")
+    from host.table import GAIN_ONE_Q15
+    from host.wire import DEFAULT_TICK_US
     design = json.loads(next((ROOT / "hil" / "designs").glob("hydraulic-*.json")).read_text())
-    amps = np.asarray(design["gains_q15"], float) / 32768.0
-    times = np.asarray(design["delays_ticks"], float) * 0.005
+    amps = np.asarray(design["gains_q15"], float) / GAIN_ONE_Q15
+    times = np.asarray(design["delays_ticks"], float) * DEFAULT_TICK_US * 1e-6
     print("\nThe hydraulic crane slewing (tip 0.5 m/s, 0.4 m/s^2, 1 s at speed; ideal valve), residual swing "
           "after the stop, deg, and shaped / unshaped")
     print(f"  {'radius':>7s} {'link, plane':>18s} {'unshaped':>9s} {'shaped':>8s} {'ratio %':>8s} {'paper %':>8s}")
