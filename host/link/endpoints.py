@@ -118,6 +118,10 @@ class TcpEndpoint:
             self.label = f"tcp-server:{host}:{self.listener.getsockname()[1]}"
         elif parts[0] == "tcp-client" and len(parts) == 3:
             self.addr = (parts[1], _port(parts[2], spec))
+            try:  # a server that is not up yet is retried; a host that does not exist is bad input
+                socket.getaddrinfo(parts[1], self.addr[1], type=socket.SOCK_STREAM)
+            except socket.gaierror as exc:
+                raise ValueError(f"endpoint {spec!r}: cannot resolve host {parts[1]!r} ({exc.strerror})") from None
             self.label = f"tcp-client:{parts[1]}:{self.addr[1]}"
             self._next_try = 0.0
         else:

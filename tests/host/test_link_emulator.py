@@ -309,6 +309,11 @@ def test_cli_duration_and_bad_arguments() -> None:
     r = subprocess.run([sys.executable, "-m", "host.link_emulator", "--a", "serial:x"],
                        capture_output=True, text=True, timeout=20)
     assert r.returncode == 2 and "serial:x" in r.stderr
+    # a TCP client's host that does not resolve is bad input at once (a server not up yet is retried)
+    r = subprocess.run([sys.executable, "-m", "host.link_emulator", "--duration", "5", "--a",
+                        "tcp-client:no-such-host.invalid:4444"], capture_output=True, text=True, timeout=20)
+    assert r.returncode == 2 and "cannot resolve host 'no-such-host.invalid'" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
     for bad, word in ((["--burst", "abc"], "--burst"), (["--burst", "0.1"], "--burst"),
                       (["--ge", "0.1,0.2", "--burst", "0.1,2"], "only one"), (["--my", "zz,1"], "--my")):
         r = subprocess.run([sys.executable, "-m", "host.link_emulator", "--duration", "0.1", *bad],
