@@ -26,7 +26,7 @@ from plant import preset
 from plant.lagrange import simulate_minimal
 from plant.profiles import Profile, hoist_profile, trapezoid_profile
 from plant.spatial import (SlewMove, direction, projected_angles_deg, residual_swing_3d_deg, simulate_spatial,
-                           spatial_accel)
+                           spatial_accel, travel_move)
 
 sys.path.insert(0, str(Path(__file__).parent))
 import spatial_reference as ref  # noqa: E402
@@ -420,3 +420,30 @@ def test_stepping_refuses_bad_input():
         SpatialCrane(preset("bay"), servo_tau_s=-1.0)
     with pytest.raises(ValueError, match="hoisted length"):
         m.reset(length_m=0.01)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", ["diagonal", "l"])
+def test_shaping_each_axis_with_the_planar_design_suppresses_both_directions(kind):
+    """The paper's trapezoid on the Table 1 crane as a 30 deg diagonal and as an L move, each
+    axis's command shaped by the committed design for its planar modes (hil/designs): the
+    residual swing after the move is at most 5 % of the unshaped one per link and plane
+    (measured 3.6 % to 4.4 %)."""
+    import glob
+    import json
+    from plant import PAPER_TRAPEZOID
+    from host.table import GAIN_ONE_Q15
+    from host.wire import DEFAULT_TICK_US
+    design = json.loads(Path(glob.glob(str(Path(__file__).parents[2] / "hil" / "designs" / "fmi-*.json"))[0]).read_text())
+    amps = np.asarray(design["gains_q15"], float) / GAIN_ONE_Q15
+    times = np.asarray(design["delays_ticks"], float) * DEFAULT_TICK_US * 1e-6
+    crane = preset("fmi")
+    t = np.linspace(0.0, 16.0, 1601)
+    resid = {}
+    for label, base in (("unshaped", PAPER_TRAPEZOID), ("shaped", PAPER_TRAPEZOID.shaped(amps, times))):
+        px, py = travel_move(kind, base, heading_deg=30.0)
+        r = simulate_spatial(crane, t, profile_x=px, profile_y=py)
+        resid[label] = residual_swing_3d_deg(r, max(px.end_time_s, py.end_time_s))
+    for key, unshaped in resid["unshaped"].items():
+        assert unshaped > 5.0                                   # a real swing to suppress
+        assert resid["shaped"][key] <= 0.05 * unshaped, key
