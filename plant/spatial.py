@@ -266,7 +266,8 @@ def simulate_spatial(crane: Crane, t_out_s, *, profile_x: Profile | None = None,
     """Integrate the three-dimensional two-link payload (scipy DOP853, piecewise over the breakpoints).
 
     The suspension point follows ``profile_x`` (bridge, x) and ``profile_y`` (trolley, y)
-    exactly (ideal drives; m/s commands), or the boom tip of ``slew``; ``length`` prescribes
+    exactly (ideal drives; m/s commands of continuous velocity: a trapezoid, shaped or not), or
+    the boom tip of ``slew``; ``length`` prescribes
     link 1's length as :func:`plant.lagrange.simulate_minimal` does. ``theta0_deg`` and
     ``omega0_dps`` are per link (theta_x, theta_y) and their rates (deg, deg/s).
 
@@ -288,6 +289,13 @@ def simulate_spatial(crane: Crane, t_out_s, *, profile_x: Profile | None = None,
         raise ValueError("t_out_s must be a non-empty increasing array of times >= 0")
     if slew is not None and (profile_x is not None or profile_y is not None):
         raise ValueError("give either slew or profile_x/profile_y, not both")
+    for name, prof in (("profile_x", profile_x), ("profile_y", profile_y),
+                       ("slew.profile", None if slew is None else slew.profile)):
+        if prof is not None and prof.times_s.size > 1:
+            ends = prof.v0_mps[:-1] + prof.accel_mps2[:-1] * np.diff(prof.times_s)
+            if np.any(np.abs(prof.v0_mps[1:] - ends) > 1e-9 * (1.0 + np.abs(ends))):
+                raise ValueError(f"{name} steps in velocity: the drives follow a command of continuous "
+                                 "velocity here (SpatialCrane takes steps, as impulses)")
     u1, v1 = _direction_rate(tuple(theta0_deg[0]), tuple(omega0_dps[0]))
     u2, v2 = _direction_rate(tuple(theta0_deg[1]), tuple(omega0_dps[1]))
     y = np.concatenate([u1, u2, v1, v2])

@@ -312,6 +312,11 @@ def test_bad_arguments_are_refused():
         simulate_spatial(crane, [1.0, 0.5])
     with pytest.raises(ValueError, match="radius_m"):
         SlewMove(0.0, p)
+    step = Profile(np.array([0.0, 1.0]), np.array([0.0, 0.5]), np.array([0.0, 0.0]))
+    with pytest.raises(ValueError, match="profile_y steps in velocity"):
+        simulate_spatial(crane, [0.0, 2.0], profile_y=step)
+    # a shaped trapezoid is continuous: accepted
+    simulate_spatial(crane, [0.0, 0.5], profile_x=p.shaped([0.5, 0.5], [0.0, 0.3]))
 
 
 # ---- the stepped model (HIL) ----
