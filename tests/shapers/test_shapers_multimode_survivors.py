@@ -45,3 +45,13 @@ def test_an_infeasible_search_reports_the_best_over_every_tap_up_to_its_bound(co
     ref = float(worst_vibration(zv(1.0), band))
     assert 0.001 < exc.value.best_v <= ref * (1 + 1e-4)
     assert exc.value.best_shaper.times_s[-1] <= 104 * DT + 1e-12
+
+
+def test_the_tap_limited_search_moves_taps_off_the_rounded_continuous_times():
+    """4 taps on 0.7-1.3 Hz: the continuous 4-impulse times rounded to the grid need 276 ticks;
+    moving the interior taps (the coordinate descent) meets 5 % in 275 (16 Dec). The bound keeps
+    that gain; the shaper is verified."""
+    band = Band(0.7, 1.3, 0.0)
+    sh = design_grid([band], 0.05, DT, max_taps=4)
+    assert sh.n_impulses <= 4 and sh.info["ticks"][-1] <= 275
+    assert float(worst_vibration(sh, band)) <= 0.05
