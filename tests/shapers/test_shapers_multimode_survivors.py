@@ -55,3 +55,21 @@ def test_the_tap_limited_search_moves_taps_off_the_rounded_continuous_times():
     sh = design_grid([band], 0.05, DT, max_taps=4)
     assert sh.n_impulses <= 4 and sh.info["ticks"][-1] <= 275
     assert float(worst_vibration(sh, band)) <= 0.05
+
+
+def test_the_min_max_optimiser_keeps_the_impulse_times_in_order():
+    """SLSQP's ordering constraints t_2 <= t_3 <= ... (the matrix D of _slsqp_minmax): from 40
+    random starts on 0.8-1.2 Hz no output has its times out of order (without them 2 in 40 do).
+    (_slsqp_min_time's outputs may: from a start far from feasible SLSQP can stop outside its
+    constraints, and the caller cleans and verifies every candidate.)"""
+    from shapers.core import s_of
+    from shapers.multimode import _slsqp_minmax
+    rng = np.random.default_rng(0)
+    f = np.linspace(0.8, 1.2, 25)
+    s = s_of(f, np.zeros_like(f))
+    n = 4
+    for _ in range(40):
+        a = rng.uniform(0.2, 1.0, n)
+        x0 = np.concatenate([a / a.sum(), np.sort(rng.uniform(0.0, 1.5, n - 1))])
+        x = _slsqp_minmax(x0, n, s, 2.0)
+        assert np.all(np.diff(x[n:]) >= -1e-9) and x[n] >= -1e-12
