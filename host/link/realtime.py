@@ -100,6 +100,19 @@ class LinkEmulator:
         """The emulator's clock (s since :meth:`start`), the time base of pin models."""
         return self._now()
 
+    def wait_idle(self, timeout_s: float = 30.0) -> bool:
+        """Wait (in real time) until the pair has nothing left in flight: no pending event and
+        no byte waiting for its time on either side. True once idle, False after ``timeout_s``
+        (s). A loaded host only makes this take longer; what was sent is then delivered."""
+        deadline = time.monotonic() + float(timeout_s)
+        while True:
+            with self._lock:
+                if self.pair.next_event_s() is None:
+                    return True
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(0.005)
+
     def counters(self) -> dict[str, Any]:
         """Snapshot of the pair's counters plus bytes dropped at each endpoint."""
         with self._lock:

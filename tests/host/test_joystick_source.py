@@ -73,15 +73,39 @@ def _open_raw(path: str) -> int:
     return fd
 
 
-def _run_cli(emu: LinkEmulator, *args: str) -> tuple[subprocess.CompletedProcess, list]:
+def _drain(emu: LinkEmulator, fd: int) -> bytes:
+    """Every byte module B puts out until the link is idle and nothing came for 0.3 s."""
+    assert emu.wait_idle(30.0), "the emulated link did not go idle within 30 s"
+    data = b""
+    quiet_since = time.monotonic()
+    while time.monotonic() - quiet_since < 0.3:
+        r, _, _ = select.select([fd], [], [], 0.05)
+        if r:
+            data += os.read(fd, 65536)
+            quiet_since = time.monotonic()
+    return data
+
+
+def _run_cli(emu: LinkEmulator, *args: str, expect_rx: int | None = None) -> tuple[subprocess.CompletedProcess, list]:
+    """Run the sender; return its result and every frame module B put out. The frames still in
+    flight when the sender exits are waited for (the emulator idle, then the reader quiet, and
+    with ``expect_rx`` that many RX64 frames read, up to 30 s), not a fixed time: on a loaded
+    host the radio's real-time thread runs late, never short."""
     fb = _open_raw(emu.endpoints["b"])
     got: list = []
     stop = threading.Event()
     th = _reader_thread(fb, got, stop)
     try:
         r = subprocess.run([sys.executable, "-m", "host.joystick", "--port", emu.endpoints["a"], *args],
-                           capture_output=True, text=True, timeout=30)
-        time.sleep(0.1)
+                           capture_output=True, text=True, timeout=60)
+        assert emu.wait_idle(30.0), "the emulated link did not go idle within 30 s"
+        seen, quiet_since, deadline = -1, time.monotonic(), time.monotonic() + 30.0
+        while time.monotonic() - quiet_since < 0.3 or (
+                expect_rx is not None and sum(isinstance(f, xbee.Rx64) for f in got) < expect_rx
+                and time.monotonic() < deadline):
+            if len(got) != seen:
+                seen, quiet_since = len(got), time.monotonic()
+            time.sleep(0.02)
     finally:
         stop.set()
         th.join()
@@ -94,7 +118,7 @@ def test_cli_sends_the_trapezoid_through_the_emulated_link(tmp_path: Path) -> No
     pairing = tmp_path / "pairing.json"
     with LinkEmulator(channel=Channel(seed=1)) as emu:
         r, got = _run_cli(emu, "--profile", "trapezoid", "--rate-hz", "200", "--duration", "1.0",
-                          "--dest64", f"{B_ADDR:016X}", "--pairing", str(pairing))
+                          "--dest64", f"{B_ADDR:016X}", "--pairing", str(pairing), expect_rx=200)
         counters = emu.counters()
     assert r.returncode == 0, r.stderr
     assert f"module {A_ADDR:016X}" in r.stdout and "sent 200" in r.stdout
@@ -146,9 +170,8 @@ def test_cli_csv_profile_tx16_and_api_mode_1(tmp_path: Path) -> None:
             r = subprocess.run([sys.executable, "-m", "host.joystick", "--port", emu.endpoints["a"],
                                 "--profile", f"csv:{csv}", "--rate-hz", "100", "--dest16", "0B0B", "--repeat", "2",
                                 "--baud", "9600", "--pairing", str(tmp_path / "p.json")],
-                               capture_output=True, text=True, timeout=30)
-            time.sleep(0.1)
-            data = os.read(fb, 65536)
+                               capture_output=True, text=True, timeout=60)
+            data = _drain(emu, fb)
         finally:
             os.close(fb)
     assert r.returncode == 0, r.stderr

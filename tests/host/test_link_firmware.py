@@ -42,6 +42,7 @@ def test_joystick_samples_reach_the_native_firmware(tmp_path: Path) -> None:
                     time.sleep(0.1)
                 out, err = joy.communicate(timeout=10)
                 assert joy.returncode == 0, err
+                assert emu.wait_idle(30.0)    # what is still in flight is delivered (late under load)
                 after = dev.status()
             finally:
                 dev.close()
