@@ -407,13 +407,13 @@ def test_time_must_not_go_back() -> None:
 
 
 def test_wait_idle_returns_once_what_was_sent_is_delivered() -> None:
-    """A frame written to module A at 9600 baud is in flight for tens of milliseconds: wait_idle
-    with no time to wait says so (False), then returns True once module B has put it out, and it
-    is there to read."""
-    with LinkEmulator(channel=Channel(seed=1), bd=3) as emu:      # BD 3: 9600 baud
+    """A frame of 100 bytes written to module A at 1200 baud is in flight for about a second
+    (module B's UART alone takes 0.9 s): wait_idle with no time to wait says so (False), then
+    returns True once module B has put it out, and it is there to read."""
+    with LinkEmulator(channel=Channel(seed=1), bd=0) as emu:      # BD 0: 1200 baud
         fa, fb = _open_raw(emu.endpoints["a"]), _open_raw(emu.endpoints["b"])
         try:
-            os.write(fa, encode_frame(xbee.Tx64(0, B_ADDR, 0, b"x" * 60).to_bytes(), 2))
+            os.write(fa, encode_frame(xbee.Tx64(0, B_ADDR, 0, b"x" * 100).to_bytes(), 2))
             deadline = time.monotonic() + 5.0
             while emu.counters()["a"]["parser"]["frames"] == 0 and time.monotonic() < deadline:
                 time.sleep(0.001)
@@ -424,6 +424,6 @@ def test_wait_idle_returns_once_what_was_sent_is_delivered() -> None:
                 r, _, _ = select.select([fb], [], [], 5.0)
                 assert r, "nothing arrived at module B"
                 data += os.read(fb, 4096)
-            assert [f.data for f in frames_of(data)] == [b"x" * 60]
+            assert [f.data for f in frames_of(data)] == [b"x" * 100]
         finally:
             os.close(fa), os.close(fb)
