@@ -425,6 +425,12 @@ def test_stepping_refuses_bad_input():
         SpatialCrane(preset("bay"), servo_tau_s=-1.0)
     with pytest.raises(ValueError, match="hoisted length"):
         m.reset(length_m=0.01)
+    lo, hi = m.length_range_m()                  # the envelope's ends are lengths it may take
+    m.reset(length_m=lo)
+    m.reset(length_m=hi)
+    assert m.length_m == hi
+    with pytest.raises(ValueError, match="hoisted length"):
+        m.reset(length_m=math.nextafter(lo, 0.0))
 
 
 @pytest.mark.slow
