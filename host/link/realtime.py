@@ -23,6 +23,8 @@ from host.link.pair import XBeePair
 IDLE_WAKE_S = 0.05
 #: Shortest sleep: output is written in bursts at most this often, as a USB serial would, s.
 MIN_WAKE_S = 0.0005
+#: How often :meth:`LinkEmulator.wait_idle` looks whether the pair is idle (s).
+WAIT_IDLE_POLL_S = 0.002
 
 
 class LinkEmulator:
@@ -111,7 +113,7 @@ class LinkEmulator:
                     return True
             if time.monotonic() >= deadline:
                 return False
-            time.sleep(0.005)
+            time.sleep(WAIT_IDLE_POLL_S)
 
     def counters(self) -> dict[str, Any]:
         """Snapshot of the pair's counters plus bytes dropped at each endpoint."""
