@@ -73,3 +73,24 @@ def test_the_min_max_optimiser_keeps_the_impulse_times_in_order():
         x0 = np.concatenate([a / a.sum(), np.sort(rng.uniform(0.0, 1.5, n - 1))])
         x = _slsqp_minmax(x0, n, s, 2.0)
         assert np.all(np.diff(x[n:]) >= -1e-9) and x[n] >= -1e-12
+
+
+@pytest.mark.parametrize("coarse_factor, words", [(1, "at most 100 ticks of 0.005 s (0.5 s) meets V <= 0.1 %"),
+                                                  (4, "at most 26 ticks of 0.02 s (0.52 s) meets V <= 0.1 %")])
+def test_an_infeasible_search_names_its_bound_and_target(coarse_factor, words):
+    """The message of a search that reached its bound: ticks, tick, duration and the target V,
+    each computed (the coarse stage's when it ran: 26 ticks of 20 ms)."""
+    with pytest.raises(InfeasibleSpecError) as exc:
+        design_grid([Band(0.95, 1.05, 0.0)], 0.001, DT, max_duration_s=90 * DT / 4, coarse_factor=coarse_factor)
+    assert words in str(exc.value)
+    assert f"best worst-case V found {100 * exc.value.best_v:.2f} %" in str(exc.value)
+
+
+def test_a_tap_limit_the_continuous_design_cannot_meet_is_refused_with_its_figures():
+    """Two taps cannot meet 1 % on 0.7-1.3 Hz: the tap-limited search says so at once, with the
+    target and the continuous 2-impulse design's best V in percent."""
+    with pytest.raises(InfeasibleSpecError) as exc:
+        design_grid([Band(0.7, 1.3, 0.0)], 0.01, DT, max_taps=2)
+    msg = str(exc.value)
+    assert "no grid shaper with at most 2 taps meets V <= 1 % on every band" in msg
+    assert f"best worst-case V found {100 * exc.value.best_v:.2f} %" in msg and exc.value.best_v > 0.01
