@@ -101,11 +101,8 @@ def _read_shaper(path: str):
     return amps, times
 
 
-def _cmd_simulate(args) -> int:
-    from .description import Crane
-    from .metrics import peak_swing_deg, residual_swing_deg
-    from .multibody import MultibodyCrane
-    from .profiles import trapezoid_profile
+def _check_time_grid(args) -> None:
+    """--t-end and --dt: positive, at most MAX_T_END_S and MAX_SAMPLES output samples."""
     for opt, val in (("--t-end", args.t_end), ("--dt", args.dt)):
         if not val > 0:
             raise ValueError(f"{opt} must be positive, got {val}")
@@ -114,6 +111,29 @@ def _cmd_simulate(args) -> int:
     if args.t_end / args.dt > MAX_SAMPLES:
         raise ValueError(f"--t-end / --dt is {args.t_end / args.dt:.3g} output samples, more than "
                          f"{MAX_SAMPLES:g}: use a larger --dt")
+
+
+def _write_csv(output: str | None, header: list[str], columns: list) -> None:
+    """One row per sample of ``columns`` (9 significant digits) to ``output`` or stdout."""
+    def write(fh) -> None:
+        w = csv.writer(fh)
+        w.writerow(header)
+        for row in zip(*columns):
+            w.writerow([f"{v:.9g}" for v in row])
+
+    if output:
+        with writing(output) as path, open(path, "w", newline="", encoding="utf-8") as fh:
+            write(fh)
+    else:
+        write(sys.stdout)
+
+
+def _cmd_simulate(args) -> int:
+    from .description import Crane
+    from .metrics import peak_swing_deg, residual_swing_deg
+    from .multibody import MultibodyCrane
+    from .profiles import trapezoid_profile
+    _check_time_grid(args)
     if args.theta0 and not all(-180.0 <= th <= 180.0 for th in args.theta0):
         raise ValueError(f"--theta0 must be angles in [-180, 180] deg, got {args.theta0}")
     if args.servo_tau is not None and args.servo_tau < 0:
@@ -147,17 +167,7 @@ def _cmd_simulate(args) -> int:
         raise
     keys = ["t", "x", "v"] + sorted(k for k in res if k.startswith("theta")) + (["length_m"] if length else [])
 
-    def write_csv(fh) -> None:
-        w = csv.writer(fh)
-        w.writerow(["t_s", "x_m", "v_mps"] + keys[3:])
-        for row in zip(*(res[k] for k in keys)):
-            w.writerow([f"{v:.9g}" for v in row])
-
-    if args.output:
-        with writing(args.output) as path, open(path, "w", newline="", encoding="utf-8") as fh:
-            write_csv(fh)
-    else:
-        write_csv(sys.stdout)
+    _write_csv(args.output, ["t_s", "x_m", "v_mps"] + keys[3:], [res[k] for k in keys])
     t_stop = prof.end_time_s
     if res["t"][-1] > t_stop:
         resid = residual_swing_deg(res, t_stop_s=t_stop)
@@ -172,14 +182,7 @@ def _cmd_spatial(args) -> int:
     from .description import Crane
     from .profiles import trapezoid_profile
     from .spatial import SlewMove, residual_swing_3d_deg, simulate_spatial, travel_move
-    for opt, val in (("--t-end", args.t_end), ("--dt", args.dt)):
-        if not val > 0:
-            raise ValueError(f"{opt} must be positive, got {val}")
-    if not args.t_end <= MAX_T_END_S:
-        raise ValueError(f"--t-end must be at most {MAX_T_END_S:g} s, got {args.t_end}")
-    if args.t_end / args.dt > MAX_SAMPLES:
-        raise ValueError(f"--t-end / --dt is {args.t_end / args.dt:.3g} output samples, more than "
-                         f"{MAX_SAMPLES:g}: use a larger --dt")
+    _check_time_grid(args)
     if args.theta0 and not all(-80.0 <= th <= 80.0 for th in args.theta0):
         raise ValueError(f"--theta0 must be swing angles in [-80, 80] deg, got {args.theta0}")
     if args.output:
@@ -214,17 +217,7 @@ def _cmd_spatial(args) -> int:
     planes = ("radial", "tangential") if slew is not None else ("x", "y")
     keys = [f"theta{i}_{p}_deg" for i in (1, 2) for p in planes] + (["length_m"] if length is not None else [])
 
-    def write_csv(fh) -> None:
-        w = csv.writer(fh)
-        w.writerow(["t_s"] + keys)
-        for row in zip(res["t"], *(res[k] for k in keys)):
-            w.writerow([f"{v:.9g}" for v in row])
-
-    if args.output:
-        with writing(args.output) as path, open(path, "w", newline="", encoding="utf-8") as fh:
-            write_csv(fh)
-    else:
-        write_csv(sys.stdout)
+    _write_csv(args.output, ["t_s"] + keys, [res["t"]] + [res[k] for k in keys])
     t_stop = max(p.end_time_s for p in (px, py, None if slew is None else slew.profile) if p is not None)
     if res["t"][-1] > t_stop:
         resid = residual_swing_3d_deg(res, t_stop, planes)

@@ -346,14 +346,7 @@ def simulate_minimal(crane: Crane, t_out_s: np.ndarray, theta0_deg=(0.0, 0.0), o
             acc = float(profile.acceleration(0.5 * (t0 + t1)))
         if length is not None and hasattr(length, "times_s"):
             # within a segment of a LengthProfile: L'' constant (its value at the midpoint)
-            base, lac = float(t0), float(length.accel_mps2(0.5 * (t0 + t1)))
-            l0, r0 = float(length.length_m(base)), float(length.rate_mps(0.5 * (t0 + t1))) - lac * 0.5 * (t1 - t0)
-
-            def seg_length(t, base=base, l0=l0, r0=r0, lac=lac):
-                s = t - base
-                return l0 + r0 * s + 0.5 * lac * s * s, r0 + lac * s, lac
-
-            rhs = minimal_rhs(crane, lambda t, acc=acc: acc, seg_length)
+            rhs = minimal_rhs(crane, lambda t, acc=acc: acc, length.segment(t0, t1))
         elif length is not None:
             rhs = minimal_rhs(crane, lambda t, acc=acc: acc, length)
         else:

@@ -240,6 +240,21 @@ class LengthProfile:
         values = self.length_m(np.array(t))
         return float(values.min()), float(values.max())
 
+    def segment(self, t0_s: float, t1_s: float):
+        """``length(t) -> (L, L', L'')`` within one segment [t0, t1] of the profile (m, m/s,
+        m/s^2): the quadratic with L'' constant at its midpoint value, so an integrator's stage
+        at t1 does not see the next segment's acceleration."""
+        mid = 0.5 * (t0_s + t1_s)
+        lac = float(self.accel_mps2(mid))
+        l0 = float(self.length_m(t0_s))
+        r0 = float(self.rate_mps(mid)) - lac * 0.5 * (t1_s - t0_s)
+
+        def seg(t, base=float(t0_s), l0=l0, r0=r0, lac=lac):
+            s = t - base
+            return l0 + r0 * s + 0.5 * lac * s * s, r0 + lac * s, lac
+
+        return seg
+
     @staticmethod
     def from_callable(length_fn, t_end_s: float, dt_s: float) -> "LengthProfile":
         """Sample a callable ``length_fn(t) -> (L, L', ...)`` every dt_s over [0, t_end_s] into a

@@ -387,21 +387,11 @@ def travel_move(kind: str, base: Profile, *, heading_deg: float = 45.0,
 
 
 def _segment_length(length, t0: float, t1: float):
-    """link 1's (L, L', L'') within one segment: a LengthProfile's is a quadratic (L'' constant,
-    its midpoint value), so the ODE sees it smooth; a callable as it is."""
+    """link 1's (L, L', L'') within one segment: a LengthProfile's quadratic
+    (:meth:`LengthProfile.segment`), a callable as it is."""
     if length is None:
         return None
-    if not hasattr(length, "times_s"):
-        return length
-    lac = float(length.accel_mps2(0.5 * (t0 + t1)))
-    l0 = float(length.length_m(t0))
-    r0 = float(length.rate_mps(0.5 * (t0 + t1))) - lac * 0.5 * (t1 - t0)
-
-    def seg(t, base=t0, l0=l0, r0=r0, lac=lac):
-        s = t - base
-        return l0 + r0 * s + 0.5 * lac * s * s, r0 + lac * s, lac
-
-    return seg
+    return length.segment(t0, t1) if hasattr(length, "times_s") else length
 
 
 def residual_swing_3d_deg(result: dict[str, np.ndarray], t_from_s: float,
