@@ -21,7 +21,11 @@ def test_si_is_no_longer_than_an_independently_verified_design_for_its_band(f_hz
     assert worst_textbook(s.amplitudes, s.times_s, lo, hi, z, n=2001) <= VTOL * (1 + 1e-6)
     other = design_direct([Band(lo, hi, z)], vtol=VTOL, n_impulses=4, n_starts=8)
     assert worst_textbook(other.amplitudes, other.times_s, lo, hi, z, n=2001) <= VTOL * (1 + 1e-6)
-    assert s.duration_s <= other.duration_s + 1e-9
+    # Both are local optima of the same min-time problem, each converged to SLSQP's tolerance:
+    # they may differ by that much either way (1.2e-8 s at 1 Hz, z = 0 with scipy 1.17), so the
+    # bound allows 1e-6 relative (1 us at 1 s, 5000 times below a 5 ms tick), far below the
+    # defects it catches (3.5 % and 0.4 %, above).
+    assert s.duration_s <= other.duration_s * (1 + 1e-6)
 
 
 def test_si_reported_worst_v_is_the_worst_over_the_documented_band():
