@@ -19,8 +19,15 @@ file(GLOB CRANE_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/core/
 add_library(crane_core OBJECT ${CRANE_CORE_SOURCES})
 add_dependencies(crane_core wire_gen)
 target_include_directories(crane_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/core/include ${WIRE_GEN_DIR})
-target_compile_definitions(crane_core PUBLIC CRANE_MAX_TAPS=${CRANE_MAX_TAPS} CRANE_RING_TICKS=${CRANE_RING_TICKS})
+target_compile_definitions(crane_core PUBLIC CRANE_MAX_TAPS=${CRANE_MAX_TAPS} CRANE_RING_TICKS=${CRANE_RING_TICKS} CRANE_AXES=${CRANE_AXES})
 target_compile_options(crane_core PRIVATE ${CRANE_WARNINGS})
+# The tick (fw_device.c) is the one hot path: on the boards it is optimised for speed even in a
+# size-optimised (MinSizeRel) image, so the per-axis loop and the tap loop keep their values in
+# registers (docs/firmware.md "Axes": the several-axes tick bound).
+if(NOT CRANE_PORT STREQUAL "native")
+    set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/core/src/fw_device.c TARGET_DIRECTORY crane_core
+                                PROPERTIES COMPILE_OPTIONS "-O2")
+endif()
 
 add_subdirectory(ports/${CRANE_PORT})
 

@@ -210,7 +210,8 @@ def cmd_timing(args) -> int:
     if not args.synthetic_16:
         sc = load_scenario("paper-trapezoid")
         project = table_bytes(design_for_crane(nominal_crane(sc), sc.shaper), sc.firmware)
-    rep = timing_report(elf, project_table=project)
+    one_axis = ensure_lpc1768_elf(axes=1) if not args.elf else None   # for the several-axes bound
+    rep = timing_report(elf, project_table=project, one_axis_elf=one_axis)
     if args.json:
         print(json.dumps(rep, indent=1))
     else:

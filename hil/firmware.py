@@ -101,6 +101,9 @@ def _declare(lib: ctypes.CDLL) -> None:
         "fw_native_run": (u32, [vp, vp, vp, vp, vp, u32]),
         "fw_device_rope_length": (c.c_int, [vp, u16]), "fw_native_set_rope_adc": (None, [vp, u32]),
         "fw_device_rope_mm": (u16, [vp]), "fw_device_table_index": (u8, [vp]), "fw_device_rope_fault": (u8, [vp]),
+        "fw_device_axes": (c.c_uint, []), "fw_device_joystick_axes": (c.c_int, [vp, vp, c.c_uint]),
+        "fw_device_axis_state": (u8, [vp, c.c_uint]), "fw_device_axis_input": (i16, [vp, c.c_uint]),
+        "fw_device_axis_output": (i16, [vp, c.c_uint]), "fw_native_run_axes": (u32, [vp, vp, vp, vp, u32]),
     }
     for name, (res, args) in sigs.items():
         fn = getattr(lib, name)
@@ -239,6 +242,67 @@ class Firmware:
             raise ValueError(f"value_q15 {v} outside -32767..32767")
         self.lib.fw_device_joystick(self._dev, v)
 
+    @property
+    def axes(self) -> int:
+        """Shaped axes of the library's build (CRANE_AXES, wire.json build.axes)."""
+        return int(self.lib.fw_device_axes())
+
+    def joystick_axes(self, values_q15: Sequence[int]) -> None:
+        """Post one sample of several axes (values for axes 0, 1, ...; the rest read 0), as if a
+        valid radio sample arrived now. ValueError for more values than axes or one outside
+        -32767..32767."""
+        vals = [int(v) for v in values_q15]
+        if not 1 <= len(vals) <= self.axes or any(not -32767 <= v <= 32767 for v in vals):
+            raise ValueError(f"values {vals}: 1..{self.axes} values in -32767..32767")
+        arr = (ctypes.c_int16 * len(vals))(*vals)
+        if self.lib.fw_device_joystick_axes(self._dev, arr, len(vals)) != 0:
+            raise RuntimeError("fw_device_joystick_axes refused the sample")
+
+    def axis_state(self, axis: int) -> int:
+        """The net's state of one axis after the last tick (wire.json states)."""
+        return int(self.lib.fw_device_axis_state(self._dev, int(axis)))
+
+    def axis_input(self, axis: int) -> int:
+        """One axis's input of the last tick (after watchdog, deadband, STOP and enable)."""
+        return int(self.lib.fw_device_axis_input(self._dev, int(axis)))
+
+    def axis_output(self, axis: int) -> int:
+        """One axis's shaped command of the last tick (Q15)."""
+        return int(self.lib.fw_device_axis_output(self._dev, int(axis)))
+
+    def tick_many_axes(self, inputs: np.ndarray | Sequence[Sequence[int]] | int, *, with_states: bool = False):
+        """Run ticks of every axis in C. ``inputs``: an (n, k) array, row i posted as one sample of
+        axes 0..k-1 before tick i (k <= :attr:`axes`, the other axes 0; a row whose first value is
+        ``NO_SAMPLE``: none), or an int n to run n ticks with no new samples.
+
+        Returns the (n, axes) int16 outputs, or (outputs, states) with ``with_states``.
+
+        >>> fw = Firmware()
+        >>> fw.load_table(delays_ticks=[0, 2], gains_q15=[16384, 16384], qualify_ticks=0)
+        >>> fw.tick_many_axes([[0, 1000]] * 4)[:, 1].tolist()
+        [500, 500, 1000, 1000]
+        """
+        axes = self.axes
+        if isinstance(inputs, (int, np.integer)):
+            n, inp = int(inputs), None
+        else:
+            arr = np.asarray(inputs, dtype=np.int64)
+            if arr.ndim != 2 or not 1 <= arr.shape[1] <= axes:
+                raise ValueError(f"inputs must be (n, k) with 1 <= k <= {axes}")
+            if arr.size and (arr.min() < -32768 or arr.max() > 32767 or (arr[:, 1:] == -32768).any()):
+                raise ValueError("inputs outside -32767..32767 (NO_SAMPLE only in the first column)")
+            full = np.zeros((arr.shape[0], axes), dtype=np.int16)
+            full[:, :arr.shape[1]] = arr
+            inp = np.ascontiguousarray(full)
+            n = inp.shape[0]
+        out = np.zeros((n, axes), dtype=np.int16)
+        st = np.zeros((n, axes), dtype=np.uint8)
+        done = self.lib.fw_native_run_axes(self._dev, None if inp is None else inp.ctypes.data, out.ctypes.data,
+                                           st.ctypes.data, n)
+        if done != n:
+            raise RuntimeError("fw_native_run_axes refused the inputs")
+        return (out, st) if with_states else out
+
     def rope_length(self, length_mm: int) -> int:
         """Post a rope length (mm) as the ROPE_LENGTH command does (a set with rope_source
         COMMAND); returns the error code (OK, or WRONG_ROPE_SOURCE: nothing posted)."""
@@ -292,10 +356,11 @@ class Firmware:
                                st.ctypes.data, acc.ctypes.data, n)
         return (out, st, acc) if with_states else out
 
-    def radio_sample(self, seq: int, value_q15: int, flags: int | None = None, *, rx64: bool = True,
+    def radio_sample(self, seq: int, value_q15: int | Sequence[int], flags: int | None = None, *, rx64: bool = True,
                      session: int = 1, src64: int = REMOTE64, options: int = 0, poll: bool = True,
                      rope_mm: int | None = None) -> None:
-        """One joystick sample as it comes off the radio: a version 2 payload (version 3 with the
+        """One joystick sample as it comes off the radio (``value_q15``: axis 0's value, or one per
+        axis 0, 1, ...): a version 2 payload (version 3 with the
         rope length ``rope_mm``, for a table set with rope_source RADIO) (``flags`` a mask of
         ``wire.JOY_FLAGS``, default ENABLE; the remote's ``session``) in an RX64 frame from
         ``src64`` (or, ``rx64`` False, an RX16 frame from 0x0001) with the RX ``options`` byte, in

@@ -41,7 +41,7 @@ import struct
 import subprocess
 import tempfile
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -64,6 +64,10 @@ COUNTER_LINK_LOSSES = wire.COUNTERS["link_losses"]
 COUNTER_SPURIOUS = wire.COUNTERS["spurious"]
 
 _IAP_SECTOR_KB = [4] * 16 + [32] * 14
+#: The LPC1768's DAC register (DACR) and PWM1 block (UM10360 ch. 30, 24): the harness reads the
+#: outputs there (the peripheral space is RAM under Unicorn, so a write stays readable).
+LPC_DACR = 0x4008C000
+LPC_PWM1 = 0x40018000
 
 
 def _sector_base(n: int) -> int:
@@ -168,13 +172,14 @@ class FirmwareMachine:
         self.joystick(0)
         self.call("fw_device_poll", self.dev)
 
-    def joystick(self, value_q15: int) -> None:
+    def joystick(self, value_q15: int | Sequence[int]) -> None:
         """A joystick sample arrives over the radio: an XBee RX64 API frame from the paired remote
-        (mode 2, the firmware's default) carrying the wire.json joystick payload, fed byte by byte to
-        fw_device_radio_byte as the UART1 interrupt does (not counted: not the tick)."""
+        (mode 2, the firmware's default) carrying the wire.json joystick payload (``value_q15``:
+        axis 0's value, or one per axis 0, 1, ...), fed byte by byte to fw_device_radio_byte as the
+        UART1 interrupt does (not counted: not the tick)."""
         from host import wire, xbee
 
-        payload = wire.encode_joystick(self._radio_seq, int(value_q15))
+        payload = wire.encode_joystick(self._radio_seq, value_q15)
         self._radio_seq = (self._radio_seq + 1) & 0xFFFF
         frame = xbee.encode_frame(xbee.Rx64(src64=REMOTE64, rssi=0x28, options=0, data=payload).to_bytes(),
                                   api_mode=2)
@@ -200,6 +205,29 @@ class FirmwareMachine:
     def output(self) -> int:
         """fw_device_output(&g_dev), signed Q15."""
         return _s16(self.call("fw_device_output", self.dev))
+
+    def axis_output(self, axis: int) -> int:
+        """fw_device_axis_output(&g_dev, axis), signed Q15."""
+        return _s16(self.call("fw_device_axis_output", self.dev, int(axis)))
+
+    def board_outputs(self) -> dict[str, int]:
+        """What the board's output registers hold after a tick, read from the emulated
+        peripherals: the DAC code (DACR bits 15:6) and, for axes 1 and 2, the PWM1 match
+        registers MR1/MR2 with MR0 the period and LER the latch bits (UM10360 ch. 24, 30)."""
+        rd = self.cpu.read_u32
+        return {"dac_code": (rd(LPC_DACR) >> 6) & 0x3FF, "pwm_period": rd(LPC_PWM1 + 0x18),
+                "pwm_mr1": rd(LPC_PWM1 + 0x1C), "pwm_mr2": rd(LPC_PWM1 + 0x20), "pwm_ler": rd(LPC_PWM1 + 0x50),
+                "pwm_pcr": rd(LPC_PWM1 + 0x4C), "pwm_tcr": rd(LPC_PWM1 + 0x04)}
+
+    def board_output_q15(self) -> list[float]:
+        """Each axis's command as the analog level the board makes of it, in Q15 (-32768 ..
+        32767 over 0 .. 3.3 V): the DAC's code x 64 - 32768 for axis 0, the PWM duty
+        2 x MR / MR0 - 1 (the RC filter's mean) x 32768 for axes 1 and 2. Within one DAC code
+        (64) or one PWM count (32768 x 2 / MR0 = 54.6) of the axis's Q15 command."""
+        o = self.board_outputs()
+        period = o["pwm_period"] or 1
+        return [o["dac_code"] * 64 - 32768,
+                (2.0 * o["pwm_mr1"] / period - 1.0) * 32768, (2.0 * o["pwm_mr2"] / period - 1.0) * 32768]
 
     def request(self, name: str, **fields) -> dict:
         """One serial-protocol request through fw_device_serial_byte / fw_device_poll /
@@ -325,9 +353,11 @@ def resequenced(table: bytes, sequence: int) -> bytes:
 
 
 def run_timing_scenario(machine: FirmwareMachine, table: bytes, swap_table: bytes,
-                        chunk: int) -> TimingRun:
+                        chunk: int, *, axes_moving: int = 1) -> TimingRun:
     """Drive ``machine`` through every state with ``table`` active; a swap to
-    ``swap_table`` at the end. Returns every counted tick, labelled."""
+    ``swap_table`` at the end. Returns every counted tick, labelled. With ``axes_moving`` k > 1
+    every sample carries the same value on axes 0..k-1 (all of them qualify, shape, ramp and
+    drain together: the worst case of a k-axis build)."""
     from host.table import decode_table
 
     info = decode_table(table)
@@ -344,7 +374,7 @@ def run_timing_scenario(machine: FirmwareMachine, table: bytes, swap_table: byte
     def step(value: int | None, label_hint: str) -> None:
         nonlocal k, spurious0, losses0, seq0
         if value is not None:
-            machine.joystick(value)
+            machine.joystick([value] * axes_moving if axes_moving > 1 else value)
         res = machine.tick()
         st = machine.state()
         sp = machine.counter(COUNTER_SPURIOUS)
@@ -462,12 +492,20 @@ def default_elf() -> Path | None:
     return hits[0] if hits else None
 
 
-def ensure_lpc1768_elf() -> Path:
+def ensure_lpc1768_elf(axes: int | None = None) -> Path:
     """The LPC1768 ELF of the lpc1768 build tree, brought up to date: configures the tree if it
-    is missing (cmake --preset lpc1768), then cmake --build -j2 (a no-op when current).
+    is missing (cmake --preset lpc1768), then cmake --build -j2 (a no-op when current). With
+    ``axes`` (1..8) a build of that many shaped axes instead (``-DCRANE_AXES``, a tree of its own),
+    e.g. the one-axis image the three-axis tick is compared with.
 
     Raises crane_shaper.build.ToolUnavailable (a RuntimeError) when cmake or the ARM toolchain
     is missing, BuildFailed (also a RuntimeError) with the build's output when it fails."""
+    if axes is not None:
+        tree = fwbuild.ensure_built("lpc1768", sizes={"AXES": int(axes)})
+        hits = sorted(p for p in tree.rglob("*.elf") if "lpc1768" in p.name)
+        if not hits:
+            raise fwbuild.BuildFailed(f"the lpc1768 build with {axes} axes produced no *.elf under {tree}")
+        return hits[0]
     fwbuild.ensure_built("lpc1768")
     elf = default_elf()
     if elf is None:
@@ -519,12 +557,39 @@ def scheduled_vs_fixed(elf: str | Path, taps: int = 16, tables: int = 16) -> dic
             "ramp_ratio": sched["ramp"] / fixed["ramp"], "target_ratio": 1.3}
 
 
-def timing_report(elf: str | Path, project_table: bytes | None = None) -> dict:
+def axes_scaling(elf: str | Path, one_axis_elf: str | Path, taps: int = 16) -> dict[str, Any]:
+    """The tick of a several-axis image with every axis moving against the one-axis image's
+    (issue 15's target: worst tick of N axes <= N x the one-axis worst + 100 cycles), both through
+    the every-state scenario with the same ``taps``-tap table (qualify 240, last delay 200).
+    Estimated cycles of the worst tick (the swap tick included) of each."""
+    table = spread_table(taps, 200, 240, 20, 5)
+    swap = resequenced(table, 1000)
+    one = FirmwareMachine(one_axis_elf)
+    one.setup(table)
+    n_one = int(one.info().get("axes", 1))
+    many = FirmwareMachine(elf)
+    many.setup(table)
+    chunk = int(many.info()["chunk_max_bytes"])
+    axes = int(many.info()["axes"])
+    if n_one != 1:
+        raise ValueError(f"{one_axis_elf} has {n_one} axes, not 1")
+    r1 = run_timing_scenario(FirmwareMachine(one_axis_elf), table, swap, chunk)
+    rn = run_timing_scenario(FirmwareMachine(elf), table, swap, chunk, axes_moving=axes)
+    rq = run_timing_scenario(FirmwareMachine(elf), table, swap, chunk)
+    w1, wn, wq = r1.worst.cycles, rn.worst.cycles, rq.worst.cycles
+    return {"taps": taps, "axes": axes, "one_axis_worst_cycles": w1, "all_axes_worst_cycles": wn,
+            "one_moving_worst_cycles": wq, "bound_cycles": axes * w1 + 100, "within_bound": wn <= axes * w1 + 100,
+            "one_axis_states": r1.per_state(), "all_axes_states": rn.per_state()}
+
+
+def timing_report(elf: str | Path, project_table: bytes | None = None,
+                  one_axis_elf: str | Path | None = None) -> dict:
     """The full timing report (JSON-ready dict) for ``elf``.
 
     Runs the every-state scenario with a table of the build's maximum tap count,
     and (if given, else a 16-tap spread table) with ``project_table``; compares each
-    with the dense FIR over the same delay line.
+    with the dense FIR over the same delay line. With ``one_axis_elf`` (the same sources built
+    with one axis) and an image of several axes, also :func:`axes_scaling`.
     """
     m = FirmwareMachine(elf)
     m.setup(spread_table(1, 0, 0, 20, 1))
@@ -593,6 +658,9 @@ def timing_report(elf: str | Path, project_table: bytes | None = None) -> dict:
         report["runs"]["taps_16"]["worst_without_swap"]["cycles"]
     if int(info.get("max_tables", 1)) >= 16:
         report["table_set"] = scheduled_vs_fixed(elf, taps=min(16, max_taps), tables=16)
+    report["info"]["axes"] = int(info.get("axes", 1))
+    if one_axis_elf is not None and report["info"]["axes"] > 1:
+        report["axes_scaling"] = axes_scaling(elf, one_axis_elf, taps=min(16, max_taps))
     return report
 
 
@@ -626,6 +694,12 @@ def format_report(rep: dict) -> str:
                      f"table of the same {t['taps']} taps, a ramp (a change every tick): worst "
                      f"{t['scheduled']['ramp']} cycles vs {t['fixed']['ramp']} ({t['ramp_ratio']:.2f}x, target "
                      f"<= {t['target_ratio']:g}x); quiet ticks {t['scheduled']['quiet']} vs {t['fixed']['quiet']}")
+    if "axes_scaling" in rep:
+        a = rep["axes_scaling"]
+        lines.append(f"\n{a['axes']} axes, all moving, {a['taps']} taps: worst {a['all_axes_worst_cycles']} cycles "
+                     f"vs {a['one_axis_worst_cycles']} of the one-axis image (bound {a['axes']} x + 100 = "
+                     f"{a['bound_cycles']}: {'met' if a['within_bound'] else 'MISSED'}); one axis moving on "
+                     f"the {a['axes']}-axis image: {a['one_moving_worst_cycles']}")
     lines.append(f"\nworst_instructions {rep['worst_instructions']}  worst_cycles "
                  f"{rep['worst_cycles']}  ({rep['budget_share_pct']:.3f} % of {rep['budget_cycles']:,})")
     return "\n".join(lines)

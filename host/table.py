@@ -210,12 +210,12 @@ def encode_table(delays_or_quantized: Any, *args: Any, gains_q15: Sequence[int] 
 
 def validate_table(data: bytes, tick_us: int, *, max_taps: int = DEFAULT_MAX_TAPS,
                    ring_ticks: int = DEFAULT_RING_TICKS, max_tables: int = DEFAULT_MAX_TABLES,
-                   set_max_taps: int = DEFAULT_SET_MAX_TAPS) -> int:
+                   set_max_taps: int = DEFAULT_SET_MAX_TAPS, axes: int = wire.BUILD_AXES) -> int:
     """The device's check of a table or table set image: returns a wire.json error code (0 = OK).
 
-    ``tick_us`` is the device tick in microseconds; ``max_taps``, ``ring_ticks``, ``max_tables``
-    and ``set_max_taps`` are the build's limits (reported by INFO). Mirrors ``fw_table_validate``
-    in firmware/core exactly.
+    ``tick_us`` is the device tick in microseconds; ``max_taps``, ``ring_ticks``, ``max_tables``,
+    ``set_max_taps`` and ``axes`` are the build's limits (reported by INFO). Mirrors
+    ``fw_table_validate`` in firmware/core exactly.
 
     >>> validate_table(encode_table([0, 3], [1, 32767]), 5000) == 0
     True
@@ -225,7 +225,7 @@ def validate_table(data: bytes, tick_us: int, *, max_taps: int = DEFAULT_MAX_TAP
         return _ERR["BAD_LENGTH"]
     h = _header_values(data)
     if h["magic"] == SET_MAGIC:
-        return _validate_set(data, tick_us, max_taps, ring_ticks, max_tables, set_max_taps)
+        return _validate_set(data, tick_us, max_taps, ring_ticks, max_tables, set_max_taps, axes)
     if h["magic"] != MAGIC:
         return _ERR["BAD_MAGIC"]
     if h["layout_version"] != LAYOUT_VERSION:
@@ -352,7 +352,7 @@ def rope_thresholds(adc_4ma_lsb: int, adc_20ma_lsb: int) -> tuple[int, int]:
 
 
 def _validate_set(data: bytes, tick_us: int, max_taps: int, ring_ticks: int, max_tables: int,
-                  set_max_taps: int) -> int:
+                  set_max_taps: int, axes: int) -> int:
     h = wire.unpack_fields(_S["header"], data[:SET_HEADER_SIZE]) if len(data) >= SET_HEADER_SIZE else None
     if struct.unpack_from("<H", data, 4)[0] != SET_LAYOUT_VERSION:
         return _ERR["BAD_VERSION"]
@@ -386,6 +386,8 @@ def _validate_set(data: bytes, tick_us: int, max_taps: int, ring_ticks: int, max
     src = h["rope_source"]
     if src not in ROPE_SOURCES.values() or (src == ROPE_SOURCES["NONE"] and n > 1) or h["reserved"]:
         return _ERR["BAD_ROPE_SOURCE"]
+    if h["unshaped_axes"] >> axes:
+        return _ERR["BAD_AXES"]
     if h["robust_index"] >= n:
         return _ERR["BAD_ROBUST_INDEX"]
     edges = [0] + d["breakpoints_mm"]
@@ -410,7 +412,7 @@ def encode_set(tables: Sequence[tuple[Sequence[int], Sequence[int]]], breakpoint
                rope_adc_4ma_lsb: int = 0, rope_adc_20ma_lsb: int = 0, rope_4ma_mm: int = 0, rope_20ma_mm: int = 0,
                rope_stale_ticks: int = 0, sample_period_us: int | None = None, qualify_ticks: int | None = None,
                deadband_q15: int = 0, link_timeout_ticks: int | None = None, sequence: int = 1, flags: int = 0,
-               adc_centre_lsb: int = 0, adc_span_lsb: int = 0, reserved: int = 0) -> bytes:
+               adc_centre_lsb: int = 0, adc_span_lsb: int = 0, unshaped_axes: int = 0, reserved: int = 0) -> bytes:
     """Encode a table set image (bytes, CRC-32 included), wire.json ``table_set``.
 
     Parameters
@@ -428,6 +430,9 @@ def encode_set(tables: Sequence[tuple[Sequence[int], Sequence[int]]], breakpoint
     sample_period_us, qualify_ticks, deadband_q15, link_timeout_ticks, sequence, flags, adc_centre_lsb, adc_span_lsb
         The common header fields, with the defaults of :func:`encode_table` (the qualify default
         from the longest table).
+    unshaped_axes : int
+        Bit i set: axis i (:data:`host.wire.AXIS_NAMES`) passes its input straight through,
+        unshaped (e.g. the hoist, whose drive ramps itself); 0: every axis is shaped.
     reserved : int
         0 (other values build invalid sets for tests).
 
@@ -467,7 +472,8 @@ def encode_set(tables: Sequence[tuple[Sequence[int], Sequence[int]]], breakpoint
               "rope_source": ROPE_SOURCES[rope_source], "robust_index": int(robust_index),
               "hysteresis_mm": int(hysteresis_mm), "rope_adc_4ma_lsb": int(rope_adc_4ma_lsb),
               "rope_adc_20ma_lsb": int(rope_adc_20ma_lsb), "rope_4ma_mm": int(rope_4ma_mm),
-              "rope_20ma_mm": int(rope_20ma_mm), "rope_stale_ticks": int(rope_stale_ticks), "reserved": int(reserved)}
+              "rope_20ma_mm": int(rope_20ma_mm), "rope_stale_ticks": int(rope_stale_ticks),
+              "unshaped_axes": int(unshaped_axes), "reserved": int(reserved)}
     for f in _S["header"]:
         hi = (1 << (8 * {"u8": 1, "u16": 2, "u32": 4}[f["type"]])) - 1
         if not 0 <= values[f["name"]] <= hi:
@@ -496,7 +502,7 @@ def decode_set(data: bytes, *, check: bool = True) -> dict[str, Any]:
         out: dict[str, Any] = {k: v for k, v in t.items() if k not in ("num_taps", "delays_ticks", "gains_q15")}
         out.update(num_tables=1, rope_source=ROPE_SOURCES["NONE"], robust_index=0, hysteresis_mm=0,
                    rope_adc_4ma_lsb=0, rope_adc_20ma_lsb=0, rope_4ma_mm=0, rope_20ma_mm=0, rope_stale_ticks=0,
-                   reserved=0, breakpoints_mm=[],
+                   unshaped_axes=0, reserved=0, breakpoints_mm=[],
                    tables=[{"delays_ticks": t["delays_ticks"], "gains_q15": t["gains_q15"]}])
         return out
     if len(data) < SET_HEADER_SIZE:

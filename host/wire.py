@@ -24,14 +24,15 @@ import struct
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any, Iterable, Mapping, Sequence
 
 __all__ = [
     "SPEC", "SPEC_PATH", "ERRORS", "ERROR_NAMES", "STATES", "STATE_NAMES", "BOARDS", "BOARD_NAMES",
     "COMMANDS", "COMMAND_NAMES", "ASYNC", "SYNC", "MAX_LEN", "MIN_LEN", "REPLY_BIT", "ASYNC_BIT",
     "FRAME_HEADER_SIZE", "FRAME_OVERHEAD", "COUNTERS", "COUNTER_NAMES", "BoardFacts", "BOARD_FACTS",
     "DEFAULT_TICK_US", "DEFAULT_LINK_TIMEOUT_US", "MAX_LINK_TIMEOUT_US", "TABLE_FLAGS", "JOY_FLAGS",
-    "BUILD_MAX_TAPS", "BUILD_RING_TICKS", "JoystickSample", "decode_joystick_sample",
+    "BUILD_MAX_TAPS", "BUILD_RING_TICKS", "BUILD_AXES", "AXIS_NAMES", "JOY_MAX_AXES", "JoystickSample",
+    "decode_joystick_sample", "telemetry_axes",
     "Frame", "FrameParser", "WireError", "crc16", "crc32", "error_name", "field_size",
     "pack_fields", "unpack_fields", "encode_frame", "decode_frame", "encode_request",
     "encode_reply", "decode_request", "decode_reply", "encode_joystick", "decode_joystick",
@@ -75,6 +76,10 @@ JOY_FLAGS: dict[str, int] = {f["name"]: 1 << f["bit"] for f in SPEC["radio"]["jo
 #: The firmware's build defaults (a device reports its own limits in INFO).
 BUILD_MAX_TAPS: int = SPEC["build"]["max_taps"]
 BUILD_RING_TICKS: int = SPEC["build"]["ring_ticks"]
+#: Shaped axes of a default build (wire.json ``build.axes``; a device reports its own in INFO) and
+#: their names in order (axis 0 drives the board's DAC).
+BUILD_AXES: int = SPEC["build"]["axes"]
+AXIS_NAMES: tuple[str, ...] = tuple(SPEC["build"]["axis_names"])
 #: The ranges the host trusts in a device's INFO reply, field -> (min, max) inclusive
 #: (wire.json ``info_ranges``).
 INFO_RANGES: dict[str, tuple[int, int]] = {k: (int(v[0]), int(v[1])) for k, v in SPEC["info_ranges"].items()
@@ -98,7 +103,7 @@ def info_out_of_range(info: dict[str, Any]) -> list[str]:
     Examples
     --------
     >>> info_out_of_range({"tick_us": 1, "max_taps": 32, "ring_ticks": 1024,
-    ...                    "table_max_bytes": 156, "chunk_max_bytes": 64, "max_tables": 16})
+    ...                    "table_max_bytes": 156, "chunk_max_bytes": 64, "max_tables": 16, "axes": 3})
     ['tick_us 1 (100..500000)']
     """
     bad = []
@@ -157,6 +162,9 @@ _JOY_FIELDS = _RADIO["joystick_payload"]
 _JOY3_FIELDS = _RADIO["joystick_rope_payload"]
 _JOY_CHECK = tuple(_RADIO.get("joystick_check_bytes", [1, _RADIO["joystick_payload_size"] - 1]))
 _JOY_KNOWN = sum(JOY_FLAGS.values())
+#: Most values (axes) a joystick payload may carry (wire.json ``radio.joystick_max_axes``).
+JOY_MAX_AXES: int = _RADIO["joystick_max_axes"]
+_TELEM_AXIS = _SER["telemetry_axis"]
 
 
 class WireError(ValueError):
@@ -193,7 +201,8 @@ def field_size(fields: Iterable[Mapping[str, Any]]) -> int:
 def pack_fields(fields: Iterable[Mapping[str, Any]], values: Mapping[str, Any]) -> bytes:
     """Pack ``values`` (name -> int, or bytes/str for a variable tail) by a wire.json field list.
 
-    Raises ValueError naming the field that is missing or out of range.
+    A variable tail left out of ``values`` is empty. Raises ValueError naming the field that is
+    missing or out of range.
     """
     out = bytearray()
     fields = list(fields)
@@ -203,6 +212,8 @@ def pack_fields(fields: Iterable[Mapping[str, Any]], values: Mapping[str, Any]) 
         raise ValueError(f"unknown field(s) {sorted(extra)}; expected {[f['name'] for f in fields]}")
     for f in fields:
         name, t = f["name"], f["type"]
+        if name not in values and t in _VARIABLE:
+            continue  # a variable tail left out is empty
         if name not in values:
             raise ValueError(f"field {name!r} missing")
         v = values[name]
@@ -429,7 +440,10 @@ def decode_reply(frame: Frame) -> tuple[str, dict[str, Any]]:
     if frame.is_async:
         for a in _SER["async"]:
             if a["code"] == frame.cmd:
-                return a["name"], unpack_fields(a["payload"], frame.payload)
+                fields = unpack_fields(a["payload"], frame.payload)
+                if a["name"] == "TELEMETRY_SAMPLE":
+                    telemetry_axes(fields)  # its tail must be whole axes (WireError)
+                return a["name"], fields
         raise WireError(f"unknown async code {frame.cmd:#04x}")
     if not frame.is_reply:
         raise WireError(f"frame cmd {frame.cmd:#04x} is not a reply")
@@ -451,15 +465,17 @@ def _joy_check(body: bytes) -> int:
     return c
 
 
-def encode_joystick(seq: int, value_q15: int, flags: int | None = None, *, session: int = 1,
+def encode_joystick(seq: int, value_q15: int | Sequence[int], flags: int | None = None, *, session: int = 1,
                     rope_mm: int | None = None) -> bytes:
     """The radio joystick payload (RF data of an XBee frame), version 2: magic, version, session,
-    seq (both wrap at 2**16), flags, axes (1), value, check; with ``rope_mm`` (0..65535, the hoist
+    seq (both wrap at 2**16), flags, axes, the values, check; with ``rope_mm`` (0..65535, the hoist
     rope length in mm) version 3, which has the rope length before the check.
 
-    ``value_q15`` is the Q15 fraction of full speed, -32767..32767; ``flags`` a mask of
+    ``value_q15`` is the Q15 fraction of full speed, -32767..32767, of axis 0, or a sequence of
+    1..:data:`JOY_MAX_AXES` such values for axes 0, 1, ... (:data:`AXIS_NAMES`; axes left out
+    read 0 on the board, more axes than the board has are dropped there). ``flags`` a mask of
     :data:`JOY_FLAGS` (default ``ENABLE``: the dead-man switch held, no STOP). A sample without
-    ENABLE, or with STOP, stops the crane. ``session`` is the remote's session number (it
+    ENABLE, or with STOP, stops every axis. ``session`` is the remote's session number (it
     persists it and takes the next one at every start; docs/firmware.md "Pairing and replay"):
     the board drives only from samples newer, by (session, seq), than the last it accepted.
 
@@ -467,15 +483,21 @@ def encode_joystick(seq: int, value_q15: int, flags: int | None = None, *, sessi
     >>> s = decode_joystick_sample(p)
     >>> s.flags == JOY_FLAGS["ENABLE"] | JOY_FLAGS["STOP"], s.session
     (True, 3)
+    >>> decode_joystick_sample(encode_joystick(6, [1000, -2000, 0])).values
+    (1000, -2000, 0)
     """
-    if not -32767 <= int(value_q15) <= 32767:
-        raise ValueError(f"value_q15 {value_q15} outside -32767..32767")
+    values = [int(v) for v in value_q15] if hasattr(value_q15, "__iter__") else [int(value_q15)]
+    if not 1 <= len(values) <= JOY_MAX_AXES:
+        raise ValueError(f"{len(values)} axis values: a sample carries 1..{JOY_MAX_AXES}")
+    for v in values:
+        if not -32767 <= v <= 32767:
+            raise ValueError(f"value_q15 {v} outside -32767..32767")
     fl = JOY_FLAGS["ENABLE"] if flags is None else int(flags)
     if fl & ~_JOY_KNOWN:
         raise ValueError(f"joystick flags {fl:#04x} outside the known bits {_JOY_KNOWN:#04x}")
     vals = {"magic": _RADIO["joystick_magic"], "version": _RADIO["joystick_version"],
             "session": int(session) & 0xFFFF, "seq": int(seq) & 0xFFFF,
-            "flags": fl, "axes": _RADIO["joystick_axes"], "value": int(value_q15), "check": 0}
+            "flags": fl, "axes": len(values), "value": values[0], "check": 0}
     fields = _JOY_FIELDS
     if rope_mm is not None:
         if not 0 <= int(rope_mm) <= 0xFFFF:
@@ -483,20 +505,23 @@ def encode_joystick(seq: int, value_q15: int, flags: int | None = None, *, sessi
         vals.update(version=_RADIO["joystick_rope_version"], rope_mm=int(rope_mm))
         fields = _JOY3_FIELDS
     body = bytearray(pack_fields(fields, vals))
+    at = field_offsets(fields)["value"] + 2          # the further axes' values follow axis 0's
+    body[at:at] = struct.pack(f"<{len(values) - 1}h", *values[1:])
     body[-1] = _joy_check(bytes(body))
     return bytes(body)
 
 
 @dataclass(frozen=True)
 class JoystickSample:
-    """A decoded joystick payload: sequence number, value (Q15 of full speed), flags (JOY_FLAGS),
-    the remote's session."""
+    """A decoded joystick payload: sequence number, value of axis 0 (Q15 of full speed), flags
+    (JOY_FLAGS), the remote's session, a version 3 payload's rope length and every axis's value."""
 
     seq: int
     value_q15: int
     flags: int
     session: int
     rope_mm: int | None = None      # a version 3 payload's rope length (mm)
+    values: tuple[int, ...] = ()    # axes 0, 1, ... (values[0] == value_q15)
 
     @property
     def enabled(self) -> bool:
@@ -510,9 +535,10 @@ class JoystickSample:
 
 
 def decode_joystick_sample(data: bytes) -> JoystickSample:
-    """Decode a version 2 or 3 joystick payload as the firmware does; WireError for a bad size,
-    magic, version (a version 1 payload included, or a version that does not match the size),
-    check, unknown flag bit, axes count or value.
+    """Decode a version 2 or 3 joystick payload of 1..:data:`JOY_MAX_AXES` axes as the firmware
+    does (the version byte tells the versions apart; the size must match the version and the axes
+    count); WireError for a bad size, magic, version (a version 1 payload included), check,
+    unknown flag bit, axes count or value. (A board drops more axes than it has: INFO axes.)
 
     >>> decode_joystick_sample(encode_joystick(7, 100)).enabled
     True
@@ -520,25 +546,50 @@ def decode_joystick_sample(data: bytes) -> JoystickSample:
     4200
     """
     data = bytes(data)
-    v3 = len(data) == _RADIO["joystick_rope_payload_size"]
-    if len(data) != _RADIO["joystick_payload_size"] and not v3:
-        raise WireError(f"joystick payload is {len(data)} bytes, expected {_RADIO['joystick_payload_size']} "
-                        f"(version {_RADIO['joystick_version']}) or {_RADIO['joystick_rope_payload_size']}")
-    f = unpack_fields(_JOY3_FIELDS if v3 else _JOY_FIELDS, data)
-    want = _RADIO["joystick_rope_version"] if v3 else _RADIO["joystick_version"]
-    if f["magic"] != _RADIO["joystick_magic"]:
-        raise WireError(f"joystick magic {f['magic']:#04x} != {_RADIO['joystick_magic']:#04x}")
-    if f["version"] != want:
-        raise WireError(f"joystick payload version {f['version']} != {want} (a {len(data)}-byte payload)")
+    v2, v3 = _RADIO["joystick_version"], _RADIO["joystick_rope_version"]
+    hdr = field_offsets(_JOY_FIELDS)
+    if len(data) < _RADIO["joystick_payload_size"]:
+        raise WireError(f"joystick payload is {len(data)} bytes, at least {_RADIO['joystick_payload_size']} "
+                        f"(version {v2}, one axis)")
+    if data[hdr["magic"]] != _RADIO["joystick_magic"]:
+        raise WireError(f"joystick magic {data[hdr['magic']]:#04x} != {_RADIO['joystick_magic']:#04x}")
+    version, axes = data[hdr["version"]], data[hdr["axes"]]
+    if version not in (v2, v3):
+        raise WireError(f"joystick payload version {version}: only {v2} and {v3} drive")
+    if not 1 <= axes <= JOY_MAX_AXES:
+        raise WireError(f"joystick axes {axes} outside 1..{JOY_MAX_AXES}")
+    size = (_RADIO["joystick_rope_payload_size"] if version == v3 else _RADIO["joystick_payload_size"]) + 2 * (axes - 1)
+    if len(data) != size:
+        raise WireError(f"joystick payload is {len(data)} bytes, version {version} with {axes} axes is {size}")
+    at = hdr["value"] + 2
+    more = data[at:at + 2 * (axes - 1)]
+    f = unpack_fields(_JOY3_FIELDS if version == v3 else _JOY_FIELDS, data[:at] + data[at + 2 * (axes - 1):])
     if f["check"] != _joy_check(data):
-        raise WireError(f"joystick check {f['check']:#04x} != computed {_joy_check(data):#04x}")
+        raise WireError(f"joystick check {data[-1]:#04x} != computed {_joy_check(data):#04x}")
     if f["flags"] & ~_JOY_KNOWN:
         raise WireError(f"joystick flags {f['flags']:#04x} has unknown bits")
-    if f["axes"] != _RADIO["joystick_axes"]:
-        raise WireError(f"joystick axes {f['axes']} != {_RADIO['joystick_axes']}")
-    if f["value"] == -32768:
+    values = (f["value"],) + struct.unpack(f"<{axes - 1}h", more)
+    if -32768 in values:
         raise WireError("joystick value -32768 outside -32767..32767")
-    return JoystickSample(f["seq"], f["value"], f["flags"], f["session"], f.get("rope_mm"))
+    return JoystickSample(f["seq"], f["value"], f["flags"], f["session"], f.get("rope_mm"), values)
+
+
+def telemetry_axes(sample: Mapping[str, Any]) -> list[tuple[int, int, int]]:
+    """Every axis's (state, input, output) of a decoded TELEMETRY_SAMPLE: axis 0 from its named
+    fields, the others from its ``more_axes`` tail (wire.json ``serial.telemetry_axis``).
+
+    >>> telemetry_axes({"state": 1, "input": 5, "output": 3, "more_axes": bytes([2, 0, 0, 9, 0])})
+    [(1, 5, 3), (2, 0, 9)]
+    """
+    out = [(int(sample["state"]), int(sample["input"]), int(sample["output"]))]
+    tail = bytes(sample.get("more_axes", b""))
+    size = field_size(_TELEM_AXIS)
+    if len(tail) % size:
+        raise WireError(f"telemetry more_axes of {len(tail)} bytes is not a whole number of {size}-byte axes")
+    for i in range(0, len(tail), size):
+        a = unpack_fields(_TELEM_AXIS, tail[i:i + size])
+        out.append((a["state"], a["input"], a["output"]))
+    return out
 
 
 def decode_joystick(data: bytes) -> tuple[int, int]:

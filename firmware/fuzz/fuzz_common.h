@@ -115,7 +115,8 @@ static inline void fuzz_board_init(fuzz_board_t *b, const uint8_t *image, uint32
 typedef struct fuzz_track {
     uint32_t ticks;                         /* fw_device_ticks after the last tick */
     uint32_t counters[FW_COUNTER_COUNT];    /* last read-outs (since the last RESET_COUNTERS) */
-    int32_t max_abs_input;                  /* largest |input| of any tick so far */
+    int32_t max_abs_input;                  /* largest |input| of any tick so far (axis 0) */
+    int32_t axis_max_abs_input[CRANE_AXES]; /* the same per axis */
     int16_t last_input;
     uint32_t input_run;                     /* ticks the input has had its present value */
 } fuzz_track_t;
@@ -161,6 +162,22 @@ static inline void fuzz_check_tick(fuzz_track_t *t, const fw_device_t *dev, int1
     }
     int32_t ay = y < 0 ? -(int32_t)y : y;
     FUZZ_CHECK(ay <= t->max_abs_input, "|output| %d above every input (max %d)", ay, t->max_abs_input);
+    /* The same promises for every axis, each on its own input and output. */
+    for (unsigned k = 0; k < CRANE_AXES; k++) {
+        const int16_t xk = fw_device_axis_input(dev, k), yk = fw_device_axis_output(dev, k);
+        const uint8_t sk = fw_device_axis_state(dev, k);
+        FUZZ_CHECK(xk >= -32767 && xk <= 32767 && yk >= -32767 && yk <= 32767, "axis %u: input %d output %d", k,
+                   xk, yk);
+        FUZZ_CHECK(sk < WIRE_STATE_COUNT && (sk != WIRE_STATE_QUALIFY || yk == 0), "axis %u: state %u output %d", k,
+                   sk, yk);
+        FUZZ_CHECK(sk <= st || st == WIRE_STATE_SHAPE, "axis %u: state %u beside the device's %u", k, sk, st);
+        const int32_t axk = xk < 0 ? -(int32_t)xk : xk, ayk = yk < 0 ? -(int32_t)yk : yk;
+        if (axk > t->axis_max_abs_input[k]) {
+            t->axis_max_abs_input[k] = axk;
+        }
+        FUZZ_CHECK(ayk <= t->axis_max_abs_input[k], "axis %u: |output| %d above every input (max %d)", k, ayk,
+                   t->axis_max_abs_input[k]);
+    }
     if (x == t->last_input && t->ticks > 1u) {
         t->input_run++;
     } else {

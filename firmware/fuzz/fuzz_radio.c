@@ -70,7 +70,7 @@ typedef struct ref_xbee {
 
 enum { REF_NONE = 0, REF_GOOD_OTHER, REF_GOOD_SAMPLE, REF_GOOD_NOT_SAMPLE };
 
-static int16_t ref_value;    /* the sample of the last REF_GOOD_SAMPLE (Q15), ... */
+static int16_t ref_values[CRANE_AXES]; /* the sample of the last REF_GOOD_SAMPLE (Q15, axes it lacks 0), ... */
 static uint8_t ref_flags;    /* ... and its flags */
 
 static int ref_payload(const uint8_t *d, uint32_t len)
@@ -83,21 +83,35 @@ static int ref_payload(const uint8_t *d, uint32_t len)
     } else {
         return REF_GOOD_OTHER;
     }
-    if (len != hdr + WIRE_JOY_SIZE) {
+    /* wire.json radio: version 2 (magic, version, session, seq, flags, axes, axes x i16, check) or
+     * version 3 (the same with rope_mm before the check); 1 .. CRANE_AXES axes; the check is the
+     * XOR of every byte from version up to it. Read here from the field offsets alone. */
+    const uint8_t *p = d + hdr;
+    if (len < hdr + WIRE_JOY_SIZE) {
         return REF_GOOD_NOT_SAMPLE;
     }
-    const uint8_t *p = d + hdr;
+    const uint32_t n = len - hdr;
+    const uint32_t axes = p[WIRE_JOY_OFF_AXES];
+    const int v3 = p[WIRE_JOY_OFF_VERSION] == WIRE_JOY3_VERSION;
+    if (axes < 1u || axes > CRANE_AXES || (!v3 && p[WIRE_JOY_OFF_VERSION] != WIRE_JOY_VERSION) ||
+        n != (v3 ? WIRE_JOY3_SIZE : WIRE_JOY_SIZE) + 2u * (axes - 1u) || p[WIRE_JOY_OFF_MAGIC] != WIRE_JOY_MAGIC) {
+        return REF_GOOD_NOT_SAMPLE;
+    }
     uint8_t x = 0u;
-    for (unsigned i = WIRE_JOY_CHECK_FIRST; i < WIRE_JOY_CHECK_END; i++) {
+    for (unsigned i = 1u; i + 1u < n; i++) {
         x ^= p[i];
     }
-    int16_t v = (int16_t)fuzz_ld16(p + WIRE_JOY_OFF_VALUE);
-    if (p[WIRE_JOY_OFF_MAGIC] != WIRE_JOY_MAGIC || p[WIRE_JOY_OFF_VERSION] != WIRE_JOY_VERSION ||
-        p[WIRE_JOY_OFF_CHECK] != x || (p[WIRE_JOY_OFF_FLAGS] & ~WIRE_JOY_FLAGS_KNOWN) != 0u ||
-        p[WIRE_JOY_OFF_AXES] != WIRE_JOY_AXES || v == INT16_MIN) {
+    if (p[n - 1u] != x || (p[WIRE_JOY_OFF_FLAGS] & ~WIRE_JOY_FLAGS_KNOWN) != 0u) {
         return REF_GOOD_NOT_SAMPLE;
     }
-    ref_value = v;
+    int16_t v[CRANE_AXES] = {0};
+    for (uint32_t k = 0; k < axes; k++) {
+        v[k] = (int16_t)fuzz_ld16(p + WIRE_JOY_OFF_VALUE + 2u * k);
+        if (v[k] == INT16_MIN) {
+            return REF_GOOD_NOT_SAMPLE;
+        }
+    }
+    memcpy(ref_values, v, sizeof v);
     ref_flags = p[WIRE_JOY_OFF_FLAGS];
     return REF_GOOD_SAMPLE;
 }
@@ -190,8 +204,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     fuzz_track_init(&t, &board.dev);
     memset(&ref, 0, sizeof ref);
     ref.mode = api_mode;
-    int posted = 0;           /* a data-frame sample was accepted since the last tick: its value */
-    int16_t posted_value = 0;
+    int posted = 0;           /* a data-frame sample was accepted since the last tick: its values */
+    int16_t posted_values[CRANE_AXES] = {0};
     uint8_t posted_flags = 0u;
     for (size_t i = 1; i < size; i++) {
         uint32_t samples_before = fw_device_counter(&board.dev, FW_COUNTER_RADIO_SAMPLES);
@@ -207,7 +221,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
                        "byte %zu: a sample accepted where no good frame ends, or from a bad payload (%d)", i, verdict);
             if (verdict == REF_GOOD_SAMPLE) {
                 posted = 1;
-                posted_value = ref_value;
+                memcpy(posted_values, ref_values, sizeof posted_values);
                 posted_flags = ref_flags;
             } else {
                 posted = 0;   /* another frame type: its value is the device's own reading */
@@ -216,11 +230,14 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         if (i % tick_n == 0u) {
             tick_once(&t, preload, paired);
             if (posted) {
-                /* The newest sample is the input of this tick: its value with ENABLE and no STOP. */
-                int16_t want = ((posted_flags & WIRE_JOY_FLAG_ENABLE) && !(posted_flags & WIRE_JOY_FLAG_STOP))
-                                   ? posted_value : 0;
-                FUZZ_CHECK(fw_device_input(&board.dev) == want, "sample %d flags 0x%02x read as %d",
-                           posted_value, posted_flags, fw_device_input(&board.dev));
+                /* The newest sample is the input of this tick, on every axis: its values with
+                 * ENABLE and no STOP, else 0. */
+                const int drive = (posted_flags & WIRE_JOY_FLAG_ENABLE) && !(posted_flags & WIRE_JOY_FLAG_STOP);
+                for (unsigned k = 0; k < CRANE_AXES; k++) {
+                    int16_t want = drive ? posted_values[k] : 0;
+                    FUZZ_CHECK(fw_device_axis_input(&board.dev, k) == want, "axis %u: sample %d flags 0x%02x read as %d",
+                               k, posted_values[k], posted_flags, fw_device_axis_input(&board.dev, k));
+                }
             }
             posted = 0;
         }

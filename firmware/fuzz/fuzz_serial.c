@@ -114,7 +114,7 @@ static void check_frame(out_parser_t *p, const uint8_t *f, uint32_t len)
     const uint8_t *pl = f + WIRE_FRAME_OFF_PAYLOAD;
     uint32_t n = WIRE_FRAME_PAYLOAD_LEN(len);
     if (cmd == WIRE_ASYNC_TELEMETRY_SAMPLE) {
-        FUZZ_CHECK(n == WIRE_TELEMETRY_SAMPLE_SIZE, "telemetry of %u bytes", n);
+        FUZZ_CHECK(n == FW_TELEM_SAMPLE_BYTES, "telemetry of %u bytes", n);
         FUZZ_CHECK(pl[WIRE_TELEMETRY_SAMPLE_OFF_STATE] < WIRE_STATE_COUNT, "telemetry state %u",
                    pl[WIRE_TELEMETRY_SAMPLE_OFF_STATE]);
         int16_t out = (int16_t)fuzz_ld16(pl + WIRE_TELEMETRY_SAMPLE_OFF_OUTPUT);

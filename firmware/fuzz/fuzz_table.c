@@ -87,7 +87,9 @@ static void check_accepted_set(const uint8_t *img, uint32_t len)
                    src == WIRE_ROPE_SRC_RADIO, "accepted rope source %u", src);
     FUZZ_CHECK(src != WIRE_ROPE_SRC_NONE || n == 1u, "accepted %u tables without a rope source", n);
     FUZZ_CHECK(img[WIRE_SET_HDR_OFF_ROBUST_INDEX] < n, "accepted robust index %u", img[WIRE_SET_HDR_OFF_ROBUST_INDEX]);
-    FUZZ_CHECK(fuzz_ld16(img + WIRE_SET_HDR_OFF_RESERVED) == 0u, "accepted reserved bits");
+    FUZZ_CHECK(img[WIRE_SET_HDR_OFF_RESERVED] == 0u, "accepted reserved bits");
+    FUZZ_CHECK((img[WIRE_SET_HDR_OFF_UNSHAPED_AXES] >> CRANE_AXES) == 0u, "accepted unshaped axes 0x%02x of %u axes",
+               img[WIRE_SET_HDR_OFF_UNSHAPED_AXES], (unsigned)CRANE_AXES);
     const uint32_t h = fuzz_ld16(img + WIRE_SET_HDR_OFF_HYSTERESIS_MM);
     uint32_t prev = 0u;
     for (uint32_t i = 0; i + 1u < n; i++) {

@@ -111,7 +111,7 @@ def _io64(data: bytes, api_mode: int, src64: int = 0x0013A20040A00001, options: 
 
 def radio_seeds() -> dict[str, bytes]:
     """Seed inputs of fuzz_radio: joystick samples in RX16 and RX64 frames, API modes 1 and 2,
-    with STOP, without ENABLE, a version 1 payload and a frame of another type."""
+    with STOP, without ENABLE, with several axes, a version 1 payload and a frame of another type."""
     joy = wire.encode_joystick
     en, stop = wire.JOY_FLAGS["ENABLE"], wire.JOY_FLAGS["STOP"]
     seeds: dict[str, bytes] = {}
@@ -143,6 +143,14 @@ def radio_seeds() -> dict[str, bytes]:
             _io64(_io([(800, True, False)]), mode, options=xbee.RX_OPT_ADDRESS_BROADCAST),
             xbee.encode_frame(xbee.RxIo16(src16=0x0001, rssi=40, options=0, data=_io([(800, True, False)])).to_bytes(),
                               api_mode=mode)])
+        # several axes (wire.json radio: 1 .. the build's axes values), version 2 and 3, paired:
+        # two-axis and three-axis samples, one with STOP, one axis more than a default build has
+        axes = wire.BUILD_AXES
+        seeds[f"rx64_axes_api{mode}.bin"] = bytes([bit | RADIO_PRELOAD | RADIO_PAIRED | (4 << 1)]) + b"".join(
+            [_rx64(joy(i, [12000, -8000 + 500 * i, 3000][:1 + i % axes]), mode) for i in range(12)] + [
+            _rx64(joy(12, [9000, 9000, 9000][:axes], rope_mm=4200), mode),
+            _rx64(joy(13, [20000] * axes, en | stop), mode),
+            _rx64(joy(14, [1000] * min(axes + 1, wire.JOY_MAX_AXES)), mode)])
         # 0x7E, 0x7D, 0x11 and 0x13 inside the payload: escaped in mode 2, raw in mode 1.
         seeds[f"escapes_api{mode}.bin"] = bytes([bit | RADIO_PRELOAD]) + _rx16(joy(0x7E7D, 0x1113), mode, 0x7D13)
         seeds[f"other_frames_api{mode}.bin"] = bytes([bit]) + b"".join([

@@ -505,7 +505,7 @@ static void status_reports_every_field(void **st)
     assert_int_equal(transact(&T, WIRE_CMD_TELEMETRY, 3, on, 2, rep), 1);
     /* nothing taken: the 256-byte queue (one byte kept free) holds `fit` whole samples; `fit` + 7
      * ticks drop 7 */
-    const int fit = (int)((FW_TX_TELEM_BYTES - 1u) / (WIRE_TELEMETRY_SAMPLE_SIZE + 6u)); /* + SYNC, LEN, CMD, SEQ, CRC16 */
+    const int fit = (int)((FW_TX_TELEM_BYTES - 1u) / (FW_TELEM_SAMPLE_BYTES + 6u)); /* + SYNC, LEN, CMD, SEQ, CRC16 */
     for (int k = 0; k < fit + 7 - 1; k++) {
         fw_device_joystick(&T.dev, 1234);
         tick_after(&T, 1000);
@@ -1023,7 +1023,7 @@ static uint32_t whole_frames(const uint8_t *b, uint32_t n)
 static void telemetry_queue_exact_limit(void **st)
 {
     (void)st;
-    const uint32_t frame = WIRE_TELEMETRY_SAMPLE_SIZE + 6u;
+    const uint32_t frame = FW_TELEM_SAMPLE_BYTES + 6u;
     for (uint32_t shortfall = 0; shortfall <= 1u; shortfall++) {
         tdev_new(&T);
         uint8_t on[2] = {1, 1}, rep[260];
@@ -1061,7 +1061,7 @@ static void frames_never_interleave(void **st)
     got += fw_device_tx_take(&T.dev, stream + got, sizeof stream - got);
     assert_int_equal(whole_frames(stream, got), 2);
     assert_int_equal(stream[2], WIRE_ASYNC_TELEMETRY_SAMPLE);
-    assert_int_equal(stream[WIRE_TELEMETRY_SAMPLE_SIZE + 6 + 2], WIRE_CMD_INFO | WIRE_SERIAL_REPLY_BIT);
+    assert_int_equal(stream[FW_TELEM_SAMPLE_BYTES + 6 + 2], WIRE_CMD_INFO | WIRE_SERIAL_REPLY_BIT);
 }
 
 /* The deadband (docs/protocol.md): |input| below deadband_q15 reads as zero, |input| equal to it
@@ -1150,7 +1150,7 @@ static void telemetry_sample_content(void **st)
         fw_device_joystick(&T.dev, (int16_t)(k < 8 ? 1000 * (k + 1) : 0));
         fw_device_tick(&T.dev);
         uint32_t got = fw_device_tx_take(&T.dev, out, sizeof out);
-        assert_int_equal(got, WIRE_TELEMETRY_SAMPLE_SIZE + 6u);
+        assert_int_equal(got, FW_TELEM_SAMPLE_BYTES + 6u);
         assert_int_equal(whole_frames(out, got), 1);
         assert_int_equal(out[2], WIRE_ASYNC_TELEMETRY_SAMPLE);
         assert_int_equal(out[3], 0); /* SEQ 0 */
@@ -1507,7 +1507,7 @@ static void output_saturates_beyond_full_scale(void **st)
     const int32_t acc[] = {full + half, full, full - half - 1, -full - half, -full, -full + half};
     const int16_t want[] = {32767, 32767, 32766, -32767, -32767, -32766};
     for (unsigned i = 0; i < sizeof acc / sizeof acc[0]; i++) {
-        T.dev.axis.y_acc = acc[i];
+        T.dev.axis[0].y_acc = acc[i];
         assert_int_equal(fw_device_tick(&T.dev), want[i]);
     }
 }

@@ -12,9 +12,9 @@ static tdev_t T;
 
 /* Offsets of the set header written out by hand from wire.json (the table header's 28 bytes,
  * then rope_source u8, robust_index u8, hysteresis u16, adc 4 mA u16, adc 20 mA u16, 4 mA mm u16,
- * 20 mA mm u16, stale ticks u16, reserved u16: 44 bytes). */
+ * 20 mA mm u16, stale ticks u16, unshaped axes u8, reserved u8: 44 bytes). */
 enum { S_SRC = 28, S_ROBUST = 29, S_HYST = 30, S_C4 = 32, S_C20 = 34, S_L4 = 36, S_L20 = 38, S_STALE = 40,
-       S_RES = 42, S_HDR = 44 };
+       S_UNSHAPED = 42, S_RES = 43, S_HDR = 44 };
 
 typedef struct set_spec {
     uint32_t n;                 /* tables */
@@ -170,9 +170,19 @@ static void validator_error_codes(void **st)
     v.hyst = 0;
     assert_int_equal(validate(&v), WIRE_ERR_BAD_ROPE_SOURCE); /* NONE with three tables */
     memcpy(z, b, len);
-    put16(z + S_RES, 1);
+    z[S_RES] = 1;
     reseal(z, len);
     assert_int_equal(fw_table_validate(z, len, TICK_US), WIRE_ERR_BAD_ROPE_SOURCE);
+    /* unshaped_axes: any of the build's axes may pass through, no bit above them */
+    memcpy(z, b, len);
+    z[S_UNSHAPED] = (uint8_t)((1u << CRANE_AXES) - 1u);
+    reseal(z, len);
+    assert_int_equal(fw_table_validate(z, len, TICK_US), WIRE_ERR_OK);
+    if (CRANE_AXES < 8) {
+        z[S_UNSHAPED] = (uint8_t)(1u << CRANE_AXES);
+        reseal(z, len);
+        assert_int_equal(fw_table_validate(z, len, TICK_US), WIRE_ERR_BAD_AXES);
+    }
     v = s;
     v.robust = 3;
     assert_int_equal(validate(&v), WIRE_ERR_BAD_ROBUST_INDEX);
@@ -399,7 +409,7 @@ static void telemetry_reports_table_and_fault(void **st)
         }
         fw_device_joystick(&T.dev, steps[i].joy);
         fw_device_tick(&T.dev);
-        assert_int_equal(fw_device_tx_take(&T.dev, out, sizeof out), WIRE_TELEMETRY_SAMPLE_SIZE + 6u);
+        assert_int_equal(fw_device_tx_take(&T.dev, out, sizeof out), FW_TELEM_SAMPLE_BYTES + 6u);
         assert_int_equal(out[2], WIRE_ASYNC_TELEMETRY_SAMPLE);
         assert_int_equal(out[4 + WIRE_TELEMETRY_SAMPLE_OFF_TABLE_INDEX], steps[i].idx);
         assert_int_equal(out[4 + WIRE_TELEMETRY_SAMPLE_OFF_ROPE_FAULT], steps[i].fault);
@@ -410,7 +420,7 @@ static void telemetry_reports_table_and_fault(void **st)
     for (int n = 0; n < 50; n++) {
         fw_device_joystick(&T.dev, 8000);
         fw_device_tick(&T.dev);
-        assert_int_equal(fw_device_tx_take(&T.dev, out, sizeof out), WIRE_TELEMETRY_SAMPLE_SIZE + 6u);
+        assert_int_equal(fw_device_tx_take(&T.dev, out, sizeof out), FW_TELEM_SAMPLE_BYTES + 6u);
     }
     assert_int_equal(out[4 + WIRE_TELEMETRY_SAMPLE_OFF_ROPE_FAULT], 1);
     assert_int_equal(out[4 + WIRE_TELEMETRY_SAMPLE_OFF_TABLE_INDEX], 2);
@@ -420,7 +430,7 @@ static void telemetry_reports_table_and_fault(void **st)
         fw_device_joystick(&T.dev, 8000);
         fw_device_rope_length(&T.dev, 1000);
         fw_device_tick(&T.dev);
-        assert_int_equal(fw_device_tx_take(&T.dev, out, sizeof out), WIRE_TELEMETRY_SAMPLE_SIZE + 6u);
+        assert_int_equal(fw_device_tx_take(&T.dev, out, sizeof out), FW_TELEM_SAMPLE_BYTES + 6u);
         assert_int_equal(out[4 + WIRE_TELEMETRY_SAMPLE_OFF_ROPE_FAULT], 2);
         assert_int_equal(out[4 + WIRE_TELEMETRY_SAMPLE_OFF_TABLE_INDEX], fw_device_table_index(&T.dev));
         if (n == 0) {

@@ -139,6 +139,12 @@ def check_spec(spec: dict[str, Any]) -> None:
     for key in ("max_taps", "ring_ticks"):
         if not rng[key][0] <= spec["build"][key] <= rng[key][1]:
             raise ValueError(f"build.{key} is outside info_ranges.{key}")
+    axes = spec["build"]["axes"]
+    if (not isinstance(axes, int) or not rng["axes"][0] <= axes <= min(rng["axes"][1], spec["radio"]["joystick_max_axes"])
+            or len(spec["build"]["axis_names"]) != axes or len(set(spec["build"]["axis_names"])) != axes
+            or spec["radio"]["joystick_max_axes"] > 8):
+        raise ValueError("build.axes must be within info_ranges.axes and radio.joystick_max_axes (at most 8: the "
+                         "table set's unshaped_axes is a u8 mask), one distinct build.axis_names entry per axis")
     if not rng["tick_us"][0] <= spec["tick"]["default_period_us"] <= rng["tick_us"][1]:
         raise ValueError("tick.default_period_us is outside info_ranges.tick_us")
     ring = spec["build"]["ring_ticks"]
@@ -150,6 +156,10 @@ def check_spec(spec: dict[str, Any]) -> None:
         ring_b = b.get("ring_ticks", ring)
         if ring_b & (ring_b - 1) or not rng["ring_ticks"][0] <= ring_b <= rng["ring_ticks"][1]:
             raise ValueError(f"board {b['name']}: ring_ticks must be a power of two within info_ranges.ring_ticks")
+        if "pwm_period_counts" in b and not (1 < b["pwm_period_counts"] <= 65536 and b.get("pwm_clock_hz", 0) > 0):
+            raise ValueError(f"board {b['name']}: pwm_period_counts 2..65536 and a positive pwm_clock_hz")
+        if "outputs" in b and len(b["outputs"]) != b.get("axes", spec["build"]["axes"]):
+            raise ValueError(f"board {b['name']}: one outputs entry per axis")
         if "clock_hz" in b and (b["clock_hz"] * board_tick_us(spec, b)) % 1_000_000:
             raise ValueError(f"board {b['name']}: a tick is not a whole number of clock cycles")
 
@@ -258,6 +268,7 @@ def generate_header(spec: dict[str, Any], spec_name: str = "wire.json") -> str:
         f"#define WIRE_BUILD_DEFAULT_RING_TICKS {spec['build']['ring_ticks']}u",
         f"#define WIRE_BUILD_DEFAULT_MAX_TABLES {spec['build']['max_tables']}u",
         f"#define WIRE_BUILD_DEFAULT_SET_MAX_TAPS {spec['build']['set_max_taps']}u",
+        f"#define WIRE_BUILD_DEFAULT_AXES {spec['build']['axes']}u",
         "",
         "/* Taps table: header, taps, CRC-32 (all little-endian). */",
         f"#define WIRE_TABLE_MAGIC 0x{tab['magic']:08X}u /* '{tab['magic_ascii']}' */",
@@ -333,7 +344,7 @@ def generate_header(spec: dict[str, Any], spec_name: str = "wire.json") -> str:
         f"#define WIRE_JOY_CHECK_FIRST {check[0]}u /* check = XOR of payload[FIRST..END-1] */",
         f"#define WIRE_JOY_CHECK_END {check[1]}u",
         f"#define WIRE_JOY_VERSION {rad['joystick_version']}u",
-        f"#define WIRE_JOY_AXES {rad['joystick_axes']}u",
+        f"#define WIRE_JOY_MAX_AXES {rad['joystick_max_axes']}u /* values a sample may carry */",
     ]
     L += [f"#define WIRE_JOY_FLAG_{_ident(f['name'])} 0x{1 << f['bit']:02X}u /* {f['doc']} */" for f in rad["joystick_flags"]]
     L += [f"#define WIRE_JOY_FLAGS_KNOWN 0x{sum(1 << f['bit'] for f in rad['joystick_flags']):02X}u"]
@@ -344,6 +355,8 @@ def generate_header(spec: dict[str, Any], spec_name: str = "wire.json") -> str:
           f"#define WIRE_JOY3_CHECK_FIRST {rad['joystick_rope_check_bytes'][0]}u",
           f"#define WIRE_JOY3_CHECK_END {rad['joystick_rope_check_bytes'][1]}u"]
     L += _fields_c("WIRE_JOY3", rad["joystick_rope_payload"], "radio.joystick_rope_payload")
+    L += ["/* One axis (1 ..) of a TELEMETRY_SAMPLE's more_axes tail (serial.telemetry_axis). */"]
+    L += _fields_c("WIRE_TELEM_AXIS", ser["telemetry_axis"], "serial.telemetry_axis")
     io = rad["io_sample"]
     L += ["", "/* XBee I/O sample frames (radio.io_sample): the joystick on the remote module's ADC. */"]
     L += [f"#define WIRE_IO_{_ident(k)} {io[k]}u" for k in sorted(io) if not k.startswith("_")]
@@ -371,6 +384,9 @@ def generate_header(spec: dict[str, Any], spec_name: str = "wire.json") -> str:
         if "clock_hz" in b:
             L.append(f"#define WIRE_BOARD_{n}_CLOCK_HZ {b['clock_hz']}u")
             L.append(f"#define WIRE_BOARD_{n}_CYCLES_PER_TICK {b['clock_hz'] * board_tick_us(spec, b) // 1_000_000}u")
+        if "pwm_period_counts" in b:
+            L.append(f"#define WIRE_BOARD_{n}_PWM_CLOCK_HZ {b['pwm_clock_hz']}u")
+            L.append(f"#define WIRE_BOARD_{n}_PWM_PERIOD_COUNTS {b['pwm_period_counts']}u")
     L += ["", "/* Error codes (status byte of every reply, last_error). */"]
     L += [f"#define WIRE_ERR_{_ident(e['name'])} {e['value']} /* {e['doc']} */" for e in spec["errors"]]
     L += [f"#define WIRE_ERR_COUNT {max(e['value'] for e in spec['errors']) + 1}", "", "#endif /* WIRE_GEN_H */", ""]
@@ -416,7 +432,8 @@ def generate_markdown(spec: dict[str, Any]) -> str:
         spec["build"]["_doc"],
         "",
         f"max_taps {spec['build']['max_taps']}, ring_ticks {spec['build']['ring_ticks']}, "
-        f"max_tables {spec['build']['max_tables']}, set_max_taps {spec['build']['set_max_taps']}.",
+        f"max_tables {spec['build']['max_tables']}, set_max_taps {spec['build']['set_max_taps']}, "
+        f"axes {spec['build']['axes']} ({', '.join(spec['build']['axis_names'])}).",
         "",
         "## INFO ranges",
         "",
@@ -491,8 +508,9 @@ def generate_markdown(spec: dict[str, Any]) -> str:
         L += _md_fields(a["payload"], a["name"])
     check = rad.get("joystick_check_bytes", [1, rad["joystick_payload_size"] - 1])
     L += ["## Radio joystick payload", "", rad["_doc"], "",
-          f"Magic 0x{rad['joystick_magic']:02X}, version {rad['joystick_version']}, {rad['joystick_axes']} axis; "
-          f"{rad['joystick_payload_size']} bytes; check = XOR of payload bytes {check[0]}..{check[1] - 1}.", ""]
+          f"Magic 0x{rad['joystick_magic']:02X}, version {rad['joystick_version']}, 1 to {rad['joystick_max_axes']} axes; "
+          f"{rad['joystick_payload_size']} bytes with one axis, 2 more per further axis; check = XOR of payload bytes "
+          f"{check[0]}..{check[1] - 1} (one axis: every byte from version up to the check).", ""]
     L += _md_fields(rad["joystick_payload"], "radio.joystick_payload")
     L += [f"Version {rad['joystick_rope_version']} (with the rope length): {rad['_joystick_rope_doc']} "
           f"{rad['joystick_rope_payload_size']} bytes; check = XOR of payload bytes "

@@ -281,6 +281,34 @@ def test_every_increment_is_delivered_exactly(params, steps):
     assert out[-1] == steps[-1][0]
 
 
+@settings(max_examples=30, deadline=None, derandomize=True, database=None)
+@given(params=table_params(),
+       axes_steps=st.lists(st.lists(st.tuples(st.integers(-32767, 32767), st.integers(1, 30)), min_size=1, max_size=6),
+                           min_size=wire.BUILD_AXES, max_size=wire.BUILD_AXES),
+       unshaped=st.integers(0, (1 << wire.BUILD_AXES) - 1))
+def test_every_axis_is_the_model_of_its_own_input(params, axes_steps, unshaped):
+    """Several axes driven at once, each with its own staircase (its own runs, spurious taps and
+    releases): every axis's output and state are the one-axis model's for its input alone (the
+    axes share the table and the flags, nothing else), and an unshaped axis (the set's
+    unshaped_axes) is the model with the table of one tap of gain 1 at delay 0."""
+    delays, gains, q, db, to, flags = params
+    n = max(sum(k for _, k in steps) for steps in axes_steps) + delays[-1] + 2
+    inputs = np.zeros((n, wire.BUILD_AXES), dtype=np.int64)
+    for a, steps in enumerate(axes_steps):
+        col = [v for v, k in steps for _ in range(k)]
+        inputs[:len(col), a] = col
+    fw = Firmware()
+    fw.load_table(tb.encode_set([(delays, gains)], qualify_ticks=q, deadband_q15=db, link_timeout_ticks=to,
+                                flags=flags, unshaped_axes=unshaped, sequence=2))
+    out, states = fw.tick_many_axes(inputs, with_states=True)
+    for a in range(wire.BUILD_AXES):
+        ref = (([0], [ONE], q, db, to, flags) if unshaped >> a & 1 else params)
+        alone = _fresh(ref)
+        out1, st1, _ = alone.tick_many(inputs[:, a], with_states=True)
+        assert np.array_equal(out[:, a], out1), a
+        assert np.array_equal(states[:, a], st1), a
+
+
 @settings(max_examples=40, deadline=None, derandomize=True, database=None)
 @given(params=table_params(), runs=st.lists(st.tuples(values, st.floats(0, 0.999), st.integers(0, 30)),
                                             min_size=1, max_size=8))

@@ -53,7 +53,7 @@ def test_frame_round_trip_and_errors():
     with pytest.raises(ValueError, match="seq"):
         wire.encode_frame(1, 256)
     name, fields = wire.decode_request(wire.decode_frame(wire.encode_request("JOYSTICK", 3, value=-5)))
-    assert (name, fields) == ("JOYSTICK", {"value": -5})
+    assert (name, fields) == ("JOYSTICK", {"value": -5, "more_values": b""})
     with pytest.raises(ValueError, match="'value'"):
         wire.encode_request("JOYSTICK", 1, value=40000)
     with pytest.raises(ValueError, match="missing"):

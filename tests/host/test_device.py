@@ -62,7 +62,7 @@ class Responder:
 
 INFO = dict(status=0, protocol_version=wire.SPEC["protocol_version"], fw_major=0, fw_minor=1,
             fw_patch=0, board=wire.BOARDS["NATIVE"], max_taps=32, ring_ticks=1024, tick_us=5000,
-            table_max_bytes=156, chunk_max_bytes=16, radio_api_mode=2, max_tables=16, set_max_taps=256)
+            table_max_bytes=156, chunk_max_bytes=16, radio_api_mode=2, max_tables=16, set_max_taps=256, axes=3)
 
 
 def reply_ok(frame: wire.Frame, **fields: object) -> bytes:
@@ -149,7 +149,8 @@ def test_lost_reply_is_retried_with_a_new_seq_and_stale_reply_ignored(responder)
         assert dev.stale_replies == 1
     assert st["active_sequence"] == 7
     assert len(r.requests) == 2 and r.requests[0].seq != r.requests[1].seq
-    assert samples == [dict(frame="TELEMETRY_SAMPLE", tick=42, state=0, input=5, output=-7, table_index=0, rope_fault=0)]
+    assert samples == [dict(frame="TELEMETRY_SAMPLE", tick=42, state=0, input=5, output=-7, table_index=0, rope_fault=0,
+                            more_axes=b"")]
 
 
 STATUS_FIELDS = dict(status=0, state=0, tick=1, overruns=0, link_losses=0, serial_dropped=0,

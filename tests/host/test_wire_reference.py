@@ -133,7 +133,7 @@ def test_field_sizes_counted_by_hand():
     c = wire.SPEC["serial"]["commands"]
     by = {x["name"]: x for x in c}
     assert wire.field_size(by["STATUS"]["reply"]) == STATUS_REPLY_SIZE == 69
-    assert wire.field_size(by["INFO"]["reply"]) == 6 + 2 + 2 + 4 + 2 + 1 + 1 + 1 + 2
+    assert wire.field_size(by["INFO"]["reply"]) == 6 + 2 + 2 + 4 + 2 + 1 + 1 + 1 + 2 + 1
     assert wire.field_size(by["READ_TABLE"]["reply"]) == 3  # the data tail is not counted
     assert wire.field_offsets(by["READ_TABLE"]["reply"]) == {"status": 0, "offset": 1, "data": 3}
     assert wire.field_size([]) == 0
@@ -224,10 +224,16 @@ def test_reply_decoding_errors_and_unknown_codes():
         wire.decode_reply(wire.Frame(0xE3, 0, b""))
     with pytest.raises(wire.WireError, match="frame cmd 0x05 is not a reply"):
         wire.decode_reply(wire.Frame(0x05, 0, b"\x00"))
-    # async: TELEMETRY_SAMPLE 0x50 = tick u32, state u8, input i16, output i16, table_index u8, rope_fault u8
+    # async: TELEMETRY_SAMPLE 0x50 = tick u32, state u8, input i16, output i16, table_index u8, rope_fault u8,
+    # then per further axis state u8, input i16, output i16
     assert wire.decode_reply(wire.Frame(0x50, 0, b"\x0a\x00\x00\x00\x01\xff\x7f\x00\x80\x03\x02")) == (
         "TELEMETRY_SAMPLE", {"tick": 10, "state": 1, "input": 32767, "output": -32768, "table_index": 3,
-                             "rope_fault": 2})
+                             "rope_fault": 2, "more_axes": b""})
+    name, t = wire.decode_reply(wire.Frame(0x50, 0, b"\x0a\x00\x00\x00\x01\xff\x7f\x00\x80\x03\x02"
+                                                     b"\x02\x10\x00\xf0\xff" b"\x00\x00\x00\x00\x00"))
+    assert wire.telemetry_axes(t) == [(1, 32767, -32768), (2, 16, -16), (0, 0, 0)]
+    with pytest.raises(wire.WireError, match="not a whole number of 5-byte axes"):
+        wire.telemetry_axes(dict(t, more_axes=b"\x00\x00"))
     with pytest.raises(wire.WireError, match="unknown async code 0x41"):
         wire.decode_reply(wire.Frame(0x41, 0, b""))
 
@@ -289,9 +295,9 @@ def test_joystick_payload_by_hand():
 
 def test_joystick_decode_errors():
     p = wire.encode_joystick(9, 100)
-    with pytest.raises(wire.WireError, match="joystick payload is 5 bytes, expected 11"):
+    with pytest.raises(wire.WireError, match=r"joystick payload is 5 bytes, at least 11 \(version 2, one axis\)"):
         wire.decode_joystick(p[:5])
-    with pytest.raises(wire.WireError, match="joystick payload is 12 bytes, expected 11"):
+    with pytest.raises(wire.WireError, match="joystick payload is 12 bytes, version 2 with 1 axes is 11"):
         wire.decode_joystick(p + b"\x00")
     with pytest.raises(wire.WireError, match="joystick magic 0x4b != 0x4a"):
         wire.decode_joystick(b"\x4b" + p[1:])
@@ -309,12 +315,27 @@ def test_joystick_decode_errors():
 
     # version, session 1, seq 9, flags, axes, value 100
     assert p == signed([0x02, 0x01, 0x00, 0x09, 0x00, 0x01, 0x01, 0x64, 0x00])
-    with pytest.raises(wire.WireError, match="joystick payload version 1 != 2"):
+    with pytest.raises(wire.WireError, match="joystick payload version 1: only 2 and 3 drive"):
         wire.decode_joystick(signed([0x01, 0x01, 0x00, 0x09, 0x00, 0x01, 0x01, 0x64, 0x00]))
     with pytest.raises(wire.WireError, match="joystick flags 0x04 has unknown bits"):
         wire.decode_joystick(signed([0x02, 0x01, 0x00, 0x09, 0x00, 0x04, 0x01, 0x64, 0x00]))
-    with pytest.raises(wire.WireError, match="joystick axes 2 != 1"):
+    with pytest.raises(wire.WireError, match="joystick payload is 11 bytes, version 2 with 2 axes is 13"):
         wire.decode_joystick(signed([0x02, 0x01, 0x00, 0x09, 0x00, 0x01, 0x02, 0x64, 0x00]))
+    for axes in (0, 9):
+        with pytest.raises(wire.WireError, match=f"joystick axes {axes} outside 1..8"):
+            wire.decode_joystick(signed([0x02, 0x01, 0x00, 0x09, 0x00, 0x01, axes, 0x64, 0x00]))
+    # three axes: 100, -2 (0xFFFE), 0x1234, after the header; version 3 puts rope_mm 0x0BB8 after them
+    three = signed([0x02, 0x01, 0x00, 0x09, 0x00, 0x01, 0x03, 0x64, 0x00, 0xFE, 0xFF, 0x34, 0x12])
+    assert wire.encode_joystick(9, [100, -2, 0x1234]) == three
+    assert wire.decode_joystick_sample(three).values == (100, -2, 0x1234)
+    rope3 = signed([0x03, 0x01, 0x00, 0x09, 0x00, 0x01, 0x03, 0x64, 0x00, 0xFE, 0xFF, 0x34, 0x12, 0xB8, 0x0B])
+    assert wire.encode_joystick(9, [100, -2, 0x1234], rope_mm=3000) == rope3
+    s3 = wire.decode_joystick_sample(rope3)
+    assert (s3.values, s3.rope_mm) == ((100, -2, 0x1234), 3000)
+    with pytest.raises(wire.WireError, match="joystick value -32768"):
+        wire.decode_joystick(signed([0x02, 0x01, 0x00, 0x09, 0x00, 0x01, 0x02, 0x64, 0x00, 0x00, 0x80]))
+    with pytest.raises(ValueError, match="9 axis values: a sample carries 1..8"):
+        wire.encode_joystick(0, [0] * 9)
 
 
 def test_board_facts_are_immutable_values():

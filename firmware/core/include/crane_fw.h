@@ -45,6 +45,9 @@ extern "C" {
 #ifndef CRANE_SET_MAX_TAPS
 #define CRANE_SET_MAX_TAPS WIRE_BUILD_DEFAULT_SET_MAX_TAPS /* taps of all the tables of a set */
 #endif
+#ifndef CRANE_AXES
+#define CRANE_AXES WIRE_BUILD_DEFAULT_AXES /* shaped axes (wire.json build.axes: bridge, trolley, hoist) */
+#endif
 
 /* ------------------------------------------------------------------------
  * Board services a port provides: hardware drivers and board facts, no
@@ -86,6 +89,14 @@ typedef struct fw_port {
      * is none yet. Called once per tick from the tick; must not block (return the last
      * conversion). NULL: the board has no rope ADC (an ADC set reads a rope fault). */
     uint32_t (*rope_adc)(void *ctx);
+    /* The outputs of axes 1 .. CRANE_AXES - 1 (axis 0 is dac_write's): called once per tick and
+     * axis from the tick, with the axis number and its shaped command (Q15 of full speed). NULL:
+     * the board drives axis 0 only (the others are computed and reported, not output). */
+    void (*axis_write)(void *ctx, unsigned axis, int16_t command_q15);
+    /* Where the axes' future-output rings live: CRANE_AXES pointers to CRANE_RING_TICKS int32
+     * each (cleared by fw_device_init), or NULL for the device's own (fw_device_def.h). A build
+     * with CRANE_RINGS_EXTERNAL has none of its own: every pointer must be given. */
+    int32_t *rings[CRANE_AXES];
 } fw_port_t;
 
 /* The whole device state. Its full definition lives in fw_device_def.h so a
@@ -102,23 +113,18 @@ size_t fw_device_size(void);
  * still a usable device otherwise. */
 int fw_device_init(fw_device_t *dev, const fw_port_t *port);
 
-/* The 5 ms timer interrupt body: read the joystick sample state, run the
- * watchdog and deadband, step the Petri net and the convolution, swap in a
- * pending table when idle, call dac_write, queue telemetry. Integer only,
- * bounded time. Returns the shaped command of this tick.
+/* The 5 ms timer interrupt body: read the joystick sample (all axes), run the watchdog and
+ * deadband, then per axis the gate, the scattered convolution and the net's state; swap in a
+ * pending table at the first tick with no part due; call dac_write (axis 0) and axis_write (the
+ * others); queue telemetry. Integer only, bounded time. Returns axis 0's shaped command.
  *
- * The net (docs/firmware.md): the accepted input u is written into a delay
- * line and read qualify_ticks (Q) later; a nonzero run shorter than Q is
- * spurious and zeroed before it is read, so the output is always
- *     y[n] = round(sum_i g_i * u_acc[n - Q - d_i] / 32768)
- * exactly. SHAPE while accepted input is read, DRAIN until the last tap has
- * passed it, then QUALIFY (release + Q + last delay). A new activation during
- * DRAIN is qualified the same way while the drain continues.
- * Fixed point: input/output Q15 int16 (-32767..32767), gains unsigned Q15
- * summing to exactly 32768, products Q30 accumulated in int64, rounding
- * floor((acc + 2^14) / 2^15) (to nearest, ties toward +inf); no saturation
- * is needed (weighted mean of the window, so within the input range), and a
- * held input comes out exactly. */
+ * Per axis (docs/firmware.md "The net"): the gate passes the input once a nonzero run has lasted
+ * qualify_ticks (a shorter run is spurious and never moves anything) and zero at once (a stop is
+ * never delayed); each change dx of the accepted input a is scattered forward as g_k * dx to the
+ * tick n + d_k, so with one table y[n] = round(sum_k g_k * a[n - d_k] / 32768) exactly, and a held
+ * input comes out exactly. Fixed point: input/output Q15 int16 (-32767..32767), gains unsigned
+ * Q15 summing to exactly 32768, parts Q30 in int32, their sum in int64, rounding to nearest with
+ * ties toward +inf, saturated to full scale. */
 int16_t fw_device_tick(fw_device_t *dev);
 
 /* A byte received on the radio UART (XBee API frames). ISR-safe, O(1). Only samples of the
@@ -142,17 +148,26 @@ int fw_device_poll(fw_device_t *dev);
  * Returns the number of bytes copied. */
 uint32_t fw_device_tx_take(fw_device_t *dev, uint8_t *buf, uint32_t max);
 
-/* Bench/simulation input: as if a valid radio joystick sample arrived now. */
+/* Bench/simulation input: as if a valid radio joystick sample (with ENABLE) arrived now; axis 0
+ * takes value_q15, the other axes 0. */
 void fw_device_joystick(fw_device_t *dev, int16_t value_q15);
+/* The same with one value per axis: values[0 .. n - 1] for axes 0 .. n - 1 (the rest read 0).
+ * Returns OK, or BAD_REQUEST (nothing posted) for n 0 or above CRANE_AXES, or a value -32768. */
+int fw_device_joystick_axes(fw_device_t *dev, const int16_t *values_q15, unsigned n);
 
 /* The rope length (mm) for a table set whose rope_source is COMMAND (the ROPE_LENGTH command
  * does the same): main-loop context. Returns OK, or WRONG_ROPE_SOURCE (nothing posted). */
 int fw_device_rope_length(fw_device_t *dev, uint16_t length_mm);
 
 /* Read-outs for tests and simulation (the same numbers STATUS reports). */
-uint8_t  fw_device_state(const fw_device_t *dev);        /* wire.json states */
-int16_t  fw_device_input(const fw_device_t *dev);        /* accepted input of the last tick */
-int16_t  fw_device_output(const fw_device_t *dev);       /* shaped output of the last tick */
+uint8_t  fw_device_state(const fw_device_t *dev);        /* wire.json states: SHAPE if any axis shapes, else
+                                                            DRAIN if any drains, else QUALIFY */
+int16_t  fw_device_input(const fw_device_t *dev);        /* axis 0: input of the last tick (after the watchdog, deadband, STOP, enable) */
+int16_t  fw_device_output(const fw_device_t *dev);       /* axis 0: shaped output of the last tick */
+unsigned fw_device_axes(void);                           /* CRANE_AXES of this build */
+uint8_t  fw_device_axis_state(const fw_device_t *dev, unsigned axis);  /* per axis (0 for an axis the build lacks) */
+int16_t  fw_device_axis_input(const fw_device_t *dev, unsigned axis);
+int16_t  fw_device_axis_output(const fw_device_t *dev, unsigned axis);
 uint32_t fw_device_ticks(const fw_device_t *dev);
 uint32_t fw_device_counter(const fw_device_t *dev, unsigned which); /* FW_COUNTER_* (wire_gen.h) */
 uint32_t fw_device_active_sequence(const fw_device_t *dev);

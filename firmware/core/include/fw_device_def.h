@@ -7,16 +7,17 @@
  *
  * Concurrency on a microcontroller (single core): each field is written by
  * one context only.
- *   - tick ISR:        the axis (F ring, gate and net state), held input, tick-owned counters,
+ *   - tick ISR:        the axes (F rings, gates and net states), held input, tick-owned counters,
  *                      telemetry queue head, active table index (swap), rope state and
  *                      the selected table (tab_idx, tab_want, rope_*).
- *   - radio RX ISR:    xbee parser, radio mailbox, radio counters.
+ *   - radio RX ISR:    xbee parser, radio mailbox (its writer side), radio counters.
  *   - protocol RX ISR: rx ring head, rx overflow count.
  *   - main loop (fw_device_poll, fw_device_joystick, fw_device_tx_take):
  *                      frame assembly, staging, queued flash work, pending
  *                      table, reply queue, counter bases (RESET_COUNTERS),
  *                      queue tails, the rope mailbox (ROPE_LENGTH).
- * Single-producer single-consumer rings publish with one aligned 32-bit store.
+ * Single-producer single-consumer rings publish with one aligned 32-bit store; a joystick
+ * sample of several axes is published through a sequence-counted mailbox (fw_mail_t).
  */
 #ifndef FW_DEVICE_DEF_H
 #define FW_DEVICE_DEF_H
@@ -30,6 +31,9 @@
 #error "CRANE_MAX_TAPS must be in 1..255"
 #endif
 
+#if CRANE_AXES < 1 || CRANE_AXES > WIRE_JOY_MAX_AXES
+#error "CRANE_AXES must be in 1..radio.joystick_max_axes (wire.json)"
+#endif
 #if CRANE_MAX_TABLES < 1 || CRANE_MAX_TABLES > 255
 #error "CRANE_MAX_TABLES must be in 1..255"
 #endif
@@ -46,6 +50,8 @@
 #if FW_TABLE_MAX_BYTES > 65535
 #error "a table image must fit the u16 offsets and lengths of the protocol"
 #endif
+/* Bytes of a TELEMETRY_SAMPLE payload of this build: axis 0's fields, then the other axes'. */
+#define FW_TELEM_SAMPLE_BYTES (WIRE_TELEMETRY_SAMPLE_SIZE + WIRE_TELEM_AXIS_SIZE * (CRANE_AXES - 1u))
 /* Largest WRITE_TABLE chunk and READ_TABLE read that fit one frame. */
 #define FW_CHUNK_MAX_BYTES (WIRE_SERIAL_MAX_PAYLOAD - WIRE_WRITE_TABLE_REQ_SIZE)
 #define FW_READ_MAX_BYTES (WIRE_SERIAL_MAX_PAYLOAD - WIRE_READ_TABLE_REP_SIZE)
@@ -95,6 +101,7 @@ typedef struct fw_taps {
     uint8_t num_tables;          /* 1 .. CRANE_MAX_TABLES */
     uint8_t rope_source;         /* WIRE_ROPE_SRC_* */
     uint8_t robust_index;        /* the table of a rope fault */
+    uint8_t unshaped_axes;       /* bit i: axis i passes its accepted input straight through (0 for a 'TAPS' table) */
     uint16_t hysteresis_mm;
     uint16_t rope_stale_ticks;   /* COMMAND: a value this old is a fault */
     /* ADC: a count below adc_lo_lsb or above adc_hi_lsb is a NAMUR fault (computed at parse);
@@ -111,7 +118,8 @@ typedef struct fw_taps {
 /* One shaped axis (tick): its gate, the future-output ring and its output, docs/firmware.md
  * "The net". The table set and the input's flags are the device's, shared by every axis. */
 typedef struct fw_axis {
-    int32_t fut[CRANE_RING_TICKS];  /* F: parts g_k * dx (Q30) scattered to the tick they are due */
+    int32_t *fut;                   /* F (CRANE_RING_TICKS slots): parts g_k * dx (Q30) scattered to
+                                     * the tick they are due; the device's ring[i] or the port's */
     int64_t y_acc;                  /* Y: sum of the parts delivered so far (Q30); y = round(Y / 2^15) */
     uint16_t run_len;               /* length of the current nonzero input run (saturating) */
     uint8_t run_accepted;           /* the current run reached qualify_ticks and was accepted */
@@ -122,6 +130,17 @@ typedef struct fw_axis {
     int16_t input;                  /* input of the last tick (after watchdog, deadband, STOP, enable) */
     int16_t output;                 /* shaped command of the last tick */
 } fw_axis_t;
+
+/* A joystick sample mailbox of all axes (one writer context, the tick reads): the writer makes
+ * seq odd, writes the values and flags, then makes it even again (one aligned 32-bit store each);
+ * the tick takes a sample only when seq is even, new, and unchanged after it copied the values,
+ * else it takes it at a later tick. So a tick never sees half a sample, whichever context
+ * interrupts which (docs/firmware.md "Axes"). */
+typedef struct fw_mail {
+    volatile uint32_t seq;
+    volatile int16_t value[CRANE_AXES];  /* Q15, -32767..32767; axes a sample did not carry: 0 */
+    volatile uint8_t flags;              /* wire.json radio.joystick_flags */
+} fw_mail_t;
 
 /* XBee API frame parser state (radio RX ISR). */
 typedef struct fw_xbee {
@@ -178,18 +197,16 @@ struct fw_device {
     volatile uint8_t pending;       /* 1: taps[!active_idx] comes into force at the next tick */
     uint8_t slot_of[2];             /* flash slot (0, 1) of each table, FW_SLOT_NONE = built-in */
 
-    /* The shaped axis: its gate and future-output ring (tick). */
-    fw_axis_t axis;
+    /* The shaped axes: their gates and future-output rings (tick); build.axis_names in order. */
+    fw_axis_t axis[CRANE_AXES];
     uint32_t tick;                  /* ticks run so far; the index of the next tick */
 
-    /* Input: radio and bench mailboxes, value in the low 16 bits, the sample's flags
-     * (wire.json radio.joystick_flags) in bits 16..23, a post count in bits 24..31; one
-     * 32-bit store per post. */
-    volatile uint32_t radio_mail;
-    volatile uint32_t bench_mail;
-    uint8_t radio_seen;
-    uint8_t bench_seen;
-    int16_t held;                   /* last valid sample */
+    /* Input: radio and bench mailboxes (fw_mail_t), the seq of the sample each last gave. */
+    fw_mail_t radio_mail;
+    fw_mail_t bench_mail;
+    uint32_t radio_seen;
+    uint32_t bench_seen;
+    int16_t held[CRANE_AXES];       /* last valid sample, per axis */
     uint8_t held_flags;             /* its flags (a bench sample: ENABLE) */
     uint32_t sample_age;            /* ticks since the last valid sample (saturating at FW_TICKS_SATURATED) */
     uint8_t link_up;
@@ -251,6 +268,12 @@ struct fw_device {
     uint16_t rope_mm;               /* last valid rope length */
     uint32_t rope_age;              /* ticks since the last ROPE_LENGTH (saturating) */
     uint8_t tab_fresh;              /* 1: select without hysteresis at the next tick (after init) */
+
+#ifndef CRANE_RINGS_EXTERNAL
+    /* The axes' future-output rings, unless the port places them (fw_port_t.rings: the LPC1768
+     * spreads them over its two RAM regions). Last, as the largest part. */
+    int32_t ring[CRANE_AXES][CRANE_RING_TICKS];
+#endif
 };
 
 #define FW_DEVICE_MAGIC 0x43524E45u /* "ENRC" */

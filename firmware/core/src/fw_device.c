@@ -56,6 +56,21 @@ int fw_device_init(fw_device_t *dev, const fw_port_t *port)
     if (port != NULL) {
         dev->port = *port;
     }
+    for (unsigned i = 0; i < CRANE_AXES; i++) {
+        int32_t *ring = dev->port.rings[i];
+#ifdef CRANE_RINGS_EXTERNAL
+        if (ring == NULL) {
+            return WIRE_ERR_BAD_REQUEST; /* no ring: the device stays uninitialised, its tick does nothing */
+        }
+#else
+        if (ring == NULL) {
+            ring = dev->ring[i];
+        }
+#endif
+        memset(ring, 0, sizeof(int32_t) * CRANE_RING_TICKS);
+        dev->axis[i].fut = ring;
+        dev->axis[i].state = WIRE_STATE_QUALIFY;
+    }
     dev->tick_us = dev->port.tick_us ? dev->port.tick_us : WIRE_TICK_DEFAULT_PERIOD_US;
     dev->port.tick_us = dev->tick_us;
 
@@ -99,7 +114,6 @@ int fw_device_init(fw_device_t *dev, const fw_port_t *port)
     }
     dev->active_idx = 0u;
     dev->pending = 0u;
-    dev->axis.state = WIRE_STATE_QUALIFY;
     dev->sample_age = FW_TICKS_SATURATED;
     dev->rope_age = FW_TICKS_SATURATED; /* no rope length yet: a COMMAND set starts in a rope fault */
     dev->tab_fresh = 1u;
@@ -113,35 +127,75 @@ int fw_device_init(fw_device_t *dev, const fw_port_t *port)
 
 /* ---------------- input ---------------- */
 
-/* The mailbox word: value (bits 0..15), flags (16..23), a post count (24..31) that tells the
- * tick a new sample came; 256 posts between two ticks would be needed to hide one. */
-static uint32_t mail_word(uint32_t old, int16_t v, uint8_t flags)
+/* Post a sample to a mailbox (its one writer context): seq odd while the values and flags are
+ * written, even again after (fw_mail_t). values[0 .. n - 1] for axes 0 .. n - 1, the rest 0;
+ * -32768 becomes -32767. */
+static void mail_post(fw_mail_t *m, const int16_t *values, unsigned n, uint8_t flags)
 {
-    uint32_t count = ((old >> 24) + 1u) & 0xFFu;
-    return (count << 24) | ((uint32_t)flags << 16) | (uint16_t)v;
+    const uint32_t s = m->seq;
+    m->seq = s + 1u;
+    for (unsigned i = 0; i < CRANE_AXES; i++) {
+        int16_t v = i < n ? values[i] : 0;
+        m->value[i] = v < -32767 ? (int16_t)-32767 : v;
+    }
+    m->flags = flags;
+    m->seq = s + 2u;
 }
 
-void fw_input_post_bench(fw_device_t *dev, int16_t value_q15)
+/* Take the newest sample of a mailbox (tick): 1 with values and flags copied when a whole new
+ * one is there, 0 (nothing written) when none is or the writer was busy with it (then it is
+ * taken at a later tick). */
+static int mail_take(const fw_mail_t *m, uint32_t *seen, int16_t *values, uint8_t *flags)
 {
-    if (value_q15 < -32767) {
-        value_q15 = -32767;
+    const uint32_t s = m->seq;
+    if ((s & 1u) != 0u || s == *seen) {
+        return 0;
     }
-    dev->bench_mail = mail_word(dev->bench_mail, value_q15, (uint8_t)WIRE_JOY_FLAG_ENABLE);
+    int16_t v[CRANE_AXES];
+    for (unsigned i = 0; i < CRANE_AXES; i++) {
+        v[i] = m->value[i];
+    }
+    const uint8_t fl = m->flags;
+    if (m->seq != s) {
+        return 0; /* the writer interrupted the copy */
+    }
+    for (unsigned i = 0; i < CRANE_AXES; i++) {
+        values[i] = v[i];
+    }
+    *flags = fl;
+    *seen = s;
+    return 1;
 }
 
-void fw_input_post_radio(fw_device_t *dev, int16_t value_q15, uint8_t flags)
+void fw_input_post_bench(fw_device_t *dev, const int16_t *values_q15, unsigned n)
 {
-    if (value_q15 < -32767) {
-        value_q15 = -32767;
-    }
-    dev->radio_mail = mail_word(dev->radio_mail, value_q15, (uint8_t)(flags & WIRE_JOY_FLAGS_KNOWN));
+    mail_post(&dev->bench_mail, values_q15, n, (uint8_t)WIRE_JOY_FLAG_ENABLE);
+}
+
+void fw_input_post_radio(fw_device_t *dev, const int16_t *values_q15, unsigned n, uint8_t flags)
+{
+    mail_post(&dev->radio_mail, values_q15, n, (uint8_t)(flags & WIRE_JOY_FLAGS_KNOWN));
 }
 
 void fw_device_joystick(fw_device_t *dev, int16_t value_q15)
 {
     if (dev != NULL) {
-        fw_input_post_bench(dev, value_q15);
+        fw_input_post_bench(dev, &value_q15, 1u);
     }
+}
+
+int fw_device_joystick_axes(fw_device_t *dev, const int16_t *values_q15, unsigned n)
+{
+    if (dev == NULL || values_q15 == NULL || n == 0u || n > CRANE_AXES) {
+        return WIRE_ERR_BAD_REQUEST;
+    }
+    for (unsigned i = 0; i < n; i++) {
+        if (values_q15[i] == INT16_MIN) {
+            return WIRE_ERR_BAD_REQUEST;
+        }
+    }
+    fw_input_post_bench(dev, values_q15, n);
+    return WIRE_ERR_OK;
 }
 
 int fw_device_rope_length(fw_device_t *dev, uint16_t length_mm)
@@ -360,25 +414,16 @@ static inline void tick_rope(fw_device_t *dev, const fw_taps_t *t, int fresh)
     dev->tab_want = src == WIRE_ROPE_SRC_NONE ? 0u : fw_set_select(t, dev->tab_want, dev->rope_mm, fresh);
 }
 
-/* Read input: the newest mailbox sample (value and flags) is held; stale after
- * link_timeout_ticks (a link loss, counted once); inside the deadband it reads 0; a sample
- * with STOP, or without ENABLE, reads 0. */
-static inline int16_t tick_read_input(fw_device_t *dev, const fw_taps_t *t)
+/* Read input: the newest mailbox sample (values and flags) is held; stale after
+ * link_timeout_ticks (a link loss, counted once); inside the deadband an axis reads 0; a sample
+ * with STOP, or without ENABLE, reads 0 on every axis; a rope fault blocks every axis until it
+ * has cleared and every axis has read 0. x[i] is axis i's input. */
+static inline void tick_read_input(fw_device_t *dev, const fw_taps_t *t, int16_t *x)
 {
-    uint32_t bm = dev->bench_mail;
-    uint32_t rm = dev->radio_mail;
     int fresh = 0;
-    if ((uint8_t)(bm >> 24) != dev->bench_seen) {
-        dev->bench_seen = (uint8_t)(bm >> 24);
-        dev->held = (int16_t)(uint16_t)bm;
-        dev->held_flags = (uint8_t)(bm >> 16);
-        fresh = 1;
-    }
-    if ((uint8_t)(rm >> 24) != dev->radio_seen) {
-        dev->radio_seen = (uint8_t)(rm >> 24);
-        dev->held = (int16_t)(uint16_t)rm;
-        dev->held_flags = (uint8_t)(rm >> 16);
-        fresh = 1;
+    for (unsigned b = 0; b < 2u; b++) { /* bench, then radio: the radio wins (one call site: inlined) */
+        fresh |= b == 0u ? mail_take(&dev->bench_mail, &dev->bench_seen, dev->held, &dev->held_flags)
+                         : mail_take(&dev->radio_mail, &dev->radio_seen, dev->held, &dev->held_flags);
     }
     if (fresh) {
         dev->sample_age = 0u;
@@ -386,37 +431,53 @@ static inline int16_t tick_read_input(fw_device_t *dev, const fw_taps_t *t)
     } else if (dev->sample_age != FW_TICKS_SATURATED) {
         dev->sample_age++;
     }
-    int16_t x = 0;
-    if (dev->sample_age < t->link_timeout_ticks) {
-        x = dev->held;
-    } else if (dev->link_up) {
+    const int live = dev->sample_age < t->link_timeout_ticks;
+    if (!live && dev->link_up) {
         dev->link_up = 0u;
         fw_count(dev, FW_COUNTER_LINK_LOSSES);
     }
-    int32_t mag = x < 0 ? -(int32_t)x : (int32_t)x;
-    if (mag < (int32_t)t->deadband_q15) {
-        x = 0;
+    const int drive = live && (dev->held_flags & (WIRE_JOY_FLAG_STOP | WIRE_JOY_FLAG_ENABLE)) == WIRE_JOY_FLAG_ENABLE;
+    int any = 0;
+    for (unsigned i = 0; i < CRANE_AXES; i++) {
+        int16_t v = drive ? dev->held[i] : 0;
+        int32_t mag = v < 0 ? -(int32_t)v : (int32_t)v;
+        if (mag < (int32_t)t->deadband_q15) {
+            v = 0;
+        }
+        x[i] = v;
+        any |= v != 0;
     }
-    if ((dev->held_flags & (WIRE_JOY_FLAG_STOP | WIRE_JOY_FLAG_ENABLE)) != WIRE_JOY_FLAG_ENABLE) {
-        x = 0;
-    }
-    if (dev->rope_fault == 2u && x == 0) {
+    if (dev->rope_fault == 2u && !any) {
         dev->rope_fault = 0u; /* cleared and released: the next activation drives */
     }
     if (dev->rope_fault != 0u) {
-        x = 0; /* a rope fault stops the crane as a link loss does */
+        for (unsigned i = 0; i < CRANE_AXES; i++) {
+            x[i] = 0; /* a rope fault stops the crane as a link loss does */
+        }
     }
-    return x;
 }
+
+/* What every axis of one tick reads of the table set in force, fetched once per tick (the
+ * ring stores could alias the device's byte fields, so the compiler would reload them per axis). */
+typedef struct fw_tick_tab {
+    const uint16_t *delay;      /* taps of the table selected for new increments */
+    const uint16_t *gain;
+    uint32_t num_taps;
+    uint16_t max_delay;
+    uint16_t qualify_ticks;
+    uint8_t no_drive;           /* NO_DRIVE: the gate accepts nothing */
+    uint8_t stop_now;           /* a STOP sample under STOP_IMMEDIATE: the immediate stop */
+    uint8_t unshaped_axes;
+} fw_tick_tab_t;
 
 /* Gate: x == 0 ends the run at once (a(n) = 0: the stop is never delayed); a nonzero run is
  * accepted once it has lasted q ticks, and from then on a(n) = x(n). A run that ends before
  * that is spurious (counted) and never produced an a != 0. While an immediate stop drops the
  * old parts (discard_left) nothing is accepted: a start may wait, a stop never does. A table
  * with NO_DRIVE (the built-in default) accepts nothing. */
-static inline int16_t tick_gate(fw_device_t *dev, fw_axis_t *ax, const fw_taps_t *t, int16_t x)
+static inline int16_t tick_gate(fw_device_t *dev, fw_axis_t *ax, const fw_tick_tab_t *t, int16_t x)
 {
-    if ((t->flags & WIRE_TABLE_FLAG_NO_DRIVE) != 0u) { /* accepts nothing, counts nothing */
+    if (t->no_drive) { /* accepts nothing, counts nothing */
         ax->run_len = 0u;
         ax->run_accepted = 0u;
         return 0;
@@ -442,11 +503,11 @@ static inline int16_t tick_gate(fw_device_t *dev, fw_axis_t *ax, const fw_taps_t
  * go to 0 in this tick, and the parts still in F (slots n .. n + drain_left, after this tick's
  * decrement) are dropped unread, one per tick as the read side reaches them: O(1) now, no
  * clearing loop. */
-static inline void tick_immediate_stop(const fw_device_t *dev, fw_axis_t *ax, const fw_taps_t *t)
+static inline void tick_immediate_stop(fw_axis_t *ax, const fw_tick_tab_t *t)
 {
     /* Unconditional under STOP: at rest (Y, a and F all zero) it changes nothing, and with the
      * last part due in slot n it gives the same y = 0 the delivery would. */
-    if ((dev->held_flags & WIRE_JOY_FLAG_STOP) != 0u && (t->flags & WIRE_TABLE_FLAG_STOP_IMMEDIATE) != 0u) {
+    if (t->stop_now) {
         ax->y_acc = 0;
         ax->accepted = 0;
         if ((uint32_t)ax->drain_left + 1u > ax->discard_left) {
@@ -461,21 +522,27 @@ static inline void tick_immediate_stop(const fw_device_t *dev, fw_axis_t *ax, co
  * holds parts of the same due tick only, whose sum is bounded the same way (docs/firmware.md);
  * the sums are formed in uint32 so that even a table outside the validator's bounds wraps
  * instead of overflowing (the output stage then saturates). */
-static inline void tick_scatter(const fw_device_t *dev, fw_axis_t *ax, const fw_taps_t *t, uint32_t n, int16_t a)
+static inline void tick_scatter(fw_axis_t *ax, const fw_tick_tab_t *t, uint32_t n, int16_t a, int unshaped)
 {
     int32_t dx = (int32_t)a - (int32_t)ax->accepted;
     ax->accepted = a;
     if (dx != 0) {
         const uint32_t udx = (uint32_t)dx;
-        const fw_tab_t *tb = &t->tab[dev->tab_idx];
-        const uint16_t *delay = t->delay + tb->first;
-        const uint16_t *gain = t->gain + tb->first;
-        for (uint32_t k = 0; k < tb->num_taps; k++) {
-            uint32_t j = (n + delay[k]) & FW_RING_MASK;
-            ax->fut[j] = (int32_t)((uint32_t)ax->fut[j] + (uint32_t)gain[k] * udx);
+        if (unshaped) { /* one tap of gain 1 at delay 0: the whole part is due now */
+            const uint32_t j = n & FW_RING_MASK;
+            ax->fut[j] = (int32_t)((uint32_t)ax->fut[j] + (uint32_t)WIRE_TABLE_GAIN_ONE_Q15 * udx);
+            return;
         }
-        if (tb->max_delay > ax->drain_left) {
-            ax->drain_left = tb->max_delay;
+        const uint16_t *d = t->delay;
+        const uint16_t *g = t->gain;
+        const uint16_t *const end = d + t->num_taps;
+        int32_t *const fut = ax->fut;
+        while (d < end) { /* few live values: the loop stays in registers however many axes */
+            const uint32_t j = (n + *d++) & FW_RING_MASK;
+            fut[j] = (int32_t)((uint32_t)fut[j] + (uint32_t)*g++ * udx);
+        }
+        if (t->max_delay > ax->drain_left) {
+            ax->drain_left = t->max_delay;
         }
     }
 }
@@ -518,28 +585,40 @@ static inline void tick_state(fw_axis_t *ax)
     }
 }
 
-/* Output: the shaped command to the DAC. */
-static inline void tick_output(fw_device_t *dev, int16_t y)
+/* Output: axis 0's shaped command to the DAC, the others' to the port's axis outputs. */
+static inline void tick_output(fw_device_t *dev)
 {
     if (dev->port.dac_write != NULL) {
-        dev->port.dac_write(dev->port.ctx, y);
+        dev->port.dac_write(dev->port.ctx, dev->axis[0].output);
+    }
+    if (dev->port.axis_write != NULL) {
+        for (unsigned i = 1; i < CRANE_AXES; i++) {
+            dev->port.axis_write(dev->port.ctx, i, dev->axis[i].output);
+        }
     }
 }
 
-/* Telemetry: every telem_decim-th tick one sample (tick, state, input, output, the table index
- * and the rope fault state after the tick) is queued; a full queue drops it, counted. */
-static inline void tick_telemetry(fw_device_t *dev, uint32_t n, int16_t x, int16_t y)
+/* Telemetry: every telem_decim-th tick one sample (tick, axis 0's state, input and output, the
+ * table index and the rope fault state after the tick, then state, input and output of every
+ * other axis) is queued; a full queue drops it, counted. */
+static inline void tick_telemetry(fw_device_t *dev, uint32_t n)
 {
     if (dev->telem_on) {
         if (++dev->telem_count >= dev->telem_decim) {
-            uint8_t p[WIRE_TELEMETRY_SAMPLE_SIZE];
+            uint8_t p[FW_TELEM_SAMPLE_BYTES];
             dev->telem_count = 0u;
             fw_st32(p + WIRE_TELEMETRY_SAMPLE_OFF_TICK, n);
-            p[WIRE_TELEMETRY_SAMPLE_OFF_STATE] = dev->axis.state;
-            fw_st16(p + WIRE_TELEMETRY_SAMPLE_OFF_INPUT, (uint16_t)x);
-            fw_st16(p + WIRE_TELEMETRY_SAMPLE_OFF_OUTPUT, (uint16_t)y);
+            p[WIRE_TELEMETRY_SAMPLE_OFF_STATE] = dev->axis[0].state;
+            fw_st16(p + WIRE_TELEMETRY_SAMPLE_OFF_INPUT, (uint16_t)dev->axis[0].input);
+            fw_st16(p + WIRE_TELEMETRY_SAMPLE_OFF_OUTPUT, (uint16_t)dev->axis[0].output);
             p[WIRE_TELEMETRY_SAMPLE_OFF_TABLE_INDEX] = dev->tab_idx;
             p[WIRE_TELEMETRY_SAMPLE_OFF_ROPE_FAULT] = dev->rope_fault;
+            for (unsigned i = 1; i < CRANE_AXES; i++) {
+                uint8_t *q = p + WIRE_TELEMETRY_SAMPLE_OFF_MORE_AXES + WIRE_TELEM_AXIS_SIZE * (i - 1u);
+                q[WIRE_TELEM_AXIS_OFF_STATE] = dev->axis[i].state;
+                fw_st16(q + WIRE_TELEM_AXIS_OFF_INPUT, (uint16_t)dev->axis[i].input);
+                fw_st16(q + WIRE_TELEM_AXIS_OFF_OUTPUT, (uint16_t)dev->axis[i].output);
+            }
             if (fw_tx_put_telem(dev, WIRE_ASYNC_TELEMETRY_SAMPLE, 0u, p, sizeof p) != 0) {
                 fw_count(dev, FW_COUNTER_TELEMETRY_DROPPED);
             }
@@ -558,11 +637,13 @@ int16_t fw_device_tick(fw_device_t *dev)
         tick_timing_start(dev, &overrun);
     }
 
-    /* Idle: no part is due in F (at rest, or at a held speed once the last change is delivered).
-     * A pending set and the table the rope length selects both come into force only then, so
-     * every slot of F holds parts of one table (docs/firmware.md "Table sets": the bounds). */
-    fw_axis_t *ax = &dev->axis;
-    const int idle = ax->drain_left == 0u && ax->discard_left == 0u;
+    /* Idle: no part is due in any axis's F (at rest, or at a held speed once the last change is
+     * delivered). A pending set and the table the rope length selects both come into force only
+     * then, so every slot of every F holds parts of one table (docs/firmware.md "Table sets"). */
+    int idle = 1;
+    for (unsigned i = 0; i < CRANE_AXES; i++) {
+        idle &= dev->axis[i].drain_left == 0u && dev->axis[i].discard_left == 0u;
+    }
     const int fresh = tick_swap(dev, idle) || dev->tab_fresh;
     dev->tab_fresh = 0u;
     const fw_taps_t *t = &dev->taps[dev->active_idx];
@@ -571,22 +652,47 @@ int16_t fw_device_tick(fw_device_t *dev)
         dev->tab_idx = dev->tab_want;
     }
     const uint32_t n = dev->tick;
-    if (ax->drain_left > 0u) {
-        ax->drain_left--; /* slot n is read this tick: n + 1 .. n + drain_left may hold parts */
-    }
 
-    int16_t x = tick_read_input(dev, t);
-    ax->input = x;
-    int16_t a = tick_gate(dev, ax, t, x);
-    tick_immediate_stop(dev, ax, t);
-    tick_scatter(dev, ax, t, n, a);
-    int16_t y = tick_deliver(ax, n);
-    tick_state(ax);
-    ax->output = y;
+    int16_t x[CRANE_AXES];
+    tick_read_input(dev, t, x);
+    fw_tick_tab_t tt;
+    {
+        const fw_tab_t *tb = &t->tab[dev->tab_idx];
+        tt.delay = t->delay + tb->first;
+        tt.gain = t->gain + tb->first;
+        tt.num_taps = tb->num_taps;
+        tt.max_delay = tb->max_delay;
+        tt.qualify_ticks = t->qualify_ticks;
+        tt.no_drive = (t->flags & WIRE_TABLE_FLAG_NO_DRIVE) != 0u;
+        tt.stop_now = (dev->held_flags & WIRE_JOY_FLAG_STOP) != 0u && (t->flags & WIRE_TABLE_FLAG_STOP_IMMEDIATE) != 0u;
+        tt.unshaped_axes = t->unshaped_axes;
+    }
+    for (unsigned i = 0; i < CRANE_AXES; i++) {
+        fw_axis_t *ax = &dev->axis[i];
+        if (x[i] == 0 && ax->run_len == 0u && ax->accepted == 0 && ax->drain_left == 0u && ax->discard_left == 0u &&
+            ax->y_acc == 0) {
+            /* At rest and staying there: no run to end, no change to scatter, no part due in F
+             * (drain_left 0: slots n.. are empty), Y 0, so the phases below would give exactly
+             * input 0, output 0, QUALIFY; skipped, so an idle axis costs a few compares. */
+            ax->input = 0;
+            ax->output = 0;
+            ax->state = WIRE_STATE_QUALIFY;
+            continue;
+        }
+        if (ax->drain_left > 0u) {
+            ax->drain_left--; /* slot n is read this tick: n + 1 .. n + drain_left may hold parts */
+        }
+        ax->input = x[i];
+        int16_t a = tick_gate(dev, ax, &tt, x[i]);
+        tick_immediate_stop(ax, &tt);
+        tick_scatter(ax, &tt, n, a, (tt.unshaped_axes >> i) & 1u);
+        ax->output = tick_deliver(ax, n);
+        tick_state(ax);
+    }
     dev->tick = n + 1u;
 
-    tick_output(dev, y);
-    tick_telemetry(dev, n, x, y);
+    tick_output(dev);
+    tick_telemetry(dev, n);
 
     if (timed) {
         tick_timing_end(dev, &overrun);
@@ -594,14 +700,39 @@ int16_t fw_device_tick(fw_device_t *dev)
     if (overrun) {
         fw_count(dev, FW_COUNTER_OVERRUNS);
     }
-    return y;
+    return dev->axis[0].output;
 }
 
 /* ---------------- read-outs ---------------- */
 
-uint8_t fw_device_state(const fw_device_t *dev) { return dev ? dev->axis.state : 0u; }
-int16_t fw_device_input(const fw_device_t *dev) { return dev ? dev->axis.input : 0; }
-int16_t fw_device_output(const fw_device_t *dev) { return dev ? dev->axis.output : 0; }
+uint8_t fw_device_state(const fw_device_t *dev)
+{
+    uint8_t st = WIRE_STATE_QUALIFY;
+    for (unsigned i = 0; dev != NULL && i < CRANE_AXES; i++) {
+        if (dev->axis[i].state == WIRE_STATE_SHAPE) {
+            return WIRE_STATE_SHAPE;
+        }
+        if (dev->axis[i].state == WIRE_STATE_DRAIN) {
+            st = WIRE_STATE_DRAIN;
+        }
+    }
+    return st;
+}
+int16_t fw_device_input(const fw_device_t *dev) { return dev ? dev->axis[0].input : 0; }
+int16_t fw_device_output(const fw_device_t *dev) { return dev ? dev->axis[0].output : 0; }
+unsigned fw_device_axes(void) { return CRANE_AXES; }
+uint8_t fw_device_axis_state(const fw_device_t *dev, unsigned axis)
+{
+    return dev != NULL && axis < CRANE_AXES ? dev->axis[axis].state : 0u;
+}
+int16_t fw_device_axis_input(const fw_device_t *dev, unsigned axis)
+{
+    return dev != NULL && axis < CRANE_AXES ? dev->axis[axis].input : 0;
+}
+int16_t fw_device_axis_output(const fw_device_t *dev, unsigned axis)
+{
+    return dev != NULL && axis < CRANE_AXES ? dev->axis[axis].output : 0;
+}
 uint32_t fw_device_ticks(const fw_device_t *dev) { return dev ? dev->tick : 0u; }
 
 uint32_t fw_device_counter(const fw_device_t *dev, unsigned which)

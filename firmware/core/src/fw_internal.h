@@ -49,11 +49,12 @@ int fw_tx_put_reply(fw_device_t *dev, uint8_t cmd, uint8_t seq, const uint8_t *p
 int fw_tx_put_telem(fw_device_t *dev, uint8_t cmd, uint8_t seq, const uint8_t *payload, uint32_t len);
 uint32_t fw_tx_reply_free(const fw_device_t *dev);
 
-/* Post a bench sample to the input mailbox (main-loop context). */
-void fw_input_post_bench(fw_device_t *dev, int16_t value_q15);
+/* Post a bench sample (ENABLE) to its mailbox (main-loop context): values[0 .. n - 1] for axes
+ * 0 .. n - 1 (n <= CRANE_AXES), the other axes 0; -32768 is posted as -32767. */
+void fw_input_post_bench(fw_device_t *dev, const int16_t *values_q15, unsigned n);
 /* Post a radio sample with its wire.json joystick flags (radio ISR context): the one way radio
- * input and its STOP and ENABLE bits reach the tick. */
-void fw_input_post_radio(fw_device_t *dev, int16_t value_q15, uint8_t flags);
+ * input and its STOP and ENABLE bits reach the tick. Values as fw_input_post_bench's. */
+void fw_input_post_radio(fw_device_t *dev, const int16_t *values_q15, unsigned n, uint8_t flags);
 
 /* The source of a radio frame, as its frame type gives it: the 64-bit address (big endian,
  * as on the air) when the frame has one (has64 = 1; a 16-bit source is never paired, so its
@@ -80,7 +81,7 @@ void cmd_pair_get(fw_device_t *dev, uint8_t seq, const uint8_t *req, uint32_t le
 void cmd_pair_set(fw_device_t *dev, uint8_t seq, const uint8_t *req, uint32_t len);
 void cmd_pair_clear(fw_device_t *dev, uint8_t seq, const uint8_t *req, uint32_t len);
 void cmd_pair_teach(fw_device_t *dev, uint8_t seq, const uint8_t *req, uint32_t len);
-/* Nothing in motion: state QUALIFY, input and output zero (the DAC at zero speed). */
+/* Nothing in motion: every axis in state QUALIFY, its input and output zero (the outputs at zero speed). */
 int fw_net_at_rest(const fw_device_t *dev);
 /* Serial-number arithmetic (RFC 1982): a is newer than b (1 .. 2^(n-1) - 1 ahead, mod 2^n). */
 static inline int fw_newer16(uint16_t a, uint16_t b) { return (int16_t)(uint16_t)(a - b) > 0; }

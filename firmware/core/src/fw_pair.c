@@ -138,7 +138,13 @@ static int pair_write(fw_device_t *dev, uint16_t flags, uint64_t addr64, uint16_
 
 int fw_net_at_rest(const fw_device_t *dev)
 {
-    return dev->axis.state == WIRE_STATE_QUALIFY && dev->axis.input == 0 && dev->axis.output == 0;
+    for (unsigned i = 0; i < CRANE_AXES; i++) {
+        const fw_axis_t *ax = &dev->axis[i];
+        if (ax->state != WIRE_STATE_QUALIFY || ax->input != 0 || ax->output != 0) {
+            return 0;
+        }
+    }
+    return 1;
 }
 
 /* Flash work may run now: at rest, or any time on a port whose flash does not stop the tick. */

@@ -78,6 +78,7 @@ static void cmd_info(fw_device_t *dev, uint8_t seq, const uint8_t *req, uint32_t
     p[WIRE_INFO_REP_OFF_RADIO_API_MODE] = dev->xbee.api_mode;
     p[WIRE_INFO_REP_OFF_MAX_TABLES] = (uint8_t)CRANE_MAX_TABLES;
     fw_st16(p + WIRE_INFO_REP_OFF_SET_MAX_TAPS, (uint16_t)CRANE_SET_MAX_TAPS);
+    p[WIRE_INFO_REP_OFF_AXES] = (uint8_t)CRANE_AXES;
     reply(dev, WIRE_CMD_INFO, seq, p, sizeof p);
 }
 
@@ -253,7 +254,7 @@ static void cmd_status(fw_device_t *dev, uint8_t seq, const uint8_t *req, uint32
     (void)len;
     uint8_t p[WIRE_STATUS_REP_SIZE];
     p[WIRE_STATUS_REP_OFF_STATUS] = WIRE_ERR_OK;
-    p[WIRE_STATUS_REP_OFF_STATE] = dev->axis.state;
+    p[WIRE_STATUS_REP_OFF_STATE] = fw_device_state(dev); /* the most active axis's */
     fw_st32(p + WIRE_STATUS_REP_OFF_TICK, dev->tick);
     fw_st32(p + WIRE_STATUS_REP_OFF_OVERRUNS, fw_device_counter(dev, FW_COUNTER_OVERRUNS));
     fw_st32(p + WIRE_STATUS_REP_OFF_LINK_LOSSES, fw_device_counter(dev, FW_COUNTER_LINK_LOSSES));
@@ -270,8 +271,8 @@ static void cmd_status(fw_device_t *dev, uint8_t seq, const uint8_t *req, uint32
     p[WIRE_STATUS_REP_OFF_ACTIVE_SLOT] = dev->slot_of[act];
     fw_st32(p + WIRE_STATUS_REP_OFF_ACTIVE_SEQUENCE, dev->taps[act].sequence);
     p[WIRE_STATUS_REP_OFF_PENDING] = pending;
-    fw_st16(p + WIRE_STATUS_REP_OFF_INPUT, (uint16_t)dev->axis.input);
-    fw_st16(p + WIRE_STATUS_REP_OFF_OUTPUT, (uint16_t)dev->axis.output);
+    fw_st16(p + WIRE_STATUS_REP_OFF_INPUT, (uint16_t)dev->axis[0].input);
+    fw_st16(p + WIRE_STATUS_REP_OFF_OUTPUT, (uint16_t)dev->axis[0].output);
     fw_st32(p + WIRE_STATUS_REP_OFF_TELEMETRY_DROPPED, fw_device_counter(dev, FW_COUNTER_TELEMETRY_DROPPED));
     fw_st32(p + WIRE_STATUS_REP_OFF_RADIO_FOREIGN, fw_device_counter(dev, FW_COUNTER_RADIO_FOREIGN));
     fw_st32(p + WIRE_STATUS_REP_OFF_RADIO_BROADCAST, fw_device_counter(dev, FW_COUNTER_RADIO_BROADCAST));
@@ -298,17 +299,25 @@ static void cmd_telemetry(fw_device_t *dev, uint8_t seq, const uint8_t *pl, uint
 
 static void cmd_joystick(fw_device_t *dev, uint8_t seq, const uint8_t *pl, uint32_t len)
 {
-    (void)len;
-    int16_t v = (int16_t)fw_ld16(pl + WIRE_JOYSTICK_REQ_OFF_VALUE);
-    if (v == INT16_MIN) {
+    /* value (axis 0), then one i16 per further axis: an even length, at most CRANE_AXES values */
+    const uint32_t n = len / 2u;
+    int16_t v[CRANE_AXES];
+    if ((len & 1u) != 0u || n > CRANE_AXES) {
         reply_status(dev, WIRE_CMD_JOYSTICK, seq, WIRE_ERR_BAD_REQUEST);
         return;
+    }
+    for (uint32_t i = 0; i < n; i++) {
+        v[i] = (int16_t)fw_ld16(pl + WIRE_JOYSTICK_REQ_OFF_VALUE + 2u * i);
+        if (v[i] == INT16_MIN) {
+            reply_status(dev, WIRE_CMD_JOYSTICK, seq, WIRE_ERR_BAD_REQUEST);
+            return;
+        }
     }
     if (dev->pair.paired) { /* the radio is the input of a paired board: no bench drive */
         reply_status(dev, WIRE_CMD_JOYSTICK, seq, WIRE_ERR_PAIRED);
         return;
     }
-    fw_input_post_bench(dev, v);
+    fw_input_post_bench(dev, v, n);
     reply_status(dev, WIRE_CMD_JOYSTICK, seq, WIRE_ERR_OK);
 }
 

@@ -77,8 +77,8 @@ static void drop(fw_device_t *dev) { fw_count(dev, FW_COUNTER_RADIO_DROPPED); }
  * (radio_stale); a sample of a new session is dropped until the main loop has written the
  * session to the pairing record (radio_session_wait); the rest is posted to the tick. Only a
  * posted sample feeds the link watchdog. */
-static void accept_sample(fw_device_t *dev, const fw_radio_src_t *src, int16_t value, uint8_t flags,
-                          const fw_radio_seq_t *seq, int32_t rope_mm)
+static void accept_sample(fw_device_t *dev, const fw_radio_src_t *src, const int16_t *values, unsigned n,
+                          uint8_t flags, const fw_radio_seq_t *seq, int32_t rope_mm)
 {
     fw_pair_t *pr = &dev->pair;
     if ((src->options & (WIRE_RX_OPT_ADDRESS_BROADCAST | WIRE_RX_OPT_PAN_BROADCAST)) != 0u) {
@@ -145,15 +145,24 @@ static void accept_sample(fw_device_t *dev, const fw_radio_src_t *src, int16_t v
         uint32_t count = ((dev->rope_radio_mail >> 24) + 1u) & 0xFFu;
         dev->rope_radio_mail = (count << 24) | (uint32_t)rope_mm;
     }
-    fw_input_post_radio(dev, value, flags);
+    fw_input_post_radio(dev, values, n, flags);
 }
 
 /* A data frame's RF data (RX64, RX16): exactly a joystick payload of wire.json, version 2 or
- * version 3 (the same fields and checks, then rope_mm before the check), checked. */
+ * version 3 (the same fields and checks, then rope_mm before the check), with 1 .. CRANE_AXES
+ * values (value, then one i16 per further axis), checked; the version byte tells the versions
+ * apart, the size must then be the one of its version and axes count. */
 static void rx_data(fw_device_t *dev, const fw_radio_src_t *src, const uint8_t *p, uint32_t n)
 {
-    const int v3 = n == WIRE_JOY3_PAYLOAD_SIZE;
-    if (n != WIRE_JOY_PAYLOAD_SIZE && !v3) {
+    if (n < WIRE_JOY_PAYLOAD_SIZE) {
+        drop(dev);
+        return;
+    }
+    const int v3 = p[WIRE_JOY_OFF_VERSION] == WIRE_JOY3_VERSION;
+    const uint32_t axes = p[WIRE_JOY_OFF_AXES];
+    const uint32_t want = (v3 ? WIRE_JOY3_PAYLOAD_SIZE : WIRE_JOY_PAYLOAD_SIZE) + 2u * (axes - 1u);
+    if (p[WIRE_JOY_OFF_MAGIC] != WIRE_JOY_MAGIC || (!v3 && p[WIRE_JOY_OFF_VERSION] != WIRE_JOY_VERSION) ||
+        axes < 1u || axes > CRANE_AXES || n != want) {
         drop(dev);
         return;
     }
@@ -161,18 +170,22 @@ static void rx_data(fw_device_t *dev, const fw_radio_src_t *src, const uint8_t *
     for (uint32_t i = WIRE_JOY_CHECK_FIRST; i < n - 1u; i++) { /* check bytes [1, n - 1): both versions */
         check ^= p[i];
     }
-    int16_t value = (int16_t)fw_ld16(p + WIRE_JOY_OFF_VALUE);
+    int16_t values[CRANE_AXES];
+    int bad = p[n - 1u] != check;
+    for (uint32_t i = 0; i < axes; i++) {
+        values[i] = (int16_t)fw_ld16(p + WIRE_JOY_OFF_VALUE + 2u * i);
+        bad |= values[i] == INT16_MIN;
+    }
     const uint8_t flags = p[WIRE_JOY_OFF_FLAGS];
-    if (p[WIRE_JOY_OFF_MAGIC] != WIRE_JOY_MAGIC || p[WIRE_JOY_OFF_VERSION] != (v3 ? WIRE_JOY3_VERSION : WIRE_JOY_VERSION) ||
-        p[n - 1u] != check || (flags & ~(uint32_t)WIRE_JOY_FLAGS_KNOWN) != 0u ||
-        p[WIRE_JOY_OFF_AXES] != WIRE_JOY_AXES || value == INT16_MIN) {
+    if (bad || (flags & ~(uint32_t)WIRE_JOY_FLAGS_KNOWN) != 0u) {
         drop(dev);
         return;
     }
     fw_radio_seq_t seq;
     seq.session = fw_ld16(p + WIRE_JOY_OFF_SESSION);
     seq.seq = fw_ld16(p + WIRE_JOY_OFF_SEQ);
-    accept_sample(dev, src, value, flags, &seq, v3 ? (int32_t)fw_ld16(p + WIRE_JOY3_OFF_ROPE_MM) : -1);
+    /* version 3: rope_mm is the two bytes before the check, after the last value */
+    accept_sample(dev, src, values, axes, flags, &seq, v3 ? (int32_t)fw_ld16(p + n - 3u) : -1);
 }
 
 /* ---------------- XBee I/O samples (the joystick on the remote module's ADC) ---------------- */
@@ -285,7 +298,8 @@ static void rx_io(fw_device_t *dev, const fw_radio_src_t *src, const uint8_t *p,
         drop(dev);
         return;
     }
-    accept_sample(dev, src, adc_to_q15(raw, t->adc_centre_lsb, t->adc_span_lsb), flags, NULL, -1);
+    const int16_t value = adc_to_q15(raw, t->adc_centre_lsb, t->adc_span_lsb);
+    accept_sample(dev, src, &value, 1u, flags, NULL, -1); /* the module's one stick: axis 0 */
 }
 
 /* Frame-type dispatch: the accepted types are data (RX64, RX16) and I/O samples (0x82, 0x83),

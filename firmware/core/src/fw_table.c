@@ -33,7 +33,8 @@
  *  10. table by table: delays BAD_DELAYS, last delay DELAY_TOO_LONG, gain sum BAD_GAIN_SUM
  *  11. link timeout BAD_LINK_TIMEOUT; 12. joystick ADC calibration BAD_ADC_CAL (as 12, 13 above)
  *  13. rope_source not in table_set.rope_sources, NONE with more than one table, or reserved
- *      not 0                                      BAD_ROPE_SOURCE
+ *      not 0                                      BAD_ROPE_SOURCE;
+ *      unshaped_axes with a bit at or above CRANE_AXES  BAD_AXES
  *  14. robust_index >= num_tables                 BAD_ROBUST_INDEX
  *  15. breakpoints not strictly increasing from above 0, or 2 x hysteresis_mm not below every
  *      gap between neighbouring breakpoints (0, the lower end of table 0, counts as one)  BAD_BREAKPOINTS
@@ -123,8 +124,11 @@ static int check_rope(const uint8_t *img, uint32_t n, const uint8_t *bp, uint32_
     const uint32_t src = img[WIRE_SET_HDR_OFF_ROPE_SOURCE];
     if ((src != WIRE_ROPE_SRC_NONE && src != WIRE_ROPE_SRC_ADC && src != WIRE_ROPE_SRC_COMMAND &&
          src != WIRE_ROPE_SRC_RADIO) ||
-        (src == WIRE_ROPE_SRC_NONE && n > 1u) || fw_ld16(img + WIRE_SET_HDR_OFF_RESERVED) != 0u) {
+        (src == WIRE_ROPE_SRC_NONE && n > 1u) || img[WIRE_SET_HDR_OFF_RESERVED] != 0u) {
         return WIRE_ERR_BAD_ROPE_SOURCE;
+    }
+    if ((img[WIRE_SET_HDR_OFF_UNSHAPED_AXES] >> CRANE_AXES) != 0u) {
+        return WIRE_ERR_BAD_AXES;
     }
     if (img[WIRE_SET_HDR_OFF_ROBUST_INDEX] >= n) {
         return WIRE_ERR_BAD_ROBUST_INDEX;
@@ -318,6 +322,7 @@ void fw_table_parse(fw_taps_t *taps, const uint8_t *table)
     taps->num_tables = (uint8_t)n;
     taps->rope_source = table[WIRE_SET_HDR_OFF_ROPE_SOURCE];
     taps->robust_index = table[WIRE_SET_HDR_OFF_ROBUST_INDEX];
+    taps->unshaped_axes = table[WIRE_SET_HDR_OFF_UNSHAPED_AXES];
     taps->hysteresis_mm = fw_ld16(table + WIRE_SET_HDR_OFF_HYSTERESIS_MM);
     taps->rope_stale_ticks = fw_ld16(table + WIRE_SET_HDR_OFF_ROPE_STALE_TICKS);
     taps->rope_adc_4ma_lsb = fw_ld16(table + WIRE_SET_HDR_OFF_ROPE_ADC_4MA_LSB);

@@ -171,6 +171,34 @@ void lpc1768_dac_zero(void)
     DAC_CR = lpc1768_dac_code(0) << 6;
 }
 
+void lpc1768_axis_write(void *ctx, unsigned axis, int16_t command_q15)
+{
+    (void)ctx;
+    if (axis == 1u) {
+        PWM1_MR1 = lpc1768_pwm_counts(command_q15);
+        PWM1_LER = 1u << 1; /* take MR1 at the next period */
+    } else if (axis == 2u) {
+        PWM1_MR2 = lpc1768_pwm_counts(command_q15);
+        PWM1_LER = 1u << 2;
+    }
+}
+
+void lpc1768_pwm_init(void)
+{
+    SC_PCONP |= PCONP_PCPWM1; /* on after reset; PCLK_PWM1 stays CCLK / 4 (PCLKSEL0 bits 13:12 = 00) */
+    PWM1_TCR = PWM_TCR_RESET;
+    PWM1_CTCR = 0u;
+    PWM1_PR = 0u;
+    PWM1_MR0 = LPC1768_PWM_PERIOD;
+    PWM1_MR1 = lpc1768_pwm_counts(0);
+    PWM1_MR2 = lpc1768_pwm_counts(0);
+    PWM1_MCR = PWM_MCR_MR0R;       /* reset on MR0: the period */
+    PWM1_LER = (1u << 0) | (1u << 1) | (1u << 2);
+    PWM1_PCR = PWM_PCR_ENA1 | PWM_PCR_ENA2; /* single edge, outputs on */
+    PINSEL4 = (PINSEL4 & ~((3u << 0) | (3u << 2))) | (1u << 0) | (1u << 2); /* P2.0 PWM1.1, P2.1 PWM1.2 */
+    PWM1_TCR = PWM_TCR_CE | PWM_TCR_PWMEN;
+}
+
 uint32_t lpc1768_timer_now(void *ctx)
 {
     (void)ctx;
@@ -278,6 +306,7 @@ void lpc1768_peripherals_init(void)
     PINMODE1 = (PINMODE1 & ~(3u << 20)) | (2u << 20);
 
     lpc1768_dac_zero();
+    lpc1768_pwm_init();
     uart_init(UART0_BASE);
     uart_init(UART1_BASE);
 

@@ -59,6 +59,22 @@ static inline uint32_t lpc1768_dac_code(int16_t command_q15)
     return ((uint32_t)((int32_t)command_q15 + 32768)) >> 6;
 }
 
+/* Axes 1 and 2 (fw_port_t.axis_write): PWM1.1 on p26 and PWM1.2 on p25, each RC-filtered to an
+ * analog speed command like the DAC's (docs/real-board.md). PCLK_PWM1 = CCLK / 4 = 24 MHz, the
+ * period MR0 = LPC1768_PWM_PERIOD counts (20 kHz); duty = (q15 + 32768) * LPC1768_PWM_PERIOD >> 16
+ * counts (floor), so 0 -> 600 (50 %, 1.65 V after the filter, zero speed), +32767 -> 1199,
+ * -32767 -> 0; one count = 54.6 Q15 units = 1/600 of full speed (about 10.2 bits, as the DAC's 10).
+ * (q15 + 32768) * 1200 <= 65535 * 1200 < 2^27: no overflow. Other axes are ignored. */
+#define LPC1768_PWM_PERIOD WIRE_BOARD_LPC1768_PWM_PERIOD_COUNTS
+static inline uint32_t lpc1768_pwm_counts(int16_t command_q15)
+{
+    return ((uint32_t)((int32_t)command_q15 + 32768) * LPC1768_PWM_PERIOD) >> 16;
+}
+void lpc1768_axis_write(void *ctx, unsigned axis, int16_t command_q15);
+/* PWM1.1 (P2.0 = p26) and PWM1.2 (P2.1 = p25) at zero speed (50 % duty), 20 kHz, running
+ * (lpc1768_peripherals_init calls it; the timing harness too, hil/timing.py). */
+void lpc1768_pwm_init(void);
+
 /* Status code of the last IAP call (0 = CMD_SUCCESS), for a debugger. */
 extern volatile uint32_t lpc1768_iap_last_status;
 

@@ -9,13 +9,14 @@
  * Sectors 6 (0x6000) and 7 (0x7000), 4 KB each, are the pairing records A and B (port slots 2
  * and 3: sections .pair_slot_a/.pair_slot_b), shipped erased (unpaired).
  *
- * RAM: the 12 KB local budget (0x10000000-0x10002FFF) holds .data, .bss and the main stack. The
- * device state (g_dev: its future-output ring of CRANE_RING_TICKS = 4096 int32 slots, 16 KB, the
- * table-set images and their parsed forms) does not fit there: it is placed in the AHB SRAM, the
- * two 16 KB banks at 0x2007C000 and 0x20080000, contiguous, as one 32 KB region (section .ahb_bss,
- * NOLOAD, zeroed by the reset handler; fw_device_init clears the device anyway). What is left of
- * the AHB SRAM and the 20 KB of local SRAM above the budget are the room for a second shaped axis
- * (another ring of 16 KB). The top 32 bytes of local SRAM (0x10007FE0-) belong to the IAP ROM.
+ * RAM: three shaped axes, each with a future-output ring of CRANE_RING_TICKS = 4096 int32 slots
+ * (16 KB), need 48 KB, more than either RAM region holds, so main.c places the rings itself
+ * (CRANE_RINGS_EXTERNAL): axes 0 and 1 fill the AHB SRAM, the two 16 KB banks at 0x2007C000 and
+ * 0x20080000, contiguous, as one 32 KB region (section .ahb_bss, NOLOAD, zeroed by the reset
+ * handler; fw_device_init clears the rings anyway); axis 2's ring, the rest of the device (g_dev:
+ * the table-set images and their parsed forms, the queues) and the main stack take the local
+ * SRAM, whose budget is 28 KB for .data + .bss (0x10000000-0x10006FFF) plus the stack. The top 32
+ * bytes of local SRAM (0x10007FE0-) belong to the IAP ROM.
  *
  * 0x2FC: the code read protection word; it is fixed at 0xFFFFFFFF (no CRP) so that no code or data
  * can land there by accident and lock the part.
@@ -27,7 +28,8 @@ ENTRY(Reset_Handler)
  * core's read-outs it may call between ticks. --gc-sections keeps sections of EXTERN symbols. */
 EXTERN(crane_timing_setup fw_device_joystick fw_device_state fw_device_input fw_device_output
        fw_device_ticks fw_device_counter fw_device_active_sequence fw_device_active_slot
-       fw_device_pending fw_device_set_api_mode fw_device_size)
+       fw_device_pending fw_device_set_api_mode fw_device_size fw_device_axes fw_device_axis_state
+       fw_device_axis_input fw_device_axis_output lpc1768_pwm_init)
 
 STACK_SIZE = 2048; /* worst path estimated with -fstack-usage: ~0.8 KB (poll -> COMMIT -> IAP + one handler) */
 
@@ -38,7 +40,7 @@ MEMORY
     SLOT_B (r)   : ORIGIN = 0x00005000, LENGTH = 4K
     PAIR_A (r)   : ORIGIN = 0x00006000, LENGTH = 4K
     PAIR_B (r)   : ORIGIN = 0x00007000, LENGTH = 4K
-    RAM    (rwx) : ORIGIN = 0x10000000, LENGTH = 12K
+    RAM    (rwx) : ORIGIN = 0x10000000, LENGTH = 32K - 32
     AHBRAM (rwx) : ORIGIN = 0x2007C000, LENGTH = 32K
 }
 
@@ -122,7 +124,7 @@ SECTIONS
 
 }
 
-ASSERT(__data_end - __data_start + __bss_end - __bss_start <= 12K, "LPC1768: .data + .bss exceed the 12 KB RAM budget")
+ASSERT(__data_end - __data_start + __bss_end - __bss_start <= 28K, "LPC1768: .data + .bss exceed the 28 KB local RAM budget")
 ASSERT(__ahb_bss_end - __ahb_bss_start <= 32K, "LPC1768: .ahb_bss exceeds the 32 KB of AHB SRAM")
 ASSERT(SIZEOF(.taps_slot_a) == 4K, "LPC1768: taps slot A must fill flash sector 4 exactly")
 ASSERT(SIZEOF(.taps_slot_b) == 4K, "LPC1768: taps slot B must fill flash sector 5 exactly")

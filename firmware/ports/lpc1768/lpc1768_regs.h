@@ -77,6 +77,28 @@
 #define ADC_CR_PDN     (1u << 21)
 #define ADC_DR_DONE    (1u << 31)
 
+/* PWM1 (ch. 24): single-edge PWM, MR0 the period, MR1/MR2 the duty of PWM1.1/PWM1.2, taken over
+ * at the next period start once their LER bits are set. */
+#define PWM1_BASE      0x40018000u
+#define PWM1_IR        REG32(PWM1_BASE + 0x00u)
+#define PWM1_TCR       REG32(PWM1_BASE + 0x04u)
+#define PWM1_PR        REG32(PWM1_BASE + 0x0Cu)
+#define PWM1_MCR       REG32(PWM1_BASE + 0x14u)
+#define PWM1_MR0       REG32(PWM1_BASE + 0x18u)
+#define PWM1_MR1       REG32(PWM1_BASE + 0x1Cu)
+#define PWM1_MR2       REG32(PWM1_BASE + 0x20u)
+#define PWM1_PCR       REG32(PWM1_BASE + 0x4Cu)
+#define PWM1_LER       REG32(PWM1_BASE + 0x50u)
+#define PWM1_CTCR      REG32(PWM1_BASE + 0x70u)
+#define PWM_TCR_CE     (1u << 0)
+#define PWM_TCR_RESET  (1u << 1)
+#define PWM_TCR_PWMEN  (1u << 3)
+#define PWM_MCR_MR0R   (1u << 1)
+#define PWM_PCR_ENA1   (1u << 9)
+#define PWM_PCR_ENA2   (1u << 10)
+#define PCONP_PCPWM1   (1u << 6)
+#define PINSEL4        REG32(0x4002C010u)
+
 /* DAC (ch. 30): VALUE in bits 15:6, BIAS bit 16. */
 #define DAC_CR         REG32(0x4008C000u)
 

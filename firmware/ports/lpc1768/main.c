@@ -30,9 +30,17 @@
 #include "fw_device_def.h"
 #include "lpc1768_regs.h"
 
-/* In the AHB SRAM (lpc1768.ld: the 16 KB ring of 4096 ticks and the table sets do not fit the
- * 12 KB local budget). */
-__attribute__((section(".ahb_bss"))) fw_device_t g_dev;
+/* The three axes' future-output rings (4096 int32 ticks, 16 KB each) do not fit one RAM region
+ * beside the rest of the device: this build places them itself (CRANE_RINGS_EXTERNAL), two in the
+ * 32 KB AHB SRAM and the third in local SRAM with g_dev (lpc1768.ld). */
+#if CRANE_AXES > 3
+#error "the LPC1768 has room for three 16 KB rings (lpc1768.ld)"
+#endif
+__attribute__((section(".ahb_bss"))) static int32_t g_ring_ahb[CRANE_AXES > 2 ? 2 : CRANE_AXES][CRANE_RING_TICKS];
+#if CRANE_AXES > 2
+static int32_t g_ring_local[CRANE_RING_TICKS];
+#endif
+fw_device_t g_dev;
 
 /* The board's services and facts for the core. Building it touches no register. */
 static const fw_port_t g_port = {
@@ -49,6 +57,14 @@ static const fw_port_t g_port = {
     .tick_us = LPC1768_TICK_US,
     .flash_stalls_tick = 1u, /* IAP calls run with interrupts masked (board.c) */
     .pair_slots = 2u, /* the pairing records in flash sectors 6 and 7 (port slots 2 and 3) */
+    .axis_write = lpc1768_axis_write, /* axes 1 and 2: PWM1 channels (board.c) */
+#if CRANE_AXES > 2
+    .rings = {g_ring_ahb[0], g_ring_ahb[1], g_ring_local},
+#elif CRANE_AXES > 1
+    .rings = {g_ring_ahb[0], g_ring_ahb[1]},
+#else
+    .rings = {g_ring_ahb[0]},
+#endif
 };
 
 static volatile uint32_t g_wake;        /* set by every handler: the main loop has work */

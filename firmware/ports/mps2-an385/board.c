@@ -57,6 +57,18 @@ void mps2_dac_write(void *ctx, int16_t command_q15)
     mps2_dac_writes = mps2_dac_writes + 1u;
 }
 
+volatile int16_t mps2_axis_last[CRANE_AXES];
+volatile uint32_t mps2_axis_writes;
+
+void mps2_axis_write(void *ctx, unsigned axis, int16_t command_q15)
+{
+    (void)ctx;
+    if (axis < CRANE_AXES) {
+        mps2_axis_last[axis] = command_q15;
+    }
+    mps2_axis_writes = mps2_axis_writes + 1u;
+}
+
 uint32_t mps2_clock_now(void)
 {
     return ~TIMER_VALUE(TIMER0_BASE);

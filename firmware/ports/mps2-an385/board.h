@@ -9,6 +9,9 @@
 #include <stdint.h>
 
 #include "wire_gen.h" /* the board facts of wire.json; generated, no core dependency */
+#ifndef CRANE_AXES
+#define CRANE_AXES WIRE_BUILD_DEFAULT_AXES /* as crane_fw.h: the build's shaped axes */
+#endif
 
 /* Tick and the system clock cycles of one tick from wire.json boards. */
 #define MPS2_TICK_US WIRE_BOARD_MPS2_AN385_TICK_US
@@ -40,6 +43,11 @@ uint32_t mps2_timer_now(void *ctx); /* mps2_clock_now: MPS2_CLOCKS_PER_TICK per 
 /* The last value dac_write received and the number of calls. */
 extern volatile int16_t mps2_dac_last;
 extern volatile uint32_t mps2_dac_writes;
+/* axis_write (axes 1 ..): records each axis's last command (no output hardware; the telemetry
+ * reports every axis) and counts the calls. */
+void mps2_axis_write(void *ctx, unsigned axis, int16_t command_q15);
+extern volatile int16_t mps2_axis_last[CRANE_AXES];
+extern volatile uint32_t mps2_axis_writes;
 
 /* Free-running 25 MHz counter (CMSDK timer 0 counting down from 0xFFFFFFFF, inverted). */
 uint32_t mps2_clock_now(void);

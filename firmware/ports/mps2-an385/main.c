@@ -31,6 +31,7 @@ static const fw_port_t g_port = {
     .flash_program = mps2_flash_program,
     .flash_read = mps2_flash_read,
     .dac_write = mps2_dac_write,
+    .axis_write = mps2_axis_write,
     .timer_now = mps2_timer_now,
     .timer_per_tick = MPS2_CLOCKS_PER_TICK,
     .board = WIRE_BOARD_MPS2_AN385,

@@ -50,6 +50,7 @@ static const fw_port_t g_port = {
     .flash_program = mps2_flash_program,
     .flash_read = mps2_flash_read,
     .dac_write = mps2_dac_write,
+    .axis_write = mps2_axis_write,
     .timer_now = mps2_timer_now,
     .timer_per_tick = MPS2_CLOCKS_PER_TICK,
     .board = WIRE_BOARD_MPS2_AN385,
@@ -595,6 +596,7 @@ static void test_systick(void)
     check_eq(fw_device_init(&g_dev, &g_port), WIRE_ERR_OK, "boot T1 for the SysTick run");
     g_systick_in = held; /* posted by the handler before every tick */
     const uint32_t dac0 = mps2_dac_writes;
+    const uint32_t axis0 = mps2_axis_writes;
     g_systick_count = 0u;
     const uint32_t t_start = mps2_clock_now();
     mps2_systick_start();
@@ -610,6 +612,8 @@ static void test_systick(void)
     check_eq((int32_t)g_systick_count, SYSTICK_TICKS, "SysTick interrupts ran the tick");
     check_eq((int32_t)fw_device_ticks(&g_dev), SYSTICK_TICKS, "device tick count");
     check_eq((int32_t)(mps2_dac_writes - dac0), SYSTICK_TICKS, "one dac_write per tick");
+    check_eq((int32_t)(mps2_axis_writes - axis0), (int32_t)(SYSTICK_TICKS * (CRANE_AXES - 1u)),
+             "one axis_write per tick for each axis after axis 0");
     for (uint32_t n = 0; n < SYSTICK_TICKS; n++) {
         check_eq(g_systick_out[n], ref_output(u, SYSTICK_TICKS, n, &T1), "SysTick-driven output");
     }

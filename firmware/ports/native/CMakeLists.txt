@@ -13,7 +13,7 @@ foreach(t crane_fw crane_fw_static)
     add_dependencies(${t} wire_gen)
     target_include_directories(${t} PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}
         ${CMAKE_CURRENT_SOURCE_DIR}/../../core/include ${WIRE_GEN_DIR})
-    target_compile_definitions(${t} PUBLIC CRANE_MAX_TAPS=${CRANE_MAX_TAPS} CRANE_RING_TICKS=${CRANE_RING_TICKS})
+    target_compile_definitions(${t} PUBLIC CRANE_MAX_TAPS=${CRANE_MAX_TAPS} CRANE_RING_TICKS=${CRANE_RING_TICKS} CRANE_AXES=${CRANE_AXES})
     target_compile_options(${t} PRIVATE ${CRANE_WARNINGS} -O2)
 endforeach()
 
@@ -27,7 +27,7 @@ add_library(crane_fw_asan STATIC ${CRANE_CORE_SOURCES} ${NATIVE_SOURCES})
 add_dependencies(crane_fw_asan wire_gen)
 target_include_directories(crane_fw_asan PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}
     ${CMAKE_CURRENT_SOURCE_DIR}/../../core/include ${CMAKE_CURRENT_SOURCE_DIR}/../../core/src ${WIRE_GEN_DIR})
-target_compile_definitions(crane_fw_asan PUBLIC CRANE_MAX_TAPS=${CRANE_MAX_TAPS} CRANE_RING_TICKS=${CRANE_RING_TICKS})
+target_compile_definitions(crane_fw_asan PUBLIC CRANE_MAX_TAPS=${CRANE_MAX_TAPS} CRANE_RING_TICKS=${CRANE_RING_TICKS} CRANE_AXES=${CRANE_AXES})
 target_compile_options(crane_fw_asan PRIVATE ${CRANE_WARNINGS})
 target_compile_options(crane_fw_asan PUBLIC ${CRANE_SANITIZE})
 target_link_options(crane_fw_asan PUBLIC ${CRANE_SANITIZE})

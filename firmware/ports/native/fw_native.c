@@ -72,6 +72,15 @@ static void ram_dac(void *ctx, int16_t v)
     np->dac_writes++;
 }
 
+static void ram_axis(void *ctx, unsigned axis, int16_t v)
+{
+    fw_native_port_t *np = ctx;
+    if (axis < CRANE_AXES) {
+        np->axis_out[axis] = v;
+    }
+    np->axis_writes++;
+}
+
 static uint32_t ram_rope_adc(void *ctx)
 {
     const fw_native_port_t *np = ctx;
@@ -99,6 +108,7 @@ const fw_port_t *fw_native_port_ram(fw_native_port_t *np, uint8_t *mem, uint32_t
         np->port.flash_read = ram_read;
     }
     np->port.dac_write = ram_dac;
+    np->port.axis_write = ram_axis;
     np->port.rope_adc = ram_rope_adc;
     np->rope_adc_lsb = WIRE_ROPE_ADC_MAX_LSB + 1u; /* no conversion yet: an ADC set reads a rope fault */
     np->port.board = WIRE_BOARD_NATIVE;
@@ -144,6 +154,32 @@ uint32_t fw_native_run(fw_device_t *dev, const int16_t *inputs, int16_t *outputs
         }
         if (accepted != NULL) {
             accepted[i] = fw_device_input(dev);
+        }
+    }
+    return n;
+}
+
+uint32_t fw_native_run_axes(fw_device_t *dev, const int16_t *inputs, int16_t *outputs, uint8_t *states, uint32_t n)
+{
+    for (uint32_t i = 0; inputs != NULL && i < n; i++) { /* check first: all or nothing */
+        for (uint32_t k = 1; k < CRANE_AXES; k++) {
+            if (inputs[i * CRANE_AXES] != FW_NATIVE_NO_SAMPLE && inputs[i * CRANE_AXES + k] == INT16_MIN) {
+                return 0u;
+            }
+        }
+    }
+    for (uint32_t i = 0; i < n; i++) {
+        if (inputs != NULL && inputs[i * CRANE_AXES] != FW_NATIVE_NO_SAMPLE) {
+            (void)fw_device_joystick_axes(dev, inputs + (size_t)i * CRANE_AXES, CRANE_AXES);
+        }
+        (void)fw_device_tick(dev);
+        for (uint32_t k = 0; k < CRANE_AXES; k++) {
+            if (outputs != NULL) {
+                outputs[(size_t)i * CRANE_AXES + k] = fw_device_axis_output(dev, k);
+            }
+            if (states != NULL) {
+                states[(size_t)i * CRANE_AXES + k] = fw_device_axis_state(dev, k);
+            }
         }
     }
     return n;

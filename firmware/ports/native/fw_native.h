@@ -38,6 +38,8 @@ typedef struct fw_native_port {
     fw_native_flash_t flash;
     int16_t dac;            /* last dac_write value */
     uint32_t dac_writes;
+    int16_t axis_out[CRANE_AXES]; /* last axis_write value of axes 1.. (axis_out[0] stays 0) */
+    uint32_t axis_writes;
     uint32_t rope_adc_lsb;  /* what the rope ADC reads (fw_native_set_rope_adc) */
 } fw_native_port_t;
 
@@ -67,6 +69,12 @@ void fw_native_flash_cut_after(fw_native_port_t *np, int32_t bytes);
  * Returns n. */
 uint32_t fw_native_run(fw_device_t *dev, const int16_t *inputs, int16_t *outputs, uint8_t *states, int16_t *accepted,
                        uint32_t n);
+
+/* Run n ticks of every axis. inputs (may be NULL): n rows of CRANE_AXES values, row i posted as
+ * one bench sample before tick i (a row whose first value is FW_NATIVE_NO_SAMPLE: none; the other
+ * values must not be -32768). outputs, states (each may be NULL): n rows of CRANE_AXES, each
+ * axis's shaped command and state. Returns n, or 0 (nothing run) for a bad value. */
+uint32_t fw_native_run_axes(fw_device_t *dev, const int16_t *inputs, int16_t *outputs, uint8_t *states, uint32_t n);
 
 #ifdef __cplusplus
 }
