@@ -1,12 +1,15 @@
 """Joystick source: sends joystick samples through an XBee module at a set rate.
 
 The samples come from a profile (:mod:`host.joystick_profiles`: the paper's
-trapezoid, spurious taps, a CSV replay) or from a real Linux joystick
-(``/dev/input/jsN``). Each sample is one TX64 (or TX16) API frame whose RF data
-is the firmware's joystick payload, version 2 (``host.wire.encode_joystick``: magic,
-version, session, seq, flags, axes, value, check) with the ENABLE flag set (the firmware drops
-version 1 payloads and never moves without ENABLE; ``flags`` sends STOP or no ENABLE). The module
-is the emulated one (a pty of ``host.link_emulator``) or a real XBee on a serial port.
+trapezoid, spurious taps, a CSV replay on one axis; a diagonal move, an L-shaped move and
+hoisting during travel on the three axes bridge, trolley, hoist) or from a real Linux joystick
+(``/dev/input/jsN``: one of its axes with ``--axis``, several with ``--axes``). Each sample is
+one TX64 (or TX16) API frame whose RF data is the firmware's joystick payload, version 2
+(``host.wire.encode_joystick``: magic, version, session, seq, flags, axes, the values of axes
+0, 1, ..., check) with the ENABLE flag set (the firmware drops version 1 payloads and never moves
+without ENABLE; ``flags`` sends STOP or no ENABLE). A one-axis profile sends one-axis payloads
+(the board reads 0 on the other axes), a multi-axis profile one value per axis. The module is the
+emulated one (a pty of ``host.link_emulator``) or a real XBee on a serial port.
 
 The samples go unicast to the paired crane's XBee: ``--dest64`` (its SH:SL), else the
 ``dest64`` of the pairing file. Broadcast (every crane of the PAN hears it, and a paired board
@@ -18,7 +21,13 @@ earlier session (docs/firmware.md "Pairing and replay").
 Command line::
 
     python -m host.joystick --port /dev/pts/5 --dest64 0013A20040A1B202 --profile trapezoid
+    python -m host.joystick --port /dev/pts/5 --dest64 0013A20040A1B202 --profile diagonal:30
     python -m host.joystick --port /dev/ttyUSB0 --pairing crane1.json --device /dev/input/js0 --duration 60
+    python -m host.joystick --port /dev/ttyUSB0 --device /dev/input/js0 --axes 0,1i,3   # 3 axes, trolley inverted
+
+Profiles (``--profile``, :func:`load_profile`): ``trapezoid``, ``taps``, ``csv:FILE`` (one axis,
+or several with a ``t_s,bridge_mps,trolley_mps[,hoist_mps]`` header), ``diagonal[:ANGLE_DEG]``,
+``l``, ``hoist-travel`` (three axes).
 
 Library::
 
@@ -28,6 +37,10 @@ Library::
     >>> raw = joystick_tx_frame(seq=7, value_q15=-1200, dest64=0x0013A20040A1B202, api_mode=2)
     >>> decode_joystick(parse_frame(FrameParser(api_mode=2).feed(raw)[0]).data)
     (7, -1200)
+    >>> from host.wire import decode_joystick_sample
+    >>> raw = joystick_tx_frame(seq=8, value_q15=[500, -600, 0], dest64=0x0013A20040A1B202)
+    >>> decode_joystick_sample(parse_frame(FrameParser(api_mode=2).feed(raw)[0]).data).values
+    (500, -600, 0)
 
 Exit codes: 0 done, 2 bad arguments or input (CSV, device, no destination, a pairing file that
 cannot be read or written), 3 port cannot be opened or the module does not answer in API mode.
@@ -43,7 +56,7 @@ import sys
 import threading
 import time
 from dataclasses import dataclass, field
-from typing import Any, Iterable, Iterator
+from typing import Any, Iterable, Iterator, Sequence, Union
 
 import numpy as np
 
@@ -51,7 +64,7 @@ from crane_shaper import add_version_argument
 from crane_shaper.vocab import add_flag
 from host import joystick_profiles as profiles
 from host import xbee
-from host.wire import encode_joystick
+from host.wire import JOY_MAX_AXES, encode_joystick
 
 #: struct js_event of linux/joystick.h: u32 time (ms), s16 value, u8 type, u8 number.
 JS_EVENT = struct.Struct("<IhBB")
@@ -59,8 +72,23 @@ JS_EVENT_BUTTON = 0x01
 JS_EVENT_AXIS = 0x02
 JS_EVENT_INIT = 0x80
 
+#: One sample's command: the Q15 value of axis 0, or the values of axes 0, 1, ... (1..8 of them).
+AxisValues = Union[int, Sequence[int], np.ndarray]
 
-def joystick_tx_frame(seq: int, value_q15: int, *, dest64: int | None = None,
+
+def axis_values(value_q15: AxisValues) -> int | list[int]:
+    """One sample's command as ``encode_joystick`` takes it: an int (axis 0) or a list of ints
+    (axes 0, 1, ...; a 1-D array or any sequence of 1..8). Example:
+    ``axis_values(np.array([1, -2, 0], np.int16)) == [1, -2, 0]``; ``axis_values(np.int16(5)) == 5``.
+    """
+    if np.ndim(value_q15) == 0:
+        return int(value_q15)  # type: ignore[arg-type]
+    if np.ndim(value_q15) != 1:
+        raise ValueError(f"a sample's values must be an int or a 1-D sequence, got shape {np.shape(value_q15)}")
+    return [int(v) for v in value_q15]  # type: ignore[union-attr]
+
+
+def joystick_tx_frame(seq: int, value_q15: AxisValues, *, dest64: int | None = None,
                       dest16: int | None = None, frame_id: int = 0, options: int = 0,
                       api_mode: int = 2, flags: int | None = None, session: int = 1) -> bytes:
     """The serial API frame (bytes) that sends one joystick sample through an XBee.
@@ -68,11 +96,12 @@ def joystick_tx_frame(seq: int, value_q15: int, *, dest64: int | None = None,
     TX64 to ``dest64`` (the paired crane's XBee; ``xbee.BROADCAST64`` broadcasts, which a
     paired board drops), or TX16 to ``dest16`` if given; one of them is required.
     ``frame_id`` 0 asks for no TX status; ``flags`` the payload flags (``host.wire.JOY_FLAGS``,
-    default ENABLE); ``session`` the remote's session number. Example:
+    default ENABLE); ``session`` the remote's session number; ``value_q15`` one int (axis 0)
+    or one value per axis (axes 0, 1, ..., 1..8 of them; see :func:`axis_values`). Example:
     ``joystick_tx_frame(0, 0, dest64=0x0013A20040A1B202)[3] == 0x00`` (the TX64 frame type
     after delimiter and length).
     """
-    payload = encode_joystick(seq, value_q15, flags, session=session)
+    payload = encode_joystick(seq, axis_values(value_q15), flags, session=session)
     if dest16 is not None:
         f: Any = xbee.Tx16(frame_id, dest16, options, payload)
     else:
@@ -156,23 +185,59 @@ def parse_js_events(data: bytes) -> Iterator[tuple[int, int, int, int]]:
         yield JS_EVENT.unpack_from(data, off)
 
 
-class JsAxisReader:
-    """Follows one axis of a Linux joystick device in a background thread.
+def parse_axes_map(text: str) -> tuple[list[int], list[bool]]:
+    """The ``--axes`` mapping: comma-separated joystick axis numbers (0..255) for crane axes
+    0, 1, ... (bridge, trolley, hoist; 1..8 of them, no repeats), each optionally suffixed ``i``
+    to invert it. Returns (js axes, inverts). Example:
+    ``parse_axes_map("0,1i,3") == ([0, 1, 3], [False, True, False])``.
+    """
+    parts = [p.strip() for p in text.split(",")]
+    axes, inverts = [], []
+    for p in parts:
+        inv = p.endswith("i")
+        num = p[:-1] if inv else p
+        if not num.isdigit() or not 0 <= int(num) <= 255:
+            raise ValueError(f"--axes {text!r}: {p!r} is not a joystick axis 0..255 (optionally suffixed i)")
+        axes.append(int(num))
+        inverts.append(inv)
+    if not 1 <= len(axes) <= JOY_MAX_AXES:
+        raise ValueError(f"--axes {text!r}: {len(axes)} axes, a sample carries 1..{JOY_MAX_AXES}")
+    if len(set(axes)) != len(axes):
+        raise ValueError(f"--axes {text!r}: a joystick axis is mapped twice")
+    return axes, inverts
 
-    ``value_q15`` is the latest position (0 until an event arrives). Init events
-    (type | 0x80, sent on open with the current state) count like axis events.
-    ``eof`` is set when the device (or a FIFO standing in for it) ends.
+
+class JsAxisReader:
+    """Follows one or several axes of a Linux joystick device in a background thread.
+
+    ``axis`` is one joystick axis number or a sequence of them (the crane's axes 0, 1, ...
+    in order, 1..8); ``invert`` one bool for all or one per axis. ``values_q15`` is the tuple
+    of the latest positions (0 until an event arrives), ``value_q15`` the first's. Init events
+    (type | 0x80, sent on open with the current state) count like axis events; ``events``
+    counts the events of the followed axes. ``eof`` is set when the device (or a FIFO standing
+    in for it) ends.
     """
 
-    def __init__(self, path: str, axis: int = 0, invert: bool = False) -> None:
-        if not 0 <= axis <= 255:
-            raise ValueError(f"axis must be 0..255, got {axis!r}")
+    def __init__(self, path: str, axis: int | Sequence[int] = 0, invert: bool | Sequence[bool] = False) -> None:
+        axes = [axis] if isinstance(axis, (int, np.integer)) else list(axis)
+        inverts = [bool(invert)] * len(axes) if isinstance(invert, (bool, int)) else [bool(i) for i in invert]
+        if not 1 <= len(axes) <= JOY_MAX_AXES:
+            raise ValueError(f"{len(axes)} axes: follow 1..{JOY_MAX_AXES}")
+        if len(inverts) != len(axes):
+            raise ValueError(f"{len(inverts)} invert flags for {len(axes)} axes")
+        for a in axes:
+            if not (isinstance(a, (int, np.integer)) and 0 <= a <= 255):
+                raise ValueError(f"axis must be 0..255, got {a!r}")
+        if len(set(axes)) != len(axes):
+            raise ValueError(f"axes {axes}: an axis is followed twice")
         try:
             self._fd = os.open(path, os.O_RDONLY)
         except OSError as exc:
             raise ValueError(f"device {path!r}: {exc.strerror}") from None
-        self.path, self.axis, self.invert = path, axis, invert
-        self.value_q15 = 0
+        self.path, self.axes, self.inverts = path, tuple(int(a) for a in axes), tuple(inverts)
+        self.axis, self.invert = self.axes[0], self.inverts[0]
+        self._slot = {a: k for k, a in enumerate(self.axes)}
+        self.values_q15: tuple[int, ...] = (0,) * len(self.axes)
         self.events = 0
         self.eof = threading.Event()
         self._buf = b""
@@ -191,15 +256,23 @@ class JsAxisReader:
         finally:
             self.eof.set()
 
+    @property
+    def value_q15(self) -> int:
+        """The first followed axis's latest position (Q15)."""
+        return self.values_q15[0]
+
     def feed(self, chunk: bytes) -> None:
-        """Take raw js_event bytes (any chunking) and update :attr:`value_q15`."""
+        """Take raw js_event bytes (any chunking) and update :attr:`values_q15`."""
         data = self._buf + chunk
         n = len(data) // JS_EVENT.size * JS_EVENT.size
         self._buf = data[n:]
+        vals = list(self.values_q15)
         for _, value, etype, number in parse_js_events(data[:n]):
-            if etype & ~JS_EVENT_INIT & 0xFF == JS_EVENT_AXIS and number == self.axis:
-                self.value_q15 = js_axis_to_q15(value, self.invert)
+            k = self._slot.get(number)
+            if etype & ~JS_EVENT_INIT & 0xFF == JS_EVENT_AXIS and k is not None:
+                vals[k] = js_axis_to_q15(value, self.inverts[k])
                 self.events += 1
+        self.values_q15 = tuple(vals)  # one assignment: the sender never reads a half-updated sample
 
     def close(self) -> None:
         """Close the device."""
@@ -288,20 +361,28 @@ class JoystickSender:
                 except ValueError:
                     self.counters.other_frames += 1
 
-    def send(self, value_q15: int) -> None:
-        """Send one sample with the next sequence number."""
+    def send(self, value_q15: AxisValues) -> None:
+        """Send one sample with the next sequence number: one int (axis 0) or one value per
+        axis (axes 0, 1, ...; a sequence or 1-D array of 1..8 ints)."""
         fid = 0
         if self.want_status:
             self._frame_id = self._frame_id % 255 + 1
             fid = self._frame_id
-        self.ser.write(joystick_tx_frame(self.seq, int(value_q15), dest64=self.dest64,
+        self.ser.write(joystick_tx_frame(self.seq, axis_values(value_q15), dest64=self.dest64,
                                          dest16=self.dest16, frame_id=fid, api_mode=self.api_mode,
                                          session=self.session))
         self.seq = (self.seq + 1) & 0xFFFF
         self.counters.sent += 1
 
-    def run(self, values: Iterable[int], rate_hz: float) -> None:
-        """Send ``values`` one per tick of ``rate_hz`` Hz, on absolute deadlines."""
+    def run(self, values: Iterable[AxisValues] | np.ndarray, rate_hz: float) -> None:
+        """Send ``values`` one per tick of ``rate_hz`` Hz, on absolute deadlines.
+
+        ``values`` is a 1-D array (or iterable) of axis 0's values, one-axis samples, or a 2-D
+        ``(n_ticks, k)`` array (or an iterable of per-axis sequences), k-axis samples of axes
+        0..k-1 (k 1..8; the board reads 0 on the axes not carried)."""
+        if isinstance(values, np.ndarray) and not (
+                values.ndim == 1 or (values.ndim == 2 and 1 <= values.shape[1] <= JOY_MAX_AXES)):
+            raise ValueError(f"values of shape {values.shape}: want (n_ticks,) or (n_ticks, 1..{JOY_MAX_AXES})")
         period = 1.0 / rate_hz
         t0 = time.monotonic()
         for k, v in enumerate(values):
@@ -326,18 +407,44 @@ class JoystickSender:
         self.ser.close()
 
 
-def load_profile(spec: str, rate_hz: float, *, full_speed_mps: float = 1.0) -> np.ndarray:
-    """Profile from a command-line spec: ``trapezoid``, ``taps`` or ``csv:FILE``.
+#: The ``--profile`` specs :func:`load_profile` knows (for its error message and the CLI help).
+PROFILE_SPECS = "trapezoid, taps, csv:FILE, diagonal[:ANGLE_DEG], l or hoist-travel"
 
-    Example: ``len(load_profile("trapezoid", 200.0)) == 550 + 100`` (0.5 s of zeros after).
+
+def load_profile(spec: str, rate_hz: float, *, full_speed_mps: float = 1.0) -> np.ndarray:
+    """Profile from a command-line spec, per-tick Q15 values at ``rate_hz`` Hz.
+
+    One axis (a 1-D int16 array): ``trapezoid`` (the paper's, 0.5 s of zeros after), ``taps``,
+    ``csv:FILE`` (:func:`host.joystick_profiles.from_csv`; a file with per-axis columns gives
+    three axes). Three axes (an ``(n_ticks, 3)`` array, bridge, trolley, hoist), each with 0.5 s
+    of zeros after: ``diagonal`` (the trapezoid at 45 degrees; ``diagonal:30`` at 30 degrees
+    from the bridge axis), ``l`` (bridge trapezoid, then trolley trapezoid 0.5 s after it ends),
+    ``hoist-travel`` (bridge trapezoid, hoist at half speed, lowering, from 0.5 s for 1.5 s).
+    Speeds in m/s map to 32767 at ``full_speed_mps``. Raises ValueError (one line) for an
+    unknown spec.
+
+    Example: ``len(load_profile("trapezoid", 200.0)) == 550 + 100`` (0.5 s of zeros after);
+    ``load_profile("diagonal:30", 200.0).shape == (650, 3)``.
     """
+    tail = {"full_speed_mps": full_speed_mps, "tail_s": 0.5}
     if spec == "trapezoid":
-        return profiles.trapezoid(rate_hz, full_speed_mps=full_speed_mps, tail_s=0.5)
+        return profiles.trapezoid(rate_hz, **tail)
     if spec == "taps":
         return profiles.taps(rate_hz)
     if spec.startswith("csv:") and len(spec) > 4:
         return profiles.from_csv(spec[4:], rate_hz, full_speed_mps=full_speed_mps)
-    raise ValueError(f"profile {spec!r}: want trapezoid, taps or csv:FILE")
+    if spec == "diagonal" or spec.startswith("diagonal:"):
+        angle = spec.partition(":")[2] or "45"
+        try:
+            angle_deg = float(angle)
+        except ValueError:
+            raise ValueError(f"profile {spec!r}: angle {angle!r} is not a number of degrees") from None
+        return profiles.diagonal(rate_hz, angle_deg=angle_deg, **tail)
+    if spec == "l":
+        return profiles.l_move(rate_hz, **tail)
+    if spec == "hoist-travel":
+        return profiles.hoist_during_travel(rate_hz, **tail)
+    raise ValueError(f"profile {spec!r}: want {PROFILE_SPECS}")
 
 
 def _hex(text: str) -> int:
@@ -361,10 +468,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--port", required=True, help="serial device of the XBee (a pty of host.link_emulator, /dev/ttyUSB0)")
     ap.add_argument("--rate-hz", type=float, default=200.0, help="samples per second (default 200)")
     src = ap.add_mutually_exclusive_group()
-    src.add_argument("--profile", default=None, help="trapezoid | taps | csv:FILE (default trapezoid)")
+    src.add_argument("--profile", default=None,
+                     help="trapezoid | taps | csv:FILE (one axis, or bridge/trolley/hoist columns) | "
+                          "diagonal[:ANGLE_DEG] | l | hoist-travel (three axes: bridge, trolley, hoist); "
+                          "default trapezoid")
     src.add_argument("--device", default=None, help="Linux joystick device, e.g. /dev/input/js0")
-    ap.add_argument("--axis", type=int, default=0, help="joystick axis number (with --device)")
-    ap.add_argument("--invert", action="store_true", help="invert the axis (with --device)")
+    ap.add_argument("--axis", type=int, default=None,
+                    help="joystick axis number sent as crane axis 0, one-axis samples (with --device; default 0)")
+    ap.add_argument("--axes", default=None,
+                    help="joystick axes sent as crane axes 0, 1, ... (bridge, trolley, hoist), e.g. 0,1 or "
+                         "0,1i,3 (suffix i inverts that axis; with --device, instead of --axis)")
+    ap.add_argument("--invert", action="store_true", help="invert the axis (with --device and --axis)")
     ap.add_argument("--duration", type=float, default=None, help="stop after S seconds (device: default until EOF)")
     ap.add_argument("--repeat", type=int, default=1, help="play the profile N times")
     add_flag(ap, "full_speed_mps", default=1.0, help="speed that maps to 32767 (m/s, default 1)")
@@ -413,10 +527,17 @@ def main(argv: list[str] | None = None) -> int:
               f"with dest64 (none in {pairing_path}), or --broadcast", file=sys.stderr)
         return 2
     reader = None
-    values: Iterable[int]
+    values: Iterable[AxisValues]
     try:
+        if args.axes is not None and (args.axis is not None or args.invert):
+            raise ValueError("--axes with --axis or --invert: give one (invert an --axes axis with its i suffix)")
+        if args.axes is not None and args.device is None:
+            raise ValueError("--axes needs --device (a profile sets its own axes)")
         if args.device is not None:
-            reader = JsAxisReader(args.device, args.axis, args.invert)
+            if args.axes is not None:
+                reader = JsAxisReader(args.device, *parse_axes_map(args.axes))
+            else:
+                reader = JsAxisReader(args.device, 0 if args.axis is None else args.axis, args.invert)
         else:
             prof = load_profile(args.profile or "trapezoid", args.rate_hz, full_speed_mps=args.full_speed_mps)
     except ValueError as exc:
@@ -447,7 +568,11 @@ def main(argv: list[str] | None = None) -> int:
         dest_text = f"{args.dest16:04X}" if args.dest16 is not None else f"{dest64:016X}"
         print(f"joystick: module {addr:016X} AP {sender.api_mode} on {args.port}, to {dest_text}, "
               f"session {sender.session}", file=text, flush=True)
-        need_baud = args.rate_hz * len(joystick_tx_frame(0, 0, dest64=dest64, dest16=args.dest16,
+        if reader is not None:
+            n_axes = len(reader.axes) if args.axes is not None else 1
+        else:
+            n_axes = 1 if prof.ndim == 1 else prof.shape[1]
+        need_baud = args.rate_hz * len(joystick_tx_frame(0, [0] * n_axes, dest64=dest64, dest16=args.dest16,
                                                          api_mode=sender.api_mode)) * 10
         if need_baud > 0.9 * args.baud:
             print(f"joystick: warning: {args.rate_hz:g} frames/s need about {need_baud:.0f} baud, "
@@ -455,17 +580,17 @@ def main(argv: list[str] | None = None) -> int:
         if reader is not None:
             n = None if args.duration is None else int(round(args.duration * args.rate_hz))
 
-            def live() -> Iterator[int]:
+            def live() -> Iterator[AxisValues]:
                 k = 0
                 while (n is None or k < n) and not (reader.eof.is_set() and n is None):
-                    yield reader.value_q15
+                    yield reader.values_q15 if args.axes is not None else reader.value_q15
                     k += 1
             values = live()
         else:
-            seq = np.tile(prof, args.repeat)
+            seq = np.tile(prof, (args.repeat,) + (1,) * (prof.ndim - 1))
             if args.duration is not None:
                 seq = seq[: int(round(args.duration * args.rate_hz))]
-            values = (int(v) for v in seq)
+            values = seq
         try:
             sender.run(values, args.rate_hz)
         except KeyboardInterrupt:
