@@ -514,9 +514,6 @@ class SpatialCrane:
             d1, d2 = _impulse(p, self.u[0], self.u[1], jump, self._length, c1)
             self.v = self.v + np.stack([d1, d2])
         self._rate = rate
-        n = max(1, int(math.ceil(dt / self.step_s - 1e-9)))
-        h = dt / n
-        l0 = self._length
         dv = vc - v0
 
         def a0(s: float) -> np.ndarray:
@@ -524,6 +521,25 @@ class SpatialCrane:
                 return np.zeros(3)
             k = math.exp(-s / tau) / tau
             return np.array([dv[0] * k, dv[1] * k, 0.0])
+
+        self._integrate(a0, dt, rate)
+        if tau == 0.0:
+            self._xy = self._xy + vc * dt
+            self._vxy = vc.copy()
+        else:
+            e = math.exp(-dt / tau)
+            self._xy = self._xy + vc * dt - dv * tau * (1.0 - e)
+            self._vxy = vc - dv * e
+        self._length = self._length + rate * dt
+        self.t_s += dt
+
+    def _integrate(self, a0: Callable[[float], np.ndarray], dt: float, rate: float) -> None:
+        """The links over dt (s) with the suspension point's acceleration a0(s) (m/s^2, s the
+        time into the step) and link 1 growing at ``rate`` (m/s): classical RK4 at ``step_s``,
+        each step ending with the directions renormalized and their rates made tangent."""
+        p, l0 = self._p, self._length
+        n = max(1, int(math.ceil(dt / self.step_s - 1e-9)))
+        h = dt / n
 
         def f(s: float, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             a1, a2 = _accel(p, u[0], u[1], v[0], v[1], a0(s), (l0 + rate * s, rate, 0.0))
@@ -543,12 +559,3 @@ class SpatialCrane:
         if not (np.all(np.isfinite(u)) and np.all(np.isfinite(v))):
             raise RuntimeError(f"spatial simulation failed at t = {self.t_s + dt:.4f} s")
         self.u, self.v = u, v
-        if tau == 0.0:
-            self._xy = self._xy + vc * dt
-            self._vxy = vc.copy()
-        else:
-            e = math.exp(-dt / tau)
-            self._xy = self._xy + vc * dt - dv * tau * (1.0 - e)
-            self._vxy = vc - dv * e
-        self._length = l0 + rate * dt
-        self.t_s += dt
