@@ -68,6 +68,7 @@ _IAP_SECTOR_KB = [4] * 16 + [32] * 14
 #: outputs there (the peripheral space is RAM under Unicorn, so a write stays readable).
 LPC_DACR = 0x4008C000
 LPC_PWM1 = 0x40018000
+LPC_DAC_BITS = 10              # DACR VALUE, bits 15:6
 
 
 def _sector_base(n: int) -> int:
@@ -215,7 +216,7 @@ class FirmwareMachine:
         peripherals: the DAC code (DACR bits 15:6) and, for axes 1 and 2, the PWM1 match
         registers MR1/MR2 with MR0 the period and LER the latch bits (UM10360 ch. 24, 30)."""
         rd = self.cpu.read_u32
-        return {"dac_code": (rd(LPC_DACR) >> 6) & 0x3FF, "pwm_period": rd(LPC_PWM1 + 0x18),
+        return {"dac_code": (rd(LPC_DACR) >> 6) & ((1 << LPC_DAC_BITS) - 1), "pwm_period": rd(LPC_PWM1 + 0x18),
                 "pwm_mr1": rd(LPC_PWM1 + 0x1C), "pwm_mr2": rd(LPC_PWM1 + 0x20), "pwm_ler": rd(LPC_PWM1 + 0x50),
                 "pwm_pcr": rd(LPC_PWM1 + 0x4C), "pwm_tcr": rd(LPC_PWM1 + 0x04)}
 
@@ -259,7 +260,7 @@ class _UnicornTransport:
     fw_device_poll, out through fw_device_tx_take into scratch RAM."""
 
     label = "unicorn"
-    #: Scratch RAM for fw_device_tx_take, above the image's 8 KB, and its size (bytes).
+    #: Scratch RAM for fw_device_tx_take, above the image's .bss and stack (they end below 0x10007000, tests/qemu), and its size (bytes).
     SCRATCH_ADDR = 0x10007000
     SCRATCH_BYTES = 256
 

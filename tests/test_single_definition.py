@@ -51,6 +51,7 @@ EXCEPTIONS: dict[tuple[str, int | float], str] = {
     ("firmware/tools/gen_wire.py", 1000000): "microseconds per second (cycles per tick), not link.max_timeout_us",
     ("firmware/core/src/fw_pair.c", 1000000): "microseconds per second (a teach-in's seconds in ticks), not "
                                               "link.max_timeout_us",
+    ("host/link/module.py", 1200): "the XBee's 1200 baud (BD = 0, Digi's table), not the LPC1768's pwm_period_counts",
 }
 
 

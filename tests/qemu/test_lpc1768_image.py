@@ -76,7 +76,9 @@ def test_slots_are_named_sections_at_sectors_4_to_7(image) -> None:
     for name in ("crane_timing_setup", "TIMER0_IRQHandler", "UART0_IRQHandler", "UART1_IRQHandler",
                  "g_dev", "fw_device_joystick", "fw_device_tick"):
         assert name in image["symbols"], f"{name} missing from the ELF"
-    assert image["symbols"]["g_dev"][2] == ".ahb_bss"  # the AHB SRAM (lpc1768.ld)
+    # g_dev and axis 2's ring in local SRAM, the rings of axes 0 and 1 in the AHB SRAM (lpc1768.ld)
+    assert image["symbols"]["g_dev"][2] == ".bss" and image["symbols"]["g_ring_local"][2] == ".bss"
+    assert image["symbols"]["g_ring_ahb"][2] == ".ahb_bss" and image["symbols"]["g_ring_ahb"][1] == 2 * 4096 * 4
     soft_float = [n for n in image["symbols"] if n.startswith(("__aeabi_f", "__aeabi_d", "__aeabi_i2f",
                                                                 "__aeabi_i2d", "__addsf3", "__adddf3"))]
     assert not soft_float, f"floating point linked into the firmware: {soft_float}"
@@ -101,7 +103,7 @@ def test_bin_is_the_elf_flash_image_with_a_valid_checksum(image) -> None:
     assert vectors[16 + 1] == sym["TIMER0_IRQHandler"][0] | 1
     assert vectors[16 + 5] == sym["UART0_IRQHandler"][0] | 1
     assert vectors[16 + 6] == sym["UART1_IRQHandler"][0] | 1
-    assert vectors[0] == sym["__stack_top"][0] and vectors[0] <= 0x10003000  # the 12 KB RAM budget
+    assert vectors[0] == sym["__stack_top"][0] and vectors[0] <= 0x10007FE0  # below the IAP ROM's 32 bytes
 
 
 def test_size_budget(image) -> None:
@@ -110,13 +112,13 @@ def test_size_budget(image) -> None:
     local = sum(sec[s][1] for s in (".data", ".bss") if s in sec)
     ahb = sec[".ahb_bss"][1]
     ram = local + ahb
-    # local SRAM within its 12 KB budget, the AHB SRAM (g_dev) within its 32 KB, both <= 75 % of 64 KB
-    assert flash <= 16384 and local <= 12288 and ahb <= 32768 and ram <= 49152, (flash, local, ahb)
-    assert image["symbols"]["g_dev"][0] >= 0x2007C000
+    # local SRAM within its 28 KB budget, the AHB SRAM (two rings) within its 32 KB, both <= 60 of 64 KB
+    assert flash <= 16384 and local <= 28672 and ahb <= 32768 and ram <= 61440, (flash, local, ahb)
+    assert image["symbols"]["g_ring_ahb"][0] == 0x2007C000 and 0x10000000 <= image["symbols"]["g_dev"][0] < 0x10007000
     size_check = _load_script("size_check")
     common = [str(image["elf"]), "--exclude", ".taps_slot_a,.taps_slot_b,.pair_slot_a,.pair_slot_b"]
-    assert size_check.main(common + ["--flash-max", "16384", "--ram-max", "49152"]) == 0
-    assert size_check.main(common + ["--flash-max", str(flash - 1), "--ram-max", "49152"]) == 1
+    assert size_check.main(common + ["--flash-max", "16384", "--ram-max", "61440"]) == 0
+    assert size_check.main(common + ["--flash-max", str(flash - 1), "--ram-max", "61440"]) == 1
     assert size_check.main(common + ["--flash-max", "16384", "--ram-max", str(ram - 1)]) == 1
 
 
@@ -292,7 +294,7 @@ def test_commit_programs_the_slots_through_iap(image) -> None:
     assert (rep["status"], rep["slot"], rep["sequence"]) == (0, 0, 21)
     assert rom.calls == [(50, 4, 4, 0, 0), (52, 4, 4, 96000, 0),
                          (50, 4, 4, 0, 0), (51, 0x4000, rom.calls[3][2], 256, 96000)]
-    assert rom.calls[3][2] % 4 == 0 and 0x10000000 <= rom.calls[3][2] < 0x10003000
+    assert rom.calls[3][2] % 4 == 0 and 0x10000000 <= rom.calls[3][2] < 0x10007FE0
     assert bytes(cpu.uc.mem_read(0x4000, len(t1))) == t1
     assert bytes(cpu.uc.mem_read(0x4000 + len(t1), 4096 - len(t1))) == b"\xff" * (4096 - len(t1))
     cpu.call("TIMER0_IRQHandler")  # idle: the pending table is swapped in
@@ -612,6 +614,17 @@ def test_clock_and_peripheral_setup_registers(image) -> None:
     assert pclk_adc / (((adcr >> 8) & 0xFF) + 1) <= 13e6
     assert regs.last(0x4003400C) == 0
     assert regs.index(0x400FC0C4, regs.last(0x400FC0C4)) < regs.index(0x40034000, adcr), "power before PDN"
+    # PWM1 (axes 1, 2): P2.0 = PWM1.1 (p26), P2.1 = PWM1.2 (p25); powered; period MR0 = the board's
+    # pwm_period_counts at PCLK = CCLK / 4 (20 kHz), MR1 = MR2 = half (zero speed), latched, single
+    # edge outputs 1 and 2 on, counter and PWM mode running (UM10360 ch. 24)
+    pinsel4 = regs.last(0x4002C010)
+    assert pinsel4 & 3 == 1 and (pinsel4 >> 2) & 3 == 1
+    assert regs.last(0x400FC0C4) & (1 << 6)
+    assert (pclksel0 >> 12) & 3 == 0 and cclk_hz / 4 / regs.last(0x40018018) == pytest.approx(20000.0)
+    assert regs.last(0x40018018) == 1200 and regs.last(0x4001801C) == regs.last(0x40018020) == 600
+    assert regs.last(0x40018014) == 1 << 1 and regs.last(0x40018050) == 0b111
+    assert regs.last(0x4001804C) == (1 << 9) | (1 << 10) and regs.last(0x40018004) == 0b1001
+    assert regs.index(0x40018018, 1200) < regs.index(0x40018004, 0b1001)   # configured before it runs
     # NVIC: TIMER0 (1), UART0 (5), UART1 (6) enabled at one priority.
     assert regs.last(0xE000E100) == (1 << 1) | (1 << 5) | (1 << 6)
     prios = {irq: regs.last(0xE000E400 + irq) for irq in (1, 5, 6)}

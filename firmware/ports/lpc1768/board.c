@@ -185,7 +185,8 @@ void lpc1768_axis_write(void *ctx, unsigned axis, int16_t command_q15)
 
 void lpc1768_pwm_init(void)
 {
-    SC_PCONP |= PCONP_PCPWM1; /* on after reset; PCLK_PWM1 stays CCLK / 4 (PCLKSEL0 bits 13:12 = 00) */
+    /* Powered with the other peripherals (lpc1768_peripherals_init; on after reset anyway), PCLK_PWM1
+     * stays CCLK / 4 (PCLKSEL0 bits 13:12 = 00, written only before PLL0 connects). */
     PWM1_TCR = PWM_TCR_RESET;
     PWM1_CTCR = 0u;
     PWM1_PR = 0u;
@@ -296,7 +297,7 @@ static void rope_adc_init(void)
 
 void lpc1768_peripherals_init(void)
 {
-    SC_PCONP |= PCONP_PCTIM0 | PCONP_PCUART0 | PCONP_PCUART1;
+    SC_PCONP |= PCONP_PCTIM0 | PCONP_PCUART0 | PCONP_PCUART1 | PCONP_PCPWM1;
     rope_adc_init();
 
     /* P0.2 TXD0, P0.3 RXD0 (USB serial via the mbed interface chip); P0.15 TXD1 (p13),

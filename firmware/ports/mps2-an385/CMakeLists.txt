@@ -10,6 +10,11 @@ if(NOT CRANE_XBEE_API_MODE MATCHES "^[12]$")
     message(FATAL_ERROR "CRANE_XBEE_API_MODE must be 1 or 2, not '${CRANE_XBEE_API_MODE}'")
 endif()
 
+# The telemetry queue: QEMU's board runs in the host's time, and a host busy elsewhere can
+# hold it off for tens of milliseconds; 4 KB (about 130 samples of three axes, 0.65 s) rides that
+# out where the default 256 bytes (8 samples) drop telemetry (the board has 4 MB of RAM).
+target_compile_definitions(crane_core PUBLIC FW_TX_TELEM_BYTES=4096u)
+
 set(MPS2_LD ${CMAKE_CURRENT_SOURCE_DIR}/mps2.ld)
 set(MPS2_BOARD_SOURCES startup.c board.c slots.c)
 
