@@ -1,4 +1,4 @@
-"""Command line of the HIL: ``python -m hil run|suite|timing|design``.
+"""Command line of the HIL: ``python -m hil run|suite|timing|axes|design``.
 
 ``python -m hil run SCENARIO [--crane FILE | --preset NAME] [--shaper FILE.json] [--paper] [--json] [-o DIR]``
     One scenario (name in hil/scenarios/ or a TOML path): the unshaped run,
@@ -14,6 +14,10 @@
     The tick ISR's instructions and estimated cycles per state under Unicorn,
     against the 480,000-cycle budget and a dense FIR (:mod:`hil.timing`).
     Without ELF: the build-lpc1768 tree's (built if missing).
+``python -m hil axes [--move diagonal|l|hoist-travel] [--json]``
+    The firmware's three axes (bridge, trolley, hoist unshaped) driving the payload in three
+    dimensions, shaped against unshaped (:mod:`hil.axes`): the residual swing of each link in
+    each direction, in % of the unshaped run; exit 1 above 5 % (default: every move).
 ``python -m hil design [-o DIR]``
     Re-design and store the project's shapers of every scenario's crane (default: the
     user cache; ``-o hil/designs`` refreshes the committed reference designs).
@@ -219,6 +223,22 @@ def cmd_timing(args) -> int:
     return 0
 
 
+def cmd_axes(args) -> int:
+    from hil.axes import MOVES, format_result, run_move
+
+    moves = MOVES if args.move is None else (args.move,)
+    results = [run_move(m) for m in moves]
+    ok = all(max(r.residual_pct.values(), default=0.0) <= 5.0 for r in results)
+    if args.json:
+        print(json.dumps({r.move: {"residual_deg": r.residual_deg, "unshaped_deg": r.reference_deg,
+                                   "residual_pct": r.residual_pct, "t_end_s": r.t_end_s, "params": r.params}
+                          for r in results}, indent=1))
+    else:
+        print("\n".join(format_result(r) for r in results))
+        print("PASS: every residual <= 5 % of unshaped" if ok else "FAIL: a residual above 5 % of unshaped")
+    return 0 if ok else EXIT_TARGET_MISSED
+
+
 def cmd_design(args) -> int:
     from hil.closed_loop import nominal_crane
     from hil.design import design_fresh, save_design
@@ -279,6 +299,12 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--synthetic-16", action="store_true",
                    help="use an evenly spread 16-tap table instead of the project's shaper")
     t.set_defaults(func=cmd_timing)
+    a = sub.add_parser("axes", help="three axes driving the 3-D payload, shaped against unshaped")
+    from hil.axes import MOVES
+
+    a.add_argument("--move", choices=MOVES, help="one move (default: every move)")
+    add_flag(a, "json")
+    a.set_defaults(func=cmd_axes)
     d = sub.add_parser("design", help="re-design and store the project's shapers")
     add_flag(d, "output", help="directory to store them in (default: the user cache; "
                    "hil/designs in a checkout refreshes the committed references)")
