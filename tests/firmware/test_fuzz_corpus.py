@@ -122,6 +122,12 @@ def test_radio_seeds_are_frames_and_runs_move_the_output(fwlib):
             top = int(adc_joystick.adc_to_q15(790, _HARNESS_ADC["adc_centre_lsb"], _HARNESS_ADC["adc_span_lsb"]))
             assert 0 < max(abs(v) for v in outs) <= top, (name, outs, top)
             assert c["radio_broadcast"] == 1 and c["radio_foreign"] == 1 and c["radio_dropped"] == 0, c
+        elif paired and name.startswith("rx64_axes"):
+            # several axes: the 1-, 2- and 3-axis samples drive (12000 on axis 0), STOP stops, the
+            # sample of one axis more than the build has is dropped
+            assert max(abs(v) for v in outs) == 12000, (name, outs)
+            assert c["radio_dropped"] == 1 and c["radio_samples"] >= 12, c
+            assert fw.axis_input(1) == 0 and fw.axis_input(2) == 0      # STOP held, then the dropped one
         elif paired:
             assert max(abs(v) for v in outs) == 12000, (name, outs)
             assert c["radio_stale"] >= 2 and c["radio_broadcast"] == 1 and c["radio_foreign"] == 1, c
