@@ -24,7 +24,9 @@ One run does what a crane builder does, with every part running for real:
    C sources (``hil.firmware``) and the two outputs compared sample for sample
    (:func:`replay_phase`);
 6. the recorded output drives the multibody crane model; residual swing shaped
-   versus unshaped per link (:func:`simulate_crane`);
+   versus unshaped per link (:func:`simulate_crane`); then (with a radio) the same trapezoid at
+   35 deg on the bridge and the trolley at once: every axis's telemetry, board against native
+   on every axis, the payload in three dimensions (:func:`two_axis_phase`, issue 15);
 7. the tick handler's cycle budget on the LPC1768 ELF (``hil.timing``)
    (:func:`timing_phase`);
 8. a summary table on stdout and a report folder (Markdown, plots, CSV)
@@ -67,7 +69,7 @@ from host.design import summary as design_summary
 from host.device import Device, DeviceError
 from host.emulated import EmulatorError
 from host.flash import FlashError, flash_device
-from host.wire import BOARD_FACTS, STATE_NAMES, STATES
+from host.wire import AXIS_NAMES, BOARD_FACTS, STATE_NAMES, STATES
 from hil import host_stalls
 from host.family import DEFAULT_ENVELOPE_AMPLITUDE_DEG
 
@@ -100,6 +102,10 @@ class Recording:
     joystick_sent: np.ndarray          #: the samples the joystick source sent, one per 5 ms
     table_index: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.uint8))
     rope_fault: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.uint8))
+    #: every axis's state, input and output per tick ((n, axes); column 0 = the fields above)
+    state_axes: np.ndarray = field(default_factory=lambda: np.zeros((0, 1), dtype=np.uint8))
+    input_axes: np.ndarray = field(default_factory=lambda: np.zeros((0, 1), dtype=np.int16))
+    output_axes: np.ndarray = field(default_factory=lambda: np.zeros((0, 1), dtype=np.int16))
     status: dict[str, Any] = field(default_factory=dict)
     link_counters: dict[str, Any] = field(default_factory=dict)
     sender_counters: dict[str, Any] = field(default_factory=dict)
@@ -118,6 +124,19 @@ def operator_profile(full_speed_mps: float = 1.0, lead_s: float = 0.5) -> np.nda
     lead = np.zeros(int(round(lead_s * TICK_RATE_HZ)), dtype=np.int16)
     trap = joystick_profiles.trapezoid(TICK_RATE_HZ, full_speed_mps=full_speed_mps)
     return np.concatenate([lead, np.asarray(trap, dtype=np.int16)])
+
+
+#: The two-axis move (issue 15): the paper's trapezoid along this heading from the bridge's x
+#: axis, bridge = v cos, trolley = v sin.
+TWO_AXIS_HEADING_DEG = 35.0
+
+
+def two_axis_profile(full_speed_mps: float = 1.0, lead_s: float = 0.5) -> np.ndarray:
+    """The paper's trapezoid along :data:`TWO_AXIS_HEADING_DEG` as (n, 3) Q15 joystick samples
+    at 200 Hz (bridge, trolley, hoist 0), after ``lead_s`` seconds of zeros
+    (``host.joystick_profiles.diagonal``)."""
+    return np.asarray(joystick_profiles.diagonal(TICK_RATE_HZ, angle_deg=TWO_AXIS_HEADING_DEG,
+                                                 full_speed_mps=full_speed_mps, lead_s=lead_s), dtype=np.int16)
 
 
 #: The emulated analog stick (``--joystick adc``): its reading at rest and its travel each way as
@@ -197,12 +216,17 @@ def adc_calibration(stick: AdcStick) -> tuple[Any, int]:
 
 
 def _samples_to_recording(samples: list[dict[str, Any]], sent: np.ndarray) -> Recording:
+    from host.wire import telemetry_axes
+
     tick = np.array([s["tick"] for s in samples], dtype=np.uint32)
     order = np.argsort(tick, kind="stable")
     pick = lambda key, dt: np.array([samples[i][key] for i in order], dtype=dt)  # noqa: E731
+    axes = np.array([telemetry_axes(samples[i]) for i in order], dtype=np.int32).reshape(len(order), -1, 3)
     return Recording(tick=tick[order], state=pick("state", np.uint8), input_q15=pick("input", np.int16),
                      output_q15=pick("output", np.int16), joystick_sent=sent,
-                     table_index=pick("table_index", np.uint8), rope_fault=pick("rope_fault", np.uint8))
+                     table_index=pick("table_index", np.uint8), rope_fault=pick("rope_fault", np.uint8),
+                     state_axes=axes[:, :, 0].astype(np.uint8), input_axes=axes[:, :, 1].astype(np.int16),
+                     output_axes=axes[:, :, 2].astype(np.int16))
 
 
 def poll_board_ticks(dev: Device, samples: list[dict[str, Any]], ticks: int, timeout_s: float,
@@ -268,11 +292,11 @@ def record_move(dev: Device, profile: np.ndarray, *, radio_port: str | None, api
         emu, stick = adc
         t0 = emu.now_s() + 0.05
         stick.play(profile, t0)                     # read by the emulator thread from t0 on
-        end = time.monotonic() + profile.size / TICK_RATE_HZ + 0.1
+        end = time.monotonic() + len(profile) / TICK_RATE_HZ + 0.1
         while time.monotonic() < end:
             dev.poll(0.02)
         c = emu.counters()["a"]
-        sender_counters = {"sent": int(profile.size), "via": "XBee I/O samples (AD0)",
+        sender_counters = {"sent": len(profile), "via": "XBee I/O samples (AD0)",
                            "io_samples": c["io_samples"], "io_packets": c["io_packets"],
                            "io_busy_dropped": c["io_busy_dropped"], "noise_lsb": ADC_NOISE_LSB}
     elif radio_port is not None:
@@ -453,6 +477,8 @@ class BoardRun:
     rec: Recording
     overruns: dict[str, Any]
     stalls: Any  # hil.host_stalls.HostStalls | None
+    profile2: np.ndarray | None = None   #: the two-axis move's samples ((n, 3)), when it ran
+    rec2: Recording | None = None
 
 
 @dataclass
@@ -621,8 +647,14 @@ def on_board(args: argparse.Namespace, spec: DesignSpec, out: TextIO, err: TextI
                                           1.0 / TICK_RATE_HZ, interval_s=4.0 / TICK_RATE_HZ) as monitor:
                 rec = record_move(dev, profile, radio_port=radio, api_mode=api_mode, tail_s=tail_s, out=out,
                                   dest64=board_module_addr64(args, emu), adc=adc)
-        if emu is not None:
-            rec.link_counters = emu.counters()
+            if emu is not None:
+                rec.link_counters = emu.counters()
+            profile2 = rec2 = None
+            if radio is not None and adc is None:     # the two-axis move, over the same radio
+                profile2 = two_axis_profile(args.full_speed_mps)
+                print(f"two-axis move: the trapezoid at {TWO_AXIS_HEADING_DEG:g} deg (bridge and trolley)", file=out)
+                rec2 = record_move(dev, profile2, radio_port=radio, api_mode=api_mode, tail_s=tail_s, out=out,
+                                   dest64=board_module_addr64(args, emu))
     finally:
         if emu is not None:
             emu.stop()
@@ -632,7 +664,47 @@ def on_board(args: argparse.Namespace, spec: DesignSpec, out: TextIO, err: TextI
     overruns = host_stalls.attribute_overruns(rec.status.get("overruns"), stalls, emulated=board is not None)
     return BoardRun(design=d, sequence=sequence, table=table, board_name=board_name,
                     board_api_mode=board_api_mode, profile=profile, tail_s=tail_s, rec=rec,
-                    overruns=overruns, stalls=stalls)
+                    overruns=overruns, stalls=stalls, profile2=profile2, rec2=rec2)
+
+
+def two_axis_phase(br: BoardRun, crane: Any, full_speed_mps: float) -> dict[str, Any] | None:
+    """The two-axis move's checks (issue 15): the board's recorded input of every axis replayed
+    through the native build (``Firmware.tick_many_axes``, the same table) against the board's
+    output of every axis, sample for sample; then the payload in three dimensions
+    (``plant.spatial.SpatialCrane``) driven by the board's x and y outputs, and by the input it
+    accepted (the unshaped run of exactly what it shaped): the residual of each link in each
+    direction after the last command, in % of the unshaped. None when the move did not run."""
+    from hil.firmware import Firmware, accepted_input
+    from plant.spatial import SpatialCrane
+
+    rec = br.rec2
+    if rec is None or rec.input_axes.shape[0] == 0:
+        return None
+    fw = Firmware(api_mode=br.board_api_mode)
+    fw.load_table(br.table)
+    native = fw.tick_many_axes(rec.input_axes)
+    mism = [int(np.count_nonzero(native[:, a] != rec.output_axes[:, a])) for a in range(rec.output_axes.shape[1])]
+    q = br.design.qualify_ticks
+    runs = {}
+    for label, cmd in (("shaped", rec.output_axes[:, :2].astype(float)),
+                       ("unshaped", np.stack([accepted_input(rec.input_axes[:, a], q) for a in (0, 1)], axis=1))):
+        m = SpatialCrane(crane)
+        th = np.zeros((cmd.shape[0], 2, 2))
+        for k in range(cmd.shape[0]):
+            m.step(cmd[k] / 32767.0 * full_speed_mps, 1.0 / TICK_RATE_HZ)
+            th[k] = m.theta_deg
+        runs[label] = th
+    moving = np.flatnonzero(np.any(rec.output_axes[:, :2] != 0, axis=1))
+    end = int(moving[-1]) + 1 if moving.size else 0
+    residual = {f"theta{i + 1}_{d}_deg": float(np.max(np.abs(runs["shaped"][end:, i, j]))) if end < len(th) else 0.0
+                for i in range(2) for j, d in enumerate("xy")}
+    reference = {f"theta{i + 1}_{d}_deg": float(np.max(np.abs(runs["unshaped"][end:, i, j]))) if end < len(th) else 0.0
+                 for i in range(2) for j, d in enumerate("xy")}
+    pct = {k.replace("_deg", "_pct"): 100.0 * residual[k] / reference[k] for k in residual if reference[k] > 0}
+    return {"heading_deg": TWO_AXIS_HEADING_DEG, "ticks": int(rec.tick.size), "missing": rec.gaps,
+            "axes": int(rec.output_axes.shape[1]), "native_mismatches": mism, "residual_deg": residual,
+            "unshaped_deg": reference, "residual_pct": pct,
+            "moved": [int(np.count_nonzero(rec.output_axes[:, a])) for a in range(rec.output_axes.shape[1])]}
 
 
 def replay_phase(br: BoardRun) -> tuple[np.ndarray, int]:
@@ -774,6 +846,13 @@ def write_report_folder(args: argparse.Namespace, crane: Any, result: E2EResult,
                 "unshaped_cmd_q15", "unshaped_x_m", "unshaped_theta1_deg", "unshaped_theta2_deg"],
                [shaped["t_s"], shaped_cmd, shaped["x_m"], shaped["theta_deg"][:, 0], shaped["theta_deg"][:, 1],
                 unshaped_cmd, unshaped["x_m"], unshaped["theta_deg"][:, 0], unshaped["theta_deg"][:, 1]])
+    if br.rec2 is not None:
+        r2 = br.rec2
+        names = [f"{k}_{a}" for k in ("state", "input_q15", "output_q15") for a in AXIS_NAMES[:r2.output_axes.shape[1]]]
+        cols = [r2.state_axes[:, a] for a in range(r2.state_axes.shape[1])] + \
+               [r2.input_axes[:, a] for a in range(r2.input_axes.shape[1])] + \
+               [r2.output_axes[:, a] for a in range(r2.output_axes.shape[1])]
+        _write_csv(out_dir / "telemetry_two_axis.csv", ["tick"] + names, [r2.tick] + cols)
     (out_dir / "summary.json").write_text(json.dumps({"summary": summary, "checks": {
         k: {"passed": ok, "detail": det} for k, (ok, det) in checks.items()}}, indent=2, default=float))
     e2e_report.write_report(out_dir, result, crane=crane, design=br.design, shaped=shaped, unshaped=unshaped,
@@ -801,7 +880,16 @@ def run(args: argparse.Namespace, out: TextIO = sys.stdout, err: TextIO = sys.st
     c = simulate_crane(crane, br.rec, br.profile, br.tail_s, args.full_speed_mps, br.design.qualify_ticks)
     timing_rep = timing_phase(br.table)
     summary = summarize(args, modes, br, native_out, mismatches, c, timing_rep)
+    two = two_axis_phase(br, crane, args.full_speed_mps)
     checks = check_run(summary, br.rec, native_out, mismatches, c.residual_pct)
+    if two is not None:
+        summary["two_axis"] = two
+        checks["two-axis move: board == native on every axis"] = (
+            sum(two["native_mismatches"]) == 0 and two["missing"] == 0 and two["moved"][0] > 0 and two["moved"][1] > 0,
+            f"{two['native_mismatches']} samples differ per axis over {two['ticks']} ticks, {two['missing']} missing")
+        checks["two-axis residual <= 5 % in x and y"] = (
+            len(two["residual_pct"]) == 4 and all(v <= 5.0 for v in two["residual_pct"].values()),
+            ", ".join(f"{k[:-4]} {v:.2f} %" for k, v in sorted(two["residual_pct"].items())))
     result = E2EResult(summary=summary, checks=checks)
     with writing(args.output):
         write_report_folder(args, crane, result, br, native_out, c, timing_rep)
@@ -837,6 +925,11 @@ def format_summary(res: E2EResult) -> str:
     rows.append(("board vs native", f"{s['native_replay']['mismatches']} of {s['native_replay']['ticks']} "
                  "samples differ"))
     rows.append(("overruns", s["overruns"]["text"]))
+    if "two_axis" in s:
+        two = s["two_axis"]
+        rows.append(("two-axis move", f"the trapezoid at {two['heading_deg']:g} deg: board vs native "
+                     f"{sum(two['native_mismatches'])} of {two['ticks']} samples differ on {two['axes']} axes"))
+        rows.append(("two-axis residual", ", ".join(f"{k[:-4]} {v:.2f} %" for k, v in sorted(two["residual_pct"].items()))))
     width = max(len(k) for k, _ in rows)
     lines = ["", "=" * 72, "Summary", "=" * 72]
     lines += [f"{k:<{width}}  {v}" for k, v in rows]

@@ -89,3 +89,27 @@ def test_shaped_residual_is_small_and_the_report_is_written(e2e_qemu):
     for name in ("response.png", "sensitivity.png", "fft.png", "telemetry.csv", "response.csv"):
         assert (out / name).stat().st_size > 0
     assert "## Checks" in readme and "FAIL" not in readme
+
+
+def test_two_axis_move_board_is_the_convolution_on_every_axis(e2e_qemu):
+    # issue 15: after the one-axis trapezoid, the trapezoid at 35 deg through the same radio: the
+    # board's output of every axis is the exact convolution (computed here, not by the C code) of
+    # that axis's accepted input, the native build agrees, both travel axes moved, the hoist did
+    # not, and the residual is within 5 % in x and y
+    _, data, out = e2e_qemu
+    two = data["summary"]["two_axis"]
+    assert two["axes"] == 3 and two["native_mismatches"] == [0, 0, 0] and two["missing"] == 0
+    rec = np.genfromtxt(out / "telemetry_two_axis.csv", delimiter=",", names=True, dtype=np.int64)
+    sh = data["summary"]["table"]
+    for axis in ("bridge", "trolley", "hoist"):
+        acc = accepted_input(rec[f"input_q15_{axis}"], sh["qualify_ticks"])
+        assert np.array_equal(reference_output(acc, sh["delays_ticks"], sh["gains_q"]), rec[f"output_q15_{axis}"])
+    prof = e2e_run.two_axis_profile()
+    for a, axis in enumerate(("bridge", "trolley")):
+        got = rec[f"input_q15_{axis}"][rec[f"input_q15_{axis}"] != 0]
+        assert got.size > 0 and set(got.tolist()) <= set(prof[:, a].tolist()) and got.max() == prof[:, a].max()
+    assert not rec["input_q15_hoist"].any() and not rec["output_q15_hoist"].any()
+    assert prof[:, 1].max() / prof[:, 0].max() == pytest.approx(np.tan(np.radians(35.0)), rel=2e-3)
+    pct = two["residual_pct"]
+    assert len(pct) == 4 and max(pct.values()) <= 5.0, pct
+    assert min(two["unshaped_deg"].values()) > 5.0
