@@ -114,6 +114,38 @@ static void held_inputs_come_out_exactly_on_every_axis(void **st)
     }
 }
 
+/* RX64 frame data (source TEST_REMOTE64, as make_rx_sess writes it) around a version 2 payload
+ * whose axes field says `axes` and which carries `nvals` values (they may disagree: a bad
+ * payload), written out by hand; returns its length. */
+static uint32_t make_rx_axes(uint8_t *d, uint16_t seq, uint8_t flags, uint8_t axes, uint32_t nvals,
+                             const int16_t *values)
+{
+    uint32_t o = 0;
+    d[o++] = 0x80;
+    for (int i = 0; i < 8; i++) {
+        d[o++] = (uint8_t)(0x10 + i);
+    }
+    d[o++] = 0x28; /* rssi */
+    d[o++] = 0x00; /* options */
+    uint8_t *p = d + o;
+    p[0] = 0x4A;
+    p[1] = 2;
+    put16(p + 2, TEST_SESSION);
+    put16(p + 4, seq);
+    p[6] = flags;
+    p[7] = axes;
+    for (uint32_t k = 0; k < nvals; k++) {
+        put16(p + 8 + 2 * k, (uint16_t)values[k]);
+    }
+    const uint32_t plen = 8u + 2u * nvals + 1u;
+    uint8_t c = 0;
+    for (uint32_t i = 1; i + 1 < plen; i++) {
+        c ^= p[i];
+    }
+    p[plen - 1] = c;
+    return o + plen;
+}
+
 /* STOP, enable dropped and the link timeout stop every axis in the tick of the event; a sample
  * of fewer axes zeroes the axes it does not carry (a release of those axes). */
 static void stops_and_link_loss_stop_every_axis_at_once(void **st)
@@ -123,17 +155,10 @@ static void stops_and_link_loss_stop_every_axis_at_once(void **st)
         tdev_new(&T);
         load3(&T, 0);
         tdev_pair(&T, 100);
-        uint8_t p[32], d[64], x[160];
+        uint8_t d[64], x[160];
         uint16_t seq = 101;
+        const int16_t vals[3] = {10000, -20000, 3000};
         for (int n = 0; n < 25; n++) {
-            /* RX64 frame data around a 3-axis payload, written out by hand */
-            uint32_t o = 0;
-            d[o++] = 0x80;
-            for (int i = 0; i < 8; i++) {
-                d[o++] = (uint8_t)(0x10 + i);
-            }
-            d[o++] = 0x28;
-            d[o++] = 0x00;
             uint8_t flags = JOY_ENABLE;
             uint8_t axes = 3;
             if (n == 24 && ev == 0) {
@@ -143,24 +168,9 @@ static void stops_and_link_loss_stop_every_axis_at_once(void **st)
             } else if (n == 24 && ev == 3) {
                 axes = 1;
             }
-            p[0] = 0x4A;
-            p[1] = 2;
-            put16(p + 2, TEST_SESSION);
-            put16(p + 4, seq++);
-            p[6] = flags;
-            p[7] = axes;
-            put16(p + 8, 10000);
-            put16(p + 10, (uint16_t)-20000);
-            put16(p + 12, 3000);
-            uint32_t plen = 8u + 2u * axes + 1u;
-            uint8_t c = 0;
-            for (uint32_t i = 1; i + 1 < plen; i++) {
-                c ^= p[i];
-            }
-            p[plen - 1] = c;
-            memcpy(d + o, p, plen);
+            const uint32_t len = make_rx_axes(d, seq++, flags, axes, axes, vals);
             if (!(n == 24 && ev == 2)) { /* ev 2: the remote goes silent */
-                feed_radio(&T, x, make_xbee(x, d, o + plen, 2));
+                feed_radio(&T, x, make_xbee(x, d, len, 2));
             }
             fw_device_tick(&T.dev);
         }
@@ -245,32 +255,14 @@ static void radio_payload_axes_are_checked(void **st)
     } cases[] = {{2, 2, 700, 1}, {3, 3, 800, 1}, {CRANE_AXES + 1, CRANE_AXES + 1, 900, 0}, {2, 3, 900, 0},
                  {3, 2, 900, 0}, {0, 0, 900, 0}, {2, 2, INT16_MIN, 0}};
     for (size_t c = 0; c < sizeof cases / sizeof cases[0]; c++) {
-        uint8_t d[64], x[160], *p;
-        uint32_t o = 0;
-        d[o++] = 0x80;
-        for (int i = 0; i < 8; i++) {
-            d[o++] = (uint8_t)(0x10 + i);
-        }
-        d[o++] = 0x28;
-        d[o++] = 0x00;
-        p = d + o;
-        p[0] = 0x4A;
-        p[1] = 2;
-        put16(p + 2, TEST_SESSION);
-        put16(p + 4, seq++);
-        p[6] = JOY_ENABLE;
-        p[7] = cases[c].axes;
+        uint8_t d[64], x[160];
+        int16_t vals[CRANE_AXES + 1];
         for (uint32_t k = 0; k < cases[c].nvals; k++) {
-            put16(p + 8 + 2 * k, (uint16_t)(k == 1 ? cases[c].v2 : 500));
+            vals[k] = (int16_t)(k == 1 ? cases[c].v2 : 500);
         }
-        uint32_t plen = 8u + 2u * cases[c].nvals + 1u;
-        uint8_t chk = 0;
-        for (uint32_t i = 1; i + 1 < plen; i++) {
-            chk ^= p[i];
-        }
-        p[plen - 1] = chk;
+        const uint32_t len = make_rx_axes(d, seq++, JOY_ENABLE, cases[c].axes, cases[c].nvals, vals);
         uint32_t dropped = fw_device_counter(&T.dev, FW_COUNTER_RADIO_DROPPED);
-        feed_radio(&T, x, make_xbee(x, d, o + plen, 2));
+        feed_radio(&T, x, make_xbee(x, d, len, 2));
         fw_device_tick(&T.dev);
         assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_DROPPED), dropped + (cases[c].drives ? 0u : 1u));
         if (cases[c].drives) {
