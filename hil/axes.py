@@ -65,8 +65,35 @@ class AxesRun:
         sel = self.t_s >= t_from_s
         if not sel.any():
             raise ValueError(f"no ticks at or after {t_from_s} s")
-        return {f"theta{i + 1}_{d}_deg": float(np.max(np.abs(self.theta_deg[sel, i, j])))
-                for i in range(2) for j, d in enumerate("xy")}
+        return residual_by_direction(self.theta_deg[sel])
+
+
+def residual_by_direction(theta_deg: np.ndarray) -> dict[str, float]:
+    """The largest |swing| (deg) of each link in each direction of ``theta_deg`` ((n, 2, 2):
+    tick, link, x/y), keys ``theta{1,2}_{x,y}_deg``; 0 for no ticks."""
+    return {f"theta{i + 1}_{d}_deg": float(np.max(np.abs(theta_deg[:, i, j]))) if len(theta_deg) else 0.0
+            for i in range(2) for j, d in enumerate("xy")}
+
+
+def drive_spatial(crane, command_q15: np.ndarray, *, full_speed_mps: float, hoist_speed_mps: float = 0.0,
+                  servo_tau_s: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:class:`plant.spatial.SpatialCrane` from rest driven by one command per tick (Q15, (n, k):
+    x, y and, with k > 2, the hoist; ``full_speed_mps`` and ``hoist_speed_mps`` are their full
+    scales, m/s; ``servo_tau_s`` the travel servos' lag, s, None: the crane's own). Returns per
+    tick the suspension point (m, (n, 2)), link 1's length (m, (n,)) and each link's swing in x
+    and y (deg, (n, 2, 2))."""
+    from plant.spatial import SpatialCrane
+
+    v = np.asarray(command_q15, dtype=float) / 32767.0
+    n = v.shape[0]
+    model = SpatialCrane(crane, servo_tau_s=servo_tau_s)
+    model.reset()
+    xy, length, th = np.zeros((n, 2)), np.zeros(n), np.zeros((n, 2, 2))
+    for k in range(n):
+        model.step(v[k, :2] * full_speed_mps, TICK_S,
+                   hoist_rate_mps=v[k, HOIST] * hoist_speed_mps if v.shape[1] > HOIST else 0.0)
+        xy[k], length[k], th[k] = model.xy_m, model.length_m, model.theta_deg
+    return xy, length, th
 
 
 @dataclass
@@ -112,8 +139,6 @@ def run_axes(crane, table: bytes, joystick_q15: np.ndarray, *, full_speed_mps: f
     servos' lag (s; None: the crane's own). With ``radio`` each sample travels as an XBee RX64
     frame from the paired remote (the firmware's radio parser, pairing and sequence checks),
     else as the bench input."""
-    from plant.spatial import SpatialCrane
-
     joy = np.asarray(joystick_q15, dtype=np.int64)
     if joy.ndim != 2 or joy.shape[1] < 1:
         raise ValueError("joystick_q15 must be (n_ticks, axes)")
@@ -133,25 +158,16 @@ def run_axes(crane, table: bytes, joystick_q15: np.ndarray, *, full_speed_mps: f
             st[k] = [fw.axis_state(a) for a in range(fw.axes)]
     else:
         cmd, st = fw.tick_many_axes(joy, with_states=True)
-    model = SpatialCrane(crane, servo_tau_s=servo_tau_s)
-    model.reset()
-    v = cmd.astype(float) / 32767.0
-    xy = np.zeros((n, 2))
-    length = np.zeros(n)
-    th = np.zeros((n, 2, 2))
-    for k in range(n):
-        model.step(v[k, :2] * full_speed_mps, TICK_S, hoist_rate_mps=v[k, HOIST] * hoist_speed_mps
-                   if v.shape[1] > HOIST else 0.0)
-        xy[k], length[k], th[k] = model.xy_m, model.length_m, model.theta_deg
+    xy, length, th = drive_spatial(crane, cmd, full_speed_mps=full_speed_mps, hoist_speed_mps=hoist_speed_mps,
+                                   servo_tau_s=servo_tau_s)
     return AxesRun(label, np.arange(1, n + 1) * TICK_S, joy.astype(np.int16), cmd, st, xy, length, th,
                    fw.counters)
 
 
 def axes_joystick(move: str, *, full_speed_mps: float, duration_s: float, speed_mps: float = 0.6,
                   accel_mps2: float = 0.8, cruise_s: float = 0.5, heading_deg: float = 35.0,
-                  hoist_fraction: float = 0.25, lead_s: float = 0.5) -> tuple[np.ndarray, float]:
-    """Per-tick joystick samples ((n, 3) Q15) of a named move and the time (s) its last command
-    ends: ``diagonal`` along ``heading_deg`` from x, ``l`` (x, then y starting when x ends, its
+                  hoist_fraction: float = 0.25, lead_s: float = 0.5) -> np.ndarray:
+    """Per-tick joystick samples ((n, 3) Q15) of a named move: ``diagonal`` along ``heading_deg`` from x, ``l`` (x, then y starting when x ends, its
     swing still on), ``hoist-travel`` (x with the hoist lowering at ``hoist_fraction`` of its
     full speed for 1 s from 0.5 s into the travel). The travel is the paper's trapezoid
     (``accel_mps2``, ``speed_mps``, ``cruise_s``) after ``lead_s`` of rest."""
@@ -179,8 +195,7 @@ def axes_joystick(move: str, *, full_speed_mps: float, duration_s: float, speed_
         joy = joy[:n]
     out = np.zeros((n, 3), dtype=np.int16)
     out[:joy.shape[0], :joy.shape[1]] = joy
-    moving = np.flatnonzero(np.any(out != 0, axis=1))
-    return out, float((moving[-1] + 1) * TICK_S) if moving.size else 0.0
+    return out
 
 
 def run_move(move: str, crane=None, *, shaper: ShaperSpec | None = None, firmware: FirmwareSpec | None = None,
@@ -204,7 +219,7 @@ def run_move(move: str, crane=None, *, shaper: ShaperSpec | None = None, firmwar
     shaper = ShaperSpec() if shaper is None else shaper
     firmware = FirmwareSpec() if firmware is None else firmware
     full = float(crane.full_speed_mps)
-    joy, _ = axes_joystick(move, full_speed_mps=full, duration_s=duration_s, **move_kw)
+    joy = axes_joystick(move, full_speed_mps=full, duration_s=duration_s, **move_kw)
     design = design_for_crane(crane, shaper)
     kw = dict(full_speed_mps=full, hoist_speed_mps=hoist_speed_mps, radio=radio)
     shaped = run_axes(crane, axes_table(table_bytes(design, firmware)), joy, label="shaped", **kw)

@@ -674,8 +674,8 @@ def two_axis_phase(br: BoardRun, crane: Any, full_speed_mps: float) -> dict[str,
     (``plant.spatial.SpatialCrane``) driven by the board's x and y outputs, and by the input it
     accepted (the unshaped run of exactly what it shaped): the residual of each link in each
     direction after the last command, in % of the unshaped. None when the move did not run."""
+    from hil.axes import drive_spatial, residual_by_direction
     from hil.firmware import Firmware, accepted_input
-    from plant.spatial import SpatialCrane
 
     rec = br.rec2
     if rec is None or rec.input_axes.shape[0] == 0:
@@ -685,21 +685,12 @@ def two_axis_phase(br: BoardRun, crane: Any, full_speed_mps: float) -> dict[str,
     native = fw.tick_many_axes(rec.input_axes)
     mism = [int(np.count_nonzero(native[:, a] != rec.output_axes[:, a])) for a in range(rec.output_axes.shape[1])]
     q = br.design.qualify_ticks
-    runs = {}
-    for label, cmd in (("shaped", rec.output_axes[:, :2].astype(float)),
-                       ("unshaped", np.stack([accepted_input(rec.input_axes[:, a], q) for a in (0, 1)], axis=1))):
-        m = SpatialCrane(crane)
-        th = np.zeros((cmd.shape[0], 2, 2))
-        for k in range(cmd.shape[0]):
-            m.step(cmd[k] / 32767.0 * full_speed_mps, 1.0 / TICK_RATE_HZ)
-            th[k] = m.theta_deg
-        runs[label] = th
     moving = np.flatnonzero(np.any(rec.output_axes[:, :2] != 0, axis=1))
     end = int(moving[-1]) + 1 if moving.size else 0
-    residual = {f"theta{i + 1}_{d}_deg": float(np.max(np.abs(runs["shaped"][end:, i, j]))) if end < len(th) else 0.0
-                for i in range(2) for j, d in enumerate("xy")}
-    reference = {f"theta{i + 1}_{d}_deg": float(np.max(np.abs(runs["unshaped"][end:, i, j]))) if end < len(th) else 0.0
-                 for i in range(2) for j, d in enumerate("xy")}
+    shaped_cmd = rec.output_axes[:, :2]
+    unshaped_cmd = np.stack([accepted_input(rec.input_axes[:, a], q) for a in (0, 1)], axis=1)
+    residual, reference = (residual_by_direction(drive_spatial(crane, cmd, full_speed_mps=full_speed_mps)[2][end:])
+                           for cmd in (shaped_cmd, unshaped_cmd))
     pct = {k.replace("_deg", "_pct"): 100.0 * residual[k] / reference[k] for k in residual if reference[k] > 0}
     return {"heading_deg": TWO_AXIS_HEADING_DEG, "ticks": int(rec.tick.size), "missing": rec.gaps,
             "axes": int(rec.output_axes.shape[1]), "native_mismatches": mism, "residual_deg": residual,

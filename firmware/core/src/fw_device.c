@@ -420,11 +420,8 @@ static inline void tick_rope(fw_device_t *dev, const fw_taps_t *t, int fresh)
  * has cleared and every axis has read 0. x[i] is axis i's input. */
 static inline void tick_read_input(fw_device_t *dev, const fw_taps_t *t, int16_t *x)
 {
-    int fresh = 0;
-    for (unsigned b = 0; b < 2u; b++) { /* bench, then radio: the radio wins (one call site: inlined) */
-        fresh |= b == 0u ? mail_take(&dev->bench_mail, &dev->bench_seen, dev->held, &dev->held_flags)
-                         : mail_take(&dev->radio_mail, &dev->radio_seen, dev->held, &dev->held_flags);
-    }
+    int fresh = mail_take(&dev->bench_mail, &dev->bench_seen, dev->held, &dev->held_flags);
+    fresh |= mail_take(&dev->radio_mail, &dev->radio_seen, dev->held, &dev->held_flags); /* the radio wins */
     if (fresh) {
         dev->sample_age = 0u;
         dev->link_up = 1u;
