@@ -515,29 +515,57 @@ static inline void tick_immediate_stop(fw_axis_t *ax, const fw_tick_tab_t *t)
     }
 }
 
+/* One part of the scatter: F[(n + d) mod R] += g * dx, the sum formed in uint32 (below). */
+static inline void scatter_part(int32_t *fut, uint32_t n, uint32_t udx, uint32_t d, uint32_t g)
+{
+    const uint32_t j = (n + d) & FW_RING_MASK;
+    fut[j] = (int32_t)((uint32_t)fut[j] + g * udx);
+}
+
 /* Scatter: dx = a(n) - a(n-1) != 0 goes to F[n + d_k] as g_k * dx for every tap of the table in
  * force (Q30, exact: the parts sum to dx * 2^15). |g_k dx| <= 2^15 * 65534 < 2^31, and a slot
  * holds parts of the same due tick only, whose sum is bounded the same way (docs/firmware.md);
  * the sums are formed in uint32 so that even a table outside the validator's bounds wraps
- * instead of overflowing (the output stage then saturates). */
+ * instead of overflowing (the output stage then saturates).
+ * The tap loop runs four taps a pass (the first pass takes num_taps mod 4 of them: a switch into
+ * the unrolled body), so the loop test and branch are paid once per four taps and the tap count
+ * is never reloaded; the parts are added in tap order, one at a time, as the plain loop
+ * (delays strictly increasing: every slot is touched once, so the order does not matter
+ * anyway). ~13 cycles a tap on the LPC1768 (docs/hil.md "Timing"). */
 static inline void tick_scatter(fw_axis_t *ax, const fw_tick_tab_t *t, uint32_t n, int16_t a, int unshaped)
 {
     int32_t dx = (int32_t)a - (int32_t)ax->accepted;
     ax->accepted = a;
     if (dx != 0) {
         const uint32_t udx = (uint32_t)dx;
+        int32_t *const fut = ax->fut;
         if (unshaped) { /* one tap of gain 1 at delay 0: the whole part is due now */
-            const uint32_t j = n & FW_RING_MASK;
-            ax->fut[j] = (int32_t)((uint32_t)ax->fut[j] + (uint32_t)WIRE_TABLE_GAIN_ONE_Q15 * udx);
+            scatter_part(fut, n, udx, 0u, (uint32_t)WIRE_TABLE_GAIN_ONE_Q15);
             return;
         }
         const uint16_t *d = t->delay;
         const uint16_t *g = t->gain;
         const uint16_t *const end = d + t->num_taps;
-        int32_t *const fut = ax->fut;
-        while (d < end) { /* few live values: the loop stays in registers however many axes */
-            const uint32_t j = (n + *d++) & FW_RING_MASK;
-            fut[j] = (int32_t)((uint32_t)fut[j] + (uint32_t)*g++ * udx);
+        switch (t->num_taps & 3u) {
+        case 3u:
+            scatter_part(fut, n, udx, *d++, *g++);
+            /* fall through */
+        case 2u:
+            scatter_part(fut, n, udx, *d++, *g++);
+            /* fall through */
+        case 1u:
+            scatter_part(fut, n, udx, *d++, *g++);
+            /* fall through */
+        default:
+            break;
+        }
+        while (d != end) {
+            scatter_part(fut, n, udx, d[0], g[0]);
+            scatter_part(fut, n, udx, d[1], g[1]);
+            scatter_part(fut, n, udx, d[2], g[2]);
+            scatter_part(fut, n, udx, d[3], g[3]);
+            d += 4;
+            g += 4;
         }
         if (t->max_delay > ax->drain_left) {
             ax->drain_left = t->max_delay;
