@@ -1,5 +1,6 @@
 /* test_tick.c - the tick's own structure (issue 16, "The tick near its bound"): the unrolled tap
- * loop for every tap count, against a convolution written independently here. */
+ * loop for every tap count, against a convolution written independently here; the port's clock
+ * read from a counter register (fw_port_t.timer_counter) instead of timer_now. */
 #include "fw_test_util.h"
 
 static tdev_t T;
@@ -71,10 +72,69 @@ static void scatter_every_tap_count(void **st)
     }
 }
 
+/* timer_counter: the tick reads the counter at its start and at its end (the DAC write comes in
+ * between, so the fake DAC moves the counter to the tick's end time) and never calls timer_now;
+ * the overrun limits are those of timer_now's (test_edges.c overrun_limits: start at most
+ * per + per/8 after the previous start, run at most per, one overrun a tick, across the wrap). */
+static volatile uint32_t g_counter;
+static uint32_t g_end_time;
+static unsigned g_timer_now_calls;
+static uint32_t forbidden_timer_now(void *ctx)
+{
+    (void)ctx;
+    g_timer_now_calls++;
+    return 0u;
+}
+static void dac_moves_counter(void *ctx, int16_t v)
+{
+    (void)ctx;
+    (void)v;
+    g_counter = g_end_time;
+}
+
+static void timer_counter_is_read_not_called(void **st)
+{
+    (void)st;
+    static fw_device_t dev;
+    fw_port_t p;
+    memset(&p, 0, sizeof p);
+    p.timer_now = forbidden_timer_now;
+    p.timer_counter = &g_counter;
+    p.timer_per_tick = 1000;
+    p.tick_us = TICK_US;
+    p.dac_write = dac_moves_counter;
+    fw_device_init(&dev, &p);
+    const uint32_t b = 0xFFFFF000u;
+    const uint32_t script[][3] = {
+        {b + 0, b + 1000, 0}, {b + 1125, b + 2125, 0}, {b + 2251, b + 2300, 1}, {b + 3376, b + 4377, 2},
+        {b + 4502, b + 5503, 3}, {b + 5502, b + 5600, 3}, {b + 6627, b + 7627, 3},
+    };
+    g_timer_now_calls = 0;
+    for (unsigned k = 0; k < sizeof script / sizeof script[0]; k++) {
+        g_counter = script[k][0];
+        g_end_time = script[k][1];
+        fw_device_tick(&dev);
+        assert_int_equal(fw_device_counter(&dev, FW_COUNTER_OVERRUNS), script[k][2]);
+    }
+    assert_int_equal(g_timer_now_calls, 0u);
+    /* a counter alone (no timer_now) is a timer too; timer_per_tick 0 still disables the check */
+    p.timer_now = NULL;
+    fw_device_init(&dev, &p);
+    g_counter = 10u;
+    g_end_time = 1011u; /* runs per + 1 */
+    fw_device_tick(&dev);
+    assert_int_equal(fw_device_counter(&dev, FW_COUNTER_OVERRUNS), 1u);
+    p.timer_per_tick = 0;
+    fw_device_init(&dev, &p);
+    fw_device_tick(&dev);
+    assert_int_equal(fw_device_counter(&dev, FW_COUNTER_OVERRUNS), 0u);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(scatter_every_tap_count),
+        cmocka_unit_test(timer_counter_is_read_not_called),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -52,7 +52,7 @@ extern "C" {
 /* ------------------------------------------------------------------------
  * Board services a port provides: hardware drivers and board facts, no
  * policy. The flash functions are called from the main loop only
- * (fw_device_init, fw_device_poll); dac_write (once) and timer_now (at the
+ * (fw_device_init, fw_device_poll); dac_write (once) and timer_now or timer_counter (at the
  * start and at the end) are called from the tick. Any pointer may be NULL
  * where the board lacks the service (then the core keeps the table in RAM
  * only, skips the DAC, or skips the overrun check).
@@ -70,6 +70,10 @@ typedef struct fw_port {
     /* Free-running timer for overrun detection; NULL disables the check.
      * timer_per_tick is the number of timer units in one tick. */
     uint32_t (*timer_now)(void *ctx);
+    /* The same clock as a memory-mapped up-counter (a peripheral timer's counter register) that
+     * the tick reads itself instead of calling timer_now: two loads a tick instead of two calls
+     * through a pointer. When set, timer_now is never called (it may then be NULL). */
+    const volatile uint32_t *timer_counter;
     uint32_t timer_per_tick;
     uint8_t board;          /* a wire.json board id */
     /* 1 when an erase or program stops the tick (interrupts masked while the

@@ -309,12 +309,20 @@ uint32_t fw_device_tx_take(fw_device_t *dev, uint8_t *buf, uint32_t max)
  * timing (late start), swap, read input, gate, scatter, deliver, state, output, telemetry,
  * timing (long tick). */
 
+/* The port's clock: its counter register read directly when the port gives one (no call), else
+ * timer_now. */
+static inline uint32_t tick_clock(const fw_device_t *dev)
+{
+    const volatile uint32_t *const c = dev->port.timer_counter;
+    return c != NULL ? *c : dev->port.timer_now(dev->port.ctx);
+}
+
 /* Timing, at the start: the overrun check "started late" (more than 1/8 period after the
  * previous start: the previous tick ran long or the timer was held off); the start time is
- * kept in last_start. Only with a timer (timer_now and timer_per_tick). */
+ * kept in last_start. Only with a timer (timer_counter or timer_now, and timer_per_tick). */
 static inline void tick_timing_start(fw_device_t *dev, uint8_t *overrun)
 {
-    uint32_t t0 = dev->port.timer_now(dev->port.ctx);
+    uint32_t t0 = tick_clock(dev);
     uint32_t per = dev->port.timer_per_tick;
     if (dev->have_last_start && (uint32_t)(t0 - dev->last_start) > per + per / 8u) {
         *overrun = 1u;
@@ -326,7 +334,7 @@ static inline void tick_timing_start(fw_device_t *dev, uint8_t *overrun)
 /* Timing, at the end: the overrun check "ran longer than one period" (since last_start). */
 static inline void tick_timing_end(fw_device_t *dev, uint8_t *overrun)
 {
-    uint32_t t1 = dev->port.timer_now(dev->port.ctx);
+    uint32_t t1 = tick_clock(dev);
     if ((uint32_t)(t1 - dev->last_start) > dev->port.timer_per_tick) {
         *overrun = 1u;
     }
@@ -657,7 +665,7 @@ int16_t fw_device_tick(fw_device_t *dev)
     if (dev == NULL || dev->magic != FW_DEVICE_MAGIC) {
         return 0;
     }
-    const int timed = dev->port.timer_now != NULL && dev->port.timer_per_tick != 0u;
+    const int timed = (dev->port.timer_counter != NULL || dev->port.timer_now != NULL) && dev->port.timer_per_tick != 0u;
     uint8_t overrun = 0u;
     if (timed) {
         tick_timing_start(dev, &overrun);

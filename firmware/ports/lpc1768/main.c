@@ -52,6 +52,7 @@ static const fw_port_t g_port = {
     .flash_read = lpc1768_flash_read,
     .dac_write = lpc1768_dac_write,
     .timer_now = lpc1768_timer_now,
+    .timer_counter = &T1_TC, /* the same clock, read by the tick without a call */
     .timer_per_tick = LPC1768_CYCLES_PER_TICK,
     .board = WIRE_BOARD_LPC1768,
     .tick_us = LPC1768_TICK_US,
