@@ -75,8 +75,8 @@ static uint32_t g_tx_len, g_tx_pos;
 void TIMER0_IRQHandler(void)
 {
     T0_IR = 1u; /* acknowledge MR0 */
+    g_wake = 1u; /* before the tick, so that the tick is a tail call (the main loop runs only after the handler) */
     (void)fw_device_tick(&g_dev);
-    g_wake = 1u;
 }
 
 void UART0_IRQHandler(void)
