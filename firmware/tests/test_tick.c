@@ -1,6 +1,8 @@
 /* test_tick.c - the tick's own structure (issue 16, "The tick near its bound"): the unrolled tap
  * loop for every tap count, against a convolution written independently here; the port's clock
- * read from a counter register (fw_port_t.timer_counter) instead of timer_now. */
+ * read from a counter register (fw_port_t.timer_counter) instead of timer_now; the at-rest and
+ * idle tests that read several axis fields at once (every field counts); the out-of-line phases
+ * (a swap, telemetry) reached from the common tick. */
 #include "fw_test_util.h"
 
 static tdev_t T;
@@ -130,11 +132,100 @@ static void timer_counter_is_read_not_called(void **st)
     assert_int_equal(fw_device_counter(&dev, FW_COUNTER_OVERRUNS), 0u);
 }
 
+/* White-box: one field of an axis at rest made nonzero, on each axis in turn, so that exactly that
+ * field tells the tick the axis is not at rest (fw_device.c axis_at_rest reads run_len, accepted,
+ * drain_left, discard_left at once, then y_acc): the tick must run the axis's phases, as their
+ * observable effect shows, and leave the other axes at rest. */
+static void every_field_keeps_an_axis_out_of_rest(void **st)
+{
+    (void)st;
+    for (unsigned k = 0; k < CRANE_AXES; k++) {
+        for (unsigned f = 0; f < 5u; f++) {
+            tdev_new(&T);
+            const uint16_t d[2] = {0, 6}, g[2] = {16384, 16384};
+            load(d, g, 2, 3, 2);
+            fw_device_tick(&T.dev);
+            fw_axis_t *ax = &T.dev.axis[k];
+            const uint32_t spurious = fw_device_counter(&T.dev, FW_COUNTER_SPURIOUS);
+            switch (f) {
+            case 0u: ax->run_len = 1u; break;          /* a run of one tick, not accepted */
+            case 1u: ax->accepted = 1000; break;       /* a held speed, no part due */
+            case 2u: ax->drain_left = 3u; break;       /* parts may be due */
+            case 3u: ax->discard_left = 3u; break;     /* parts being dropped */
+            default: ax->y_acc = 5000 * 32768; break;  /* an output */
+            }
+            fw_device_tick(&T.dev); /* no sample: every axis reads 0 */
+            const uint8_t st_k = fw_device_axis_state(&T.dev, k);
+            switch (f) {
+            case 0u: /* the run ends: spurious */
+                assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_SPURIOUS), spurious + 1u);
+                assert_int_equal(ax->run_len, 0u);
+                break;
+            case 1u: /* released: the stop's tap-0 part is delivered now, tap 1's is due */
+                assert_int_equal(ax->accepted, 0);
+                assert_int_equal(st_k, WIRE_STATE_DRAIN);
+                assert_int_equal(ax->drain_left, 6u);
+                break;
+            case 2u:
+                assert_int_equal(ax->drain_left, 2u);
+                assert_int_equal(st_k, WIRE_STATE_DRAIN);
+                break;
+            case 3u:
+                assert_int_equal(ax->discard_left, 2u);
+                assert_int_equal(st_k, WIRE_STATE_DRAIN);
+                break;
+            default:
+                assert_int_equal(fw_device_axis_output(&T.dev, k), 5000);
+                break;
+            }
+            for (unsigned i = 0; i < CRANE_AXES; i++) {
+                if (i != k) {
+                    assert_int_equal(fw_device_axis_state(&T.dev, i), WIRE_STATE_QUALIFY);
+                    assert_int_equal(fw_device_axis_output(&T.dev, i), 0);
+                }
+            }
+        }
+    }
+}
+
+/* A committed table waits for a tick with no part due on any axis: drain_left or discard_left of
+ * any one axis holds it (fw_device.c axis_idle reads the two at once), for exactly as many ticks. */
+static void swap_waits_for_every_axis(void **st)
+{
+    (void)st;
+    for (unsigned k = 0; k < CRANE_AXES; k++) {
+        for (unsigned f = 0; f < 2u; f++) {
+            tdev_new(&T);
+            const uint16_t d[1] = {0}, g[1] = {32768};
+            load(d, g, 1, 0, 20);
+            uint8_t b[64];
+            const uint32_t len = make_table(b, 1, d, g, 0, 0, 20, fw_device_active_sequence(&T.dev) + 1u);
+            const uint32_t seq = fw_device_active_sequence(&T.dev) + 1u;
+            assert_int_equal(load_via_protocol(&T, b, len), WIRE_ERR_OK);
+            assert_int_equal(fw_device_pending(&T.dev), 1);
+            if (f == 0u) {
+                T.dev.axis[k].drain_left = 3u;
+            } else {
+                T.dev.axis[k].discard_left = 3u;
+            }
+            for (int n = 0; n < 3; n++) {
+                fw_device_tick(&T.dev);
+                assert_int_equal(fw_device_pending(&T.dev), 1);
+            }
+            fw_device_tick(&T.dev);
+            assert_int_equal(fw_device_pending(&T.dev), 0);
+            assert_int_equal(fw_device_active_sequence(&T.dev), seq);
+        }
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(scatter_every_tap_count),
         cmocka_unit_test(timer_counter_is_read_not_called),
+        cmocka_unit_test(every_field_keeps_an_axis_out_of_rest),
+        cmocka_unit_test(swap_waits_for_every_axis),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -117,17 +117,19 @@ typedef struct fw_taps {
 /* One shaped axis (tick): its gate, the future-output ring and its output, docs/firmware.md
  * "The net". The table set and the input's flags are the device's, shared by every axis. */
 typedef struct fw_axis {
-    int32_t *fut;                   /* F (CRANE_RING_TICKS slots): parts g_k * dx (Q30) scattered to
-                                     * the tick they are due; the device's ring[i] or the port's */
     int64_t y_acc;                  /* Y: sum of the parts delivered so far (Q30); y = round(Y / 2^15) */
+    /* run_len, accepted, drain_left, discard_left: adjacent, the tick reads them at once to tell
+     * an axis at rest (fw_device.c axis_at_rest) */
     uint16_t run_len;               /* length of the current nonzero input run (saturating) */
-    uint8_t run_accepted;           /* the current run reached qualify_ticks and was accepted */
-    uint8_t state;                  /* wire.json states */
     int16_t accepted;               /* accepted input a of the last tick (the gate's output) */
     uint16_t drain_left;            /* ticks after this one whose F slot may still hold a part */
     uint16_t discard_left;          /* ticks whose F slot is dropped unread (an immediate stop) */
     int16_t input;                  /* input of the last tick (after watchdog, deadband, STOP, enable) */
     int16_t output;                 /* shaped command of the last tick */
+    int32_t *fut;                   /* F (CRANE_RING_TICKS slots): parts g_k * dx (Q30) scattered to
+                                     * the tick they are due; the device's ring[i] or the port's */
+    uint8_t run_accepted;           /* the current run reached qualify_ticks and was accepted */
+    uint8_t state;                  /* wire.json states */
 } fw_axis_t;
 
 /* A joystick sample mailbox of all axes (one writer context, the tick reads): the writer makes
@@ -218,7 +220,9 @@ struct fw_device {
 
     /* Overrun detection. */
     uint32_t last_start;
-    uint8_t have_last_start;
+    uint32_t late_after;            /* a start this long after last_start is late: timer_per_tick * 9/8
+                                     * (UINT32_MAX until the first tick has a start) */
+    uint8_t timed;                  /* the port has a timer (timer_counter or timer_now) and timer_per_tick */
 
     /* Telemetry. */
     volatile uint8_t telem_on;

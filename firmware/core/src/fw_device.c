@@ -31,6 +31,7 @@
  * States: SHAPE a != 0; DRAIN a == 0 with parts still due (or dropped by an
  * immediate stop); QUALIFY nothing accepted, nothing due, output 0.
  */
+#include <stddef.h>
 #include <string.h>
 
 #include "fw_internal.h"
@@ -71,6 +72,8 @@ int fw_device_init(fw_device_t *dev, const fw_port_t *port)
         dev->axis[i].fut = ring;
         dev->axis[i].state = WIRE_STATE_QUALIFY;
     }
+    dev->timed = (uint8_t)((dev->port.timer_counter != NULL || dev->port.timer_now != NULL) && dev->port.timer_per_tick != 0u);
+    dev->late_after = UINT32_MAX; /* no start kept yet: the first tick is never late */
     dev->tick_us = dev->port.tick_us ? dev->port.tick_us : WIRE_TICK_DEFAULT_PERIOD_US;
     dev->port.tick_us = dev->tick_us;
 
@@ -304,10 +307,25 @@ uint32_t fw_device_tx_take(fw_device_t *dev, uint8_t *buf, uint32_t max)
 }
 
 /* ---------------- the tick ----------------
- * fw_device_tick runs its documented phases (docs/firmware.md, "The tick") in order, each a
- * static inline helper with one call site, so the compiler folds them back into one function:
- * timing (late start), swap, read input, gate, scatter, deliver, state, output, telemetry,
- * timing (long tick). */
+ * fw_device_tick runs its documented phases (docs/firmware.md, "The tick") in order: timing (late
+ * start), the table set (swap, rope), read input, per axis gate, immediate stop, scatter,
+ * deliver and state, output, telemetry, timing (long tick). The phases every tick needs are
+ * static inline helpers with one call site, folded back into one function; the ones a plain
+ * tick does not need (a swap, a table set's rope, a rope fault, telemetry, and an axis in
+ * motion: gate to state) are out of line (FW_COLD), so the common tick's one function keeps
+ * few values live: few register saves, no spills, no work for what does not happen. A tick
+ * never depends on which way a phase was reached: each out-of-line phase is the same code the
+ * tick would run inline (docs/hil.md "Timing" has the cycles). */
+
+/* Out of line (GCC, Clang; other compilers may inline it): FW_COLD also lays it out away from the
+ * common path and compiles it for size, for the phases a plain tick skips. */
+#if defined(__GNUC__)
+#define FW_NOINLINE __attribute__((noinline))
+#define FW_COLD __attribute__((noinline, cold))
+#else
+#define FW_NOINLINE
+#define FW_COLD
+#endif
 
 /* The port's clock: its counter register read directly when the port gives one (no call), else
  * timer_now. */
@@ -319,16 +337,16 @@ static inline uint32_t tick_clock(const fw_device_t *dev)
 
 /* Timing, at the start: the overrun check "started late" (more than 1/8 period after the
  * previous start: the previous tick ran long or the timer was held off); the start time is
- * kept in last_start. Only with a timer (timer_counter or timer_now, and timer_per_tick). */
+ * kept in last_start. Only with a timer (timer_counter or timer_now, and timer_per_tick: timed).
+ * late_after is UINT32_MAX until a start has been kept, so the first tick is never late. */
 static inline void tick_timing_start(fw_device_t *dev, uint8_t *overrun)
 {
-    uint32_t t0 = tick_clock(dev);
-    uint32_t per = dev->port.timer_per_tick;
-    if (dev->have_last_start && (uint32_t)(t0 - dev->last_start) > per + per / 8u) {
+    const uint32_t t0 = tick_clock(dev);
+    if ((uint32_t)(t0 - dev->last_start) > dev->late_after) {
         *overrun = 1u;
     }
     dev->last_start = t0;
-    dev->have_last_start = 1u;
+    dev->late_after = dev->port.timer_per_tick + dev->port.timer_per_tick / 8u;
 }
 
 /* Timing, at the end: the overrun check "ran longer than one period" (since last_start). */
@@ -422,11 +440,44 @@ static inline void tick_rope(fw_device_t *dev, const fw_taps_t *t, int fresh)
     dev->tab_want = src == WIRE_ROPE_SRC_NONE ? 0u : fw_set_select(t, dev->tab_want, dev->rope_mm, fresh);
 }
 
+/* The table set, before the input (a swap, then the rope's choice of table, which takes over new
+ * increments at an idle tick). The tick runs this only when there is something to do: a pending
+ * set at an idle tick, the first tick after init, a set with a rope source, or a rope fault;
+ * otherwise it is exactly "tab_want = 0, and at an idle tick tab_idx = 0" (tick_rope of a single
+ * table without a fault, inline in fw_device_tick). */
+static FW_COLD void tick_tables(fw_device_t *dev, int idle)
+{
+    const int fresh = tick_swap(dev, idle) || dev->tab_fresh;
+    dev->tab_fresh = 0u;
+    tick_rope(dev, &dev->taps[dev->active_idx], fresh);
+    if (idle) {
+        dev->tab_idx = dev->tab_want;
+    }
+}
+
+/* Every axis's input once a rope fault is set: it blocks every axis until it has cleared and
+ * every axis reads 0 (then rope_fault goes from 2 to 0 and the next activation drives). Returns
+ * drive with the block applied: 0 while the fault stays. */
+static FW_COLD int tick_rope_block(fw_device_t *dev, const fw_taps_t *t, int drive)
+{
+    int any = 0;
+    for (unsigned i = 0; i < CRANE_AXES; i++) {
+        int16_t v = drive ? dev->held[i] : 0;
+        int32_t mag = v < 0 ? -(int32_t)v : (int32_t)v;
+        any |= mag >= (int32_t)t->deadband_q15 && v != 0;
+    }
+    if (dev->rope_fault == 2u && !any) {
+        dev->rope_fault = 0u; /* cleared and released: the next activation drives */
+    }
+    return dev->rope_fault != 0u ? 0 : drive; /* a rope fault stops the crane as a link loss does */
+}
+
 /* Read input: the newest mailbox sample (values and flags) is held; stale after
- * link_timeout_ticks (a link loss, counted once); inside the deadband an axis reads 0; a sample
- * with STOP, or without ENABLE, or any board fault, reads 0 on every axis; a rope fault blocks every axis until it
- * has cleared and every axis has read 0. x[i] is axis i's input. */
-static inline void tick_read_input(fw_device_t *dev, const fw_taps_t *t, int16_t *x)
+ * link_timeout_ticks (a link loss, counted once); a sample with STOP, or without ENABLE, or any
+ * board fault, reads 0 on every axis; a rope fault blocks every axis until it has cleared and
+ * every axis has read 0 (tick_rope_block). Returns whether the held values drive; axis i's
+ * input is then tick_axis_input (inside the deadband an axis reads 0). */
+static inline int tick_read_input(fw_device_t *dev, const fw_taps_t *t)
 {
     int fresh = mail_take(&dev->bench_mail, &dev->bench_seen, dev->held, &dev->held_flags);
     fresh |= mail_take(&dev->radio_mail, &dev->radio_seen, dev->held, &dev->held_flags); /* the radio wins */
@@ -443,47 +494,52 @@ static inline void tick_read_input(fw_device_t *dev, const fw_taps_t *t, int16_t
     }
     const int drive = live && dev->board_fault == 0u &&
                       (dev->held_flags & (WIRE_JOY_FLAG_STOP | WIRE_JOY_FLAG_ENABLE)) == WIRE_JOY_FLAG_ENABLE;
-    int any = 0;
-    for (unsigned i = 0; i < CRANE_AXES; i++) {
-        int16_t v = drive ? dev->held[i] : 0;
-        int32_t mag = v < 0 ? -(int32_t)v : (int32_t)v;
-        if (mag < (int32_t)t->deadband_q15) {
-            v = 0;
-        }
-        x[i] = v;
-        any |= v != 0;
-    }
-    if (dev->rope_fault == 2u && !any) {
-        dev->rope_fault = 0u; /* cleared and released: the next activation drives */
-    }
-    if (dev->rope_fault != 0u) {
-        for (unsigned i = 0; i < CRANE_AXES; i++) {
-            x[i] = 0; /* a rope fault stops the crane as a link loss does */
-        }
-    }
+    return dev->rope_fault != 0u ? tick_rope_block(dev, t, drive) : drive;
 }
 
-/* What every axis of one tick reads of the table set in force, fetched once per tick (the
- * ring stores could alias the device's byte fields, so the compiler would reload them per axis). */
-typedef struct fw_tick_tab {
-    const uint16_t *delay;      /* taps of the table selected for new increments */
-    const uint16_t *gain;
-    uint32_t num_taps;
-    uint16_t max_delay;
-    uint16_t qualify_ticks;
-    uint8_t no_drive;           /* NO_DRIVE: the gate accepts nothing */
-    uint8_t stop_now;           /* a STOP sample under STOP_IMMEDIATE: the immediate stop */
-    uint8_t unshaped_axes;
-} fw_tick_tab_t;
+/* Axis i's input x(n): its held value while the sample drives (drive_mask all ones), else 0
+ * (drive_mask 0); 0 inside the deadband db. The same instructions either way, so a tick costs the
+ * same whether the sample drives or not. */
+static inline int16_t tick_axis_input(const fw_device_t *dev, unsigned i, int32_t drive_mask, int32_t db)
+{
+    const int32_t v = (int32_t)dev->held[i] & drive_mask;
+    const int32_t mag = v < 0 ? -v : v;
+    return mag < db ? (int16_t)0 : (int16_t)v;
+}
+
+/* An axis at rest: no run to end, no change to scatter (accepted 0), no part due in F
+ * (drain_left 0: slots n.. are empty), nothing being dropped, Y 0. With input 0 the phases
+ * of tick_axis would give exactly input 0, output 0, QUALIFY and change nothing else, so the
+ * tick skips them. run_len, accepted, drain_left and discard_left are adjacent in fw_axis_t
+ * (checked at compile time below): one 8-byte read of the axis's object representation, all
+ * zero exactly when the four are 0 (16-bit fields, no padding between them); drain_left and
+ * discard_left, 4-byte aligned, likewise in one 4-byte read (axis_idle). */
+_Static_assert(offsetof(fw_axis_t, accepted) == offsetof(fw_axis_t, run_len) + 2u &&
+                   offsetof(fw_axis_t, drain_left) == offsetof(fw_axis_t, run_len) + 4u &&
+                   offsetof(fw_axis_t, discard_left) == offsetof(fw_axis_t, run_len) + 6u,
+               "fw_axis_t: run_len, accepted, drain_left, discard_left must be adjacent");
+_Static_assert(offsetof(fw_axis_t, drain_left) % 4u == 0u, "fw_axis_t: drain_left must be 4-byte aligned");
+static inline int axis_idle(const fw_axis_t *ax)
+{
+    uint32_t w; /* drain_left and discard_left: no part due in F, nothing being dropped */
+    memcpy(&w, (const unsigned char *)ax + offsetof(fw_axis_t, drain_left), sizeof w);
+    return w == 0u;
+}
+static inline int axis_at_rest(const fw_axis_t *ax)
+{
+    uint64_t w;
+    memcpy(&w, (const unsigned char *)ax + offsetof(fw_axis_t, run_len), sizeof w);
+    return w == 0u && ax->y_acc == 0;
+}
 
 /* Gate: x == 0 ends the run at once (a(n) = 0: the stop is never delayed); a nonzero run is
  * accepted once it has lasted q ticks, and from then on a(n) = x(n). A run that ends before
  * that is spurious (counted) and never produced an a != 0. While an immediate stop drops the
  * old parts (discard_left) nothing is accepted: a start may wait, a stop never does. A table
  * with NO_DRIVE (the built-in default) accepts nothing. */
-static inline int16_t tick_gate(fw_device_t *dev, fw_axis_t *ax, const fw_tick_tab_t *t, int16_t x)
+static inline int16_t tick_gate(fw_device_t *dev, fw_axis_t *ax, const fw_taps_t *t, int16_t x)
 {
-    if (t->no_drive) { /* accepts nothing, counts nothing */
+    if ((t->flags & WIRE_TABLE_FLAG_NO_DRIVE) != 0u) { /* accepts nothing, counts nothing */
         ax->run_len = 0u;
         ax->run_accepted = 0u;
         return 0;
@@ -509,11 +565,11 @@ static inline int16_t tick_gate(fw_device_t *dev, fw_axis_t *ax, const fw_tick_t
  * go to 0 in this tick, and the parts still in F (slots n .. n + drain_left, after this tick's
  * decrement) are dropped unread, one per tick as the read side reaches them: O(1) now, no
  * clearing loop. */
-static inline void tick_immediate_stop(fw_axis_t *ax, const fw_tick_tab_t *t)
+static inline void tick_immediate_stop(const fw_device_t *dev, fw_axis_t *ax, const fw_taps_t *t)
 {
     /* Unconditional under STOP: at rest (Y, a and F all zero) it changes nothing, and with the
      * last part due in slot n it gives the same y = 0 the delivery would. */
-    if (t->stop_now) {
+    if ((dev->held_flags & WIRE_JOY_FLAG_STOP) != 0u && (t->flags & WIRE_TABLE_FLAG_STOP_IMMEDIATE) != 0u) {
         ax->y_acc = 0;
         ax->accepted = 0;
         if ((uint32_t)ax->drain_left + 1u > ax->discard_left) {
@@ -531,7 +587,7 @@ static inline void scatter_part(int32_t *fut, uint32_t n, uint32_t udx, uint32_t
 }
 
 /* Scatter: dx = a(n) - a(n-1) != 0 goes to F[n + d_k] as g_k * dx for every tap of the table in
- * force (Q30, exact: the parts sum to dx * 2^15). |g_k dx| <= 2^15 * 65534 < 2^31, and a slot
+ * force, tb of the set t (Q30, exact: the parts sum to dx * 2^15). |g_k dx| <= 2^15 * 65534 < 2^31, and a slot
  * holds parts of the same due tick only, whose sum is bounded the same way (docs/firmware.md);
  * the sums are formed in uint32 so that even a table outside the validator's bounds wraps
  * instead of overflowing (the output stage then saturates).
@@ -540,43 +596,46 @@ static inline void scatter_part(int32_t *fut, uint32_t n, uint32_t udx, uint32_t
  * is never reloaded; the parts are added in tap order, one at a time, as the plain loop
  * (delays strictly increasing: every slot is touched once, so the order does not matter
  * anyway). ~13 cycles a tap on the LPC1768 (docs/hil.md "Timing"). */
-static inline void tick_scatter(fw_axis_t *ax, const fw_tick_tab_t *t, uint32_t n, int16_t a, int unshaped)
+static FW_NOINLINE void scatter_taps(int32_t *fut, const uint16_t *d, const uint16_t *g, uint32_t num_taps,
+                                     uint32_t n, uint32_t udx)
+{
+    const uint16_t *const end = d + num_taps;
+    switch (num_taps & 3u) {
+    case 3u:
+        scatter_part(fut, n, udx, *d++, *g++);
+        /* fall through */
+    case 2u:
+        scatter_part(fut, n, udx, *d++, *g++);
+        /* fall through */
+    case 1u:
+        scatter_part(fut, n, udx, *d++, *g++);
+        /* fall through */
+    default:
+        break;
+    }
+    while (d != end) {
+        scatter_part(fut, n, udx, d[0], g[0]);
+        scatter_part(fut, n, udx, d[1], g[1]);
+        scatter_part(fut, n, udx, d[2], g[2]);
+        scatter_part(fut, n, udx, d[3], g[3]);
+        d += 4;
+        g += 4;
+    }
+}
+
+static inline void tick_scatter(fw_axis_t *ax, const fw_taps_t *t, const fw_tab_t *tb, uint32_t n, int16_t a, int unshaped)
 {
     int32_t dx = (int32_t)a - (int32_t)ax->accepted;
     ax->accepted = a;
     if (dx != 0) {
         const uint32_t udx = (uint32_t)dx;
-        int32_t *const fut = ax->fut;
         if (unshaped) { /* one tap of gain 1 at delay 0: the whole part is due now */
-            scatter_part(fut, n, udx, 0u, (uint32_t)WIRE_TABLE_GAIN_ONE_Q15);
+            scatter_part(ax->fut, n, udx, 0u, (uint32_t)WIRE_TABLE_GAIN_ONE_Q15);
             return;
         }
-        const uint16_t *d = t->delay;
-        const uint16_t *g = t->gain;
-        const uint16_t *const end = d + t->num_taps;
-        switch (t->num_taps & 3u) {
-        case 3u:
-            scatter_part(fut, n, udx, *d++, *g++);
-            /* fall through */
-        case 2u:
-            scatter_part(fut, n, udx, *d++, *g++);
-            /* fall through */
-        case 1u:
-            scatter_part(fut, n, udx, *d++, *g++);
-            /* fall through */
-        default:
-            break;
-        }
-        while (d != end) {
-            scatter_part(fut, n, udx, d[0], g[0]);
-            scatter_part(fut, n, udx, d[1], g[1]);
-            scatter_part(fut, n, udx, d[2], g[2]);
-            scatter_part(fut, n, udx, d[3], g[3]);
-            d += 4;
-            g += 4;
-        }
-        if (t->max_delay > ax->drain_left) {
-            ax->drain_left = t->max_delay;
+        scatter_taps(ax->fut, t->delay + tb->first, t->gain + tb->first, tb->num_taps, n, udx);
+        if (tb->max_delay > ax->drain_left) {
+            ax->drain_left = tb->max_delay;
         }
     }
 }
@@ -619,6 +678,21 @@ static inline void tick_state(fw_axis_t *ax)
     }
 }
 
+/* One axis not at rest (or with an input): its phases in order. The table of the set that new
+ * increments use is t->tab[tab_idx] (fixed during a tick). */
+static inline void tick_axis(fw_device_t *dev, fw_axis_t *ax, const fw_taps_t *t, unsigned i, int16_t x, uint32_t n)
+{
+    if (ax->drain_left > 0u) {
+        ax->drain_left--; /* slot n is read this tick: n + 1 .. n + drain_left may hold parts */
+    }
+    ax->input = x;
+    const int16_t a = tick_gate(dev, ax, t, x);
+    tick_immediate_stop(dev, ax, t);
+    tick_scatter(ax, t, &t->tab[dev->tab_idx], n, a, (t->unshaped_axes >> i) & 1u);
+    ax->output = tick_deliver(ax, n);
+    tick_state(ax);
+}
+
 /* Output: axis 0's shaped command to the DAC, the others' to the port's axis outputs. */
 static inline void tick_output(fw_device_t *dev)
 {
@@ -634,10 +708,10 @@ static inline void tick_output(fw_device_t *dev)
 
 /* Telemetry: every telem_decim-th tick one sample (tick, axis 0's state, input and output, the
  * table index and the rope fault state after the tick, then state, input and output of every
- * other axis) is queued; a full queue drops it, counted. */
-static inline void tick_telemetry(fw_device_t *dev, uint32_t n)
+ * other axis) is queued; a full queue drops it, counted. Called while telemetry is on. */
+static FW_COLD void tick_telemetry(fw_device_t *dev, uint32_t n)
 {
-    if (dev->telem_on) {
+    {
         if (++dev->telem_count >= dev->telem_decim) {
             uint8_t p[FW_TELEM_SAMPLE_BYTES];
             dev->telem_count = 0u;
@@ -665,7 +739,7 @@ int16_t fw_device_tick(fw_device_t *dev)
     if (dev == NULL || dev->magic != FW_DEVICE_MAGIC) {
         return 0;
     }
-    const int timed = (dev->port.timer_counter != NULL || dev->port.timer_now != NULL) && dev->port.timer_per_tick != 0u;
+    const int timed = dev->timed;
     uint8_t overrun = 0u;
     if (timed) {
         tick_timing_start(dev, &overrun);
@@ -676,57 +750,42 @@ int16_t fw_device_tick(fw_device_t *dev)
      * then, so every slot of every F holds parts of one table (docs/firmware.md "Table sets"). */
     int idle = 1;
     for (unsigned i = 0; i < CRANE_AXES; i++) {
-        idle &= dev->axis[i].drain_left == 0u && dev->axis[i].discard_left == 0u;
+        idle &= axis_idle(&dev->axis[i]);
     }
-    const int fresh = tick_swap(dev, idle) || dev->tab_fresh;
-    dev->tab_fresh = 0u;
     const fw_taps_t *t = &dev->taps[dev->active_idx];
-    tick_rope(dev, t, fresh);
-    if (idle) {
-        dev->tab_idx = dev->tab_want;
+    if ((dev->pending && idle) || t->rope_source != WIRE_ROPE_SRC_NONE || dev->rope_fault != 0u) {
+        tick_tables(dev, idle);
+        t = &dev->taps[dev->active_idx];
+    } else {
+        /* One table in force, nothing to swap, no fault: tick_tables would do just this (tick_rope of
+         * rope source NONE without a fault ignores fresh, so tab_fresh waits for the first tick that
+         * needs it: a swap, which is fresh anyway, or a set's rope). */
+        dev->tab_want = 0u;
+        if (idle) {
+            dev->tab_idx = 0u;
+        }
     }
     const uint32_t n = dev->tick;
 
-    int16_t x[CRANE_AXES];
-    tick_read_input(dev, t, x);
-    fw_tick_tab_t tt;
-    {
-        const fw_tab_t *tb = &t->tab[dev->tab_idx];
-        tt.delay = t->delay + tb->first;
-        tt.gain = t->gain + tb->first;
-        tt.num_taps = tb->num_taps;
-        tt.max_delay = tb->max_delay;
-        tt.qualify_ticks = t->qualify_ticks;
-        tt.no_drive = (t->flags & WIRE_TABLE_FLAG_NO_DRIVE) != 0u;
-        tt.stop_now = (dev->held_flags & WIRE_JOY_FLAG_STOP) != 0u && (t->flags & WIRE_TABLE_FLAG_STOP_IMMEDIATE) != 0u;
-        tt.unshaped_axes = t->unshaped_axes;
-    }
+    const int32_t drive_mask = -(int32_t)tick_read_input(dev, t);
+    const int32_t db = (int32_t)t->deadband_q15;
     for (unsigned i = 0; i < CRANE_AXES; i++) {
         fw_axis_t *ax = &dev->axis[i];
-        if (x[i] == 0 && ax->run_len == 0u && ax->accepted == 0 && ax->drain_left == 0u && ax->discard_left == 0u &&
-            ax->y_acc == 0) {
-            /* At rest and staying there: no run to end, no change to scatter, no part due in F
-             * (drain_left 0: slots n.. are empty), Y 0, so the phases below would give exactly
-             * input 0, output 0, QUALIFY; skipped, so an idle axis costs a few compares. */
+        const int16_t x = tick_axis_input(dev, i, drive_mask, db);
+        if (x == 0 && axis_at_rest(ax)) { /* at rest and staying there: a few compares */
             ax->input = 0;
             ax->output = 0;
             ax->state = WIRE_STATE_QUALIFY;
-            continue;
+        } else {
+            tick_axis(dev, ax, t, i, x, n);
         }
-        if (ax->drain_left > 0u) {
-            ax->drain_left--; /* slot n is read this tick: n + 1 .. n + drain_left may hold parts */
-        }
-        ax->input = x[i];
-        int16_t a = tick_gate(dev, ax, &tt, x[i]);
-        tick_immediate_stop(ax, &tt);
-        tick_scatter(ax, &tt, n, a, (tt.unshaped_axes >> i) & 1u);
-        ax->output = tick_deliver(ax, n);
-        tick_state(ax);
     }
     dev->tick = n + 1u;
 
     tick_output(dev);
-    tick_telemetry(dev, n);
+    if (dev->telem_on) {
+        tick_telemetry(dev, n);
+    }
 
     if (timed) {
         tick_timing_end(dev, &overrun);
