@@ -24,7 +24,11 @@ board build compiles the tick's ``fw_device.c`` at -O2 in its otherwise -Os imag
    ``bench/cmsis/cmsis_compiler.h`` (the CMSIS-Core intrinsics the sdist lacks). Its cost is
    every tick's (it gathers y(n) = sum g_k x(n - d_k) each tick); ours is paid only on a tick
    whose accepted input changes. Its outputs are checked against numpy's truncated convolution.
-3. Issue 15's bound: the three-axis image with all three axes moving at 16 taps against
+3. How far a real board's DWT count of each state's worst tick (one-axis image, 16 taps) could
+   be from the estimate: :func:`hil.cm3_cycles.board_deviation` over the tick's traced
+   instructions (the TRM's pipelining and P range, the flash accelerator's line fetches), and the
+   peripheral reads it cannot bound.
+4. Issue 15's bound: the three-axis image with all three axes moving at 16 taps against
    3 x the one-axis worst + 100 (:func:`hil.timing.axes_scaling`).
 
 The targets (issue 16): <= 14 cycles per tap and <= 150 cycles fixed in every state, on the
@@ -103,6 +107,28 @@ def fit(costs: dict[int, int]) -> tuple[float, float, float]:
         return 0.0, float(c[0]), 0.0
     slope, icpt = np.polyfit(n, c, 1)
     return float(slope), float(icpt), float(np.max(np.abs(c - (slope * n + icpt))))
+
+
+def board_bounds(elf: Path, taps: int = 16) -> dict[str, object]:
+    """Per state, the hil.cm3_cycles.Deviation of its worst tick (``taps`` taps): how far a board's DWT
+    count of that tick could be from the estimate (the scenario of tick_costs, every tick traced)."""
+    m = FirmwareMachine(elf)
+    devs: list = []
+
+    def traced():
+        res, dev = m.tick_traced()
+        devs.append(dev)
+        return res
+
+    m.tick = traced
+    t = bench_table(taps)
+    run = run_timing_scenario(m, t, resequenced(t, 1000), 64)
+    out: dict[str, object] = {}
+    for k, rec in enumerate(run.ticks):
+        cur = out.get(rec.label)
+        if cur is None or devs[k].model > cur.model:
+            out[rec.label] = devs[k]
+    return out
 
 
 # --- CMSIS-DSP -----------------------------------------------------------------------------------
@@ -268,6 +294,14 @@ def main(argv: list[str] | None = None) -> int:
         ours = max(fits1[s][0] for s in SCATTER_STATES if s in fits1)
         print(f"CMSIS-DSP arm_fir_sparse_q15: {f[0]:.2f} cycles per tap, every tick ({f[0] / ours:.1f}x ours, "
               f"which only a tick with a change of the accepted input pays)")
+    bb = board_bounds(elf1, 16)
+    print(f"\none-axis image, 16 taps: how far a board's DWT count of the worst tick could be from the estimate "
+          f"(hil.cm3_cycles.board_deviation; docs/hil.md \"Timing\"):")
+    print(f"  {'state':10s} {'model':>6s} {'low':>6s} {'high':>6s} {'of it flash':>11s} {'APB reads':>9s}")
+    for st in STATES:
+        if st in bb:
+            d = bb[st]
+            print(f"  {st:10s} {d.model:6d} {d.low:6d} {d.high:6d} {d.above_flash:11d} {d.peripheral_reads:9d}")
     if not a.quick:
         s = axes_scaling(elf3, elf1, taps=16)
         print(f"issue 15, 16 taps, qualify 240: three axes all moving {s['all_axes_worst_cycles']} cycles, "

@@ -35,10 +35,15 @@ anything else                               2 (never met in the measured code; k
 
 Exception entry and exit are not instructions; the timing harness adds
 ``EXCEPTION_ENTRY_CYCLES + EXCEPTION_EXIT_CYCLES`` (12 + 12) per interrupt.
-Flash wait states (4 at 96 MHz) are assumed hidden by the LPC1768's flash
-accelerator for straight-line code; the refill ``P = 2`` accounts for part of
-them on branches. The result is an estimate, not a measurement: use it for the
-budget (a 5 ms tick is 480,000 cycles), not for cycle-exact claims.
+Flash wait states are not modelled: the LPC1768 reads its flash in 128-bit lines
+(``FLASH_LINE_BYTES``) of ``FLASH_ACCESS_CLOCKS`` = 5 CPU clocks at 96 MHz (FLASHCFG
+FLASHTIM = 4), and the model assumes its flash accelerator has every line in a buffer
+when the core wants it (no stall); the refill ``P = 2`` accounts for part of them on
+branches. The result is an estimate, not a measurement: use it for the budget (a
+5 ms tick is 480,000 cycles), not for cycle-exact claims. :func:`board_deviation`
+bounds how far a real board's DWT cycle count of the same instructions could be from
+it, and why (the facts are checked in ``tests/hil/test_cycle_model.py``, citing the
+Cortex-M3 TRM and UM10360; docs/hil.md "Timing").
 
 Example::
 
@@ -52,10 +57,25 @@ Example::
 from __future__ import annotations
 
 import re
+from dataclasses import dataclass, field
+from typing import Iterable, Sequence
 
 PIPELINE_REFILL = 2
 EXCEPTION_ENTRY_CYCLES = 12
 EXCEPTION_EXIT_CYCLES = 12
+#: The exception return really takes 10 cycles: the Cortex-M3 TRM's 12 is a typographical error
+#: (ARM knowledge article 16366); the model keeps the TRM's 12.
+EXCEPTION_EXIT_CYCLES_CORE = 10
+#: Refill after a change of flow, the TRM's range ("1 to 3 depending on the alignment and width of
+#: the target instruction, and whether the processor manages to speculate the address early").
+PIPELINE_REFILL_RANGE = (1, 3)
+#: One access to the LPC1768's flash at 96 MHz: FLASHCFG FLASHTIM = 4, "flash accesses use 5 CPU
+#: clocks" (UM10360 ch. 5, valid up to 100 MHz; lpc1768_clock_init writes 0x403A, tests/qemu).
+FLASH_ACCESS_CLOCKS = 5
+#: The accelerator reads the flash a 128-bit line at a time (UM10360 ch. 5).
+FLASH_LINE_BYTES = 16
+#: Where the LPC1768's flash is (UM10360 ch. 2): code and literal pools the accelerator serves.
+FLASH_END = 0x00080000
 
 _COND = r"(?:eq|ne|cs|hs|cc|lo|mi|pl|vs|vc|hi|ls|ge|lt|gt|le|al)?"
 _WIDTH = r"(?:\.w|\.n)?"
@@ -196,3 +216,183 @@ def _reg_index(name: str) -> int:
     if name.startswith("r") and name[1:].isdigit():
         return int(name[1:])
     raise ValueError(f"register name not understood: {name!r}")
+
+
+# --- how far a board could differ ----------------------------------------------------------------
+
+_REG = r"(?:r1[0-5]|r[0-9]|sb|sl|fp|ip|sp|lr|pc)"
+
+
+def _base(mnemonic: str) -> str:
+    return _split_mnemonic(mnemonic)
+
+
+def _is_single_load(base: str, ops: str) -> bool:
+    return base in _LOADS and not _writes_pc(ops, base)
+
+
+def _is_store(base: str) -> bool:
+    return base in _STORES
+
+
+def _address_regs(ops: str) -> set[str]:
+    """Registers a load's or store's address is formed from (inside the brackets)."""
+    m = re.search(r"\[([^\]]*)\]", ops.lower())
+    return set(re.findall(_REG, m.group(1))) if m else set()
+
+
+def _dest_reg(ops: str) -> str | None:
+    first = ops.lower().replace(" ", "").split(",", 1)[0]
+    return first if re.fullmatch(_REG, first) else None
+
+
+def _imm_offset(ops: str) -> bool:
+    """A store addressed by a register and an immediate (or nothing): [rN], [rN, #i], [rN], #i."""
+    m = re.search(r"\[([^\]]*)\]", ops.lower())
+    return bool(m) and len(re.findall(_REG, m.group(1))) == 1
+
+
+@dataclass
+class Deviation:
+    """How far a Cortex-M3 board's cycle count (DWT CYCCNT) of one instruction sequence could be from
+    the model's estimate, and why. ``low`` and ``high`` are the model's figure minus ``below`` and
+    plus ``above_core + above_flash``; ``peripheral_reads`` (APB/AHB peripheral loads) wait for the
+    bus bridge for a time no document used here states: they are counted, not bounded."""
+
+    model: int
+    below: int
+    above_core: int
+    above_flash: int
+    peripheral_reads: int
+    reasons: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def low(self) -> int:
+        return self.model - self.below
+
+    @property
+    def high(self) -> int:
+        return self.model + self.above_core + self.above_flash
+
+
+def board_deviation(insns: Sequence[tuple[int, int, str, str]], *, exception: bool = True,
+                    peripheral_reads: int = 0, flash_end: int = FLASH_END) -> Deviation:
+    """Bound a board's cycle count of ``insns`` (address, size, mnemonic, operands, in execution
+    order: an emulator trace) against this model's estimate.
+
+    Below the model (it counts more than a zero-wait-state core may take; Cortex-M3 TRM r2p1
+    table 3-1 and 3.3.2): a store addressed by an immediate offset is one cycle, not two; a load
+    followed by a load or store that does not use its result for the address pipelines, the
+    second costing one cycle less; P may be 1; SMULL/UMULL, SMLAL/UMLAL and SDIV/UDIV terminate
+    early (down to 3, 4, 2 cycles); IT may fold (0); MRS/MSR may take 1; the exception return is
+    10 cycles, not 12 (ARM KA 16366).
+    Above it at zero wait states: P may be 3; a load or store whose address register the
+    preceding data-processing instruction wrote stalls one cycle; a PC-relative literal load may
+    add one (fetch contention); TBB/TBH take at least 6; CPSID/CPSIE may take 2.
+    Above it from the LPC1768's flash (UM10360 ch. 5; the model assumes no stall): every fetch
+    of a flash line the accelerator does not already hold stalls the core for at most one flash
+    access, FLASH_ACCESS_CLOCKS cycles: at most one such line per taken branch and per literal
+    load (a data read of flash, which also takes precedence over a fetch), plus the vector read
+    and the handler's first line of an exception entry. Sequential code runs from lines the
+    accelerator prefetched (a prefetch begins when the core enters the line before, UM10360
+    5.4): entering the next line stalls at most for what of the access the cycles spent in the
+    line before did not cover. That is a bound, reached only if no buffer ever holds a branch
+    target; a loop whose lines stay buffered pays none of it."""
+    below = above_core = flash_events = 0
+    reasons: dict[str, int] = {}
+
+    def add(key: str, n: int = 1) -> None:
+        reasons[key] = reasons.get(key, 0) + n
+
+    model = 0
+    flash_seq = 0          # bound of the sequential-fetch stalls (cycles)
+    line_cycles = 0        # cycles spent in the current flash line since it was entered
+    prev_dp_dest: str | None = None
+    prev_load_dest: str | None = None   # destination of a pipelinable load just before
+    for k, (addr, size, mn, ops) in enumerate(insns):
+        nxt = insns[k + 1][0] if k + 1 < len(insns) else None
+        base = _base(mn)
+        lops = ops.lower()
+        if nxt is None:   # the last instruction: the return (a change of flow, as the emulator counts it)
+            taken = base in _BRANCHES or _writes_pc(lops, base)
+        else:
+            taken = nxt != addr + size
+        cyc = insn_cycles(mn, ops, taken)
+        model += cyc
+        line_cycles += cyc
+        regs = _address_regs(ops) if (base in _LOADS or base in _STORES or base in ("ldrd", "strd")) else set()
+        if taken:
+            below += 1
+            above_core += 1
+            add("taken branches (P 1..3, the model 2)")
+            if nxt is not None and nxt < flash_end:
+                flash_events += 1
+                add("flash lines: a taken branch's target")
+            line_cycles = 0
+        elif nxt is not None and addr < flash_end and nxt // FLASH_LINE_BYTES != addr // FLASH_LINE_BYTES:
+            # the accelerator began fetching this line when the core entered the previous one: the
+            # core waits only for what of the access the previous line's cycles did not cover
+            stall = max(0, FLASH_ACCESS_CLOCKS - line_cycles)
+            if stall:
+                flash_seq += stall
+                add("flash lines: sequential, cycles of a short line not covering the prefetch", stall)
+            line_cycles = 0
+        if regs and prev_dp_dest is not None and prev_dp_dest in regs:
+            above_core += 1
+            add("address from the instruction before (+1 stall)")
+        if "[pc" in lops.replace(" ", ""):
+            above_core += 1
+            add("literal loads (+1 fetch contention)")
+            if addr < flash_end:   # the literal pool sits with the code
+                flash_events += 1
+                add("flash lines: a literal load's")
+        if base in ("tbb", "tbh"):
+            above_core += 1
+            add("TBB/TBH (at least 6)")
+        if base in ("cpsid", "cpsie"):
+            above_core += 1
+            add("CPSID/CPSIE (1 or 2)")
+        if _is_store(base) and _imm_offset(ops):
+            below += 1
+            add("stores with an immediate offset (1, the model 2)")
+        elif (base in _LOADS or _is_store(base)) and prev_load_dest is not None and prev_load_dest not in regs:
+            below += 1
+            add("loads/stores pipelined after a load (1 less)")
+        if base in ("smull", "umull"):
+            below += 2
+            add("long multiplies, early termination")
+        elif base in ("smlal", "umlal"):
+            below += 3
+            add("long multiplies, early termination")
+        elif base in ("sdiv", "udiv"):
+            below += 10
+            add("divides, early termination")
+        elif base == "it":
+            below += 1
+            add("IT folded")
+        elif base in ("mrs", "msr"):
+            below += 1
+            add("MRS/MSR (1 or 2)")
+        prev_load_dest = _dest_reg(ops) if _is_single_load(base, lops) and "[pc" not in lops.replace(" ", "") else None
+        prev_dp_dest = _dest_reg(ops) if (base in _DATA_PROC or base in ("mul", "mla", "mls")) else None
+    if exception:
+        model += EXCEPTION_ENTRY_CYCLES + EXCEPTION_EXIT_CYCLES
+        below += EXCEPTION_EXIT_CYCLES - EXCEPTION_EXIT_CYCLES_CORE
+        add("exception return (10, the model 12)")
+        flash_events += 2
+        add("flash lines: the vector and the handler's first line", 2)
+    return Deviation(model=model, below=below, above_core=above_core,
+                     above_flash=FLASH_ACCESS_CLOCKS * flash_events + flash_seq, peripheral_reads=peripheral_reads,
+                     reasons=reasons)
+
+
+def trace_instructions(cpu, trace: Iterable[int]) -> list[tuple[int, int, str, str]]:
+    """(address, size, mnemonic, operands) of each traced address (hil.emu.CortexM3.trace)."""
+    cache: dict[int, tuple[int, str, str]] = {}
+    out = []
+    for a in trace:
+        d = cache.get(a)
+        if d is None:
+            d = cache[a] = cpu.decode(a)
+        out.append((a, *d))
+    return out

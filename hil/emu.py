@@ -134,6 +134,9 @@ class CortexM3:
         self._mnemonics: dict[str, int] = {}
         self._addr_counts: dict[int, int] = {}
         self._fault: str | None = None
+        #: Set to a list to record the address of every counted instruction, in order (a trace for
+        #: :func:`hil.cm3_cycles.board_deviation`); None (the default) records nothing.
+        self.trace: list[int] | None = None
         self.uc.hook_add(UC_HOOK_CODE, self._on_code)
         self.uc.hook_add(UC_HOOK_MEM_READ_UNMAPPED | UC_HOOK_MEM_WRITE_UNMAPPED
                          | UC_HOOK_MEM_FETCH_UNMAPPED, self._on_unmapped)
@@ -225,6 +228,8 @@ class CortexM3:
         self._settle_prev(address)
         self._prev = (address, entry[0], entry[1], entry[2], entry[3])
         self._count += 1
+        if self.trace is not None:
+            self.trace.append(address)
         self._mnemonics[entry[3]] = self._mnemonics.get(entry[3], 0) + 1
         self._addr_counts[address] = self._addr_counts.get(address, 0) + 1
         if self._count > self.max_instructions:
@@ -236,6 +241,14 @@ class CortexM3:
         pc = uc.reg_read(UC_ARM_REG_PC)
         self._fault = f"unmapped access at 0x{address:08x} (size {size}) from pc 0x{pc:08x}"
         return False
+
+    def decode(self, address: int) -> tuple[int, str, str]:
+        """(size, mnemonic, operands) of the instruction at ``address`` (capstone)."""
+        code = bytes(self.uc.mem_read(address, 4))
+        insn = next(self._md.disasm(code, address, 1), None)
+        if insn is None:
+            raise EmulationError(f"cannot decode instruction at 0x{address:08x}: {code.hex()}")
+        return insn.size, insn.mnemonic, insn.op_str
 
     # --- calls -----------------------------------------------------------------------
     def call(self, func: str | int, *args: int) -> CallResult:

@@ -45,7 +45,7 @@ from typing import Any, Sequence
 from pathlib import Path
 
 import numpy as np
-from unicorn import UC_HOOK_CODE
+from unicorn import UC_HOOK_CODE, UC_HOOK_MEM_READ
 
 from crane_shaper import build as fwbuild
 from crane_shaper import paths
@@ -69,6 +69,10 @@ _IAP_SECTOR_KB = [4] * 16 + [32] * 14
 LPC_DACR = 0x4008C000
 LPC_PWM1 = 0x40018000
 LPC_DAC_BITS = 10              # DACR VALUE, bits 15:6
+#: The LPC1768's peripheral space (APB0/APB1 at 0x40000000, AHB peripherals at 0x50000000; UM10360
+#: ch. 2): a load from here waits for the bus bridge, which the cycle model does not count.
+PERIPHERAL_BASE = 0x40000000
+PERIPHERAL_END = 0x5FFFFFFF
 
 
 def _sector_base(n: int) -> int:
@@ -100,6 +104,7 @@ class FirmwareMachine:
         if self.isr is None:
             raise ValueError(f"elf: no tick ISR among {ISR_CANDIDATES}")
         self.dev = self.cpu.symbol("g_dev")
+        self.peripheral_reads = 0   #: loads from the peripheral space in the last tick_traced
         self._exchange = None  # the request/reply loop, made at the first request
         self._radio_seq = 0
 
@@ -190,6 +195,27 @@ class FirmwareMachine:
     def tick(self):
         """One counted call of the tick ISR."""
         return self.cpu.call(self.isr)
+
+    def tick_traced(self):
+        """One counted call of the tick ISR, traced: (its CallResult, the cm3_cycles.Deviation of its
+        instructions: how far a board's DWT count of this tick could be from the estimate, its
+        peripheral reads counted)."""
+        self.peripheral_reads = 0
+        hook = self.cpu.uc.hook_add(UC_HOOK_MEM_READ, self._on_peripheral_read, begin=PERIPHERAL_BASE,
+                                    end=PERIPHERAL_END)
+        self.cpu.uc.ctl_flush_tb()   # code translated before the hook would not call it
+        self.cpu.trace = []
+        try:
+            res = self.cpu.call(self.isr)
+            insns = cm3_cycles.trace_instructions(self.cpu, self.cpu.trace)
+        finally:
+            self.cpu.trace = None
+            self.cpu.uc.hook_del(hook)
+            self.cpu.uc.ctl_flush_tb()
+        return res, cm3_cycles.board_deviation(insns, peripheral_reads=self.peripheral_reads)
+
+    def _on_peripheral_read(self, _uc, _access, _address, _size, _value, _user) -> None:
+        self.peripheral_reads += 1
 
     def state(self) -> int:
         """fw_device_state(&g_dev)."""
