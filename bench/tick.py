@@ -57,6 +57,7 @@ sys.path.insert(0, os.path.dirname(_HERE))
 import numpy as np  # noqa: E402
 
 from crane_shaper import paths  # noqa: E402
+from host.table import decode_table  # noqa: E402
 from hil import cm3_cycles  # noqa: E402
 from hil.emu import CortexM3, MemoryMap  # noqa: E402
 from hil.timing import (FirmwareMachine, axes_scaling, ensure_lpc1768_elf, resequenced,  # noqa: E402
@@ -195,8 +196,9 @@ def cmsis_costs(elf: Path, taps: tuple[int, ...]) -> dict[int, int]:
     for n in taps:
         if n < 2:
             continue
-        delays = [int(round(i * max(SPAN_TICKS, n - 1) / (n - 1))) for i in range(n)]
-        gains = [32768 // n + (1 if i < 32768 - (32768 // n) * n else 0) for i in range(n)]
+        info = decode_table(bench_table(n))       # the very taps of our tick's run
+        delays = [int(d) for d in info["delays_ticks"]]
+        gains = [int(g) for g in info["gains_q15"]]    # <= 1/2 for 2 taps and more: Q15 fits
         cpu = CortexM3(elf, MemoryMap.generic())
         cpu.write(cpu.symbol("cs_coeffs"), np.array(gains, dtype=np.int16).tobytes())
         cpu.write(cpu.symbol("cs_delays"), np.array(delays, dtype=np.int32).tobytes())
@@ -210,7 +212,7 @@ def cmsis_costs(elf: Path, taps: tuple[int, ...]) -> dict[int, int]:
             r = cpu.call("cs_tick", int(v) & 0xFFFFFFFF)
             y = (r.value & 0xFFFF) - (0x10000 if r.value & 0x8000 else 0)
             acc = sum(g * int(x[i - d]) for g, d in zip(gains, delays) if i - d >= 0)
-            want = max(-32768, min(32767, acc >> 15))
+            want = max(-(1 << 15), min((1 << 15) - 1, acc >> 15))   # CMSIS: truncate, __SSAT(., 16)
             if y != want:
                 raise RuntimeError(f"arm_fir_sparse_q15 ({n} taps) tick {i}: {y}, numpy {want}")
             if i > delays[-1]:
