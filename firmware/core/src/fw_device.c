@@ -311,11 +311,12 @@ uint32_t fw_device_tx_take(fw_device_t *dev, uint8_t *buf, uint32_t max)
  * start), the table set (swap, rope), read input, per axis gate, immediate stop, scatter,
  * deliver and state, output, telemetry, timing (long tick). The phases every tick needs are
  * static inline helpers with one call site, folded back into one function; the ones a plain
- * tick does not need (a swap, a table set's rope, a rope fault, telemetry, and an axis in
- * motion: gate to state) are out of line (FW_COLD), so the common tick's one function keeps
- * few values live: few register saves, no spills, no work for what does not happen. A tick
- * never depends on which way a phase was reached: each out-of-line phase is the same code the
- * tick would run inline (docs/hil.md "Timing" has the cycles). */
+ * tick does not need (a swap, a table set's rope, a rope fault, telemetry) are out of line
+ * (FW_COLD), and so is the tap loop (scatter_taps, FW_NOINLINE: its registers are its own), so
+ * the common tick's one function keeps few values live: few register saves, no spills, no work
+ * for what does not happen. A tick never depends on which way a phase was reached: each
+ * out-of-line phase is the same code the tick would run inline (docs/hil.md "The tick near its
+ * bound" has the cycles). */
 
 /* Out of line (GCC, Clang; other compilers may inline it): FW_COLD also lays it out away from the
  * common path and compiles it for size, for the phases a plain tick skips. */
@@ -442,9 +443,10 @@ static inline void tick_rope(fw_device_t *dev, const fw_taps_t *t, int fresh)
 
 /* The table set, before the input (a swap, then the rope's choice of table, which takes over new
  * increments at an idle tick). The tick runs this only when there is something to do: a pending
- * set at an idle tick, the first tick after init, a set with a rope source, or a rope fault;
- * otherwise it is exactly "tab_want = 0, and at an idle tick tab_idx = 0" (tick_rope of a single
- * table without a fault, inline in fw_device_tick). */
+ * set at an idle tick, a set with a rope source, or a rope fault; otherwise it is exactly
+ * "tab_want = 0, and at an idle tick tab_idx = 0" (tick_rope of a single table without a fault,
+ * inline in fw_device_tick). tab_fresh (set at init) waits for the first tick that runs this:
+ * tick_rope of rope source NONE without a fault ignores it, and a swap is fresh anyway. */
 static FW_COLD void tick_tables(fw_device_t *dev, int idle)
 {
     const int fresh = tick_swap(dev, idle) || dev->tab_fresh;
@@ -580,23 +582,19 @@ static inline void tick_immediate_stop(const fw_device_t *dev, fw_axis_t *ax, co
     }
 }
 
-/* One part of the scatter: F[(n + d) mod R] += g * dx, the sum formed in uint32 (below). */
+/* One part of the scatter: F[(n + d) mod R] += g * dx, the sum formed in uint32 (tick_scatter). */
 static inline void scatter_part(int32_t *fut, uint32_t n, uint32_t udx, uint32_t d, uint32_t g)
 {
     const uint32_t j = (n + d) & FW_RING_MASK;
     fut[j] = (int32_t)((uint32_t)fut[j] + g * udx);
 }
 
-/* Scatter: dx = a(n) - a(n-1) != 0 goes to F[n + d_k] as g_k * dx for every tap of the table in
- * force, tb of the set t (Q30, exact: the parts sum to dx * 2^15). |g_k dx| <= 2^15 * 65534 < 2^31, and a slot
- * holds parts of the same due tick only, whose sum is bounded the same way (docs/firmware.md);
- * the sums are formed in uint32 so that even a table outside the validator's bounds wraps
- * instead of overflowing (the output stage then saturates).
- * The tap loop runs four taps a pass (the first pass takes num_taps mod 4 of them: a switch into
- * the unrolled body), so the loop test and branch are paid once per four taps and the tap count
- * is never reloaded; the parts are added in tap order, one at a time, as the plain loop
- * (delays strictly increasing: every slot is touched once, so the order does not matter
- * anyway). ~13 cycles a tap on the LPC1768 (docs/hil.md "Timing"). */
+/* The tap loop: scatter_part for the num_taps taps at d, g (see tick_scatter for the proof). Four
+ * taps a pass (the first pass takes num_taps mod 4 of them: a switch into the unrolled body), so
+ * the loop test and branch are paid once per four taps and the tap count is never reloaded; the
+ * parts are added in tap order, one at a time, as the plain loop did (delays strictly increasing:
+ * every slot is touched once, so the order would not matter anyway). num_taps 0 touches nothing.
+ * 13.76 estimated cycles a tap on the LPC1768 (docs/hil.md "The tick near its bound"). */
 static FW_NOINLINE void scatter_taps(int32_t *fut, const uint16_t *d, const uint16_t *g, uint32_t num_taps,
                                      uint32_t n, uint32_t udx)
 {
@@ -624,6 +622,11 @@ static FW_NOINLINE void scatter_taps(int32_t *fut, const uint16_t *d, const uint
     }
 }
 
+/* Scatter: dx = a(n) - a(n-1) != 0 goes to F[n + d_k] as g_k * dx for every tap of the table in
+ * force, tb of the set t (Q30, exact: the parts sum to dx * 2^15). |g_k dx| <= 2^15 * 65534 < 2^31,
+ * and a slot holds parts of the same due tick only, whose sum is bounded the same way
+ * (docs/firmware.md); the sums are formed in uint32 so that even a table outside the validator's
+ * bounds wraps instead of overflowing (the output stage then saturates). */
 static inline void tick_scatter(fw_axis_t *ax, const fw_taps_t *t, const fw_tab_t *tb, uint32_t n, int16_t a, int unshaped)
 {
     int32_t dx = (int32_t)a - (int32_t)ax->accepted;
