@@ -27,6 +27,8 @@ import bisect
 import math
 from dataclasses import dataclass
 
+from host.link.uart import RX_16550
+
 __all__ = ["SerialFormat", "LineFrame", "Line", "RxChar", "LineReceiver"]
 
 
@@ -164,8 +166,9 @@ class LineReceiver:
     does both for every character delivered by ``t``.
     """
 
-    #: Mean delay from the falling edge to its detection: half a 16x sample clock (bits).
-    DETECT_BITS = 1.0 / 32.0
+    #: Mean delay from the falling edge to its detection: half a 16x sample clock (bits), the
+    #: receive model's :data:`host.link.uart.RX_16550` (which gives the same verdicts: a test).
+    DETECT_BITS = RX_16550.detect_bits
 
     def __init__(self, line: Line, t_from: float = -math.inf) -> None:
         self.line = line

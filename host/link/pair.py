@@ -39,7 +39,7 @@ from host import xbee
 from host.channel import Channel
 from host.link.module import (ADC_PINS, AT_PARAMS, BOARD_RADIO_BAUD, BOARD_RADIO_BD, MY_16BIT_OFF,
                               PIN_ADC, PIN_DIGITAL_IN, AtEffect, XBeeModule, baud_of, real_baud_of)
-from host.link.uart import RX_FRAME_BITS, STOP_BITS, SerialSettings, UartReceiver, check_baud
+from host.link.uart import RX_16550, RX_FULL_FRAME, STOP_BITS, SerialSettings, UartReceiver, check_baud
 
 #: The analog and digital inputs of a sampling module at time t_s: the voltage of each AD pin
 #: as a fraction of VREF (AD0 first; missing pins read 0) and the levels of the DIO lines as
@@ -55,6 +55,10 @@ _DST64_UNKNOWN = (xbee.BROADCAST64, 0, 0xFFFFFFFFFFFFFFFF)
 #: Default stop bits the host of each side sends with: the PC two (Digi's advice for a host
 #: at 115200 into a module that runs at 111,111), the board one.
 DEFAULT_HOST_STOP_BITS = {"a": 2, "b": 1}
+#: The receiver of each side's host (:class:`~host.link.uart.RxTiming`): the PC's USB serial
+#: adapter is not known, so the conservative model; the board's UART1 is the LPC17xx's
+#: 16550-style receiver (the LPC1768 emulator, :mod:`hil.lpc1768_serial`, samples the same way).
+HOST_RX_TIMING = {"a": RX_FULL_FRAME, "b": RX_16550}
 
 
 @dataclass
@@ -108,8 +112,9 @@ class XBeePair:
         self.channel = channel if channel is not None else Channel(seed=0)
         self.a = XBeeModule("a", api_mode, bd)
         self.b = XBeeModule("b", api_mode, bd)
-        self.hosts: dict[str, HostSide] = {"a": HostSide(stop_bits=DEFAULT_HOST_STOP_BITS["a"]),
-                                           "b": HostSide(stop_bits=DEFAULT_HOST_STOP_BITS["b"])}
+        self.hosts: dict[str, HostSide] = {
+            side: HostSide(stop_bits=DEFAULT_HOST_STOP_BITS[side], rx=UartReceiver(HOST_RX_TIMING[side]))
+            for side in ("a", "b")}
         self.set_host("a", baud=a_baud, stop_bits=a_stop_bits)
         self.set_host("b", baud=b_baud, stop_bits=b_stop_bits)
         self.rssi_dbm = rssi_dbm
@@ -321,7 +326,7 @@ class XBeePair:
                 times.append(t)
             t = m.next_output_edge_s()
             if t is not None:
-                times.append(t + RX_FRAME_BITS / self._host_baud(m.side, m.out[0][4]))
+                times.append(t + h.rx.timing.rearm_bits / self._host_baud(m.side, m.out[0][4]))
         return min(times) if times else None
 
     def counters(self) -> dict[str, Any]:

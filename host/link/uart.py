@@ -9,6 +9,14 @@ incremental form, which the link emulator (:mod:`host.link.pair`) runs in both d
 host -> module (the host's settings into the module's UART at its real rate) and
 module -> host (the module's 8N1 at its real rate into the host's UART).
 
+Two receivers are modelled (:class:`RxTiming`): :data:`RX_FULL_FRAME`, which looks for the next
+start edge only once its own stop bit has ended (the conservative receiver Digi's two-stop-bit
+advice is for; the XBee module's), and :data:`RX_16550`, a 16x-oversampling UART like the
+16550 and the LPC17xx UARTs, which detects an edge half a sample clock late on average and
+looks again right after its stop-bit sample (the board's UART1; the LPC1768 emulator's
+:class:`hil.lpc1768_serial.LineReceiver` samples a waveform the same way, and a test holds the
+two to the same verdicts).
+
 Not modelled: noise on the line (every bit arrives as sent), the phase of a real receiver's
 16x oversampling clock (it samples exactly mid-bit of its own clock, restarted at the edge),
 parity, break conditions, and what a real UART makes of a character it samples wrongly (it
@@ -43,6 +51,34 @@ STOP_BITS = (1, 2)
 #: Slack of every comparison, in bit times (floating-point rounding only; a bit at 250 kbit/s
 #: is 4 us, so this is 4 fs there).
 EPS_BITS = 1e-9
+
+
+@dataclass(frozen=True)
+class RxTiming:
+    """When a UART receiver samples a character and when it looks for the next one, in its own
+    bit times (1 / rx_baud) after the start edge: it samples bit k (start = 0, data 1..8, stop =
+    9) at ``detect_bits + k + 1/2`` and looks for a start edge again from ``rearm_bits``, which
+    is also when it delivers the byte (``rearm_bits >= detect_bits + 9.5``: not before its stop
+    sample). Example: ``RX_16550.rearm_bits`` is 9.5 + 1/32."""
+
+    detect_bits: float
+    rearm_bits: float
+
+    def __post_init__(self) -> None:
+        if not (0.0 <= self.detect_bits < 0.5):
+            raise ValueError(f"detect_bits must be in [0, 1/2) bit, got {self.detect_bits!r}")
+        if not (self.rearm_bits >= self.detect_bits + BITS_BEFORE_STOP + 0.5 - EPS_BITS):
+            raise ValueError(f"rearm_bits must not be before the stop sample "
+                             f"({self.detect_bits + BITS_BEFORE_STOP + 0.5!r} bits), got {self.rearm_bits!r}")
+
+
+#: A receiver that samples from the edge and looks again once its own frame (start, data, one
+#: stop bit: :data:`RX_FRAME_BITS`) has ended: the conservative one, the XBee module's here.
+RX_FULL_FRAME = RxTiming(detect_bits=0.0, rearm_bits=float(RX_FRAME_BITS))
+#: A 16x-oversampling receiver (16550, the LPC17xx UARTs): the falling edge is seen at the next
+#: tick of its 16x clock, half a tick (1/32 bit) late on average, and it looks for the next
+#: start edge right after its stop-bit sample (LPC17xx user manual UM10360, the UART receiver).
+RX_16550 = RxTiming(detect_bits=1.0 / 32.0, rearm_bits=1.0 / 32.0 + BITS_BEFORE_STOP + 0.5)
 
 
 @dataclass(frozen=True)
@@ -97,17 +133,18 @@ def start_edges(t0_s: float, n: int, baud: float, *, stop_bits: int = 1,
 
 
 @functools.lru_cache(maxsize=256)
-def samples_inside(tx_baud: float, rx_baud: float) -> bool:
+def samples_inside(tx_baud: float, rx_baud: float, detect_bits: float = 0.0) -> bool:
     """True when every sample of the receiver's frame but the stop bit's limit by the next edge
-    falls inside the sender's bit: bit k (0..8) sampled at (k + 1/2) / ``rx_baud`` after the
-    edge lies in [k, k + 1) / ``tx_baud``, and the stop sample at 9.5 / ``rx_baud`` is not before
-    the sender's stop bit starts (9 / ``tx_baud``). Depends only on the ratio of the rates."""
+    falls inside the sender's bit: bit k (0..8) sampled at (``detect_bits`` + k + 1/2) /
+    ``rx_baud`` after the edge lies in [k, k + 1) / ``tx_baud``, and the stop sample at
+    (``detect_bits`` + 9.5) / ``rx_baud`` is not before the sender's stop bit starts
+    (9 / ``tx_baud``). Depends only on the ratio of the rates and ``detect_bits``."""
     rho = tx_baud / rx_baud  # the sample times in the sender's bits are (k + 1/2) rho
     for k in range(BITS_BEFORE_STOP):
-        x = (k + 0.5) * rho
+        x = (detect_bits + k + 0.5) * rho
         if not (k - EPS_BITS <= x < k + 1 - EPS_BITS):
             return False
-    return (BITS_BEFORE_STOP + 0.5) * rho >= BITS_BEFORE_STOP - EPS_BITS
+    return (detect_bits + BITS_BEFORE_STOP + 0.5) * rho >= BITS_BEFORE_STOP - EPS_BITS
 
 
 class CharReceipt(NamedTuple):
@@ -120,19 +157,19 @@ class CharReceipt(NamedTuple):
 
 
 def receive_char(edge_s: float, tx_baud: float, rx_baud: float, *, ready_s: float = -math.inf,
-                 next_edge_s: float = math.inf) -> CharReceipt:
+                 next_edge_s: float = math.inf, timing: RxTiming = RX_FULL_FRAME) -> CharReceipt:
     """One step of :func:`receive`: the character whose start edge is at ``edge_s`` (s), sent at
-    ``tx_baud``, into a receiver at ``rx_baud`` that looks for a start edge from ``ready_s``;
-    the sender's next start edge is ``next_edge_s`` (inf: the line stays idle). A receiver that
-    is not looking ignores the edge (``looking`` False, ``ready_s`` unchanged).
+    ``tx_baud``, into a receiver at ``rx_baud`` with ``timing`` that looks for a start edge from
+    ``ready_s``; the sender's next start edge is ``next_edge_s`` (inf: the line stays idle). A
+    receiver that is not looking ignores the edge (``looking`` False, ``ready_s`` unchanged).
 
     Example: ``receive_char(0.0, 115200, 111111, next_edge_s=10 / 115200).intact`` is True."""
     if (edge_s - ready_s) * rx_baud < -EPS_BITS:
         return CharReceipt(False, False, ready_s)
-    stop_sample_bits = (BITS_BEFORE_STOP + 0.5) * tx_baud / rx_baud  # in the sender's bits
-    intact = (samples_inside(tx_baud, rx_baud)
+    stop_sample_bits = (timing.detect_bits + BITS_BEFORE_STOP + 0.5) * tx_baud / rx_baud  # sender's bits
+    intact = (samples_inside(tx_baud, rx_baud, timing.detect_bits)
               and stop_sample_bits < (next_edge_s - edge_s) * tx_baud - EPS_BITS)
-    return CharReceipt(True, intact, edge_s + RX_FRAME_BITS / rx_baud)
+    return CharReceipt(True, intact, edge_s + timing.rearm_bits / rx_baud)
 
 
 class Receipt(NamedTuple):
@@ -144,7 +181,8 @@ class Receipt(NamedTuple):
 
 
 def receive(edges_s: Sequence[float], tx_baud: float, rx_baud: float, *,
-            ready_s: float = -math.inf, next_edge_s: float = math.inf) -> Receipt:
+            ready_s: float = -math.inf, next_edge_s: float = math.inf,
+            timing: RxTiming = RX_FULL_FRAME) -> Receipt:
     """The UART receive model: which characters of a stream a receiver gets intact.
 
     The sender starts character i at ``edges_s[i]`` (s, increasing, at least one character
@@ -152,12 +190,15 @@ def receive(edges_s: Sequence[float], tx_baud: float, rx_baud: float, *,
     and sends bit k (start = 0, data 1..8, stop = 9) during [k, k + 1) / ``tx_baud`` after its
     edge; its stop bits (and any idle line, which is at the stop level) last until the next
     start edge, ``edges_s[i + 1]`` or, after the last, ``next_edge_s`` (inf: the line stays
-    idle). The receiver runs at ``rx_baud`` and looks for a start edge from ``ready_s``:
+    idle). The receiver runs at ``rx_baud`` with ``timing`` and looks for a start edge from
+    ``ready_s``; with the default :data:`RX_FULL_FRAME`:
 
     - at a start edge it restarts its bit clock and samples bit k at (k + 1/2) / ``rx_baud``
-      after the edge;
+      after the edge (``timing.detect_bits`` later with another timing);
     - it looks for the next start edge only once its own stop bit has ended, 10 / ``rx_baud``
-      after the edge (the conservative receiver Digi's two-stop-bit advice is for);
+      after the edge (the conservative receiver Digi's two-stop-bit advice is for;
+      ``timing.rearm_bits`` with another timing: :data:`RX_16550` looks again right after its
+      stop sample, 9.53 bit times after the edge);
     - a character is received intact iff its start edge comes while the receiver is looking
       and every sample falls inside the sender's bit k ([k, k + 1) / ``tx_baud`` after the
       edge; the stop sample inside the sender's stop bits, i.e. at or after 9 / ``tx_baud``
@@ -193,6 +234,10 @@ def receive(edges_s: Sequence[float], tx_baud: float, rx_baud: float, *,
       (16 x 13), the receiver 3.85 % fast): rho = 0.963 >= 18/19, and its 86.7 us frame ends
       before the next 90 us edge: no loss. The other way (the board sending 8N1 at 115,385
       into the module at 111,111) rho = 1.038: every second byte of a burst is lost.
+    - A 16550-style receiver (:data:`RX_16550`) looks again after 9.53 of its bit times, so
+      back to back at 8N1 it takes every edge up to rho <= 10 / 9.53 = 1.049: the PC's 115200
+      8N1 into 111,111 loses nothing there; that the module's receiver does lose bytes so is
+      what Digi's advice of two stop bits implies, hence :data:`RX_FULL_FRAME` for the module.
 
     Example::
 
@@ -209,7 +254,7 @@ def receive(edges_s: Sequence[float], tx_baud: float, rx_baud: float, *,
         if (nxt - e) * tx_baud < RX_FRAME_BITS - EPS_BITS:
             raise ValueError(f"edges_s: character {i} at {e!r} s is followed at {nxt!r} s, "
                              f"less than a character time (10 bits at {tx_baud!r} bit/s)")
-        r = receive_char(e, tx_baud, rx_baud, ready_s=ready, next_edge_s=nxt)
+        r = receive_char(e, tx_baud, rx_baud, ready_s=ready, next_edge_s=nxt, timing=timing)
         got.append(r.intact)
         ready = r.ready_s
     return Receipt(tuple(got), ready)
@@ -230,8 +275,10 @@ class UartReceiver:
     :func:`receive_char` once the next start edge is known (the next :meth:`push`), or once the
     receiver's frame of it has ended with no edge before (:meth:`settle_idle`): its stop sample
     then came before any next edge. Each call returns the bytes received intact as
-    ``(t_s, byte)``, ``t_s`` the end of the receiver's frame (10 / rx_baud after the edge), and
-    adds the characters lost to :attr:`framing_errors`. The rates may change between characters.
+    ``(t_s, byte)``, ``t_s`` when the receiver is done with it (``timing.rearm_bits`` /
+    rx_baud after the edge: the end of its frame, 10 bit times, for the default
+    :data:`RX_FULL_FRAME`), and adds the characters lost to :attr:`framing_errors`. The rates
+    may change between characters; ``timing`` is the receiver's (:class:`RxTiming`).
 
     Example::
 
@@ -240,7 +287,9 @@ class UartReceiver:
         ([], [(1.0, 65)], 0)
     """
 
-    def __init__(self) -> None:
+    def __init__(self, timing: RxTiming = RX_FULL_FRAME) -> None:
+        #: The receiver's sample and re-arm points.
+        self.timing = timing
         #: When the receiver looks for a start edge after the characters settled so far.
         self.ready_s = -math.inf
         self.framing_errors = 0
@@ -251,9 +300,9 @@ class UartReceiver:
     @property
     def pending_until_s(self) -> float | None:
         """When the character waiting for its verdict can be settled if no edge comes before
-        (the end of the receiver's frame from its edge), or None."""
+        (when the receiver is done with it: ``timing.rearm_bits`` after its edge), or None."""
         p = self.pending
-        return None if p is None else p.edge_s + RX_FRAME_BITS / p.rx_baud
+        return None if p is None else p.edge_s + self.timing.rearm_bits / p.rx_baud
 
     def push(self, edge_s: float, byte: int, tx_baud: float, rx_baud: float) -> list[tuple[float, int]]:
         """The sender starts ``byte`` at ``edge_s`` (s) at ``tx_baud``; the receiver runs at
@@ -276,9 +325,10 @@ class UartReceiver:
         if p is None:
             return []
         self.pending = None
-        r = receive_char(p.edge_s, p.tx_baud, p.rx_baud, ready_s=p.ready_before_s, next_edge_s=next_edge_s)
+        r = receive_char(p.edge_s, p.tx_baud, p.rx_baud, ready_s=p.ready_before_s,
+                         next_edge_s=next_edge_s, timing=self.timing)
         self.ready_s = r.ready_s
         if r.intact:
-            return [(p.edge_s + RX_FRAME_BITS / p.rx_baud, p.byte)]
+            return [(r.ready_s, p.byte)]
         self.framing_errors += 1
         return []

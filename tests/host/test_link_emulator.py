@@ -20,6 +20,7 @@ from host import xbee
 from host.channel import Channel
 from host.link_emulator import LinkEmulator, XBeeModule, XBeePair, baud_of
 from host.xbee import FrameParser, encode_frame, parse_frame
+from host.link.uart import RX_16550
 
 B_ADDR = 0x0013A20040A1B202
 
@@ -91,7 +92,8 @@ REAL_115200, REAL_9600 = 16e6 / (16 * 9), 16e6 / (16 * 104)
 def test_unicast_64_serial_and_air_timing_exact() -> None:
     """Frame in from the PC at 115200 8N2 into module A's UART at its real 111,111 baud, channel
     outcome, frame out of module B (8N1 at 111,111) to the board at 111,111: bytes appear
-    exactly when due (each at the end of its receiver's frame)."""
+    exactly when due (each when its receiver is done with it: the end of the module's frame,
+    the board's stop-bit sample, RX_16550)."""
     pair = XBeePair(channel=Channel(seed=3), api_mode=1)
     twin = Channel(seed=3)  # same seed, same draws: an independent replay of the channel
     tx = encode_frame(xbee.Tx64(7, B_ADDR, 0, b"J12345").to_bytes(), 1)
@@ -102,10 +104,11 @@ def test_unicast_64_serial_and_air_timing_exact() -> None:
     o = twin.transmit(6, t_in, src_addr_len=8, dst_addr_len=8, dst="b")
     rx = encode_frame(xbee.Rx64(0x0013A20040A1B201, 40, 0, b"J12345").to_bytes(), 1)
     t_rx0 = o.deliveries_s[0]
-    assert pair.read("b", t_rx0 + bt * 0.999) == b""
-    got = pair.read("b", t_rx0 + 3.0001 * bt)
+    due = RX_16550.rearm_bits / REAL_115200  # the board's UART1 delivers at its stop sample
+    assert pair.read("b", t_rx0 + due * 0.999) == b""
+    got = pair.read("b", t_rx0 + 2 * bt + due * 1.0001)
     assert got == rx[:3]
-    got += pair.read("b", t_rx0 + len(rx) * bt + 1e-9)
+    got += pair.read("b", t_rx0 + (len(rx) - 1) * bt + due + 1e-9)
     assert got == rx
     st = encode_frame(xbee.TxStatus(7, 0).to_bytes(), 1)
     pair = XBeePair(channel=Channel(seed=3), api_mode=1)  # a fresh run: time only goes forward

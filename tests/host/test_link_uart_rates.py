@@ -241,7 +241,9 @@ def test_module_b_to_the_board_loses_nothing(board_baud: float | None) -> None:
 
 
 def test_module_b_bytes_reach_the_board_when_due() -> None:
-    """At 111,111 into 111,111 a byte is the board's 90 us after the module starts it."""
+    """At 111,111 into 111,111 a byte is the board's at its UART's stop-bit sample, (1/32 + 9.5)
+    bit times = 85.78 us after the module starts it (the LPC17xx's 16550-style receiver,
+    RX_16550), the next ones 90 us apart."""
     pair = XBeePair()
     pair.write("a", joystick_tx_frame(0, 5, dest64=pair.b.addr64), 0.0)
     t = 0.0
@@ -249,9 +251,10 @@ def test_module_b_bytes_reach_the_board_when_due() -> None:
         t += 1e-4
         pair.advance(t)
     e0 = pair.b.next_output_edge_s()
-    assert pair.read("b", e0 + 89.9 * US) == b""
-    assert len(pair.read("b", e0 + 90.1 * US)) == 1
-    assert len(pair.read("b", e0 + 3 * 90.0 * US + 0.1 * US)) == 2
+    assert (1 / 32 + 9.5) / XBEE_115200 == pytest.approx(85.78 * US, abs=0.005 * US)
+    assert pair.read("b", e0 + 85.7 * US) == b""
+    assert len(pair.read("b", e0 + 85.9 * US)) == 1
+    assert len(pair.read("b", e0 + 2 * 90.0 * US + 85.9 * US)) == 2
 
 
 @pytest.mark.parametrize("board_baud, lost", [(OLD_BOARD, True), (None, False)],
