@@ -77,7 +77,8 @@ class RxTiming:
 RX_FULL_FRAME = RxTiming(detect_bits=0.0, rearm_bits=float(RX_FRAME_BITS))
 #: A 16x-oversampling receiver (16550, the LPC17xx UARTs): the falling edge is seen at the next
 #: tick of its 16x clock, half a tick (1/32 bit) late on average, and it looks for the next
-#: start edge right after its stop-bit sample (LPC17xx user manual UM10360, the UART receiver).
+#: start edge right after its stop-bit sample, as a 16550 does (the LPC17xx UARTs are
+#: 16550-compatible, UM10360); the exact re-arm point of NXP's receiver is not documented.
 RX_16550 = RxTiming(detect_bits=1.0 / 32.0, rearm_bits=1.0 / 32.0 + BITS_BEFORE_STOP + 0.5)
 
 
