@@ -37,13 +37,25 @@ Cortex-M3 the way the chip does and lets the image run by itself:
   sender's rate sampled at the UART's, RDA/RLS interrupts, overruns), the DAC (every DACR write
   logged with its time), PWM1 (MR1/MR2 logged when LER takes them at the period's end), ADC
   ADDR0 in burst mode, NVIC (ISER/ICER/ISPR/ICPR/IABR, IPR, STIR), SCB (ICSR, VTOR, AIRCR's
-  PRIGROUP, CCR.STKALIGN, DEMCR) and DWT (CTRL, CYCCNT).
+  PRIGROUP, CCR.STKALIGN, SHPR, SHCSR, CFSR, HFSR, MMFAR, DEMCR) and DWT (CTRL, CYCCNT).
+* **The MPU** (MPU_CTRL, RNR, RBAR, RASR; 8 regions; privileged access only, as the image runs):
+  a data access that a region's AP denies (000 no access, 101..111 read-only; the highest region
+  number decides; outside every region the default map, PRIVDEFENA) is a MemManage fault
+  (CFSR.DACCVIOL, MMFAR) taken at the end of its basic block with SP as the faulting instruction
+  found it; an exception frame that would be stacked into a denied region is not written
+  (MSTKERR) and MemManage is taken instead, the interrupted exception left pending. MemManage
+  goes to its handler when SHCSR.MEMFAULTENA is set and its priority beats the execution
+  priority, else it escalates to HardFault (HFSR.FORCED); a fault in the HardFault handler is a
+  lockup (the run stops). Not modelled: instruction fetches (XN, IACCVIOL), subregions,
+  unprivileged code, the background region without PRIVDEFENA.
 
 Not modelled: the boot ROM's own code (its hand-over state is set directly), wake-up latency,
 flash wait states and the accelerator beyond the cycle table, bus contention, the UART's
 character time-out interrupt (CTI) and auto-baud, SysTick (the port does not use it: a write that
-enables it is a warning), deep sleep and power-down, MPU, faults (an unmapped access, an undefined
-instruction or ``Default_Handler`` stop the run with :class:`hil.emu.EmulationError`).
+enables it is a warning), deep sleep and power-down, BusFault and UsageFault (an unmapped access,
+an undefined instruction, a lockup or ``Default_Handler``, unless
+:attr:`SimConfig.stop_at_default_handler` is False, stop the run with
+:class:`hil.emu.EmulationError`).
 
 Example (the image built by ``hil.timing.ensure_lpc1768_elf()``)::
 
@@ -63,7 +75,7 @@ from typing import Any, Callable, Sequence
 
 from capstone import CS_ARCH_ARM, CS_MODE_MCLASS, CS_MODE_THUMB, Cs
 from unicorn import (UC_ARCH_ARM, UC_HOOK_BLOCK, UC_HOOK_INTR, UC_HOOK_MEM_READ,
-                     UC_HOOK_MEM_UNMAPPED, UC_HOOK_MEM_WRITE, UC_MODE_THUMB, Uc, UcError)
+                     UC_HOOK_MEM_UNMAPPED, UC_HOOK_MEM_WRITE, UC_MEM_WRITE, UC_MODE_THUMB, Uc, UcError)
 from unicorn.arm_const import (UC_ARM_REG_BASEPRI, UC_ARM_REG_CONTROL, UC_ARM_REG_LR,
                                UC_ARM_REG_PC, UC_ARM_REG_PRIMASK, UC_ARM_REG_R0, UC_ARM_REG_R1,
                                UC_ARM_REG_R2, UC_ARM_REG_R3, UC_ARM_REG_R12, UC_ARM_REG_SP,
@@ -139,6 +151,14 @@ REGISTERS: dict[str, int] = {
 #: Interrupt numbers of the peripherals modelled (UM10360 table 50).
 IRQ_TIMER0, IRQ_TIMER1, IRQ_UART0, IRQ_UART1, IRQ_PWM1, IRQ_ADC = 1, 2, 5, 6, 9, 22
 NUM_IRQS = 35
+#: System exceptions as the emulator numbers them (exception number - 16, like the interrupts'):
+#: HardFault (3) and MemManage (4).
+EXC_HARDFAULT, EXC_MEMMANAGE = 3 - 16, 4 - 16
+#: The LPC1768's MPU regions (ARMv7-M PMSA, MPU_TYPE.DREGION).
+MPU_REGIONS = 8
+#: CFSR's MemManage bits and HFSR.FORCED (ARMv7-M B3.2.15, B3.2.16).
+MMFSR_DACCVIOL, MMFSR_MSTKERR, MMFSR_MMARVALID = 1 << 1, 1 << 4, 1 << 7
+HFSR_FORCED = 1 << 30
 
 
 @dataclass
@@ -152,7 +172,9 @@ class SimConfig:
     keep every exception entry/exit in :attr:`Lpc1768Sim.exceptions`. ``warm_start``: start the
     image as a boot loader or debugger would that left PLL0 enabled and connected at 96 MHz
     (crystal running, CCLKCFG 2) with the peripheral clock dividers at their reset values, instead
-    of from a power-on reset (4 MHz IRC).
+    of from a power-on reset (4 MHz IRC). ``stop_at_default_handler``: False lets the image run
+    on into ``Default_Handler`` (it zeroes the outputs and spins) instead of stopping the run
+    there with an EmulationError; :attr:`Lpc1768Sim.default_handler_entries` counts the entries.
     """
 
     crystal_starts: bool = True
@@ -162,6 +184,7 @@ class SimConfig:
     adc0_counts: int = 0
     trace_exceptions: bool = False
     warm_start: bool = False
+    stop_at_default_handler: bool = True
 
 
 @dataclass(frozen=True)
@@ -1063,6 +1086,14 @@ class Nvic(Peripheral):
         self.ccr = 0x200                   # STKALIGN
         self.demcr = 0
         self.shpr = [0] * 12
+        self.shcsr = 0                     #: SHCSR (MEMFAULTENA bit 16)
+        self.cfsr = 0                      #: CFSR (the MMFSR byte: IACCVIOL, DACCVIOL, MSTKERR, MMARVALID)
+        self.hfsr = 0                      #: HFSR (FORCED bit 30)
+        self.mmfar = 0                     #: MMFAR
+        self.mpu_ctrl = 0                  #: MPU_CTRL (ENABLE bit 0, PRIVDEFENA bit 2)
+        self.mpu_rnr = 0
+        self.mpu_rbar = [0] * MPU_REGIONS  #: each region's base (RBAR ADDR bits)
+        self.mpu_rasr = [0] * MPU_REGIONS
 
     def _update(self) -> None:
         self.cand = self.pending & self.enabled
@@ -1080,9 +1111,20 @@ class Nvic(Peripheral):
             self.lines &= ~bit
         self._update()
 
+    def exc_prio(self, irq: int) -> int:
+        """The priority byte of exception ``16 + irq``: an interrupt's IPR byte, a configurable
+        system exception's SHPR byte (MemManage, BusFault, UsageFault, ...), HardFault -1."""
+        if irq >= 0:
+            return self.prio[irq]
+        if irq == EXC_HARDFAULT:
+            return -1
+        return self.shpr[16 + irq - 4]
+
     def group(self, prio: int) -> int:
         """The group (preemption) priority of a priority byte under AIRCR.PRIGROUP. Example: with
         PRIGROUP 0, ``sim.nvic.group(0x10) == 0x10``."""
+        if prio < 0:                               # HardFault's fixed priority
+            return prio
         return prio & (0xFF << (self.prigroup + 1)) & 0xFF
 
     def best(self) -> int:
@@ -1127,6 +1169,27 @@ class Nvic(Peripheral):
         if 0xD18 <= off < 0xD24:
             i = off - 0xD18
             return sum(self.shpr[i + k] << (8 * k) for k in range(4))
+        if off == 0xD24:
+            v = self.shcsr & ~1
+            if EXC_MEMMANAGE in self.sim.active:
+                v |= 1                               # MEMFAULTACT
+            return v
+        if off == 0xD28:
+            return self.cfsr
+        if off == 0xD2C:
+            return self.hfsr
+        if off == 0xD34:
+            return self.mmfar
+        if off == 0xD90:
+            return MPU_REGIONS << 8                 # MPU_TYPE: DREGION, unified
+        if off == 0xD94:
+            return self.mpu_ctrl
+        if off == 0xD98:
+            return self.mpu_rnr
+        if off == 0xD9C:
+            return self.mpu_rbar[self.mpu_rnr] | self.mpu_rnr
+        if off == 0xDA0:
+            return self.mpu_rasr[self.mpu_rnr]
         if off == 0xDFC:
             return self.demcr
         return None
@@ -1170,6 +1233,28 @@ class Nvic(Peripheral):
         elif 0xD18 <= off4 < 0xD24:
             for k in range(size):
                 self.shpr[off - 0xD18 + k] = (value >> (8 * k)) & _PRIO_BITS_MASK
+        elif off4 == 0xD24:
+            self.shcsr = _merge(self.shcsr, off, size, value) & 0x70000
+        elif off4 == 0xD28:
+            self.cfsr &= ~_merge(0, off, size, value)  # write 1 to clear
+        elif off4 == 0xD2C:
+            self.hfsr &= ~_merge(0, off, size, value)
+        elif off4 == 0xD34:
+            self.mmfar = _merge(self.mmfar, off, size, value)
+        elif off4 in (0xD94, 0xD98, 0xD9C, 0xDA0):
+            if size != 4:
+                sim.warn(f"MPU register {0xE000E000 + off4:#x} written with {size} bytes: not modelled")
+            if off4 == 0xD94:
+                self.mpu_ctrl = value & 7
+            elif off4 == 0xD98:
+                self.mpu_rnr = value & (MPU_REGIONS - 1)
+            elif off4 == 0xD9C:
+                if value & 0x10:                    # VALID: REGION selects the region (and RNR)
+                    self.mpu_rnr = value & (MPU_REGIONS - 1)
+                self.mpu_rbar[self.mpu_rnr] = value & ~0x1F & 0xFFFFFFFF
+            else:
+                self.mpu_rasr[self.mpu_rnr] = value & 0xFFFFFFFF
+            sim.mpu_changed()
         elif off4 == 0xDFC:
             sim.dwt.capture()
             self.demcr = _merge(self.demcr, off, size, value)
@@ -1253,6 +1338,10 @@ class Lpc1768Sim:
         self.uc.hook_add(UC_HOOK_BLOCK, self._on_block)
         self.uc.hook_add(UC_HOOK_INTR, self._on_intr)
         self.uc.hook_add(UC_HOOK_MEM_UNMAPPED, self._on_unmapped)
+        self._mpu_regions: list[tuple[int, int, int, int]] = []
+        self._mpu_hooks: list[int] = []
+        self._mpu_fault: tuple[int, int, int] | None = None
+        self.default_handler_entries = 0
         self._special = {IAP_ENTRY}
         self._default_handler = -1
         if "Default_Handler" in self.symbols:
@@ -1438,8 +1527,10 @@ class Lpc1768Sim:
         if addr == IAP_ENTRY:
             self._iap()
         elif addr == self._default_handler:
-            which = f"interrupt {self.active[-1]}" if self.active else "a fault or an unhandled exception"
-            self.fault(f"Default_Handler entered ({which}): the image stops with the DAC at zero speed")
+            self.default_handler_entries += 1
+            if self.config.stop_at_default_handler:
+                which = f"exception {16 + self.active[-1]}" if self.active else "a fault or an unhandled exception"
+                self.fault(f"Default_Handler entered ({which}): the image stops with the DAC at zero speed")
 
     def _iap(self) -> None:
         from hil.timing import emulate_iap
@@ -1461,7 +1552,7 @@ class Lpc1768Sim:
 
     def _exec_priority(self, ignore_primask: bool = False) -> int:
         nv = self.nvic
-        p = min((nv.group(nv.prio[i]) for i in self.active), default=256)
+        p = min((nv.group(nv.exc_prio(i)) for i in self.active), default=256)
         if not ignore_primask and self.uc.reg_read(UC_ARM_REG_PRIMASK) & 1:
             return 0
         bp = self.uc.reg_read(UC_ARM_REG_BASEPRI) & 0xFF
@@ -1473,7 +1564,7 @@ class Lpc1768Sim:
         nv = self.nvic
         irq = nv.best()
         p = nv.group(nv.prio[irq])
-        if self.active and p >= min(nv.group(nv.prio[i]) for i in self.active):
+        if self.active and p >= min(nv.group(nv.exc_prio(i)) for i in self.active):
             return False
         if p >= self._exec_priority():
             return False
@@ -1507,7 +1598,18 @@ class Lpc1768Sim:
         regs = [uc.reg_read(r) for r in (UC_ARM_REG_R0, UC_ARM_REG_R1, UC_ARM_REG_R2, UC_ARM_REG_R3,
                                          UC_ARM_REG_R12, UC_ARM_REG_LR)]
         frame = tuple(regs + [ret_addr & ~1, (xpsr & ~_XPSR_LOW) | ipsr | (0x200 if align else 0)])
-        uc.mem_write(frame_sp, struct.pack("<8I", *frame))
+        if self._mpu_denies(frame_sp, 32, write=True):
+            # A stacking fault (MSTKERR): no frame is written, SP moves as if it were; the
+            # exception being entered stays pending and MemManage (or HardFault) is taken instead,
+            # or, when that fault handler is the one being entered, it is entered all the same.
+            self.nvic.cfsr |= MMFSR_MSTKERR
+            if irq not in (EXC_MEMMANAGE, EXC_HARDFAULT):
+                target = self._fault_target()
+                if target is None:
+                    return
+                irq = target
+        else:
+            uc.mem_write(frame_sp, struct.pack("<8I", *frame))
         uc.reg_write(UC_ARM_REG_SP, frame_sp)
         exc_return = 0xFFFFFFF1 if self.active else 0xFFFFFFF9
         uc.reg_write(UC_ARM_REG_LR, exc_return)
@@ -1522,9 +1624,10 @@ class Lpc1768Sim:
 
     def _activate(self, irq: int) -> None:
         nv = self.nvic
-        nv.pending &= ~(1 << irq)
-        nv.active |= 1 << irq
-        nv._update()
+        if irq >= 0:                    # a system exception has no NVIC bits
+            nv.pending &= ~(1 << irq)
+            nv.active |= 1 << irq
+            nv._update()
         self.active.append(irq)
         self.irq_counts[irq] = self.irq_counts.get(irq, 0) + 1
 
@@ -1551,11 +1654,12 @@ class Lpc1768Sim:
             return
         nv = self.nvic
         irq = self.active.pop()
-        bit = 1 << irq
-        nv.active &= ~bit
-        if nv.lines & bit:
-            nv.pending |= bit
-        nv._update()
+        if irq >= 0:
+            bit = 1 << irq
+            nv.active &= ~bit
+            if nv.lines & bit:
+                nv.pending |= bit
+            nv._update()
         if self.config.trace_exceptions:
             self.exceptions.append(ExceptionEvent("exit", irq, self.cycles, self.now_s(),
                                                   uc.reg_read(UC_ARM_REG_SP), (), exc_return))
@@ -1591,6 +1695,93 @@ class Lpc1768Sim:
                      _user: Any) -> bool:
         self.fault(f"access to unmapped address {address:#010x} (size {size})")
         return False
+
+    # --- the MPU -------------------------------------------------------------------------------
+    def mpu_changed(self) -> None:
+        """The MPU's registers changed: recompute the regions a privileged access may not touch
+        and hook exactly those addresses (a hook costs nothing elsewhere)."""
+        nv = self.nvic
+        for h in self._mpu_hooks:
+            self.uc.hook_del(h)
+        self._mpu_hooks = []
+        self._mpu_regions = []
+        if not nv.mpu_ctrl & 1:
+            return
+        if not nv.mpu_ctrl & 4:
+            self.warn("MPU enabled without PRIVDEFENA: the background region is not modelled "
+                      "(privileged code keeps the default map)")
+        for n in range(MPU_REGIONS):
+            rasr = nv.mpu_rasr[n]
+            if not rasr & 1:
+                continue
+            size = 1 << (((rasr >> 1) & 0x1F) + 1)
+            base = nv.mpu_rbar[n]
+            if size < 32:
+                self.warn(f"MPU region {n}: SIZE below 32 bytes is unpredictable")
+                continue
+            if base & (size - 1):
+                self.warn(f"MPU region {n}: base {base:#010x} not aligned to its {size} bytes")
+            if (rasr >> 8) & 0xFF:
+                self.warn(f"MPU region {n}: subregion disable bits are not modelled")
+            ap = (rasr >> 24) & 7
+            self._mpu_regions.append((n, base & ~(size - 1), size, ap))
+        for _n, base, size, ap in self._mpu_regions:
+            if ap in (1, 2, 3):                     # privileged read/write: nothing to hook
+                continue
+            kinds = UC_HOOK_MEM_WRITE if ap in (5, 6, 7) else UC_HOOK_MEM_READ | UC_HOOK_MEM_WRITE
+            self._mpu_hooks.append(self.uc.hook_add(kinds, self._on_mpu, None, base, base + size - 1))
+
+    def _mpu_denies(self, addr: int, size: int, *, write: bool) -> bool:
+        """Whether the MPU denies a privileged access of ``size`` bytes at ``addr``: the region
+        of the highest number that holds a byte decides (AP 000 and the reserved 100: no access;
+        101, 110, 111: read-only; 001..011: read/write); outside every region the default map."""
+        for b in range(addr, addr + size):
+            for _n, base, rsize, ap in reversed(self._mpu_regions):
+                if base <= b < base + rsize:
+                    if ap in (0, 4) or (write and ap in (5, 6, 7)):
+                        return True
+                    break
+        return False
+
+    def _on_mpu(self, uc: Uc, access: int, address: int, size: int, value: int, _user: Any) -> None:
+        write = access == UC_MEM_WRITE
+        if self._mpu_fault is None and self._mpu_denies(address, size, write=write):
+            # PC and SP as the faulting instruction found them (a push writes SP back after its
+            # stores): the fault abandons the instruction
+            self._mpu_fault = (address, uc.reg_read(UC_ARM_REG_PC), uc.reg_read(UC_ARM_REG_SP))
+            self._stop_reason = "mpu"
+            uc.emu_stop()
+
+    def _fault_target(self) -> int | None:
+        """The fault handler a MemManage fault goes to now: MemManage when SHCSR.MEMFAULTENA is
+        set, it is not active and its priority beats the execution priority; else HardFault
+        (HFSR.FORCED), or lockup (a fault in the HardFault handler: the run stops)."""
+        nv = self.nvic
+        if (nv.shcsr & (1 << 16) and EXC_MEMMANAGE not in self.active
+                and nv.group(nv.exc_prio(EXC_MEMMANAGE)) < self._exec_priority()):
+            return EXC_MEMMANAGE
+        if EXC_HARDFAULT in self.active:
+            self.fault("a fault in the HardFault handler: the core locks up")
+            return None
+        nv.hfsr |= HFSR_FORCED
+        return EXC_HARDFAULT
+
+    def _take_mpu_fault(self) -> None:
+        """The data access the MPU denied: DACCVIOL and MMFAR, then the fault's handler with the
+        faulting instruction as the return address and SP as that instruction found it. The run
+        stopped at the end of the access's basic block (a fault is taken one block late at most,
+        as interrupts are): the block's later instructions have run, their register results are
+        dropped with the frame (the handlers here never return), a store of theirs stays."""
+        address, pc, sp = self._mpu_fault
+        self._mpu_fault = None
+        self.uc.reg_write(UC_ARM_REG_SP, sp)
+        nv = self.nvic
+        nv.cfsr |= MMFSR_DACCVIOL | MMFSR_MMARVALID
+        nv.mmfar = address
+        target = self._fault_target()
+        if target is not None:
+            self._enter(target, pc, self.uc.reg_read(UC_ARM_REG_XPSR))
+            self._pc = self.uc.reg_read(UC_ARM_REG_PC)
 
     # --- running -----------------------------------------------------------------------------
     def _would_wake(self) -> bool:
@@ -1641,6 +1832,11 @@ class Lpc1768Sim:
                 raise EmulationError(self._error)
             pc = uc.reg_read(UC_ARM_REG_PC)
             self._pc = pc
+            if self._stop_reason == "mpu":
+                self._take_mpu_fault()
+                if self._error:
+                    raise EmulationError(self._error)
+                continue
             if self._stop_reason is None:
                 if bytes(uc.mem_read(pc - 2, 2)) == _WFI:
                     self.sleeping = True
