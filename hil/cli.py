@@ -225,6 +225,22 @@ def cmd_timing(args) -> int:
     return 0
 
 
+def cmd_boot(args) -> int:
+    from hil.lpc1768_sim import SimConfig, boot_run, describe
+    from hil.timing import ensure_lpc1768_elf
+
+    elf = Path(args.elf) if args.elf else ensure_lpc1768_elf()
+    if not elf.is_file():
+        raise ValueError(f"ELF: no such file {elf}")
+    sim, fault = boot_run(elf, args.seconds,
+                          SimConfig(crystal_starts=not args.crystal_fails, warm_start=args.warm_start))
+    print(describe(sim))
+    if fault is not None:
+        print(f"fault: {fault}")
+        return EXIT_TARGET_MISSED
+    return 0
+
+
 def cmd_axes(args) -> int:
     from hil.axes import MOVES, TARGET_PCT, format_result, meets_target, run_move
 
@@ -312,6 +328,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the slewing boom's radius, m (--move slew; default 3)")
     add_flag(a, "json")
     a.set_defaults(func=cmd_axes)
+    b = sub.add_parser("boot", help="boot the LPC1768 image from reset under the boot-level emulator")
+    b.add_argument("elf", nargs="?", help="the LPC1768 ELF (default: build-lpc1768's, built if needed)")
+    b.add_argument("--seconds", type=float, default=0.1, help="emulated seconds to run (default 0.1)")
+    b.add_argument("--crystal-fails", action="store_true", help="the 12 MHz crystal never starts")
+    b.add_argument("--warm-start", action="store_true", help="start with PLL0 connected at 96 MHz")
+    b.set_defaults(func=cmd_boot)
     d = sub.add_parser("design", help="re-design and store the project's shapers")
     add_flag(d, "output", help="directory to store them in (default: the user cache; "
                    "hil/designs in a checkout refreshes the committed references)")

@@ -69,6 +69,7 @@ from __future__ import annotations
 
 import math
 import struct
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Sequence
@@ -2070,14 +2071,40 @@ def describe(sim: Lpc1768Sim) -> str:
         last = sim.pwm1.latches[-1]
         lines.append(f"PWM1: MR0 {last.mr0}, MR1 {last.mr1}, MR2 {last.mr2}")
     lines.append(f"interrupts taken: {dict(sorted(sim.irq_counts.items()))}; IAP calls {len(sim.iap_calls)}")
+    nv = sim.nvic
+    if nv.cfsr or nv.hfsr:
+        lines.append(f"fault status: CFSR {nv.cfsr:#010x}, HFSR {nv.hfsr:#010x}, MMFAR {nv.mmfar:#010x}")
     lines += [f"warning: {w}" for w in sim.warnings]
     return "\n".join(lines)
+
+
+def boot_run(elf: str | Path, seconds: float, config: SimConfig | None = None) -> tuple[Lpc1768Sim, str | None]:
+    """Boot ``elf`` from reset and run it for ``seconds`` (> 0) of emulated time. Returns the
+    emulator and None, or the fault that stopped the run (the :class:`hil.emu.EmulationError`'s
+    text). Raises ValueError for a non-positive time, a file that is no ARM ELF, or an image the
+    boot ROM would not start (its vector checksum). Example::
+
+        sim, fault = boot_run(ensure_lpc1768_elf(), 0.1)
+        print(describe(sim)); fault is None
+    """
+    if not (isinstance(seconds, (int, float)) and math.isfinite(seconds) and seconds > 0):
+        raise ValueError(f"seconds must be a positive time, got {seconds!r}")
+    try:
+        sim = Lpc1768Sim(elf, config)
+    except EmulationError as exc:
+        raise ValueError(str(exc)) from None
+    try:
+        sim.run_for_s(float(seconds))
+    except EmulationError as exc:
+        return sim, str(exc)
+    return sim, None
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m hil.lpc1768_sim [--elf ELF] [--seconds S] [--crystal-fails] [--warm-start]``:
     boot the LPC1768 image (default: the lpc1768 build, brought up to date) and print
-    :func:`describe` of the run. Exit 0, or 1 when the image faults under the emulator."""
+    :func:`describe` of the run. Exit 0, 1 when the image faults under the emulator, 2 for bad
+    input. The same as ``python -m hil boot``."""
     import argparse
 
     ap = argparse.ArgumentParser(prog="python -m hil.lpc1768_sim", description=main.__doc__)
@@ -2092,14 +2119,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         from hil.timing import ensure_lpc1768_elf
 
         args.elf = ensure_lpc1768_elf()
-    sim = Lpc1768Sim(args.elf, SimConfig(crystal_starts=not args.crystal_fails, warm_start=args.warm_start))
     try:
-        sim.run_for_s(args.seconds)
-    except EmulationError as exc:
-        print(describe(sim))
-        print(f"fault: {exc}")
-        return 1
+        sim, fault = boot_run(args.elf, args.seconds,
+                              SimConfig(crystal_starts=not args.crystal_fails, warm_start=args.warm_start))
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     print(describe(sim))
+    if fault is not None:
+        print(f"fault: {fault}")
+        return 1
     return 0
 
 
