@@ -94,3 +94,31 @@ def test_a_tap_limit_the_continuous_design_cannot_meet_is_refused_with_its_figur
     msg = str(exc.value)
     assert "no grid shaper with at most 2 taps meets V <= 1 % on every band" in msg
     assert f"best worst-case V found {100 * exc.value.best_v:.2f} %" in msg and exc.value.best_v > 0.01
+
+
+def test_a_fine_tick_within_the_grid_bound_designs_its_minimum():
+    """2.5-3.5 Hz at 0.4 ms: the search starts at the undamped bound acos(V) / (pi f_low) =
+    0.194 s (484 ticks), the Nyquist-style start 0.5 / f_high = 0.143 s below it, both far under
+    MAX_GRID_TICKS, and the minimum (the bisection between the last infeasible and the first
+    feasible duration) is 801 ticks = 0.3204 s, checked densely. A start computed as
+    0.5 f_high / dt (4375 ticks) would refuse this tick as too fine."""
+    band = Band(2.5, 3.5)
+    sh = design_grid([band], 0.05, 0.0004)
+    assert math.floor(math.acos(0.05) / (math.pi * 2.5) / 0.0004) == 484 < sh.info["ticks"][-1] == 801
+    assert float(worst_vibration(sh, band)) <= 0.05
+
+
+def test_a_tick_too_fine_is_refused_with_the_bound_and_the_tick_that_would_do():
+    """0.10-0.12 Hz undamped at 0.5 ms: no positive shaper is shorter than acos(V) / (pi f_low)
+    = 4.841 s = 9681 ticks (floor), above MAX_GRID_TICKS = 4096, so the message gives that bound
+    and the tick that would fit it in 4096 ticks: 9681 x 0.5 ms / 4096 = 1.18 ms."""
+    from shapers.multimode import MAX_GRID_TICKS
+
+    f_low, vtol, dt = 0.10, 0.05, 0.0005
+    ticks = math.floor(math.acos(vtol) / (math.pi * f_low) / dt)
+    assert ticks == 9681 and MAX_GRID_TICKS == 4096
+    with pytest.raises(ValueError) as exc:
+        design_grid([Band(f_low, 0.12)], vtol, dt)
+    msg = str(exc.value)
+    assert f"at least {ticks * dt:.4g} s = {ticks} ticks" in msg and "4.841 s" in msg
+    assert f"use a tick of at least {ticks * dt / MAX_GRID_TICKS:.3g} s" in msg and "0.00118 s" in msg
