@@ -784,6 +784,15 @@ def main(argv: Sequence[str] | None = None) -> int:
                     log.write(line + "\n")
                     log.flush()
 
+    def write_results(done: list[Result]) -> None:
+        if a.results:
+            a.results.write_text(json.dumps({"results": [
+                {"id": r.mutant.ident, "file": r.mutant.file, "line": r.mutant.line, "operator": r.mutant.operator,
+                 "mutation": r.mutant.description, "function": r.mutant.function, "line_text": r.mutant.line_text,
+                 "status": r.status,
+                 "step": r.step, "detail": r.detail, "seconds": round(r.seconds, 2),
+                 "file_sha1": digests[r.mutant.file]} for r in done]}, indent=1), encoding="utf-8")
+
     pool = ThreadPoolExecutor(jobs)
     futures = [pool.submit(work, w) for w in workers]
     try:
@@ -793,6 +802,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         stop.set()
         print("mutate_c: interrupted; finishing the mutants in progress", file=sys.stderr)
         pool.shutdown(wait=True)
+        # a stopped run keeps what it has done: --resume continues from it
+        write_results(reused + results)
+        if a.results:
+            print(f"mutate_c: {len(reused) + len(results)} outcomes written to {a.results} (--resume it)",
+                  file=sys.stderr)
         return EXIT_USAGE
     except RuntimeError as exc:
         stop.set()
@@ -804,13 +818,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if log:
             log.close()
     results = reused + results
-    if a.results:
-        a.results.write_text(json.dumps({"results": [
-            {"id": r.mutant.ident, "file": r.mutant.file, "line": r.mutant.line, "operator": r.mutant.operator,
-             "mutation": r.mutant.description, "function": r.mutant.function, "line_text": r.mutant.line_text,
-             "status": r.status,
-             "step": r.step, "detail": r.detail, "seconds": round(r.seconds, 2),
-             "file_sha1": digests[r.mutant.file]} for r in results]}, indent=1), encoding="utf-8")
+    write_results(results)
     if not a.check_equivalents:
         print(report(results, len(mutants) if not (a.file or a.only) else n_selected, len(equiv),
                      bool(a.sample)))

@@ -130,3 +130,39 @@ def test_a_relative_workdir_is_the_callers(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     a = mc.parse_args(["--workdir", "mut", "--list"])
     assert a.workdir == tmp_path / "mut" and a.workdir.is_absolute()
+
+
+def test_a_stopped_run_keeps_its_outcomes_for_resume(tmp_path, monkeypatch, capsys):
+    """Ctrl-C in a run: the mutants done so far are written to --results (so --resume goes on from
+    them) and the exit code is 2. The workers are stand-ins: the first mutant killed, then the
+    interrupt (as a real Ctrl-C reaches the main thread while a job runs)."""
+    import json
+
+    class FakeWorker:
+        ctest_s = pytest_s = 0.0
+
+        def __init__(self, root, tree):
+            self.calls = 0
+
+        def sync(self):
+            pass
+
+        def configure(self):
+            pass
+
+        def baseline(self):
+            pass
+
+        def run(self, m, original):
+            self.calls += 1
+            if self.calls == 1:
+                return mc.Result(m, "killed", "ctest", "fw_core", 0.1)
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(mc, "Worker", FakeWorker)
+    out = tmp_path / "r.json"
+    rc = mc.main(["--jobs", "1", "--file", "fw_crc.c", "--results", str(out), "--workdir", str(tmp_path / "w")])
+    assert rc == 2
+    done = json.loads(out.read_text())["results"]
+    assert len(done) == 1 and done[0]["status"] == "killed" and done[0]["file"] == "fw_crc.c"
+    assert "--resume" in capsys.readouterr().err
