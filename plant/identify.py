@@ -19,7 +19,8 @@ from .description import Crane
 
 __all__ = ["Spectrum", "spectrum", "find_peaks_hz", "refine_peak_hz", "fit_damped_modes", "ModeEstimate",
            "identify_signal", "read_angles_csv", "free_vibration_frequencies_hz", "amplitude_sweep",
-           "amplitude_bands", "padded_spectrum", "spectrum_xlim_hz", "plot_spectrum_peaks"]
+           "amplitude_bands", "padded_spectrum", "spectrum_xlim_hz", "plot_spectrum_peaks", "ModeFit",
+           "identify_modes", "combine_modes", "gap_filled"]
 
 
 @dataclass(frozen=True)
@@ -202,6 +203,31 @@ def fit_damped_modes(t_s, x, freqs_hz: Sequence[float]) -> list[ModeEstimate]:
         >>> round(fit_damped_modes(t, x, [1.2])[0].damping_ratio, 4)
         0.02
     """
+    return [ModeEstimate(f.freq_hz, f.damping_ratio, f.amplitude) for f in _fit_modes(t_s, x, freqs_hz)]
+
+
+@dataclass(frozen=True)
+class ModeFit:
+    """A mode fitted to one signal, with its 1-sigma uncertainty from the fit: frequency (Hz,
+    damped) and ``freq_std_hz``, damping ratio and ``damping_std``, amplitude (signal units).
+
+    The uncertainties are the least-squares covariance ``s^2 (J^T J)^-1`` (s^2 the residual
+    variance): they count noise, not a model error such as the swing's nonlinearity."""
+
+    freq_hz: float
+    freq_std_hz: float
+    damping_ratio: float
+    damping_std: float
+    amplitude: float
+
+    def to_dict(self) -> dict:
+        return {"freq_hz": self.freq_hz, "freq_std_hz": self.freq_std_hz, "damping_ratio": self.damping_ratio,
+                "damping_std": self.damping_std, "amplitude": self.amplitude}
+
+
+def _fit_modes(t_s, x, freqs_hz: Sequence[float]) -> list[ModeFit]:
+    """The damped-sinusoid fit of :func:`fit_damped_modes` on the samples given (they need not
+    be uniform: lost samples are simply absent), with the covariance of the parameters."""
     t = np.asarray(t_s, float)
     xs = np.asarray(x, float)
     t0 = t - t[0]
@@ -219,7 +245,6 @@ def fit_damped_modes(t_s, x, freqs_hz: Sequence[float]) -> list[ModeEstimate]:
         return out
 
     # linear least squares for amplitudes at the start frequencies, zero damping
-    p0 = [float(np.mean(xs))]
     basis = [np.ones_like(t0)]
     for f in f0:
         w = 2 * np.pi * f
@@ -232,10 +257,18 @@ def fit_damped_modes(t_s, x, freqs_hz: Sequence[float]) -> list[ModeEstimate]:
     hi = [np.inf] + [v for f in f0 for v in (2 * np.pi * f * 1.2, 0.5, np.inf, np.inf)]
     p0 = np.clip(p0, np.array(lo) + 1e-12, np.array(hi) - 1e-12)
     sol = least_squares(lambda p: model(p) - xs, p0, bounds=(lo, hi), x_scale="jac")
+    dof = max(1, xs.size - sol.x.size)
+    s2 = float(np.sum(sol.fun ** 2)) / dof
+    try:
+        cov = s2 * np.linalg.pinv(sol.jac.T @ sol.jac)
+        std = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    except np.linalg.LinAlgError:
+        std = np.full(sol.x.size, np.nan)
     res = []
     for i in range(m):
         wd, z, ac, as_ = sol.x[1 + 4 * i:5 + 4 * i]
-        res.append(ModeEstimate(float(wd / (2 * np.pi)), float(z), float(np.hypot(ac, as_))))
+        res.append(ModeFit(float(wd / (2 * np.pi)), float(std[1 + 4 * i] / (2 * np.pi)), float(z),
+                           float(std[2 + 4 * i]), float(np.hypot(ac, as_))))
     return res
 
 
@@ -245,6 +278,99 @@ def identify_signal(t_s, x, n_modes: int = 2, window: str = "hann") -> list[Mode
     if not peaks:
         raise ValueError("no spectral peak found in the signal")
     return fit_damped_modes(t_s, x, [f for f, _ in peaks])
+
+
+def gap_filled(t_s, x) -> tuple[np.ndarray, np.ndarray]:
+    """``x`` with its NaN samples (lost frames) linearly interpolated from their neighbours and
+    the leading and trailing NaN cut: for a spectrum only, which needs uniform samples. The
+    fits of :func:`identify_modes` use the measured samples alone.
+
+    Example:
+        >>> gap_filled(np.arange(5.0), [np.nan, 1.0, np.nan, 3.0, 4.0])[1].tolist()
+        [1.0, 2.0, 3.0, 4.0]
+    """
+    t = np.asarray(t_s, float)
+    xs = np.asarray(x, float)
+    ok = np.flatnonzero(np.isfinite(xs))
+    if ok.size == 0:
+        return t[:0], xs[:0]
+    sl = slice(ok[0], ok[-1] + 1)
+    tt, xx = t[sl], xs[sl]
+    good = np.isfinite(xx)
+    return tt, np.interp(tt, tt[good], xx[good])
+
+
+#: Fewer measured samples than this in the window is not a record to identify from.
+MIN_IDENTIFY_SAMPLES = 32
+
+
+def identify_modes(t_s, x, n_modes: int = 2, window: str = "hann", start_s: float | None = None,
+                   end_s: float | None = None) -> list[ModeFit]:
+    """Modes of one signal with their uncertainty: any signal the swing moves (a link angle,
+    deg; a hook accelerometer's axis, m/s^2; ...), uniformly sampled at ``t_s`` (s), lost
+    samples NaN.
+
+    Within ``[start_s, end_s]`` (default: all; for a recorded move start when the trolley
+    stops, so that the record is the free swing): the zero-padded FFT of the gap-filled signal
+    finds the ``n_modes`` peaks, then a damped-sinusoid least-squares fit on the measured
+    samples only (:func:`gap_filled` fills gaps for the FFT, never for the fit) gives the
+    frequencies (Hz), damping ratios and their 1-sigma uncertainties (:class:`ModeFit`).
+
+    Example:
+        >>> t = np.arange(1200) / 60.0
+        >>> x = np.sin(2 * np.pi * 1.1 * t) + 0.3 * np.sin(2 * np.pi * 2.8 * t); x[100:110] = np.nan
+        >>> [round(m.freq_hz, 4) for m in identify_modes(t, x)]
+        [1.1, 2.8]
+    """
+    t = np.asarray(t_s, float)
+    xs = np.asarray(x, float)
+    if t.shape != xs.shape or t.ndim != 1:
+        raise ValueError("t_s and x must be 1-D arrays of the same length")
+    sel = np.ones(t.size, bool)
+    if start_s is not None:
+        sel &= t >= start_s
+    if end_s is not None:
+        sel &= t <= end_s
+    t, xs = t[sel], xs[sel]
+    good = np.isfinite(xs)
+    if good.sum() < MIN_IDENTIFY_SAMPLES:
+        raise ValueError(f"only {int(good.sum())} measured samples in the window "
+                         f"(at least {MIN_IDENTIFY_SAMPLES} needed)")
+    tf, xf = gap_filled(t, xs)
+    peaks = find_peaks_hz(tf, xf, int(n_modes), window)
+    if not peaks:
+        raise ValueError("no spectral peak found in the signal")
+    return _fit_modes(t[good], xs[good], [f for f, _ in peaks])
+
+
+def combine_modes(per_signal: Sequence[Sequence[ModeFit]]) -> list[ModeFit]:
+    """One estimate per mode from several signals' (each sorted by frequency, the same count):
+    the inverse-variance weighted mean of frequency and damping, with its standard deviation
+    (an estimate without a finite positive uncertainty counts only when no other has one).
+
+    Example:
+        >>> a = [ModeFit(1.0, 0.01, 0.0, 0.001, 1.0)]; b = [ModeFit(1.1, 0.02, 0.0, 0.001, 1.0)]
+        >>> round(combine_modes([a, b])[0].freq_hz, 4)
+        1.02
+    """
+    sets = [list(s) for s in per_signal if len(s)]
+    if not sets:
+        raise ValueError("no modes to combine")
+    n = min(len(s) for s in sets)
+    out = []
+    for k in range(n):
+        fits = [s[k] for s in sets]
+        def mean(vals, stds):
+            vals, stds = np.asarray(vals, float), np.asarray(stds, float)
+            ok = np.isfinite(stds) & (stds > 0)
+            if not ok.any():
+                return float(np.mean(vals)), float("nan")
+            w = 1.0 / stds[ok] ** 2
+            return float(np.sum(w * vals[ok]) / np.sum(w)), float(1.0 / np.sqrt(np.sum(w)))
+        f, fs = mean([m.freq_hz for m in fits], [m.freq_std_hz for m in fits])
+        z, zs = mean([m.damping_ratio for m in fits], [m.damping_std for m in fits])
+        out.append(ModeFit(f, fs, z, zs, float(max(m.amplitude for m in fits))))
+    return out
 
 
 def read_angles_csv(path: str | Path) -> dict:
