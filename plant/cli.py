@@ -1,6 +1,9 @@
-"""Command line: ``python -m plant {modes,simulate,spatial,identify,maps,bands,envelope}``.
+"""Command line: ``python -m plant {modes,simulate,spatial,identify,maps,bands,envelope,track,
+residual,calibrate}``.
 
-Exit codes: 0 ok, 2 bad input (the message names the item), 1 unexpected failure.
+Exit codes (docs/cli.md): :data:`EXIT_OK`, :data:`EXIT_BAD_INPUT` (the message names the item),
+:data:`EXIT_NOT_TRACKED` (a video without the markers), :data:`EXIT_FLASH_FAILED`
+(``calibrate --port``: the table was not written); 1 is an unexpected failure (a bug).
 """
 from __future__ import annotations
 
@@ -18,7 +21,13 @@ from crane_shaper.vocab import add_flag
 from crane_shaper.crane_args import add_crane_arguments
 from crane_shaper.outputs import check_output_dir, check_output_file, writing
 
-__all__ = ["main"]
+__all__ = ["main", "EXIT_OK", "EXIT_BAD_INPUT", "EXIT_NOT_TRACKED", "EXIT_FLASH_FAILED"]
+
+#: Exit codes of ``python -m plant`` (docs/cli.md lists the same).
+EXIT_OK = 0
+EXIT_BAD_INPUT = 2
+EXIT_NOT_TRACKED = 3
+EXIT_FLASH_FAILED = 4
 
 #: Longest simulated time (s) and most output samples of ``plant simulate`` (t_end / dt):
 #: beyond, the arrays would not fit in memory (``--t-end 1e12`` asked for 437 TiB).
@@ -31,6 +40,7 @@ HOIST_ACCEL_MPS2 = 0.2
 #: Hoisted lengths the ``plant envelope --plot`` curves are drawn through (the table's
 #: ``--lengths`` grid is marked on them).
 PLOT_LENGTHS = 200
+from .measure import RESIDUAL_LOWPASS_HZ  # noqa: E402  (plant residual's default, defined once)
 
 
 def _load_model(args):
@@ -250,29 +260,41 @@ def _hoist_from_args(args, model):
 
 
 def _cmd_identify(args) -> int:
-    from .identify import identify_signal, read_angles_csv, spectrum
+    from .identify import identify_modes, read_angles_csv
     if args.plot:
         check_output_file(args.plot, "--plot")
     data = read_angles_csv(args.data)
     out = {}
     for key in ("theta1_deg", "theta2_deg"):
-        est = identify_signal(data["t"], data[key], n_modes=args.n_modes, window=args.window)
+        # lost samples (NaN, e.g. occluded frames of plant track) are left out of the fit
+        est = identify_modes(data["t"], data[key], n_modes=args.n_modes, window=args.window,
+                             start_s=args.start_s)
         # the modes schema of every JSON output (crane_shaper.vocab): one signal does not
         # show how the two links move together, so its mode ratios are unknown (null)
         out[key] = {"frequencies_hz": [e.freq_hz for e in est],
                     "damping_ratios": [e.damping_ratio for e in est],
                     "mode_ratios": None,
-                    "amplitudes_deg": [e.amplitude for e in est]}
+                    "amplitudes_deg": [e.amplitude for e in est],
+                    "frequencies_std_hz": [e.freq_std_hz for e in est],
+                    "damping_ratios_std": [e.damping_std for e in est]}
     if args.plot:
+        from .identify import gap_filled
+        sel = data["t"] >= (args.start_s if args.start_s is not None else -np.inf)
+        shown = {"t": None}
+        for key in ("theta1_deg", "theta2_deg"):
+            shown["t"], shown[key] = gap_filled(data["t"][sel], data[key][sel])
+        n = min(shown["theta1_deg"].size, shown["theta2_deg"].size)
+        shown = {k: v[:n] for k, v in shown.items()}
         with writing(args.plot, "--plot"):
-            plot_identified(args.plot, data, out, args.window)
+            plot_identified(args.plot, shown, out, args.window)
     if args.json:
         print(json.dumps(out, indent=2))
     else:
         for key, est in out.items():
-            for k, (f, z, a) in enumerate(zip(est["frequencies_hz"], est["damping_ratios"],
-                                              est["amplitudes_deg"])):
-                print(f"{key} mode {k + 1}: {f:.4f} Hz, damping ratio {z:.4f}, amplitude {a:.3f} deg")
+            for k, (f, fs, z, a) in enumerate(zip(est["frequencies_hz"], est["frequencies_std_hz"],
+                                                  est["damping_ratios"], est["amplitudes_deg"])):
+                print(f"{key} mode {k + 1}: {f:.4f} Hz (+- {fs:.2g}), damping ratio {z:.4f}, "
+                      f"amplitude {a:.3f} deg")
     return 0
 
 
@@ -371,6 +393,131 @@ def _cmd_envelope(args) -> int:
     return 0
 
 
+def _layout_from_args(args):
+    from .track import MarkerLayout
+    try:
+        ids = [int(v) for v in args.ids.split(",")]
+    except ValueError:
+        raise ValueError(f"--ids must be three marker ids, trolley,joint,payload, got {args.ids!r}") from None
+    if len(ids) != 3 or len(set(ids)) != 3 or min(ids) < 0:
+        raise ValueError(f"--ids must be three different marker ids >= 0, got {args.ids!r}")
+    layout = MarkerLayout(args.dictionary, *ids)
+    layout.aruco_dictionary()
+    return layout
+
+
+def _cmd_track(args) -> int:
+    from .track import stop_time_s, track_video, write_tracking_csv
+    if args.output:
+        check_output_file(args.output)
+    if args.preview_video:
+        check_output_file(args.preview_video, "--preview-video")
+    if args.preview:
+        check_output_dir(args.preview, "--preview")
+    layout = _layout_from_args(args)
+    tr = track_video(args.video, layout, fps=args.fps, mirror=args.mirror, preview_dir=args.preview,
+                     preview_every=args.preview_every, preview_video=args.preview_video)
+    if args.output:
+        with writing(args.output):
+            write_tracking_csv(args.output, tr)
+    elif not args.json:
+        write_tracking_csv(sys.stdout, tr)
+    stop = stop_time_s(tr.t_s, tr.centres_px[:, 0, 0])
+    lost = {name: int(np.count_nonzero(tr.lost & bit)) for name, bit in
+            (("trolley", 1), ("joint", 2), ("payload", 4))}
+    summary = {"frames": tr.n_frames, "fps": tr.fps, "frame_size_px": list(tr.frame_size),
+               "tracked_fraction": tr.tracked_fraction, "lost_frames": lost, "stop_s": stop,
+               "output": args.output, "preview": tr.preview}
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(f"{tr.n_frames} frames at {tr.fps:g} fps: both angles in {100 * tr.tracked_fraction:.1f} %; "
+              f"lost (frames without) trolley {lost['trolley']}, joint {lost['joint']}, payload {lost['payload']}"
+              + ("" if stop is None else f"; the trolley stopped at {stop:.3f} s"), file=sys.stderr)
+    return 0
+
+
+def _cmd_residual(args) -> int:
+    from .measure import load_recording, residual_percent
+    if args.plot:
+        check_output_file(args.plot, "--plot")
+    stops = [None, None]
+    if args.stop_s:
+        stops = [float(v) for v in args.stop_s.split(",")]
+        if len(stops) != 2 or not all(np.isfinite(stops)):
+            raise ValueError(f"--stop-s must be two times in s, unshaped,shaped, got {args.stop_s!r}")
+    a = load_recording(args.unshaped, fps=args.fps, mirror=args.mirror)
+    b = load_recording(args.shaped, fps=args.fps, mirror=args.mirror)
+    if not (np.isfinite(args.lowpass_hz) and args.lowpass_hz >= 0):
+        raise ValueError(f"--lowpass-hz must be 0 (none) or a positive frequency in Hz, got {args.lowpass_hz}")
+    res = residual_percent(a, b, unshaped_stop_s=stops[0], shaped_stop_s=stops[1], lowpass_hz=args.lowpass_hz)
+    if args.plot:
+        with writing(args.plot, "--plot"):
+            plot_residual(args.plot, a, b, res)
+    if args.json:
+        print(json.dumps(res, indent=2))
+    else:
+        for k, name in enumerate(res["signals"]):
+            print(f"{name}: residual {res['residual_deg']['unshaped'][k]:.3f} deg unshaped, "
+                  f"{res['residual_deg']['shaped'][k]:.3f} deg shaped: {res['residual_pct'][k]:.2f} %")
+    return 0
+
+
+def plot_residual(path: str, unshaped, shaped, res: dict) -> None:
+    """The paper's Figure 23 from two recordings: each link's angle, unshaped dashed and shaped
+    solid, from each one's trolley stop, with the residual % per link."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    names = res["signals"]
+    fig, axes = plt.subplots(len(names), 1, figsize=(7, 2.6 * len(names)), sharex=True, squeeze=False)
+    for k, (ax, name) in enumerate(zip(axes[:, 0], names)):
+        for rec, label, style in ((unshaped, "unshaped", "--"), (shaped, "shaped", "-")):
+            s = res["stop_s"][label]
+            ax.plot(rec.t_s - s, rec.signals[name], style, lw=1,
+                    label=f"{label} (residual {res['residual_deg'][label][k]:.2f} deg)")
+        ax.axvline(0.0, color="grey", lw=0.8)
+        ax.set_ylabel(name.replace("_deg", " (deg)"))
+        ax.set_title(f"{name}: shaped residual {res['residual_pct'][k]:.2f} % of unshaped", fontsize=9)
+        ax.legend(fontsize=8)
+        ax.grid(True, alpha=0.3)
+    axes[-1, 0].set_xlabel("t from the trolley's stop (s)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def _cmd_calibrate(args) -> int:
+    from crane_shaper.crane_args import crane_from_args
+    from .calibrate import calibrate
+    from .description import Crane
+    check_output_dir(args.output)
+    crane, _ = crane_from_args(args)
+    if not isinstance(crane, Crane):
+        raise ValueError("calibrate needs a two-link crane description")
+    signals = args.signal or None
+    res = calibrate(args.recording, crane, args.output, port=args.port, emulator=args.emulator,
+                    tick_us=args.tick_us, n_modes=args.n_modes, start_s=args.start_s, signals=signals,
+                    fps=args.fps, mirror=args.mirror, insensitivity=args.insensitivity, vtol=args.vtol)
+    d = res.to_dict()
+    if args.json:
+        print(json.dumps(d, indent=2))
+    else:
+        for k, m in enumerate(res.modes.modes):
+            print(f"mode {k + 1}: {m.freq_hz:.4f} Hz (+- {m.freq_std_hz:.2g}), damping ratio {m.damping_ratio:.4f} "
+                  f"(+- {m.damping_std:.2g}); crane model {d['checks']['model_frequencies_hz'][k]:.4f} Hz "
+                  f"({d['checks']['identified_vs_model_pct'][k]:+.2f} %)")
+        t = d["design"]["table"]
+        print(f"design: {len(t['delays_ticks'])} taps, {t['delays_ticks'][-1] * t['tick_us'] / 1e6:.3f} s at "
+              f"{t['tick_us']} us; worst V per band " + ", ".join(f"{100 * v:.2f} %" for v in t["worst_v"]))
+        print("predicted residual (crane model, paper trapezoid): "
+              + ", ".join(f"link {k + 1} {p:.1f} %" for k, p in enumerate(d["checks"]["predicted"]["residual_pct"])))
+        if res.flash is not None:
+            print(f"flashed: port {res.flash.get('port')}, sequence {res.flash.get('sequence')}")
+        print(f"report: {res.files['report']}; design: {res.files['design']}")
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m plant", description="Crane dynamics: modes, simulation, identification.")
     add_version_argument(p)
@@ -437,6 +584,8 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--window", choices=["hann", "rect"], default="hann",
                     help="window before the FFT (default hann)")
     sp.add_argument("--plot", help="write a PNG of the spectra (the paper's Figs. 9-10)")
+    sp.add_argument("--start-s", type=float, default=None,
+                    help="identify from this time on, s (a recorded move: when the trolley stops)")
     add_flag(sp, "json")
     sp.set_defaults(func=_cmd_identify)
 
@@ -460,14 +609,77 @@ def _parser() -> argparse.ArgumentParser:
                                    "load and mode")
     add_flag(sp, "json")
     sp.set_defaults(func=_cmd_envelope)
+
+    def recording_args(sp):
+        sp.add_argument("--fps", type=float, default=None,
+                        help="a video's frame rate, Hz (default: the file's own)")
+        sp.add_argument("--mirror", action="store_true",
+                        help="a video filmed from the other side: the trolley runs right to left")
+
+    sp = sub.add_parser("track", help="the link angles from a video of the printed ArUco markers; CSV out")
+    sp.add_argument("video", help="the video file (.mp4, .avi, .mov, ...), camera perpendicular to the swing")
+    add_flag(sp, "output", help="CSV file (default stdout): t_s, theta1_deg, theta2_deg, lost, marker pixels")
+    sp.add_argument("--preview", metavar="DIR", help="write every --preview-every-th frame annotated as PNG here")
+    sp.add_argument("--preview-every", type=int, default=30, help="frames between preview PNGs (default 30)")
+    sp.add_argument("--preview-video", metavar="FILE", help="write the whole annotated video (MJPG .avi)")
+    sp.add_argument("--dictionary", default="DICT_4X4_50", help="the cv2.aruco dictionary (default DICT_4X4_50)")
+    sp.add_argument("--ids", default="0,1,2", help="marker ids trolley,joint,payload (default 0,1,2)")
+    recording_args(sp)
+    add_flag(sp, "json", help="print a summary object (frames, lost frames per marker, the stop) on stdout")
+    sp.set_defaults(func=_cmd_track)
+
+    sp = sub.add_parser("residual", help="the paper's residual vibration (Fig. 23) from an unshaped and a "
+                                         "shaped recording, % per link")
+    sp.add_argument("unshaped", help="recording of the unshaped move: a video or a CSV (plant track's)")
+    sp.add_argument("shaped", help="recording of the shaped move, the same kind")
+    sp.add_argument("--stop-s", help="the trolley's stop in each, s, unshaped,shaped (default: tracked)")
+    sp.add_argument("--plot", help="write a PNG of both recordings' angles from their stops")
+    sp.add_argument("--lowpass-hz", type=float, default=RESIDUAL_LOWPASS_HZ,
+                    help="low-pass the angles at this frequency (Hz; above the crane's highest mode) before "
+                         f"taking the peak, so frame noise does not add to it (default {RESIDUAL_LOWPASS_HZ:g}; 0: none)")
+    recording_args(sp)
+    add_flag(sp, "json")
+    sp.set_defaults(func=_cmd_residual)
+
+    sp = sub.add_parser("calibrate", help="one command: a recording in, modes out, a design for the board's "
+                                          "tick, checks, plots, and with --port the table flashed")
+    sp.add_argument("recording", help="a video of the markers, or a CSV of angles (t_s, theta1_deg, "
+                                      "theta2_deg) or of a hook IMU (t_s, ax_mps2[, ay_mps2])")
+    add_crane_arguments(sp)
+    add_flag(sp, "output", required=True, help="folder for design.json, modes.json, the plots and report.md")
+    sp.add_argument("--port", help="flash the design: a serial port, or 'emulated' (host.design_and_flash)")
+    sp.add_argument("--emulator", choices=["qemu", "native"], default="qemu",
+                    help="with --port emulated: the QEMU mps2-an385 board (default) or the native board")
+    add_flag(sp, "tick_us", default=None, help="design for this tick (us; default wire.json's tick_us)")
+    add_flag(sp, "n_modes", default=2, help="how many modes to identify, a count (default 2)")
+    sp.add_argument("--start-s", type=float, default=None,
+                    help="the free swing starts here, s (default: where the tracked trolley stops, else 0)")
+    sp.add_argument("--signal", action="append", metavar="COLUMN",
+                    help="use only this CSV column (repeat): e.g. theta2_deg alone, or ax_mps2")
+    add_flag(sp, "insensitivity", type=float, default=None,
+             help="band width I around each identified mode (default 0.4, the project's)")
+    add_flag(sp, "vtol", default=None, help="tolerated residual vibration, a fraction (0.05 = 5 %%; default 0.05)")
+    recording_args(sp)
+    add_flag(sp, "json")
+    sp.set_defaults(func=_cmd_calibrate)
     return p
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the exit code (2 for bad input, with the reason on stderr)."""
+    from .track import TrackingFailed
     args = _parser().parse_args(argv)
     try:
         return args.func(args)
+    except TrackingFailed as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_NOT_TRACKED
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_BAD_INPUT
+    except Exception as exc:          # the calibrate workflow's flash step
+        from .calibrate import FlashFailed
+        if isinstance(exc, FlashFailed):
+            print(f"error: {exc}", file=sys.stderr)
+            return EXIT_FLASH_FAILED
+        raise

@@ -29,6 +29,11 @@ from .track import VIDEO_SUFFIXES, Tracking, read_tracking_csv, stop_time_s, tra
 __all__ = ["Recording", "load_recording", "RecordingModes", "identify_recording", "residual_percent",
            "ANGLE_SIGNALS", "IMU_SIGNALS"]
 
+#: The residual's low-pass (Hz): a zero-phase filter that keeps the swing and takes the frame
+#: to frame scatter of a tracked angle out of the peak (the peak of |angle| is biased up by
+#: noise; above the crane's highest mode, this leaves the swing itself alone). 0: none.
+RESIDUAL_LOWPASS_HZ = 8.0
+
 #: The signals a recording may carry, by kind: column names (a CSV's header, lower case).
 ANGLE_SIGNALS = ("theta1_deg", "theta2_deg")
 IMU_SIGNALS = ("ax_mps2", "ay_mps2")
@@ -164,14 +169,31 @@ def identify_recording(rec: Recording, n_modes: int = 2, start_s: float | None =
     return RecordingModes(per, combine_modes(list(per.values())), t0, skipped)
 
 
+def _lowpassed(t: np.ndarray, x: np.ndarray, cutoff_hz: float) -> np.ndarray:
+    """``x`` through a zero-phase 4th-order Butterworth low-pass at ``cutoff_hz``; lost samples
+    stay NaN (the gaps are bridged for the filter only). Unchanged when the cutoff is 0 or not
+    below the Nyquist frequency."""
+    from scipy.signal import butter, sosfiltfilt
+    ok = np.isfinite(x)
+    if cutoff_hz <= 0 or ok.sum() < 16:
+        return x
+    fs = 1.0 / float(np.median(np.diff(t)))
+    if cutoff_hz >= 0.45 * fs:
+        return x
+    filled = np.interp(t, t[ok], x[ok])
+    y = sosfiltfilt(butter(4, cutoff_hz, fs=fs, output="sos"), filled)
+    return np.where(ok, y, np.nan)
+
+
 def residual_percent(unshaped: Recording, shaped: Recording, *, unshaped_stop_s: float | None = None,
-                     shaped_stop_s: float | None = None) -> dict:
+                     shaped_stop_s: float | None = None, lowpass_hz: float = RESIDUAL_LOWPASS_HZ) -> dict:
     """The paper's residual vibration of a shaped move (its Figure 23 and the 5 % claim): per
     link, the largest |angle| once the trolley has stopped in the shaped recording, as a
     percentage of the same in the unshaped one.
 
     Lost samples are skipped (never filled in). Each recording's stop is its trolley's
-    (tracked) or the one given. Returns ``residual_deg`` {unshaped, shaped} and
+    (tracked) or the one given. The angles are low-passed at ``lowpass_hz`` first
+    (:data:`RESIDUAL_LOWPASS_HZ`; it must lie above the crane's highest mode; 0: raw). Returns ``residual_deg`` {unshaped, shaped} and
     ``residual_pct``, lists per angle signal, the stops (s) and the signal names.
 
     Example:
@@ -196,7 +218,7 @@ def residual_percent(unshaped: Recording, shaped: Recording, *, unshaped_stop_s:
         sel = rec.t_s >= s
         vals = []
         for k in names:
-            x = rec.signals[k][sel]
+            x = _lowpassed(rec.t_s, rec.signals[k], lowpass_hz)[sel]
             x = x[np.isfinite(x)]
             if x.size == 0:
                 raise ValueError(f"{label} recording {rec.source}: no {k} sample after the stop at {s:g} s")
@@ -204,4 +226,4 @@ def residual_percent(unshaped: Recording, shaped: Recording, *, unshaped_stop_s:
         resid[label] = vals
     pct = [100.0 * s / u if u > 0 else float("nan") for u, s in zip(resid["unshaped"], resid["shaped"])]
     return {"signals": names, "residual_deg": resid, "residual_pct": pct,
-            "stop_s": {"unshaped": stops[0], "shaped": stops[1]}}
+            "stop_s": {"unshaped": stops[0], "shaped": stops[1]}, "lowpass_hz": float(lowpass_hz)}

@@ -42,11 +42,14 @@ LOST_TROLLEY, LOST_JOINT, LOST_PAYLOAD = 1, 2, 4
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".m4v", ".webm", ".mpg", ".mpeg")
 #: Fewer frames than this fraction with both angles is a failed tracking (exit 3), not data.
 MIN_TRACKED_FRACTION = 0.2
-#: The trolley has stopped when its marker moves less than :data:`STOP_DISTANCE_PX` over
-#: every :data:`STOP_WINDOW_S` for the rest of the recording (a marker centre scatters about
-#: 0.1 px from frame to frame; the trolley at 1 m/s crosses a 1 m field in a second).
-STOP_DISTANCE_PX = 2.0
-STOP_WINDOW_S = 0.2
+#: The trolley has stopped once its marker stays within :data:`STOP_DISTANCE_PX` of where it
+#: rests at the end (the median of the last :data:`STOP_REST_S`), after a median filter over
+#: :data:`STOP_MEDIAN_FRAMES` frames. A marker centre scatters about 0.07 px from frame to frame
+#: (tests/plant/test_track_video.py); a shaped move creeps the last millimetre slowly, and its
+#: swing there is still the move's, not the residual.
+STOP_DISTANCE_PX = 0.25
+STOP_REST_S = 1.0
+STOP_MEDIAN_FRAMES = 5
 
 
 class TrackingFailed(RuntimeError):
@@ -108,10 +111,11 @@ def marker_image(marker_id: int, cells_px: int = 40, layout: MarkerLayout = DEFA
 def _detector(layout: MarkerLayout):
     import cv2
     params = cv2.aruco.DetectorParameters()
-    # sub-pixel corners: the angle of a 0.14 m link needs the centres to a fraction of a pixel.
-    # Lines fitted to each edge's contour (CONTOUR) hold the centre to about 0.1 px on a noisy,
-    # compressed 5 px-a-cell marker; the corner-window refinement (SUBPIX) scattered 0.4 px
-    # there and APRILTAG's was 25 times slower (tests/plant/test_track_video.py measures it).
+    # the angle of a 0.14 m link needs the centres to a fraction of a pixel: lines fitted to
+    # each edge's contour (CONTOUR) first, then :func:`_refined` on the blurred frame. On a
+    # noisy, compressed 5 px-a-cell marker that holds a centre to 0.07 px RMS; the detector's
+    # own window refinement (SUBPIX) scattered 0.4 px, APRILTAG's was 25 times slower
+    # (tests/plant/test_track_video.py measures the result).
     params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_CONTOUR
     params.cornerRefinementMaxIterations = 50
     params.cornerRefinementMinAccuracy = 0.01
@@ -129,6 +133,26 @@ def _centre(corners: np.ndarray) -> np.ndarray:
     return p0 + s * d1
 
 
+#: The corner refinement after detection: a Gaussian blur of this sigma (px) and a search
+#: window of this fraction of a marker cell, within [2, 8] px either side.
+REFINE_BLUR_PX = 1.0
+REFINE_WINDOW_CELLS = 0.7
+
+
+def _refined(gray: np.ndarray, corners: np.ndarray, cells: int) -> np.ndarray:
+    """The four outer corners of one detected marker to a fraction of a pixel: each is an
+    L-corner of the black square against the white card, found by ``cv2.cornerSubPix`` on the
+    slightly blurred frame (the gradients of a sharp, pixel-snapped edge hold no sub-pixel
+    information; blurred, they do)."""
+    import cv2
+    c = np.asarray(corners, np.float32).reshape(4, 1, 2).copy()
+    side = float(np.mean(np.linalg.norm(np.roll(c[:, 0], -1, axis=0) - c[:, 0], axis=1)))
+    win = int(min(8, max(2, round(REFINE_WINDOW_CELLS * side / cells))))
+    cv2.cornerSubPix(gray, c, (win, win), (-1, -1),
+                     (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 40, 0.001))
+    return c.reshape(4, 2)
+
+
 def marker_centres_px(gray: np.ndarray, layout: MarkerLayout = DEFAULT_LAYOUT, detector=None) -> np.ndarray:
     """Centres (u, v in pixels, v down) of the layout's three markers in one grey frame.
 
@@ -142,20 +166,24 @@ def marker_centres_px(gray: np.ndarray, layout: MarkerLayout = DEFAULT_LAYOUT, d
         >>> marker_centres_px(frame)[1].round(1).tolist()
         [71.5, 51.5]
     """
+    import cv2
     det = _detector(layout) if detector is None else detector
     g = np.asarray(gray)
     if g.ndim == 3:
-        import cv2
         g = cv2.cvtColor(g, cv2.COLOR_BGR2GRAY)
     corners, ids, _ = det.detectMarkers(g)
     out = np.full((3, 2), np.nan)
     if ids is None:
         return out
     ids = ids.ravel().tolist()
+    blurred = None
+    cells = layout.aruco_dictionary().markerSize + 2
     for slot, want in enumerate(layout.ids):
         hits = [k for k, i in enumerate(ids) if i == want]
         if len(hits) == 1:
-            out[slot] = _centre(corners[hits[0]])
+            if blurred is None:
+                blurred = cv2.GaussianBlur(g, (0, 0), REFINE_BLUR_PX)
+            out[slot] = _centre(_refined(blurred, corners[hits[0]], cells))
     return out
 
 
@@ -394,29 +422,29 @@ def read_tracking_csv(path: str | Path) -> dict:
 
 
 def stop_time_s(t_s: Sequence[float], trolley_u_px: Sequence[float]) -> float | None:
-    """When the trolley stopped for good (s): the start of the last stretch over which its
-    marker moves less than :data:`STOP_DISTANCE_PX` in every :data:`STOP_WINDOW_S`. None when
-    the trolley never moved (a free swing) or its marker was seen in fewer than 4 frames.
+    """When the trolley stopped for good (s): the first sample after the last one whose
+    (median-filtered) marker position is farther than :data:`STOP_DISTANCE_PX` from where the
+    trolley rests at the end. None when it never moved that far (a free swing), when it still
+    moves in the last :data:`STOP_REST_S`, or its marker was seen in fewer than 8 frames.
 
     Example:
         >>> t = np.arange(300) / 60.0; u = np.clip(t, 1.0, 2.0) * 100.0
         >>> stop_time_s(t, u)
         2.0
     """
+    from scipy.ndimage import median_filter
     t = np.asarray(t_s, float)
     u = np.asarray(trolley_u_px, float)
     ok = np.isfinite(u)
-    if ok.sum() < 4:
+    if ok.sum() < 8:
         return None
-    tt, uu = t[ok], u[ok]
-    # for each sample, the farthest the marker gets from it within the next window
-    j = np.searchsorted(tt, tt + STOP_WINDOW_S, side="right")
-    moving = np.array([np.max(np.abs(uu[k:max(k + 1, j[k])] - uu[k])) >= STOP_DISTANCE_PX
-                       for k in range(tt.size)])
-    idx = np.flatnonzero(moving)
-    if idx.size == 0:
+    tt, uu = t[ok], median_filter(u[ok], size=STOP_MEDIAN_FRAMES, mode="nearest")
+    rest = tt >= tt[-1] - STOP_REST_S
+    final = float(np.median(uu[rest]))
+    if np.max(np.abs(uu[rest] - final)) > 4 * STOP_DISTANCE_PX:
+        return None                         # still moving at the end of the recording
+    away = np.flatnonzero(np.abs(uu - final) > STOP_DISTANCE_PX)
+    if away.size == 0:
         return None
-    # the sample after the last one that still moved on: from there it stays put
-    k = int(idx[-1])
-    later = np.flatnonzero(np.abs(uu[k:] - uu[-1]) < STOP_DISTANCE_PX / 2)
-    return float(tt[k + int(later[0])]) if later.size else float(tt[-1])
+    k = int(away[-1]) + 1
+    return float(tt[min(k, tt.size - 1)])

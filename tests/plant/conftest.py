@@ -61,3 +61,18 @@ point_j = [-0.07, 0.0]
 def table1_bodies_toml():
     """The Table 1 crane as a general bodies-and-joints description (TOML text)."""
     return TABLE1_BODIES
+
+
+# ------------------------------------------------------------------ synthetic videos (issue 18)
+# Rendered once per session: the unshaped trapezoid of the Table 1 crane at 60 and 30 fps.
+
+@pytest.fixture(scope="session")
+def unshaped_video_60(tmp_path_factory, fmi):
+    from video_render import render_unshaped
+    return render_unshaped(tmp_path_factory.mktemp("video60") / "unshaped60.mp4", fmi, 60.0)
+
+
+@pytest.fixture(scope="session")
+def unshaped_video_30(tmp_path_factory, fmi):
+    from video_render import render_unshaped
+    return render_unshaped(tmp_path_factory.mktemp("video30") / "unshaped30.mp4", fmi, 30.0, seed=1)

@@ -202,3 +202,71 @@ def simulate_move(crane, profile, duration_s: float, rate_hz: float = 240.0) -> 
     from plant import MultibodyCrane
     r = MultibodyCrane(crane).simulate_profile(profile, duration_s, 1.0 / rate_hz)
     return {"t": r["t"], "x": r["x"], "theta": np.stack([r["theta1_deg"], r["theta2_deg"]], axis=1)}
+
+
+#: The synthetic recordings of the tests: the camera and its faults, and the frames a hand
+#: covers (frame, marker slot 0 trolley / 1 joint / 2 payload), all in the free swing.
+TEST_OCCLUSIONS = ((300, 2), (301, 2), (302, 2), (420, 1), (421, 1))
+TEST_IMPERFECTIONS = Imperfections(n_sub=3, occluded=TEST_OCCLUSIONS)
+#: How long each test video runs, s: the trapezoid (2.75 s) and the free swing after it.
+UNSHAPED_DURATION_S = 10.0
+
+
+def _test_imperfections(fps: float) -> Imperfections:
+    occ = tuple((int(round(f * fps / 60.0)), m) for f, m in TEST_OCCLUSIONS)
+    return Imperfections(n_sub=TEST_IMPERFECTIONS.n_sub, occluded=occ)
+
+
+def render_unshaped(path: str | Path, crane, fps: float, seed: int = 0) -> Rendered:
+    """The Table 1 crane's unshaped paper trapezoid (the multibody model driven by the
+    trapezoid itself, from t = 0), filmed at ``fps``: the recording calibrate starts from."""
+    from plant import PAPER_TRAPEZOID
+    sim = simulate_move(crane, PAPER_TRAPEZOID, UNSHAPED_DURATION_S)
+    return render_video(path, sim["t"], sim["x"], sim["theta"], crane.link1.length_m, crane.link2.length_m,
+                        fps=fps, imp=_test_imperfections(fps), seed=seed)
+
+
+def render_board_move(path: str | Path, design, crane, duration_s: float, fps: float = 60.0,
+                      seed: int = 0) -> tuple[Rendered, dict]:
+    """The paper's trapezoid through the board running ``design`` (:func:`board_move`),
+    filmed at ``fps``; returns the video's truth and the move."""
+    move = board_move(design, crane, duration_s)
+    r = render_video(path, move["t"], move["x"], move["theta"], crane.link1.length_m, crane.link2.length_m,
+                     fps=fps, imp=_test_imperfections(fps), seed=seed)
+    return r, move
+
+
+def unshaped_table():
+    """The one-tap table (the firmware passes the joystick through) with the qualify time
+    ``host.design_and_flash`` gives every table by default: the unshaped reference of a
+    shaped move is the same board with the same gate (docs/hil.md)."""
+    from hil.design import unshaped_design
+    from host.design import DEFAULT_QUALIFY_MS, default_limits
+    tick_us = default_limits(None).tick_us
+    return unshaped_design().with_table(qualify_ticks=int(round(DEFAULT_QUALIFY_MS * 1000 / tick_us)))
+
+
+def shaped_table(shaper_json: str | Path):
+    """The table ``host.design_and_flash --shaper shaper_json`` makes for the default board."""
+    from host.design import default_limits, design_from_shaper
+    from shapers import Shaper
+    shaper = Shaper.from_json(Path(shaper_json).read_text(encoding="utf-8"))
+    return design_from_shaper(shaper, default_limits(None))
+
+
+def board_move(design, crane, duration_s: float) -> dict:
+    """The paper's trapezoid as joystick samples through the firmware (the native build of the
+    C core, ``hil.e2e_run.replay_native``) running ``design``'s table (a ``host.design.Design``),
+    and the multibody crane driven by the board's output per 5 ms tick. Returns t, x,
+    theta (n, 2) per tick from rest at t = 0, the board's ``command_q15`` and the design dict."""
+    from hil.e2e_run import crane_response, operator_profile, replay_native
+    from host.design import design_dict
+    joy = operator_profile(crane.full_speed_mps)
+    n = int(round(duration_s / (design.tick_us / 1e6)))
+    joy = np.concatenate([joy, np.zeros(max(0, n - joy.size), np.int16)])
+    cmd = replay_native(design.encode(1), joy)
+    resp = crane_response(crane, cmd, crane.full_speed_mps)
+    t = np.concatenate([[0.0], resp["t_s"]])
+    x = np.concatenate([[0.0], resp["x_m"]])
+    th = np.vstack([[0.0, 0.0], resp["theta_deg"]])
+    return {"t": t, "x": x, "theta": th, "design": design_dict(design), "command_q15": cmd}
