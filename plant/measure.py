@@ -79,7 +79,9 @@ def _csv_recording(path: Path, signals: Sequence[str] | None) -> Recording:
             raise ValueError(f"--signal: {path} has no column {missing[0]!r} (it has {', '.join(cols)})")
         chosen = [_ALIASES.get(s, s) for s in signals]
     else:
-        chosen = angles or imu
+        # an IMU's ay (along the link) is second order in the swing (centripetal, and gravity's
+        # cos): its spectrum is 2 f1, f2 - f1, ...; the swing's modes are in ax, across the link
+        chosen = angles or imu[:1]
     if not chosen:
         raise ValueError(f"{path}: no signal column: needs theta1_deg and/or theta2_deg (angles) or "
                          "ax_mps2 [, ay_mps2] (an IMU)")
@@ -95,7 +97,8 @@ def load_recording(path: str | Path, *, signals: Sequence[str] | None = None, fp
     with :func:`plant.track.track_video`) or a CSV with a header (angles or IMU).
 
     ``signals`` picks CSV columns (e.g. ``["theta2_deg"]``: the payload's angle alone);
-    default all angle columns, else all IMU columns.
+    default all angle columns, else the IMU's ``ax_mps2`` (the axis across the link, in the
+    plane of the swing; ``ay_mps2``, along the link, is second order in the swing).
 
     Raises ValueError (missing or unreadable file, bad CSV) or ``plant.track.TrackingFailed``.
 
