@@ -629,7 +629,7 @@ def _parser() -> argparse.ArgumentParser:
     sp.set_defaults(func=_cmd_track)
 
     sp = sub.add_parser("residual", help="the paper's residual vibration (Fig. 23) from an unshaped and a "
-                                         "shaped recording, % per link")
+                                         "shaped recording, %% per link")
     sp.add_argument("unshaped", help="recording of the unshaped move: a video or a CSV (plant track's)")
     sp.add_argument("shaped", help="recording of the shaped move, the same kind")
     sp.add_argument("--stop-s", help="the trolley's stop in each, s, unshaped,shaped (default: tracked)")

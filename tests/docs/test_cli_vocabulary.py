@@ -38,6 +38,7 @@ ENTRY_POINTS = {
 MUST_HAVE_JSON = {
     ("shapers", "design"), ("shapers", "check"), ("shapers", "paper"),
     ("plant", "modes"), ("plant", "identify"), ("plant", "bands"), ("plant", "envelope"),
+    ("plant", "track"), ("plant", "residual"), ("plant", "calibrate"),
     ("hil", "run"), ("hil", "suite"), ("hil", "timing"),
     ("hil.e2e_run",), ("host.design_and_flash",), ("host.link_emulator",), ("host.joystick",),
 }
