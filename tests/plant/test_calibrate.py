@@ -9,6 +9,7 @@ qualify time (a third video), as the HIL defines it (docs/hil.md): the gate acce
 with one step, which both runs then share; against the ungated trapezoid the step's own swing
 would count as the shaper's (link 1: 5.0 % instead of 4.6 %)."""
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,6 +22,7 @@ from plant.metrics import residual_swing_deg
 RESIDUAL_MAX_PCT = 5.0
 MODE_ERROR_MAX = 0.005
 SHAPED_DURATION_S = 11.0
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")
@@ -47,6 +49,9 @@ def test_modes_within_half_a_percent(calibrated, unshaped_video_60, fmi):
                                                    start_s=stop)]
         np.testing.assert_allclose(got, truth, rtol=5e-4)
     assert all(0 < s < 1e-2 for s in rep["modes"]["frequencies_std_hz"])
+    # docs/measure.md quotes these (tools/make_measure_figures.py renders the same video)
+    doc = (ROOT / "docs" / "measure.md").read_text()
+    assert f"{got[0]:.4f} Hz" in doc and f"{got[1]:.4f} Hz" in doc
 
 
 def test_the_design_is_checked_and_flashed(calibrated):
@@ -92,6 +97,8 @@ def test_shaped_move_video_residual_at_most_5_percent(calibrated, fmi, tmp_path,
     res = json.loads(capsys.readouterr().out)
     assert res["signals"] == ["theta1_deg", "theta2_deg"]
     assert max(res["residual_pct"]) <= RESIDUAL_MAX_PCT, res
+    doc = (ROOT / "docs" / "measure.md").read_text()
+    assert "{:.2f} % (link 1)\nand {:.2f} % (link 2), tracked".format(*res["residual_pct"]) in doc
     assert plot.stat().st_size > 0
     # independent: the residual swing of the true angles after each board's last nonzero command
     for label, m in (("shaped", move), ("unshaped", ref)):
@@ -99,4 +106,5 @@ def test_shaped_move_video_residual_at_most_5_percent(calibrated, fmi, tmp_path,
         t_stop = m["t"][nz[-1] + 1]
         assert res["stop_s"][label] == pytest.approx(t_stop, abs=0.1)
         truth = residual_swing_deg(m["t"], m["theta"], t_stop_s=t_stop)
-        np.testing.assert_allclose(res["residual_deg"][label], truth, atol=0.05)
+        # the peak of |angle| picks the largest tracking error near it: 3x the angle RMS
+        np.testing.assert_allclose(res["residual_deg"][label], truth, atol=0.1)
