@@ -278,23 +278,29 @@ def _cmd_identify(args) -> int:
                     "frequencies_std_hz": [e.freq_std_hz for e in est],
                     "damping_ratios_std": [e.damping_std for e in est]}
     if args.plot:
-        from .identify import gap_filled
-        sel = data["t"] >= (args.start_s if args.start_s is not None else -np.inf)
-        shown = {"t": None}
+        # the spectra need uniform samples: lost ones (NaN) are bridged for the drawing only,
+        # over the span where both angles were measured
+        t = data["t"]
+        sel = t >= (args.start_s if args.start_s is not None else -np.inf)
+        both = sel & np.isfinite(data["theta1_deg"]) & np.isfinite(data["theta2_deg"])
+        idx = np.flatnonzero(both)
+        span = slice(idx[0], idx[-1] + 1)
+        shown = {"t": t[span]}
         for key in ("theta1_deg", "theta2_deg"):
-            shown["t"], shown[key] = gap_filled(data["t"][sel], data[key][sel])
-        n = min(shown["theta1_deg"].size, shown["theta2_deg"].size)
-        shown = {k: v[:n] for k, v in shown.items()}
+            x = data[key][span]
+            ok = np.isfinite(x)
+            shown[key] = np.interp(shown["t"], shown["t"][ok], x[ok])
         with writing(args.plot, "--plot"):
             plot_identified(args.plot, shown, out, args.window)
     if args.json:
         print(json.dumps(out, indent=2))
     else:
         for key, est in out.items():
-            for k, (f, fs, z, a) in enumerate(zip(est["frequencies_hz"], est["frequencies_std_hz"],
-                                                  est["damping_ratios"], est["amplitudes_deg"])):
-                print(f"{key} mode {k + 1}: {f:.4f} Hz (+- {fs:.2g}), damping ratio {z:.4f}, "
-                      f"amplitude {a:.3f} deg")
+            # the text lines are as before issue 18 (scripts read them); the 1-sigma
+            # uncertainties are in --json (frequencies_std_hz, damping_ratios_std)
+            for k, (f, z, a) in enumerate(zip(est["frequencies_hz"], est["damping_ratios"],
+                                              est["amplitudes_deg"])):
+                print(f"{key} mode {k + 1}: {f:.4f} Hz, damping ratio {z:.4f}, amplitude {a:.3f} deg")
     return 0
 
 

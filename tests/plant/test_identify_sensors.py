@@ -124,7 +124,9 @@ def test_identify_cli_reads_a_tracking_csv_with_lost_frames(small_swing, tmp_pat
         fh.write("t_s,theta1_deg,theta2_deg,lost\n")
         for row in zip(small_swing["t"], th1, th2):
             fh.write(f"{row[0]:.6f},{row[1]:.5f},{row[2]:.5f},{4 if np.isnan(row[2]) else 0}\n")
-    assert cli.main(["identify", str(f), "--json"]) == 0
+    png = tmp_path / "spectra.png"
+    assert cli.main(["identify", str(f), "--json", "--plot", str(png)]) == 0
+    assert png.stat().st_size > 0
     out = json.loads(capsys.readouterr().out)
     for key in ("theta1_deg", "theta2_deg"):
         np.testing.assert_allclose(out[key]["frequencies_hz"], linear_modes(fmi).frequencies_hz, rtol=1e-3)
