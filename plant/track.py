@@ -295,10 +295,14 @@ def track_video(path: str | Path, layout: MarkerLayout = DEFAULT_LAYOUT, *, fps:
         if pdir is not None:
             pdir.mkdir(parents=True, exist_ok=True)
         written: list[str] = []
+        from crane_shaper.progress import progress
+        n_total = int(cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0) or None
+        bar = progress(total=n_total, desc=f"tracking {p.name}", unit="frame")
         while True:
             ok, frame = cap.read()
             if not ok:
                 break
+            bar.update(1)
             gray = frame if frame.ndim == 2 else cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
             size = (int(gray.shape[1]), int(gray.shape[0]))
             c = marker_centres_px(gray, layout, det)
@@ -316,6 +320,7 @@ def track_video(path: str | Path, layout: MarkerLayout = DEFAULT_LAYOUT, *, fps:
                         writer = cv2.VideoWriter(str(preview_video), cv2.VideoWriter_fourcc(*"MJPG"),
                                                  rate, size)
                     writer.write(ann)
+        bar.close()
         if writer is not None:
             writer.release()
             written.append(str(preview_video))
