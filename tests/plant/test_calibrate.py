@@ -68,6 +68,17 @@ def test_the_design_is_checked_and_flashed(calibrated):
     assert "Flashed to emulated" in report and "![spectrum](spectrum.png)" in report
 
 
+def test_calibrate_json_speaks_the_project_vocabulary(calibrated):
+    from crane_shaper.vocab import check_keys
+    _, rep = calibrated
+    assert check_keys(rep["modes"], "modes") == []
+    for sig in rep["modes"]["signals"].values():
+        assert check_keys(sig, "modes") == []
+    assert all(check_keys(b, "band") == [] for b in rep["design"]["bands"])
+    assert check_keys(rep["design"]["shaper"], "shaper") == []
+    assert check_keys(rep["design"]["table"], "table") == []
+
+
 def test_design_json_is_what_design_and_flash_takes(calibrated):
     from host import design_and_flash
     import io
