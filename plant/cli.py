@@ -662,9 +662,14 @@ def _parser() -> argparse.ArgumentParser:
                     help="the free swing starts here, s (default: where the tracked trolley stops, else 0)")
     sp.add_argument("--signal", action="append", metavar="COLUMN",
                     help="use only this CSV column (repeat): e.g. theta2_deg alone, or ax_mps2")
+    # the design defaults are host.design's (every tool the same, docs/cli.md); host is not
+    # imported here: every plant command would pay for it
+    from crane_shaper.vocab import DEFAULT_INSENSITIVITY
     add_flag(sp, "insensitivity", type=float, default=None,
-             help="band width I around each identified mode (default 0.4, the project's)")
-    add_flag(sp, "vtol", default=None, help="tolerated residual vibration, a fraction (0.05 = 5 %%; default 0.05)")
+             help=f"band width I around each identified mode (default {DEFAULT_INSENSITIVITY:g}, the project's)")
+    add_flag(sp, "vtol", default=None,
+             help="tolerated residual vibration, a fraction (0.05 = 5 %%; default: the project's, "
+                  "host.design.DEFAULT_VTOL, docs/cli.md)")
     recording_args(sp)
     add_flag(sp, "json")
     sp.set_defaults(func=_cmd_calibrate)

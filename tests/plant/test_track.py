@@ -99,3 +99,34 @@ def test_tracking_csv_reader_errors(tmp_path):
         read_tracking_csv(f)
     with pytest.raises(ValueError, match="cannot read"):
         read_tracking_csv(tmp_path / "none.csv")
+
+
+def test_track_cli_writes_the_csv_the_preview_and_a_summary(tmp_path, capsys, fmi):
+    """A 2 s free swing at 30 fps, rendered; the CLI's CSV is what plant.track gives, the
+    preview frames and video exist, the summary counts the lost frames."""
+    import cv2
+    import json
+    from plant import cli
+    from plant.profiles import Profile
+    from plant import MultibodyCrane
+    from video_render import Imperfections, render_video
+    sim = MultibodyCrane(fmi)
+    sim.reset(8.0, -6.0, x_m=1.4)
+    r = sim.simulate_profile(Profile(np.array([0.0]), np.array([0.0]), np.array([0.0])), 2.0, 1 / 240)
+    th = np.stack([r["theta1_deg"], r["theta2_deg"]], axis=1)
+    rendered = render_video(tmp_path / "swing.mp4", r["t"], r["x"], th, fmi.link1.length_m, fmi.link2.length_m,
+                            fps=30.0, imp=Imperfections(n_sub=2, occluded=((10, 2),)))
+    csv_path, prev, pvid = tmp_path / "t.csv", tmp_path / "prev", tmp_path / "prev.avi"
+    assert cli.main(["track", str(rendered.path), "-o", str(csv_path), "--preview", str(prev),
+                     "--preview-every", "20", "--preview-video", str(pvid), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["frames"] == 60 and summary["lost_frames"] == {"trolley": 0, "joint": 0, "payload": 1}
+    assert summary["stop_s"] is None                       # a free swing: the trolley never moved
+    cols = read_tracking_csv(csv_path)
+    tr = track_video(rendered.path)
+    np.testing.assert_allclose(cols["theta2_deg"], tr.theta2_deg, atol=1e-5)   # 5 decimals in the CSV
+    assert np.isnan(cols["theta2_deg"][10]) and cols["lost"][10] == 4
+    assert sorted(p.name for p in prev.glob("*.png")) == ["frame_00000.png", "frame_00020.png", "frame_00040.png"]
+    cap = cv2.VideoCapture(str(pvid))
+    assert int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == 60
+    cap.release()
