@@ -108,6 +108,7 @@ def _plots(out_dir: Path, rec: Recording, modes: RecordingModes, d, prediction: 
         peaks_all += peaks
         plot_spectrum_peaks(ax, s, peaks, color=colour, label=name)
     ax.set_xlim(*spectrum_xlim_hz(peaks_all, s.sample_rate_hz, float(rec.t_s[-1] - modes.start_s)))
+    ax.set_ylim(bottom=0.0, top=1.15 * ax.get_ylim()[1])      # room for the peaks' labels
     ax.set_xlabel("frequency (Hz)")
     ax.set_ylabel("amplitude")
     ax.set_title(f"free swing after t = {modes.start_s:.2f} s: identified modes (dots)")
