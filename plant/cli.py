@@ -456,7 +456,8 @@ def _cmd_residual(args) -> int:
     b = load_recording(args.shaped, fps=args.fps, mirror=args.mirror)
     if not (np.isfinite(args.lowpass_hz) and args.lowpass_hz >= 0):
         raise ValueError(f"--lowpass-hz must be 0 (none) or a positive frequency in Hz, got {args.lowpass_hz}")
-    res = residual_percent(a, b, unshaped_stop_s=stops[0], shaped_stop_s=stops[1], lowpass_hz=args.lowpass_hz)
+    res = residual_percent(a, b, unshaped_stop_s=stops[0], shaped_stop_s=stops[1], lowpass_hz=args.lowpass_hz,
+                           level=not args.no_level)
     if args.plot:
         with writing(args.plot, "--plot"):
             plot_residual(args.plot, a, b, res)
@@ -640,6 +641,9 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("shaped", help="recording of the shaped move, the same kind")
     sp.add_argument("--stop-s", help="the trolley's stop in each, s, unshaped,shaped (default: tracked)")
     sp.add_argument("--plot", help="write a PNG of both recordings' angles from their stops")
+    sp.add_argument("--no-level", action="store_true",
+                    help="take the angles from the image's vertical, not about each swing's centre after the "
+                         "stop (which a camera turned by a degree moves by a degree)")
     sp.add_argument("--lowpass-hz", type=float, default=RESIDUAL_LOWPASS_HZ,
                     help="low-pass the angles at this frequency (Hz; above the crane's highest mode) before "
                          f"taking the peak, so frame noise does not add to it (default {RESIDUAL_LOWPASS_HZ:g}; 0: none)")

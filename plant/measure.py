@@ -27,12 +27,19 @@ from .identify import ModeFit, combine_modes, identify_modes
 from .track import VIDEO_SUFFIXES, Tracking, read_tracking_csv, stop_time_s, track_video
 
 __all__ = ["Recording", "load_recording", "RecordingModes", "identify_recording", "residual_percent",
+           "swing_centre_deg", "RESIDUAL_LOWPASS_HZ",
            "ANGLE_SIGNALS", "IMU_SIGNALS"]
 
 #: The residual's low-pass (Hz): a zero-phase filter that keeps the swing and takes the frame
 #: to frame scatter of a tracked angle out of the peak (the peak of |angle| is biased up by
 #: noise; above the crane's highest mode, this leaves the swing itself alone). 0: none.
 RESIDUAL_LOWPASS_HZ = 8.0
+
+#: The free swing starts this long after the tracked stop: the marker settles within a
+#: quarter pixel while a shaped move still creeps (the board's last command ends up to 0.08 s
+#: later in the tests), and the swing of that creep is still the move's. A stop given by hand
+#: (``start_s``, ``--stop-s``) is taken as it is.
+SETTLE_S = 0.1
 
 #: The signals a recording may carry, by kind: column names (a CSV's header, lower case).
 ANGLE_SIGNALS = ("theta1_deg", "theta2_deg")
@@ -56,11 +63,11 @@ class Recording:
     tracking: Tracking | None = None
 
     def window_start_s(self, start_s: float | None = None) -> float:
-        """Where the free swing starts: ``start_s`` if given, else the trolley's stop, else
-        the first sample."""
+        """Where the free swing starts: ``start_s`` if given, else :data:`SETTLE_S` after the
+        trolley's tracked stop, else the first sample."""
         if start_s is not None:
             return float(start_s)
-        return float(self.t_s[0]) if self.stop_s is None else float(self.stop_s)
+        return float(self.t_s[0]) if self.stop_s is None else float(self.stop_s) + SETTLE_S
 
 
 def _csv_recording(path: Path, signals: Sequence[str] | None) -> Recording:
@@ -188,15 +195,43 @@ def _lowpassed(t: np.ndarray, x: np.ndarray, cutoff_hz: float) -> np.ndarray:
     return np.where(ok, y, np.nan)
 
 
+def swing_centre_deg(t_s, x, n_modes: int = 2) -> float:
+    """Where a free swing is centred (the link's rest angle as the camera sees it, deg): the
+    constant of a least-squares fit of the constant and a cosine and sine at each of the
+    swing's ``n_modes`` spectral peaks, on the measured samples. A camera turned by a degree
+    adds a degree here; the swing about it is what the residual measures.
+
+    Example:
+        >>> t = np.arange(600) / 60.0
+        >>> round(swing_centre_deg(t, 1.5 + 3 * np.sin(6.9 * t) + np.sin(17.7 * t)), 3)
+        1.5
+    """
+    from .identify import find_peaks_hz, gap_filled
+    t = np.asarray(t_s, float)
+    xs = np.asarray(x, float)
+    tf, xf = gap_filled(t, xs)
+    freqs = [f for f, _ in find_peaks_hz(tf, xf, n_modes)]
+    ok = np.isfinite(xs)
+    tt = t[ok] - t[ok][0]
+    basis = [np.ones_like(tt)] + [fn(2 * np.pi * f * tt) for f in freqs for fn in (np.cos, np.sin)]
+    coef, *_ = np.linalg.lstsq(np.stack(basis, axis=1), xs[ok], rcond=None)
+    return float(coef[0])
+
+
 def residual_percent(unshaped: Recording, shaped: Recording, *, unshaped_stop_s: float | None = None,
-                     shaped_stop_s: float | None = None, lowpass_hz: float = RESIDUAL_LOWPASS_HZ) -> dict:
+                     shaped_stop_s: float | None = None, lowpass_hz: float = RESIDUAL_LOWPASS_HZ,
+                     level: bool = True) -> dict:
     """The paper's residual vibration of a shaped move (its Figure 23 and the 5 % claim): per
     link, the largest |angle| once the trolley has stopped in the shaped recording, as a
     percentage of the same in the unshaped one.
 
     Lost samples are skipped (never filled in). Each recording's stop is its trolley's
-    (tracked) or the one given. The angles are low-passed at ``lowpass_hz`` first
-    (:data:`RESIDUAL_LOWPASS_HZ`; it must lie above the crane's highest mode; 0: raw). Returns ``residual_deg`` {unshaped, shaped} and
+    (tracked; the residual from :data:`SETTLE_S` after it, ``from_s``) or the one given.
+    The angles are low-passed at ``lowpass_hz`` first (:data:`RESIDUAL_LOWPASS_HZ`; it must
+    lie above the crane's highest mode; 0: raw). With ``level`` (default) each angle is taken
+    about its swing's centre after the stop (:func:`swing_centre_deg`, returned as
+    ``centre_deg``) rather than the image's vertical: a camera turned by a degree would add a
+    degree to a residual of one degree. Returns ``residual_deg`` {unshaped, shaped} and
     ``residual_pct``, lists per angle signal, the stops (s) and the signal names.
 
     Example:
@@ -209,24 +244,31 @@ def residual_percent(unshaped: Recording, shaped: Recording, *, unshaped_stop_s:
     names = [k for k in ANGLE_SIGNALS if k in unshaped.signals and k in shaped.signals]
     if not names:
         raise ValueError("the two recordings share no link angle (theta1_deg, theta2_deg)")
-    stops = []
+    stops, starts = [], []
     for rec, given, label in ((unshaped, unshaped_stop_s, "unshaped"), (shaped, shaped_stop_s, "shaped")):
         s = given if given is not None else rec.stop_s
         if s is None:
             raise ValueError(f"{label} recording {rec.source}: the trolley's stop is not in it "
                              "(no trolley marker seen moving): give --stop-s")
         stops.append(float(s))
-    resid = {}
-    for rec, s, label in ((unshaped, stops[0], "unshaped"), (shaped, stops[1], "shaped")):
+        starts.append(rec.window_start_s(given))
+    resid, centre = {}, {}
+    for rec, s, label in ((unshaped, starts[0], "unshaped"), (shaped, starts[1], "shaped")):
         sel = rec.t_s >= s
-        vals = []
+        vals, centres = [], []
         for k in names:
             x = _lowpassed(rec.t_s, rec.signals[k], lowpass_hz)[sel]
+            if np.count_nonzero(np.isfinite(x)) < 16:
+                raise ValueError(f"{label} recording {rec.source}: fewer than 16 {k} samples after the stop "
+                                 f"at {s:g} s")
+            c = swing_centre_deg(rec.t_s[sel], x) if level else 0.0
             x = x[np.isfinite(x)]
-            if x.size == 0:
-                raise ValueError(f"{label} recording {rec.source}: no {k} sample after the stop at {s:g} s")
-            vals.append(float(np.max(np.abs(x))))
+            centres.append(c)
+            vals.append(float(np.max(np.abs(x - c))))
         resid[label] = vals
+        centre[label] = centres
     pct = [100.0 * s / u if u > 0 else float("nan") for u, s in zip(resid["unshaped"], resid["shaped"])]
     return {"signals": names, "residual_deg": resid, "residual_pct": pct,
-            "stop_s": {"unshaped": stops[0], "shaped": stops[1]}, "lowpass_hz": float(lowpass_hz)}
+            "stop_s": {"unshaped": stops[0], "shaped": stops[1]},
+            "from_s": {"unshaped": starts[0], "shaped": starts[1]}, "lowpass_hz": float(lowpass_hz),
+            "centre_deg": centre}

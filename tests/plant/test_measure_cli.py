@@ -100,3 +100,27 @@ def test_no_traceback_from_the_command_line(tmp_path):
     r = subprocess.run([sys.executable, "-m", "plant", "track", str(tmp_path / "none.mp4")],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and "Traceback" not in r.stderr and r.stderr.startswith("error: ")
+
+
+def test_a_turned_camera_does_not_change_the_residual(tmp_path, capsys):
+    """The same two swings seen by a camera turned by 1.5 deg: about each swing's centre the
+    residual % is the level camera's; from the image's vertical (--no-level) the 1.5 deg is
+    counted as swing."""
+    t = np.arange(900) / 60.0
+    def write(name, a1, a2, tilt):
+        f = tmp_path / name
+        f.write_text("t_s,theta1_deg,theta2_deg\n" + "".join(
+            f"{x:.5f},{tilt + a1 * np.sin(6.9 * x) + 0.1 * a1 * np.sin(17.7 * x):.5f},"
+            f"{tilt + a2 * np.sin(6.9 * x) - 0.2 * a2 * np.sin(17.7 * x):.5f}\n" for x in t))
+        return str(f)
+    runs = {}
+    for tilt in (0.0, 1.5):
+        u, s = write(f"u{tilt}.csv", 15.0, 23.0, tilt), write(f"s{tilt}.csv", 0.6, 1.0, tilt)
+        for extra in ([], ["--no-level"]):
+            assert cli.main(["residual", u, s, "--stop-s", "1,1", "--json"] + extra) == 0
+            runs[(tilt, bool(extra))] = __import__("json").loads(capsys.readouterr().out)
+    level0, level15 = runs[(0.0, False)], runs[(1.5, False)]
+    np.testing.assert_allclose(level15["residual_pct"], level0["residual_pct"], atol=0.02)
+    np.testing.assert_allclose(level15["centre_deg"]["shaped"], [1.5, 1.5], atol=0.01)
+    np.testing.assert_allclose(runs[(0.0, True)]["residual_pct"], level0["residual_pct"], atol=0.02)
+    assert min(runs[(1.5, True)]["residual_pct"]) > level0["residual_pct"][1] + 3.0
