@@ -185,27 +185,43 @@ def calibrate(recording: str | Path, crane, out_dir: str | Path, *, port: str | 
               mirror: bool = False, insensitivity: float | None = None, vtol: float | None = None) -> CalibrationResult:
     """From a recording to a design (and, with ``port``, a flashed table).
 
-    Args:
-        recording: a video of the markers or a CSV (angles or IMU); see :mod:`plant.measure`.
-        crane: the :class:`~plant.description.Crane` the recording is of (its model gives the
-            predicted residual and the comparison of its modes with the identified ones).
-        out_dir: folder for ``design.json``, ``modes.json``, the plots, ``report.md`` (and,
-            for a video, ``tracking.csv`` and ``preview/``).
-        port: flash through ``host.design_and_flash`` to this port ("emulated": the emulated
-            board, ``emulator`` "qemu" or "native").
-        tick_us: design for this tick (us; default wire.json's; a device re-quantizes to its own).
-        n_modes, start_s, signals, fps, mirror: as :func:`plant.measure.load_recording` and
-            :func:`plant.measure.identify_recording`.
-        insensitivity, vtol: the design's (default the project's, ``host.design``).
+    Parameters
+    ----------
+    recording : str or Path
+        A video of the markers or a CSV (angles or IMU); see :mod:`plant.measure`.
+    crane : plant.Crane
+        The crane the recording is of: its model gives the predicted residual and the
+        comparison of its modes with the identified ones.
+    out_dir : str or Path
+        Folder for ``design.json``, ``modes.json``, the plots and ``report.md`` (and, for a
+        video, ``tracking.csv`` and ``preview/``); made if missing.
+    port : str, optional
+        Flash through ``host.design_and_flash`` to this serial port; "emulated": the
+        emulated board, ``emulator`` "qemu" or "native".
+    tick_us : int, optional
+        Design for this tick, us (default wire.json's; a device re-quantizes to its own).
+    n_modes, start_s, signals, fps, mirror
+        As :func:`plant.measure.load_recording` and :func:`plant.measure.identify_recording`.
+    insensitivity, vtol : float, optional
+        The design's I and Vtol (fraction; default the project's, ``host.design``).
 
-    Returns:
-        :class:`CalibrationResult` (``to_dict`` is ``plant calibrate --json``).
+    Returns
+    -------
+    CalibrationResult
+        ``to_dict()`` is ``plant calibrate --json``.
 
-    Raises:
-        ValueError: bad input; ``plant.track.TrackingFailed``: the video shows no markers;
-        :class:`FlashFailed`: the table was not written; ``shapers.ShaperError``: no design.
+    Raises
+    ------
+    ValueError
+        Bad input (file, CSV, parameter).
+    plant.track.TrackingFailed
+        The video shows no markers.
+    FlashFailed
+        The table was not written (``code``: design_and_flash's exit code).
 
-    Example (docs/measure.md)::
+    Examples
+    --------
+    docs/measure.md::
 
         res = calibrate("unshaped.mp4", preset("fmi"), "calib", port="emulated")
         res.modes.modes[0].freq_hz     # 1.096 Hz for the Table 1 crane's trapezoid

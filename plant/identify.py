@@ -306,21 +306,46 @@ MIN_IDENTIFY_SAMPLES = 32
 
 def identify_modes(t_s, x, n_modes: int = 2, window: str = "hann", start_s: float | None = None,
                    end_s: float | None = None) -> list[ModeFit]:
-    """Modes of one signal with their uncertainty: any signal the swing moves (a link angle,
-    deg; a hook accelerometer's axis, m/s^2; ...), uniformly sampled at ``t_s`` (s), lost
-    samples NaN.
+    """Modes of one signal with their uncertainty.
 
-    Within ``[start_s, end_s]`` (default: all; for a recorded move start when the trolley
-    stops, so that the record is the free swing): the zero-padded FFT of the gap-filled signal
-    finds the ``n_modes`` peaks, then a damped-sinusoid least-squares fit on the measured
-    samples only (:func:`gap_filled` fills gaps for the FFT, never for the fit) gives the
-    frequencies (Hz), damping ratios and their 1-sigma uncertainties (:class:`ModeFit`).
+    Any signal the swing moves will do: a link angle (deg), a hook accelerometer's axis
+    (m/s^2), ... Within ``[start_s, end_s]`` the zero-padded FFT of the gap-filled signal finds
+    the ``n_modes`` peaks, then a damped-sinusoid least-squares fit on the measured samples
+    only (:func:`gap_filled` fills gaps for the FFT, never for the fit) gives the frequencies,
+    damping ratios and their 1-sigma uncertainties.
 
-    Example:
-        >>> t = np.arange(1200) / 60.0
-        >>> x = np.sin(2 * np.pi * 1.1 * t) + 0.3 * np.sin(2 * np.pi * 2.8 * t); x[100:110] = np.nan
-        >>> [round(m.freq_hz, 4) for m in identify_modes(t, x)]
-        [1.1, 2.8]
+    Parameters
+    ----------
+    t_s : array_like
+        Sample times, s, uniform (within 1 %).
+    x : array_like
+        The signal, same length; NaN where a sample was lost.
+    n_modes : int
+        How many modes to look for.
+    window : {"hann", "rect"}
+        The FFT window of the peak search.
+    start_s, end_s : float, optional
+        The window, s (a recorded move: start when the trolley stops, so that the record is
+        the free swing). Default: all.
+
+    Returns
+    -------
+    list of ModeFit
+        By frequency: ``freq_hz`` (damped, Hz), ``freq_std_hz``, ``damping_ratio``,
+        ``damping_std``, ``amplitude`` (the signal's unit).
+
+    Raises
+    ------
+    ValueError
+        Fewer than :data:`MIN_IDENTIFY_SAMPLES` measured samples in the window, non-uniform
+        times, or no spectral peak.
+
+    Examples
+    --------
+    >>> t = np.arange(1200) / 60.0
+    >>> x = np.sin(2 * np.pi * 1.1 * t) + 0.3 * np.sin(2 * np.pi * 2.8 * t); x[100:110] = np.nan
+    >>> [round(m.freq_hz, 4) for m in identify_modes(t, x)]
+    [1.1, 2.8]
     """
     t = np.asarray(t_s, float)
     xs = np.asarray(x, float)

@@ -252,24 +252,40 @@ def track_video(path: str | Path, layout: MarkerLayout = DEFAULT_LAYOUT, *, fps:
                 preview_video: str | Path | None = None) -> Tracking:
     """Track the layout's three markers through a video file.
 
-    Args:
-        path: the video (anything OpenCV's FFmpeg reader opens: .mp4, .avi, .mov, ...).
-        layout: the marker dictionary and ids.
-        fps: frame rate, Hz (default: the file's own; a phone's variable rate should be given).
-        mirror: the trolley runs right to left in the image (angles negated).
-        preview_dir: write every ``preview_every``-th frame annotated (markers, links, angles,
-            LOST) as PNG into this folder.
-        preview_video: write the whole annotated video here (MJPG .avi).
+    Parameters
+    ----------
+    path : str or Path
+        The video (anything OpenCV's FFmpeg reader opens: .mp4, .avi, .mov, ...).
+    layout : MarkerLayout
+        The marker dictionary and ids (default ``DICT_4X4_50``, ids 0, 1, 2).
+    fps : float, optional
+        Frame rate, Hz (default: the file's own; give a phone's nominal rate).
+    mirror : bool
+        The trolley runs right to left in the image (the angles are negated).
+    preview_dir : str or Path, optional
+        Write every ``preview_every``-th frame annotated (markers, links, angles, LOST) here as PNG.
+    preview_every : int
+        Frames between preview PNGs.
+    preview_video : str or Path, optional
+        Write the whole annotated video here (MJPG .avi).
 
-    Returns:
-        :class:`Tracking`; times are frame index / fps from the first frame (s).
+    Returns
+    -------
+    Tracking
+        Per frame: time (s, frame index / fps), marker centres (px), link angles (deg; NaN
+        where a marker they need was not found) and the ``lost`` bit mask.
 
-    Raises:
-        ValueError: the file is missing or not a video OpenCV can read, or ``fps`` is bad.
-        TrackingFailed: no marker of the layout found, or fewer than
-            :data:`MIN_TRACKED_FRACTION` of the frames give both angles.
+    Raises
+    ------
+    ValueError
+        The file is missing or not a video OpenCV can read, or ``fps`` is out of range.
+    TrackingFailed
+        No marker of the layout found, or fewer than :data:`MIN_TRACKED_FRACTION` of the
+        frames give both angles.
 
-    Example (a rendered test video; docs/measure.md films a crane)::
+    Examples
+    --------
+    A rendered test video, docs/measure.md films a crane::
 
         tr = track_video("swing.mp4", preview_dir="preview")
         write_tracking_csv("swing.csv", tr)        # python -m plant identify swing.csv
