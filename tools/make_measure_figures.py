@@ -27,6 +27,7 @@ from plant import cli, preset  # noqa: E402
 from plant.track import marker_image, track_video  # noqa: E402
 
 FIG = ROOT / "docs" / "figures"
+from test_calibrate import SHAPED_DURATION_S  # noqa: E402  (the done-when test's, so the doc quotes it)
 
 
 def main() -> int:
@@ -54,8 +55,9 @@ def main() -> int:
         cv2.imwrite(str(FIG / "measure_preview.jpg"), cv2.imread(str(pick)), [cv2.IMWRITE_JPEG_QUALITY, 80])
         for name in ("spectrum", "sensitivity", "residual_prediction"):
             shutil.copy(out / f"{name}.png", FIG / f"measure_{name}.png")
-        shaped, _ = render_board_move(tmp / "shaped.mp4", shaped_table(out / "design.json"), crane, 11.0, seed=2)
-        gated, _ = render_board_move(tmp / "gated.mp4", unshaped_table(), crane, 11.0, seed=3)
+        shaped, _ = render_board_move(tmp / "shaped.mp4", shaped_table(out / "design.json"), crane,
+                                      SHAPED_DURATION_S, seed=2)
+        gated, _ = render_board_move(tmp / "gated.mp4", unshaped_table(), crane, SHAPED_DURATION_S, seed=3)
         code = cli.main(["residual", str(gated.path), str(shaped.path), "--plot", str(FIG / "measure_fig23.png")])
         assert code == 0
         # the printable sheet: the three markers with their ids

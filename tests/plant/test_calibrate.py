@@ -21,7 +21,7 @@ from plant.metrics import residual_swing_deg
 #: The paper's claim (and issue 18's bound): shaped residual at most 5 % of the unshaped.
 RESIDUAL_MAX_PCT = 5.0
 MODE_ERROR_MAX = 0.005
-SHAPED_DURATION_S = 11.0
+SHAPED_DURATION_S = 9.0       # the move ends at 4.4 s: 4.6 s of residual swing
 ROOT = Path(__file__).resolve().parents[2]
 
 

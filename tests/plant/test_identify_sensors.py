@@ -44,7 +44,7 @@ def hook_imu(res, crane, rate_hz=100.0, noise_mps2=0.0, seed=0):
 @pytest.fixture(scope="module")
 def small_swing(fmi):
     # small enough for the linear model: mode 2 falls by 0.3 % already from (2, -3) deg
-    return _free_swing(fmi, (0.5, -0.75))
+    return _free_swing(fmi, (0.5, -0.75), duration_s=15.0, rate_hz=50.0)
 
 
 @pytest.mark.parametrize("signal", ["theta1_deg", "theta2_deg"])
@@ -87,7 +87,7 @@ def test_damping_is_identified(fmi):
 
 
 def test_the_uncertainty_is_the_scatter_of_repeated_measurements(small_swing):
-    """Ten noisy copies of one swing (at 50 Hz): the spread of the frequencies they give is what
+    """Ten noisy copies of one swing (at 25 Hz): the spread of the frequencies they give is what
     each reports as its 1-sigma (within a factor of two), and the combined estimate's sigma is
     smaller than either signal's."""
     rng = np.random.default_rng(5)
