@@ -20,6 +20,13 @@
     each direction, in % of the unshaped run; exit 1 above 5 % (default: every move). ``slew``:
     the hydraulic crane's boom (radius M, default 3 m) driven by axis 0; its tangential residual
     is held to 5 %, the radial reported, beside the paper's 10 % / 7 %.
+``python -m hil campaign SPEC.toml [-o DIR] [--scheduler tcp://HOST:8786] [--workers N] [--report-only] [--replay I] [--json]``
+    Thousands of firmware-in-the-loop runs over the crane's envelope and faults
+    (:mod:`hil.campaign`) on Dask: one Parquet file per chunk in DIR (default
+    ``campaign-out/NAME``; a stopped campaign resumes), then the report (share of runs
+    within 5 %, the worst runs with their replay commands, ``campaign.png``).
+    ``--replay I`` reruns run I alone and prints its row. Exit 1 below the spec's
+    ``min_fraction``; 130 on Ctrl-C (the finished chunks stay; the same command resumes).
 ``python -m hil design [-o DIR]``
     Re-design and store the project's shapers of every scenario's crane (default: the
     user cache; ``-o hil/designs`` refreshes the committed reference designs).
@@ -28,7 +35,8 @@ The native firmware library is built on first use (cmake); the LPC1768 image of
 ``timing`` too (the ARM toolchain).
 
 Exit codes: 0 ok, 1 a target missed, 2 bad input (ValueError), 3 infeasible spec,
-4 a tool is missing or the firmware cannot be built (one line with the fix).
+4 a tool is missing or the firmware cannot be built (one line with the fix), 130 a campaign
+interrupted (Ctrl-C; it resumes).
 """
 
 from __future__ import annotations
@@ -45,6 +53,8 @@ EXIT_TARGET_MISSED = 1
 EXIT_BAD_INPUT = 2
 EXIT_INFEASIBLE = 3
 EXIT_UNAVAILABLE = 4
+#: A campaign stopped by Ctrl-C (the shell's 128 + SIGINT): its finished chunks are on disk.
+EXIT_INTERRUPTED = 130
 
 
 def paper_design():
@@ -267,6 +277,63 @@ def cmd_design(args) -> int:
     return 0
 
 
+def cmd_campaign(args) -> int:
+    from hil import campaign as cp
+
+    spec = cp.load_spec(args.spec)
+    out = Path(args.output) if args.output else Path("campaign-out") / spec.name
+    if args.replay is not None:
+        design = cp.prepare_design(spec, cp.design_image(spec, out, log=lambda m: print(m, file=sys.stderr)))
+        row = cp.run_one(spec, design, int(args.replay))
+        stored = None
+        if (out / "chunks").is_dir():
+            try:
+                df = cp.read_rows(out)
+                hit = df[df["run"] == row["run"]]
+                stored = hit.iloc[0].to_dict() if len(hit) else None
+            except ValueError:
+                stored = None
+        if args.json:
+            print(json.dumps(row, default=float))
+        else:
+            for k, v in row.items():
+                print(f"{k:32} {v}")
+        if stored is not None:
+            same = all(_same(stored[k], v) for k, v in row.items())
+            print(f"the stored row of run {row['run']}: {'identical' if same else 'DIFFERENT'}",
+                  file=sys.stderr)
+            if not same:
+                return EXIT_TARGET_MISSED
+        return 0
+    if not args.report_only:
+        check_output_dir(out)
+        stats = cp.run_campaign(spec, out, scheduler=args.scheduler, workers=args.workers,
+                                log=lambda m: print(m, file=sys.stderr))
+        if stats["ran"]:
+            print(f"campaign {spec.name}: {stats['runs_ran']} runs in {stats['ran']} chunks, "
+                  f"{stats['wall_s']:.1f} s ({stats['runs_ran'] / stats['wall_s']:.1f} runs/s); "
+                  f"{stats['skipped']} chunks were on disk", file=sys.stderr)
+    rep = cp.report(spec, out, spec_arg=args.spec)
+    if args.json:
+        print(json.dumps({k: v for k, v in rep.__dict__.items() if k != "text"}, default=float))
+    else:
+        print(rep.text)
+    if rep.runs < rep.runs_expected:
+        print(f"error: {rep.runs_expected - rep.runs} runs are not on disk yet (run without "
+              f"--report-only to finish)", file=sys.stderr)
+        return EXIT_TARGET_MISSED
+    if spec.min_fraction is not None and not rep.fraction_within >= spec.min_fraction:
+        return EXIT_TARGET_MISSED
+    return 0
+
+
+def _same(a, b) -> bool:
+    """Two row values equal (NaN equal to NaN)."""
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+        return True
+    return a == b
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argparse parser of ``python -m hil``."""
     from crane_shaper import add_version_argument
@@ -312,6 +379,16 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the slewing boom's radius, m (--move slew; default 3)")
     add_flag(a, "json")
     a.set_defaults(func=cmd_axes)
+    c = sub.add_parser("campaign", help="thousands of runs over the envelope and faults, on Dask")
+    c.add_argument("spec", help="the campaign spec (TOML)")
+    add_flag(c, "output", help="the campaign's folder (default campaign-out/NAME)")
+    c.add_argument("--scheduler", metavar="tcp://HOST:8786",
+                   help="an existing Dask scheduler (default: a local cluster on this machine's cores)")
+    c.add_argument("--workers", type=int, metavar="N", help="local cluster: N worker processes")
+    c.add_argument("--report-only", action="store_true", help="report the rows on disk, run nothing")
+    c.add_argument("--replay", type=int, metavar="I", help="rerun run I alone and print its row")
+    add_flag(c, "json")
+    c.set_defaults(func=cmd_campaign)
     d = sub.add_parser("design", help="re-design and store the project's shapers")
     add_flag(d, "output", help="directory to store them in (default: the user cache; "
                    "hil/designs in a checkout refreshes the committed references)")
@@ -325,9 +402,14 @@ def main(argv: list[str] | None = None) -> int:
     from crane_shaper.outputs import OutputError
     from shapers import InfeasibleSpecError
 
+    from hil.campaign import CampaignInterrupted
+
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
+    except CampaignInterrupted as exc:
+        print(f"campaign {exc}", file=sys.stderr)
+        return EXIT_INTERRUPTED
     except OutputError as exc:   # an output that cannot be written (crane_shaper.outputs)
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_UNAVAILABLE
