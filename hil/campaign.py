@@ -668,7 +668,7 @@ def run_inputs(spec: CampaignSpec, design: DesignImages, crane, index: int) -> R
                         * (mm - cal["rope_4ma_mm"]) / span))
     real = he.real_crane(crane, he.Move(length_m=float(f["length_m"]), load=f["load"],
                                         mode_scale=float(f["mode_scale"])))
-    return RunInputs(index=index, factors=f, joystick_q15=joy, firmware_in=fin, samples_lost=int(lost.sum()),
+    return RunInputs(index=index, factors=f, joystick_q15=joy, firmware_in=fin, samples_lost=int(lost[sent].sum()),
                      rope_adc=adc, crane=real, full_speed_mps=full)
 
 
@@ -906,19 +906,22 @@ def run_campaign(spec: CampaignSpec, out_dir: str | os.PathLike[str], *, schedul
     from dask.distributed import Client, LocalCluster, as_completed
 
     t0 = time.perf_counter()
-    cluster = None
-    if scheduler is None:
-        import logging
-
-        n = workers or os.cpu_count() or 1
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                               silence_logs=logging.ERROR)
-        client = Client(cluster)
-    else:
-        client = Client(scheduler, timeout=10)
-    futures = []
-    done_runs = sum(len(parts[k]) for k in range(len(parts)) if k not in set(todo))
+    cluster = client = None
+    futures: list = []
+    done_runs = sum(len(parts[k]) for k in set(range(len(parts))) - set(todo))
     try:
+        if scheduler is None:
+            import logging
+
+            n = workers or os.cpu_count() or 1
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                                   silence_logs=logging.ERROR)
+            client = Client(cluster)
+        else:
+            try:
+                client = Client(scheduler, timeout=10)
+            except (OSError, TimeoutError) as exc:
+                raise OSError(f"--scheduler {scheduler}: no Dask scheduler answers ({exc})") from None
         sd = client.scatter((spec, design), broadcast=True)
         futures = [client.submit(_worker_chunk_scattered, sd, k, list(parts[k]), pure=False) for k in todo]
         with progress(total=spec.runs, desc=f"campaign {spec.name}", unit="run") as bar:
@@ -935,7 +938,8 @@ def run_campaign(spec: CampaignSpec, out_dir: str | os.PathLike[str], *, schedul
         on_disk = sum(1 for k in range(len(parts)) if _chunk_path(out, k).is_file())
         raise CampaignInterrupted(out, on_disk, len(parts)) from None
     finally:
-        client.close()
+        if client is not None:
+            client.close()
         if cluster is not None:
             cluster.close()
     stats["wall_s"] = time.perf_counter() - t0

@@ -410,6 +410,12 @@ def main(argv: list[str] | None = None) -> int:
     except CampaignInterrupted as exc:
         print(f"campaign {exc}", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except KeyboardInterrupt:
+        if args.cmd != "campaign":
+            raise
+        print("campaign interrupted before its runs started; the same command starts it again",
+              file=sys.stderr)
+        return EXIT_INTERRUPTED
     except OutputError as exc:   # an output that cannot be written (crane_shaper.outputs)
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_UNAVAILABLE
