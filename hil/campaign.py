@@ -750,7 +750,8 @@ def run_one(spec: CampaignSpec, design: DesignImages, index: int) -> dict[str, A
     return _row(spec, ri, res[False], res[True], counters)
 
 
-def run_chunk(spec: CampaignSpec, design: DesignImages, indices: Sequence[int]) -> list[dict[str, Any]]:
+def run_chunk(spec: CampaignSpec, design: DesignImages, indices: Sequence[int],
+              timings: dict[str, float] | None = None) -> list[dict[str, Any]]:
     """The rows of runs ``indices``, batched: each run's firmware in one C call
     (``Firmware.tick_many``, ``fw_native_run``) and every crane of the chunk (the design's and the
     reference's) in one compiled call (``plant.batch.drive_many``).
@@ -762,6 +763,8 @@ def run_chunk(spec: CampaignSpec, design: DesignImages, indices: Sequence[int]) 
         :func:`prepare_design`'s.
     indices : sequence of int
         Run indices (any order; the rows come in the same order).
+    timings : dict, optional
+        Adds the seconds spent in each phase (``inputs``, ``firmware``, ``plant``, ``rows``).
 
     Returns
     -------
@@ -771,10 +774,21 @@ def run_chunk(spec: CampaignSpec, design: DesignImages, indices: Sequence[int]) 
         ``travel_m``, ``delay_start_s``/``delay_end_s`` (s), ``samples_lost`` and the firmware's
         counters ``fw_*``.
     """
+    import time
+
     from plant.batch import crane_parameters, drive_many
+
+    clock = [time.perf_counter()]
+
+    def lap(phase: str) -> None:
+        now = time.perf_counter()
+        if timings is not None:
+            timings[phase] = timings.get(phase, 0.0) + now - clock[0]
+        clock[0] = now
 
     crane = spec.crane()
     runs = [run_inputs(spec, design, crane, int(i)) for i in indices]
+    lap("inputs")
     fw_out = []
     for ri in runs:
         pair = {}
@@ -785,6 +799,7 @@ def run_chunk(spec: CampaignSpec, design: DesignImages, indices: Sequence[int]) 
             if not ref:
                 pair["counters"] = fw.counters
         fw_out.append(pair)
+    lap("firmware")
     cranes = [ri.crane for ri in runs for _ in (0, 1)]
     params = crane_parameters(cranes)
     vcmd = np.empty((len(cranes), spec.n_ticks))
@@ -793,11 +808,13 @@ def run_chunk(spec: CampaignSpec, design: DesignImages, indices: Sequence[int]) 
         vcmd[2 * j] = pair[False]["cmd"].astype(float) * scale
         vcmd[2 * j + 1] = pair[True]["cmd"].astype(float) * scale
     x, th = drive_many(params, vcmd, TICK_S, spec.plant_step_s)
+    lap("plant")
     rows = []
     for j, (ri, pair) in enumerate(zip(runs, fw_out)):
         shaped = {**pair[False], "x": x[2 * j], "th": th[2 * j]}
         ref = {**pair[True], "x": x[2 * j + 1], "th": th[2 * j + 1]}
         rows.append(_row(spec, ri, shaped, ref, pair["counters"]))
+    lap("rows")
     return rows
 
 
