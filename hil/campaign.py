@@ -61,7 +61,7 @@ from host import wire
 
 __all__ = ["FACTORS", "PROFILES", "DISTRIBUTIONS", "CampaignSpec", "Factor", "DesignImages", "load_spec",
            "spec_from_dict", "prepare_design", "draw_factors", "run_one", "run_chunk", "chunks", "run_campaign",
-           "read_rows", "report", "Report", "CampaignInterrupted"]
+           "read_rows", "report", "Report", "CampaignInterrupted", "CampaignWorkerError"]
 
 #: The distributions a factor may take, with their parameters.
 DISTRIBUTIONS = {"constant": ("value",), "uniform": ("low", "high"), "normal": ("mean", "sd"),
@@ -113,6 +113,11 @@ class CampaignInterrupted(Exception):
     def __init__(self, out_dir: Path, done: int, total: int) -> None:
         super().__init__(f"interrupted: {done} of {total} chunks in {out_dir}; the same command resumes")
         self.out_dir, self.done, self.total = out_dir, done, total
+
+
+class CampaignWorkerError(RuntimeError):
+    """A chunk failed on the cluster (e.g. a worker without the package); the chunks written
+    before stay on disk."""
 
 
 @dataclass(frozen=True)
@@ -879,10 +884,6 @@ def design_image(spec: CampaignSpec, out_dir: Path, *, log=print) -> bytes:
     return img
 
 
-def _worker_chunk(spec: CampaignSpec, design: DesignImages, k: int, indices: list[int]) -> tuple[int, list]:
-    return k, run_chunk(spec, design, indices)
-
-
 def run_campaign(spec: CampaignSpec, out_dir: str | os.PathLike[str], *, scheduler: str | None = None,
                  workers: int | None = None, log=print, show_progress: bool = True) -> dict[str, Any]:
     """Run every chunk not yet on disk on Dask and write each as Parquet in ``out_dir/chunks``.
@@ -940,11 +941,19 @@ def run_campaign(spec: CampaignSpec, out_dir: str | os.PathLike[str], *, schedul
             except (OSError, TimeoutError) as exc:
                 raise OSError(f"--scheduler {scheduler}: no Dask scheduler answers ({exc})") from None
         sd = client.scatter((spec, design), broadcast=True)
-        futures = [client.submit(_worker_chunk_scattered, sd, k, list(parts[k]), pure=False) for k in todo]
+        futures = [client.submit(_worker_chunk, sd, k, list(parts[k]), pure=False) for k in todo]
         with progress(total=spec.runs, desc=f"campaign {spec.name}", unit="run") as bar:
             bar.update(done_runs)
             for fut in as_completed(futures):
-                k, rows = fut.result()
+                try:
+                    k, rows = fut.result()
+                except (KeyboardInterrupt, CampaignInterrupted):
+                    raise
+                except Exception as exc:     # a worker's (or the scheduler's) failure, one line
+                    first = (str(exc).strip().splitlines() or [""])[0]
+                    raise CampaignWorkerError(f"a campaign task failed: {type(exc).__name__}: {first} (the "
+                                              f"scheduler and every worker need this package and the "
+                                              f"firmware library: docs/hil.md, \"Campaigns\")") from exc
                 _write_chunk(out, k, rows)
                 stats["ran"] += 1
                 stats["runs_ran"] += len(rows)
@@ -963,9 +972,10 @@ def run_campaign(spec: CampaignSpec, out_dir: str | os.PathLike[str], *, schedul
     return stats
 
 
-def _worker_chunk_scattered(spec_design: tuple[CampaignSpec, DesignImages], k: int, indices: list[int]):
+def _worker_chunk(spec_design: tuple[CampaignSpec, DesignImages], k: int, indices: list[int]) -> tuple[int, list]:
+    """A Dask task: chunk ``k``'s rows (runs on a worker)."""
     spec, design = spec_design
-    return _worker_chunk(spec, design, k, indices)
+    return k, run_chunk(spec, design, indices)
 
 
 def read_rows(out_dir: str | os.PathLike[str]):

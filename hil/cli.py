@@ -402,7 +402,7 @@ def main(argv: list[str] | None = None) -> int:
     from crane_shaper.outputs import OutputError
     from shapers import InfeasibleSpecError
 
-    from hil.campaign import CampaignInterrupted
+    from hil.campaign import CampaignInterrupted, CampaignWorkerError
 
     args = build_parser().parse_args(argv)
     try:
@@ -410,6 +410,9 @@ def main(argv: list[str] | None = None) -> int:
     except CampaignInterrupted as exc:
         print(f"campaign {exc}", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except CampaignWorkerError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_UNAVAILABLE
     except KeyboardInterrupt:
         if args.cmd != "campaign":
             raise

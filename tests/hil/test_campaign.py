@@ -132,9 +132,12 @@ def test_minimal_plant_agrees_with_the_multibody_model():
         assert np.abs(th[0] - th_mb).max() < 1e-4 * peak
 
 
-def test_local_dask_cluster_two_workers_equals_serial(spec, tmp_path):
+def test_local_dask_cluster_two_workers_equals_serial(tmp_path):
+    """Issue 17's CI campaign: 200 runs of 20 s on a LocalCluster of two worker processes,
+    every row equal to the serial path's."""
+    spec = _spec(runs=200, chunk_runs=50, duration_s=20.0)
     stats = cp.run_campaign(spec, tmp_path, workers=2, log=lambda m: None)
-    assert stats == {**stats, "chunks": 3, "skipped": 0, "ran": 3, "runs_ran": spec.runs}
+    assert stats == {**stats, "chunks": 4, "skipped": 0, "ran": 4, "runs_ran": spec.runs}
     df = cp.read_rows(tmp_path)
     assert df["run"].tolist() == list(range(spec.runs))
     design = cp.prepare_design(spec)
@@ -145,7 +148,7 @@ def test_local_dask_cluster_two_workers_equals_serial(spec, tmp_path):
             assert (math.isnan(v) and math.isnan(got)) if isinstance(v, float) and math.isnan(v) else got == v, k
     # a second call finds every chunk on disk and runs nothing
     again = cp.run_campaign(spec, tmp_path, workers=1, log=lambda m: None)
-    assert again["skipped"] == 3 and again["ran"] == 0
+    assert again["skipped"] == 4 and again["ran"] == 0
 
 
 def test_report_against_the_parquet_rows(spec, tmp_path):
