@@ -5,7 +5,7 @@ import importlib
 import pytest
 
 MODULES = ["plant", "plant.description", "plant.lagrange", "plant.profiles", "plant.multibody",
-           "plant.metrics", "plant.identify", "plant.linearize", "plant.envelope", "plant.spatial"]
+           "plant.metrics", "plant.identify", "plant.linearize", "plant.envelope", "plant.spatial", "plant.batch"]
 
 
 @pytest.mark.parametrize("name", MODULES)
