@@ -931,9 +931,22 @@ def run_campaign(spec: CampaignSpec, out_dir: str | os.PathLike[str], *, schedul
         if scheduler is None:
             import logging
 
+            import signal
+
             n = workers or os.cpu_count() or 1
-            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                                   silence_logs=logging.ERROR)
+            # The worker processes start with SIGINT ignored (inherited), so a terminal's Ctrl-C,
+            # which reaches the whole process group, stops only this process, which then closes
+            # the cluster: one line, not a traceback from every worker.
+            import threading
+
+            main_thread = threading.current_thread() is threading.main_thread()
+            previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main_thread else None
+            try:
+                cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                       dashboard_address=None, silence_logs=logging.ERROR)
+            finally:
+                if main_thread:
+                    signal.signal(signal.SIGINT, previous)
             client = Client(cluster)
         else:
             try:

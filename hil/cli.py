@@ -305,6 +305,8 @@ def cmd_campaign(args) -> int:
             if not same:
                 return EXIT_TARGET_MISSED
         return 0
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers: at least 1, got {args.workers}")
     if not args.report_only:
         check_output_dir(out)
         stats = cp.run_campaign(spec, out, scheduler=args.scheduler, workers=args.workers,

@@ -245,9 +245,13 @@ def test_cli_campaign_report_only_and_replay(tmp_path, capsys):
                                                      link_timeout_ticks=20, sample_period_us=5000))
     p = _write_spec(tmp_path, GOOD + "min_fraction = 1.0\n")
     out = tmp_path / "out"
-    # nothing on disk: the report refuses
+    # nothing on disk: the report refuses; no workers; a run the campaign does not have
     assert main(["campaign", str(p), "-o", str(out), "--report-only"]) == EXIT_BAD_INPUT
-    capsys.readouterr()
+    assert main(["campaign", str(p), "-o", str(out), "--workers", "0"]) == EXIT_BAD_INPUT
+    assert main(["campaign", str(p), "-o", str(out), "--replay", "4"]) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 3 and all(e.startswith("error: ") for e in err)
+    assert "--workers" in err[1] and "outside 0 .. 3" in err[2]
     # min_fraction 1.0 of runs within 5 %: this table misses it
     assert main(["campaign", str(p), "-o", str(out), "--workers", "1"]) == EXIT_TARGET_MISSED
     text = capsys.readouterr().out
@@ -263,7 +267,8 @@ def test_cli_campaign_report_only_and_replay(tmp_path, capsys):
 
 
 def test_ctrl_c_exit_code_and_message(tmp_path):
-    """A real SIGINT to a running campaign: one line, exit 130, the finished chunks kept."""
+    """A real SIGINT to a running campaign's process group: one line, exit 130, the finished
+    chunks kept."""
     import signal
     import time
 
@@ -273,13 +278,15 @@ def test_ctrl_c_exit_code_and_message(tmp_path):
     out = tmp_path / "out"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     proc = subprocess.Popen([sys.executable, "-m", "hil", "campaign", str(p), "-o", str(out), "--workers", "1"],
-                            cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and not list((out / "chunks").glob("*.parquet")):
         time.sleep(0.2)
-    proc.send_signal(signal.SIGINT)
+    os.killpg(proc.pid, signal.SIGINT)       # a terminal's Ctrl-C reaches the whole group, workers too
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == EXIT_INTERRUPTED, err
-    last = err.strip().splitlines()[-1]
-    assert last.startswith("campaign interrupted: ") and "resumes" in last
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err                # no traceback from the client or a worker
+    assert lines[0].startswith("campaign interrupted: ") and "resumes" in lines[0]
     assert 1 <= len(list((out / "chunks").glob("*.parquet"))) < 40
