@@ -189,10 +189,11 @@ class CampaignSpec:
         return [(f.name, list(f.params["values"])) for f in self.factors.values() if f.dist == "grid"]
 
     def crane(self):
-        """The nominal crane (with its envelope)."""
-        from plant.description import load_crane
+        """The nominal crane (with its envelope), from the crane file's text the spec carries
+        (a worker on another machine needs no copy of the file)."""
+        from plant.description import crane_from_dict
 
-        return load_crane(self.crane_path)
+        return crane_from_dict(tomllib.loads(self.crane_text), name=Path(self.crane_path).stem)
 
     def digest(self) -> str:
         """A hash of everything that decides the rows (the crane file's text, the factors, ...)."""
