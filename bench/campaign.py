@@ -97,7 +97,6 @@ def main() -> int:
     print("  batched wall time per run: " + ", ".join(f"{k} {v / spec.runs * 1e3:.2f} ms ({100 * v / total:.0f} %)"
                                                       for k, v in phases.items()))
     # the campaign's plant against the body-coordinate model on run 0's commands
-    from hil.firmware import NO_SAMPLE  # noqa: F401
     from plant import MultibodyCrane
     from plant.batch import crane_parameters, drive_many
 
