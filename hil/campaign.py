@@ -853,16 +853,30 @@ def _write_chunk(out_dir: Path, k: int, rows: list[dict[str, Any]]) -> None:
     os.replace(tmp, path)
 
 
+def check_output(spec: CampaignSpec, out_dir: str | os.PathLike[str]) -> dict[str, Any] | None:
+    """The folder's ``campaign.json`` (None if there is none); ValueError if it holds another
+    campaign (another spec: its rows would not be this spec's)."""
+    out = Path(out_dir)
+    meta_path = out / "campaign.json"
+    if not meta_path.is_file():
+        return None
+    try:
+        old = json.loads(meta_path.read_text())
+    except (ValueError, UnicodeDecodeError):
+        raise ValueError(f"campaign output {out}: campaign.json is not JSON") from None
+    if old.get("digest") != spec.digest():
+        raise ValueError(f"campaign output {out} holds another campaign ({old.get('name')}, spec "
+                         f"{old.get('digest')}, this one {spec.digest()}): use another --output")
+    return old
+
+
 def _open_output(spec: CampaignSpec, out_dir: Path) -> dict[str, Any]:
     """Create the output folder or check it holds this campaign (ValueError if another)."""
     meta_path = out_dir / "campaign.json"
     meta = {"name": spec.name, "digest": spec.digest(), "runs": spec.runs, "chunk_runs": spec.chunk_runs,
             "seed": spec.seed, "spec": spec.spec_path}
-    if meta_path.is_file():
-        old = json.loads(meta_path.read_text())
-        if old.get("digest") != meta["digest"]:
-            raise ValueError(f"campaign output {out_dir} holds another campaign ({old.get('name')}, spec "
-                             f"{old.get('digest')}, this one {meta['digest']}): use another --output")
+    old = check_output(spec, out_dir)
+    if old is not None:
         return old
     (out_dir / "chunks").mkdir(parents=True, exist_ok=True)
     meta_path.write_text(json.dumps(meta, indent=1) + "\n")
@@ -1030,6 +1044,7 @@ def report(spec: CampaignSpec, out_dir: str | os.PathLike[str], *, spec_arg: str
 
     The text goes to ``out_dir/report.txt`` too."""
     out = Path(out_dir)
+    check_output(spec, out)
     df = read_rows(out)
     lim = spec.within_pct
     moved = df[np.isfinite(df["residual_pct"])]

@@ -286,7 +286,7 @@ def cmd_campaign(args) -> int:
         design = cp.prepare_design(spec, cp.design_image(spec, out, log=lambda m: print(m, file=sys.stderr)))
         row = cp.run_one(spec, design, int(args.replay))
         stored = None
-        if (out / "chunks").is_dir():
+        if cp.check_output(spec, out) is not None and (out / "chunks").is_dir():
             try:
                 df = cp.read_rows(out)
                 hit = df[df["run"] == row["run"]]

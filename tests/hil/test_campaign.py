@@ -202,6 +202,8 @@ def test_interrupted_campaign_resumes(tmp_path, monkeypatch):
     # another spec in the same folder is refused
     with pytest.raises(ValueError, match="another campaign"):
         cp.run_campaign(_spec(runs=8, chunk_runs=4, seed=99), tmp_path, workers=1, log=lambda m: None)
+    with pytest.raises(ValueError, match="another campaign"):
+        cp.report(_spec(runs=8, chunk_runs=4, seed=99), tmp_path)
 
 
 def _write_spec(tmp_path: Path, text: str) -> Path:
