@@ -40,19 +40,11 @@ from hil import envelope as he  # noqa: E402
 from hil.firmware import build_library  # noqa: E402
 from hil.e2e_envelope import HOIST_HOLD_S  # noqa: E402
 from host import table as tb  # noqa: E402
-from host import wire  # noqa: E402
 from host.design import DEFAULT_INSENSITIVITY, DEFAULT_LINK_TIMEOUT_MS, DEFAULT_QUALIFY_MS, DEFAULT_VTOL  # noqa: E402
 from host.family import DEFAULT_ENVELOPE_AMPLITUDE_DEG, crane_bands_over, design_crane_family  # noqa: E402
 from shapers import design_table, envelope_worst, widen_bands  # noqa: E402
 
 MAX_AMPLITUDE_DEG = DEFAULT_ENVELOPE_AMPLITUDE_DEG
-
-
-def lpc1768_limits() -> tuple[int, int, int, int]:
-    """(tick_us, max_taps, ring_ticks, max_tables) of the LPC1768 build, from wire.json."""
-    board = next(b for b in wire.SPEC["boards"] if b["name"] == "LPC1768")
-    build = wire.SPEC["build"]
-    return wire.DEFAULT_TICK_US, int(build["max_taps"]), int(board["ring_ticks"]), int(build["max_tables"])
 
 
 def main() -> int:
@@ -62,7 +54,7 @@ def main() -> int:
     args = p.parse_args()
     crane = plant.preset("bay")
     env = crane.envelope
-    tick_us, max_taps, ring, max_tables = lpc1768_limits()
+    tick_us, max_taps, ring, max_tables = he.lpc1768_limits()
     os.environ["CRANE_FW_LIB"] = str(build_library(ring))     # hil.firmware loads this library (the board's ring)
     t0 = time.process_time()
     fd = design_crane_family(crane, tick_us=tick_us, max_taps=max_taps, ring_ticks=ring, max_tables=max_tables,

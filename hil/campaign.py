@@ -454,13 +454,6 @@ class DesignImages:
     tables: int
 
 
-def lpc1768_limits() -> tuple[int, int, int, int]:
-    """(tick_us, max_taps, ring_ticks, max_tables) of the LPC1768 build, from wire.json."""
-    board = next(b for b in wire.SPEC["boards"] if b["name"] == "LPC1768")
-    build = wire.SPEC["build"]
-    return wire.DEFAULT_TICK_US, int(build["max_taps"]), int(board["ring_ticks"]), int(build["max_tables"])
-
-
 def design_family(crane) -> bytes:
     """The scheduled family of ``host.family`` for the LPC1768's limits, the rope read from the
     ADC (4-20 mA over the envelope, ``hil.envelope.adc_calibration``): the set's image. Minutes
@@ -469,7 +462,7 @@ def design_family(crane) -> bytes:
     from host.design import DEFAULT_INSENSITIVITY, DEFAULT_LINK_TIMEOUT_MS, DEFAULT_QUALIFY_MS, DEFAULT_VTOL
     from host.family import DEFAULT_ENVELOPE_AMPLITUDE_DEG, design_crane_family
 
-    tick_us, max_taps, ring, max_tables = lpc1768_limits()
+    tick_us, max_taps, ring, max_tables = he.lpc1768_limits()
     env = crane.envelope
     fd = design_crane_family(crane, tick_us=tick_us, max_taps=max_taps, ring_ticks=ring, max_tables=max_tables,
                              vtol=DEFAULT_VTOL, insensitivity=DEFAULT_INSENSITIVITY,
@@ -513,7 +506,7 @@ def prepare_design(spec: CampaignSpec, image: bytes | None = None) -> DesignImag
     if source not in ("NONE", "ADC"):
         raise ValueError(f"campaign table: rope_source {source}; a campaign reads the rope from the ADC "
                          f"(design the set with rope_source ADC) or runs a single table")
-    tick_us, _, ring, _ = lpc1768_limits()
+    tick_us, _, ring, _ = he.lpc1768_limits()
     lib = firmware_library(ring)
     slot = max(512, 1 << (len(img) - 1).bit_length())
     cal = {k: int(info[k]) for k in ("rope_adc_4ma_lsb", "rope_adc_20ma_lsb", "rope_4ma_mm", "rope_20ma_mm")}

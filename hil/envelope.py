@@ -48,6 +48,20 @@ LOOP_MAX_MA = float(wire.SPEC["rope"]["loop_max_ma"])
 BROKEN_LOOP_MA = 2.0
 
 
+def lpc1768_limits() -> tuple[int, int, int, int]:
+    """(tick_us, max_taps, ring_ticks, max_tables) of the LPC1768 build, from wire.json: the
+    target a family is designed for.
+
+    Example
+    -------
+    >>> lpc1768_limits()[2]
+    4096
+    """
+    board = next(b for b in wire.SPEC["boards"] if b["name"] == "LPC1768")
+    build = wire.SPEC["build"]
+    return wire.DEFAULT_TICK_US, int(build["max_taps"]), int(board["ring_ticks"]), int(build["max_tables"])
+
+
 def adc_count(current_ma: float) -> int:
     """The ADC count (0..4095) of a loop current (mA) across :data:`SHUNT_OHM`.
 
