@@ -99,8 +99,8 @@ DEFAULT_WITHIN_PCT = 5.0
 #: Worst runs listed in the report.
 WORST_LISTED = 10
 #: The campaign's plant step: one RK4 step per 5 ms tick. Against the body-coordinate model at
-#: its 1 ms step the angles differ by about 1e-6 of their peak (bench/campaign.py prints it,
-#: tests/hil/test_campaign.py holds it), far below the 5 % the report counts.
+#: its 1 ms step the angles differ by at most about 1e-7 of their peak over the bay envelope's
+#: corners (docs/hil.md; tests/hil/test_campaign.py holds 1e-4), far below the 5 % counted.
 DEFAULT_PLANT_STEP_S = TICK_S
 
 _SPEC_KEYS = {"name", "description", "crane", "design", "table", "runs", "seed", "duration_s", "chunk_runs",
