@@ -90,8 +90,12 @@ PROFILES: dict[str, dict[str, tuple[float, float]]] = {
 #: Integer-valued profile parameters.
 _INT_PARAMS = {"taps"}
 
-#: Runs per chunk (one Dask task, one Parquet file) unless the spec says.
+#: Runs per chunk (one Dask task, one Parquet file) unless the spec says, and the most a spec
+#: may ask for (a chunk's rows are held in memory and lost whole on Ctrl-C).
 DEFAULT_CHUNK_RUNS = 100
+MAX_CHUNK_RUNS = 10_000
+#: The most runs a campaign may have.
+MAX_RUNS = 10_000_000
 #: A run lasts this long unless the spec says, s.
 DEFAULT_DURATION_S = 20.0
 #: The residual the report counts runs within, % of the unshaped reference.
@@ -348,8 +352,8 @@ def spec_from_dict(data: Mapping[str, Any], base_dir: Path | None = None, spec_p
         raise ValueError(f"campaign design: \"family\" (or give a stored table), got {design!r}")
     runs_raw = data.get("runs")
     chunk = _num("campaign chunk_runs", data.get("chunk_runs", DEFAULT_CHUNK_RUNS), integer=True)
-    if not 1 <= chunk <= 100_000:
-        raise ValueError(f"campaign chunk_runs: 1 .. 100000, got {chunk}")
+    if not 1 <= chunk <= MAX_CHUNK_RUNS:
+        raise ValueError(f"campaign chunk_runs: 1 .. {MAX_CHUNK_RUNS}, got {chunk}")
     seed = _num("campaign seed", data.get("seed", 0), integer=True)
     if seed < 0:
         raise ValueError(f"campaign seed: not negative, got {seed}")
@@ -412,8 +416,8 @@ def spec_from_dict(data: Mapping[str, Any], base_dir: Path | None = None, spec_p
     if runs is None:
         raise ValueError("campaign runs: required (the number of runs)")
     runs = _num("campaign runs", runs, integer=True)
-    if not 1 <= runs <= 10_000_000:
-        raise ValueError(f"campaign runs: 1 .. 10000000, got {runs}")
+    if not 1 <= runs <= MAX_RUNS:
+        raise ValueError(f"campaign runs: 1 .. {MAX_RUNS}, got {runs}")
     return CampaignSpec(name=name, crane_path=str(cpath), crane_text=Path(cpath).read_text(), design=design,
                         table=table, runs=runs, seed=seed, duration_s=duration, chunk_runs=chunk,
                         plant_step_s=step, within_pct=within, min_fraction=min_frac, factors=factors,
