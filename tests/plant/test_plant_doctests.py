@@ -5,7 +5,8 @@ import importlib
 import pytest
 
 MODULES = ["plant", "plant.description", "plant.lagrange", "plant.profiles", "plant.multibody",
-           "plant.metrics", "plant.identify", "plant.linearize", "plant.envelope", "plant.spatial", "plant.track", "plant.measure"]
+           "plant.metrics", "plant.identify", "plant.linearize", "plant.envelope", "plant.spatial", "plant.track", "plant.measure",
+           "plant.batch"]
 
 
 @pytest.mark.parametrize("name", MODULES)
