@@ -103,7 +103,8 @@ def _declare(lib: ctypes.CDLL) -> None:
         "fw_device_rope_mm": (u16, [vp]), "fw_device_table_index": (u8, [vp]), "fw_device_rope_fault": (u8, [vp]),
         "fw_device_axes": (c.c_uint, []), "fw_device_joystick_axes": (c.c_int, [vp, vp, c.c_uint]),
         "fw_device_axis_state": (u8, [vp, c.c_uint]), "fw_device_axis_input": (i16, [vp, c.c_uint]),
-        "fw_device_axis_output": (i16, [vp, c.c_uint]), "fw_native_run_axes": (u32, [vp, vp, vp, vp, u32]),
+        "fw_device_axis_output": (i16, [vp, c.c_uint]), "fw_device_axis_command": (i16, [vp, c.c_uint]),
+        "fw_native_run_axes": (u32, [vp, vp, vp, vp, u32]),
     }
     for name, (res, args) in sigs.items():
         fn = getattr(lib, name)
@@ -265,6 +266,11 @@ class Firmware:
     def axis_input(self, axis: int) -> int:
         """One axis's input of the last tick (after watchdog, deadband, STOP and enable)."""
         return int(self.lib.fw_device_axis_input(self._dev, int(axis)))
+
+    def axis_command(self, axis: int) -> int:
+        """The shaped command of ``axis`` before the output stage's actuator compensation
+        (Q15; equal to :meth:`axis_output` for an axis without an actuator block)."""
+        return int(self.lib.fw_device_axis_command(self._dev, int(axis)))
 
     def axis_output(self, axis: int) -> int:
         """One axis's shaped command of the last tick (Q15)."""

@@ -48,7 +48,7 @@ __all__ = ["encode_table", "decode_table", "validate_table", "table_crc", "send_
            "HEADER_SIZE", "TAP_SIZE", "CRC_SIZE", "GAIN_ONE_Q15", "MAGIC", "LAYOUT_VERSION",
            "DEFAULT_MAX_TAPS", "DEFAULT_RING_TICKS", "encode_set", "decode_set", "set_size", "rope_thresholds",
            "image_sequence", "ROPE_SOURCES", "SET_MAGIC", "SET_LAYOUT_VERSION", "SET_HEADER_SIZE",
-           "DEFAULT_MAX_TABLES", "DEFAULT_SET_MAX_TAPS"]
+           "DEFAULT_MAX_TABLES", "DEFAULT_SET_MAX_TAPS", "ActuatorBlock", "ACTUATOR_LIMITS", "actuator_block_error"]
 
 _T = wire.SPEC["table"]
 HEADER_SIZE: int = _T["header_size"]
@@ -73,8 +73,57 @@ ROPE_SOURCES: dict[str, int] = {r["name"]: r["value"] for r in _S["rope_sources"
 DEFAULT_MAX_TABLES: int = wire.SPEC["build"]["max_tables"]
 DEFAULT_SET_MAX_TAPS: int = wire.SPEC["build"]["set_max_taps"]
 _ERR = wire.ERRORS
-_KNOWN_FLAGS = sum(wire.TABLE_FLAGS.values())
+#: Flags a 'TAPS' table may carry (the set-only ones, ACTUATOR, are BAD_FLAGS there) and a 'TSET' set.
+_KNOWN_FLAGS = sum(1 << f["bit"] for f in _T["flags"] if not f.get("set_only"))
+_SET_KNOWN_FLAGS = sum(wire.TABLE_FLAGS.values())
+_ACT_FLAG = wire.TABLE_FLAGS["ACTUATOR"]
+_ACT_HEAD_SIZE: int = _S["actuator_head_size"]
+_ACT_SIZE: int = _S["actuator_size"]
+#: The validator's bounds of an actuator block (wire.json table_set.actuator_limits).
+ACTUATOR_LIMITS: dict[str, int] = {k: v for k, v in _S["actuator_limits"].items() if not k.startswith("_")}
 _IO = wire.SPEC["radio"]["io_sample"]
+
+
+class ActuatorBlock(dict):
+    """One axis's output-stage compensation (wire.json ``table_set.actuator``): a dict of its
+    fields ``deadband_pos_q15``, ``deadband_neg_q15``, ``scale_pos_q15``, ``scale_neg_q15``,
+    ``engage_q15``, ``release_q15``, ``rate_q15_per_tick`` (Q15 of full scale; the scales Q15 with
+    32768 = 1.0). Missing fields take the neutral values (no dead band, scale 1.0, no rate limit,
+    engage 1, release 0).
+
+    >>> b = ActuatorBlock(deadband_pos_q15=4915)
+    >>> b["scale_neg_q15"], b["rate_q15_per_tick"], actuator_block_error(b, 5000)
+    (32768, 0, None)
+    """
+
+    NEUTRAL = {"deadband_pos_q15": 0, "deadband_neg_q15": 0, "scale_pos_q15": GAIN_ONE_Q15,
+               "scale_neg_q15": GAIN_ONE_Q15, "engage_q15": 1, "release_q15": 0, "rate_q15_per_tick": 0}
+
+    def __init__(self, **fields: int) -> None:
+        unknown = set(fields) - set(self.NEUTRAL)
+        if unknown:
+            raise ValueError(f"actuator block: unknown field(s) {sorted(unknown)}")
+        super().__init__({**self.NEUTRAL, **{k: int(v) for k, v in fields.items()}})
+
+
+def actuator_block_error(b: Mapping[str, int], tick_us: int) -> str | None:
+    """Why the firmware's check 17 refuses block ``b`` on a device of tick ``tick_us`` (None: it
+    is accepted); the same bounds as fw_table.c check_actuator."""
+    lim = ACTUATOR_LIMITS
+    for side in ("pos", "neg"):
+        if not 0 <= b[f"deadband_{side}_q15"] <= lim["deadband_max_q15"]:
+            return f"deadband_{side}_q15 {b[f'deadband_{side}_q15']} outside 0..{lim['deadband_max_q15']}"
+        if not lim["scale_min_q15"] <= b[f"scale_{side}_q15"] <= lim["scale_max_q15"]:
+            return f"scale_{side}_q15 {b[f'scale_{side}_q15']} outside {lim['scale_min_q15']}..{lim['scale_max_q15']}"
+    if not 1 <= b["engage_q15"] <= lim["engage_max_q15"]:
+        return f"engage_q15 {b['engage_q15']} outside 1..{lim['engage_max_q15']}"
+    if not 0 <= b["release_q15"] < b["engage_q15"]:
+        return f"release_q15 {b['release_q15']} not below engage_q15 {b['engage_q15']}"
+    rate = b["rate_q15_per_tick"]
+    if rate and rate * (lim["max_full_travel_us"] // int(tick_us)) < 32767:
+        return (f"rate_q15_per_tick {rate} crosses full scale in more than "
+                f"{lim['max_full_travel_us']} us at a {tick_us} us tick")
+    return None
 
 
 class TableError(wire.WireError):
@@ -242,13 +291,13 @@ def validate_table(data: bytes, tick_us: int, *, max_taps: int = DEFAULT_MAX_TAP
     return err or _check_timeout_adc(h, tick_us)
 
 
-def _check_crc_flags_period(data: bytes, h: Mapping[str, int], tick_us: int) -> int:
+def _check_crc_flags_period(data: bytes, h: Mapping[str, int], tick_us: int, known: int = _KNOWN_FLAGS) -> int:
     """The checks a table and a table set share, in the firmware's order: the CRC-32 of
-    everything before it, no unknown flag, the device's tick."""
+    everything before it, no unknown flag (``known``: a table's or a set's), the device's tick."""
     (crc,) = struct.unpack_from("<I", data, len(data) - CRC_SIZE)
     if crc != wire.crc32(data[:-CRC_SIZE]):
         return _ERR["BAD_CRC"]
-    if h["flags"] & ~_KNOWN_FLAGS:
+    if h["flags"] & ~known:
         return _ERR["BAD_FLAGS"]
     if h["sample_period_us"] != tick_us:
         return _ERR["BAD_PERIOD"]
@@ -370,9 +419,17 @@ def _validate_set(data: bytes, tick_us: int, max_taps: int, ring_ticks: int, max
         if not 1 <= k <= max_taps or sum(counts) > set_max_taps:
             return _ERR["TOO_MANY_TAPS"]
         pos += _TAB_HEAD_SIZE + TAP_SIZE * k
+    act_at = pos
+    if h["flags"] & _ACT_FLAG:
+        if pos + _ACT_HEAD_SIZE > len(data):
+            return _ERR["BAD_LENGTH"]
+        (na,) = struct.unpack_from("<H", data, pos)
+        if not 1 <= na <= axes:
+            return _ERR["BAD_ACTUATOR"]
+        pos += _ACT_HEAD_SIZE + _ACT_SIZE * na
     if len(data) != pos + CRC_SIZE:
         return _ERR["BAD_LENGTH"]
-    err = _check_crc_flags_period(data, h, tick_us)
+    err = _check_crc_flags_period(data, h, tick_us, _SET_KNOWN_FLAGS)
     if err:
         return err
     d = decode_set(data, check=False)
@@ -404,7 +461,23 @@ def _validate_set(data: bytes, tick_us: int, max_taps: int, ring_ticks: int, max
             ok = lo >= 1 and hi <= _ROPE["adc_max_lsb"] - 1
     else:
         ok = not (c4 or c20 or l4 or l20) and 1 <= stale and stale * tick_us <= _ROPE["max_stale_us"]
-    return _ERR["OK"] if ok else _ERR["BAD_ROPE_CAL"]
+    if not ok:
+        return _ERR["BAD_ROPE_CAL"]
+    if h["flags"] & _ACT_FLAG:
+        for b in _decode_actuators(data, act_at):
+            if actuator_block_error(b, tick_us) is not None:
+                return _ERR["BAD_ACTUATOR"]
+    return _ERR["OK"]
+
+
+def _decode_actuators(data: bytes, pos: int) -> list[ActuatorBlock]:
+    """The blocks of the actuator section that starts at ``pos`` (its head, then the blocks)."""
+    (na,) = struct.unpack_from("<H", data, pos)
+    pos += _ACT_HEAD_SIZE
+    if pos + _ACT_SIZE * na > len(data):
+        raise TableError(_ERR["BAD_LENGTH"], "the actuator section runs past the end")
+    return [ActuatorBlock(**wire.unpack_fields(_S["actuator"], data[pos + _ACT_SIZE * i:pos + _ACT_SIZE * (i + 1)]))
+            for i in range(na)]
 
 
 def encode_set(tables: Sequence[tuple[Sequence[int], Sequence[int]]], breakpoints_mm: Sequence[int] = (), *,
@@ -412,7 +485,8 @@ def encode_set(tables: Sequence[tuple[Sequence[int], Sequence[int]]], breakpoint
                rope_adc_4ma_lsb: int = 0, rope_adc_20ma_lsb: int = 0, rope_4ma_mm: int = 0, rope_20ma_mm: int = 0,
                rope_stale_ticks: int = 0, sample_period_us: int | None = None, qualify_ticks: int | None = None,
                deadband_q15: int = 0, link_timeout_ticks: int | None = None, sequence: int = 1, flags: int = 0,
-               adc_centre_lsb: int = 0, adc_span_lsb: int = 0, unshaped_axes: int = 0, reserved: int = 0) -> bytes:
+               adc_centre_lsb: int = 0, adc_span_lsb: int = 0, unshaped_axes: int = 0, reserved: int = 0,
+               actuators: Sequence[Mapping[str, int]] | None = None) -> bytes:
     """Encode a table set image (bytes, CRC-32 included), wire.json ``table_set``.
 
     Parameters
@@ -435,6 +509,10 @@ def encode_set(tables: Sequence[tuple[Sequence[int], Sequence[int]]], breakpoint
         unshaped (e.g. the hoist, whose drive ramps itself); 0: every axis is shaped.
     reserved : int
         0 (other values build invalid sets for tests).
+    actuators : sequence of ActuatorBlock (or mappings of its fields), optional
+        The output stage's compensation of axes 0 .. len - 1 (docs/firmware.md "Actuator
+        compensation"): sets the ACTUATOR flag and appends the section after the tables.
+        None (default): no section, the flag clear, the image exactly as without this feature.
 
     Only field ranges are checked here (ValueError); :func:`validate_table` applies the device's checks.
 
@@ -465,6 +543,13 @@ def encode_set(tables: Sequence[tuple[Sequence[int], Sequence[int]]], breakpoint
             raise ValueError(f"tables[{i}]: a delay or gain outside 0..65535")
     if any(not 0 <= b <= 0xFFFF for b in bps):
         raise ValueError("breakpoints_mm: each 0..65535 mm")
+    blocks = None if actuators is None else [ActuatorBlock(**dict(b)) for b in actuators]
+    if blocks is not None:
+        if not 1 <= len(blocks) <= 0xFFFF:
+            raise ValueError(f"actuators: 1..65535 blocks, got {len(blocks)}")
+        if any(not 0 <= v <= 0xFFFF for b in blocks for v in b.values()):
+            raise ValueError("actuators: every field 0..65535")
+        flags = int(flags) | _ACT_FLAG
     values = {"magic": SET_MAGIC, "layout_version": SET_LAYOUT_VERSION, "num_tables": len(tabs),
               "sample_period_us": int(sample_period_us), "qualify_ticks": int(qualify_ticks),
               "deadband_q15": int(deadband_q15), "link_timeout_ticks": int(link_timeout_ticks), "flags": int(flags),
@@ -483,6 +568,9 @@ def encode_set(tables: Sequence[tuple[Sequence[int], Sequence[int]]], breakpoint
     for d, g in tabs:
         body += wire.pack_fields(_S["table_head"], {"num_taps": len(d)})
         body += b"".join(wire.pack_fields(_T["tap"], {"delay_ticks": a, "gain_q15": b}) for a, b in zip(d, g))
+    if blocks is not None:
+        body += wire.pack_fields(_S["actuator_head"], {"num_axes": len(blocks)})
+        body += b"".join(wire.pack_fields(_S["actuator"], b) for b in blocks)
     return body + struct.pack("<I", wire.crc32(body))
 
 
@@ -502,7 +590,7 @@ def decode_set(data: bytes, *, check: bool = True) -> dict[str, Any]:
         out: dict[str, Any] = {k: v for k, v in t.items() if k not in ("num_taps", "delays_ticks", "gains_q15")}
         out.update(num_tables=1, rope_source=ROPE_SOURCES["NONE"], robust_index=0, hysteresis_mm=0,
                    rope_adc_4ma_lsb=0, rope_adc_20ma_lsb=0, rope_4ma_mm=0, rope_20ma_mm=0, rope_stale_ticks=0,
-                   unshaped_axes=0, reserved=0, breakpoints_mm=[],
+                   unshaped_axes=0, reserved=0, breakpoints_mm=[], actuators=None,
                    tables=[{"delays_ticks": t["delays_ticks"], "gains_q15": t["gains_q15"]}])
         return out
     if len(data) < SET_HEADER_SIZE:
@@ -530,6 +618,12 @@ def decode_set(data: bytes, *, check: bool = True) -> dict[str, Any]:
         taps = [struct.unpack_from("<HH", data, pos + TAP_SIZE * i) for i in range(k)]
         out["tables"].append({"delays_ticks": [d for d, _ in taps], "gains_q15": [g for _, g in taps]})
         pos += TAP_SIZE * k
+    out["actuators"] = None
+    if h["flags"] & _ACT_FLAG:
+        if pos + _ACT_HEAD_SIZE > len(data):
+            raise TableError(_ERR["BAD_LENGTH"], "no room for the actuator section")
+        out["actuators"] = _decode_actuators(data, pos)
+        pos += _ACT_HEAD_SIZE + _ACT_SIZE * len(out["actuators"])
     if check:
         if len(data) != pos + CRC_SIZE:
             raise TableError(_ERR["BAD_LENGTH"], f"{len(data)} bytes, the tables end at {pos} + CRC")

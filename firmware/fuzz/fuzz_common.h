@@ -154,13 +154,16 @@ static inline void fuzz_check_tick(fuzz_track_t *t, const fw_device_t *dev, int1
     FUZZ_CHECK(st < WIRE_STATE_COUNT, "state %u", st);
     /* QUALIFY means nothing accepted, nothing due: the output is exactly 0 (proof 3). */
     FUZZ_CHECK(st != WIRE_STATE_QUALIFY || y == 0, "state QUALIFY with output %d", y);
-    /* The output is a weighted mean of accepted inputs (each 0 or the input): never beyond the
-     * largest input seen (proof 4). */
+    /* The shaped command is a weighted mean of accepted inputs (each 0 or the input): never beyond
+     * the largest input seen (proof 4). It is the output unless an actuator block compensates the
+     * axis (docs/firmware.md "Actuator compensation"), whose output is only bounded by full scale
+     * (checked above) and is 0 in QUALIFY. */
     int32_t ax = x < 0 ? -(int32_t)x : x;
     if (ax > t->max_abs_input) {
         t->max_abs_input = ax;
     }
-    int32_t ay = y < 0 ? -(int32_t)y : y;
+    const int16_t c = fw_device_axis_command(dev, 0);
+    int32_t ay = c < 0 ? -(int32_t)c : c;
     FUZZ_CHECK(ay <= t->max_abs_input, "|output| %d above every input (max %d)", ay, t->max_abs_input);
     /* The same promises for every axis, each on its own input and output. */
     for (unsigned k = 0; k < CRANE_AXES; k++) {
@@ -171,7 +174,8 @@ static inline void fuzz_check_tick(fuzz_track_t *t, const fw_device_t *dev, int1
         FUZZ_CHECK(sk < WIRE_STATE_COUNT && (sk != WIRE_STATE_QUALIFY || yk == 0), "axis %u: state %u output %d", k,
                    sk, yk);
         FUZZ_CHECK(sk <= st || st == WIRE_STATE_SHAPE, "axis %u: state %u beside the device's %u", k, sk, st);
-        const int32_t axk = xk < 0 ? -(int32_t)xk : xk, ayk = yk < 0 ? -(int32_t)yk : yk;
+        const int16_t ck = fw_device_axis_command(dev, k);
+        const int32_t axk = xk < 0 ? -(int32_t)xk : xk, ayk = ck < 0 ? -(int32_t)ck : ck;
         if (axk > t->axis_max_abs_input[k]) {
             t->axis_max_abs_input[k] = axk;
         }
@@ -187,7 +191,9 @@ static inline void fuzz_check_tick(fuzz_track_t *t, const fw_device_t *dev, int1
 }
 
 /* With one known table in force (qualify q, last delay d, flags): an input held long enough comes
- * out exactly (proof 3), a zero input held past the last delay gives 0, NO_DRIVE never moves. */
+ * out exactly (proof 3), a zero input held past the last delay gives 0, NO_DRIVE never moves;
+ * y is the shaped command of axis 0 (fw_device_axis_command: the output before an actuator
+ * block's compensation, which the proofs are about). */
 static inline void fuzz_check_held(const fuzz_track_t *t, int16_t y, uint32_t q, uint32_t d, uint16_t flags)
 {
     if (flags & WIRE_TABLE_FLAG_NO_DRIVE) {

@@ -48,7 +48,39 @@ static uint32_t set_claimed(const uint8_t *img, uint32_t avail)
         }
         pos += WIRE_SET_TABLE_HEAD_SIZE + WIRE_TABLE_TAP_SIZE * k;
     }
+    if ((fuzz_ld16(img + WIRE_TABLE_HDR_OFF_FLAGS) & WIRE_TABLE_FLAG_ACTUATOR) != 0u) {
+        if (pos + WIRE_ACT_HEAD_SIZE > avail) {
+            return 0u;
+        }
+        uint32_t axes = fuzz_ld16(img + pos);
+        if (axes == 0u || axes > CRANE_AXES) {
+            return 0u;
+        }
+        pos += WIRE_ACT_HEAD_SIZE + WIRE_ACT_SIZE * axes;
+    }
     return pos + WIRE_TABLE_CRC_SIZE;
+}
+
+/* The actuator blocks of an accepted set (section at sec): every field within
+ * table_set.actuator_limits, a nonzero rate crossing full scale within max_full_travel_us. */
+static void check_actuator(const uint8_t *sec, uint32_t tick_us)
+{
+    const uint32_t axes = fuzz_ld16(sec);
+    for (uint32_t i = 0; i < axes; i++) {
+        const uint8_t *b = sec + WIRE_ACT_HEAD_SIZE + WIRE_ACT_SIZE * i;
+        for (uint32_t side = 0; side < 2u; side++) {
+            const uint32_t d = fuzz_ld16(b + WIRE_ACT_OFF_DEADBAND_POS_Q15 + 2u * side);
+            const uint32_t sc = fuzz_ld16(b + WIRE_ACT_OFF_SCALE_POS_Q15 + 2u * side);
+            FUZZ_CHECK(d <= WIRE_ACT_DEADBAND_MAX_Q15, "accepted dead band %u", d);
+            FUZZ_CHECK(sc >= WIRE_ACT_SCALE_MIN_Q15 && sc <= WIRE_ACT_SCALE_MAX_Q15, "accepted scale %u", sc);
+        }
+        const uint32_t on = fuzz_ld16(b + WIRE_ACT_OFF_ENGAGE_Q15);
+        const uint32_t off = fuzz_ld16(b + WIRE_ACT_OFF_RELEASE_Q15);
+        const uint64_t rate = fuzz_ld16(b + WIRE_ACT_OFF_RATE_Q15_PER_TICK);
+        FUZZ_CHECK(on >= 1u && on <= WIRE_ACT_ENGAGE_MAX_Q15 && off < on, "accepted engage %u release %u", on, off);
+        FUZZ_CHECK(rate == 0u || rate * (WIRE_ACT_MAX_FULL_TRAVEL_US / tick_us) >= 32767u, "accepted rate %llu",
+                   (unsigned long long)rate);
+    }
 }
 
 /* One table's taps (n at tap0): delays 0, strictly increasing, in the ring; gains sum 1.0. */
@@ -71,7 +103,7 @@ static void check_taps(const uint8_t *tap0, uint32_t n)
 }
 
 /* The bounds of an accepted set (the common header fields are checked by check_accepted). */
-static void check_accepted_set(const uint8_t *img, uint32_t len)
+static void check_accepted_set(const uint8_t *img, uint32_t len, uint32_t tick_us)
 {
     FUZZ_CHECK(fuzz_ld16(img + WIRE_TABLE_HDR_OFF_LAYOUT_VERSION) == WIRE_SET_LAYOUT_VERSION, "accepted set version");
     FUZZ_CHECK(set_claimed(img, len) == len, "accepted a set of %u bytes", len);
@@ -81,6 +113,9 @@ static void check_accepted_set(const uint8_t *img, uint32_t len)
         uint32_t k = fuzz_ld16(img + pos);
         check_taps(img + pos + WIRE_SET_TABLE_HEAD_SIZE, k);
         pos += WIRE_SET_TABLE_HEAD_SIZE + WIRE_TABLE_TAP_SIZE * k;
+    }
+    if ((fuzz_ld16(img + WIRE_TABLE_HDR_OFF_FLAGS) & WIRE_TABLE_FLAG_ACTUATOR) != 0u) {
+        check_actuator(img + pos, tick_us); /* the section follows the tables */
     }
     const uint32_t src = img[WIRE_SET_HDR_OFF_ROPE_SOURCE];
     FUZZ_CHECK(src == WIRE_ROPE_SRC_NONE || src == WIRE_ROPE_SRC_ADC || src == WIRE_ROPE_SRC_COMMAND ||
@@ -103,7 +138,7 @@ static void check_accepted_set(const uint8_t *img, uint32_t len)
 static void check_accepted(const uint8_t *img, uint32_t len, uint32_t tick_us)
 {
     if (fuzz_ld32(img + WIRE_TABLE_HDR_OFF_MAGIC) == WIRE_SET_MAGIC) {
-        check_accepted_set(img, len);
+        check_accepted_set(img, len, tick_us);
         goto common;
     }
     {
@@ -119,7 +154,9 @@ common:
     FUZZ_CHECK(fuzz_ld32(img + len - WIRE_TABLE_CRC_SIZE) == fw_crc32(img, len - WIRE_TABLE_CRC_SIZE),
                "accepted a bad CRC");
     uint16_t flags = fuzz_ld16(img + WIRE_TABLE_HDR_OFF_FLAGS);
-    FUZZ_CHECK((flags & ~WIRE_TABLE_FLAGS_KNOWN) == 0u, "accepted flags 0x%04x", flags);
+    const int is_set = fuzz_ld32(img + WIRE_TABLE_HDR_OFF_MAGIC) == WIRE_SET_MAGIC;
+    FUZZ_CHECK((flags & ~(is_set ? WIRE_SET_FLAGS_KNOWN : WIRE_TABLE_FLAGS_KNOWN)) == 0u, "accepted flags 0x%04x", flags);
+
     FUZZ_CHECK(fuzz_ld32(img + WIRE_TABLE_HDR_OFF_SAMPLE_PERIOD_US) == tick_us, "accepted another period");
     uint64_t q = fuzz_ld16(img + WIRE_TABLE_HDR_OFF_QUALIFY_TICKS);
     uint64_t lt = fuzz_ld16(img + WIRE_TABLE_HDR_OFF_LINK_TIMEOUT_TICKS);
@@ -167,7 +204,7 @@ static void run_accepted(const uint8_t *img, uint32_t len, uint32_t tick_us)
             }
             int16_t y = fw_device_tick(&board.dev);
             fuzz_check_tick(&t, &board.dev, y);
-            fuzz_check_held(&t, y, q, d, flags);
+            fuzz_check_held(&t, fw_device_axis_command(&board.dev, 0u), q, d, flags);
             fuzz_check_counters(&t, &board.dev, 0);
         }
     }

@@ -180,6 +180,15 @@ def table_seeds() -> dict[str, bytes]:
     }
     for flag in wire.SPEC["table"]["flags"]:
         seeds[f"flag_{flag['name'].lower()}.bin"] = bytes([0]) + _table(flags=1 << flag["bit"])
+    # the actuator section (docs/firmware.md "Actuator compensation"): a valid one on two axes, one
+    # whose second block releases above its engage point
+    act = table.ActuatorBlock(deadband_pos_q15=4915, deadband_neg_q15=3300, scale_pos_q15=34000,
+                              scale_neg_q15=30000, engage_q15=300, release_q15=100, rate_q15_per_tick=2731)
+    seeds["set_actuator.bin"] = bytes([0]) + table.encode_set(
+        [([0, 3, 7], [ONE // 2, ONE // 4, ONE // 4])], qualify_ticks=8, link_timeout_ticks=2, actuators=[act, act])
+    seeds["set_bad_actuator.bin"] = bytes([TABLE_FIX_CRC]) + table.encode_set(
+        [([0, 5], [ONE // 2, ONE // 2])], qualify_ticks=8, link_timeout_ticks=2,
+        actuators=[act, {**act, "release_q15": 400}])
     # table sets (docs/firmware.md "Table sets"): one without a rope source (driven), one with
     # three tables and a COMMAND source (booted), one whose hysteresis is too wide for its gaps
     tabs = [([0, 3, 7], [ONE // 2, ONE // 4, ONE // 4]), ([0, 5], [ONE // 2, ONE // 2]), ([0], [ONE])]

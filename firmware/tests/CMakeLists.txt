@@ -2,7 +2,7 @@
 find_library(CMOCKA_LIBRARY NAMES cmocka REQUIRED)
 find_path(CMOCKA_INCLUDE_DIR NAMES cmocka.h REQUIRED)
 
-foreach(name core store protocol edges io pair sets axes tick)
+foreach(name core store protocol edges io pair sets axes tick actuator)
     add_executable(test_${name} test_${name}.c)
     target_link_libraries(test_${name} PRIVATE crane_fw_asan ${CMOCKA_LIBRARY})
     target_include_directories(test_${name} PRIVATE ${CMOCKA_INCLUDE_DIR} ${CMAKE_CURRENT_SOURCE_DIR})

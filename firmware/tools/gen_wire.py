@@ -177,7 +177,8 @@ def check_table_set(spec: dict[str, Any]) -> None:
     prefix = [(("num_taps" if n == "num_tables" else n), ty, off) for n, ty, off in s_layout[:len(t_layout)]]
     if prefix != t_layout:
         raise ValueError("table_set.header must start with table.header (num_tables in place of num_taps)")
-    for key, size_key in (("breakpoint", "breakpoint_size"), ("table_head", "table_head_size")):
+    for key, size_key in (("breakpoint", "breakpoint_size"), ("table_head", "table_head_size"),
+                          ("actuator_head", "actuator_head_size"), ("actuator", "actuator_size")):
         _, size, var = field_layout(ts[key], f"table_set.{key}")
         if var or size != ts[size_key]:
             raise ValueError(f"table_set.{size_key} does not match its fields")
@@ -189,6 +190,10 @@ def check_table_set(spec: dict[str, Any]) -> None:
     if not (0 < rope["fault_below_ua"] < 1000 * rope["loop_min_ma"] < 1000 * rope["loop_max_ma"] < rope["fault_above_ua"]
             and 0 < rope["adc_span_min_lsb"] <= rope["adc_max_lsb"] and rope["max_stale_us"] > 0):
         raise ValueError("rope: need 0 < fault_below_ua < 4 mA < 20 mA < fault_above_ua, a positive span and stale time")
+    lim = ts["actuator_limits"]
+    if not (0 < lim["deadband_max_q15"] <= 32767 and 0 < lim["scale_min_q15"] <= lim["scale_max_q15"] < 1 << 16
+            and 0 < lim["engage_max_q15"] <= 32767 and lim["max_full_travel_us"] > 0):
+        raise ValueError("table_set.actuator_limits: bounds must be positive Q15 values (scale min <= max)")
     if not 1 <= spec["build"]["max_tables"] <= 255 or spec["build"]["set_max_taps"] < spec["build"]["max_tables"]:
         raise ValueError("build.max_tables must be 1..255 and build.set_max_taps at least max_tables")
 
@@ -285,7 +290,9 @@ def generate_header(spec: dict[str, Any], spec_name: str = "wire.json") -> str:
     L += _fields_c("WIRE_TABLE_HDR", tab["header"], "table.header")
     L += ["/* Table flags (header field flags): any other bit set is BAD_FLAGS. */"]
     L += [f"#define WIRE_TABLE_FLAG_{_ident(f['name'])} 0x{1 << f['bit']:04X}u /* {f['doc']} */" for f in tab["flags"]]
-    L += [f"#define WIRE_TABLE_FLAGS_KNOWN 0x{sum(1 << f['bit'] for f in tab['flags']):04X}u"]
+    L += [f"#define WIRE_TABLE_FLAGS_KNOWN 0x{sum(1 << f['bit'] for f in tab['flags'] if not f.get('set_only')):04X}u"
+          " /* of a 'TAPS' table */",
+          f"#define WIRE_SET_FLAGS_KNOWN 0x{sum(1 << f['bit'] for f in tab['flags']):04X}u /* of a 'TSET' set */"]
     L += _fields_c("WIRE_TAP", tab["tap"], "table.tap")
     ts, rope = spec["table_set"], spec["rope"]
     L += ["", "/* Table set: header (starts with the table header), breakpoints, per table num_taps and taps, CRC-32. */",
@@ -300,6 +307,10 @@ def generate_header(spec: dict[str, Any], spec_name: str = "wire.json") -> str:
     L += _fields_c("WIRE_SET_HDR", ts["header"], "table_set.header")
     L += _fields_c("WIRE_SET_BP", ts["breakpoint"], "table_set.breakpoint")
     L += _fields_c("WIRE_SET_TAB", ts["table_head"], "table_set.table_head")
+    L += _fields_c("WIRE_ACT_HEAD", ts["actuator_head"], "table_set.actuator_head")
+    L += _fields_c("WIRE_ACT", ts["actuator"], "table_set.actuator")
+    L += ["/* The validator's bounds of an actuator block (wire.json table_set.actuator_limits). */"]
+    L += [f"#define WIRE_ACT_{_ident(k)} {v}u" for k, v in ts["actuator_limits"].items() if not k.startswith("_")]
     L += [f"#define WIRE_ROPE_SRC_{_ident(r['name'])} {r['value']}u /* {r['doc']} */" for r in ts["rope_sources"]]
     L += ["/* The rope-length input (wire.json rope). */"]
     L += [f"#define WIRE_ROPE_{_ident(k)} {v}u" for k, v in rope.items() if not k.startswith("_")]
@@ -480,6 +491,13 @@ def generate_markdown(spec: dict[str, Any]) -> str:
     L += _md_fields(ts["breakpoint"], "table_set.breakpoint")
     L += ["### Table (num_tables times after the breakpoints: this head, then num_taps taps)", ""]
     L += _md_fields(ts["table_head"], "table_set.table_head")
+    L += ["### Actuator section (with the flag ACTUATOR, after the tables: this head, then num_axes blocks)", ""]
+    L += _md_fields(ts["actuator_head"], "table_set.actuator_head")
+    L += _md_fields(ts["actuator"], "table_set.actuator")
+    lim = ts["actuator_limits"]
+    L += [lim["_doc"], "", "| name | value |", "| --- | ---: |"]
+    L += [f"| `{k}` | {v} |" for k, v in lim.items() if not k.startswith("_")]
+    L += [""]
     L += ["Rope sources:", "", "| value | name | meaning |", "| ---: | --- | --- |"]
     L += [f"| {r['value']} | `{r['name']}` | {_md_cell(r['doc'])} |" for r in ts["rope_sources"]]
     L += ["", "### Rope-length input", "", rope["_doc"], "", "| name | value |", "| --- | ---: |"]

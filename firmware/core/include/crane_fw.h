@@ -179,6 +179,9 @@ unsigned fw_device_axes(void);                           /* CRANE_AXES of this b
 uint8_t  fw_device_axis_state(const fw_device_t *dev, unsigned axis);  /* per axis (0 for an axis the build lacks) */
 int16_t  fw_device_axis_input(const fw_device_t *dev, unsigned axis);
 int16_t  fw_device_axis_output(const fw_device_t *dev, unsigned axis);
+/* The shaped command y of an axis before the output stage's actuator compensation (equal to its
+ * output when the table set in force has no ACTUATOR block for it). */
+int16_t  fw_device_axis_command(const fw_device_t *dev, unsigned axis);
 uint32_t fw_device_ticks(const fw_device_t *dev);
 uint32_t fw_device_counter(const fw_device_t *dev, unsigned which); /* FW_COUNTER_* (wire_gen.h) */
 uint32_t fw_device_active_sequence(const fw_device_t *dev);

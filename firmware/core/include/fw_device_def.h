@@ -87,6 +87,16 @@ typedef struct fw_tab {
     uint16_t max_delay;          /* delay of its last tap (its duration in ticks) */
 } fw_tab_t;
 
+/* The output stage's compensation of one axis (wire.json table_set.actuator, docs/firmware.md
+ * "Actuator compensation"): all Q15 of full scale (32767) but the scales (Q15, 32768 = 1.0). */
+typedef struct fw_act {
+    uint16_t deadband[2];        /* the jump past the dead band once engaged: [0] positive, [1] negative side */
+    uint16_t scale[2];           /* gain on |y|, per side as deadband */
+    uint16_t engage;             /* |y| >= engage engages the jump in the sign of y (1 .. engage_max) */
+    uint16_t release;            /* engaged stays engaged while |y| > release, same sign (< engage) */
+    uint16_t rate;               /* most change of the output per tick; 0: no limit */
+} fw_act_t;
+
 /* A table set in its parsed form, as the tick reads it (a single 'TAPS' table: a set of one
  * table, rope source NONE). */
 typedef struct fw_taps {
@@ -108,6 +118,8 @@ typedef struct fw_taps {
     uint16_t rope_adc_lo_lsb, rope_adc_hi_lsb;
     uint16_t rope_adc_4ma_lsb, rope_adc_20ma_lsb;
     uint16_t rope_4ma_mm, rope_20ma_mm;
+    uint8_t act_axes;            /* bit i: axis i has compensation act[i] (ACTUATOR sets; 0 otherwise) */
+    fw_act_t act[CRANE_AXES];
     uint16_t lower_mm[CRANE_MAX_TABLES]; /* table i is for rope lengths from lower_mm[i] (lower_mm[0] = 0) */
     fw_tab_t tab[CRANE_MAX_TABLES];
     uint16_t delay[FW_POOL_TAPS];
@@ -128,6 +140,8 @@ typedef struct fw_axis {
     int16_t output;                 /* shaped command of the last tick */
     int32_t *fut;                   /* F (CRANE_RING_TICKS slots): parts g_k * dx (Q30) scattered to
                                      * the tick they are due; the device's ring[i] or the port's */
+    int16_t command;                /* the shaped command y of the last tick, before the output stage */
+    int8_t act_dir;                 /* the compensation's engaged side: +1, -1, or 0 (not engaged) */
     uint8_t run_accepted;           /* the current run reached qualify_ticks and was accepted */
     uint8_t state;                  /* wire.json states */
 } fw_axis_t;

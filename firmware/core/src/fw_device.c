@@ -669,13 +669,79 @@ static inline int16_t tick_deliver(fw_axis_t *ax, uint32_t n)
     return (int16_t)((int32_t)(biased >> 15) - (int32_t)32768);
 }
 
+/* The output stage's compensation of one axis (docs/firmware.md "Actuator compensation"), after
+ * the shaped command y is saturated (tick_deliver), before the board's output. c is the axis's
+ * block of the table in force; prev, the output of the last tick, is ax->output.
+ *
+ *   hysteresis  e = 0 if y == 0; else e = sign(y) if (e_prev == sign(y) and |y| > release) or
+ *               |y| >= engage; else e = 0
+ *   map         m = round(|y| * S_side / 2^15)  (+ D_side when e != 0), at most 32767;
+ *               target = sign(y) * m           (side: y > 0 positive, y < 0 negative)
+ *   rate        out = prev + clamp(target - prev, -rate, rate)  (rate 0: out = target)
+ *   stop        STOP under STOP_IMMEDIATE: out = 0 and e = 0 in this tick, the rate limit bypassed
+ *
+ * Q formats: y, D, engage, release, rate, out are Q15 of full scale in int16 range
+ * (|.| <= 32767); S is unsigned Q15 (32768 = 1.0). The validator keeps D <= 16384, S <= 57344,
+ * but the bounds below hold for any u16 field (a table the validator never saw cannot overflow
+ * the tick). Rounding: m is |y| S / 2^15 rounded half up on the magnitude, so the map is odd
+ * (equal sides give out(-y) = -out(y)). Bounds: |y| S <= 32767 * 65535 < 2^31, + 2^14 < 2^32
+ * (uint32: no wrap); m <= 65535 after the shift, + D <= 131070 (uint32), then saturated to 32767.
+ * target - prev is within [-65534, 65534] (int32); out lies between prev and target, both within
+ * [-32767, 32767], so by induction from out = 0 at init |out| <= 32767: never beyond full scale,
+ * never -32768.
+ * Zero stays zero: y == 0 gives target 0 (e = 0, m = 0), so at rest (prev 0) out is 0 exactly;
+ * after motion it is 0 within ceil(|prev| / rate) ticks. Monotonic (rate 0): for y(n) >= y(n-1),
+ * out(n) >= out(n-1) - the engaged side can only be lost by |y| falling to release or below or
+ * y leaving its sign, and gained by |y| rising to engage (release < engage), and m does not
+ * decrease in |y| within a side (tests/firmware/test_fw_actuator.py checks both through the
+ * library). */
+static inline int16_t tick_actuator(fw_axis_t *ax, const fw_act_t *c, int16_t y, int stop_now)
+{
+    if (stop_now || y == 0) {
+        ax->act_dir = 0;
+        if (stop_now) {
+            return 0;
+        }
+    }
+    const int32_t prev = ax->output;
+    int32_t target = 0;
+    if (y != 0) {
+        const int8_t dir = y > 0 ? (int8_t)1 : (int8_t)-1;
+        const uint32_t side = y > 0 ? 0u : 1u;
+        const uint32_t mag = y > 0 ? (uint32_t)y : (uint32_t)-(int32_t)y; /* 1 .. 32767 */
+        if (!((ax->act_dir == dir && mag > c->release) || mag >= c->engage)) {
+            ax->act_dir = 0;
+        } else {
+            ax->act_dir = dir;
+        }
+        uint32_t m = (mag * c->scale[side] + (1u << 14)) >> 15; /* <= 65535 */
+        if (ax->act_dir != 0) {
+            m += c->deadband[side];
+        }
+        if (m > 32767u) {
+            m = 32767u;
+        }
+        target = dir > 0 ? (int32_t)m : -(int32_t)m;
+    }
+    if (c->rate != 0u) {
+        const int32_t r = (int32_t)c->rate;
+        const int32_t d = target - prev;
+        if (d > r) {
+            target = prev + r;
+        } else if (d < -r) {
+            target = prev - r;
+        }
+    }
+    return (int16_t)target;
+}
+
 /* State: SHAPE while the accepted input is nonzero, DRAIN while parts are still due (or being
  * dropped), else QUALIFY (output 0). */
 static inline void tick_state(fw_axis_t *ax)
 {
     if (ax->accepted != 0) {
         ax->state = WIRE_STATE_SHAPE;
-    } else if (ax->drain_left > 0u || ax->discard_left > 0u) {
+    } else if (ax->drain_left > 0u || ax->discard_left > 0u || ax->output != 0) { /* output: a rate limit ramping down */
         ax->state = WIRE_STATE_DRAIN;
     } else {
         ax->state = WIRE_STATE_QUALIFY;
@@ -693,7 +759,14 @@ static inline void tick_axis(fw_device_t *dev, fw_axis_t *ax, const fw_taps_t *t
     const int16_t a = tick_gate(dev, ax, t, x);
     tick_immediate_stop(dev, ax, t);
     tick_scatter(ax, t, &t->tab[dev->tab_idx], n, a, (t->unshaped_axes >> i) & 1u);
-    ax->output = tick_deliver(ax, n);
+    const int16_t y = tick_deliver(ax, n);
+    ax->command = y;
+    if (((t->act_axes >> i) & 1u) != 0u) {
+        const int stop_now = (dev->held_flags & WIRE_JOY_FLAG_STOP) != 0u && (t->flags & WIRE_TABLE_FLAG_STOP_IMMEDIATE) != 0u;
+        ax->output = tick_actuator(ax, &t->act[i], y, stop_now);
+    } else {
+        ax->output = y;
+    }
     tick_state(ax);
 }
 
@@ -776,9 +849,11 @@ int16_t fw_device_tick(fw_device_t *dev)
     for (unsigned i = 0; i < CRANE_AXES; i++) {
         fw_axis_t *ax = &dev->axis[i];
         const int16_t x = tick_axis_input(dev, i, drive_mask, db);
-        if (x == 0 && axis_at_rest(ax)) { /* at rest and staying there: a few compares */
+        if (x == 0 && axis_at_rest(ax) && ax->output == 0) { /* at rest and staying there: a few compares
+                                                              * (the output 0 too: a rate limit may still be ramping it down) */
             ax->input = 0;
             ax->output = 0;
+            ax->command = 0;
             ax->state = WIRE_STATE_QUALIFY;
         } else {
             tick_axis(dev, ax, t, i, x, n);
@@ -825,6 +900,10 @@ uint8_t fw_device_axis_state(const fw_device_t *dev, unsigned axis)
 int16_t fw_device_axis_input(const fw_device_t *dev, unsigned axis)
 {
     return dev != NULL && axis < CRANE_AXES ? dev->axis[axis].input : 0;
+}
+int16_t fw_device_axis_command(const fw_device_t *dev, unsigned axis)
+{
+    return dev != NULL && axis < CRANE_AXES ? dev->axis[axis].command : 0;
 }
 int16_t fw_device_axis_output(const fw_device_t *dev, unsigned axis)
 {

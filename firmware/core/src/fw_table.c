@@ -44,6 +44,12 @@
  *           thresholds (fw_rope_thresholds) within 1 .. adc_max_lsb - 1 (so a dead loop reading 0
  *           and a saturated ADC are faults), rope_4ma_mm != rope_20ma_mm, stale ticks 0;
  *      COMMAND, RADIO: rope_stale_ticks 1 .. rope.max_stale_us in ticks (rounded down), ADC fields 0.
+ *  17. the ACTUATOR flag's section (docs/firmware.md "Actuator compensation"): walked in 6 (its head
+ *      past the end BAD_LENGTH, num_axes 0 or above CRANE_AXES BAD_ACTUATOR, the blocks counted in
+ *      the length); here block by block: a dead band above deadband_max_q15, a scale outside
+ *      scale_min_q15 .. scale_max_q15, engage 0 or above engage_max_q15, release not below engage,
+ *      or a nonzero rate with rate x (max_full_travel_us / tick) < 32767   BAD_ACTUATOR.
+ *      A 'TAPS' table with the ACTUATOR flag is BAD_FLAGS (check 7: WIRE_TABLE_FLAGS_KNOWN).
  */
 #include <string.h>
 
@@ -73,10 +79,11 @@ static int check_taps(const uint8_t *taps, uint32_t n)
     return WIRE_ERR_OK;
 }
 
-/* The header checks common to a table and a set (same offsets): 7, 8 before the taps ... */
-static int check_flags_period(const uint8_t *img, uint32_t tick_us)
+/* The header checks common to a table and a set (same offsets): 7, 8 before the taps (known: the
+ * flags a 'TAPS' table or a 'TSET' set may carry) ... */
+static int check_flags_period(const uint8_t *img, uint32_t tick_us, uint32_t known)
 {
-    if ((fw_ld16(img + WIRE_TABLE_HDR_OFF_FLAGS) & ~(uint32_t)WIRE_TABLE_FLAGS_KNOWN) != 0u) {
+    if ((fw_ld16(img + WIRE_TABLE_HDR_OFF_FLAGS) & ~known) != 0u) {
         return WIRE_ERR_BAD_FLAGS;
     }
     if (fw_ld32(img + WIRE_TABLE_HDR_OFF_SAMPLE_PERIOD_US) != tick_us) {
@@ -188,8 +195,45 @@ static uint32_t set_walk(const uint8_t *img, uint32_t avail, int *err)
         }
         pos += WIRE_SET_TABLE_HEAD_SIZE + WIRE_TABLE_TAP_SIZE * k; /* <= 44 + 510 + 255 * 2 + 4 * 2^16: no wrap */
     }
+    if ((fw_ld16(img + WIRE_TABLE_HDR_OFF_FLAGS) & WIRE_TABLE_FLAG_ACTUATOR) != 0u) {
+        if (pos + WIRE_ACT_HEAD_SIZE > avail) {
+            *err = WIRE_ERR_BAD_LENGTH;
+            return 0u;
+        }
+        const uint32_t axes = fw_ld16(img + pos + WIRE_ACT_HEAD_OFF_NUM_AXES);
+        if (axes == 0u || axes > (uint32_t)CRANE_AXES) {
+            *err = WIRE_ERR_BAD_ACTUATOR;
+            return 0u;
+        }
+        pos += WIRE_ACT_HEAD_SIZE + WIRE_ACT_SIZE * axes; /* axes <= 8: no wrap */
+    }
     *err = WIRE_ERR_OK;
     return pos + WIRE_TABLE_CRC_SIZE;
+}
+
+/* Check 17: the blocks of an actuator section at sec (its head, then num_axes blocks). */
+static int check_actuator(const uint8_t *sec, uint32_t tick_us)
+{
+    const uint32_t axes = fw_ld16(sec + WIRE_ACT_HEAD_OFF_NUM_AXES);
+    for (uint32_t i = 0; i < axes; i++) {
+        const uint8_t *b = sec + WIRE_ACT_HEAD_SIZE + WIRE_ACT_SIZE * i;
+        const uint32_t dp = fw_ld16(b + WIRE_ACT_OFF_DEADBAND_POS_Q15);
+        const uint32_t dn = fw_ld16(b + WIRE_ACT_OFF_DEADBAND_NEG_Q15);
+        const uint32_t sp = fw_ld16(b + WIRE_ACT_OFF_SCALE_POS_Q15);
+        const uint32_t sn = fw_ld16(b + WIRE_ACT_OFF_SCALE_NEG_Q15);
+        const uint32_t on = fw_ld16(b + WIRE_ACT_OFF_ENGAGE_Q15);
+        const uint32_t off = fw_ld16(b + WIRE_ACT_OFF_RELEASE_Q15);
+        const uint32_t rate = fw_ld16(b + WIRE_ACT_OFF_RATE_Q15_PER_TICK);
+        /* rate 0 is no limit; else full scale within max_full_travel_us: ticks in it x rate >= 32767. */
+        const uint32_t travel_ticks = WIRE_ACT_MAX_FULL_TRAVEL_US / tick_us; /* tick_us >= 1 (checked: BAD_PERIOD) */
+        if (dp > WIRE_ACT_DEADBAND_MAX_Q15 || dn > WIRE_ACT_DEADBAND_MAX_Q15 || sp < WIRE_ACT_SCALE_MIN_Q15 ||
+            sp > WIRE_ACT_SCALE_MAX_Q15 || sn < WIRE_ACT_SCALE_MIN_Q15 || sn > WIRE_ACT_SCALE_MAX_Q15 || on == 0u ||
+            on > WIRE_ACT_ENGAGE_MAX_Q15 || off >= on ||
+            (rate != 0u && (uint64_t)rate * travel_ticks < 32767u)) {
+            return WIRE_ERR_BAD_ACTUATOR;
+        }
+    }
+    return WIRE_ERR_OK;
 }
 
 static int validate_set(const uint8_t *img, uint32_t len, uint32_t tick_us)
@@ -212,7 +256,7 @@ static int validate_set(const uint8_t *img, uint32_t len, uint32_t tick_us)
     if (fw_ld32(img + body) != fw_crc32(img, body)) {
         return WIRE_ERR_BAD_CRC;
     }
-    if ((err = check_flags_period(img, tick_us)) != WIRE_ERR_OK) {
+    if ((err = check_flags_period(img, tick_us, WIRE_SET_FLAGS_KNOWN)) != WIRE_ERR_OK) {
         return err;
     }
     const uint32_t n = fw_ld16(img + WIRE_SET_HDR_OFF_NUM_TABLES);
@@ -227,7 +271,13 @@ static int validate_set(const uint8_t *img, uint32_t len, uint32_t tick_us)
     if ((err = check_timeout_adc(img, tick_us)) != WIRE_ERR_OK) {
         return err;
     }
-    return check_rope(img, n, img + WIRE_SET_HEADER_SIZE, tick_us);
+    if ((err = check_rope(img, n, img + WIRE_SET_HEADER_SIZE, tick_us)) != WIRE_ERR_OK) {
+        return err;
+    }
+    if ((fw_ld16(img + WIRE_TABLE_HDR_OFF_FLAGS) & WIRE_TABLE_FLAG_ACTUATOR) != 0u) {
+        return check_actuator(img + pos, tick_us); /* pos: the end of the tables, where the section starts */
+    }
+    return WIRE_ERR_OK;
 }
 
 int fw_table_validate(const uint8_t *table, uint32_t len, uint32_t tick_us)
@@ -256,7 +306,7 @@ int fw_table_validate(const uint8_t *table, uint32_t len, uint32_t tick_us)
     if (fw_ld32(table + body) != fw_crc32(table, body)) {
         return WIRE_ERR_BAD_CRC;
     }
-    int err = check_flags_period(table, tick_us);
+    int err = check_flags_period(table, tick_us, WIRE_TABLE_FLAGS_KNOWN);
     if (err == WIRE_ERR_OK) {
         err = check_taps(table + WIRE_TABLE_HEADER_SIZE, n);
     }
@@ -345,6 +395,21 @@ void fw_table_parse(fw_taps_t *taps, const uint8_t *table)
         parse_tab(taps, i, first, table + pos + WIRE_SET_TABLE_HEAD_SIZE, k);
         first += k;
         pos += WIRE_SET_TABLE_HEAD_SIZE + WIRE_TABLE_TAP_SIZE * k;
+    }
+    if ((taps->flags & WIRE_TABLE_FLAG_ACTUATOR) != 0u) {
+        const uint32_t axes = fw_ld16(table + pos + WIRE_ACT_HEAD_OFF_NUM_AXES);
+        for (uint32_t i = 0; i < axes && i < (uint32_t)CRANE_AXES; i++) {
+            const uint8_t *b = table + pos + WIRE_ACT_HEAD_SIZE + WIRE_ACT_SIZE * i;
+            fw_act_t *a = &taps->act[i];
+            a->deadband[0] = fw_ld16(b + WIRE_ACT_OFF_DEADBAND_POS_Q15);
+            a->deadband[1] = fw_ld16(b + WIRE_ACT_OFF_DEADBAND_NEG_Q15);
+            a->scale[0] = fw_ld16(b + WIRE_ACT_OFF_SCALE_POS_Q15);
+            a->scale[1] = fw_ld16(b + WIRE_ACT_OFF_SCALE_NEG_Q15);
+            a->engage = fw_ld16(b + WIRE_ACT_OFF_ENGAGE_Q15);
+            a->release = fw_ld16(b + WIRE_ACT_OFF_RELEASE_Q15);
+            a->rate = fw_ld16(b + WIRE_ACT_OFF_RATE_Q15_PER_TICK);
+            taps->act_axes = (uint8_t)(taps->act_axes | (1u << i));
+        }
     }
 }
 
