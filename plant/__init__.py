@@ -15,8 +15,9 @@ from .multibody import MultibodyCrane, MultibodySystem, crane_system
 from .profiles import PAPER_TRAPEZOID, Profile, ServoModel, sampled_profile, trapezoid_profile
 from .metrics import peak_swing_deg, residual_swing_deg
 from .identify import amplitude_bands
+from .actuator import Actuator
 
 __all__ = ["Crane", "Link", "Load", "Envelope", "EnvelopeModes", "configure", "envelope_modes", "load_crane", "preset", "linear_modes", "Modes", "amplitude_bands",
            "MultibodyCrane", "MultibodySystem", "crane_system", "trapezoid_profile", "sampled_profile",
            "Profile", "ServoModel", "PAPER_TRAPEZOID", "residual_swing_deg", "peak_swing_deg",
-           "FIG7_THETA_DEG", "FIG8_THETA_DEG"]
+           "FIG7_THETA_DEG", "FIG8_THETA_DEG", "Actuator"]

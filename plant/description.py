@@ -24,6 +24,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
+from .actuator import IDEAL as IDEAL_ACTUATOR
+from .actuator import Actuator, actuator_from_dict
+
 __all__ = ["Link", "Crane", "Load", "Envelope", "load_crane", "crane_from_dict", "preset", "PRESETS",
            "preset_path", "FIG7_THETA_DEG", "FIG8_THETA_DEG", "LOAD_NAME_PATTERN"]
 
@@ -300,6 +303,9 @@ class Crane:
         name: preset or file name.
         envelope: the operating envelope (hoisted length range and loads), or None for a
             crane of one fixed configuration. ``link1.length_m`` must lie inside its range.
+        actuator: the valve or drive between the firmware's command and the velocity loop
+            (:class:`plant.actuator.Actuator`, the file's ``[actuator]``); the ideal one when
+            the file has none.
 
     Example:
         >>> c = preset("fmi"); c.link1.length_m, c.link2.mass_kg
@@ -314,6 +320,9 @@ class Crane:
     full_speed_mps: float = 1.0
     name: str = "crane"
     envelope: Envelope | None = None
+    #: Not in the repr: the shaper's design does not depend on it (hil's design cache is keyed
+    #: on the repr); the rate limit enters afterwards (host.actuator.design_for_actuator).
+    actuator: Actuator = dataclasses.field(default=IDEAL_ACTUATOR, repr=False)
 
     def __post_init__(self) -> None:
         _positive("trolley.mass_kg", self.trolley_mass_kg)
@@ -356,7 +365,7 @@ class Crane:
 
 
 _LINK_KEYS = {"length_m", "com_m", "mass_kg", "inertia_kgm2", "damping_nms", "cable"}
-_TOP_KEYS = {"name", "g_mps2", "trolley", "servo", "link1", "link2", "envelope"}
+_TOP_KEYS = {"name", "g_mps2", "trolley", "servo", "link1", "link2", "envelope", "actuator"}
 _ENVELOPE_KEYS = {"length_min_m", "length_max_m", "load"}
 _LOAD_KEYS = {"name", "length_m", "com_m", "mass_kg", "inertia_kgm2", "damping_nms", "link1_mass_kg",
               "link1_inertia_kgm2"}
@@ -454,7 +463,8 @@ def crane_from_dict(data: Mapping[str, Any], name: str = "crane") -> Crane:
                  trolley_mass_kg=trolley.get("mass_kg", 0.585),
                  g_mps2=data.get("g_mps2", 9.81), servo_tau_s=servo.get("tau_s", 0.0),
                  full_speed_mps=trolley.get("full_speed_mps", 1.0),
-                 name=str(data.get("name", name)), envelope=envelope)
+                 name=str(data.get("name", name)), envelope=envelope,
+                 actuator=actuator_from_dict(data["actuator"]) if "actuator" in data else IDEAL_ACTUATOR)
 
 
 def load_crane(path_toml: str | Path) -> Crane:
