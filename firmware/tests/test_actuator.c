@@ -103,6 +103,19 @@ static void test_validator_bounds(void **state)
     assert_int_equal(validate_blk(b), WIRE_ERR_BAD_ACTUATOR);
     b.rate = 65535u;
     assert_int_equal(validate_blk(b), WIRE_ERR_OK);
+    /* the bound exactly: at a 3937 us tick, 127 ticks fit max_full_travel_us; 258 x 127 = 32766 is
+     * one count short of full scale (refused), 259 x 127 crosses it (accepted) */
+    const uint32_t tick = 3937u;
+    assert_int_equal(WIRE_ACT_MAX_FULL_TRAVEL_US / tick, 127u);
+    uint8_t buf[256];
+    for (uint16_t r = 258u; r <= 259u; r++) {
+        b = NEUTRAL;
+        b.rate = r;
+        uint32_t len = make_act_set(buf, 0, &b, 1, 1);
+        put32(buf + 8, tick);
+        reseal(buf, len);
+        assert_int_equal(fw_table_validate(buf, len, tick), r == 258u ? WIRE_ERR_BAD_ACTUATOR : WIRE_ERR_OK);
+    }
 }
 
 static void test_section_length_and_axes(void **state)
