@@ -432,8 +432,9 @@ def default_limits(tick_us: int | None, source: str = "default build") -> Target
     Returns
     -------
     TargetLimits
-        The default build's CRANE_MAX_TAPS and CRANE_RING_TICKS, and the bytes of a table of
-        that many taps.
+        The default build's CRANE_MAX_TAPS and CRANE_RING_TICKS, and the bytes of its largest
+        image (FW_TABLE_MAX_BYTES: a table of that many taps, or the largest table set, which
+        a table with the actuator section is).
 
     Examples
     --------
@@ -442,7 +443,16 @@ def default_limits(tick_us: int | None, source: str = "default build") -> Target
     """
     return TargetLimits(tick_us=tick_us or int(wire.SPEC["tick"]["default_period_us"]),
                         max_taps=DEFAULT_MAX_TAPS, ring_ticks=DEFAULT_RING_TICKS,
-                        table_max_bytes=table_size(DEFAULT_MAX_TAPS), source=source)
+                        table_max_bytes=_default_max_image_bytes(), source=source)
+
+
+def _default_max_image_bytes() -> int:
+    """FW_TABLE_MAX_BYTES of the default build: a single table of max_taps, or a set of
+    max_tables tables holding set_max_taps taps (fw_device_def.h)."""
+    from host.table import DEFAULT_MAX_TABLES, DEFAULT_SET_MAX_TAPS, set_size
+
+    n = DEFAULT_MAX_TABLES
+    return max(table_size(DEFAULT_MAX_TAPS), set_size([1] * (n - 1) + [DEFAULT_SET_MAX_TAPS - (n - 1)]))
 
 
 def limits_from_info(info: Mapping[str, Any]) -> TargetLimits:
@@ -500,6 +510,9 @@ class Design:
     label: str = "project shaper"
     adc_centre_lsb: int = 0
     adc_span_lsb: int = 0
+    #: The output stage's compensation per axis (host.table.ActuatorBlock, axes 0 ..); None: a
+    #: plain taps table, exactly as without compensation.
+    actuators: "tuple[Mapping[str, int], ...] | None" = None
 
     @property
     def num_taps(self) -> int:
@@ -532,7 +545,9 @@ class Design:
         return tuple((float(b.low_hz), float(b.high_hz)) for b in self.spec.bands)
 
     def table_size(self) -> int:
-        """Bytes of the encoded table (header + taps + CRC)."""
+        """Bytes of the encoded table (header + taps + CRC; with :attr:`actuators` the set's)."""
+        if self.actuators is not None:
+            return len(self.encode(1))
         return table_size(self.num_taps)
 
     def with_table(self, *, qualify_ticks: int | None = None, deadband_q15: int | None = None,
@@ -548,8 +563,20 @@ class Design:
                    if v is not None}
         return dataclasses.replace(self, **changes)
 
+    def with_actuators(self, blocks: "Sequence[Mapping[str, int]] | None") -> "Design":
+        """The same design with the output stage's compensation blocks (None: none)."""
+        return dataclasses.replace(self, actuators=None if blocks is None else tuple(dict(b) for b in blocks))
+
     def encode(self, sequence: int) -> bytes:
-        """The table bytes for ``sequence`` (``host.table.encode_table``)."""
+        """The table bytes for ``sequence`` (``host.table.encode_table``; with :attr:`actuators`
+        a table set of this one table and the actuator section, ``host.table.encode_set``)."""
+        if self.actuators is not None:
+            from host.table import encode_set
+            return encode_set([([int(v) for v in self.quantized.delays_ticks], [int(v) for v in self.quantized.gains_q])],
+                              sample_period_us=self.tick_us, qualify_ticks=self.qualify_ticks,
+                              deadband_q15=self.deadband_q15, link_timeout_ticks=self.link_timeout_ticks,
+                              sequence=sequence, adc_centre_lsb=self.adc_centre_lsb,
+                              adc_span_lsb=self.adc_span_lsb, actuators=list(self.actuators))
         return encode_table(self.quantized, self.qualify_ticks, self.deadband_q15,
                             self.link_timeout_ticks, sequence, adc_centre_lsb=self.adc_centre_lsb,
                             adc_span_lsb=self.adc_span_lsb)

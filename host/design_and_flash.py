@@ -46,6 +46,7 @@ from host.design import (DEFAULT_CRANE, DEFAULT_INSENSITIVITY, DEFAULT_LINK_TIME
                          limits_from_info, pct, qualify_ms_arg, summary)
 from crane_shaper.outputs import OutputError, check_output_file
 from host import wire
+from host.actuator import RateLimitInfeasible, compensation_block, design_for_actuator
 from host.device import BadDevice, Device, DeviceError, DeviceRejected, NoSuchPort, NotAnswering
 from host.emulated import EmulatorError
 from host.flash import FlashError, NotConfirmed, VerifyFailed, flash_device
@@ -78,7 +79,7 @@ EXIT_CODE_DOCS: dict[ExitCode, str] = {
     ExitCode.OK: "table designed and (unless --dry-run) written, read back, committed and confirmed active",
     ExitCode.FAILED: "an unexpected error (a bug or an I/O error not listed here)",
     ExitCode.BAD_ARGUMENTS: "a parameter is missing or out of range (the message names it)",
-    ExitCode.INFEASIBLE: "no shaper within the tap and tick limits meets --vtol (prints the best worst-case V), or the optimiser gave up",
+    ExitCode.INFEASIBLE: "no shaper within the tap and tick limits meets --vtol (prints the best worst-case V), the optimiser gave up, or no shaper keeps its steps within the crane's actuator rate limit",
     ExitCode.NO_SUCH_PORT: "the serial port does not exist or cannot be opened",
     ExitCode.NOT_ANSWERING: "the device did not answer a request after all retries",
     ExitCode.DEVICE_REJECTED: "the device refused a request (prints its wire.json error name and reason)",
@@ -106,6 +107,7 @@ EXIT_CODES: tuple[tuple[type[Exception], ExitCode, Callable[[BaseException], str
     (ImageError, ExitCode.IMAGE_ERROR, str),
     (EmulatorError, ExitCode.EMULATOR_FAILED, lambda e: f"emulated board: {e}"),
     (InfeasibleSpecError, ExitCode.INFEASIBLE, _infeasible),
+    (RateLimitInfeasible, ExitCode.INFEASIBLE, lambda e: f"the actuator's rate limit: {e}"),
     (ShaperError, ExitCode.INFEASIBLE, lambda e: f"the design failed: {e}"),
     (NoSuchPort, ExitCode.NO_SUCH_PORT, lambda e: f"no such port: {e}"),
     (NotAnswering, ExitCode.NOT_ANSWERING, lambda e: f"device not answering: {e} (an LPC1768 whose crystal "
@@ -246,6 +248,11 @@ def build_parser() -> argparse.ArgumentParser:
     env.add_argument("--rope-stale-ms", type=float, default=500.0,
                      help="a commanded or radio rope length older than this (ms) is a rope fault "
                           "(default 500)")
+    src.add_argument("--no-compensation", action="store_true",
+                     help="with a crane file whose [actuator] is not ideal: leave the firmware's output "
+                          "stage uncompensated (default: the table carries its dead band, side scales and "
+                          "rate limit, and the shaper respects the rate limit; docs/firmware.md "
+                          "\"Actuator compensation\")")
     tgt = p.add_argument_group("target (one of --port, --elf, --dry-run)")
     tgt.add_argument("--port", help="serial port of the board (e.g. /dev/ttyACM0, a pty) or 'emulated'")
     tgt.add_argument("--emulator", choices=["qemu", "native"], default="qemu",
@@ -440,6 +447,13 @@ def run(args: argparse.Namespace, out: TextIO = sys.stdout, err: TextIO = sys.st
     from host.adc_joystick import check_calibration
 
     check_calibration(args.adc_centre_lsb, args.adc_span_lsb)   # ValueError: one line, exit 2
+    actuator = None   # the crane file's [actuator], when it is not ideal and compensation is wanted
+    if shaper is None and (args.crane or args.preset) and not args.no_compensation:
+        from host.design import resolve_crane
+
+        crane_obj, _ = resolve_crane(args.crane or args.preset)
+        if not crane_obj.actuator.is_ideal:
+            actuator = crane_obj.actuator
     cal = {"adc_centre_lsb": args.adc_centre_lsb, "adc_span_lsb": args.adc_span_lsb}
 
     def make(limits: TargetLimits) -> Design:
@@ -455,6 +469,10 @@ def run(args: argparse.Namespace, out: TextIO = sys.stdout, err: TextIO = sys.st
 
     def checked(limits: TargetLimits) -> Design:
         d = make(limits)
+        if actuator is not None:
+            block = compensation_block(actuator, limits.tick_us)
+            d = design_for_actuator(d, block, max_taps=limits.max_taps, ring_ticks=limits.ring_ticks)
+            print(f"actuator compensation (the crane's [actuator]): {dict(block)}", file=text)
         check_fits(d, limits)
         print(summary(d), file=text)
         return d
