@@ -201,9 +201,11 @@ def _radio_frames(scenario: Scenario, joy: np.ndarray) -> tuple[list[list[bytes]
 
 
 def drive_crane(crane, command_q15: np.ndarray, full_speed_mps: float,
-                servo_tau_s: float) -> dict[str, np.ndarray]:
+                servo_tau_s: float, actuator=None) -> dict[str, np.ndarray]:
     """The multibody crane driven by one velocity command per 5 ms tick (Q15 of
-    ``full_speed_mps``, m/s) through a servo of time constant ``servo_tau_s`` (s), from rest.
+    ``full_speed_mps``, m/s) through a servo of time constant ``servo_tau_s`` (s), from rest;
+    with ``actuator`` (plant.actuator.Actuator) the command passes the valve model first
+    (dead band, side gains, saturation, spool rate limit, hysteresis, lag).
 
     The firmware's command never depends on the crane (feedforward), so a run computes the
     commands first and drives the crane with them here. Returns per-tick arrays sampled at the
@@ -214,7 +216,10 @@ def drive_crane(crane, command_q15: np.ndarray, full_speed_mps: float,
     model = MultibodyCrane(crane, servo_tau_s=servo_tau_s)
     model.reset(0.0, 0.0)
     n = int(np.asarray(command_q15).shape[0])
-    vcmd = np.asarray(command_q15, dtype=float) * (full_speed_mps / 32767.0)
+    frac = np.asarray(command_q15, dtype=float) / 32767.0
+    if actuator is not None:
+        frac = actuator.respond(frac, TICK_S)
+    vcmd = frac * full_speed_mps
     x = np.zeros(n)
     v = np.zeros(n)
     th = np.zeros((n, 2))
@@ -228,7 +233,8 @@ def drive_crane(crane, command_q15: np.ndarray, full_speed_mps: float,
 
 def simulate(scenario: Scenario, design: Design, label: str | None = None, *,
              qualify_ticks: int | None = None, joystick: np.ndarray | None = None,
-             outages: bool = True, table_firmware: FirmwareSpec | None = None) -> Run:
+             outages: bool = True, table_firmware: FirmwareSpec | None = None,
+             actuator_block=None) -> Run:
     """One closed-loop run of ``scenario`` with the firmware running ``design``.
 
     ``qualify_ticks`` overrides the scenario's qualify time (the unshaped reference
@@ -246,6 +252,8 @@ def simulate(scenario: Scenario, design: Design, label: str | None = None, *,
     sc = scenario if outages else scenario.with_changes(
         radio=dataclasses.replace(scenario.radio, outages_s=()))
     fw = Firmware(api_mode=sc.radio.api_mode)
+    if actuator_block is not None and design.actuators is None:
+        design = design.with_actuators([actuator_block])
     fw.load_table(table_bytes(design, sc.firmware if table_firmware is None else table_firmware,
                               qualify_ticks=qualify_ticks))
     if sc.radio.transport == "xbee":
@@ -273,7 +281,8 @@ def simulate(scenario: Scenario, design: Design, label: str | None = None, *,
         cmd[k] = out
         inp[k] = fw.input
         state[k] = fw.state
-    resp = drive_crane(crane, cmd, full_speed, tau_s)
+    resp = drive_crane(crane, cmd, full_speed, tau_s,
+                       crane.actuator if sc.crane.actuator == "crane" else None)
     vcmd, x, v, th = resp["velocity_cmd_mps"], resp["x_m"], resp["v_mps"], resp["theta_deg"]
     run = Run(label=label or design.label, t_s=t, joystick_q15=joy.astype(np.int16),
               input_q15=inp, command_q15=cmd, state=state, velocity_cmd_mps=vcmd,
@@ -448,6 +457,17 @@ def _swing_after_release(run: Run) -> tuple[float, float]:
     return (float(seg[:, 0].max()), float(seg[:, 1].max()))
 
 
+def compensation_for(scenario: Scenario):
+    """The output stage's actuator block of a scenario with ``firmware.compensation`` (from the
+    nominal crane's [actuator], host.actuator.compensation_block), else None. The unshaped
+    references run through the same output stage, so the residual % measures the shaper."""
+    if not scenario.firmware.compensation:
+        return None
+    from host.actuator import compensation_block
+
+    return compensation_block(nominal_crane(scenario).actuator, int(round(TICK_S * 1e6)))
+
+
 def run_scenario(scenario: Scenario, design: Design | None = None,
                  extra: list[Design] | None = None, *,
                  table_firmware: FirmwareSpec | None = None) -> ScenarioResult:
@@ -468,9 +488,15 @@ def run_scenario(scenario: Scenario, design: Design | None = None,
     """
     if design is None:
         design = design_for_crane(nominal_crane(scenario), scenario.shaper)
+    block = compensation_for(scenario)
+    if block is not None and design.actuators is None:
+        from host.actuator import design_for_actuator
+
+        design = design_for_actuator(design, block)
     joy = joystick_samples(scenario)
-    unshaped = simulate(scenario, unshaped_design(), "unshaped", qualify_ticks=0, joystick=joy)
-    gated = simulate(scenario, unshaped_design(), "unshaped, gated", joystick=joy)
+    unshaped = simulate(scenario, unshaped_design(), "unshaped", qualify_ticks=0, joystick=joy,
+                        actuator_block=block)
+    gated = simulate(scenario, unshaped_design(), "unshaped, gated", joystick=joy, actuator_block=block)
     if not gated.command_q15.any():
         gated = None
     base = (gated or unshaped).metrics
@@ -479,13 +505,13 @@ def run_scenario(scenario: Scenario, design: Design | None = None,
     shaped.metrics = relative_to(shaped.metrics, base)
     runs_extra = []
     for d in extra or []:
-        r = simulate(scenario, d, joystick=joy)
+        r = simulate(scenario, d, joystick=joy, actuator_block=block)
         r.metrics = relative_to(r.metrics, base)
         runs_extra.append(r)
     ref = None
     if scenario.targets.normal_stop:
         ref = simulate(scenario, design, "normal stop",
-                       joystick=normal_stop_joystick(scenario, joy), outages=False)
+                       joystick=normal_stop_joystick(scenario, joy), outages=False, actuator_block=block)
         ref.metrics = relative_to(ref.metrics, base)
     res = ScenarioResult(scenario=scenario, design=design, unshaped=unshaped, shaped=shaped,
                          extra=runs_extra, normal_stop=ref, unshaped_gated=gated)

@@ -193,6 +193,16 @@ def table_bytes(design: Design, fw: FirmwareSpec, qualify_ticks: int | None = No
                             link_timeout_ticks=fw.link_timeout_ticks).encode(sequence)
     if not fw.stop_immediate:
         return raw
+    if design.actuators is not None:   # a table set: the flag on it (ACTUATOR stays)
+        from host import wire
+        from host.table import decode_set, encode_set
+
+        d = decode_set(raw)
+        t = d["tables"][0]
+        return encode_set([(t["delays_ticks"], t["gains_q15"])], sample_period_us=d["sample_period_us"],
+                          qualify_ticks=d["qualify_ticks"], deadband_q15=d["deadband_q15"],
+                          link_timeout_ticks=d["link_timeout_ticks"], sequence=d["sequence"],
+                          flags=wire.TABLE_FLAGS["STOP_IMMEDIATE"], actuators=d["actuators"])
     from host import wire
     from host.table import decode_table, encode_table
 

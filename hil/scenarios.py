@@ -103,6 +103,9 @@ class CraneSpec:
     preset: str = "fmi"
     mode_scale: float = 1.0
     file: Path | None = None
+    #: "ideal": the command drives the velocity loop unchanged; "crane": through the crane file's
+    #: [actuator] (plant.actuator: dead band, side gains, rate limit, hysteresis, lag).
+    actuator: str = "ideal"
 
     @property
     def label(self) -> str:
@@ -158,6 +161,9 @@ class FirmwareSpec:
     link_timeout_s: float = LINK_TIMEOUT_S
     deadband_q15: int = 0
     stop_immediate: bool = False
+    #: The table carries the output stage's compensation of the crane file's [actuator]
+    #: (host.actuator.compensation_block) and the shaper respects its rate limit.
+    compensation: bool = False
 
     @property
     def qualify_ticks(self) -> int:
@@ -309,7 +315,7 @@ def _from_dict(data: dict[str, Any], path: Path | None) -> Scenario:
         if not isinstance(data.get(k, {}), dict):
             raise ValueError(f"scenario [{k}] must be a table")
 
-    _check_keys("crane", sec["crane"], {"preset", "file", "mode_scale"})
+    _check_keys("crane", sec["crane"], {"preset", "file", "mode_scale", "actuator"})
     c = sec["crane"]
     if "preset" in c and "file" in c:
         raise ValueError("scenario [crane]: give either preset or file, not both")
@@ -326,8 +332,11 @@ def _from_dict(data: dict[str, Any], path: Path | None) -> Scenario:
     if crane_file is None and preset_name not in PRESET_NAMES:
         raise ValueError(f"scenario crane.preset must be one of {', '.join(PRESET_NAMES)}, "
                          f"got {preset_name!r}")
+    actuator = c.get("actuator", "ideal")
+    if actuator not in ("ideal", "crane"):
+        raise ValueError(f"scenario crane.actuator must be 'ideal' or 'crane', got {actuator!r}")
     crane = CraneSpec(preset=preset_name, file=crane_file,
-                      mode_scale=_positive("crane.mode_scale", c.get("mode_scale", 1.0)))
+                      mode_scale=_positive("crane.mode_scale", c.get("mode_scale", 1.0)), actuator=actuator)
     if not MODE_SCALE_RANGE[0] <= crane.mode_scale <= MODE_SCALE_RANGE[1]:
         raise ValueError(f"scenario crane.mode_scale must be in [{MODE_SCALE_RANGE[0]:g}, "
                          f"{MODE_SCALE_RANGE[1]:g}], got {crane.mode_scale:g}")
@@ -375,7 +384,7 @@ def _from_dict(data: dict[str, Any], path: Path | None) -> Scenario:
                       bool(r.get("rogue_broadcast", False)), tuple(replays))
 
     _check_keys("firmware", sec["firmware"], {"qualify_ms", "qualify_s", "link_timeout_s", "deadband_q15",
-                                              "stop_immediate"})
+                                              "stop_immediate", "compensation"})
     f = sec["firmware"]
     if "qualify_s" in f:
         if "qualify_ms" in f:
@@ -388,7 +397,8 @@ def _from_dict(data: dict[str, Any], path: Path | None) -> Scenario:
     if not (qualify_ms >= 0 and math.isfinite(qualify_ms)):
         raise ValueError(f"scenario firmware.qualify_ms must be finite and >= 0, got {qualify_ms:g}")
     fw = FirmwareSpec(qualify_ms, _positive("firmware.link_timeout_s", f.get("link_timeout_s", LINK_TIMEOUT_S)),
-                      int(f.get("deadband_q15", 0)), bool(f.get("stop_immediate", False)))
+                      int(f.get("deadband_q15", 0)), bool(f.get("stop_immediate", False)),
+                      bool(f.get("compensation", False)))
     if not 0 <= fw.deadband_q15 <= 32767:
         raise ValueError(f"scenario firmware.deadband_q15 must be in 0..32767, got {fw.deadband_q15}")
 

@@ -382,14 +382,48 @@ def spread_table(num_taps: int, span_ticks: int, qualify_ticks: int, link_timeou
                         link_timeout_ticks=link_timeout_ticks, sequence=sequence)
 
 
-def resequenced(table: bytes, sequence: int) -> bytes:
-    """The same taps and parameters with another sequence number (a re-sent table)."""
-    from host.table import decode_table, encode_table
+def with_actuators(table: bytes, axes: int) -> bytes:
+    """``table`` (a taps table) as a table set of its one table with an actuator block on each
+    of ``axes`` axes that exercises every path of the output stage: a dead band each side, side
+    scales other than 1, the hysteresis and a rate limit (docs/firmware.md "Actuator compensation")."""
+    from host import table as tb
 
+    d = tb.decode_table(table)
+    block = tb.ActuatorBlock(deadband_pos_q15=3932, deadband_neg_q15=4915, scale_pos_q15=28836,
+                             scale_neg_q15=30948, engage_q15=328, release_q15=164, rate_q15_per_tick=2047)
+    return tb.encode_set([(d["delays_ticks"], d["gains_q15"])], qualify_ticks=d["qualify_ticks"],
+                         deadband_q15=d["deadband_q15"], link_timeout_ticks=d["link_timeout_ticks"],
+                         sequence=d["sequence"], actuators=[block] * axes)
+
+
+def resequenced(table: bytes, sequence: int) -> bytes:
+    """The same taps and parameters with another sequence number (a re-sent table or set)."""
+    from host.table import ROPE_SOURCES, decode_set, decode_table, encode_set, encode_table
+    from host.wire import TABLE_FLAGS
+
+    if table[:4] == b"TSET":
+        s = decode_set(table)
+        keep = ("qualify_ticks", "deadband_q15", "link_timeout_ticks", "sample_period_us", "adc_centre_lsb",
+                "adc_span_lsb", "unshaped_axes", "robust_index", "hysteresis_mm", "rope_stale_ticks",
+                "rope_adc_4ma_lsb", "rope_adc_20ma_lsb", "rope_4ma_mm", "rope_20ma_mm")
+        src = {v: k for k, v in ROPE_SOURCES.items()}
+        return encode_set([(t["delays_ticks"], t["gains_q15"]) for t in s["tables"]], s["breakpoints_mm"],
+                          rope_source=src[s["rope_source"]], sequence=sequence,
+                          flags=s["flags"] & ~TABLE_FLAGS["ACTUATOR"],
+                          actuators=s["actuators"], **{k: s[k] for k in keep})
     d = decode_table(table)
     return encode_table(d["delays_ticks"], d["gains_q15"], qualify_ticks=d["qualify_ticks"],
                         deadband_q15=d["deadband_q15"], link_timeout_ticks=d["link_timeout_ticks"],
                         sequence=sequence)
+
+
+def _first_table(table: bytes) -> dict:
+    """The header fields and the first table's ``delays_ticks``, ``gains_q15`` of a taps table or
+    a table set (the actuator run's tables are sets of one table)."""
+    from host.table import decode_set
+
+    d = decode_set(table)
+    return {**d, **d["tables"][0]}
 
 
 def run_timing_scenario(machine: FirmwareMachine, table: bytes, swap_table: bytes,
@@ -398,9 +432,7 @@ def run_timing_scenario(machine: FirmwareMachine, table: bytes, swap_table: byte
     ``swap_table`` at the end. Returns every counted tick, labelled. With ``axes_moving`` k > 1
     every sample carries the same value on axes 0..k-1 (all of them qualify, shape, ramp and
     drain together: the worst case of a k-axis build)."""
-    from host.table import decode_table
-
-    info = decode_table(table)
+    info = _first_table(table)
     q = int(info["qualify_ticks"])
     last = int(info["delays_ticks"][-1])
     timeout = int(info["link_timeout_ticks"])
@@ -499,9 +531,7 @@ class DenseFir:
 
 def dense_from_table(table: bytes) -> np.ndarray:
     """Dense coefficients h[k] (length last delay + 1) of a taps table."""
-    from host.table import decode_table
-
-    info = decode_table(table)
+    info = _first_table(table)
     h = np.zeros(int(info["delays_ticks"][-1]) + 1, dtype=np.uint16)
     for d, g in zip(info["delays_ticks"], info["gains_q15"]):
         h[int(d)] = int(g)
@@ -657,6 +687,9 @@ def timing_report(elf: str | Path, project_table: bytes | None = None,
     span = min(200, ring - qualify - 1)
     tables = {f"max_taps_{max_taps}": spread_table(max_taps, span, qualify, 20, 5),
               "taps_16": spread_table(min(16, max_taps), span, qualify, 20, 5)}
+    # the same largest table through the output stage's compensation on every axis
+    tables[f"max_taps_{max_taps}_actuator"] = with_actuators(tables[f"max_taps_{max_taps}"],
+                                                             int(info.get("axes", 1)))
     if project_table is not None:
         tables["project_shaper"] = project_table
     report: dict = {"elf": str(elf), "isr": m.isr, "budget_cycles": BUDGET_CYCLES,

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from plant import description
+from plant import actuator, description
 from plant.description import crane_from_dict, load_crane, preset
 from plant.lagrange import linear_modes
 from plant.linearize import linearize
@@ -67,8 +67,8 @@ def test_key_table_lists_exactly_the_accepted_keys(text):
     keys = {k.strip() for r in rows[1:] if r[1].strip().startswith("`")
             for k in re.sub(r"`", "", r[1]).split(",")}
     accepted = (set(description._LINK_KEYS) | set(description._TOP_KEYS) | {"mass_kg", "full_speed_mps", "tau_s"}
-                | set(description._ENVELOPE_KEYS) | set(description._LOAD_KEYS))
-    accepted -= {"trolley", "servo", "link1", "link2", "envelope", "load"}
+                | set(description._ENVELOPE_KEYS) | set(description._LOAD_KEYS) | set(actuator._KEYS))
+    accepted -= {"trolley", "servo", "link1", "link2", "envelope", "load", "actuator"}
     assert keys == accepted
 
 
