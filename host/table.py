@@ -120,7 +120,8 @@ def actuator_block_error(b: Mapping[str, int], tick_us: int) -> str | None:
     if not 0 <= b["release_q15"] < b["engage_q15"]:
         return f"release_q15 {b['release_q15']} not below engage_q15 {b['engage_q15']}"
     rate = b["rate_q15_per_tick"]
-    if rate and rate * (lim["max_full_travel_us"] // int(tick_us)) < 32767:
+    travel_ticks = lim["max_full_travel_us"] // int(tick_us) if int(tick_us) > 0 else 0   # as fw_table.c
+    if rate and rate * travel_ticks < 32767:
         return (f"rate_q15_per_tick {rate} crosses full scale in more than "
                 f"{lim['max_full_travel_us']} us at a {tick_us} us tick")
     return None

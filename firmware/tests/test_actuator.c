@@ -116,6 +116,19 @@ static void test_validator_bounds(void **state)
         reseal(buf, len);
         assert_int_equal(fw_table_validate(buf, len, tick), r == 258u ? WIRE_ERR_BAD_ACTUATOR : WIRE_ERR_OK);
     }
+    /* a tick of 0 us (an image claiming it, validated at it): no division, every rate refused, none
+     * needed */
+    b = NEUTRAL;
+    b.rate = 65535u;
+    uint32_t len = make_act_set(buf, 0, &b, 1, 1);
+    put32(buf + 8, 0u);
+    reseal(buf, len);
+    assert_int_equal(fw_table_validate(buf, len, 0u), WIRE_ERR_BAD_ACTUATOR);
+    b.rate = 0u;
+    len = make_act_set(buf, 0, &b, 1, 1);
+    put32(buf + 8, 0u);
+    reseal(buf, len);
+    assert_int_equal(fw_table_validate(buf, len, 0u), WIRE_ERR_OK);
 }
 
 static void test_section_length_and_axes(void **state)

@@ -225,7 +225,9 @@ static int check_actuator(const uint8_t *sec, uint32_t tick_us)
         const uint32_t off = fw_ld16(b + WIRE_ACT_OFF_RELEASE_Q15);
         const uint32_t rate = fw_ld16(b + WIRE_ACT_OFF_RATE_Q15_PER_TICK);
         /* rate 0 is no limit; else full scale within max_full_travel_us: ticks in it x rate >= 32767. */
-        const uint32_t travel_ticks = WIRE_ACT_MAX_FULL_TRAVEL_US / tick_us; /* tick_us >= 1 (checked: BAD_PERIOD) */
+        /* a tick of 0 us (fw_table_validate is public: any tick may be asked) gives no ticks: every
+         * nonzero rate refused, and no division by 0 */
+        const uint32_t travel_ticks = tick_us != 0u ? WIRE_ACT_MAX_FULL_TRAVEL_US / tick_us : 0u;
         if (dp > WIRE_ACT_DEADBAND_MAX_Q15 || dn > WIRE_ACT_DEADBAND_MAX_Q15 || sp < WIRE_ACT_SCALE_MIN_Q15 ||
             sp > WIRE_ACT_SCALE_MAX_Q15 || sn < WIRE_ACT_SCALE_MIN_Q15 || sn > WIRE_ACT_SCALE_MAX_Q15 || on == 0u ||
             on > WIRE_ACT_ENGAGE_MAX_Q15 || off >= on ||
