@@ -471,7 +471,8 @@ def run(args: argparse.Namespace, out: TextIO = sys.stdout, err: TextIO = sys.st
         d = make(limits)
         if actuator is not None:
             block = compensation_block(actuator, limits.tick_us)
-            d = design_for_actuator(d, block, max_taps=limits.max_taps, ring_ticks=limits.ring_ticks)
+            taps = limits.max_taps if args.max_taps is None else min(args.max_taps, limits.max_taps)
+            d = design_for_actuator(d, block, max_taps=taps, ring_ticks=limits.ring_ticks)
             print(f"actuator compensation (the crane's [actuator]): {dict(block)}", file=text)
         check_fits(d, limits)
         print(summary(d), file=text)

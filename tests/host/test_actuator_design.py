@@ -84,11 +84,15 @@ def test_no_smoothing_fits_is_reported():
         respect_rate_limit(q.delays_ticks, q.gains_q, 400, 32768, max_taps=9, ring_ticks=1024)
 
 
-def test_design_and_flash_reports_an_infeasible_rate_limit(tmp_path, capsys):
+def test_design_and_flash_reports_an_infeasible_rate_limit(tmp_path):
+    import io
+
     from host.design_and_flash import ExitCode, main
     crane = tmp_path / "slow.toml"
     text = open("plant/presets/hydraulic.toml").read().replace("rate_limit_fps = 12.5", "rate_limit_fps = 2.5")
+    assert text.count("rate_limit_fps = 2.5") == 1
     crane.write_text(text)
-    code = main(["--crane", str(crane), "--dry-run", "--max-taps", "16"])
-    err = capsys.readouterr().err
-    assert code == ExitCode.INFEASIBLE and "rate limit" in err
+    out, err = io.StringIO(), io.StringIO()
+    code = main(["--crane", str(crane), "--dry-run", "--max-taps", "16"], out=out, err=err)
+    assert code == ExitCode.INFEASIBLE
+    assert err.getvalue().count("\n") == 1 and "rate limit" in err.getvalue() and "max 16" in err.getvalue()
