@@ -145,6 +145,11 @@ static void test_section_length_and_axes(void **state)
     assert_int_equal(fw_table_validate(buf, len, TICK_US), WIRE_ERR_BAD_ACTUATOR);
     len = make_act_set(buf, 0, b, 1, 0); /* num_axes 0 */
     assert_int_equal(fw_table_validate(buf, len, TICK_US), WIRE_ERR_BAD_ACTUATOR);
+    assert_int_equal(fw_table_claimed_len(buf, len), 0u); /* no length claimed: boot reports the reason */
+    len = make_act_set(buf, 0, b, CRANE_AXES + 1u, CRANE_AXES + 1u);
+    assert_int_equal(fw_table_claimed_len(buf, len), 0u);
+    len = make_act_set(buf, 0, b, CRANE_AXES, CRANE_AXES);
+    assert_int_equal(fw_table_claimed_len(buf, len), len);
     len = make_act_set(buf, 0, b, 1, 2); /* claims two blocks, holds one */
     assert_int_equal(fw_table_validate(buf, len, TICK_US), WIRE_ERR_BAD_LENGTH);
     /* the flag with no room for the head: the image ends one byte into it */
@@ -197,6 +202,12 @@ static void test_jump_hysteresis_and_scale(void **state)
     assert_int_equal(fw_device_axis_command(&T.dev, 0), -32767);
     assert_int_equal(step(0), 0);            /* zero in, zero out, the same tick */
     assert_int_equal(fw_device_state(&T.dev), WIRE_STATE_QUALIFY);
+    /* a zero releases the jump: engaged at 200, then 0, then 150 (above release, below engage)
+     * is not engaged */
+    assert_int_equal(step(200), 4100);
+    assert_int_equal(step(0), 0);
+    assert_int_equal(step(150), 75);
+    assert_int_equal(step(0), 0);
 }
 
 static void test_rate_limit_and_stops(void **state)
@@ -242,6 +253,9 @@ static void test_rate_limit_and_stops(void **state)
 static void test_no_section_passes_the_command(void **state)
 {
     (void)state;
+    assert_int_equal(fw_device_axis_command(NULL, 0), 0); /* read-outs of nothing are 0 */
+    tdev_new(&T);
+    assert_int_equal(fw_device_axis_command(&T.dev, CRANE_AXES), 0);
     uint8_t buf[256];
     tdev_new(&T);
     uint32_t len = make_act_set(buf, 0, NULL, 0, 0);

@@ -88,7 +88,8 @@ def run(fw: Firmware, ys: list[int]) -> tuple[list[int], list[int]]:
     return out, cmd
 
 
-inputs = st.lists(st.integers(-FS, FS) | st.sampled_from([0, 1, -1, 2, -2]), min_size=1, max_size=60)
+inputs = st.lists(st.integers(-FS, FS) | st.integers(-4000, 4000) | st.sampled_from([0, 1, -1, 2, -2]),
+                  min_size=1, max_size=60)   # the middle range: around engage and release
 SETTINGS = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
