@@ -23,6 +23,7 @@ typedef struct set_spec {
     uint16_t bp[15];
     uint8_t src, robust;
     uint16_t hyst, c4, c20, l4, l20, stale, qualify, timeout;
+    uint16_t deadband; /* Q15 */
     uint32_t seq;
 } set_spec_t;
 
@@ -35,6 +36,7 @@ static uint32_t make_set(uint8_t *buf, const set_spec_t *s)
     put16(buf + 6, s->n);
     put32(buf + 8, TICK_US);
     put16(buf + 12, s->qualify);
+    put16(buf + 14, s->deadband);
     put16(buf + 16, s->timeout);
     put32(buf + 20, s->seq);
     buf[S_SRC] = s->src;
@@ -341,6 +343,49 @@ static void rope_fault_and_swap_cover_every_axis(void **st)
     for (unsigned k = 0; k < 3; k++) {
         assert_int_equal(fw_device_axis_input(&T.dev, k), 0);
     }
+}
+
+/* A cleared rope fault lets the crane drive again only once every axis reads zero: an axis held
+ * (axis 2 here, axes 0 and 1 at rest), or held exactly at the deadband (which drives: |x| below
+ * it reads zero, at it does not), keeps every axis blocked; released, the next activation drives. */
+static void a_rope_fault_clears_only_when_every_axis_is_released(void **st)
+{
+    (void)st;
+    tdev_new(&T);
+    set_spec_t s = three(1);
+    s.deadband = 1000;
+    uint8_t b[2048];
+    uint32_t len = make_set(b, &s);
+    assert_int_equal(load_via_protocol(&T, b, len), WIRE_ERR_OK);
+    fw_device_tick(&T.dev);
+    assert_int_equal(fw_device_rope_fault(&T.dev), 1); /* no rope length yet */
+    const int16_t held[2][3] = {{0, 0, 12000}, {0, 0, 1000}};
+    for (int h = 0; h < 2; h++) {
+        for (int n = 0; n < 60; n++) { /* no length for 60 ticks: stale (50), a fault */
+            assert_int_equal(fw_device_joystick_axes(&T.dev, held[h], 3), WIRE_ERR_OK);
+            fw_device_tick(&T.dev);
+        }
+        assert_int_equal(fw_device_rope_fault(&T.dev), 1);
+        for (int n = 0; n < 20; n++) { /* the length is back, the stick still held */
+            assert_int_equal(fw_device_joystick_axes(&T.dev, held[h], 3), WIRE_ERR_OK);
+            assert_int_equal(fw_device_rope_length(&T.dev, 1500), WIRE_ERR_OK);
+            fw_device_tick(&T.dev);
+            assert_int_equal(fw_device_rope_fault(&T.dev), 2);
+            for (unsigned k = 0; k < 3; k++) {
+                assert_int_equal(fw_device_axis_input(&T.dev, k), 0);
+                assert_int_equal(fw_device_axis_output(&T.dev, k), 0);
+            }
+        }
+    }
+    const int16_t zero[3] = {0, 0, 0};
+    assert_int_equal(fw_device_joystick_axes(&T.dev, zero, 3), WIRE_ERR_OK);
+    assert_int_equal(fw_device_rope_length(&T.dev, 1500), WIRE_ERR_OK);
+    fw_device_tick(&T.dev);
+    assert_int_equal(fw_device_rope_fault(&T.dev), 0);
+    assert_int_equal(fw_device_joystick_axes(&T.dev, held[1], 3), WIRE_ERR_OK);
+    assert_int_equal(fw_device_rope_length(&T.dev, 1500), WIRE_ERR_OK);
+    fw_device_tick(&T.dev);
+    assert_int_equal(fw_device_axis_input(&T.dev, 2), 1000); /* at the deadband: drives */
 }
 #endif
 
@@ -1030,6 +1075,7 @@ int main(void)
         cmocka_unit_test(selection_and_faults),
 #if CRANE_AXES >= 3
         cmocka_unit_test(rope_fault_and_swap_cover_every_axis),
+        cmocka_unit_test(a_rope_fault_clears_only_when_every_axis_is_released),
 #endif
         cmocka_unit_test(telemetry_reports_table_and_fault),
         cmocka_unit_test(adc_source),
