@@ -69,7 +69,6 @@ from __future__ import annotations
 
 import math
 import struct
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Sequence
@@ -1735,7 +1734,11 @@ class Lpc1768Sim:
     def _mpu_denies(self, addr: int, size: int, *, write: bool) -> bool:
         """Whether the MPU denies a privileged access of ``size`` bytes at ``addr``: the region
         of the highest number that holds a byte decides (AP 000 and the reserved 100: no access;
-        101, 110, 111: read-only; 001..011: read/write); outside every region the default map."""
+        101, 110, 111: read-only; 001..011: read/write); outside every region the default map.
+        Every exception entry asks (its frame): with no region that denies anything (no hook
+        installed) the answer is at once no."""
+        if not self._mpu_hooks:
+            return False
         for b in range(addr, addr + size):
             for _n, base, rsize, ap in reversed(self._mpu_regions):
                 if base <= b < base + rsize:
@@ -2102,34 +2105,16 @@ def boot_run(elf: str | Path, seconds: float, config: SimConfig | None = None) -
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m hil.lpc1768_sim [--elf ELF] [--seconds S] [--crystal-fails] [--warm-start]``:
-    boot the LPC1768 image (default: the lpc1768 build, brought up to date) and print
-    :func:`describe` of the run. Exit 0, 1 when the image faults under the emulator, 2 for bad
-    input. The same as ``python -m hil boot``."""
+    ``python -m hil boot`` (:func:`hil.cli.main`, its options and exit codes: 0, 1 when the image
+    faults under the emulator, 2 for bad input) with the image given as ``--elf``."""
     import argparse
 
-    ap = argparse.ArgumentParser(prog="python -m hil.lpc1768_sim", description=main.__doc__)
-    ap.add_argument("--elf", type=Path, help="the image (default: build-lpc1768's, built if needed)")
-    ap.add_argument("--seconds", type=float, default=0.1, help="emulated seconds to run (default 0.1)")
-    ap.add_argument("--crystal-fails", action="store_true", help="the 12 MHz crystal never starts")
-    ap.add_argument("--warm-start", action="store_true", help="start with PLL0 connected at 96 MHz")
-    args = ap.parse_args(argv)
-    if not args.seconds > 0:
-        ap.error(f"--seconds must be > 0, got {args.seconds}")
-    if args.elf is None:
-        from hil.timing import ensure_lpc1768_elf
+    from hil.cli import main as hil_main
 
-        args.elf = ensure_lpc1768_elf()
-    try:
-        sim, fault = boot_run(args.elf, args.seconds,
-                              SimConfig(crystal_starts=not args.crystal_fails, warm_start=args.warm_start))
-    except ValueError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    print(describe(sim))
-    if fault is not None:
-        print(f"fault: {fault}")
-        return 1
-    return 0
+    ap = argparse.ArgumentParser(prog="python -m hil.lpc1768_sim", add_help=False)
+    ap.add_argument("--elf")
+    args, rest = ap.parse_known_args(argv)
+    return hil_main(["boot", *([args.elf] if args.elf else []), *rest])
 
 
 if __name__ == "__main__":
