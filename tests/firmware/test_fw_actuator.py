@@ -156,8 +156,9 @@ def test_jump_past_the_band_in_the_direction_of_motion():
     assert out[7] == -round(100 * 36000 / 32768)
 
 
-def test_stop_immediate_is_not_delayed_by_the_rate_limit():
-    b = tb.ActuatorBlock(deadband_pos_q15=3000, engage_q15=10, rate_q15_per_tick=700)
+@pytest.mark.parametrize("rate", [700, 745, 1000, 3001])   # ramps of 47, 44, 33 and 11 ticks
+def test_stop_immediate_is_not_delayed_by_the_rate_limit(rate):
+    b = tb.ActuatorBlock(deadband_pos_q15=3000, engage_q15=10, rate_q15_per_tick=rate)
     for immediate in (True, False):
         fw = device(b, flags=wire.TABLE_FLAGS["STOP_IMMEDIATE"] if immediate else 0)
         fw.pair()
@@ -166,21 +167,71 @@ def test_stop_immediate_is_not_delayed_by_the_rate_limit():
             fw.radio_sample(k, FS, ENABLE)
             fw.tick()
             out.append(fw.axis_output(0))
-        assert out[0] == 700 and out[-1] == FS                       # ramped up at the rate limit
+        assert out[0] == rate and out[-1] == FS                      # ramped up at the rate limit
         fw.radio_sample(80, FS, ENABLE | STOP)
         fw.tick()
         if immediate:
             assert fw.axis_output(0) == 0 and fw.axis_command(0) == 0   # zero in the same tick
         else:   # the shaped stop: the one-tap command drops at once, the output at the rate limit
-            assert fw.axis_command(0) == 0 and fw.axis_output(0) == FS - 700
+            assert fw.axis_command(0) == 0 and fw.axis_output(0) == FS - rate
             assert fw.state == wire.STATES["DRAIN"]
             n = 1
             while fw.axis_output(0) != 0:
+                assert fw.state == wire.STATES["DRAIN"]                # ramping: not at rest
                 fw.radio_sample(80 + n, 0, ENABLE)
                 fw.tick()
                 n += 1
-            assert n == -(-FS // 700)
-            assert fw.state == wire.STATES["QUALIFY"]
+            assert n == -(-FS // rate)
+            assert fw.state == wire.STATES["QUALIFY"]                  # at rest the tick it reaches 0
+            for k in range(3):
+                fw.radio_sample(80 + n + k, 0, ENABLE)
+                fw.tick()
+                assert fw.state == wire.STATES["QUALIFY"] and fw.axis_output(0) == 0
+
+
+def test_a_table_swap_waits_for_the_ramp_to_rest():
+    # a pending table comes into force only at an idle tick: while the output still ramps to 0
+    # under the rate limit the old table (its block, its rate) stays, so the ramp is never cut
+    b = tb.ActuatorBlock(engage_q15=10, rate_q15_per_tick=1000)
+    fw = device(b)
+    run(fw, [FS] * 40)
+    assert fw.axis_output(0) == FS
+    seq = fw.active_sequence
+    _, info = fw.request("INFO")      # the new table sent while the axis moves: it waits, pending
+    tb.send_table(lambda name, **f: fw.request(name, **f)[1],
+                  tb.encode_set([([0], [32768])], qualify_ticks=0, sequence=seq + 1), int(info["chunk_max_bytes"]))
+    assert fw.pending and fw.active_sequence == seq
+    out, n = [], 0
+    while True:
+        fw.joystick(0)
+        fw.tick()
+        n += 1
+        out.append(fw.axis_output(0))
+        if fw.active_sequence != seq:
+            break
+        assert n < 100
+    ramp = -(-FS // 1000)
+    assert out[:ramp] == [max(0, FS - 1000 * (k + 1)) for k in range(ramp)]   # the whole ramp ...
+    assert n == ramp + 1                                                       # ... then the swap
+
+
+def test_every_axis_runs_its_own_block():
+    axes = wire.BUILD_AXES
+    bs = [tb.ActuatorBlock(deadband_pos_q15=1000 * (i + 1), deadband_neg_q15=700 * (i + 1),
+                           scale_pos_q15=30000 + 1000 * i, engage_q15=20 + i, release_q15=5,
+                           rate_q15_per_tick=(0, 4000, 9000)[i % 3]) for i in range(axes)]
+    fw = Firmware()
+    fw.load_table(tb.encode_set([([0], [32768])], qualify_ticks=0, sequence=fw.active_sequence + 1,
+                                actuators=bs))
+    ys = [0, 100, 5000, 30000, 30000, -200, -30000, 0, 0, 0]
+    outs = [[] for _ in range(axes)]
+    for y in ys:
+        fw.joystick_axes([y * (1 if i % 2 == 0 else -1) for i in range(axes)])
+        fw.tick()
+        for i in range(axes):
+            outs[i].append(fw.axis_output(i))
+    for i in range(axes):
+        assert outs[i] == model(bs[i], [y * (1 if i % 2 == 0 else -1) for y in ys]), i
 
 
 def test_no_actuator_section_is_unchanged_and_other_axes_pass_through():

@@ -695,8 +695,11 @@ static inline int16_t tick_deliver(fw_axis_t *ax, uint32_t n)
  * y leaving its sign, and gained by |y| rising to engage (release < engage), and m does not
  * decrease in |y| within a side (tests/firmware/test_fw_actuator.py checks both through the
  * library). */
-static inline int16_t tick_actuator(fw_axis_t *ax, const fw_act_t *c, int16_t y, int stop_now)
+static FW_NOINLINE int16_t tick_actuator(const fw_device_t *dev, fw_axis_t *ax, const fw_taps_t *t, unsigned i,
+                                         int16_t y)
 {
+    const fw_act_t *c = &t->act[i];
+    const int stop_now = (dev->held_flags & WIRE_JOY_FLAG_STOP) != 0u && (t->flags & WIRE_TABLE_FLAG_STOP_IMMEDIATE) != 0u;
     if (stop_now || y == 0) {
         ax->act_dir = 0;
         if (stop_now) {
@@ -732,6 +735,9 @@ static inline int16_t tick_actuator(fw_axis_t *ax, const fw_act_t *c, int16_t y,
             target = prev - r;
         }
     }
+    if (target != 0 && ax->drain_left == 0u) {
+        ax->drain_left = 1u; /* an output still ramping to rest: the axis is neither at rest nor idle */
+    }
     return (int16_t)target;
 }
 
@@ -741,7 +747,7 @@ static inline void tick_state(fw_axis_t *ax)
 {
     if (ax->accepted != 0) {
         ax->state = WIRE_STATE_SHAPE;
-    } else if (ax->drain_left > 0u || ax->discard_left > 0u || ax->output != 0) { /* output: a rate limit ramping down */
+    } else if (ax->drain_left > 0u || ax->discard_left > 0u) { /* parts due, or being dropped, or a ramp */
         ax->state = WIRE_STATE_DRAIN;
     } else {
         ax->state = WIRE_STATE_QUALIFY;
@@ -762,8 +768,7 @@ static inline void tick_axis(fw_device_t *dev, fw_axis_t *ax, const fw_taps_t *t
     const int16_t y = tick_deliver(ax, n);
     ax->command = y;
     if (((t->act_axes >> i) & 1u) != 0u) {
-        const int stop_now = (dev->held_flags & WIRE_JOY_FLAG_STOP) != 0u && (t->flags & WIRE_TABLE_FLAG_STOP_IMMEDIATE) != 0u;
-        ax->output = tick_actuator(ax, &t->act[i], y, stop_now);
+        ax->output = tick_actuator(dev, ax, t, i, y);
     } else {
         ax->output = y;
     }
@@ -849,11 +854,11 @@ int16_t fw_device_tick(fw_device_t *dev)
     for (unsigned i = 0; i < CRANE_AXES; i++) {
         fw_axis_t *ax = &dev->axis[i];
         const int16_t x = tick_axis_input(dev, i, drive_mask, db);
-        if (x == 0 && axis_at_rest(ax) && ax->output == 0) { /* at rest and staying there: a few compares
-                                                              * (the output 0 too: a rate limit may still be ramping it down) */
+        if (x == 0 && axis_at_rest(ax)) { /* at rest and staying there: a few compares (the command,
+                                           * y of Y = 0, is 0 already; an output still ramping under
+                                           * a rate limit kept drain_left > 0: not at rest) */
             ax->input = 0;
             ax->output = 0;
-            ax->command = 0;
             ax->state = WIRE_STATE_QUALIFY;
         } else {
             tick_axis(dev, ax, t, i, x, n);
