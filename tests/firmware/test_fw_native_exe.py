@@ -83,11 +83,19 @@ def test_protocol_radio_and_flash_file(native_exe, tmp_path):
             assert time.monotonic() < deadline
         # the remote 01..08 (xbee_rx64's source) is paired: only it drives
         assert dev.request("PAIR_SET", addr64=REMOTE64)["status"] == 0
-        # joystick samples over the radio pty reach the net: the output rises 0 -> 6000 -> 12000
-        # (the first sample starts the remote's session: written to the record, then it drives)
+        # joystick samples over the radio pty reach the net: the output rises 0 -> 6000 -> 12000.
+        # The first sample starts the remote's session: it waits for the record's write (the main
+        # loop's, after the tick) and drives nothing. It is sent alone and the write awaited, so
+        # the count is 1 whatever the machine's load (a burst of frames read in one go by a
+        # starved process would all wait for that one write).
+        dev.radio.write(xbee_rx64(wire.encode_joystick(0, 12000)))
+        deadline = time.monotonic() + 10
+        while not dev.request("PAIR_GET")["session_known"]:
+            assert time.monotonic() < deadline
+        assert dev.request("STATUS")["radio_session_wait"] == 1
         seen = set()
         deadline = time.monotonic() + 10
-        i = 0
+        i = 1
         while True:
             dev.radio.write(xbee_rx64(wire.encode_joystick(i, 12000)))
             i += 1
