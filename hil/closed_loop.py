@@ -517,3 +517,80 @@ def run_scenario(scenario: Scenario, design: Design | None = None,
                          extra=runs_extra, normal_stop=ref, unshaped_gated=gated)
     res.checks = check_targets(res)
     return res
+
+
+@dataclass
+class MoveFamilyResult:
+    """One shaper over a family of trapezoidal operator moves (:func:`residual_over_moves`).
+
+    Arrays are per move (rows in the order of ``ramps_s`` x ``cruises_s``, ramp outer) and per
+    link (columns)."""
+
+    scenario: Scenario
+    design: Design
+    ramp_s: np.ndarray           #: (m,) the stick's ramp up and down, s
+    cruise_s: np.ndarray         #: (m,) the time at full stick between them, s
+    unshaped_deg: np.ndarray     #: (m, 2) residual of the gated unshaped run, deg
+    shaped_deg: np.ndarray       #: (m, 2) residual of the shaped run, deg
+
+    @property
+    def pct_per_move(self) -> np.ndarray:
+        """(m, 2) shaped residual as % of the same move's unshaped residual."""
+        return 100.0 * self.shaped_deg / self.unshaped_deg
+
+    @property
+    def pct_of_family(self) -> np.ndarray:
+        """(2,) the family's summed shaped residual as % of its summed unshaped residual: the
+        ratio with the moves' phase effects averaged out (a single move's unshaped swing can
+        nearly cancel itself between ramp up and ramp down, which makes its % meaningless)."""
+        return 100.0 * self.shaped_deg.sum(axis=0) / self.unshaped_deg.sum(axis=0)
+
+
+def residual_over_moves(scenario: Scenario, ramps_s, cruises_s,
+                        design: Design | None = None) -> MoveFamilyResult:
+    """The scenario's shaper (designed once, as :func:`run_scenario`) over a family of
+    trapezoidal moves: for every ramp time (s) and cruise time (s) the stick goes to the
+    scenario's ``speed_mps`` in ``ramp_s``, holds ``cruise_s`` and comes back in ``ramp_s``;
+    each move runs unshaped through the gate and shaped, through the same plant and output
+    stage (the scenario's actuator and compensation block).
+
+    Why a family: the residual % of one move is the ratio of two swings, and the unshaped one
+    depends on how the ramp down's excitation meets the ramp up's (it ranges over 1-16 deg
+    for the hydraulic preset's moves of 0.25-1.25 s ramps and 1-3 s cruise), so a single move
+    can give any % from below 1 to above 100 for the same valve. The family's summed ratio
+    (:attr:`MoveFamilyResult.pct_of_family`) is what a crane's operators see on average.
+
+    Example::
+
+        >>> from hil.scenarios import load_scenario
+        >>> fam = residual_over_moves(load_scenario("hydraulic"), [0.5, 1.0], [2.0])
+        >>> fam.shaped_deg.shape
+        (2, 2)
+    """
+    if scenario.joystick.get("profile") != "trapezoid":
+        raise ValueError("residual_over_moves: the scenario's joystick profile must be 'trapezoid'")
+    speed = float(scenario.joystick["speed_mps"])
+    if design is None:
+        design = design_for_crane(nominal_crane(scenario), scenario.shaper)
+    block = compensation_for(scenario)
+    if block is not None and design.actuators is None:
+        from host.actuator import design_for_actuator
+
+        design = design_for_actuator(design, block)
+    ramps, cruises, unsh, shp = [], [], [], []
+    for ramp in ramps_s:
+        for cruise in cruises_s:
+            if not (ramp > 0.0 and cruise >= 0.0):
+                raise ValueError(f"residual_over_moves: ramp {ramp} s must be > 0, cruise {cruise} s >= 0")
+            sc = dataclasses.replace(scenario, joystick={**scenario.joystick, "accel_mps2": speed / ramp,
+                                                          "cruise_s": float(cruise)})
+            joy = joystick_samples(sc)
+            gated = simulate(sc, unshaped_design(), "unshaped, gated", joystick=joy, actuator_block=block)
+            shaped = simulate(sc, design, joystick=joy)
+            ramps.append(float(ramp))
+            cruises.append(float(cruise))
+            unsh.append(gated.metrics.residual_deg)
+            shp.append(shaped.metrics.residual_deg)
+    return MoveFamilyResult(scenario=scenario, design=design, ramp_s=np.array(ramps),
+                            cruise_s=np.array(cruises), unshaped_deg=np.array(unsh, dtype=float),
+                            shaped_deg=np.array(shp, dtype=float))
