@@ -503,6 +503,15 @@ static inline int tick_read_input(fw_device_t *dev, const fw_taps_t *t)
 /* Axis i's input x(n): its held value while the sample drives (drive_mask all ones), else 0
  * (drive_mask 0); 0 inside the deadband db. The same instructions either way, so a tick costs the
  * same whether the sample drives or not. */
+/*@ requires \valid_read(dev) && i < CRANE_AXES;
+    requires drive_mask == 0 || drive_mask == -1;
+    requires 0 <= db <= 65535;
+    assigns \nothing;
+    // No drive (STOP, no ENABLE, link loss, board or rope fault): the axis reads 0 in this tick.
+    ensures no_drive_reads_zero: drive_mask == 0 ==> \result == 0;
+    ensures drive_reads_held: drive_mask == -1 ==> \result == 0 || \result == dev->held[i];
+    ensures deadband: \result != 0 ==> \result >= db || \result <= -db;
+*/
 static inline int16_t tick_axis_input(const fw_device_t *dev, unsigned i, int32_t drive_mask, int32_t db)
 {
     const int32_t v = (int32_t)dev->held[i] & drive_mask;
@@ -540,6 +549,24 @@ static inline int axis_at_rest(const fw_axis_t *ax)
  * that is spurious (counted) and never produced an a != 0. While an immediate stop drops the
  * old parts (discard_left) nothing is accepted: a start may wait, a stop never does. A table
  * with NO_DRIVE (the built-in default) accepts nothing. */
+/*@ requires \valid(ax) && \valid_read(t) && \valid(dev);
+    requires \separated(ax, &dev->counters[FW_COUNTER_SPURIOUS]);
+    requires \separated(t, &dev->counters[FW_COUNTER_SPURIOUS]) && \separated(ax, t);
+    assigns ax->run_len, ax->run_accepted, dev->counters[FW_COUNTER_SPURIOUS];
+    // The gate passes x or nothing.
+    ensures gate_passes_or_blocks: \result == 0 || \result == x;
+    // A stop (release, STOP, no ENABLE, link loss, board or rope fault: x == 0) is never delayed.
+    ensures stop_at_once: x == 0 ==> \result == 0 && ax->run_len == 0 && ax->run_accepted == 0;
+    ensures no_drive: (t->flags & WIRE_TABLE_FLAG_NO_DRIVE) != 0 ==> \result == 0 && ax->run_accepted == 0;
+    // run_len counts the current nonzero run (saturating at 65535).
+    ensures run_counts: x != 0 && (t->flags & WIRE_TABLE_FLAG_NO_DRIVE) == 0 ==>
+        ax->run_len == (\old(ax->run_len) < 65535 ? \old(ax->run_len) + 1 : 65535);
+    // A run is accepted only in the tick it has lasted the qualify time, and stays accepted
+    // (until it ends) from then on; so a run shorter than qualify_ticks is never accepted.
+    ensures accepted_only_qualified: ax->run_accepted != 0 ==>
+        x != 0 && (\old(ax->run_accepted) != 0 || ax->run_len >= t->qualify_ticks);
+    ensures passes_only_accepted: \result != 0 <==> ax->run_accepted != 0;
+*/
 static inline int16_t tick_gate(fw_device_t *dev, fw_axis_t *ax, const fw_taps_t *t, int16_t x)
 {
     if ((t->flags & WIRE_TABLE_FLAG_NO_DRIVE) != 0u) { /* accepts nothing, counts nothing */
@@ -646,8 +673,20 @@ static inline void tick_scatter(fw_axis_t *ax, const fw_taps_t *t, const fw_tab_
 
 /* Deliver: Y += F[n], F[n] = 0 (dropped instead during an immediate stop's discard), then
  * y = round(Y / 2^15) to nearest, ties toward +infinity, saturated to -32767..32767. */
+/*@ requires \valid(ax) && \valid(ax->fut + (0 .. CRANE_RING_TICKS - 1));
+    requires \separated(ax, ax->fut + (0 .. CRANE_RING_TICKS - 1));
+    requires y_bounded: -4611686018427387904 <= ax->y_acc <= 4611686018427387904; // |Y| <= 2^62: see docs/proofs.md
+    assigns ax->fut[n & FW_RING_MASK], ax->discard_left, ax->y_acc;
+    // Saturation: never outside full scale, never -32768 (checked by Eva, proofs/eva_deliver.c:
+    // the unsigned shift is beyond the provers of Debian bookworm's WP).
+    ensures full_scale: -32767 <= \result <= 32767;
+    ensures saturates_high: ax->y_acc >= 32767 * 32768 ==> \result == 32767;
+    ensures saturates_low: ax->y_acc <= -32767 * 32768 ==> \result == -32767;
+    ensures slot_emptied: ax->fut[n & FW_RING_MASK] == 0;
+*/
 static inline int16_t tick_deliver(fw_axis_t *ax, uint32_t n)
 {
+    //@ assert slot_in_ring: 0 <= (n & FW_RING_MASK) <= FW_RING_MASK;
     const uint32_t j = n & FW_RING_MASK;
     const int32_t part = ax->fut[j];
     ax->fut[j] = 0;
@@ -695,6 +734,15 @@ static inline int16_t tick_deliver(fw_axis_t *ax, uint32_t n)
  * y leaving its sign, and gained by |y| rising to engage (release < engage), and m does not
  * decrease in |y| within a side (tests/firmware/test_fw_actuator.py checks both through the
  * library). */
+/*@ requires \valid(ax) && \valid_read(c) && \separated(ax, c);
+    requires -32767 <= y <= 32767;
+    requires prev_in_scale: -32767 <= ax->output <= 32767;
+    assigns ax->act_dir;
+    // Saturation of the output stage: for any u16 block, never outside full scale.
+    ensures full_scale: -32767 <= \result <= 32767;
+    ensures stop_zero: stop_now != 0 ==> \result == 0 && ax->act_dir == 0;
+    ensures zero_stays_zero: y == 0 && \old(ax->output) == 0 ==> \result == 0;
+*/
 static inline int16_t tick_actuator(fw_axis_t *ax, const fw_act_t *c, int16_t y, int stop_now)
 {
     if (stop_now || y == 0) {

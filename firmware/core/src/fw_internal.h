@@ -7,6 +7,9 @@
 #define FW_RING_MASK ((uint32_t)CRANE_RING_TICKS - 1u)
 
 /* Little-endian loads and stores (byte-wise: no alignment assumed). */
+/*@ requires \valid_read(p + (0 .. 1));
+    assigns \nothing;
+    ensures \result == p[0] + 256 * p[1]; */
 static inline uint16_t fw_ld16(const uint8_t *p) { return (uint16_t)(p[0] | (p[1] << 8)); }
 static inline uint32_t fw_ld32(const uint8_t *p)
 {
@@ -26,6 +29,8 @@ static inline void fw_st32(uint8_t *p, uint32_t v)
 }
 
 /* Count an event on a counter (one writer per counter). */
+/*@ requires \valid(dev) && which < FW_COUNTER_COUNT;
+    assigns dev->counters[which]; */
 static inline void fw_count(fw_device_t *dev, unsigned which) { dev->counters[which] = dev->counters[which] + 1u; }
 
 /* CRC-16/CCITT-FALSE continued from crc (start with 0xFFFF). */

@@ -55,11 +55,38 @@
 
 #include "fw_internal.h"
 
-/* The taps checks 9-11 of one table: n taps at taps (4 bytes each). */
+/*@ // The little-endian u16 of a tap's delay and gain (wire.json table.tap), as fw_ld16 reads it.
+    logic integer tap_delay(uint8_t *taps, integer i) =
+        taps[WIRE_TABLE_TAP_SIZE * i + WIRE_TAP_OFF_DELAY_TICKS] +
+        256 * taps[WIRE_TABLE_TAP_SIZE * i + WIRE_TAP_OFF_DELAY_TICKS + 1];
+    logic integer tap_gain(uint8_t *taps, integer i) =
+        taps[WIRE_TABLE_TAP_SIZE * i + WIRE_TAP_OFF_GAIN_Q15] +
+        256 * taps[WIRE_TABLE_TAP_SIZE * i + WIRE_TAP_OFF_GAIN_Q15 + 1];
+    // The sum of the gains of taps 0 .. k - 1.
+    logic integer gain_sum(uint8_t *taps, integer k) =
+        k <= 0 ? 0 : gain_sum(taps, k - 1) + tap_gain(taps, k - 1);
+*/
+
+/*@ requires 1 <= n <= CRANE_SET_MAX_TAPS;
+    requires \valid_read(taps + (0 .. WIRE_TABLE_TAP_SIZE * n - 1));
+    assigns \nothing;
+    // What the tick relies on for each table: delays from 0, strictly increasing, the last one
+    // inside the ring; the gains summing to exactly one (32768).
+    ensures accepted_bounds: \result == WIRE_ERR_OK ==>
+        tap_delay(taps, 0) == 0 &&
+        (\forall integer i; 0 < i < n ==> tap_delay(taps, i - 1) < tap_delay(taps, i)) &&
+        tap_delay(taps, n - 1) < CRANE_RING_TICKS &&
+        gain_sum(taps, n) == WIRE_TABLE_GAIN_ONE_Q15;
+*/
 static int check_taps(const uint8_t *taps, uint32_t n)
 {
     uint32_t prev = 0u;
     uint32_t gain_sum = 0u;
+    /*@ loop invariant 0 <= i <= n;
+        loop invariant i > 0 ==> prev == tap_delay(taps, i - 1) && tap_delay(taps, 0) == 0;
+        loop invariant \forall integer k; 0 < k < i ==> tap_delay(taps, k - 1) < tap_delay(taps, k);
+        loop assigns i, prev;
+        loop variant n - i; */
     for (uint32_t i = 0; i < n; i++) {
         uint32_t d = fw_ld16(taps + WIRE_TABLE_TAP_SIZE * i + WIRE_TAP_OFF_DELAY_TICKS);
         if ((i == 0u && d != 0u) || (i > 0u && d <= prev)) {
@@ -70,6 +97,10 @@ static int check_taps(const uint8_t *taps, uint32_t n)
     if (prev >= (uint32_t)CRANE_RING_TICKS) {
         return WIRE_ERR_DELAY_TOO_LONG;
     }
+    /*@ loop invariant 0 <= i <= n;
+        loop invariant gain_sum == gain_sum(taps, i) && gain_sum <= 65535 * i;
+        loop assigns i, gain_sum;
+        loop variant n - i; */
     for (uint32_t i = 0; i < n; i++) {
         gain_sum += fw_ld16(taps + WIRE_TABLE_TAP_SIZE * i + WIRE_TAP_OFF_GAIN_Q15); /* <= 255 * 65535: no wrap */
     }
