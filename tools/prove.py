@@ -1,0 +1,202 @@
+#!/usr/bin/env python3
+"""Frama-C proofs of the firmware core (docs/proofs.md): WP on the safety contracts, Eva on the whole core.
+
+Run from the repository root: ``python tools/prove.py`` (or ``bash scripts/prove.sh``). It generates
+wire_gen.h from firmware/spec/wire.json into a scratch directory (never a retyped number), then
+
+* WP (with ``-wp-rte`` where listed) proves the ACSL contracts of the functions in ``WP_TARGETS``
+  with the why3 provers Z3 and CVC4, and prints each function's proved / total goals;
+* checks fw_ld16's contract by exhaustive enumeration (every pair of bytes; the bitwise
+  expression is beyond Debian bookworm's WP provers);
+* runs Eva over firmware/proofs/eva_main.c (every entry point of the core, in any order, with
+  any bytes; stubs for the port) and prints its alarm count.
+
+Exit status 0 only when every WP goal is proved, the enumeration holds, and Eva raises no more
+alarms than ``EVA_ALARM_BUDGET`` (the count this branch left: docs/proofs.md says why it is not
+zero yet). ``--root`` proves another copy of the tree (tests/firmware/test_proofs.py breaks one);
+``--only`` restricts WP to some functions; ``--no-eva`` skips Eva.
+"""
+from __future__ import annotations
+
+import argparse
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+# Build limits of the analysed configuration: the defaults of wire.json "build" (read, not retyped).
+BUILD_DEFINES = ("CRANE_MAX_TAPS", "CRANE_RING_TICKS", "CRANE_AXES")
+
+# Eva's alarm count on the whole core as this branch leaves it (docs/proofs.md "Eva"): the CI
+# fails when it grows. The issue's goal is 0.
+EVA_ALARM_BUDGET = 282
+
+
+@dataclass(frozen=True)
+class WpTarget:
+    """One WP run: the functions of one source file whose contracts WP must prove."""
+
+    source: str  # path under firmware/core/src
+    functions: tuple[str, ...]
+    rte: bool  # also prove absence of runtime errors in them (-wp-rte)
+
+
+WP_TARGETS: tuple[WpTarget, ...] = (
+    WpTarget("fw_device.c", ("tick_gate", "tick_axis_input", "tick_actuator"), True),
+    WpTarget("fw_device.c", ("tick_deliver",), False),
+    WpTarget("fw_table.c", ("check_taps",), True),
+)
+
+
+@dataclass
+class WpResult:
+    """Proved and total goals of one function."""
+
+    function: str
+    proved: int
+    total: int
+
+
+def frama_c() -> str:
+    """The frama-c executable, or exit with a message when it is not installed."""
+    exe = shutil.which("frama-c")
+    if exe is None:
+        sys.exit("prove: frama-c not found (bash scripts/setup.sh installs frama-c-base, why3, z3, cvc4)")
+    return exe
+
+
+def generate_header(root: Path, out_dir: Path) -> dict[str, str]:
+    """Write wire_gen.h for root's wire.json into out_dir; return the build defaults it defines."""
+    header = out_dir / "wire_gen.h"
+    subprocess.run(
+        [sys.executable, str(root / "firmware/tools/gen_wire.py"), str(root / "firmware/spec/wire.json"), str(header)],
+        check=True,
+    )
+    text = header.read_text()
+    defines: dict[str, str] = {}
+    for name in BUILD_DEFINES:
+        m = re.search(rf"#define WIRE_BUILD_DEFAULT_{name[len('CRANE_'):]} (\d+)u", text)
+        if m is None:
+            sys.exit(f"prove: wire_gen.h has no default for {name}")
+        defines[name] = m.group(1)
+    return defines
+
+
+def cpp_args(root: Path, gen_dir: Path, defines: dict[str, str]) -> str:
+    """The preprocessor arguments of every run: the core's includes, the generated header, the limits."""
+    parts = [f"-I{root / 'firmware/core/include'}", f"-I{root / 'firmware/core/src'}", f"-I{gen_dir}"]
+    parts += [f"-D{k}={v}" for k, v in defines.items()]
+    return " ".join(parts)
+
+
+def run_wp(root: Path, cpp: str, target: WpTarget, only: set[str] | None) -> list[WpResult]:
+    """Run WP on target's functions (those in only, when given); return per-function goal counts."""
+    fcts = [f for f in target.functions if only is None or f in only]
+    if not fcts:
+        return []
+    cmd = [
+        frama_c(), "-c11", "-machdep", "x86_64", f"-cpp-extra-args={cpp}", str(root / "firmware/core/src" / target.source),
+        "-wp", "-wp-fct", ",".join(fcts), "-wp-prover", "z3,cvc4", "-wp-timeout", "10", "-wp-par", "2",
+        "-wp-auto", "wp:bitshift,wp:bitrange,wp:bitwised,wp:split,wp:range",
+    ]
+    if target.rte:
+        cmd.append("-wp-rte")
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    out = proc.stdout
+    if proc.returncode != 0:
+        print(out[-2000:] + proc.stderr[-2000:])
+    results = {f: WpResult(f, 0, 0) for f in fcts}
+    # "[wp] [Qed] Goal typed_<fn>_<kind> : Valid (...)", "[wp] [Failed] Goal typed_<fn>_<kind>"
+    for m in re.finditer(r"^\[wp\] \[([^\]]+)\] Goal typed_(\w+)(?: : (\w+))?", out, re.M):
+        goal, status = m.group(2), m.group(3)
+        fn = max((f for f in fcts if goal.startswith(f + "_")), key=len, default=None)
+        if fn is None:
+            continue
+        results[fn].total += 1
+        if m.group(1) != "Failed" and status == "Valid":
+            results[fn].proved += 1
+        else:
+            print(f"  not proved: {goal} ({m.group(1)} {status or ''})")
+    return list(results.values())
+
+
+def check_ld16(root: Path) -> bool:
+    """fw_ld16's contract (result == p[0] + 256 p[1]) on every pair of bytes, as C evaluates root's code."""
+    src = (root / "firmware/core/src/fw_internal.h").read_text()
+    m = re.search(r"static inline uint16_t fw_ld16\(const uint8_t \*p\) \{ return (.+?); \}", src)
+    if m is None:
+        print("  fw_ld16 not found")
+        return False
+    expr = m.group(1)
+    prog = (
+        "#include <stdint.h>\n#include <stdio.h>\n"
+        f"static uint16_t ld16(const uint8_t *p) {{ return {expr}; }}\n"
+        "int main(void) { for (unsigned a = 0; a < 256u; a++) for (unsigned b = 0; b < 256u; b++) {"
+        " uint8_t p[2] = {(uint8_t)a, (uint8_t)b}; if (ld16(p) != a + 256u * b) { printf(\"%u %u\\n\", a, b); return 1; } }"
+        " return 0; }\n"
+    )
+    with tempfile.TemporaryDirectory() as d:
+        c = Path(d) / "ld16.c"
+        c.write_text(prog)
+        exe = Path(d) / "ld16"
+        subprocess.run(["cc", "-std=c11", "-O0", str(c), "-o", str(exe)], check=True)
+        return subprocess.run([str(exe)]).returncode == 0
+
+
+def run_eva(root: Path, cpp: str) -> int:
+    """Eva over the whole core with the harness firmware/proofs/eva_main.c; returns the alarm count."""
+    sources = sorted(str(p) for p in (root / "firmware/core/src").glob("*.c"))
+    cmd = [frama_c(), "-c11", "-machdep", "x86_64", f"-cpp-extra-args={cpp}", *sources,
+           str(root / "firmware/proofs/eva_main.c"), "-eva", "-eva-precision", "1", "-eva-no-show-progress"]
+    out = subprocess.run(cmd, capture_output=True, text=True).stdout
+    m = re.search(r"(\d+) alarms? generated by the analysis", out)
+    if m is None:
+        if "No alarm raised" in out or re.search(r"\b0 alarms", out):
+            return 0
+        print(out[-3000:])
+        sys.exit("prove: Eva did not finish")
+    return int(m.group(1))
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the proofs; print per-function status and the alarm count; 0 when everything holds."""
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--root", type=Path, default=ROOT, help="tree to prove (default: this repository)")
+    ap.add_argument("--only", default="", help="comma-separated functions: WP on these only")
+    ap.add_argument("--no-eva", action="store_true", help="skip the Eva run")
+    args = ap.parse_args(argv)
+    root: Path = args.root.resolve()
+    only = set(args.only.split(",")) if args.only else None
+    ok = True
+    t0 = time.monotonic()
+    with tempfile.TemporaryDirectory() as gen:
+        defines = generate_header(root, Path(gen))
+        cpp = cpp_args(root, Path(gen), defines)
+        print(f"prove: {root} ({', '.join(f'{k}={v}' for k, v in defines.items())})")
+        for target in WP_TARGETS:
+            for r in run_wp(root, cpp, target, only):
+                good = r.total > 0 and r.proved == r.total
+                ok &= good
+                rte = " +rte" if target.rte else ""
+                print(f"  WP {r.function:<18} {r.proved:>3}/{r.total:<3} {'proved' if good else 'NOT PROVED'}{rte}")
+        if only is None:
+            ld = check_ld16(root)
+            ok &= ld
+            print(f"  fw_ld16 contract by enumeration (65536 cases): {'holds' if ld else 'FAILS'}")
+        if not args.no_eva:
+            alarms = run_eva(root, cpp)
+            within = alarms <= EVA_ALARM_BUDGET
+            ok &= within
+            print(f"  Eva whole core: {alarms} alarms (budget {EVA_ALARM_BUDGET}; goal 0)")
+    print(f"prove: {'OK' if ok else 'FAILED'} in {time.monotonic() - t0:.0f} s")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
