@@ -1,0 +1,71 @@
+"""The Frama-C proofs catch a broken core (docs/proofs.md "The broken-copy test").
+
+Each case copies the firmware sources into a scratch tree, applies one deliberate break to the
+code (never to its ACSL contract), runs tools/prove.py with WP on the affected function only,
+and asserts that the proof fails; the unbroken copy must pass the same run. Skipped when
+frama-c is not installed (scripts/setup.sh installs it).
+"""
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+
+pytestmark = pytest.mark.skipif(shutil.which("frama-c") is None, reason="frama-c not installed")
+
+# (function, file under firmware/core/src, exact code text, its broken replacement)
+BREAKS: list[tuple[str, str, str, str]] = [
+    # the gate lets a run one tick shorter than the qualify time through
+    ("tick_gate", "fw_device.c",
+     "if (!ax->run_accepted && ax->run_len >= t->qualify_ticks && ax->discard_left == 0u) {",
+     "if (!ax->run_accepted && ax->run_len + 1u >= t->qualify_ticks && ax->discard_left == 0u) {"),
+    # a stop (x == 0) no longer resets an accepted run at once
+    ("tick_gate", "fw_device.c",
+     "        ax->run_len = 0u;\n        ax->run_accepted = 0u;\n        return 0;\n    }\n    if (ax->run_len < UINT16_MAX)",
+     "        ax->run_len = 0u;\n        return 0;\n    }\n    if (ax->run_len < UINT16_MAX)"),
+    # the validator accepts a last delay equal to the ring length
+    ("check_taps", "fw_table.c",
+     "if (prev >= (uint32_t)CRANE_RING_TICKS) {",
+     "if (prev > (uint32_t)CRANE_RING_TICKS) {"),
+    # the output stage's rate limit may overshoot full scale
+    ("tick_actuator", "fw_device.c",
+     "        if (m > 32767u) {\n            m = 32767u;",
+     "        if (m > 32768u) {\n            m = 32768u;"),
+]
+
+
+def _copy_tree(dst: Path) -> Path:
+    """The parts of the repository tools/prove.py reads, copied under dst."""
+    tree = dst / "tree"
+    for part in ("firmware/core", "firmware/spec", "firmware/tools", "firmware/proofs"):
+        shutil.copytree(ROOT / part, tree / part)
+    return tree
+
+
+def _prove(tree: Path, function: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, str(ROOT / "tools/prove.py"), "--root", str(tree), "--only", function, "--no-eva"],
+        capture_output=True, text=True, timeout=600)
+
+
+def test_unbroken_copy_proves(tmp_path: Path) -> None:
+    tree = _copy_tree(tmp_path)
+    r = _prove(tree, "tick_gate,check_taps,tick_actuator")
+    assert r.returncode == 0, r.stdout + r.stderr
+
+
+@pytest.mark.parametrize("function,source,good,bad", BREAKS, ids=[f"{b[0]}-{i}" for i, b in enumerate(BREAKS)])
+def test_broken_copy_fails(tmp_path: Path, function: str, source: str, good: str, bad: str) -> None:
+    tree = _copy_tree(tmp_path)
+    path = tree / "firmware/core/src" / source
+    text = path.read_text()
+    assert text.count(good) == 1, f"the break's anchor is gone from {source}: update BREAKS"
+    path.write_text(text.replace(good, bad))
+    r = _prove(tree, function)
+    assert r.returncode != 0, r.stdout
+    assert "not proved" in r.stdout or "NOT PROVED" in r.stdout, r.stdout
