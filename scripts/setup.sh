@@ -9,8 +9,9 @@ root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
 
 # clang + libclang-rt-dev: the libFuzzer harnesses (scripts/fuzz.sh, the `fuzz` preset).
+# frama-c-base, why3, z3, cvc4: the proofs of the core (scripts/prove.sh, docs/proofs.md).
 apt_pkgs=(cmake gcc make ninja-build gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm libcmocka-dev
-          clang libclang-rt-dev)
+          clang libclang-rt-dev frama-c-base why3 z3 cvc4)
 missing=()
 for p in "${apt_pkgs[@]}"; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
@@ -20,6 +21,13 @@ if [ ${#missing[@]} -gt 0 ]; then
     SUDO=""; [ "$(id -u)" -eq 0 ] || SUDO="sudo"
     $SUDO apt-get update -qq
     DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+fi
+
+# WP (Frama-C 25 Manganese) finds its provers in why3's configuration: detect them once, and
+# again when a prover is missing from it (an older config, a prover installed later).
+if command -v why3 >/dev/null && ! { why3 config list-provers 2>/dev/null | grep -q '^Z3' &&
+                                      why3 config list-provers 2>/dev/null | grep -q '^CVC4'; }; then
+    why3 config detect >/dev/null
 fi
 
 py="${PYTHON:-python3}"
