@@ -935,7 +935,8 @@ def design_dict(d: Design) -> dict[str, Any]:
         ``gains_q``, ``q_bits``, ``tick_us``, ``worst_v`` of the quantized taps per band and
         ``bytes``), ``qualify_ms``, ``dead_time_ms`` (what every start waits:
         :attr:`Design.dead_time_ticks`), ``deadband_q15``, ``link_timeout_ms``, ``max_taps``,
-        ``adc_centre_lsb``, ``adc_span_lsb`` (the XBee ADC joystick's calibration, 0 0: none).
+        ``adc_centre_lsb``, ``adc_span_lsb`` (the XBee ADC joystick's calibration, 0 0: none),
+        ``actuators`` (the output stage's compensation blocks per axis, None: none).
 
     Examples
     --------
@@ -959,6 +960,7 @@ def design_dict(d: Design) -> dict[str, Any]:
         "link_timeout_ms": d.link_timeout_ticks * d.tick_us / 1e3,
         "max_taps": int(d.max_taps),
         "adc_centre_lsb": int(d.adc_centre_lsb), "adc_span_lsb": int(d.adc_span_lsb),
+        "actuators": None if d.actuators is None else [{k: int(v) for k, v in dict(b).items()} for b in d.actuators],
     }
 
 

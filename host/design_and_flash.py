@@ -253,6 +253,10 @@ def build_parser() -> argparse.ArgumentParser:
                           "stage uncompensated (default: the table carries its dead band, side scales and "
                           "rate limit, and the shaper respects the rate limit; docs/firmware.md "
                           "\"Actuator compensation\")")
+    src.add_argument("--actuator", type=Path, metavar="FILE",
+                     help="compensate the actuator of this TOML file's [actuator] table (a crane file, or "
+                          "a file of that table alone, as plant calibrate writes): with --shaper, --modes "
+                          "or --band, which have no crane file of their own")
     tgt = p.add_argument_group("target (one of --port, --elf, --dry-run)")
     tgt.add_argument("--port", help="serial port of the board (e.g. /dev/ttyACM0, a pty) or 'emulated'")
     tgt.add_argument("--emulator", choices=["qemu", "native"], default="qemu",
@@ -377,6 +381,23 @@ def _family_limits(args: argparse.Namespace, info: "dict | None") -> dict:
             "source": "LPC1768 build (wire.json)"}
 
 
+def _actuator_to_compensate(args: argparse.Namespace, crane):
+    """The actuator the table compensates (plant.Actuator), or None: ``--actuator FILE``'s
+    [actuator] table, else the crane file's (``crane``, a plant.Crane or None) when it is not
+    ideal; None with ``--no-compensation``. ValueError (one line) on a clash or a bad file."""
+    if args.actuator is not None:
+        if args.no_compensation:
+            raise ValueError("--actuator and --no-compensation contradict each other")
+        if args.crane or args.preset:
+            raise ValueError("--actuator: the crane file's own [actuator] is compensated; give one of them")
+        from host.actuator import actuator_from_file
+
+        return actuator_from_file(args.actuator)
+    if args.no_compensation or crane is None or crane.actuator.is_ideal:
+        return None
+    return crane.actuator
+
+
 def _run_family(args: argparse.Namespace, crane, report: dict, out: TextIO, err: TextIO) -> ExitCode:
     """design_and_flash for a crane with an envelope: the scheduled family as one table set."""
     from host.family import design_crane_family, family_summary
@@ -400,15 +421,20 @@ def _run_family(args: argparse.Namespace, crane, report: dict, out: TextIO, err:
         raise ValueError(f"--rope-hysteresis-mm: 0..65535 mm, got {args.rope_hysteresis_mm}")
     insens = DEFAULT_INSENSITIVITY if args.insensitivity is None else args.insensitivity
     amp = DEFAULT_ENVELOPE_AMPLITUDE_DEG if args.max_amplitude_deg is None else args.max_amplitude_deg
+    actuator = _actuator_to_compensate(args, crane)
 
     def make(lim: dict):
+        block = None
+        if actuator is not None:
+            block = compensation_block(actuator, lim["tick_us"])
+            print(f"actuator compensation (the crane's [actuator]): {dict(block)}", file=text)
         fd = design_crane_family(crane, tick_us=lim["tick_us"], max_taps=lim["max_taps"],
                                  ring_ticks=lim["ring_ticks"], max_tables=lim["max_tables"], vtol=args.vtol,
                                  insensitivity=insens, max_amplitude_deg=amp, qualify_ms=args.qualify_ms,
                                  link_timeout_ms=args.link_timeout_ms, rope_source=source,
                                  hysteresis_mm=args.rope_hysteresis_mm, rope_stale_ms=args.rope_stale_ms,
                                  rope_calibration=cal, max_duration_ratio=args.max_duration_ratio,
-                                 resolution_m=args.resolution_m)
+                                 resolution_m=args.resolution_m, actuator_block=block)
         check_family_fits(fd, lim)
         print(family_summary(fd), file=text)
         return fd
@@ -447,13 +473,12 @@ def run(args: argparse.Namespace, out: TextIO = sys.stdout, err: TextIO = sys.st
     from host.adc_joystick import check_calibration
 
     check_calibration(args.adc_centre_lsb, args.adc_span_lsb)   # ValueError: one line, exit 2
-    actuator = None   # the crane file's [actuator], when it is not ideal and compensation is wanted
-    if shaper is None and (args.crane or args.preset) and not args.no_compensation:
+    crane_obj = None
+    if shaper is None and (args.crane or args.preset):
         from host.design import resolve_crane
 
         crane_obj, _ = resolve_crane(args.crane or args.preset)
-        if not crane_obj.actuator.is_ideal:
-            actuator = crane_obj.actuator
+    actuator = _actuator_to_compensate(args, crane_obj)
     cal = {"adc_centre_lsb": args.adc_centre_lsb, "adc_span_lsb": args.adc_span_lsb}
 
     def make(limits: TargetLimits) -> Design:

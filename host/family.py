@@ -26,7 +26,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Callable, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -175,7 +175,8 @@ def family_tables(family: "Family") -> list[tuple[list[int], list[int]]]:
 
 def family_set(family: "Family", *, sample_period_us: int, qualify_ticks: int, link_timeout_ticks: int,
                robust_index: int, rope_source: str = "COMMAND", hysteresis_mm: int = 50,
-               rope_stale_ticks: int = 0, sequence: int = 1, flags: int = 0, **rope_calibration: int) -> bytes:
+               rope_stale_ticks: int = 0, sequence: int = 1, flags: int = 0,
+               actuators: "Sequence[Any] | None" = None, **rope_calibration: int) -> bytes:
     """The table set image (``wire.json`` ``table_set``) of a family.
 
     Parameters
@@ -191,6 +192,8 @@ def family_set(family: "Family", *, sample_period_us: int, qualify_ticks: int, l
     hysteresis_mm, rope_stale_ticks : int
         Rope-length hysteresis at a breakpoint (mm) and the staleness limit of a commanded or radio
         length (ticks).
+    actuators : sequence of host.table.ActuatorBlock, optional
+        The output stage's compensation per axis (None: no actuator section).
     **rope_calibration : int
         For "ADC": ``rope_adc_4ma_lsb``, ``rope_adc_20ma_lsb``, ``rope_4ma_mm``, ``rope_20ma_mm``.
 
@@ -205,7 +208,8 @@ def family_set(family: "Family", *, sample_period_us: int, qualify_ticks: int, l
     return tb.encode_set(tables, breakpoints, rope_source=rope_source, robust_index=robust_index,
                          hysteresis_mm=hysteresis_mm, rope_stale_ticks=rope_stale_ticks,
                          sample_period_us=sample_period_us, qualify_ticks=qualify_ticks,
-                         link_timeout_ticks=link_timeout_ticks, sequence=sequence, flags=flags, **rope_calibration)
+                         link_timeout_ticks=link_timeout_ticks, sequence=sequence, flags=flags,
+                         actuators=None if actuators is None else list(actuators), **rope_calibration)
 
 
 def most_robust_index(family: "Family", bands_over: Callable[[float, float], Sequence[Any]],
@@ -246,6 +250,8 @@ class FamilyDesign:
         The remaining ``encode_set`` fields (hysteresis, staleness, ADC calibration, table flags).
     source : str
         What was designed for (crane, envelope, loads).
+    actuators : tuple of host.table.ActuatorBlock, optional
+        The output stage's compensation per axis the set carries (None: none).
     """
 
     family: "Family"
@@ -257,12 +263,14 @@ class FamilyDesign:
     rope_source: str
     set_fields: dict
     source: str
+    actuators: "tuple[Any, ...] | None" = None
 
     def encode(self, sequence: int) -> bytes:
         """The table set image with this commit ``sequence``."""
         return family_set(self.family, sample_period_us=self.tick_us, qualify_ticks=self.qualify_ticks,
                           link_timeout_ticks=self.link_timeout_ticks, robust_index=self.robust_index,
-                          rope_source=self.rope_source, sequence=sequence, **self.set_fields)
+                          rope_source=self.rope_source, sequence=sequence, actuators=self.actuators,
+                          **self.set_fields)
 
     @property
     def tables(self) -> list[tuple[list[int], list[int]]]:
@@ -283,7 +291,8 @@ class FamilyDesign:
                 "tick_us": self.tick_us, "qualify_ticks": self.qualify_ticks,
                 "dead_time_ms": dead_time_ticks(self.qualify_ticks) * self.tick_us / 1e3,
                 "link_timeout_ticks": self.link_timeout_ticks, "rope_source": self.rope_source,
-                "set_bytes": self.table_size, **{k: int(v) for k, v in self.set_fields.items()}}
+                "set_bytes": self.table_size, **{k: int(v) for k, v in self.set_fields.items()},
+                "actuators": None if self.actuators is None else [dict(b) for b in self.actuators]}
 
 
 def design_crane_family(crane: "plant.Crane", *, tick_us: int, max_taps: int, ring_ticks: int, max_tables: int,
@@ -292,7 +301,7 @@ def design_crane_family(crane: "plant.Crane", *, tick_us: int, max_taps: int, ri
                         hysteresis_mm: int = 50, rope_stale_ms: float = 500.0,
                         rope_calibration: dict | None = None, resolution_m: float | None = None,
                         max_duration_ratio: float | None = DEFAULT_MAX_DURATION_RATIO,
-                        flags: int = 0) -> FamilyDesign:
+                        flags: int = 0, actuator_block: "Mapping[str, int] | None" = None) -> FamilyDesign:
     """Design the scheduled family of a crane with an envelope for a target.
 
     Parameters
@@ -321,6 +330,11 @@ def design_crane_family(crane: "plant.Crane", *, tick_us: int, max_taps: int, ri
     max_duration_ratio : float or None
         Each table at most this many times the point design at its shortest rope (default
         :data:`DEFAULT_MAX_DURATION_RATIO`; None: the fewest segments, however long).
+    actuator_block : host.table.ActuatorBlock, optional
+        The output stage's compensation of axis 0 (``host.actuator.compensation_block`` of the
+        crane's ``[actuator]``): every table is smoothed to respect its rate limit
+        (``host.actuator.family_for_actuator``) before the robust table and the qualify time are
+        chosen, and the set carries the block.
 
     Returns
     -------
@@ -345,6 +359,10 @@ def design_crane_family(crane: "plant.Crane", *, tick_us: int, max_taps: int, ri
                         max_taps=max_taps, max_delay_ticks=ring_ticks - 1, max_tables=max_tables,
                         insensitivity=insensitivity, max_duration_ratio=max_duration_ratio,
                         design=functools.partial(design_table, tap_limited=False), **kwargs)
+    if actuator_block is not None:
+        from host.actuator import family_for_actuator
+
+        fam = family_for_actuator(fam, actuator_block, max_taps=max_taps, ring_ticks=ring_ticks)
     robust, worst = most_robust_index(fam, over, env.length_min_m, env.length_max_m)
     link_ticks = max(1, _ms_to_ticks(link_timeout_ms, tick_us, "--link-timeout-ms"))
     longest = max(int(s.quantized.delays_ticks[-1]) for s in fam.segments)
@@ -359,7 +377,8 @@ def design_crane_family(crane: "plant.Crane", *, tick_us: int, max_taps: int, ri
               + (f", swing up to {max_amplitude_deg:g} deg" if max_amplitude_deg else ""))
     return FamilyDesign(family=fam, robust_index=robust, robust_worst_v=worst, tick_us=int(tick_us),
                         qualify_ticks=qualify, link_timeout_ticks=link_ticks, rope_source=rope_source,
-                        set_fields=fields, source=source)
+                        set_fields=fields, source=source,
+                        actuators=None if actuator_block is None else (actuator_block,))
 
 
 def family_limits_from_info(info: "dict[str, Any]") -> dict[str, Any]:
