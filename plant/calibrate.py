@@ -162,12 +162,14 @@ def _plots(out_dir: Path, rec: Recording, modes: RecordingModes, d, prediction: 
     return files
 
 
-def _flash(design_json: Path, port: str, emulator: str) -> dict:
+def _flash(design_json: Path, port: str, emulator: str, actuator_toml: Path | None = None) -> dict:
     """Run ``host.design_and_flash --shaper design_json --port port`` (the device quantizes to
-    its own tick) and return its JSON report (raises :class:`FlashFailed` with its error line
-    and exit code)."""
+    its own tick; with ``actuator_toml``, ``--actuator`` it: the table compensates that valve)
+    and return its JSON report (raises :class:`FlashFailed` with its error line and exit code)."""
     from host import design_and_flash
     argv = ["--shaper", str(design_json), "--port", port, "--json"]
+    if actuator_toml is not None:
+        argv += ["--actuator", str(actuator_toml)]
     if port == "emulated":
         argv += ["--emulator", emulator]
     out, err = io.StringIO(), io.StringIO()
@@ -182,7 +184,8 @@ def _flash(design_json: Path, port: str, emulator: str) -> dict:
 def calibrate(recording: str | Path, crane, out_dir: str | Path, *, port: str | None = None,
               emulator: str = "qemu", tick_us: int | None = None, n_modes: int = 2,
               start_s: float | None = None, signals: Sequence[str] | None = None, fps: float | None = None,
-              mirror: bool = False, insensitivity: float | None = None, vtol: float | None = None) -> CalibrationResult:
+              mirror: bool = False, insensitivity: float | None = None, vtol: float | None = None,
+              compensate: bool = True) -> CalibrationResult:
     """From a recording to a design (and, with ``port``, a flashed table).
 
     Parameters
@@ -204,6 +207,11 @@ def calibrate(recording: str | Path, crane, out_dir: str | Path, *, port: str | 
         As :func:`plant.measure.load_recording` and :func:`plant.measure.identify_recording`.
     insensitivity, vtol : float, optional
         The design's I and Vtol (fraction; default the project's, ``host.design``).
+    compensate : bool
+        With a crane whose ``[actuator]`` is not ideal (default True): the table compensates it
+        (``host.actuator``: the block, and taps that respect its rate limit), the checks are of
+        those taps, ``actuator.toml`` is written beside ``design.json`` and the flash passes it
+        (``design_and_flash --actuator``). False: the output stage stays uncompensated.
 
     Returns
     -------
@@ -244,8 +252,17 @@ def calibrate(recording: str | Path, crane, out_dir: str | Path, *, port: str | 
     vt = DEFAULT_VTOL if vtol is None else float(vtol)
     zetas = [float(min(max(m.damping_ratio, 0.0), 0.5)) for m in modes.modes]
     spec = spec_for_modes([m.freq_hz for m in modes.modes], ins, damping=zetas, vtol=vt)
-    d = design(spec, default_limits(tick_us, source="wire.json default tick" if tick_us is None else "--tick-us"),
-               label="calibrated shaper")
+    limits = default_limits(tick_us, source="wire.json default tick" if tick_us is None else "--tick-us")
+    d = design(spec, limits, label="calibrated shaper")
+    actuator_file = None
+    if compensate and not crane.actuator.is_ideal:
+        from host.actuator import actuator_toml, compensation_block, design_for_actuator
+
+        d = design_for_actuator(d, compensation_block(crane.actuator, limits.tick_us),
+                                max_taps=limits.max_taps, ring_ticks=limits.ring_ticks)
+        actuator_file = out / "actuator.toml"
+        actuator_file.write_text(actuator_toml(crane.actuator), encoding="utf-8")
+        files["actuator"] = str(actuator_file)
     dd = design_dict(d)
     files["design"] = str(out / "design.json")
     (out / "design.json").write_text(json.dumps(d.shaper.to_dict(), indent=2) + "\n", encoding="utf-8")
@@ -274,7 +291,7 @@ def calibrate(recording: str | Path, crane, out_dir: str | Path, *, port: str | 
     (out / "modes.json").write_text(json.dumps(modes.to_dict(), indent=2) + "\n", encoding="utf-8")
     res = CalibrationResult(rec, modes, dd, checks, files)
     if port is not None:
-        res.flash = _flash(out / "design.json", port, emulator)
+        res.flash = _flash(out / "design.json", port, emulator, actuator_file)
     files["report"] = str(out / "report.md")
     (out / "report.md").write_text(report_markdown(res), encoding="utf-8")
     return res
@@ -306,11 +323,17 @@ def report_markdown(res: CalibrationResult) -> str:
               + ", ".join(f"link {k + 1} {u:.2f} -> {s:.2f} deg ({p:.1f} %)" for k, (u, s, p) in enumerate(
                   zip(c["predicted"]["residual_deg"]["unshaped"], c["predicted"]["residual_deg"]["shaped"],
                       c["predicted"]["residual_pct"]))) + ".", ""]
+    if res.design.get("actuators"):
+        b = res.design["actuators"][0]
+        lines += [f"Actuator compensation (the crane file's [actuator], `actuator.toml`): dead band "
+                  f"{b['deadband_pos_q15']} / {b['deadband_neg_q15']} Q15, scales {b['scale_pos_q15']} / "
+                  f"{b['scale_neg_q15']} Q15, rate limit {b['rate_q15_per_tick']} Q15 a tick; {res.design['label']}.", ""]
     if res.flash is not None:
         lines += [f"Flashed to {res.flash.get('port')}: sequence {res.flash.get('sequence')}, "
                   f"{len(res.flash['table']['delays_ticks'])} taps at {res.flash['table']['tick_us']} us.", ""]
     else:
-        lines += ["Not flashed: `python -m host.design_and_flash --shaper design.json --port PORT`.", ""]
+        lines += ["Not flashed: `python -m host.design_and_flash --shaper design.json "
+                  + ("--actuator actuator.toml " if res.design.get("actuators") else "") + "--port PORT`.", ""]
     for key in ("spectrum", "sensitivity", "residual"):
         if key in res.files:
             lines.append(f"![{key}]({Path(res.files[key]).name})")

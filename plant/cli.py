@@ -505,7 +505,8 @@ def _cmd_calibrate(args) -> int:
     signals = args.signal or None
     res = calibrate(args.recording, crane, args.output, port=args.port, emulator=args.emulator,
                     tick_us=args.tick_us, n_modes=args.n_modes, start_s=args.start_s, signals=signals,
-                    fps=args.fps, mirror=args.mirror, insensitivity=args.insensitivity, vtol=args.vtol)
+                    fps=args.fps, mirror=args.mirror, insensitivity=args.insensitivity, vtol=args.vtol,
+                    compensate=not args.no_compensation)
     d = res.to_dict()
     if args.json:
         print(json.dumps(d, indent=2))
@@ -674,6 +675,9 @@ def _parser() -> argparse.ArgumentParser:
     add_flag(sp, "vtol", default=None,
              help="tolerated residual vibration, a fraction (0.05 = 5 %%; default: the project's, "
                   "host.design.DEFAULT_VTOL, docs/cli.md)")
+    sp.add_argument("--no-compensation", action="store_true",
+                    help="with a crane file whose [actuator] is not ideal: leave the output stage "
+                         "uncompensated (default: the table compensates it; host.design_and_flash --actuator)")
     recording_args(sp)
     add_flag(sp, "json")
     sp.set_defaults(func=_cmd_calibrate)
