@@ -42,17 +42,18 @@ from crane_shaper.vocab import add_flag
 from host.design import (DEFAULT_CRANE, DEFAULT_INSENSITIVITY, DEFAULT_LINK_TIMEOUT_MS,
                          DEFAULT_MAX_AMPLITUDE_DEG, DEFAULT_QUALIFY_MS, DEFAULT_VTOL, QUALIFY_SHAPER,
                          Design, DesignSpec, TableTooLarge, TargetLimits, check_fits,
-                         default_limits, design, design_dict, design_from_shaper, design_spec,
+                         default_limits, design_dict, design_spec,
                          limits_from_info, pct, qualify_ms_arg, summary)
 from crane_shaper.outputs import OutputError, check_output_file
 from host import wire
-from host.actuator import RateLimitInfeasible, compensation_block, design_for_actuator
+from host.actuator import RateLimitInfeasible
 from host.device import BadDevice, Device, DeviceError, DeviceRejected, NoSuchPort, NotAnswering
 from host.emulated import EmulatorError
 from host.flash import FlashError, NotConfirmed, VerifyFailed, flash_device
 from host.family import (DEFAULT_ENVELOPE_AMPLITUDE_DEG, DEFAULT_MAX_DURATION_RATIO, check_family_fits,
                          family_limits_from_info)
 from host.image import ImageError, limits_from_elf, write_image
+from host.plan import checked_design, crane_actuator
 from shapers import InfeasibleSpecError, Shaper, ShaperError
 
 
@@ -447,34 +448,16 @@ def run(args: argparse.Namespace, out: TextIO = sys.stdout, err: TextIO = sys.st
     from host.adc_joystick import check_calibration
 
     check_calibration(args.adc_centre_lsb, args.adc_span_lsb)   # ValueError: one line, exit 2
-    actuator = None   # the crane file's [actuator], when it is not ideal and compensation is wanted
-    if shaper is None and (args.crane or args.preset) and not args.no_compensation:
-        from host.design import resolve_crane
-
-        crane_obj, _ = resolve_crane(args.crane or args.preset)
-        if not crane_obj.actuator.is_ideal:
-            actuator = crane_obj.actuator
-    cal = {"adc_centre_lsb": args.adc_centre_lsb, "adc_span_lsb": args.adc_span_lsb}
-
-    def make(limits: TargetLimits) -> Design:
-        if shaper is not None:
-            return design_from_shaper(shaper, limits, vtol=args.vtol, max_taps=args.max_taps,
-                                      qualify_ms=args.qualify_ms, deadband=args.deadband,
-                                      link_timeout_ms=args.link_timeout_ms,
-                                      source=f"shaper file {args.shaper}").with_table(**cal)
-        assert spec is not None
-        return design(spec, limits, max_taps=args.max_taps, qualify_ms=args.qualify_ms,
-                      deadband=args.deadband, link_timeout_ms=args.link_timeout_ms,
-                      seed=args.seed).with_table(**cal)
+    # the crane file's [actuator], when it is not ideal and compensation is wanted
+    actuator = (crane_actuator(args.crane or args.preset)
+                if shaper is None and (args.crane or args.preset) and not args.no_compensation else None)
 
     def checked(limits: TargetLimits) -> Design:
-        d = make(limits)
-        if actuator is not None:
-            block = compensation_block(actuator, limits.tick_us)
-            taps = limits.max_taps if args.max_taps is None else min(args.max_taps, limits.max_taps)
-            d = design_for_actuator(d, block, max_taps=taps, ring_ticks=limits.ring_ticks)
-            print(f"actuator compensation (the crane's [actuator]): {dict(block)}", file=text)
-        check_fits(d, limits)
+        d = checked_design(spec, limits, shaper=shaper, shaper_source=f"shaper file {args.shaper}",
+                           vtol=args.vtol, max_taps=args.max_taps, qualify_ms=args.qualify_ms,
+                           deadband=args.deadband, link_timeout_ms=args.link_timeout_ms, seed=args.seed,
+                           adc_centre_lsb=args.adc_centre_lsb, adc_span_lsb=args.adc_span_lsb,
+                           actuator=actuator, note=lambda line: print(line, file=text))
         print(summary(d), file=text)
         return d
 
