@@ -9,8 +9,9 @@ root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
 
 # clang + libclang-rt-dev: the libFuzzer harnesses (scripts/fuzz.sh, the `fuzz` preset).
+# chromium + chromium-driver: the dashboard's browser tests (Selenium) and its docs figure.
 apt_pkgs=(cmake gcc make ninja-build gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm libcmocka-dev
-          clang libclang-rt-dev)
+          clang libclang-rt-dev chromium chromium-driver)
 missing=()
 for p in "${apt_pkgs[@]}"; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
