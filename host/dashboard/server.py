@@ -121,7 +121,7 @@ def create_app(session: BoardSession, access: Access, *, crane_dir: Path | None 
         snap = session.snapshot()
         snap.update(read_only=access.read_only, may_write=access.may_write(x_dashboard_token),
                     counters=list(_counter_rows(snap["status"])), crane=state["crane"],
-                    states=[st["name"] for st in wire.SPEC["states"]])
+                    states=[st["name"] for st in wire.SPEC["states"]], display_every=session.display_every)
         return JSONResponse(_finite(snap))
 
     @app.get("/api/table")

@@ -5,7 +5,7 @@
 const TOKEN = new URLSearchParams(window.location.search).get("token");
 const WINDOW_S = 10.0;           // seconds of live data on the plot
 const STATE_COLOURS = ["#9e9e9e", "#2e7d32", "#ef6c00"];
-const dash = { samplesReceived: 0, state: null, table: null, crane: null, design: null, mayWrite: false,
+const dash = { displayEvery: 1, samplesReceived: 0, state: null, table: null, crane: null, design: null, mayWrite: false,
                readOnly: true, lastJob: null, tickUs: 5000, axes: 1, states: [] };
 window.dashboard = dash;
 
@@ -31,34 +31,48 @@ function initLive(axes) {
     traces.push({ x: [], y: [], name: "joystick " + a, mode: "lines", line: { width: 1.5, dash: "dot" } });
     traces.push({ x: [], y: [], name: "shaped " + a, mode: "lines", line: { width: 2 } });
   }
-  traces.push({ x: [], y: [], name: "state", mode: "markers", yaxis: "y2", showlegend: false,
-                marker: { symbol: "square", size: 9, color: [] }, hoverinfo: "x" });
+  // the net state of axis 0 as a band: one thick line per state, broken where another state holds
+  dash.states.forEach((name, k) => traces.push({ x: [], y: [], name: name, mode: "lines", yaxis: "y2",
+    showlegend: false, hoverinfo: "x+name", connectgaps: false,
+    line: { width: 12, color: STATE_COLOURS[k] || "#000" } }));
   Plotly.newPlot("live", traces, {
     margin: { l: 50, r: 10, t: 10, b: 35 }, xaxis: { title: "t (s, board tick)" },
     yaxis: { title: "fraction of full speed", domain: [0.16, 1], range: [-1.05, 1.05] },
-    yaxis2: { domain: [0, 0.08], showticklabels: false, range: [-1, 1] },
+    yaxis2: { domain: [0, 0.08], showticklabels: false, range: [-1, 1], fixedrange: true },
     legend: { orientation: "h", y: 1.08 } }, { displayModeBar: false, responsive: true });
 }
 
+// Samples wait here and are drawn at most every DRAW_MS: the plot is redrawn a few times a second,
+// never once per websocket message.
+const DRAW_MS = 250;
+let pending = [], drawScheduled = false;
+
 function addSamples(samples) {
   if (!samples.length) { return; }
-  const axes = dash.axes, n = 2 * axes + 1;
+  pending = pending.concat(samples);
+  dash.samplesReceived += samples.length;
+  $("samples-count").textContent = dash.samplesReceived;
+  if (!drawScheduled) { drawScheduled = true; setTimeout(draw, DRAW_MS); }
+}
+
+function draw() {
+  drawScheduled = false;
+  const samples = pending;
+  pending = [];
+  if (!samples.length) { return; }
+  const axes = dash.axes, nStates = dash.states.length, n = 2 * axes + nStates;
   const xs = [], ys = [];
   for (let i = 0; i < n; i++) { xs.push([]); ys.push([]); }
-  const colours = [];
   for (const [, tick, inputs, outputs, states] of samples) {
     const t = tick * dash.tickUs / 1e6;
     for (let a = 0; a < axes; a++) {
       xs[2 * a].push(t); ys[2 * a].push(inputs[a] / 32767);
       xs[2 * a + 1].push(t); ys[2 * a + 1].push(outputs[a] / 32767);
     }
-    xs[n - 1].push(t); ys[n - 1].push(0); colours.push(STATE_COLOURS[states[0]] || "#000");
+    for (let k = 0; k < nStates; k++) { xs[2 * axes + k].push(t); ys[2 * axes + k].push(states[0] === k ? 0 : null); }
   }
-  const keep = Math.ceil(WINDOW_S * 1e6 / dash.tickUs);
-  Plotly.extendTraces("live", { x: xs.slice(0, n - 1), y: ys.slice(0, n - 1) }, [...Array(n - 1).keys()], keep);
-  Plotly.extendTraces("live", { x: [xs[n - 1]], y: [ys[n - 1]], "marker.color": [colours] }, [n - 1], keep);
-  dash.samplesReceived += samples.length;
-  $("samples-count").textContent = dash.samplesReceived;
+  const keep = Math.ceil(WINDOW_S * 1e6 / dash.tickUs / dash.displayEvery);
+  Plotly.extendTraces("live", { x: xs, y: ys }, [...Array(n).keys()], keep);
 }
 
 // ---- state, counters, link ----------------------------------------------------------------------
@@ -241,6 +255,7 @@ async function start() {
   dash.tickUs = s.info.tick_us;
   dash.axes = Math.max(1, s.info.axes || 1);
   dash.states = s.states;
+  dash.displayEvery = s.display_every;
   dash.mayWrite = s.may_write;
   dash.readOnly = s.read_only;
   dash.crane = s.crane;
