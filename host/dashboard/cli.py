@@ -52,8 +52,8 @@ class ExitCode(IntEnum):
 
 #: One line per exit code; docs/cli.md's table is tested against this.
 EXIT_CODE_DOCS: dict[ExitCode, str] = {
-    ExitCode.OK: "served until stopped (SIGTERM), or the screenshot was written",
-    ExitCode.FAILED: "an unexpected error (a bug or an I/O error not listed here)",
+    ExitCode.OK: "the screenshot was written, or the server stopped of its own accord (serving otherwise runs until Ctrl-C)",
+    ExitCode.FAILED: "an unexpected error (a bug or an I/O error not listed here), or screenshot: the page did not show the move in time",
     ExitCode.BAD_ARGUMENTS: "a parameter is missing or out of range (the message names it), or an argparse usage error",
     ExitCode.NO_SUCH_PORT: "the serial port does not exist or cannot be opened",
     ExitCode.NOT_ANSWERING: "the board did not answer INFO, STATUS or the first READ_TABLE after all retries",
@@ -186,9 +186,9 @@ def _serve(args: argparse.Namespace, out: TextIO, err: TextIO) -> ExitCode:
         url = f"http://{host}:{args.http_port}/"
         print(f"dashboard of {session.port_label}: {url}" + ("  (read-only)" if read_only else
               f"  write access: {url}?token={access.token}"), file=out, flush=True)
+        # uvicorn handles SIGINT while it runs and raises it again after its shutdown: a
+        # KeyboardInterrupt here (exit 130, one line), after which the session is closed
         server.run()
-        if getattr(server, "interrupted_by_user", False):
-            raise KeyboardInterrupt
     finally:
         session.close()
     return ExitCode.OK

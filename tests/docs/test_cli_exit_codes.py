@@ -34,6 +34,7 @@ CLI_MODULES = {
     "host.joystick": "host.joystick",
     "host.pair": "host.pair",
     "host.flash_firmware": "host.flash_firmware",
+    "host.dashboard": "host.dashboard.cli",
 }
 
 
@@ -149,6 +150,16 @@ def test_flash_firmware_meanings_are_its_exit_code_docs():
 
 def test_flash_firmware_maps_an_exception_to_every_failure_code():
     from host.flash_firmware import EXIT_CODES, ExitCode
+    assert {code for _, code, _ in EXIT_CODES} == set(ExitCode) - {ExitCode.OK}
+    classes = [cls for cls, _, _ in EXIT_CODES]
+    for i, later in enumerate(classes):
+        assert not any(issubclass(later, earlier) for earlier in classes[:i]), later
+
+
+def test_dashboard_meanings_are_its_exit_code_docs():
+    from host.dashboard.cli import EXIT_CODE_DOCS, EXIT_CODES, ExitCode
+    rows = {name: meaning for _, name, meaning in TABLES["host.dashboard"]}
+    assert rows == {f"ExitCode.{c.name}": EXIT_CODE_DOCS[c] for c in ExitCode}
     assert {code for _, code, _ in EXIT_CODES} == set(ExitCode) - {ExitCode.OK}
     classes = [cls for cls, _, _ in EXIT_CODES]
     for i, later in enumerate(classes):

@@ -32,6 +32,7 @@ ENTRY_POINTS = {
     "host.joystick": "host.joystick",
     "host.pair": "host.pair",
     "host.flash_firmware": "host.flash_firmware",
+    "host.dashboard": "host.dashboard.cli",
 }
 
 #: Commands that report results (a figure, a table, a design): they must have --json.

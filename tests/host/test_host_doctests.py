@@ -9,7 +9,8 @@ import importlib
 import pytest
 
 
-@pytest.mark.parametrize("name", ["host.design", "host.flash", "host.family", "host.programmer"])
+@pytest.mark.parametrize("name", ["host.design", "host.flash", "host.family", "host.programmer", "host.dashboard.model",
+                                  "host.dashboard.session", "host.dashboard.cli"])
 def test_docstring_examples(name):
     mod = importlib.import_module(name)
     res = doctest.testmod(mod, optionflags=doctest.ELLIPSIS)

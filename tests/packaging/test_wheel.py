@@ -25,7 +25,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPTS = ("crane-shapers", "crane-plant", "crane-flash", "crane-hil", "crane-e2e", "crane-link",
-           "crane-joystick", "crane-pair", "crane-flash-firmware")
+           "crane-joystick", "crane-pair", "crane-flash-firmware", "crane-dashboard")
 
 pytestmark = pytest.mark.slow
 
