@@ -88,7 +88,8 @@ def design_job(crane: str | Path, *, vtol: float | None = None, qualify_ms: floa
             text = summary(d)
         for line in text.splitlines():
             say(line)
-        image = d.encode(sequence=0)
+        # the sequence flash_device will write: the board's active one plus one (mod 2^32)
+        image = d.encode(sequence=(int(dev.status()["active_sequence"]) + 1) & 0xFFFFFFFF)
         did = on_design(d)
         say(f"dry run done: {len(image)} bytes; nothing was written (design {did})")
         return {"design": did, "summary": text, "new": table_payload(image), "size_bytes": len(image)}

@@ -192,6 +192,11 @@ def take_screenshot(output: Path, *, emulator: str = "native", crane: str = "fmi
                     wait_for("a move on the plot", lambda: driver.execute_script(
                         "const d = document.getElementById('live').data; const y = d[1].y;"
                         "return y.length > 300 && y[y.length - 1] > 0.6;"), timeout_s=120)
+                    # the whole page: the window as tall as the document, then one more drawn frame
+                    height = int(driver.execute_script("return document.documentElement.scrollHeight"))
+                    driver.set_window_size(window_px[0], max(window_px[1], height + 140))
+                    n = driver.execute_script("return window.dashboard.samplesReceived")
+                    wait_for("a redraw", lambda: driver.execute_script("return window.dashboard.samplesReceived") > n + 20)
                     driver.save_screenshot(str(output))
         log(f"screenshot of {window_px[0]} x {window_px[1]} px")
     finally:
