@@ -60,14 +60,15 @@ def wait_for(what: str, cond: Callable[[], Any], timeout_s: float = 60.0, poll_s
     """``cond()`` polled until it is truthy (returned), or AssertionError naming ``what`` after
     ``timeout_s`` s. A wait on a condition, never a fixed sleep: a loaded host only makes it longer."""
     try:
-        from selenium.common.exceptions import TimeoutException as _ScriptTimeout
+        from selenium.common.exceptions import StaleElementReferenceException, TimeoutException
+        retry: tuple[type[BaseException], ...] = (TimeoutException, StaleElementReferenceException)
     except ImportError:  # pragma: no cover - selenium is a test dependency
-        _ScriptTimeout = TimeoutError  # type: ignore[misc,assignment]
+        retry = (TimeoutError,)
     deadline = time.monotonic() + timeout_s
     while True:
         try:
             v = cond()
-        except _ScriptTimeout:   # a renderer busy for the script timeout on a loaded host: ask again
+        except retry:   # a renderer busy past the script timeout, an element re-rendered: ask again
             v = None
         if v:
             return v

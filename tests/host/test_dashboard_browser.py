@@ -59,7 +59,10 @@ def page(driver, server, access):
 
 
 def _text(driver, element_id: str) -> str:
-    return driver.find_element("id", element_id).text
+    """An element's text read in one script (the counters' rows are re-rendered every state
+    message: a found element can go stale before its text is read)."""
+    return driver.execute_script("const e = document.getElementById(arguments[0]); return e ? e.innerText : '';",
+                                 element_id)
 
 
 def _severe(driver) -> list:
