@@ -148,9 +148,53 @@ def test_the_pages_residual_is_the_models(page, session):
     assert shown == f"{r['residual_pct']:.2f} %"
 
 
+def test_record_from_the_page_keeps_every_sample(page, session, tmp_path):
+    """Record and stop from the page: every tick between the first and last row is there, but
+    for the samples the board itself says it dropped (telemetry_dropped)."""
+    import csv
+
+    path = tmp_path / "rec.csv"
+    dropped0 = session.snapshot()["status"]["telemetry_dropped"]
+    page.find_element("id", "rec-path").clear()
+    page.find_element("id", "rec-path").send_keys(str(path))
+    page.find_element("id", "rec-start").click()
+    wait_for("rows in the recording", lambda: (session.snapshot()["recording"] or {}).get("rows", 0) > 300, WAIT_S)
+    page.find_element("id", "rec-stop").click()
+    wait_for("the file", lambda: "wrote" in _text(page, "rec-result"), WAIT_S)
+    dropped = session.snapshot()["status"]["telemetry_dropped"] - dropped0
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    ticks = [int(r["tick"]) for r in rows]
+    assert len(rows) > 300 and f"wrote {len(rows)} rows" in _text(page, "rec-result")
+    assert sum(b - a - 1 for a, b in zip(ticks, ticks[1:])) <= dropped
+    assert all(b > a for a, b in zip(ticks, ticks[1:]))
+    assert set(rows[0]) >= {"tick", "state_0", "input_0", "output_0", "state_2", "output_2"}
+
+
+def test_pair_from_the_page(page, session):
+    other = "0013A20040A1B2C3"
+    page.find_element("id", "p-addr").clear()
+    page.find_element("id", "p-addr").send_keys(other)
+    page.find_element("id", "p-set").click()
+    wait_for("the board's pairing", lambda: f"paired with {other}" in _text(page, "pair-result"), WAIT_S)
+    wait_for("PAIR_GET", lambda: (session.snapshot()["pair"] or {}).get("addr64") == other, WAIT_S)
+    page.find_element("id", "p-addr").clear()
+    page.find_element("id", "p-addr").send_keys("FFFF")           # broadcast: refused at once
+    page.find_element("id", "p-set").click()
+    wait_for("the refusal", lambda: "refused" in _text(page, "pair-result"), WAIT_S)
+    page.find_element("id", "p-addr").clear()
+    remote = f"{session.remote_addr64:016X}"
+    page.find_element("id", "p-addr").send_keys(remote)
+    page.find_element("id", "p-set").click()
+    wait_for("the emulated remote paired again",
+             lambda: (session.snapshot()["pair"] or {}).get("addr64") == remote and
+             f"paired with {remote}" in _text(page, "pair-result"), WAIT_S)
+
+
 def test_read_only_page_refuses_to_flash(driver, session):
     with ServerThread(create_app(session, Access(read_only=True))) as ro:
         seq = session.snapshot()["status"]["active_sequence"]
+        jobs = sum(session.job(i) is not None for i in range(1, 1000))
         driver.get(ro.url)
         wait_for("the read-only page", lambda: driver.execute_script("return window.dashboard && window.dashboard.ready"),
                  WAIT_S)
@@ -167,7 +211,7 @@ def test_read_only_page_refuses_to_flash(driver, session):
                 .then(r => r.status))).then(done);""")
         assert codes == [403, 403, 403, 403]
         assert session.snapshot()["status"]["active_sequence"] == seq
-        assert [j for j in (session.job(i) for i in range(1, 50)) if j is not None and j.kind == "pair"] == []
+        assert sum(session.job(i) is not None for i in range(1, 1000)) == jobs    # nothing reached the board
 
 
 def _preset(name: str):
