@@ -34,8 +34,12 @@ Say = Callable[[str], None]
 
 def design_job(crane: str | Path, *, vtol: float | None = None, qualify_ms: float | str | None = None,
                on_design: Callable[[Any], int], table_payload: Callable[[bytes], dict[str, Any]]
-               ) -> Callable[[Device, Say], dict[str, Any]]:
-    """The dry run for the crane file ``crane`` on the open board.
+               ) -> Callable[[dict[str, Any], int, Say], dict[str, Any]]:
+    """The dry run for the crane file ``crane`` on the board whose INFO is given.
+
+    It needs no request to the board (the board's INFO and its active sequence are passed in),
+    so it runs beside the device thread (:meth:`~host.dashboard.session.BoardSession.submit_compute`):
+    telemetry is read and recorded while it designs, for as long as a family takes.
 
     Parameters
     ----------
@@ -53,18 +57,18 @@ def design_job(crane: str | Path, *, vtol: float | None = None, qualify_ms: floa
     Returns
     -------
     callable
-        ``fn(dev, say)`` returning ``{"design": id, "summary", "new": payload, "size_bytes"}``.
+        ``fn(info, sequence, say)`` (the board's INFO reply, the sequence a flash would write)
+        returning ``{"design": id, "summary", "new": payload, "size_bytes"}``.
     """
     vtol = DEFAULT_VTOL if vtol is None else float(vtol)
     qualify = DEFAULT_QUALIFY_MS if qualify_ms in (None, "") else qualify_ms
     if not isinstance(qualify, str):
         qualify = float(qualify)
 
-    def run(dev: Device, say: Say) -> dict[str, Any]:
+    def run(info: dict[str, Any], sequence: int, say: Say) -> dict[str, Any]:
         from host.design import resolve_crane
 
         crane_obj, name = resolve_crane(crane)
-        info = dev.info()
         say(f"designing for {name} on the board's limits (tick {info['tick_us']} us, "
             f"{info['max_taps']} taps, ring {info['ring_ticks']} ticks)")
         if getattr(crane_obj, "envelope", None) is not None:
@@ -88,8 +92,7 @@ def design_job(crane: str | Path, *, vtol: float | None = None, qualify_ms: floa
             text = summary(d)
         for line in text.splitlines():
             say(line)
-        # the sequence flash_device will write: the board's active one plus one (mod 2^32)
-        image = d.encode(sequence=(int(dev.status()["active_sequence"]) + 1) & 0xFFFFFFFF)
+        image = d.encode(sequence=sequence)
         did = on_design(d)
         say(f"dry run done: {len(image)} bytes; nothing was written (design {did})")
         return {"design": did, "summary": text, "new": table_payload(image), "size_bytes": len(image)}

@@ -166,10 +166,10 @@ def create_app(session: BoardSession, access: Access, *, crane_dir: Path | None 
         crane_path = state["crane"]["path"]
         from host.dashboard.actions import design_job
 
-        job = session.submit("design", design_job(crane_path, vtol=q.get("vtol"),
-                                                  qualify_ms=q.get("qualify_ms"),
-                                                  on_design=lambda d: _keep_design(state, d),
-                                                  table_payload=table_payload))
+        run = design_job(crane_path, vtol=q.get("vtol"), qualify_ms=q.get("qualify_ms"),
+                         on_design=lambda d: _keep_design(state, d), table_payload=table_payload)
+        info, sequence = dict(session.info), session.next_sequence()
+        job = session.submit_compute("design", lambda say: run(info, sequence, say))
         return JSONResponse({"job": job.id})
 
     @app.post("/api/flash")

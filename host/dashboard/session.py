@@ -331,6 +331,39 @@ class BoardSession:
             self._queue.append(job)
         return job
 
+    def submit_compute(self, kind: str, fn: Callable[[Callable[[str], None]], dict[str, Any]]) -> Job:
+        """Run ``fn(say)``, a job that needs no request to the board (a design), in a thread of its
+        own: the device thread goes on reading telemetry meanwhile. Returns its :class:`Job`."""
+        with self._lock:
+            job = Job(self._next_job, kind, lambda dev, say: fn(say))
+            self._next_job += 1
+            self._jobs[job.id] = job
+        threading.Thread(target=self._run_compute, args=(job,), name=f"dashboard-{kind}", daemon=True).start()
+        return job
+
+    def _run_compute(self, job: Job) -> None:
+        def say(line: str) -> None:
+            with self._lock:
+                job.log.append(line)
+
+        job.state = "running"
+        try:
+            job.result, job.state = job.fn(self.dev, say), "done"
+        except Exception as exc:
+            job.error, job.state = self.error_line(exc), "failed"
+
+    def next_sequence(self) -> int:
+        """The sequence a flash writes now: the active one (last STATUS) plus one, mod 2^32."""
+        with self._lock:
+            st = self._status
+        if st is not None:
+            active = int(st["active_sequence"])
+        else:
+            from host.table import image_sequence
+
+            active = image_sequence(self.active_table)
+        return (active + 1) & 0xFFFFFFFF
+
     def job(self, job_id: int) -> Job | None:
         """The job of that id, or None."""
         return self._jobs.get(job_id)
