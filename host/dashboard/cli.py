@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import ipaddress
+import signal
 import socket
 import sys
 from enum import IntEnum
@@ -52,7 +53,7 @@ class ExitCode(IntEnum):
 
 #: One line per exit code; docs/cli.md's table is tested against this.
 EXIT_CODE_DOCS: dict[ExitCode, str] = {
-    ExitCode.OK: "the screenshot was written, or the server stopped of its own accord (serving otherwise runs until Ctrl-C)",
+    ExitCode.OK: "the screenshot was written, or serving was stopped by SIGTERM (one line; the board and link it started are stopped)",
     ExitCode.FAILED: "an unexpected error (a bug or an I/O error not listed here), or screenshot: the page did not show the move in time",
     ExitCode.BAD_ARGUMENTS: "a parameter is missing or out of range (the message names it), or an argparse usage error",
     ExitCode.NO_SUCH_PORT: "the serial port does not exist or cannot be opened",
@@ -68,6 +69,14 @@ EXIT_CODE_DOCS: dict[ExitCode, str] = {
 
 class AddressInUse(OSError):
     """The HTTP address cannot be bound."""
+
+
+class _Terminated(Exception):
+    """SIGTERM arrived: stop serving and close what was started."""
+
+
+def _on_sigterm(signum: int, frame: object) -> None:
+    raise _Terminated()
 
 
 class NoBrowser(RuntimeError):
@@ -161,8 +170,7 @@ def build_screenshot_parser() -> argparse.ArgumentParser:
 
 
 def _serve(args: argparse.Namespace, out: TextIO, err: TextIO) -> ExitCode:
-    from host.dashboard.server import Access, create_app
-    from host.dashboard.session import BoardSession
+    from host.dashboard.server import Access
 
     if not (0 < args.timeout_s <= 60):
         raise ValueError(f"--timeout-s: must be in (0, 60] s, got {args.timeout_s}")
@@ -173,7 +181,24 @@ def _serve(args: argparse.Namespace, out: TextIO, err: TextIO) -> ExitCode:
     check_bind(args.bind, args.http_port)
     read_only = args.read_only or not (is_loopback(args.bind) or args.allow_write)
     access = Access(read_only=read_only) if args.token is None else Access(read_only=read_only, token=args.token)
+
+    # SIGTERM stops the command as Ctrl-C does, closing what it started: during start-up at once,
+    # while serving after uvicorn's own shutdown (it restores this handler and raises the signal again)
+    previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        return _serve_session(args, access, read_only, out, err)
+    except _Terminated:
+        print("terminated (SIGTERM): the dashboard stopped", file=err)
+        return ExitCode.OK
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _serve_session(args: argparse.Namespace, access: "Access", read_only: bool, out: TextIO, err: TextIO) -> ExitCode:
     import uvicorn
+
+    from host.dashboard.server import create_app
+    from host.dashboard.session import BoardSession
 
     session = BoardSession.open(args.port, emulator=args.emulator, timeout_s=args.timeout_s,
                                 display_every=args.display_every, log=lambda s: print(s, file=err))

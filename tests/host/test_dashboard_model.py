@@ -162,3 +162,30 @@ def test_ctrl_c_is_130_with_one_line(monkeypatch, tmp_path):
     code, err = _main("--port", "emulated", "--http-port", "0")
     assert code == cli.ExitCode.INTERRUPTED == 130 and err.strip().splitlines() == [
         "interrupted (Ctrl-C): the dashboard stopped"]
+
+
+def test_sigterm_stops_serving_and_the_board_it_started(tmp_path):
+    """SIGTERM while serving the emulated board: one line, exit 0, and the emulator process the
+    command started is gone (it would be left running if the signal killed the command)."""
+    import signal
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen([sys.executable, "-m", "host.dashboard", "--port", "emulated", "--emulator", "native",
+                             "--http-port", "0"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            cwd=Path(__file__).resolve().parents[2])
+    try:
+        line = proc.stdout.readline()            # printed once the page is about to be served
+        assert line.startswith("dashboard of emulated native"), line + proc.stderr.read()
+        children = [int(p) for p in Path(f"/proc/{proc.pid}/task/{proc.pid}/children").read_text().split()]
+        assert children, "the emulated board's process"
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=60) == cli.ExitCode.OK
+        err = proc.stderr.read()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert err.strip().splitlines()[-1] == "terminated (SIGTERM): the dashboard stopped" and "Traceback" not in err
+    for pid in children:
+        assert not Path(f"/proc/{pid}").exists() or "zombie" in Path(f"/proc/{pid}/status").read_text()
