@@ -100,23 +100,26 @@ def test_design_and_flash_from_the_page_changes_the_boards_table(page, session):
     assert _severe(page) == []
 
 
-def test_live_plot_receives_the_samples_of_a_move(page, session):
-    """The trapezoid's joystick reaches full speed; the shaped output's peak is the table's (the
-    shaper is longer than the cruise, so the output never reaches full speed)."""
-    from hil.firmware import accepted_input, reference_output
+def test_live_plot_receives_the_samples_of_a_move(page, session, tmp_path):
+    """The trapezoid's joystick reaches full speed on the plot, and the shaped output's peak on the
+    plot is the board's (from every telemetry sample, recorded meanwhile; the plot shows one in
+    four). Not the peak of the profile as sent: on a loaded host the sender runs late and the
+    board shapes what arrived."""
+    import csv
 
-    view = model.table_view(session.active_table, 5000)
+    session.start_recording(tmp_path / "move.csv")
     with MoveDriver(session, repeat=1) as move:
-        expected = reference_output(accepted_input(move.profile, view["qualify_ticks"]),
-                                    view["tables"][0]["delays_ticks"], view["tables"][0]["gains_q15"]).max() / 32767
         joystick = wait_for("the joystick at full speed on the plot", lambda: page.execute_script(
             "const m = Math.max(...document.getElementById('live').data[0].y); return m > 0.99 ? m : 0;"), WAIT_S)
         wait_for("the end of the move", lambda: move.moves_sent == 1, WAIT_S)
         wait_for("the stop on the plot", lambda: page.execute_script(
             "const y = document.getElementById('live').data[1].y; return y.length && y[y.length - 1] === 0;"), WAIT_S)
         peak = page.execute_script("return Math.max(...document.getElementById('live').data[1].y)")
+    session.stop_recording()
+    with open(tmp_path / "move.csv", newline="") as f:
+        board_peak = max(int(r["output_0"]) for r in csv.DictReader(f)) / 32767
     assert joystick == pytest.approx(1.0, abs=1e-3)
-    assert 0.5 < expected < 1.0 and peak == pytest.approx(expected, abs=0.03)   # 1 sample in 4 shown
+    assert 0.5 < board_peak <= 1.0 and peak == pytest.approx(board_peak, abs=0.03)
     shown = page.execute_script("return document.getElementById('live').data.filter(t => t.yaxis === 'y2')"
                                 ".map(t => [t.name, t.y.filter(v => v !== null).length])")
     assert {name for name, n in shown if n} >= {"QUALIFY", "SHAPE"}   # the state band of the move
