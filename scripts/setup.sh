@@ -10,8 +10,9 @@ cd "$root"
 
 # clang + libclang-rt-dev: the libFuzzer harnesses (scripts/fuzz.sh, the `fuzz` preset).
 # frama-c-base, why3, z3, cvc4: the proofs of the core (scripts/prove.sh, docs/proofs.md).
+# chromium + chromium-driver: the dashboard's browser tests (Selenium) and its docs figure.
 apt_pkgs=(cmake gcc make ninja-build gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm libcmocka-dev
-          clang libclang-rt-dev frama-c-base why3 z3 cvc4)
+          clang libclang-rt-dev frama-c-base why3 z3 cvc4 chromium chromium-driver)
 missing=()
 for p in "${apt_pkgs[@]}"; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
