@@ -19,7 +19,8 @@ PYPROJECT_VERSION = tomllib.loads((ROOT / "pyproject.toml").read_text())["projec
 CLI_MAINS = {"shapers": "shapers.cli", "plant": "plant.cli", "hil": "hil.cli",
              "hil.e2e_run": "hil.e2e_run", "host.design_and_flash": "host.design_and_flash",
              "host.link_emulator": "host.link_emulator", "host.joystick": "host.joystick",
-             "host.pair": "host.pair", "host.flash_firmware": "host.flash_firmware"}
+             "host.pair": "host.pair", "host.flash_firmware": "host.flash_firmware",
+             "host.dashboard": "host.dashboard.cli"}
 
 
 def test_checkout_layout():
