@@ -68,3 +68,44 @@ def test_crane_file_actuator_and_presets():
     h = preset("hydraulic").actuator
     assert 0.05 <= h.deadband_pos_frac <= 0.2 and 0.05 <= h.deadband_neg_frac <= 0.2
     assert "actuator" not in repr(preset("hydraulic"))         # the design cache key is unchanged
+
+
+def test_rate_limit_both_ways_below_saturation():
+    # half travel: the spool's slew shows before the flow saturates (at full travel the clip
+    # at saturation_frac hides an overshoot of the spool)
+    a = Actuator(rate_limit_fps=10.0)      # 0.05 a step
+    u = np.r_[np.full(20, 0.5), np.full(40, -0.5)]
+    out = a.respond(u, DT)
+    want = np.r_[0.05 * np.arange(1, 11), np.full(10, 0.5), 0.5 - 0.05 * np.arange(1, 21), np.full(20, -0.5)]
+    assert out == pytest.approx(want, abs=1e-12)
+
+
+def test_lags_of_a_varying_input_match_scipys_zoh_discretisation():
+    # an independent discretisation (scipy.signal.cont2discrete, zero-order hold) of the same
+    # transfer functions, driven by a command that is not a unit step
+    from scipy import signal
+    u = np.r_[np.linspace(0, 0.7, 40), np.full(40, 0.7), np.linspace(0.7, -0.3, 60)]
+    for act, (num, den) in (
+            (Actuator(lag_order=1, lag_tau_s=0.03), ([1.0], [0.03, 1.0])),
+            (Actuator(lag_order=2, lag_hz=3.0, lag_zeta=0.3),
+             ([(2 * math.pi * 3.0) ** 2], [1.0, 2 * 0.3 * 2 * math.pi * 3.0, (2 * math.pi * 3.0) ** 2]))):
+        bd, ad, _ = signal.cont2discrete((num, den), DT, method="zoh")
+        # the model's output at the end of step k includes step k's command: one step ahead of
+        # the discrete filter's y[k] = f(u[k-1], ...)
+        ref = signal.lfilter(np.ravel(bd), ad, np.r_[u, 0.0])[1:]
+        assert act.respond(u, DT) == pytest.approx(ref, abs=1e-9), act
+
+
+@pytest.mark.parametrize("table", [{"deadband_pos_frac": 0.5, "deadband_neg_frac": 0.5},
+                                   {"hysteresis_frac": 0.2}])
+def test_the_bounds_are_inclusive(table):
+    actuator_from_dict(table)
+
+
+@pytest.mark.parametrize("table,word", [
+    ({"lag_order": 2, "lag_hz": 0.0, "lag_zeta": 0.5}, "lag_hz"),
+    ({"lag_order": True, "lag_tau_s": 0.1}, "lag_order"),
+])
+def test_more_bad_actuator_tables_are_refused(table, word):
+    with pytest.raises(ValueError, match=word):
+        actuator_from_dict(table)
