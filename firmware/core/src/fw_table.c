@@ -124,6 +124,27 @@ static int check_flags_period(const uint8_t *img, uint32_t tick_us, uint32_t kno
 }
 
 /* ... and 12, 13 after them. */
+/*@ // The u16 header field at offset off of an image, as fw_ld16 reads it.
+    logic integer hdr16(uint8_t *img, integer off) = img[off] + 256 * img[off + 1];
+*/
+/*@ requires \valid_read(img + (0 .. WIRE_TABLE_HEADER_SIZE - 1));
+    assigns \nothing;
+    // What the tick and the radio ISR rely on when it accepts a header: the link timeout within
+    // WIRE_LINK_MAX_TIMEOUT_US and below a nonzero qualify time; no ADC calibration (span and
+    // centre 0) or one that adc_to_q15 may divide by and stays inside the 10-bit ADC range.
+    ensures timeout_in_range: \result == WIRE_ERR_OK ==>
+        hdr16(img, WIRE_TABLE_HDR_OFF_LINK_TIMEOUT_TICKS) * tick_us <= WIRE_LINK_MAX_TIMEOUT_US &&
+        (hdr16(img, WIRE_TABLE_HDR_OFF_QUALIFY_TICKS) == 0 ||
+         hdr16(img, WIRE_TABLE_HDR_OFF_LINK_TIMEOUT_TICKS) < hdr16(img, WIRE_TABLE_HDR_OFF_QUALIFY_TICKS));
+    ensures adc_cal: \result == WIRE_ERR_OK ==>
+        (hdr16(img, WIRE_TABLE_HDR_OFF_ADC_SPAN_LSB) == 0 ==> hdr16(img, WIRE_TABLE_HDR_OFF_ADC_CENTRE_LSB) == 0) &&
+        (hdr16(img, WIRE_TABLE_HDR_OFF_ADC_SPAN_LSB) != 0 ==>
+            WIRE_IO_SPAN_MIN_LSB <= hdr16(img, WIRE_TABLE_HDR_OFF_ADC_SPAN_LSB) <=
+                hdr16(img, WIRE_TABLE_HDR_OFF_ADC_CENTRE_LSB) &&
+            hdr16(img, WIRE_TABLE_HDR_OFF_ADC_CENTRE_LSB) + hdr16(img, WIRE_TABLE_HDR_OFF_ADC_SPAN_LSB) <=
+                WIRE_IO_ADC_MAX_LSB);
+    ensures codes: \result == WIRE_ERR_OK || \result == WIRE_ERR_BAD_LINK_TIMEOUT || \result == WIRE_ERR_BAD_ADC_CAL;
+*/
 static int check_timeout_adc(const uint8_t *img, uint32_t tick_us)
 {
     uint32_t qualify = fw_ld16(img + WIRE_TABLE_HDR_OFF_QUALIFY_TICKS);
