@@ -32,6 +32,10 @@ BREAKS: list[tuple[str, str, str, str]] = [
     ("check_taps", "fw_table.c",
      "if (prev >= (uint32_t)CRANE_RING_TICKS) {",
      "if (prev > (uint32_t)CRANE_RING_TICKS) {"),
+    # the header check accepts a link timeout equal to the qualify time
+    ("check_timeout_adc", "fw_table.c",
+     "(qualify > 0u && timeout >= qualify)",
+     "(qualify > 0u && timeout > qualify)"),
     # the output stage's rate limit may overshoot full scale
     ("tick_actuator", "fw_device.c",
      "        if (m > 32767u) {\n            m = 32767u;",
@@ -55,7 +59,7 @@ def _prove(tree: Path, function: str) -> subprocess.CompletedProcess[str]:
 
 def test_unbroken_copy_proves(tmp_path: Path) -> None:
     tree = _copy_tree(tmp_path)
-    r = _prove(tree, "tick_gate,check_taps,tick_actuator")
+    r = _prove(tree, "tick_gate,check_taps,check_timeout_adc,tick_actuator")
     assert r.returncode == 0, r.stdout + r.stderr
 
 
