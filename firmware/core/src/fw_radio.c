@@ -377,6 +377,7 @@ void fw_device_radio_byte(fw_device_t *dev, uint8_t byte)
         } else {
             xb->phase = FW_XB_DATA;
         }
+        /*@ split xb->phase; */ /* Eva: keep a dropped header apart from a frame's (eva_radio.c) */
         break;
     case FW_XB_DATA:
         xb->data[xb->pos++] = byte; /* pos < len <= FW_XBEE_MAX_DATA */
@@ -384,6 +385,7 @@ void fw_device_radio_byte(fw_device_t *dev, uint8_t byte)
         if (xb->pos >= xb->len) {
             xb->phase = FW_XB_SUM;
         }
+        /*@ split xb->phase; */ /* Eva: keep the last data byte apart from the others */
         break;
     case FW_XB_SUM:
         if ((uint8_t)(xb->sum + byte) != 0xFFu) {
