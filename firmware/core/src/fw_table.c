@@ -263,10 +263,35 @@ static uint32_t set_walk(const uint8_t *img, uint32_t avail, int *err)
     return pos + WIRE_TABLE_CRC_SIZE;
 }
 
+/*@ // The u16 field at offset off of actuator block i of the section at sec.
+    logic integer act16(uint8_t *sec, integer i, integer off) =
+        hdr16(sec, WIRE_ACT_HEAD_SIZE + WIRE_ACT_SIZE * i + off);
+    // Block i within the bounds the output stage (tick_actuator) relies on: dead bands and
+    // scales inside their ranges, an engage threshold above 0 and above the release one. (The
+    // rate limit's check, a uint64 product, is not in the contract: docs/proofs.md.)
+    predicate act_ok(uint8_t *sec, integer i, integer tick_us) =
+        act16(sec, i, WIRE_ACT_OFF_DEADBAND_POS_Q15) <= WIRE_ACT_DEADBAND_MAX_Q15 &&
+        act16(sec, i, WIRE_ACT_OFF_DEADBAND_NEG_Q15) <= WIRE_ACT_DEADBAND_MAX_Q15 &&
+        WIRE_ACT_SCALE_MIN_Q15 <= act16(sec, i, WIRE_ACT_OFF_SCALE_POS_Q15) <= WIRE_ACT_SCALE_MAX_Q15 &&
+        WIRE_ACT_SCALE_MIN_Q15 <= act16(sec, i, WIRE_ACT_OFF_SCALE_NEG_Q15) <= WIRE_ACT_SCALE_MAX_Q15 &&
+        0 < act16(sec, i, WIRE_ACT_OFF_ENGAGE_Q15) <= WIRE_ACT_ENGAGE_MAX_Q15 &&
+        act16(sec, i, WIRE_ACT_OFF_RELEASE_Q15) < act16(sec, i, WIRE_ACT_OFF_ENGAGE_Q15);
+*/
+/*@ requires \valid_read(sec + (0 .. WIRE_ACT_HEAD_SIZE - 1));
+    requires \valid_read(sec + (0 .. WIRE_ACT_HEAD_SIZE + WIRE_ACT_SIZE * hdr16(sec, WIRE_ACT_HEAD_OFF_NUM_AXES) - 1));
+    assigns \nothing;
+    ensures accepted_blocks: \result == WIRE_ERR_OK ==>
+        \forall integer i; 0 <= i < hdr16(sec, WIRE_ACT_HEAD_OFF_NUM_AXES) ==> act_ok(sec, i, tick_us);
+    ensures codes: \result == WIRE_ERR_OK || \result == WIRE_ERR_BAD_ACTUATOR;
+*/
 /* Check 17: the blocks of an actuator section at sec (its head, then num_axes blocks). */
 static int check_actuator(const uint8_t *sec, uint32_t tick_us)
 {
     const uint32_t axes = fw_ld16(sec + WIRE_ACT_HEAD_OFF_NUM_AXES);
+    /*@ loop invariant 0 <= i <= axes;
+        loop invariant \forall integer j; 0 <= j < i ==> act_ok(sec, j, tick_us);
+        loop assigns i;
+        loop variant axes - i; */
     for (uint32_t i = 0; i < axes; i++) {
         const uint8_t *b = sec + WIRE_ACT_HEAD_SIZE + WIRE_ACT_SIZE * i;
         const uint32_t dp = fw_ld16(b + WIRE_ACT_OFF_DEADBAND_POS_Q15);
@@ -286,6 +311,13 @@ static int check_actuator(const uint8_t *sec, uint32_t tick_us)
             (rate != 0u && (uint64_t)rate * travel_ticks < 32767u)) {
             return WIRE_ERR_BAD_ACTUATOR;
         }
+        /*@ assert dp_field: dp == act16(sec, i, WIRE_ACT_OFF_DEADBAND_POS_Q15); */
+        /*@ assert dn_field: dn == act16(sec, i, WIRE_ACT_OFF_DEADBAND_NEG_Q15); */
+        /*@ assert sp_field: sp == act16(sec, i, WIRE_ACT_OFF_SCALE_POS_Q15); */
+        /*@ assert sn_field: sn == act16(sec, i, WIRE_ACT_OFF_SCALE_NEG_Q15); */
+        /*@ assert on_field: on == act16(sec, i, WIRE_ACT_OFF_ENGAGE_Q15); */
+        /*@ assert off_field: off == act16(sec, i, WIRE_ACT_OFF_RELEASE_Q15); */
+        /*@ assert block_ok: act_ok(sec, i, tick_us); */
     }
     return WIRE_ERR_OK;
 }
