@@ -36,6 +36,10 @@ BREAKS: list[tuple[str, str, str, str]] = [
     ("check_timeout_adc", "fw_table.c",
      "(qualify > 0u && timeout >= qualify)",
      "(qualify > 0u && timeout > qualify)"),
+    # the actuator check accepts a release threshold equal to the engage one
+    ("check_actuator", "fw_table.c",
+     "on > WIRE_ACT_ENGAGE_MAX_Q15 || off >= on ||",
+     "on > WIRE_ACT_ENGAGE_MAX_Q15 || off > on ||"),
     # the output stage's rate limit may overshoot full scale
     ("tick_actuator", "fw_device.c",
      "        if (m > 32767u) {\n            m = 32767u;",
@@ -59,7 +63,7 @@ def _prove(tree: Path, function: str) -> subprocess.CompletedProcess[str]:
 
 def test_unbroken_copy_proves(tmp_path: Path) -> None:
     tree = _copy_tree(tmp_path)
-    r = _prove(tree, "tick_gate,check_taps,check_timeout_adc,tick_actuator")
+    r = _prove(tree, "tick_gate,check_taps,check_timeout_adc,check_actuator,tick_actuator")
     assert r.returncode == 0, r.stdout + r.stderr
 
 
