@@ -33,6 +33,7 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -468,6 +469,20 @@ def compensation_for(scenario: Scenario):
     return compensation_block(nominal_crane(scenario).actuator, int(round(TICK_S * 1e6)))
 
 
+def _scenario_design(scenario: Scenario, design: Design | None) -> tuple[Design, Any]:
+    """The shaped runs' design (``design``, or the project's for the nominal crane) and the
+    scenario's compensation block (None without one); a design without a block gets it, its
+    taps smoothed for the rate limit (``host.actuator.design_for_actuator``)."""
+    if design is None:
+        design = design_for_crane(nominal_crane(scenario), scenario.shaper)
+    block = compensation_for(scenario)
+    if block is not None and design.actuators is None:
+        from host.actuator import design_for_actuator
+
+        design = design_for_actuator(design, block)
+    return design, block
+
+
 def run_scenario(scenario: Scenario, design: Design | None = None,
                  extra: list[Design] | None = None, *,
                  table_firmware: FirmwareSpec | None = None) -> ScenarioResult:
@@ -486,13 +501,7 @@ def run_scenario(scenario: Scenario, design: Design | None = None,
     scenario's (e.g. a longer link timeout); the references and the checks keep the
     scenario's, so such a firmware is caught.
     """
-    if design is None:
-        design = design_for_crane(nominal_crane(scenario), scenario.shaper)
-    block = compensation_for(scenario)
-    if block is not None and design.actuators is None:
-        from host.actuator import design_for_actuator
-
-        design = design_for_actuator(design, block)
+    design, block = _scenario_design(scenario, design)
     joy = joystick_samples(scenario)
     unshaped = simulate(scenario, unshaped_design(), "unshaped", qualify_ticks=0, joystick=joy,
                         actuator_block=block)
@@ -570,13 +579,7 @@ def residual_over_moves(scenario: Scenario, ramps_s, cruises_s,
     if scenario.joystick.get("profile") != "trapezoid":
         raise ValueError("residual_over_moves: the scenario's joystick profile must be 'trapezoid'")
     speed = float(scenario.joystick["speed_mps"])
-    if design is None:
-        design = design_for_crane(nominal_crane(scenario), scenario.shaper)
-    block = compensation_for(scenario)
-    if block is not None and design.actuators is None:
-        from host.actuator import design_for_actuator
-
-        design = design_for_actuator(design, block)
+    design, block = _scenario_design(scenario, design)
     ramps, cruises, unsh, shp = [], [], [], []
     for ramp in ramps_s:
         for cruise in cruises_s:

@@ -299,19 +299,29 @@ class BoardSession:
                     self._link_ok, self._link_error = False, str(exc)
                 time.sleep(0.2)
 
-    def _run_job(self, job: Job) -> None:
+    def _execute(self, job: Job, *, traceback_unexpected: bool) -> None:
+        """Run ``job.fn(dev, say)``, its log lines through ``say``, its outcome into the job."""
         def say(line: str) -> None:
             with self._lock:
                 job.log.append(line)
 
         job.state = "running"
         try:
-            result = job.fn(self.dev, say)
-            job.result, job.state = result, "done"
+            job.result, job.state = job.fn(self.dev, say), "done"
         except Exception as exc:  # the page shows the one line; the thread carries on
             job.error, job.state = self.error_line(exc), "failed"
-            if not isinstance(exc, (DeviceError, ValueError, OSError, RuntimeError)):
+            if traceback_unexpected and not isinstance(exc, (DeviceError, ValueError, OSError, RuntimeError)):
                 job.log.append(traceback.format_exc(limit=3))
+
+    def _new_job(self, kind: str, fn: Callable[[Device, Callable[[str], None]], dict[str, Any]]) -> Job:
+        """A new registered :class:`Job` (the caller holds the lock)."""
+        job = Job(self._next_job, kind, fn)
+        self._next_job += 1
+        self._jobs[job.id] = job
+        return job
+
+    def _run_job(self, job: Job) -> None:
+        self._execute(job, traceback_unexpected=True)
         try:
             table = self.dev.read_table(TABLE_ACTIVE)
             if table != self.active_table:
@@ -325,9 +335,7 @@ class BoardSession:
     def submit(self, kind: str, fn: Callable[[Device, Callable[[str], None]], dict[str, Any]]) -> Job:
         """Queue ``fn(dev, say)`` for the device thread; returns its :class:`Job` at once."""
         with self._lock:
-            job = Job(self._next_job, kind, fn)
-            self._next_job += 1
-            self._jobs[job.id] = job
+            job = self._new_job(kind, fn)
             self._queue.append(job)
         return job
 
@@ -335,22 +343,12 @@ class BoardSession:
         """Run ``fn(say)``, a job that needs no request to the board (a design), in a thread of its
         own: the device thread goes on reading telemetry meanwhile. Returns its :class:`Job`."""
         with self._lock:
-            job = Job(self._next_job, kind, lambda dev, say: fn(say))
-            self._next_job += 1
-            self._jobs[job.id] = job
+            job = self._new_job(kind, lambda dev, say: fn(say))
         threading.Thread(target=self._run_compute, args=(job,), name=f"dashboard-{kind}", daemon=True).start()
         return job
 
     def _run_compute(self, job: Job) -> None:
-        def say(line: str) -> None:
-            with self._lock:
-                job.log.append(line)
-
-        job.state = "running"
-        try:
-            job.result, job.state = job.fn(self.dev, say), "done"
-        except Exception as exc:
-            job.error, job.state = self.error_line(exc), "failed"
+        self._execute(job, traceback_unexpected=False)
 
     def next_sequence(self) -> int:
         """The sequence a flash writes now: the active one (last STATUS) plus one, mod 2^32."""
