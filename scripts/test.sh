@@ -26,7 +26,7 @@ if [ -f build-mps2-an385/CTestTestfile.cmake ]; then
     ctest --test-dir build-mps2-an385 --output-on-failure
 fi
 
-python -m pytest -q -p no:cacheprovider
+python -m pytest -q -p no:cacheprovider --durations=40
 
 # mutation testing of the Python code: a fixed sample of mutants, fails below the sample's target
 # (docs/testing.md; the full run is `python tools/mutation/mutate_python.py full`, hours)
