@@ -8,8 +8,8 @@ or not taken or its condition negated, a ``!`` dropped, or two adjacent call arg
 Identical mutated sources are generated once. For each mutant the tool rebuilds the native
 library, the native executable and the cmocka tests in a copy of the tree (its own build
 directory, never ``build-native`` of the checkout and never the checkout's sources), then runs,
-kill-fast, ctest (stopping at the first failure) and then ``pytest -x tests/firmware`` against
-the mutated library. A mutant is *killed* when a test fails or a step exceeds its timeout (an
+kill-fast, ctest (stopping at the first failure) and then ``pytest -x tests/firmware`` (without
+the Frama-C broken-copy test, ``PYTEST_IGNORE``) against the mutated library. A mutant is *killed* when a test fails or a step exceeds its timeout (an
 infinite loop), *survives* when everything passes, and is a *compile error* when the build fails
 (``-Werror`` included): those are not counted as kills.
 
@@ -58,6 +58,10 @@ ROOT = Path(__file__).resolve().parent.parent
 SRC_REL = Path("firmware/core/src")
 EQUIVALENTS = ROOT / "tools" / "mutate_c_equivalents.toml"
 PYTEST_PATHS = ("tests/firmware",)
+#: Not run against a mutant: the broken-copy proofs (Frama-C's WP, minutes per run) check the
+#: proofs, not the code's behaviour, and scripts/prove.sh proves the real tree in CI. Leaving them
+#: out can only lower the kill rate (a mutant they would kill counts as a survivor).
+PYTEST_IGNORE = ("tests/firmware/test_proofs.py",)
 
 # ---------------------------------------------------------------- lexing
 
@@ -547,7 +551,8 @@ class Worker:
 
     def _pytest(self, timeout_s: float) -> tuple[int | None, str]:
         return _run([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", "--no-header",
-                     *PYTEST_PATHS], self.tree, timeout_s, self.env())
+                     *(f"--ignore={p}" for p in PYTEST_IGNORE), *PYTEST_PATHS], self.tree, timeout_s,
+                    self.env())
 
     def baseline(self) -> None:
         """Run the tests on the unmutated copy (they must pass); remember how long they take."""
