@@ -160,6 +160,30 @@ def replay_set_native(image: bytes, fd, input_q15: np.ndarray, table_index: np.n
     return out
 
 
+def step_bound_q15(accepted_q15: np.ndarray, tables: list[tuple[np.ndarray, np.ndarray]]) -> float:
+    """The largest output step (Q15) any sequence of these tables can make from ``accepted_q15``.
+
+    A tick's step is the sum of the parts landing on it, each an earlier change of the accepted
+    input times the gain, at that distance, of the table then in force; so it is at most the
+    changes' magnitudes convolved with the largest gain of any table at each delay, plus one LSB
+    of rounding. For isolated changes (each further from the next than the longest table) that is
+    the largest gain times the largest change, the step of one table; changes closer together (a
+    loaded host's late samples, a stick moved twice) overlap and the bound grows with them.
+
+    Example: ``step_bound_q15(np.array([0, 100, 100]), [(np.array([0, 2]), np.array([16384, 16384]))])``
+    -> ``51.0``.
+    """
+    acc = np.asarray(accepted_q15, dtype=np.int64)
+    if acc.size == 0:
+        return 1.0
+    longest = max(int(np.max(d)) for d, _ in tables)
+    envelope = np.zeros(longest + 1)
+    for d, g in tables:
+        np.maximum.at(envelope, np.asarray(d, dtype=np.int64), np.asarray(g, dtype=float))
+    dx = np.abs(np.diff(np.concatenate([[0], acc]))).astype(float)
+    return float(np.convolve(dx, envelope)[:acc.size].max()) / tb.GAIN_ONE_Q15 + 1.0
+
+
 def analyse(crane, sc: Scenario, rec, fd, full_speed_mps: float) -> dict[str, Any]:
     """The crane driven by the board's output, the reference, the figures and the checks of one
     scenario (``rec``: its ``hil.e2e_run.Recording``)."""
@@ -216,9 +240,8 @@ def analyse(crane, sc: Scenario, rec, fd, full_speed_mps: float) -> dict[str, An
         mu = he.mean_delays_s(fd.family)
         exp = he.expected_travel_m(run, mu, full_speed_mps, fd.qualify_ticks)
         err = 100.0 * abs(run.metrics.travel_m - exp) / abs(exp) if exp else float("inf")
-        gmax = max(int(s.quantized.gains_q.max()) for s in fd.family.segments)
-        dx = int(np.abs(np.diff(np.concatenate([[0], accepted]))).max()) if n else 0
-        bound = gmax * dx / tb.GAIN_ONE_Q15 + 1
+        bound = step_bound_q15(accepted, [(s.quantized.delays_ticks, s.quantized.gains_q)
+                                          for s in fd.family.segments])
         res.update(expected_travel_m=exp, travel_error_pct=err, step_bound_q15=bound)
         checks["tables follow the rope"] = (len(sw["tables"]) >= 2, f"tables {sw['tables']}, {sw['switches']} switches")
         checks["travel within 0.5 % of the closed form"] = (err <= TRAVEL_TARGET_PCT,
