@@ -66,6 +66,7 @@ class WpTarget:
 WP_TARGETS: tuple[WpTarget, ...] = (
     WpTarget("fw_device.c", ("tick_gate", "tick_axis_input", "tick_actuator"), True),
     WpTarget("fw_device.c", ("tick_deliver",), False),
+    WpTarget("fw_device.c", ("scatter_part", "scatter_taps"), True),
     WpTarget("fw_table.c", ("check_taps", "check_timeout_adc", "check_actuator"), True),
 )
 

@@ -610,9 +610,21 @@ static inline void tick_immediate_stop(const fw_device_t *dev, fw_axis_t *ax, co
 }
 
 /* One part of the scatter: F[(n + d) mod R] += g * dx, the sum formed in uint32 (tick_scatter). */
+/*@ // The ring slot of the part of delay dd scattered at tick n, and what a slot holds after a
+    // part g * udx is added to old (the uint32 sum of the code, read back as int32).
+    logic integer slot(integer n, integer dd) = (uint32_t)(n + dd) % CRANE_RING_TICKS;
+    logic integer added(integer old, integer g, integer udx) = (int32_t)(uint32_t)((uint32_t)old + (uint32_t)(g * udx));
+*/
+/*@ requires \valid(fut + (0 .. FW_RING_MASK));
+    assigns fut[slot(n, d)];
+    ensures in_ring: 0 <= slot(n, d) <= FW_RING_MASK;
+    ensures part_added: fut[slot(n, d)] == added(\old(fut[slot(n, d)]), g, udx);
+*/
 static inline void scatter_part(int32_t *fut, uint32_t n, uint32_t udx, uint32_t d, uint32_t g)
 {
-    const uint32_t j = (n + d) & FW_RING_MASK;
+    /* % of the power of two CRANE_RING_TICKS (fw_device_def.h): the same AND with FW_RING_MASK
+     * in the compiled code, in a form the provers reason about */
+    const uint32_t j = (n + d) % (uint32_t)CRANE_RING_TICKS;
     fut[j] = (int32_t)((uint32_t)fut[j] + g * udx);
 }
 
