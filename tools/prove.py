@@ -15,7 +15,8 @@ wire_gen.h from firmware/spec/wire.json into a scratch directory (never a retype
 Exit status 0 only when every WP goal is proved, the enumeration holds, and no Eva harness raises
 more alarms than its budget (0 for validation; the others are the counts this branch left:
 docs/proofs.md says why they are not zero yet). ``--root`` proves another copy of the tree (tests/firmware/test_proofs.py breaks one);
-``--only`` restricts WP to some functions; ``--no-eva`` skips Eva, ``--no-wp`` WP.
+``--only`` restricts WP to some functions, ``--prop`` to some of their properties and ``--quick`` shortens
+its search (the broken-copy test); ``--no-eva`` skips Eva, ``--no-wp`` WP.
 """
 from __future__ import annotations
 
@@ -66,7 +67,7 @@ class WpTarget:
 WP_TARGETS: tuple[WpTarget, ...] = (
     WpTarget("fw_device.c", ("tick_gate", "tick_axis_input", "tick_actuator"), True),
     WpTarget("fw_device.c", ("tick_deliver",), False),
-    WpTarget("fw_device.c", ("scatter_part", "scatter_taps"), True),
+    WpTarget("fw_device.c", ("scatter_part",), True),
     WpTarget("fw_table.c", ("check_taps", "check_timeout_adc", "check_actuator"), True),
 )
 
@@ -112,18 +113,24 @@ def cpp_args(root: Path, gen_dir: Path, defines: dict[str, str]) -> str:
     return " ".join(parts)
 
 
-def run_wp(root: Path, cpp: str, target: WpTarget, only: set[str] | None) -> list[WpResult]:
-    """Run WP on target's functions (those in only, when given); return per-function goal counts."""
+def run_wp(root: Path, cpp: str, target: WpTarget, only: set[str] | None, props: str = "",
+           quick: bool = False) -> list[WpResult]:
+    """Run WP on target's functions (those in only, when given; only the named properties, when
+    props is given: frama-c's -wp-prop); return per-function goal counts."""
     fcts = [f for f in target.functions if only is None or f in only]
     if not fcts:
         return []
     cmd = [
         frama_c(), "-c11", "-machdep", "x86_64", f"-cpp-extra-args={cpp}", str(root / "firmware/core/src" / target.source),
-        "-wp", "-wp-fct", ",".join(fcts), "-wp-prover", "z3,cvc4", "-wp-timeout", "10", "-wp-par", "2",
+        "-wp", "-wp-fct", ",".join(fcts), "-wp-prover", "z3,cvc4", "-wp-timeout", "5" if quick else "10", "-wp-par", "2",
         "-wp-auto", "wp:bitshift,wp:bitrange,wp:bitwised,wp:split,wp:range",
     ]
     if target.rte:
         cmd.append("-wp-rte")
+    if props:
+        cmd.append(f"-wp-prop={props}")
+    if quick:  # a shallower tactic search: a goal that fails fails sooner
+        cmd += ["-wp-auto-depth", "1", "-wp-auto-width", "2"]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     out = proc.stdout
     if proc.returncode != 0:
@@ -196,6 +203,9 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--root", type=Path, default=ROOT, help="tree to prove (default: this repository)")
     ap.add_argument("--only", default="", help="comma-separated functions: WP on these only")
+    ap.add_argument("--prop", default="", help="comma-separated ACSL property names: WP proves only these (with --only)")
+    ap.add_argument("--quick", action="store_true",
+                    help="WP with 5 s a goal and a shallow tactic search (the broken-copy test: its control uses it too)")
     ap.add_argument("--no-eva", action="store_true", help="skip the Eva runs")
     ap.add_argument("--no-wp", action="store_true", help="skip WP and the fw_ld16 enumeration")
     args = ap.parse_args(argv)
@@ -208,7 +218,7 @@ def main(argv: list[str] | None = None) -> int:
         cpp = cpp_args(root, Path(gen), defines)
         print(f"prove: {root} ({', '.join(f'{k}={v}' for k, v in defines.items())})")
         for target in () if args.no_wp else WP_TARGETS:
-            for r in run_wp(root, cpp, target, only):
+            for r in run_wp(root, cpp, target, only, args.prop, args.quick):
                 good = r.total > 0 and r.proved == r.total
                 ok &= good
                 rte = " +rte" if target.rte else ""

@@ -1,12 +1,16 @@
 """The Frama-C proofs catch a broken core (docs/proofs.md "The broken-copy test").
 
 Each case copies the firmware sources into a scratch tree, applies one deliberate break to the
-code (never to its ACSL contract), runs tools/prove.py with WP on the affected function only,
-and asserts that the proof fails; the unbroken copy must pass the same run. Skipped when
-frama-c is not installed (scripts/setup.sh installs it).
+code (never to its ACSL contract), runs tools/prove.py with WP on the affected function and only
+on the contract property the break violates (``--prop``: frama-c's -wp-prop), with ``--quick``
+(5 s a goal, a shallow tactic search: a failing goal no longer costs minutes of tactics), and
+asserts that the proof fails; the unbroken copy must prove every one of those properties with the
+same settings (one run), so a failure is the break's, not the settings'. The full proof of the
+unbroken tree is scripts/prove.sh's, in CI. Skipped when frama-c is not installed (scripts/setup.sh installs it).
 """
 from __future__ import annotations
 
+import re
 import shutil
 import subprocess
 import sys
@@ -18,32 +22,37 @@ ROOT = Path(__file__).resolve().parents[2]
 
 pytestmark = pytest.mark.skipif(shutil.which("frama-c") is None, reason="frama-c not installed")
 
-# (function, file under firmware/core/src, exact code text, its broken replacement)
-BREAKS: list[tuple[str, str, str, str]] = [
+# (function, its ACSL property the break violates, file under firmware/core/src, exact code text,
+#  its broken replacement)
+BREAKS: list[tuple[str, str, str, str, str]] = [
     # the gate lets a run one tick shorter than the qualify time through
-    ("tick_gate", "fw_device.c",
+    ("tick_gate", "accepted_only_qualified", "fw_device.c",
      "if (!ax->run_accepted && ax->run_len >= t->qualify_ticks && ax->discard_left == 0u) {",
      "if (!ax->run_accepted && ax->run_len + 1u >= t->qualify_ticks && ax->discard_left == 0u) {"),
     # a stop (x == 0) no longer resets an accepted run at once
-    ("tick_gate", "fw_device.c",
+    ("tick_gate", "stop_at_once", "fw_device.c",
      "        ax->run_len = 0u;\n        ax->run_accepted = 0u;\n        return 0;\n    }\n    if (ax->run_len < UINT16_MAX)",
      "        ax->run_len = 0u;\n        return 0;\n    }\n    if (ax->run_len < UINT16_MAX)"),
     # the validator accepts a last delay equal to the ring length
-    ("check_taps", "fw_table.c",
+    ("check_taps", "accepted_bounds", "fw_table.c",
      "if (prev >= (uint32_t)CRANE_RING_TICKS) {",
      "if (prev > (uint32_t)CRANE_RING_TICKS) {"),
     # the header check accepts a link timeout equal to the qualify time
-    ("check_timeout_adc", "fw_table.c",
+    ("check_timeout_adc", "timeout_in_range", "fw_table.c",
      "(qualify > 0u && timeout >= qualify)",
      "(qualify > 0u && timeout > qualify)"),
     # the actuator check accepts a release threshold equal to the engage one
-    ("check_actuator", "fw_table.c",
+    ("check_actuator", "block_ok", "fw_table.c",
      "on > WIRE_ACT_ENGAGE_MAX_Q15 || off >= on ||",
      "on > WIRE_ACT_ENGAGE_MAX_Q15 || off > on ||"),
     # the output stage's rate limit may overshoot full scale
-    ("tick_actuator", "fw_device.c",
+    ("tick_actuator", "full_scale", "fw_device.c",
      "        if (m > 32767u) {\n            m = 32767u;",
      "        if (m > 32768u) {\n            m = 32768u;"),
+    # a part of the increment split lands one slot late (its delay off by one)
+    ("scatter_part", "part_added", "fw_device.c",
+     "const uint32_t j = (n + d) % (uint32_t)CRANE_RING_TICKS;",
+     "const uint32_t j = (n + d + 1u) % (uint32_t)CRANE_RING_TICKS;"),
 ]
 
 
@@ -55,25 +64,28 @@ def _copy_tree(dst: Path) -> Path:
     return tree
 
 
-def _prove(tree: Path, function: str) -> subprocess.CompletedProcess[str]:
+def _prove(tree: Path, functions: str, props: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        [sys.executable, str(ROOT / "tools/prove.py"), "--root", str(tree), "--only", function, "--no-eva"],
+        [sys.executable, str(ROOT / "tools/prove.py"), "--root", str(tree), "--only", functions, "--prop", props,
+         "--quick", "--no-eva"],
         capture_output=True, text=True, timeout=600)
 
 
 def test_unbroken_copy_proves(tmp_path: Path) -> None:
     tree = _copy_tree(tmp_path)
-    r = _prove(tree, "tick_gate,check_taps,check_timeout_adc,check_actuator,tick_actuator")
+    r = _prove(tree, ",".join(sorted({b[0] for b in BREAKS})), ",".join(sorted({b[1] for b in BREAKS})))
     assert r.returncode == 0, r.stdout + r.stderr
+    for function in {b[0] for b in BREAKS}:  # every function the breaks use had goals, all proved
+        assert re.search(rf"WP {function} +(\d+)/\1 +proved", r.stdout), r.stdout
 
 
-@pytest.mark.parametrize("function,source,good,bad", BREAKS, ids=[f"{b[0]}-{i}" for i, b in enumerate(BREAKS)])
-def test_broken_copy_fails(tmp_path: Path, function: str, source: str, good: str, bad: str) -> None:
+@pytest.mark.parametrize("function,prop,source,good,bad", BREAKS, ids=[f"{b[0]}-{i}" for i, b in enumerate(BREAKS)])
+def test_broken_copy_fails(tmp_path: Path, function: str, prop: str, source: str, good: str, bad: str) -> None:
     tree = _copy_tree(tmp_path)
     path = tree / "firmware/core/src" / source
     text = path.read_text()
     assert text.count(good) == 1, f"the break's anchor is gone from {source}: update BREAKS"
     path.write_text(text.replace(good, bad))
-    r = _prove(tree, function)
+    r = _prove(tree, function, prop)
     assert r.returncode != 0, r.stdout
     assert "not proved" in r.stdout or "NOT PROVED" in r.stdout, r.stdout
