@@ -223,44 +223,40 @@ static int check_rope(const uint8_t *img, uint32_t n, const uint8_t *bp, uint32_
     return ok ? WIRE_ERR_OK : WIRE_ERR_BAD_ROPE_CAL;
 }
 
-/* The walk of check 6: the length a set image claims (0: a table head past avail or a tap
- * count out of range; *err says which). */
-static uint32_t set_walk(const uint8_t *img, uint32_t avail, int *err)
+/* The walk of check 6: WIRE_ERR_OK and *claimed the length a set image claims, or the error (a
+ * table or actuator head past avail: BAD_LENGTH; a table or tap count out of range; num_axes out
+ * of range), *claimed then untouched. */
+static int set_walk(const uint8_t *img, uint32_t avail, uint32_t *claimed)
 {
     const uint32_t n = fw_ld16(img + WIRE_SET_HDR_OFF_NUM_TABLES);
     if (n == 0u || n > (uint32_t)CRANE_MAX_TABLES) {
-        *err = WIRE_ERR_TOO_MANY_TABLES;
-        return 0u;
+        return WIRE_ERR_TOO_MANY_TABLES;
     }
     uint32_t pos = WIRE_SET_HEADER_SIZE + WIRE_SET_BREAKPOINT_SIZE * (n - 1u);
     uint32_t total = 0u;
     for (uint32_t i = 0; i < n; i++) {
         if (pos + WIRE_SET_TABLE_HEAD_SIZE > avail) {
-            *err = WIRE_ERR_BAD_LENGTH;
-            return 0u;
+            return WIRE_ERR_BAD_LENGTH;
         }
         uint32_t k = fw_ld16(img + pos + WIRE_SET_TAB_OFF_NUM_TAPS);
         total += k;
         if (k == 0u || k > (uint32_t)CRANE_MAX_TAPS || total > (uint32_t)CRANE_SET_MAX_TAPS) {
-            *err = WIRE_ERR_TOO_MANY_TAPS;
-            return 0u;
+            return WIRE_ERR_TOO_MANY_TAPS;
         }
         pos += WIRE_SET_TABLE_HEAD_SIZE + WIRE_TABLE_TAP_SIZE * k; /* <= 44 + 510 + 255 * 2 + 4 * 2^16: no wrap */
     }
     if ((fw_ld16(img + WIRE_TABLE_HDR_OFF_FLAGS) & WIRE_TABLE_FLAG_ACTUATOR) != 0u) {
         if (pos + WIRE_ACT_HEAD_SIZE > avail) {
-            *err = WIRE_ERR_BAD_LENGTH;
-            return 0u;
+            return WIRE_ERR_BAD_LENGTH;
         }
         const uint32_t axes = fw_ld16(img + pos + WIRE_ACT_HEAD_OFF_NUM_AXES);
         if (axes == 0u || axes > (uint32_t)CRANE_AXES) {
-            *err = WIRE_ERR_BAD_ACTUATOR;
-            return 0u;
+            return WIRE_ERR_BAD_ACTUATOR;
         }
         pos += WIRE_ACT_HEAD_SIZE + WIRE_ACT_SIZE * axes; /* axes <= 8: no wrap */
     }
-    *err = WIRE_ERR_OK;
-    return pos + WIRE_TABLE_CRC_SIZE;
+    *claimed = pos + WIRE_TABLE_CRC_SIZE;
+    return WIRE_ERR_OK;
 }
 
 /*@ // The u16 field at offset off of actuator block i of the section at sec.
@@ -330,8 +326,8 @@ static int validate_set(const uint8_t *img, uint32_t len, uint32_t tick_us)
     if (len < WIRE_SET_HEADER_SIZE) {
         return WIRE_ERR_BAD_LENGTH;
     }
-    int err;
-    uint32_t want = set_walk(img, len, &err);
+    uint32_t want = 0u;
+    int err = set_walk(img, len, &want);
     if (err != WIRE_ERR_OK) {
         return err;
     }
@@ -409,11 +405,9 @@ uint32_t fw_table_claimed_len(const uint8_t *table, uint32_t avail)
     }
     uint32_t len;
     if (fw_ld32(table + WIRE_TABLE_HDR_OFF_MAGIC) == WIRE_SET_MAGIC) {
-        int err;
-        if (avail < WIRE_SET_HEADER_SIZE) {
+        if (avail < WIRE_SET_HEADER_SIZE || set_walk(table, avail, &len) != WIRE_ERR_OK) {
             return 0u;
         }
-        len = set_walk(table, avail, &err);
     } else {
         uint32_t n = fw_ld16(table + WIRE_TABLE_HDR_OFF_NUM_TAPS);
         if (n == 0u || n > (uint32_t)CRANE_MAX_TAPS) {
