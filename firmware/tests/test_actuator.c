@@ -116,6 +116,19 @@ static void test_validator_bounds(void **state)
         reseal(buf, len);
         assert_int_equal(fw_table_validate(buf, len, tick), r == 258u ? WIRE_ERR_BAD_ACTUATOR : WIRE_ERR_OK);
     }
+    /* the bound met with equality: at a 2300 us tick 217 ticks fit max_full_travel_us, and
+     * 151 x 217 = 32767 is full scale exactly (accepted: "rate x ticks >= 32767"); 150 x 217 is not */
+    const uint32_t tick_eq = 2300u;
+    assert_int_equal(WIRE_ACT_MAX_FULL_TRAVEL_US / tick_eq, 217u);
+    assert_int_equal(151u * 217u, 32767u);
+    for (uint16_t r = 150u; r <= 151u; r++) {
+        b = NEUTRAL;
+        b.rate = r;
+        uint32_t len = make_act_set(buf, 0, &b, 1, 1);
+        put32(buf + 8, tick_eq);
+        reseal(buf, len);
+        assert_int_equal(fw_table_validate(buf, len, tick_eq), r == 150u ? WIRE_ERR_BAD_ACTUATOR : WIRE_ERR_OK);
+    }
     /* a tick of 0 us (an image claiming it, validated at it): no division, every rate refused, none
      * needed */
     b = NEUTRAL;
@@ -150,6 +163,24 @@ static void test_section_length_and_axes(void **state)
     assert_int_equal(fw_table_claimed_len(buf, len), 0u);
     len = make_act_set(buf, 0, b, CRANE_AXES, CRANE_AXES);
     assert_int_equal(fw_table_claimed_len(buf, len), len);
+    /* every block is checked, not only the first: one bad field in the last axis's block (and in
+     * each axis's in turn) refuses the set */
+    for (unsigned ax = 0; ax < CRANE_AXES; ax++) {
+        b[ax].on = 0u;
+        len = make_act_set(buf, 0, b, CRANE_AXES, CRANE_AXES);
+        assert_int_equal(fw_table_validate(buf, len, TICK_US), WIRE_ERR_BAD_ACTUATOR);
+        b[ax] = NEUTRAL;
+        b[ax].rate = 1u;
+        len = make_act_set(buf, 0, b, CRANE_AXES, CRANE_AXES);
+        assert_int_equal(fw_table_validate(buf, len, TICK_US), WIRE_ERR_BAD_ACTUATOR);
+        b[ax] = NEUTRAL;
+    }
+    /* an image that ends exactly where the head ends: the head is inside it and is read, so a
+     * num_axes of 0 is reported as such (BAD_ACTUATOR), one of 1 as the missing block (BAD_LENGTH) */
+    len = make_act_set(buf, 0, b, 1, 0);
+    assert_int_equal(fw_table_validate(buf, 44u + 6u + 2u, TICK_US), WIRE_ERR_BAD_ACTUATOR);
+    len = make_act_set(buf, 0, b, 1, 1);
+    assert_int_equal(fw_table_validate(buf, 44u + 6u + 2u, TICK_US), WIRE_ERR_BAD_LENGTH);
     len = make_act_set(buf, 0, b, 1, 2); /* claims two blocks, holds one */
     assert_int_equal(fw_table_validate(buf, len, TICK_US), WIRE_ERR_BAD_LENGTH);
     /* the flag with no room for the head: the image ends one byte into it */
