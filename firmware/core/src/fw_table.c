@@ -326,7 +326,7 @@ static int validate_set(const uint8_t *img, uint32_t len, uint32_t tick_us)
     if (len < WIRE_SET_HEADER_SIZE) {
         return WIRE_ERR_BAD_LENGTH;
     }
-    uint32_t want = 0u;
+    uint32_t want = 0u; /* written by set_walk when it returns OK */
     int err = set_walk(img, len, &want);
     if (err != WIRE_ERR_OK) {
         return err;
@@ -403,7 +403,7 @@ uint32_t fw_table_claimed_len(const uint8_t *table, uint32_t avail)
     if (table == NULL || avail < WIRE_TABLE_HEADER_SIZE) {
         return 0u;
     }
-    uint32_t len;
+    uint32_t len = 0u; /* written by set_walk when it returns OK (Eva cannot tie the two) */
     if (fw_ld32(table + WIRE_TABLE_HDR_OFF_MAGIC) == WIRE_SET_MAGIC) {
         if (avail < WIRE_SET_HEADER_SIZE || set_walk(table, avail, &len) != WIRE_ERR_OK) {
             return 0u;
