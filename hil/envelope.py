@@ -230,7 +230,7 @@ def drive_crane(crane, move: Move, command_q15: np.ndarray, nominal_length_m: np
 
 def run_move(crane, table: bytes, move: Move, *, label: str = "", rope_source: str = "COMMAND",
              full_speed_mps: float | None = None, servo_tau_s: float | None = None,
-             joystick: np.ndarray | None = None) -> EnvelopeRun:
+             joystick: np.ndarray | None = None, rope_mm: np.ndarray | None = None) -> EnvelopeRun:
     """One closed-loop run: the firmware with ``table`` (a set or a single table) drives the
     crane through ``move``.
 
@@ -247,6 +247,11 @@ def run_move(crane, table: bytes, move: Move, *, label: str = "", rope_source: s
         Default: the crane's.
     joystick : array, optional
         The operator's samples (Q15) instead of the move's own (same length).
+    rope_mm : array of int, optional
+        With ``rope_source`` "COMMAND": the rope length (mm) posted before every tick (same
+        length), instead of the move's nominal length every ``ROPE_UPDATE_TICKS``: replays what a
+        board was told and when (a table timeline), e.g. the middle of the segment of the table it
+        had in force. The crane itself still follows the move's nominal length.
 
     Returns
     -------
@@ -263,6 +268,8 @@ def run_move(crane, table: bytes, move: Move, *, label: str = "", rope_source: s
             raise ValueError(f"joystick: {np.shape(joystick)} samples for {joy.shape} ticks")
         joy = np.asarray(joystick, dtype=np.int16)
     n = joy.shape[0]
+    if rope_mm is not None and np.shape(rope_mm) != joy.shape:
+        raise ValueError(f"rope_mm: {np.shape(rope_mm)} samples for {joy.shape} ticks")
     lp = length_profile(move)
     env = crane.envelope
     fw = Firmware(slot_size=max(512, 1 << (len(table) - 1).bit_length()))
@@ -275,7 +282,7 @@ def run_move(crane, table: bytes, move: Move, *, label: str = "", rope_source: s
         fw.set_rope_adc(adc_count(loop_current_ma(nominal[0], env.length_min_m, env.length_max_m)))
     fw.load_table(table)
     if rope_source == "COMMAND":  # the PLC posts as soon as the set is in force
-        fw.rope_length(int(round(nominal[0] * 1000)))
+        fw.rope_length(int(round(nominal[0] * 1000)) if rope_mm is None else int(rope_mm[0]))
     out = {k: np.zeros(n, dtype=dt) for k, dt in (("inp", np.int16), ("cmd", np.int16), ("idx", np.uint8),
                                                    ("fault", np.uint8))}
     for k in range(n):
@@ -284,6 +291,8 @@ def run_move(crane, table: bytes, move: Move, *, label: str = "", rope_source: s
         if rope_source == "ADC":
             ma = BROKEN_LOOP_MA if failed else loop_current_ma(nominal[k], env.length_min_m, env.length_max_m)
             fw.set_rope_adc(adc_count(ma))
+        elif rope_source == "COMMAND" and rope_mm is not None:
+            fw.rope_length(int(rope_mm[k]))
         elif rope_source == "COMMAND" and not failed and k % ROPE_UPDATE_TICKS == 0:
             fw.rope_length(int(round(nominal[k] * 1000)))
         fw.joystick(int(joy[k]))

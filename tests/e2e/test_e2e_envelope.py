@@ -85,6 +85,7 @@ def test_the_board_residual_equals_the_same_move_in_process(run, monkeypatch):
     fam = s["family"]
     crane = plant.load_crane(CRANE_FILE).replace(full_speed_mps=0.3)
     segs = fam["family"]["segments"]
+    mids = np.array([int(round(0.5 * (seg["length_lo_m"] + seg["length_hi_m"]) * 1000.0)) for seg in segs])
     tables = [(seg["table"]["delays_ticks"], seg["table"]["gains_q"]) for seg in segs]
     image = tb.encode_set(tables, [int(round(seg["length_lo_m"] * 1000)) for seg in segs[1:]],
                           rope_source="COMMAND", robust_index=fam["robust_index"],
@@ -101,14 +102,22 @@ def test_the_board_residual_equals_the_same_move_in_process(run, monkeypatch):
             continue
         mv = moves[r["name"]]
         # the input as the board received it (a loaded host can delay a sample past the link
-        # timeout), placed on the move's ticks from its first nonzero sample
+        # timeout), placed on the move's ticks from its first nonzero sample; and the table it
+        # had in force on each of those ticks (a loaded host posts the rope late, so the board
+        # can switch tables later than the move's nominal length would), replayed in process by
+        # posting the middle of that table's segment
         with open(out / f"scenario-{i}.csv", newline="", encoding="utf-8") as f:
-            got = np.array([int(row["input_q15"]) for row in csv.DictReader(f)], dtype=np.int16)
+            rows = list(csv.DictReader(f))
+        got = np.array([int(row["input_q15"]) for row in rows], dtype=np.int16)
+        idx = np.array([int(row["table_index"]) for row in rows], dtype=np.int64)
         joy = np.zeros(he.n_ticks(mv, 0.3), dtype=np.int16)
         k0, k_in = int(round(mv.start_s / TICK_S)), int(np.flatnonzero(got)[0])
         seg = got[k_in:k_in + joy.size - k0]
         joy[k0:k0 + seg.size] = seg
-        runs = {name: he.run_move(crane, img, mv, label=name, rope_source=src, joystick=joy)
-                for name, img, src in (("family", image, "COMMAND"), ("unshaped", one_tap, "NONE"))}
+        board_k = np.clip(np.arange(joy.size) - k0 + k_in, 0, idx.size - 1)
+        rope_mm = mids[idx[board_k]]
+        runs = {"family": he.run_move(crane, image, mv, label="family", rope_source="COMMAND", joystick=joy,
+                                      rope_mm=rope_mm),
+                "unshaped": he.run_move(crane, one_tap, mv, label="unshaped", rope_source="NONE", joystick=joy)}
         ref = relative_to(runs["family"].metrics, runs["unshaped"].metrics)
         assert r["residual_pct"] == pytest.approx(max(ref.residual_pct), abs=0.3), r["name"]

@@ -151,3 +151,22 @@ def test_a_rope_sensor_fault_mid_move_ends_in_a_shaped_stop_with_the_robust_tabl
     rises = np.flatnonzero(np.diff(r.rope_fault.astype(int)) > 0) + 1
     assert rises.size == 1 and k_f <= rises[0] <= k_f + fd.set_fields.get("rope_stale_ticks", 0) + 1, rises
     assert r.counters["rope_faults"] == (1 if source == "ADC" else 2)
+
+
+def test_a_replayed_table_timeline_reproduces_the_run_and_only_the_posted_rope_selects(crane, fd):
+    """``run_move(rope_mm=...)``: the rope posted per tick decides the table; posting the middle
+    of the segment of the table a run had in force at each tick reproduces that run's output
+    exactly, and a rope held at one segment's middle keeps that table whatever the move does."""
+    mids = np.array([int(round(0.5 * (s.length_lo_m + s.length_hi_m) * 1000.0)) for s in fd.family.segments])
+    lowering, _ = he.hoist_moves(crane, travel_m=4.5, hoist_start_s=4.0, hoist_time_s=8.0)
+    image = fd.encode(1)
+    r = he.run_move(crane, image, lowering)
+    assert he.switching(r)["switches"] >= 2
+    again = he.run_move(crane, image, lowering, rope_mm=mids[r.table_index.astype(np.int64)])
+    np.testing.assert_array_equal(again.table_index, r.table_index)
+    np.testing.assert_array_equal(again.command_q15, r.command_q15)
+    np.testing.assert_allclose(again.theta_deg, r.theta_deg)       # the crane follows the move's rope
+    held = he.run_move(crane, image, lowering, rope_mm=np.full(r.t_s.size, mids[1]))
+    assert set(held.table_index.tolist()) == {1}
+    with pytest.raises(ValueError, match="rope_mm"):
+        he.run_move(crane, image, lowering, rope_mm=mids[:3])
