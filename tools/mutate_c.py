@@ -48,6 +48,7 @@ import time
 import tomllib
 from collections.abc import Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import wait as futures_wait
 from pathlib import Path
 
 EXIT_OK = 0
@@ -798,9 +799,18 @@ def main(argv: Sequence[str] | None = None) -> int:
                  "step": r.step, "detail": r.detail, "seconds": round(r.seconds, 2),
                  "file_sha1": digests[r.mutant.file]} for r in done]}, indent=1), encoding="utf-8")
 
+    def interrupt(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    # SIGTERM (a CI's or a script's kill) stops like Ctrl-C, and Ctrl-C works also where the shell
+    # started the run in the background with SIGINT ignored: either way the outcomes so far are kept
+    handlers = {sig: signal.signal(sig, interrupt) for sig in (signal.SIGTERM, signal.SIGINT)}
     pool = ThreadPoolExecutor(jobs)
-    futures = [pool.submit(work, w) for w in workers]
     try:
+        futures = [pool.submit(work, w) for w in workers]
+        pending = set(futures)
+        while pending:  # short waits: a signal that reached a worker thread is still handled here
+            _, pending = futures_wait(pending, timeout=0.2)
         for f in futures:
             f.result()
     except KeyboardInterrupt:
@@ -820,6 +830,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_USAGE
     finally:
         pool.shutdown(wait=True)
+        for sig, h in handlers.items():
+            signal.signal(sig, h)
         if log:
             log.close()
     results = reused + results

@@ -166,3 +166,52 @@ def test_a_stopped_run_keeps_its_outcomes_for_resume(tmp_path, monkeypatch, caps
     done = json.loads(out.read_text())["results"]
     assert len(done) == 1 and done[0]["status"] == "killed" and done[0]["file"] == "fw_crc.c"
     assert "--resume" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("signame", ["SIGTERM", "SIGINT"])
+def test_a_signalled_run_stops_the_same_way_and_restores_the_handlers(tmp_path, monkeypatch, capsys, signame):
+    """SIGTERM (a script's kill) and SIGINT (also where a background shell ignored it) stop a run
+    like Ctrl-C: outcomes kept for --resume, exit 2, and the caller's handlers back afterwards."""
+    import json
+    import os
+    import signal
+    import time
+
+    sig = getattr(signal, signame)
+
+    class FakeWorker:
+        ctest_s = pytest_s = 0.0
+
+        def __init__(self, root, tree):
+            self.calls = 0
+
+        def sync(self):
+            pass
+
+        def configure(self):
+            pass
+
+        def baseline(self):
+            pass
+
+        def run(self, m, original):
+            self.calls += 1
+            if self.calls == 1:
+                time.sleep(0.3)        # a mutant takes time: the main thread is waiting on the jobs
+            if self.calls == 2:
+                os.kill(os.getpid(), sig)
+                time.sleep(0.5)        # the main thread takes the signal meanwhile
+            return mc.Result(m, "killed", "ctest", "fw_core", 0.1)
+
+    monkeypatch.setattr(mc, "Worker", FakeWorker)
+    before = signal.signal(sig, signal.SIG_IGN)
+    try:
+        out = tmp_path / "r.json"
+        rc = mc.main(["--jobs", "1", "--file", "fw_crc.c", "--results", str(out), "--workdir", str(tmp_path / "w")])
+        assert rc == 2
+        done = json.loads(out.read_text())["results"]
+        assert 2 <= len(done) < 10 and all(d["status"] == "killed" for d in done)
+        assert "--resume" in capsys.readouterr().err
+        assert signal.getsignal(sig) == signal.SIG_IGN
+    finally:
+        signal.signal(sig, before)
