@@ -364,7 +364,8 @@ def build_parser() -> argparse.ArgumentParser:
                     "the tick ISR under Unicorn, re-design the project's shapers.",
         epilog=f"exit codes: 0 ok, {EXIT_TARGET_MISSED} a target missed, {EXIT_BAD_INPUT} bad "
                f"input, {EXIT_INFEASIBLE} infeasible spec, {EXIT_UNAVAILABLE} a tool is missing "
-               "or the firmware cannot be built (one line with the fix)")
+               f"or the firmware cannot be built (one line with the fix), {EXIT_INTERRUPTED} "
+               "interrupted by Ctrl-C (a campaign's finished chunks stay: the same command resumes)")
     add_version_argument(p)
     sub = p.add_subparsers(dest="cmd", required=True)
     r = sub.add_parser("run", help="run one scenario")

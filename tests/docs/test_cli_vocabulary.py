@@ -443,3 +443,14 @@ def test_run_metrics_are_one_object_in_hil_and_the_main_job():
     # the residual is measured after the last nonzero command, link by link
     after = t > t[np.flatnonzero(cmd)[-1]]
     assert m["residual_deg"][1] <= 0.5 + 1e-12 and m["residual_deg"][0] <= np.abs(theta[after, 0]).max() + 1e-12
+
+
+def test_hil_help_lists_every_exit_code_it_defines(capsys):
+    """``python -m hil --help`` names each ``EXIT_*`` code of hil.cli (130 was missing)."""
+    import hil.cli as cli
+
+    text = " ".join(_help(capsys, "hil", []).split())
+    codes = {name: int(v) for name, v in vars(cli).items() if name.startswith("EXIT_") and isinstance(v, int)}
+    assert len(codes) >= 5
+    for name, code in codes.items():
+        assert re.search(rf"\b{code} [a-z]", text), (name, code)
