@@ -55,6 +55,19 @@ static int validate_blk(blk_t b)
     return fw_table_validate(buf, len, TICK_US);
 }
 
+/* Validate a one-block set of the NEUTRAL block with rate r, the image claiming tick_us and
+ * validated at it. */
+static int validate_rate_at(uint16_t r, uint32_t tick_us)
+{
+    uint8_t buf[256];
+    blk_t b = NEUTRAL;
+    b.rate = r;
+    uint32_t len = make_act_set(buf, 0, &b, 1, 1);
+    put32(buf + 8, tick_us);
+    reseal(buf, len);
+    return fw_table_validate(buf, len, tick_us);
+}
+
 static void test_validator_bounds(void **state)
 {
     (void)state;
@@ -105,43 +118,19 @@ static void test_validator_bounds(void **state)
     assert_int_equal(validate_blk(b), WIRE_ERR_OK);
     /* the bound exactly: at a 3937 us tick, 127 ticks fit max_full_travel_us; 258 x 127 = 32766 is
      * one count short of full scale (refused), 259 x 127 crosses it (accepted) */
-    const uint32_t tick = 3937u;
-    assert_int_equal(WIRE_ACT_MAX_FULL_TRAVEL_US / tick, 127u);
-    uint8_t buf[256];
-    for (uint16_t r = 258u; r <= 259u; r++) {
-        b = NEUTRAL;
-        b.rate = r;
-        uint32_t len = make_act_set(buf, 0, &b, 1, 1);
-        put32(buf + 8, tick);
-        reseal(buf, len);
-        assert_int_equal(fw_table_validate(buf, len, tick), r == 258u ? WIRE_ERR_BAD_ACTUATOR : WIRE_ERR_OK);
-    }
+    assert_int_equal(WIRE_ACT_MAX_FULL_TRAVEL_US / 3937u, 127u);
+    assert_int_equal(validate_rate_at(258u, 3937u), WIRE_ERR_BAD_ACTUATOR);
+    assert_int_equal(validate_rate_at(259u, 3937u), WIRE_ERR_OK);
     /* the bound met with equality: at a 2300 us tick 217 ticks fit max_full_travel_us, and
      * 151 x 217 = 32767 is full scale exactly (accepted: "rate x ticks >= 32767"); 150 x 217 is not */
-    const uint32_t tick_eq = 2300u;
-    assert_int_equal(WIRE_ACT_MAX_FULL_TRAVEL_US / tick_eq, 217u);
+    assert_int_equal(WIRE_ACT_MAX_FULL_TRAVEL_US / 2300u, 217u);
     assert_int_equal(151u * 217u, 32767u);
-    for (uint16_t r = 150u; r <= 151u; r++) {
-        b = NEUTRAL;
-        b.rate = r;
-        uint32_t len = make_act_set(buf, 0, &b, 1, 1);
-        put32(buf + 8, tick_eq);
-        reseal(buf, len);
-        assert_int_equal(fw_table_validate(buf, len, tick_eq), r == 150u ? WIRE_ERR_BAD_ACTUATOR : WIRE_ERR_OK);
-    }
+    assert_int_equal(validate_rate_at(150u, 2300u), WIRE_ERR_BAD_ACTUATOR);
+    assert_int_equal(validate_rate_at(151u, 2300u), WIRE_ERR_OK);
     /* a tick of 0 us (an image claiming it, validated at it): no division, every rate refused, none
      * needed */
-    b = NEUTRAL;
-    b.rate = 65535u;
-    uint32_t len = make_act_set(buf, 0, &b, 1, 1);
-    put32(buf + 8, 0u);
-    reseal(buf, len);
-    assert_int_equal(fw_table_validate(buf, len, 0u), WIRE_ERR_BAD_ACTUATOR);
-    b.rate = 0u;
-    len = make_act_set(buf, 0, &b, 1, 1);
-    put32(buf + 8, 0u);
-    reseal(buf, len);
-    assert_int_equal(fw_table_validate(buf, len, 0u), WIRE_ERR_OK);
+    assert_int_equal(validate_rate_at(65535u, 0u), WIRE_ERR_BAD_ACTUATOR);
+    assert_int_equal(validate_rate_at(0u, 0u), WIRE_ERR_OK);
 }
 
 static void test_section_length_and_axes(void **state)

@@ -132,11 +132,9 @@ def test_a_relative_workdir_is_the_callers(tmp_path, monkeypatch):
     assert a.workdir == tmp_path / "mut" and a.workdir.is_absolute()
 
 
-def test_a_stopped_run_keeps_its_outcomes_for_resume(tmp_path, monkeypatch, capsys):
-    """Ctrl-C in a run: the mutants done so far are written to --results (so --resume goes on from
-    them) and the exit code is 2. The workers are stand-ins: the first mutant killed, then the
-    interrupt (as a real Ctrl-C reaches the main thread while a job runs)."""
-    import json
+def _fake_worker(step):
+    """A stand-in for mutate_c.Worker: no copies, no builds; ``run`` calls ``step(calls, m)``
+    (``calls`` counting from 1) and returns what it returns."""
 
     class FakeWorker:
         ctest_s = pytest_s = 0.0
@@ -155,11 +153,23 @@ def test_a_stopped_run_keeps_its_outcomes_for_resume(tmp_path, monkeypatch, caps
 
         def run(self, m, original):
             self.calls += 1
-            if self.calls == 1:
-                return mc.Result(m, "killed", "ctest", "fw_core", 0.1)
-            raise KeyboardInterrupt
+            return step(self.calls, m)
 
-    monkeypatch.setattr(mc, "Worker", FakeWorker)
+    return FakeWorker
+
+
+def test_a_stopped_run_keeps_its_outcomes_for_resume(tmp_path, monkeypatch, capsys):
+    """Ctrl-C in a run: the mutants done so far are written to --results (so --resume goes on from
+    them) and the exit code is 2. The workers are stand-ins: the first mutant killed, then the
+    interrupt (as a real Ctrl-C reaches the main thread while a job runs)."""
+    import json
+
+    def step(calls, m):
+        if calls == 1:
+            return mc.Result(m, "killed", "ctest", "fw_core", 0.1)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(mc, "Worker", _fake_worker(step))
     out = tmp_path / "r.json"
     rc = mc.main(["--jobs", "1", "--file", "fw_crc.c", "--results", str(out), "--workdir", str(tmp_path / "w")])
     assert rc == 2
@@ -179,31 +189,15 @@ def test_a_signalled_run_stops_the_same_way_and_restores_the_handlers(tmp_path, 
 
     sig = getattr(signal, signame)
 
-    class FakeWorker:
-        ctest_s = pytest_s = 0.0
+    def step(calls, m):
+        if calls == 1:
+            time.sleep(0.3)        # a mutant takes time: the main thread is waiting on the jobs
+        if calls == 2:
+            os.kill(os.getpid(), sig)
+            time.sleep(0.5)        # the main thread takes the signal meanwhile
+        return mc.Result(m, "killed", "ctest", "fw_core", 0.1)
 
-        def __init__(self, root, tree):
-            self.calls = 0
-
-        def sync(self):
-            pass
-
-        def configure(self):
-            pass
-
-        def baseline(self):
-            pass
-
-        def run(self, m, original):
-            self.calls += 1
-            if self.calls == 1:
-                time.sleep(0.3)        # a mutant takes time: the main thread is waiting on the jobs
-            if self.calls == 2:
-                os.kill(os.getpid(), sig)
-                time.sleep(0.5)        # the main thread takes the signal meanwhile
-            return mc.Result(m, "killed", "ctest", "fw_core", 0.1)
-
-    monkeypatch.setattr(mc, "Worker", FakeWorker)
+    monkeypatch.setattr(mc, "Worker", _fake_worker(step))
     before = signal.signal(sig, signal.SIG_IGN)
     try:
         out = tmp_path / "r.json"
