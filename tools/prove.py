@@ -192,10 +192,28 @@ def run_eva(root: Path, cpp: str, harness: EvaHarness) -> int:
         sys.exit(f"prove: Eva did not finish on {harness.harness}")
     count = int(m.group(1))
     if count <= 20:  # name them (a large count is one cascade: docs/proofs.md)
-        for a in re.finditer(r"^\[eva:alarm\] (\S+): Warning: \n\s+(.+)$", out, re.M):
-            if "precondition" not in a.group(2) and "postcondition" not in a.group(2):
-                print(f"    alarm {Path(a.group(1)).name}: {a.group(2)}")
+        for line in named_alarms(out):
+            print(f"    alarm {line}")
     return count
+
+
+def named_alarms(eva_output: str) -> list[str]:
+    """The run-time-error alarms in Eva's output, one "file:line: text" each.
+
+    Eva reports on the same ``[eva:alarm]`` channel the ACSL annotations it could not decide
+    ("loop invariant got status unknown": WP's job) and the contracts of the functions it calls;
+    those are not among the alarms it counts, so they are left out.
+
+    >>> named_alarms("[eva:alarm] src/a.c:9: Warning: \\n  out of bounds read. assert \\\\valid_read(p);\\n"
+    ...              "[eva:alarm] src/a.c:3: Warning: \\n  loop invariant got status unknown.\\n")
+    ['a.c:9: out of bounds read. assert \\\\valid_read(p);']
+    """
+    lines = []
+    for a in re.finditer(r"^\[eva:alarm\] (\S+): Warning: \n\s+(.+)$", eva_output, re.M):
+        text = a.group(2)
+        if not any(w in text for w in ("precondition", "postcondition", "got status")):
+            lines.append(f"{Path(a.group(1)).name}: {text}")
+    return lines
 
 
 def main(argv: list[str] | None = None) -> int:
