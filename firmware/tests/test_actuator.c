@@ -230,6 +230,21 @@ static void test_jump_hysteresis_and_scale(void **state)
     assert_int_equal(step(0), 0);
 }
 
+/* The saturation's boundary: a dead band of 1 on a scale of 1.0 takes full input to m = 32767 + 1 =
+ * 32768 exactly, one past full scale (the int16 the output is stored in would read it as -32768,
+ * full reverse): it must come out as +-32767, and 32767 itself unchanged. */
+static void test_saturation_one_past_full_scale(void **state)
+{
+    (void)state;
+    const blk_t b = {1, 1, 32768, 32768, 1, 0, 0};
+    load_blk(b, 0);
+    assert_int_equal(step(32767), 32767);    /* 32767 + 1 = 32768 -> 32767 */
+    assert_int_equal(step(32766), 32767);    /* 32766 + 1 = 32767: at full scale, unchanged */
+    assert_int_equal(step(-32767), -32767);  /* -(32767 + 1) -> -32767 */
+    assert_int_equal(fw_device_axis_command(&T.dev, 0), -32767);
+    assert_int_equal(step(0), 0);
+}
+
 static void test_rate_limit_and_stops(void **state)
 {
     (void)state;
@@ -294,6 +309,7 @@ int main(void)
         cmocka_unit_test(test_validator_bounds),
         cmocka_unit_test(test_section_length_and_axes),
         cmocka_unit_test(test_jump_hysteresis_and_scale),
+        cmocka_unit_test(test_saturation_one_past_full_scale),
         cmocka_unit_test(test_rate_limit_and_stops),
         cmocka_unit_test(test_no_section_passes_the_command),
     };
