@@ -4,9 +4,11 @@ Each case copies the firmware sources into a scratch tree, applies one deliberat
 code (never to its ACSL contract), runs tools/prove.py with WP on the affected function and only
 on the contract property the break violates (``--prop``: frama-c's -wp-prop), with ``--quick``
 (5 s a goal, a shallow tactic search: a failing goal no longer costs minutes of tactics), and
-asserts that the proof fails; the unbroken copy must prove every one of those properties with the
-same settings (one run), so a failure is the break's, not the settings'. The full proof of the
-unbroken tree is scripts/prove.sh's, in CI. Skipped when frama-c is not installed (scripts/setup.sh installs it).
+asserts that the proof fails; the unbroken copy must prove every one of those properties (one
+run, with scripts/prove.sh's settings: the quick search failed on a correct goal now and then).
+Each break makes its property false, so no settings could prove it; what the quick search buys is
+a failure in seconds instead of minutes of tactics. The full proof of the unbroken tree is
+scripts/prove.sh's, in CI. Skipped when frama-c is not installed (scripts/setup.sh installs it).
 """
 from __future__ import annotations
 
@@ -64,16 +66,18 @@ def _copy_tree(dst: Path) -> Path:
     return tree
 
 
-def _prove(tree: Path, functions: str, props: str) -> subprocess.CompletedProcess[str]:
+def _prove(tree: Path, functions: str, props: str, *, quick: bool = True) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
         [sys.executable, str(ROOT / "tools/prove.py"), "--root", str(tree), "--only", functions, "--prop", props,
-         "--quick", "--no-eva"],
-        capture_output=True, text=True, timeout=600)
+         *(["--quick"] if quick else []), "--no-eva"],
+        capture_output=True, text=True, timeout=900)
 
 
 def test_unbroken_copy_proves(tmp_path: Path) -> None:
     tree = _copy_tree(tmp_path)
-    r = _prove(tree, ",".join(sorted({b[0] for b in BREAKS})), ",".join(sorted({b[1] for b in BREAKS})))
+    # prove.sh's settings, not --quick: with the shallow search and 5 s a goal, timeout_in_range
+    # failed on the correct code now and then (17 Dec: 25 s and "Failed" against 7 s proved)
+    r = _prove(tree, ",".join(sorted({b[0] for b in BREAKS})), ",".join(sorted({b[1] for b in BREAKS})), quick=False)
     assert r.returncode == 0, r.stdout + r.stderr
     for function in {b[0] for b in BREAKS}:  # every function the breaks use had goals, all proved
         assert re.search(rf"WP {function} +(\d+)/\1 +proved", r.stdout), r.stdout
