@@ -157,7 +157,9 @@ def test_a_replayed_table_timeline_reproduces_the_run_and_only_the_posted_rope_s
     """``run_move(rope_mm=...)``: the rope posted per tick decides the table; posting the middle
     of the segment of the table a run had in force at each tick reproduces that run's output
     exactly, and a rope held at one segment's middle keeps that table whatever the move does."""
-    mids = np.array([int(round(0.5 * (s.length_lo_m + s.length_hi_m) * 1000.0)) for s in fd.family.segments])
+    from hil.e2e_envelope import segment_mm
+
+    mids = np.array(segment_mm(fd))
     lowering, _ = he.hoist_moves(crane, travel_m=4.5, hoist_start_s=4.0, hoist_time_s=8.0)
     image = fd.encode(1)
     r = he.run_move(crane, image, lowering)
