@@ -50,3 +50,23 @@ def test_no_mutant_in_annotations_and_off_by_one_only_on_integers(cfg, tmp_path)
     assert sum(op == "ReplaceBinaryOperator_BitOr_BitAnd" for _, op in ops) == 1
     assert [n for n, op in ops if op == "NumberReplacer"] == [4, 4]  # 3 +- 1; not 0.5 nor 0.05
     assert [n for n, op in ops if op == "ReplaceBinaryOperator_Mul_Div"] == [5]  # b * 0.05, not *,
+
+
+def test_a_failing_baseline_names_its_test(tmp_path, monkeypatch, capsys):
+    """The coverage run before a full run: when the unmutated tests fail, the tool exits with
+    EXIT_BASELINE and names the failing test (pytest's report is kept in a log)."""
+    tree = tmp_path / "tree"
+    (tree / "pkg").mkdir(parents=True)
+    (tree / "pkg" / "__init__.py").write_text("")
+    (tree / "pkg" / "mod.py").write_text("def f(x):\n    return x + 1\n")
+    (tree / "test_mod.py").write_text(
+        "from pkg.mod import f\n\ndef test_ok():\n    assert f(1) == 2\n\n"
+        "def test_broken():\n    assert f(1) == 3\n")
+    monkeypatch.setattr(mp, "OUT_DIR", tmp_path / "out")
+    mod = {"path": "pkg/mod.py", "package": "pkg", "tests": ["test_mod.py"]}
+    with pytest.raises(SystemExit) as exc:
+        mp.coverage_selection(tree, [mod], {"pkg": ["test_mod.py"]})
+    assert exc.value.code == mp.EXIT_BASELINE
+    err = capsys.readouterr().err
+    assert "baseline" in err and "test_mod.py::test_broken" in err and "test_ok" not in err
+    assert "1 failed, 1 passed" in (tmp_path / "out" / "coverage-run.log").read_text()

@@ -378,20 +378,26 @@ def coverage_selection(tree: Path, modules: list[dict],
     env = dict(_env(tree), COVERAGE_FILE=str(data_file))
     cmd = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "--cov-context=test",
            "--cov-report=", f"--junitxml={junit}", *[f"--cov={p}" for p in pkgs], *tests]
-    print(f"coverage run: {len(tests)} test files", flush=True)
+    log = OUT_DIR / "coverage-run.log"  # pytest's report, kept: a failing baseline names its test
+    log.parent.mkdir(parents=True, exist_ok=True)
+    print(f"coverage run: {len(tests)} test files (pytest's output: {log})", flush=True)
     t0 = time.monotonic()
-    proc = subprocess.Popen(cmd, cwd=tree, env=env, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL, start_new_session=True)
-    _RUNNING.add(proc)
-    try:
-        rc = proc.wait()
-    finally:
-        _RUNNING.discard(proc)
+    with open(log, "w") as out:
+        proc = subprocess.Popen(cmd, cwd=tree, env=env, stdout=out, stderr=subprocess.STDOUT,
+                                start_new_session=True)
+        _RUNNING.add(proc)
+        try:
+            rc = proc.wait()
+        finally:
+            _RUNNING.discard(proc)
     print(f"coverage run: exit {rc} in {time.monotonic() - t0:.0f} s", flush=True)
     if _STOP.is_set():
         _die("stopped by a signal during the coverage run; nothing written", EXIT_USAGE)
     if rc != 0:
-        _die(f"the unmutated tests fail (baseline): {' '.join(cmd[3:])}", EXIT_BASELINE)
+        failed = [ln.split()[1] for ln in log.read_text(errors="replace").splitlines()
+                  if ln.startswith(("FAILED ", "ERROR ")) and len(ln.split()) > 1]
+        _die(f"the unmutated tests fail (baseline): {', '.join(failed) or 'see ' + str(log)}",
+             EXIT_BASELINE)
     seconds: dict[str, float] = {}
     for case in ET.parse(junit).getroot().iter("testcase"):
         file = case.get("file") or (case.get("classname", "").replace(".", "/") + ".py")
