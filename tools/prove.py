@@ -51,7 +51,7 @@ EVA_HARNESSES: tuple[EvaHarness, ...] = (
     # the parser phase's splits (the harness, fw_device_radio_byte) kept through the return
     EvaHarness("eva_radio.c", "radio parser + tick (default table)", 0,
                ("-eva-interprocedural-splits", "-eva-interprocedural-history", "-eva-partition-history", "1")),
-    EvaHarness("eva_main.c", "whole core, any order", 270),
+    EvaHarness("eva_main.c", "whole core, any order", 272),
 )
 
 
@@ -68,7 +68,7 @@ WP_TARGETS: tuple[WpTarget, ...] = (
     WpTarget("fw_device.c", ("tick_gate", "tick_axis_input", "tick_actuator"), True),
     WpTarget("fw_device.c", ("tick_deliver",), False),
     WpTarget("fw_device.c", ("scatter_part",), True),
-    WpTarget("fw_table.c", ("check_taps", "check_timeout_adc", "check_actuator"), True),
+    WpTarget("fw_table.c", ("check_taps", "check_timeout_adc", "check_actuator", "fw_rope_thresholds", "check_rope"), True),
 )
 
 

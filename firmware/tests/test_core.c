@@ -17,6 +17,31 @@ static void crc_known_vectors(void **st)
     assert_int_equal(fw_crc32(buf, sizeof buf), ref_crc32(buf, sizeof buf));
 }
 
+/* The link timeout's bound (timeout ticks x tick_us <= WIRE_LINK_MAX_TIMEOUT_US) at ticks that do
+ * and do not divide it, against the 64-bit product computed here: the validator compares by the
+ * quotient (docs/proofs.md), which must give the same answer at every boundary. */
+static void link_timeout_bound_matches_the_product(void **st)
+{
+    (void)st;
+    static const uint32_t ticks[] = {0u, 1u, 7u, 2300u, 4999u, 5000u, 5001u, 999999u, 1000000u, 1000001u,
+                                     0xFFFFFFFFu};
+    uint8_t b[512];
+    uint16_t d[1] = {0}, g[1] = {32768u};
+    for (size_t i = 0; i < sizeof ticks / sizeof ticks[0]; i++) {
+        const uint32_t k = ticks[i];
+        const uint32_t q = k == 0u ? 0u : WIRE_LINK_MAX_TIMEOUT_US / k; /* k = 0: no division */
+        const uint32_t cand[] = {0u, 1u, q == 0u ? 0u : q - 1u, q, q + 1u, 65535u};
+        for (size_t j = 0; j < sizeof cand / sizeof cand[0]; j++) {
+            const uint16_t t = (uint16_t)(cand[j] > 65535u ? 65535u : cand[j]);
+            uint32_t len = make_table(b, 1, d, g, 0, 0, t, 1);
+            put32(b + 8, k); /* the sample period, then the CRC again */
+            put32(b + len - 4, ref_crc32(b, len - 4));
+            const int want = (uint64_t)t * k <= WIRE_LINK_MAX_TIMEOUT_US ? WIRE_ERR_OK : WIRE_ERR_BAD_LINK_TIMEOUT;
+            assert_int_equal(fw_table_validate(b, len, k), want);
+        }
+    }
+}
+
 static void table_validation_codes(void **st)
 {
     (void)st;
@@ -424,6 +449,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(crc_known_vectors),
         cmocka_unit_test(table_validation_codes),
+        cmocka_unit_test(link_timeout_bound_matches_the_product),
         cmocka_unit_test(held_input_is_exact),
         cmocka_unit_test(output_is_reference_convolution),
         cmocka_unit_test(spurious_and_qualified),

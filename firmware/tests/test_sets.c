@@ -108,6 +108,33 @@ static int validate(const set_spec_t *s)
     return fw_table_validate(b, len, TICK_US);
 }
 
+/* The rope's stale bound (stale ticks x tick_us <= WIRE_ROPE_MAX_STALE_US) at ticks that do and
+ * do not divide it, against the 64-bit product computed here: the validator compares by the
+ * quotient (docs/proofs.md), which must give the same answer at every boundary. */
+static void stale_bound_matches_the_product(void **st)
+{
+    (void)st;
+    static const uint32_t ticks[] = {0u, 1u, 7u, 2300u, 4999u, 5000u, 5001u, 999999u, 1000000u, 1000001u,
+                                     0xFFFFFFFFu};
+    static uint8_t b[2048];
+    for (size_t i = 0; i < sizeof ticks / sizeof ticks[0]; i++) {
+        const uint32_t k = ticks[i];
+        const uint32_t q = k == 0u ? 0u : WIRE_ROPE_MAX_STALE_US / k; /* k = 0: no division */
+        const uint32_t cand[] = {0u, 1u, q == 0u ? 0u : q - 1u, q, q + 1u, 65535u};
+        for (size_t j = 0; j < sizeof cand / sizeof cand[0]; j++) {
+            set_spec_t v = three(1);
+            v.timeout = 0; /* no link timeout to refuse first at the long ticks */
+            v.stale = (uint16_t)(cand[j] > 65535u ? 65535u : cand[j]);
+            const uint32_t len = make_set(b, &v);
+            put32(b + 8, k); /* the sample period, then the CRC again */
+            put32(b + len - 4, ref_crc32(b, len - 4));
+            const int want = v.stale >= 1u && (uint64_t)v.stale * k <= WIRE_ROPE_MAX_STALE_US
+                                 ? WIRE_ERR_OK : WIRE_ERR_BAD_ROPE_CAL;
+            assert_int_equal(fw_table_validate(b, len, k), want);
+        }
+    }
+}
+
 /* Every error code of the set checks, from one valid set changed in one field at a time. */
 static void validator_error_codes(void **st)
 {
@@ -1071,6 +1098,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(validator_error_codes),
+        cmocka_unit_test(stale_bound_matches_the_product),
         cmocka_unit_test(validator_adc_calibration),
         cmocka_unit_test(selection_and_faults),
 #if CRANE_AXES >= 3

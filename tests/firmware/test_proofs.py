@@ -43,6 +43,10 @@ BREAKS: list[tuple[str, str, str, str, str]] = [
     ("check_timeout_adc", "timeout_in_range", "fw_table.c",
      "(qualify > 0u && timeout >= qualify)",
      "(qualify > 0u && timeout > qualify)"),
+    # the rope check accepts two breakpoints exactly twice the hysteresis apart
+    ("check_rope", "steps", "fw_table.c",
+     "if (b <= prev || 2u * h >= b - prev) {",
+     "if (b <= prev || 2u * h > b - prev) {"),
     # the actuator check accepts a release threshold equal to the engage one
     ("check_actuator", "block_ok", "fw_table.c",
      "on > WIRE_ACT_ENGAGE_MAX_Q15 || off >= on ||",
@@ -75,8 +79,8 @@ def _prove(tree: Path, functions: str, props: str, *, quick: bool = True) -> sub
 
 def test_unbroken_copy_proves(tmp_path: Path) -> None:
     tree = _copy_tree(tmp_path)
-    # prove.sh's settings, not --quick: with the shallow search and 5 s a goal, timeout_in_range
-    # failed on the correct code now and then (17 Dec: 25 s and "Failed" against 7 s proved)
+    # prove.sh's settings, not --quick (17 Dec: with the shallow search and 5 s a goal,
+    # timeout_in_range, then a 64-bit product's bound, failed on the correct code now and then)
     r = _prove(tree, ",".join(sorted({b[0] for b in BREAKS})), ",".join(sorted({b[1] for b in BREAKS})), quick=False)
     assert r.returncode == 0, r.stdout + r.stderr
     for function in {b[0] for b in BREAKS}:  # every function the breaks use had goals, all proved

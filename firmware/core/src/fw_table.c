@@ -132,8 +132,9 @@ static int check_flags_period(const uint8_t *img, uint32_t tick_us, uint32_t kno
     // What the tick and the radio ISR rely on when it accepts a header: the link timeout within
     // WIRE_LINK_MAX_TIMEOUT_US and below a nonzero qualify time; no ADC calibration (span and
     // centre 0) or one that adc_to_q15 may divide by and stays inside the 10-bit ADC range.
+    // (timeout ticks <= floor(WIRE_LINK_MAX_TIMEOUT_US / tick_us): timeout ticks x tick_us <= the limit)
     ensures timeout_in_range: \result == WIRE_ERR_OK ==>
-        hdr16(img, WIRE_TABLE_HDR_OFF_LINK_TIMEOUT_TICKS) * tick_us <= WIRE_LINK_MAX_TIMEOUT_US &&
+        (tick_us == 0 || hdr16(img, WIRE_TABLE_HDR_OFF_LINK_TIMEOUT_TICKS) <= WIRE_LINK_MAX_TIMEOUT_US / tick_us) &&
         (hdr16(img, WIRE_TABLE_HDR_OFF_QUALIFY_TICKS) == 0 ||
          hdr16(img, WIRE_TABLE_HDR_OFF_LINK_TIMEOUT_TICKS) < hdr16(img, WIRE_TABLE_HDR_OFF_QUALIFY_TICKS));
     ensures adc_cal: \result == WIRE_ERR_OK ==>
@@ -149,7 +150,11 @@ static int check_timeout_adc(const uint8_t *img, uint32_t tick_us)
 {
     uint32_t qualify = fw_ld16(img + WIRE_TABLE_HDR_OFF_QUALIFY_TICKS);
     uint32_t timeout = fw_ld16(img + WIRE_TABLE_HDR_OFF_LINK_TIMEOUT_TICKS);
-    if ((uint64_t)timeout * tick_us > (uint64_t)WIRE_LINK_MAX_TIMEOUT_US || (qualify > 0u && timeout >= qualify)) {
+    /* timeout x tick_us > WIRE_LINK_MAX_TIMEOUT_US, as a quotient (for whole numbers s k > M <=>
+     * s > floor(M / k), k > 0; at k = 0 the product is 0: no bound): linear arithmetic for WP's
+     * provers, which took 7 s on the 64-bit product's bound idle and timed out on it under load. */
+    const uint32_t max_timeout = tick_us != 0u ? WIRE_LINK_MAX_TIMEOUT_US / tick_us : UINT32_MAX;
+    if (timeout > max_timeout || (qualify > 0u && timeout >= qualify)) {
         return WIRE_ERR_BAD_LINK_TIMEOUT;
     }
     uint32_t centre = fw_ld16(img + WIRE_TABLE_HDR_OFF_ADC_CENTRE_LSB);
@@ -161,6 +166,21 @@ static int check_timeout_adc(const uint8_t *img, uint32_t tick_us)
     return WIRE_ERR_OK;
 }
 
+/*@ // The fault thresholds of an ADC rope calibration (counts), as fw_rope_thresholds computes them.
+    logic integer rope_below(integer c4, integer c20) =
+        (c20 - c4) * (1000 * WIRE_ROPE_LOOP_MIN_MA - WIRE_ROPE_FAULT_BELOW_UA) /
+        (1000 * WIRE_ROPE_LOOP_MAX_MA - 1000 * WIRE_ROPE_LOOP_MIN_MA);
+    logic integer rope_lo(integer c4, integer c20) =
+        c4 > rope_below(c4, c20) ? c4 - rope_below(c4, c20) : 0;
+    logic integer rope_hi(integer c4, integer c20) =
+        c4 + (c20 - c4) * (WIRE_ROPE_FAULT_ABOVE_UA - 1000 * WIRE_ROPE_LOOP_MIN_MA) /
+        (1000 * WIRE_ROPE_LOOP_MAX_MA - 1000 * WIRE_ROPE_LOOP_MIN_MA);
+*/
+/*@ requires \valid(lo) && \valid(hi) && \separated(lo, hi);
+    requires c4 <= c20 <= WIRE_ROPE_ADC_MAX_LSB;
+    assigns *lo, *hi;
+    ensures *lo == rope_lo(c4, c20) && *hi == rope_hi(c4, c20);
+*/
 void fw_rope_thresholds(uint32_t c4, uint32_t c20, uint32_t *lo, uint32_t *hi)
 {
     /* count(I) = c4 + (c20 - c4) (I - 4 mA) / 16 mA, exact rational; a count is a fault when
@@ -178,6 +198,47 @@ void fw_rope_thresholds(uint32_t c4, uint32_t c20, uint32_t *lo, uint32_t *hi)
 }
 
 /* Checks 13-16 of a set of n tables whose breakpoints start at bp. */
+/*@ // The lower rope length (mm) of breakpoint i, as fw_ld16 reads it.
+    logic integer bp16(uint8_t *bp, integer i) =
+        bp[WIRE_SET_BREAKPOINT_SIZE * i + WIRE_SET_BP_OFF_LOWER_MM] +
+        256 * bp[WIRE_SET_BREAKPOINT_SIZE * i + WIRE_SET_BP_OFF_LOWER_MM + 1];
+    // Breakpoint i lies more than twice the hysteresis h above the one before it (or above 0).
+    predicate bp_step(uint8_t *bp, integer i, integer h) =
+        bp16(bp, i) > (i == 0 ? 0 : bp16(bp, i - 1)) + 2 * h;
+*/
+/*@ requires 1 <= n <= WIRE_BUILD_DEFAULT_MAX_TABLES;
+    requires \valid_read(img + (0 .. WIRE_SET_HEADER_SIZE - 1));
+    requires \valid_read(bp + (0 .. WIRE_SET_BREAKPOINT_SIZE * (n - 1) - 1));
+    assigns \nothing;
+    // What the table choice and the rope source rely on when the set is accepted: a known source
+    // (none only for one table), the unshaped axes and the robust table within range, ...
+    ensures source: \result == WIRE_ERR_OK ==>
+        img[WIRE_SET_HDR_OFF_ROPE_SOURCE] <= WIRE_ROPE_SRC_RADIO &&
+        (img[WIRE_SET_HDR_OFF_ROPE_SOURCE] == WIRE_ROPE_SRC_NONE ==> n == 1) &&
+        img[WIRE_SET_HDR_OFF_RESERVED] == 0;
+    ensures axes: \result == WIRE_ERR_OK ==> img[WIRE_SET_HDR_OFF_UNSHAPED_AXES] < (1 << CRANE_AXES);
+    ensures robust: \result == WIRE_ERR_OK ==> img[WIRE_SET_HDR_OFF_ROBUST_INDEX] < n;
+    // ... breakpoints rising by more than twice the hysteresis (the bands of the table choice are
+    // disjoint and ordered) ...
+    ensures breakpoints: \result == WIRE_ERR_OK ==>
+        \forall integer i; 0 <= i < n - 1 ==> bp_step(bp, i, hdr16(img, WIRE_SET_HDR_OFF_HYSTERESIS_MM));
+    // ... an ADC calibration whose fault thresholds are inside the ADC's range, a stale time for
+    // a commanded or radio rope length of at least one tick and at most WIRE_ROPE_MAX_STALE_US.
+    ensures adc: \result == WIRE_ERR_OK && img[WIRE_SET_HDR_OFF_ROPE_SOURCE] == WIRE_ROPE_SRC_ADC ==>
+        hdr16(img, WIRE_SET_HDR_OFF_ROPE_ADC_20MA_LSB) <= WIRE_ROPE_ADC_MAX_LSB &&
+        hdr16(img, WIRE_SET_HDR_OFF_ROPE_ADC_20MA_LSB) >=
+            hdr16(img, WIRE_SET_HDR_OFF_ROPE_ADC_4MA_LSB) + WIRE_ROPE_ADC_SPAN_MIN_LSB &&
+        hdr16(img, WIRE_SET_HDR_OFF_ROPE_4MA_MM) != hdr16(img, WIRE_SET_HDR_OFF_ROPE_20MA_MM) &&
+        rope_lo(hdr16(img, WIRE_SET_HDR_OFF_ROPE_ADC_4MA_LSB), hdr16(img, WIRE_SET_HDR_OFF_ROPE_ADC_20MA_LSB)) >= 1 &&
+        rope_hi(hdr16(img, WIRE_SET_HDR_OFF_ROPE_ADC_4MA_LSB), hdr16(img, WIRE_SET_HDR_OFF_ROPE_ADC_20MA_LSB)) <=
+            WIRE_ROPE_ADC_MAX_LSB - 1;
+    // (stale ticks <= floor(WIRE_ROPE_MAX_STALE_US / tick_us): stale ticks x tick_us <= the limit)
+    ensures stale: \result == WIRE_ERR_OK && img[WIRE_SET_HDR_OFF_ROPE_SOURCE] >= WIRE_ROPE_SRC_COMMAND ==>
+        1 <= hdr16(img, WIRE_SET_HDR_OFF_ROPE_STALE_TICKS) &&
+        (tick_us == 0 || hdr16(img, WIRE_SET_HDR_OFF_ROPE_STALE_TICKS) <= WIRE_ROPE_MAX_STALE_US / tick_us);
+    ensures codes: \result == WIRE_ERR_OK || \result == WIRE_ERR_BAD_ROPE_SOURCE || \result == WIRE_ERR_BAD_AXES ||
+        \result == WIRE_ERR_BAD_ROBUST_INDEX || \result == WIRE_ERR_BAD_BREAKPOINTS || \result == WIRE_ERR_BAD_ROPE_CAL;
+*/
 static int check_rope(const uint8_t *img, uint32_t n, const uint8_t *bp, uint32_t tick_us)
 {
     const uint32_t src = img[WIRE_SET_HDR_OFF_ROPE_SOURCE];
@@ -186,14 +247,20 @@ static int check_rope(const uint8_t *img, uint32_t n, const uint8_t *bp, uint32_
         (src == WIRE_ROPE_SRC_NONE && n > 1u) || img[WIRE_SET_HDR_OFF_RESERVED] != 0u) {
         return WIRE_ERR_BAD_ROPE_SOURCE;
     }
-    if ((img[WIRE_SET_HDR_OFF_UNSHAPED_AXES] >> CRANE_AXES) != 0u) {
+    if (img[WIRE_SET_HDR_OFF_UNSHAPED_AXES] >= (1u << CRANE_AXES)) {
         return WIRE_ERR_BAD_AXES;
     }
     if (img[WIRE_SET_HDR_OFF_ROBUST_INDEX] >= n) {
         return WIRE_ERR_BAD_ROBUST_INDEX;
     }
     const uint32_t h = fw_ld16(img + WIRE_SET_HDR_OFF_HYSTERESIS_MM);
+    /*@ assert h_field: h == hdr16(img, WIRE_SET_HDR_OFF_HYSTERESIS_MM); */
     uint32_t prev = 0u;
+    /*@ loop invariant 0 <= i <= n - 1;
+        loop invariant prev == (i == 0 ? 0 : bp16(bp, i - 1));
+        loop invariant steps: \forall integer j; 0 <= j < i ==> bp_step(bp, j, h);
+        loop assigns i, prev;
+        loop variant n - 1 - i; */
     for (uint32_t i = 0; i + 1u < n; i++) {
         uint32_t b = fw_ld16(bp + WIRE_SET_BREAKPOINT_SIZE * i + WIRE_SET_BP_OFF_LOWER_MM);
         if (b <= prev || 2u * h >= b - prev) {
@@ -201,11 +268,13 @@ static int check_rope(const uint8_t *img, uint32_t n, const uint8_t *bp, uint32_
         }
         prev = b;
     }
+    /*@ assert all_steps: \forall integer j; 0 <= j < n - 1 ==> bp_step(bp, j, h); */
     const uint32_t c4 = fw_ld16(img + WIRE_SET_HDR_OFF_ROPE_ADC_4MA_LSB);
     const uint32_t c20 = fw_ld16(img + WIRE_SET_HDR_OFF_ROPE_ADC_20MA_LSB);
     const uint32_t l4 = fw_ld16(img + WIRE_SET_HDR_OFF_ROPE_4MA_MM);
     const uint32_t l20 = fw_ld16(img + WIRE_SET_HDR_OFF_ROPE_20MA_MM);
     const uint32_t stale = fw_ld16(img + WIRE_SET_HDR_OFF_ROPE_STALE_TICKS);
+    /*@ assert stale_field: stale == hdr16(img, WIRE_SET_HDR_OFF_ROPE_STALE_TICKS); */
     const uint32_t adc_any = c4 | c20 | l4 | l20;
     int ok;
     if (src == WIRE_ROPE_SRC_NONE) {
@@ -218,7 +287,13 @@ static int check_rope(const uint8_t *img, uint32_t n, const uint8_t *bp, uint32_
             ok = lo >= 1u && hi <= WIRE_ROPE_ADC_MAX_LSB - 1u;
         }
     } else {
-        ok = adc_any == 0u && stale >= 1u && (uint64_t)stale * tick_us <= (uint64_t)WIRE_ROPE_MAX_STALE_US;
+        /* stale x tick_us <= WIRE_ROPE_MAX_STALE_US, as a quotient: for whole numbers s k <= M <=>
+         * s <= floor(M / k) (k > 0), and at k = 0 the product is 0. The same answer as the 64-bit
+         * product, in a form WP's provers check by linear arithmetic (they time out on the
+         * product's bound on a loaded machine). */
+        const uint32_t max_stale = tick_us != 0u ? WIRE_ROPE_MAX_STALE_US / tick_us : UINT32_MAX;
+        ok = adc_any == 0u && stale >= 1u && stale <= max_stale;
+        /*@ assert stale_ok: ok != 0 ==> 1 <= stale && (tick_us == 0 || stale <= WIRE_ROPE_MAX_STALE_US / tick_us); */
     }
     return ok ? WIRE_ERR_OK : WIRE_ERR_BAD_ROPE_CAL;
 }
