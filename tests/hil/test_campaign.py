@@ -110,9 +110,14 @@ def test_batched_equals_single_run_to_the_bit(spec, design):
     assert any(r["fw_link_losses"] > 0 for r in rows) or any(r["loss"] > 0.25 for r in rows)
 
 
-def test_minimal_plant_agrees_with_the_multibody_model():
+@pytest.mark.parametrize("ideal_servo", [False, True], ids=["servo", "ideal-servo"])
+def test_minimal_plant_agrees_with_the_multibody_model(ideal_servo):
     """The campaign's crane model (plant.batch at the campaign's step) against
-    plant.MultibodyCrane at its own 1 ms step, on the envelope's extremes."""
+    plant.MultibodyCrane at its own 1 ms step, on the envelope's extremes; with the crane's servo
+    lag and with an ideal servo (servo_tau_s = 0: the trolley's speed jumps, and the jump's
+    impulse on each link is its own path in plant.batch)."""
+    import dataclasses
+
     from plant import MultibodyCrane, configure, preset
     from plant.batch import crane_parameters, drive_many
 
@@ -121,6 +126,8 @@ def test_minimal_plant_agrees_with_the_multibody_model():
     v[40:400] = bay.full_speed_mps
     for length, load in ((1.0, "beam-2t"), (10.0, "empty")):
         c = configure(bay, length, load)
+        if ideal_servo:
+            c = dataclasses.replace(c, servo_tau_s=0.0)
         mb = MultibodyCrane(c)
         mb.reset()
         th_mb = np.zeros((v.size, 2))
