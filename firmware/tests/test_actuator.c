@@ -133,6 +133,32 @@ static void test_validator_bounds(void **state)
     assert_int_equal(validate_rate_at(0u, 0u), WIRE_ERR_OK);
 }
 
+/* The rate bound (rate x whole ticks in WIRE_ACT_MAX_FULL_TRAVEL_US >= 32767, or rate 0) against the
+ * 64-bit product computed here, at rates around each tick's boundary: the validator compares by
+ * the quotient (docs/proofs.md), which must give the same answer everywhere. */
+static void test_rate_bound_matches_the_product(void **state)
+{
+    (void)state;
+    static const uint32_t ticks[] = {0u, 1u, 7u, 997u, 2300u, 3937u, 4999u, 5000u, 10007u, 123457u};
+    unsigned compared = 0;
+    for (size_t i = 0; i < sizeof ticks / sizeof ticks[0]; i++) {
+        const uint32_t k = ticks[i];
+        if (validate_rate_at(0u, k) != WIRE_ERR_OK) {
+            continue; /* another check refuses the set at this tick */
+        }
+        const uint64_t t = k != 0u ? WIRE_ACT_MAX_FULL_TRAVEL_US / k : 0u;
+        const uint32_t edge = t != 0u ? (uint32_t)((32767u + t - 1u) / t) : 65535u; /* smallest rate */
+        const uint32_t cand[] = {1u, edge > 1u ? edge - 1u : 1u, edge, edge + 1u, 65535u};
+        for (size_t j = 0; j < sizeof cand / sizeof cand[0]; j++) {
+            const uint16_t r = (uint16_t)(cand[j] > 65535u ? 65535u : cand[j]);
+            const int want = (uint64_t)r * t >= 32767u ? WIRE_ERR_OK : WIRE_ERR_BAD_ACTUATOR;
+            assert_int_equal(validate_rate_at(r, k), want);
+            compared++;
+        }
+    }
+    assert_true(compared >= 40u); /* at least 8 of the ticks were compared */
+}
+
 static void test_section_length_and_axes(void **state)
 {
     (void)state;
@@ -307,6 +333,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_validator_bounds),
+        cmocka_unit_test(test_rate_bound_matches_the_product),
         cmocka_unit_test(test_section_length_and_axes),
         cmocka_unit_test(test_jump_hysteresis_and_scale),
         cmocka_unit_test(test_saturation_one_past_full_scale),

@@ -51,6 +51,10 @@ BREAKS: list[tuple[str, str, str, str, str]] = [
     ("check_actuator", "block_ok", "fw_table.c",
      "on > WIRE_ACT_ENGAGE_MAX_Q15 || off >= on ||",
      "on > WIRE_ACT_ENGAGE_MAX_Q15 || off > on ||"),
+    # the actuator check accepts a rate one step too slow to reach full scale in its travel time
+    ("check_actuator", "block_ok", "fw_table.c",
+     "(rate != 0u && (travel_ticks == 0u || rate <= 32766u / travel_ticks))",
+     "(rate != 0u && (travel_ticks == 0u || rate < 32766u / travel_ticks))"),
     # the output stage's rate limit may overshoot full scale
     ("tick_actuator", "full_scale", "fw_device.c",
      "        if (m > 32767u) {\n            m = 32767u;",

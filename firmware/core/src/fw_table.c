@@ -337,16 +337,21 @@ static int set_walk(const uint8_t *img, uint32_t avail, uint32_t *claimed)
 /*@ // The u16 field at offset off of actuator block i of the section at sec.
     logic integer act16(uint8_t *sec, integer i, integer off) =
         hdr16(sec, WIRE_ACT_HEAD_SIZE + WIRE_ACT_SIZE * i + off);
+    // Whole ticks of tick_us in WIRE_ACT_MAX_FULL_TRAVEL_US (none at a tick of 0).
+    logic integer act_travel(integer tick_us) = tick_us != 0 ? WIRE_ACT_MAX_FULL_TRAVEL_US / tick_us : 0;
     // Block i within the bounds the output stage (tick_actuator) relies on: dead bands and
-    // scales inside their ranges, an engage threshold above 0 and above the release one. (The
-    // rate limit's check, a uint64 product, is not in the contract: docs/proofs.md.)
+    // scales inside their ranges, an engage threshold above 0 and above the release one, and a
+    // rate limit of 0 (none) or one that reaches full scale within WIRE_ACT_MAX_FULL_TRAVEL_US:
+    // rate x travel >= 32767, written rate > floor(32766 / travel) (the same for whole numbers).
     predicate act_ok(uint8_t *sec, integer i, integer tick_us) =
         act16(sec, i, WIRE_ACT_OFF_DEADBAND_POS_Q15) <= WIRE_ACT_DEADBAND_MAX_Q15 &&
         act16(sec, i, WIRE_ACT_OFF_DEADBAND_NEG_Q15) <= WIRE_ACT_DEADBAND_MAX_Q15 &&
         WIRE_ACT_SCALE_MIN_Q15 <= act16(sec, i, WIRE_ACT_OFF_SCALE_POS_Q15) <= WIRE_ACT_SCALE_MAX_Q15 &&
         WIRE_ACT_SCALE_MIN_Q15 <= act16(sec, i, WIRE_ACT_OFF_SCALE_NEG_Q15) <= WIRE_ACT_SCALE_MAX_Q15 &&
         0 < act16(sec, i, WIRE_ACT_OFF_ENGAGE_Q15) <= WIRE_ACT_ENGAGE_MAX_Q15 &&
-        act16(sec, i, WIRE_ACT_OFF_RELEASE_Q15) < act16(sec, i, WIRE_ACT_OFF_ENGAGE_Q15);
+        act16(sec, i, WIRE_ACT_OFF_RELEASE_Q15) < act16(sec, i, WIRE_ACT_OFF_ENGAGE_Q15) &&
+        (act16(sec, i, WIRE_ACT_OFF_RATE_Q15_PER_TICK) == 0 ||
+         (act_travel(tick_us) > 0 && act16(sec, i, WIRE_ACT_OFF_RATE_Q15_PER_TICK) > 32766 / act_travel(tick_us)));
 */
 /*@ requires \valid_read(sec + (0 .. WIRE_ACT_HEAD_SIZE - 1));
     requires \valid_read(sec + (0 .. WIRE_ACT_HEAD_SIZE + WIRE_ACT_SIZE * hdr16(sec, WIRE_ACT_HEAD_OFF_NUM_AXES) - 1));
@@ -372,14 +377,15 @@ static int check_actuator(const uint8_t *sec, uint32_t tick_us)
         const uint32_t on = fw_ld16(b + WIRE_ACT_OFF_ENGAGE_Q15);
         const uint32_t off = fw_ld16(b + WIRE_ACT_OFF_RELEASE_Q15);
         const uint32_t rate = fw_ld16(b + WIRE_ACT_OFF_RATE_Q15_PER_TICK);
-        /* rate 0 is no limit; else full scale within max_full_travel_us: ticks in it x rate >= 32767. */
-        /* a tick of 0 us (fw_table_validate is public: any tick may be asked) gives no ticks: every
-         * nonzero rate refused, and no division by 0 */
+        /* rate 0 is no limit; else full scale within max_full_travel_us: ticks in it x rate >= 32767,
+         * compared as rate > floor(32766 / ticks) (for whole numbers the same; linear for WP's
+         * provers, which time out on the product's bound). A tick of 0 us (fw_table_validate is
+         * public: any tick may be asked) gives no ticks: every nonzero rate refused, no division by 0. */
         const uint32_t travel_ticks = tick_us != 0u ? WIRE_ACT_MAX_FULL_TRAVEL_US / tick_us : 0u;
         if (dp > WIRE_ACT_DEADBAND_MAX_Q15 || dn > WIRE_ACT_DEADBAND_MAX_Q15 || sp < WIRE_ACT_SCALE_MIN_Q15 ||
             sp > WIRE_ACT_SCALE_MAX_Q15 || sn < WIRE_ACT_SCALE_MIN_Q15 || sn > WIRE_ACT_SCALE_MAX_Q15 || on == 0u ||
             on > WIRE_ACT_ENGAGE_MAX_Q15 || off >= on ||
-            (rate != 0u && (uint64_t)rate * travel_ticks < 32767u)) {
+            (rate != 0u && (travel_ticks == 0u || rate <= 32766u / travel_ticks))) {
             return WIRE_ERR_BAD_ACTUATOR;
         }
         /*@ assert dp_field: dp == act16(sec, i, WIRE_ACT_OFF_DEADBAND_POS_Q15); */
@@ -388,6 +394,8 @@ static int check_actuator(const uint8_t *sec, uint32_t tick_us)
         /*@ assert sn_field: sn == act16(sec, i, WIRE_ACT_OFF_SCALE_NEG_Q15); */
         /*@ assert on_field: on == act16(sec, i, WIRE_ACT_OFF_ENGAGE_Q15); */
         /*@ assert off_field: off == act16(sec, i, WIRE_ACT_OFF_RELEASE_Q15); */
+        /*@ assert rate_field: rate == act16(sec, i, WIRE_ACT_OFF_RATE_Q15_PER_TICK); */
+        /*@ assert travel_field: travel_ticks == act_travel(tick_us); */
         /*@ assert block_ok: act_ok(sec, i, tick_us); */
     }
     return WIRE_ERR_OK;
