@@ -233,7 +233,7 @@ def test_max_taps_two_on_a_coarse_grid_hits_the_duration_limit():
     # 5 %; the search runs to its duration bound, limit = ceil(4 * 2 / 0.999 / 0.4) + 10 = 31 ticks
     dt = 0.4
     with pytest.raises(InfeasibleSpecError) as info:
-        design_grid([NARROW], 0.05, dt, max_taps=2)
+        design_grid([NARROW], 0.05, dt, max_taps=2, max_taps_time_limit_s=600.0)  # not the wall-time bound
     e = info.value
     msg = str(e)
     assert "at most 2 taps" in msg and "up to 31 ticks = 12.4 s" in msg and "duration limit" in msg

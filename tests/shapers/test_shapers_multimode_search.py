@@ -69,7 +69,8 @@ class _Bar:
 def test_the_tap_limited_search_counts_every_length_it_tries(monkeypatch):
     """Two taps at 0.4 s on 1 Hz +- 0.1 %: no length meets 5 %, so the search tries every length
     from the unrestricted optimum (2 ticks) to its bound (31 ticks, see
-    test_shapers_multimode_contract): 30 lengths, and the bar ends at its total."""
+    test_shapers_multimode_contract): 30 lengths, and the bar ends at its total. (A wall-time bound
+    far above the search's: a loaded host must not stop it at the time limit instead.)"""
     bars = []
 
     def fake_progress(iterable=None, *, total=None, desc, unit="it"):
@@ -78,7 +79,7 @@ def test_the_tap_limited_search_counts_every_length_it_tries(monkeypatch):
 
     monkeypatch.setattr(crane_shaper.progress, "progress", fake_progress)
     with pytest.raises(InfeasibleSpecError) as exc:
-        design_grid([Band(0.999, 1.001)], 0.05, 0.4, max_taps=2)
+        design_grid([Band(0.999, 1.001)], 0.05, 0.4, max_taps=2, max_taps_time_limit_s=600.0)
     assert "meeting V <= 5 % up to 31 ticks" in str(exc.value)
     assert len(bars) == 1 and bars[0].total == 30 and bars[0].n == 30
 
