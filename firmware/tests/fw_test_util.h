@@ -76,6 +76,11 @@ static inline uint32_t rd32(const uint8_t *p) { return p[0] | p[1] << 8 | p[2] <
 
 static inline void reseal(uint8_t *buf, uint32_t len) { put32(buf + len - 4, ref_crc32(buf, len - 4)); }
 
+/* Ticks (us) at which the validator's tick bounds (limit / tick) are checked against the product:
+ * 0, ticks that divide the 1 s limits and ticks that do not, one above them, the largest. */
+static const uint32_t BOUND_TICKS_US[] = {0u, 1u, 7u, 2300u, 4999u, 5000u, 5001u, 999999u, 1000000u, 1000001u,
+                                          0xFFFFFFFFu};
+
 static inline void tdev_boot(tdev_t *t)
 {
     fw_native_port_ram(&t->np, t->flash, SLOT, TICK_US);

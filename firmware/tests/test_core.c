@@ -23,19 +23,17 @@ static void crc_known_vectors(void **st)
 static void link_timeout_bound_matches_the_product(void **st)
 {
     (void)st;
-    static const uint32_t ticks[] = {0u, 1u, 7u, 2300u, 4999u, 5000u, 5001u, 999999u, 1000000u, 1000001u,
-                                     0xFFFFFFFFu};
     uint8_t b[512];
     uint16_t d[1] = {0}, g[1] = {32768u};
-    for (size_t i = 0; i < sizeof ticks / sizeof ticks[0]; i++) {
-        const uint32_t k = ticks[i];
+    for (size_t i = 0; i < sizeof BOUND_TICKS_US / sizeof BOUND_TICKS_US[0]; i++) {
+        const uint32_t k = BOUND_TICKS_US[i];
         const uint32_t q = k == 0u ? 0u : WIRE_LINK_MAX_TIMEOUT_US / k; /* k = 0: no division */
         const uint32_t cand[] = {0u, 1u, q == 0u ? 0u : q - 1u, q, q + 1u, 65535u};
         for (size_t j = 0; j < sizeof cand / sizeof cand[0]; j++) {
             const uint16_t t = (uint16_t)(cand[j] > 65535u ? 65535u : cand[j]);
             uint32_t len = make_table(b, 1, d, g, 0, 0, t, 1);
-            put32(b + 8, k); /* the sample period, then the CRC again */
-            put32(b + len - 4, ref_crc32(b, len - 4));
+            put32(b + 8, k); /* the sample period */
+            reseal(b, len);
             const int want = (uint64_t)t * k <= WIRE_LINK_MAX_TIMEOUT_US ? WIRE_ERR_OK : WIRE_ERR_BAD_LINK_TIMEOUT;
             assert_int_equal(fw_table_validate(b, len, k), want);
         }

@@ -114,11 +114,9 @@ static int validate(const set_spec_t *s)
 static void stale_bound_matches_the_product(void **st)
 {
     (void)st;
-    static const uint32_t ticks[] = {0u, 1u, 7u, 2300u, 4999u, 5000u, 5001u, 999999u, 1000000u, 1000001u,
-                                     0xFFFFFFFFu};
     static uint8_t b[2048];
-    for (size_t i = 0; i < sizeof ticks / sizeof ticks[0]; i++) {
-        const uint32_t k = ticks[i];
+    for (size_t i = 0; i < sizeof BOUND_TICKS_US / sizeof BOUND_TICKS_US[0]; i++) {
+        const uint32_t k = BOUND_TICKS_US[i];
         const uint32_t q = k == 0u ? 0u : WIRE_ROPE_MAX_STALE_US / k; /* k = 0: no division */
         const uint32_t cand[] = {0u, 1u, q == 0u ? 0u : q - 1u, q, q + 1u, 65535u};
         for (size_t j = 0; j < sizeof cand / sizeof cand[0]; j++) {
@@ -126,8 +124,8 @@ static void stale_bound_matches_the_product(void **st)
             v.timeout = 0; /* no link timeout to refuse first at the long ticks */
             v.stale = (uint16_t)(cand[j] > 65535u ? 65535u : cand[j]);
             const uint32_t len = make_set(b, &v);
-            put32(b + 8, k); /* the sample period, then the CRC again */
-            put32(b + len - 4, ref_crc32(b, len - 4));
+            put32(b + 8, k); /* the sample period */
+            reseal(b, len);
             const int want = v.stale >= 1u && (uint64_t)v.stale * k <= WIRE_ROPE_MAX_STALE_US
                                  ? WIRE_ERR_OK : WIRE_ERR_BAD_ROPE_CAL;
             assert_int_equal(fw_table_validate(b, len, k), want);
