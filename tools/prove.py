@@ -13,8 +13,9 @@ wire_gen.h from firmware/spec/wire.json into a scratch directory (never a retype
   the port) and prints each one's alarm count.
 
 Exit status 0 only when every WP goal is proved, the enumeration holds, and no Eva harness raises
-more alarms than its budget (0 for validation; the others are the counts this branch left:
-docs/proofs.md says why they are not zero yet). ``--root`` proves another copy of the tree (tests/firmware/test_proofs.py breaks one);
+more alarms than its budget, counting with its alarms the callee preconditions it leaves unknown
+outside the functions WP proves (Eva assumes those and goes on); the budgets are the counts this
+branch left: docs/proofs.md says why they are not zero yet. ``--root`` proves another copy of the tree (tests/firmware/test_proofs.py breaks one);
 ``--only`` restricts WP to some functions, ``--prop`` to some of their properties and ``--quick`` shortens
 its search (the broken-copy test); ``--no-eva`` skips Eva, ``--no-wp`` WP.
 """
@@ -44,14 +45,19 @@ class EvaHarness:
     what: str
     budget: int  # the count this branch leaves (docs/proofs.md "Eva"); the goal is 0 everywhere
     options: tuple[str, ...] = ()  # Eva precision options of this harness (they assume nothing)
+    # functions whose writes outside their own locals ("Out (external)" of Eva's inout plugin, over
+    # every call of the harness) must be exactly this: the assigns clauses WP takes on trust
+    outputs: tuple[tuple[str, str], ...] = ()
 
 
 EVA_HARNESSES: tuple[EvaHarness, ...] = (
-    EvaHarness("eva_validate.c", "table and table-set validation", 0),
+    # fw_table_validate writes nothing outside its locals, for any image and tick
+    # 0 alarms; the 5: callee preconditions in validate_set it cannot show (docs/proofs.md)
+    EvaHarness("eva_validate.c", "table and table-set validation", 5, outputs=(("fw_table_validate", "\\nothing"),)),
     # the parser phase's splits (the harness, fw_device_radio_byte) kept through the return
     EvaHarness("eva_radio.c", "radio parser + tick (default table)", 0,
                ("-eva-interprocedural-splits", "-eva-interprocedural-history", "-eva-partition-history", "1")),
-    EvaHarness("eva_main.c", "whole core, any order", 273),
+    EvaHarness("eva_main.c", "whole core, any order", 333),
 )
 
 
@@ -62,6 +68,7 @@ class WpTarget:
     source: str  # path under firmware/core/src
     functions: tuple[str, ...]
     rte: bool  # also prove absence of runtime errors in them (-wp-rte)
+    options: tuple[str, ...] = ()  # further WP options of this run (docs/proofs.md says what each assumes)
 
 
 WP_TARGETS: tuple[WpTarget, ...] = (
@@ -127,6 +134,7 @@ def run_wp(root: Path, cpp: str, target: WpTarget, only: set[str] | None, props:
     ]
     if target.rte:
         cmd.append("-wp-rte")
+    cmd += target.options
     if props:
         cmd.append(f"-wp-prop={props}")
     if quick:  # a shallower tactic search: a goal that fails fails sooner
@@ -137,7 +145,8 @@ def run_wp(root: Path, cpp: str, target: WpTarget, only: set[str] | None, props:
         print(out[-2000:] + proc.stderr[-2000:])
     results = {f: WpResult(f, 0, 0) for f in fcts}
     # "[wp] [Qed] Goal typed_<fn>_<kind> : Valid (...)", "[wp] [Failed] Goal typed_<fn>_<kind>"
-    for m in re.finditer(r"^\[wp\] \[([^\]]+)\] Goal typed_(\w+)(?: : (\w+))?", out, re.M):
+    # (typed_cast_<fn>_<kind> under the Typed+Cast model)
+    for m in re.finditer(r"^\[wp\] \[([^\]]+)\] Goal typed_(?:cast_)?(\w+)(?: : (\w+))?", out, re.M):
         goal, status = m.group(2), m.group(3)
         fn = max((f for f in fcts if goal.startswith(f + "_")), key=len, default=None)
         if fn is None:
@@ -173,8 +182,10 @@ def check_ld16(root: Path) -> bool:
         return subprocess.run([str(exe)]).returncode == 0
 
 
-def run_eva(root: Path, cpp: str, harness: EvaHarness) -> int:
-    """Eva over the core's sources with one harness; returns its alarm count.
+def run_eva(root: Path, cpp: str, harness: EvaHarness) -> tuple[int, int, list[str]]:
+    """Eva over the core's sources with one harness; returns its alarm count, the number of
+    callee preconditions it left open (``unproved_preconditions``) and, for each of the
+    harness's ``outputs`` that Eva's outputs do not match, a line saying so.
 
     ``volatile`` is defined away for Eva (docs/proofs.md "Assumptions"): the harness runs the
     entry points one whole call after another, so a field another context writes holds what
@@ -182,7 +193,10 @@ def run_eva(root: Path, cpp: str, harness: EvaHarness) -> int:
     """
     sources = sorted(str(p) for p in (root / "firmware/core/src").glob("*.c"))
     cmd = [frama_c(), "-c11", "-machdep", "x86_64", f"-cpp-extra-args={cpp} -Dvolatile=", *sources,
-           str(root / "firmware/proofs" / harness.harness), "-eva", "-eva-precision", "1", "-eva-no-show-progress", *harness.options]
+           str(root / "firmware/proofs" / harness.harness), "-eva", "-eva-precision", "1", "-eva-no-show-progress",
+           "-eva-print-callstacks", *harness.options]
+    if harness.outputs:
+        cmd += ["-out", "-out-external"]
     out = subprocess.run(cmd, capture_output=True, text=True).stdout
     m = re.search(r"(\d+) alarms? generated by the analysis", out)
     if m is None:
@@ -194,7 +208,54 @@ def run_eva(root: Path, cpp: str, harness: EvaHarness) -> int:
     if count <= 20:  # name them (a large count is one cascade: docs/proofs.md)
         for line in named_alarms(out):
             print(f"    alarm {line}")
-    return count
+    # A precondition Eva cannot show, it assumes and goes on: an open proof obligation, counted
+    # with the alarms unless WP proves it (its call site is in a function WP proves).
+    wp_functions = {f for t in WP_TARGETS for f in t.functions}
+    open_pre = unproved_preconditions(out, wp_functions)
+    for line in open_pre if len(open_pre) <= 20 else ():
+        print(f"    precondition {line}")
+    wrong = []
+    for fn, want in harness.outputs:
+        got = external_outputs(out, fn)
+        if got != want:
+            wrong.append(f"{fn} writes {got if got is not None else '(not reached)'}, its contract says {want}")
+    return count, len(open_pre), wrong
+
+
+def unproved_preconditions(eva_output: str, wp_functions: set[str]) -> list[str]:
+    """The callee preconditions Eva left unknown (or invalid) at a call site outside wp_functions.
+
+    Eva assumes such a precondition and goes on, so the alarms it would have raised inside the
+    callee are not among those it counts. One line per (callee, call site, precondition); needs
+    Eva's ``-eva-print-callstacks`` (the caller is the second frame).
+
+    >>> out = ("[eva:alarm] src/t.c:9: Warning: \\n  function g: precondition n < 4 got status unknown.\\n"
+    ...        "  stack: g :: src/t.c:9 <-\\n         f :: src/t.c:20 <-\\n         main\\n")
+    >>> unproved_preconditions(out, set())
+    ['t.c:9: g (called by f): n < 4 unknown']
+    >>> unproved_preconditions(out, {"f"})
+    []
+    """
+    found: dict[str, None] = {}
+    pat = (r"^\[eva:alarm\] (\S+): Warning: \n\s+function (\w+): precondition ?(.*?) got status (\w+)\.\n"
+           r"\s+stack: \w+ :: \S+ <-\n\s+(\w+)")
+    for m in re.finditer(pat, eva_output, re.M):
+        site, callee, text, status, caller = m.groups()
+        if status != "valid" and caller not in wp_functions:
+            found[f"{Path(site).name}: {callee} (called by {caller}): {text or '(its requires)'} {status}"] = None
+    return list(found)
+
+
+def external_outputs(eva_output: str, function: str) -> str | None:
+    """What Eva's inout plugin says ``function`` writes outside its locals, or None when absent.
+
+    >>> external_outputs("[inout] Out (external) for function f:\\n    \\\\nothing\\n[inout] Out", "f")
+    '\\\\nothing'
+    """
+    m = re.search(rf"^\[inout\] Out \(external\) for function {re.escape(function)}:\n((?:    .*\n?)+)", eva_output, re.M)
+    if m is None:
+        return None
+    return " ".join(m.group(1).split())
 
 
 def named_alarms(eva_output: str) -> list[str]:
@@ -247,11 +308,15 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  fw_ld16 contract by enumeration (65536 cases): {'holds' if ld else 'FAILS'}")
         if not args.no_eva:
             for h in EVA_HARNESSES:
-                alarms = run_eva(root, cpp, h)
-                within = alarms <= h.budget
-                ok &= within
-                print(f"  Eva {h.harness:<16} {alarms:>3} alarms (budget {h.budget}) {'ok' if within else 'OVER BUDGET'}"
-                      f"  [{h.what}]")
+                alarms, open_pre, wrong = run_eva(root, cpp, h)
+                within = alarms + open_pre <= h.budget
+                ok &= within and not wrong
+                print(f"  Eva {h.harness:<16} {alarms:>3} alarms + {open_pre:>2} open preconditions"
+                      f" (budget {h.budget}) {'ok' if within else 'OVER BUDGET'}  [{h.what}]")
+                for fn, want in h.outputs:
+                    print(f"      outputs of {fn}: {want if not any(w.startswith(fn + ' ') for w in wrong) else 'WRONG'}")
+                for w in wrong:
+                    print(f"      NOT AS ASSIGNED: {w}")
     print(f"prove: {'OK' if ok else 'FAILED'} in {time.monotonic() - t0:.0f} s")
     return 0 if ok else 1
 

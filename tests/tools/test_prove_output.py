@@ -40,3 +40,48 @@ def test_the_named_alarms_agree_with_evas_own_count():
 
 def test_the_docstring_example():
     assert doctest.testmod(prove).failed == 0
+
+
+# frama-c 25 with -eva-print-callstacks: an unknown callee precondition, with the stack below it.
+EVA_PRECONDITIONS = """[eva:alarm] /tmp/x/firmware/core/src/fw_table.c:431: Warning: 
+  function check_taps: precondition 1 \u2264 n \u2264 256u got status unknown.
+  stack: check_taps :: /tmp/x/firmware/core/src/fw_table.c:431 <-
+         validate_set :: /tmp/x/firmware/core/src/fw_table.c:455 <-
+         fw_table_validate :: /tmp/x/firmware/proofs/eva_validate.c:20 <-
+         main
+[eva:alarm] /tmp/x/firmware/core/src/fw_table.c:91: Warning: 
+  function fw_ld16_4: precondition got status unknown.
+  stack: fw_ld16_4 :: /tmp/x/firmware/core/src/fw_table.c:91 <-
+         check_taps :: /tmp/x/firmware/core/src/fw_table.c:431 <-
+         main
+[eva:alarm] /tmp/x/firmware/core/src/fw_table.c:136: Warning: 
+  function check_timeout_adc: postcondition 'timeout_in_range' got status unknown.
+  stack: check_timeout_adc :: /tmp/x/firmware/core/src/fw_table.c:438 <-
+         main
+[inout] Out (external) for function fw_table_validate:
+    \\nothing
+[inout] Out (external) for function fw_table_parse:
+    timer_reg; dev; ctx_token
+[inout] Out (internal) for function main:
+    len
+"""
+
+
+def test_an_unknown_precondition_outside_wp_is_open():
+    # check_taps' call in validate_set (no WP contract) is open; fw_ld16's call in check_taps is
+    # a WP goal of check_taps (proved there); a postcondition is WP's, not an open precondition
+    assert prove.unproved_preconditions(EVA_PRECONDITIONS, {"check_taps"}) == [
+        "fw_table.c:431: check_taps (called by validate_set): 1 \u2264 n \u2264 256u unknown"]
+    assert len(prove.unproved_preconditions(EVA_PRECONDITIONS, set())) == 2
+
+
+def test_every_wp_target_counts_as_proving_its_calls():
+    wp = {f for t in prove.WP_TARGETS for f in t.functions}
+    assert {"check_taps", "check_rope", "tick_gate"} <= wp
+    assert prove.unproved_preconditions(EVA_PRECONDITIONS, wp | {"validate_set"}) == []
+
+
+def test_external_outputs_are_read_per_function():
+    assert prove.external_outputs(EVA_PRECONDITIONS, "fw_table_validate") == "\\nothing"
+    assert prove.external_outputs(EVA_PRECONDITIONS, "fw_table_parse") == "timer_reg; dev; ctx_token"
+    assert prove.external_outputs(EVA_PRECONDITIONS, "main") is None  # only internal outputs listed
