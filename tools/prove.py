@@ -51,13 +51,13 @@ class EvaHarness:
 
 
 EVA_HARNESSES: tuple[EvaHarness, ...] = (
-    # fw_table_validate writes nothing outside its locals, for any image and tick
+    # fw_table_validate's "assigns \\nothing" (crane_fw.h), which the A/B store's WP proof assumes
     # 0 alarms; the 5: callee preconditions in validate_set it cannot show (docs/proofs.md)
     EvaHarness("eva_validate.c", "table and table-set validation", 5, outputs=(("fw_table_validate", "\\nothing"),)),
     # the parser phase's splits (the harness, fw_device_radio_byte) kept through the return
     EvaHarness("eva_radio.c", "radio parser + tick (default table)", 0,
                ("-eva-interprocedural-splits", "-eva-interprocedural-history", "-eva-partition-history", "1")),
-    EvaHarness("eva_main.c", "whole core, any order", 333),
+    EvaHarness("eva_main.c", "whole core, any order", 272),
 )
 
 
@@ -69,13 +69,26 @@ class WpTarget:
     functions: tuple[str, ...]
     rte: bool  # also prove absence of runtime errors in them (-wp-rte)
     options: tuple[str, ...] = ()  # further WP options of this run (docs/proofs.md says what each assumes)
+    tactics: bool = True  # WP's automatic tactics (-wp-auto: the bitwise goals need them)
 
+
+# The A/B stores (docs/proofs.md "The A/B store"): no RTE goal for the calls through the port's
+# pointers (their contracts require the pointers to be the port's specified functions, which
+# frama-c 25's \valid_function cannot state), and volatile fields read as plain memory (main loop:
+# while no table is pending the tick writes none of the fields these functions read; the radio
+# ISR only reads the pairing record's). Without WP's tactics: the provers take these goals whole
+# (each under 2 s), where the tactics' splitting took minutes.
+STORE_OPTIONS = ("-rte-no-pointer-call", "-wp-no-volatile")
 
 WP_TARGETS: tuple[WpTarget, ...] = (
     WpTarget("fw_device.c", ("tick_gate", "tick_axis_input", "tick_actuator"), True),
     WpTarget("fw_device.c", ("tick_deliver",), False),
     WpTarget("fw_device.c", ("scatter_part",), True),
     WpTarget("fw_table.c", ("check_taps", "check_timeout_adc", "check_actuator", "fw_rope_thresholds", "check_rope"), True),
+    WpTarget("fw_crc.c", ("fw_crc32", "fw_crc16_update"), True),
+    WpTarget("fw_protocol.c", ("fw_same_bytes", "copy_bytes", "reply", "reply_status", "program_slot", "commit_run",
+                               "cmd_commit", "fw_ld32", "fw_st16", "fw_st32", "fw_newer32"), True, STORE_OPTIONS, False),
+    WpTarget("fw_pair.c", ("pair_write", "use_record", "addr_to_be", "st64", "have_flash"), True, STORE_OPTIONS, False),
 )
 
 
@@ -130,14 +143,15 @@ def run_wp(root: Path, cpp: str, target: WpTarget, only: set[str] | None, props:
     cmd = [
         frama_c(), "-c11", "-machdep", "x86_64", f"-cpp-extra-args={cpp}", str(root / "firmware/core/src" / target.source),
         "-wp", "-wp-fct", ",".join(fcts), "-wp-prover", "z3,cvc4", "-wp-timeout", "5" if quick else "10", "-wp-par", "2",
-        "-wp-auto", "wp:bitshift,wp:bitrange,wp:bitwised,wp:split,wp:range",
     ]
+    if target.tactics:
+        cmd += ["-wp-auto", "wp:bitshift,wp:bitrange,wp:bitwised,wp:split,wp:range"]
     if target.rte:
         cmd.append("-wp-rte")
     cmd += target.options
     if props:
         cmd.append(f"-wp-prop={props}")
-    if quick:  # a shallower tactic search: a goal that fails fails sooner
+    if quick and target.tactics:  # a shallower tactic search: a goal that fails fails sooner
         cmd += ["-wp-auto-depth", "1", "-wp-auto-width", "2"]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     out = proc.stdout

@@ -152,6 +152,24 @@ static void commit_goes_to_idle_slot_and_swaps_when_idle(void **st)
     assert_int_equal(fw_device_pending(&T.dev), 0);
 }
 
+/* The flash work copies the committed table into the free image, and not one byte past its end
+ * (the A/B store's copy, copy_bytes: its WP contract assigns dst[0 .. len - 1] only). */
+static void commit_copies_only_the_table(void **st)
+{
+    (void)st;
+    uint8_t a[200];
+    tdev_new(&T);
+    const unsigned free_idx = T.dev.active_idx ^ 1u;
+    memset(T.dev.image[free_idx], 0xA5, sizeof T.dev.image[free_idx]);
+    uint32_t la = table_a(a, 1);
+    assert_int_equal(load_via_protocol(&T, a, la), WIRE_ERR_OK);
+    assert_int_equal(fw_device_pending(&T.dev), 1);
+    assert_memory_equal(T.dev.image[free_idx], a, la);
+    for (uint32_t i = la; i < FW_TABLE_MAX_BYTES; i++) {
+        assert_int_equal(T.dev.image[free_idx][i], 0xA5);
+    }
+}
+
 /* Cut the power after every possible number of programmed bytes of a table write:
  * after the reboot the device runs the old table or the new one, whole. */
 static void power_cut_at_every_byte(void **st)
@@ -445,6 +463,7 @@ int main(void)
         cmocka_unit_test(boot_picks_newest_valid_slot),
         cmocka_unit_test(sequence_wraps_without_lockout),
         cmocka_unit_test(commit_goes_to_idle_slot_and_swaps_when_idle),
+        cmocka_unit_test(commit_copies_only_the_table),
         cmocka_unit_test(power_cut_at_every_byte),
         cmocka_unit_test(commit_while_moving_waits_for_rest),
         cmocka_unit_test(commit_gives_up_after_the_idle_wait),

@@ -63,6 +63,22 @@ BREAKS: list[tuple[str, str, str, str, str]] = [
     ("scatter_part", "part_added", "fw_device.c",
      "const uint32_t j = (n + d) % (uint32_t)CRANE_RING_TICKS;",
      "const uint32_t j = (n + d + 1u) % (uint32_t)CRANE_RING_TICKS;"),
+    # a COMMIT queues its flash work for the slot of the table in force (when that is slot 0)
+    ("cmd_commit", "queued_elsewhere", "fw_protocol.c",
+     "dev->flash_slot = act_slot == 0u ? 1u : 0u;",
+     "dev->flash_slot = act_slot == 0u ? 0u : 1u;"),
+    # the flash work copies the new table over the table in force instead of the free one
+    ("commit_run", "published", "fw_protocol.c",
+     "const unsigned other = dev->active_idx == 0u ? 1u : 0u;",
+     "const unsigned other = dev->active_idx;"),
+    # the flash work erases and programs the slot it was given XOR 1: the slot in force
+    ("commit_run", "in_force_flash", "fw_protocol.c",
+     "    int err = program_slot(dev, slot, dev->staging, len);",
+     "    int err = program_slot(dev, slot ^ 1u, dev->staging, len);"),
+    # a new pairing record is written over the record in force instead of the other slot
+    ("pair_write", "pair_flash", "fw_pair.c",
+     "slot = (uint8_t)(pr->slot == PAIR_SLOT0 ? PAIR_SLOT0 + 1u : PAIR_SLOT0);",
+     "slot = (uint8_t)(pr->slot == PAIR_SLOT0 ? PAIR_SLOT0 : PAIR_SLOT0 + 1u);"),
 ]
 
 

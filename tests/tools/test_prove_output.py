@@ -77,7 +77,7 @@ def test_an_unknown_precondition_outside_wp_is_open():
 
 def test_every_wp_target_counts_as_proving_its_calls():
     wp = {f for t in prove.WP_TARGETS for f in t.functions}
-    assert {"check_taps", "check_rope", "tick_gate"} <= wp
+    assert {"check_taps", "commit_run", "program_slot", "cmd_commit", "pair_write"} <= wp
     assert prove.unproved_preconditions(EVA_PRECONDITIONS, wp | {"validate_set"}) == []
 
 

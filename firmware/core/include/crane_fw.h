@@ -195,9 +195,13 @@ uint8_t  fw_device_board_faults(const fw_device_t *dev); /* the board_fault bits
 
 /* Validate a table image without touching any device (the same check
  * COMMIT and boot apply). Returns an error code, OK when usable. */
+/*@ requires table == \null || \valid_read(table + (0 .. len - 1));
+    assigns \nothing; */
 int fw_table_validate(const uint8_t *table, uint32_t len, uint32_t tick_us);
 
 /* CRC-32 (IEEE, = zlib.crc32) and CRC-16/CCITT-FALSE, as used on the wire. */
+/*@ requires data == \null || \valid_read(data + (0 .. len - 1));
+    assigns \nothing; */
 uint32_t fw_crc32(const uint8_t *data, uint32_t len);
 uint16_t fw_crc16(const uint8_t *data, uint32_t len);
 

@@ -24,8 +24,13 @@
 
 #define PAIR_SLOT0 2u
 
+/*@ requires \valid(out + (0 .. 7));
+    assigns out[0 .. 7]; */
 static void addr_to_be(uint8_t out[8], uint64_t v)
 {
+    /*@ loop invariant 0 <= i <= 8;
+        loop assigns i, out[0 .. 7];
+        loop variant 8 - i; */
     for (unsigned i = 0; i < 8u; i++) {
         out[i] = (uint8_t)(v >> (56u - 8u * i));
     }
@@ -41,12 +46,18 @@ static uint64_t addr_from_be(const uint8_t in[8])
 }
 
 static uint64_t ld64(const uint8_t *p) { return (uint64_t)fw_ld32(p) | ((uint64_t)fw_ld32(p + 4) << 32); }
+/*@ requires \valid(p + (0 .. 7));
+    assigns p[0 .. 7]; */
 static void st64(uint8_t *p, uint64_t v)
 {
     fw_st32(p, (uint32_t)v);
     fw_st32(p + 4, (uint32_t)(v >> 32));
 }
 
+/*@ requires \valid_read(dev);
+    assigns \nothing;
+    ensures \result != 0 ==> dev->port.flash_erase != \null && dev->port.flash_program != \null &&
+                             dev->port.flash_read != \null; */
 static int have_flash(const fw_device_t *dev)
 {
     const fw_port_t *pt = &dev->port;
@@ -65,6 +76,10 @@ static int record_valid(const uint8_t *r)
 
 /* Put a record's content in force in RAM. paired goes to 0 first and to its value last, so the
  * radio ISR, which may run in between, sees either no pairing or the whole new one. */
+/*@ requires \valid(dev);
+    assigns dev->pair.paired, dev->pair.addr64[0 .. 7], dev->pair.session, dev->pair.session_known,
+            dev->pair.sequence, dev->pair.slot;
+    ensures dev->pair.slot == slot && dev->pair.sequence == sequence; */
 static void use_record(fw_device_t *dev, uint16_t flags, uint64_t addr64, uint16_t session, uint32_t sequence,
                        uint8_t slot)
 {
@@ -106,13 +121,34 @@ void fw_pair_init(fw_device_t *dev)
 }
 
 /* Write a new record (the slot not in force, one more sequence) and put it in force. On a flash
- * failure the record in force stays and FLASH_ERROR is returned. */
+ * failure the record in force stays and FLASH_ERROR is returned. Its WP contract (docs/proofs.md
+ * "The A/B store"): of the flash, only the pairing slot not in force may change (never a table
+ * slot, never the record in force), and a failed write leaves the record in force as it was. */
+/*@ requires \valid(dev);
+    requires port: fw_store_port(dev->port);
+    assigns fw_flash_cell[dev->pair.slot == PAIR_SLOT0 ? PAIR_SLOT0 + 1u : PAIR_SLOT0],
+            dev->pair.paired, dev->pair.addr64[0 .. 7], dev->pair.session, dev->pair.session_known,
+            dev->pair.sequence, dev->pair.slot;
+    ensures pair_codes: \result == WIRE_ERR_OK || \result == WIRE_ERR_FLASH_ERROR;
+    // what the assigns clause gives, named (the broken-copy test): the table slots and the
+    // pairing slot in force keep their bytes
+    ensures pair_flash: fw_flash_cell[0] == \old(fw_flash_cell[0]) && fw_flash_cell[1] == \old(fw_flash_cell[1]) &&
+        ((\old(dev->pair.slot) == PAIR_SLOT0 || \old(dev->pair.slot) == PAIR_SLOT0 + 1u) ==>
+            fw_flash_cell[\old(dev->pair.slot)] == \old(fw_flash_cell[\old(dev->pair.slot)]));
+    // pair_kept: a failed write leaves the record in force as it was, field by field
+    ensures pair_kept: \result != WIRE_ERR_OK ==> dev->pair.slot == \old(dev->pair.slot);
+    ensures pair_kept: \result != WIRE_ERR_OK ==> dev->pair.sequence == \old(dev->pair.sequence);
+    ensures pair_kept: \result != WIRE_ERR_OK ==> dev->pair.paired == \old(dev->pair.paired);
+    ensures pair_kept: \result != WIRE_ERR_OK ==> dev->pair.session == \old(dev->pair.session);
+    ensures pair_kept: \result != WIRE_ERR_OK ==> dev->pair.session_known == \old(dev->pair.session_known);
+    ensures pair_kept: \result != WIRE_ERR_OK ==>
+        \forall integer i; 0 <= i < 8 ==> dev->pair.addr64[i] == \old(dev->pair.addr64[i]);
+    ensures pair_moved: \result == WIRE_ERR_OK ==> dev->pair.sequence == (uint32_t)(\old(dev->pair.sequence) + 1); */
 static int pair_write(fw_device_t *dev, uint16_t flags, uint64_t addr64, uint16_t session)
 {
     fw_pair_t *pr = &dev->pair;
-    uint8_t rec[WIRE_PAIR_SIZE];
+    uint8_t rec[WIRE_PAIR_SIZE] = {0};
     const uint32_t sequence = pr->sequence + 1u;
-    memset(rec, 0, sizeof rec);
     fw_st32(rec + WIRE_PAIR_OFF_MAGIC, WIRE_PAIR_MAGIC);
     fw_st16(rec + WIRE_PAIR_OFF_LAYOUT_VERSION, WIRE_PAIR_LAYOUT_VERSION);
     fw_st16(rec + WIRE_PAIR_OFF_FLAGS, flags);
@@ -124,11 +160,18 @@ static int pair_write(fw_device_t *dev, uint16_t flags, uint64_t addr64, uint16_
     if (have_flash(dev)) {
         const fw_port_t *pt = &dev->port;
         slot = (uint8_t)(pr->slot == PAIR_SLOT0 ? PAIR_SLOT0 + 1u : PAIR_SLOT0);
-        if (pt->flash_erase(pt->ctx, slot) != 0 || pt->flash_program(pt->ctx, slot, 0u, rec, sizeof rec) != 0) {
+        /*@ calls fw_spec_flash_erase; */
+        if (pt->flash_erase(pt->ctx, slot) != 0) {
             return WIRE_ERR_FLASH_ERROR;
         }
-        const uint8_t *back = pt->flash_read(pt->ctx, slot);
-        if (back == NULL || memcmp(back, rec, sizeof rec) != 0) {
+        /*@ calls fw_spec_flash_program; */
+        if (pt->flash_program(pt->ctx, slot, 0u, rec, sizeof rec) != 0) {
+            return WIRE_ERR_FLASH_ERROR;
+        }
+        const uint8_t *back;
+        /*@ calls fw_spec_flash_read; */
+        back = pt->flash_read(pt->ctx, slot);
+        if (back == NULL || !fw_same_bytes(back, rec, sizeof rec)) {
             return WIRE_ERR_FLASH_ERROR;
         }
     }

@@ -40,6 +40,8 @@ void fw_device_serial_byte(fw_device_t *dev, uint8_t byte)
     dev->rx_head = head + 1u;
 }
 
+/*@ requires \valid(dev);
+    assigns dev->last_error, dev->tx_reply[0 .. FW_TX_REPLY_BYTES - 1], dev->txr_head; */
 static void reply_status(fw_device_t *dev, uint8_t cmd, uint8_t seq, int status)
 {
     uint8_t s = (uint8_t)status;
@@ -49,6 +51,8 @@ static void reply_status(fw_device_t *dev, uint8_t cmd, uint8_t seq, int status)
     (void)fw_tx_put_reply(dev, (uint8_t)(cmd | WIRE_SERIAL_REPLY_BIT), seq, &s, sizeof s);
 }
 
+/*@ requires \valid(dev) && \valid_read(p + (0 .. len - 1));
+    assigns dev->tx_reply[0 .. FW_TX_REPLY_BYTES - 1], dev->txr_head; */
 static void reply(fw_device_t *dev, uint8_t cmd, uint8_t seq, const uint8_t *p, uint32_t len)
 {
     (void)fw_tx_put_reply(dev, (uint8_t)(cmd | WIRE_SERIAL_REPLY_BIT), seq, p, len);
@@ -137,6 +141,29 @@ static void cmd_write_table(fw_device_t *dev, uint8_t seq, const uint8_t *req, u
     reply(dev, WIRE_CMD_WRITE_TABLE, seq, p, sizeof p);
 }
 
+/* dst[0 .. len - 1] = src[0 .. len - 1] (memcpy, in a form WP reads without libc's casts). */
+/*@ requires \valid(dst + (0 .. len - 1)) && \valid_read(src + (0 .. len - 1));
+    requires \separated(dst + (0 .. len - 1), src + (0 .. len - 1));
+    assigns dst[0 .. len - 1]; */
+static void copy_bytes(uint8_t *dst, const uint8_t *src, uint32_t len)
+{
+    /*@ loop invariant 0 <= i <= len;
+        loop assigns i, dst[0 .. len - 1];
+        loop variant len - i; */
+    for (uint32_t i = 0; i < len; i++) {
+        dst[i] = src[i];
+    }
+}
+
+/* Erase and program one table slot (0, 1) with img, read it back and validate it: OK, or
+ * FLASH_ERROR. The A/B store's WP contract (docs/proofs.md): it may change that slot's bytes and
+ * no other flash slot, and nothing in RAM. */
+/*@ requires \valid(dev) && \valid_read(img + (0 .. len - 1));
+    requires table_slot: slot <= 1u;
+    requires len <= FW_TABLE_MAX_BYTES;
+    requires port: fw_store_port(dev->port);
+    assigns fw_flash_cell[slot];
+    ensures \result == WIRE_ERR_OK || \result == WIRE_ERR_FLASH_ERROR; */
 static int program_slot(fw_device_t *dev, unsigned slot, const uint8_t *img, uint32_t len)
 {
     const fw_port_t *pt = &dev->port;
@@ -146,22 +173,33 @@ static int program_slot(fw_device_t *dev, unsigned slot, const uint8_t *img, uin
     if (pt->slot_size < len) {
         return WIRE_ERR_FLASH_ERROR;
     }
+    /*@ calls fw_spec_flash_erase; */
     if (pt->flash_erase(pt->ctx, slot) != 0) {
         return WIRE_ERR_FLASH_ERROR;
     }
     /* One program call for the whole image. A power cut part way leaves a
      * slot whose CRC (or magic, if the cut came first) fails, so at boot the
      * other slot, the old table, wins. */
+    /*@ calls fw_spec_flash_program; */
     if (pt->flash_program(pt->ctx, slot, 0u, img, len) != 0) {
         return WIRE_ERR_FLASH_ERROR;
     }
-    const uint8_t *back = pt->flash_read(pt->ctx, slot);
-    if (back == NULL || memcmp(back, img, len) != 0 || fw_table_validate(back, len, dev->tick_us) != WIRE_ERR_OK) {
+    const uint8_t *back;
+    /*@ calls fw_spec_flash_read; */
+    back = pt->flash_read(pt->ctx, slot);
+    if (back == NULL || !fw_same_bytes(back, img, len) || fw_table_validate(back, len, dev->tick_us) != WIRE_ERR_OK) {
         return WIRE_ERR_FLASH_ERROR;
     }
     return WIRE_ERR_OK;
 }
 
+/*@ requires \valid(dev) && \valid_read(req + (0 .. WIRE_COMMIT_REQ_SIZE - 1));
+    requires dev->active_idx <= 1u && dev->staged_len <= FW_TABLE_MAX_BYTES;
+    requires not_queued: dev->flash_queued == 0u;
+    assigns dev->flash_slot, dev->flash_req_seq, dev->flash_since, dev->flash_queued,
+            dev->last_error, dev->tx_reply[0 .. FW_TX_REPLY_BYTES - 1], dev->txr_head;
+    ensures queued_elsewhere: dev->flash_queued == 1u ==>
+        dev->pending == 0u && dev->flash_slot <= 1u && dev->flash_slot != dev->slot_of[dev->active_idx]; */
 static void cmd_commit(fw_device_t *dev, uint8_t seq, const uint8_t *req, uint32_t req_len)
 {
     (void)req_len;
@@ -203,17 +241,37 @@ static void cmd_commit(fw_device_t *dev, uint8_t seq, const uint8_t *req, uint32
 
 /* The flash work of an accepted COMMIT: program the staged table into the slot not in force,
  * make it the pending table (the tick swaps it in when idle) and reply. Main loop only. */
+/*@ requires \valid(dev);
+    requires dev->active_idx <= 1u && dev->flash_slot <= 1u;
+    requires not_in_force: dev->flash_slot != dev->slot_of[dev->active_idx];
+    requires idle: dev->pending == 0u;
+    requires dev->staged_len <= FW_TABLE_MAX_BYTES;
+    requires port: fw_store_port(dev->port);
+    assigns fw_flash_cell[dev->flash_slot],
+            dev->image[1u - dev->active_idx][0 .. FW_TABLE_MAX_BYTES - 1], dev->image_len[1u - dev->active_idx],
+            dev->taps[1u - dev->active_idx], dev->slot_of[1u - dev->active_idx], dev->pending,
+            dev->last_error, dev->tx_reply[0 .. FW_TX_REPLY_BYTES - 1], dev->txr_head;
+    ensures in_force: dev->active_idx == \old(dev->active_idx);
+    // what the assigns clause gives, named (the broken-copy test): the slot in force and the
+    // pairing slots keep their bytes
+    ensures in_force_flash: (dev->slot_of[dev->active_idx] <= 1u ==>
+            fw_flash_cell[dev->slot_of[dev->active_idx]] == \old(fw_flash_cell[dev->slot_of[dev->active_idx]])) &&
+        fw_flash_cell[2] == \old(fw_flash_cell[2]) && fw_flash_cell[3] == \old(fw_flash_cell[3]);
+    ensures published: dev->pending == 1u ==> dev->slot_of[1u - dev->active_idx] == \old(dev->flash_slot);
+    ensures failed_keeps: dev->pending == 0u ==>
+        dev->slot_of[1u - dev->active_idx] == \old(dev->slot_of[1u - dev->active_idx]) &&
+        dev->image_len[1u - dev->active_idx] == \old(dev->image_len[1u - dev->active_idx]); */
 static void commit_run(fw_device_t *dev)
 {
     const uint32_t len = dev->staged_len;
     const unsigned slot = dev->flash_slot;
-    const unsigned other = dev->active_idx ^ 1u;
+    const unsigned other = dev->active_idx == 0u ? 1u : 0u;
     int err = program_slot(dev, slot, dev->staging, len);
     if (err != WIRE_ERR_OK) {
         reply_status(dev, WIRE_CMD_COMMIT, dev->flash_req_seq, err);
         return;
     }
-    memcpy(dev->image[other], dev->staging, len);
+    copy_bytes(dev->image[other], dev->staging, len);
     dev->image_len[other] = (uint16_t)len;
     fw_table_parse(&dev->taps[other], dev->image[other]);
     dev->slot_of[other] = (uint8_t)slot;
