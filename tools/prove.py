@@ -159,8 +159,7 @@ def run_wp(root: Path, cpp: str, target: WpTarget, only: set[str] | None, props:
         print(out[-2000:] + proc.stderr[-2000:])
     results = {f: WpResult(f, 0, 0) for f in fcts}
     # "[wp] [Qed] Goal typed_<fn>_<kind> : Valid (...)", "[wp] [Failed] Goal typed_<fn>_<kind>"
-    # (typed_cast_<fn>_<kind> under the Typed+Cast model)
-    for m in re.finditer(r"^\[wp\] \[([^\]]+)\] Goal typed_(?:cast_)?(\w+)(?: : (\w+))?", out, re.M):
+    for m in re.finditer(r"^\[wp\] \[([^\]]+)\] Goal typed_(\w+)(?: : (\w+))?", out, re.M):
         goal, status = m.group(2), m.group(3)
         fn = max((f for f in fcts if goal.startswith(f + "_")), key=len, default=None)
         if fn is None:
