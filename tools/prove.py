@@ -54,10 +54,13 @@ EVA_HARNESSES: tuple[EvaHarness, ...] = (
     # fw_table_validate's "assigns \\nothing" (crane_fw.h), which the A/B store's WP proof assumes
     # 0 alarms; the 5: callee preconditions in validate_set it cannot show (docs/proofs.md)
     EvaHarness("eva_validate.c", "table and table-set validation", 5, outputs=(("fw_table_validate", "\\nothing"),)),
+    # fw_table_parse over any bytes: 0 alarms, and its "assigns *taps" (fw_internal.h), which the
+    # A/B store's WP proof assumes
+    EvaHarness("eva_parse.c", "table parse (any bytes)", 0, outputs=(("fw_table_parse", "taps"),)),
     # the parser phase's splits (the harness, fw_device_radio_byte) kept through the return
     EvaHarness("eva_radio.c", "radio parser + tick (default table)", 0,
                ("-eva-interprocedural-splits", "-eva-interprocedural-history", "-eva-partition-history", "1")),
-    EvaHarness("eva_main.c", "whole core, any order", 272),
+    EvaHarness("eva_main.c", "whole core, any order", 257),
 )
 
 
@@ -84,7 +87,8 @@ WP_TARGETS: tuple[WpTarget, ...] = (
     WpTarget("fw_device.c", ("tick_gate", "tick_axis_input", "tick_actuator"), True),
     WpTarget("fw_device.c", ("tick_deliver",), False),
     WpTarget("fw_device.c", ("scatter_part",), True),
-    WpTarget("fw_table.c", ("check_taps", "check_timeout_adc", "check_actuator", "fw_rope_thresholds", "check_rope"), True),
+    WpTarget("fw_table.c", ("check_taps", "check_timeout_adc", "check_actuator", "fw_rope_thresholds", "check_rope",
+                            "parse_tab", "parse_rope_cal"), True),
     WpTarget("fw_crc.c", ("fw_crc32", "fw_crc16_update"), True),
     WpTarget("fw_protocol.c", ("fw_same_bytes", "copy_bytes", "reply", "reply_status", "program_slot", "commit_run",
                                "cmd_commit", "fw_ld32", "fw_st16", "fw_st32", "fw_newer32"), True, STORE_OPTIONS, False),

@@ -1029,6 +1029,40 @@ static void parse_reads_only_the_image(void **st)
     assert_int_equal(taps.gain[0], 32768);
 }
 
+/* The parse of any bytes (an image the validator refused) stays inside its buffer and records
+ * only what the tick can index: a buffer of FW_TABLE_MAX_BYTES in a heap block of exactly that
+ * (ASan guards the bytes after it), every byte 0xFF after a set's magic (65535 tables of 65535
+ * taps, every flag, robust table 255, an actuator section of 65535 axes at the buffer's end), then
+ * a single table of 65535 taps. */
+static void parse_of_any_bytes_stays_in_its_buffer(void **st)
+{
+    (void)st;
+    static fw_taps_t taps;
+    uint8_t *img = malloc(FW_TABLE_MAX_BYTES);
+    assert_non_null(img);
+    memset(img, 0xFF, FW_TABLE_MAX_BYTES);
+    memcpy(img, "TSET", 4); /* WIRE_SET_MAGIC, little-endian */
+    fw_table_parse(&taps, img);
+    assert_int_equal(taps.num_tables, CRANE_MAX_TABLES);
+    assert_true(taps.robust_index < taps.num_tables);
+    uint32_t sum = 0u;
+    for (unsigned i = 0; i < taps.num_tables; i++) {
+        assert_int_equal(taps.tab[i].first, sum); /* each table where the one before ends */
+        sum += taps.tab[i].num_taps;
+        assert_true(sum <= FW_POOL_TAPS);
+    }
+    assert_int_equal(sum, FW_POOL_TAPS); /* the pool fills: the buffer holds more taps than it */
+    assert_int_equal(taps.tab[0].num_taps, FW_POOL_TAPS);
+    assert_int_equal(taps.tab[0].max_delay, 0xFFFFu);
+    assert_int_equal(taps.act_axes, 0); /* no whole actuator block fits after the tables */
+    memcpy(img, "TAPS", 4);
+    fw_table_parse(&taps, img);
+    assert_int_equal(taps.num_tables, 1);
+    assert_int_equal(taps.tab[0].first, 0);
+    assert_int_equal(taps.tab[0].num_taps, FW_POOL_TAPS);
+    free(img);
+}
+
 /* A board whose table slot is smaller than a set header reports a stored image's own error
  * (here its layout version), not a length it never claimed. */
 static void a_small_slot_reports_the_images_error(void **st)
@@ -1116,6 +1150,7 @@ int main(void)
         cmocka_unit_test(walk_bounds),
         cmocka_unit_test(boot_reports_the_first_slots_reason),
         cmocka_unit_test(parse_reads_only_the_image),
+        cmocka_unit_test(parse_of_any_bytes_stays_in_its_buffer),
         cmocka_unit_test(a_small_slot_reports_the_images_error),
         cmocka_unit_test(a_one_table_set_with_a_rope_source),
     };

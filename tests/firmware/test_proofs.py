@@ -35,6 +35,10 @@ BREAKS: list[tuple[str, str, str, str, str]] = [
     ("tick_gate", "stop_at_once", "fw_device.c",
      "        ax->run_len = 0u;\n        ax->run_accepted = 0u;\n        return 0;\n    }\n    if (ax->run_len < UINT16_MAX)",
      "        ax->run_len = 0u;\n        return 0;\n    }\n    if (ax->run_len < UINT16_MAX)"),
+    # the parse records one tap more than it stored (at a full pool, one past its end)
+    ("parse_tab", "in_pool", "fw_table.c",
+     "tb->num_taps = (uint16_t)j;",
+     "tb->num_taps = (uint16_t)(j + 1u);"),
     # the validator accepts a last delay equal to the ring length
     ("check_taps", "accepted_bounds", "fw_table.c",
      "if (prev >= (uint32_t)CRANE_RING_TICKS) {",

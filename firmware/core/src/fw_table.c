@@ -501,18 +501,50 @@ uint32_t fw_table_claimed_len(const uint8_t *table, uint32_t avail)
     return len <= avail ? len : 0u;
 }
 
-/* Parse taps of one table (k taps at src) into the set's pool at first. */
-static void parse_tab(fw_taps_t *taps, unsigned i, uint32_t first, const uint8_t *src, uint32_t k)
+/* Parse taps of one table (k taps from byte at of the image) into the set's pool at first: as many
+ * as the pool holds from first (all k of a validated set: CRANE_SET_MAX_TAPS <= FW_POOL_TAPS) and
+ * as the image buffer holds (all of a validated image), so that for any bytes the parse reads
+ * only its buffer and the table it records, delay[first .. first + num_taps - 1], lies in the
+ * pool. Returns the offset after the last tap parsed. */
+/*@ requires \valid(taps) && i < CRANE_MAX_TABLES && first <= FW_POOL_TAPS;
+    requires \valid_read(table + (0 .. FW_TABLE_MAX_BYTES - 1));
+    assigns taps->tab[i], taps->delay[first .. FW_POOL_TAPS - 1], taps->gain[first .. FW_POOL_TAPS - 1];
+    ensures in_pool: taps->tab[i].first == first && first + taps->tab[i].num_taps <= FW_POOL_TAPS;
+    ensures counted: taps->tab[i].num_taps <= k;
+*/
+static uint32_t parse_tab(fw_taps_t *taps, unsigned i, uint32_t first, const uint8_t *table, uint32_t at, uint32_t k)
 {
     fw_tab_t *tb = &taps->tab[i];
-    tb->first = (uint16_t)first;
-    tb->num_taps = (uint16_t)k;
-    for (uint32_t j = 0; j < k && first + j < (uint32_t)FW_POOL_TAPS; j++) {
-        const uint8_t *t = src + WIRE_TABLE_TAP_SIZE * j;
-        taps->delay[first + j] = fw_ld16(t + WIRE_TAP_OFF_DELAY_TICKS);
-        taps->gain[first + j] = fw_ld16(t + WIRE_TAP_OFF_GAIN_Q15);
+    uint32_t last = 0u;
+    uint32_t j = 0u;
+    /*@ loop invariant in_pool: 0 <= j <= k && p == first + j && p <= FW_POOL_TAPS;
+        loop assigns j, p, at, last, taps->delay[first .. FW_POOL_TAPS - 1], taps->gain[first .. FW_POOL_TAPS - 1];
+        loop variant k - j; */
+    for (uint32_t p = first; j < k && p < (uint32_t)FW_POOL_TAPS && at <= FW_TABLE_MAX_BYTES - WIRE_TABLE_TAP_SIZE;
+         j++, p++, at += WIRE_TABLE_TAP_SIZE) {
+        last = fw_ld16(table + at + WIRE_TAP_OFF_DELAY_TICKS);
+        taps->delay[p] = (uint16_t)last;
+        taps->gain[p] = fw_ld16(table + at + WIRE_TAP_OFF_GAIN_Q15);
     }
-    tb->max_delay = k ? taps->delay[first + k - 1u] : 0u;
+    tb->first = (uint16_t)first;
+    tb->num_taps = (uint16_t)j;
+    tb->max_delay = (uint16_t)last;
+    return at;
+}
+
+/* The ADC rope calibration's fault thresholds, where the counts allow them (always in a valid set:
+ * check 15). */
+/*@ requires \valid(taps);
+    assigns taps->rope_adc_lo_lsb, taps->rope_adc_hi_lsb;
+*/
+static void parse_rope_cal(fw_taps_t *taps, uint32_t c4, uint32_t c20)
+{
+    if (c4 <= c20 && c20 <= WIRE_ROPE_ADC_MAX_LSB) {
+        uint32_t lo, hi;
+        fw_rope_thresholds(c4, c20, &lo, &hi);
+        taps->rope_adc_lo_lsb = (uint16_t)lo;
+        taps->rope_adc_hi_lsb = (uint16_t)hi;
+    }
 }
 
 void fw_table_parse(fw_taps_t *taps, const uint8_t *table)
@@ -528,13 +560,11 @@ void fw_table_parse(fw_taps_t *taps, const uint8_t *table)
     if (fw_ld32(table + WIRE_TABLE_HDR_OFF_MAGIC) != WIRE_SET_MAGIC) { /* a taps table: a set of one */
         taps->num_tables = 1u;
         taps->rope_source = WIRE_ROPE_SRC_NONE;
-        parse_tab(taps, 0u, 0u, table + WIRE_TABLE_HEADER_SIZE, fw_ld16(table + WIRE_TABLE_HDR_OFF_NUM_TAPS));
+        (void)parse_tab(taps, 0u, 0u, table, WIRE_TABLE_HEADER_SIZE, fw_ld16(table + WIRE_TABLE_HDR_OFF_NUM_TAPS));
         return;
     }
     const uint32_t n = fw_ld16(table + WIRE_SET_HDR_OFF_NUM_TABLES);
-    taps->num_tables = (uint8_t)n;
     taps->rope_source = table[WIRE_SET_HDR_OFF_ROPE_SOURCE];
-    taps->robust_index = table[WIRE_SET_HDR_OFF_ROBUST_INDEX];
     taps->unshaped_axes = table[WIRE_SET_HDR_OFF_UNSHAPED_AXES];
     taps->hysteresis_mm = fw_ld16(table + WIRE_SET_HDR_OFF_HYSTERESIS_MM);
     taps->rope_stale_ticks = fw_ld16(table + WIRE_SET_HDR_OFF_ROPE_STALE_TICKS);
@@ -543,26 +573,31 @@ void fw_table_parse(fw_taps_t *taps, const uint8_t *table)
     taps->rope_4ma_mm = fw_ld16(table + WIRE_SET_HDR_OFF_ROPE_4MA_MM);
     taps->rope_20ma_mm = fw_ld16(table + WIRE_SET_HDR_OFF_ROPE_20MA_MM);
     if (taps->rope_source == WIRE_ROPE_SRC_ADC) {
-        uint32_t lo, hi;
-        fw_rope_thresholds(taps->rope_adc_4ma_lsb, taps->rope_adc_20ma_lsb, &lo, &hi);
-        taps->rope_adc_lo_lsb = (uint16_t)lo;
-        taps->rope_adc_hi_lsb = (uint16_t)hi;
+        parse_rope_cal(taps, taps->rope_adc_4ma_lsb, taps->rope_adc_20ma_lsb);
     }
-    for (uint32_t i = 1; i < n && i < (uint32_t)CRANE_MAX_TABLES; i++) {
+    const uint32_t nt = n < (uint32_t)CRANE_MAX_TABLES ? n : (uint32_t)CRANE_MAX_TABLES;
+    for (uint32_t i = 1; i < nt; i++) {
         taps->lower_mm[i] = fw_ld16(table + WIRE_SET_HEADER_SIZE + WIRE_SET_BREAKPOINT_SIZE * (i - 1u));
     }
-    uint32_t pos = WIRE_SET_HEADER_SIZE + WIRE_SET_BREAKPOINT_SIZE * (n - 1u);
+    /* The tables, each where the one before it ends; the parse stops at the buffer's end. */
+    uint32_t pos = WIRE_SET_HEADER_SIZE + WIRE_SET_BREAKPOINT_SIZE * (nt > 0u ? nt - 1u : 0u);
     uint32_t first = 0u;
-    for (uint32_t i = 0; i < n && i < (uint32_t)CRANE_MAX_TABLES; i++) {
-        uint32_t k = fw_ld16(table + pos + WIRE_SET_TAB_OFF_NUM_TAPS);
-        parse_tab(taps, i, first, table + pos + WIRE_SET_TABLE_HEAD_SIZE, k);
-        first += k;
-        pos += WIRE_SET_TABLE_HEAD_SIZE + WIRE_TABLE_TAP_SIZE * k;
+    uint32_t got = 0u;
+    while (got < nt && pos <= FW_TABLE_MAX_BYTES - WIRE_SET_TABLE_HEAD_SIZE) {
+        pos = parse_tab(taps, got, first, table, pos + WIRE_SET_TABLE_HEAD_SIZE, fw_ld16(table + pos + WIRE_SET_TAB_OFF_NUM_TAPS));
+        first += taps->tab[got].num_taps;
+        got++;
     }
-    if ((taps->flags & WIRE_TABLE_FLAG_ACTUATOR) != 0u) {
+    /* What the tick indexes with, within what was parsed: all n tables of a valid set (checks 5
+     * and 14), robust_index among them. */
+    taps->num_tables = (uint8_t)got;
+    taps->robust_index = table[WIRE_SET_HDR_OFF_ROBUST_INDEX] < got ? table[WIRE_SET_HDR_OFF_ROBUST_INDEX] : 0u;
+    if ((taps->flags & WIRE_TABLE_FLAG_ACTUATOR) != 0u && pos <= FW_TABLE_MAX_BYTES - WIRE_ACT_HEAD_SIZE) {
         const uint32_t axes = fw_ld16(table + pos + WIRE_ACT_HEAD_OFF_NUM_AXES);
-        for (uint32_t i = 0; i < axes && i < (uint32_t)CRANE_AXES; i++) {
-            const uint8_t *b = table + pos + WIRE_ACT_HEAD_SIZE + WIRE_ACT_SIZE * i;
+        uint32_t at = pos + WIRE_ACT_HEAD_SIZE;
+        for (uint32_t i = 0; i < axes && i < (uint32_t)CRANE_AXES && at <= FW_TABLE_MAX_BYTES - WIRE_ACT_SIZE;
+             i++, at += WIRE_ACT_SIZE) {
+            const uint8_t *b = table + at;
             fw_act_t *a = &taps->act[i];
             a->deadband[0] = fw_ld16(b + WIRE_ACT_OFF_DEADBAND_POS_Q15);
             a->deadband[1] = fw_ld16(b + WIRE_ACT_OFF_DEADBAND_NEG_Q15);
