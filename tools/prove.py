@@ -57,6 +57,10 @@ EVA_HARNESSES: tuple[EvaHarness, ...] = (
     # fw_table_parse over any bytes: 0 alarms, and its "assigns *taps" (fw_internal.h), which the
     # A/B store's WP proof assumes
     EvaHarness("eva_parse.c", "table parse (any bytes)", 0, outputs=(("fw_table_parse", "taps"),)),
+    # fw_tx_put_reply's assigns (fw_internal.h), which the A/B store's WP proof assumes: the reply
+    # ring ({last:N}: N - 1, N read from the tree's fw_device_def.h) and its head
+    EvaHarness("eva_reply.c", "reply queue", 0,
+               outputs=(("fw_tx_put_reply", "dev{.tx_reply[0..{last:FW_TX_REPLY_BYTES}]; .txr_head}"),)),
     # the parser phase's splits (the harness, fw_device_radio_byte) kept through the return
     EvaHarness("eva_radio.c", "radio parser + tick (default table)", 0,
                ("-eva-interprocedural-splits", "-eva-interprocedural-history", "-eva-partition-history", "1")),
@@ -233,10 +237,29 @@ def run_eva(root: Path, cpp: str, harness: EvaHarness) -> tuple[int, int, list[s
         print(f"    precondition {line}")
     wrong = []
     for fn, want in harness.outputs:
+        want = resolve_outputs(root, want)
         got = external_outputs(out, fn)
         if got != want:
             wrong.append(f"{fn} writes {got if got is not None else '(not reached)'}, its contract says {want}")
     return count, len(open_pre), wrong
+
+
+def resolve_outputs(root: Path, want: str) -> str:
+    """An EvaHarness ``outputs`` text with each ``{last:NAME}`` replaced by NAME - 1, NAME a
+    ``#define NAME <n>u`` of root's firmware/core/include/fw_device_def.h (a size never retyped).
+
+    >>> resolve_outputs(ROOT, "\\nothing")
+    '\\nothing'
+    """
+    header = (root / "firmware/core/include/fw_device_def.h").read_text()
+
+    def last(m: re.Match[str]) -> str:
+        d = re.search(rf"^#define {m.group(1)} (\d+)u$", header, re.M)
+        if d is None:
+            sys.exit(f"prove: fw_device_def.h defines no {m.group(1)}")
+        return str(int(d.group(1)) - 1)
+
+    return re.sub(r"\{last:(\w+)\}", last, want)
 
 
 def unproved_preconditions(eva_output: str, wp_functions: set[str]) -> list[str]:
@@ -304,6 +327,7 @@ def main(argv: list[str] | None = None) -> int:
                     help="WP with 5 s a goal and a shallow tactic search (the broken-copy test: its control uses it too)")
     ap.add_argument("--no-eva", action="store_true", help="skip the Eva runs")
     ap.add_argument("--no-wp", action="store_true", help="skip WP and the fw_ld16 enumeration")
+    ap.add_argument("--eva", default="", help="comma-separated harness files: Eva on these only")
     args = ap.parse_args(argv)
     root: Path = args.root.resolve()
     only = set(args.only.split(",")) if args.only else None
@@ -324,13 +348,20 @@ def main(argv: list[str] | None = None) -> int:
             ok &= ld
             print(f"  fw_ld16 contract by enumeration (65536 cases): {'holds' if ld else 'FAILS'}")
         if not args.no_eva:
+            chosen = set(args.eva.split(",")) if args.eva else None
+            unknown = (chosen or set()) - {h.harness for h in EVA_HARNESSES}
+            if unknown:
+                sys.exit(f"prove: no Eva harness {', '.join(sorted(unknown))}")
             for h in EVA_HARNESSES:
+                if chosen is not None and h.harness not in chosen:
+                    continue
                 alarms, open_pre, wrong = run_eva(root, cpp, h)
                 within = alarms + open_pre <= h.budget
                 ok &= within and not wrong
                 print(f"  Eva {h.harness:<16} {alarms:>3} alarms + {open_pre:>2} open preconditions"
                       f" (budget {h.budget}) {'ok' if within else 'OVER BUDGET'}  [{h.what}]")
                 for fn, want in h.outputs:
+                    want = resolve_outputs(root, want)
                     print(f"      outputs of {fn}: {want if not any(w.startswith(fn + ' ') for w in wrong) else 'WRONG'}")
                 for w in wrong:
                     print(f"      NOT AS ASSIGNED: {w}")

@@ -9,6 +9,10 @@ run, with scripts/prove.sh's settings: the quick search failed on a correct goal
 Each break makes its property false, so no settings could prove it; what the quick search buys is
 a failure in seconds instead of minutes of tactics. The full proof of the unbroken tree is
 scripts/prove.sh's, in CI. Skipped when frama-c is not installed (scripts/setup.sh installs it).
+
+The Eva side the same way (``EVA_BREAKS``): a break in the code makes a harness exceed its budget
+of alarms, or makes a function write outside the ``assigns`` the A/B store's proof takes from
+Eva's outputs, and tools/prove.py (``--no-wp --eva``) must fail saying so.
 """
 from __future__ import annotations
 
@@ -121,3 +125,44 @@ def test_broken_copy_fails(tmp_path: Path, function: str, prop: str, source: str
     r = _prove(tree, function, prop)
     assert r.returncode != 0, r.stdout
     assert "not proved" in r.stdout or "NOT PROVED" in r.stdout, r.stdout
+
+
+# Eva's side (tools/prove.py's harness budgets and its check of a function's writes against the
+# `assigns` the A/B store's WP proof takes on trust): (harness, file under firmware/core/src,
+# exact code text, its broken replacement, what the run must then say)
+EVA_BREAKS: list[tuple[str, str, str, str, str]] = [
+    # the parse no longer stops at the end of the tap pool: a write past it for some bytes
+    ("eva_parse.c", "fw_table.c",
+     "j < k && p < (uint32_t)FW_POOL_TAPS &&",
+     "j < k &&",
+     "OVER BUDGET"),
+    # queueing a reply also resets the TX framing state: a write its contract does not allow
+    ("eva_reply.c", "fw_device.c",
+     "    return put_frame(dev->tx_reply, FW_TX_REPLY_BYTES, &dev->txr_head,",
+     "    dev->tx_left = 0u;\n    return put_frame(dev->tx_reply, FW_TX_REPLY_BYTES, &dev->txr_head,",
+     "NOT AS ASSIGNED: fw_tx_put_reply writes"),
+]
+
+
+def _eva(tree: Path, harnesses: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, str(ROOT / "tools/prove.py"), "--root", str(tree), "--no-wp", "--eva", harnesses],
+                          capture_output=True, text=True, timeout=900)
+
+
+def test_unbroken_copy_passes_eva(tmp_path: Path) -> None:
+    r = _eva(_copy_tree(tmp_path), ",".join(sorted({b[0] for b in EVA_BREAKS})))
+    assert r.returncode == 0, r.stdout + r.stderr
+    for harness in {b[0] for b in EVA_BREAKS}:
+        assert re.search(rf"Eva {re.escape(harness)} +0 alarms \+ +0 open preconditions \(budget 0\) ok", r.stdout), r.stdout
+
+
+@pytest.mark.parametrize("harness,source,good,bad,says", EVA_BREAKS, ids=[b[0] for b in EVA_BREAKS])
+def test_eva_broken_copy_fails(tmp_path: Path, harness: str, source: str, good: str, bad: str, says: str) -> None:
+    tree = _copy_tree(tmp_path)
+    path = tree / "firmware/core/src" / source
+    text = path.read_text()
+    assert text.count(good) == 1, f"the break's anchor is gone from {source}: update EVA_BREAKS"
+    path.write_text(text.replace(good, bad))
+    r = _eva(tree, harness)
+    assert r.returncode != 0, r.stdout
+    assert says in r.stdout, r.stdout

@@ -85,3 +85,20 @@ def test_external_outputs_are_read_per_function():
     assert prove.external_outputs(EVA_PRECONDITIONS, "fw_table_validate") == "\\nothing"
     assert prove.external_outputs(EVA_PRECONDITIONS, "fw_table_parse") == "timer_reg; dev; ctx_token"
     assert prove.external_outputs(EVA_PRECONDITIONS, "main") is None  # only internal outputs listed
+
+
+def test_an_outputs_size_is_read_from_the_tree(tmp_path: Path) -> None:
+    # the reply ring's last index comes from the analysed tree's fw_device_def.h, not this file
+    inc = tmp_path / "firmware/core/include"
+    inc.mkdir(parents=True)
+    (inc / "fw_device_def.h").write_text("#define FW_TX_REPLY_BYTES 1024u\n#define FW_TX_TELEM_BYTES 256u\n")
+    want = "dev{.tx_reply[0..{last:FW_TX_REPLY_BYTES}]; .txr_head}"
+    assert prove.resolve_outputs(tmp_path, want) == "dev{.tx_reply[0..1023]; .txr_head}"
+    assert prove.resolve_outputs(ROOT, want) != want  # the repository's own size resolves too
+    assert prove.resolve_outputs(tmp_path, "\\nothing") == "\\nothing"
+    try:
+        prove.resolve_outputs(tmp_path, "{last:FW_NO_SUCH_SIZE}")
+    except SystemExit as e:
+        assert "FW_NO_SUCH_SIZE" in str(e)
+    else:
+        raise AssertionError("an unknown size name must stop the run")
