@@ -1054,6 +1054,10 @@ static void parse_of_any_bytes_stays_in_its_buffer(void **st)
     assert_int_equal(sum, FW_POOL_TAPS); /* the pool fills: the buffer holds more taps than it */
     assert_int_equal(taps.tab[0].num_taps, FW_POOL_TAPS);
     assert_int_equal(taps.tab[0].max_delay, 0xFFFFu);
+    for (unsigned i = 1; i < taps.num_tables; i++) {
+        assert_int_equal(taps.tab[i].max_delay, 0); /* no tap: no duration */
+    }
+    assert_int_equal(taps.robust_index, 0); /* 255 is no table: the first */
     assert_int_equal(taps.act_axes, 0); /* no whole actuator block fits after the tables */
     memcpy(img, "TAPS", 4);
     fw_table_parse(&taps, img);
@@ -1061,6 +1065,102 @@ static void parse_of_any_bytes_stays_in_its_buffer(void **st)
     assert_int_equal(taps.tab[0].first, 0);
     assert_int_equal(taps.tab[0].num_taps, FW_POOL_TAPS);
     free(img);
+}
+
+/* A buffer of FW_TABLE_MAX_BYTES, every byte 0xFF after a set's magic, in a heap block of exactly
+ * that (ASan guards the bytes after it). */
+static uint8_t *any_set(void)
+{
+    uint8_t *img = malloc(FW_TABLE_MAX_BYTES);
+    assert_non_null(img);
+    memset(img, 0xFF, FW_TABLE_MAX_BYTES);
+    memcpy(img, "TSET", 4);
+    return img;
+}
+
+/* The parse of any bytes at its edges: the robust table one past the last, the ADC thresholds
+ * only for counts that allow them, an actuator section right after the header of a set of no
+ * tables, no more actuator blocks than CRANE_AXES, and a block that ends exactly at the buffer's
+ * end parsed (one that would end past it not). */
+static void parse_of_any_bytes_at_its_edges(void **st)
+{
+    (void)st;
+    static fw_taps_t taps;
+    uint8_t *img = any_set();
+    img[S_ROBUST] = CRANE_MAX_TABLES; /* 16 tables parsed: index 16 is none of them */
+    fw_table_parse(&taps, img);
+    assert_int_equal(taps.num_tables, CRANE_MAX_TABLES);
+    assert_int_equal(taps.robust_index, 0);
+    img[S_ROBUST] = CRANE_MAX_TABLES - 1u;
+    fw_table_parse(&taps, img);
+    assert_int_equal(taps.robust_index, CRANE_MAX_TABLES - 1u);
+
+    /* ADC counts: thresholds only when 4 mA <= 20 mA <= 4095, as fw_rope_thresholds computes them */
+    img[S_SRC] = WIRE_ROPE_SRC_ADC;
+    fw_table_parse(&taps, img); /* both counts 65535 */
+    assert_int_equal(taps.rope_adc_lo_lsb, 0);
+    assert_int_equal(taps.rope_adc_hi_lsb, 0);
+    put16(img + S_C4, 4001);
+    put16(img + S_C20, 4000);
+    fw_table_parse(&taps, img);
+    assert_int_equal(taps.rope_adc_lo_lsb, 0);
+    assert_int_equal(taps.rope_adc_hi_lsb, 0);
+    uint32_t lo, hi;
+    put16(img + S_C4, 4095);
+    put16(img + S_C20, 4095);
+    fw_rope_thresholds(4095, 4095, &lo, &hi);
+    fw_table_parse(&taps, img);
+    assert_int_equal(taps.rope_adc_lo_lsb, lo);
+    assert_int_equal(taps.rope_adc_hi_lsb, hi);
+    assert_true(lo > 0u);
+    free(img);
+
+    /* no tables, the actuator flag: the section's head right after the set header, its first
+     * block after that (bytes numbered so that an offset off by one reads other values) */
+    img = any_set();
+    for (uint32_t i = S_HDR; i < FW_TABLE_MAX_BYTES; i++) {
+        img[i] = (uint8_t)(i * 7u);
+    }
+    put16(img + 6, 0); /* num_tables */
+    put16(img + S_HDR, 1); /* num_axes */
+    fw_table_parse(&taps, img);
+    assert_int_equal(taps.num_tables, 0);
+    assert_int_equal(taps.act_axes, 1);
+    const uint8_t *b = img + S_HDR + WIRE_ACT_HEAD_SIZE;
+    assert_int_equal(taps.act[0].deadband[0], b[WIRE_ACT_OFF_DEADBAND_POS_Q15] | b[WIRE_ACT_OFF_DEADBAND_POS_Q15 + 1] << 8);
+    assert_int_equal(taps.act[0].rate, b[WIRE_ACT_OFF_RATE_Q15_PER_TICK] | b[WIRE_ACT_OFF_RATE_Q15_PER_TICK + 1] << 8);
+    free(img);
+
+    /* one table of one tap, 65535 axes: CRANE_AXES blocks, no more */
+    img = any_set();
+    put16(img + 6, 1);
+    put16(img + S_HDR, 1);
+    fw_table_parse(&taps, img);
+    assert_int_equal(taps.num_tables, 1);
+    assert_int_equal(taps.tab[0].num_taps, 1);
+    assert_int_equal(taps.act_axes, (1u << CRANE_AXES) - 1u);
+    free(img);
+
+    /* 16 tables holding T taps in all (table 0; the others none) end where one actuator block
+     * ends exactly at the buffer's end: it is parsed; with T + 1 taps it would end past it */
+    const uint32_t heads = S_HDR + 2u * (CRANE_MAX_TABLES - 1u) + 2u * CRANE_MAX_TABLES + WIRE_ACT_HEAD_SIZE;
+    const uint32_t room = FW_TABLE_MAX_BYTES - WIRE_ACT_SIZE - heads;
+    assert_int_equal(room % 4u, 0);
+    const uint32_t t_all = room / 4u;
+    assert_true(t_all < FW_POOL_TAPS);
+    for (uint32_t extra = 0; extra < 2u; extra++) {
+        img = any_set();
+        put16(img + S_HDR + 2u * (CRANE_MAX_TABLES - 1u), (uint16_t)(t_all + extra));
+        for (uint32_t i = 1, at = S_HDR + 2u * (CRANE_MAX_TABLES - 1u) + 2u + 4u * (t_all + extra); i < CRANE_MAX_TABLES;
+             i++, at += 2u) {
+            put16(img + at, 0);
+        }
+        fw_table_parse(&taps, img);
+        assert_int_equal(taps.num_tables, CRANE_MAX_TABLES);
+        assert_int_equal(taps.tab[0].num_taps, t_all + extra);
+        assert_int_equal(taps.act_axes, extra == 0u ? 1u : 0u);
+        free(img);
+    }
 }
 
 /* A board whose table slot is smaller than a set header reports a stored image's own error
@@ -1151,6 +1251,7 @@ int main(void)
         cmocka_unit_test(boot_reports_the_first_slots_reason),
         cmocka_unit_test(parse_reads_only_the_image),
         cmocka_unit_test(parse_of_any_bytes_stays_in_its_buffer),
+        cmocka_unit_test(parse_of_any_bytes_at_its_edges),
         cmocka_unit_test(a_small_slot_reports_the_images_error),
         cmocka_unit_test(a_one_table_set_with_a_rope_source),
     };
