@@ -98,6 +98,16 @@ def _copy_tree(dst: Path) -> Path:
     return tree
 
 
+def _broken_tree(dst: Path, source: str, good: str, bad: str, table: str) -> Path:
+    """A copy (``_copy_tree``) whose firmware/core/src/source has its one ``good`` text replaced by ``bad``."""
+    tree = _copy_tree(dst)
+    path = tree / "firmware/core/src" / source
+    text = path.read_text()
+    assert text.count(good) == 1, f"the break's anchor is gone from {source}: update {table}"
+    path.write_text(text.replace(good, bad))
+    return tree
+
+
 def _prove(tree: Path, functions: str, props: str, *, quick: bool = True) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
         [sys.executable, str(ROOT / "tools/prove.py"), "--root", str(tree), "--only", functions, "--prop", props,
@@ -117,12 +127,7 @@ def test_unbroken_copy_proves(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize("function,prop,source,good,bad", BREAKS, ids=[f"{b[0]}-{i}" for i, b in enumerate(BREAKS)])
 def test_broken_copy_fails(tmp_path: Path, function: str, prop: str, source: str, good: str, bad: str) -> None:
-    tree = _copy_tree(tmp_path)
-    path = tree / "firmware/core/src" / source
-    text = path.read_text()
-    assert text.count(good) == 1, f"the break's anchor is gone from {source}: update BREAKS"
-    path.write_text(text.replace(good, bad))
-    r = _prove(tree, function, prop)
+    r = _prove(_broken_tree(tmp_path, source, good, bad, "BREAKS"), function, prop)
     assert r.returncode != 0, r.stdout
     assert "not proved" in r.stdout or "NOT PROVED" in r.stdout, r.stdout
 
@@ -158,11 +163,6 @@ def test_unbroken_copy_passes_eva(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize("harness,source,good,bad,says", EVA_BREAKS, ids=[b[0] for b in EVA_BREAKS])
 def test_eva_broken_copy_fails(tmp_path: Path, harness: str, source: str, good: str, bad: str, says: str) -> None:
-    tree = _copy_tree(tmp_path)
-    path = tree / "firmware/core/src" / source
-    text = path.read_text()
-    assert text.count(good) == 1, f"the break's anchor is gone from {source}: update EVA_BREAKS"
-    path.write_text(text.replace(good, bad))
-    r = _eva(tree, harness)
+    r = _eva(_broken_tree(tmp_path, source, good, bad, "EVA_BREAKS"), harness)
     assert r.returncode != 0, r.stdout
     assert says in r.stdout, r.stdout
