@@ -63,8 +63,10 @@ static inline void fw_count(fw_device_t *dev, unsigned which) { dev->counters[wh
     assigns \nothing; */
 uint16_t fw_crc16_update(uint16_t crc, const uint8_t *data, uint32_t len);
 
-/* Parse a table image that fw_table_validate accepted. (Its assigns clause is checked by Eva's
- * outputs, not WP: docs/proofs.md "The A/B store".) */
+/* Parse a table image that fw_table_validate accepted. Any bytes parse safely: only the buffer's
+ * FW_TABLE_MAX_BYTES are read and each table recorded lies in the tap pool (a valid image parses
+ * whole). (Its assigns clause is checked by Eva's outputs, eva_parse.c, not WP: docs/proofs.md
+ * "The A/B store".) */
 /*@ requires \valid(taps) && \valid_read(table + (0 .. FW_TABLE_MAX_BYTES - 1));
     assigns *taps; */
 void fw_table_parse(fw_taps_t *taps, const uint8_t *table);
@@ -79,7 +81,8 @@ uint8_t fw_set_select(const fw_taps_t *t, uint8_t cur, uint16_t mm, int fresh);
 /* Length a table image claims from its header, or 0 if it cannot be a table of this build. */
 uint32_t fw_table_claimed_len(const uint8_t *table, uint32_t avail);
 
-/* Queue a frame on a TX queue; returns 0 when queued, -1 when there is no room (nothing written). */
+/* Queue a frame on a TX queue; returns 0 when queued, -1 when there is no room (nothing written).
+ * (fw_tx_put_reply's assigns clause is checked by Eva's outputs, eva_reply.c, not WP.) */
 /*@ requires \valid(dev) && \valid_read(payload + (0 .. len - 1));
     assigns dev->tx_reply[0 .. FW_TX_REPLY_BYTES - 1], dev->txr_head; */
 int fw_tx_put_reply(fw_device_t *dev, uint8_t cmd, uint8_t seq, const uint8_t *payload, uint32_t len);
