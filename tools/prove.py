@@ -203,10 +203,11 @@ def check_ld16(root: Path) -> bool:
         return subprocess.run([str(exe)]).returncode == 0
 
 
-def run_eva(root: Path, cpp: str, harness: EvaHarness) -> tuple[int, int, list[str]]:
+def run_eva(root: Path, cpp: str, harness: EvaHarness) -> tuple[int, int, list[tuple[str, str, str | None]]]:
     """Eva over the core's sources with one harness; returns its alarm count, the number of
     callee preconditions it left open (``unproved_preconditions``) and, for each of the
-    harness's ``outputs`` that Eva's outputs do not match, a line saying so.
+    harness's ``outputs``, the function, what its contract says (``resolve_outputs``) and what
+    Eva found it writes (None: not reached).
 
     ``volatile`` is defined away for Eva (docs/proofs.md "Assumptions"): the harness runs the
     entry points one whole call after another, so a field another context writes holds what
@@ -235,13 +236,8 @@ def run_eva(root: Path, cpp: str, harness: EvaHarness) -> tuple[int, int, list[s
     open_pre = unproved_preconditions(out, wp_functions)
     for line in open_pre if len(open_pre) <= 20 else ():
         print(f"    precondition {line}")
-    wrong = []
-    for fn, want in harness.outputs:
-        want = resolve_outputs(root, want)
-        got = external_outputs(out, fn)
-        if got != want:
-            wrong.append(f"{fn} writes {got if got is not None else '(not reached)'}, its contract says {want}")
-    return count, len(open_pre), wrong
+    outputs = [(fn, resolve_outputs(root, want), external_outputs(out, fn)) for fn, want in harness.outputs]
+    return count, len(open_pre), outputs
 
 
 def resolve_outputs(root: Path, want: str) -> str:
@@ -355,14 +351,15 @@ def main(argv: list[str] | None = None) -> int:
             for h in EVA_HARNESSES:
                 if chosen is not None and h.harness not in chosen:
                     continue
-                alarms, open_pre, wrong = run_eva(root, cpp, h)
+                alarms, open_pre, outputs = run_eva(root, cpp, h)
+                wrong = [f"{fn} writes {got if got is not None else '(not reached)'}, its contract says {want}"
+                         for fn, want, got in outputs if got != want]
                 within = alarms + open_pre <= h.budget
                 ok &= within and not wrong
                 print(f"  Eva {h.harness:<16} {alarms:>3} alarms + {open_pre:>2} open preconditions"
                       f" (budget {h.budget}) {'ok' if within else 'OVER BUDGET'}  [{h.what}]")
-                for fn, want in h.outputs:
-                    want = resolve_outputs(root, want)
-                    print(f"      outputs of {fn}: {want if not any(w.startswith(fn + ' ') for w in wrong) else 'WRONG'}")
+                for fn, want, got in outputs:
+                    print(f"      outputs of {fn}: {want if got == want else 'WRONG'}")
                 for w in wrong:
                     print(f"      NOT AS ASSIGNED: {w}")
     print(f"prove: {'OK' if ok else 'FAILED'} in {time.monotonic() - t0:.0f} s")

@@ -1029,6 +1029,17 @@ static void parse_reads_only_the_image(void **st)
     assert_int_equal(taps.gain[0], 32768);
 }
 
+/* A buffer of FW_TABLE_MAX_BYTES, every byte 0xFF after a set's magic, in a heap block of exactly
+ * that (ASan guards the bytes after it). */
+static uint8_t *any_set(void)
+{
+    uint8_t *img = malloc(FW_TABLE_MAX_BYTES);
+    assert_non_null(img);
+    memset(img, 0xFF, FW_TABLE_MAX_BYTES);
+    memcpy(img, "TSET", 4); /* WIRE_SET_MAGIC, little-endian */
+    return img;
+}
+
 /* The parse of any bytes (an image the validator refused) stays inside its buffer and records
  * only what the tick can index: a buffer of FW_TABLE_MAX_BYTES in a heap block of exactly that
  * (ASan guards the bytes after it), every byte 0xFF after a set's magic (65535 tables of 65535
@@ -1038,10 +1049,7 @@ static void parse_of_any_bytes_stays_in_its_buffer(void **st)
 {
     (void)st;
     static fw_taps_t taps;
-    uint8_t *img = malloc(FW_TABLE_MAX_BYTES);
-    assert_non_null(img);
-    memset(img, 0xFF, FW_TABLE_MAX_BYTES);
-    memcpy(img, "TSET", 4); /* WIRE_SET_MAGIC, little-endian */
+    uint8_t *img = any_set();
     fw_table_parse(&taps, img);
     assert_int_equal(taps.num_tables, CRANE_MAX_TABLES);
     assert_true(taps.robust_index < taps.num_tables);
@@ -1065,17 +1073,6 @@ static void parse_of_any_bytes_stays_in_its_buffer(void **st)
     assert_int_equal(taps.tab[0].first, 0);
     assert_int_equal(taps.tab[0].num_taps, FW_POOL_TAPS);
     free(img);
-}
-
-/* A buffer of FW_TABLE_MAX_BYTES, every byte 0xFF after a set's magic, in a heap block of exactly
- * that (ASan guards the bytes after it). */
-static uint8_t *any_set(void)
-{
-    uint8_t *img = malloc(FW_TABLE_MAX_BYTES);
-    assert_non_null(img);
-    memset(img, 0xFF, FW_TABLE_MAX_BYTES);
-    memcpy(img, "TSET", 4);
-    return img;
 }
 
 /* The parse of any bytes at its edges: the robust table one past the last, the ADC thresholds
