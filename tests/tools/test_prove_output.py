@@ -102,3 +102,35 @@ def test_an_outputs_size_is_read_from_the_tree(tmp_path: Path) -> None:
         assert "FW_NO_SUCH_SIZE" in str(e)
     else:
         raise AssertionError("an unknown size name must stop the run")
+
+
+# A precondition Eva prints over two lines, once unknown and once false (frama-c 25's shape).
+EVA_TWO_LINE = """[eva:alarm] /tmp/x/firmware/core/src/fw_device.c:860: Warning: 
+  function tick_actuator: precondition \\separated(ax, t) \u2227
+                                       \\separated(ax, dev_0) got status invalid.
+  stack: tick_actuator :: /tmp/x/firmware/core/src/fw_device.c:860 <-
+         tick_axis :: /tmp/x/firmware/core/src/fw_device.c:953 <-
+         main
+[eva:alarm] /tmp/x/firmware/core/src/fw_device.c:854: Warning: 
+  function tick_gate: precondition \\valid(ax) \u2227
+                                   \\valid(dev_0) got status unknown.
+  stack: tick_gate :: /tmp/x/firmware/core/src/fw_device.c:854 <-
+         tick_axis :: /tmp/x/firmware/core/src/fw_device.c:953 <-
+         main
+[eva:alarm] /tmp/x/firmware/core/src/fw_device.c:712: Warning: 
+  assertion 'slot_in_ring' got status unknown.
+"""
+
+
+def test_a_precondition_over_two_lines_is_counted_whole():
+    # a one-line pattern missed both: the open preconditions were undercounted
+    assert prove.unproved_preconditions(EVA_TWO_LINE, set()) == [
+        "fw_device.c:860: tick_actuator (called by tick_axis): \\separated(ax, t) \u2227 \\separated(ax, dev_0) invalid",
+        "fw_device.c:854: tick_gate (called by tick_axis): \\valid(ax) \u2227 \\valid(dev_0) unknown",
+    ]
+
+
+def test_only_a_property_found_false_is_invalid():
+    assert prove.invalid_properties(EVA_TWO_LINE) == [
+        "fw_device.c:860: function tick_actuator: precondition \\separated(ax, t) \u2227 \\separated(ax, dev_0)"]
+    assert prove.invalid_properties(EVA_OUTPUT + EVA_PRECONDITIONS) == []
