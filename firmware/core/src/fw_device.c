@@ -747,7 +747,7 @@ static inline int16_t tick_deliver(fw_axis_t *ax, uint32_t n)
  * decrease in |y| within a side (tests/firmware/test_fw_actuator.py checks both through the
  * library). */
 /*@ requires \valid_read(dev) && \valid(ax) && \valid_read(t) && i < CRANE_AXES;
-    requires \separated(ax, t) && \separated(ax, dev);
+    requires \separated(ax, t) && \separated(ax, &dev->held_flags);
     requires -32767 <= y <= 32767;
     requires prev_in_scale: -32767 <= ax->output <= 32767;
     assigns ax->act_dir, ax->drain_left;
