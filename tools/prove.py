@@ -64,7 +64,7 @@ EVA_HARNESSES: tuple[EvaHarness, ...] = (
     # the parser phase's splits (the harness, fw_device_radio_byte) kept through the return
     EvaHarness("eva_radio.c", "radio parser + tick (default table)", 0,
                ("-eva-interprocedural-splits", "-eva-interprocedural-history", "-eva-partition-history", "1")),
-    EvaHarness("eva_main.c", "whole core, any order", 257),
+    EvaHarness("eva_main.c", "whole core, any order", 26),
 )
 
 

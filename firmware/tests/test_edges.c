@@ -659,6 +659,9 @@ static void commit_busy_and_invalid(void **st)
     assert_int_equal(rep[WIRE_WRITE_TABLE_REP_OFF_STATUS], WIRE_ERR_OK); /* the reply echoes the chunk */
     assert_int_equal(rd16(rep + WIRE_WRITE_TABLE_REP_OFF_OFFSET), 0);
     assert_int_equal(rep[WIRE_WRITE_TABLE_REP_OFF_LENGTH], len - 4);
+    for (uint32_t k = len - 4; k < len + 8; k++) { /* the chunk's bytes and none after them */
+        assert_int_equal(T.dev.staging[k], 0);
+    }
     put16(pl, len - 4); /* a second chunk: offset and length echoed */
     memcpy(pl + 2, tab + len - 4, 4);
     assert_int_equal(transact(&T, WIRE_CMD_WRITE_TABLE, 3, pl, 2 + 4, rep), WIRE_WRITE_TABLE_REP_SIZE);

@@ -1092,23 +1092,37 @@ static void parse_of_any_bytes_at_its_edges(void **st)
     fw_table_parse(&taps, img);
     assert_int_equal(taps.robust_index, CRANE_MAX_TABLES - 1u);
 
-    /* ADC counts: thresholds only when 4 mA <= 20 mA <= 4095, as fw_rope_thresholds computes them */
+    /* ADC counts: a calibration (4 mA count, span less one, thresholds as fw_rope_thresholds
+     * computes them) only when 4 mA < 20 mA <= 4095, else all four 0 */
     img[S_SRC] = WIRE_ROPE_SRC_ADC;
     fw_table_parse(&taps, img); /* both counts 65535 */
     assert_int_equal(taps.rope_adc_lo_lsb, 0);
     assert_int_equal(taps.rope_adc_hi_lsb, 0);
-    put16(img + S_C4, 4001);
-    put16(img + S_C20, 4000);
+    assert_int_equal(taps.rope_adc_4ma_lsb, 0);
+    assert_int_equal(taps.rope_adc_span_lsb, 0);
+    put16(img + S_C4, 4000);
+    put16(img + S_C20, 4000); /* no span */
     fw_table_parse(&taps, img);
     assert_int_equal(taps.rope_adc_lo_lsb, 0);
     assert_int_equal(taps.rope_adc_hi_lsb, 0);
+    assert_int_equal(taps.rope_adc_4ma_lsb, 0);
+    put16(img + S_C20, 4096); /* above the ADC's range */
+    fw_table_parse(&taps, img);
+    assert_int_equal(taps.rope_adc_hi_lsb, 0);
+    assert_int_equal(taps.rope_adc_4ma_lsb, 0);
     uint32_t lo, hi;
-    put16(img + S_C4, 4095);
-    put16(img + S_C20, 4095);
-    fw_rope_thresholds(4095, 4095, &lo, &hi);
+    put16(img + S_C4, 4094);
+    put16(img + S_C20, 4095); /* a span of one count, at the range's top */
+    fw_rope_thresholds(4094, 4095, &lo, &hi);
     fw_table_parse(&taps, img);
     assert_int_equal(taps.rope_adc_lo_lsb, lo);
     assert_int_equal(taps.rope_adc_hi_lsb, hi);
+    assert_int_equal(taps.rope_adc_4ma_lsb, 4094);
+    assert_int_equal(taps.rope_adc_span_lsb, 0);
+    put16(img + S_C4, 100);
+    fw_table_parse(&taps, img);
+    assert_int_equal(taps.rope_adc_4ma_lsb, 100);
+    assert_int_equal(taps.rope_adc_span_lsb, 4095 - 100 - 1);
     assert_true(lo > 0u);
     free(img);
 

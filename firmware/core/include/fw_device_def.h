@@ -43,6 +43,10 @@
 
 /* Taps of a parsed set: a single table of CRANE_MAX_TAPS or a set of CRANE_SET_MAX_TAPS. */
 #define FW_POOL_TAPS (CRANE_SET_MAX_TAPS > CRANE_MAX_TAPS ? CRANE_SET_MAX_TAPS : CRANE_MAX_TAPS)
+/* Entries after the pool (never written: zero) that the tap loop's first pass may read when its
+ * start lies past its end, so that no start and end up to FW_POOL_TAPS reads outside the arrays
+ * (scatter_taps in fw_device.c). */
+#define FW_POOL_PAD 3u
 /* Largest image of this build: a single table (header + taps + CRC-32) or a table set. */
 #define FW_SINGLE_MAX_BYTES WIRE_TABLE_BYTES(CRANE_MAX_TAPS)
 #define FW_SET_MAX_BYTES WIRE_SET_BYTES(CRANE_MAX_TABLES, CRANE_SET_MAX_TAPS)
@@ -114,16 +118,19 @@ typedef struct fw_taps {
     uint16_t hysteresis_mm;
     uint16_t rope_stale_ticks;   /* COMMAND: a value this old is a fault */
     /* ADC: a count below adc_lo_lsb or above adc_hi_lsb is a NAMUR fault (computed at parse);
-     * else L = len_4ma_mm + (count - adc_4ma_lsb) * (len_20ma_mm - len_4ma_mm) / (adc_20ma_lsb - adc_4ma_lsb). */
+     * else L = len_4ma_mm + (count - adc_4ma_lsb) * (len_20ma_mm - len_4ma_mm) / (adc_span_lsb + 1),
+     * adc_span_lsb + 1 the counts from 4 to 20 mA (adc_20ma_lsb - adc_4ma_lsb: stored less one,
+     * so that a zeroed set divides by 1). All four are set at parse for a usable calibration
+     * (0 < span, 20 mA <= 4095: always in a valid set) and 0 otherwise. */
     uint16_t rope_adc_lo_lsb, rope_adc_hi_lsb;
-    uint16_t rope_adc_4ma_lsb, rope_adc_20ma_lsb;
+    uint16_t rope_adc_4ma_lsb, rope_adc_span_lsb;
     uint16_t rope_4ma_mm, rope_20ma_mm;
     uint8_t act_axes;            /* bit i: axis i has compensation act[i] (ACTUATOR sets; 0 otherwise) */
     fw_act_t act[CRANE_AXES];
     uint16_t lower_mm[CRANE_MAX_TABLES]; /* table i is for rope lengths from lower_mm[i] (lower_mm[0] = 0) */
     fw_tab_t tab[CRANE_MAX_TABLES];
-    uint16_t delay[FW_POOL_TAPS];
-    uint16_t gain[FW_POOL_TAPS];
+    uint16_t delay[FW_POOL_TAPS + FW_POOL_PAD];
+    uint16_t gain[FW_POOL_TAPS + FW_POOL_PAD];
 } fw_taps_t;
 
 /* One shaped axis (tick): its gate, the future-output ring and its output, docs/firmware.md

@@ -48,6 +48,13 @@ static void use_table(fw_device_t *dev, unsigned idx, const uint8_t *img, uint32
     dev->slot_of[idx] = slot;
 }
 
+/* The clock of a port without timer_now: 0 (never called: see fw_device_init). */
+static uint32_t clock_none(void *ctx)
+{
+    (void)ctx;
+    return 0u;
+}
+
 int fw_device_init(fw_device_t *dev, const fw_port_t *port)
 {
     if (dev == NULL) {
@@ -73,6 +80,12 @@ int fw_device_init(fw_device_t *dev, const fw_port_t *port)
         dev->axis[i].state = WIRE_STATE_QUALIFY;
     }
     dev->timed = (uint8_t)((dev->port.timer_counter != NULL || dev->port.timer_now != NULL) && dev->port.timer_per_tick != 0u);
+    if (dev->port.timer_now == NULL) {
+        /* Never called: untimed, or the counter is read instead (tick_clock). The stand-in makes
+         * the tick's clock read a valid call for any state, which Eva can check: it cannot relate
+         * timed to the two pointers. */
+        dev->port.timer_now = clock_none;
+    }
     dev->late_after = UINT32_MAX; /* no start kept yet: the first tick is never late */
     dev->tick_us = dev->port.tick_us ? dev->port.tick_us : WIRE_TICK_DEFAULT_PERIOD_US;
     dev->port.tick_us = dev->tick_us;
@@ -422,7 +435,7 @@ static inline void tick_rope(fw_device_t *dev, const fw_taps_t *t, int fresh)
             fault = 1u;
         } else {
             int32_t num = ((int32_t)c - (int32_t)t->rope_adc_4ma_lsb) * ((int32_t)t->rope_20ma_mm - (int32_t)t->rope_4ma_mm);
-            int32_t mm = (int32_t)t->rope_4ma_mm + num / ((int32_t)t->rope_adc_20ma_lsb - (int32_t)t->rope_adc_4ma_lsb);
+            int32_t mm = (int32_t)t->rope_4ma_mm + num / ((int32_t)t->rope_adc_span_lsb + 1);
             dev->rope_mm = (uint16_t)(mm < 0 ? 0 : mm > 0xFFFF ? 0xFFFF : mm);
         }
     }
@@ -628,36 +641,40 @@ static inline void scatter_part(int32_t *fut, uint32_t n, uint32_t udx, uint32_t
     fut[j] = (int32_t)((uint32_t)fut[j] + g * udx);
 }
 
-/* The tap loop: scatter_part for the num_taps taps at d, g (see tick_scatter for the proof). Four
- * taps a pass (the first pass takes num_taps mod 4 of them: a switch into the unrolled body), so
- * the loop test and branch are paid once per four taps and the tap count is never reloaded; the
- * parts are added in tap order, one at a time, as the plain loop did (delays strictly increasing:
- * every slot is touched once, so the order would not matter anyway). num_taps 0 touches nothing.
- * 13.76 estimated cycles a tap on the LPC1768 (docs/hil.md "The tick near its bound"). */
-static FW_NOINLINE void scatter_taps(int32_t *fut, const uint16_t *d, const uint16_t *g, uint32_t num_taps,
-                                     uint32_t n, uint32_t udx)
+/* The tap loop: scatter_part for the taps p .. end - 1 of the pool of t (see tick_scatter for the
+ * proof). Four taps a pass (the first pass takes (end - p) mod 4 of them: a switch into the
+ * unrolled body), so the loop test and branch are paid once per four taps and the tap count is
+ * never reloaded. The parts may be added in any order (uint32 sums: each slot's sum is the same
+ * in any order; delays strictly increasing touch every slot once anyway). p >= end touches
+ * nothing but the switch's few taps past end, which FW_POOL_PAD keeps inside the pool's arrays
+ * for any p, end <= FW_POOL_TAPS; the loop test p < end bounds every read by end + 2 (Eva's
+ * proof of the tick's reads: docs/proofs.md). 13.76 estimated cycles a tap on the LPC1768
+ * (docs/hil.md "The tick near its bound"). */
+static FW_NOINLINE void scatter_taps(int32_t *fut, const fw_taps_t *t, uint32_t p, uint32_t end, uint32_t n,
+                                     uint32_t udx)
 {
-    const uint16_t *const end = d + num_taps;
-    switch (num_taps & 3u) {
+    switch ((end - p) & 3u) {
     case 3u:
-        scatter_part(fut, n, udx, *d++, *g++);
+        scatter_part(fut, n, udx, t->delay[p], t->gain[p]);
+        p++;
         /* fall through */
     case 2u:
-        scatter_part(fut, n, udx, *d++, *g++);
+        scatter_part(fut, n, udx, t->delay[p], t->gain[p]);
+        p++;
         /* fall through */
     case 1u:
-        scatter_part(fut, n, udx, *d++, *g++);
+        scatter_part(fut, n, udx, t->delay[p], t->gain[p]);
+        p++;
         /* fall through */
     default:
         break;
     }
-    while (d != end) {
-        scatter_part(fut, n, udx, d[0], g[0]);
-        scatter_part(fut, n, udx, d[1], g[1]);
-        scatter_part(fut, n, udx, d[2], g[2]);
-        scatter_part(fut, n, udx, d[3], g[3]);
-        d += 4;
-        g += 4;
+    while (p < end) {
+        scatter_part(fut, n, udx, t->delay[p], t->gain[p]);
+        scatter_part(fut, n, udx, t->delay[p + 1u], t->gain[p + 1u]);
+        scatter_part(fut, n, udx, t->delay[p + 2u], t->gain[p + 2u]);
+        scatter_part(fut, n, udx, t->delay[p + 3u], t->gain[p + 3u]);
+        p += 4u;
     }
 }
 
@@ -676,7 +693,14 @@ static inline void tick_scatter(fw_axis_t *ax, const fw_taps_t *t, const fw_tab_
             scatter_part(ax->fut, n, udx, 0u, (uint32_t)WIRE_TABLE_GAIN_ONE_Q15);
             return;
         }
-        scatter_taps(ax->fut, t->delay + tb->first, t->gain + tb->first, tb->num_taps, n, udx);
+        /* first + num_taps <= FW_POOL_TAPS for every table fw_table_parse records (parse_tab's
+         * in_pool), so the clamp never changes end: it states what the parse proved on end alone,
+         * the form Eva can use */
+        uint32_t end = (uint32_t)tb->first + tb->num_taps;
+        if (end > (uint32_t)FW_POOL_TAPS) {
+            end = FW_POOL_TAPS;
+        }
+        scatter_taps(ax->fut, t, tb->first, end, n, udx);
         if (tb->max_delay > ax->drain_left) {
             ax->drain_left = tb->max_delay;
         }

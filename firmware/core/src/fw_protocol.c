@@ -22,6 +22,7 @@
  * signature fw_cmd_handler_t; header bytes are reached through the
  * generated WIRE_FRAME_* offsets.
  */
+#include <limits.h>
 #include <string.h>
 
 #include "fw_internal.h"
@@ -94,6 +95,8 @@ static void cmd_read_table(fw_device_t *dev, uint8_t seq, const uint8_t *req, ui
     uint32_t want = req[WIRE_READ_TABLE_REQ_OFF_LENGTH];
     const uint8_t *src;
     uint32_t total;
+    /* Eva keeps the two sources apart (joined, src + j would span every field between them) */
+    //@ split which == 0u;
     if (which == 0u) {
         src = dev->image[dev->active_idx];
         total = dev->image_len[dev->active_idx];
@@ -109,13 +112,16 @@ static void cmd_read_table(fw_device_t *dev, uint8_t seq, const uint8_t *req, ui
     }
     uint32_t avail = off < total ? total - off : 0u;
     uint32_t n = want < avail ? want : avail;
-    uint8_t p[WIRE_READ_TABLE_REP_SIZE + FW_READ_MAX_BYTES];
+    uint8_t p[WIRE_READ_TABLE_REP_SIZE + FW_READ_MAX_BYTES] = {0}; /* every byte sent is set */
     p[WIRE_READ_TABLE_REP_OFF_STATUS] = WIRE_ERR_OK;
     fw_st16(p + WIRE_READ_TABLE_REP_OFF_OFFSET, (uint16_t)off);
-    if (n) {
-        memcpy(p + WIRE_READ_TABLE_REP_OFF_DATA, src + off, n);
+    /* src[off .. off + n - 1]: off + n <= total <= FW_TABLE_MAX_BYTES. The copy also stops at the
+     * buffer's end, the same bound stated on the index alone (Eva relates no two variables). */
+    uint32_t i = 0u;
+    for (uint32_t j = off; i < n && j < (uint32_t)FW_TABLE_MAX_BYTES; i++, j++) {
+        p[WIRE_READ_TABLE_REP_OFF_DATA + i] = src[j];
     }
-    reply(dev, WIRE_CMD_READ_TABLE, seq, p, WIRE_READ_TABLE_REP_SIZE + n);
+    reply(dev, WIRE_CMD_READ_TABLE, seq, p, WIRE_READ_TABLE_REP_SIZE + i); /* i == n */
 }
 
 static void cmd_write_table(fw_device_t *dev, uint8_t seq, const uint8_t *req, uint32_t len)
@@ -130,8 +136,10 @@ static void cmd_write_table(fw_device_t *dev, uint8_t seq, const uint8_t *req, u
         reply_status(dev, WIRE_CMD_WRITE_TABLE, seq, WIRE_ERR_BAD_OFFSET);
         return;
     }
-    if (n) {
-        memcpy(dev->staging + off, req + WIRE_WRITE_TABLE_REQ_OFF_DATA, n);
+    /* staging[off .. off + n - 1] (off + n <= FW_TABLE_MAX_BYTES, checked): the loop's second test
+     * is that bound on the index alone, for Eva (see cmd_read_table) */
+    for (uint32_t i = 0u, j = off; i < n && j < (uint32_t)FW_TABLE_MAX_BYTES; i++, j++) {
+        dev->staging[j] = req[WIRE_WRITE_TABLE_REQ_OFF_DATA + i];
     }
     dev->staged_len = (uint16_t)(off + n);
     uint8_t p[WIRE_WRITE_TABLE_REP_SIZE];
@@ -413,12 +421,15 @@ static const fw_command_t fw_commands[WIRE_COMMAND_COUNT] = {WIRE_COMMAND_TABLE(
 
 static void execute(fw_device_t *dev, uint8_t cmd, uint8_t seq, const uint8_t *pl, uint32_t len)
 {
+    /* Eva takes the rows one by one, so each handler is analysed only with the length its own row
+     * admits (merged, every handler would meet every row's lengths) */
+    //@ loop unroll WIRE_COMMAND_COUNT;
     for (unsigned i = 0; i < WIRE_COMMAND_COUNT; i++) {
         const fw_command_t *c = &fw_commands[i];
         if (c->code != cmd) {
             continue;
         }
-        if (c->has_tail ? len < c->request_size : len != c->request_size) {
+        if (len < c->request_size || (!c->has_tail && len != c->request_size)) {
             reply_status(dev, cmd, seq, WIRE_ERR_BAD_REQUEST);
             return;
         }
@@ -435,11 +446,13 @@ static void discard(fw_device_t *dev, uint32_t n)
     while (i < dev->frame_len && dev->frame[i] != WIRE_SERIAL_SYNC) {
         i++;
     }
-    uint32_t keep = dev->frame_len - i;
-    if (keep) {
-        memmove(dev->frame, dev->frame + i, keep);
+    /* frame[i .. frame_len - 1] to the start. k < sizeof frame is k < j <= frame_len, stated on
+     * k alone (Eva relates no two variables). */
+    uint32_t k = 0u;
+    for (uint32_t j = i; j < dev->frame_len && k < sizeof dev->frame; j++, k++) {
+        dev->frame[k] = dev->frame[j];
     }
-    dev->frame_len = (uint16_t)keep;
+    dev->frame_len = (uint16_t)k;
 }
 
 /* Drop the frame that starts at the buffer's start (counted): resynchronise on the next SYNC after
@@ -457,6 +470,11 @@ int fw_device_poll(fw_device_t *dev)
         return 0;
     }
     for (;;) {
+        if (dev->frame_len > sizeof dev->frame) {
+            /* Never so: the buffer grows only while it holds less than one whole frame. Stated
+             * here, at the loop's head, so that Eva keeps the bound its widening loses. */
+            dev->frame_len = 0u;
+        }
         fw_pair_service(dev);
         if (flash_service(dev) != 0) {
             break; /* a COMMIT waits for the net to come to rest; the frames behind it wait too */
@@ -484,7 +502,9 @@ int fw_device_poll(fw_device_t *dev)
                 execute(dev, dev->frame[WIRE_FRAME_HDR_OFF_CMD], dev->frame[WIRE_FRAME_HDR_OFF_SEQ],
                         dev->frame + WIRE_FRAME_OFF_PAYLOAD, WIRE_FRAME_PAYLOAD_LEN(flen));
                 discard(dev, total);
-                handled++;
+                if (handled < INT_MAX) { /* a count, not a wrap, for any number of frames */
+                    handled++;
+                }
                 continue;
             }
         }

@@ -532,18 +532,20 @@ static uint32_t parse_tab(fw_taps_t *taps, unsigned i, uint32_t first, const uin
     return at;
 }
 
-/* The ADC rope calibration's fault thresholds, where the counts allow them (always in a valid set:
- * check 15). */
+/* The ADC rope calibration (its 4 mA count, its span, its fault thresholds), where the counts
+ * allow it: 4 mA < 20 mA <= 4095 (always in a valid set: check 15). */
 /*@ requires \valid(taps);
-    assigns taps->rope_adc_lo_lsb, taps->rope_adc_hi_lsb;
+    assigns taps->rope_adc_lo_lsb, taps->rope_adc_hi_lsb, taps->rope_adc_4ma_lsb, taps->rope_adc_span_lsb;
 */
 static void parse_rope_cal(fw_taps_t *taps, uint32_t c4, uint32_t c20)
 {
-    if (c4 <= c20 && c20 <= WIRE_ROPE_ADC_MAX_LSB) {
+    if (c4 < c20 && c20 <= WIRE_ROPE_ADC_MAX_LSB) {
         uint32_t lo, hi;
         fw_rope_thresholds(c4, c20, &lo, &hi);
         taps->rope_adc_lo_lsb = (uint16_t)lo;
         taps->rope_adc_hi_lsb = (uint16_t)hi;
+        taps->rope_adc_4ma_lsb = (uint16_t)c4;
+        taps->rope_adc_span_lsb = (uint16_t)(c20 - c4 - 1u);
     }
 }
 
@@ -568,22 +570,23 @@ void fw_table_parse(fw_taps_t *taps, const uint8_t *table)
     taps->unshaped_axes = table[WIRE_SET_HDR_OFF_UNSHAPED_AXES];
     taps->hysteresis_mm = fw_ld16(table + WIRE_SET_HDR_OFF_HYSTERESIS_MM);
     taps->rope_stale_ticks = fw_ld16(table + WIRE_SET_HDR_OFF_ROPE_STALE_TICKS);
-    taps->rope_adc_4ma_lsb = fw_ld16(table + WIRE_SET_HDR_OFF_ROPE_ADC_4MA_LSB);
-    taps->rope_adc_20ma_lsb = fw_ld16(table + WIRE_SET_HDR_OFF_ROPE_ADC_20MA_LSB);
     taps->rope_4ma_mm = fw_ld16(table + WIRE_SET_HDR_OFF_ROPE_4MA_MM);
     taps->rope_20ma_mm = fw_ld16(table + WIRE_SET_HDR_OFF_ROPE_20MA_MM);
     if (taps->rope_source == WIRE_ROPE_SRC_ADC) {
-        parse_rope_cal(taps, taps->rope_adc_4ma_lsb, taps->rope_adc_20ma_lsb);
+        parse_rope_cal(taps, fw_ld16(table + WIRE_SET_HDR_OFF_ROPE_ADC_4MA_LSB),
+                       fw_ld16(table + WIRE_SET_HDR_OFF_ROPE_ADC_20MA_LSB));
     }
     const uint32_t nt = n < (uint32_t)CRANE_MAX_TABLES ? n : (uint32_t)CRANE_MAX_TABLES;
     for (uint32_t i = 1; i < nt; i++) {
         taps->lower_mm[i] = fw_ld16(table + WIRE_SET_HEADER_SIZE + WIRE_SET_BREAKPOINT_SIZE * (i - 1u));
     }
-    /* The tables, each where the one before it ends; the parse stops at the buffer's end. */
+    /* The tables, each where the one before it ends; the parse stops at the buffer's end. first
+     * never passes the pool's end (parse_tab's in_pool): the loop's test says so to Eva, whose
+     * widening of the sum would lose it. */
     uint32_t pos = WIRE_SET_HEADER_SIZE + WIRE_SET_BREAKPOINT_SIZE * (nt > 0u ? nt - 1u : 0u);
     uint32_t first = 0u;
     uint32_t got = 0u;
-    while (got < nt && pos <= FW_TABLE_MAX_BYTES - WIRE_SET_TABLE_HEAD_SIZE) {
+    while (got < nt && pos <= FW_TABLE_MAX_BYTES - WIRE_SET_TABLE_HEAD_SIZE && first <= (uint32_t)FW_POOL_TAPS) {
         pos = parse_tab(taps, got, first, table, pos + WIRE_SET_TABLE_HEAD_SIZE, fw_ld16(table + pos + WIRE_SET_TAB_OFF_NUM_TAPS));
         first += taps->tab[got].num_taps;
         got++;
