@@ -53,7 +53,7 @@ class EvaHarness:
 EVA_HARNESSES: tuple[EvaHarness, ...] = (
     # fw_table_validate's "assigns \\nothing" (crane_fw.h), which the A/B store's WP proof assumes
     # 0 alarms; the 5: callee preconditions in validate_set it cannot show (docs/proofs.md)
-    EvaHarness("eva_validate.c", "table and table-set validation", 5, outputs=(("fw_table_validate", "\\nothing"),)),
+    EvaHarness("eva_validate.c", "table and table-set validation", 6, outputs=(("fw_table_validate", "\\nothing"),)),
     # fw_table_parse over any bytes: 0 alarms, and its "assigns *taps" (fw_internal.h), which the
     # A/B store's WP proof assumes
     EvaHarness("eva_parse.c", "table parse (any bytes)", 0, outputs=(("fw_table_parse", "taps"),)),
@@ -64,7 +64,7 @@ EVA_HARNESSES: tuple[EvaHarness, ...] = (
     # the parser phase's splits (the harness, fw_device_radio_byte) kept through the return
     EvaHarness("eva_radio.c", "radio parser + tick (default table)", 0,
                ("-eva-interprocedural-splits", "-eva-interprocedural-history", "-eva-partition-history", "1")),
-    EvaHarness("eva_main.c", "whole core, any order", 26),
+    EvaHarness("eva_main.c", "whole core, any order", 29),
 )
 
 
@@ -272,9 +272,9 @@ def unproved_preconditions(eva_output: str, wp_functions: set[str]) -> list[str]
     []
     """
     found: dict[str, None] = {}
-    pat = (r"^\[eva:alarm\] (\S+): Warning: \n\s+function (\w+): precondition ?((?:(?!\n\[)[^.])*?) got status (\w+)\.\n"
+    pat = (r"^\[eva:alarm\] (\S+): Warning: \n\s+function (\w+): precondition ?((?:(?!\n\[).)*?) got status (\w+)\.\n"
            r"\s+stack: \w+ :: \S+ <-\n\s+(\w+)")
-    for m in re.finditer(pat, eva_output, re.M):
+    for m in re.finditer(pat, eva_output, re.M | re.S):
         site, callee, text, status, caller = m.groups()
         if status != "valid" and caller not in wp_functions:
             text = " ".join(text.split())
@@ -294,8 +294,8 @@ def invalid_properties(eva_output: str) -> list[str]:
     ...                    "      b) got status invalid.\\n  stack: g :: src/t.c:9 <-\\n")
     ['t.c:9: function g: precondition \\\\separated(a, b)']
     """
-    pat = r"^\[eva:alarm\] (\S+): Warning: \n\s+((?:(?!\n\[)[^.])*?) got status invalid\."
-    return [f"{Path(site).name}: {' '.join(text.split())}" for site, text in re.findall(pat, eva_output, re.M)]
+    pat = r"^\[eva:alarm\] (\S+): Warning: \n\s+((?:(?!\n\[).)*?) got status invalid\."
+    return [f"{Path(site).name}: {' '.join(text.split())}" for site, text in re.findall(pat, eva_output, re.M | re.S)]
 
 
 def external_outputs(eva_output: str, function: str) -> str | None:

@@ -117,6 +117,12 @@ EVA_TWO_LINE = """[eva:alarm] /tmp/x/firmware/core/src/fw_device.c:860: Warning:
   stack: tick_gate :: /tmp/x/firmware/core/src/fw_device.c:854 <-
          tick_axis :: /tmp/x/firmware/core/src/fw_device.c:953 <-
          main
+[eva:alarm] /tmp/x/firmware/core/src/fw_table.c:443: Warning: 
+  function check_actuator: precondition \\valid_read(sec + (0 .. (2u + 14u * hdr16(sec, 0u)) -
+                                       1)) got status unknown.
+  stack: check_actuator :: /tmp/x/firmware/core/src/fw_table.c:443 <-
+         validate_set :: /tmp/x/firmware/core/src/fw_table.c:455 <-
+         main
 [eva:alarm] /tmp/x/firmware/core/src/fw_device.c:712: Warning: 
   assertion 'slot_in_ring' got status unknown.
 """
@@ -127,6 +133,9 @@ def test_a_precondition_over_two_lines_is_counted_whole():
     assert prove.unproved_preconditions(EVA_TWO_LINE, set()) == [
         "fw_device.c:860: tick_actuator (called by tick_axis): \\separated(ax, t) \u2227 \\separated(ax, dev_0) invalid",
         "fw_device.c:854: tick_gate (called by tick_axis): \\valid(ax) \u2227 \\valid(dev_0) unknown",
+        # a range's ".." is not the sentence's end
+        "fw_table.c:443: check_actuator (called by validate_set): "
+        "\\valid_read(sec + (0 .. (2u + 14u * hdr16(sec, 0u)) - 1)) unknown",
     ]
 
 
