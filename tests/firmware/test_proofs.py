@@ -136,10 +136,13 @@ def test_broken_copy_fails(tmp_path: Path, function: str, prop: str, source: str
 # `assigns` the A/B store's WP proof takes on trust): (harness, file under firmware/core/src,
 # exact code text, its broken replacement, what the run must then say)
 EVA_BREAKS: list[tuple[str, str, str, str, str]] = [
-    # the parse no longer stops at the end of the tap pool: a write past it for some bytes
+    # the parse no longer stops at the end of the tap pool: a write past it for some bytes (the
+    # loop invariant's bound goes too: Eva narrows by it, and one past the pool is the padding)
     ("eva_parse.c", "fw_table.c",
-     "j < k && p < (uint32_t)FW_POOL_TAPS &&",
-     "j < k &&",
+     "p <= FW_POOL_TAPS;\n        loop assigns j, p, at, last, taps->delay[first .. FW_POOL_TAPS - 1], "
+     "taps->gain[first .. FW_POOL_TAPS - 1];\n        loop variant k - j; */\n"
+     "    for (uint32_t p = first; j < k && p < (uint32_t)FW_POOL_TAPS &&",
+     "1;\n        loop variant k - j; */\n    for (uint32_t p = first; j < k &&",
      "OVER BUDGET"),
     # queueing a reply also resets the TX framing state: a write its contract does not allow
     ("eva_reply.c", "fw_device.c",
