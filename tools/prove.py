@@ -257,6 +257,11 @@ def resolve_outputs(root: Path, want: str) -> str:
     return re.sub(r"\{last:(\w+)\}", last, want)
 
 
+# A property's text in Eva's output (re.M | re.S): any characters, a range's ".." and line breaks
+# among them, up to what follows it, but never into the next message (a line starting "[").
+EVA_TEXT = r"((?:(?!\n\[).)*?)"
+
+
 def unproved_preconditions(eva_output: str, wp_functions: set[str]) -> list[str]:
     """The callee preconditions Eva left unknown (or invalid) at a call site outside wp_functions.
 
@@ -272,7 +277,7 @@ def unproved_preconditions(eva_output: str, wp_functions: set[str]) -> list[str]
     []
     """
     found: dict[str, None] = {}
-    pat = (r"^\[eva:alarm\] (\S+): Warning: \n\s+function (\w+): precondition ?((?:(?!\n\[).)*?) got status (\w+)\.\n"
+    pat = (r"^\[eva:alarm\] (\S+): Warning: \n\s+function (\w+): precondition ?" + EVA_TEXT + r" got status (\w+)\.\n"
            r"\s+stack: \w+ :: \S+ <-\n\s+(\w+)")
     for m in re.finditer(pat, eva_output, re.M | re.S):
         site, callee, text, status, caller = m.groups()
@@ -294,7 +299,7 @@ def invalid_properties(eva_output: str) -> list[str]:
     ...                    "      b) got status invalid.\\n  stack: g :: src/t.c:9 <-\\n")
     ['t.c:9: function g: precondition \\\\separated(a, b)']
     """
-    pat = r"^\[eva:alarm\] (\S+): Warning: \n\s+((?:(?!\n\[).)*?) got status invalid\."
+    pat = r"^\[eva:alarm\] (\S+): Warning: \n\s+" + EVA_TEXT + r" got status invalid\."
     return [f"{Path(site).name}: {' '.join(text.split())}" for site, text in re.findall(pat, eva_output, re.M | re.S)]
 
 
