@@ -153,6 +153,15 @@ static void validator_error_codes(void **st)
     assert_int_equal(fw_table_validate(b, len, TICK_US + 1u), WIRE_ERR_BAD_CRC);
     len = make_set(b, &s);
     assert_int_equal(fw_table_validate(b, len, TICK_US + 1u), WIRE_ERR_BAD_PERIOD);
+    /* the order: the rope section is checked after the length and the CRC (set_walk's second
+     * pass), so a bad rope source behind a stale CRC or a wrong length reports those */
+    b[WIRE_SET_HDR_OFF_ROPE_SOURCE] = 7u;
+    assert_int_equal(fw_table_validate(b, len, TICK_US), WIRE_ERR_BAD_CRC);
+    reseal(b, len);
+    assert_int_equal(fw_table_validate(b, len, TICK_US), WIRE_ERR_BAD_ROPE_SOURCE);
+    assert_int_equal(fw_table_validate(b, len - 1u, TICK_US), WIRE_ERR_BAD_LENGTH);
+    assert_int_equal(fw_table_claimed_len(b, len), len); /* the claimed length is the walk's alone */
+    len = make_set(b, &s);
 
     set_spec_t v;
     uint8_t z[2048];

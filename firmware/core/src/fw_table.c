@@ -298,42 +298,6 @@ static int check_rope(const uint8_t *img, uint32_t n, const uint8_t *bp, uint32_
     return ok ? WIRE_ERR_OK : WIRE_ERR_BAD_ROPE_CAL;
 }
 
-/* The walk of check 6: WIRE_ERR_OK and *claimed the length a set image claims, or the error (a
- * table or actuator head past avail: BAD_LENGTH; a table or tap count out of range; num_axes out
- * of range), *claimed then untouched. */
-static int set_walk(const uint8_t *img, uint32_t avail, uint32_t *claimed)
-{
-    const uint32_t n = fw_ld16(img + WIRE_SET_HDR_OFF_NUM_TABLES);
-    if (n == 0u || n > (uint32_t)CRANE_MAX_TABLES) {
-        return WIRE_ERR_TOO_MANY_TABLES;
-    }
-    uint32_t pos = WIRE_SET_HEADER_SIZE + WIRE_SET_BREAKPOINT_SIZE * (n - 1u);
-    uint32_t total = 0u;
-    for (uint32_t i = 0; i < n; i++) {
-        if (pos + WIRE_SET_TABLE_HEAD_SIZE > avail) {
-            return WIRE_ERR_BAD_LENGTH;
-        }
-        uint32_t k = fw_ld16(img + pos + WIRE_SET_TAB_OFF_NUM_TAPS);
-        total += k;
-        if (k == 0u || k > (uint32_t)CRANE_MAX_TAPS || total > (uint32_t)CRANE_SET_MAX_TAPS) {
-            return WIRE_ERR_TOO_MANY_TAPS;
-        }
-        pos += WIRE_SET_TABLE_HEAD_SIZE + WIRE_TABLE_TAP_SIZE * k; /* <= 44 + 510 + 255 * 2 + 4 * 2^16: no wrap */
-    }
-    if ((fw_ld16(img + WIRE_TABLE_HDR_OFF_FLAGS) & WIRE_TABLE_FLAG_ACTUATOR) != 0u) {
-        if (pos + WIRE_ACT_HEAD_SIZE > avail) {
-            return WIRE_ERR_BAD_LENGTH;
-        }
-        const uint32_t axes = fw_ld16(img + pos + WIRE_ACT_HEAD_OFF_NUM_AXES);
-        if (axes == 0u || axes > (uint32_t)CRANE_AXES) {
-            return WIRE_ERR_BAD_ACTUATOR;
-        }
-        pos += WIRE_ACT_HEAD_SIZE + WIRE_ACT_SIZE * axes; /* axes <= 8: no wrap */
-    }
-    *claimed = pos + WIRE_TABLE_CRC_SIZE;
-    return WIRE_ERR_OK;
-}
-
 /*@ // The u16 field at offset off of actuator block i of the section at sec.
     logic integer act16(uint8_t *sec, integer i, integer off) =
         hdr16(sec, WIRE_ACT_HEAD_SIZE + WIRE_ACT_SIZE * i + off);
@@ -353,17 +317,17 @@ static int set_walk(const uint8_t *img, uint32_t avail, uint32_t *claimed)
         (act16(sec, i, WIRE_ACT_OFF_RATE_Q15_PER_TICK) == 0 ||
          (act_travel(tick_us) > 0 && act16(sec, i, WIRE_ACT_OFF_RATE_Q15_PER_TICK) > 32766 / act_travel(tick_us)));
 */
-/*@ requires \valid_read(sec + (0 .. WIRE_ACT_HEAD_SIZE - 1));
-    requires \valid_read(sec + (0 .. WIRE_ACT_HEAD_SIZE + WIRE_ACT_SIZE * hdr16(sec, WIRE_ACT_HEAD_OFF_NUM_AXES) - 1));
+/*@ requires axes <= CRANE_AXES;
+    requires \valid_read(sec + (0 .. WIRE_ACT_HEAD_SIZE + WIRE_ACT_SIZE * axes - 1));
     assigns \nothing;
     ensures accepted_blocks: \result == WIRE_ERR_OK ==>
-        \forall integer i; 0 <= i < hdr16(sec, WIRE_ACT_HEAD_OFF_NUM_AXES) ==> act_ok(sec, i, tick_us);
+        \forall integer i; 0 <= i < axes ==> act_ok(sec, i, tick_us);
     ensures codes: \result == WIRE_ERR_OK || \result == WIRE_ERR_BAD_ACTUATOR;
 */
-/* Check 17: the blocks of an actuator section at sec (its head, then num_axes blocks). */
-static int check_actuator(const uint8_t *sec, uint32_t tick_us)
+/* Check 17: the blocks of an actuator section at sec (its head, then blocks 0 .. axes - 1; axes
+ * is the head's num_axes, which the walk has read and bounded). */
+static int check_actuator(const uint8_t *sec, uint32_t axes, uint32_t tick_us)
 {
-    const uint32_t axes = fw_ld16(sec + WIRE_ACT_HEAD_OFF_NUM_AXES);
     /*@ loop invariant 0 <= i <= axes;
         loop invariant \forall integer j; 0 <= j < i ==> act_ok(sec, j, tick_us);
         loop assigns i;
@@ -401,6 +365,81 @@ static int check_actuator(const uint8_t *sec, uint32_t tick_us)
     return WIRE_ERR_OK;
 }
 
+/* The walk of check 6 over a set image of avail bytes (its header readable): WIRE_ERR_OK and
+ * *claimed the length the set claims, or the error (a table head, a table's taps or the actuator
+ * section past avail: BAD_LENGTH; a table or tap count out of range; num_axes out of range),
+ * *claimed then untouched. With checks (validate_set, once the claimed length and the CRC have
+ * passed) it also runs checks 13-17 in their order as it reaches their parts: each table's taps,
+ * the link timeout and ADC, the rope fields, the actuator blocks; it returns the first failure.
+ * Each table's and the section's extent is tested against avail before its parts are read: a
+ * test on one variable at a time once k (or axes) is singled out by a split, so that Eva bounds
+ * every read of the checks (docs/proofs.md "Eva"; the split on k only where
+ * CRANE_EVA_SPLIT_WALK is defined: it costs the whole-core analysis minutes). For a walk the
+ * claimed length check would pass, it never fails. */
+static int set_walk(const uint8_t *img, uint32_t avail, uint32_t tick_us, int checks, uint32_t *claimed)
+{
+    const uint32_t n = fw_ld16(img + WIRE_SET_HDR_OFF_NUM_TABLES);
+    if (n == 0u || n > (uint32_t)CRANE_MAX_TABLES) {
+        return WIRE_ERR_TOO_MANY_TABLES;
+    }
+    uint32_t pos = WIRE_SET_HEADER_SIZE + WIRE_SET_BREAKPOINT_SIZE * (n - 1u);
+    uint32_t total = 0u;
+    int err;
+    //@ loop unroll 0; // (for Eva: its automatic unrolling of the n tables took twice the time, no gain)
+    for (uint32_t i = 0; i < n; i++) {
+        if (pos + WIRE_SET_TABLE_HEAD_SIZE > avail) {
+            return WIRE_ERR_BAD_LENGTH;
+        }
+        const uint32_t k = fw_ld16(img + pos + WIRE_SET_TAB_OFF_NUM_TAPS);
+        total += k;
+        if (k == 0u || k > (uint32_t)CRANE_MAX_TAPS || total > (uint32_t)CRANE_SET_MAX_TAPS) {
+            return WIRE_ERR_TOO_MANY_TAPS;
+        }
+#ifdef CRANE_EVA_SPLIT_WALK /* (tools/prove.py, eva_validate.c only: docs/proofs.md "Eva") */
+        //@ split k;
+#endif
+        pos += WIRE_SET_TABLE_HEAD_SIZE; /* <= avail: no wrap */
+        if (pos + WIRE_TABLE_TAP_SIZE * k > avail) {
+            return WIRE_ERR_BAD_LENGTH; /* (else claimed > avail: the same answer, later) */
+        }
+        if (checks && (err = check_taps(img + pos, k)) != WIRE_ERR_OK) {
+            return err;
+        }
+#ifdef CRANE_EVA_SPLIT_WALK
+        //@ merge k;
+        //@ slevel merge;
+#endif
+        pos += WIRE_TABLE_TAP_SIZE * k; /* <= avail (tested above): no wrap */
+    }
+    if (checks) {
+        if ((err = check_timeout_adc(img, tick_us)) != WIRE_ERR_OK) {
+            return err;
+        }
+        if ((err = check_rope(img, n, img + WIRE_SET_HEADER_SIZE, tick_us)) != WIRE_ERR_OK) {
+            return err;
+        }
+    }
+    if ((fw_ld16(img + WIRE_TABLE_HDR_OFF_FLAGS) & WIRE_TABLE_FLAG_ACTUATOR) != 0u) {
+        if (pos + WIRE_ACT_HEAD_SIZE > avail) {
+            return WIRE_ERR_BAD_LENGTH;
+        }
+        const uint32_t axes = fw_ld16(img + pos + WIRE_ACT_HEAD_OFF_NUM_AXES);
+        if (axes == 0u || axes > (uint32_t)CRANE_AXES) {
+            return WIRE_ERR_BAD_ACTUATOR;
+        }
+        //@ split axes;
+        if (pos + WIRE_ACT_HEAD_SIZE + WIRE_ACT_SIZE * axes > avail) {
+            return WIRE_ERR_BAD_LENGTH; /* (else claimed > avail) */
+        }
+        if (checks && (err = check_actuator(img + pos, axes, tick_us)) != WIRE_ERR_OK) {
+            return err;
+        }
+        pos += WIRE_ACT_HEAD_SIZE + WIRE_ACT_SIZE * axes; /* the last of the walk: its states split by axes end here */
+    }
+    *claimed = pos + WIRE_TABLE_CRC_SIZE;
+    return WIRE_ERR_OK;
+}
+
 static int validate_set(const uint8_t *img, uint32_t len, uint32_t tick_us)
 {
     if (fw_ld16(img + WIRE_TABLE_HDR_OFF_LAYOUT_VERSION) != WIRE_SET_LAYOUT_VERSION) {
@@ -410,7 +449,7 @@ static int validate_set(const uint8_t *img, uint32_t len, uint32_t tick_us)
         return WIRE_ERR_BAD_LENGTH;
     }
     uint32_t want = 0u; /* written by set_walk when it returns OK */
-    int err = set_walk(img, len, &want);
+    int err = set_walk(img, len, tick_us, 0, &want);
     if (err != WIRE_ERR_OK) {
         return err;
     }
@@ -424,25 +463,7 @@ static int validate_set(const uint8_t *img, uint32_t len, uint32_t tick_us)
     if ((err = check_flags_period(img, tick_us, WIRE_SET_FLAGS_KNOWN)) != WIRE_ERR_OK) {
         return err;
     }
-    const uint32_t n = fw_ld16(img + WIRE_SET_HDR_OFF_NUM_TABLES);
-    uint32_t pos = WIRE_SET_HEADER_SIZE + WIRE_SET_BREAKPOINT_SIZE * (n - 1u);
-    for (uint32_t i = 0; i < n; i++) {
-        uint32_t k = fw_ld16(img + pos + WIRE_SET_TAB_OFF_NUM_TAPS);
-        if ((err = check_taps(img + pos + WIRE_SET_TABLE_HEAD_SIZE, k)) != WIRE_ERR_OK) {
-            return err;
-        }
-        pos += WIRE_SET_TABLE_HEAD_SIZE + WIRE_TABLE_TAP_SIZE * k;
-    }
-    if ((err = check_timeout_adc(img, tick_us)) != WIRE_ERR_OK) {
-        return err;
-    }
-    if ((err = check_rope(img, n, img + WIRE_SET_HEADER_SIZE, tick_us)) != WIRE_ERR_OK) {
-        return err;
-    }
-    if ((fw_ld16(img + WIRE_TABLE_HDR_OFF_FLAGS) & WIRE_TABLE_FLAG_ACTUATOR) != 0u) {
-        return check_actuator(img + pos, tick_us); /* pos: the end of the tables, where the section starts */
-    }
-    return WIRE_ERR_OK;
+    return set_walk(img, len, tick_us, 1, &want); /* checks 13-17, along the walk that passed */
 }
 
 int fw_table_validate(const uint8_t *table, uint32_t len, uint32_t tick_us)
@@ -488,7 +509,7 @@ uint32_t fw_table_claimed_len(const uint8_t *table, uint32_t avail)
     }
     uint32_t len = 0u; /* written by set_walk when it returns OK (Eva cannot tie the two) */
     if (fw_ld32(table + WIRE_TABLE_HDR_OFF_MAGIC) == WIRE_SET_MAGIC) {
-        if (avail < WIRE_SET_HEADER_SIZE || set_walk(table, avail, &len) != WIRE_ERR_OK) {
+        if (avail < WIRE_SET_HEADER_SIZE || set_walk(table, avail, 0u, 0, &len) != WIRE_ERR_OK) {
             return 0u;
         }
     } else {
