@@ -840,6 +840,58 @@ static void commit_flash_error_changes_nothing(void **st)
     assert_int_equal(fw_device_active_sequence(&T.dev), 3);
 }
 
+/* The flash work runs only as COMMIT queues it: for a table slot not in force, with no table
+ * pending. A queued work that breaks that (white-box: COMMIT never queues one) is answered
+ * FLASH_ERROR with its request's sequence and writes no flash slot: the slot in force keeps its
+ * table across a reboot, the pairing slots are never programmed as a table. */
+static uint8_t g_pair_mem[2u * FW_NATIVE_PAIR_SLOT_BYTES];
+static void flash_work_refused_unless_as_queued(void **st)
+{
+    (void)st;
+    const uint16_t delays[2] = {0, 4};
+    const uint16_t gains[2] = {16384, 16384};
+    uint8_t tab[64], pl[120], rep[260], out[64];
+    for (unsigned c = 0; c < 4u; c++) {
+        tdev_new(&T);
+        uint32_t len = make_table(tab, 2, delays, gains, 0, 0, 50, 3);
+        assert_int_equal(load_via_protocol(&T, tab, len), WIRE_ERR_OK);
+        for (int k = 0; k < 100 && fw_device_pending(&T.dev); k++) {
+            fw_device_tick(&T.dev);
+        }
+        const uint8_t in_force = T.dev.slot_of[T.dev.active_idx];
+        assert_true(in_force <= 1u);
+        len = make_table(tab, 2, delays, gains, 0, 0, 50, 4);
+        put16(pl, 0);
+        memcpy(pl + 2, tab, len);
+        assert_int_equal(transact(&T, WIRE_CMD_WRITE_TABLE, 1, pl, 2 + len, rep), WIRE_WRITE_TABLE_REP_SIZE);
+        T.dev.flash_queued = 1u;
+        T.dev.flash_req_seq = 9u;
+        T.dev.flash_slot = (uint8_t)(1u - in_force); /* as COMMIT queues it, but for the case's break: */
+        if (c == 0u) {
+            T.dev.flash_slot = in_force; /* the slot in force */
+        } else if (c == 1u) {
+            T.dev.pending = 1u; /* a table already pending */
+        } else if (c == 2u) {
+            T.dev.flash_slot = 2u; /* a pairing slot, which this port now has: it must keep its bytes */
+            memset(g_pair_mem, 0xA5, sizeof g_pair_mem);
+            fw_native_port_pair(&T.np, g_pair_mem);
+        } else {
+            T.dev.active_idx = 2u; /* no table in force */
+        }
+        fw_device_poll(&T.dev);
+        assert_int_equal(fw_device_tx_take(&T.dev, out, sizeof out), 6 + 1); /* one reply, status only */
+        assert_int_equal(out[2], (uint8_t)(WIRE_CMD_COMMIT | WIRE_SERIAL_REPLY_BIT));
+        assert_int_equal(out[3], 9);
+        assert_int_equal(out[4], WIRE_ERR_FLASH_ERROR);
+        assert_int_equal(T.dev.flash_queued, 0);
+        for (unsigned k = 0; c == 2u && k < sizeof g_pair_mem; k++) {
+            assert_int_equal(g_pair_mem[k], 0xA5); /* never erased nor programmed */
+        }
+        tdev_boot(&T); /* both table slots as before: the table of sequence 3 again */
+        assert_int_equal(fw_device_active_sequence(&T.dev), 3);
+    }
+}
+
 /* A port that trusts the core: it programs whatever it is asked to, and records the extent. */
 #define SMALL_SLOT WIRE_TABLE_BYTES(3u) /* a slot that holds a 3-tap table exactly */
 static uint8_t g_small[2][SMALL_SLOT];
@@ -1511,6 +1563,41 @@ static void output_saturates_beyond_full_scale(void **st)
     }
 }
 
+/* Y is kept within +-2^62 on the saturated paths (tick_deliver's y_kept: then Y += part, |part| <
+ * 2^31, never overflows int64 for any table): an accumulator beyond the limit is set to it, one at
+ * the limit or inside it is kept exactly, and the output reads full scale throughout. White-box:
+ * no table reaches it in a test's ticks. */
+static void accumulator_kept_within_limit(void **st)
+{
+    (void)st;
+    new_passthrough(&T);
+    const int64_t lim = (int64_t)1 << 62;
+    const int64_t acc[] = {lim + 1, INT64_MAX, lim, lim - 1, -lim - 1, INT64_MIN + 1, -lim, -lim + 1};
+    const int64_t kept[] = {lim, lim, lim, lim - 1, -lim, -lim, -lim, -lim + 1};
+    const int16_t want[] = {32767, 32767, 32767, 32767, -32767, -32767, -32767, -32767};
+    for (unsigned i = 0; i < sizeof acc / sizeof acc[0]; i++) {
+        T.dev.axis[0].y_acc = acc[i];
+        assert_int_equal(fw_device_tick(&T.dev), want[i]);
+        assert_true(T.dev.axis[0].y_acc == kept[i]);
+    }
+}
+
+/* A table entry outside the pool (white-box: the parse never records one, parse_tab's in_pool)
+ * scatters nothing: its start is clamped to the clamped end, so the tap loop reads no slot past
+ * the pool's padding and the axis never moves. */
+static void table_entry_outside_pool_scatters_nothing(void **st)
+{
+    (void)st;
+    new_passthrough(&T);
+    fw_taps_t *t = &T.dev.taps[T.dev.active_idx];
+    t->tab[0].first = (uint16_t)(FW_POOL_TAPS + 45u); /* (end - first) & 3 == 3: the first pass would read */
+    t->tab[0].num_taps = 1u;
+    fw_device_joystick(&T.dev, 1000);
+    for (int k = 0; k < 10; k++) {
+        assert_int_equal(fw_device_tick(&T.dev), 0);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -1535,6 +1622,7 @@ int main(void)
         cmocka_unit_test(one_tap_table_survives_reboot),
         cmocka_unit_test(default_table_image),
         cmocka_unit_test(commit_flash_error_changes_nothing),
+        cmocka_unit_test(flash_work_refused_unless_as_queued),
         cmocka_unit_test(commit_larger_than_slot),
         cmocka_unit_test(init_without_port),
         cmocka_unit_test(init_skips_unreadable_slots),
@@ -1556,6 +1644,8 @@ int main(void)
         cmocka_unit_test(joystick_int16_min_refused_once),
         cmocka_unit_test(sample_age_saturates),
         cmocka_unit_test(output_saturates_beyond_full_scale),
+        cmocka_unit_test(accumulator_kept_within_limit),
+        cmocka_unit_test(table_entry_outside_pool_scatters_nothing),
     };
     return cmocka_run_group_tests_name("edges", tests, NULL, NULL);
 }

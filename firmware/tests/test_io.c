@@ -269,6 +269,11 @@ static void malformed_frames_dropped(void **st)
     n = make_io(d, 1, 2, MASK_JOY, dio, adc); /* count says 2, one byte short */
     feed_radio(&T, x, make_xbee(x, d, n - 1, 2));
     assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_DROPPED), ++k);
+    n = make_io(d, 1, 2, MASK_JOY, dio, adc); /* count says 2, the frame ends where sample 2 starts */
+    feed_radio(&T, x, make_xbee(x, d, n - 4u, 2)); /* (a sample: DIO word and A0, 4 bytes) */
+    assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_DROPPED), ++k);
+    feed_radio(&T, x, make_xbee(x, d, n - 3u, 2)); /* ... or one byte into its DIO word */
+    assert_int_equal(fw_device_counter(&T.dev, FW_COUNTER_RADIO_DROPPED), ++k);
     n = make_io(d, 1, 1, MASK_JOY, dio, adc); /* one byte too many */
     d[n] = 0;
     feed_radio(&T, x, make_xbee(x, d, n + 1, 2));

@@ -98,6 +98,7 @@ int fw_device_init(fw_device_t *dev, const fw_port_t *port)
 
     int result = WIRE_ERR_FLASH_ERROR;
     int best = -1;
+    const uint8_t *best_img = NULL; /* slot best's view, as read and validated (never read again) */
     uint32_t best_seq = 0u;
     uint32_t best_len = 0u;
     if (dev->port.flash_read != NULL) {
@@ -118,14 +119,15 @@ int fw_device_init(fw_device_t *dev, const fw_port_t *port)
             uint32_t seq = fw_ld32(p + WIRE_TABLE_HDR_OFF_SEQUENCE);
             if (best < 0 || fw_newer32(seq, best_seq)) { /* serial-number arithmetic, as COMMIT */
                 best = (int)s;
+                best_img = p;
                 best_seq = seq;
                 best_len = len;
             }
             result = WIRE_ERR_OK;
         }
     }
-    if (best >= 0) {
-        use_table(dev, 0u, dev->port.flash_read(dev->port.ctx, (unsigned)best), best_len, (uint8_t)best);
+    if (best_img != NULL) {
+        use_table(dev, 0u, best_img, best_len, (uint8_t)best);
         result = WIRE_ERR_OK;
     }
     dev->active_idx = 0u;
@@ -696,11 +698,17 @@ static inline void tick_scatter(fw_axis_t *ax, const fw_taps_t *t, const fw_tab_
         /* first + num_taps <= FW_POOL_TAPS for every table fw_table_parse records (parse_tab's
          * in_pool), so the clamp never changes end: it states what the parse proved on end alone,
          * the form Eva can use */
-        uint32_t end = (uint32_t)tb->first + tb->num_taps;
+        uint32_t first = tb->first;
+        uint32_t end = first + tb->num_taps;
         if (end > (uint32_t)FW_POOL_TAPS) {
             end = FW_POOL_TAPS;
         }
-        scatter_taps(ax->fut, t, tb->first, end, n, udx);
+        /* and first <= end (the same in_pool): for any entry, the first pass's reads stay in the
+         * pool and its padding, a bound Eva shows on first alone */
+        if (first > end) {
+            first = end;
+        }
+        scatter_taps(ax->fut, t, first, end, n, udx);
         if (tb->max_delay > ax->drain_left) {
             ax->drain_left = tb->max_delay;
         }
@@ -719,6 +727,8 @@ static inline void tick_scatter(fw_axis_t *ax, const fw_taps_t *t, const fw_tab_
     ensures saturates_high: ax->y_acc >= 32767 * 32768 ==> \result == 32767;
     ensures saturates_low: ax->y_acc <= -32767 * 32768 ==> \result == -32767;
     ensures slot_emptied: ax->fut[n & FW_RING_MASK] == 0;
+    // y_bounded again after the tick, for any parts (an unvalidated table's among them)
+    ensures y_kept: -4611686018427387904 <= ax->y_acc <= 4611686018427387904;
 */
 static inline int16_t tick_deliver(fw_axis_t *ax, uint32_t n)
 {
@@ -733,10 +743,19 @@ static inline int16_t tick_deliver(fw_axis_t *ax, uint32_t n)
     }
     const int64_t full = (int64_t)32767 * (int64_t)WIRE_TABLE_GAIN_ONE_Q15;
     const int64_t yq = ax->y_acc;
+    /* Y is kept within +-2^62 (y_bounded), so that Y += part (|part| < 2^31) never overflows: never
+     * touched for a validated table (|Y| <= 32767 * 2^15), and only on the saturated paths. */
+    const int64_t y_max = (int64_t)1 << 62;
     if (yq >= full) {
+        if (yq > y_max) {
+            ax->y_acc = y_max;
+        }
         return 32767;
     }
     if (yq <= -full) {
+        if (yq < -y_max) {
+            ax->y_acc = -y_max;
+        }
         return -32767;
     }
     /* |yq| < 32767 * 2^15 < 2^30: the biased value is in (0, 2^31). */

@@ -132,16 +132,19 @@ static void cmd_write_table(fw_device_t *dev, uint8_t seq, const uint8_t *req, u
         memset(dev->staging, 0, sizeof dev->staging);
         dev->staged_len = 0u;
     }
-    if (off != dev->staged_len || off + n > FW_TABLE_MAX_BYTES) {
+    const uint32_t end = off + n; /* one variable, so that Eva bounds the staged length by the test */
+    if (off != dev->staged_len || end > FW_TABLE_MAX_BYTES) {
         reply_status(dev, WIRE_CMD_WRITE_TABLE, seq, WIRE_ERR_BAD_OFFSET);
         return;
     }
-    /* staging[off .. off + n - 1] (off + n <= FW_TABLE_MAX_BYTES, checked): the loop's second test
-     * is that bound on the index alone, for Eva (see cmd_read_table) */
-    for (uint32_t i = 0u, j = off; i < n && j < (uint32_t)FW_TABLE_MAX_BYTES; i++, j++) {
+    /* staging[off .. off + n - 1] (off + n <= FW_TABLE_MAX_BYTES, checked) = req[2 .. len - 1]: the
+     * loop's tests are i < n (as 2 + i < len: the dispatch gives len >= 2) and that bound, each on
+     * the index alone, for Eva (see cmd_read_table) */
+    for (uint32_t i = 0u, j = off; WIRE_WRITE_TABLE_REQ_OFF_DATA + i < len && j < (uint32_t)FW_TABLE_MAX_BYTES;
+         i++, j++) {
         dev->staging[j] = req[WIRE_WRITE_TABLE_REQ_OFF_DATA + i];
     }
-    dev->staged_len = (uint16_t)(off + n);
+    dev->staged_len = (uint16_t)end;
     uint8_t p[WIRE_WRITE_TABLE_REP_SIZE];
     p[WIRE_WRITE_TABLE_REP_OFF_STATUS] = WIRE_ERR_OK;
     fw_st16(p + WIRE_WRITE_TABLE_REP_OFF_OFFSET, (uint16_t)off);
@@ -294,24 +297,33 @@ static void commit_run(fw_device_t *dev)
 
 /* The policy "flash work only at rest" for ports whose flash work stops the tick: run the
  * queued COMMIT now if allowed, answer FLASH_ERROR once it has waited more than
- * FW_FLASH_IDLE_WAIT_US of ticks. Returns 1 while the work still waits (then no other frame
- * runs: staging must stay as committed, and the host waits for this reply anyway), else 0. */
-static int flash_service(fw_device_t *dev)
+ * FW_FLASH_IDLE_WAIT_US of ticks. While the work still waits, flash_queued stays 1 (then no other
+ * frame runs: staging must stay as committed, and the host waits for this reply anyway).
+ * cmd_commit queues the work only for the slot not in force with no table pending
+ * (queued_elsewhere), and nothing before it runs changes either (the tick swaps only a pending
+ * table). The test below, which therefore never fails, states commit_run's preconditions (`idle`,
+ * `not_in_force`) on the fields themselves: a queued work that would break the A/B rule is
+ * answered FLASH_ERROR, never run. Main loop only. */
+static void flash_service(fw_device_t *dev)
 {
     if (!dev->flash_queued) {
-        return 0;
+        return;
     }
     if (dev->port.flash_stalls_tick && !fw_net_at_rest(dev)) {
         if (dev->tick - dev->flash_since <= FW_FLASH_IDLE_WAIT_US / dev->tick_us) {
-            return 1;
+            return;
         }
         dev->flash_queued = 0u;
         reply_status(dev, WIRE_CMD_COMMIT, dev->flash_req_seq, WIRE_ERR_FLASH_ERROR);
-        return 0;
+        return;
     }
     dev->flash_queued = 0u;
+    if (dev->pending != 0u || dev->active_idx > 1u || dev->flash_slot > 1u ||
+        dev->flash_slot == dev->slot_of[dev->active_idx]) {
+        reply_status(dev, WIRE_CMD_COMMIT, dev->flash_req_seq, WIRE_ERR_FLASH_ERROR);
+        return;
+    }
     commit_run(dev);
-    return 0;
 }
 
 static void cmd_status(fw_device_t *dev, uint8_t seq, const uint8_t *req, uint32_t len)
@@ -476,7 +488,8 @@ int fw_device_poll(fw_device_t *dev)
             dev->frame_len = 0u;
         }
         fw_pair_service(dev);
-        if (flash_service(dev) != 0) {
+        flash_service(dev);
+        if (dev->flash_queued) {
             break; /* a COMMIT waits for the net to come to rest; the frames behind it wait too */
         }
         if (dev->frame_len > 0u && dev->frame[WIRE_FRAME_HDR_OFF_SYNC] != WIRE_SERIAL_SYNC) {

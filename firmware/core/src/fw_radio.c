@@ -160,9 +160,15 @@ static void rx_data(fw_device_t *dev, const fw_radio_src_t *src, const uint8_t *
     }
     const int v3 = p[WIRE_JOY_OFF_VERSION] == WIRE_JOY3_VERSION;
     const uint32_t axes = p[WIRE_JOY_OFF_AXES];
-    const uint32_t want = (v3 ? WIRE_JOY3_PAYLOAD_SIZE : WIRE_JOY_PAYLOAD_SIZE) + 2u * (axes - 1u);
     if (p[WIRE_JOY_OFF_MAGIC] != WIRE_JOY_MAGIC || (!v3 && p[WIRE_JOY_OFF_VERSION] != WIRE_JOY_VERSION) ||
-        axes < 1u || axes > CRANE_AXES || n != want) {
+        axes < 1u || axes > CRANE_AXES) {
+        drop(dev);
+        return;
+    }
+    /* the size of its version and axes count, formed once axes is in range: n then equals one of
+     * a few small sizes, which bounds every read below on n alone (Eva) */
+    const uint32_t want = (v3 ? WIRE_JOY3_PAYLOAD_SIZE : WIRE_JOY_PAYLOAD_SIZE) + 2u * (axes - 1u);
+    if (n != want) {
         drop(dev);
         return;
     }
@@ -170,7 +176,7 @@ static void rx_data(fw_device_t *dev, const fw_radio_src_t *src, const uint8_t *
     for (uint32_t i = WIRE_JOY_CHECK_FIRST; i < n - 1u; i++) { /* check bytes [1, n - 1): both versions */
         check ^= p[i];
     }
-    int16_t values[CRANE_AXES];
+    int16_t values[CRANE_AXES] = {0}; /* axes of them set below (Eva cannot tie the reads to axes) */
     int bad = p[n - 1u] != check;
     for (uint32_t i = 0; i < axes; i++) {
         values[i] = (int16_t)fw_ld16(p + WIRE_JOY_OFF_VALUE + 2u * i);
@@ -232,16 +238,25 @@ static int io_decode(const uint8_t *p, uint32_t n, uint16_t *raw, uint8_t *flags
     const uint32_t adc_bits = (mask >> XB_IO_MASK_ADC_SHIFT) & XB_IO_MASK_ADC_BITS;
     const uint32_t nadc = bits_set(adc_bits);
     const uint32_t joy = bits_set(adc_bits & ((1u << WIRE_IO_ADC_CHANNEL) - 1u)); /* its index */
-    const uint32_t size = 2u + 2u * nadc; /* the DIO word (XB_IO_NEED has D lines), the values */
-    if (n != XB_IO_HDR + count * size) {
-        return 0;
-    }
+    /* Each sample: the DIO word (XB_IO_NEED has D lines), then the nadc values, big-endian words
+     * read at the one position at, tested against n before each word, and at == n after the
+     * last: a length of exactly 3 + count x (2 + 2 nadc), the frames a length check first would
+     * accept (every refusal here returns 0), with every read bounded by that test on at alone
+     * (Eva). */
     uint32_t enable = 1u, stop = 0u, value = 0u;
+    uint32_t at = XB_IO_HDR;
     for (uint32_t i = 0; i < count; i++) {
-        const uint8_t *smp = p + XB_IO_HDR + i * size;
-        const uint32_t dio = ((uint32_t)smp[0] << 8) | smp[1];
+        if (at + 2u > n) { /* the DIO word inside the frame */
+            return 0;
+        }
+        const uint32_t dio = ((uint32_t)p[at] << 8) | p[at + 1u];
+        at += 2u;
         for (uint32_t j = 0; j < nadc; j++) {
-            const uint32_t v = ((uint32_t)smp[2u + 2u * j] << 8) | smp[3u + 2u * j];
+            if (at + 2u > n) { /* this value inside the frame */
+                return 0;
+            }
+            const uint32_t v = ((uint32_t)p[at] << 8) | p[at + 1u];
+            at += 2u;
             if (v > WIRE_IO_ADC_MAX_LSB) {
                 return 0;
             }
@@ -251,6 +266,9 @@ static int io_decode(const uint8_t *p, uint32_t n, uint16_t *raw, uint8_t *flags
         }
         enable &= (uint32_t)(((dio >> WIRE_IO_ENABLE_DIO) & 1u) == WIRE_IO_ENABLE_ACTIVE_LEVEL);
         stop |= (uint32_t)(((dio >> WIRE_IO_STOP_DIO) & 1u) == WIRE_IO_STOP_ACTIVE_LEVEL);
+    }
+    if (at != n) {
+        return 0;
     }
     *raw = (uint16_t)value;
     *flags = (uint8_t)((enable ? WIRE_JOY_FLAG_ENABLE : 0u) | (stop ? WIRE_JOY_FLAG_STOP : 0u));
@@ -320,6 +338,7 @@ static void frame_done(fw_device_t *dev)
     fw_radio_src_t src;
     memset(&src, 0, sizeof src);
     src.has64 = (uint8_t)has64;
+    /*@ split has64; */ /* Eva: each header size apart, so that the RF data's reads are bounded by len */
     if (has64) {
         memcpy(src.addr64, d + 1, sizeof src.addr64);
     }
@@ -380,7 +399,11 @@ void fw_device_radio_byte(fw_device_t *dev, uint8_t byte)
         /*@ split xb->phase; */ /* Eva: keep a dropped header apart from a frame's (eva_radio.c) */
         break;
     case FW_XB_DATA:
-        xb->data[xb->pos++] = byte; /* pos < len <= FW_XBEE_MAX_DATA */
+        /* always so (pos < len <= FW_XBEE_MAX_DATA): the bound stated on pos alone, for Eva */
+        if (xb->pos < FW_XBEE_MAX_DATA) {
+            xb->data[xb->pos] = byte;
+        }
+        xb->pos++;
         xb->sum = (uint8_t)(xb->sum + byte);
         if (xb->pos >= xb->len) {
             xb->phase = FW_XB_SUM;
