@@ -48,12 +48,17 @@ class EvaHarness:
     # functions whose writes outside their own locals ("Out (external)" of Eva's inout plugin, over
     # every call of the harness) must be exactly this: the assigns clauses WP takes on trust
     outputs: tuple[tuple[str, str], ...] = ()
+    # preprocessor macros of this harness's run, each an analysis choice the code offers Eva (a
+    # split: where states are kept apart; it assumes nothing)
+    defines: tuple[str, ...] = ()
 
 
 EVA_HARNESSES: tuple[EvaHarness, ...] = (
-    # fw_table_validate's "assigns \\nothing" (crane_fw.h), which the A/B store's WP proof assumes
-    # 0 alarms; the 5: callee preconditions in validate_set it cannot show (docs/proofs.md)
-    EvaHarness("eva_validate.c", "table and table-set validation", 6, outputs=(("fw_table_validate", "\\nothing"),)),
+    # fw_table_validate's "assigns \\nothing" (crane_fw.h), which the A/B store's WP proof assumes;
+    # 0 alarms and no open precondition (6 until session 20, 18 Dec: validate_set's calls, docs/proofs.md)
+    # (CRANE_EVA_SPLIT_WALK: set_walk's split on each table's tap count, 30 s here, minutes on eva_main.c)
+    EvaHarness("eva_validate.c", "table and table-set validation", 0, outputs=(("fw_table_validate", "\\nothing"),),
+               defines=("CRANE_EVA_SPLIT_WALK",)),
     # fw_table_parse over any bytes: 0 alarms, and its "assigns *taps" (fw_internal.h), which the
     # A/B store's WP proof assumes
     EvaHarness("eva_parse.c", "table parse (any bytes)", 0, outputs=(("fw_table_parse", "taps"),)),
@@ -64,7 +69,8 @@ EVA_HARNESSES: tuple[EvaHarness, ...] = (
     # the parser phase's splits (the harness, fw_device_radio_byte) kept through the return
     EvaHarness("eva_radio.c", "radio parser + tick (default table)", 0,
                ("-eva-interprocedural-splits", "-eva-interprocedural-history", "-eva-partition-history", "1")),
-    EvaHarness("eva_main.c", "whole core, any order", 29),
+    # 7 alarms + 2 open preconditions (session 20, 18 Dec; 11 + 18 before): docs/proofs.md "What is not proved"
+    EvaHarness("eva_main.c", "whole core, any order", 9),
 )
 
 
@@ -215,7 +221,8 @@ def run_eva(root: Path, cpp: str,
     that context last stored, not any value of its type.
     """
     sources = sorted(str(p) for p in (root / "firmware/core/src").glob("*.c"))
-    cmd = [frama_c(), "-c11", "-machdep", "x86_64", f"-cpp-extra-args={cpp} -Dvolatile=", *sources,
+    defines = "".join(f" -D{d}" for d in harness.defines)
+    cmd = [frama_c(), "-c11", "-machdep", "x86_64", f"-cpp-extra-args={cpp} -Dvolatile={defines}", *sources,
            str(root / "firmware/proofs" / harness.harness), "-eva", "-eva-precision", "1", "-eva-no-show-progress",
            "-eva-print-callstacks", *harness.options]
     if harness.outputs:

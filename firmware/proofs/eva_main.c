@@ -12,6 +12,10 @@
  *
  * The port's services are stubs whose behaviour is stated in ACSL before each: what the core
  * may assume of a port (docs/proofs.md lists them); Eva checks each stub against its contract.
+ * The flash services are the A/B store proofs' fw_spec_* functions (fw_internal.h), so that the
+ * store's `port` precondition (fw_store_port) holds of this port and Eva checks it at every call:
+ * their contracts there are theirs too, flash_mem the bytes their ghost cells stand for, and
+ * fw_flash_slot_bytes the size of every slot's view.
  */
 #include <string.h>
 
@@ -27,9 +31,8 @@ static volatile uint32_t timer_reg;
 static fw_device_t dev;
 static int ctx_token;
 
-/*@ assigns \result \from slot;
-    ensures \result == 0 || \result == -1; */
-static int stub_flash_erase(void *ctx, unsigned slot)
+/*@ ensures \result == 0 || \result == -1; */
+int fw_spec_flash_erase(void *ctx, unsigned slot)
 {
     (void)ctx;
     if (slot < EVA_SLOTS) {
@@ -38,9 +41,8 @@ static int stub_flash_erase(void *ctx, unsigned slot)
     return Frama_C_interval(-1, 0);
 }
 
-/*@ requires \valid_read(data + (0 .. len - 1));
-    ensures \result == 0 || \result == -1; */
-static int stub_flash_program(void *ctx, unsigned slot, uint32_t offset, const uint8_t *data, uint32_t len)
+/*@ ensures \result == 0 || \result == -1; */
+int fw_spec_flash_program(void *ctx, unsigned slot, uint32_t offset, const uint8_t *data, uint32_t len)
 {
     (void)ctx;
     (void)data;
@@ -51,7 +53,7 @@ static int stub_flash_program(void *ctx, unsigned slot, uint32_t offset, const u
 }
 
 /*@ ensures \result == \null || (slot < 4 && \result == &flash_mem[slot][0]); */
-static const uint8_t *stub_flash_read(void *ctx, unsigned slot)
+const uint8_t *fw_spec_flash_read(void *ctx, unsigned slot)
 {
     (void)ctx;
     if (slot >= EVA_SLOTS || Frama_C_nondet(0, 1)) {
@@ -93,15 +95,16 @@ int main(void)
 {
     fw_port_t port;
     memset(&port, 0, sizeof port);
+    //@ ghost fw_flash_slot_bytes = EVA_SLOT_BYTES;
     for (unsigned s = 0; s < EVA_SLOTS; s++) {
         Frama_C_make_unknown((char *)flash_mem[s], EVA_SLOT_BYTES);
     }
     port.ctx = &ctx_token;
     port.slot_size = Frama_C_unsigned_int_interval(0u, EVA_SLOT_BYTES);
     if (Frama_C_nondet(0, 1)) {
-        port.flash_erase = stub_flash_erase;
-        port.flash_program = stub_flash_program;
-        port.flash_read = stub_flash_read;
+        port.flash_erase = fw_spec_flash_erase;
+        port.flash_program = fw_spec_flash_program;
+        port.flash_read = fw_spec_flash_read;
     }
     if (Frama_C_nondet(0, 1)) {
         port.dac_write = stub_dac_write;

@@ -144,6 +144,13 @@ EVA_BREAKS: list[tuple[str, str, str, str, str]] = [
      "    for (uint32_t p = first; j < k && p < (uint32_t)FW_POOL_TAPS &&",
      "1;\n        loop variant k - j; */\n    for (uint32_t p = first; j < k &&",
      "OVER BUDGET"),
+    # the set walk tests a table head's start, not its end, against the image: a tap count read
+    # past the image's last byte for some images
+    ("eva_validate.c", "fw_table.c",
+     "        if (pos + WIRE_SET_TABLE_HEAD_SIZE > avail) {\n            return WIRE_ERR_BAD_LENGTH;\n        }\n"
+     "        const uint32_t k",
+     "        if (pos > avail) {\n            return WIRE_ERR_BAD_LENGTH;\n        }\n        const uint32_t k",
+     "OVER BUDGET"),
     # queueing a reply also resets the TX framing state: a write its contract does not allow
     ("eva_reply.c", "fw_device.c",
      "    return put_frame(dev->tx_reply, FW_TX_REPLY_BYTES, &dev->txr_head,",
