@@ -73,6 +73,19 @@ static void test_validator_bounds(void **state)
     (void)state;
     blk_t b = NEUTRAL;
     assert_int_equal(validate_blk(b), WIRE_ERR_OK);
+    {
+        /* the order: the blocks are checked after the length and the CRC (set_walk's second
+         * pass), so a bad block behind a stale CRC reports the CRC, and the claimed length is the
+         * walk's alone */
+        uint8_t buf[256];
+        blk_t bad = NEUTRAL;
+        bad.on = 0;
+        const uint32_t len = make_act_set(buf, 0, &bad, 1, 1);
+        assert_int_equal(fw_table_validate(buf, len, TICK_US), WIRE_ERR_BAD_ACTUATOR);
+        assert_int_equal(fw_table_claimed_len(buf, len), len);
+        buf[len - 1u] ^= 1u;
+        assert_int_equal(fw_table_validate(buf, len, TICK_US), WIRE_ERR_BAD_CRC);
+    }
     b.dp = WIRE_ACT_DEADBAND_MAX_Q15;
     assert_int_equal(validate_blk(b), WIRE_ERR_OK);
     b.dp++;
