@@ -203,6 +203,11 @@ static void rx_data(fw_device_t *dev, const fw_radio_src_t *src, const uint8_t *
 #define XB_IO_NEED ((1u << (XB_IO_MASK_ADC_SHIFT + WIRE_IO_ADC_CHANNEL)) | (1u << WIRE_IO_ENABLE_DIO) | \
                     (1u << WIRE_IO_STOP_DIO))
 
+/* A big-endian 16-bit word of an I/O sample frame (the channel mask, the DIO word, an ADC value). */
+/*@ requires \valid_read(p + (0 .. 1));
+    assigns \nothing; */
+static inline uint32_t ld16_be(const uint8_t *p) { return ((uint32_t)p[0] << 8) | p[1]; }
+
 static uint32_t bits_set(uint32_t v)
 {
     uint32_t n = 0u;
@@ -230,7 +235,7 @@ static int io_decode(const uint8_t *p, uint32_t n, uint16_t *raw, uint8_t *flags
         return 0;
     }
     const uint32_t count = p[0];
-    const uint32_t mask = ((uint32_t)p[1] << 8) | p[2];
+    const uint32_t mask = ld16_be(p + 1);
     if (count == 0u || count > WIRE_IO_MAX_SAMPLES || (mask & XB_IO_MASK_RESERVED) != 0u ||
         (mask & XB_IO_NEED) != XB_IO_NEED) {
         return 0;
@@ -249,13 +254,13 @@ static int io_decode(const uint8_t *p, uint32_t n, uint16_t *raw, uint8_t *flags
         if (at + 2u > n) { /* the DIO word inside the frame */
             return 0;
         }
-        const uint32_t dio = ((uint32_t)p[at] << 8) | p[at + 1u];
+        const uint32_t dio = ld16_be(p + at);
         at += 2u;
         for (uint32_t j = 0; j < nadc; j++) {
             if (at + 2u > n) { /* this value inside the frame */
                 return 0;
             }
-            const uint32_t v = ((uint32_t)p[at] << 8) | p[at + 1u];
+            const uint32_t v = ld16_be(p + at);
             at += 2u;
             if (v > WIRE_IO_ADC_MAX_LSB) {
                 return 0;
@@ -338,7 +343,6 @@ static void frame_done(fw_device_t *dev)
     fw_radio_src_t src;
     memset(&src, 0, sizeof src);
     src.has64 = (uint8_t)has64;
-    /*@ split has64; */ /* Eva: each header size apart, so that the RF data's reads are bounded by len */
     if (has64) {
         memcpy(src.addr64, d + 1, sizeof src.addr64);
     }
