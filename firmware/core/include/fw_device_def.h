@@ -170,7 +170,8 @@ typedef struct fw_xbee {
     uint8_t phase;      /* FW_XB_* in fw_radio.c */
     uint8_t escaped;    /* mode 2: the previous byte was 0x7D */
     uint8_t sum;        /* running sum of frame data */
-    uint16_t len;       /* frame data length from the header */
+    uint8_t len_hi;     /* the length's high byte, until its low byte comes */
+    uint16_t len;       /* frame data length from the header, once accepted (1 .. FW_XBEE_MAX_DATA) */
     uint16_t pos;       /* frame data bytes received */
     uint8_t data[FW_XBEE_MAX_DATA];
 } fw_xbee_t;

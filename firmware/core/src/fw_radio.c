@@ -218,24 +218,25 @@ static uint32_t bits_set(uint32_t v)
 }
 
 /*
- * Decode the sample data of an I/O sample frame (after src, rssi, options): p[0] count,
- * p[1..2] channel mask (big-endian), then count samples of [DIO word if any D bit: always
+ * Decode the sample data of the I/O sample frame f of n bytes, which starts at f[at] (after
+ * type, src, rssi, options): f[at] count, f[at + 1 .. at + 2] channel mask (big-endian), then
+ * count samples of [DIO word if any D bit: always
  * here, the required mask has the enable and stop lines] and one big-endian value per ADC bit,
  * lowest channel first. Accepts only a frame whose mask has
  * the joystick's ADC channel and the enable and stop lines, no reserved bit, 1..max_samples
- * samples, a length of exactly 3 + count x sample size, and every ADC value <= adc_max_lsb.
+ * samples, a length of exactly at + 3 + count x sample size, and every ADC value <= adc_max_lsb.
  * Returns 1 with *raw = the newest sample of the joystick channel and *flags = ENABLE if
  * every sample shows the enable line active, STOP if any sample shows the stop line active
  * (a STOP press shorter than the packet interval is not lost); else 0 (dropped).
  * Work: count <= max_samples samples of <= 6 values each; n <= FW_XBEE_MAX_DATA.
  */
-static int io_decode(const uint8_t *p, uint32_t n, uint16_t *raw, uint8_t *flags)
+static int io_decode(const uint8_t *f, uint32_t at, uint32_t n, uint16_t *raw, uint8_t *flags)
 {
-    if (n < XB_IO_HDR) {
+    if (at + XB_IO_HDR > n) {
         return 0;
     }
-    const uint32_t count = p[0];
-    const uint32_t mask = ld16_be(p + 1);
+    const uint32_t count = f[at];
+    const uint32_t mask = ld16_be(f + at + 1u);
     if (count == 0u || count > WIRE_IO_MAX_SAMPLES || (mask & XB_IO_MASK_RESERVED) != 0u ||
         (mask & XB_IO_NEED) != XB_IO_NEED) {
         return 0;
@@ -244,23 +245,23 @@ static int io_decode(const uint8_t *p, uint32_t n, uint16_t *raw, uint8_t *flags
     const uint32_t nadc = bits_set(adc_bits);
     const uint32_t joy = bits_set(adc_bits & ((1u << WIRE_IO_ADC_CHANNEL) - 1u)); /* its index */
     /* Each sample: the DIO word (XB_IO_NEED has D lines), then the nadc values, big-endian words
-     * read at the one position at, tested against n before each word, and at == n after the
-     * last: a length of exactly 3 + count x (2 + 2 nadc), the frames a length check first would
-     * accept (every refusal here returns 0), with every read bounded by that test on at alone
-     * (Eva). */
+     * read at the one position at in the frame, tested against n before each word, and at == n
+     * after the last: a length of exactly at + 3 + count x (2 + 2 nadc), the frames a length
+     * check first would accept (every refusal here returns 0), with every read bounded by that
+     * test on at alone (Eva: an index into the frame itself, whatever the header's size). */
     uint32_t enable = 1u, stop = 0u, value = 0u;
-    uint32_t at = XB_IO_HDR;
+    at += XB_IO_HDR;
     for (uint32_t i = 0; i < count; i++) {
         if (at + 2u > n) { /* the DIO word inside the frame */
             return 0;
         }
-        const uint32_t dio = ld16_be(p + at);
+        const uint32_t dio = ld16_be(f + at);
         at += 2u;
         for (uint32_t j = 0; j < nadc; j++) {
             if (at + 2u > n) { /* this value inside the frame */
                 return 0;
             }
-            const uint32_t v = ld16_be(p + at);
+            const uint32_t v = ld16_be(f + at);
             at += 2u;
             if (v > WIRE_IO_ADC_MAX_LSB) {
                 return 0;
@@ -306,18 +307,19 @@ static int16_t adc_to_q15(uint32_t raw, uint32_t centre, uint32_t span)
     return raw >= centre ? (int16_t)q : (int16_t)-(int32_t)q;
 }
 
-/* An I/O sample frame's sample data (0x82/0x83, after source, rssi and options): a joystick
+/* An I/O sample frame f of n bytes (0x82/0x83), its sample data from f[at] (after source, rssi
+ * and options; io_decode indexes the frame itself, so that Eva bounds its reads): a joystick
  * sample for accept_sample (no sequence) if io_decode accepts it and the table in force has a
  * calibration (span > 0); else dropped and counted.
  * The table is read from the radio ISR: taps[active_idx] is only ever replaced in the
  * other slot (a pending commit parses into taps[!active_idx]) and swapped by one byte store
  * of the tick, so both fields read here belong to one valid table. */
-static void rx_io(fw_device_t *dev, const fw_radio_src_t *src, const uint8_t *p, uint32_t n)
+static void rx_io(fw_device_t *dev, const fw_radio_src_t *src, const uint8_t *f, uint32_t at, uint32_t n)
 {
     const fw_taps_t *t = &dev->taps[dev->active_idx];
     uint16_t raw = 0u;
     uint8_t flags = 0u;
-    if (t->adc_span_lsb == 0u || !io_decode(p, n, &raw, &flags)) {
+    if (t->adc_span_lsb == 0u || !io_decode(f, at, n, &raw, &flags)) {
         drop(dev);
         return;
     }
@@ -350,7 +352,7 @@ static void frame_done(fw_device_t *dev)
     if (data) {
         rx_data(dev, &src, d + hdr, xb->len - hdr);
     } else {
-        rx_io(dev, &src, d + hdr, xb->len - hdr);
+        rx_io(dev, &src, d, hdr, xb->len);
     }
 }
 
@@ -389,19 +391,23 @@ void fw_device_radio_byte(fw_device_t *dev, uint8_t byte)
         }
         break;
     case FW_XB_LEN_HI:
-        xb->len = (uint16_t)(byte << 8);
+        xb->len_hi = byte;
         xb->phase = FW_XB_LEN_LO;
         break;
-    case FW_XB_LEN_LO:
-        xb->len = (uint16_t)(xb->len | byte);
-        if (xb->len == 0u || xb->len > FW_XBEE_MAX_DATA) {
+    case FW_XB_LEN_LO: {
+        /* len holds only an accepted length, so every reader sees len <= FW_XBEE_MAX_DATA (Eva
+         * bounds the frame's reads by it) */
+        const uint32_t len = ((uint32_t)xb->len_hi << 8) | byte;
+        if (len == 0u || len > FW_XBEE_MAX_DATA) {
             drop(dev);
             fw_radio_reset(dev);
         } else {
+            xb->len = (uint16_t)len;
             xb->phase = FW_XB_DATA;
         }
         /*@ split xb->phase; */ /* Eva: keep a dropped header apart from a frame's (eva_radio.c) */
         break;
+    }
     case FW_XB_DATA:
         /* always so (pos < len <= FW_XBEE_MAX_DATA): the bound stated on pos alone, for Eva */
         if (xb->pos < FW_XBEE_MAX_DATA) {
