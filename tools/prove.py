@@ -34,7 +34,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 
 # Build limits of the analysed configuration: the defaults of wire.json "build" (read, not retyped).
-BUILD_DEFINES = ("CRANE_MAX_TAPS", "CRANE_RING_TICKS", "CRANE_AXES")
+BUILD_DEFINES = ("CRANE_MAX_TAPS", "CRANE_RING_TICKS", "CRANE_AXES", "CRANE_MAX_TABLES")
 
 
 @dataclass(frozen=True)
@@ -51,6 +51,11 @@ class EvaHarness:
     # preprocessor macros of this harness's run, each an analysis choice the code offers Eva (a
     # split: where states are kept apart; it assumes nothing)
     defines: tuple[str, ...] = ()
+    # the harness's tick reads a table entry of either of the two parsed sets (taps[active_idx],
+    # active_idx 0 or 1): Eva keeps the entry's address as its 2 x CRANE_MAX_TABLES possible
+    # offsets (-eva-ilevel) instead of an interval whose congruence (sizeof(fw_taps_t) is no
+    # multiple of an entry's size) takes in every 16-bit field of both sets
+    both_sets: bool = False
 
 
 EVA_HARNESSES: tuple[EvaHarness, ...] = (
@@ -69,8 +74,9 @@ EVA_HARNESSES: tuple[EvaHarness, ...] = (
     # the parser phase's splits (the harness, fw_device_radio_byte) kept through the return
     EvaHarness("eva_radio.c", "radio parser + tick (default table)", 0,
                ("-eva-interprocedural-splits", "-eva-interprocedural-history", "-eva-partition-history", "1")),
-    # 3 alarms + 2 open preconditions (session 21, 18 Dec; 7 + 2 in session 20, 11 + 18 before): docs/proofs.md "What is not proved"
-    EvaHarness("eva_main.c", "whole core, any order", 5),
+    # 3 alarms + 2 open preconditions (session 21, 18 Dec; 7 + 2 in session 20, 11 + 18 before): docs/proofs.md "What is not proved";
+    # both_sets: -eva-ilevel 2 x CRANE_MAX_TABLES (its field above)
+    EvaHarness("eva_main.c", "whole core, any order", 5, both_sets=True),
 )
 
 
@@ -209,12 +215,13 @@ def check_ld16(root: Path) -> bool:
         return subprocess.run([str(exe)]).returncode == 0
 
 
-def run_eva(root: Path, cpp: str,
-            harness: EvaHarness) -> tuple[int, int, list[tuple[str, str, str | None]], list[str]]:
+def run_eva(root: Path, cpp: str, harness: EvaHarness,
+            max_tables: int) -> tuple[int, int, list[tuple[str, str, str | None]], list[str]]:
     """Eva over the core's sources with one harness; returns its alarm count, the number of
     callee preconditions it left open (``unproved_preconditions``), for each of the harness's
     ``outputs`` the function, what its contract says (``resolve_outputs``) and what Eva found it
     writes (None: not reached), and the properties Eva found false (``invalid_properties``).
+    max_tables is the build's CRANE_MAX_TABLES (``both_sets``).
 
     ``volatile`` is defined away for Eva (docs/proofs.md "Assumptions"): the harness runs the
     entry points one whole call after another, so a field another context writes holds what
@@ -225,6 +232,8 @@ def run_eva(root: Path, cpp: str,
     cmd = [frama_c(), "-c11", "-machdep", "x86_64", f"-cpp-extra-args={cpp} -Dvolatile={defines}", *sources,
            str(root / "firmware/proofs" / harness.harness), "-eva", "-eva-precision", "1", "-eva-no-show-progress",
            "-eva-print-callstacks", *harness.options]
+    if harness.both_sets:
+        cmd += ["-eva-ilevel", str(2 * max_tables)]
     if harness.outputs:
         cmd += ["-out", "-out-external"]
     out = subprocess.run(cmd, capture_output=True, text=True).stdout
@@ -379,7 +388,7 @@ def main(argv: list[str] | None = None) -> int:
             for h in EVA_HARNESSES:
                 if chosen is not None and h.harness not in chosen:
                     continue
-                alarms, open_pre, outputs, invalid = run_eva(root, cpp, h)
+                alarms, open_pre, outputs, invalid = run_eva(root, cpp, h, int(defines["CRANE_MAX_TABLES"]))
                 wrong = [f"{fn} writes {got if got is not None else '(not reached)'}, its contract says {want}"
                          for fn, want, got in outputs if got != want]
                 within = alarms + open_pre <= h.budget

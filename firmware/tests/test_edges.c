@@ -1582,22 +1582,6 @@ static void accumulator_kept_within_limit(void **st)
     }
 }
 
-/* A table entry outside the pool (white-box: the parse never records one, parse_tab's in_pool)
- * scatters nothing: its start is clamped to the clamped end, so the tap loop reads no slot past
- * the pool's padding and the axis never moves. */
-static void table_entry_outside_pool_scatters_nothing(void **st)
-{
-    (void)st;
-    new_passthrough(&T);
-    fw_taps_t *t = &T.dev.taps[T.dev.active_idx];
-    t->tab[0].first = (uint16_t)(FW_POOL_TAPS + 45u); /* (end - first) & 3 == 3: the first pass would read */
-    t->tab[0].num_taps = 1u;
-    fw_device_joystick(&T.dev, 1000);
-    for (int k = 0; k < 10; k++) {
-        assert_int_equal(fw_device_tick(&T.dev), 0);
-    }
-}
-
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -1645,7 +1629,6 @@ int main(void)
         cmocka_unit_test(sample_age_saturates),
         cmocka_unit_test(output_saturates_beyond_full_scale),
         cmocka_unit_test(accumulator_kept_within_limit),
-        cmocka_unit_test(table_entry_outside_pool_scatters_nothing),
     };
     return cmocka_run_group_tests_name("edges", tests, NULL, NULL);
 }

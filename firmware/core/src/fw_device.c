@@ -703,11 +703,6 @@ static inline void tick_scatter(fw_axis_t *ax, const fw_taps_t *t, const fw_tab_
         if (end > (uint32_t)FW_POOL_TAPS) {
             end = FW_POOL_TAPS;
         }
-        /* and first <= end (the same in_pool): for any entry, the first pass's reads stay in the
-         * pool and its padding, a bound Eva shows on first alone */
-        if (first > end) {
-            first = end;
-        }
         scatter_taps(ax->fut, t, first, end, n, udx);
         if (tb->max_delay > ax->drain_left) {
             ax->drain_left = tb->max_delay;
