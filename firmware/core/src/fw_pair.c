@@ -158,6 +158,10 @@ static int pair_write(fw_device_t *dev, uint16_t flags, uint64_t addr64, uint16_
     fw_st32(rec + WIRE_PAIR_OFF_CRC32, fw_crc32(rec, WIRE_PAIR_OFF_CRC32));
     uint8_t slot = FW_SLOT_NONE;
     if (have_flash(dev)) {
+        /* have_flash's ensures, which WP proves: stated here, Eva uses it (it does not tie a
+         * result to the fields it was computed from) */
+        /*@ assert flash_present: dev->port.flash_erase != \null && dev->port.flash_program != \null &&
+                                  dev->port.flash_read != \null; */
         const fw_port_t *pt = &dev->port;
         slot = (uint8_t)(pr->slot == PAIR_SLOT0 ? PAIR_SLOT0 + 1u : PAIR_SLOT0);
         /*@ calls fw_spec_flash_erase; */
