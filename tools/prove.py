@@ -74,9 +74,9 @@ EVA_HARNESSES: tuple[EvaHarness, ...] = (
     # the parser phase's splits (the harness, fw_device_radio_byte) kept through the return
     EvaHarness("eva_radio.c", "radio parser + tick (default table)", 0,
                ("-eva-interprocedural-splits", "-eva-interprocedural-history", "-eva-partition-history", "1")),
-    # 0 alarms + 2 open preconditions (session 21, 18 Dec; 7 + 2 in session 20, 11 + 18 before): docs/proofs.md "What is not proved";
+    # 0 alarms + 1 open precondition (session 21, 18 Dec; 7 + 2 in session 20, 11 + 18 before): docs/proofs.md "What is not proved";
     # both_sets: -eva-ilevel 2 x CRANE_MAX_TABLES (its field above)
-    EvaHarness("eva_main.c", "whole core, any order", 2, both_sets=True),
+    EvaHarness("eva_main.c", "whole core, any order", 1, both_sets=True),
 )
 
 
@@ -107,8 +107,10 @@ WP_TARGETS: tuple[WpTarget, ...] = (
                             "parse_tab", "parse_rope_cal"), True),
     WpTarget("fw_crc.c", ("fw_crc32", "fw_crc16_update"), True),
     WpTarget("fw_protocol.c", ("fw_same_bytes", "copy_bytes", "reply", "reply_status", "program_slot", "commit_run",
-                               "cmd_commit", "fw_ld32", "fw_st16", "fw_st32", "fw_newer32"), True, STORE_OPTIONS, False),
-    WpTarget("fw_pair.c", ("pair_write", "use_record", "addr_to_be", "st64", "have_flash"), True, STORE_OPTIONS, False),
+                               "cmd_commit", "flash_service", "fw_ld32", "fw_st16", "fw_st32", "fw_newer32"), True, STORE_OPTIONS,
+             False),
+    WpTarget("fw_pair.c", ("pair_write", "use_record", "addr_to_be", "st64", "have_flash", "fw_net_at_rest"), True,
+             STORE_OPTIONS, False),
 )
 
 

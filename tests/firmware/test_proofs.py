@@ -83,6 +83,10 @@ BREAKS: list[tuple[str, str, str, str, str]] = [
     ("commit_run", "in_force_flash", "fw_protocol.c",
      "    int err = program_slot(dev, slot, dev->staging, len);",
      "    int err = program_slot(dev, slot ^ 1u, dev->staging, len);"),
+    # the flash work runs a queued work without testing that its slot is not the one in force
+    ("flash_service", "not_in_force", "fw_protocol.c",
+     "    if (dev->pending != 0u || dev->active_idx > 1u || dev->flash_slot > 1u ||\n        dev->flash_slot == dev->slot_of[dev->active_idx]) {",
+     "    if (dev->pending != 0u || dev->active_idx > 1u || dev->flash_slot > 1u) {"),
     # a new pairing record is written over the record in force instead of the other slot
     ("pair_write", "pair_flash", "fw_pair.c",
      "slot = (uint8_t)(pr->slot == PAIR_SLOT0 ? PAIR_SLOT0 + 1u : PAIR_SLOT0);",

@@ -122,6 +122,8 @@ void cmd_pair_set(fw_device_t *dev, uint8_t seq, const uint8_t *req, uint32_t le
 void cmd_pair_clear(fw_device_t *dev, uint8_t seq, const uint8_t *req, uint32_t len);
 void cmd_pair_teach(fw_device_t *dev, uint8_t seq, const uint8_t *req, uint32_t len);
 /* Nothing in motion: every axis in state QUALIFY, its input and output zero (the outputs at zero speed). */
+/*@ requires \valid_read(dev);
+    assigns \nothing; */
 int fw_net_at_rest(const fw_device_t *dev);
 /* Serial-number arithmetic (RFC 1982): a is newer than b (1 .. 2^(n-1) - 1 ahead, mod 2^n). */
 static inline int fw_newer16(uint16_t a, uint16_t b) { return (int16_t)(uint16_t)(a - b) > 0; }

@@ -185,6 +185,9 @@ static int pair_write(fw_device_t *dev, uint16_t flags, uint64_t addr64, uint16_
 
 int fw_net_at_rest(const fw_device_t *dev)
 {
+    /*@ loop invariant 0 <= i <= CRANE_AXES;
+        loop assigns i;
+        loop variant CRANE_AXES - i; */
     for (unsigned i = 0; i < CRANE_AXES; i++) {
         const fw_axis_t *ax = &dev->axis[i];
         if (ax->state != WIRE_STATE_QUALIFY || ax->input != 0 || ax->output != 0) {

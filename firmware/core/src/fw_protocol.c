@@ -303,7 +303,15 @@ static void commit_run(fw_device_t *dev)
  * (queued_elsewhere), and nothing before it runs changes either (the tick swaps only a pending
  * table). The test below, which therefore never fails, states commit_run's preconditions (`idle`,
  * `not_in_force`) on the fields themselves: a queued work that would break the A/B rule is
- * answered FLASH_ERROR, never run. Main loop only. */
+ * answered FLASH_ERROR, never run. Main loop only. WP proves commit_run's preconditions here
+ * from that test (Eva cannot: `not_in_force` relates two fields). */
+/*@ requires \valid(dev);
+    requires dev->staged_len <= FW_TABLE_MAX_BYTES && dev->tick_us != 0u;
+    requires port: fw_store_port(dev->port);
+    assigns dev->flash_queued, fw_flash_cell[dev->flash_slot],
+            dev->image[1u - dev->active_idx][0 .. FW_TABLE_MAX_BYTES - 1], dev->image_len[1u - dev->active_idx],
+            dev->taps[1u - dev->active_idx], dev->slot_of[1u - dev->active_idx], dev->pending,
+            dev->last_error, dev->tx_reply[0 .. FW_TX_REPLY_BYTES - 1], dev->txr_head; */
 static void flash_service(fw_device_t *dev)
 {
     if (!dev->flash_queued) {
