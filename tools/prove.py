@@ -74,9 +74,9 @@ EVA_HARNESSES: tuple[EvaHarness, ...] = (
     # the parser phase's splits (the harness, fw_device_radio_byte) kept through the return
     EvaHarness("eva_radio.c", "radio parser + tick (default table)", 0,
                ("-eva-interprocedural-splits", "-eva-interprocedural-history", "-eva-partition-history", "1")),
-    # 0 alarms + 1 open precondition (session 21, 18 Dec; 7 + 2 in session 20, 11 + 18 before): docs/proofs.md "What is not proved";
+    # 0 alarms + 0 open preconditions (session 21, 18 Dec; 7 + 2 in session 20, 11 + 18 before): docs/proofs.md;
     # both_sets: -eva-ilevel 2 x CRANE_MAX_TABLES (its field above)
-    EvaHarness("eva_main.c", "whole core, any order", 1, both_sets=True),
+    EvaHarness("eva_main.c", "whole core, any order", 0, both_sets=True),
 )
 
 

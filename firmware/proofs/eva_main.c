@@ -127,6 +127,34 @@ int main(void)
 
     uint8_t out[64];
     int16_t values[CRANE_AXES];
+    /* Where Eva's widening of this loop stops for each axis's accumulator (a hint assumes
+     * nothing): +-2^62, tick_deliver's y_bounded, which its y_kept keeps. Without them the
+     * widening jumps to the int64 range and y_bounded is left open. */
+    /*@ widen_hints dev.axis[0].y_acc, 4611686018427387904, -4611686018427387904; */
+#if CRANE_AXES > 1
+    /*@ widen_hints dev.axis[1].y_acc, 4611686018427387904, -4611686018427387904; */
+#endif
+#if CRANE_AXES > 2
+    /*@ widen_hints dev.axis[2].y_acc, 4611686018427387904, -4611686018427387904; */
+#endif
+#if CRANE_AXES > 3
+    /*@ widen_hints dev.axis[3].y_acc, 4611686018427387904, -4611686018427387904; */
+#endif
+#if CRANE_AXES > 4
+    /*@ widen_hints dev.axis[4].y_acc, 4611686018427387904, -4611686018427387904; */
+#endif
+#if CRANE_AXES > 5
+    /*@ widen_hints dev.axis[5].y_acc, 4611686018427387904, -4611686018427387904; */
+#endif
+#if CRANE_AXES > 6
+    /*@ widen_hints dev.axis[6].y_acc, 4611686018427387904, -4611686018427387904; */
+#endif
+#if CRANE_AXES > 7
+    /*@ widen_hints dev.axis[7].y_acc, 4611686018427387904, -4611686018427387904; */
+#endif
+#if CRANE_AXES > 8
+#error "eva_main.c: a widening hint for each axis past the eighth"
+#endif
     while (Frama_C_nondet(0, 1)) {
         switch (Frama_C_interval(0, 9)) {
         case 0:
