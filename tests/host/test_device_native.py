@@ -67,6 +67,23 @@ def _unchanged(dev, before):
     assert dev.read_table(TABLE_ACTIVE) == before[2]
 
 
+def _table_in_a_slot(dev) -> None:
+    """Commit a good table unless one from a flash slot is in force already: the sequence check
+    compares with a slot's table (the built-in default has none), so the rejections below must
+    not depend on an earlier test having committed one."""
+    st = dev.status()
+    if st["active_slot"] in (0, 1):
+        return
+    seq = st["active_sequence"] + 1
+    table = good_table(dev.info()["tick_us"], seq)
+    dev.write_table(table)
+    dev.commit(len(table), table_crc(table))
+    deadline = time.monotonic() + 5
+    while (st := dev.status())["active_sequence"] != seq or st["pending"]:
+        assert time.monotonic() < deadline, st
+        time.sleep(0.02)
+
+
 def _state(dev):
     st = dev.status()
     return st["active_sequence"], st["active_slot"], dev.read_table(TABLE_ACTIVE)
@@ -83,6 +100,7 @@ def _state(dev):
      "BAD_SEQUENCE"),
 ])
 def test_commit_rejections_leave_the_table_in_force(dev, mutate, error):
+    _table_in_a_slot(dev)
     before = _state(dev)
     table = mutate(dev.info()["tick_us"], before[0] + 1)
     dev.write_table(table)
