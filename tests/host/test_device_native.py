@@ -52,10 +52,7 @@ def test_write_read_back_commit_becomes_active(dev):
     assert dev.read_table(TABLE_STAGING, len(table)) == table
     reply = dev.commit(len(table), table_crc(table))
     assert reply["sequence"] == seq and reply["slot"] in (0, 1)
-    deadline = time.monotonic() + 5
-    while (st := dev.status())["active_sequence"] != seq or st["pending"]:
-        assert time.monotonic() < deadline, st
-        time.sleep(0.02)
+    st = _wait_in_force(dev, seq)
     assert st["active_slot"] == reply["slot"]
     assert dev.read_table(TABLE_ACTIVE) == table          # read to the end of the table
     assert decode_table(dev.read_table(TABLE_ACTIVE))["delays_ticks"] == [0, 40, 80]
@@ -78,10 +75,16 @@ def _table_in_a_slot(dev) -> None:
     table = good_table(dev.info()["tick_us"], seq)
     dev.write_table(table)
     dev.commit(len(table), table_crc(table))
+    _wait_in_force(dev, seq)
+
+
+def _wait_in_force(dev, seq: int) -> dict:
+    """The status once the table of sequence seq is in force and nothing is pending (5 s at most)."""
     deadline = time.monotonic() + 5
     while (st := dev.status())["active_sequence"] != seq or st["pending"]:
         assert time.monotonic() < deadline, st
         time.sleep(0.02)
+    return st
 
 
 def _state(dev):
