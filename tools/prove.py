@@ -14,8 +14,8 @@ wire_gen.h from firmware/spec/wire.json into a scratch directory (never a retype
 
 Exit status 0 only when every WP goal is proved, the enumeration holds, and no Eva harness raises
 more alarms than its budget, counting with its alarms the callee preconditions it leaves unknown
-outside the functions WP proves (Eva assumes those and goes on); the budgets are the counts this
-branch left: docs/proofs.md says why they are not zero yet. ``--root`` proves another copy of the tree (tests/firmware/test_proofs.py breaks one);
+outside the functions WP proves (Eva assumes those and goes on); every budget is 0.
+``--root`` proves another copy of the tree (tests/firmware/test_proofs.py breaks one);
 ``--only`` restricts WP to some functions, ``--prop`` to some of their properties and ``--quick`` shortens
 its search (the broken-copy test); ``--no-eva`` skips Eva, ``--no-wp`` WP.
 """
@@ -217,13 +217,23 @@ def check_ld16(root: Path) -> bool:
         return subprocess.run([str(exe)]).returncode == 0
 
 
-def run_eva(root: Path, cpp: str, harness: EvaHarness,
-            max_tables: int) -> tuple[int, int, list[tuple[str, str, str | None]], list[str]]:
-    """Eva over the core's sources with one harness; returns its alarm count, the number of
-    callee preconditions it left open (``unproved_preconditions``), for each of the harness's
-    ``outputs`` the function, what its contract says (``resolve_outputs``) and what Eva found it
-    writes (None: not reached), and the properties Eva found false (``invalid_properties``).
-    max_tables is the build's CRANE_MAX_TABLES (``both_sets``).
+@dataclass
+class EvaResult:
+    """What one Eva run found (``run_eva``)."""
+
+    harness: EvaHarness
+    alarms: int  # Eva's own count of run-time-error alarms
+    named: list[str]  # those alarms, "file:line: text" (``named_alarms``), when 20 or fewer
+    open_pre: list[str]  # the callee preconditions it left open (``unproved_preconditions``)
+    # for each of the harness's ``outputs``: the function, what its contract says
+    # (``resolve_outputs``) and what Eva found it writes (None: not reached)
+    outputs: list[tuple[str, str, str | None]]
+    invalid: list[str]  # the properties Eva found false (``invalid_properties``)
+
+
+def run_eva(root: Path, cpp: str, harness: EvaHarness, max_tables: int) -> EvaResult:
+    """Eva over the core's sources with one harness; what it found (``EvaResult``). max_tables is
+    the build's CRANE_MAX_TABLES (``both_sets``). Prints nothing (``report_eva`` does).
 
     ``volatile`` is defined away for Eva (docs/proofs.md "Assumptions"): the harness runs the
     entry points one whole call after another, so a field another context writes holds what
@@ -244,17 +254,14 @@ def run_eva(root: Path, cpp: str, harness: EvaHarness,
         print(out[-3000:])
         sys.exit(f"prove: Eva did not finish on {harness.harness}")
     count = int(m.group(1)) if m is not None else 0  # a summary without the line: no alarm
-    if count <= 20:  # name them (a large count is one cascade: docs/proofs.md)
-        for line in named_alarms(out):
-            print(f"    alarm {line}")
+    # named when few: a large count is one cascade (docs/proofs.md)
+    named = named_alarms(out) if count <= 20 else []
     # A precondition Eva cannot show, it assumes and goes on: an open proof obligation, counted
     # with the alarms unless WP proves it (its call site is in a function WP proves).
     wp_functions = {f for t in WP_TARGETS for f in t.functions}
     open_pre = unproved_preconditions(out, wp_functions)
-    for line in open_pre if len(open_pre) <= 20 else ():
-        print(f"    precondition {line}")
     outputs = [(fn, resolve_outputs(root, want), external_outputs(out, fn)) for fn, want in harness.outputs]
-    return count, len(open_pre), outputs, invalid_properties(out)
+    return EvaResult(harness, count, named, open_pre, outputs, invalid_properties(out))
 
 
 def resolve_outputs(root: Path, want: str) -> str:
@@ -352,6 +359,45 @@ def named_alarms(eva_output: str) -> list[str]:
     return lines
 
 
+def prove_wp(root: Path, cpp: str, only: set[str] | None, args: argparse.Namespace) -> bool:
+    """WP on every target (those in only, when given) and, on a whole run, the fw_ld16
+    enumeration; prints a line per function; True when everything holds."""
+    ok = True
+    for target in WP_TARGETS:
+        for r in run_wp(root, cpp, target, only, args.prop, args.quick):
+            good = r.total > 0 and r.proved == r.total
+            ok &= good
+            rte = " +rte" if target.rte else ""
+            print(f"  WP {r.function:<18} {r.proved:>3}/{r.total:<3} {'proved' if good else 'NOT PROVED'}{rte}")
+    if only is None:
+        ld = check_ld16(root)
+        ok &= ld
+        print(f"  fw_ld16 contract by enumeration (65536 cases): {'holds' if ld else 'FAILS'}")
+    return ok
+
+
+def report_eva(r: EvaResult) -> bool:
+    """Print one Eva run's findings (``run_eva``); True when it is within its budget, every
+    function writes what its contract says and no property was found false."""
+    h = r.harness
+    for line in r.named:
+        print(f"    alarm {line}")
+    for line in r.open_pre if len(r.open_pre) <= 20 else ():
+        print(f"    precondition {line}")
+    wrong = [f"{fn} writes {got if got is not None else '(not reached)'}, its contract says {want}"
+             for fn, want, got in r.outputs if got != want]
+    within = r.alarms + len(r.open_pre) <= h.budget
+    print(f"  Eva {h.harness:<16} {r.alarms:>3} alarms + {len(r.open_pre):>2} open preconditions"
+          f" (budget {h.budget}) {'ok' if within else 'OVER BUDGET'}  [{h.what}]")
+    for fn, want, got in r.outputs:
+        print(f"      outputs of {fn}: {want if got == want else 'WRONG'}")
+    for w in wrong:
+        print(f"      NOT AS ASSIGNED: {w}")
+    for v in r.invalid:
+        print(f"      INVALID: {v}")
+    return within and not wrong and not r.invalid
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the proofs; print per-function status and the alarm count; 0 when everything holds."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -372,37 +418,15 @@ def main(argv: list[str] | None = None) -> int:
         defines = generate_header(root, Path(gen))
         cpp = cpp_args(root, Path(gen), defines)
         print(f"prove: {root} ({', '.join(f'{k}={v}' for k, v in defines.items())})")
-        for target in () if args.no_wp else WP_TARGETS:
-            for r in run_wp(root, cpp, target, only, args.prop, args.quick):
-                good = r.total > 0 and r.proved == r.total
-                ok &= good
-                rte = " +rte" if target.rte else ""
-                print(f"  WP {r.function:<18} {r.proved:>3}/{r.total:<3} {'proved' if good else 'NOT PROVED'}{rte}")
-        if only is None and not args.no_wp:
-            ld = check_ld16(root)
-            ok &= ld
-            print(f"  fw_ld16 contract by enumeration (65536 cases): {'holds' if ld else 'FAILS'}")
-        if not args.no_eva:
-            chosen = set(args.eva.split(",")) if args.eva else None
-            unknown = (chosen or set()) - {h.harness for h in EVA_HARNESSES}
-            if unknown:
-                sys.exit(f"prove: no Eva harness {', '.join(sorted(unknown))}")
-            for h in EVA_HARNESSES:
-                if chosen is not None and h.harness not in chosen:
-                    continue
-                alarms, open_pre, outputs, invalid = run_eva(root, cpp, h, int(defines["CRANE_MAX_TABLES"]))
-                wrong = [f"{fn} writes {got if got is not None else '(not reached)'}, its contract says {want}"
-                         for fn, want, got in outputs if got != want]
-                within = alarms + open_pre <= h.budget
-                ok &= within and not wrong and not invalid
-                print(f"  Eva {h.harness:<16} {alarms:>3} alarms + {open_pre:>2} open preconditions"
-                      f" (budget {h.budget}) {'ok' if within else 'OVER BUDGET'}  [{h.what}]")
-                for fn, want, got in outputs:
-                    print(f"      outputs of {fn}: {want if got == want else 'WRONG'}")
-                for w in wrong:
-                    print(f"      NOT AS ASSIGNED: {w}")
-                for v in invalid:
-                    print(f"      INVALID: {v}")
+        chosen = set(args.eva.split(",")) if args.eva else None
+        unknown = (chosen or set()) - {h.harness for h in EVA_HARNESSES}
+        if unknown:
+            sys.exit(f"prove: no Eva harness {', '.join(sorted(unknown))}")
+        harnesses = [] if args.no_eva else [h for h in EVA_HARNESSES if chosen is None or h.harness in chosen]
+        if not args.no_wp:
+            ok &= prove_wp(root, cpp, only, args)
+        for h in harnesses:
+            ok &= report_eva(run_eva(root, cpp, h, int(defines["CRANE_MAX_TABLES"])))
     print(f"prove: {'OK' if ok else 'FAILED'} in {time.monotonic() - t0:.0f} s")
     return 0 if ok else 1
 
