@@ -52,7 +52,7 @@ int fw_spec_flash_program(void *ctx, unsigned slot, uint32_t offset, const uint8
     return Frama_C_interval(-1, 0);
 }
 
-/*@ ensures \result == \null || (slot < 4 && \result == &flash_mem[slot][0]); */
+/* NULL or the slot's bytes; its contract is the core's (fw_internal.h) */
 const uint8_t *fw_spec_flash_read(void *ctx, unsigned slot)
 {
     (void)ctx;

@@ -172,7 +172,7 @@ def test_unbroken_copy_passes_eva(tmp_path: Path) -> None:
     r = _eva(_copy_tree(tmp_path), ",".join(sorted({b[0] for b in EVA_BREAKS})))
     assert r.returncode == 0, r.stdout + r.stderr
     for harness in {b[0] for b in EVA_BREAKS}:
-        assert re.search(rf"Eva {re.escape(harness)} +0 alarms \+ +0 open preconditions \(budget 0\) ok", r.stdout), r.stdout
+        assert re.search(rf"Eva {re.escape(harness)} +0 alarms \+ +0 open preconditions \+ +0 open annotations \(budget 0\) ok", r.stdout), r.stdout
 
 
 @pytest.mark.parametrize("harness,source,good,bad,says", EVA_BREAKS, ids=[b[0] for b in EVA_BREAKS])

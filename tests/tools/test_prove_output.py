@@ -143,3 +143,30 @@ def test_only_a_property_found_false_is_invalid():
     assert prove.invalid_properties(EVA_TWO_LINE) == [
         "fw_device.c:860: function tick_actuator: precondition \\separated(ax, t) \u2227 \\separated(ax, dev_0)"]
     assert prove.invalid_properties(EVA_OUTPUT + EVA_PRECONDITIONS) == []
+
+
+# frama-c 25's property report (-report-csv, -report-no-proven) after an Eva run: tab-separated.
+REPORT_CSV = "\n".join("\t".join(row) for row in (
+    ("directory", "file", "line", "function", "property kind", "status", "property"),
+    ("firmware/core/src", "fw_table.c", "257", "check_rope", "user assertion", "Unknown", "h_field: h \u2264 4"),
+    ("firmware/core/src", "fw_internal.h", "12", "fw_ld16_4", "postcondition", "Unknown", "\\result \u2261 1"),
+    ("firmware/core/src", "fw_crc.c", "12", "fw_crc32", "loop invariant", "Unknown", "0 \u2264 i \u2264 len"),
+    ("firmware/core/src", "fw_table.c", "286", "check_rope", "precondition of fw_rope_thresholds", "Unknown", "c4 \u2264 c20"),
+    ("firmware/core/src", "fw_table.c", "280", "fw_rope_thresholds", "precondition", "Unknown", "c4 \u2264 c20"),
+    ("firmware/core/src", "fw_radio.c", "40", "rx_io", "index_bound", "Unknown", "i < 112"),
+    ("firmware/core/src", "fw_pair.c", "163", "pair_write", "user assertion", "Invalid", "flash_present: p \u2262 0"),
+)) + "\n"
+
+
+def test_an_unknown_annotation_outside_wp_is_open():
+    wp = {f for t in prove.WP_TARGETS for f in t.functions} | {"fw_ld16"}
+    # all three annotations are in functions WP proves (fw_ld16_4: frama-c's copy of fw_ld16,
+    # proved by the enumeration); an alarm and the preconditions are counted elsewhere
+    assert prove.unproved_annotations(REPORT_CSV, wp) == []
+    assert prove.unproved_annotations(REPORT_CSV, wp - {"check_rope", "pair_write"}) == [
+        "fw_table.c:257: check_rope: user assertion h_field: h \u2264 4 Unknown",
+        "fw_pair.c:163: pair_write: user assertion flash_present: p \u2262 0 Invalid",
+    ]
+    assert [a.split(":")[0] for a in prove.unproved_annotations(REPORT_CSV, set())] == [
+        "fw_table.c", "fw_internal.h", "fw_crc.c", "fw_pair.c"]
+
