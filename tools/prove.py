@@ -5,7 +5,8 @@ Run from the repository root: ``python tools/prove.py`` (or ``bash scripts/prove
 wire_gen.h from firmware/spec/wire.json into a scratch directory (never a retyped number), then
 
 * WP (with ``-wp-rte`` where listed) proves the ACSL contracts of the functions in ``WP_TARGETS``
-  with the why3 provers Z3 and CVC4, and prints each function's proved / total goals;
+  with the why3 provers Z3 and CVC4, and prints each function's proved / total goals; a goal whose
+  verdict is in WP's cache (``WP_CACHE``, ``--cache``) is not sent to the provers again;
 * checks fw_ld16's contract by exhaustive enumeration (every pair of bytes; the bitwise
   expression is beyond Debian bookworm's WP provers);
 * runs Eva on the harnesses of ``EVA_HARNESSES`` (firmware/proofs: validation of any image, the
@@ -79,6 +80,12 @@ EVA_HARNESSES: tuple[EvaHarness, ...] = (
     # both_sets: -eva-ilevel 2 x CRANE_MAX_TABLES (its field above)
     EvaHarness("eva_main.c", "whole core, any order", 0, both_sets=True),
 )
+
+
+# WP's cache of prover verdicts (frama-c -wp-cache, docs/proofs.md "The cache"): one file per goal
+# sent to a prover, named by the digest WP computes of the goal's text, the prover and its limits,
+# holding the verdict; a goal that changes in any way has a new digest and goes to the provers.
+WP_CACHE = "firmware/proofs/wp-cache"
 
 
 @dataclass(frozen=True)
@@ -157,12 +164,17 @@ def cpp_args(root: Path, gen_dir: Path, defines: dict[str, str]) -> str:
 
 
 def run_wp(root: Path, cpp: str, target: WpTarget, only: set[str] | None, props: str = "",
-           quick: bool = False) -> list[WpResult]:
+           quick: bool = False, cache: str = "none",
+           cache_dir: Path | None = None) -> tuple[list[WpResult], dict[str, int]]:
     """Run WP on target's functions (those in only, when given; only the named properties, when
-    props is given: frama-c's -wp-prop); return per-function goal counts."""
+    props is given: frama-c's -wp-prop); return per-function goal counts.
+
+    cache is frama-c's -wp-cache mode ("none", "update", ...) over cache_dir (``WP_CACHE``); the
+    second result counts its use as WP reports it ("found": verdicts taken from the cache,
+    "updated": goals sent to the provers and their verdicts added, ...)."""
     fcts = [f for f in target.functions if only is None or f in only]
     if not fcts:
-        return []
+        return [], {}
     cmd = [
         frama_c(), "-c11", "-machdep", "x86_64", f"-cpp-extra-args={cpp}", str(root / "firmware/core/src" / target.source),
         "-wp", "-wp-fct", ",".join(fcts), "-wp-prover", "z3,cvc4", "-wp-timeout", "5" if quick else "10", "-wp-par", "2",
@@ -174,6 +186,8 @@ def run_wp(root: Path, cpp: str, target: WpTarget, only: set[str] | None, props:
     cmd += target.options
     if props:
         cmd.append(f"-wp-prop={props}")
+    if cache != "none" and cache_dir is not None:
+        cmd += ["-wp-cache", cache, "-wp-cache-dir", str(cache_dir)]
     if quick and target.tactics:  # a shallower tactic search: a goal that fails fails sooner
         cmd += ["-wp-auto-depth", "1", "-wp-auto-width", "2"]
     proc = subprocess.run(cmd, capture_output=True, text=True)
@@ -192,7 +206,19 @@ def run_wp(root: Path, cpp: str, target: WpTarget, only: set[str] | None, props:
             results[fn].proved += 1
         else:
             print(f"  not proved: {goal} ({m.group(1)} {status or ''})")
-    return list(results.values())
+    return list(results.values()), cache_counts(out)
+
+
+def cache_counts(wp_output: str) -> dict[str, int]:
+    """The counts of WP's "[wp] [Cache]" line (frama-c 25).
+
+    >>> cache_counts("[wp] [Cache] found:12, updated:3\\n[wp] Proved goals: 40 / 40")
+    {'found': 12, 'updated': 3}
+    >>> cache_counts("[wp] Proved goals: 4 / 4")
+    {}
+    """
+    m = re.search(r"^\[wp\] \[Cache\] (.*)$", wp_output, re.M)
+    return {k: int(v) for k, v in re.findall(r"(\w+):(\d+)", m.group(1))} if m else {}
 
 
 def check_ld16(root: Path) -> bool:
@@ -407,14 +433,21 @@ def named_alarms(eva_output: str) -> list[str]:
 
 def prove_wp(root: Path, cpp: str, only: set[str] | None, args: argparse.Namespace) -> bool:
     """WP on every target (those in only, when given) and, on a whole run, the fw_ld16
-    enumeration; prints a line per function; True when everything holds."""
+    enumeration; prints a line per function and the cache's use; True when everything holds."""
     ok = True
+    cached: dict[str, int] = {}
     for target in WP_TARGETS:
-        for r in run_wp(root, cpp, target, only, args.prop, args.quick):
+        results, cache = run_wp(root, cpp, target, only, args.prop, args.quick, args.cache, args.cache_dir)
+        for k, v in cache.items():
+            cached[k] = cached.get(k, 0) + v
+        for r in results:
             good = r.total > 0 and r.proved == r.total
             ok &= good
             rte = " +rte" if target.rte else ""
             print(f"  WP {r.function:<18} {r.proved:>3}/{r.total:<3} {'proved' if good else 'NOT PROVED'}{rte}")
+    if args.cache != "none":
+        print(f"  WP cache ({args.cache}, {args.cache_dir}): {cached.get('found', 0)} prover verdicts found, "
+              f"{cached.get('updated', 0)} goals sent to the provers and added")
     if only is None:
         ld = check_ld16(root)
         ok &= ld
@@ -455,11 +488,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--prop", default="", help="comma-separated ACSL property names: WP proves only these (with --only)")
     ap.add_argument("--quick", action="store_true",
                     help="WP with 5 s a goal and a shallow tactic search (the broken-copy test: its control uses it too)")
+    ap.add_argument("--cache", choices=("update", "none", "rebuild", "replay", "offline"), default="update",
+                    help="WP's cache of prover verdicts (frama-c -wp-cache; default update: a goal found in the "
+                         "cache is not sent to the provers again, a new one is and is added)")
+    ap.add_argument("--cache-dir", type=Path, default=None,
+                    help=f"the cache's directory (default: the tree's {WP_CACHE})")
     ap.add_argument("--no-eva", action="store_true", help="skip the Eva runs")
     ap.add_argument("--no-wp", action="store_true", help="skip WP and the fw_ld16 enumeration")
     ap.add_argument("--eva", default="", help="comma-separated harness files: Eva on these only")
     args = ap.parse_args(argv)
     root: Path = args.root.resolve()
+    if args.cache_dir is None:
+        args.cache_dir = root / WP_CACHE
+    if args.cache != "none":
+        args.cache_dir.mkdir(parents=True, exist_ok=True)
     only = set(args.only.split(",")) if args.only else None
     ok = True
     t0 = time.monotonic()

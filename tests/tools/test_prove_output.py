@@ -170,3 +170,8 @@ def test_an_unknown_annotation_outside_wp_is_open():
     assert [a.split(":")[0] for a in prove.unproved_annotations(REPORT_CSV, set())] == [
         "fw_table.c", "fw_internal.h", "fw_crc.c", "fw_pair.c"]
 
+
+def test_the_cache_line_is_counted():
+    assert prove.cache_counts("[wp] [Cache] updated:3\n[wp] Proved goals:   11 / 11\n") == {"updated": 3}
+    assert prove.cache_counts("[wp] [Cache] found:40\n") == {"found": 40}
+    assert prove.cache_counts("[wp] Proved goals:   11 / 11\n") == {}
