@@ -11,7 +11,7 @@ wire_gen.h from firmware/spec/wire.json into a scratch directory (never a retype
   expression is beyond Debian bookworm's WP provers);
 * runs Eva on the harnesses of ``EVA_HARNESSES`` (firmware/proofs: validation of any image, the
   radio parser and the tick, the whole core with every entry point in any order and stubs for
-  the port) and prints each one's alarm count.
+  the port), beside WP (``--jobs``), and prints each one's alarm count.
 
 Exit status 0 only when every WP goal is proved, the enumeration holds, and no Eva harness raises
 more alarms than its budget, counting with its alarms what it leaves unknown outside the functions
@@ -30,6 +30,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -257,11 +258,12 @@ class EvaResult:
     # (``resolve_outputs``) and what Eva found it writes (None: not reached)
     outputs: list[tuple[str, str, str | None]]
     invalid: list[str]  # the properties Eva found false (``invalid_properties``)
+    seconds: float  # the run's wall time
 
 
 def run_eva(root: Path, cpp: str, harness: EvaHarness, max_tables: int) -> EvaResult:
     """Eva over the core's sources with one harness; what it found (``EvaResult``). max_tables is
-    the build's CRANE_MAX_TABLES (``both_sets``). Prints nothing (``report_eva`` does).
+    the build's CRANE_MAX_TABLES (``both_sets``). Prints nothing, so that runs can go side by side.
 
     ``volatile`` is defined away for Eva (docs/proofs.md "Assumptions"): the harness runs the
     entry points one whole call after another, so a field another context writes holds what
@@ -276,6 +278,7 @@ def run_eva(root: Path, cpp: str, harness: EvaHarness, max_tables: int) -> EvaRe
         cmd += ["-eva-ilevel", str(2 * max_tables)]
     if harness.outputs:
         cmd += ["-out", "-out-external"]
+    t0 = time.monotonic()
     with tempfile.TemporaryDirectory() as d:
         csv = Path(d) / "report.csv"  # every property Eva left unproved, with its function
         out = subprocess.run([*cmd, "-then", "-report-csv", str(csv), "-report-no-proven"],
@@ -296,7 +299,8 @@ def run_eva(root: Path, cpp: str, harness: EvaHarness, max_tables: int) -> EvaRe
     # WP proves it (it is in a function WP proves; fw_ld16's, by the enumeration)
     open_ann = unproved_annotations(report, wp_functions | {"fw_ld16"})
     outputs = [(fn, resolve_outputs(root, want), external_outputs(out, fn)) for fn, want in harness.outputs]
-    return EvaResult(harness, count, named, open_pre, open_ann, outputs, invalid_properties(out))
+    return EvaResult(harness, count, named, open_pre, open_ann, outputs, invalid_properties(out),
+                     time.monotonic() - t0)
 
 
 def resolve_outputs(root: Path, want: str) -> str:
@@ -470,7 +474,7 @@ def report_eva(r: EvaResult) -> bool:
     within = r.alarms + len(r.open_pre) + len(r.open_ann) <= h.budget
     print(f"  Eva {h.harness:<16} {r.alarms:>3} alarms + {len(r.open_pre):>2} open preconditions"
           f" + {len(r.open_ann):>2} open annotations"
-          f" (budget {h.budget}) {'ok' if within else 'OVER BUDGET'}  [{h.what}]")
+          f" (budget {h.budget}) {'ok' if within else 'OVER BUDGET'}  [{h.what}, {r.seconds:.0f} s]")
     for fn, want, got in r.outputs:
         print(f"      outputs of {fn}: {want if got == want else 'WRONG'}")
     for w in wrong:
@@ -496,6 +500,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-eva", action="store_true", help="skip the Eva runs")
     ap.add_argument("--no-wp", action="store_true", help="skip WP and the fw_ld16 enumeration")
     ap.add_argument("--eva", default="", help="comma-separated harness files: Eva on these only")
+    ap.add_argument("--jobs", type=int, default=2,
+                    help="frama-c runs at once (default 2: Eva's longest harness beside WP's runs, each with two provers)")
     args = ap.parse_args(argv)
     root: Path = args.root.resolve()
     if args.cache_dir is None:
@@ -514,10 +520,19 @@ def main(argv: list[str] | None = None) -> int:
         if unknown:
             sys.exit(f"prove: no Eva harness {', '.join(sorted(unknown))}")
         harnesses = [] if args.no_eva else [h for h in EVA_HARNESSES if chosen is None or h.harness in chosen]
-        if not args.no_wp:
-            ok &= prove_wp(root, cpp, only, args)
-        for h in harnesses:
-            ok &= report_eva(run_eva(root, cpp, h, int(defines["CRANE_MAX_TABLES"])))
+        # --jobs frama-c runs at once: the longest Eva harness first, then WP's targets one after
+        # another (printing as they go), then the other harnesses; each Eva run's findings are
+        # printed once WP is done, in EVA_HARNESSES' order
+        longest = [h for h in harnesses if h.both_sets]
+        with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
+            eva_runs = [pool.submit(run_eva, root, cpp, h, int(defines["CRANE_MAX_TABLES"])) for h in longest]
+            wp_run = None if args.no_wp else pool.submit(prove_wp, root, cpp, only, args)
+            eva_runs += [pool.submit(run_eva, root, cpp, h, int(defines["CRANE_MAX_TABLES"]))
+                         for h in harnesses if h not in longest]
+            if wp_run is not None:
+                ok &= wp_run.result()
+            for future in sorted(eva_runs, key=lambda f: EVA_HARNESSES.index(f.result().harness)):
+                ok &= report_eva(future.result())
     print(f"prove: {'OK' if ok else 'FAILED'} in {time.monotonic() - t0:.0f} s")
     return 0 if ok else 1
 
