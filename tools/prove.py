@@ -30,6 +30,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections import Counter
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -439,19 +440,18 @@ def prove_wp(root: Path, cpp: str, only: set[str] | None, args: argparse.Namespa
     """WP on every target (those in only, when given) and, on a whole run, the fw_ld16
     enumeration; prints a line per function and the cache's use; True when everything holds."""
     ok = True
-    cached: dict[str, int] = {}
+    cached: Counter[str] = Counter()
     for target in WP_TARGETS:
         results, cache = run_wp(root, cpp, target, only, args.prop, args.quick, args.cache, args.cache_dir)
-        for k, v in cache.items():
-            cached[k] = cached.get(k, 0) + v
+        cached.update(cache)
         for r in results:
             good = r.total > 0 and r.proved == r.total
             ok &= good
             rte = " +rte" if target.rte else ""
             print(f"  WP {r.function:<18} {r.proved:>3}/{r.total:<3} {'proved' if good else 'NOT PROVED'}{rte}")
     if args.cache != "none":
-        print(f"  WP cache ({args.cache}, {args.cache_dir}): {cached.get('found', 0)} prover verdicts found, "
-              f"{cached.get('updated', 0)} goals sent to the provers and added")
+        print(f"  WP cache ({args.cache}, {args.cache_dir}): {cached['found']} prover verdicts found, "
+              f"{cached['updated']} goals sent to the provers and added")
     if only is None:
         ld = check_ld16(root)
         ok &= ld
@@ -523,16 +523,16 @@ def main(argv: list[str] | None = None) -> int:
         # --jobs frama-c runs at once: the longest Eva harness first, then WP's targets one after
         # another (printing as they go), then the other harnesses; each Eva run's findings are
         # printed once WP is done, in EVA_HARNESSES' order
-        longest = [h for h in harnesses if h.both_sets]
+        max_tables = int(defines["CRANE_MAX_TABLES"])
         with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-            eva_runs = [pool.submit(run_eva, root, cpp, h, int(defines["CRANE_MAX_TABLES"])) for h in longest]
+            eva_runs = {h.harness: pool.submit(run_eva, root, cpp, h, max_tables) for h in harnesses if h.both_sets}
             wp_run = None if args.no_wp else pool.submit(prove_wp, root, cpp, only, args)
-            eva_runs += [pool.submit(run_eva, root, cpp, h, int(defines["CRANE_MAX_TABLES"]))
-                         for h in harnesses if h not in longest]
+            for h in harnesses:
+                eva_runs.setdefault(h.harness, pool.submit(run_eva, root, cpp, h, max_tables))
             if wp_run is not None:
                 ok &= wp_run.result()
-            for future in sorted(eva_runs, key=lambda f: EVA_HARNESSES.index(f.result().harness)):
-                ok &= report_eva(future.result())
+            for h in harnesses:
+                ok &= report_eva(eva_runs[h.harness].result())
     print(f"prove: {'OK' if ok else 'FAILED'} in {time.monotonic() - t0:.0f} s")
     return 0 if ok else 1
 
