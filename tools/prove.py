@@ -528,7 +528,8 @@ def main(argv: list[str] | None = None) -> int:
             eva_runs = {h.harness: pool.submit(run_eva, root, cpp, h, max_tables) for h in harnesses if h.both_sets}
             wp_run = None if args.no_wp else pool.submit(prove_wp, root, cpp, only, args)
             for h in harnesses:
-                eva_runs.setdefault(h.harness, pool.submit(run_eva, root, cpp, h, max_tables))
+                if h.harness not in eva_runs:
+                    eva_runs[h.harness] = pool.submit(run_eva, root, cpp, h, max_tables)
             if wp_run is not None:
                 ok &= wp_run.result()
             for h in harnesses:

@@ -175,3 +175,22 @@ def test_the_cache_line_is_counted():
     assert prove.cache_counts("[wp] [Cache] updated:3\n[wp] Proved goals:   11 / 11\n") == {"updated": 3}
     assert prove.cache_counts("[wp] [Cache] found:40\n") == {"found": 40}
     assert prove.cache_counts("[wp] Proved goals:   11 / 11\n") == {}
+
+
+def test_each_harness_runs_once_and_the_whole_core_one_first(monkeypatch, capsys):
+    # main's pool runs each Eva harness exactly once (a second eva_main.c run cost CI 5 minutes
+    # once); run_eva is replaced by a stand-in that records its calls and finds nothing
+    calls: list[str] = []
+
+    def fake_run_eva(root, cpp, h, max_tables):
+        calls.append(h.harness)
+        outputs = [(fn, prove.resolve_outputs(root, w), prove.resolve_outputs(root, w)) for fn, w in h.outputs]
+        return prove.EvaResult(h, 0, [], [], [], outputs, [], 0.0)
+
+    monkeypatch.setattr(prove, "run_eva", fake_run_eva)
+    assert prove.main(["--no-wp"]) == 0
+    assert sorted(calls) == sorted(h.harness for h in prove.EVA_HARNESSES)
+    assert calls[0] == next(h.harness for h in prove.EVA_HARNESSES if h.both_sets)
+    out = capsys.readouterr().out
+    assert [line.split()[1] for line in out.splitlines() if line.startswith("  Eva ")] == [
+        h.harness for h in prove.EVA_HARNESSES]
