@@ -43,10 +43,6 @@
 
 /* Taps of a parsed set: a single table of CRANE_MAX_TAPS or a set of CRANE_SET_MAX_TAPS. */
 #define FW_POOL_TAPS (CRANE_SET_MAX_TAPS > CRANE_MAX_TAPS ? CRANE_SET_MAX_TAPS : CRANE_MAX_TAPS)
-/* Entries after the pool (never written: zero) that the tap loop's first pass may read when its
- * start lies past its end, so that no start and end up to FW_POOL_TAPS reads outside the arrays
- * (scatter_taps in fw_device.c). */
-#define FW_POOL_PAD 3u
 /* Largest image of this build: a single table (header + taps + CRC-32) or a table set. */
 #define FW_SINGLE_MAX_BYTES WIRE_TABLE_BYTES(CRANE_MAX_TAPS)
 #define FW_SET_MAX_BYTES WIRE_SET_BYTES(CRANE_MAX_TABLES, CRANE_SET_MAX_TAPS)
@@ -129,8 +125,8 @@ typedef struct fw_taps {
     fw_act_t act[CRANE_AXES];
     uint16_t lower_mm[CRANE_MAX_TABLES]; /* table i is for rope lengths from lower_mm[i] (lower_mm[0] = 0) */
     fw_tab_t tab[CRANE_MAX_TABLES];
-    uint16_t delay[FW_POOL_TAPS + FW_POOL_PAD];
-    uint16_t gain[FW_POOL_TAPS + FW_POOL_PAD];
+    uint16_t delay[FW_POOL_TAPS];
+    uint16_t gain[FW_POOL_TAPS];
 } fw_taps_t;
 
 /* One shaped axis (tick): its gate, the future-output ring and its output, docs/firmware.md

@@ -643,40 +643,20 @@ static inline void scatter_part(int32_t *fut, uint32_t n, uint32_t udx, uint32_t
     fut[j] = (int32_t)((uint32_t)fut[j] + g * udx);
 }
 
-/* The tap loop: scatter_part for the taps p .. end - 1 of the pool of t (see tick_scatter for the
- * proof). Four taps a pass (the first pass takes (end - p) mod 4 of them: a switch into the
- * unrolled body), so the loop test and branch are paid once per four taps and the tap count is
- * never reloaded. The parts may be added in any order (uint32 sums: each slot's sum is the same
- * in any order; delays strictly increasing touch every slot once anyway). p >= end touches
- * nothing but the switch's few taps past end, which FW_POOL_PAD keeps inside the pool's arrays
- * for any p, end <= FW_POOL_TAPS; the loop test p < end bounds every read by end + 2 (Eva's
- * proof of the tick's reads: docs/proofs.md). 13.76 estimated cycles a tap on the LPC1768
- * (docs/hil.md "The tick near its bound"). */
+/* The tap loop: scatter_part for the taps p .. end - 1 of the pool of t (nothing when p >= end).
+ * The parts may be added in any order (uint32 sums: each slot's sum is the same in any order;
+ * delays strictly increasing touch every slot once anyway). One tap a pass in C, which is what
+ * WP proves; GCC unrolls it four times (the pragma: a jump into the unrolled body for the first
+ * num_taps mod 4 taps), so the loop test and branch are paid once per four taps: 13.34 estimated
+ * cycles a tap on the LPC1768 (docs/hil.md "The tick near its bound"). The loop test p < end
+ * bounds every read by end - 1 < FW_POOL_TAPS (Eva's proof of the tick's reads, docs/proofs.md). */
 static FW_NOINLINE void scatter_taps(int32_t *fut, const fw_taps_t *t, uint32_t p, uint32_t end, uint32_t n,
                                      uint32_t udx)
 {
-    switch ((end - p) & 3u) {
-    case 3u:
-        scatter_part(fut, n, udx, t->delay[p], t->gain[p]);
-        p++;
-        /* fall through */
-    case 2u:
-        scatter_part(fut, n, udx, t->delay[p], t->gain[p]);
-        p++;
-        /* fall through */
-    case 1u:
-        scatter_part(fut, n, udx, t->delay[p], t->gain[p]);
-        p++;
-        /* fall through */
-    default:
-        break;
-    }
+#pragma GCC unroll 4
     while (p < end) {
         scatter_part(fut, n, udx, t->delay[p], t->gain[p]);
-        scatter_part(fut, n, udx, t->delay[p + 1u], t->gain[p + 1u]);
-        scatter_part(fut, n, udx, t->delay[p + 2u], t->gain[p + 2u]);
-        scatter_part(fut, n, udx, t->delay[p + 3u], t->gain[p + 3u]);
-        p += 4u;
+        p++;
     }
 }
 
