@@ -187,12 +187,10 @@ def spread_oversize_taps(delays_ticks: Sequence[int], gains_q15: Sequence[int], 
     if rate_q15_per_tick <= 0:
         return [int(v) for v in delays_ticks], [int(v) for v in gains_q15]
     scale = int(scale_q15)
-    # the largest gain whose part is within the rate (max_part_q15 rounds up; it grows with g)
+    # the largest gain whose part is within the rate: max_part_q15 is ceil(g * scale * FS / 2^30),
+    # and for a whole number r, ceil(x / D) <= r exactly when x <= r * D, so when
+    # g <= floor(r * 2^30 / (scale * FS)) (checked against every gain in the tests)
     g_max = rate_q15_per_tick * tb.GAIN_ONE_Q15 * tb.GAIN_ONE_Q15 // (scale * FS)
-    while max_part_q15([g_max + 1], [0], scale) <= rate_q15_per_tick:
-        g_max += 1
-    while g_max > 0 and max_part_q15([g_max], [0], scale) > rate_q15_per_tick:
-        g_max -= 1
     if g_max <= 0:
         raise RateLimitInfeasible(f"the rate limit {rate_q15_per_tick} Q15/tick admits no tap at the scale {scale}")
     w: dict[int, int] = {}
