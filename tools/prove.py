@@ -112,7 +112,7 @@ STORE_OPTIONS = ("-rte-no-pointer-call", "-wp-no-volatile")
 WP_TARGETS: tuple[WpTarget, ...] = (
     WpTarget("fw_device.c", ("tick_gate", "tick_axis_input", "tick_actuator"), True),
     WpTarget("fw_device.c", ("tick_deliver",), False),
-    WpTarget("fw_device.c", ("scatter_part",), True),
+    WpTarget("fw_device.c", ("scatter_part", "scatter_taps"), True),
     WpTarget("fw_table.c", ("check_taps", "check_timeout_adc", "check_actuator", "fw_rope_thresholds", "check_rope",
                             "parse_tab", "parse_rope_cal"), True),
     WpTarget("fw_crc.c", ("fw_crc32", "fw_crc16_update"), True),

@@ -71,6 +71,10 @@ BREAKS: list[tuple[str, str, str, str, str]] = [
     ("scatter_part", "part_added", "fw_device.c",
      "const uint32_t j = (n + d) % (uint32_t)CRANE_RING_TICKS;",
      "const uint32_t j = (n + d + 1u) % (uint32_t)CRANE_RING_TICKS;"),
+    # the tap loop stops one tap short: the last tap's part of the increment is never scattered
+    ("scatter_taps", "parts", "fw_device.c",
+     "    while (p < end) {\n        scatter_part(fut, n, udx, t->delay[p], t->gain[p]);",
+     "    while (p + 1u < end) {\n        scatter_part(fut, n, udx, t->delay[p], t->gain[p]);"),
     # a COMMIT queues its flash work for the slot of the table in force (when that is slot 0)
     ("cmd_commit", "queued_elsewhere", "fw_protocol.c",
      "dev->flash_slot = act_slot == 0u ? 1u : 0u;",

@@ -650,10 +650,43 @@ static inline void scatter_part(int32_t *fut, uint32_t n, uint32_t udx, uint32_t
  * num_taps mod 4 taps), so the loop test and branch are paid once per four taps: 13.34 estimated
  * cycles a tap on the LPC1768 (docs/hil.md "The tick near its bound"). The loop test p < end
  * bounds every read by end - 1 < FW_POOL_TAPS (Eva's proof of the tick's reads, docs/proofs.md). */
+/*@ // The taps p .. end - 1 of t fall in distinct ring slots at tick n: so they do for a validated
+    // table, whose delays are strictly increasing and below the ring's length (check_taps'
+    // accepted_bounds) and lie in one table (parse_tab's in_pool).
+    predicate distinct_slots(fw_taps_t *t, integer p, integer end, integer n) =
+      \forall integer i, k; p <= i < k < end ==> slot(n, t->delay[i]) != slot(n, t->delay[k]);
+    // Taps p0 .. p - 1 have each added its part to its slot, between L0 and L.
+    predicate parts_done{L0, L}(int32_t *fut, fw_taps_t *t, integer p0, integer p, integer n, integer udx) =
+      \forall integer k; p0 <= k < p ==>
+        \at(fut[slot(n, t->delay[k])], L) == added(\at(fut[slot(n, t->delay[k])], L0), \at(t->gain[k], L0), udx);
+    // Every slot that none of the taps p0 .. p - 1 falls in is as it was at L0.
+    predicate others_kept{L0, L}(int32_t *fut, fw_taps_t *t, integer p0, integer p, integer n) =
+      \forall integer j; 0 <= j <= FW_RING_MASK ==>
+        (\forall integer k; p0 <= k < p ==> slot(n, \at(t->delay[k], L0)) != j) ==> \at(fut[j], L) == \at(fut[j], L0);
+*/
+/*@ requires \valid(fut + (0 .. FW_RING_MASK));
+    requires \valid_read(t);
+    requires \separated(fut + (0 .. FW_RING_MASK), t);
+    requires end <= FW_POOL_TAPS;
+    assigns fut[0 .. FW_RING_MASK];
+    // The increment split: every tap's slot gains exactly its part g_k * udx (scatter_part's
+    // part_added), and no other slot changes, when the taps' slots are distinct (a validated
+    // table's: not a precondition, since Eva cannot show that relation at the call).
+    behavior in_order:
+      assumes p <= end && distinct_slots(t, p, end, n);
+      ensures parts: parts_done{Pre, Post}(fut, t, p, end, n, udx);
+      ensures others: others_kept{Pre, Post}(fut, t, p, end, n);
+*/
 static FW_NOINLINE void scatter_taps(int32_t *fut, const fw_taps_t *t, uint32_t p, uint32_t end, uint32_t n,
                                      uint32_t udx)
 {
 #pragma GCC unroll 4
+    /*@ for in_order: loop invariant pos: \at(p, Pre) <= p <= end;
+        for in_order: loop invariant parts: parts_done{Pre, Here}(fut, t, \at(p, Pre), p, n, udx);
+        for in_order: loop invariant others: others_kept{Pre, Here}(fut, t, \at(p, Pre), p, n);
+        loop assigns p, fut[0 .. FW_RING_MASK];
+        loop variant end - p;
+    */
     while (p < end) {
         scatter_part(fut, n, udx, t->delay[p], t->gain[p]);
         p++;
