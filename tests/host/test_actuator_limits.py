@@ -69,6 +69,12 @@ def test_a_spread_is_the_fewest_odd_ticks_with_the_remainder_nearest_the_centre(
         ([49, 50, 51], [10923, 10923, 10922])
 
 
+def test_a_spread_gives_plain_ints():
+    for rate in (4096, 5000, 16383):
+        d, g = spread_oversize_taps([50, 300], [24000, 8768], rate, 32768, max_taps=32, ring_ticks=1024)
+        assert all(type(v) is int for v in d + g)
+
+
 def test_a_spread_that_would_start_before_tick_0_delays_the_whole_table():
     # the tap at tick 1 needs 3 ticks either side: the table moves 2 ticks later, the other tap with it
     d, g = spread_oversize_taps([1, 400], [28000, 4768], 5000, 32768, max_taps=32, ring_ticks=1024)
@@ -158,5 +164,135 @@ def test_both_designs_keep_the_sum_and_the_rate_over_random_tables():
         for d, g in (respect_rate_limit(delays, gains, rate, scale, max_taps=400, ring_ticks=4096)[:2],
                      spread_oversize_taps(delays, gains, rate, scale, max_taps=400, ring_ticks=4096)):
             assert sum(g) == ONE and min(g) > 0 and d == sorted(set(d)) and d[0] >= 0
+            assert all(type(v) is int for v in d + g)      # plain ints, as documented (the table's fields)
             assert max_part_q15(g, d, scale) <= rate
             assert math.ceil(Fraction(max(g) * scale * FS, ONE * ONE)) <= rate
+
+
+def test_the_block_engages_at_1_and_releases_at_half_a_per_cent_of_full_scale():
+    from host.actuator import compensation_block
+    from plant.actuator import Actuator
+    b = compensation_block(Actuator(deadband_pos_frac=0.1, deadband_neg_frac=0.1, rate_limit_fps=20.0), 5000)
+    assert (b["engage_q15"], b["release_q15"]) == (round(0.01 * FS), round(0.005 * FS)) == (328, 164)
+
+
+# ---- design_for_actuator: the design's taps made to respect the rate, V verified again ----
+
+def _zvd_design(vtol: float):
+    from host.design import Design, DesignSpec
+    from shapers import Band, convolve, quantize, zvd
+    from shapers.core import worst_vibration
+    sh = convolve(zvd(0.6), zvd(1.7))
+    q = quantize(sh, 0.005, 15)
+    bands = (Band(0.5, 0.7), Band(1.5, 1.9))
+    worst = tuple(float(worst_vibration(q.as_shaper(), b)) for b in bands)
+    return Design(DesignSpec(bands, vtol, "test"), sh, q, worst, 5000, 32, 40, 0, 20)
+
+
+def _worst_v(delays, gains, band, dt=0.005):
+    """Worst V of undamped modes over the band, from the taps directly on a fine grid: the
+    magnitude of sum g_k exp(i 2 pi f t_k) / 32768."""
+    f = np.linspace(band.low_hz, band.high_hz, 20001)
+    t = np.asarray(delays, dtype=float) * dt
+    z = np.exp(2j * np.pi * f[:, None] * t[None, :]) @ (np.asarray(gains, dtype=float) / ONE)
+    return float(np.abs(z).max())
+
+
+def _block(rate):
+    from host import table as tb
+    return tb.ActuatorBlock(scale_pos_q15=30000, scale_neg_q15=31000, engage_q15=300, release_q15=100,
+                            rate_q15_per_tick=rate)
+
+
+def test_a_design_within_the_rate_keeps_its_taps_and_carries_the_block():
+    from host.actuator import design_for_actuator
+    d = _zvd_design(0.06)
+    r = design_for_actuator(d, _block(9000))    # largest tap 8192: a part of 7750 at scale 31000
+    assert r.quantized is d.quantized and r.label == d.label and r.worst_v_quantized == d.worst_v_quantized
+    assert r.actuators == (dict(_block(9000)),)
+
+
+def test_a_design_is_smoothed_by_the_boxcar_where_it_fits_and_its_v_verified_again():
+    from host.actuator import design_for_actuator
+    d = _zvd_design(0.06)
+    r = design_for_actuator(d, _block(3000))
+    assert r.label == "project shaper, smoothed 3 ticks for the rate limit" and r.num_taps == 27
+    dl, gl = list(r.quantized.delays_ticks), list(r.quantized.gains_q)
+    assert sum(gl) == ONE and max_part_q15(gl, dl, 31000) <= 3000
+    for band, v in zip(d.spec.bands, r.worst_v_quantized):
+        assert v == pytest.approx(_worst_v(dl, gl, band), abs=1e-6)
+    assert r.actuators == (dict(_block(3000)),)
+
+
+def test_where_the_boxcar_does_not_fit_the_taps_are_spread_and_v_must_stay_within_vtol():
+    from host.actuator import design_for_actuator
+    # at 11 taps the boxcar (18) does not fit; the spread adds two ticks around the 8192 tap
+    r = design_for_actuator(_zvd_design(0.06), _block(6000), max_taps=11)
+    assert r.label == "project shaper, taps spread for the rate limit" and r.num_taps == 11
+    dl, gl = [int(v) for v in r.quantized.delays_ticks], [int(v) for v in r.quantized.gains_q]
+    assert dl[4:7] == [224, 225, 226] and gl[4:7] == [2731, 2731, 2730]
+    worst = [_worst_v(dl, gl, band) for band in r.spec.bands]
+    assert r.worst_v_quantized == pytest.approx(worst, abs=1e-6)
+    # the same spread against a Vtol of 5 %: refused, with the worst V it would have had
+    with pytest.raises(RateLimitInfeasible) as exc:
+        design_for_actuator(_zvd_design(0.05), _block(6000), max_taps=11)
+    assert str(exc.value) == ("no shaper keeps its steps within the rate limit 6000 Q15/tick: spreading the taps "
+                              f"raises the worst V to {100 * max(worst):.2f} % (Vtol 5 %)")
+    assert f"{100 * max(worst):.2f}" == "5.57"
+    # neither fits: the boxcar's reason
+    with pytest.raises(RateLimitInfeasible, match=r"needs a 2-tick smoothing, 18 taps \(max 10\)"):
+        design_for_actuator(_zvd_design(0.06), _block(6000), max_taps=10)
+
+
+# ---- family_for_actuator: each segment within the rate, its V within the family's Vtol ----
+
+def _one_segment_family(vtol: float):
+    from shapers.schedule import Family, Segment
+    d = _zvd_design(vtol)
+    runs = d.quantized.as_shaper(bands=d.spec.bands)
+    seg = Segment(1.0, 2.0, runs, d.spec.bands, float(runs.max_worst_v), d.quantized)
+    return Family(segments=(seg,), vtol=vtol, insensitivity=0.1, sample_time_s=0.005, resolution_m=0.01)
+
+
+def _segment_checks(seg, rate=6000, max_taps=11):
+    dl, gl = [int(v) for v in seg.quantized.delays_ticks], [int(v) for v in seg.quantized.gains_q]
+    assert sum(gl) == ONE and len(dl) <= max_taps and max_part_q15(gl, dl, 31000) <= rate
+    worst = max(_worst_v(dl, gl, band) for band in seg.bands)
+    assert seg.worst_v == pytest.approx(worst, abs=1e-6)
+    return dl, gl, worst
+
+
+def test_a_family_segment_spread_within_vtol_keeps_its_bands_and_states_its_new_v():
+    from host.actuator import family_for_actuator
+    fam = _one_segment_family(0.06)
+    (seg,) = family_for_actuator(fam, _block(6000), max_taps=11, ring_ticks=1024).segments
+    dl, gl, worst = _segment_checks(seg)
+    assert dl[4:7] == [224, 225, 226] and worst <= 0.06
+    assert (seg.length_lo_m, seg.length_hi_m, seg.bands) == (1.0, 2.0, fam.segments[0].bands)
+    # a segment already within the rate is the same object
+    assert family_for_actuator(fam, _block(9000), max_taps=11, ring_ticks=1024).segments[0] is fam.segments[0]
+
+
+def test_a_family_segment_whose_spread_exceeds_vtol_is_designed_again_tighter():
+    from host.actuator import family_for_actuator
+    fam = _one_segment_family(0.05)      # the spread gives 5.57 %: designed again for 4.5 %
+    (seg,) = family_for_actuator(fam, _block(6000), max_taps=11, ring_ticks=1024).segments
+    dl, gl, worst = _segment_checks(seg)
+    assert worst <= 0.05 and dl != [int(v) for v in fam.segments[0].quantized.delays_ticks]
+
+
+def test_a_family_segment_that_fits_no_tighter_design_is_refused_with_every_attempt():
+    from host.actuator import family_for_actuator
+    spread = spread_oversize_taps([int(v) for v in _zvd_design(0.02).quantized.delays_ticks],
+                                  [int(v) for v in _zvd_design(0.02).quantized.gains_q], 6000, 31000,
+                                  max_taps=11, ring_ticks=1024)
+    v_spread = max(_worst_v(*spread, band) for band in _zvd_design(0.02).spec.bands)
+    with pytest.raises(RateLimitInfeasible) as exc:
+        family_for_actuator(_one_segment_family(0.02), _block(6000), max_taps=11, ring_ticks=1024)
+    msg = str(exc.value)
+    head = ("no shaper keeps its steps within the rate limit 6000 Q15/tick within Vtol 2 %: table 0 "
+            f"(taps spread for the rate limit: {100 * v_spread:.2f} %; ")
+    assert msg.startswith(head), msg
+    tries = msg[len(head):-1].split("; ")
+    assert [t.split(":")[0] for t in tries] == [f"Vtol {100 * 0.02 * f:.1f} %" for f in (0.9, 0.8, 0.7)]
+    assert all("11-tap limit" in t for t in tries) and msg.endswith(")")
