@@ -296,3 +296,54 @@ def test_a_family_segment_that_fits_no_tighter_design_is_refused_with_every_atte
     tries = msg[len(head):-1].split("; ")
     assert [t.split(":")[0] for t in tries] == [f"Vtol {100 * 0.02 * f:.1f} %" for f in (0.9, 0.8, 0.7)]
     assert all("11-tap limit" in t for t in tries) and msg.endswith(")")
+
+
+# ---- the boxcar and the block against independent computations ----
+
+def test_the_boxcar_is_the_taps_convolved_with_a_moving_average_rounded_by_largest_remainder():
+    from shapers import convolve, quantize, zvd
+    from shapers.quantize import largest_remainder
+    q = quantize(convolve(zvd(0.6), zvd(1.7)), 0.005, 15)
+    delays, gains = [int(v) for v in q.delays_ticks], [int(v) for v in q.gains_q]
+    d, g, length = respect_rate_limit(delays, gains, 3000, 31000, max_taps=32, ring_ticks=1024)
+    train = np.zeros(delays[-1] + 1)
+    train[delays] = gains
+    smooth = np.convolve(train, np.ones(length)) / length        # the moving average of L ticks
+    ticks = np.flatnonzero(smooth > 0)
+    want = largest_remainder(smooth[ticks], ONE)
+    assert (d, g) == ([int(t) for t in ticks[want > 0]], [int(v) for v in want[want > 0]])
+
+
+def test_the_boxcar_drops_ticks_that_round_to_no_gain():
+    # a 1-count tap halved over two ticks: half a count each, and both remainder units go to the
+    # earlier, larger ticks (ties to the earlier index): the small tap's ticks vanish
+    assert respect_rate_limit([0, 50], [32767, 1], 16384, 32768, max_taps=4, ring_ticks=1024) == \
+        ([0, 1], [16384, 16384], 2)
+
+
+def test_the_block_rounds_its_scale_and_drops_a_rate_limit_of_two_full_scales_a_tick():
+    from fractions import Fraction as F
+
+    from host.actuator import compensation_block
+    from plant.actuator import Actuator
+    b = compensation_block(Actuator(deadband_pos_frac=0.1, deadband_neg_frac=0.1, gain_pos=0.85, gain_neg=0.9,
+                                    rate_limit_fps=20.0), 5000)
+    # S = (1 - deadband) / gain in Q15, rounded to nearest: 34695.53 -> 34696 (floor would give 34695)
+    assert b["scale_pos_q15"] == round(F(32768) * F(9, 10) / F(85, 100)) == 34696
+    assert b["scale_neg_q15"] == round(F(32768) * F(9, 10) / F(9, 10)) == 32768
+    # the rate in Q15 per tick, floored (never faster than the spool): 20 FS/s x 5 ms = 0.1 FS
+    assert b["rate_q15_per_tick"] == math.floor(F(20) * F(5000, 10**6) * FS) == 3276
+    # 400 FS/s is 2 FS a tick: no tick can change by more, so no limit (0); just below it, a limit
+    assert compensation_block(Actuator(rate_limit_fps=400.0), 5000)["rate_q15_per_tick"] == 0
+    assert compensation_block(Actuator(rate_limit_fps=399.0), 5000)["rate_q15_per_tick"] == \
+        math.floor(F(399) * F(5000, 10**6) * FS) == 65370
+
+
+def test_the_actuator_toml_leaves_out_only_an_infinite_rate_limit():
+    from dataclasses import fields
+
+    from host.actuator import actuator_toml
+    from plant.actuator import Actuator
+    a = Actuator(deadband_pos_frac=0.05, lag_order=2, lag_hz=3.0, lag_zeta=0.7)   # rate_limit_fps: inf
+    names = [line.split(" = ")[0] for line in actuator_toml(a).splitlines()[1:]]
+    assert names == [f.name for f in fields(Actuator) if f.name != "rate_limit_fps"]
