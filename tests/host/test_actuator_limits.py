@@ -347,3 +347,25 @@ def test_the_actuator_toml_leaves_out_only_an_infinite_rate_limit():
     a = Actuator(deadband_pos_frac=0.05, lag_order=2, lag_hz=3.0, lag_zeta=0.7)   # rate_limit_fps: inf
     names = [line.split(" = ")[0] for line in actuator_toml(a).splitlines()[1:]]
     assert names == [f.name for f in fields(Actuator) if f.name != "rate_limit_fps"]
+
+
+def test_the_block_asks_at_least_one_count_a_tick_and_none_for_an_infinite_rate():
+    from host.actuator import compensation_block
+    from plant.actuator import Actuator
+    assert compensation_block(Actuator(), 5000)["rate_q15_per_tick"] == 0          # rate_limit_fps: inf
+    # a spool slower than one count a tick: at a 10 us tick (50,000 ticks in the 0.5 s of travel
+    # the firmware allows) one count a tick is the rate, never 0 (no limit)
+    assert compensation_block(Actuator(rate_limit_fps=2.5), 10)["rate_q15_per_tick"] == 1
+    # at 5 ms one count a tick crosses full scale in 164 s: refused, never taken as no limit
+    with pytest.raises(ValueError, match="rate_q15_per_tick 1 crosses full scale"):
+        compensation_block(Actuator(rate_limit_fps=0.001), 5000)
+
+
+def test_a_rate_of_one_count_a_tick_is_smoothed_or_refused_never_ignored():
+    with pytest.raises(RateLimitInfeasible, match="rate limit 1 Q15/tick"):
+        respect_rate_limit([0], [ONE], 1, 32768, max_taps=32, ring_ticks=1024)
+
+
+def test_the_boxcar_keeps_a_tick_of_one_count():
+    assert respect_rate_limit([0, 50], [32766, 2], 16384, 32768, max_taps=4, ring_ticks=1024) == \
+        ([0, 1, 50, 51], [16383, 16383, 1, 1], 2)
