@@ -369,3 +369,12 @@ def test_a_rate_of_one_count_a_tick_is_smoothed_or_refused_never_ignored():
 def test_the_boxcar_keeps_a_tick_of_one_count():
     assert respect_rate_limit([0, 50], [32766, 2], 16384, 32768, max_taps=4, ring_ticks=1024) == \
         ([0, 1, 50, 51], [16383, 16383, 1, 1], 2)
+
+
+def test_a_spread_one_tick_before_tick_0_and_a_rate_of_one_count():
+    # the tap at tick 0 over 3 ticks would start at tick -1: the table moves one tick later
+    assert spread_oversize_taps([0], [ONE], 16383, 32768, max_taps=32, ring_ticks=1024) == \
+        ([0, 1, 2], [10923, 10923, 10922])
+    # one count a tick admits taps of one count: 32768 of them, more than the build holds
+    with pytest.raises(RateLimitInfeasible, match=r"needs 32768 taps \(max 32\), last delay 32767"):
+        spread_oversize_taps([0], [ONE], 1, 32768, max_taps=32, ring_ticks=1024)
