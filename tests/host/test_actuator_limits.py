@@ -283,10 +283,11 @@ def test_a_family_segment_whose_spread_exceeds_vtol_is_designed_again_tighter():
 
 def test_a_family_segment_that_fits_no_tighter_design_is_refused_with_every_attempt():
     from host.actuator import family_for_actuator
-    spread = spread_oversize_taps([int(v) for v in _zvd_design(0.02).quantized.delays_ticks],
-                                  [int(v) for v in _zvd_design(0.02).quantized.gains_q], 6000, 31000,
+    design = _zvd_design(0.02)
+    spread = spread_oversize_taps([int(v) for v in design.quantized.delays_ticks],
+                                  [int(v) for v in design.quantized.gains_q], 6000, 31000,
                                   max_taps=11, ring_ticks=1024)
-    v_spread = max(_worst_v(*spread, band) for band in _zvd_design(0.02).spec.bands)
+    v_spread = max(_worst_v(*spread, band) for band in design.spec.bands)
     with pytest.raises(RateLimitInfeasible) as exc:
         family_for_actuator(_one_segment_family(0.02), _block(6000), max_taps=11, ring_ticks=1024)
     msg = str(exc.value)
@@ -322,8 +323,7 @@ def test_the_boxcar_drops_ticks_that_round_to_no_gain():
 
 
 def test_the_block_rounds_its_scale_and_drops_a_rate_limit_of_two_full_scales_a_tick():
-    from fractions import Fraction as F
-
+    F = Fraction
     from host.actuator import compensation_block
     from plant.actuator import Actuator
     b = compensation_block(Actuator(deadband_pos_frac=0.1, deadband_neg_frac=0.1, gain_pos=0.85, gain_neg=0.9,
