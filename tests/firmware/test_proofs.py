@@ -47,6 +47,11 @@ BREAKS: list[tuple[str, str, str, str, str]] = [
     ("check_taps", "accepted_bounds", "fw_table.c",
      "if (prev >= (uint32_t)CRANE_RING_TICKS) {",
      "if (prev > (uint32_t)CRANE_RING_TICKS) {"),
+    # the set walk lets a table's taps run 4 bytes past the image: check_taps' call may read
+    # outside it (its precondition, one of the call preconditions "@requires" selects)
+    ("set_walk", "@requires", "fw_table.c",
+     "        if (pos + WIRE_TABLE_TAP_SIZE * k > avail) {",
+     "        if (pos + WIRE_TABLE_TAP_SIZE * k > avail + 4u) {"),
     # the header check accepts a link timeout equal to the qualify time
     ("check_timeout_adc", "timeout_in_range", "fw_table.c",
      "(qualify > 0u && timeout >= qualify)",

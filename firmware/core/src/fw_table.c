@@ -112,6 +112,8 @@ static int check_taps(const uint8_t *taps, uint32_t n)
 
 /* The header checks common to a table and a set (same offsets): 7, 8 before the taps (known: the
  * flags a 'TAPS' table or a 'TSET' set may carry) ... */
+/*@ requires \valid_read(img + (0 .. WIRE_TABLE_HEADER_SIZE - 1));
+    assigns \nothing; */
 static int check_flags_period(const uint8_t *img, uint32_t tick_us, uint32_t known)
 {
     if ((fw_ld16(img + WIRE_TABLE_HDR_OFF_FLAGS) & ~known) != 0u) {
@@ -376,6 +378,14 @@ static int check_actuator(const uint8_t *sec, uint32_t axes, uint32_t tick_us)
  * every read of the checks (docs/proofs.md "Eva"; the split on k only where
  * CRANE_EVA_SPLIT_WALK is defined: it costs the whole-core analysis minutes). For a walk the
  * claimed length check would pass, it never fails. */
+/*@ requires WIRE_SET_HEADER_SIZE <= avail;
+    requires \valid_read(img + (0 .. avail - 1));
+    requires \valid(claimed);
+    assigns *claimed;
+    // (what validate_set's reads of the CRC rely on)
+    ensures claimed: \result == WIRE_ERR_OK ==>
+        WIRE_SET_HEADER_SIZE + WIRE_TABLE_CRC_SIZE <= *claimed <= avail + WIRE_TABLE_CRC_SIZE;
+*/
 static int set_walk(const uint8_t *img, uint32_t avail, uint32_t tick_us, int checks, uint32_t *claimed)
 {
     const uint32_t n = fw_ld16(img + WIRE_SET_HDR_OFF_NUM_TABLES);
@@ -385,7 +395,14 @@ static int set_walk(const uint8_t *img, uint32_t avail, uint32_t tick_us, int ch
     uint32_t pos = WIRE_SET_HEADER_SIZE + WIRE_SET_BREAKPOINT_SIZE * (n - 1u);
     uint32_t total = 0u;
     int err;
-    //@ loop unroll 0; // (for Eva: its automatic unrolling of the n tables took twice the time, no gain)
+    // (loop unroll 0, for Eva: its automatic unrolling of the n tables took twice the time, no gain)
+    /*@ loop unroll 0;
+        loop invariant 0 <= i <= n && total <= CRANE_SET_MAX_TAPS;
+        loop invariant pos_at: pos == WIRE_SET_HEADER_SIZE + WIRE_SET_BREAKPOINT_SIZE * (n - 1) +
+            WIRE_SET_TABLE_HEAD_SIZE * i + WIRE_TABLE_TAP_SIZE * total;
+        loop invariant inside: i > 0 ==> pos <= avail;
+        loop assigns i, pos, total, err;
+        loop variant n - i; */
     for (uint32_t i = 0; i < n; i++) {
         if (pos + WIRE_SET_TABLE_HEAD_SIZE > avail) {
             return WIRE_ERR_BAD_LENGTH;
@@ -440,6 +457,9 @@ static int set_walk(const uint8_t *img, uint32_t avail, uint32_t tick_us, int ch
     return WIRE_ERR_OK;
 }
 
+/*@ requires WIRE_TABLE_HEADER_SIZE <= len;
+    requires \valid_read(img + (0 .. len - 1));
+    assigns \nothing; */
 static int validate_set(const uint8_t *img, uint32_t len, uint32_t tick_us)
 {
     if (fw_ld16(img + WIRE_TABLE_HDR_OFF_LAYOUT_VERSION) != WIRE_SET_LAYOUT_VERSION) {
