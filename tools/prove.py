@@ -60,6 +60,10 @@ class EvaHarness:
     # offsets (-eva-ilevel) instead of an interval whose congruence (sizeof(fw_taps_t) is no
     # multiple of an entry's size) takes in every 16-bit field of both sets
     both_sets: bool = False
+    # functions Eva takes by their contracts instead of analysing their bodies (-eva-use-spec):
+    # each must be a WP target (``check_use_spec``), so that WP proves the contract (its assigns
+    # and no runtime error under its requires) and Eva shows the requires at every call
+    use_spec: tuple[str, ...] = ()
 
 
 EVA_HARNESSES: tuple[EvaHarness, ...] = (
@@ -79,9 +83,22 @@ EVA_HARNESSES: tuple[EvaHarness, ...] = (
     EvaHarness("eva_radio.c", "radio parser + tick (default table)", 0,
                ("-eva-interprocedural-splits", "-eva-interprocedural-history", "-eva-partition-history", "1")),
     # 0 alarms + 0 open preconditions (session 21, 18 Dec; 7 + 2 in session 20, 11 + 18 before): docs/proofs.md;
-    # both_sets: -eva-ilevel 2 x CRANE_MAX_TABLES (its field above)
-    EvaHarness("eva_main.c", "whole core, any order", 0, both_sets=True),
+    # both_sets: -eva-ilevel 2 x CRANE_MAX_TABLES (its field above); fw_table_validate by its
+    # contract, proved by WP (since session 24: its body took 60 % of the run, docs/proofs.md "Eva"),
+    # and by eva_validate.c's run above for any image
+    EvaHarness("eva_main.c", "whole core, any order", 0, both_sets=True, use_spec=("fw_table_validate",)),
 )
+
+
+def check_use_spec(harnesses: tuple[EvaHarness, ...], targets: tuple["WpTarget", ...]) -> list[str]:
+    """The functions a harness takes by contract (``use_spec``) that no WP target proves, as
+    "harness: function" (empty when every contract Eva assumes is proved).
+
+    >>> check_use_spec((EvaHarness("h.c", "", 0, use_spec=("f", "g")),), (WpTarget("a.c", ("f",), True),))
+    ['h.c: g']
+    """
+    proved = {f for t in targets for f in t.functions}
+    return [f"{h.harness}: {f}" for h in harnesses for f in h.use_spec if f not in proved]
 
 
 # WP's cache of prover verdicts (frama-c -wp-cache, docs/proofs.md "The cache"): one file per goal
@@ -278,6 +295,8 @@ def run_eva(root: Path, cpp: str, harness: EvaHarness, max_tables: int) -> EvaRe
            "-eva-print-callstacks", *harness.options]
     if harness.both_sets:
         cmd += ["-eva-ilevel", str(2 * max_tables)]
+    if harness.use_spec:
+        cmd += ["-eva-use-spec", ",".join(harness.use_spec)]
     if harness.outputs:
         cmd += ["-out", "-out-external"]
     t0 = time.monotonic()
@@ -510,6 +529,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.cache != "none":
         args.cache_dir.mkdir(parents=True, exist_ok=True)
     only = set(args.only.split(",")) if args.only else None
+    unproved_specs = check_use_spec(EVA_HARNESSES, WP_TARGETS)
+    if unproved_specs:
+        sys.exit(f"prove: Eva would assume contracts no WP target proves: {', '.join(unproved_specs)}")
     ok = True
     t0 = time.monotonic()
     with tempfile.TemporaryDirectory() as gen:

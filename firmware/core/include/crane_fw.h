@@ -196,7 +196,7 @@ uint8_t  fw_device_board_faults(const fw_device_t *dev); /* the board_fault bits
 /* Validate a table image without touching any device (the same check
  * COMMIT and boot apply). Returns an error code, OK when usable. */
 /*@ requires table == \null || \valid_read(table + (0 .. len - 1));
-    assigns \nothing; */
+    assigns \result \from indirect: table, table[0 .. len - 1], len, tick_us; */
 int fw_table_validate(const uint8_t *table, uint32_t len, uint32_t tick_us);
 
 /* CRC-32 (IEEE, = zlib.crc32) and CRC-16/CCITT-FALSE, as used on the wire. */
