@@ -47,6 +47,11 @@ BREAKS: list[tuple[str, str, str, str, str]] = [
     ("check_taps", "accepted_bounds", "fw_table.c",
      "if (prev >= (uint32_t)CRANE_RING_TICKS) {",
      "if (prev > (uint32_t)CRANE_RING_TICKS) {"),
+    # the set walk tests a table head's start, not its end, against the image: the tap count's
+    # read (fw_ld16's precondition at its call) may lie past the image's last byte
+    ("set_walk", "@requires", "fw_table.c",
+     "        if (pos + WIRE_SET_TABLE_HEAD_SIZE > avail) {\n            return WIRE_ERR_BAD_LENGTH;\n        }\n",
+     "        if (pos > avail) {\n            return WIRE_ERR_BAD_LENGTH;\n        }\n"),
     # the set walk lets a table's taps run 4 bytes past the image: check_taps' call may read
     # outside it (its precondition, one of the call preconditions "@requires" selects)
     ("set_walk", "@requires", "fw_table.c",
@@ -157,12 +162,13 @@ EVA_BREAKS: list[tuple[str, str, str, str, str]] = [
      "    for (uint32_t p = first; j < k && p < (uint32_t)FW_POOL_TAPS &&",
      "1;\n        loop variant k - j; */\n    for (uint32_t p = first; j < k &&",
      "OVER BUDGET"),
-    # the set walk tests a table head's start, not its end, against the image: a tap count read
-    # past the image's last byte for some images
+    # the claimed length walks a set image shorter than a set header: set_walk's precondition
+    # false at a call in a function WP does not prove (an open precondition). (Until session 24
+    # this case was a walk testing a table head's start against the image; set_walk is a WP
+    # target since, so that break is in BREAKS: WP's proof fails on it, Eva's count does not.)
     ("eva_validate.c", "fw_table.c",
-     "        if (pos + WIRE_SET_TABLE_HEAD_SIZE > avail) {\n            return WIRE_ERR_BAD_LENGTH;\n        }\n"
-     "        const uint32_t k",
-     "        if (pos > avail) {\n            return WIRE_ERR_BAD_LENGTH;\n        }\n        const uint32_t k",
+     "if (avail < WIRE_SET_HEADER_SIZE || set_walk(table, avail, 0u, 0, &len) != WIRE_ERR_OK) {",
+     "if (set_walk(table, avail, 0u, 0, &len) != WIRE_ERR_OK) {",
      "OVER BUDGET"),
     # queueing a reply also resets the TX framing state: a write its contract does not allow
     ("eva_reply.c", "fw_device.c",
