@@ -61,8 +61,8 @@ class EvaHarness:
     # multiple of an entry's size) takes in every 16-bit field of both sets
     both_sets: bool = False
     # functions Eva takes by their contracts instead of analysing their bodies (-eva-use-spec):
-    # each must be a WP target (``check_use_spec``), so that WP proves the contract (its assigns
-    # and no runtime error under its requires) and Eva shows the requires at every call
+    # each must be in a WP target with RTE (``check_use_spec``), so that WP proves the contract
+    # (its assigns and no runtime error under its requires) and Eva shows the requires at every call
     use_spec: tuple[str, ...] = ()
 
 
@@ -91,13 +91,14 @@ EVA_HARNESSES: tuple[EvaHarness, ...] = (
 
 
 def check_use_spec(harnesses: tuple[EvaHarness, ...], targets: tuple["WpTarget", ...]) -> list[str]:
-    """The functions a harness takes by contract (``use_spec``) that no WP target proves, as
-    "harness: function" (empty when every contract Eva assumes is proved).
+    """The functions a harness takes by contract (``use_spec``) that no WP target proves with its
+    runtime-error goals, as "harness: function" (empty when every contract Eva assumes is proved).
 
-    >>> check_use_spec((EvaHarness("h.c", "", 0, use_spec=("f", "g")),), (WpTarget("a.c", ("f",), True),))
-    ['h.c: g']
+    >>> check_use_spec((EvaHarness("h.c", "", 0, use_spec=("f", "g", "h")),),
+    ...                (WpTarget("a.c", ("f",), True), WpTarget("b.c", ("h",), False)))
+    ['h.c: g', 'h.c: h']
     """
-    proved = {f for t in targets for f in t.functions}
+    proved = {f for t in targets if t.rte for f in t.functions}
     return [f"{h.harness}: {f}" for h in harnesses for f in h.use_spec if f not in proved]
 
 
