@@ -84,7 +84,8 @@ EVA_HARNESSES: tuple[EvaHarness, ...] = (
                ("-eva-interprocedural-splits", "-eva-interprocedural-history", "-eva-partition-history", "1")),
     # 0 alarms + 0 open preconditions (session 21, 18 Dec; 7 + 2 in session 20, 11 + 18 before): docs/proofs.md;
     # both_sets: -eva-ilevel 2 x CRANE_MAX_TABLES (its field above); fw_table_validate by its
-    # contract, proved by WP (since session 24: its body took 60 % of the run, docs/proofs.md "Eva"),
+    # contract, proved by WP (since session 24: its body took 60 % of the run, docs/proofs.md
+    # "Assumptions"),
     # and by eva_validate.c's run above for any image
     EvaHarness("eva_main.c", "whole core, any order", 0, both_sets=True, use_spec=("fw_table_validate",)),
 )
